@@ -1,0 +1,155 @@
+"""The `amarlc` command line.
+
+Exit codes: 0 every requirement holds; 1 some requirement fails; 2 bad input (nothing is
+written); 3 internal or Storm error.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import traceback
+from enum import Enum
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from . import __version__
+from .diagnostics import AmarlcError, BackendError, render, render_all
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+                  help="amarlc: from mission requirements to verified abstract models (Storm), safe policies and masks.")
+
+
+class Encoding(str, Enum):
+    compact = "compact"
+    thesis = "thesis"
+
+
+class Engine(str, Enum):
+    sparse = "sparse"
+    dd = "dd"
+
+
+def _fail(exc: BaseException, debug: bool) -> int:
+    if isinstance(exc, AmarlcError):
+        typer.echo(render_all(exc.diagnostics), err=True)
+        return 2
+    if isinstance(exc, BackendError):
+        typer.echo(f"amarlc: error: {exc}", err=True)
+        if debug:
+            traceback.print_exc()
+        return 3
+    if isinstance(exc, KeyboardInterrupt):
+        typer.echo("amarlc: interrupted", err=True)
+        return 130
+    typer.echo(f"amarlc: internal error: {type(exc).__name__}: {exc}\n"
+               "This is a bug in amarlc, not in your input; please report it (rerun with --debug for details).",
+               err=True)
+    if debug:
+        traceback.print_exc()
+    return 3
+
+
+def _warnings(compiled_or_mission) -> None:
+    mission = getattr(compiled_or_mission, "mission", compiled_or_mission)
+    for w in getattr(mission, "warnings", ()):
+        typer.echo(render(w), err=True)
+
+
+def default_out(mission: Path) -> Path:
+    name = mission.parent.name if mission.stem == "mission" and mission.parent.name else mission.stem
+    return Path("out") / (name or "mission")
+
+
+def _options(encoding: Encoding, engine: Engine, pictures: bool, dd_memory: int):
+    from .compiler import CompileOptions
+
+    return CompileOptions(encoding=encoding.value, engine=engine.value, pictures=pictures, dd_memory_mb=dd_memory)
+
+
+EncodingOpt = typer.Option(Encoding.compact, "--encoding", help="compact: no more state than the mission needs; "
+                           "thesis: the layout of the thesis's models.")
+EngineOpt = typer.Option(Engine.sparse, "--engine", help="Storm engine: sparse (explicit) or dd (symbolic).")
+DebugOpt = typer.Option(False, "--debug", help="Show Python tracebacks for internal errors.")
+DdMemoryOpt = typer.Option(1024, "--dd-memory", help="MB of memory Sylvan may reserve (dd engine).")
+
+
+@app.command("compile")
+def compile_command(
+    mission: Path = typer.Argument(..., help="The mission file (*.req)."),
+    out: Optional[Path] = typer.Option(None, "-o", "--out", help="Output folder (default: out/<example>)."),
+    encoding: Encoding = EncodingOpt,
+    engine: Engine = EngineOpt,
+    pictures: bool = typer.Option(True, "--pictures/--no-pictures", help="Draw the abstraction graph."),
+    as_json: bool = typer.Option(False, "--json", help="Print results.json instead of the table."),
+    dd_memory: int = DdMemoryOpt,
+    debug: bool = DebugOpt,
+) -> None:
+    """Compile a mission: write model.prism, model.jani, properties.props, graph.json/png/svg and
+    results.json into OUT, and print the results."""
+    from .compiler import compile_to
+    from .textreport import results_table
+
+    target = out or default_out(mission)
+    try:
+        compiled = compile_to(mission, target, _options(encoding, engine, pictures, dd_memory))
+    except BaseException as exc:  # noqa: BLE001 - every failure becomes a message and an exit code
+        raise typer.Exit(_fail(exc, debug))
+    _warnings(compiled)
+    if as_json:
+        from .output import dumps
+
+        typer.echo(dumps(compiled.results_document()), nl=False)
+    else:
+        typer.echo(results_table(compiled))
+        typer.echo(f"wrote {target}/")
+    raise typer.Exit(compiled.exit_code)
+
+
+@app.command("check")
+def check_command(
+    mission: Path = typer.Argument(..., help="The mission file (*.req)."),
+    encoding: Encoding = EncodingOpt,
+    engine: Engine = EngineOpt,
+    as_json: bool = typer.Option(False, "--json", help="Print results.json to stdout."),
+    dd_memory: int = DdMemoryOpt,
+    debug: bool = DebugOpt,
+) -> None:
+    """Check a mission's requirements with Storm and print the results; writes nothing."""
+    from .compiler import prepare, verify
+    from .textreport import results_table
+
+    try:
+        compiled = verify(prepare(mission, _options(encoding, engine, False, dd_memory)))
+    except BaseException as exc:  # noqa: BLE001
+        raise typer.Exit(_fail(exc, debug))
+    _warnings(compiled)
+    if as_json:
+        from .output import dumps
+
+        typer.echo(dumps(compiled.results_document()), nl=False)
+    else:
+        typer.echo(results_table(compiled))
+    raise typer.Exit(compiled.exit_code)
+
+
+@app.command("version")
+def version_command() -> None:
+    """Print the versions of amarlc and Storm."""
+    from . import storm
+
+    typer.echo(f"amarlc {__version__} ({storm.storm_version()})")
+
+
+def main() -> None:
+    try:
+        app()
+    except SystemExit:
+        raise
+    except BaseException as exc:  # noqa: BLE001
+        sys.exit(_fail(exc, "--debug" in sys.argv))
+
+
+_unused = json

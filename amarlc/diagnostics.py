@@ -1,0 +1,168 @@
+"""One diagnostic type and one renderer, shared by every stage, the CLI and the language server."""
+
+from __future__ import annotations
+
+import difflib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterable, Sequence
+
+
+@dataclass(frozen=True)
+class Span:
+    """A region of a source file; lines and columns are 1-based, end column exclusive."""
+
+    file: str
+    line: int
+    column: int
+    end_line: int | None = None
+    end_column: int | None = None
+
+    def __str__(self) -> str:
+        return f"{self.file}:{self.line}:{self.column}"
+
+    @staticmethod
+    def of_file(file: str | Path) -> "Span":
+        return Span(str(file), 1, 1)
+
+    def shifted(self, line_offset: int, column_offset: int) -> "Span":
+        """A span relative to this one's start (used for text embedded in a line)."""
+        if line_offset == 0:
+            return Span(self.file, self.line, self.column + column_offset)
+        return Span(self.file, self.line + line_offset, 1 + column_offset)
+
+
+@dataclass(frozen=True)
+class Diagnostic:
+    """What went wrong, where, and what the user can do about it."""
+
+    message: str
+    span: Span | None = None
+    severity: str = "error"  # "error" | "warning"
+    hint: str | None = None
+    code: str = "E"
+    notes: tuple[str, ...] = ()
+
+
+class AmarlcError(Exception):
+    """The user's input is wrong (exit code 2). Carries one or more diagnostics."""
+
+    exit_code = 2
+
+    def __init__(self, diagnostics: Diagnostic | Sequence[Diagnostic]):
+        if isinstance(diagnostics, Diagnostic):
+            diagnostics = [diagnostics]
+        self.diagnostics: list[Diagnostic] = list(diagnostics)
+        super().__init__("; ".join(d.message for d in self.diagnostics))
+
+
+class BackendError(Exception):
+    """Storm failed on a model amarlc generated, or an internal invariant broke (exit code 3)."""
+
+    exit_code = 3
+
+
+def error(message: str, span: Span | None = None, hint: str | None = None, code: str = "E") -> AmarlcError:
+    return AmarlcError(Diagnostic(message, span, "error", hint, code))
+
+
+@dataclass
+class Collector:
+    """Collects diagnostics so a run reports every mistake, not only the first."""
+
+    diagnostics: list[Diagnostic] = field(default_factory=list)
+    limit: int = 50
+
+    def error(self, message: str, span: Span | None = None, hint: str | None = None, code: str = "E") -> None:
+        self.diagnostics.append(Diagnostic(message, span, "error", hint, code))
+
+    def warning(self, message: str, span: Span | None = None, hint: str | None = None, code: str = "W") -> None:
+        self.diagnostics.append(Diagnostic(message, span, "warning", hint, code))
+
+    def extend(self, diags: Iterable[Diagnostic]) -> None:
+        self.diagnostics.extend(diags)
+
+    @property
+    def errors(self) -> list[Diagnostic]:
+        return [d for d in self.diagnostics if d.severity == "error"]
+
+    @property
+    def warnings(self) -> list[Diagnostic]:
+        return [d for d in self.diagnostics if d.severity == "warning"]
+
+    def raise_if_errors(self) -> None:
+        if self.errors:
+            raise AmarlcError(self.diagnostics)
+
+
+def did_you_mean(name: str, candidates: Iterable[str]) -> str | None:
+    """A hint naming the closest known name, or None when nothing is close."""
+    pool = sorted(set(candidates))
+    matches = difflib.get_close_matches(name, pool, n=1, cutoff=0.6)
+    if not matches:
+        lowered = {c.lower(): c for c in pool}
+        matches = [lowered[m] for m in difflib.get_close_matches(name.lower(), list(lowered), n=1, cutoff=0.6)]
+    return f"did you mean '{matches[0]}'?" if matches else None
+
+
+def unknown(kind: str, name: str, span: Span | None, candidates: Iterable[str]) -> Diagnostic:
+    pool = sorted(set(candidates))
+    hint = did_you_mean(name, pool)
+    if hint is None and pool:
+        shown = ", ".join(pool[:8]) + (", ..." if len(pool) > 8 else "")
+        hint = f"known {kind}s: {shown}"
+    elif hint is None:
+        hint = f"no {kind} is declared"
+    return Diagnostic(f"unknown {kind} '{name}'", span, "error", hint, "E-unknown")
+
+
+# --- rendering ----------------------------------------------------------------
+
+_source_cache: dict[str, list[str]] = {}
+
+
+def remember_source(file: str, text: str) -> None:
+    """Keep the text of a parsed file so diagnostics can quote it."""
+    _source_cache[file] = text.splitlines()
+
+
+def _source_line(span: Span) -> str | None:
+    lines = _source_cache.get(span.file)
+    if lines is None:
+        try:
+            lines = Path(span.file).read_text(encoding="utf-8").splitlines()
+        except (OSError, UnicodeDecodeError):
+            return None
+        _source_cache[span.file] = lines
+    if 1 <= span.line <= len(lines):
+        return lines[span.line - 1]
+    return None
+
+
+def render(diag: Diagnostic) -> str:
+    """file:line:col: severity: message, the source line with a caret, then the hint."""
+    head = f"{diag.span}: " if diag.span else ""
+    out = [f"{head}{diag.severity}: {diag.message}"]
+    if diag.span is not None:
+        line = _source_line(diag.span)
+        if line is not None:
+            gutter = f"{diag.span.line:>4} | "
+            out.append(gutter + line.rstrip("\n").expandtabs(1))
+            width = 1
+            if diag.span.end_line == diag.span.line and diag.span.end_column:
+                width = max(1, diag.span.end_column - diag.span.column)
+            width = min(width, max(1, len(line) - diag.span.column + 1))
+            out.append(" " * (len(gutter) - 2) + "| " + " " * (diag.span.column - 1) + "^" * width)
+    for note in diag.notes:
+        out.append(f"  note: {note}")
+    if diag.hint:
+        out.append(f"  hint: {diag.hint}")
+    return "\n".join(out)
+
+
+def render_all(diags: Sequence[Diagnostic], limit: int = 20) -> str:
+    shown = list(diags)[:limit]
+    text = "\n".join(render(d) for d in shown)
+    if len(diags) > limit:
+        text += f"\n... and {len(diags) - limit} more"
+    return text

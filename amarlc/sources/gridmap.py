@@ -1,0 +1,352 @@
+"""ASCII grid maps: rooms become locations, doors become routes, costs come from cell paths.
+
+The same map later drives the learners' grid world, so the abstraction and the ground truth
+cannot drift apart. A room is a 4-connected region of floor cells (letters, '.', flags,
+starts); a passage is a 4-connected group of door cells and joins every room it touches.
+A route's length in steps is the worst case over the source room's cells of the shortest
+walk, through that passage, to the first cell of the target room (the thesis costs abstract
+moves by their worst-case battery use); its risk is the sum of the door risks on the way.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+from fractions import Fraction
+from pathlib import Path
+
+import networkx as nx
+
+from ..diagnostics import AmarlcError, Collector, Span
+from ..numeric import decimal_text, parse_number
+from ..syntax import parse, span_of
+
+Cell = tuple[int, int]  # (row, column), 0-based
+
+DEFAULT_LEGEND = {"#": ("wall", None), " ": ("wall", None), ".": ("floor", None), "+": ("door", {}),
+                  "*": ("flag", None)}
+
+
+@dataclass(frozen=True)
+class Room:
+    name: str
+    cells: tuple[Cell, ...]
+    span: Span
+
+
+@dataclass(frozen=True)
+class Passage:
+    cells: tuple[Cell, ...]
+    rooms: tuple[str, ...]
+    span: Span
+
+
+@dataclass(frozen=True)
+class Door:
+    risk: Fraction = Fraction(0)
+    damage: Fraction = Fraction(0)
+
+
+@dataclass(frozen=True)
+class GridMap:
+    file: str
+    rows: tuple[str, ...]  # the map lines, padded to the same width
+    first_line: int  # file line of rows[0]
+    room_of: dict  # Cell -> room name (floor cells only)
+    rooms: tuple[Room, ...]
+    passages: tuple[Passage, ...]
+    doors: dict  # Cell -> Door
+    flags: tuple[tuple[str, Cell], ...]  # (flag name, cell)
+    starts: dict  # agent name -> Cell
+    per_step: dict  # attribute -> value per step
+    route_steps: dict = field(default_factory=dict)  # (source, target, passage index) -> steps
+
+    @property
+    def height(self) -> int:
+        return len(self.rows)
+
+    @property
+    def width(self) -> int:
+        return len(self.rows[0]) if self.rows else 0
+
+    def is_free(self, cell: Cell) -> bool:
+        return cell in self.room_of or cell in self.doors
+
+    def span_of_cell(self, cell: Cell) -> Span:
+        return Span(self.file, self.first_line + cell[0], cell[1] + 1, self.first_line + cell[0], cell[1] + 2)
+
+    def cell_span(self, flag_name: str) -> Span:
+        return self.span_of_cell(dict(self.flags)[flag_name])
+
+    def flag_cells(self) -> list[tuple[str, str]]:
+        return [(name, self.room_of[cell]) for name, cell in self.flags]
+
+    def routes(self):
+        from ..domain import Attributes, Route
+
+        out = []
+        for (src, dst, p_index), (steps, risk, damage) in sorted(self.route_steps.items()):
+            passage = self.passages[p_index]
+            parallel = sum(1 for (s, d, _) in self.route_steps if (s, d) == (src, dst)) > 1
+            costs = tuple((name, value * steps) for name, value in sorted(self.per_step.items()) if name != "risk")
+            per_step_risk = self.per_step.get("risk", Fraction(0)) * steps
+            out.append(Route(src, dst, Attributes(costs, min(Fraction(1), risk + per_step_risk), damage, Fraction(0)),
+                             passage.span, name=f"door{p_index}" if parallel else None, origin="map"))
+        return out
+
+
+def load_gridmap(path: Path, import_span: Span, per_step: dict, diag: Collector) -> GridMap | None:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        diag.error(f"map file '{path}' not found", import_span, code="E-file")
+        return None
+    except (OSError, UnicodeDecodeError) as exc:
+        diag.error(f"cannot read map file '{path}': {exc}", import_span, code="E-file")
+        return None
+    try:
+        return parse_gridmap(text, str(path), per_step)
+    except AmarlcError as exc:
+        diag.extend(exc.diagnostics)
+        return None
+
+
+def parse_gridmap(text: str, file: str, per_step: dict | None = None) -> GridMap:
+    lines = text.split("\n")
+    diag = Collector()
+    legend = dict(DEFAULT_LEGEND)
+    map_at = next((i for i, line in enumerate(lines) if line.strip().lower() == "map"), None)
+    if map_at is not None:
+        legend_text = "\n".join(lines[:map_at]) + "\n"
+        if legend_text.strip():
+            legend.update(_parse_legend(legend_text, file, diag))
+        grid_lines = lines[map_at + 1:]
+        first_line = map_at + 2
+    else:
+        grid_lines = lines
+        first_line = 1
+    while grid_lines and not grid_lines[-1].strip():
+        grid_lines = grid_lines[:-1]
+    while grid_lines and not grid_lines[0].strip():
+        grid_lines = grid_lines[1:]
+        first_line += 1
+    if not grid_lines:
+        diag.error("the map has no rows", Span(file, first_line, 1), code="E-map")
+        diag.raise_if_errors()
+    width = max(len(line.rstrip("\r")) for line in grid_lines)
+    rows = tuple(line.rstrip("\r").ljust(width) for line in grid_lines)
+
+    def span(cell: Cell) -> Span:
+        return Span(file, first_line + cell[0], cell[1] + 1, first_line + cell[0], cell[1] + 2)
+
+    kinds: dict[Cell, tuple[str, object]] = {}
+    for r, row in enumerate(rows):
+        for c, ch in enumerate(row):
+            if ch in legend:
+                kinds[(r, c)] = legend[ch]
+            elif ch.isalpha():
+                kinds[(r, c)] = ("room", ch)
+            elif ch.isdigit():
+                kinds[(r, c)] = ("start", int(ch))
+            else:
+                diag.error(f"unknown map symbol {ch!r}", span((r, c)),
+                           hint="declare it in the legend, e.g. '\"" + ch + "\" door'", code="E-map")
+    diag.raise_if_errors()
+
+    floor = {cell for cell, (kind, _) in kinds.items() if kind in ("floor", "room", "flag", "start")}
+    doors = {cell: Door(arg.get("risk", Fraction(0)), arg.get("damage", Fraction(0)))
+             for cell, (kind, arg) in kinds.items() if kind == "door"}
+
+    def neighbours(cell: Cell):
+        r, c = cell
+        for nb in ((r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)):
+            if 0 <= nb[0] < len(rows) and 0 <= nb[1] < width:
+                yield nb
+
+    # rooms: connected floor regions, named by the letters inside them
+    room_of: dict[Cell, str] = {}
+    rooms: list[Room] = []
+    seen: set[Cell] = set()
+    name_first_region: dict[str, Cell] = {}
+    for cell in sorted(floor):
+        if cell in seen:
+            continue
+        region = _flood(cell, floor, neighbours)
+        seen |= region
+        names = sorted({kinds[c][1] for c in region if kinds[c][0] == "room"})
+        first = min(region)
+        if not names:
+            diag.error("this room has no name: put its letter in one of its cells", span(first),
+                       hint="or declare a symbol with 'room NAME' in the legend", code="E-map")
+            continue
+        if len(names) > 1:
+            where = min(c for c in region if kinds[c][0] == "room" and kinds[c][1] == names[1])
+            diag.error(f"one room carries two names, {names[0]!r} and {names[1]!r}", span(where),
+                       hint="a wall or a door is probably missing between them", code="E-map")
+            continue
+        name = names[0]
+        if name in name_first_region:
+            other = name_first_region[name]
+            diag.error(f"room {name!r} is split into separate areas (first at line {span(other).line})", span(first),
+                       hint="connect the areas, or give them different names", code="E-map")
+            continue
+        name_first_region[name] = first
+        label_cell = min(c for c in region if kinds[c][0] == "room")
+        for c in region:
+            room_of[c] = name
+        rooms.append(Room(name, tuple(sorted(region)), span(label_cell)))
+    diag.raise_if_errors()
+    rooms.sort(key=lambda room: room.cells[0])
+
+    # passages: connected door regions joining the rooms they touch
+    passages: list[Passage] = []
+    seen = set()
+    for cell in sorted(doors):
+        if cell in seen:
+            continue
+        region = _flood(cell, set(doors), neighbours)
+        seen |= region
+        touched = sorted({room_of[nb] for c in region for nb in neighbours(c) if nb in room_of})
+        if len(touched) < 2:
+            diag.warning("this door leads nowhere: it touches fewer than two rooms", span(min(region)))
+            continue
+        passages.append(Passage(tuple(sorted(region)), tuple(touched), span(min(region))))
+
+    # connectivity of the room graph
+    g = nx.Graph()
+    g.add_nodes_from(room.name for room in rooms)
+    for p in passages:
+        for a in p.rooms:
+            for b in p.rooms:
+                if a < b:
+                    g.add_edge(a, b)
+    if rooms and not nx.is_connected(g):
+        components = sorted((sorted(c) for c in nx.connected_components(g)), key=lambda c: (-len(c), c))
+        main = components[0]
+        for comp in components[1:]:
+            room = next(r for r in rooms if r.name == comp[0])
+            diag.error(f"the rooms of this map are not connected: {', '.join(comp)} cannot be reached from "
+                       f"{', '.join(main)}", room.span, hint="add a door between them", code="E-map")
+    diag.raise_if_errors()
+
+    # flags and starts
+    flag_cells = [cell for cell in sorted(floor) if kinds[cell][0] == "flag"]
+    unnamed_per_room: dict[str, list[Cell]] = {}
+    for cell in flag_cells:
+        if not kinds[cell][1]:
+            unnamed_per_room.setdefault(room_of[cell], []).append(cell)
+    flags: list[tuple[str, Cell]] = []
+    for cell in flag_cells:
+        name = kinds[cell][1]
+        if not name:
+            room = room_of[cell]
+            same = unnamed_per_room[room]
+            name = f"flag_{room}" if len(same) == 1 else f"flag_{room}_{same.index(cell) + 1}"
+        flags.append((name, cell))
+    starts: dict = {}
+    for cell in sorted(floor):
+        kind, arg = kinds[cell]
+        if kind == "start":
+            starts[arg] = cell
+
+    grid = GridMap(file, rows, first_line, room_of, tuple(rooms), tuple(passages), doors, tuple(flags), starts,
+                   dict(per_step or {}))
+    _compute_routes(grid, neighbours)
+    return grid
+
+
+def _flood(start: Cell, allowed: set[Cell], neighbours) -> set[Cell]:
+    region = {start}
+    todo = deque([start])
+    while todo:
+        cell = todo.popleft()
+        for nb in neighbours(cell):
+            if nb in allowed and nb not in region:
+                region.add(nb)
+                todo.append(nb)
+    return region
+
+
+def _compute_routes(grid: GridMap, neighbours) -> None:
+    rooms = {room.name: set(room.cells) for room in grid.rooms}
+    for index, passage in enumerate(grid.passages):
+        pcells = set(passage.cells)
+        for src in passage.rooms:
+            for dst in passage.rooms:
+                if src == dst:
+                    continue
+                allowed = rooms[src] | pcells | rooms[dst]
+                # BFS from the target room back through the passage into the source room
+                dist: dict[Cell, int] = {c: 0 for c in rooms[dst]}
+                todo = deque(sorted(rooms[dst]))
+                while todo:
+                    cell = todo.popleft()
+                    for nb in neighbours(cell):
+                        if nb in allowed and nb not in dist and nb not in rooms[dst]:
+                            dist[nb] = dist[cell] + 1
+                            todo.append(nb)
+                reachable = [dist[c] for c in rooms[src] if c in dist]
+                if len(reachable) < len(rooms[src]):
+                    continue  # cannot happen for connected rooms; be safe
+                steps = max(reachable)
+                # risk: door cells on one shortest crossing of the passage
+                risk, damage = _crossing(grid, passage, rooms[src], rooms[dst], neighbours)
+                grid.route_steps[(src, dst, index)] = (steps, risk, damage)
+
+
+def _crossing(grid: GridMap, passage: Passage, src: set[Cell], dst: set[Cell], neighbours):
+    g = nx.Graph()
+    pcells = sorted(passage.cells)
+    g.add_nodes_from(pcells)
+    for c in pcells:
+        for nb in neighbours(c):
+            if nb in passage.cells:
+                g.add_edge(c, nb)
+            if nb in src:
+                g.add_edge("SRC", c)
+            if nb in dst:
+                g.add_edge(c, "DST")
+    path = nx.shortest_path(g, "SRC", "DST")
+    cells = [c for c in path if c not in ("SRC", "DST")]
+    risk = sum((grid.doors[c].risk for c in cells), Fraction(0))
+    survive = Fraction(1)
+    for c in cells:
+        survive *= 1 - grid.doors[c].damage
+    return min(risk, Fraction(1)), 1 - survive
+
+
+def _parse_legend(text: str, file: str, diag: Collector) -> dict:
+    try:
+        tree = parse("maplegend", text, file, what="map legend")
+    except AmarlcError as exc:
+        diag.extend(exc.diagnostics)
+        return {}
+    legend: dict = {}
+    for entry in tree.children:
+        sym_tok, meaning = entry.children
+        symbol = str(sym_tok)[1]
+        span = span_of(sym_tok, file)
+        if symbol in legend:
+            diag.error(f"symbol {symbol!r} is defined twice in the legend", span, code="E-map")
+            continue
+        kind = meaning.data
+        if kind == "door":
+            attrs = {}
+            for attr in meaning.children:
+                key, value = str(attr.children[0]).lower(), attr.children[1]
+                if key not in ("risk", "damage"):
+                    diag.error(f"a door takes 'risk' and 'damage', not {key!r}", span_of(attr, file), code="E-map")
+                    continue
+                q = parse_number(str(value))
+                if not (0 <= q <= 1):
+                    diag.error(f"{key} must be a probability in [0, 1], got {decimal_text(q)}", span_of(value, file),
+                               code="E-range")
+                    continue
+                attrs[key] = q
+            legend[symbol] = ("door", attrs)
+        elif kind in ("wall", "floor"):
+            legend[symbol] = (kind, None)
+        else:
+            name = str(meaning.children[0]) if meaning.children else None
+            legend[symbol] = (kind, name)
+    return legend

@@ -1,0 +1,196 @@
+"""The Storm backend: the only module that imports stormpy.
+
+It parses generated PRISM/JANI text, builds models (sparse or symbolic), checks properties and
+turns Storm's answers into amarlc's own plain values. Storm's own WARN/ERROR lines are switched
+off (they go to file descriptor 1, past Python's redirection); problems come back as
+exceptions that amarlc reports in its own words.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import tempfile
+import time
+from dataclasses import dataclass
+
+import stormpy
+from stormpy.developer import LogLevel, set_log_level
+
+from ..diagnostics import BackendError
+
+set_log_level(LogLevel.OFF)
+
+ENGINES = ("sparse", "dd")
+
+
+@dataclass(frozen=True)
+class ModelStats:
+    states: int
+    transitions: int
+    choices: int
+    engine: str
+    build_seconds: float
+
+
+@dataclass(frozen=True)
+class CheckResult:
+    value: float | bool | None  # a number, a truth value, or None when Storm could not answer
+    lower: float | None = None
+    upper: float | None = None
+    seconds: float = 0.0
+    error: str | None = None
+
+    @property
+    def is_infinite(self) -> bool:
+        return isinstance(self.value, float) and math.isinf(self.value)
+
+
+class PropertySyntaxError(Exception):
+    """Storm's parser rejected a property; `position` is a 0-based offset into its text, if known."""
+
+    def __init__(self, message: str, position: int | None):
+        super().__init__(message)
+        self.message = message
+        self.position = position
+
+
+def storm_version() -> str:
+    import stormpy.info
+
+    return f"Storm {stormpy.info.storm_version()}, stormpy {stormpy.__version__}"
+
+
+def parse_prism(text: str):
+    """A PRISM program from text (stormpy only parses files, so go through a temporary file)."""
+    fd, path = tempfile.mkstemp(suffix=".prism", prefix="amarlc-")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+        return stormpy.parse_prism_program(path)
+    except RuntimeError as exc:
+        raise BackendError(f"Storm could not parse the generated PRISM model: {_first_line(exc)}") from None
+    finally:
+        os.unlink(path)
+
+
+def parse_jani(text: str):
+    try:
+        model, _ = stormpy.parse_jani_model_from_string(text)
+        return model
+    except RuntimeError as exc:
+        raise BackendError(f"Storm could not parse the generated JANI model: {_first_line(exc)}") from None
+
+
+def parse_property(model_description, text: str):
+    """One Storm property parsed against a PRISM program or a JANI model."""
+    try:
+        props = stormpy.parse_properties(text, model_description)
+    except RuntimeError as exc:
+        raise PropertySyntaxError(*_syntax_error(str(exc), text)) from None
+    except stormpy.exceptions.StormError as exc:
+        raise PropertySyntaxError(str(exc), None) from None
+    if len(props) != 1:
+        raise PropertySyntaxError(f"expected one property, found {len(props)}", None)
+    return props[0]
+
+
+def program_labels(program) -> list[str]:
+    return [label.name for label in program.labels]
+
+
+def program_rewards(program) -> list[str]:
+    return [r.name for r in program.reward_models]
+
+
+def program_variables(program) -> list[str]:
+    names = []
+    for module in program.modules:
+        names.extend(v.name for v in module.integer_variables)
+        names.extend(v.name for v in module.boolean_variables)
+    names.extend(c.name for c in program.constants)
+    return names
+
+
+@dataclass
+class Built:
+    model: object
+    properties: list
+    stats: ModelStats
+    engine: str
+    environment: object
+
+
+def environment(engine: str, dd_memory_mb: int = 1024):
+    env = stormpy.environments.sound()
+    if engine == "dd":
+        env.dd().sylvan().maximal_memory = int(dd_memory_mb)
+        env.solver().min_max().method = stormpy.environments.MinMaxMethod.VALUE_ITERATION
+    return env
+
+
+def build(model_description, properties: list, engine: str = "sparse", dd_memory_mb: int = 1024) -> Built:
+    """Build once for every property that will be checked: Storm makes reachability targets absorbing,
+    so a model built for fewer properties can silently give wrong answers for the others."""
+    if engine not in ENGINES:
+        raise ValueError(f"unknown engine {engine!r}")
+    env = environment(engine, dd_memory_mb)
+    start = time.perf_counter()
+    try:
+        if engine == "sparse":
+            model = stormpy.build_model(model_description, properties)
+        else:
+            model = stormpy.build_model(model_description, properties, engine=stormpy.Engine.DD, environment=env)
+    except (RuntimeError, stormpy.exceptions.StormError) as exc:
+        raise BackendError(f"Storm could not build the model: {_first_line(exc)}") from None
+    seconds = time.perf_counter() - start
+    stats = ModelStats(int(model.nr_states), int(model.nr_transitions), int(model.nr_choices), engine, seconds)
+    return Built(model, list(properties), stats, engine, env)
+
+
+def check(built: Built, prop) -> CheckResult:
+    """Value of one property in the initial state."""
+    start = time.perf_counter()
+    try:
+        if built.engine == "sparse":
+            result = stormpy.model_checking(built.model, prop, only_initial_states=True, environment=built.environment)
+            init = built.model.initial_states[0]
+            if result.is_quantitative():
+                bounded = result[init]
+                value = float(bounded.value) if hasattr(bounded, "value") else float(bounded)
+                lower = float(bounded.lower) if getattr(bounded, "has_lower", False) else None
+                upper = float(bounded.upper) if getattr(bounded, "has_upper", False) else None
+                return CheckResult(value, lower, upper, time.perf_counter() - start)
+            return CheckResult(bool(result[init]), seconds=time.perf_counter() - start)
+        result = stormpy.model_checking(built.model, prop, only_initial_states=True, engine=stormpy.Engine.DD,
+                                        environment=built.environment)
+        result.filter(stormpy.create_filter_initial_states(built.model))
+        if result.is_quantitative():
+            return CheckResult(float(result.get_min()), seconds=time.perf_counter() - start)
+        return CheckResult(bool(result.forall_true()), seconds=time.perf_counter() - start)
+    except (RuntimeError, stormpy.exceptions.StormError) as exc:
+        return CheckResult(None, seconds=time.perf_counter() - start, error=_first_line(exc))
+
+
+def _first_line(exc: Exception) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
+
+
+def _syntax_error(message: str, text: str) -> tuple[str, int | None]:
+    """Storm's parse errors quote the unparsed rest of the formula with a caret; map it back to text."""
+    lines = message.splitlines()
+    head = lines[0]
+    head = re.sub(r"^WrongFormatException: ", "", head)
+    head = re.sub(r"Parsing error at \d+:\d+:\s*", "", head).replace(", here:", "").strip()
+    head = head.replace("<", "").replace(">", "")
+    position = None
+    if len(lines) >= 3:
+        snippet = lines[1].lstrip("\t")
+        caret = lines[2].lstrip("\t")
+        col = caret.find("^")
+        at = text.find(snippet)
+        if at >= 0 and col >= 0:
+            position = at + col
+    return head, position

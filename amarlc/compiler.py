@@ -166,7 +166,9 @@ def pctl_syntax_diagnostic(req: Requirement, exc: storm.PropertySyntaxError, kno
         if name not in STORM_WORDS and name not in known and not name.isdigit():
             return Diagnostic(f"requirement {req.id}: '{name}' is not a variable, constant or label of the model",
                               _formula_span(req, m.start(), len(name)),
-                              hint=did_you_mean(name, known) or "labels are written in quotes, e.g. \"done\"",
+                              hint=did_you_mean(name, known) or
+                              f"the model's variables and labels: {', '.join(sorted(known)[:12])}; labels are "
+                              "written in quotes, e.g. \"done\"",
                               code="E-pctl")
     offset = exc.position if exc.position is not None else 0
     return Diagnostic(f"requirement {req.id}: Storm cannot parse this property: {exc.message}",

@@ -73,7 +73,7 @@ def _layout(g: nx.MultiDiGraph, domain: Domain) -> dict:
     simple.add_edges_from(sorted({tuple(sorted((u, v))) for u, v in g.edges()}))
     if simple.number_of_nodes() <= 2:
         return {n: (i, 0) for i, n in enumerate(simple.nodes)}
-    return nx.kamada_kawai_layout(simple)
+    return nx.spring_layout(simple, seed=7, iterations=200)
 
 
 def draw(g: nx.MultiDiGraph, domain: Domain) -> tuple[bytes, bytes]:
@@ -129,7 +129,7 @@ def draw(g: nx.MultiDiGraph, domain: Domain) -> tuple[bytes, bytes]:
         if g.nodes[n]["starts"]:
             marks.append("start: " + ",".join(g.nodes[n]["starts"]))
         if marks:
-            ax.text(x, y - 0.09 * (max(ys) - min(ys) + 1), " ".join(marks), ha="center", va="top", fontsize=6, zorder=4)
+            ax.text(x, y - 0.06 * (max(ys) - min(ys) + 1), " ".join(marks), ha="center", va="top", fontsize=6, zorder=4)
     handles = [plt.Line2D([], [], marker="o", ls="", color=zone_colors[i % len(zone_colors)], markeredgecolor="#333",
                           label=f"zone {z.name}") for i, z in enumerate(domain.zones)]
     handles.append(plt.Line2D([], [], color="#c0392b", label="risky route"))

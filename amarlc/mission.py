@@ -113,8 +113,14 @@ def singular(word: str) -> str:
     return w
 
 
+ARTICLES = ("a", "an", "the")
+
+
 def phrase(words: Tree) -> tuple[str, list[str]]:
+    """A noun phrase's words, without a leading article ("an irradiated zone" -> irradiated zone)."""
     raw = [str(t) for t in words.children]
+    if len(raw) > 1 and raw[0].lower() in ARTICLES:
+        raw = raw[1:]
     return " ".join(raw), raw
 
 

@@ -81,7 +81,7 @@ def expected_words(parser: Lark, names) -> list[str]:
     return sorted(words, key=lambda w: (not w.startswith("'"), w))
 
 
-def join_alternatives(words: list[str], limit: int = 12) -> str:
+def join_alternatives(words: list[str], limit: int = 16) -> str:
     if len(words) > limit:
         words = words[:limit] + ["..."]
     if len(words) <= 1:
@@ -110,10 +110,8 @@ def _syntax_diagnostic(parser: Lark, grammar_name: str, exc: UnexpectedInput, te
         end_col = column + len(token.value) if token.value and "\n" not in token.value else None
         span = Span(file, line, column, line, end_col)
         kw = [w.strip("'") for w in words if w.startswith("'")]
-        if token.type not in ("NAME", "WORD") and token.value.lower() in keywords(grammar_name) and (
-            "NAME" in expected or "WORD" in expected
-        ):
-            hint = f"'{token.value}' is a keyword and cannot be used as a name here"
+        if token.type not in ("NAME", "WORD") and token.value.lower() in keywords(grammar_name):
+            hint = f"'{token.value}' is a keyword and cannot be used as a name"
         elif kw:
             hint = did_you_mean(token.value, kw)
         message = f"unexpected {found}; expected {join_alternatives(words)}" if words else f"unexpected {found}"

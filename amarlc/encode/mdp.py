@@ -3,8 +3,11 @@
 Agents move one at a time along routes; a move into a location at its visit cap is disabled;
 entering a location counts a visit and collects its flags; a route with damage probability d
 leaves the agent damaged (it arrives, then moves no more) with probability d. When the
-mission goals hold, the policy may choose `done`, which ends the mission; a state where no
-move, stop or `done` is possible is `stuck`. Both end in an absorbing `end` loop.
+mission goals hold, the policy may choose `done`, which ends the mission. If the domain says
+`agents may stop`, the team may also stop at any time, ending the mission unfinished (an agent
+that merely waits is one the policy does not move: moves interleave); with `agents must move`
+the team goes on while any move is possible, as in the thesis's models. A mission that ends
+unfinished, stopped or with no move left, is `stuck`. Both ends loop in an absorbing `end`.
 
 Two encodings share this semantics:
 - `thesis`: the layout of the thesis's Algorithms 3-4 and Appendix A: one position variable
@@ -31,7 +34,7 @@ from ..numeric import decimal_text
 from .ir import Command, Constant, ModelIR, Named, RewardItem, RewardStructure, Section, Update, Variable
 
 ENCODINGS = ("compact", "thesis")
-STATUS_ACTIVE, STATUS_STOPPED, STATUS_DAMAGED = "active", "stopped", "damaged"
+STATUS_ACTIVE, STATUS_DAMAGED = "active", "damaged"
 
 
 @dataclass(frozen=True)
@@ -96,8 +99,10 @@ class Encoder:
         self.flag_vars = self.make_flag_vars()
         variables = self.variables()
         sections, moves = self.commands()
-        guards = [c.guard for s in sections for c in s.commands]
-        stuck = and_(not_(var("finished")), not_(or_(guards)))
+        guards = [c.guard for s in sections for c in s.commands if c.action != "stop"]
+        blocked = not_(or_(guards))
+        stopped = or_(var("stopped"), blocked) if self.domain.agents_may_stop else blocked
+        stuck = and_(not_(var("finished")), stopped)
         sections.append(Section("the mission ends: completed ('done') or no move left ('stuck')", (
             Command("end", or_(var("finished"), var("stuck")), (Update(Fraction(1), ()),)),)))
         labels = self.labels()
@@ -112,7 +117,9 @@ class Encoder:
             constants=constants,
             variables=tuple(variables),
             sections=tuple(sections),
-            formulas=(Named("stuck", stuck, "no move, stop or 'done' is possible"),),
+            formulas=(Named("stuck", stuck, "the mission is over but not complete: "
+                                                     + ("the team stopped, or " if self.domain.agents_may_stop else "")
+                                                     + "no move and no 'done' is possible"),),
             labels=tuple(labels),
             rewards=tuple(rewards),
         )
@@ -143,8 +150,6 @@ class Encoder:
 
     def status_list(self) -> tuple[str, ...]:
         statuses = [STATUS_ACTIVE]
-        if self.domain.agents_may_stop:
-            statuses.append(STATUS_STOPPED)
         if self.domain.has_damage:
             statuses.append(STATUS_DAMAGED)
         return tuple(statuses)
@@ -256,6 +261,8 @@ class Encoder:
             names = ", ".join(f.name for f in self.domain.flags_at(loc))
             out.append(Variable(name, False, comment=f"flags at {loc} collected ({names})"))
         out.append(Variable("finished", False, comment="the mission has been declared complete ('done')"))
+        if self.domain.agents_may_stop:
+            out.append(Variable("stopped", False, comment="the team has stopped before completing the mission"))
         return out
 
     # --- conditions -------------------------------------------------------------------
@@ -307,8 +314,7 @@ class Encoder:
                 atoms = [self.at(s, self.domain.location_names, (STATUS_DAMAGED,)) if STATUS_DAMAGED in self.statuses
                          else FALSE for s in slots]
             else:
-                atoms = [self.at(s, self.domain.location_names, (STATUS_STOPPED,)) if STATUS_STOPPED in self.statuses
-                         else FALSE for s in slots]
+                raise TypeError(f"unknown agent predicate {c.what!r}")
             n = len(atoms)
             if c.op == "<=" and c.n <= 0:
                 return and_(not_(a) for a in atoms)
@@ -337,21 +343,23 @@ class Encoder:
                                      route.key, attrs.damage)
                 for k, slot in enumerate(g.slots):
                     cmds.append(self.move_command(g, k, route, action, attrs.damage))
-            if STATUS_STOPPED in self.statuses:
-                for loc in d.location_names:
-                    if not d.may_enter(g.type, loc):
-                        continue
-                    for k in range(len(g.slots)):
-                        cmds.append(self.status_command(g, k, loc, STATUS_STOPPED, f"{g.name}_stop"))
             who = g.agents[0].name if len(g.agents) == 1 else ", ".join(a.name for a in g.agents)
             title = f"moves of {who} (type {g.type.name})" if len(g.agents) == 1 else (
                 f"moves of {who} (interchangeable {g.type.name}s: the smallest location among equals moves)")
             sections.append(Section(title, tuple(cmds)))
-        done_guard = and_(not_(var("finished")), self.lower(self.mission.done_condition))
+        done_guard = and_(self.running(), self.lower(self.mission.done_condition))
         ids = ", ".join(g.id for g in self.mission.goals if g.kind != "cap")
         sections.append(Section(f"the mission goals hold ({ids}): the policy may declare the mission done", (
             Command("done", done_guard, (Update(Fraction(1), (("finished", lit(True)),)),)),)))
+        if self.domain.agents_may_stop:
+            sections.append(Section("the team may stop before completing the mission ('agents may stop')", (
+                Command("stop", self.running(), (Update(Fraction(1), (("stopped", lit(True)),)),)),)))
         return sections, moves
+
+    def running(self) -> Expr:
+        if self.domain.agents_may_stop:
+            return and_(not_(var("finished")), not_(var("stopped")))
+        return not_(var("finished"))
 
     def member_guard(self, g: Group, k: int, code: int) -> Expr:
         """Member k of a group is at `code` and is the first member there (one choice per situation)."""
@@ -380,7 +388,7 @@ class Encoder:
 
     def move_command(self, g: Group, k: int, route: Route, action: str, damage: Fraction) -> Command:
         src, dst = route.source, route.target
-        guard = [not_(var("finished")), self.member_guard(g, k, self.code(src))]
+        guard = [self.running(), self.member_guard(g, k, self.code(src))]
         arrival: list[tuple[str, Expr]] = []
         counter = self.counters.get(dst)
         if counter is not None:
@@ -400,15 +408,11 @@ class Encoder:
             updates.append(Update(damage, tuple(hurt)))
         return Command(action, and_(guard), tuple(updates))
 
-    def status_command(self, g: Group, k: int, loc: str, status: str, action: str) -> Command:
-        guard = and_(not_(var("finished")), self.member_guard(g, k, self.code(loc)))
-        return Command(action, guard, (Update(Fraction(1), tuple(self.reposition(g, k, self.code(loc, status)))),))
-
     # --- labels and rewards -------------------------------------------------------------
     def labels(self) -> list[Named]:
         out = [
             Named("done", var("finished"), "the mission is complete"),
-            Named("stuck", var("stuck"), "the mission cannot go on and is not complete"),
+            Named("stuck", var("stuck"), "the mission is over and not complete"),
             Named("end", or_(var("finished"), var("stuck")), "the mission is over (done or stuck)"),
         ]
         seen = {"done", "stuck", "end"}
@@ -458,8 +462,9 @@ class Encoder:
                 out.append(f"agents {', '.join(a.name for a in g.agents)} (type {g.type.name}) are interchangeable: "
                            f"variables {', '.join(g.slots)} hold their locations in increasing order, and "
                            f"actions {g.name}_<from>_<to> move one of them")
-        out.append("actions <agent>_<from>_<to> move one agent along a route; 'done' ends the mission; "
-                   "'end' loops once it is over")
+        out.append("actions <agent>_<from>_<to> move one agent along a route; 'done' ends the mission"
+                   + ("; 'stop' ends it unfinished" if self.domain.agents_may_stop else "")
+                   + "; 'end' loops once it is over")
         return out
 
     def check_names(self, ir: ModelIR) -> None:

@@ -1,0 +1,5 @@
+"""python -m amarlc"""
+
+from .cli import main
+
+main()

@@ -1,0 +1,62 @@
+"""Shared helpers: run the CLI in-process, write small domain and mission files."""
+
+from __future__ import annotations
+
+import textwrap
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from amarlc.cli import app
+
+ROOT = Path(__file__).resolve().parent.parent
+EXAMPLES = ROOT / "examples"
+
+
+@pytest.fixture
+def cli():
+    runner = CliRunner()
+
+    def run(*args: str):
+        return runner.invoke(app, [str(a) for a in args], catch_exceptions=False)
+
+    return run
+
+
+@pytest.fixture
+def write(tmp_path):
+    """write(name, text) -> path of a dedented file in a temporary folder."""
+
+    def _write(name: str, text: str) -> Path:
+        path = tmp_path / name
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(textwrap.dedent(text).lstrip("\n"), encoding="utf-8")
+        return path
+
+    return _write
+
+
+SMALL_DOMAIN = """
+    domain "small"
+    locations a b c d
+    zone hot: c
+    cost battery
+    agent type robot
+    agent r0: robot at a
+    agent r1: robot at a
+    route a <-> b: battery 1
+    route b <-> c: battery 2, risk 0.1
+    route a <-> d: battery 3
+    route d <-> c: battery 1, risk 0.05
+    flags at b, c, d
+"""
+
+SMALL_MISSION = """
+    mission "small" uses "small.domain"
+    G1: Every location shall be visited at least once.
+    G2: No location shall be visited more than 2 times.
+    G3: When the mission is complete, no robot shall be in a hot zone.
+    R1: PCTL R{"battery"}min=? [F "done"]
+    R2: PCTL R{"risk"}min=? [F "done"]
+"""

@@ -36,10 +36,21 @@ FRIENDLY = {
 }
 
 
+def data_file(package: str, name: str) -> str:
+    """A grammar or template: shipped inside the installed package, or read from the source tree
+    (grammars/ and templates/ sit beside amarlc/ in a checkout)."""
+    try:
+        return resources.files(f"amarlc.{package}").joinpath(name).read_text(encoding="utf-8")
+    except ModuleNotFoundError:
+        from pathlib import Path
+
+        return (Path(__file__).resolve().parent.parent / package / name).read_text(encoding="utf-8")
+
+
 @lru_cache(maxsize=None)
 def grammar(name: str) -> Lark:
-    """The LALR parser for grammars/<name>.lark (shipped inside the package)."""
-    text = resources.files("amarlc.grammars").joinpath(f"{name}.lark").read_text(encoding="utf-8")
+    """The LALR parser for grammars/<name>.lark."""
+    text = data_file("grammars", f"{name}.lark")
     return Lark(text, parser="lalr", lexer="contextual", propagate_positions=True, maybe_placeholders=False)
 
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-from importlib import resources
 from fractions import Fraction
 from functools import lru_cache
 
@@ -13,6 +12,7 @@ from .. import __version__
 from ..diagnostics import BackendError
 from ..expr import Expr, Lit, Op, Var, add, ite, jani, lit, prism
 from ..numeric import decimal_text
+from ..syntax import data_file
 from .ir import Command, ModelIR, Update, Variable
 
 
@@ -40,7 +40,7 @@ def environment() -> jinja2.Environment:
 
 def _template_source(name: str) -> str:
     """Templates ship inside the package as amarlc.templates (top-level templates/ in the repo)."""
-    return resources.files("amarlc.templates").joinpath(name).read_text(encoding="utf-8")
+    return data_file("templates", name)
 
 
 def _prism_type(v: Variable) -> str:

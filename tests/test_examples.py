@@ -1,0 +1,90 @@
+"""Every bundled example compiles, and gives the figures its README states."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from amarlc.compiler import CompileOptions, prepare, verify
+
+from conftest import EXAMPLES
+
+# (mission, states with the compact encoding, {requirement: value})
+EXPECTED = [
+    ("search-rescue/mission.req", 35_800, {"R1": 0.2, "R2": 33, "R3": 6}),
+    ("search-rescue/mission-map.req", 35_800, {"R1": 0.2, "R2": 33, "R3": 6}),
+    ("changed-search-rescue/mission.req", 45_951, {"R1": 0.1, "R2": 36, "R3": 6}),
+    ("map-b/mission.req", 96_262, {"R1": 0.12, "R2": 38}),
+    ("map-c/mission.req", 118_033, {"R1": 0.045, "R2": 14.5}),
+    ("infiltration/mission.req", 392_296, {"R1": 0.15, "R2": 9}),
+]
+
+
+@pytest.mark.parametrize("mission, states, values", EXPECTED, ids=[e[0] for e in EXPECTED])
+def test_example_figures(mission, states, values):
+    compiled = verify(prepare(EXAMPLES / mission, CompileOptions()))
+    assert compiled.stats.states == states
+    got = {r.requirement.id: r for r in compiled.results}
+    for rid, value in values.items():
+        assert got[rid].value == pytest.approx(value), rid
+    for goal in ("mission", "G1"):
+        assert got[goal].satisfied is True
+    assert compiled.exit_code == 0
+
+
+def test_every_example_mission_is_covered():
+    missions = {str(p.relative_to(EXAMPLES)) for p in EXAMPLES.glob("*/*.req")}
+    covered = {e[0] for e in EXPECTED} | {"map-a/mission.req", "map-c/mission-3-visits.req"}
+    assert missions == covered
+
+
+def test_map_a_and_the_full_map_c_mission_parse_and_encode():
+    """Too large to check in CI (see their READMEs), but they must compile up to the model."""
+    for mission in ("map-a/mission.req", "map-c/mission-3-visits.req"):
+        compiled = prepare(EXAMPLES / mission, CompileOptions())
+        assert "module mission" in compiled.prism_text
+
+
+def test_compile_writes_every_output(cli, tmp_path):
+    out = tmp_path / "sr"
+    result = cli("compile", EXAMPLES / "search-rescue" / "mission.req", "-o", out)
+    assert result.exit_code == 0, result.output
+    assert "4 hold, 0 fail, 3 queries" not in result.output  # mission, G1, G2 hold; R1-R3 are queries
+    assert "3 hold, 0 fail, 3 queries" in result.output
+    names = sorted(p.name for p in out.iterdir())
+    assert names == [".amarlc-output", "graph.json", "graph.png", "graph.svg", "model.jani", "model.prism",
+                     "properties.props", "results.json"]
+    doc = json.loads((out / "results.json").read_text())
+    assert set(doc["model"]) >= {"states", "transitions", "choices", "engine", "encoding", "build_seconds"}
+    assert doc["model"]["states"] == 35_800
+    for r in doc["requirements"]:
+        assert set(r) >= {"id", "text", "formula", "value", "satisfied", "check_seconds"}
+    graph = json.loads((out / "graph.json").read_text())
+    assert {n["id"] for n in graph["nodes"]} == {"S", "A", "B", "C", "D", "E", "F"}
+    assert len(graph["links"]) == 12
+    assert (out / "graph.png").read_bytes()[:4] == b"\x89PNG"
+    # a second run replaces the folder
+    again = cli("compile", EXAMPLES / "search-rescue" / "mission.req", "-o", out)
+    assert again.exit_code == 0
+
+
+def test_check_json_and_exit_code_of_a_failing_requirement(cli, write):
+    write("d.domain", """
+        locations a b
+        agent r0 at a
+        route a -> b: risk 0.3
+    """)
+    mission = write("m.req", """
+        mission "t" uses "d.domain"
+        G1: b shall be visited.
+        R1: PCTL Pmax<=0.5 [F "done"]
+        R2: PCTL R{"risk"}min=? [F "done"]
+    """)
+    result = cli("check", mission, "--json")
+    assert result.exit_code == 1
+    doc = json.loads(result.output)
+    by_id = {r["id"]: r for r in doc["requirements"]}
+    assert by_id["R1"]["satisfied"] is False and by_id["R1"]["value"] is False
+    assert by_id["R2"]["satisfied"] is None and by_id["R2"]["value"] == pytest.approx(0.3)
+    assert doc["summary"] == {"satisfied": 2, "failed": 1, "queries": 1, "errors": 0}

@@ -6,7 +6,6 @@ written); 3 internal or Storm error.
 
 from __future__ import annotations
 
-import json
 import sys
 import traceback
 from enum import Enum
@@ -58,6 +57,12 @@ def _warnings(compiled_or_mission) -> None:
         typer.echo(render(w), err=True)
 
 
+def _progress(message: str) -> None:
+    """Progress lines for long runs, on an interactive stderr only (stdout stays the result)."""
+    if sys.stderr.isatty():
+        typer.echo(f"amarlc: {message}", err=True)
+
+
 def default_out(mission: Path) -> Path:
     name = mission.parent.name if mission.stem == "mission" and mission.parent.name else mission.stem
     return Path("out") / (name or "mission")
@@ -73,7 +78,7 @@ EncodingOpt = typer.Option(Encoding.compact, "--encoding", help="compact: no mor
                            "thesis: the layout of the thesis's models.")
 EngineOpt = typer.Option(Engine.sparse, "--engine", help="Storm engine: sparse (explicit) or dd (symbolic).")
 DebugOpt = typer.Option(False, "--debug", help="Show Python tracebacks for internal errors.")
-DdMemoryOpt = typer.Option(1024, "--dd-memory", help="MB of memory Sylvan may reserve (dd engine).")
+DdMemoryOpt = typer.Option(4096, "--dd-memory", help="MB of memory Sylvan may reserve (dd engine).")
 
 
 @app.command("compile")
@@ -94,7 +99,7 @@ def compile_command(
 
     target = out or default_out(mission)
     try:
-        compiled = compile_to(mission, target, _options(encoding, engine, pictures, dd_memory))
+        compiled = compile_to(mission, target, _options(encoding, engine, pictures, dd_memory), _progress)
     except BaseException as exc:  # noqa: BLE001 - every failure becomes a message and an exit code
         raise typer.Exit(_fail(exc, debug))
     _warnings(compiled)
@@ -122,7 +127,7 @@ def check_command(
     from .textreport import results_table
 
     try:
-        compiled = verify(prepare(mission, _options(encoding, engine, False, dd_memory)))
+        compiled = verify(prepare(mission, _options(encoding, engine, False, dd_memory)), _progress)
     except BaseException as exc:  # noqa: BLE001
         raise typer.Exit(_fail(exc, debug))
     _warnings(compiled)
@@ -151,5 +156,3 @@ def main() -> None:
     except BaseException as exc:  # noqa: BLE001
         sys.exit(_fail(exc, "--debug" in sys.argv))
 
-
-_unused = json

@@ -5,6 +5,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Callable
 
 from . import __version__, storm
 from .diagnostics import AmarlcError, BackendError, Diagnostic, Span, did_you_mean
@@ -28,8 +29,8 @@ class CompileOptions:
     """'compact' (no more state than the mission needs) or 'thesis' (the layout of the thesis's models)."""
     engine: str = "sparse"
     """Storm engine: 'sparse' (explicit; needed for schedulers) or 'dd' (symbolic, for very large models)."""
-    dd_memory_mb: int = 1024
-    """Memory Sylvan may reserve for the dd engine."""
+    dd_memory_mb: int = 4096
+    """Memory Sylvan may reserve for the dd engine (Storm's default; too little aborts large models)."""
     pictures: bool = True
     """Draw the abstraction graph (PNG and SVG)."""
 
@@ -108,13 +109,18 @@ def prepare(mission_path: str | Path, options: CompileOptions) -> Compiled:
     return Compiled(mission, options, encoded, prism_text, props_text)
 
 
-def verify(compiled: Compiled) -> Compiled:
+def verify(compiled: Compiled, progress: Callable[[str], None] | None = None) -> Compiled:
     """Build the model once for all properties and check each requirement with Storm."""
+    say = progress or (lambda _msg: None)
     program = storm.parse_prism(compiled.prism_text)
     properties = parse_requirements(compiled.mission, program)
+    say(f"building the model ({compiled.options.engine} engine) ...")
     built = storm.build(program, properties, compiled.options.engine, compiled.options.dd_memory_mb)
     compiled.stats = built.stats
+    s = built.stats
+    say(f"model: {s.states:,} states, {s.transitions:,} transitions, built in {s.build_seconds:.1f} s")
     for req, prop in zip(compiled.mission.requirements, properties):
+        say(f"checking {req.id}: {req.formula}")
         res = storm.check(built, prop)
         compiled.results.append(RequirementResult(req, res.value, verdict(req, res), res.seconds, res.lower,
                                                   res.upper, res.error))
@@ -228,7 +234,8 @@ def output_files(compiled: Compiled) -> dict[str, bytes | str]:
     return files
 
 
-def compile_to(mission_path: str | Path, out: str | Path, options: CompileOptions) -> Compiled:
-    compiled = verify(prepare(mission_path, options))
+def compile_to(mission_path: str | Path, out: str | Path, options: CompileOptions,
+               progress: Callable[[str], None] | None = None) -> Compiled:
+    compiled = verify(prepare(mission_path, options), progress)
     write_folder(Path(out), output_files(compiled))
     return compiled

@@ -12,9 +12,9 @@ from pathlib import Path
 
 from lark import Token, Tree
 
-from .diagnostics import AmarlcError, Collector, Diagnostic, Span, did_you_mean, error
+from .diagnostics import Collector, Span, did_you_mean, error
 from .domain import Domain, load_domain
-from .logic import AgentCount, Cond, FlagsCollected, MissionDone, Not, Visited, all_of
+from .logic import AgentCount, Cond, FlagsCollected, Not, Visited, all_of
 from .names import identifier_problem
 from .syntax import parse, span_of
 
@@ -140,7 +140,6 @@ class Vocabulary:
 
     def location_set(self, raw: list[str]) -> tuple[str, ...] | None:
         """Locations meant by a noun phrase: a kind, a generic noun, '<zone> <noun>', a zone, a name."""
-        text = " ".join(raw)
         norm = self._norm(raw)
         all_locs = self.domain.location_names
         if len(raw) == 1 and raw[0] in self.locations:
@@ -165,7 +164,6 @@ class Vocabulary:
                 return self.zones[raw[1]]
         if len(raw) == 1 and raw[0] in self.zones:
             return self.zones[raw[0]]
-        del text
         return None
 
     def location_candidates(self) -> list[str]:
@@ -329,7 +327,6 @@ class MissionBuilder:
                              "be in an irradiated zone'", code="E-goal")
 
     def flags_goal(self, rid: str, subject: Tree, text: str, span: Span) -> None:
-        total = len(self.domain.flags)
         words = subject.children[-1]
         _, raw = phrase(words)
         flags = self.vocab.flag_set(raw)
@@ -362,7 +359,6 @@ class MissionBuilder:
             self.diag.error("say how many flags, e.g. 'At least 4 of the 6 flags shall be collected'",
                             self.span(subject), code="E-goal")
             return
-        del total
         cond = FlagsCollected(flags, n)
         self.goals.append(Goal(rid, "flags", cond, (), text, span))
         self.requirements.append(Requirement(rid, text, span, "flags", f'Pmax=? [F "{rid}"]', ((rid, cond),), "one",
@@ -451,8 +447,6 @@ class MissionBuilder:
 
     def check_goal_reachability(self, domain: Domain) -> None:
         """A location that must be visited must be reachable by some agent (networkx)."""
-        import networkx as nx
-
         for goal in self.goals:
             if goal.kind != "visits":
                 continue
@@ -464,7 +458,6 @@ class MissionBuilder:
                                     "from its start", goal.span,
                                     hint="check the routes into it and the agent types that avoid it",
                                     code="E-unreachable")
-        del nx
 
     @staticmethod
     def _can_enter(domain: Domain, agent, location: str) -> bool:
@@ -503,6 +496,3 @@ def _verdict_of(formula: str) -> str | None:
     """Queries (=?) have no verdict; bounded properties are qualitative."""
     return None if "=?" in formula else "bool"
 
-
-__all__ = ["Mission", "Goal", "Requirement", "load_mission", "parse_mission", "Vocabulary"]
-_unused = (AmarlcError, Diagnostic, MissionDone)

@@ -27,10 +27,9 @@ from fractions import Fraction
 
 from ..diagnostics import AmarlcError, Diagnostic
 from ..domain import Agent, AgentType, Domain, Route
-from ..expr import (FALSE, TRUE, Expr, add, and_, eq, ge, gt, ite, le, lit, lt, max_, min_, ne, not_, or_, var)
+from ..expr import FALSE, TRUE, Expr, add, and_, eq, ge, ite, le, lit, lt, max_, min_, ne, not_, or_, var
 from ..logic import And, AgentCount, Cond, FlagsCollected, MissionDone, Not, Or, Truth, Visited, visit_needs
 from ..mission import Mission
-from ..numeric import decimal_text
 from .ir import Command, Constant, ModelIR, Named, RewardItem, RewardStructure, Section, Update, Variable
 
 ENCODINGS = ("compact", "thesis")
@@ -91,7 +90,6 @@ class Encoder:
 
     # --- layout -----------------------------------------------------------------------
     def run(self) -> EncodedModel:
-        d = self.domain
         self.check_caps_against_goals()
         self.statuses = self.status_list()
         self.groups = self.make_groups()
@@ -494,5 +492,3 @@ def _parallel_pairs(routes) -> set[tuple[str, str]]:
         count[(r.source, r.target)] = count.get((r.source, r.target), 0) + 1
     return {k for k, n in count.items() if n > 1}
 
-
-_unused = (gt, decimal_text)

@@ -140,6 +140,31 @@ def check_command(
     raise typer.Exit(compiled.exit_code)
 
 
+@app.command("explain")
+def explain_command(
+    mission: Path = typer.Argument(..., help="The mission file (*.req)."),
+    encoding: Encoding = EncodingOpt,
+    as_json: bool = typer.Option(False, "--json", help="Print the explanation as JSON."),
+    debug: bool = DebugOpt,
+) -> None:
+    """Show how each requirement was read: pattern and scope, probability reading, policies, the Storm
+    formula, and an English read-back of that formula. Nothing is built or checked."""
+    from .compiler import explain
+    from .textreport import explanation_json, explanation_text
+
+    try:
+        compiled = explain(mission, _options(encoding, Engine.sparse, False, 4096))
+    except BaseException as exc:  # noqa: BLE001
+        raise typer.Exit(_fail(exc, debug))
+    _warnings(compiled)
+    if as_json:
+        from .output import dumps
+
+        typer.echo(dumps(explanation_json(compiled)), nl=False)
+    else:
+        typer.echo(explanation_text(compiled))
+
+
 @app.command("version")
 def version_command() -> None:
     """Print the versions of amarlc and Storm."""

@@ -1,4 +1,4 @@
-"""The pipeline behind `amarlc compile` and `amarlc check`: mission -> model -> Storm -> results."""
+"""The pipeline behind `amarlc compile`, `check` and `explain`: mission -> model -> Storm -> results."""
 
 from __future__ import annotations
 
@@ -8,13 +8,12 @@ from pathlib import Path
 from typing import Callable
 
 from . import __version__, storm
-from .diagnostics import AmarlcError, BackendError, Diagnostic, Span, did_you_mean
+from .diagnostics import AmarlcError, BackendError, Diagnostic, Span, did_you_mean, error
 from .encode.emit import emit_jani, emit_prism
 from .encode.mdp import ENCODINGS, EncodedModel, encode
-from .mission import Mission, Requirement, load_mission
+from .formulas import Atom, F, Prob, Reward, storm as storm_text
+from .mission import Mission, ModelInfo, Requirement, load_mission
 from .output import dumps, write_folder
-
-TOLERANCE = 1e-9  # a probability this close to 1 counts as 1 (Storm's sound results carry bounds)
 
 # words of Storm's property language that are not model identifiers
 STORM_WORDS = set("""P R T S LRA Pmin Pmax Rmin Rmax Tmin Tmax min max F G X U W C I multi filter forall exists
@@ -44,17 +43,23 @@ class RequirementResult:
     lower: float | None = None
     upper: float | None = None
     error: str | None = None
+    notes: tuple[str, ...] = ()
 
 
 @dataclass
 class Compiled:
     mission: Mission
     options: CompileOptions
-    encoded: EncodedModel
-    prism_text: str
+    encoded: EncodedModel | None  # None when the mission uses an existing model
+    prism_text: str | None
     properties_text: str
+    model_file: object = None  # storm.ModelFile of a user's model
     stats: storm.ModelStats | None = None
     results: list[RequirementResult] = field(default_factory=list)
+
+    @property
+    def encoding(self) -> str:
+        return self.encoded.encoding if self.encoded is not None else "user model"
 
     @property
     def exit_code(self) -> int:
@@ -66,91 +71,182 @@ class Compiled:
 
     def results_document(self) -> dict:
         s = self.stats
+        m = self.mission
+        source = {"domain": m.domain.file} if m.domain is not None else {"model": m.model.path}
         return {
             "amarlc": __version__,
             "storm": storm.storm_version(),
-            "mission": {"name": self.mission.name, "file": self.mission.file, "domain": self.mission.domain.file},
+            "mission": {"name": m.name, "file": m.file, **source},
             "model": {
                 "states": s.states, "transitions": s.transitions, "choices": s.choices, "engine": s.engine,
-                "encoding": self.encoded.encoding, "build_seconds": round(s.build_seconds, 3),
+                "encoding": self.encoding, "build_seconds": round(s.build_seconds, 3),
             },
-            "requirements": [
-                {
-                    "id": r.requirement.id,
-                    "text": r.requirement.text,
-                    "kind": r.requirement.kind,
-                    "formula": r.requirement.formula,
-                    "value": r.value,
-                    "satisfied": r.satisfied,
-                    "check_seconds": round(r.seconds, 3),
-                    **({"bounds": [r.lower, r.upper]} if r.lower is not None and r.upper is not None else {}),
-                    **({"note": r.requirement.note} if r.requirement.note else {}),
-                    **({"error": r.error} if r.error else {}),
-                }
-                for r in self.results
-            ],
+            "requirements": [requirement_entry(r) for r in self.results],
             "summary": {
                 "satisfied": sum(1 for r in self.results if r.satisfied is True),
                 "failed": sum(1 for r in self.results if r.satisfied is False),
-                "queries": sum(1 for r in self.results if r.satisfied is None and not r.error),
+                "queries": sum(1 for r in self.results if r.satisfied is None and not r.error
+                               and r.requirement.checked),
                 "errors": sum(1 for r in self.results if r.error),
             },
         }
+
+
+def requirement_entry(r: RequirementResult) -> dict:
+    req = r.requirement
+    out = {
+        "id": req.id,
+        "text": req.text,
+        "kind": req.kind,
+        "formula": req.formula,
+        "value": r.value,
+        "satisfied": r.satisfied,
+        "check_seconds": round(r.seconds, 3),
+        "readback": req.readback,
+    }
+    out.update(explanation(req))
+    if r.lower is not None and r.upper is not None:
+        out["bounds"] = [r.lower, r.upper]
+    notes = [n for n in [req.note, *r.notes] if n]
+    if notes:
+        out["note"] = "; ".join(notes)
+    if not req.checked:
+        out["checked"] = False
+    if r.error:
+        out["error"] = r.error
+    return out
+
+
+def explanation(req: Requirement) -> dict:
+    """The reading of a requirement, for results.json and `amarlc explain --json`."""
+    out: dict = {}
+    if req.reading is not None:
+        out["pattern"] = req.reading.pattern
+        out["scope"] = req.reading.scope
+        out["probability_reading"] = {"run": "over the whole run", "trigger": "for every trigger occurrence",
+                                      "none": "no probability"}[req.reading.probability]
+        out["policies"] = {"exists": "there is a policy", "forall": "for every policy",
+                           "query": "optimum over policies", "none": "not applicable"}[req.reading.quantifier]
+    if req.bound is not None:
+        out["bound"] = {"op": req.bound.op, "value": float(req.bound.value)}
+    if req.details:
+        out["details"] = req.details
+    return out
+
+
+# --- the pipeline -----------------------------------------------------------------------------------
+
+
+def describe_model(path: Path, span: Span, constants: dict[str, str] | None = None) -> ModelInfo:
+    try:
+        mf = storm.load_model_file(path, constants)
+    except ValueError as exc:
+        raise error(f"cannot use model '{path}': {exc}", span, code="E-model") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise error(f"cannot read model '{path}': {exc}", span, code="E-file") from None
+    return ModelInfo(str(path), mf.kind, mf.model_type, mf.labels, mf.rewards, mf.variables)
 
 
 def prepare(mission_path: str | Path, options: CompileOptions) -> Compiled:
     """Parse, resolve and encode; validate every property with Storm's parser. No model is built."""
     if options.encoding not in ENCODINGS:
         raise ValueError(options.encoding)
-    mission = load_mission(mission_path)
-    encoded = encode(mission, options.encoding)
-    prism_text = emit_prism(encoded.ir)
-    props_text = properties_file(mission, encoded)
-    return Compiled(mission, options, encoded, prism_text, props_text)
+    mission = load_mission(mission_path, describe_model)
+    if mission.model is not None:
+        mf = storm.load_model_file(mission.model.path, dict(mission.model.constants))
+        props_text = properties_file(mission)
+        compiled = Compiled(mission, options, None, None, props_text, mf)
+    else:
+        encoded = encode(mission, options.encoding)
+        compiled = Compiled(mission, options, encoded, emit_prism(encoded.ir), properties_file(mission))
+    return compiled
+
+
+def model_description(compiled: Compiled):
+    if compiled.model_file is not None:
+        return compiled.model_file.description
+    return storm.parse_prism(compiled.prism_text)
 
 
 def verify(compiled: Compiled, progress: Callable[[str], None] | None = None) -> Compiled:
     """Build the model once for all properties and check each requirement with Storm."""
     say = progress or (lambda _msg: None)
-    program = storm.parse_prism(compiled.prism_text)
-    properties = parse_requirements(compiled.mission, program)
+    description = model_description(compiled)
+    checked = [r for r in compiled.mission.requirements if r.checked]
+    properties = parse_requirements(compiled.mission, description)
+    helpers = reachability_helpers(checked)
+    helper_props = [storm.parse_property(description, text) for text in helpers.values()]
     say(f"building the model ({compiled.options.engine} engine) ...")
-    built = storm.build(program, properties, compiled.options.engine, compiled.options.dd_memory_mb)
-    compiled.stats = built.stats
-    s = built.stats
+    built = storm.build(description, properties + helper_props, compiled.options.engine,
+                        compiled.options.dd_memory_mb)
+    compiled.stats = s = built.stats
     say(f"model: {s.states:,} states, {s.transitions:,} transitions, built in {s.build_seconds:.1f} s")
-    for req, prop in zip(compiled.mission.requirements, properties):
+    helper_values = {}
+    for req in compiled.mission.requirements:
+        if not req.checked:
+            compiled.results.append(RequirementResult(req, None, None, 0.0))
+            continue
+        prop = properties[checked.index(req)]
         say(f"checking {req.id}: {req.formula}")
         res = storm.check(built, prop)
-        compiled.results.append(RequirementResult(req, res.value, verdict(req, res), res.seconds, res.lower,
-                                                  res.upper, res.error))
+        notes: list[str] = []
+        if res.is_infinite and req.id in helpers:
+            if req.id not in helper_values:
+                helper_values[req.id] = storm.check(built, helper_props[list(helpers).index(req.id)]).value
+            notes.append(infinite_reward_note(req, helper_values[req.id]))
+        compiled.results.append(RequirementResult(req, res.value, req.satisfied_by(res.value) if not res.error else None,
+                                                  res.seconds, res.lower, res.upper, res.error, tuple(notes)))
     return compiled
 
 
-def verdict(req: Requirement, res: storm.CheckResult) -> bool | None:
-    if res.error or res.value is None:
-        return None
-    if req.verdict == "one":
-        return isinstance(res.value, float) and res.value >= 1 - TOLERANCE
-    if req.verdict == "bool":
-        return bool(res.value)
-    return None
+def reachability_helpers(requirements: list[Requirement]) -> dict[str, str]:
+    """For each expected reward until a target: the probability of reaching it, to explain an infinity.
+
+    Rmin [F t] is finite iff some policy reaches t almost surely (Pmax = 1); Rmax [F t] iff every
+    policy does (Pmin = 1)."""
+    out = {}
+    for req in requirements:
+        f = req.ir
+        if isinstance(f, Reward) and f.kind == "reach" and f.target is not None:
+            direction = None if f.direction is None else ("max" if f.direction == "min" else "min")
+            out[req.id] = storm_text(Prob(F(f.target), direction))
+    return out
 
 
-def parse_requirements(mission: Mission, program) -> list:
-    """Every requirement's formula parsed by Storm; a user's PCTL that Storm rejects is a located error."""
+def infinite_reward_note(req: Requirement, probability) -> str:
+    f = req.ir
+    target = f.target.label if isinstance(f.target, Atom) else storm_text(f.target)
+    if f.direction == "max":
+        return (f"infinite: some policy reaches \"{target}\" with probability less than 1 (the least probability of "
+                f"reaching it is {probability:.6g}), and Storm counts the reward of such runs as infinite")
+    return (f"infinite: no policy reaches \"{target}\" with probability 1 (the best is {probability:.6g}), so the "
+            "expected reward until then is infinite; bound it 'within k steps' or until the mission is over")
+
+
+def parse_requirements(mission: Mission, description) -> list:
+    """Every checked requirement's formula parsed by Storm; a user's PCTL that Storm rejects is a located error."""
     diags: list[Diagnostic] = []
     props = []
-    labels = set(storm.program_labels(program)) | {"init", "deadlock"}
-    rewards = set(storm.program_rewards(program))
-    variables = set(storm.program_variables(program))
+    if mission.model is not None:
+        labels = set(mission.model.labels) | {"init", "deadlock"}
+        rewards = set(mission.model.rewards)
+        variables = set(mission.model.variables)
+    else:
+        labels = set(storm.program_labels(description)) | {"init", "deadlock"}
+        rewards = set(storm.program_rewards(description))
+        variables = set(storm.program_variables(description))
     for req in mission.requirements:
+        if not req.checked:
+            continue
         try:
-            props.append(storm.parse_property(program, req.formula))
+            props.append(storm.parse_property(description, req.formula))
         except storm.PropertySyntaxError as exc:
-            if req.kind != "pctl":
+            if req.kind != "pctl" and mission.model is None:
                 raise BackendError(f"internal error: Storm rejected the formula amarlc generated for {req.id}: "
                                    f"{req.formula}: {exc.message}") from None
+            if req.kind != "pctl":
+                diags.append(expression_diagnostic(req, exc, variables | labels))
+                continue
             diags.append(pctl_syntax_diagnostic(req, exc, variables | labels))
             continue
         if req.kind == "pctl":
@@ -163,6 +259,18 @@ def parse_requirements(mission: Mission, program) -> list:
 def _formula_span(req: Requirement, offset: int, length: int = 1) -> Span:
     base = req.formula_span or req.span
     return Span(base.file, base.line, base.column + offset, base.line, base.column + offset + length)
+
+
+def expression_diagnostic(req: Requirement, exc: storm.PropertySyntaxError, known: set[str]) -> Diagnostic:
+    """An English requirement over a user's model whose {expression} Storm rejects."""
+    exprs = re.findall(r"\{([^{}]*)\}", req.text)
+    for text in exprs:
+        for m in re.finditer(r"[A-Za-z_][A-Za-z0-9_]*", text):
+            if m.group(0) not in known and m.group(0) not in STORM_WORDS:
+                return Diagnostic(f"requirement {req.id}: '{m.group(0)}' is not a variable or constant of the model",
+                                  req.span, hint=did_you_mean(m.group(0), known), code="E-pctl")
+    return Diagnostic(f"requirement {req.id}: Storm cannot parse the expression: {exc.message}", req.span,
+                      code="E-pctl")
 
 
 def pctl_syntax_diagnostic(req: Requirement, exc: storm.PropertySyntaxError, known: set[str]) -> Diagnostic:
@@ -197,8 +305,8 @@ def pctl_name_diagnostics(req: Requirement, labels: set[str], rewards: set[str])
             if name not in rewards:
                 out.append(Diagnostic(f"requirement {req.id}: the model has no reward structure \"{name}\"",
                                       _formula_span(req, start, len(name) + 2),
-                                      hint=did_you_mean(name, rewards) or f"reward structures: {', '.join(sorted(rewards))}",
-                                      code="E-pctl"))
+                                      hint=did_you_mean(name, rewards) or
+                                      f"reward structures: {', '.join(sorted(rewards))}", code="E-pctl"))
         elif name not in labels:
             out.append(Diagnostic(f"requirement {req.id}: the model has no label \"{name}\"",
                                   _formula_span(req, start, len(name) + 2),
@@ -207,7 +315,7 @@ def pctl_name_diagnostics(req: Requirement, labels: set[str], rewards: set[str])
     return out
 
 
-def properties_file(mission: Mission, encoded: EncodedModel) -> str:
+def properties_file(mission: Mission) -> str:
     from .encode.emit import environment
 
     return environment().get_template("properties.props.j2").render(
@@ -216,15 +324,17 @@ def properties_file(mission: Mission, encoded: EncodedModel) -> str:
 
 def output_files(compiled: Compiled) -> dict[str, bytes | str]:
     """Everything `amarlc compile` writes, by relative path."""
-    from .graph import abstraction_graph, draw, graph_json
-
     mission = compiled.mission
     files: dict[str, bytes | str] = {
-        "model.prism": compiled.prism_text,
-        "model.jani": emit_jani(compiled.encoded.ir, f"{mission.name}: generated by amarlc from {mission.file}"),
         "properties.props": compiled.properties_text,
         "results.json": dumps(compiled.results_document()),
     }
+    if compiled.encoded is None:
+        return files
+    from .graph import abstraction_graph, draw, graph_json
+
+    files["model.prism"] = compiled.prism_text
+    files["model.jani"] = emit_jani(compiled.encoded.ir, f"{mission.name}: generated by amarlc from {mission.file}")
     g = abstraction_graph(mission.domain)
     files["graph.json"] = graph_json(g)
     if compiled.options.pictures:
@@ -239,3 +349,11 @@ def compile_to(mission_path: str | Path, out: str | Path, options: CompileOption
     compiled = verify(prepare(mission_path, options), progress)
     write_folder(Path(out), output_files(compiled))
     return compiled
+
+
+def explain(mission_path: str | Path, options: CompileOptions) -> Compiled:
+    """Translate and have Storm parse every formula; nothing is built or checked."""
+    compiled = prepare(mission_path, options)
+    parse_requirements(compiled.mission, model_description(compiled))
+    return compiled
+

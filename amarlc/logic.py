@@ -47,8 +47,35 @@ class FlagsCollected(Cond):
 
 
 @dataclass(frozen=True)
+class AgentVisited(Cond):
+    """This agent has entered the location (the model keeps one bit per such pair)."""
+
+    agent: str
+    location: str
+
+
+@dataclass(frozen=True)
 class MissionDone(Cond):
     pass
+
+
+@dataclass(frozen=True)
+class MissionOver(Cond):
+    """The mission is over: complete, or stuck."""
+
+
+@dataclass(frozen=True)
+class ModelLabel(Cond):
+    """A label of the model itself ("done", or a label of a user's own PRISM model)."""
+
+    label: str
+
+
+@dataclass(frozen=True)
+class ModelExpression(Cond):
+    """A Boolean expression over a user's model's variables, in Storm syntax."""
+
+    text: str
 
 
 @dataclass(frozen=True)
@@ -97,6 +124,8 @@ def agent_sets(cond: Cond) -> list[tuple[str, ...]]:
     """The agent sets a condition quantifies over (decides which agents may be merged)."""
     if isinstance(cond, AgentCount):
         return [cond.agents]
+    if isinstance(cond, AgentVisited):
+        return [(cond.agent,)]
     if isinstance(cond, Not):
         return agent_sets(cond.arg)
     if isinstance(cond, (And, Or)):
@@ -126,3 +155,13 @@ def mentions_damage(cond: Cond) -> bool:
     if isinstance(cond, (And, Or)):
         return any(mentions_damage(c) for c in cond.args)
     return False
+
+
+def walk(cond: Cond):
+    """Every sub-condition, this one included."""
+    yield cond
+    if isinstance(cond, Not):
+        yield from walk(cond.arg)
+    elif isinstance(cond, (And, Or)):
+        for c in cond.args:
+            yield from walk(c)

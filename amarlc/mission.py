@@ -1,42 +1,74 @@
-"""The mission: which domain, what completes the mission, and the requirements to check.
+"""The mission: which domain (or existing model), what completes it, and the requirements to check.
 
 Mission goals ("Every patrol point shall be visited at least 3 times") define when the mission
 is complete; caps ("No location shall be visited more than 4 times") restrict the model; other
-requirements are checked on it. Every statement carries an ID, so every output traces back.
+requirements, in structured English or raw PCTL, are checked on it. Every statement carries an
+ID, so every output traces back.
 """
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Callable
 
 from lark import Token, Tree
 
-from .diagnostics import Collector, Span, did_you_mean, error
+from .diagnostics import Collector, Span, error
 from .domain import Domain, load_domain
-from .logic import AgentCount, Cond, FlagsCollected, Not, Visited, all_of
+from .formulas import Bound, Formula, storm
+from .logic import Cond, FlagsCollected, Not, Visited, agent_sets, all_of
 from .names import identifier_problem
+from .requirements import Reading, Translation, Translator, readback
 from .syntax import parse, span_of
+from .vocabulary import ConditionReader, Vocabulary, count_value
 
-# nouns that mean "any location" and "any agent" in every domain
-LOCATION_NOUNS = ("location", "place", "room", "point", "patrol point", "waypoint", "area", "site")
-AGENT_NOUNS = ("agent", "robot", "drone", "rover", "vehicle", "uav", "member")
-FLAG_NOUNS = ("flag", "goal", "item", "target", "object")
+
+@dataclass(frozen=True)
+class ModelInfo:
+    """What a mission needs to know about a user's own PRISM or JANI model."""
+
+    path: str
+    kind: str  # "prism" | "jani"
+    model_type: str  # "mdp" | "dtmc" | ...
+    labels: frozenset[str]
+    rewards: frozenset[str]
+    variables: frozenset[str]
+    constants: tuple[tuple[str, str], ...] = ()
 
 
 @dataclass(frozen=True)
 class Requirement:
-    """One checked statement: a Storm property plus the labels it needs."""
+    """One checked statement: a Storm property, the labels it needs, and how to judge its value."""
 
     id: str
     text: str
     span: Span
-    kind: str  # "mission" | "visits" | "cap" | "flags" | "end" | "pctl"
+    kind: str  # mission | visits | cap | flags | end | pctl | pattern | reward | objective | question | tradeoff | selection
     formula: str
     labels: tuple[tuple[str, Cond], ...] = ()
-    verdict: str | None = None  # "one": holds iff the value is 1; "bool": a qualitative result; None: a query
+    verdict: str | None = None  # "one": holds iff 1; "bool": qualitative; "bound": compare with `bound`; None: query
     formula_span: Span | None = None
     note: str = ""
+    bound: Bound | None = None
+    reading: Reading | None = None
+    readback: str = ""
+    ir: Formula | None = None
+    checked: bool = True  # trade-offs and selections are for the synthesis stage
+    details: dict = field(default_factory=dict)
+    state_rewards: tuple[str, ...] = ()
+
+    def satisfied_by(self, value) -> bool | None:
+        if value is None:
+            return None
+        if self.verdict == "one":
+            return isinstance(value, float) and value >= 1 - 1e-9
+        if self.verdict == "bool":
+            return bool(value)
+        if self.verdict == "bound":
+            return self.bound.holds(float(value))
+        return None
 
 
 @dataclass(frozen=True)
@@ -45,7 +77,7 @@ class Goal:
 
     id: str
     kind: str  # "visits" | "cap" | "flags" | "end"
-    condition: Cond  # what holds when the mission is complete (caps: TRUE)
+    condition: Cond  # what holds when the mission is complete (caps: the invariant)
     caps: tuple[tuple[str, int], ...]  # location -> most visits allowed
     text: str
     span: Span
@@ -56,11 +88,12 @@ class Goal:
 class Mission:
     name: str
     file: str
-    domain: Domain
+    domain: Domain | None
     goals: tuple[Goal, ...]
     requirements: tuple[Requirement, ...]
     spans: dict = field(default_factory=dict)
     warnings: tuple = ()
+    model: ModelInfo | None = None  # set when the mission `uses model "x.prism"`
 
     @property
     def done_condition(self) -> Cond:
@@ -76,19 +109,24 @@ class Mission:
 
     @property
     def agent_sets(self) -> list[tuple[str, ...]]:
-        from .logic import agent_sets
-
         sets = [s for g in self.goals for s in g.agents]
         for r in self.requirements:
             for _, cond in r.labels:
                 sets.extend(agent_sets(cond))
         return sets
 
+    @property
+    def state_rewards(self) -> tuple[str, ...]:
+        return tuple(sorted({s for r in self.requirements for s in r.state_rewards}))
+
     def requirement(self, rid: str) -> Requirement:
         return {r.id: r for r in self.requirements}[rid]
 
 
-def load_mission(path: str | Path) -> Mission:
+ModelDescriber = Callable[[Path, Span, dict], ModelInfo]
+
+
+def load_mission(path: str | Path, describe_model: ModelDescriber | None = None) -> Mission:
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -96,109 +134,19 @@ def load_mission(path: str | Path) -> Mission:
         raise error("mission file not found", Span(str(path), 1, 1), code="E-file") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise error(f"cannot read mission file: {exc}", Span(str(path), 1, 1), code="E-file") from None
-    return parse_mission(text, str(path))
+    return parse_mission(text, str(path), describe_model)
 
 
-def parse_mission(text: str, file: str = "<mission>") -> Mission:
+def parse_mission(text: str, file: str = "<mission>", describe_model: ModelDescriber | None = None) -> Mission:
     tree = parse("mission", text, file, what="mission file")
-    return MissionBuilder(file, text).build(tree)
-
-
-def singular(word: str) -> str:
-    w = word.lower()
-    if w.endswith("ies") and len(w) > 4:
-        return w[:-3] + "y"
-    if w.endswith("s") and not w.endswith("ss") and len(w) > 2:
-        return w[:-1]
-    return w
-
-
-ARTICLES = ("a", "an", "the")
-
-
-def phrase(words: Tree) -> tuple[str, list[str]]:
-    """A noun phrase's words, without a leading article ("an irradiated zone" -> irradiated zone)."""
-    raw = [str(t) for t in words.children]
-    if len(raw) > 1 and raw[0].lower() in ARTICLES:
-        raw = raw[1:]
-    return " ".join(raw), raw
-
-
-class Vocabulary:
-    """The nouns a mission may use for one domain: kinds, zones, types, names."""
-
-    def __init__(self, domain: Domain):
-        self.domain = domain
-        self.kinds = {k.name: k.locations for k in domain.kinds}
-        self.zones = {z.name: z.locations for z in domain.zones}
-        self.types = {t.name: tuple(a.name for a in domain.agents if a.type == t.name) for t in domain.agent_types}
-        self.agents = {a.name for a in domain.agents}
-        self.locations = set(domain.location_names)
-
-    def _norm(self, raw: list[str]) -> str:
-        return " ".join(singular(w) for w in raw)
-
-    def location_set(self, raw: list[str]) -> tuple[str, ...] | None:
-        """Locations meant by a noun phrase: a kind, a generic noun, '<zone> <noun>', a zone, a name."""
-        norm = self._norm(raw)
-        all_locs = self.domain.location_names
-        if len(raw) == 1 and raw[0] in self.locations:
-            return (raw[0],)
-        for name, locs in self.kinds.items():
-            if norm == self._norm(name.split()):
-                return locs
-        if norm in LOCATION_NOUNS:
-            return all_locs
-        # "<zone> <noun>" or "<noun> in <zone>" or "<zone> zone" or "zone <zone>"
-        words = norm.split()
-        if len(raw) >= 2:
-            zone_word, rest = raw[0], self._norm(raw[1:])
-            if zone_word in self.zones and (rest in LOCATION_NOUNS or rest == "zone" or
-                                            any(rest == self._norm(k.split()) for k in self.kinds)):
-                locs = self.zones[zone_word]
-                for name, klocs in self.kinds.items():
-                    if rest == self._norm(name.split()):
-                        return tuple(l for l in klocs if l in locs)
-                return locs
-            if words[0] == "zone" and len(raw) == 2 and raw[1] in self.zones:
-                return self.zones[raw[1]]
-        if len(raw) == 1 and raw[0] in self.zones:
-            return self.zones[raw[0]]
-        return None
-
-    def location_candidates(self) -> list[str]:
-        out = list(self.locations) + list(self.kinds) + list(LOCATION_NOUNS)
-        out += [f"{z} zone" for z in self.zones] + [f"{z} location" for z in self.zones]
-        return out
-
-    def agent_set(self, raw: list[str]) -> tuple[str, ...] | None:
-        norm = self._norm(raw)
-        if len(raw) == 1 and raw[0] in self.agents:
-            return (raw[0],)
-        if norm in AGENT_NOUNS:
-            return tuple(a.name for a in self.domain.agents)
-        words = norm.split()
-        for tname, members in self.types.items():
-            if norm == tname.lower() or (len(words) >= 2 and raw[0] == tname and " ".join(words[1:]) in AGENT_NOUNS):
-                return members
-        return None
-
-    def agent_candidates(self) -> list[str]:
-        return list(self.agents) + list(self.types) + list(AGENT_NOUNS)
-
-    def flag_set(self, raw: list[str]) -> tuple[str, ...] | None:
-        norm = self._norm(raw)
-        if norm in FLAG_NOUNS:
-            return tuple(f.name for f in self.domain.flags)
-        if len(raw) == 1 and raw[0] in {f.name for f in self.domain.flags}:
-            return (raw[0],)
-        return None
+    return MissionBuilder(file, text, describe_model).build(tree)
 
 
 class MissionBuilder:
-    def __init__(self, file: str, text: str):
+    def __init__(self, file: str, text: str, describe_model: ModelDescriber | None):
         self.file = file
         self.text = text
+        self.describe_model = describe_model
         self.diag = Collector()
         self.goals: list[Goal] = []
         self.requirements: list[Requirement] = []
@@ -209,29 +157,56 @@ class MissionBuilder:
 
     def build(self, tree: Tree) -> Mission:
         header = tree.children[0]
-        strings = [t for t in header.children if isinstance(t, Token)]
-        name = strings[0].strip('"') if len(strings) == 2 else Path(self.file).stem
-        domain_tok = strings[-1]
-        domain_path = Path(str(domain_tok).strip('"'))
-        if not domain_path.is_absolute():
-            domain_path = Path(self.file).parent / domain_path
-        if not domain_path.exists():
-            raise error(f"domain file '{domain_path}' not found", self.span(domain_tok),
-                        hint="paths are relative to the mission file", code="E-file")
-        domain = load_domain(domain_path)
-        self.vocab = Vocabulary(domain)
-        self.domain = domain
+        name_tok = next((t for t in header.children if isinstance(t, Token)), None)
+        name = name_tok.strip('"') if name_tok is not None else Path(self.file).stem
+        source = next(t for t in header.children if isinstance(t, Tree))
+        path_tok = source.children[0]
+        path = Path(str(path_tok).strip('"'))
+        if not path.is_absolute():
+            path = Path(self.file).parent / path
+        self.domain: Domain | None = None
+        self.model: ModelInfo | None = None
+        if source.data == "uses_domain":
+            if not path.exists():
+                raise error(f"domain file '{path}' not found", self.span(path_tok),
+                            hint="paths are relative to the mission file", code="E-file")
+            self.domain = load_domain(path)
+            self.vocab: Vocabulary | None = Vocabulary(self.domain)
+            self.translator = Translator(self.file, self.diag, self.vocab, "mdp")
+        else:
+            if not path.exists():
+                raise error(f"model file '{path}' not found", self.span(path_tok),
+                            hint="paths are relative to the mission file", code="E-file")
+            if self.describe_model is None:
+                raise error("this mission uses an existing model; check it with amarlc compile/check/explain",
+                            self.span(path_tok))
+            constants = {}
+            for c in (t for t in source.children if isinstance(t, Tree) and t.data == "constant"):
+                name, value = str(c.children[0]), str(c.children[1]).replace(" ", "")
+                if name in constants:
+                    self.diag.error(f"constant '{name}' is defined twice", self.span(c), code="E-duplicate")
+                constants[name] = value
+            self.diag.raise_if_errors()
+            info = self.describe_model(path, self.span(path_tok), constants)
+            self.model = ModelInfo(info.path, info.kind, info.model_type, info.labels, info.rewards, info.variables,
+                                   tuple(sorted(constants.items())))
+            self.vocab = None
+            self.translator = Translator(self.file, self.diag, None, self.model.model_type, set(self.model.labels),
+                                         set(self.model.rewards))
         for stmt in tree.children[1:]:
             self.requirement(stmt)
-        if not self.goals:
+        if self.domain is not None and not self.goals:
             self.diag.error("the mission states no goal, so it never completes", Span(self.file, 1, 1),
                             hint="add e.g. 'G1: Every location shall be visited at least once.'", code="E-goal")
         self.diag.raise_if_errors()
-        requirements = [self.mission_requirement()] + self.requirements
-        self.check_goal_reachability(domain)
+        requirements = self.requirements
+        if self.domain is not None:
+            requirements = [self.mission_requirement()] + requirements
+            self.check_goal_reachability(self.domain)
         self.diag.raise_if_errors()
-        return Mission(name, self.file, domain, tuple(self.goals), tuple(requirements), dict(self.ids),
-                       tuple(domain.warnings) + tuple(self.diag.warnings))
+        warnings = tuple(self.domain.warnings if self.domain else ()) + tuple(self.diag.warnings)
+        return Mission(name, self.file, self.domain, tuple(self.goals), tuple(requirements), dict(self.ids),
+                       warnings, self.model)
 
     def mission_requirement(self) -> Requirement:
         ids = ", ".join(g.id for g in self.goals if g.kind != "cap")
@@ -242,6 +217,7 @@ class MissionBuilder:
             kind="mission",
             formula='Pmax=? [F "done"]',
             verdict="one",
+            readback="there is a policy under which, with probability 1, eventually the mission is complete",
         )
 
     # --- statements ---------------------------------------------------------------------
@@ -263,187 +239,152 @@ class MissionBuilder:
             return
         self.ids[rid] = self.span(id_tok)
         if body.data == "pctl":
-            tok = body.children[0]
-            formula = _strip_comment(str(tok)).strip()
-            self.requirements.append(Requirement(rid, text, span, "pctl", formula, (), _verdict_of(formula),
-                                                 self.span(tok)))
+            self.pctl(rid, body, text, span)
             return
-        handler = {"obligation": self.obligation, "end_goal": self.end_goal}[body.data]
-        handler(rid, body, text, span)
+        if body.data in ("obligation", "end_goal"):
+            if self.domain is None:
+                self.diag.error("mission goals need a domain; with 'uses model', state requirements on the "
+                                "model's labels", self.span(body), code="E-model")
+                return
+            {"obligation": self.obligation, "end_goal": self.end_goal}[body.data](rid, body, text, span)
+            return
+        t = self.translator.translate(rid, body)
+        if t is None:
+            return
+        self.requirements.append(self.from_translation(rid, text, span, t))
+
+    def from_translation(self, rid: str, text: str, span: Span, t: Translation) -> Requirement:
+        words = self.translator.words()
+        verdict = "bound" if t.bound is not None else None
+        formula = storm(t.formula) if t.formula is not None else ""
+        return Requirement(
+            id=rid, text=text, span=span, kind=t.kind, formula=formula, labels=tuple(t.labels), verdict=verdict,
+            note="; ".join(t.notes), bound=t.bound, reading=t.reading, readback=readback(t, words), ir=t.formula,
+            checked=t.checked, details=t.details, state_rewards=t.state_rewards)
+
+    def pctl(self, rid: str, body: Tree, text: str, span: Span) -> None:
+        tok = body.children[0]
+        formula = _strip_comment(str(tok)).strip()
+        note = ""
+        if _top_level_implication(formula):
+            self.diag.warning(
+                f"requirement {rid}: Storm evaluates a PCTL formula in the initial state only, so 'a => P...' "
+                "checks the implication there, not whenever a holds; for 'whenever', write "
+                "P>=1 [G (!a | P...)] or say it in English ('Whenever ..., ...')", self.span(tok), code="W-initial")
+            note = "evaluated in the initial state only"
+        verdict = None if "=?" in formula else "bool"
+        self.requirements.append(Requirement(rid, text, span, "pctl", formula, (), verdict, self.span(tok), note,
+                                             readback="a formula given in PCTL (no read-back)"))
 
     def source_text(self, node: Tree) -> str:
         """The requirement as written, without its ID, on one line, with its final period."""
         meta = node.meta
         end = meta.end_pos
         rest = self.text[end:end + 1]
-        text = self.text[meta.start_pos:end] + ("." if rest == "." else "")
+        text = self.text[meta.start_pos:end] + (rest if rest in (".", "?") else "")
         return " ".join(text.split())
 
+    # --- goals ------------------------------------------------------------------------------
+    def goal_requirement(self, rid, text, span, kind, formula, cond, note, read) -> Requirement:
+        return Requirement(rid, text, span, kind, formula, ((rid, cond),), "one", note=note,
+                           reading=Reading("mission goal", "globally", "run", "exists"), readback=read)
+
     def obligation(self, rid: str, node: Tree, text: str, span: Span) -> None:
-        subject, predicate = node.children
-        kind, pred = subject.data, predicate.data
+        np, predicate = [c for c in node.children if isinstance(c, Tree)]
+        kind, pred = np.data, predicate.data
+        say = self.vocab.say
         if pred in ("visited", "visited_more_than", "visited_at_most"):
-            locs = self.locations_of(subject)
+            locs = self.locations_of(np)
             if locs is None:
                 return
             if pred == "visited":
                 if kind == "none":
                     self.diag.error("'No ... shall be visited' forbids every visit; say 'more than N times' for a cap",
-                                    self.span(subject), code="E-goal")
+                                    self.span(np), code="E-goal")
                     return
-                n = self.count_of(predicate.children[0]) if predicate.children else 1
-                if n is None:
+                n = count_value(predicate.children[0]) if predicate.children else 1
+                if n < 1:
+                    self.diag.error("a visit count must be at least 1", self.span(predicate), code="E-goal")
                     return
                 cond = all_of(Visited(l, n) for l in locs)
                 self.goals.append(Goal(rid, "visits", cond, (), text, span))
-                self.requirements.append(Requirement(
-                    rid, text, span, "visits", f'Pmax=? [F "{rid}"]', ((rid, cond),), "one",
-                    note="achievable with probability 1 on its own"))
+                self.requirements.append(self.goal_requirement(
+                    rid, text, span, "visits", f'Pmax=? [F "{rid}"]', cond, "achievable with probability 1 on its own",
+                    f"there is a policy under which, with probability 1, eventually {say(cond)}"))
             else:
                 if pred == "visited_more_than" and kind != "none":
                     self.diag.error("a cap reads 'No <locations> shall be visited more than N times'",
-                                    self.span(subject), code="E-goal")
+                                    self.span(np), code="E-goal")
                     return
                 if pred == "visited_at_most" and kind == "none":
                     self.diag.error("say 'Every <location> shall be visited at most N times' or 'No <location> "
-                                    "shall be visited more than N times'", self.span(subject), code="E-goal")
+                                    "shall be visited more than N times'", self.span(np), code="E-goal")
                     return
-                n = self.count_of(predicate.children[0])
-                if n is None:
-                    return
+                n = count_value(predicate.children[0])
                 caps = tuple((l, n) for l in locs)
                 holds = all_of(Not(Visited(l, n + 1)) for l in locs)
                 self.goals.append(Goal(rid, "cap", holds, caps, text, span))
-                self.requirements.append(Requirement(
-                    rid, text, span, "cap", f'Pmin=? [G "{rid}"]', ((rid, holds),), "one",
-                    note="enforced by the model: moves into a location at its cap are disabled"))
+                self.requirements.append(self.goal_requirement(
+                    rid, text, span, "cap", f'Pmin=? [G "{rid}"]', holds,
+                    "enforced by the model: moves into a location at its cap are disabled",
+                    f"under every policy, with probability 1, always no location of {', '.join(locs)} has been "
+                    f"visited more than {n} times"))
             return
         if pred == "collected":
-            self.flags_goal(rid, subject, text, span)
+            self.flags_goal(rid, np, text, span)
             return
         self.diag.error("this sentence is not a mission goal amarlc knows", self.span(node),
                         hint="goals read like 'Every patrol point shall be visited at least 3 times', 'At least 6 "
                              "of the 9 flags shall be collected' or 'When the mission is complete, no robot shall "
                              "be in an irradiated zone'", code="E-goal")
 
-    def flags_goal(self, rid: str, subject: Tree, text: str, span: Span) -> None:
-        words = subject.children[-1]
-        _, raw = phrase(words)
-        flags = self.vocab.flag_set(raw)
-        if flags is None:
-            hint = did_you_mean(" ".join(raw), list(FLAG_NOUNS) + [f.name for f in self.domain.flags])
-            self.diag.error(f"'{' '.join(raw)}' is not a flag or a kind of flag", self.span(words), hint=hint,
-                            code="E-unknown")
-            return
+    def flags_goal(self, rid: str, np: Tree, text: str, span: Span) -> None:
+        kind, words, ints = ConditionReader.np_parts(np)
         if not self.domain.flags:
-            self.diag.error("the domain has no flags to collect", self.span(subject),
+            self.diag.error("the domain has no flags to collect", self.span(np),
                             hint="declare them with 'flags at ...' or put '*' cells in the map", code="E-goal")
             return
-        if subject.data == "at_least":
-            ints = [t for t in subject.children if isinstance(t, Token) and t.type == "INT"]
-            n = int(ints[0])
-            if len(ints) == 2 and int(ints[1]) != len(flags):
-                self.diag.error(f"the domain has {len(flags)} flags, not {ints[1]}", self.span(ints[1]),
-                                hint=f"write 'At least {n} of the {len(flags)} flags'", code="E-goal")
-                return
-            if n > len(flags):
-                self.diag.error(f"only {len(flags)} flags exist, so {n} cannot be collected", self.span(ints[0]),
-                                code="E-goal")
-                return
-            if n <= 0:
-                self.diag.error("the number of flags must be at least 1", self.span(ints[0]), code="E-goal")
-                return
-        elif subject.data in ("every", "named"):
-            n = len(flags)
-        else:
+        reader = ConditionReader(self.vocab, self.file, self.diag)
+        if kind not in ("at_least", "every", "named"):
             self.diag.error("say how many flags, e.g. 'At least 4 of the 6 flags shall be collected'",
-                            self.span(subject), code="E-goal")
+                            self.span(np), code="E-goal")
             return
-        cond = FlagsCollected(flags, n)
+        cond = reader.flags(kind, words, ints, np)
+        if cond is None:
+            return
+        if isinstance(cond, FlagsCollected) and cond.at_least <= 0:
+            self.diag.error("the number of flags must be at least 1", self.span(np), code="E-goal")
+            return
         self.goals.append(Goal(rid, "flags", cond, (), text, span))
-        self.requirements.append(Requirement(rid, text, span, "flags", f'Pmax=? [F "{rid}"]', ((rid, cond),), "one",
-                                             note="achievable with probability 1 on its own"))
+        self.requirements.append(self.goal_requirement(
+            rid, text, span, "flags", f'Pmax=? [F "{rid}"]', cond, "achievable with probability 1 on its own",
+            f"there is a policy under which, with probability 1, eventually {self.vocab.say(cond)}"))
 
     def end_goal(self, rid: str, node: Tree, text: str, span: Span) -> None:
-        subject, predicate = node.children[-2], node.children[-1]
+        np, predicate = [c for c in node.children if isinstance(c, Tree)][-2:]
         if predicate.data != "located":
             self.diag.error("at completion amarlc can require where agents are: '..., no robot shall be in <zone>'",
                             self.span(predicate), code="E-goal")
             return
-        agents = self.agents_of(subject)
-        if agents is None:
-            return
+        reader = ConditionReader(self.vocab, self.file, self.diag)
+        who = reader.agents(np)
         place = predicate.children[0]
-        words = place.children[-1]
-        _, raw = phrase(words)
-        locs = self.vocab.location_set(raw)
-        if locs is None:
-            self.unknown_place(raw, words)
+        locs = reader.places(place.children[-1])
+        if who is None or locs is None:
             return
-        if subject.data == "none":
-            cond = AgentCount(agents, "at", locs, "<=", 0)
-        elif subject.data == "every" or len(agents) == 1:
-            cond = AgentCount(agents, "at", locs, ">=", len(agents))
-        elif subject.data == "at_least":
-            n = int(next(t for t in subject.children if isinstance(t, Token) and t.type == "INT"))
-            cond = AgentCount(agents, "at", locs, ">=", n)
-        else:
-            cond = AgentCount(agents, "at", locs, ">=", len(agents))
+        kind, agents, n = who
+        cond = reader.count(kind, agents, n, "at", locs)
         self.goals.append(Goal(rid, "end", cond, (), text, span, (agents,)))
-        self.requirements.append(Requirement(
-            rid, text, span, "end", f'Pmax=? [F ("done" & "{rid}")]', ((rid, cond),), "one",
-            note="holds when the mission completes, by construction of 'done'"))
+        self.requirements.append(self.goal_requirement(
+            rid, text, span, "end", f'Pmax=? [F ("done" & "{rid}")]', cond,
+            "holds when the mission completes, by construction of 'done'",
+            f"there is a policy under which, with probability 1, eventually the mission is complete and "
+            f"{self.vocab.say(cond)}"))
 
     # --- noun phrases ------------------------------------------------------------------
-    def locations_of(self, subject: Tree) -> tuple[str, ...] | None:
-        words = subject.children[-1]
-        _, raw = phrase(words)
-        locs = self.vocab.location_set(raw)
-        if locs is None:
-            self.unknown_place(raw, words)
-            return None
-        if subject.data == "named" and len(locs) > 1:
-            pass  # "Patrol points shall be visited" reads as every patrol point
-        return locs
-
-    def unknown_place(self, raw: list[str], words: Tree) -> None:
-        text = " ".join(raw)
-        hint = did_you_mean(text, self.vocab.location_candidates())
-        if hint is None:
-            kinds = [k for k in self.vocab.kinds] + ["location"] + [f"{z} zone" for z in self.vocab.zones]
-            hint = "known: " + ", ".join(kinds[:8])
-        self.diag.error(f"'{text}' is not a location, a kind of location or a zone of this domain",
-                        self.span(words), hint=hint, code="E-unknown")
-
-    def agents_of(self, subject: Tree) -> tuple[str, ...] | None:
-        words = subject.children[-1]
-        _, raw = phrase(words)
-        agents = self.vocab.agent_set(raw)
-        if agents is None:
-            text = " ".join(raw)
-            self.diag.error(f"'{text}' is not an agent, an agent type or a word for agents", self.span(words),
-                            hint=did_you_mean(text, self.vocab.agent_candidates()), code="E-unknown")
-            return None
-        if not agents:
-            self.diag.error(f"no agent has type '{' '.join(raw)}'", self.span(words), code="E-goal")
-            return None
-        return agents
-
-    def count_of(self, node) -> int | None:
-        if isinstance(node, Tree):
-            if node.data in ("at_least_times", "exactly_times"):
-                return self.count_of(node.children[0])
-            if node.data == "once":
-                return 1
-            if node.data == "twice":
-                return 2
-            if node.data == "number":
-                n = int(node.children[0])
-                if n < 1:
-                    self.diag.error("a visit count must be at least 1", self.span(node), code="E-goal")
-                    return None
-                return n
-        return None
+    def locations_of(self, np: Tree) -> tuple[str, ...] | None:
+        words = next(c for c in np.children if isinstance(c, Tree) and c.data == "words")
+        return ConditionReader(self.vocab, self.file, self.diag).places(words)
 
     def check_goal_reachability(self, domain: Domain) -> None:
         """A location that must be visited must be reachable by some agent (networkx)."""
@@ -451,9 +392,7 @@ class MissionBuilder:
             if goal.kind != "visits":
                 continue
             for cond in _visited_atoms(goal.condition):
-                reachers = [a for a in domain.agents
-                            if self._can_enter(domain, a, cond.location)]
-                if not reachers:
+                if not any(self._can_enter(domain, a, cond.location) for a in domain.agents):
                     self.diag.error(f"goal {goal.id} needs '{cond.location}' to be visited, but no agent can reach it "
                                     "from its start", goal.span,
                                     hint="check the routes into it and the agent types that avoid it",
@@ -467,8 +406,7 @@ class MissionBuilder:
         if location not in g:
             return False
         # a visit is an entry: the location must be the target of a usable route reachable from the start
-        preds = [u for u in g.predecessors(location)]
-        return any(u == agent.start or nx.has_path(g, agent.start, u) for u in preds)
+        return any(u == agent.start or nx.has_path(g, agent.start, u) for u in g.predecessors(location))
 
 
 def _visited_atoms(cond: Cond) -> list[Visited]:
@@ -492,7 +430,18 @@ def _strip_comment(text: str) -> str:
     return text
 
 
-def _verdict_of(formula: str) -> str | None:
-    """Queries (=?) have no verdict; bounded properties are qualitative."""
-    return None if "=?" in formula else "bool"
+def _top_level_implication(formula: str) -> bool:
+    """'a => P>=p [...]' outside any brackets: Storm checks it in the initial state only."""
+    depth = 0
+    masked = re.sub(r'"[^"]*"', '""', formula)
+    for i, ch in enumerate(masked):
+        if ch in "[(":
+            depth += 1
+        elif ch in "])":
+            depth -= 1
+        elif depth == 0 and masked.startswith("=>", i):
+            return True
+    return False
 
+
+__all__ = ["Mission", "Goal", "Requirement", "ModelInfo", "load_mission", "parse_mission"]

@@ -23,7 +23,7 @@ RESERVED = frozenset(
 )
 
 # Prefixes of generated identifiers (visit counters, flags, agent status).
-RESERVED_PREFIXES = ("visits", "flag_", "goal", "status_", "amarlc_", "__")
+RESERVED_PREFIXES = ("visits", "visited_", "flag_", "goal", "status_", "amarlc_", "__")
 
 
 def is_identifier(name: str) -> bool:

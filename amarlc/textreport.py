@@ -24,7 +24,7 @@ def results_table(compiled) -> str:
     m = compiled.mission
     s = compiled.stats
     lines = [
-        f"{m.name}  ({compiled.encoded.encoding} encoding, {s.engine} engine)",
+        f"{m.name}  ({compiled.encoding} encoding, {s.engine} engine)",
         f"model: {s.states:,} states, {s.transitions:,} transitions, {s.choices:,} choices; built in "
         f"{s.build_seconds:.2f} s",
         "",
@@ -33,12 +33,17 @@ def results_table(compiled) -> str:
     for r in compiled.results:
         if r.error:
             verdict = "ERROR"
+        elif not r.requirement.checked:
+            verdict = "later"
         elif r.satisfied is None:
             verdict = "query"
         else:
             verdict = "holds" if r.satisfied else "FAILS"
         rows.append((r.requirement.id, verdict, format_value(r.value), r.requirement.text))
-        rows.append(("", "", "", r.requirement.formula))
+        if r.requirement.formula:
+            rows.append(("", "", "", r.requirement.formula))
+        for note in r.notes:
+            rows.append(("", "", "", f"note: {note}"))
         if r.error:
             rows.append(("", "", "", f"Storm: {r.error}"))
     widths = [max(len(row[i]) for row in rows) for i in range(3)]
@@ -51,7 +56,7 @@ def results_table(compiled) -> str:
             lines.append(" " * (len(head) + 2) + extra)
     held = sum(1 for r in compiled.results if r.satisfied is True)
     failed = sum(1 for r in compiled.results if r.satisfied is False)
-    queries = sum(1 for r in compiled.results if r.satisfied is None and not r.error)
+    queries = sum(1 for r in compiled.results if r.satisfied is None and not r.error and r.requirement.checked)
     errors = sum(1 for r in compiled.results if r.error)
     lines.append("")
     summary = f"{held} hold, {failed} fail, {queries} queries"
@@ -59,3 +64,52 @@ def results_table(compiled) -> str:
         summary += f", {errors} could not be checked"
     lines.append(summary)
     return "\n".join(lines)
+
+
+def _verdict_rule(req) -> str:
+    if req.verdict == "one":
+        return "holds when the value is 1"
+    if req.verdict == "bool":
+        return "holds when Storm says true"
+    if req.verdict == "bound":
+        if req.reading is not None and req.reading.probability == "trigger":
+            return "holds when the value is 1"
+        words = {">=": "at least", ">": "greater than", "<=": "at most", "<": "less than"}[req.bound.op]
+        return f"holds when the value is {words} {format_value(float(req.bound.value))}"
+    if not req.checked:
+        return "for the synthesis stage"
+    return "a query: reported, not judged"
+
+
+def explanation_text(compiled) -> str:
+    """Per requirement: ID, text, pattern and scope, readings, formula, read-back."""
+    lines = [f"{compiled.mission.name}: {len(compiled.mission.requirements)} requirements", ""]
+    for req in compiled.mission.requirements:
+        lines.append(f"{req.id}: {req.text}")
+        if req.reading is not None:
+            r = req.reading
+            prob = {"run": "probability over the whole run", "trigger": "probability for every trigger occurrence",
+                    "none": "no probability"}[r.probability]
+            pol = {"exists": "there is a policy", "forall": "for every policy", "query": "optimum over policies",
+                   "none": "policies: not applicable"}[r.quantifier]
+            lines.append(f"  pattern:  {r.pattern}, scope {r.scope.replace('_', ' ')}; {prob}; {pol}")
+        else:
+            lines.append(f"  kind:     {req.kind}")
+        if req.formula:
+            lines.append(f"  formula:  {req.formula}  ({_verdict_rule(req)})")
+        for text in textwrap.wrap(req.readback, 96, initial_indent="  reads:    ", subsequent_indent="            "):
+            lines.append(text)
+        if req.note:
+            for text in textwrap.wrap(req.note, 96, initial_indent="  note:     ", subsequent_indent="            "):
+                lines.append(text)
+        lines.append("")
+    return "\n".join(lines).rstrip() + "\n"
+
+
+def explanation_json(compiled) -> dict:
+    from .compiler import explanation
+
+    return {"mission": compiled.mission.name, "requirements": [
+        {"id": r.id, "text": r.text, "kind": r.kind, "formula": r.formula, "readback": r.readback,
+         "verdict": _verdict_rule(r), **({"note": r.note} if r.note else {}), **explanation(r)}
+        for r in compiled.mission.requirements]}

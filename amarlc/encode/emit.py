@@ -85,8 +85,15 @@ def emit_jani(ir: ModelIR, description: str) -> str:
     for r in ir.rewards:
         variables.append({"name": r.name, "type": "real", "transient": True, "initial-value": 0,
                           "comment": r.comment or "reward structure"})
+    # labels and state rewards are transient values of the (only) location
+    location_values = [(l.name, l.expr) for l in ir.labels]
+    for r in ir.rewards:
+        terms = [item.value if item.guard == Lit(True) else ite(item.guard, lit(item.value), lit(0))
+                 for item in r.items if item.action is None]
+        if terms:
+            location_values.append((r.name, add(*[t if not isinstance(t, Fraction) else lit(t) for t in terms])))
     text = env.get_template("model.jani.j2").render(ir=ir, version=__version__, description=description,
-                                                     variables=variables)
+                                                     variables=variables, location_values=location_values)
     try:
         json.loads(text)
     except json.JSONDecodeError as exc:  # a template bug, never the user's

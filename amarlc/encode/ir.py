@@ -47,7 +47,9 @@ class Section:
 
 @dataclass(frozen=True)
 class RewardItem:
-    action: str
+    """A transition reward (action set) or, with action None, a state reward."""
+
+    action: str | None
     guard: Expr
     value: Fraction
 

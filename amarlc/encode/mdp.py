@@ -28,7 +28,8 @@ from fractions import Fraction
 from ..diagnostics import AmarlcError, Diagnostic
 from ..domain import Agent, AgentType, Domain, Route
 from ..expr import FALSE, TRUE, Expr, add, and_, eq, ge, ite, le, lit, lt, max_, min_, ne, not_, or_, var
-from ..logic import And, AgentCount, Cond, FlagsCollected, MissionDone, Not, Or, Truth, Visited, visit_needs
+from ..logic import (And, AgentCount, AgentVisited, Cond, FlagsCollected, MissionDone, MissionOver, ModelLabel, Not, Or,
+                     Truth, Visited, visit_needs, walk)
 from ..mission import Mission
 from .ir import Command, Constant, ModelIR, Named, RewardItem, RewardStructure, Section, Update, Variable
 
@@ -95,6 +96,7 @@ class Encoder:
         self.groups = self.make_groups()
         self.counters = self.make_counters()
         self.flag_vars = self.make_flag_vars()
+        self.visit_bits = self.make_visit_bits()
         variables = self.variables()
         sections, moves = self.commands()
         guards = [c.guard for s in sections for c in s.commands if c.action != "stop"]
@@ -228,6 +230,12 @@ class Encoder:
                 out[loc] = (f"visits_{loc}", needs[loc], False)
         return out
 
+    def make_visit_bits(self) -> dict[tuple[str, str], str]:
+        """(agent, location) -> Boolean, for requirements that ask whether one agent has been somewhere."""
+        pairs = sorted({(c.agent, c.location) for cond in self.all_conditions() for c in walk(cond)
+                        if isinstance(c, AgentVisited)}, key=lambda p: (p[0], self.loc_index[p[1]]))
+        return {pair: f"visited_{pair[0]}_{pair[1]}" for pair in pairs}
+
     def make_flag_vars(self) -> dict[str, str]:
         """flagged location -> boolean variable (all flags of a location are collected together)."""
         return {loc: (f"goal{self.loc_index[loc]}" if self.thesis else f"flag_{loc}")
@@ -258,6 +266,8 @@ class Encoder:
         for loc, name in self.flag_vars.items():
             names = ", ".join(f.name for f in self.domain.flags_at(loc))
             out.append(Variable(name, False, comment=f"flags at {loc} collected ({names})"))
+        for (agent, loc), name in self.visit_bits.items():
+            out.append(Variable(name, False, comment=f"{agent} has entered {loc}"))
         out.append(Variable("finished", False, comment="the mission has been declared complete ('done')"))
         if self.domain.agents_may_stop:
             out.append(Variable("stopped", False, comment="the team has stopped before completing the mission"))
@@ -285,6 +295,12 @@ class Encoder:
             return TRUE if c.value else FALSE
         if isinstance(c, MissionDone):
             return var("finished")
+        if isinstance(c, MissionOver):
+            return or_(var("finished"), var("stuck"))
+        if isinstance(c, ModelLabel):
+            return {"done": var("finished"), "stuck": var("stuck"), "end": or_(var("finished"), var("stuck"))}[c.label]
+        if isinstance(c, AgentVisited):
+            return var(self.visit_bits[(c.agent, c.location)])
         if isinstance(c, Not):
             return not_(self.lower(c.arg))
         if isinstance(c, And):
@@ -399,6 +415,8 @@ class Encoder:
                 arrival.append((name, min_(add(var(name), 1), var("N") if self.thesis and high == self.thesis_N else high)))
         if dst in self.flag_vars:
             arrival.append((self.flag_vars[dst], lit(True)))
+        if len(g.agents) == 1 and (g.agents[0].name, dst) in self.visit_bits:
+            arrival.append((self.visit_bits[(g.agents[0].name, dst)], lit(True)))
         ok = self.reposition(g, k, self.code(dst)) + arrival
         updates = [Update(Fraction(1) - damage, tuple(ok))] if damage < 1 else []
         if damage > 0:
@@ -445,6 +463,9 @@ class Encoder:
                 n = len(d.flags_at(route.target))
                 goal_items.append(RewardItem(a, not_(var(self.flag_vars[route.target])), Fraction(n)))
         out.append(RewardStructure("goal", tuple(goal_items), "route rewards, and one per flag when it is collected"))
+        if "flags_collected" in self.mission.state_rewards:
+            items = tuple(RewardItem(None, var(v), Fraction(len(d.flags_at(loc)))) for loc, v in self.flag_vars.items())
+            out.append(RewardStructure("flags_collected", items, "state reward: the number of flags collected so far"))
         return out
 
     # --- readability and safety ------------------------------------------------------------

@@ -96,6 +96,61 @@ def parse_property(model_description, text: str):
     return props[0]
 
 
+@dataclass(frozen=True)
+class ModelFile:
+    """A user's own PRISM or JANI model, parsed, constants defined."""
+
+    description: object  # the PRISM program or JANI model
+    kind: str
+    model_type: str
+    labels: frozenset[str]
+    rewards: frozenset[str]
+    variables: frozenset[str]
+    text: str
+
+
+def load_model_file(path, constants: dict[str, str] | None = None) -> ModelFile:
+    """Parse a .prism/.nm/.pm or .jani file and define the given constants; raises ValueError on failure."""
+    from pathlib import Path
+
+    path = Path(path)
+    text = path.read_text(encoding="utf-8")
+    try:
+        if path.suffix == ".jani":
+            model, _ = stormpy.parse_jani_model(str(path))
+            kind = "jani"
+        else:
+            model = stormpy.parse_prism_program(str(path))
+            kind = "prism"
+    except RuntimeError as exc:
+        raise ValueError(f"Storm cannot parse it: {_first_line(exc)}") from None
+    if constants:
+        names = {c.name for c in model.constants}
+        unknown = sorted(set(constants) - names)
+        if unknown:
+            raise ValueError(f"the model has no constant {unknown[0]!r} (its constants: {', '.join(sorted(names))})")
+        try:
+            model, _ = stormpy.instantiate_constants(model, {k: v for k, v in constants.items()})
+        except (RuntimeError, TypeError) as exc:
+            raise ValueError(f"cannot define the constants: {_first_line(exc)}") from None
+    if model.has_undefined_constants:
+        missing = [c.name for c in model.constants if not c.defined]
+        raise ValueError(f"the model leaves constants undefined: {', '.join(missing)}; define them with "
+                         f"'uses model \"{path.name}\" with {missing[0]} = ...'")
+    model_type = str(model.model_type).split(".")[-1].lower()
+    if kind == "prism":
+        labels = frozenset(program_labels(model))
+        rewards = frozenset(program_rewards(model))
+        variables = frozenset(program_variables(model))
+    else:
+        glob = list(model.global_variables)
+        local = [v for a in model.automata for v in a.variables]
+        labels = frozenset(v.name for v in glob if v.is_transient and str(v.type).lower().startswith("bool"))
+        rewards = frozenset(v.name for v in glob if v.is_transient and not str(v.type).lower().startswith("bool"))
+        variables = frozenset(v.name for v in glob + local if not v.is_transient)
+    return ModelFile(model, kind, model_type, labels, rewards, variables, text)
+
+
 def program_labels(program) -> list[str]:
     return [label.name for label in program.labels]
 

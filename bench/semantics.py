@@ -1,0 +1,74 @@
+"""10,000 random checks of the pattern catalogue against the independent reference semantics.
+
+    python bench/semantics.py            # 10,000 cases
+    python bench/semantics.py -n 2000 --seed 7
+
+Each case draws a catalogue cell (pattern x scope x time bound x reading), a random tree MDP or
+DTMC with random labels, and compares Storm's value for amarlc's formula with the exact value
+of the English path semantics (tests/reference.py). Prints the counts per pattern and any
+disagreement (with the formula and the model, so it can be replayed).
+"""
+
+from __future__ import annotations
+
+import argparse
+import random
+import sys
+import time
+from collections import Counter
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "tests"))
+
+import reference as ref  # noqa: E402
+from test_pattern_semantics import CELLS, spec_of, storm_value  # noqa: E402
+
+from amarlc.formulas import Bound, Prob, storm as storm_text  # noqa: E402
+from amarlc.patterns import path_formula, trigger_formula  # noqa: E402
+from fractions import Fraction  # noqa: E402
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("-n", type=int, default=10_000)
+    ap.add_argument("--seed", type=int, default=2026)
+    ap.add_argument("--depth", type=int, default=5)
+    args = ap.parse_args()
+    rng = random.Random(args.seed)
+    done, bad = Counter(), []
+    start = time.perf_counter()
+    for k in range(args.n):
+        pattern, scope, window, reading = rng.choice(CELLS)
+        case_rng = random.Random(rng.getrandbits(64))
+        mdp = case_rng.random() < 0.7
+        tree = ref.random_tree(case_rng, depth=case_rng.randint(2, args.depth), mdp=mdp,
+                               density=case_rng.choice([0.2, 0.4, 0.6]))
+        direction = case_rng.choice(["max", "min"]) if mdp else None
+        spec, rspec = spec_of(pattern, scope, window, case_rng)
+        if reading == "trigger":
+            op = case_rng.choice([">=", "<=", ">", "<"])
+            value = Fraction(case_rng.randint(1, 3), 4)
+            formula = trigger_formula(spec, Bound(op, value), direction)
+            expected = ref.per_trigger_probability(tree, rspec, op, value, direction)
+        else:
+            formula = Prob(path_formula(spec), direction)
+            expected = ref.probability(tree, rspec, direction)
+        got = storm_value(tree, mdp, formula)
+        done[pattern] += 1
+        if abs(got - float(expected)) > 1e-9:
+            bad.append((pattern, scope, window, reading, storm_text(formula), got, float(expected), ref.to_prism(tree, mdp)))
+        if (k + 1) % 1000 == 0:
+            print(f"{k + 1:>6} cases, {len(bad)} disagreements, {time.perf_counter() - start:.0f} s", flush=True)
+    print()
+    for pattern, n in sorted(done.items()):
+        print(f"  {pattern:<22} {n:>6} cases")
+    print(f"{args.n} cases in {time.perf_counter() - start:.1f} s: {len(bad)} disagreements")
+    for b in bad[:5]:
+        print("DISAGREEMENT", *b[:7], sep="\n  ")
+        print(b[7])
+    sys.exit(1 if bad else 0)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,380 @@
+"""An independent semantics of the pattern catalogue, to check amarlc's translations against Storm.
+
+Nothing here uses amarlc's formulas: each pattern and scope is evaluated on paths straight from
+its English definition (docs/requirements.md). Models are random tree-shaped MDPs (a DTMC has one
+action per node) whose leaves loop forever; on a tree a node determines the history, so optimising
+over memoryless choices at nodes is optimising over all policies, and exact backward induction
+gives the maximum and minimum probability of a path property.
+"""
+
+from __future__ import annotations
+
+import random
+from dataclasses import dataclass, field
+from fractions import Fraction
+
+PROPS = ("p", "s", "z", "q", "r")
+
+
+@dataclass
+class Tree:
+    """Node 0 is the root. children[n] is a list of actions, each a list of (probability, child)."""
+
+    children: list[list[list[tuple[Fraction, int]]]]
+    labels: list[frozenset[str]]
+    reward: list[list[int]]  # reward[n][action] (leaves: [0] for their loop)
+    state_reward: list[int]
+
+    @property
+    def size(self) -> int:
+        return len(self.labels)
+
+    def is_leaf(self, n: int) -> bool:
+        return not self.children[n]
+
+
+def random_tree(rng: random.Random, depth: int = 4, mdp: bool = True, density: float = 0.4) -> Tree:
+    children: list = []
+    labels: list = []
+    reward: list = []
+    state_reward: list = []
+
+    def node(d: int) -> int:
+        n = len(labels)
+        children.append([])
+        labels.append(frozenset(p for p in PROPS if rng.random() < density))
+        reward.append([])
+        state_reward.append(rng.randint(0, 3))
+        if d == depth or (d > 1 and rng.random() < 0.25):
+            reward[n] = [0]
+            return n
+        actions = []
+        for _ in range(rng.randint(1, 2) if mdp else 1):
+            k = rng.randint(1, 2)
+            weights = [rng.randint(1, 4) for _ in range(k)]
+            total = sum(weights)
+            succ = []
+            for w in weights:
+                succ.append((Fraction(w, total), node(d + 1)))
+            actions.append(succ)
+        children[n] = actions
+        reward[n] = [rng.randint(0, 3) for _ in actions]
+        return n
+
+    node(0)
+    return Tree(children, labels, reward, state_reward)
+
+
+def to_prism(t: Tree, mdp: bool = True) -> str:
+    lines = ["mdp" if mdp else "dtmc", "module tree", f"  x : [0..{t.size - 1}] init 0;"]
+    for n in range(t.size):
+        if t.is_leaf(n):
+            lines.append(f"  [loop{n}] x={n} -> true;")
+            continue
+        for a, succ in enumerate(t.children[n]):
+            body = " + ".join(f"{p.numerator}/{p.denominator}:(x'={c})" for p, c in succ)
+            lines.append(f"  [a{n}_{a}] x={n} -> {body};")
+    lines.append("endmodule")
+    for p in PROPS:
+        states = [n for n in range(t.size) if p in t.labels[n]]
+        expr = " | ".join(f"x={n}" for n in states) or "false"
+        lines.append(f'label "{p}" = {expr};')
+    lines.append('rewards "cost"')
+    for n in range(t.size):
+        for a, r in enumerate(t.reward[n]):
+            if r and not t.is_leaf(n):
+                lines.append(f"  [a{n}_{a}] true : {r};")
+    lines.append("endrewards")
+    lines.append('rewards "level"')
+    for n in range(t.size):
+        if t.state_reward[n]:
+            lines.append(f"  x={n} : {t.state_reward[n]};")
+    lines.append("  false : 0;")
+    lines.append("endrewards")
+    return "\n".join(lines) + "\n"
+
+
+# --- paths ---------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Spec:
+    pattern: str
+    scope: str = "globally"
+    low: int | None = None
+    high: int | None = None
+    count: int | None = None
+
+
+class Word:
+    """A lasso: the states of a root-to-leaf path, the last one repeated forever."""
+
+    def __init__(self, labels: list[frozenset[str]], horizon: int):
+        self.labels = labels
+        self.length = len(labels)  # from position length - 1 on, every suffix is the same
+        self.horizon = max(horizon, len(labels) + 1)  # far enough for every time bound
+
+    def __call__(self, prop: str, i: int) -> bool:
+        return prop in self.labels[min(i, len(self.labels) - 1)]
+
+    def positions(self, a: int, b: int | None):
+        end = self.horizon if b is None else min(b, self.horizon)
+        return range(a, end)
+
+
+def _in_window(spec: Spec, offset: int) -> bool:
+    if spec.low is not None and offset < spec.low:
+        return False
+    if spec.high is not None and offset > spec.high:
+        return False
+    return True
+
+
+def _first(w: Word, prop: str, start: int = 0) -> int | None:
+    for i in range(start, w.horizon):
+        if w(prop, i):
+            return i
+    return None
+
+
+def _segment_holds(spec: Spec, w: Word, a: int, b: int | None, answered=None) -> bool:
+    """The pattern on the stretch [a, b) (b None: to the end), time measured from a."""
+    P = lambda i: w("p", i)  # noqa: E731
+    S = lambda i: w("s", i)  # noqa: E731
+    Z = lambda i: w("z", i)  # noqa: E731
+    pos = list(w.positions(a, b))
+    pat = spec.pattern
+    if pat == "existence":
+        return any(P(i) and _in_window(spec, i - a) for i in pos)
+    if pat == "absence":
+        return not any(P(i) and _in_window(spec, i - a) for i in pos)
+    if pat == "universality":
+        return all(P(i) for i in pos if _in_window(spec, i - a))
+    if pat == "until":
+        for j in pos:
+            if S(j) and _in_window(spec, j - a) and all(P(i) for i in range(a, j)):
+                return True
+        return False
+    if pat == "precedence":
+        for i in pos:
+            if S(i):
+                return True
+            if P(i):
+                return False
+        return True
+    if pat in ("response", "constrained_response"):
+        for i in pos:
+            if i >= w.length:  # the suffixes from here on are all the same as from length - 1
+                break
+            if not P(i):
+                continue
+            if answered is not None:
+                if not answered(i, b):
+                    return False
+                continue
+            ok = False
+            for j in w.positions(i, b):
+                if pat == "constrained_response" and any(Z(k) for k in range(i, j)):
+                    break
+                if S(j) and _in_window(spec, j - i):
+                    ok = True
+                    break
+            if not ok:
+                return False
+        return True
+    if pat == "bounded_existence":
+        blocks, inside = 0, False
+        for i in pos:
+            if P(i) and not inside:
+                blocks += 1
+            inside = P(i)
+        return blocks <= spec.count
+    if pat == "transient":
+        return P(spec.high)
+    raise ValueError(pat)
+
+
+def holds(spec: Spec, w: Word, answered=None) -> bool:
+    """Does the path satisfy the pattern under its scope (English definitions)."""
+    if spec.scope == "globally":
+        return _segment_holds(spec, w, 0, None, answered)
+    if spec.scope == "before":
+        end = _first(w, "r")
+        return _segment_holds(spec, w, 0, end, answered)
+    if spec.scope == "after":
+        start = _first(w, "q")
+        return True if start is None else _segment_holds(spec, w, start, None, answered)
+    if spec.scope in ("between", "after_until"):
+        for i in range(w.length):
+            if w("q", i) and not w("r", i):
+                end = _first(w, "r", i)
+                if end is None and spec.scope == "between":
+                    continue
+                if not _segment_holds(spec, w, i, end, answered):
+                    return False
+        return True
+    raise ValueError(spec.scope)
+
+
+# --- probabilities on trees ---------------------------------------------------------------------------
+
+
+def horizon_for(t: Tree, extra: int) -> int:
+    return _depth(t) + extra + 3
+
+
+def _depth(t: Tree, n: int = 0) -> int:
+    if t.is_leaf(n):
+        return 0
+    return 1 + max(_depth(t, c) for succ in t.children[n] for _, c in succ)
+
+
+def optimum(t: Tree, indicator, direction: str | None, start: int = 0, prefix=None) -> Fraction:
+    """max/min over policies of P(indicator(path)), on the subtree of `start` (prefix: labels before it)."""
+    prefix = prefix or []
+
+    def go(n: int, path: list[int]) -> Fraction:
+        if t.is_leaf(n):
+            return Fraction(1) if indicator(path + [n]) else Fraction(0)
+        values = [sum((p * go(c, path + [n]) for p, c in succ), Fraction(0)) for succ in t.children[n]]
+        return max(values) if direction in ("max", None) else min(values)
+
+    return go(start, list(prefix))
+
+
+def probability(t: Tree, spec: Spec, direction: str | None) -> Fraction:
+    extra = (spec.high or 0) + (spec.low or 0)
+    h = horizon_for(t, extra)
+
+    def indicator(path):
+        return holds(spec, Word([t.labels[n] for n in path], h))
+
+    return optimum(t, indicator, direction)
+
+
+def per_trigger_probability(t: Tree, spec: Spec, inner_op: str, inner_value: Fraction, direction: str | None) -> Fraction:
+    """Grunske/FRET reading: every trigger P is answered with probability ~ value, under every policy."""
+    extra = (spec.high or 0) + (spec.low or 0)
+    h = horizon_for(t, extra)
+
+    def answered_at(node: int, end_prop: str | None) -> bool:
+        """From `node`: P(the response comes, before end_prop if any) compared with the bound, for every policy."""
+        def ind(path):
+            w = Word([t.labels[n] for n in path], h)
+            for j in range(h):
+                if end_prop and w(end_prop, j):
+                    return False
+                if w("s", j) and _in_window(spec, j):
+                    return True
+                if spec.pattern == "constrained_response" and w("z", j):
+                    return False
+            return False
+        lower = inner_op in (">=", ">")
+        value = optimum(t, ind, "min" if lower else "max", start=node)
+        return {">=": value >= inner_value, ">": value > inner_value, "<=": value <= inner_value,
+                "<": value < inner_value}[inner_op]
+
+    def node_at(path, i):
+        return path[min(i, len(path) - 1)]
+
+    def all_paths(node: int, check) -> bool:
+        """Every path of the subtree (every action, every outcome) satisfies check(path from node)."""
+        out = []
+
+        def go(n, path):
+            if t.is_leaf(n):
+                out.append(path + [n])
+                return
+            for succ in t.children[n]:
+                for _, c in succ:
+                    go(c, path + [n])
+
+        go(node, [])
+        return all(check(p) for p in out)
+
+    scope = spec.scope
+
+    def indicator(path):
+        w = Word([t.labels[n] for n in path], h)
+        n = len(path)
+        if scope == "globally":
+            return all(not w("p", i) or answered_at(node_at(path, i), None) for i in range(n))
+        if scope == "before":
+            end = _first(w, "r")
+            stop = n if end is None else min(end, n)
+            return all(not w("p", i) or answered_at(node_at(path, i), "r") for i in range(stop))
+        if scope == "after":
+            def good_from(node):
+                return all_paths(node, lambda sub: all(
+                    not Word([t.labels[m] for m in sub], h)("p", i) or answered_at(node_at(sub, i), None)
+                    for i in range(len(sub))))
+            return all(not w("q", i) or good_from(node_at(path, i)) for i in range(n))
+        if scope == "after_until":
+            def good_until(node):
+                def check(sub):
+                    ws = Word([t.labels[m] for m in sub], h)
+                    for j in range(len(sub)):
+                        if ws("r", j):
+                            return True
+                        if ws("p", j) and not answered_at(node_at(sub, j), "r"):
+                            return False
+                    return True
+                return all_paths(node, check)
+            return all(not (w("q", i) and not w("r", i)) or good_until(node_at(path, i)) for i in range(n))
+        raise ValueError(scope)
+
+    return optimum(t, indicator, direction)
+
+
+# --- rewards ----------------------------------------------------------------------------------------
+
+
+INF = float("inf")
+
+
+def expected_reward(t: Tree, kind: str, direction: str | None, target: str = "p", steps: int = 0):
+    """R{"cost"} [F target] / [C<=k]; R{"level"} [I=k]; Storm's conventions for infinity."""
+    def go(n: int, depth: int, reached: bool):
+        here = target in t.labels[n]
+        if kind == "reach":
+            if here:
+                return Fraction(0)
+            if t.is_leaf(n):
+                return INF
+        if kind == "cumulative" and depth >= steps:
+            return Fraction(0)
+        if kind == "instant":
+            if depth == steps:
+                return Fraction(t.state_reward[n])
+            if t.is_leaf(n):
+                return Fraction(t.state_reward[n])
+        if t.is_leaf(n):
+            return Fraction(0)
+        values = []
+        for a, succ in enumerate(t.children[n]):
+            r = Fraction(t.reward[n][a]) if kind != "instant" else Fraction(0)
+            total = r
+            for p, c in succ:
+                v = go(c, depth + 1, reached)
+                if v == INF:
+                    total = INF
+                    break
+                total += p * v
+            values.append(total)
+        if direction in ("max", None):
+            return max(values)
+        return min(values)
+
+    return go(0, 0, False)
+
+
+@dataclass
+class Case:
+    """One random check: a tree, a spec, how it is read, and the reference value."""
+
+    seed: int
+    spec: Spec
+    mdp: bool
+    direction: str | None
+    trigger: tuple[str, Fraction] | None = None
+    tree: Tree = field(default=None, repr=False)

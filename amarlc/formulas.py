@@ -366,6 +366,7 @@ class Vocabulary:
 
     atom: Callable[[str], str]
     structure: Callable[[str], str] = lambda name: f'"{name}"'
+    negated_atom: Callable[[str], str | None] = lambda name: None
 
 
 def _bound_words(b: Bound) -> str:
@@ -438,6 +439,10 @@ def _idiom(f: Formula, w: Vocabulary) -> str | None:
         if isinstance(inner, Not):
             return (f"for the first {f.arg.steps.high} steps, " if f.arg.steps.high is not None and not f.arg.steps.low
                     else ("always, " if not when else f"{when}, always ")) + _e(inner.arg, w)
+        if isinstance(inner, Atom) and w.negated_atom(inner.label) is not None:
+            lead = "always" if not when else (f"for the first {f.arg.steps.high} steps" if f.arg.steps.high is not None
+                                              and not f.arg.steps.low else when)
+            return f"{lead}, {w.negated_atom(inner.label)}"
         return f"never {'(' + when + ') ' if when else ''}{_e(inner, w)}"
     if isinstance(f, Not) and _before(f.arg) is not None:
         p, r = _before(f.arg)

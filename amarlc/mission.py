@@ -241,10 +241,20 @@ class MissionBuilder:
         if body.data == "pctl":
             self.pctl(rid, body, text, span)
             return
+        if body.data == "obligation" and self.pattern_predicate(body):
+            t = self.translator.translate(rid, body)
+            if t is not None:
+                self.requirements.append(self.from_translation(rid, text, span, t))
+            return
         if body.data in ("obligation", "end_goal"):
             if self.domain is None:
                 self.diag.error("mission goals need a domain; with 'uses model', state requirements on the "
                                 "model's labels", self.span(body), code="E-model")
+                return
+            tails = [c for c in body.children if isinstance(c, Tree)][2:]
+            if tails:
+                self.diag.error("a mission goal takes no probability, time or policy phrase; it must hold when "
+                                "the mission completes", self.span(tails[0]), code="E-goal")
                 return
             {"obligation": self.obligation, "end_goal": self.end_goal}[body.data](rid, body, text, span)
             return
@@ -252,6 +262,11 @@ class MissionBuilder:
         if t is None:
             return
         self.requirements.append(self.from_translation(rid, text, span, t))
+
+    @staticmethod
+    def pattern_predicate(node: Tree) -> bool:
+        predicate = [c for c in node.children if isinstance(c, Tree)][1]
+        return predicate.data in Translator.PATTERN_PREDICATES
 
     def from_translation(self, rid: str, text: str, span: Span, t: Translation) -> Requirement:
         words = self.translator.words()

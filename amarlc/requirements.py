@@ -98,7 +98,11 @@ class Translator:
                 return self.v.say(self.conds[label])
             return {"done": "the mission is complete", "end": "the mission is over",
                     "stuck": "the mission is stuck"}.get(label, f'"{label}" holds')
-        return Words(atom, self.structure_words)
+        def negated(label: str) -> str | None:
+            if label in self.conds and self.v is not None:
+                return self.v.say_not(self.conds[label])
+            return {"done": "the mission is not complete"}.get(label)
+        return Words(atom, self.structure_words, negated)
 
     def structure_words(self, name: str) -> str:
         return {"goal": "number of flags and rewards", "risk": "risk", "flags_collected": "number of flags collected"
@@ -166,7 +170,8 @@ class Translator:
         leads, core, tails = parts[:core_at], parts[core_at], parts[core_at + 1:]
         return self.pattern(scope_tree, leads, core, tails, node)
 
-    def pattern(self, scope_tree, leads, core, tails, node, forced_bound=None, question=None) -> Translation | None:
+    def pattern(self, scope_tree, leads, core, tails, node, forced_bound=None, question=None,
+                spec: PatternSpec | None = None) -> Translation | None:
         prob_lead = [p for p in leads if p.data in ("probability_bound", "almost_surely")]
         for p in leads:
             if p.data == "proprost":
@@ -181,7 +186,7 @@ class Translator:
         if len(policies) > 1:
             self.diag.error("this requirement names the policies twice", self.span(policies[1]), code="E-bound")
             return None
-        spec = self.core(core)
+        spec = spec or self.core(core)
         if spec is None:
             return None
         inner_steps = [c for c in core.children if isinstance(c, Tree) and c.data in ("within", "after_steps",
@@ -346,6 +351,60 @@ class Translator:
             p = self.atom(conds[0], "p")
             return None if p is None else PatternSpec("transient", p=p, steps=Steps(k, k))
         raise ValueError(kind)
+
+    # --- "The mission shall be complete within 40 steps", "No robot shall ever be damaged" ---------------
+    PATTERN_PREDICATES = ("eventually_be", "never_be", "ever_be", "always_be")
+
+    def on_obligation(self, node: Tree) -> Translation | None:
+        np, predicate, *tails = [c for c in node.children if isinstance(c, Tree)]
+        state = next((str(c).lower() for c in predicate.children if isinstance(c, Token)), None)
+        place = next((c for c in predicate.children if isinstance(c, Tree) and c.data == "place"), None)
+        reader = self.reader
+        if state in ("complete", "completed", "over"):
+            _, words, _ = reader.np_parts(np)
+            if " ".join(phrase(words)[1]).lower() != "mission":
+                self.diag.error(f"only the mission is {state}; say 'The mission shall be {state} ...'",
+                                self.span(np), code="E-unknown")
+                return None
+            cond = MissionOver() if state == "over" else MissionDone()
+            negative = False
+        else:
+            who = reader.agents(np)
+            locs = reader.places(place.children[-1]) if place is not None else ()
+            if who is None or locs is None:
+                return None
+            kinds, agents, n = who
+            what = "at" if place is not None else "damaged"
+            negative = kinds == "none"
+            if negative:  # "No robot shall ever be S" = never (some robot is S)
+                cond = reader.count("some", agents, None, what, locs)
+            elif predicate.data == "never_be" and kinds in ("every", "named") and len(agents) > 1:
+                cond = reader.count("some", agents, None, what, locs)
+            else:
+                cond = reader.count(kinds, agents, n, what, locs)
+        pred = predicate.data
+        if negative and pred in ("never_be", "always_be"):
+            self.diag.error("a double negative: say 'No robot shall ever be ...' or 'Every robot shall always be ...'",
+                            self.span(node), code="E-pattern")
+            return None
+        if negative or pred == "never_be":
+            pattern = "absence"
+        elif pred == "always_be":
+            pattern = "universality"
+        else:
+            pattern = "existence"
+        name = f"{self.rid}_p"
+        if isinstance(cond, MissionDone):
+            p = Atom("done")
+        elif isinstance(cond, MissionOver):
+            p = Atom("end")
+        else:
+            self.labels.append((name, cond))
+            self.conds[name] = cond
+            p = Atom(name)
+        steps = [c for c in tails if c.data in ("within", "after_steps", "between_steps", "less_than_steps")]
+        leads = []
+        return self.pattern(None, leads, Tree(pattern, []), tails, node, spec=PatternSpec(pattern, p=p))
 
     # --- "The probability that ... shall be at most p" -------------------------------------------
     def on_probability_sentence(self, node: Tree) -> Translation | None:

@@ -255,9 +255,14 @@ class ConditionReader:
     # noun phrase helpers ---------------------------------------------------------------------
     @staticmethod
     def np_parts(np: Tree):
+        """(kind, words, numbers) of a noun phrase; "a robot" / "an agent" count as "some"."""
         words = next(c for c in np.children if isinstance(c, Tree) and c.data == "words")
         ints = [int(c) for c in np.children if isinstance(c, Token) and c.type == "INT"]
-        return np.data, words, ints
+        kind = np.data
+        first = words.children[0]
+        if kind == "named" and len(words.children) > 1 and str(first).lower() in ("a", "an"):
+            kind = "some"
+        return kind, words, ints
 
     def agents(self, np: Tree) -> tuple[str, tuple[str, ...], int | None] | None:
         kind, words, ints = self.np_parts(np)
@@ -348,12 +353,17 @@ class ConditionReader:
             return None
         if kind == "at_least":
             n = ints[0]
+            tokens = [c for c in np.children if isinstance(c, Token) and c.type == "INT"]
             if len(ints) == 2 and ints[1] != len(flags):
-                self.diag.error(f"the domain has {len(flags)} flags, not {ints[1]}", self.span(np), code="E-count")
+                self.diag.error(f"the domain has {len(flags)} flags, not {ints[1]}", self.span(tokens[1]),
+                                hint=f"write 'At least {n} of the {len(flags)} flags'", code="E-count")
                 return None
             if n > len(flags):
-                self.diag.error(f"only {len(flags)} flags exist, so {n} cannot be collected", self.span(np),
+                self.diag.error(f"only {len(flags)} flags exist, so {n} cannot be collected", self.span(tokens[0]),
                                 code="E-count")
+                return None
+            if n <= 0:
+                self.diag.error("the number of flags must be at least 1", self.span(tokens[0]), code="E-count")
                 return None
         elif kind == "some":
             n = 1

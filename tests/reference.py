@@ -84,6 +84,7 @@ def to_prism(t: Tree, mdp: bool = True) -> str:
         for a, r in enumerate(t.reward[n]):
             if r and not t.is_leaf(n):
                 lines.append(f"  [a{n}_{a}] true : {r};")
+    lines.append("  false : 0;")
     lines.append("endrewards")
     lines.append('rewards "level"')
     for n in range(t.size):

@@ -46,11 +46,12 @@ def test_routes_and_map_versions_of_search_rescue_agree():
 def test_prism_and_jani_models_agree(path, encoding):
     compiled = verify(prepare(path, CompileOptions(encoding=encoding)))
     jani = storm.parse_jani(emit_jani(compiled.encoded.ir, "test"))
-    props = [storm.parse_property(jani, r.formula) for r in compiled.mission.requirements]
+    checked = [r for r in compiled.results if r.requirement.checked]
+    props = [storm.parse_property(jani, r.requirement.formula) for r in checked]
     built = storm.build(jani, props)
     assert (built.stats.states, built.stats.transitions, built.stats.choices) == (
         compiled.stats.states, compiled.stats.transitions, compiled.stats.choices)
-    for prop, res in zip(props, compiled.results):
+    for prop, res in zip(props, checked):
         assert storm.check(built, prop).value == pytest.approx(res.value, abs=1e-9), res.requirement.id
 
 

@@ -12,12 +12,12 @@ from conftest import EXAMPLES
 
 # (mission, states with the compact encoding, {requirement: value})
 EXPECTED = [
-    ("search-rescue/mission.req", 35_800, {"R1": 0.2, "R2": 33, "R3": 6}),
-    ("search-rescue/mission-map.req", 35_800, {"R1": 0.2, "R2": 33, "R3": 6}),
-    ("changed-search-rescue/mission.req", 45_951, {"R1": 0.1, "R2": 36, "R3": 6}),
-    ("map-b/mission.req", 96_262, {"R1": 0.12, "R2": 38}),
-    ("map-c/mission.req", 118_033, {"R1": 0.045, "R2": 14.5}),
-    ("infiltration/mission.req", 392_296, {"R1": 0.15, "R2": 9}),
+    ("search-rescue/mission.req", 35_800, {"R1": 0.2, "R2": 33, "R3": 6, "R4": 1}),
+    ("search-rescue/mission-map.req", 35_800, {"R1": 0.2, "R2": 33, "R3": 6, "R4": 1}),
+    ("changed-search-rescue/mission.req", 45_951, {"R1": 0.1, "R2": 36, "R3": 6, "R4": 1}),
+    ("map-b/mission.req", 96_262, {"R1": 0.12, "R2": 38, "R3": 0.12}),
+    ("map-c/mission.req", 118_033, {"R1": 0.045, "R2": 14.5, "R3": 0.045}),
+    ("infiltration/mission.req", 392_296, {"R1": 0.15, "R2": 0.15, "R3": 9}),
 ]
 
 
@@ -28,7 +28,7 @@ def test_example_figures(mission, states, values):
     got = {r.requirement.id: r for r in compiled.results}
     for rid, value in values.items():
         assert got[rid].value == pytest.approx(value), rid
-    for goal in ("mission", "G1"):
+    for goal in ("mission", "G1", "R1"):
         assert got[goal].satisfied is True
     assert compiled.exit_code == 0
 
@@ -50,8 +50,7 @@ def test_compile_writes_every_output(cli, tmp_path):
     out = tmp_path / "sr"
     result = cli("compile", EXAMPLES / "search-rescue" / "mission.req", "-o", out)
     assert result.exit_code == 0, result.output
-    assert "4 hold, 0 fail, 3 queries" not in result.output  # mission, G1, G2 hold; R1-R3 are queries
-    assert "3 hold, 0 fail, 3 queries" in result.output
+    assert "5 hold, 0 fail, 2 queries" in result.output  # mission, G1, G2, R1, R4 hold; R2, R3 are queries
     names = sorted(p.name for p in out.iterdir())
     assert names == [".amarlc-output", "graph.json", "graph.png", "graph.svg", "model.jani", "model.prism",
                      "properties.props", "results.json"]

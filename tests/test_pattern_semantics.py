@@ -8,6 +8,7 @@ computed exactly by backward induction. bench/semantics.py runs the same check o
 from __future__ import annotations
 
 import random
+import zlib
 from fractions import Fraction
 
 import pytest
@@ -85,7 +86,8 @@ def run_cell(pattern, scope, window, reading, seed):
 @pytest.mark.parametrize("pattern, scope, window, reading", CELLS, ids=["-".join(c) for c in CELLS])
 def test_cell_matches_reference(pattern, scope, window, reading):
     for seed in (11, 23, 37):  # an MDP maximising or minimising, and a DTMC (seed % 3 == 0 is a DTMC)
-        run_cell(pattern, scope, window, reading, seed * 1000 + hash((pattern, scope, window, reading)) % 997)
+        run_cell(pattern, scope, window, reading, seed * 1000 + zlib.crc32("-".join(
+            (pattern, scope, window, reading)).encode()) % 997)
 
 
 def test_at_least_200_cases_over_the_catalogue():

@@ -102,7 +102,19 @@ def did_you_mean(name: str, candidates: Iterable[str]) -> str | None:
     if not matches:
         lowered = {c.lower(): c for c in pool}
         matches = [lowered[m] for m in difflib.get_close_matches(name.lower(), list(lowered), n=1, cutoff=0.6)]
+    if not matches:  # short names (r9 for r0): one substitution, insertion or deletion away
+        matches = [c for c in pool if _one_edit(name.lower(), c.lower())][:1]
     return f"did you mean '{matches[0]}'?" if matches else None
+
+
+def _one_edit(a: str, b: str) -> bool:
+    if a == b or abs(len(a) - len(b)) > 1 or min(len(a), len(b)) < 1:
+        return False
+    if len(a) == len(b):
+        return sum(x != y for x, y in zip(a, b)) == 1
+    if len(a) > len(b):
+        a, b = b, a
+    return any(b[:i] + b[i + 1:] == a for i in range(len(b)))
 
 
 def unknown(kind: str, name: str, span: Span | None, candidates: Iterable[str]) -> Diagnostic:

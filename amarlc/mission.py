@@ -182,10 +182,10 @@ class MissionBuilder:
                             self.span(path_tok))
             constants = {}
             for c in (t for t in source.children if isinstance(t, Tree) and t.data == "constant"):
-                name, value = str(c.children[0]), str(c.children[1]).replace(" ", "")
-                if name in constants:
-                    self.diag.error(f"constant '{name}' is defined twice", self.span(c), code="E-duplicate")
-                constants[name] = value
+                const, value = str(c.children[0]), str(c.children[1]).replace(" ", "")
+                if const in constants:
+                    self.diag.error(f"constant '{const}' is defined twice", self.span(c), code="E-duplicate")
+                constants[const] = value
             self.diag.raise_if_errors()
             info = self.describe_model(path, self.span(path_tok), constants)
             self.model = ModelInfo(info.path, info.kind, info.model_type, info.labels, info.rewards, info.variables,

@@ -79,6 +79,8 @@ class Translator:
         c = self.reader.cond(tree)
         if c is None:
             return None
+        if self.v is None:  # a user's model: no labels can be added, so conditions stay inline
+            return model_formula(c)
         if isinstance(c, ModelLabel):
             return Atom(c.label)
         if isinstance(c, ModelExpression):
@@ -96,12 +98,14 @@ class Translator:
         def atom(label: str) -> str:
             if label in self.conds and self.v is not None:
                 return self.v.say(self.conds[label])
-            return {"done": "the mission is complete", "end": "the mission is over",
-                    "stuck": "the mission is stuck"}.get(label, f'"{label}" holds')
+            if self.v is not None and label in ("done", "end", "stuck"):
+                return {"done": "the mission is complete", "end": "the mission is over",
+                        "stuck": "the mission is stuck"}[label]
+            return f'"{label}" holds'
         def negated(label: str) -> str | None:
             if label in self.conds and self.v is not None:
                 return self.v.say_not(self.conds[label])
-            return {"done": "the mission is not complete"}.get(label)
+            return "the mission is not complete" if self.v is not None and label == "done" else None
         return Words(atom, self.structure_words, negated)
 
     def structure_words(self, name: str) -> str:
@@ -170,8 +174,10 @@ class Translator:
         leads, core, tails = parts[:core_at], parts[core_at], parts[core_at + 1:]
         return self.pattern(scope_tree, leads, core, tails, node)
 
-    def pattern(self, scope_tree, leads, core, tails, node, forced_bound=None, question=None,
+    def pattern(self, scope_tree, leads, core, tails, node, forced_bound=None, question: str | bool = False,
                 spec: PatternSpec | None = None) -> Translation | None:
+        """question: False for a requirement; else the direction of the query ("max", "min", or None
+        on a DTMC)."""
         prob_lead = [p for p in leads if p.data in ("probability_bound", "almost_surely")]
         for p in leads:
             if p.data == "proprost":
@@ -196,7 +202,7 @@ class Translator:
             if isinstance(c, Tree) and c.data == "response_clause":
                 inner_steps += [x for x in c.children if isinstance(x, Tree) and x.data in (
                     "within", "after_steps", "between_steps", "less_than_steps")]
-        all_steps = step_trees + inner_steps
+        all_steps = sorted(step_trees + inner_steps, key=lambda t: t.meta.start_pos)
         if len(all_steps) > 1:
             self.diag.error("this requirement gives two time bounds", self.span(all_steps[1]), code="E-bound")
             return None
@@ -225,13 +231,15 @@ class Translator:
         quantifier = "exists"
         if policies:
             quantifier = "forall" if policies[0].data == "every_policy" else "exists"
-        if question is not None:
+        asked = question is not False
+        question = None if question is False else question
+        if asked:
             quantifier = "query"
         per_trigger = spec.pattern in TRIGGER_PATTERNS and where == "tail" and bound is not None
         try:
             if spec.pattern == "steady_state":
                 reading = Reading(spec.pattern, spec.scope, "run", quantifier)
-                return self.steady(spec, bound, quantifier, reading, question)
+                return self.steady(spec, bound, quantifier, reading, asked, question)
             if per_trigger:
                 formula = trigger_formula(spec, bound, self.outer_direction(quantifier, Bound(">=", 1)))
                 reading = Reading(spec.pattern, spec.scope, "trigger", quantifier)
@@ -244,13 +252,11 @@ class Translator:
         except Unsupported as exc:
             self.diag.error(f"not supported: {exc}", self.span(node), code="E-unsupported")
             return None
-        if bound is None and question is None:
+        if bound is None and not asked:
             bound = Bound(">=", Fraction(1))
         reading = Reading(spec.pattern, spec.scope, "run", quantifier)
-        if question is not None:
-            direction = question
-            formula = Prob(path, direction)
-            return Translation("question", formula, None, reading, list(self.labels))
+        if asked:
+            return Translation("question", Prob(path, question), None, reading, list(self.labels))
         formula = Prob(path, self.outer_direction(quantifier, bound))
         self.lint_pattern(spec, bound, node)
         return Translation("pattern", formula, bound, reading, list(self.labels))
@@ -264,8 +270,8 @@ class Translator:
             return "min" if lower else "max"
         return "max" if lower else "min"
 
-    def steady(self, spec, bound, quantifier, reading, question) -> Translation:
-        if question is not None:
+    def steady(self, spec, bound, quantifier, reading, asked, question) -> Translation:
+        if asked:
             return Translation("question", LongRun(spec.p, question), None, reading, list(self.labels))
         bound = bound or Bound(">=", Fraction(1))
         formula = LongRun(spec.p, self.outer_direction(quantifier, bound))
@@ -364,7 +370,7 @@ class Translator:
             _, words, _ = reader.np_parts(np)
             if " ".join(phrase(words)[1]).lower() != "mission":
                 self.diag.error(f"only the mission is {state}; say 'The mission shall be {state} ...'",
-                                self.span(np), code="E-unknown")
+                                self.span(words), code="E-unknown")
                 return None
             cond = MissionOver() if state == "over" else MissionDone()
             negative = False
@@ -628,6 +634,24 @@ class Translator:
 
 _CORES = ("existence", "absence", "universality", "bounded_existence", "until", "precedence", "precedence_if",
           "response", "followed_by", "transient", "transient_after", "steady_state")
+
+
+def model_formula(c: Cond) -> Formula:
+    """A condition over a user's model (labels, expressions, and/or/not) as a state formula."""
+    from .formulas import conj, disj, neg
+    from .logic import And, Not, Or
+
+    if isinstance(c, ModelLabel):
+        return Atom(c.label)
+    if isinstance(c, ModelExpression):
+        return Expression(c.text)
+    if isinstance(c, Not):
+        return neg(model_formula(c.arg))
+    if isinstance(c, And):
+        return conj(*[model_formula(a) for a in c.args])
+    if isinstance(c, Or):
+        return disj(*[model_formula(a) for a in c.args])
+    raise TypeError(c)
 
 
 def _extremum(t: Tree) -> str:

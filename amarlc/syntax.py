@@ -54,14 +54,24 @@ def grammar(name: str) -> Lark:
     return Lark(text, parser="lalr", lexer="contextual", propagate_positions=True, maybe_placeholders=False)
 
 
-def keywords(name: str) -> set[str]:
-    """Every keyword of a grammar, lower-cased (they cannot be used as names)."""
+@lru_cache(maxsize=None)
+def keywords(name: str) -> frozenset[str]:
+    """Every keyword of a grammar, lower-cased (they cannot be used as names), including the words
+    of keyword classes such as MODAL (shall, must, ...)."""
     out = set()
     for term in grammar(name).terminals:
         pattern = term.pattern
         if pattern.type == "str" and pattern.value.isalpha():
             out.add(pattern.value.lower())
-    return out
+    return frozenset(out | KEYWORD_CLASSES.get(name, set()))
+
+
+# words of the keyword classes (regex terminals) of each grammar
+KEYWORD_CLASSES = {
+    "mission": {"shall", "must", "will", "should", "maximum", "minimum", "highest", "lowest", "least", "most",
+                "largest", "smallest", "minimise", "minimize", "maximise", "maximize", "damaged", "collected",
+                "complete", "completed", "over"},
+}
 
 
 def parse(grammar_name: str, text: str, file: str, what: str = "file") -> Tree:
@@ -121,11 +131,20 @@ def _syntax_diagnostic(parser: Lark, grammar_name: str, exc: UnexpectedInput, te
         end_col = column + len(token.value) if token.value and "\n" not in token.value else None
         span = Span(file, line, column, line, end_col)
         kw = [w.strip("'") for w in words if w.startswith("'")]
-        if token.type not in ("NAME", "WORD") and token.value.lower() in keywords(grammar_name):
+        message = f"unexpected {found}; expected {join_alternatives(words)}" if words else f"unexpected {found}"
+        misspelt = _misspelt_word_before(text, exc.pos_in_stream, keywords(grammar_name))
+        if misspelt is not None:
+            word, pos, suggestion = misspelt
+            wline = text.count("\n", 0, pos) + 1
+            wcol = pos - (text.rfind("\n", 0, pos) + 1) + 1
+            return Diagnostic(f"'{word}' is not a word amarlc knows here (the sentence cannot go on at {found})",
+                              Span(file, wline, wcol, wline, wcol + len(word)), "error", suggestion, "E-syntax")
+        wants_name = any(n in expected for n in ("NAME", "WORD"))
+        if token.type not in ("NAME", "WORD") and token.value.lower() in keywords(grammar_name) and (
+                wants_name or grammar_name == "domain"):
             hint = f"'{token.value}' is a keyword and cannot be used as a name"
         elif kw:
             hint = did_you_mean(token.value, kw)
-        message = f"unexpected {found}; expected {join_alternatives(words)}" if words else f"unexpected {found}"
     elif isinstance(exc, UnexpectedCharacters):
         ch = text[exc.pos_in_stream] if exc.pos_in_stream < len(text) else ""
         span = Span(file, line, column, line, column + 1)
@@ -144,6 +163,23 @@ def _syntax_diagnostic(parser: Lark, grammar_name: str, exc: UnexpectedInput, te
         span = Span(file, line, column)
         message = f"the {what} ends too early" + (f"; expected {join_alternatives(words)}" if words else "")
     return Diagnostic(message, span, "error", hint, "E-syntax")
+
+
+def _misspelt_word_before(text: str, pos: int, vocabulary: frozenset[str]):
+    """A word earlier on the error's line that is a near miss of a keyword ('Minimse', 'shal')."""
+    import difflib
+    import re
+
+    start = text.rfind("\n", 0, pos) + 1
+    for m in reversed(list(re.finditer(r"[A-Za-z_][A-Za-z0-9_]*", text[start:pos]))):
+        word = m.group(0)
+        low = word.lower()
+        if low in vocabulary or len(low) < 4:
+            continue
+        close = difflib.get_close_matches(low, sorted(vocabulary), n=1, cutoff=0.8)
+        if close:
+            return word, start + m.start(), f"did you mean '{close[0]}'?"
+    return None
 
 
 def _word_at(text: str, pos: int) -> str:

@@ -24,7 +24,8 @@ def results_table(compiled) -> str:
     m = compiled.mission
     s = compiled.stats
     lines = [
-        f"{m.name}  ({compiled.encoding} encoding, {s.engine} engine)",
+        f"{m.name}  ({compiled.encoding + ' encoding' if compiled.encoded else 'model ' + m.model.path}, "
+        f"{s.engine} engine)",
         f"model: {s.states:,} states, {s.transitions:,} transitions, {s.choices:,} choices; built in "
         f"{s.build_seconds:.2f} s",
         "",

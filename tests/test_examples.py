@@ -35,7 +35,8 @@ def test_example_figures(mission, states, values):
 
 def test_every_example_mission_is_covered():
     missions = {str(p.relative_to(EXAMPLES)) for p in EXAMPLES.glob("*/*.req")}
-    covered = {e[0] for e in EXPECTED} | {"map-a/mission.req", "map-c/mission-3-visits.req"}
+    covered = {e[0] for e in EXPECTED} | {"map-a/mission.req", "map-c/mission-3-visits.req",
+                                          "knuth-yao/mission.req", "shared-coin/mission.req"}  # in test_user_models
     assert missions == covered
 
 
@@ -87,3 +88,28 @@ def test_check_json_and_exit_code_of_a_failing_requirement(cli, write):
     assert by_id["R1"]["satisfied"] is False and by_id["R1"]["value"] is False
     assert by_id["R2"]["satisfied"] is None and by_id["R2"]["value"] == pytest.approx(0.3)
     assert doc["summary"] == {"satisfied": 2, "failed": 1, "queries": 1, "errors": 0}
+
+
+@pytest.mark.parametrize("mission", sorted(str(p.relative_to(EXAMPLES)) for p in EXAMPLES.glob("*/*.req")))
+def test_every_example_explains_and_every_formula_parses_in_storm(mission, cli):
+    """explain translates and has Storm parse every formula of every example (no model is built)."""
+    result = cli("explain", EXAMPLES / mission)
+    assert result.exit_code == 0, result.output
+    assert "reads:" in result.output
+
+
+def test_no_raw_pctl_left_in_the_examples():
+    for path in EXAMPLES.glob("*/*.req"):
+        assert "PCTL" not in path.read_text(), path
+
+
+def test_explain_json(cli):
+    result = cli("explain", EXAMPLES / "search-rescue" / "mission.req", "--json")
+    assert result.exit_code == 0
+    doc = json.loads(result.output)
+    r1 = next(r for r in doc["requirements"] if r["id"] == "R1")
+    assert r1["formula"] == 'R{"risk"}min=? [F "done"]'
+    assert r1["policies"] == "there is a policy" and r1["bound"] == {"op": "<=", "value": 0.2}
+    r4 = next(r for r in doc["requirements"] if r["id"] == "R4")
+    assert r4["pattern"] == "existence" and r4["probability_reading"] == "over the whole run"
+    assert r4["readback"].startswith("there is a policy under which, with probability at least 0.9, within 40 steps")

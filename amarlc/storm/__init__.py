@@ -130,8 +130,9 @@ def load_model_file(path, constants: dict[str, str] | None = None) -> ModelFile:
         if unknown:
             raise ValueError(f"the model has no constant {unknown[0]!r} (its constants: {', '.join(sorted(names))})")
         try:
-            model, _ = stormpy.instantiate_constants(model, {k: v for k, v in constants.items()})
-        except (RuntimeError, TypeError) as exc:
+            values = {k: (int(v) if v.isdigit() else stormpy.Rational(v)) for k, v in constants.items()}
+            model, _ = stormpy.instantiate_constants(model, values)
+        except (RuntimeError, TypeError, stormpy.exceptions.StormError) as exc:
             raise ValueError(f"cannot define the constants: {_first_line(exc)}") from None
     if model.has_undefined_constants:
         missing = [c.name for c in model.constants if not c.defined]

@@ -284,6 +284,11 @@ def pctl_syntax_diagnostic(req: Requirement, exc: storm.PropertySyntaxError, kno
                               f"the model's variables and labels: {', '.join(sorted(known)[:12])}; labels are "
                               "written in quotes, e.g. \"done\"",
                               code="E-pctl")
+    if "=>" in req.formula:
+        at = req.formula.index("=>")
+        return Diagnostic(f"requirement {req.id}: Storm's property language has no '=>'",
+                          _formula_span(req, at, 2), hint="write !a | b, or state it in English ('Whenever a, ...')",
+                          code="E-pctl")
     offset = exc.position if exc.position is not None else 0
     return Diagnostic(f"requirement {req.id}: Storm cannot parse this property: {exc.message}",
                       _formula_span(req, offset), hint="see the property syntax in docs/requirements.md",

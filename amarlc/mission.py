@@ -281,10 +281,10 @@ class MissionBuilder:
         tok = body.children[0]
         formula = _strip_comment(str(tok)).strip()
         note = ""
-        if _top_level_implication(formula):
+        if _top_level_boolean(formula):
             self.diag.warning(
-                f"requirement {rid}: Storm evaluates a PCTL formula in the initial state only, so 'a => P...' "
-                "checks the implication there, not whenever a holds; for 'whenever', write "
+                f"requirement {rid}: Storm evaluates a PCTL formula in the initial state only, so '!a | P...' "
+                "checks it there, not whenever a holds; for 'whenever', write "
                 "P>=1 [G (!a | P...)] or say it in English ('Whenever ..., ...')", self.span(tok), code="W-initial")
             note = "evaluated in the initial state only"
         verdict = None if "=?" in formula else "bool"
@@ -445,18 +445,19 @@ def _strip_comment(text: str) -> str:
     return text
 
 
-def _top_level_implication(formula: str) -> bool:
-    """'a => P>=p [...]' outside any brackets: Storm checks it in the initial state only."""
+def _top_level_boolean(formula: str) -> bool:
+    """'!a | P>=p [...]' (a state formula outside any P): Storm checks it in the initial state only."""
     depth = 0
     masked = re.sub(r'"[^"]*"', '""', formula)
-    for i, ch in enumerate(masked):
+    operator = False
+    for ch in masked:
         if ch in "[(":
             depth += 1
         elif ch in "])":
             depth -= 1
-        elif depth == 0 and masked.startswith("=>", i):
-            return True
-    return False
+        elif depth == 0 and ch in "|&":
+            operator = True
+    return operator and bool(re.search(r"\b(P|R)(min|max)?[<>=]", masked))
 
 
 __all__ = ["Mission", "Goal", "Requirement", "ModelInfo", "load_mission", "parse_mission"]

@@ -103,6 +103,8 @@ CASES = [
      ("m.req", "G4:", 0), ["no agent can reach it"]),
     ("pctl-syntax", {"m.req": M + 'R3: PCTL Pmax=? [F "done" U]\n'},
      ("m.req", 'U]\n', 1), ["Storm cannot parse this property"]),
+    ("pctl-implication", {"m.req": M + 'R3: PCTL "done" => Pmax>=0.5 [F "done"]\n'},
+     ("m.req", "=>", 0), ["no '=>'", "!a | b"]),
     ("pctl-unknown-label", {"m.req": M + 'R3: PCTL Pmax=? [F "don"]\n'},
      ("m.req", '"don"', 0), ['no label "don"', "did you mean 'done'?"]),
     ("pctl-unknown-reward", {"m.req": M + 'R3: PCTL R{"batery"}min=? [F "done"]\n'},

@@ -63,6 +63,21 @@ def _progress(message: str) -> None:
         typer.echo(f"amarlc: {message}", err=True)
 
 
+def _report(compiled, as_json: bool, footer: str | None = None) -> None:
+    """Print the warnings, then results.json or the table, and exit with the verdict's code."""
+    from .output import dumps
+    from .textreport import results_table
+
+    _warnings(compiled)
+    if as_json:
+        typer.echo(dumps(compiled.results_document()), nl=False)
+    else:
+        typer.echo(results_table(compiled))
+        if footer:
+            typer.echo(footer)
+    raise typer.Exit(compiled.exit_code)
+
+
 def default_out(mission: Path) -> Path:
     name = mission.parent.name if mission.stem == "mission" and mission.parent.name else mission.stem
     return Path("out") / (name or "mission")
@@ -95,22 +110,13 @@ def compile_command(
     """Compile a mission: write model.prism, model.jani, properties.props, graph.json/png/svg and
     results.json into OUT, and print the results."""
     from .compiler import compile_to
-    from .textreport import results_table
 
     target = out or default_out(mission)
     try:
         compiled = compile_to(mission, target, _options(encoding, engine, pictures, dd_memory), _progress)
     except BaseException as exc:  # noqa: BLE001 - every failure becomes a message and an exit code
         raise typer.Exit(_fail(exc, debug))
-    _warnings(compiled)
-    if as_json:
-        from .output import dumps
-
-        typer.echo(dumps(compiled.results_document()), nl=False)
-    else:
-        typer.echo(results_table(compiled))
-        typer.echo(f"wrote {target}/")
-    raise typer.Exit(compiled.exit_code)
+    _report(compiled, as_json, f"wrote {target}/")
 
 
 @app.command("check")
@@ -124,20 +130,12 @@ def check_command(
 ) -> None:
     """Check a mission's requirements with Storm and print the results; writes nothing."""
     from .compiler import prepare, verify
-    from .textreport import results_table
 
     try:
         compiled = verify(prepare(mission, _options(encoding, engine, False, dd_memory)), _progress)
     except BaseException as exc:  # noqa: BLE001
         raise typer.Exit(_fail(exc, debug))
-    _warnings(compiled)
-    if as_json:
-        from .output import dumps
-
-        typer.echo(dumps(compiled.results_document()), nl=False)
-    else:
-        typer.echo(results_table(compiled))
-    raise typer.Exit(compiled.exit_code)
+    _report(compiled, as_json)
 
 
 @app.command("explain")

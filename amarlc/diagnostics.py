@@ -128,6 +128,17 @@ def unknown(kind: str, name: str, span: Span | None, candidates: Iterable[str]) 
     return Diagnostic(f"unknown {kind} '{name}'", span, "error", hint, "E-unknown")
 
 
+def read_source(path, what: str, span: Span | None, diag: Collector) -> str | None:
+    """The text of a file a domain imports, or None after reporting why it cannot be read."""
+    try:
+        return Path(path).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        diag.error(f"{what} '{path}' not found", span, code="E-file")
+    except (OSError, UnicodeDecodeError) as exc:
+        diag.error(f"cannot read {what} '{path}': {exc}", span, code="E-file")
+    return None
+
+
 # --- rendering ----------------------------------------------------------------
 
 _source_cache: dict[str, list[str]] = {}

@@ -281,13 +281,13 @@ class Translator:
         if bound is None:
             return
         if spec.pattern in ("absence", "universality") and not bound.is_lower and bound.value < 1:
-            word = "never" if spec.pattern == "absence" else "always"
-            self.diag.warning(
-                f"this bounds from above the probability that the condition {word} holds; to bound how likely "
-                f"it is to happen, write '... shall eventually hold with probability at most {decimal_text(bound.value)}'"
-                if spec.pattern == "absence" else
-                f"this bounds from above the probability that the condition always holds, which is unusual",
-                self.span(node), code="W-direction")
+            if spec.pattern == "absence":
+                message = ("this bounds from above the probability that the condition never holds; to bound how "
+                           "likely it is to happen, write '... shall eventually hold with probability at most "
+                           f"{decimal_text(bound.value)}'")
+            else:
+                message = "this bounds from above the probability that the condition always holds, which is unusual"
+            self.diag.warning(message, self.span(node), code="W-direction")
 
     def scope(self, t: Tree, spec: PatternSpec) -> PatternSpec | None:
         kind = t.data
@@ -408,9 +408,7 @@ class Translator:
             self.labels.append((name, cond))
             self.conds[name] = cond
             p = Atom(name)
-        steps = [c for c in tails if c.data in ("within", "after_steps", "between_steps", "less_than_steps")]
-        leads = []
-        return self.pattern(None, leads, Tree(pattern, []), tails, node, spec=PatternSpec(pattern, p=p))
+        return self.pattern(None, [], Tree(pattern, []), tails, node, spec=PatternSpec(pattern, p=p))
 
     # --- "The probability that ... shall be at most p" -------------------------------------------
     def on_probability_sentence(self, node: Tree) -> Translation | None:

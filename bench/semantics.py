@@ -22,11 +22,9 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "tests"))
 
 import reference as ref  # noqa: E402
-from test_pattern_semantics import CELLS, spec_of, storm_value  # noqa: E402
+from test_pattern_semantics import CELLS, compare  # noqa: E402
 
-from amarlc.formulas import Bound, Prob, storm as storm_text  # noqa: E402
-from amarlc.patterns import path_formula, trigger_formula  # noqa: E402
-from fractions import Fraction  # noqa: E402
+from amarlc.formulas import storm as storm_text  # noqa: E402
 
 
 def main() -> None:
@@ -39,25 +37,15 @@ def main() -> None:
     done, bad = Counter(), []
     start = time.perf_counter()
     for k in range(args.n):
-        pattern, scope, window, reading = rng.choice(CELLS)
+        cell = rng.choice(CELLS)
         case_rng = random.Random(rng.getrandbits(64))
         mdp = case_rng.random() < 0.7
         tree = ref.random_tree(case_rng, depth=case_rng.randint(2, args.depth), mdp=mdp,
                                density=case_rng.choice([0.2, 0.4, 0.6]))
-        direction = case_rng.choice(["max", "min"]) if mdp else None
-        spec, rspec = spec_of(pattern, scope, window, case_rng)
-        if reading == "trigger":
-            op = case_rng.choice([">=", "<=", ">", "<"])
-            value = Fraction(case_rng.randint(1, 3), 4)
-            formula = trigger_formula(spec, Bound(op, value), direction)
-            expected = ref.per_trigger_probability(tree, rspec, op, value, direction)
-        else:
-            formula = Prob(path_formula(spec), direction)
-            expected = ref.probability(tree, rspec, direction)
-        got = storm_value(tree, mdp, formula)
-        done[pattern] += 1
-        if abs(got - float(expected)) > 1e-9:
-            bad.append((pattern, scope, window, reading, storm_text(formula), got, float(expected), ref.to_prism(tree, mdp)))
+        got, expected, formula = compare(cell, case_rng, mdp, tree, ops=(">=", "<=", ">", "<"))
+        done[cell[0]] += 1
+        if abs(got - expected) > 1e-9:
+            bad.append((*cell, storm_text(formula), got, expected, ref.to_prism(tree, mdp)))
         if (k + 1) % 1000 == 0:
             print(f"{k + 1:>6} cases, {len(bad)} disagreements, {time.perf_counter() - start:.0f} s", flush=True)
     print()

@@ -37,6 +37,18 @@ def write(tmp_path):
     return _write
 
 
+def location(files: dict, name: str, needle: str, offset: int = 0) -> str:
+    """file:line:column of `needle` (+offset) in files[name]; offset -1: the end of the text."""
+    text = files[name]
+    if offset == -1:
+        lines = text.rstrip("\n").split("\n")
+        return f"{name}:{len(lines)}:{len(lines[-1]) + 1}"
+    at = text.index(needle) + offset
+    line = text.count("\n", 0, at) + 1
+    col = at - (text.rfind("\n", 0, at) + 1) + 1
+    return f"{name}:{line}:{col}"
+
+
 SMALL_DOMAIN = """
     domain "small"
     locations a b c d

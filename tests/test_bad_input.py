@@ -9,7 +9,7 @@ import textwrap
 
 import pytest
 
-from conftest import SMALL_DOMAIN, SMALL_MISSION
+from conftest import SMALL_DOMAIN, SMALL_MISSION, location
 
 D = textwrap.dedent(SMALL_DOMAIN).lstrip("\n")
 M = textwrap.dedent(SMALL_MISSION).lstrip("\n")
@@ -116,15 +116,6 @@ CASES = [
 ]
 
 
-def _location(files: dict, where) -> str:
-    name, needle, offset = where
-    text = files[name]
-    at = text.index(needle) + offset
-    line = text.count("\n", 0, at) + 1
-    col = at - (text.rfind("\n", 0, at) + 1) + 1
-    return f"{name}:{line}:{col}"
-
-
 @pytest.mark.parametrize("case", CASES, ids=[c[0] for c in CASES])
 def test_bad_input_is_located_and_writes_nothing(case, tmp_path, cli):
     _, files, where, fragments = case
@@ -136,7 +127,7 @@ def test_bad_input_is_located_and_writes_nothing(case, tmp_path, cli):
     text = result.output
     assert result.exit_code == 2, text
     assert "Traceback" not in text
-    assert _location(files, where) in text, text
+    assert location(files, *where) in text, text
     for fragment in fragments:
         assert fragment in text, text
     assert not out.exists()

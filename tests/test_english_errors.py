@@ -6,7 +6,7 @@ import textwrap
 
 import pytest
 
-from conftest import SMALL_DOMAIN
+from conftest import SMALL_DOMAIN, location
 
 D = textwrap.dedent(SMALL_DOMAIN).lstrip("\n") + "route d -> b: battery 1, damage 0.1\n"
 HEAD = 'mission "e" uses "small.domain"\nG1: Every location shall be visited at least once.\n'
@@ -71,17 +71,6 @@ CASES = [
 ]
 
 
-def _location(text: str, where) -> str:
-    needle, offset = where
-    if offset == -1:  # end of the text
-        lines = text.rstrip("\n").split("\n")
-        return f"m.req:{len(lines)}:{len(lines[-1]) + 1}"
-    at = text.index(needle) + offset
-    line = text.count("\n", 0, at) + 1
-    col = at - (text.rfind("\n", 0, at) + 1) + 1
-    return f"m.req:{line}:{col}"
-
-
 @pytest.mark.parametrize("case", CASES, ids=[c[0] for c in CASES])
 def test_malformed_english_is_located_and_helpful(case, tmp_path, cli):
     _, line, where, fragments = case
@@ -92,7 +81,7 @@ def test_malformed_english_is_located_and_helpful(case, tmp_path, cli):
     result = cli("compile", tmp_path / "m.req", "-o", out)
     assert result.exit_code == 2, result.output
     assert "Traceback" not in result.output
-    assert _location(text, where) in result.output, result.output
+    assert location({"m.req": text}, "m.req", *where) in result.output, result.output
     for fragment in fragments:
         assert fragment in result.output, result.output
     assert not out.exists()

@@ -65,22 +65,28 @@ def storm_value(tree, mdp: bool, formula) -> float:
     return result.value
 
 
-def run_cell(pattern, scope, window, reading, seed):
-    rng = random.Random(seed)
-    mdp = seed % 3 != 0
-    tree = ref.random_tree(rng, depth=4, mdp=mdp)
+def compare(cell, rng: random.Random, mdp: bool, tree, ops=(">=", "<=")):
+    """(Storm's value, the reference value, the formula) for one cell on one random model."""
+    pattern, scope, window, reading = cell
     direction = rng.choice(["max", "min"]) if mdp else None
     spec, rspec = spec_of(pattern, scope, window, rng)
     if reading == "trigger":
-        op = rng.choice([">=", "<="])
+        op = rng.choice(ops)
         value = Fraction(rng.choice([1, 2, 3]), 4)
         formula = trigger_formula(spec, Bound(op, value), direction)
         expected = ref.per_trigger_probability(tree, rspec, op, value, direction)
     else:
         formula = Prob(path_formula(spec), direction)
         expected = ref.probability(tree, rspec, direction)
-    got = storm_value(tree, mdp, formula)
-    assert got == pytest.approx(float(expected), abs=1e-9), (storm_text(formula), ref.to_prism(tree, mdp))
+    return storm_value(tree, mdp, formula), float(expected), formula
+
+
+def run_cell(pattern, scope, window, reading, seed):
+    rng = random.Random(seed)
+    mdp = seed % 3 != 0
+    tree = ref.random_tree(rng, depth=4, mdp=mdp)
+    got, expected, formula = compare((pattern, scope, window, reading), rng, mdp, tree)
+    assert got == pytest.approx(expected, abs=1e-9), (storm_text(formula), ref.to_prism(tree, mdp))
 
 
 @pytest.mark.parametrize("pattern, scope, window, reading", CELLS, ids=["-".join(c) for c in CELLS])

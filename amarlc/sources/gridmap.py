@@ -17,7 +17,7 @@ from pathlib import Path
 
 import networkx as nx
 
-from ..diagnostics import AmarlcError, Collector, Span
+from ..diagnostics import AmarlcError, Collector, Span, read_source
 from ..numeric import decimal_text, parse_number
 from ..syntax import parse, span_of
 
@@ -96,13 +96,8 @@ class GridMap:
 
 
 def load_gridmap(path: Path, import_span: Span, per_step: dict, diag: Collector) -> GridMap | None:
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        diag.error(f"map file '{path}' not found", import_span, code="E-file")
-        return None
-    except (OSError, UnicodeDecodeError) as exc:
-        diag.error(f"cannot read map file '{path}': {exc}", import_span, code="E-file")
+    text = read_source(path, "map file", import_span, diag)
+    if text is None:
         return None
     try:
         return parse_gridmap(text, str(path), per_step)

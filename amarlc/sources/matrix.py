@@ -12,7 +12,7 @@ from pathlib import Path
 
 from lark import Tree
 
-from ..diagnostics import AmarlcError, Collector, Span
+from ..diagnostics import AmarlcError, Collector, Span, read_source
 from ..numeric import decimal_text, parse_number
 from ..syntax import parse, span_of
 
@@ -22,13 +22,8 @@ def import_matrix(path: Path, import_span: Span, scales: dict[str, Fraction], na
     """(location names, routes) from a matrix file, or None after reporting problems."""
     from ..domain import Attributes, Route
 
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        diag.error(f"matrix file '{path}' not found", import_span, code="E-file")
-        return None
-    except (OSError, UnicodeDecodeError) as exc:
-        diag.error(f"cannot read matrix file '{path}': {exc}", import_span, code="E-file")
+    text = read_source(path, "matrix file", import_span, diag)
+    if text is None:
         return None
     file = str(path)
     try:

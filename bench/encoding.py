@@ -3,6 +3,7 @@
     python bench/encoding.py                 # map A and the family with 2..5 robots
     python bench/encoding.py --family-only   # skip map A (its thesis model has 13 M states)
     python bench/encoding.py --timeout 600   # per-run limit in seconds
+    python bench/encoding.py --examples      # both encodings on every bundled example (values compared)
 
 Each configuration runs `amarlc check --json` in its own process, so memory and time do not
 leak between runs; a run that exceeds the limit is reported as such. The family: n identical
@@ -72,12 +73,35 @@ def row(label: str, encoding: str, engine: str, r: dict) -> str:
             f" {r['wall']:>9.2f}  {values}")
 
 
+def compare_examples(timeout: float) -> None:
+    """The compact and the thesis encodings on every example with a domain: states and values."""
+    print(f"{'example':<40} {'compact states':>15} {'thesis states':>15}  same values")
+    for mission in sorted((ROOT / "examples").glob("*/*.req")):
+        if "uses model" in mission.read_text() or mission.name == "mission-3-visits.req":
+            continue  # no encoding to compare; map C's full mission does not build (see its README)
+        label = f"{mission.parent.name}/{mission.name}"
+        engines = {"compact": "sparse", "thesis": "dd" if mission.parent.name == "map-a" else "sparse"}
+        runs = {e: run(mission, e, engines[e], timeout) for e in engines}
+        a, b = runs["compact"], runs["thesis"]
+        if a["status"] != "ok" or b["status"] != "ok":
+            print(f"{label:<40} {a.get('states', a['status'])!s:>15} {b.get('states', b['status'])!s:>15}")
+            continue
+        same = a["values"].keys() == b["values"].keys() and all(
+            abs(float(a["values"][k]) - float(b["values"][k])) < 1e-6 for k in a["values"]
+            if isinstance(a["values"][k], (int, float)))
+        print(f"{label:<40} {a['states']:>15,} {b['states']:>15,}  {same}", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--timeout", type=float, default=900)
     ap.add_argument("--family-only", action="store_true")
     ap.add_argument("--robots", type=int, nargs="*", default=[2, 3, 4, 5])
+    ap.add_argument("--examples", action="store_true", help="compare the encodings on every bundled example")
     args = ap.parse_args()
+    if args.examples:
+        compare_examples(args.timeout)
+        return
     print(f"{'model':<28} {'encoding':<8} {'engine':<7} {'states':>12} {'build s':>9} {'check s':>9} {'wall s':>9}  values")
     if not args.family_only:
         mission = ROOT / "examples" / "map-a" / "mission.req"

@@ -31,7 +31,13 @@ class CompileOptions:
     dd_memory_mb: int = 4096
     """Memory Sylvan may reserve for the dd engine (Storm's default; too little aborts large models)."""
     pictures: bool = True
-    """Draw the abstraction graph (PNG and SVG)."""
+    """Draw the abstraction graph, the Pareto front and the routes (PNG and SVG)."""
+    policies: bool = True
+    """Synthesise the Pareto front and its policies when the mission states a trade-off or objectives."""
+    storm_check: bool = True
+    """Ask Storm's multi-objective engine whether each vertex lies on its Pareto curve."""
+    storm_timeout: float = 60.0
+    """Seconds each of those multi-objective queries may take before amarlc stops waiting."""
 
 
 @dataclass(frozen=True)
@@ -56,6 +62,8 @@ class Compiled:
     model_file: object = None  # storm.ModelFile of a user's model
     stats: storm.ModelStats | None = None
     results: list[RequirementResult] = field(default_factory=list)
+    front: object = None  # synthesis.Front
+    policies: dict = field(default_factory=dict)  # vertex id -> policy.ReadablePolicy
 
     @property
     def encoding(self) -> str:
@@ -66,6 +74,8 @@ class Compiled:
         if any(r.error for r in self.results):
             return 3
         if any(r.satisfied is False for r in self.results):
+            return 1
+        if self.front is not None and not self.front.deploy:
             return 1
         return 0
 
@@ -82,6 +92,7 @@ class Compiled:
                 "encoding": self.encoding, "build_seconds": round(s.build_seconds, 3),
             },
             "requirements": [requirement_entry(r) for r in self.results],
+            **({"policy": self.policy_entry()} if self.front is not None else {}),
             "summary": {
                 "satisfied": sum(1 for r in self.results if r.satisfied is True),
                 "failed": sum(1 for r in self.results if r.satisfied is False),
@@ -90,6 +101,15 @@ class Compiled:
                 "errors": sum(1 for r in self.results if r.error),
             },
         }
+
+
+    def policy_entry(self) -> dict:
+        f = self.front
+        if not f.deploy:
+            return {"selected": None, "verdict": "do not deploy", "diagnosis": f.diagnosis}
+        v = f.vertex(f.selected)
+        return {"selected": v.id, "verdict": "deploy", "values": v.values, "file": f"policies/{v.id}.json",
+                "requirements": {rid: {"value": value, "satisfied": ok} for rid, (value, ok) in v.checks.items()}}
 
 
 def requirement_entry(r: RequirementResult) -> dict:
@@ -168,8 +188,16 @@ def model_description(compiled: Compiled):
     return storm.parse_prism(compiled.prism_text)
 
 
+def wants_policies(compiled: Compiled) -> bool:
+    from .synthesis import objectives_of
+
+    return (compiled.options.policies and compiled.options.engine == "sparse" and compiled.encoded is not None
+            and bool(objectives_of(compiled.mission)))
+
+
 def verify(compiled: Compiled, progress: Callable[[str], None] | None = None) -> Compiled:
-    """Build the model once for all properties and check each requirement with Storm."""
+    """Build the model once for all properties and check each requirement with Storm; then, when the
+    mission states a trade-off, synthesise and re-verify its Pareto-optimal policies."""
     say = progress or (lambda _msg: None)
     description = model_description(compiled)
     checked = [r for r in compiled.mission.requirements if r.checked]
@@ -177,8 +205,11 @@ def verify(compiled: Compiled, progress: Callable[[str], None] | None = None) ->
     helpers = reachability_helpers(checked)
     helper_props = [storm.parse_property(description, text) for text in helpers.values()]
     say(f"building the model ({compiled.options.engine} engine) ...")
-    built = storm.build(description, properties + helper_props, compiled.options.engine,
-                        compiled.options.dd_memory_mb)
+    if wants_policies(compiled):
+        built = storm.build_for_policies(description, properties + helper_props)
+    else:
+        built = storm.build(description, properties + helper_props, compiled.options.engine,
+                            compiled.options.dd_memory_mb)
     compiled.stats = s = built.stats
     say(f"model: {s.states:,} states, {s.transitions:,} transitions, built in {s.build_seconds:.1f} s")
     helper_values = {}
@@ -196,7 +227,23 @@ def verify(compiled: Compiled, progress: Callable[[str], None] | None = None) ->
             notes.append(infinite_reward_note(req, helper_values[req.id]))
         compiled.results.append(RequirementResult(req, res.value, req.satisfied_by(res.value) if not res.error else None,
                                                   res.seconds, res.lower, res.upper, res.error, tuple(notes)))
+    if wants_policies(compiled):
+        synthesise(compiled, built, description, properties, say)
     return compiled
+
+
+def synthesise(compiled: Compiled, built, program, properties, say) -> None:
+    from .policy import read_policy
+    from .synthesis import build_front
+
+    o = compiled.options
+    front = build_front(compiled, built, program, properties, o.storm_timeout, o.storm_check, say, compiled.results)
+    compiled.front = front
+    if front is None:
+        return
+    for v in front.vertices:
+        initial, graph = storm.policy_graph(built, v.policy)
+        compiled.policies[v.id] = read_policy(graph, initial, compiled.encoded, compiled.mission.domain)
 
 
 def reachability_helpers(requirements: list[Requirement]) -> dict[str, str]:
@@ -346,6 +393,48 @@ def output_files(compiled: Compiled) -> dict[str, bytes | str]:
         png, svg = draw(g, mission.domain)
         files["graph.png"] = png
         files["graph.svg"] = svg
+    if compiled.front is not None:
+        files.update(synthesis_files(compiled))
+    from .report import report_markdown
+
+    files["report.md"] = report_markdown(compiled)
+    return files
+
+
+def pareto_document(compiled: Compiled) -> dict:
+    f = compiled.front
+    return {
+        "objectives": [{"name": o.name, "formula": o.formula, "direction": o.direction} for o in f.objectives],
+        "constraints": list(f.constraints),
+        "vertices": [
+            {"id": v.id, "values": v.values, "weights": list(v.weights), "policy": v.id, "safe": v.safe,
+             "fails": v.failed, "storm_check": v.storm_check}
+            for v in f.vertices],
+        "selected": f.selected,
+        "selection": {k: val for k, val in f.selection.items() if k != "text"},
+        "randomised": f.randomised,
+        "diagnosis": f.diagnosis,
+        "seconds": round(f.seconds, 3),
+        "model": "model.prism",
+    }
+
+
+def synthesis_files(compiled: Compiled) -> dict[str, bytes | str]:
+    from .plots import pareto_picture, routes_picture
+    from .policy import policy_document
+
+    f = compiled.front
+    files: dict[str, bytes | str] = {"pareto.json": dumps(pareto_document(compiled))}
+    for v in f.vertices:
+        doc = {"id": v.id, "values": v.values, "weights": list(v.weights), "safe": v.safe,
+               "requirements": {rid: {"value": value, "satisfied": ok} for rid, (value, ok) in v.checks.items()},
+               **policy_document(compiled.policies[v.id])}
+        files[f"policies/{v.id}.json"] = dumps(doc)
+    if compiled.options.pictures and f.vertices:
+        files["pareto.png"], files["pareto.svg"] = pareto_picture(f, compiled.mission.name)
+        shown = f.selected or f.vertices[0].id
+        files["routes.png"], files["routes.svg"] = routes_picture(compiled.mission.domain, compiled.policies[shown],
+                                                                   compiled.mission.name)
     return files
 
 

@@ -250,3 +250,133 @@ def _syntax_error(message: str, text: str) -> tuple[str, int | None]:
         if at >= 0 and col >= 0:
             position = at + col
     return head, position
+
+
+# --- policies -----------------------------------------------------------------------------------
+
+
+def build_for_policies(model_description, properties: list) -> Built:
+    """A sparse model with choice labels and state valuations, so policies can be read back."""
+    start = time.perf_counter()
+    try:
+        options = stormpy.BuilderOptions(properties, build_full=True)
+        model = stormpy.build_model(model_description, options=options)
+    except (RuntimeError, stormpy.exceptions.StormError) as exc:
+        raise BackendError(f"Storm could not build the model: {_first_line(exc)}") from None
+    stats = ModelStats(int(model.nr_states), int(model.nr_transitions), int(model.nr_choices), "sparse",
+                       time.perf_counter() - start)
+    return Built(model, list(properties), stats, "sparse", environment("sparse"))
+
+
+def reward_vector(built: Built, name: str):
+    """Per-choice rewards of a reward structure (amarlc's structures are action rewards)."""
+    import numpy as np
+
+    rm = built.model.get_reward_model(name)
+    if not rm.has_state_action_rewards:
+        return np.zeros(built.model.nr_choices)
+    return np.array(rm.state_action_rewards, dtype=float)
+
+
+def choice_vector(built: Built, actions: set[str]):
+    """1 for every choice labelled with one of `actions` (a move counter for tie-breaking)."""
+    import numpy as np
+
+    m = built.model
+    out = np.zeros(m.nr_choices)
+    labels = m.choice_labeling
+    for c in range(m.nr_choices):
+        if labels.get_labels_of_choice(c) & actions:
+            out[c] = 1.0
+    return out
+
+
+@dataclass
+class Policy:
+    """A deterministic memoryless policy of a built model (Storm's scheduler, kept opaque)."""
+
+    scheduler: object
+    value: float
+
+
+def minimise(built: Built, program, vector, target: str) -> Policy:
+    """Add `vector` as a reward model and minimise it until `target` (a label), with the policy.
+
+    Rmin [F target] only counts policies that reach the target with probability 1."""
+    from stormpy.developer import storage
+
+    m = built.model
+    name = f"__amarlc_ws_{len(m.reward_models)}"
+    m.add_reward_model(name, storage.SparseRewardModel(optional_state_action_reward_vector=list(vector)))
+    prop = stormpy.parse_property(f'R{{"{name}"}}min=? [F "{target}"]', program)
+    try:
+        result = stormpy.model_checking(m, prop, extract_scheduler=True, environment=built.environment)
+    except RuntimeError as exc:
+        raise BackendError(f"Storm could not optimise a weighted objective: {_first_line(exc)}") from None
+    value = result.get_value(m.initial_states[0])
+    if math.isinf(value):
+        return Policy(None, value)
+    return Policy(result.get_scheduler(), value)
+
+
+def induced_chain(built: Built, policy: Policy) -> Built:
+    """The Markov chain a policy induces (reachable part), for re-checking every requirement on it."""
+    dtmc = built.model.apply_scheduler(policy.scheduler, True)
+    stats = ModelStats(int(dtmc.nr_states), int(dtmc.nr_transitions), int(dtmc.nr_states), "sparse", 0.0)
+    return Built(dtmc, built.properties, stats, "sparse", built.environment)
+
+
+def policy_graph(built: Built, policy: Policy):
+    """The states a policy reaches from the initial state: {state: (valuation, action, [(prob, next)])}."""
+    import json
+
+    m = built.model
+    nci = m.nondeterministic_choice_indices
+    labels = m.choice_labeling
+    matrix = m.transition_matrix
+    out = {}
+    todo = [m.initial_states[0]]
+    while todo:
+        s = todo.pop()
+        if s in out:
+            continue
+        local = policy.scheduler.get_choice(s).get_deterministic_choice()
+        choice = nci[s] + local
+        action = sorted(labels.get_labels_of_choice(choice))
+        succ = [(float(e.value()) if callable(e.value) else float(e.value), int(e.column))
+                for e in matrix.get_row(choice)]
+        valuation = json.loads(str(m.state_valuations.to_json(s)))
+        out[s] = (valuation, action[0] if action else "", succ)
+        todo.extend(t for _, t in succ if t not in out)
+    return m.initial_states[0], out
+
+
+def numerical_multi(built: Built, program, text: str, timeout: float) -> float | None:
+    """Storm's multi-objective (numerical) answer, in a forked process so a query that does not
+    terminate can be abandoned (Storm offers no safe per-call timeout). None on timeout."""
+    import multiprocessing as mp
+
+    ctx = mp.get_context("fork")
+    parent, child = ctx.Pipe(duplex=False)
+
+    def work():
+        try:
+            prop = stormpy.parse_property(text, program)
+            env = stormpy.environments.sound()
+            env.modelchecker().multi().precision = stormpy.Rational("1/100000")
+            result = stormpy.model_checking(built.model, prop, environment=env)
+            child.send(("ok", float(result.get_value(built.model.initial_states[0]))))
+        except Exception as exc:  # noqa: BLE001 - reported to the parent
+            child.send(("error", _first_line(exc)))
+
+    proc = ctx.Process(target=work, daemon=True)
+    proc.start()
+    if parent.poll(timeout):
+        status, value = parent.recv()
+        proc.join(5)
+        if status == "error":
+            raise BackendError(f"Storm's multi-objective query failed: {value}")
+        return value
+    proc.kill()
+    proc.join(5)
+    return None

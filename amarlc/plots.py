@@ -1,0 +1,107 @@
+"""Pictures of the synthesis stage: the Pareto front, and each agent's route on the map."""
+
+from __future__ import annotations
+
+import io
+
+from .domain import Domain
+from .graph import _layout, abstraction_graph
+
+COLORS = ["#1f77b4", "#2ca02c", "#d62728", "#9467bd", "#ff7f0e", "#17becf", "#8c564b", "#e377c2"]
+
+
+def _figure(width=6.5, height=4.8):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    plt.rcParams["svg.hashsalt"] = "amarlc"
+    fig, ax = plt.subplots(figsize=(width, height), dpi=110)
+    return plt, fig, ax
+
+
+def _save(plt, fig) -> tuple[bytes, bytes]:
+    png, svg = io.BytesIO(), io.BytesIO()
+    fig.tight_layout()
+    fig.savefig(png, format="png", metadata={"Software": None})
+    fig.savefig(svg, format="svg", metadata={"Date": None, "Creator": None})
+    plt.close(fig)
+    return png.getvalue(), svg.getvalue()
+
+
+def pareto_picture(front, title: str) -> tuple[bytes, bytes]:
+    """The front in the plane of its first two objectives (a third one is written beside each point)."""
+    plt, fig, ax = _figure()
+    objs = front.objectives
+    xs = [v.values[objs[0].name] for v in front.vertices]
+    ys = [v.values[objs[1].name] for v in front.vertices] if len(objs) > 1 else [0.0] * len(xs)
+    order = sorted(range(len(xs)), key=lambda i: xs[i])
+    ax.plot([xs[i] for i in order], [ys[i] for i in order], "-", color="#999999", lw=1, zorder=1,
+            label="convex front (randomised policies)")
+    for i, v in enumerate(front.vertices):
+        color = "#2ca02c" if v.safe else "#d62728"
+        ax.scatter([xs[i]], [ys[i]], s=60, color=color, zorder=3, edgecolors="black", linewidths=0.5)
+        label = v.id if len(objs) < 3 else f"{v.id} ({objs[2].name} {v.values[objs[2].name]:.3g})"
+        ax.annotate(label, (xs[i], ys[i]), textcoords="offset points", xytext=(6, 6), fontsize=8)
+    if front.selected:
+        i = [v.id for v in front.vertices].index(front.selected)
+        ax.scatter([xs[i]], [ys[i]], s=260, marker="*", color="#ffbf00", edgecolors="black", zorder=4,
+                   label=f"selected: {front.selected}")
+    ax.scatter([], [], color="#2ca02c", edgecolors="black", label="meets every requirement")
+    ax.scatter([], [], color="#d62728", edgecolors="black", label="fails a requirement")
+    ax.set_xlabel(f"{objs[0].name} ({'minimise' if objs[0].direction == 'min' else 'maximise'})")
+    if len(objs) > 1:
+        ax.set_ylabel(f"{objs[1].name} ({'minimise' if objs[1].direction == 'min' else 'maximise'})")
+    ax.set_title(f"{title}: Pareto front", fontsize=10)
+    ax.legend(fontsize=7, frameon=False)
+    ax.grid(alpha=0.3)
+    return _save(plt, fig)
+
+
+def routes_picture(domain: Domain, policy, title: str) -> tuple[bytes, bytes]:
+    """Each agent's route in its own colour; locations no agent enters are grey (thesis Figures 4.10, 4.13)."""
+    plt, fig, ax = _figure(7, 5.5)
+    g = abstraction_graph(domain)
+    pos = _layout(g, domain)
+    if domain.grid is not None:
+        grid = domain.grid
+        for (r, c), room in grid.room_of.items():
+            ax.add_patch(_cell(c, -r, "#f2f2f2"))
+        for (r, c) in grid.doors:
+            ax.add_patch(_cell(c, -r, "#d9d9d9"))
+    for u, v in sorted({tuple(sorted((a, b))) for a, b in g.edges()}):
+        (x1, y1), (x2, y2) = pos[u], pos[v]
+        ax.plot([x1, x2], [y1, y2], color="#cccccc", lw=1, zorder=1)
+    used = {loc for locs in policy.partition.values() for loc in locs}
+    used |= {a.start for a in domain.agents}
+    agent_names = [a.name for a in domain.agents]
+    for k, agent in enumerate(agent_names):
+        color = COLORS[k % len(COLORS)]
+        offset = (k - (len(agent_names) - 1) / 2) * 0.015 * _span(pos)
+        for step in policy.moves[agent]:
+            (x1, y1), (x2, y2) = pos[step.source], pos[step.target]
+            ax.annotate("", xy=(x2 + offset, y2 + offset), xytext=(x1 + offset, y1 + offset),
+                        arrowprops=dict(arrowstyle="->", color=color, lw=2, shrinkA=12, shrinkB=12), zorder=2)
+        ax.plot([], [], color=color, lw=2, label=agent)
+    for n in g.nodes:
+        x, y = pos[n]
+        ax.scatter([x], [y], s=520, color="#ffffff" if n in used else "#bbbbbb", edgecolors="#333333", zorder=3)
+        ax.text(x, y, n, ha="center", va="center", fontsize=8, zorder=4, color="#000000" if n in used else "#555555")
+    ax.legend(fontsize=8, frameon=False, loc="lower right")
+    ax.set_title(f"{title}: routes of the selected policy (grey: never entered)", fontsize=10)
+    ax.set_axis_off()
+    ax.set_aspect("equal", adjustable="datalim")
+    return _save(plt, fig)
+
+
+def _cell(x, y, color):
+    from matplotlib.patches import Rectangle
+
+    return Rectangle((x - 0.5, y - 0.5), 1, 1, facecolor=color, edgecolor="none", zorder=0)
+
+
+def _span(pos) -> float:
+    xs = [p[0] for p in pos.values()]
+    ys = [p[1] for p in pos.values()]
+    return max(max(xs) - min(xs), max(ys) - min(ys), 1e-9)

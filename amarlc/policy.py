@@ -1,0 +1,162 @@
+"""Reading a policy back (the thesis's Algorithm 5, without its file juggling).
+
+A policy of amarlc's MDP is a choice per state. Followed from the initial state it is a Markov
+chain; without damage that chain is one path, which reads as each agent's ordered moves
+(`r1: S -> D -> E -> F`); with damage it branches on each outcome, and the policy is the
+automaton over those outcomes. Merged (interchangeable) agents are told apart again by following
+them: a move "one of the robots at S goes to D" is given to the first such robot still active.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from .domain import Domain
+from .encode.mdp import STATUS_DAMAGED, EncodedModel
+
+
+@dataclass
+class Step:
+    agent: str
+    source: str
+    target: str
+    route: str
+    costs: dict[str, float]
+    risk: float
+    damage: float
+    damaged: bool = False  # this outcome: the agent arrived damaged
+
+
+@dataclass
+class Branch:
+    """What happens from a point on, along the most likely outcome, with the other outcomes as branches."""
+
+    steps: list[Step] = field(default_factory=list)
+    end: str = ""  # "done" | "stuck" | "stopped" | "cut"
+    branches: list[tuple[int, float, str, "Branch"]] = field(default_factory=list)  # (after step, p, outcome, rest)
+
+
+@dataclass
+class ReadablePolicy:
+    moves: dict[str, list[Step]]  # per agent, along the most likely run
+    partition: dict[str, list[str]]  # per agent, the locations it enters (in order, once each)
+    tree: Branch
+    automaton: list[dict]
+    deterministic_run: bool
+
+
+def read_policy(graph, initial: int, encoded: EncodedModel, domain: Domain, max_branch_depth: int = 4) -> ReadablePolicy:
+    agents = {a.name: a for a in domain.agents}
+    group_agents = {name: members for name, members, _ in encoded.groups}
+    L = len(domain.locations)
+    damaged_status = encoded.status_codes.index(STATUS_DAMAGED) if STATUS_DAMAGED in encoded.status_codes else None
+
+    def damaged_count(valuation) -> int:
+        if damaged_status is None:
+            return 0
+        slots = [s for _, _, slots in encoded.groups for s in slots]
+        return sum(1 for s in slots if valuation.get(s, 0) // L == damaged_status)
+
+    def follow(state: int, where: dict[str, tuple[str, bool]], depth: int, seen: set) -> Branch:
+        branch = Branch()
+        while True:
+            if state in seen:
+                branch.end = "cut"
+                return branch
+            seen = seen | {state}
+            valuation, action, succ = graph[state]
+            if action == "end":
+                branch.end = "done" if valuation.get("finished") else ("stopped" if valuation.get("stopped") else "stuck")
+                return branch
+            if action in ("done", "stop"):
+                state = succ[0][1]
+                continue
+            move = encoded.moves[action]
+            candidates = [a for a in group_agents[move.group] if where[a] == (move.source, False)]
+            agent = candidates[0] if candidates else group_agents[move.group][0]
+            attrs = domain.attributes_for(_route(domain, move.route), domain.type_of(agents[agent]))
+            base = dict(agent=agent, source=move.source, target=move.target, route=move.route,
+                        costs={c: float(v) for c, v in attrs.costs}, risk=float(attrs.risk),
+                        damage=float(attrs.damage))
+            outcomes = sorted(succ, key=lambda pt: -pt[0])
+            before = damaged_count(valuation)
+            main_p, main_next = outcomes[0]
+            hurt = damaged_count(graph[main_next][0]) > before
+            branch.steps.append(Step(**base, damaged=hurt))
+            for p, nxt in outcomes[1:]:
+                other_hurt = damaged_count(graph[nxt][0]) > before
+                rest_where = dict(where)
+                rest_where[agent] = (move.target, other_hurt)
+                label = f"{agent} {'damaged' if other_hurt else 'unharmed'} on {move.source} -> {move.target}"
+                if depth < max_branch_depth:
+                    branch.branches.append((len(branch.steps), p, label, follow(nxt, rest_where, depth + 1, seen)))
+                else:
+                    branch.branches.append((len(branch.steps), p, label, Branch(end="cut")))
+            where = dict(where)
+            where[agent] = (move.target, hurt)
+            state = main_next
+
+    start = {name: (a.start, False) for name, a in agents.items()}
+    tree = follow(initial, start, 0, set())
+    moves: dict[str, list[Step]] = {name: [] for name in agents}
+    for step in tree.steps:
+        moves[step.agent].append(step)
+    partition = {name: list(dict.fromkeys(s.target for s in steps)) for name, steps in moves.items()}
+    automaton = [
+        {"state": s, "action": action, "next": [{"probability": p, "state": t} for p, t in succ],
+         "valuation": valuation}
+        for s, (valuation, action, succ) in sorted(graph.items())
+    ]
+    deterministic = all(len(succ) == 1 for _, _, succ in graph.values())
+    return ReadablePolicy(moves, partition, tree, automaton, deterministic)
+
+
+def _route(domain: Domain, key: str):
+    return next(r for r in domain.routes if r.key == key)
+
+
+def describe(policy: ReadablePolicy) -> list[str]:
+    """One line per agent: r1: S -> D -> E -> F  (battery 25, risk 0.2)."""
+    lines = []
+    for agent, steps in policy.moves.items():
+        if not steps:
+            lines.append(f"{agent}: stays at its start")
+            continue
+        path = " -> ".join([steps[0].source] + [s.target + (" (damaged)" if s.damaged else "") for s in steps])
+        totals: dict[str, float] = {}
+        for s in steps:
+            for c, v in s.costs.items():
+                totals[c] = totals.get(c, 0.0) + v
+        risk = sum(s.risk for s in steps)
+        bits = [f"{c} {v:g}" for c, v in sorted(totals.items())] + ([f"risk {risk:g}"] if risk else [])
+        lines.append(f"{agent}: {path}" + (f"  ({', '.join(bits)})" if bits else ""))
+    return lines
+
+
+def policy_document(policy: ReadablePolicy) -> dict:
+    def branch_doc(b: Branch) -> dict:
+        return {
+            "steps": [step_doc(s) for s in b.steps],
+            "end": b.end,
+            "branches": [{"after_step": i, "probability": p, "outcome": label, "then": branch_doc(rest)}
+                         for i, p, label, rest in b.branches],
+        }
+
+    return {
+        "moves": {a: [step_doc(s) for s in steps] for a, steps in policy.moves.items()},
+        "readable": describe(policy),
+        "partition": policy.partition,
+        "deterministic_run": policy.deterministic_run,
+        "run": branch_doc(policy.tree),
+        "automaton": policy.automaton,
+    }
+
+
+def step_doc(s: Step) -> dict:
+    out = {"agent": s.agent, "from": s.source, "to": s.target, "route": s.route, "costs": s.costs, "risk": s.risk}
+    if s.damage:
+        out["damage"] = s.damage
+    if s.damaged:
+        out["damaged"] = True
+    return out
+

@@ -1,0 +1,105 @@
+"""report.md: what was asked, what was found, what to deploy or not, for the domain expert."""
+
+from __future__ import annotations
+
+from .policy import describe
+from .textreport import format_value
+
+
+def _row(cells) -> str:
+    return "| " + " | ".join(str(c).replace("|", "\\|") for c in cells) + " |"
+
+
+def report_markdown(compiled) -> str:
+    m = compiled.mission
+    s = compiled.stats
+    front = compiled.front
+    out = [f"# {m.name}", ""]
+    if front is None:
+        verdict = "no trade-off or objective is stated, so no policy was synthesised"
+    elif front.deploy:
+        verdict = f"**deploy policy {front.selected}**: it meets every requirement, re-checked by Storm on the " \
+                  "Markov chain it induces"
+    else:
+        verdict = "**do not deploy**: no policy meets the requirements"
+    out += [f"Verdict: {verdict}.", ""]
+    if front is not None and not front.deploy:
+        out += [f"- {line}" for line in front.diagnosis] + [""]
+
+    out += ["## Mission", ""]
+    if m.domain is not None:
+        d = m.domain
+        out.append(f"Domain `{d.file}`: {len(d.locations)} locations, {len(d.routes)} routes, "
+                   f"{len(d.agents)} agents ({', '.join(f'{a.name} at {a.start}' for a in d.agents)}), "
+                   f"{len(d.flags)} flags; agents {'may stop' if d.agents_may_stop else 'must move'}.")
+        out.append("")
+        goals = [g for g in m.goals]
+        if goals:
+            out.append("Goals (the mission is complete when they hold; caps restrict the model):")
+            out.append("")
+            out += [f"- {g.id}: {g.text}" for g in goals]
+            out.append("")
+    out += ["## Requirements", ""]
+    out.append(_row(["ID", "requirement", "formula", "value", "verdict"]))
+    out.append(_row(["---"] * 5))
+    for r in compiled.results:
+        req = r.requirement
+        verdict = "ERROR" if r.error else ("later" if not req.checked else
+                                          ("query" if r.satisfied is None else ("holds" if r.satisfied else "FAILS")))
+        out.append(_row([req.id, req.text, f"`{req.formula}`" if req.formula else "", format_value(r.value), verdict]))
+    out.append("")
+    out += ["## Model", "",
+            f"{s.states:,} states, {s.transitions:,} transitions, {s.choices:,} choices ({compiled.encoding} "
+            f"encoding, {s.engine} engine), built in {s.build_seconds:.2f} s. Files: `model.prism`, `model.jani`, "
+            "`properties.props`.", ""]
+    if front is None:
+        return "\n".join(out) + "\n"
+
+    out += ["## Pareto front", ""]
+    out.append("Objectives: " + ", ".join(f"{o.direction}imise `{o.formula}`" for o in front.objectives) + ". "
+               f"Over policies that complete the mission with probability 1 (`{front.constraints[0]}`). "
+               f"{len(front.vertices)} vertices, each a deterministic policy, found by dichotomic weighted-sum search "
+               f"in {front.seconds:.2f} s.")
+    out.append("")
+    header = ["policy"] + [o.name for o in front.objectives] + ["meets every requirement", "fails", "Storm's curve"]
+    out.append(_row(header))
+    out.append(_row(["---"] * len(header)))
+    for v in front.vertices:
+        mark = f"**{v.id}**" if v.id == front.selected else v.id
+        storm = v.storm_check.get("status", "")
+        if "storm" in v.storm_check:
+            storm += f" ({format_value(v.storm_check['storm'])})"
+        out.append(_row([mark] + [format_value(v.values[o.name]) for o in front.objectives]
+                        + ["yes" if v.safe else "no", ", ".join(v.failed), storm]))
+    out += ["", "![Pareto front](pareto.png)", ""]
+    sel = front.selection
+    if sel:
+        out.append(f"Selection: {sel.get('text', '')}")
+        out.append("")
+    rnd = front.randomised
+    if rnd.get("hull") is not None:
+        det = rnd.get("deterministic")
+        storm = rnd.get("storm")
+        out.append(f"With randomised policies the best {rnd['objective']['name']} under {rnd['bound']['name']} "
+                   f"{rnd['bound']['op']} {rnd['bound']['value']:g} is {format_value(rnd['hull'])} on the convex "
+                   f"front (Storm's multi-objective query: {format_value(storm)})"
+                   + (f"; the selected deterministic policy has {format_value(det)}." if det is not None else "."))
+        out.append("")
+    if front.selected:
+        v = front.vertex(front.selected)
+        pol = compiled.policies[v.id]
+        out += [f"## Selected policy {v.id}", ""]
+        out += ["Per agent, in order (the most likely run):", "", "```"] + describe(pol) + ["```", ""]
+        if not pol.deterministic_run:
+            out.append("Moves have probabilistic outcomes (damage); `policies/" + v.id + ".json` holds the "
+                       "whole automaton over outcomes.")
+            out.append("")
+        out.append("Task partition: " + "; ".join(f"{a} serves {', '.join(locs) or 'nothing'}"
+                                                  for a, locs in pol.partition.items()) + ".")
+        out += ["", "Every requirement re-checked on the Markov chain the policy induces:", ""]
+        out.append(_row(["ID", "value", "verdict"]))
+        out.append(_row(["---"] * 3))
+        for rid, (value, ok) in v.checks.items():
+            out.append(_row([rid, format_value(value), "query" if ok is None else ("holds" if ok else "FAILS")]))
+        out += ["", "![Routes](routes.png)", ""]
+    return "\n".join(out) + "\n"

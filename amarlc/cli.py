@@ -83,10 +83,12 @@ def default_out(mission: Path) -> Path:
     return Path("out") / (name or "mission")
 
 
-def _options(encoding: Encoding, engine: Engine, pictures: bool, dd_memory: int):
+def _options(encoding: Encoding, engine: Engine, pictures: bool, dd_memory: int, policies: bool = True,
+             storm_check: bool = True, storm_timeout: float = 60.0):
     from .compiler import CompileOptions
 
-    return CompileOptions(encoding=encoding.value, engine=engine.value, pictures=pictures, dd_memory_mb=dd_memory)
+    return CompileOptions(encoding=encoding.value, engine=engine.value, pictures=pictures, dd_memory_mb=dd_memory,
+                          policies=policies, storm_check=storm_check, storm_timeout=storm_timeout)
 
 
 EncodingOpt = typer.Option(Encoding.compact, "--encoding", help="compact: no more state than the mission needs; "
@@ -94,6 +96,11 @@ EncodingOpt = typer.Option(Encoding.compact, "--encoding", help="compact: no mor
 EngineOpt = typer.Option(Engine.sparse, "--engine", help="Storm engine: sparse (explicit) or dd (symbolic).")
 DebugOpt = typer.Option(False, "--debug", help="Show Python tracebacks for internal errors.")
 DdMemoryOpt = typer.Option(4096, "--dd-memory", help="MB of memory Sylvan may reserve (dd engine).")
+PoliciesOpt = typer.Option(True, "--policies/--no-policies",
+                           help="Synthesise the Pareto front and its policies (when the mission states a trade-off).")
+StormCheckOpt = typer.Option(True, "--storm-check/--no-storm-check",
+                             help="Ask Storm's multi-objective engine whether each vertex is on its Pareto curve.")
+StormTimeoutOpt = typer.Option(60.0, "--storm-timeout", help="Seconds each multi-objective query may take.")
 
 
 @app.command("compile")
@@ -102,9 +109,12 @@ def compile_command(
     out: Optional[Path] = typer.Option(None, "-o", "--out", help="Output folder (default: out/<example>)."),
     encoding: Encoding = EncodingOpt,
     engine: Engine = EngineOpt,
-    pictures: bool = typer.Option(True, "--pictures/--no-pictures", help="Draw the abstraction graph."),
+    pictures: bool = typer.Option(True, "--pictures/--no-pictures", help="Draw the graph, the front and the routes."),
     as_json: bool = typer.Option(False, "--json", help="Print results.json instead of the table."),
     dd_memory: int = DdMemoryOpt,
+    policies: bool = PoliciesOpt,
+    storm_check: bool = StormCheckOpt,
+    storm_timeout: float = StormTimeoutOpt,
     debug: bool = DebugOpt,
 ) -> None:
     """Compile a mission: write model.prism, model.jani, properties.props, graph.json/png/svg and
@@ -113,7 +123,8 @@ def compile_command(
 
     target = out or default_out(mission)
     try:
-        compiled = compile_to(mission, target, _options(encoding, engine, pictures, dd_memory), _progress)
+        compiled = compile_to(mission, target, _options(encoding, engine, pictures, dd_memory, policies, storm_check,
+                                                        storm_timeout), _progress)
     except BaseException as exc:  # noqa: BLE001 - every failure becomes a message and an exit code
         raise typer.Exit(_fail(exc, debug))
     _report(compiled, as_json, f"wrote {target}/")
@@ -132,10 +143,39 @@ def check_command(
     from .compiler import prepare, verify
 
     try:
-        compiled = verify(prepare(mission, _options(encoding, engine, False, dd_memory)), _progress)
+        compiled = verify(prepare(mission, _options(encoding, engine, False, dd_memory, policies=False)), _progress)
     except BaseException as exc:  # noqa: BLE001
         raise typer.Exit(_fail(exc, debug))
     _report(compiled, as_json)
+
+
+@app.command("pareto")
+def pareto_command(
+    mission: Path = typer.Argument(..., help="The mission file (*.req)."),
+    encoding: Encoding = EncodingOpt,
+    as_json: bool = typer.Option(False, "--json", help="Print pareto.json instead of the table."),
+    storm_check: bool = StormCheckOpt,
+    storm_timeout: float = StormTimeoutOpt,
+    debug: bool = DebugOpt,
+) -> None:
+    """Compute the Pareto front of the mission's trade-off, with a re-verified policy per vertex, and print
+    it as a table with the selected policy; writes nothing."""
+    from .compiler import pareto_document, prepare, verify
+    from .output import dumps
+    from .textreport import front_table
+
+    try:
+        compiled = verify(prepare(mission, _options(encoding, Engine.sparse, False, 4096, True, storm_check,
+                                                     storm_timeout)), _progress)
+    except BaseException as exc:  # noqa: BLE001
+        raise typer.Exit(_fail(exc, debug))
+    _warnings(compiled)
+    if compiled.front is None:
+        typer.echo("amarlc: error: the mission states no trade-off and no objective to minimise or maximise",
+                   err=True)
+        raise typer.Exit(2)
+    typer.echo(dumps(pareto_document(compiled)) if as_json else front_table(compiled), nl=not as_json)
+    raise typer.Exit(compiled.exit_code)
 
 
 @app.command("explain")

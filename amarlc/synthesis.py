@@ -238,6 +238,8 @@ class FrontBuilder:
         target = v.values[self.objectives[k].name]
         if value is None:
             v.storm_check = {"status": f"no answer within {self.storm_timeout:g} s", "query": query}
+        elif value != value:
+            v.storm_check = {"status": "off Storm's curve (Storm finds the point infeasible)", "query": query}
         else:
             precision = 2e-3 * max(1.0, abs(target))
             v.storm_check = {"status": "on Storm's curve" if abs(value - target) <= precision else "off Storm's curve",
@@ -336,8 +338,21 @@ def diagnose(front: Front, mission, sel, value, meets, results: dict) -> list[st
                         else -value(v, c["name"]))
             out.append(f"the selection asks for {c['name']} {c['op']} {c['value']:g}, but no policy of the front "
                        f"has it; the best is {_fmt(value(bestv, c['name']))} ({bestv.id})")
+    def violation(v: Vertex) -> float:
+        """How far a policy is from its failed bounds, relative to each bound."""
+        total = 0.0
+        for rid in v.failed:
+            req = mission.requirement(rid)
+            value = v.checks[rid][0]
+            if req.bound is not None and isinstance(value, (int, float)):
+                limit = float(req.bound.value)
+                total += abs(float(value) - limit) / max(abs(limit), 1e-9)
+            else:
+                total += 1.0
+        return total
+
     if front.vertices:
-        closest = min(front.vertices, key=lambda v: (len(v.failed) + (0 if meets(v) else 1), v.id))
+        closest = min(front.vertices, key=lambda v: (len(v.failed) + (0 if meets(v) else 1), violation(v), v.id))
         vals = ", ".join(f"{k} {_fmt(x)}" for k, x in closest.values.items())
         out.append(f"the closest policy is {closest.id} ({vals}); it fails {', '.join(closest.failed) or 'the selection'}")
     if not out:
@@ -378,7 +393,12 @@ def randomised_optimum(front: Front, builder: FrontBuilder, sel: dict) -> dict:
     query = "multi(" + ", ".join(parts) + ")"
     out["query"] = query
     value = storm.numerical_multi(builder.built, builder.program, query, builder.storm_timeout)
-    out["storm"] = value if value is not None else f"no answer within {builder.storm_timeout:g} s"
+    if value is None:
+        out["storm"] = f"no answer within {builder.storm_timeout:g} s"
+    elif value != value:  # NaN
+        out["storm"] = "infeasible: no policy, randomised or not, meets the bound"
+    else:
+        out["storm"] = value
     if front.selected is not None and best is not None:
         out["deterministic"] = front.vertex(front.selected).values[obj["name"]]
     return out

@@ -64,6 +64,37 @@ def results_table(compiled) -> str:
     if errors:
         summary += f", {errors} could not be checked"
     lines.append(summary)
+    if compiled.front is not None:
+        lines += ["", front_table(compiled)]
+    return "\n".join(lines)
+
+
+def front_table(compiled) -> str:
+    """The Pareto front, the selected policy and its routes, or why nothing can be deployed."""
+    from .policy import describe
+
+    f = compiled.front
+    objs = f.objectives
+    lines = [f"Pareto front ({', '.join(o.direction + ' ' + o.name for o in objs)}; policies completing the "
+             f"mission with probability 1): {len(f.vertices)} vertices in {f.seconds:.2f} s"]
+    rows = [["policy"] + [o.name for o in objs] + ["requirements", "Storm's curve"]]
+    for v in f.vertices:
+        status = v.storm_check.get("status", "")
+        rows.append([("* " if v.id == f.selected else "  ") + v.id] + [format_value(v.values[o.name]) for o in objs]
+                    + ["all hold" if v.safe else "fails " + ", ".join(v.failed), status])
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    for r in rows:
+        lines.append("  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip())
+    if f.deploy:
+        lines.append(f"selected: {f.selected} (deploy)")
+        lines += ["  " + line for line in describe(compiled.policies[f.selected])]
+    else:
+        lines.append("DO NOT DEPLOY:")
+        lines += ["  " + line for line in f.diagnosis]
+    rnd = f.randomised
+    if rnd.get("hull") is not None:
+        lines.append(f"randomised policies could reach {rnd['objective']['name']} {format_value(rnd['hull'])} "
+                     f"(Storm: {format_value(rnd.get('storm'))})")
     return "\n".join(lines)
 
 

@@ -23,7 +23,7 @@ EXPECTED = [
 
 @pytest.mark.parametrize("mission, states, values", EXPECTED, ids=[e[0] for e in EXPECTED])
 def test_example_figures(mission, states, values):
-    compiled = verify(prepare(EXAMPLES / mission, CompileOptions()))
+    compiled = verify(prepare(EXAMPLES / mission, CompileOptions(policies=False)))
     assert compiled.stats.states == states
     got = {r.requirement.id: r for r in compiled.results}
     for rid, value in values.items():
@@ -36,7 +36,8 @@ def test_example_figures(mission, states, values):
 def test_every_example_mission_is_covered():
     missions = {str(p.relative_to(EXAMPLES)) for p in EXAMPLES.glob("*/*.req")}
     covered = {e[0] for e in EXPECTED} | {"map-a/mission.req", "map-c/mission-3-visits.req",
-                                          "knuth-yao/mission.req", "shared-coin/mission.req"}  # in test_user_models
+                                          "knuth-yao/mission.req", "shared-coin/mission.req",  # test_user_models
+                                          "map-b/mission-unreachable.req"}  # test_synthesis
     assert missions == covered
 
 
@@ -49,12 +50,12 @@ def test_map_a_and_the_full_map_c_mission_parse_and_encode():
 
 def test_compile_writes_every_output(cli, tmp_path):
     out = tmp_path / "sr"
-    result = cli("compile", EXAMPLES / "search-rescue" / "mission.req", "-o", out)
+    result = cli("compile", EXAMPLES / "search-rescue" / "mission.req", "-o", out, "--no-policies")
     assert result.exit_code == 0, result.output
     assert "5 hold, 0 fail, 2 queries" in result.output  # mission, G1, G2, R1, R4 hold; R2, R3 are queries
     names = sorted(p.name for p in out.iterdir())
     assert names == [".amarlc-output", "graph.json", "graph.png", "graph.svg", "model.jani", "model.prism",
-                     "properties.props", "results.json"]
+                     "properties.props", "report.md", "results.json"]
     doc = json.loads((out / "results.json").read_text())
     assert set(doc["model"]) >= {"states", "transitions", "choices", "engine", "encoding", "build_seconds"}
     assert doc["model"]["states"] == 35_800

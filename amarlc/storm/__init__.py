@@ -353,7 +353,8 @@ def policy_graph(built: Built, policy: Policy):
 
 def numerical_multi(built: Built, program, text: str, timeout: float) -> float | None:
     """Storm's multi-objective (numerical) answer, in a forked process so a query that does not
-    terminate can be abandoned (Storm offers no safe per-call timeout). None on timeout."""
+    terminate can be abandoned (Storm offers no safe per-call timeout). None on timeout, NaN when
+    the constraints cannot be met together."""
     import multiprocessing as mp
 
     ctx = mp.get_context("fork")
@@ -365,7 +366,10 @@ def numerical_multi(built: Built, program, text: str, timeout: float) -> float |
             env = stormpy.environments.sound()
             env.modelchecker().multi().precision = stormpy.Rational("1/100000")
             result = stormpy.model_checking(built.model, prop, environment=env)
-            child.send(("ok", float(result.get_value(built.model.initial_states[0]))))
+            if not result.is_quantitative():  # the constraints cannot be met together
+                child.send(("ok", float("nan")))
+            else:
+                child.send(("ok", float(result.get_value(built.model.initial_states[0]))))
         except Exception as exc:  # noqa: BLE001 - reported to the parent
             child.send(("error", _first_line(exc)))
 

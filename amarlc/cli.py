@@ -15,7 +15,7 @@ from typing import Optional
 import typer
 
 from . import __version__
-from .diagnostics import AmarlcError, BackendError, render, render_all
+from .diagnostics import AmarlcError, BackendError, Diagnostic, render, render_all
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="amarlc: from mission requirements to verified abstract models (Storm), safe policies and masks.")
@@ -84,11 +84,12 @@ def default_out(mission: Path) -> Path:
 
 
 def _options(encoding: Encoding, engine: Engine, pictures: bool, dd_memory: int, policies: bool = True,
-             storm_check: bool = True, storm_timeout: float = 60.0):
+             storm_check: bool = True, storm_timeout: float = 60.0, mask_policy: str | None = None):
     from .compiler import CompileOptions
 
     return CompileOptions(encoding=encoding.value, engine=engine.value, pictures=pictures, dd_memory_mb=dd_memory,
-                          policies=policies, storm_check=storm_check, storm_timeout=storm_timeout)
+                          policies=policies, storm_check=storm_check, storm_timeout=storm_timeout,
+                          mask_policy=mask_policy)
 
 
 EncodingOpt = typer.Option(Encoding.compact, "--encoding", help="compact: no more state than the mission needs; "
@@ -128,6 +129,66 @@ def compile_command(
     except BaseException as exc:  # noqa: BLE001 - every failure becomes a message and an exit code
         raise typer.Exit(_fail(exc, debug))
     _report(compiled, as_json, f"wrote {target}/")
+
+
+@app.command("masks")
+def masks_command(
+    target: Path = typer.Argument(..., help="A mission (*.req) to compile, or a masks.json / masks.npz / output "
+                                  "folder to read."),
+    out: Optional[Path] = typer.Option(None, "-o", "--out", help="Output folder when compiling (default: "
+                                       "out/<example>)."),
+    show: bool = typer.Option(False, "--show", help="Print the masks readably, per agent."),
+    policy: Optional[str] = typer.Option(None, "--policy", help="Make the masks from this vertex of the front "
+                                         "(default: the selected policy)."),
+    explore: int = typer.Option(0, "--explore", help="Explore this many random episodes inside the masks and "
+                                "print the most any episode accumulated."),
+    encoding: Encoding = EncodingOpt,
+    storm_check: bool = StormCheckOpt,
+    debug: bool = DebugOpt,
+) -> None:
+    """Write the masks of the selected policy (masks/masks.json and masks.npz, with everything `compile`
+    writes), or read a mask file; --show prints them per agent."""
+    from .masks import load
+
+    try:
+        if target.suffix == ".req":
+            from .compiler import compile_to
+
+            dest = out or default_out(target)
+            compiled = compile_to(target, dest, _options(encoding, Engine.sparse, True, 4096, True, storm_check,
+                                                         60.0, policy), _progress)
+            _warnings(compiled)
+            if compiled.masks is None:
+                typer.echo(f"amarlc: no masks: {compiled.mask_problem}", err=True)
+                raise typer.Exit(1)
+            typer.echo(f"wrote {dest}/masks/masks.json and masks.npz")
+            table = load(dest / "masks" / "masks.json")
+        else:
+            if not target.exists():
+                raise AmarlcError(Diagnostic(f"no such file or folder: '{target}'", None,
+                                             hint="give a mission (*.req), a masks.json or masks.npz, or an output "
+                                                  "folder"))
+            try:
+                table = load(target)
+            except (ValueError, KeyError, OSError) as exc:
+                raise AmarlcError(Diagnostic(f"'{target}' is not an amarlc mask file: {exc}", None)) from None
+    except typer.Exit:
+        raise
+    except BaseException as exc:  # noqa: BLE001
+        raise typer.Exit(_fail(exc, debug))
+    if show or target.suffix != ".req":
+        typer.echo(table.describe())
+    if explore:
+        from .masks.world import explore as run
+
+        for mode in ("strict", "permissive"):
+            if mode == "permissive" and table.budget is None:
+                continue
+            e = run(table, mode, episodes=explore, seed=0)
+            most = ", ".join(f"{q} {e.most(q):g}" for q in table.quantities)
+            typer.echo(f"{mode}: {explore:,} random episodes inside the masks; the most any accumulated: {most}")
+    if target.suffix == ".req":
+        raise typer.Exit(compiled.exit_code)
 
 
 @app.command("check")

@@ -38,6 +38,10 @@ class CompileOptions:
     """Ask Storm's multi-objective engine whether each vertex lies on its Pareto curve."""
     storm_timeout: float = 60.0
     """Seconds each of those multi-objective queries may take before amarlc stops waiting."""
+    masks: bool = True
+    """Turn the selected policy into masks for the learners (masks/masks.json and masks.npz)."""
+    mask_policy: str | None = None
+    """Make the masks from this vertex of the front instead of the selected policy."""
 
 
 @dataclass(frozen=True)
@@ -64,6 +68,9 @@ class Compiled:
     results: list[RequirementResult] = field(default_factory=list)
     front: object = None  # synthesis.Front
     policies: dict = field(default_factory=dict)  # vertex id -> policy.ReadablePolicy
+    chains: dict = field(default_factory=dict)  # vertex id -> (initial state, induced chain graph)
+    masks: object = None  # masking.Masks of the selected policy
+    mask_problem: str | None = None  # why there are no masks
 
     @property
     def encoding(self) -> str:
@@ -243,7 +250,15 @@ def synthesise(compiled: Compiled, built, program, properties, say) -> None:
         return
     for v in front.vertices:
         initial, graph = storm.policy_graph(built, v.policy)
+        compiled.chains[v.id] = (initial, graph)
         compiled.policies[v.id] = read_policy(graph, initial, compiled.encoded, compiled.mission.domain)
+    if compiled.options.masks:
+        from .masking import MaskError, build_masks
+
+        try:
+            compiled.masks = build_masks(compiled, compiled.options.mask_policy)
+        except MaskError as exc:
+            compiled.mask_problem = str(exc)
 
 
 def reachability_helpers(requirements: list[Requirement]) -> dict[str, str]:
@@ -395,6 +410,10 @@ def output_files(compiled: Compiled) -> dict[str, bytes | str]:
         files["graph.svg"] = svg
     if compiled.front is not None:
         files.update(synthesis_files(compiled))
+    if compiled.masks is not None:
+        from .masking import mask_files
+
+        files.update(mask_files(compiled.masks))
     from .report import report_markdown
 
     files["report.md"] = report_markdown(compiled)

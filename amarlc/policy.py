@@ -47,15 +47,8 @@ class ReadablePolicy:
 
 def read_policy(graph, initial: int, encoded: EncodedModel, domain: Domain, max_branch_depth: int = 4) -> ReadablePolicy:
     agents = {a.name: a for a in domain.agents}
-    group_agents = {name: members for name, members, _ in encoded.groups}
-    L = len(domain.locations)
-    damaged_status = encoded.status_codes.index(STATUS_DAMAGED) if STATUS_DAMAGED in encoded.status_codes else None
-
-    def damaged_count(valuation) -> int:
-        if damaged_status is None:
-            return 0
-        slots = [s for _, _, slots in encoded.groups for s in slots]
-        return sum(1 for s in slots if valuation.get(s, 0) // L == damaged_status)
+    ids = _Identities(encoded, domain)
+    damaged_count = ids.damaged_count
 
     def follow(state: int, where: dict[str, tuple[str, bool]], depth: int, seen: set) -> Branch:
         branch = Branch()
@@ -72,8 +65,7 @@ def read_policy(graph, initial: int, encoded: EncodedModel, domain: Domain, max_
                 state = succ[0][1]
                 continue
             move = encoded.moves[action]
-            candidates = [a for a in group_agents[move.group] if where[a] == (move.source, False)]
-            agent = candidates[0] if candidates else group_agents[move.group][0]
+            agent = ids.mover(move, where)
             attrs = domain.attributes_for(_route(domain, move.route), domain.type_of(agents[agent]))
             base = dict(agent=agent, source=move.source, target=move.target, route=move.route,
                         costs={c: float(v) for c, v in attrs.costs}, risk=float(attrs.risk),
@@ -109,6 +101,92 @@ def read_policy(graph, initial: int, encoded: EncodedModel, domain: Domain, max_
     ]
     deterministic = all(len(succ) == 1 for _, _, succ in graph.values())
     return ReadablePolicy(moves, partition, tree, automaton, deterministic)
+
+
+class _Identities:
+    """Telling merged agents apart again: the compact encoding keeps interchangeable agents as a
+    sorted tuple, so a move says "one robot at S goes to D"; following the run says which."""
+
+    def __init__(self, encoded: EncodedModel, domain: Domain):
+        self.group_agents = {name: members for name, members, _ in encoded.groups}
+        self.slots = [s for _, _, slots in encoded.groups for s in slots]
+        self.L = len(domain.locations)
+        codes = encoded.status_codes
+        self.damaged_status = codes.index(STATUS_DAMAGED) if STATUS_DAMAGED in codes else None
+
+    def damaged_count(self, valuation) -> int:
+        if self.damaged_status is None:
+            return 0
+        return sum(1 for s in self.slots if valuation.get(s, 0) // self.L == self.damaged_status)
+
+    def mover(self, move, where: dict[str, tuple[str, bool]]) -> str:
+        """The first agent of the move's group standing, undamaged, where the move starts."""
+        candidates = [a for a in self.group_agents[move.group] if where[a] == (move.source, False)]
+        return candidates[0] if candidates else self.group_agents[move.group][0]
+
+
+@dataclass(frozen=True)
+class TeamNode:
+    """A state of the policy's Markov chain, with every agent's identity resolved.
+
+    `kind` is "move" (agent `agent` takes route `route`; `outcomes` are (probability, damaged,
+    next node)), or "final" (the policy declared the mission done or stopped, or nothing is left
+    to do: no agent moves again)."""
+
+    id: int
+    where: tuple[tuple[str, bool], ...]  # per agent (in domain order): location, damaged
+    kind: str
+    agent: str | None = None
+    route: str | None = None
+    outcomes: tuple[tuple[float, bool, int], ...] = ()
+    end: str = ""
+
+
+def team_chain(graph, initial: int, encoded: EncodedModel, domain: Domain) -> list[TeamNode]:
+    """The induced chain as a graph over (model state, who is where): node 0 is the start.
+
+    The model's states do not tell merged agents apart; pairing each state with the agents'
+    identities (as the run so far determines them) gives a chain whose moves each belong to one
+    named agent, which is what per-agent masks are made from."""
+    ids = _Identities(encoded, domain)
+    names = [a.name for a in domain.agents]
+    index: dict[tuple, int] = {}
+    nodes: list[TeamNode | None] = []
+
+    def node_id(state: int, where: dict) -> tuple[int, bool]:
+        key = (state, tuple(where[a] for a in names))
+        if key in index:
+            return index[key], False
+        index[key] = len(nodes)
+        nodes.append(None)
+        return index[key], True
+
+    start = {a.name: (a.start, False) for a in domain.agents}
+    first, _ = node_id(initial, start)
+    todo = [(initial, start, first)]
+    while todo:
+        state, where, nid = todo.pop()
+        valuation, action, succ = graph[state]
+        frozen = tuple(where[a] for a in names)
+        if action in ("", "end", "done", "stop"):
+            end = "done" if action == "done" or valuation.get("finished") else (
+                "stopped" if action == "stop" or valuation.get("stopped") else "stuck")
+            nodes[nid] = TeamNode(nid, frozen, "final", end=end)
+            continue
+        move = encoded.moves[action]
+        agent = ids.mover(move, where)
+        before = ids.damaged_count(valuation)
+        outcomes = []
+        for p, nxt in sorted(succ, key=lambda pt: (-pt[0], pt[1])):
+            hurt = ids.damaged_count(graph[nxt][0]) > before
+            after = dict(where)
+            after[agent] = (move.target, hurt)
+            child, new = node_id(nxt, after)
+            outcomes.append((p, hurt, child))
+            if new:
+                todo.append((nxt, after, child))
+        nodes[nid] = TeamNode(nid, frozen, "move", agent, move.route, tuple(outcomes))
+    return nodes
 
 
 def _route(domain: Domain, key: str):

@@ -14,6 +14,23 @@ ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = ROOT / "examples"
 
 
+_COMPILED: dict = {}
+
+
+@pytest.fixture(scope="session")
+def compiled_example():
+    """compiled_example("map-c/mission.req"): the example verified and synthesised once per test run
+    (without Storm's curve check, which test_synthesis covers)."""
+    from amarlc.compiler import CompileOptions, prepare, verify
+
+    def get(rel: str):
+        if rel not in _COMPILED:
+            _COMPILED[rel] = verify(prepare(EXAMPLES / rel, CompileOptions(storm_check=False, pictures=False)))
+        return _COMPILED[rel]
+
+    return get
+
+
 @pytest.fixture
 def cli():
     runner = CliRunner()

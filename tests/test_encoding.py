@@ -111,8 +111,8 @@ def test_outputs_are_deterministic():
     path = EXAMPLES / "search-rescue" / "mission-map.req"
     a = output_files(verify(prepare(path, CompileOptions())))
     b = output_files(verify(prepare(path, CompileOptions())))
-    assert sorted(a) == ["graph.json", "graph.png", "graph.svg", "model.jani", "model.prism", "pareto.json",
-                         "pareto.png", "pareto.svg", "policies/P1.json", "policies/P2.json", "policies/P3.json",
+    assert sorted(a) == ["graph.json", "graph.png", "graph.svg", "masks/masks.json", "masks/masks.npz",
+                         "model.jani", "model.prism", "pareto.json", "pareto.png", "pareto.svg", "policies/P1.json", "policies/P2.json", "policies/P3.json",
                          "properties.props", "report.md", "results.json", "routes.png", "routes.svg"]
     assert _normalised(a) == _normalised(b)
 

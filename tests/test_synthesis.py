@@ -114,8 +114,8 @@ def test_do_not_deploy(cli, tmp_path):
     assert "**do not deploy**" in (tmp_path / "o" / "report.md").read_text()
 
 
-def test_heterogeneous_partition_sends_the_shielded_robot_into_the_centre():
-    c = verify(prepare(EXAMPLES / "map-c" / "mission.req", CompileOptions(storm_check=False)))  # about 20 s
+def test_heterogeneous_partition_sends_the_shielded_robot_into_the_centre(compiled_example):
+    c = compiled_example("map-c/mission.req")  # about 20 s
     part = c.policies[c.front.selected].partition
     assert "p6" in part["h1"] and "p6" not in part["l1"] + part["l2"]
 
@@ -194,9 +194,9 @@ def test_pareto_command(cli):
     assert json.loads(as_json.output)["selected"] == "P1"
 
 
-def test_infiltration_selects_the_thesis_policy():
+def test_infiltration_selects_the_thesis_policy(compiled_example):
     """Thesis section 4.3.2: seven flags, detection risk at most 0.3; robot three through h3 and h5 to C and I."""
-    c = verify(prepare(EXAMPLES / "infiltration" / "mission.req", CompileOptions(storm_check=False)))
+    c = compiled_example("infiltration/mission.req")
     chosen = c.front.vertex(c.front.selected)
     assert chosen.values["goal"] == 7 and chosen.values["risk"] == pytest.approx(0.2)
     routes = sorted(" ".join([s[0].source] + [x.target for x in s]) for s in c.policies[chosen.id].moves.values())

@@ -264,6 +264,140 @@ def explain_command(
         typer.echo(explanation_text(compiled))
 
 
+class Algorithm(str, Enum):
+    iql = "iql"
+    teamq = "teamq"
+    wolf = "wolf"
+
+
+class MaskMode(str, Enum):
+    strict = "strict"
+    permissive = "permissive"
+
+
+def _user_error(exc: BaseException) -> BaseException:
+    """The runner's own refusals (ValueError subclasses) as located-free diagnostics: exit 2, no traceback."""
+    from .marl.run import RunError
+    from .marl.world import WorldError
+
+    if isinstance(exc, (RunError, WorldError)):
+        return AmarlcError(Diagnostic(str(exc), None))
+    return exc
+
+
+class _Bar:
+    """A progress bar over seeds x episodes on an interactive stderr (rich), silent otherwise."""
+
+    def __init__(self, seeds: list[int], episodes: int):
+        self.done = {s: 0 for s in seeds}
+        self.total = len(seeds) * episodes
+        self.progress = None
+        if sys.stderr.isatty():
+            try:
+                from rich.console import Console
+                from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
+
+                self.progress = Progress("[progress.description]{task.description}", BarColumn(),
+                                         MofNCompleteColumn(), TimeRemainingColumn(),
+                                         console=Console(stderr=True), transient=True)
+            except ImportError:
+                self.progress = None
+
+    def __enter__(self):
+        if self.progress:
+            self.progress.start()
+            self.task = self.progress.add_task("episodes", total=self.total)
+        return self
+
+    def __call__(self, seed: int, episode: int) -> None:
+        self.done[seed] = episode
+        if self.progress:
+            self.progress.update(self.task, completed=sum(self.done.values()))
+
+    def __exit__(self, *exc):
+        if self.progress:
+            self.progress.stop()
+
+
+@app.command("train")
+def train_command(
+    mission: Path = typer.Argument(..., help="The mission file (*.req); its domain becomes the learners' world."),
+    algo: Algorithm = typer.Option(Algorithm.iql, "--algo", help="iql: independent Q-learning; teamq: Team-Q "
+                                   "(joint actions); wolf: WoLF-PHC."),
+    episodes: Optional[int] = typer.Option(None, "--episodes", help="Episodes per seed (default 300)."),
+    seeds: int = typer.Option(5, "--seeds", help="Independent runs (seeds 0..K-1, or from --first-seed)."),
+    first_seed: int = typer.Option(0, "--first-seed", help="The first seed."),
+    masks: Optional[Path] = typer.Option(None, "--masks", help="A masks.json / masks.npz / output folder to use "
+                                         "instead of compiling the mission."),
+    no_masks: bool = typer.Option(False, "--no-masks", help="The unconstrained baseline: learners explore freely "
+                                  "(bounds are still checked and reported)."),
+    mode: MaskMode = typer.Option(MaskMode.strict, "--mode", help="strict: the policy's moves in its order; "
+                                  "permissive: per-route crossing budgets, any order."),
+    jobs: int = typer.Option(1, "--jobs", help="Seeds trained in parallel processes."),
+    resume: bool = typer.Option(False, "--resume", help="Continue a killed run in OUT from its checkpoints."),
+    settings: list[str] = typer.Option([], "--set", help="A hyperparameter, name=value (repeatable); see "
+                                       "docs/runner.md."),
+    out: Optional[Path] = typer.Option(None, "-o", "--out", help="Run folder (default: runs/<example>-<algo>)."),
+    debug: bool = DebugOpt,
+) -> None:
+    """Train tabular learners under the masks of the mission's selected policy (or without, --no-masks);
+    write metrics.csv, the learned tables, summary.json and learning curves into OUT."""
+    from .marl import run
+    from .marl.config import TrainConfig
+    from .marl.report import summary_text
+
+    target = out or Path("runs") / f"{default_out(mission).name}-{algo.value}{'-no-masks' if no_masks else ''}"
+    seed_list = list(range(first_seed, first_seed + seeds))
+    try:
+        if seeds < 1 or jobs < 1:
+            raise AmarlcError(Diagnostic("--seeds and --jobs must be at least 1", None))
+        try:
+            config = TrainConfig.with_settings(settings, **({"episodes": episodes} if episodes is not None else {}))
+        except (ValueError, TypeError) as exc:
+            raise AmarlcError(Diagnostic(f"bad hyperparameter: {exc}", None,
+                                         hint="see docs/runner.md for every hyperparameter and its default"))
+        try:
+            if resume:
+                run_json = target / "run.json"
+                if not run_json.exists():
+                    raise run.RunError(f"nothing to resume in '{target}' (no run.json)")
+            setup = run.prepare(mission, masks, "none" if no_masks else mode.value, _progress)
+            run.start(target, setup, algo.value, config, seed_list, resume)
+            with _Bar(seed_list, config.episodes) as bar:
+                summary = run.train(target, seed_list, jobs, bar)
+        except BaseException as exc:  # noqa: BLE001
+            raise _user_error(exc)
+    except BaseException as exc:  # noqa: BLE001
+        raise typer.Exit(_fail(exc, debug))
+    typer.echo(summary_text(summary))
+    typer.echo(f"wrote {target}/")
+
+
+@app.command("evaluate")
+def evaluate_command(
+    run_folder: Path = typer.Argument(..., help="A run folder written by `amarlc train`."),
+    episodes: int = typer.Option(10_000, "--episodes", help="Greedy episodes per seed."),
+    as_json: bool = typer.Option(False, "--json", help="Print evaluation.json instead of the text."),
+    debug: bool = DebugOpt,
+) -> None:
+    """Run the final greedy policies of every seed (no exploration, no learning) and report means,
+    deviations, the completion rate and the violation rate; writes OUT/evaluation.json."""
+    from .marl import run
+    from .marl.report import evaluation_text
+    from .output import dumps
+
+    try:
+        try:
+            if episodes < 1:
+                raise AmarlcError(Diagnostic("--episodes must be at least 1", None))
+            result = run.evaluate(run_folder, episodes)
+        except BaseException as exc:  # noqa: BLE001
+            raise _user_error(exc)
+    except BaseException as exc:  # noqa: BLE001
+        raise typer.Exit(_fail(exc, debug))
+    typer.echo(dumps(result) if as_json else evaluation_text(result), nl=not as_json)
+
+
 @app.command("version")
 def version_command() -> None:
     """Print the versions of amarlc and Storm."""

@@ -1,0 +1,73 @@
+"""Every hyperparameter of a training run, with its default and why (`amarlc train --set name=value`)."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    # length
+    episodes: int = 300  # the thesis's runs on maps A and B (experiments 1-5)
+    max_steps: int = 200  # low-level time steps per episode (the thesis's C<=200, and 200 actions in chapter 5)
+    # Q-learning
+    alpha: float = 0.1  # learning rate
+    alpha_decay: float = 1.0  # alpha_e = max(alpha_min, alpha * alpha_decay**episode); 1.0: constant
+    alpha_min: float = 0.01
+    gamma: float = 0.95  # discount per low-level step
+    # exploration: epsilon falls linearly from epsilon_start to epsilon_end over the first
+    # epsilon_fraction of the episodes, then stays (the thesis decays it to 0)
+    epsilon_start: float = 1.0
+    epsilon_end: float = 0.0
+    epsilon_fraction: float = 0.8
+    # WoLF-PHC policy steps (Bowling and Veloso: delta_lose > delta_win; ratio 4 here)
+    delta_win: float = 0.01
+    delta_lose: float = 0.04
+    # the world
+    battery: float = 100.0  # each agent's battery at the start of an episode, in the domain's battery units
+    idle_battery: float = 0.5  # battery a powered robot uses per step while it stays put (time costs energy)
+    damage_penalty: float = 10.0  # reward lost when an agent is damaged (the thesis punishes damage)
+    flag_reward: float = 1.0  # reward per new flag (the thesis: one per goal)
+    complete_reward: float = 10.0  # to every acting agent when the mission is complete (amarlc's addition)
+    # runs
+    checkpoint_every: int = 25  # episodes between checkpoints (a killed run loses at most these)
+
+    def __post_init__(self):
+        if self.episodes < 1 or self.max_steps < 1 or self.checkpoint_every < 1:
+            raise ValueError("episodes, max_steps and checkpoint_every must be at least 1")
+        for name in ("alpha", "gamma", "epsilon_start", "epsilon_end", "alpha_min"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"{name} must be between 0 and 1")
+        if not self.delta_lose > self.delta_win > 0:
+            raise ValueError("WoLF-PHC needs delta_lose > delta_win > 0")
+        if self.battery <= 0:
+            raise ValueError("battery must be positive")
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def names(cls) -> list[str]:
+        return [f.name for f in fields(cls)]
+
+    @classmethod
+    def with_settings(cls, settings: list[str], **base) -> "TrainConfig":
+        """`name=value` strings (from --set) over the defaults; unknown names suggest the closest."""
+        import difflib
+
+        values = dict(base)
+        types = {f.name: f.type for f in fields(cls)}
+        for s in settings:
+            name, eq, text = s.partition("=")
+            name = name.strip().replace("-", "_")
+            if not eq:
+                raise ValueError(f"--set takes name=value, not {s!r}")
+            if name not in types:
+                close = difflib.get_close_matches(name, types, n=1)
+                hint = f" (did you mean {close[0]}?)" if close else f" (known: {', '.join(types)})"
+                raise ValueError(f"no hyperparameter {name!r}{hint}")
+            try:
+                values[name] = int(text) if types[name] in (int, "int") else float(text)
+            except ValueError:
+                raise ValueError(f"{name} takes a number, not {text!r}") from None
+        return cls(**values)

@@ -1,0 +1,398 @@
+"""The training loop, compiled with numba: whole episodes run without returning to Python.
+
+Why numba: a tabular learner's step is a handful of table reads and writes, so numpy's
+per-call overhead would dominate and vectorising across seeds would tie seeds together; numba
+compiles the plain loop (`bench/runner.py` measures it against a plain-Python loop).
+
+Every episode reseeds the generator from (seed, episode), so a run resumed from a checkpoint
+draws exactly the numbers the uninterrupted run would have drawn. Tables grow between
+episodes: the loop stops early when fewer free rows are left than an episode can need, and
+`run.py` enlarges them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from . import iql, teamq, wolf
+
+IQL, TEAMQ, WOLF = 0, 1, 2
+ALGORITHMS = {"iql": IQL, "teamq": TEAMQ, "wolf": WOLF}
+
+# metrics columns, then one "battery_<agent>" column per agent
+METRICS = ("steps", "time", "battery", "risk", "goals", "complete", "violated", "depleted", "damaged", "reward")
+
+
+@njit(cache=True)
+def episode_seed(seed, episode):
+    return (seed * 1000003 + episode * 7919 + 12345) % 4294967295
+
+
+@njit(cache=True)
+def _popcount(x):
+    n = 0
+    while x:
+        x &= x - 1
+        n += 1
+    return n
+
+
+@njit(cache=True)
+def _compare(value, cmp, n):
+    if cmp == 0:
+        return value >= n
+    if cmp == 1:
+        return value <= n
+    return value == n
+
+
+@njit(cache=True)
+def mission_complete(ops, atoms, visits, collected, node_loc, node, damaged):
+    """Evaluate the mission's completion condition (a postfix program) on the current state."""
+    stack = np.zeros(ops.shape[0] + 1, np.bool_)
+    top = 0
+    for p in range(ops.shape[0]):
+        op, arg = ops[p, 0], ops[p, 1]
+        if op == 0:
+            kind, a, b, cmp, n = atoms[arg, 0], atoms[arg, 1], atoms[arg, 2], atoms[arg, 3], atoms[arg, 4]
+            if kind == 0:
+                v = visits[a] >= n
+            elif kind == 1:
+                v = _popcount(collected & a) >= n
+            elif kind == 2 or kind == 3:
+                count = 0
+                for i in range(node.shape[0]):
+                    if (a >> i) & 1:
+                        if kind == 2:
+                            count += (b >> node_loc[i, node[i]]) & 1
+                        else:
+                            count += damaged[i]
+                v = _compare(count, cmp, n)
+            else:
+                v = kind == 4
+            stack[top] = v
+            top += 1
+        elif op == 3:
+            stack[top - 1] = not stack[top - 1]
+        else:
+            v = op == 1
+            for _ in range(arg):
+                top -= 1
+                if op == 1:
+                    v = v and stack[top]
+                else:
+                    v = v or stack[top]
+            stack[top] = v
+            top += 1
+    return stack[0]
+
+
+@njit(cache=True)
+def _allowed(i, u, succ, gate, mask_mode, allowed_tab, comp_of, col_of, mstate, remaining, out):
+    """Actions agent i may take at node u: possible in the world, and through a move its mask allows."""
+    K = succ.shape[2]
+    for k in range(K):
+        out[k] = 0
+        if succ[i, u, k] < 0:
+            continue
+        if gate[i, u, k, 0] < 0 or mask_mode == 0:
+            out[k] = 1
+            continue
+        for g in range(gate.shape[3]):
+            j = gate[i, u, k, g]
+            if j < 0:
+                break
+            if mask_mode == 1:
+                c = comp_of[i]
+                if allowed_tab[c, mstate[c], col_of[i], j]:
+                    out[k] = 1
+                    break
+            elif remaining[i, j] > 0:
+                out[k] = 1
+                break
+    out[0] = 1  # stay (or continue) is always possible
+
+
+@njit(cache=True)
+def _mask_key(i, mask_mode, comp_of, mstate, remaining, bstride):
+    if mask_mode == 1:
+        return mstate[comp_of[i]]
+    if mask_mode == 2:
+        key = 0
+        for j in range(remaining.shape[1]):
+            if bstride[i, j] > 0:
+                key += remaining[i, j] * bstride[i, j]
+        return key
+    return 0
+
+
+@njit(cache=True)
+def _progress(visits, need, vstride, collected, fstride):
+    p = 0
+    for l in range(visits.shape[0]):
+        if need[l] > 0:
+            p += min(visits[l], need[l]) * vstride[l]
+    return p + collected * fstride
+
+
+@njit(cache=True)
+def _row(keys, used, key, create, algo, pi, avg, allowed_row):
+    if key in keys:
+        return keys[key]
+    if not create:
+        return -1
+    row = used[0]
+    used[0] += 1
+    keys[key] = row
+    if algo == 2:
+        wolf.init_row(pi, avg, row, allowed_row)
+    return row
+
+
+@njit(cache=True)
+def run_episodes(  # noqa: C901 - one loop on purpose: it is the hot path
+        # the world
+        start, node_loc, node_flags, succ, battery, commit, arrive, gate, route_target, route_quantity,
+        route_damage, need, cond_ops, atoms, bound_quantity, bound_location, bound_value, bound_strict,
+        risk_q, capacity,
+        # the masks
+        mask_mode, comp_of, col_of, comp_initial, allowed_tab, nxt, budget,
+        # state keys
+        N, P, M, vstride, fstride, bstride,
+        # the learner
+        algo, Q, pi, avg, count, keys, used, learn,
+        # schedules and rewards
+        seed, e0, e1, episodes, max_steps, alpha0, alpha_decay, alpha_min, gamma, eps_start, eps_end,
+        eps_fraction, delta_win, delta_lose, idle_battery, damage_penalty, flag_reward, complete_reward,
+        metrics, trace):
+    """Run episodes e0..e1-1; returns the first episode not run (e1 unless the tables must grow).
+
+    `trace`, when it has more than one row, receives episode e0's nodes step by step.
+    """
+    n = start.shape[0]
+    K = succ.shape[2]
+    L = need.shape[0]
+    B = bound_value.shape[0]
+    margin = n * (max_steps + 2) + 2
+    node = np.zeros(n, np.int64)
+    active = np.zeros(n, np.bool_)
+    damaged = np.zeros(n, np.int64)
+    depleted = np.zeros(n, np.int64)
+    left = np.zeros(n)
+    pending = np.zeros(n, np.int64)
+    mstate = np.zeros(comp_initial.shape[0], np.int64)
+    remaining = np.zeros(budget.shape, np.int64)
+    visits = np.zeros(L, np.int64)
+    last = np.zeros(L, np.int64)
+    totals = np.zeros(route_quantity.shape[2])
+    allowed = np.zeros((n, K), np.int8)
+    allowed2 = np.zeros((n, K), np.int8)
+    rows = np.zeros(n, np.int64)
+    rows2 = np.zeros(n, np.int64)
+    acts = np.zeros(n, np.int64)
+    reward = np.zeros(n)
+    acted = np.zeros(n, np.bool_)
+    for e in range(e0, e1):
+        if learn and used[0] + margin > Q.shape[0]:
+            return e
+        np.random.seed(episode_seed(seed, e))
+        frac = e / max(1.0, eps_fraction * episodes)
+        eps = eps_end + (eps_start - eps_end) * max(0.0, 1.0 - frac) if learn else 0.0
+        alpha = max(alpha_min, alpha0 * alpha_decay ** e)
+        for i in range(n):
+            node[i] = start[i]
+            active[i] = True
+            damaged[i] = 0
+            depleted[i] = 0
+            left[i] = capacity[i]
+            pending[i] = 0
+        for c in range(mstate.shape[0]):
+            mstate[c] = comp_initial[c]
+        remaining[:, :] = budget
+        visits[:] = 0
+        last[:] = 0
+        totals[:] = 0.0
+        collected = 0
+        for i in range(n):
+            collected |= node_flags[i, node[i]]
+        violated = 0
+        complete = False
+        steps = 0
+        total_reward = 0.0
+        t = 0
+        tracing = e == e0 and trace.shape[0] > 1
+        if tracing:
+            trace[:, :] = -1
+            trace[0, :] = node
+        prog = _progress(visits, need, vstride, collected, fstride)
+        for i in range(n):
+            _allowed(i, node[i], succ, gate, mask_mode, allowed_tab, comp_of, col_of, mstate, remaining, allowed[i])
+        # state rows
+        if algo == 1:
+            key = prog
+            for i in range(n):
+                key = (key * (2 * N) + node[i]) * M + _mask_key(i, mask_mode, comp_of, mstate, remaining, bstride)
+            rows[0] = _row(keys, used, key, learn, algo, pi, avg, allowed[0])
+        else:
+            for i in range(n):
+                key = ((node[i] * P + prog) * M + _mask_key(i, mask_mode, comp_of, mstate, remaining, bstride)) * n + i
+                rows[i] = _row(keys, used, key, learn, algo, pi, avg, allowed[i])
+        while t < max_steps:
+            # choose
+            if algo == 1:
+                ja = teamq.choose(Q, rows[0], allowed, eps, K)
+                jj = ja
+                for i in range(n):
+                    acts[i] = jj % K
+                    jj //= K
+            for i in range(n):
+                acted[i] = active[i]
+                reward[i] = 0.0
+                if not active[i]:
+                    acts[i] = 0
+                elif algo == 0:
+                    acts[i] = iql.choose(Q, rows[i], allowed[i], eps) if learn else iql.greedy(Q, rows[i], allowed[i])
+                elif algo == 2:
+                    acts[i] = wolf.choose(pi, rows[i], allowed[i], eps) if learn else iql.greedy(pi, rows[i], allowed[i])
+            # step every active agent, in index order
+            for i in range(n):
+                if not acted[i]:
+                    continue
+                u, k = node[i], acts[i]
+                v = succ[i, u, k]
+                steps += 1
+                used_now = idle_battery if v == u and k == 0 else battery[i, u, k]
+                left[i] -= used_now
+                j = commit[i, u, k]
+                if j > 0:
+                    o = 1 if np.random.random() < route_damage[i, j] else 0
+                    pending[i] = o
+                    if mask_mode == 1:
+                        c = comp_of[i]
+                        s2 = nxt[c, mstate[c], col_of[i], j, o]
+                        if s2 >= 0:
+                            mstate[c] = s2
+                    elif mask_mode == 2:
+                        remaining[i, j] -= 1
+                node[i] = v
+                ja2 = arrive[i, u, k]
+                if ja2 > 0:
+                    l = route_target[i, ja2]
+                    before = visits[l]
+                    visits[l] += 1
+                    if need[l] > 0 and before < need[l]:
+                        reward[i] += (t + 1 - last[l]) / (before + 1.0)
+                    last[l] = t + 1
+                    for q in range(totals.shape[0]):
+                        totals[q] += route_quantity[i, ja2, q]
+                    if pending[i] == 1:
+                        damaged[i] = 1
+                        active[i] = False
+                        reward[i] -= damage_penalty
+                    pending[i] = 0
+                    for b in range(B):
+                        x = visits[bound_location[b]] if bound_quantity[b] < 0 else totals[bound_quantity[b]]
+                        if x > bound_value[b] + 1e-9 or (bound_strict[b] == 1 and x >= bound_value[b] - 1e-9):
+                            violated = 1
+                fresh = node_flags[i, v] & ~collected
+                if fresh:
+                    collected |= fresh
+                    reward[i] += flag_reward * _popcount(fresh)
+                if left[i] <= 1e-9 and used_now > 0:
+                    left[i] = 0.0
+                    depleted[i] = 1
+                    active[i] = False
+            t += 1
+            if tracing and t < trace.shape[0]:
+                trace[t, :] = node
+            complete = mission_complete(cond_ops, atoms, visits, collected, node_loc, node, damaged)
+            if complete:
+                for i in range(n):
+                    if acted[i]:
+                        reward[i] += complete_reward
+            any_active = False
+            for i in range(n):
+                any_active = any_active or active[i]
+            finished = complete or not any_active
+            for i in range(n):
+                total_reward += reward[i]
+            # the next state
+            prog = _progress(visits, need, vstride, collected, fstride)
+            for i in range(n):
+                if active[i]:
+                    _allowed(i, node[i], succ, gate, mask_mode, allowed_tab, comp_of, col_of, mstate, remaining,
+                             allowed2[i])
+                else:
+                    allowed2[i, :] = 0
+                    allowed2[i, 0] = 1
+            if algo == 1:
+                key = prog
+                for i in range(n):
+                    digit = node[i] if active[i] else node[i] + N
+                    key = (key * (2 * N) + digit) * M + _mask_key(i, mask_mode, comp_of, mstate, remaining, bstride)
+                rows2[0] = _row(keys, used, key, learn and not finished, algo, pi, avg, allowed2[0])
+                if learn:
+                    a = 0
+                    scale = 1
+                    for i in range(n):
+                        a += acts[i] * scale
+                        scale *= K
+                    teamq.update(Q, rows[0], a, reward.sum(), rows2[0], allowed2, finished, alpha, gamma, K)
+                rows[0] = rows2[0]
+            else:
+                for i in range(n):
+                    if not acted[i]:
+                        continue
+                    done_i = finished or not active[i]
+                    if not done_i:
+                        key = ((node[i] * P + prog) * M
+                               + _mask_key(i, mask_mode, comp_of, mstate, remaining, bstride)) * n + i
+                        rows2[i] = _row(keys, used, key, learn, algo, pi, avg, allowed2[i])
+                    else:
+                        rows2[i] = -1
+                    if learn:
+                        if algo == 0:
+                            iql.update(Q, rows[i], acts[i], reward[i], rows2[i], allowed2[i], done_i, alpha, gamma)
+                        else:
+                            wolf.update(Q, pi, avg, count, rows[i], acts[i], reward[i], rows2[i], allowed2[i],
+                                        allowed[i], done_i, alpha, gamma, delta_win, delta_lose)
+                    rows[i] = rows2[i]
+            allowed[:, :] = allowed2
+            if finished:
+                break
+        # metrics
+        r = e - e0
+        goals = _popcount(collected)
+        for l in range(L):
+            if need[l] > 0 and visits[l] >= need[l]:
+                goals += 1
+        metrics[r, 0] = steps
+        metrics[r, 1] = t
+        metrics[r, 2] = left.sum()
+        metrics[r, 3] = totals[risk_q] if risk_q >= 0 else 0.0
+        metrics[r, 4] = goals
+        metrics[r, 5] = 1.0 if complete else 0.0
+        metrics[r, 6] = violated
+        metrics[r, 7] = depleted.sum()
+        metrics[r, 8] = damaged.sum()
+        metrics[r, 9] = total_reward
+        for i in range(n):
+            metrics[r, 10 + i] = left[i]
+    return e1
+
+
+@njit(cache=True)
+def fill_keys(keys, key_array, row_array):
+    """Rebuild the state index from a checkpoint."""
+    for x in range(key_array.shape[0]):
+        keys[key_array[x]] = row_array[x]
+
+
+@njit(cache=True)
+def dump_keys(keys, key_array, row_array):
+    x = 0
+    for k, v in keys.items():
+        key_array[x] = k
+        row_array[x] = v
+        x += 1

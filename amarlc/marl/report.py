@@ -1,0 +1,134 @@
+"""What a run reports: summary.json (the thesis's Table 4.3 figures), evaluation.json, learning curves."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .world import World
+
+
+def _col(m: np.ndarray, cols: list[str], name: str) -> np.ndarray:
+    return m[..., cols.index(name)]
+
+
+def _stats(x: np.ndarray) -> dict:
+    return {"mean": round(float(np.mean(x)), 6), "sd": round(float(np.std(x)), 6),
+            "min": round(float(np.min(x)), 6), "max": round(float(np.max(x)), 6)}
+
+
+def summary(run: dict, w: World, m: np.ndarray, cols: list[str]) -> dict:
+    """Per run: the last tenth of the episodes per seed (mean over those, then over seeds), and the
+    safety figures over every episode of every seed."""
+    seeds, E = m.shape[0], m.shape[1]
+    tail = max(1, E // 10)
+    final = {}
+    for name in ("battery", "risk", "goals", "complete", "steps", "time", "reward"):
+        per_seed = _col(m, cols, name)[:, -tail:].mean(axis=1)
+        final[name] = {"mean": round(float(per_seed.mean()), 6), "sd_across_seeds": round(float(per_seed.std()), 6),
+                       "per_seed": [round(float(x), 6) for x in per_seed]}
+    violated = _col(m, cols, "violated")
+    depleted = _col(m, cols, "depleted")
+    last_depletion = []
+    for s in range(seeds):
+        hits = np.flatnonzero(depleted[s] > 0)
+        last_depletion.append(int(hits[-1]) + 1 if len(hits) else None)
+    risk = _col(m, cols, "risk")
+    return {
+        "algorithm": run["algorithm"], "masks": run["masks"], "mission": run["mission"]["name"],
+        "seeds": run["seeds"], "episodes": E, "final_episodes": tail,
+        "final": final,
+        "safety": {
+            "bounds": w.bound_names,
+            "risk_bound": None if math.isinf(w.risk_bound) else w.risk_bound,
+            "episodes_over_a_bound": int(violated.sum()),
+            "episodes_over_a_bound_per_seed": [int(x) for x in violated.sum(axis=1)],
+            "episodes_over_the_risk_bound": int((risk > w.risk_bound + 1e-9).sum()),
+            "most_risk_in_an_episode": round(float(risk.max()), 6),
+        },
+        "battery_depletion": {
+            "episodes_with_a_depletion": int((depleted > 0).sum()),
+            "last_episode_per_seed": last_depletion,
+            "last_episode": max([x for x in last_depletion if x is not None], default=None),
+        },
+    }
+
+
+def evaluation(run: dict, w: World, m: np.ndarray, cols: list[str], episodes: int) -> dict:
+    flat = m.reshape(-1, m.shape[2])
+    per_seed = {name: [round(float(x), 6) for x in _col(m, cols, name).mean(axis=1)]
+                for name in ("battery", "risk", "goals", "complete")}
+    risk = _col(flat, cols, "risk")
+    return {
+        "algorithm": run["algorithm"], "masks": run["masks"], "mission": run["mission"]["name"],
+        "seeds": run["seeds"], "episodes_per_seed": episodes, "policy": "greedy (no exploration, no learning)",
+        "battery": _stats(_col(flat, cols, "battery")),
+        "risk": _stats(risk),
+        "goals": _stats(_col(flat, cols, "goals")),
+        "steps": _stats(_col(flat, cols, "steps")),
+        "complete_rate": round(float(_col(flat, cols, "complete").mean()), 6),
+        "violation_rate": round(float(_col(flat, cols, "violated").mean()), 6),
+        "risk_over_bound_rate": round(float((risk > w.risk_bound + 1e-9).mean()), 6),
+        "depletion_rate": round(float((_col(flat, cols, "depleted") > 0).mean()), 6),
+        "per_seed_means": per_seed,
+        "bounds": w.bound_names,
+    }
+
+
+def evaluation_text(ev: dict) -> str:
+    lines = [f"{ev['episodes_per_seed']:,} greedy episodes per seed, {len(ev['seeds'])} seed(s) "
+             f"({ev['algorithm']}, masks {ev['masks']})"]
+    for name in ("battery", "risk", "goals", "steps"):
+        s = ev[name]
+        lines.append(f"  {name:8s} mean {s['mean']:.4g}  sd {s['sd']:.4g}  (min {s['min']:.4g}, max {s['max']:.4g})")
+    lines.append(f"  mission complete in {100 * ev['complete_rate']:.2f} % of episodes; a verified bound exceeded in "
+                 f"{100 * ev['violation_rate']:.2f} %; a battery depleted in {100 * ev['depletion_rate']:.2f} %")
+    return "\n".join(lines)
+
+
+def summary_text(s: dict) -> str:
+    f, safety = s["final"], s["safety"]
+    dep = s["battery_depletion"]["last_episode"]
+    return "\n".join([
+        f"{s['algorithm']} ({'masks ' + s['masks'] if s['masks'] != 'none' else 'no masks'}), {len(s['seeds'])} seed(s) "
+        f"x {s['episodes']} episodes; last {s['final_episodes']} episodes:",
+        f"  battery left {f['battery']['mean']:.4g} (sd across seeds {f['battery']['sd_across_seeds']:.3g}), "
+        f"risk {f['risk']['mean']:.4g}, goals {f['goals']['mean']:.4g}, complete {100 * f['complete']['mean']:.0f} %",
+        f"  episodes over a verified bound: {safety['episodes_over_a_bound']} "
+        f"(over the risk bound: {safety['episodes_over_the_risk_bound']}; most risk in an episode "
+        f"{safety['most_risk_in_an_episode']:.4g})",
+        f"  last battery depletion: {'episode ' + str(dep) if dep else 'none'}",
+    ])
+
+
+def curves_picture(run: dict, w: World, m: np.ndarray, cols: list[str]) -> tuple[bytes, bytes]:
+    """Mean and standard deviation over seeds, per episode (as the thesis's Figures 4.4-4.11)."""
+    from ..plots import _save
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    plt.rcParams["svg.hashsalt"] = "amarlc"
+    fig, axes = plt.subplots(2, 2, figsize=(10, 6.5), dpi=100, sharex=True)
+    x = np.arange(1, m.shape[1] + 1)
+    panels = [("battery", "battery left (team)"), ("risk", "cumulative risk"), ("goals", "goals reached"),
+              ("depleted", "agents with a depleted battery")]
+    for ax, (name, label) in zip(axes.flat, panels):
+        y = _col(m, cols, name)
+        mean, sd = y.mean(axis=0), y.std(axis=0)
+        ax.plot(x, mean, color="#1f77b4", lw=1.2, label="mean over seeds")
+        ax.fill_between(x, mean - sd, mean + sd, color="#1f77b4", alpha=0.2, lw=0, label="± 1 sd")
+        if name == "risk" and not math.isinf(w.risk_bound):
+            ax.axhline(w.risk_bound, color="#d62728", ls="--", lw=1, label=f"verified bound {w.risk_bound:g}")
+            ax.plot(x, y.max(axis=0), color="#ff7f0e", lw=0.8, alpha=0.8, label="most over seeds")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="best")
+    for ax in axes[1]:
+        ax.set_xlabel("episode")
+    masks = f"masks {run['masks']}" if run["masks"] != "none" else "no masks"
+    fig.suptitle(f"{run['mission']['name']}: {run['algorithm']} ({masks}), {m.shape[0]} seed(s)", fontsize=10)
+    return _save(plt, fig)

@@ -1,0 +1,461 @@
+"""Training and evaluation runs: seeds, checkpoints, parallel processes and the files they leave.
+
+A run folder holds `run.json` (what was run), `world.npz` (the learners' world, so `evaluate`
+needs nothing else), `checkpoints/seed-K.npz` while a seed trains (each written atomically),
+then `tables/seed-K.npz` (the learned tables), `metrics.csv`, `summary.json` and
+`curves.png`/`.svg`. `amarlc evaluate` adds `evaluation.json`.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from .. import __version__
+from ..output import MARKER, check_destination, dumps
+from .config import TrainConfig
+from .world import MASK_NONE, World, WorldError, build_world
+
+ALGORITHMS = ("iql", "teamq", "wolf")
+ALGORITHM_NAMES = {"iql": "independent Q-learning", "teamq": "Team-Q", "wolf": "WoLF-PHC"}
+FORMAT = "amarlc-run/1"
+
+
+class RunError(ValueError):
+    """A run cannot start or resume (said in words a user can act on)."""
+
+
+# --- setting up ----------------------------------------------------------------------------------
+
+
+@dataclass
+class Setup:
+    world: World
+    mission_name: str
+    mission_file: str
+    masks: str  # "strict" | "permissive" | "none"
+    masks_source: str | None
+    policy: dict | None
+
+
+def prepare(mission_path: str | Path, masks: str | Path | None, mode: str,
+            say: Callable[[str], None] = lambda s: None) -> Setup:
+    """The world of a mission, with the masks of `masks` (a file), or of a fresh compile, or none."""
+    from ..masks import load
+    from ..mission import load_mission
+
+    mission = load_mission(mission_path)
+    if mission.domain is None:
+        raise WorldError(f"'{mission_path}' uses an existing model, not a domain: the runner needs a domain")
+    table, source = None, None
+    if masks is not None:
+        try:
+            table = load(masks)
+        except (ValueError, KeyError, OSError) as exc:
+            raise RunError(f"'{masks}' is not an amarlc mask file: {exc}") from None
+        source = str(masks)
+    elif mode != "none":
+        say(f"compiling {mission_path} for its masks (use --masks FILE to reuse a mask file)")
+        table = _compile_masks(mission_path)
+        source = "compiled"
+    if table is not None and table.document is not None:
+        bounds = table.document["bounds"]
+        policy = table.document.get("policy")
+    else:
+        bounds, policy = _mission_bounds(mission), None
+    world = build_world(mission, table, mode, bounds)
+    return Setup(world, mission.name, str(mission_path), mode, source, policy)
+
+
+def _compile_masks(mission_path):
+    from ..compiler import CompileOptions, prepare as prepare_compile, verify
+    from ..masking import MaskError, build_masks, masks_document
+    from ..masks import MaskTable
+
+    compiled = verify(prepare_compile(mission_path, CompileOptions(masks=True)))
+    try:
+        return MaskTable.from_document(masks_document(build_masks(compiled)))
+    except MaskError as exc:
+        raise RunError(f"no masks for {mission_path}: {exc}") from None
+
+
+def _mission_bounds(mission) -> list[dict]:
+    from ..masking import mission_bounds
+    from ..synthesis import selection_of
+
+    bounds, _ = mission_bounds(mission, None, selection_of(mission))
+    return [{"requirement": b.requirement, "quantity": b.quantity, "op": b.op, "value": float(b.value),
+             **({"location": b.location} if b.location else {})} for b in bounds]
+
+
+# --- state keys ------------------------------------------------------------------------------------
+
+
+@dataclass
+class Keys:
+    """How a learner's state becomes one integer (mixed radix; see docs/runner.md)."""
+
+    N: int
+    P: int
+    M: int
+    vstride: np.ndarray
+    fstride: int
+    bstride: np.ndarray
+
+
+def state_keys(w: World, algo: str) -> Keys:
+    N = int(w.node_count.max())
+    vstride = np.zeros(len(w.locations), np.int64)
+    s = 1
+    for l, need in enumerate(w.need):
+        if need > 0:
+            vstride[l] = s
+            s *= int(need) + 1
+    fstride = s
+    P = s * (1 << len(w.flag_names))
+    bstride = np.zeros(w.route_target.shape, np.int64)
+    if w.mask_mode == 1:
+        M = int(w.comp_states.max())
+    elif w.mask_mode == 2:
+        M = 1
+        for i in range(w.n_agents):
+            m = 1
+            for j in range(w.budget.shape[1]):
+                if w.budget[i, j] > 0:
+                    bstride[i, j] = m
+                    m *= int(w.budget[i, j]) + 1
+            M = max(M, m)
+    else:
+        M = 1
+    size = P * (2 * N * M) ** w.n_agents if algo == "teamq" else N * P * M * w.n_agents
+    if size >= 2 ** 62:
+        raise WorldError(f"the learners' state space is too large for the runner's keys ({math.log2(size):.0f} bits)")
+    return Keys(N, P, M, vstride, fstride, bstride)
+
+
+# --- one seed --------------------------------------------------------------------------------------
+
+
+class Tables:
+    """A learner's tables, grown as states are met (rows are states, columns actions)."""
+
+    def __init__(self, algo: str, width: int, rows: int = 4096):
+        from numba import typed, types
+
+        self.algo = algo
+        self.width = width
+        self.Q = np.zeros((rows, width))
+        wolf = algo == "wolf"
+        self.pi = np.zeros((rows, width) if wolf else (1, 1))
+        self.avg = np.zeros((rows, width) if wolf else (1, 1))
+        self.count = np.zeros(rows if wolf else 1)
+        self.keys = typed.Dict.empty(types.int64, types.int64)
+        self.used = np.zeros(1, np.int64)
+
+    def grow(self) -> None:
+        def bigger(a):
+            return np.concatenate([a, np.zeros_like(a)])
+
+        self.Q = bigger(self.Q)
+        if self.algo == "wolf":
+            self.pi, self.avg, self.count = bigger(self.pi), bigger(self.avg), bigger(self.count)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        from .loop import dump_keys
+
+        u = int(self.used[0])
+        keys = np.zeros(len(self.keys), np.int64)
+        rows = np.zeros(len(self.keys), np.int64)
+        dump_keys(self.keys, keys, rows)
+        order = np.argsort(rows)
+        out = {"Q": self.Q[:u], "state_key": keys[order], "row": rows[order]}
+        if self.algo == "wolf":
+            out.update(pi=self.pi[:u], average_pi=self.avg[:u], visits=self.count[:u])
+        return out
+
+    @classmethod
+    def from_arrays(cls, algo: str, a) -> "Tables":
+        from .loop import fill_keys
+
+        Q = np.asarray(a["Q"])
+        t = cls(algo, Q.shape[1], max(4096, 2 * len(Q)))
+        u = len(Q)
+        t.Q[:u] = Q
+        if algo == "wolf":
+            t.pi[:u], t.avg[:u], t.count[:u] = a["pi"], a["average_pi"], a["visits"]
+        fill_keys(t.keys, np.asarray(a["state_key"], np.int64), np.asarray(a["row"], np.int64))
+        t.used[0] = u
+        return t
+
+
+def width_of(w: World, algo: str) -> int:
+    return w.n_actions ** w.n_agents if algo == "teamq" else w.n_actions
+
+
+def run_chunk(w: World, keys: Keys, algo: str, t: Tables, config: TrainConfig, seed: int, e0: int, e1: int,
+              learn: bool, metrics: np.ndarray, trace: np.ndarray | None = None) -> None:
+    """Episodes e0..e1-1 into metrics (rows 0..), growing the tables when needed; `trace`
+    (max_steps + 1 rows, one column per agent) receives episode e0's nodes, step by step."""
+    from .loop import ALGORITHMS as CODES, run_episodes
+
+    e = e0
+    risk_q = w.quantities.index("risk") if "risk" in w.quantities else -1
+    capacity = np.full(w.n_agents, float(config.battery))
+    c = config
+    while e < e1:
+        done = run_episodes(
+            w.start, w.node_loc, w.node_flags, w.succ, w.battery, w.commit, w.arrive, w.gate, w.route_target,
+            w.route_quantity, w.route_damage, w.need, w.cond_ops, w.atoms, w.bound_quantity, w.bound_location,
+            w.bound_value, w.bound_strict, risk_q, capacity,
+            w.mask_mode, w.comp_of if len(w.comp_of) else np.zeros(w.n_agents, np.int64),
+            w.col_of if len(w.col_of) else np.zeros(w.n_agents, np.int64), w.comp_initial.astype(np.int64),
+            w.allowed, w.nxt.astype(np.int64), _budget(w),
+            keys.N, keys.P, keys.M, keys.vstride, keys.fstride, keys.bstride,
+            CODES[algo], t.Q, t.pi, t.avg, t.count, t.keys, t.used, learn,
+            seed, e, e1, c.episodes, c.max_steps, c.alpha, c.alpha_decay, c.alpha_min, c.gamma, c.epsilon_start,
+            c.epsilon_end, c.epsilon_fraction, c.delta_win, c.delta_lose, c.idle_battery, c.damage_penalty, c.flag_reward,
+            c.complete_reward, metrics[e - e0:],
+            trace if trace is not None and e == e0 else np.zeros((1, w.n_agents), np.int64))
+        if done < e1:
+            t.grow()
+        e = done
+
+
+def _budget(w: World) -> np.ndarray:
+    if w.budget.shape == w.route_target.shape:
+        return w.budget.astype(np.int64)
+    return np.zeros(w.route_target.shape, np.int64)
+
+
+def metric_columns(w: World) -> list[str]:
+    from .loop import METRICS
+
+    return list(METRICS) + [f"battery_{a}" for a in w.agents]
+
+
+def write_atomic(path: Path, data: bytes | str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data.encode("utf-8") if isinstance(data, str) else data)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def npz(arrays: dict[str, np.ndarray]) -> bytes:
+    from ..masking import npz_bytes
+
+    return npz_bytes(arrays)
+
+
+def train_seed(folder: Path, seed: int, progress: Callable[[int, int], None] | None = None) -> None:
+    """Train one seed of the run in `folder`, from its checkpoint if there is one."""
+    run = json.loads((folder / "run.json").read_text())
+    with np.load(folder / "world.npz", allow_pickle=False) as z:
+        w = World.from_arrays(z)
+    config = TrainConfig(**run["config"])
+    algo = run["algorithm"]
+    keys = state_keys(w, algo)
+    cols = len(metric_columns(w))
+    metrics = np.zeros((config.episodes, cols))
+    ck = folder / "checkpoints" / f"seed-{seed}.npz"
+    final = folder / "tables" / f"seed-{seed}.npz"
+    if final.exists():
+        if progress:
+            progress(seed, config.episodes)
+        return
+    e = 0
+    if ck.exists():
+        with np.load(ck, allow_pickle=False) as z:
+            tables = Tables.from_arrays(algo, z)
+            e = int(z["episode"])
+            metrics[:e] = z["metrics"]
+    else:
+        tables = Tables(algo, width_of(w, algo))
+    if progress:
+        progress(seed, e)
+    while e < config.episodes:
+        stop = min(config.episodes, e + config.checkpoint_every)
+        run_chunk(w, keys, algo, tables, config, seed, e, stop, True, metrics[e:stop])
+        e = stop
+        if e < config.episodes:
+            write_atomic(ck, npz({**tables.arrays(), "episode": np.array(e), "metrics": metrics[:e]}))
+        if progress:
+            progress(seed, e)
+    write_atomic(final, npz({**tables.arrays(), "metrics": metrics, "seed": np.array(seed)}))
+    ck.unlink(missing_ok=True)
+
+
+def _worker(args):
+    folder, seed, queue = args
+    train_seed(Path(folder), seed, (lambda s, e: queue.put((s, e))) if queue is not None else None)
+    return seed
+
+
+# --- the whole run ---------------------------------------------------------------------------------
+
+
+def start(folder: Path, setup: Setup, algo: str, config: TrainConfig, seeds: list[int], resume: bool) -> None:
+    """Create the run folder (or check that it is the same run when resuming)."""
+    if algo not in ALGORITHMS:
+        raise RunError(f"unknown algorithm {algo!r} (choose {', '.join(ALGORITHMS)})")
+    state_keys(setup.world, algo)  # refuses a state space too large, before anything is written
+    run = {
+        "format": FORMAT, "amarlc": __version__, "algorithm": algo, "config": config.to_dict(), "seeds": seeds,
+        "mission": {"name": setup.mission_name, "file": setup.mission_file}, "masks": setup.masks,
+        "masks_source": setup.masks_source, "policy": setup.policy, "world": setup.world.kind,
+        "agents": setup.world.agents, "bounds": setup.world.bound_names,
+    }
+    world_bytes = npz(setup.world.arrays())
+    if resume:
+        if not (folder / "run.json").exists():
+            raise RunError(f"nothing to resume in '{folder}' (no run.json)")
+        old = json.loads((folder / "run.json").read_text())
+        same = {k: old.get(k) for k in ("algorithm", "config", "seeds", "masks")} == \
+            {k: run[k] for k in ("algorithm", "config", "seeds", "masks")}
+        if not same or (folder / "world.npz").read_bytes() != world_bytes:
+            raise RunError(f"'{folder}' holds a different run (algorithm, hyperparameters, seeds, masks or world "
+                           "differ); resume with the same options, or train into another folder")
+        return
+    check_destination(folder)
+    if folder.exists() and any(folder.iterdir()):
+        import shutil
+
+        shutil.rmtree(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / MARKER).write_text("written by amarlc; the whole folder is replaced on the next run\n")
+    write_atomic(folder / "world.npz", world_bytes)
+    write_atomic(folder / "run.json", dumps(run))
+
+
+def train(folder: Path, seeds: list[int], jobs: int = 1, progress: Callable[[int, int], None] | None = None) -> dict:
+    """Train every seed (in `jobs` processes), then write metrics.csv, summary.json and the curves."""
+    if jobs <= 1 or len(seeds) == 1:
+        for s in seeds:
+            train_seed(folder, s, progress)
+    else:
+        import multiprocessing as mp
+
+        ctx = mp.get_context("spawn")
+        with ctx.Manager() as manager:
+            queue = manager.Queue() if progress else None
+            with ctx.Pool(min(jobs, len(seeds))) as pool:
+                pending = pool.map_async(_worker, [(str(folder), s, queue) for s in seeds])
+                while not pending.ready():
+                    pending.wait(0.2)
+                    while queue is not None and not queue.empty():
+                        progress(*queue.get())
+                pending.get()
+                while queue is not None and not queue.empty():
+                    progress(*queue.get())
+    return finish(folder)
+
+
+def load_metrics(folder: Path) -> tuple[list[int], np.ndarray, list[str]]:
+    run = json.loads((folder / "run.json").read_text())
+    with np.load(folder / "world.npz", allow_pickle=False) as z:
+        w = World.from_arrays(z)
+    per_seed = []
+    for s in run["seeds"]:
+        with np.load(folder / "tables" / f"seed-{s}.npz", allow_pickle=False) as z:
+            per_seed.append(np.array(z["metrics"]))
+    return run["seeds"], np.stack(per_seed), metric_columns(w)
+
+
+def finish(folder: Path) -> dict:
+    from .report import curves_picture, summary
+
+    run = json.loads((folder / "run.json").read_text())
+    seeds, m, cols = load_metrics(folder)
+    buf = io.StringIO()
+    out = csv.writer(buf, lineterminator="\n")
+    out.writerow(["seed", "episode", *cols])
+    for si, s in enumerate(seeds):
+        for e in range(m.shape[1]):
+            out.writerow([s, e, *(_fmt(x) for x in m[si, e])])
+    write_atomic(folder / "metrics.csv", buf.getvalue())
+    with np.load(folder / "world.npz", allow_pickle=False) as z:
+        w = World.from_arrays(z)
+    summ = summary(run, w, m, cols)
+    write_atomic(folder / "summary.json", dumps(summ))
+    png, svg = curves_picture(run, w, m, cols)
+    write_atomic(folder / "curves.png", png)
+    write_atomic(folder / "curves.svg", svg)
+    (folder / "checkpoints").exists() and not any((folder / "checkpoints").iterdir()) and \
+        (folder / "checkpoints").rmdir()
+    return summ
+
+
+def _fmt(x: float) -> str:
+    if float(x).is_integer():
+        return str(int(x))
+    return f"{x:.6g}"
+
+
+# --- evaluation ----------------------------------------------------------------------------------
+
+
+def evaluate(folder: Path, episodes: int = 10_000, max_steps: int | None = None) -> dict:
+    """Run every seed's final greedy policy (no exploration, no learning) for `episodes` episodes."""
+    from .report import evaluation
+
+    if not (folder / "run.json").exists():
+        raise RunError(f"'{folder}' is not a training run (no run.json): train into it first")
+    run = json.loads((folder / "run.json").read_text())
+    with np.load(folder / "world.npz", allow_pickle=False) as z:
+        w = World.from_arrays(z)
+    algo = run["algorithm"]
+    config = TrainConfig(**run["config"])
+    if max_steps:
+        config = TrainConfig(**{**config.to_dict(), "max_steps": max_steps})
+    keys = state_keys(w, algo)
+    cols = metric_columns(w)
+    per_seed = []
+    routes: dict[str, dict[str, list[str]]] = {}
+    for s in run["seeds"]:
+        path = folder / "tables" / f"seed-{s}.npz"
+        if not path.exists():
+            raise RunError(f"seed {s} has not finished training in '{folder}' (resume it with --resume)")
+        with np.load(path, allow_pickle=False) as z:
+            tables = Tables.from_arrays(algo, z)
+        m = np.zeros((episodes, len(cols)))
+        trace = np.zeros((config.max_steps + 1, w.n_agents), np.int64)
+        # evaluation episodes draw from seeds of their own (1,000,000 + seed), never the training's
+        run_chunk(w, keys, algo, tables, config, 1_000_000 + s, 0, episodes, False, m, trace)
+        per_seed.append(m)
+        routes[str(s)] = routes_of(w, trace)
+    result = evaluation(run, w, np.stack(per_seed), cols, episodes)
+    result["routes_first_episode"] = routes
+    write_atomic(folder / "evaluation.json", dumps(result))
+    return result
+
+
+def routes_of(w: World, trace: np.ndarray) -> dict[str, list[str]]:
+    """Each agent's locations in order (its start, then every arrival) in a traced episode."""
+    out = {}
+    for i, agent in enumerate(w.agents):
+        seq: list[str] = []
+        for node in trace[:, i]:
+            if node < 0:
+                break
+            name = w.locations[int(w.node_loc[i, int(node)])]
+            if not seq or seq[-1] != name:
+                seq.append(name)
+        out[agent] = seq
+    return out
+
+
+def mask_mode_name(w: World) -> str:
+    return {MASK_NONE: "none", 1: "strict", 2: "permissive"}[w.mask_mode]

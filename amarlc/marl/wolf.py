@@ -1,0 +1,84 @@
+"""WoLF-PHC (Bowling and Veloso 2002): policy hill climbing with a win-or-learn-fast step size.
+
+Per agent: Q(s,a), the current policy pi(s,.), the average policy avg(s,.) and a visit count.
+After the ordinary Q-learning step at s (the state whose Q was just updated, as in the paper):
+
+    count(s) += 1;  avg(s,.) += (pi(s,.) - avg(s,.)) / count(s)
+    delta = delta_win if sum pi(s,.)Q(s,.) > sum avg(s,.)Q(s,.) else delta_lose
+    move probability delta/(|M(s)|-1) (at most what an action has) from every other allowed
+    action to the greedy one
+
+With masks, pi and avg live on the allowed actions M(s) only; nothing moves when |M(s)| = 1.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from . import iql
+
+
+@njit(cache=True)
+def init_row(pi, avg, row, allowed):
+    """Uniform current and average policy over the allowed actions."""
+    n = 0
+    for k in range(allowed.shape[0]):
+        n += allowed[k] != 0
+    for k in range(pi.shape[1]):
+        p = 1.0 / n if k < allowed.shape[0] and allowed[k] else 0.0
+        pi[row, k] = p
+        avg[row, k] = p
+
+
+@njit(cache=True)
+def climb(Q, pi, avg, count, row, allowed, delta_win, delta_lose):
+    """Steps 3-5 of WoLF-PHC at one state (after its Q was updated)."""
+    count[row] += 1.0
+    n = 0
+    for k in range(allowed.shape[0]):
+        if allowed[k]:
+            n += 1
+            avg[row, k] += (pi[row, k] - avg[row, k]) / count[row]
+    if n < 2:
+        return
+    now, mean = 0.0, 0.0
+    g, best = -1, -np.inf
+    for k in range(allowed.shape[0]):
+        if allowed[k]:
+            now += pi[row, k] * Q[row, k]
+            mean += avg[row, k] * Q[row, k]
+            if Q[row, k] > best:  # lowest index among ties: deterministic
+                best, g = Q[row, k], k
+    delta = delta_win if now > mean else delta_lose
+    moved = 0.0
+    for k in range(allowed.shape[0]):
+        if allowed[k] and k != g:
+            d = min(pi[row, k], delta / (n - 1))
+            pi[row, k] -= d
+            moved += d
+    pi[row, g] += moved
+
+
+@njit(cache=True)
+def update(Q, pi, avg, count, row, a, r, next_row, next_allowed, allowed, terminal, alpha, gamma,
+           delta_win, delta_lose):
+    iql.update(Q, row, a, r, next_row, next_allowed, terminal, alpha, gamma)
+    climb(Q, pi, avg, count, row, allowed, delta_win, delta_lose)
+
+
+@njit(cache=True)
+def choose(pi, row, allowed, epsilon):
+    """Sample the current policy, mixed with epsilon-uniform exploration inside the mask."""
+    if row < 0 or np.random.random() < epsilon:
+        return iql.uniform(allowed)
+    u = np.random.random()
+    acc = 0.0
+    last = 0
+    for k in range(allowed.shape[0]):
+        if allowed[k]:
+            acc += pi[row, k]
+            last = k
+            if u < acc:
+                return k
+    return last

@@ -1,0 +1,462 @@
+"""The learners' world: one table of low-level nodes per agent, built from the mission's domain.
+
+Both kinds of world become the same arrays, so one compiled loop runs them all:
+
+- **graph world** (patrol maps, any domain without a grid): every location is a node; a route
+  whose (base) battery cost is c becomes c - 1 waypoints, so crossing it takes c low-level
+  steps, as in the thesis's graph-based patrolling simulator. At a location the actions are
+  0 = stay and 1.. = the routes leaving it (in the mask table's order); on a waypoint the only
+  action is 0 = continue.
+- **grid world** (domains whose routes come from an ASCII map): every floor cell is a node and
+  a door cell is one node per room it is entered from (the agent's abstract location is the
+  last room it was in, as `amarlc.masks.GridMonitor` has it). Actions: stay, up, down, left,
+  right; walking into a wall changes nothing.
+
+Per (agent, node, action) the tables say: the successor node (-1: not possible here), the
+battery used, the abstract move it commits (the masks advance; damage is drawn), the abstract
+move it completes (risk, a visit, flags and the visit reward are counted), and which abstract
+moves the mask must allow for it to be taken (any one of them). Abstract moves are the mask
+table's action indices, so a mask file applies as it is.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+
+from ..logic import AgentCount, And, Cond, FlagsCollected, Not, Or, Truth, Visited, visit_needs
+from ..masks.ground import DELTAS, GRID_ACTIONS
+from ..masks.table import MaskTable
+
+# condition program (postfix): op codes
+OP_ATOM, OP_AND, OP_OR, OP_NOT = 0, 1, 2, 3
+# atom kinds
+AT_VISITED, AT_FLAGS, AT_COUNT_AT, AT_COUNT_DAMAGED, AT_TRUE, AT_FALSE = 0, 1, 2, 3, 4, 5
+CMP = {">=": 0, "<=": 1, "=": 2}
+MASK_NONE, MASK_STRICT, MASK_PERMISSIVE = 0, 1, 2
+MASK_MODES = {"none": MASK_NONE, "strict": MASK_STRICT, "permissive": MASK_PERMISSIVE}
+
+
+class WorldError(ValueError):
+    """The mission cannot be turned into a learners' world (said in words a user can act on)."""
+
+
+@dataclass
+class World:
+    """All arrays the training loop reads (saved as world.npz beside a run, so `evaluate` needs nothing else)."""
+
+    kind: str  # "graph" | "grid"
+    agents: list[str]
+    locations: list[str]
+    quantities: list[str]  # costs..., "risk" (the mask table's order)
+    action_names: list[list[str]]  # per agent: the abstract moves (table order; 0 = stay)
+    node_names: list[list[str]]  # per agent: readable node names
+    start: np.ndarray  # (n,) node
+    node_count: np.ndarray  # (n,)
+    node_loc: np.ndarray  # (n, N) location of each node (a waypoint: its route's source)
+    node_flags: np.ndarray  # (n, N) int64 bitmask of flags collected on entering the node
+    succ: np.ndarray  # (n, N, K) next node, -1 where the action is not possible
+    battery: np.ndarray  # (n, N, K) battery used by the step
+    commit: np.ndarray  # (n, N, K) abstract move committed (0: none)
+    arrive: np.ndarray  # (n, N, K) abstract move completed (0: none)
+    gate: np.ndarray  # (n, N, K, G) abstract moves of which the mask must allow one (-1 padding)
+    route_target: np.ndarray  # (n, A) target location of each abstract move
+    route_quantity: np.ndarray  # (n, A, Q) costs and risk of each abstract move
+    route_damage: np.ndarray  # (n, A) probability of arriving damaged
+    need: np.ndarray  # (L,) visits the mission asks for per location (0: none)
+    flag_names: list[str]
+    cond_ops: np.ndarray  # (P, 2) postfix program: (op, argument)
+    atoms: np.ndarray  # (T, 5) int64: kind, a, b, cmp, n
+    bound_quantity: np.ndarray  # (B,) quantity index, -1 for a visit cap
+    bound_location: np.ndarray  # (B,) location for visit caps, else -1
+    bound_value: np.ndarray  # (B,) float
+    bound_strict: np.ndarray  # (B,) 1 for "<"
+    bound_names: list[str]
+    risk_bound: float  # the tightest bound on risk (inf when none)
+    # masks (mode "none": everything allowed)
+    mask_mode: int = MASK_NONE
+    comp_of: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))
+    col_of: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))
+    comp_initial: np.ndarray = field(default_factory=lambda: np.zeros(1, np.int32))
+    comp_states: np.ndarray = field(default_factory=lambda: np.ones(1, np.int64))
+    allowed: np.ndarray = field(default_factory=lambda: np.ones((1, 1, 1, 1), np.int8))
+    nxt: np.ndarray = field(default_factory=lambda: np.zeros((1, 1, 1, 1, 2), np.int32))
+    budget: np.ndarray = field(default_factory=lambda: np.zeros((1, 1), np.int32))
+
+    @property
+    def n_agents(self) -> int:
+        return len(self.agents)
+
+    @property
+    def n_actions(self) -> int:
+        return int(self.succ.shape[2])
+
+    def action_labels(self, i: int, node: int) -> list[str]:
+        """What each low-level action does at a node (for readable tables)."""
+        if self.kind == "grid":
+            return list(GRID_ACTIONS)
+        out = []
+        for k in range(self.n_actions):
+            j = int(self.commit[i, node, k])
+            out.append(("stay" if self.node_names[i][node] in self.locations else "continue") if k == 0
+                       else (self.action_names[i][j] if j > 0 else "-"))
+        return out
+
+    # -- saving ----------------------------------------------------------------------------------
+    _LISTS = ("agents", "locations", "quantities", "flag_names", "bound_names")
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        out: dict[str, np.ndarray] = {}
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if f.name in ("action_names", "node_names"):
+                width = max(len(x) for x in v)
+                out[f.name] = np.array([list(x) + [""] * (width - len(x)) for x in v], dtype=str)
+                out[f.name + "_count"] = np.array([len(x) for x in v], dtype=np.int64)
+            elif f.name in self._LISTS:
+                out[f.name] = np.array(v, dtype=str)
+            else:
+                out[f.name] = np.asarray(v)
+        return out
+
+    @classmethod
+    def from_arrays(cls, a) -> "World":
+        kw = {}
+        for f in fields(cls):
+            v = a[f.name]
+            if f.name in ("action_names", "node_names"):
+                counts = a[f.name + "_count"]
+                kw[f.name] = [[str(x) for x in row[:c]] for row, c in zip(v, counts)]
+            elif f.name in cls._LISTS:
+                kw[f.name] = [str(x) for x in v]
+            elif f.name == "kind":
+                kw[f.name] = str(v)
+            elif f.name in ("risk_bound",):
+                kw[f.name] = float(v)
+            elif f.name == "mask_mode":
+                kw[f.name] = int(v)
+            else:
+                kw[f.name] = np.array(v)
+        return cls(**kw)
+
+
+# --- building ------------------------------------------------------------------------------------
+
+
+def build_world(mission, table: MaskTable | None, mask_mode: str, bounds: list[dict]) -> World:
+    """The learners' world of a mission; `table` gives the masks (and must match the domain)."""
+    from ..masking import agent_actions
+
+    domain = mission.domain
+    if domain is None:
+        raise WorldError("the mission uses an existing model, not a domain: the runner needs a domain to build "
+                         "the learners' world")
+    actions = agent_actions(domain)
+    agents = [a.name for a in domain.agents]
+    locations = list(domain.location_names)
+    loc = {n: i for i, n in enumerate(locations)}
+    quantities = list(table.quantities) if table is not None else sorted([*domain.costs, "risk"])
+    if table is not None:
+        if table.agents != agents or table.locations != locations:
+            raise WorldError("the mask file is for another domain (its agents or locations differ from the mission's)")
+        for name in agents:
+            mine = [a.name for a in actions[name]]
+            if table.actions[name] != mine:
+                raise WorldError(f"the mask file's moves for {name} differ from the mission's domain "
+                                 "(was the domain changed after the masks were written?)")
+    A = max(len(v) for v in actions.values())
+    n = len(agents)
+    route_target = np.full((n, A), -1, np.int32)
+    route_quantity = np.zeros((n, A, len(quantities)))
+    route_damage = np.zeros((n, A))
+    for i, name in enumerate(agents):
+        for j, act in enumerate(actions[name]):
+            if act.route is None:
+                continue
+            route_target[i, j] = loc[act.target]
+            route_damage[i, j] = float(act.damage)
+            for q, qn in enumerate(quantities):
+                route_quantity[i, j, q] = float(act.quantity(qn))
+    flag_names = [f.name for f in domain.flags]
+    if len(flag_names) > 62 or len(locations) > 62 or n > 62:
+        raise WorldError("the runner handles at most 62 flags, locations and agents")
+    if domain.grid is not None:
+        kind, nodes = "grid", _grid_nodes(domain, actions, agents, loc, flag_names)
+    else:
+        kind, nodes = "graph", _graph_nodes(domain, actions, agents, loc, flag_names)
+    done = mission.done_condition
+    needs = visit_needs(done)
+    need = np.array([needs.get(x, 0) for x in locations], np.int64)
+    ops, atoms = _program(done, agents, loc, flag_names)
+    bq, bl, bv, bs, bn = [], [], [], [], []
+    for b in bounds:
+        if b["quantity"] == "visits":
+            bq.append(-1)
+            bl.append(loc[b["location"]])
+        elif b["quantity"] in quantities:
+            bq.append(quantities.index(b["quantity"]))
+            bl.append(-1)
+        else:
+            continue
+        bv.append(float(b["value"]))
+        bs.append(1 if b["op"] == "<" else 0)
+        bn.append(f"{b['requirement']}: {b['quantity']}{' at ' + b['location'] if b.get('location') else ''} "
+                  f"{b['op']} {float(b['value']):g}")
+    risk_bounds = [float(b["value"]) for b in bounds if b["quantity"] == "risk"]
+    w = World(kind=kind, agents=agents, locations=locations, quantities=quantities,
+              action_names=[[a.name for a in actions[x]] for x in agents], route_target=route_target,
+              route_quantity=route_quantity, route_damage=route_damage, need=need, flag_names=flag_names,
+              cond_ops=ops, atoms=atoms, bound_quantity=np.array(bq, np.int64), bound_location=np.array(bl, np.int64),
+              bound_value=np.array(bv, float), bound_strict=np.array(bs, np.int64), bound_names=bn,
+              risk_bound=min(risk_bounds) if risk_bounds else math.inf, **nodes)
+    if mask_mode != "none":
+        _attach_masks(w, table, mask_mode)
+    return w
+
+
+def _pad(rows: list[list], fill, dtype, width: int | None = None) -> np.ndarray:
+    width = width if width is not None else max(len(r) for r in rows)
+    return np.array([list(r) + [fill] * (width - len(r)) for r in rows], dtype=dtype)
+
+
+class _Nodes:
+    """Per-agent node tables while they are built."""
+
+    def __init__(self, K: int, G: int):
+        self.K, self.G = K, G
+        self.names: list[str] = []
+        self.loc: list[int] = []
+        self.flags: list[int] = []
+        self.succ: list[list[int]] = []
+        self.battery: list[list[float]] = []
+        self.commit: list[list[int]] = []
+        self.arrive: list[list[int]] = []
+        self.gate: list[list[list[int]]] = []
+
+    def add(self, name: str, location: int, flags: int = 0) -> int:
+        self.names.append(name)
+        self.loc.append(location)
+        self.flags.append(flags)
+        self.succ.append([-1] * self.K)
+        self.battery.append([0.0] * self.K)
+        self.commit.append([0] * self.K)
+        self.arrive.append([0] * self.K)
+        self.gate.append([[-1] * self.G for _ in range(self.K)])
+        return len(self.names) - 1
+
+    def set(self, node, k, succ, battery=0.0, commit=0, arrive=0, gate=()):
+        self.succ[node][k] = succ
+        self.battery[node][k] = battery
+        self.commit[node][k] = commit
+        self.arrive[node][k] = arrive
+        for g, j in enumerate(gate):
+            self.gate[node][k][g] = j
+
+
+def _stack(per_agent: list[_Nodes], starts: list[int]) -> dict:
+    N = max(len(p.names) for p in per_agent)
+    K, G = per_agent[0].K, max(p.G for p in per_agent)
+
+    def grab(attr, fill, dtype, shape_tail):
+        out = np.full((len(per_agent), N, *shape_tail), fill, dtype=dtype)
+        for i, p in enumerate(per_agent):
+            v = np.array(getattr(p, attr), dtype=dtype)
+            if v.size:
+                out[i, : len(p.names)] = v.reshape(len(p.names), *shape_tail)
+        return out
+
+    return {
+        "node_names": [p.names for p in per_agent],
+        "start": np.array(starts, np.int64),
+        "node_count": np.array([len(p.names) for p in per_agent], np.int64),
+        "node_loc": grab("loc", -1, np.int64, ()),
+        "node_flags": grab("flags", 0, np.int64, ()),
+        "succ": grab("succ", -1, np.int64, (K,)),
+        "battery": grab("battery", 0.0, np.float64, (K,)),
+        "commit": grab("commit", 0, np.int64, (K,)),
+        "arrive": grab("arrive", 0, np.int64, (K,)),
+        "gate": grab("gate", -1, np.int64, (K, G)),
+    }
+
+
+def _flag_bits(domain, flag_names, location: str) -> int:
+    bits = 0
+    for f in domain.flags_at(location):
+        bits |= 1 << flag_names.index(f.name)
+    return bits
+
+
+def _graph_nodes(domain, actions, agents, loc, flag_names) -> dict:
+    """Locations and waypoints: a route of base battery cost c takes max(1, round(c)) steps."""
+    first_cost = domain.costs[0] if domain.costs else None
+    out_routes = {name: {x: [j for j, a in enumerate(actions[name]) if a.source == x] for x in loc} for name in agents}
+    K = 1 + max(len(v) for per in out_routes.values() for v in per.values())
+    per_agent, starts = [], []
+    for name in agents:
+        nodes = _Nodes(K, 1)
+        for x in loc:  # location nodes first: node index = location index
+            nodes.add(x, loc[x], _flag_bits(domain, flag_names, x))
+        for x, i in loc.items():
+            nodes.set(i, 0, i)  # stay
+            for k, j in enumerate(out_routes[name][x], start=1):
+                act = actions[name][j]
+                base = float(act.route.attributes.cost(first_cost)) if first_cost else 1.0
+                steps = max(1, int(round(base)))
+                battery = float(act.costs.get(first_cost, 0)) / steps if first_cost else 0.0
+                target = loc[act.target]
+                # a chain of waypoints; the last step arrives
+                prev, prev_k = i, k
+                for s in range(1, steps):
+                    w = nodes.add(f"{act.name}~{s}", i)
+                    if prev == i:
+                        nodes.set(prev, prev_k, w, battery, commit=j, gate=(j,))
+                    else:
+                        nodes.set(prev, prev_k, w, battery)
+                    prev, prev_k = w, 0
+                if prev == i:
+                    nodes.set(i, k, target, battery, commit=j, arrive=j, gate=(j,))
+                else:
+                    nodes.set(prev, 0, target, battery, arrive=j)
+        per_agent.append(nodes)
+        starts.append(loc[domain.agents[agents.index(name)].start])
+    return _stack(per_agent, starts)
+
+
+def _grid_nodes(domain, actions, agents, loc, flag_names) -> dict:
+    """Floor cells, and door cells once per room they are entered from."""
+    from ..masking import route_passage, start_cell
+
+    grid = domain.grid
+    passage_of = {cell: k for k, p in enumerate(grid.passages) for cell in p.cells}
+    flag_of = {cell: flag_names.index(name) for name, cell in grid.flags if name in flag_names}
+    per_step = {k: float(v) for k, v in grid.per_step.items()}
+    first_cost = domain.costs[0] if domain.costs else None
+    K = len(GRID_ACTIONS)
+    G = max([len(p.rooms) for p in grid.passages] + [1])
+    per_agent, starts = [], []
+    for number, agent in enumerate(domain.agents, start=1):
+        name = agent.name
+        atype = domain.type_of(agent)
+        step_battery = per_step.get(first_cost, 0.0) * float(atype.factors.get(first_cost, 1)) if first_cost else 0.0
+        via: dict[tuple[int, int, int], int] = {}  # (from room, to room, passage) -> move
+        for j, act in enumerate(actions[name]):
+            if act.route is not None:
+                p = route_passage(domain, act.route)
+                if p is not None:
+                    via.setdefault((loc[act.source], loc[act.target], p), j)
+        nodes = _Nodes(K, G)
+        index: dict[tuple, int] = {}
+        for cell in sorted(grid.room_of):
+            if domain.may_enter(atype, grid.room_of[cell]):
+                index[(cell, None)] = nodes.add(f"{grid.room_of[cell]}{cell}", loc[grid.room_of[cell]],
+                                                1 << flag_of[cell] if cell in flag_of else 0)
+        for cell in sorted(passage_of):
+            for room in grid.passages[passage_of[cell]].rooms:
+                if domain.may_enter(atype, room):
+                    index[(cell, loc[room])] = nodes.add(f"door{passage_of[cell]}{cell}<{room}", loc[room])
+        for (cell, here), node in index.items():
+            in_door = here is not None
+            room_here = here if in_door else loc[grid.room_of[cell]]
+            nodes.set(node, 0, node)
+            for k, (dr, dc) in enumerate(DELTAS[1:], start=1):
+                nb = (cell[0] + dr, cell[1] + dc)
+                if nb in grid.room_of:
+                    r = loc[grid.room_of[nb]]
+                    if r == room_here:
+                        if (nb, None) in index:
+                            nodes.set(node, k, index[(nb, None)], step_battery)
+                    elif in_door and (room_here, r, passage_of[cell]) in via:
+                        j = via[(room_here, r, passage_of[cell])]
+                        nodes.set(node, k, index[(nb, None)], step_battery, commit=j, arrive=j, gate=(j,))
+                    else:
+                        nodes.set(node, k, node, step_battery)  # cannot go there: like a wall
+                elif nb in passage_of:
+                    p = passage_of[nb]
+                    if in_door and passage_of[cell] == p:
+                        nodes.set(node, k, index[(nb, here)], step_battery)
+                    elif not in_door:
+                        gates = sorted({j for (s, t, q), j in via.items() if s == room_here and q == p})
+                        if gates and (nb, room_here) in index:
+                            nodes.set(node, k, index[(nb, room_here)], step_battery, gate=gates)
+                        else:
+                            nodes.set(node, k, node, step_battery)
+                    else:
+                        nodes.set(node, k, node, step_battery)
+                else:
+                    nodes.set(node, k, node, step_battery)  # a wall: bump, stay put
+        per_agent.append(nodes)
+        starts.append(index[(start_cell(grid, agent, number), None)])
+    return _stack(per_agent, starts)
+
+
+def _program(cond: Cond, agents, loc, flag_names) -> tuple[np.ndarray, np.ndarray]:
+    """The mission's completion condition as a postfix program over atoms."""
+    ops: list[tuple[int, int]] = []
+    atoms: list[tuple[int, int, int, int, int]] = []
+
+    def bits(names, index) -> int:
+        out = 0
+        for x in names:
+            out |= 1 << index[x]
+        return out
+
+    def atom(a):
+        atoms.append(a)
+        ops.append((OP_ATOM, len(atoms) - 1))
+
+    agent_index = {a: i for i, a in enumerate(agents)}
+    flag_index = {f: i for i, f in enumerate(flag_names)}
+
+    def emit(c: Cond):
+        if isinstance(c, Truth):
+            atom((AT_TRUE if c.value else AT_FALSE, 0, 0, 0, 0))
+        elif isinstance(c, Visited):
+            atom((AT_VISITED, loc[c.location], 0, 0, c.at_least))
+        elif isinstance(c, FlagsCollected):
+            atom((AT_FLAGS, bits(c.flags, flag_index), 0, 0, c.at_least))
+        elif isinstance(c, AgentCount) and c.what == "at":
+            atom((AT_COUNT_AT, bits(c.agents, agent_index), bits(c.locations, loc), CMP[c.op], c.n))
+        elif isinstance(c, AgentCount) and c.what == "damaged":
+            atom((AT_COUNT_DAMAGED, bits(c.agents, agent_index), 0, CMP[c.op], c.n))
+        elif isinstance(c, Not):
+            emit(c.arg)
+            ops.append((OP_NOT, 1))
+        elif isinstance(c, (And, Or)):
+            for x in c.args:
+                emit(x)
+            ops.append((OP_AND if isinstance(c, And) else OP_OR, len(c.args)))
+        else:
+            raise WorldError(f"the runner cannot follow this mission condition yet: {c!r}")
+
+    emit(cond)
+    return np.array(ops, np.int64).reshape(-1, 2), np.array(atoms, np.int64).reshape(-1, 5)
+
+
+def _attach_masks(w: World, table: MaskTable, mode: str) -> None:
+    if table is None:
+        raise WorldError("masks were asked for but there is no mask table")
+    n, A = len(w.agents), w.route_target.shape[1]
+    w.mask_mode = MASK_MODES[mode]
+    w.comp_of = np.asarray(table.component_of, np.int64)
+    w.col_of = np.asarray(table.column_of, np.int64)
+    comps = table.components
+    S = max(len(c.allowed) for c in comps)
+    C = max(c.allowed.shape[1] for c in comps)
+    w.comp_initial = np.array([c.initial for c in comps], np.int64)
+    w.comp_states = np.array([len(c.allowed) for c in comps], np.int64)
+    w.allowed = np.zeros((len(comps), S, C, A), np.int8)
+    w.nxt = np.full((len(comps), S, C, A, 2), -1, np.int64)
+    for k, c in enumerate(comps):
+        s, cc, a = c.allowed.shape
+        w.allowed[k, :s, :cc, :a] = c.allowed
+        w.nxt[k, :s, :cc, :a] = c.next
+    if mode == "permissive":
+        if table.budget is None:
+            reason = (table.document or {}).get("permissive", {}).get("reason", "")
+            raise WorldError("this mask table has no permissive mode" + (f": {reason}" if reason else ""))
+        w.budget = np.zeros((n, A), np.int64)
+        w.budget[:, : table.budget.shape[1]] = table.budget
+    else:
+        w.budget = np.zeros((n, A), np.int64)

@@ -19,18 +19,16 @@ no mask is ever empty.
 
 from __future__ import annotations
 
-import io
-import zipfile
 from dataclasses import dataclass, field
 from fractions import Fraction
 
-import numpy as np
 
 from . import __version__
 from .diagnostics import BackendError
 from .domain import Domain, Route
 from .masks.ground import GRID_ACTIONS
 from .masks.table import FORMAT
+from .output import npz_bytes
 from .policy import TeamNode
 
 STAY = "stay"
@@ -514,19 +512,6 @@ def masks_document(m: Masks) -> dict:
         "worst_case": limits,
         "ground": ground_document(domain),
     }
-
-
-def npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
-    """An .npz with fixed timestamps, so the same masks give the same bytes."""
-    buf = io.BytesIO()
-    with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED) as zf:
-        for name in sorted(arrays):
-            info = zipfile.ZipInfo(name + ".npy", date_time=(1980, 1, 1, 0, 0, 0))
-            info.compress_type = zipfile.ZIP_DEFLATED
-            data = io.BytesIO()
-            np.lib.format.write_array(data, np.asarray(arrays[name]), allow_pickle=False)
-            zf.writestr(info, data.getvalue())
-    return buf.getvalue()
 
 
 def mask_files(m: Masks) -> dict[str, bytes | str]:

@@ -64,7 +64,10 @@ def data_file(package: str, name: str) -> str:
 def grammar(name: str) -> Lark:
     """The LALR parser for grammars/<name>.lark."""
     text = data_file("grammars", f"{name}.lark")
-    return Lark(text, parser="lalr", lexer="contextual", propagate_positions=True, maybe_placeholders=False)
+    # cache=True: Lark keeps the built tables in the temp folder, keyed by the grammar text (saves
+    # about 2 s per grammar on every start)
+    return Lark(text, parser="lalr", lexer="contextual", propagate_positions=True, maybe_placeholders=False,
+                cache=True)
 
 
 @lru_cache(maxsize=None)

@@ -102,6 +102,15 @@ def summary_text(s: dict) -> str:
     ])
 
 
+def _binned(y: np.ndarray, width: int) -> np.ndarray:
+    """(seeds, episodes) -> (seeds, bins): the mean of each run of `width` episodes."""
+    if width == 1:
+        return y
+    starts = np.arange(0, y.shape[1], width)
+    counts = np.diff(np.append(starts, y.shape[1]))
+    return np.add.reduceat(y, starts, axis=1) / counts
+
+
 def curves_picture(run: dict, w: World, m: np.ndarray, cols: list[str]) -> tuple[bytes, bytes]:
     """Mean and standard deviation over seeds, per episode (as the thesis's Figures 4.4-4.11)."""
     from ..plots import _save
@@ -113,14 +122,17 @@ def curves_picture(run: dict, w: World, m: np.ndarray, cols: list[str]) -> tuple
 
     plt.rcParams["svg.hashsalt"] = "amarlc"
     fig, axes = plt.subplots(2, 2, figsize=(10, 6.5), dpi=100, sharex=True)
-    x = np.arange(1, m.shape[1] + 1)
+    E = m.shape[1]
+    width = max(1, math.ceil(E / 500))  # long runs: means over bins of episodes, at most 500 points
+    bins = math.ceil(E / width)
+    x = np.minimum(np.arange(bins) * width + (width + 1) / 2, E)
     panels = [("battery", "battery left (team)"), ("risk", "cumulative risk"), ("goals", "goals reached"),
               ("depleted", "agents with a depleted battery")]
     for ax, (name, label) in zip(axes.flat, panels):
-        y = _col(m, cols, name)
+        y = _binned(_col(m, cols, name), width)
         mean, sd = y.mean(axis=0), y.std(axis=0)
         ax.plot(x, mean, color="#1f77b4", lw=1.2, label="mean over seeds")
-        ax.fill_between(x, mean - sd, mean + sd, color="#1f77b4", alpha=0.2, lw=0, label="± 1 sd")
+        ax.fill_between(x, np.maximum(mean - sd, 0.0), mean + sd, color="#1f77b4", alpha=0.2, lw=0, label="± 1 sd")
         if name == "risk" and not math.isinf(w.risk_bound):
             ax.axhline(w.risk_bound, color="#d62728", ls="--", lw=1, label=f"verified bound {w.risk_bound:g}")
             ax.plot(x, y.max(axis=0), color="#ff7f0e", lw=0.8, alpha=0.8, label="most over seeds")
@@ -128,7 +140,7 @@ def curves_picture(run: dict, w: World, m: np.ndarray, cols: list[str]) -> tuple
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="best")
     for ax in axes[1]:
-        ax.set_xlabel("episode")
+        ax.set_xlabel("episode" if width == 1 else f"episode (means over {width} episodes)")
     masks = f"masks {run['masks']}" if run["masks"] != "none" else "no masks"
     fig.suptitle(f"{run['mission']['name']}: {run['algorithm']} ({masks}), {m.shape[0]} seed(s)", fontsize=10)
     return _save(plt, fig)

@@ -47,17 +47,20 @@ class Setup:
     policy: dict | None
 
 
-def prepare(mission_path: str | Path, masks: str | Path | None, mode: str,
-            say: Callable[[str], None] = lambda s: None) -> Setup:
-    """The world of a mission, with the masks of `masks` (a file), or of a fresh compile, or none."""
-    from ..masks import load
+def prepare(mission_path: str | Path, masks, mode: str, say: Callable[[str], None] = lambda s: None) -> Setup:
+    """The world of a mission, with the masks of `masks` (a file or a MaskTable), or of a fresh
+    compile (masks None), or none (mode "none"; a given mask file then only supplies the bounds)."""
+    from ..compiler import describe_model
+    from ..masks import MaskTable, load
     from ..mission import load_mission
 
-    mission = load_mission(mission_path)
+    mission = load_mission(mission_path, describe_model)
     if mission.domain is None:
         raise WorldError(f"'{mission_path}' uses an existing model, not a domain: the runner needs a domain")
     table, source = None, None
-    if masks is not None:
+    if isinstance(masks, MaskTable):
+        table, source = masks, "given"
+    elif masks is not None:
         try:
             table = load(masks)
         except (ValueError, KeyError, OSError) as exc:
@@ -254,10 +257,10 @@ def write_atomic(path: Path, data: bytes | str) -> None:
         raise
 
 
-def npz(arrays: dict[str, np.ndarray]) -> bytes:
-    from ..masking import npz_bytes
+def npz(arrays: dict[str, np.ndarray], compress: bool = True) -> bytes:
+    from ..output import npz_bytes
 
-    return npz_bytes(arrays)
+    return npz_bytes(arrays, compress)
 
 
 def train_seed(folder: Path, seed: int, progress: Callable[[int, int], None] | None = None) -> None:
@@ -291,7 +294,7 @@ def train_seed(folder: Path, seed: int, progress: Callable[[int, int], None] | N
         run_chunk(w, keys, algo, tables, config, seed, e, stop, True, metrics[e:stop])
         e = stop
         if e < config.episodes:
-            write_atomic(ck, npz({**tables.arrays(), "episode": np.array(e), "metrics": metrics[:e]}))
+            write_atomic(ck, npz({**tables.arrays(), "episode": np.array(e), "metrics": metrics[:e]}, False))
         if progress:
             progress(seed, e)
     write_atomic(final, npz({**tables.arrays(), "metrics": metrics, "seed": np.array(seed)}))

@@ -1,0 +1,348 @@
+"""The tabular MARL runner: update rules on hand-computed cases, the worlds, masks kept while
+learning, determinism, resuming a killed run, and the command line."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from amarlc.masking import masks_document
+from amarlc.masks import MaskTable
+from amarlc.marl import iql, run, teamq, wolf
+from amarlc.marl.config import TrainConfig
+from amarlc.marl.loop import _allowed
+
+from conftest import EXAMPLES
+
+MAP_A = EXAMPLES / "map-a" / "mission.req"
+MAP_A_MASKS = EXAMPLES / "map-a" / "masks.json"
+MAP_B = EXAMPLES / "map-b" / "mission.req"
+GRID = EXAMPLES / "search-rescue" / "mission-map.req"
+
+
+# --- update rules, by hand ------------------------------------------------------------------------
+
+
+def test_iql_update_bootstraps_over_allowed_actions_only():
+    Q = np.zeros((2, 3))
+    Q[1] = [5.0, 9.0, 2.0]
+    allowed = np.array([1, 0, 1], np.int8)  # the 9 is masked out
+    iql.update(Q, 0, 2, 1.0, 1, allowed, False, 0.5, 0.9)
+    assert Q[0, 2] == pytest.approx(0.5 * (1.0 + 0.9 * 5.0))  # 2.75
+    iql.update(Q, 0, 2, 1.0, 1, allowed, True, 0.5, 0.9)  # terminal: no bootstrap
+    assert Q[0, 2] == pytest.approx(2.75 + 0.5 * (1.0 - 2.75))
+    Q2 = np.zeros((1, 2))
+    iql.update(Q2, 0, 1, 2.0, -1, np.array([1, 1], np.int8), False, 0.1, 0.9)  # unseen next state: value 0
+    assert Q2[0, 1] == pytest.approx(0.2)
+
+
+def test_iql_choice_stays_inside_the_mask():
+    np.random.seed(1)
+    Q = np.array([[0.0, 10.0, 5.0, 7.0]])
+    allowed = np.array([1, 0, 1, 0], np.int8)
+    picks = {iql.choose(Q, 0, allowed, 1.0) for _ in range(200)}  # all exploration
+    assert picks == {0, 2}
+    assert {iql.choose(Q, 0, allowed, 0.0) for _ in range(50)} == {2}  # greedy: best allowed
+
+
+def test_teamq_joint_actions_and_update():
+    # two agents, K = 2: joint j = a0 + 2 a1
+    Q = np.zeros((2, 4))
+    Q[1] = [1.0, 7.0, 3.0, 4.0]
+    only_a1_stays = np.array([[1, 1], [1, 0]], np.int8)  # joint 0 and 1 allowed
+    only_a0_stays = np.array([[1, 0], [1, 1]], np.int8)  # joint 0 and 2 allowed
+    assert teamq.best_value(Q, 1, only_a1_stays, 2) == 7.0
+    assert teamq.best_value(Q, 1, only_a0_stays, 2) == 3.0
+    teamq.update(Q, 0, 3, 2.0, 1, only_a1_stays, False, 0.1, 1.0, 2)
+    assert Q[0, 3] == pytest.approx(0.1 * (2.0 + 7.0))
+    np.random.seed(0)
+    assert {teamq.choose(Q, 1, only_a0_stays, 0.0, 2) for _ in range(20)} == {2}
+    assert {teamq.choose(Q, 1, only_a0_stays, 1.0, 2) for _ in range(200)} == {0, 2}
+
+
+def _wolf_row(pi_row, avg_row, count, q_row):
+    Q = np.array([q_row], float)
+    pi, avg, c = np.array([pi_row], float), np.array([avg_row], float), np.array([count], float)
+    return Q, pi, avg, c
+
+
+def test_wolf_losing_moves_fast_towards_the_greedy_action():
+    third = 1 / 3
+    Q, pi, avg, c = _wolf_row([third] * 3, [third] * 3, 0.0, [1.0, 3.0, 2.0])
+    wolf.climb(Q, pi, avg, c, 0, np.array([1, 1, 1], np.int8), 0.01, 0.04)
+    # count 1, avg = pi, so not winning: delta_lose / (3 - 1) = 0.02 leaves each other action
+    assert c[0] == 1.0
+    assert pi[0] == pytest.approx([third - 0.02, third + 0.04, third - 0.02])
+    assert avg[0] == pytest.approx([third] * 3)
+
+
+def test_wolf_winning_moves_slowly():
+    third = 1 / 3
+    Q, pi, avg, c = _wolf_row([0.2, 0.6, 0.2], [third] * 3, 1.0, [1.0, 3.0, 2.0])
+    wolf.climb(Q, pi, avg, c, 0, np.array([1, 1, 1], np.int8), 0.01, 0.04)
+    # avg = 1/3 + (pi - 1/3) / 2; pi.Q = 2.4 > avg.Q = 2.2: winning, delta_win / 2 = 0.005
+    assert avg[0] == pytest.approx([0.2666667, 0.4666667, 0.2666667])
+    assert pi[0] == pytest.approx([0.195, 0.61, 0.195])
+
+
+def test_wolf_respects_the_mask_and_the_simplex():
+    Q, pi, avg, c = _wolf_row([0.5, 0.5, 0.0], [0.5, 0.5, 0.0], 0.0, [1.0, 3.0, 99.0])
+    wolf.climb(Q, pi, avg, c, 0, np.array([1, 1, 0], np.int8), 0.01, 0.04)
+    assert pi[0] == pytest.approx([0.46, 0.54, 0.0])  # the masked 99 is never the greedy action
+    Q, pi, avg, c = _wolf_row([0.001, 0.998, 0.001], [1 / 3] * 3, 0.0, [1.0, 3.0, 2.0])
+    wolf.climb(Q, pi, avg, c, 0, np.array([1, 1, 1], np.int8), 0.01, 0.04)
+    assert pi[0] == pytest.approx([0.0, 1.0, 0.0])  # a step never takes more than an action has
+    Q, pi, avg, c = _wolf_row([1.0, 0.0], [1.0, 0.0], 0.0, [0.0, 5.0])
+    wolf.climb(Q, pi, avg, c, 0, np.array([1, 0], np.int8), 0.01, 0.04)
+    assert pi[0] == pytest.approx([1.0, 0.0])  # one allowed action: nothing to climb
+
+
+def test_wolf_self_play_on_matching_pennies_averages_to_one_half():
+    """Bowling and Veloso's headline result: the average policies approach (1/2, 1/2)."""
+    np.random.seed(3)
+    allowed = np.array([1, 1], np.int8)
+    tabs = []
+    for _ in range(2):
+        Q, pi, avg, c = np.zeros((1, 2)), np.zeros((1, 2)), np.zeros((1, 2)), np.zeros(1)
+        wolf.init_row(pi, avg, 0, allowed)
+        tabs.append((Q, pi, avg, c))
+    for t in range(40_000):
+        a = [wolf.choose(tabs[i][1], 0, allowed, 0.05) for i in range(2)]
+        r0 = 1.0 if a[0] == a[1] else -1.0
+        for i, r in enumerate((r0, -r0)):
+            Q, pi, avg, c = tabs[i]
+            wolf.update(Q, pi, avg, c, 0, a[i], r, -1, allowed, allowed, True, 0.1, 0.9, 0.001, 0.004)
+    for Q, pi, avg, c in tabs:
+        assert avg[0] == pytest.approx([0.5, 0.5], abs=0.06)
+
+
+# --- worlds ---------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def grid_table(compiled_example):
+    return MaskTable.from_document(masks_document(compiled_example("search-rescue/mission-map.req").masks))
+
+
+def test_graph_world_routes_take_their_cost_in_steps():
+    w = run.prepare(MAP_A, MAP_A_MASKS, "strict").world
+    assert w.kind == "graph"
+    i = w.agents.index("r0")
+    p0 = w.locations.index("p0")
+    j = w.action_names[i].index("p0_p5")  # battery 8: 7 waypoints
+    k = [k for k in range(w.n_actions) if w.commit[i, p0, k] == j][0]
+    node, steps, used = p0, 0, 0.0
+    while True:
+        kk = k if node == p0 else 0
+        used += w.battery[i, node, kk]
+        arrived = w.arrive[i, node, kk]
+        node = w.succ[i, node, kk]
+        steps += 1
+        if arrived:
+            break
+    assert (steps, w.locations[node], used) == (8, "p5", pytest.approx(8.0))
+
+
+def test_grid_doors_are_gated_by_the_strict_masks(grid_table):
+    w = run.prepare(GRID, grid_table, "strict").world
+    free = run.prepare(GRID, grid_table, "none").world
+    assert w.kind == "grid" and w.n_actions == 5
+    i = w.agents.index("r1")  # the policy sends r1 to B only, through the door below S
+    below_sa_door = w.node_names[i].index("S(5, 3)")  # under the risky S-A door at (4, 3)
+    above_sb_door = w.node_names[i].index("S(8, 3)")  # over the S-B door at (9, 3)
+    up, down = 1, 2
+
+    def allowed(world, node):
+        out = np.zeros(world.n_actions, np.int8)
+        mstate = world.comp_initial.copy()
+        _allowed(i, node, world.succ, world.gate, world.mask_mode, world.allowed, world.comp_of, world.col_of,
+                 mstate, np.zeros(world.route_target.shape, np.int64), out)
+        return out
+
+    assert allowed(w, below_sa_door)[up] == 0
+    assert allowed(w, above_sb_door)[down] == 1
+    assert allowed(free, below_sa_door)[up] == 1
+    assert allowed(w, below_sa_door).tolist()[3:] == [1, 1]  # free inside the room
+
+
+# --- learning under the masks ---------------------------------------------------------------------
+
+
+def _train(tmp_path, name, mission, masks, mode, algo="iql", seeds=(0, 1), **config):
+    folder = tmp_path / name
+    setup = run.prepare(mission, masks, mode)
+    run.start(folder, setup, algo, TrainConfig(**config), list(seeds), False)
+    return folder, run.train(folder, list(seeds))
+
+
+def test_map_a_experiments_one_and_two(tmp_path):
+    """Thesis experiments 1 and 2: without masks IQL breaks the verified risk bound; with masks
+    never, and the final greedy policies complete the mission."""
+    _, free = _train(tmp_path, "free", MAP_A, None, "none", episodes=150)
+    assert free["safety"]["episodes_over_the_risk_bound"] > 0
+    folder, masked = _train(tmp_path, "masked", MAP_A, MAP_A_MASKS, "strict", episodes=150)
+    assert masked["safety"]["episodes_over_a_bound"] == 0
+    assert masked["safety"]["most_risk_in_an_episode"] <= 1.5
+    ev = run.evaluate(folder, 300)
+    assert ev["complete_rate"] == 1.0 and ev["violation_rate"] == 0.0
+
+
+@pytest.mark.parametrize("algo", ["iql", "teamq", "wolf"])
+def test_map_b_every_algorithm_keeps_the_bound(tmp_path, compiled_example, algo):
+    table = MaskTable.from_document(masks_document(compiled_example("map-b/mission.req").masks))
+    folder, s = _train(tmp_path, algo, MAP_B, table, "strict", algo=algo, episodes=120)
+    assert s["safety"]["episodes_over_a_bound"] == 0
+    assert s["safety"]["most_risk_in_an_episode"] <= 0.2 + 1e-9
+    ev = run.evaluate(folder, 200)
+    assert ev["violation_rate"] == 0.0 and ev["complete_rate"] == 1.0
+
+
+def test_map_b_without_masks_breaks_the_bound(tmp_path):
+    _, s = _train(tmp_path, "free", MAP_B, None, "none", episodes=100)
+    assert s["safety"]["episodes_over_the_risk_bound"] > 0
+
+
+def test_map_c_follows_the_partition(tmp_path, compiled_example):
+    c = compiled_example("map-c/mission.req")
+    table = MaskTable.from_document(masks_document(c.masks))
+    folder, s = _train(tmp_path, "c", EXAMPLES / "map-c" / "mission.req", table, "strict", episodes=100)
+    assert s["safety"]["episodes_over_a_bound"] == 0
+    ev = run.evaluate(folder, 100)
+    assert ev["complete_rate"] == 1.0
+    for seed, routes in ev["routes_first_episode"].items():
+        assert routes == {a: _policy_route(table, a) for a in table.agents}, seed
+    assert routes["h1"] == ["p9", "p6", "p2"]  # the shielded robot takes the strongly irradiated centre
+    assert all("p6" not in routes[a] for a in ("l1", "l2"))
+
+
+def _policy_route(table: MaskTable, agent: str) -> list[str]:
+    """The locations the selected policy sends an agent through (its strict automaton's one path)."""
+    i = table.agent_index(agent)
+    comp = table.components[table.component_of[i]]
+    c, s = table.column_of[i], comp.initial
+    out = [table.locations[table.start[i]]]
+    while True:
+        moves = np.flatnonzero(comp.allowed[s, c, 1:]) + 1
+        if len(moves) != 1:
+            return out
+        out.append(table.locations[table.action_target[i, moves[0]]])
+        s = comp.next[s, c, moves[0], 0]
+
+
+def test_search_rescue_grid_reaches_the_policy_flags(tmp_path, grid_table):
+    folder, s = _train(tmp_path, "grid", GRID, grid_table, "strict", seeds=(0,), episodes=1500)
+    assert s["safety"]["episodes_over_a_bound"] == 0
+    ev = run.evaluate(folder, 200)
+    assert ev["goals"]["mean"] == 4.0  # the selected policy's four flags
+    assert ev["complete_rate"] == 1.0
+
+
+def test_permissive_masks_keep_the_bound_too(tmp_path):
+    _, s = _train(tmp_path, "perm", MAP_A, MAP_A_MASKS, "permissive", seeds=(0,), episodes=100)
+    assert s["safety"]["episodes_over_a_bound"] == 0
+
+
+# --- runs: determinism, files, resume -------------------------------------------------------------
+
+
+def test_same_seed_same_numbers_and_jobs_do_not_matter(tmp_path):
+    a, _ = _train(tmp_path, "a", MAP_B, None, "none", seeds=(0, 1), episodes=60)
+    b, _ = _train(tmp_path, "b", MAP_B, None, "none", seeds=(0, 1), episodes=60)
+    folder = tmp_path / "c"
+    run.start(folder, run.prepare(MAP_B, None, "none"), "iql", TrainConfig(episodes=60), [0, 1], False)
+    run.train(folder, [0, 1], jobs=2)
+    first = (a / "metrics.csv").read_bytes()
+    assert first == (b / "metrics.csv").read_bytes() == (folder / "metrics.csv").read_bytes()
+    rows = list(csv.DictReader(open(a / "metrics.csv")))
+    assert len(rows) == 120
+    assert {"seed", "episode", "steps", "battery", "risk", "goals", "complete", "violated"} <= set(rows[0])
+    assert all(int(r["time"]) <= int(r["steps"]) <= 2 * int(r["time"]) for r in rows)  # agent-steps
+    assert {r["seed"] for r in rows} == {"0", "1"}
+    for f in ("summary.json", "curves.png", "curves.svg", "tables/seed-0.npz", "run.json", "world.npz"):
+        assert (a / f).exists(), f
+    with np.load(a / "tables" / "seed-0.npz") as z:
+        assert z["Q"].shape[0] == len(z["state_key"]) > 0
+
+
+def _cli(*args, **kw):
+    return subprocess.run([sys.executable, "-m", "amarlc", *map(str, args)], capture_output=True, text=True, **kw)
+
+
+def test_a_killed_run_resumes_from_its_checkpoint(tmp_path):
+    args = ["train", MAP_B, "--no-masks", "--seeds", "1", "--episodes", "10000", "--set", "checkpoint_every=100"]
+    whole = tmp_path / "whole"
+    done = _cli(*args, "-o", whole)
+    assert done.returncode == 0, done.stderr
+    killed = tmp_path / "killed"
+    proc = subprocess.Popen([sys.executable, "-m", "amarlc", *map(str, args), "-o", str(killed)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    checkpoint = killed / "checkpoints" / "seed-0.npz"
+    deadline = time.time() + 120
+    while not checkpoint.exists() and proc.poll() is None and time.time() < deadline:
+        time.sleep(0.002)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert checkpoint.exists() and not (killed / "tables" / "seed-0.npz").exists(), "the run ended before the kill"
+    with np.load(checkpoint) as z:
+        assert 0 < int(z["episode"]) < 10000
+    again = _cli(*args, "-o", killed, "--resume")
+    assert again.returncode == 0, again.stderr
+    assert (killed / "metrics.csv").read_bytes() == (whole / "metrics.csv").read_bytes()
+    with np.load(whole / "tables" / "seed-0.npz") as a, np.load(killed / "tables" / "seed-0.npz") as b:
+        assert np.array_equal(a["Q"], b["Q"])
+
+
+def test_resume_refuses_a_different_run(tmp_path, cli):
+    folder = tmp_path / "r"
+    assert cli("train", MAP_B, "--no-masks", "--seeds", "1", "--episodes", "30", "-o", folder).exit_code == 0
+    r = cli("train", MAP_B, "--no-masks", "--seeds", "1", "--episodes", "40", "-o", folder, "--resume")
+    assert r.exit_code == 2 and "different run" in r.output
+
+
+# --- the command line -----------------------------------------------------------------------------
+
+
+def test_train_and_evaluate_from_the_command_line(tmp_path, cli):
+    folder = tmp_path / "run"
+    r = cli("train", MAP_A, "--masks", MAP_A_MASKS, "--seeds", "2", "--episodes", "50", "-o", folder)
+    assert r.exit_code == 0, r.output
+    assert "episodes over a verified bound: 0" in r.output
+    r = cli("evaluate", folder, "--episodes", "100", "--json")
+    assert r.exit_code == 0
+    ev = json.loads(r.output)
+    assert ev["episodes_per_seed"] == 100 and ev["violation_rate"] == 0.0
+    assert (folder / "evaluation.json").exists()
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--set", "alpah=0.2"], "did you mean alpha?"),
+    (["--set", "alpha=fast"], "takes a number"),
+    (["--set", "gamma=2"], "between 0 and 1"),
+    (["--masks", "nowhere.json"], "is not an amarlc mask file"),
+    (["--masks", str(MAP_A_MASKS)], "another domain"),
+    (["--seeds", "0"], "at least 1"),
+])
+def test_bad_train_options_are_clear(tmp_path, cli, args, message):
+    folder = tmp_path / "out"
+    r = cli("train", MAP_B, *args, "-o", folder)
+    assert r.exit_code == 2, r.output
+    assert message in r.output and "Traceback" not in r.output
+    assert not folder.exists()
+
+
+def test_runner_errors_for_missions_it_cannot_run(tmp_path, cli):
+    r = cli("train", EXAMPLES / "knuth-yao" / "mission.req", "-o", tmp_path / "k")
+    assert r.exit_code == 2 and "needs a domain" in r.output
+    r = cli("evaluate", tmp_path / "nothing")
+    assert r.exit_code == 2 and "not a training run" in r.output
+    r = cli("train", MAP_B, "--no-masks", "-o", tmp_path / "x", "--resume")
+    assert r.exit_code == 2 and "nothing to resume" in r.output

@@ -398,6 +398,44 @@ def evaluate_command(
     typer.echo(dumps(result) if as_json else evaluation_text(result), nl=not as_json)
 
 
+@app.command("compare")
+def compare_command(
+    runs: list[Path] = typer.Argument(..., help="Run folders written by `amarlc train`."),
+    picture: Optional[Path] = typer.Option(None, "-o", "--picture", help="Also draw the runs' mean curves "
+                                           "(battery, risk) into this PNG."),
+    debug: bool = DebugOpt,
+) -> None:
+    """A table of several runs (the thesis's Table 4.3: final battery and risk, last battery depletion,
+    spread across seeds, episodes over a bound, and the greedy evaluation when there is one), as Markdown."""
+    import json
+
+    from .marl import run
+    from .marl.report import comparison_picture, comparison_rows, markdown_table
+
+    try:
+        try:
+            summaries, evaluations, curves = [], [], []
+            for folder in runs:
+                if not (folder / "summary.json").exists():
+                    raise run.RunError(f"'{folder}' is not a finished training run (no summary.json)")
+                s = json.loads((folder / "summary.json").read_text())
+                summaries.append(s)
+                ev = folder / "evaluation.json"
+                evaluations.append(json.loads(ev.read_text()) if ev.exists() else None)
+                if picture:
+                    _, m, cols = run.load_metrics(folder)
+                    bound = s["safety"]["risk_bound"]
+                    curves.append((comparison_rows([s], [None])[0]["run"], bound if bound is not None else
+                                   float("inf"), m, cols))
+            if picture:
+                run.write_atomic(picture, comparison_picture(curves, summaries[0]["mission"]))
+        except BaseException as exc:  # noqa: BLE001
+            raise _user_error(exc)
+    except BaseException as exc:  # noqa: BLE001
+        raise typer.Exit(_fail(exc, debug))
+    typer.echo(markdown_table(comparison_rows(summaries, evaluations)))
+
+
 @app.command("version")
 def version_command() -> None:
     """Print the versions of amarlc and Storm."""

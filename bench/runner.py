@@ -1,6 +1,6 @@
 """Agent-steps per second of amarlc's compiled runner against a plain-Python loop of the same learner.
 
-    python bench/runner.py [--episodes 300] [--mission examples/map-b/mission.req]
+    python bench/runner.py [--episodes 300] [--mission M ...]   (default: map B and the grid)
 
 Both run independent Q-learning without masks on the same world (the mission's graph or grid
 world as `amarlc.marl.world` builds it), with the same rewards, schedules and hyperparameters.
@@ -142,12 +142,17 @@ def condition_holds(w, visits, collected, node) -> bool:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--mission", default="examples/map-b/mission.req")
+    ap.add_argument("--mission", action="append")
     ap.add_argument("--episodes", type=int, default=300)
     args = ap.parse_args()
-    setup = run.prepare(args.mission, None, "none")
+    for mission in args.mission or ["examples/map-b/mission.req", "examples/search-rescue/mission-map.req"]:
+        measure(mission, args.episodes)
+
+
+def measure(mission: str, episodes: int) -> None:
+    setup = run.prepare(mission, None, "none")
     w = setup.world
-    config = TrainConfig(episodes=args.episodes)
+    config = TrainConfig(episodes=episodes)
     keys = run.state_keys(w, "iql")
     cols = run.metric_columns(w)
     steps_col = cols.index("steps")
@@ -159,20 +164,20 @@ def main() -> None:
     compile_s = time.perf_counter() - t0
 
     tables = run.Tables("iql", run.width_of(w, "iql"))
-    m = np.zeros((args.episodes, len(cols)))
+    m = np.zeros((episodes, len(cols)))
     t0 = time.perf_counter()
-    run.run_chunk(w, keys, "iql", tables, config, 0, 0, args.episodes, True, m)
+    run.run_chunk(w, keys, "iql", tables, config, 0, 0, episodes, True, m)
     fast_s = time.perf_counter() - t0
     fast_steps = int(m[:, steps_col].sum())
 
     t0 = time.perf_counter()
-    ref_steps, ref_battery = reference_iql(w, config, args.episodes, 0)
+    ref_steps, ref_battery = reference_iql(w, config, episodes, 0)
     ref_s = time.perf_counter() - t0
 
     fast_rate, ref_rate = fast_steps / fast_s, ref_steps / ref_s
-    tail = max(1, args.episodes // 10)
-    print(f"world: {args.mission} ({w.kind}, {w.n_agents} agents, {int(w.node_count.max())} nodes per agent); "
-          f"IQL without masks, {args.episodes} episodes")
+    tail = max(1, episodes // 10)
+    print(f"world: {mission} ({w.kind}, {w.n_agents} agents, {int(w.node_count.max())} nodes per agent); "
+          f"IQL without masks, {episodes} episodes")
     print(f"amarlc runner : {fast_steps:>9,} agent-steps in {fast_s:7.3f} s = {fast_rate:>12,.0f} agent-steps/s "
           f"(compile or cache load before: {compile_s:.1f} s); battery left, last {tail} episodes: "
           f"{m[-tail:, cols.index('battery')].mean():.1f}")

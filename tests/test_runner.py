@@ -10,7 +10,6 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -267,7 +266,7 @@ def test_same_seed_same_numbers_and_jobs_do_not_matter(tmp_path):
     assert {"seed", "episode", "steps", "battery", "risk", "goals", "complete", "violated"} <= set(rows[0])
     assert all(int(r["time"]) <= int(r["steps"]) <= 2 * int(r["time"]) for r in rows)  # agent-steps
     assert {r["seed"] for r in rows} == {"0", "1"}
-    for f in ("summary.json", "curves.png", "curves.svg", "tables/seed-0.npz", "run.json", "world.npz"):
+    for f in ("summary.json", "curves.png", "tables/seed-0.npz", "run.json", "world.npz"):
         assert (a / f).exists(), f
     with np.load(a / "tables" / "seed-0.npz") as z:
         assert z["Q"].shape[0] == len(z["state_key"]) > 0
@@ -321,6 +320,15 @@ def test_train_and_evaluate_from_the_command_line(tmp_path, cli):
     ev = json.loads(r.output)
     assert ev["episodes_per_seed"] == 100 and ev["violation_rate"] == 0.0
     assert (folder / "evaluation.json").exists()
+    free = tmp_path / "free"
+    assert cli("train", MAP_A, "--no-masks", "--seeds", "2", "--episodes", "50", "-o", free).exit_code == 0
+    r = cli("compare", folder, free, "-o", tmp_path / "both.png")
+    assert r.exit_code == 0, r.output
+    lines = r.output.splitlines()
+    assert lines[0].startswith("| run | final battery | final risk | last battery depletion")
+    assert "| iql (masks strict) |" in lines[2] and "| 0 of 100 |" in lines[2]
+    assert "| iql (no masks) |" in lines[3] and "| 0 of 100 |" not in lines[3]
+    assert (tmp_path / "both.png").read_bytes()[:4] == b"\x89PNG"
 
 
 @pytest.mark.parametrize("args, message", [

@@ -84,6 +84,12 @@ def evaluation_text(ev: dict) -> str:
         lines.append(f"  {name:8s} mean {s['mean']:.4g}  sd {s['sd']:.4g}  (min {s['min']:.4g}, max {s['max']:.4g})")
     lines.append(f"  mission complete in {100 * ev['complete_rate']:.2f} % of episodes; a verified bound exceeded in "
                  f"{100 * ev['violation_rate']:.2f} %; a battery depleted in {100 * ev['depletion_rate']:.2f} %")
+    routes = ev.get("routes_first_episode") or {}
+    if routes:
+        seed = next(iter(routes))
+        lines.append(f"  seed {seed}'s first greedy episode:")
+        for agent, seq in sorted(routes[seed].items()):
+            lines.append(f"    {agent}: {' -> '.join(seq)}")
     return "\n".join(lines)
 
 
@@ -111,16 +117,15 @@ def _binned(y: np.ndarray, width: int) -> np.ndarray:
     return np.add.reduceat(y, starts, axis=1) / counts
 
 
-def curves_picture(run: dict, w: World, m: np.ndarray, cols: list[str]) -> tuple[bytes, bytes]:
+def curves_picture(run: dict, w: World, m: np.ndarray, cols: list[str]) -> bytes:
     """Mean and standard deviation over seeds, per episode (as the thesis's Figures 4.4-4.11)."""
-    from ..plots import _save
+    import io
 
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    plt.rcParams["svg.hashsalt"] = "amarlc"
     fig, axes = plt.subplots(2, 2, figsize=(10, 6.5), dpi=100, sharex=True)
     E = m.shape[1]
     width = max(1, math.ceil(E / 500))  # long runs: means over bins of episodes, at most 500 points
@@ -143,4 +148,72 @@ def curves_picture(run: dict, w: World, m: np.ndarray, cols: list[str]) -> tuple
         ax.set_xlabel("episode" if width == 1 else f"episode (means over {width} episodes)")
     masks = f"masks {run['masks']}" if run["masks"] != "none" else "no masks"
     fig.suptitle(f"{run['mission']['name']}: {run['algorithm']} ({masks}), {m.shape[0]} seed(s)", fontsize=10)
-    return _save(plt, fig)
+    fig.tight_layout()
+    png = io.BytesIO()
+    fig.savefig(png, format="png", metadata={"Software": None})
+    plt.close(fig)
+    return png.getvalue()
+
+
+def comparison_rows(summaries: list[dict], evaluations: list[dict | None]) -> list[dict]:
+    """One row per run: the figures of the thesis's Table 4.3, and the safety record."""
+    rows = []
+    for s, ev in zip(summaries, evaluations):
+        f = s["final"]
+        rows.append({
+            "run": f"{s['algorithm']} ({'masks ' + s['masks'] if s['masks'] != 'none' else 'no masks'})",
+            "final battery": f"{f['battery']['mean']:.1f} ± {f['battery']['sd_across_seeds']:.1f}",
+            "final risk": f"{f['risk']['mean']:.3g} ± {f['risk']['sd_across_seeds']:.2g}",
+            "last battery depletion": (f"episode {s['battery_depletion']['last_episode']}"
+                                       if s["battery_depletion"]["last_episode"] else "none"),
+            "episodes over a bound": f"{s['safety']['episodes_over_a_bound']} of {s['episodes'] * len(s['seeds'])}",
+            "most risk in an episode": f"{s['safety']['most_risk_in_an_episode']:.3g}",
+            "greedy: complete": f"{100 * ev['complete_rate']:.1f} %" if ev else "-",
+            "greedy: over a bound": f"{100 * ev['violation_rate']:.1f} %" if ev else "-",
+        })
+    return rows
+
+
+def markdown_table(rows: list[dict]) -> str:
+    heads = list(rows[0])
+    out = ["| " + " | ".join(heads) + " |", "|" + "---|" * len(heads)]
+    out += ["| " + " | ".join(str(r[h]) for h in heads) + " |" for r in rows]
+    return "\n".join(out)
+
+
+def comparison_picture(runs: list[tuple[str, float, np.ndarray, list[str]]], title: str) -> bytes:
+    """Several runs' mean curves (battery left and cumulative risk) on shared axes (the thesis's Figure 4.6)."""
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ..plots import COLORS
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), dpi=100)
+    bound = min((b for _, b, _, _ in runs), default=math.inf)
+    for n, (label, _, m, cols) in enumerate(runs):
+        E = m.shape[1]
+        width = max(1, math.ceil(E / 500))
+        x = np.minimum(np.arange(math.ceil(E / width)) * width + (width + 1) / 2, E)
+        for ax, name in zip(axes, ("battery", "risk")):
+            y = _binned(_col(m, cols, name), width)
+            mean, sd = y.mean(axis=0), y.std(axis=0)
+            ax.plot(x, mean, color=COLORS[n % len(COLORS)], lw=1.2, label=label)
+            ax.fill_between(x, np.maximum(mean - sd, 0.0), mean + sd, color=COLORS[n % len(COLORS)], alpha=0.15, lw=0)
+    if not math.isinf(bound):
+        axes[1].axhline(bound, color="#d62728", ls="--", lw=1, label=f"verified bound {bound:g}")
+    axes[0].set_ylabel("battery left (team)")
+    axes[1].set_ylabel("cumulative risk")
+    for ax in axes:
+        ax.set_xlabel("episode")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    png = io.BytesIO()
+    fig.savefig(png, format="png", metadata={"Software": None})
+    plt.close(fig)
+    return png.getvalue()

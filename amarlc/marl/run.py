@@ -3,7 +3,7 @@
 A run folder holds `run.json` (what was run), `world.npz` (the learners' world, so `evaluate`
 needs nothing else), `checkpoints/seed-K.npz` while a seed trains (each written atomically),
 then `tables/seed-K.npz` (the learned tables), `metrics.csv`, `summary.json` and
-`curves.png`/`.svg`. `amarlc evaluate` adds `evaluation.json`.
+`curves.png`. `amarlc evaluate` adds `evaluation.json`.
 """
 
 from __future__ import annotations
@@ -50,11 +50,17 @@ class Setup:
 def prepare(mission_path: str | Path, masks, mode: str, say: Callable[[str], None] = lambda s: None) -> Setup:
     """The world of a mission, with the masks of `masks` (a file or a MaskTable), or of a fresh
     compile (masks None), or none (mode "none"; a given mask file then only supplies the bounds)."""
-    from ..compiler import describe_model
     from ..masks import MaskTable, load
     from ..mission import load_mission
 
-    mission = load_mission(mission_path, describe_model)
+    def no_models(path, span, constants):
+        from ..diagnostics import AmarlcError, Diagnostic
+
+        raise AmarlcError(Diagnostic(f"the mission uses an existing model ('{path}'), not a domain: the runner "
+                                     "needs a domain to build the learners' world", span,
+                                     hint="train on a mission whose `uses` names a .domain file"))
+
+    mission = load_mission(mission_path, no_models)
     if mission.domain is None:
         raise WorldError(f"'{mission_path}' uses an existing model, not a domain: the runner needs a domain")
     table, source = None, None
@@ -393,11 +399,10 @@ def finish(folder: Path) -> dict:
         w = World.from_arrays(z)
     summ = summary(run, w, m, cols)
     write_atomic(folder / "summary.json", dumps(summ))
-    png, svg = curves_picture(run, w, m, cols)
-    write_atomic(folder / "curves.png", png)
-    write_atomic(folder / "curves.svg", svg)
-    (folder / "checkpoints").exists() and not any((folder / "checkpoints").iterdir()) and \
-        (folder / "checkpoints").rmdir()
+    write_atomic(folder / "curves.png", curves_picture(run, w, m, cols))
+    checkpoints = folder / "checkpoints"
+    if checkpoints.exists() and not any(checkpoints.iterdir()):
+        checkpoints.rmdir()
     return summ
 
 

@@ -272,6 +272,7 @@ class Algorithm(str, Enum):
 
 class MaskMode(str, Enum):
     strict = "strict"
+    any_order = "any-order"
     permissive = "permissive"
 
 
@@ -332,6 +333,7 @@ def train_command(
     no_masks: bool = typer.Option(False, "--no-masks", help="The unconstrained baseline: learners explore freely "
                                   "(bounds are still checked and reported)."),
     mode: MaskMode = typer.Option(MaskMode.strict, "--mode", help="strict: the policy's moves in its order; "
+                                  "any-order: the policy's crossings in any order that can still make them all; "
                                   "permissive: per-route crossing budgets, any order."),
     jobs: int = typer.Option(1, "--jobs", help="Seeds trained in parallel processes."),
     resume: bool = typer.Option(False, "--resume", help="Continue a killed run in OUT from its checkpoints."),

@@ -78,10 +78,13 @@ def main() -> None:
     sr = train("search-rescue-iql", g, "--masks", masks["search-rescue"], episodes=1550)
     free_sr = train("search-rescue-iql-no-masks", g, "--no-masks", episodes=1550)
     tables["search-and-rescue grid"] = amarlc("compare", sr, free_sr, "-o", out / "search-rescue.png")
-    # permissive masks (any order within crossing budgets), for comparison
-    pa = train("map-a-iql-permissive", a, "--masks", masks["map-a"], "--mode", "permissive")
-    pb = train("map-b-iql-permissive", b, "--masks", masks["map-b"], "--mode", "permissive")
-    tables["permissive masks"] = amarlc("compare", pa, pb)
+    # the other mask modes: the policy's crossings in any order that can still make them all, and
+    # crossing budgets alone
+    runs_other = []
+    for ex, mission in (("map-a", a), ("map-b", b)):
+        for mode in ("any-order", "permissive"):
+            runs_other.append(train(f"{ex}-iql-{mode}", mission, "--masks", masks[ex], "--mode", mode))
+    tables["other mask modes (map A, then map B)"] = amarlc("compare", *runs_other)
 
     for title, table in tables.items():
         print(f"\n## {title}\n\n{table}")

@@ -38,7 +38,10 @@ def reference_iql(w, config: TrainConfig, episodes: int, seed: int) -> tuple[int
         return Q[state]
 
     def legal(i, u):
-        return [k for k in range(K) if w.succ[i, u, k] >= 0]
+        moves = [k for k in range(K) if w.succ[i, u, k] >= 0]
+        if w.must_move and len(moves) > 1:
+            moves.remove(0)  # agents must move: no staying where a move is possible
+        return moves
 
     for e in range(episodes):
         eps = config.epsilon_end + (config.epsilon_start - config.epsilon_end) * max(

@@ -18,7 +18,7 @@ from amarlc.masking import masks_document
 from amarlc.masks import MaskTable
 from amarlc.marl import iql, run, teamq, wolf
 from amarlc.marl.config import TrainConfig
-from amarlc.marl.loop import _allowed
+from amarlc.marl.loop import _allowed, can_finish
 
 from conftest import EXAMPLES
 
@@ -164,7 +164,8 @@ def test_grid_doors_are_gated_by_the_strict_masks(grid_table):
         out = np.zeros(world.n_actions, np.int8)
         mstate = world.comp_initial.copy()
         _allowed(i, node, world.succ, world.gate, world.mask_mode, world.allowed, world.comp_of, world.col_of,
-                 mstate, np.zeros(world.route_target.shape, np.int64), out)
+                 mstate, np.zeros(world.route_target.shape, np.int64), np.zeros(2, np.int64), world.route_source,
+                 world.route_target, world.must_move, len(world.locations), out)
         return out
 
     assert allowed(w, below_sa_door)[up] == 0
@@ -248,6 +249,27 @@ def test_search_rescue_grid_reaches_the_policy_flags(tmp_path, grid_table):
 def test_permissive_masks_keep_the_bound_too(tmp_path):
     _, s = _train(tmp_path, "perm", MAP_A, MAP_A_MASKS, "permissive", seeds=(0,), episodes=100)
     assert s["safety"]["episodes_over_a_bound"] == 0
+
+
+def test_any_order_allows_a_crossing_only_when_the_rest_can_still_be_made():
+    # locations a=0, b=1, c=2; routes: 0 stay, 1 a->b, 2 b->a, 3 a->c
+    source = np.array([[-1, 0, 1, 0]], np.int64)
+    target = np.array([[-1, 1, 0, 2]], np.int64)
+    budgets = np.array([[0, 1, 1, 1]], np.int64)
+    assert can_finish(0, 1, budgets, source, target, 3)  # a->b, then b->a, a->c
+    assert not can_finish(0, 3, budgets, source, target, 3)  # a->c strands a->b and b->a
+    assert budgets.tolist() == [[0, 1, 1, 1]]  # the check leaves the budgets as they were
+    source2 = np.array([[-1, 0, 1, 1]], np.int64)  # 3 is now b->c: from b, b->a and b->c cannot both be made
+    target2 = np.array([[-1, 1, 0, 2]], np.int64)
+    assert can_finish(0, 2, np.array([[0, 0, 1, 0]], np.int64), source2, target2, 3)
+    assert not can_finish(0, 1, np.array([[0, 1, 1, 1]], np.int64), source2, target2, 3)
+
+
+def test_any_order_masks_keep_the_bound_and_complete(tmp_path):
+    folder, s = _train(tmp_path, "any", MAP_A, MAP_A_MASKS, "any-order", seeds=(0, 1), episodes=100)
+    assert s["safety"]["episodes_over_a_bound"] == 0
+    ev = run.evaluate(folder, 100)
+    assert ev["complete_rate"] == 1.0
 
 
 # --- runs: determinism, files, resume -------------------------------------------------------------

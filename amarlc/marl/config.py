@@ -26,6 +26,7 @@ class TrainConfig:
     # the world
     battery: float = 100.0  # each agent's battery at the start of an episode, in the domain's battery units
     idle_battery: float = 0.5  # battery a powered robot uses per step while it stays put (time costs energy)
+    battery_weight: float = 0.1  # reward lost per unit of battery used (the missions minimise battery)
     damage_penalty: float = 10.0  # reward lost when an agent is damaged (the thesis punishes damage)
     flag_reward: float = 1.0  # reward per new flag (the thesis: one per goal)
     complete_reward: float = 10.0  # to every acting agent when the mission is complete (amarlc's addition)

@@ -89,8 +89,69 @@ def mission_complete(ops, atoms, visits, collected, node_loc, node, damaged):
 
 
 @njit(cache=True)
-def _allowed(i, u, succ, gate, mask_mode, allowed_tab, comp_of, col_of, mstate, remaining, out):
-    """Actions agent i may take at node u: possible in the world, and through a move its mask allows."""
+def can_finish(i, j, remaining, route_source, route_target, n_locations):
+    """Whether, after crossing route j, agent i can still make every crossing its budgets leave
+    (in some order): the remaining crossings form an Eulerian trail from j's target."""
+    start = route_target[i, j]
+    remaining[i, j] -= 1
+    out_deg = np.zeros(n_locations, np.int64)
+    in_deg = np.zeros(n_locations, np.int64)
+    parent = np.arange(n_locations)
+    total = 0
+    for r in range(remaining.shape[1]):
+        c = remaining[i, r]
+        if c > 0 and route_source[i, r] >= 0:
+            a, b = route_source[i, r], route_target[i, r]
+            out_deg[a] += c
+            in_deg[b] += c
+            total += c
+            while parent[a] != a:
+                a = parent[a]
+            while parent[b] != b:
+                b = parent[b]
+            parent[a] = b
+    remaining[i, j] += 1
+    if total == 0:
+        return True
+    plus, minus, source = 0, 0, -1
+    for v in range(n_locations):
+        d = out_deg[v] - in_deg[v]
+        if d == 1:
+            plus += 1
+            source = v
+        elif d == -1:
+            minus += 1
+        elif d != 0:
+            return False
+    if plus == 0 and minus == 0:
+        if out_deg[start] == 0:
+            return False
+    elif plus == 1 and minus == 1:
+        if source != start:
+            return False
+    else:
+        return False
+    root = start
+    while parent[root] != root:
+        root = parent[root]
+    for v in range(n_locations):
+        if out_deg[v] + in_deg[v] > 0:
+            x = v
+            while parent[x] != x:
+                x = parent[x]
+            if x != root:
+                return False
+    return True
+
+
+@njit(cache=True)
+def _allowed(i, u, succ, gate, mask_mode, allowed_tab, comp_of, col_of, mstate, remaining, live, route_source,
+             route_target, must_move, n_locations, out):
+    """Actions agent i may take at node u: possible in the world, and through a move its mask allows.
+
+    Mode 3 (any order) also requires that the agent can still make all its remaining crossings.
+    Where the domain says agents must move, staying is possible only when nothing else is.
+    """
     K = succ.shape[2]
     for k in range(K):
         out[k] = 0
@@ -109,16 +170,22 @@ def _allowed(i, u, succ, gate, mask_mode, allowed_tab, comp_of, col_of, mstate, 
                     out[k] = 1
                     break
             elif remaining[i, j] > 0:
-                out[k] = 1
+                if mask_mode == 2 or not live[i] or can_finish(i, j, remaining, route_source, route_target, n_locations):
+                    out[k] = 1
+                    break
+    out[0] = 1  # stay (or continue) is always possible ...
+    if must_move:
+        for k in range(1, K):
+            if out[k]:
+                out[0] = 0  # ... but not where the domain makes agents move and a move is allowed
                 break
-    out[0] = 1  # stay (or continue) is always possible
 
 
 @njit(cache=True)
 def _mask_key(i, mask_mode, comp_of, mstate, remaining, bstride):
     if mask_mode == 1:
         return mstate[comp_of[i]]
-    if mask_mode == 2:
+    if mask_mode >= 2:
         key = 0
         for j in range(remaining.shape[1]):
             if bstride[i, j] > 0:
@@ -157,14 +224,14 @@ def run_episodes(  # noqa: C901 - one loop on purpose: it is the hot path
         route_damage, need, cond_ops, atoms, bound_quantity, bound_location, bound_value, bound_strict,
         risk_q, capacity,
         # the masks
-        mask_mode, comp_of, col_of, comp_initial, allowed_tab, nxt, budget,
+        mask_mode, comp_of, col_of, comp_initial, allowed_tab, nxt, budget, live, route_source, must_move,
         # state keys
         N, P, M, vstride, fstride, bstride,
         # the learner
         algo, Q, pi, avg, count, keys, used, learn,
         # schedules and rewards
         seed, e0, e1, episodes, max_steps, alpha0, alpha_decay, alpha_min, gamma, eps_start, eps_end,
-        eps_fraction, delta_win, delta_lose, idle_battery, damage_penalty, flag_reward, complete_reward,
+        eps_fraction, delta_win, delta_lose, idle_battery, battery_weight, damage_penalty, flag_reward, complete_reward,
         metrics, trace):
     """Run episodes e0..e1-1; returns the first episode not run (e1 unless the tables must grow).
 
@@ -227,7 +294,8 @@ def run_episodes(  # noqa: C901 - one loop on purpose: it is the hot path
             trace[0, :] = node
         prog = _progress(visits, need, vstride, collected, fstride)
         for i in range(n):
-            _allowed(i, node[i], succ, gate, mask_mode, allowed_tab, comp_of, col_of, mstate, remaining, allowed[i])
+            _allowed(i, node[i], succ, gate, mask_mode, allowed_tab, comp_of, col_of, mstate, remaining, live,
+                     route_source, route_target, must_move, L, allowed[i])
         # state rows
         if algo == 1:
             key = prog
@@ -264,6 +332,7 @@ def run_episodes(  # noqa: C901 - one loop on purpose: it is the hot path
                 steps += 1
                 used_now = idle_battery if v == u and k == 0 else battery[i, u, k]
                 left[i] -= used_now
+                reward[i] -= battery_weight * used_now
                 j = commit[i, u, k]
                 if j > 0:
                     o = 1 if np.random.random() < route_damage[i, j] else 0
@@ -273,7 +342,7 @@ def run_episodes(  # noqa: C901 - one loop on purpose: it is the hot path
                         s2 = nxt[c, mstate[c], col_of[i], j, o]
                         if s2 >= 0:
                             mstate[c] = s2
-                    elif mask_mode == 2:
+                    elif mask_mode >= 2:
                         remaining[i, j] -= 1
                 node[i] = v
                 ja2 = arrive[i, u, k]
@@ -322,7 +391,7 @@ def run_episodes(  # noqa: C901 - one loop on purpose: it is the hot path
             for i in range(n):
                 if active[i]:
                     _allowed(i, node[i], succ, gate, mask_mode, allowed_tab, comp_of, col_of, mstate, remaining,
-                             allowed2[i])
+                             live, route_source, route_target, must_move, L, allowed2[i])
                 else:
                     allowed2[i, :] = 0
                     allowed2[i, 0] = 1

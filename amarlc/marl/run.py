@@ -134,7 +134,7 @@ def state_keys(w: World, algo: str) -> Keys:
     bstride = np.zeros(w.route_target.shape, np.int64)
     if w.mask_mode == 1:
         M = int(w.comp_states.max())
-    elif w.mask_mode == 2:
+    elif w.mask_mode >= 2:
         M = 1
         for i in range(w.n_agents):
             m = 1
@@ -227,16 +227,20 @@ def run_chunk(w: World, keys: Keys, algo: str, t: Tables, config: TrainConfig, s
             w.bound_value, w.bound_strict, risk_q, capacity,
             w.mask_mode, w.comp_of if len(w.comp_of) else np.zeros(w.n_agents, np.int64),
             w.col_of if len(w.col_of) else np.zeros(w.n_agents, np.int64), w.comp_initial.astype(np.int64),
-            w.allowed, w.nxt.astype(np.int64), _budget(w),
+            w.allowed, w.nxt.astype(np.int64), _budget(w), _live(w), w.route_source, w.must_move,
             keys.N, keys.P, keys.M, keys.vstride, keys.fstride, keys.bstride,
             CODES[algo], t.Q, t.pi, t.avg, t.count, t.keys, t.used, learn,
             seed, e, e1, c.episodes, c.max_steps, c.alpha, c.alpha_decay, c.alpha_min, c.gamma, c.epsilon_start,
-            c.epsilon_end, c.epsilon_fraction, c.delta_win, c.delta_lose, c.idle_battery, c.damage_penalty, c.flag_reward,
+            c.epsilon_end, c.epsilon_fraction, c.delta_win, c.delta_lose, c.idle_battery, c.battery_weight, c.damage_penalty, c.flag_reward,
             c.complete_reward, metrics[e - e0:],
             trace if trace is not None and e == e0 else np.zeros((1, w.n_agents), np.int64))
         if done < e1:
             t.grow()
         e = done
+
+
+def _live(w: World) -> np.ndarray:
+    return w.live if len(w.live) == w.n_agents else np.zeros(w.n_agents, np.int64)
 
 
 def _budget(w: World) -> np.ndarray:
@@ -466,4 +470,4 @@ def routes_of(w: World, trace: np.ndarray) -> dict[str, list[str]]:
 
 
 def mask_mode_name(w: World) -> str:
-    return {MASK_NONE: "none", 1: "strict", 2: "permissive"}[w.mask_mode]
+    return {MASK_NONE: "none", 1: "strict", 2: "permissive", 3: "any-order"}[w.mask_mode]

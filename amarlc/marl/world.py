@@ -35,8 +35,8 @@ OP_ATOM, OP_AND, OP_OR, OP_NOT = 0, 1, 2, 3
 # atom kinds
 AT_VISITED, AT_FLAGS, AT_COUNT_AT, AT_COUNT_DAMAGED, AT_TRUE, AT_FALSE = 0, 1, 2, 3, 4, 5
 CMP = {">=": 0, "<=": 1, "=": 2}
-MASK_NONE, MASK_STRICT, MASK_PERMISSIVE = 0, 1, 2
-MASK_MODES = {"none": MASK_NONE, "strict": MASK_STRICT, "permissive": MASK_PERMISSIVE}
+MASK_NONE, MASK_STRICT, MASK_PERMISSIVE, MASK_ANY_ORDER = 0, 1, 2, 3
+MASK_MODES = {"none": MASK_NONE, "strict": MASK_STRICT, "permissive": MASK_PERMISSIVE, "any-order": MASK_ANY_ORDER}
 
 
 class WorldError(ValueError):
@@ -62,6 +62,7 @@ class World:
     commit: np.ndarray  # (n, N, K) abstract move committed (0: none)
     arrive: np.ndarray  # (n, N, K) abstract move completed (0: none)
     gate: np.ndarray  # (n, N, K, G) abstract moves of which the mask must allow one (-1 padding)
+    route_source: np.ndarray  # (n, A) source location of each abstract move (-1: stay)
     route_target: np.ndarray  # (n, A) target location of each abstract move
     route_quantity: np.ndarray  # (n, A, Q) costs and risk of each abstract move
     route_damage: np.ndarray  # (n, A) probability of arriving damaged
@@ -75,6 +76,7 @@ class World:
     bound_strict: np.ndarray  # (B,) 1 for "<"
     bound_names: list[str]
     risk_bound: float  # the tightest bound on risk (inf when none)
+    must_move: int  # the domain's "agents must move": no staying where a move is allowed
     # masks (mode "none": everything allowed)
     mask_mode: int = MASK_NONE
     comp_of: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int32))
@@ -84,6 +86,7 @@ class World:
     allowed: np.ndarray = field(default_factory=lambda: np.ones((1, 1, 1, 1), np.int8))
     nxt: np.ndarray = field(default_factory=lambda: np.zeros((1, 1, 1, 1, 2), np.int32))
     budget: np.ndarray = field(default_factory=lambda: np.zeros((1, 1), np.int32))
+    live: np.ndarray = field(default_factory=lambda: np.zeros(1, np.int64))  # any-order: the check applies
 
     @property
     def n_agents(self) -> int:
@@ -135,7 +138,7 @@ class World:
                 kw[f.name] = str(v)
             elif f.name in ("risk_bound",):
                 kw[f.name] = float(v)
-            elif f.name == "mask_mode":
+            elif f.name in ("mask_mode", "must_move"):
                 kw[f.name] = int(v)
             else:
                 kw[f.name] = np.array(v)
@@ -168,13 +171,15 @@ def build_world(mission, table: MaskTable | None, mask_mode: str, bounds: list[d
                                  "(was the domain changed after the masks were written?)")
     A = max(len(v) for v in actions.values())
     n = len(agents)
-    route_target = np.full((n, A), -1, np.int32)
+    route_source = np.full((n, A), -1, np.int64)
+    route_target = np.full((n, A), -1, np.int64)
     route_quantity = np.zeros((n, A, len(quantities)))
     route_damage = np.zeros((n, A))
     for i, name in enumerate(agents):
         for j, act in enumerate(actions[name]):
             if act.route is None:
                 continue
+            route_source[i, j] = loc[act.source]
             route_target[i, j] = loc[act.target]
             route_damage[i, j] = float(act.damage)
             for q, qn in enumerate(quantities):
@@ -206,11 +211,13 @@ def build_world(mission, table: MaskTable | None, mask_mode: str, bounds: list[d
                   f"{b['op']} {float(b['value']):g}")
     risk_bounds = [float(b["value"]) for b in bounds if b["quantity"] == "risk"]
     w = World(kind=kind, agents=agents, locations=locations, quantities=quantities,
-              action_names=[[a.name for a in actions[x]] for x in agents], route_target=route_target,
+              action_names=[[a.name for a in actions[x]] for x in agents], route_source=route_source,
+              route_target=route_target,
               route_quantity=route_quantity, route_damage=route_damage, need=need, flag_names=flag_names,
               cond_ops=ops, atoms=atoms, bound_quantity=np.array(bq, np.int64), bound_location=np.array(bl, np.int64),
               bound_value=np.array(bv, float), bound_strict=np.array(bs, np.int64), bound_names=bn,
-              risk_bound=min(risk_bounds) if risk_bounds else math.inf, **nodes)
+              risk_bound=min(risk_bounds) if risk_bounds else math.inf, must_move=0 if domain.agents_may_stop else 1,
+              live=np.zeros(n, np.int64), **nodes)
     if mask_mode != "none":
         _attach_masks(w, table, mask_mode)
     return w
@@ -452,11 +459,30 @@ def _attach_masks(w: World, table: MaskTable, mode: str) -> None:
         s, cc, a = c.allowed.shape
         w.allowed[k, :s, :cc, :a] = c.allowed
         w.nxt[k, :s, :cc, :a] = c.next
-    if mode == "permissive":
+    if mode in ("permissive", "any-order"):
         if table.budget is None:
             reason = (table.document or {}).get("permissive", {}).get("reason", "")
             raise WorldError("this mask table has no permissive mode" + (f": {reason}" if reason else ""))
         w.budget = np.zeros((n, A), np.int64)
         w.budget[:, : table.budget.shape[1]] = table.budget
+        if mode == "any-order":
+            # the check applies to an agent whose budgets are one trail from its start (the policy's
+            # crossings, when its runs do not branch); otherwise its budgets alone
+            w.live = np.array([int(_one_trail(w, i)) for i in range(n)], np.int64)
     else:
         w.budget = np.zeros((n, A), np.int64)
+
+
+def _one_trail(w: World, i: int) -> bool:
+    """Whether agent i's budgets can all be spent in one walk from its start (an Eulerian trail)."""
+    import networkx as nx
+
+    g = nx.MultiDiGraph()
+    start = int(w.node_loc[i, w.start[i]])
+    g.add_node(start)
+    for j in range(w.budget.shape[1]):
+        for _ in range(max(0, int(w.budget[i, j]))):
+            g.add_edge(int(w.route_source[i, j]), int(w.route_target[i, j]))
+    if g.number_of_edges() == 0:
+        return True
+    return nx.has_eulerian_path(g, source=start)

@@ -166,11 +166,14 @@ def measure(mission: str, episodes: int) -> None:
     run.run_chunk(w, keys, "iql", tables, config, 99, 0, 1, True, warm)
     compile_s = time.perf_counter() - t0
 
-    tables = run.Tables("iql", run.width_of(w, "iql"))
-    m = np.zeros((episodes, len(cols)))
-    t0 = time.perf_counter()
-    run.run_chunk(w, keys, "iql", tables, config, 0, 0, episodes, True, m)
-    fast_s = time.perf_counter() - t0
+    times = []
+    for _ in range(5):  # the median of 5 runs (one run takes hundredths of a second)
+        tables = run.Tables("iql", run.width_of(w, "iql"))
+        m = np.zeros((episodes, len(cols)))
+        t0 = time.perf_counter()
+        run.run_chunk(w, keys, "iql", tables, config, 0, 0, episodes, True, m)
+        times.append(time.perf_counter() - t0)
+    fast_s = sorted(times)[2]
     fast_steps = int(m[:, steps_col].sum())
 
     t0 = time.perf_counter()
@@ -182,7 +185,7 @@ def measure(mission: str, episodes: int) -> None:
     print(f"world: {mission} ({w.kind}, {w.n_agents} agents, {int(w.node_count.max())} nodes per agent); "
           f"IQL without masks, {episodes} episodes")
     print(f"amarlc runner : {fast_steps:>9,} agent-steps in {fast_s:7.3f} s = {fast_rate:>12,.0f} agent-steps/s "
-          f"(compile or cache load before: {compile_s:.1f} s); battery left, last {tail} episodes: "
+          f"(median of 5; compile or cache load before: {compile_s:.1f} s); battery left, last {tail} episodes: "
           f"{m[-tail:, cols.index('battery')].mean():.1f}")
     print(f"plain Python  : {ref_steps:>9,} agent-steps in {ref_s:7.3f} s = {ref_rate:>12,.0f} agent-steps/s; "
           f"battery left, last {tail} episodes: {np.mean(ref_battery[-tail:]):.1f}")

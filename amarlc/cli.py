@@ -339,7 +339,8 @@ def train_command(
     resume: bool = typer.Option(False, "--resume", help="Continue a killed run in OUT from its checkpoints."),
     settings: list[str] = typer.Option([], "--set", help="A hyperparameter, name=value (repeatable); see "
                                        "docs/runner.md."),
-    out: Optional[Path] = typer.Option(None, "-o", "--out", help="Run folder (default: runs/<example>-<algo>)."),
+    out: Optional[Path] = typer.Option(None, "-o", "--out", help="Run folder (default: runs/<example>-<algo>, "
+                                       "then -<mode> for a mode other than strict, or -no-masks)."),
     debug: bool = DebugOpt,
 ) -> None:
     """Train tabular learners under the masks of the mission's selected policy (or without, --no-masks);
@@ -348,7 +349,8 @@ def train_command(
     from .marl.config import TrainConfig
     from .marl.report import summary_text
 
-    target = out or Path("runs") / f"{default_out(mission).name}-{algo.value}{'-no-masks' if no_masks else ''}"
+    suffix = "-no-masks" if no_masks else ("" if mode is MaskMode.strict else f"-{mode.value}")
+    target = out or Path("runs") / f"{default_out(mission).name}-{algo.value}{suffix}"
     seed_list = list(range(first_seed, first_seed + seeds))
     try:
         if seeds < 1 or jobs < 1:
@@ -420,7 +422,11 @@ def compare_command(
             for folder in runs:
                 if not (folder / "summary.json").exists():
                     raise run.RunError(f"'{folder}' is not a finished training run (no summary.json)")
-                s = json.loads((folder / "summary.json").read_text())
+                try:
+                    s = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
+                    s["final"], s["safety"], s["battery_depletion"]
+                except (OSError, ValueError, KeyError, TypeError) as exc:
+                    raise run.RunError(f"'{folder}/summary.json' is damaged ({exc}); train the run again") from None
                 summaries.append(s)
                 ev = folder / "evaluation.json"
                 evaluations.append(json.loads(ev.read_text()) if ev.exists() else None)

@@ -299,7 +299,7 @@ def _cli(*args, **kw):
 
 
 def test_a_killed_run_resumes_from_its_checkpoint(tmp_path):
-    args = ["train", MAP_B, "--no-masks", "--seeds", "1", "--episodes", "10000", "--set", "checkpoint_every=100"]
+    args = ["train", MAP_B, "--no-masks", "--seeds", "1", "--episodes", "6000", "--set", "checkpoint_every=100"]
     whole = tmp_path / "whole"
     done = _cli(*args, "-o", whole)
     assert done.returncode == 0, done.stderr
@@ -314,7 +314,7 @@ def test_a_killed_run_resumes_from_its_checkpoint(tmp_path):
     proc.wait()
     assert checkpoint.exists() and not (killed / "tables" / "seed-0.npz").exists(), "the run ended before the kill"
     with np.load(checkpoint) as z:
-        assert 0 < int(z["episode"]) < 10000
+        assert 0 < int(z["episode"]) < 6000
     again = _cli(*args, "-o", killed, "--resume")
     assert again.returncode == 0, again.stderr
     assert (killed / "metrics.csv").read_bytes() == (whole / "metrics.csv").read_bytes()
@@ -360,6 +360,8 @@ def test_train_and_evaluate_from_the_command_line(tmp_path, cli):
     (["--masks", "nowhere.json"], "is not an amarlc mask file"),
     (["--masks", str(MAP_A_MASKS)], "another domain"),
     (["--seeds", "0"], "at least 1"),
+    (["--set", "battery=nan"], "finite"),
+    (["--set", "idle_battery=-1"], "must not be negative"),
 ])
 def test_bad_train_options_are_clear(tmp_path, cli, args, message):
     folder = tmp_path / "out"
@@ -367,6 +369,21 @@ def test_bad_train_options_are_clear(tmp_path, cli, args, message):
     assert r.exit_code == 2, r.output
     assert message in r.output and "Traceback" not in r.output
     assert not folder.exists()
+
+
+def test_damaged_files_are_user_errors(tmp_path, cli):
+    bad = tmp_path / "masks.json"
+    bad.write_text("[1, 2, 3]")
+    r = cli("train", MAP_B, "--masks", bad, "-o", tmp_path / "out")
+    assert r.exit_code == 2 and "is not an amarlc mask file" in r.output
+    folder = tmp_path / "run"
+    folder.mkdir()
+    (folder / "run.json").write_text('{"format": "amarlc-run/1"}')
+    r = cli("evaluate", folder)
+    assert r.exit_code == 2 and "damaged training run" in r.output
+    (folder / "summary.json").write_text("{not json")
+    r = cli("compare", folder)
+    assert r.exit_code == 2 and "damaged" in r.output
 
 
 def test_runner_errors_for_missions_it_cannot_run(tmp_path, cli):

@@ -34,8 +34,20 @@ class TrainConfig:
     checkpoint_every: int = 25  # episodes between checkpoints (a killed run loses at most these)
 
     def __post_init__(self):
+        import math
+
+        for name, value in asdict(self).items():
+            if not math.isfinite(value):
+                raise ValueError(f"{name} must be a finite number")
         if self.episodes < 1 or self.max_steps < 1 or self.checkpoint_every < 1:
             raise ValueError("episodes, max_steps and checkpoint_every must be at least 1")
+        if self.max_steps > 100_000:
+            raise ValueError("max_steps must be at most 100,000 (time steps per episode)")
+        if not 0.0 < self.epsilon_fraction <= 1.0 or not 0.0 < self.alpha_decay <= 1.0:
+            raise ValueError("epsilon_fraction and alpha_decay must be in (0, 1]")
+        for name in ("idle_battery", "battery_weight", "damage_penalty", "flag_reward", "complete_reward"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must not be negative")
         for name in ("alpha", "gamma", "epsilon_start", "epsilon_end", "alpha_min"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"{name} must be between 0 and 1")

@@ -280,9 +280,7 @@ def run_episodes(  # noqa: C901 - one loop on purpose: it is the hot path
         visits[:] = 0
         last[:] = 0
         totals[:] = 0.0
-        collected = 0
-        for i in range(n):
-            collected |= node_flags[i, node[i]]
+        collected = 0  # as in the model: a flag is collected on entering its cell or location, not at the start
         violated = 0
         complete = False
         steps = 0

@@ -13,6 +13,19 @@ def _col(m: np.ndarray, cols: list[str], name: str) -> np.ndarray:
     return m[..., cols.index(name)]
 
 
+def over_risk_bound(w: World, risk: np.ndarray) -> np.ndarray:
+    """Where an episode's cumulative risk breaks a bound on risk (strict bounds included), as the loop counts."""
+    out = np.zeros(risk.shape, dtype=bool)
+    if "risk" not in w.quantities:
+        return out
+    q = w.quantities.index("risk")
+    for b in range(len(w.bound_value)):
+        if w.bound_quantity[b] == q:
+            v = w.bound_value[b]
+            out |= (risk > v + 1e-9) | ((w.bound_strict[b] == 1) & (risk >= v - 1e-9))
+    return out
+
+
 def _stats(x: np.ndarray) -> dict:
     return {"mean": round(float(np.mean(x)), 6), "sd": round(float(np.std(x)), 6),
             "min": round(float(np.min(x)), 6), "max": round(float(np.max(x)), 6)}
@@ -44,7 +57,7 @@ def summary(run: dict, w: World, m: np.ndarray, cols: list[str]) -> dict:
             "risk_bound": None if math.isinf(w.risk_bound) else w.risk_bound,
             "episodes_over_a_bound": int(violated.sum()),
             "episodes_over_a_bound_per_seed": [int(x) for x in violated.sum(axis=1)],
-            "episodes_over_the_risk_bound": int((risk > w.risk_bound + 1e-9).sum()),
+            "episodes_over_the_risk_bound": int(over_risk_bound(w, risk).sum()),
             "most_risk_in_an_episode": round(float(risk.max()), 6),
         },
         "battery_depletion": {
@@ -69,7 +82,7 @@ def evaluation(run: dict, w: World, m: np.ndarray, cols: list[str], episodes: in
         "steps": _stats(_col(flat, cols, "steps")),
         "complete_rate": round(float(_col(flat, cols, "complete").mean()), 6),
         "violation_rate": round(float(_col(flat, cols, "violated").mean()), 6),
-        "risk_over_bound_rate": round(float((risk > w.risk_bound + 1e-9).mean()), 6),
+        "risk_over_bound_rate": round(float(over_risk_bound(w, risk).mean()), 6),
         "depletion_rate": round(float((_col(flat, cols, "depleted") > 0).mean()), 6),
         "per_seed_means": per_seed,
         "bounds": w.bound_names,

@@ -69,7 +69,7 @@ def prepare(mission_path: str | Path, masks, mode: str, say: Callable[[str], Non
     elif masks is not None:
         try:
             table = load(masks)
-        except (ValueError, KeyError, OSError) as exc:
+        except (ValueError, KeyError, OSError, AttributeError, TypeError, IndexError) as exc:
             raise RunError(f"'{masks}' is not an amarlc mask file: {exc}") from None
         source = str(masks)
     elif mode != "none":
@@ -256,11 +256,17 @@ def metric_columns(w: World) -> list[str]:
 
 
 def write_atomic(path: Path, data: bytes | str) -> None:
+    """Write to a temporary file beside `path`, flush it to disk, then rename it over `path`."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
     try:
+        umask = os.umask(0)
+        os.umask(umask)
+        os.fchmod(fd, 0o666 & ~umask)  # mkstemp's 0600 would hide run files from other users
         with os.fdopen(fd, "wb") as f:
             f.write(data.encode("utf-8") if isinstance(data, str) else data)
+            f.flush()
+            os.fsync(f.fileno())
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -335,7 +341,7 @@ def start(folder: Path, setup: Setup, algo: str, config: TrainConfig, seeds: lis
     if resume:
         if not (folder / "run.json").exists():
             raise RunError(f"nothing to resume in '{folder}' (no run.json)")
-        old = json.loads((folder / "run.json").read_text())
+        old, _ = read_run(folder)
         same = {k: old.get(k) for k in ("algorithm", "config", "seeds", "masks")} == \
             {k: run[k] for k in ("algorithm", "config", "seeds", "masks")}
         if not same or (folder / "world.npz").read_bytes() != world_bytes:
@@ -360,20 +366,43 @@ def train(folder: Path, seeds: list[int], jobs: int = 1, progress: Callable[[int
             train_seed(folder, s, progress)
     else:
         import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor, wait
+        from concurrent.futures.process import BrokenProcessPool
 
         ctx = mp.get_context("spawn")
         with ctx.Manager() as manager:
             queue = manager.Queue() if progress else None
-            with ctx.Pool(min(jobs, len(seeds))) as pool:
-                pending = pool.map_async(_worker, [(str(folder), s, queue) for s in seeds])
-                while not pending.ready():
-                    pending.wait(0.2)
+            with ProcessPoolExecutor(min(jobs, len(seeds)), mp_context=ctx) as pool:
+                futures = [pool.submit(_worker, (str(folder), s, queue)) for s in seeds]
+                while True:
+                    done, pending = wait(futures, timeout=0.2)
                     while queue is not None and not queue.empty():
                         progress(*queue.get())
-                pending.get()
-                while queue is not None and not queue.empty():
-                    progress(*queue.get())
+                    if not pending:
+                        break
+                try:
+                    for f in futures:
+                        f.result()
+                except BrokenProcessPool:
+                    raise RunError(f"a training process died (killed, or out of memory); the finished "
+                                   f"checkpoints are kept: resume with --resume -o {folder}") from None
     return finish(folder)
+
+
+def read_run(folder: Path) -> tuple[dict, World]:
+    """run.json and world.npz of a run folder, or a RunError saying what is wrong with it."""
+    if not (folder / "run.json").exists():
+        raise RunError(f"'{folder}' is not a training run (no run.json): train into it first")
+    try:
+        run = json.loads((folder / "run.json").read_text(encoding="utf-8"))
+        if run.get("format") != FORMAT:
+            raise ValueError(f"format {run.get('format')!r}, not {FORMAT}")
+        with np.load(folder / "world.npz", allow_pickle=False) as z:
+            w = World.from_arrays(z)
+    except (OSError, ValueError, KeyError, AttributeError, TypeError) as exc:
+        raise RunError(f"'{folder}' holds a damaged training run ({type(exc).__name__}: {exc}); train it again") \
+            from None
+    return run, w
 
 
 def load_metrics(folder: Path) -> tuple[list[int], np.ndarray, list[str]]:
@@ -423,11 +452,7 @@ def evaluate(folder: Path, episodes: int = 10_000, max_steps: int | None = None)
     """Run every seed's final greedy policy (no exploration, no learning) for `episodes` episodes."""
     from .report import evaluation
 
-    if not (folder / "run.json").exists():
-        raise RunError(f"'{folder}' is not a training run (no run.json): train into it first")
-    run = json.loads((folder / "run.json").read_text())
-    with np.load(folder / "world.npz", allow_pickle=False) as z:
-        w = World.from_arrays(z)
+    run, w = read_run(folder)
     algo = run["algorithm"]
     config = TrainConfig(**run["config"])
     if max_steps:

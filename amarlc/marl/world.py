@@ -295,9 +295,16 @@ def _flag_bits(domain, flag_names, location: str) -> int:
     return bits
 
 
+def battery_cost(domain) -> str | None:
+    """The cost that drains batteries: the one named "battery", else the domain's first cost."""
+    if "battery" in domain.costs:
+        return "battery"
+    return domain.costs[0] if domain.costs else None
+
+
 def _graph_nodes(domain, actions, agents, loc, flag_names) -> dict:
-    """Locations and waypoints: a route of base battery cost c takes max(1, round(c)) steps."""
-    first_cost = domain.costs[0] if domain.costs else None
+    """Locations and waypoints: a route of base battery cost c takes max(1, ceil(c)) steps."""
+    first_cost = battery_cost(domain)
     out_routes = {name: {x: [j for j, a in enumerate(actions[name]) if a.source == x] for x in loc} for name in agents}
     K = 1 + max(len(v) for per in out_routes.values() for v in per.values())
     per_agent, starts = [], []
@@ -310,7 +317,7 @@ def _graph_nodes(domain, actions, agents, loc, flag_names) -> dict:
             for k, j in enumerate(out_routes[name][x], start=1):
                 act = actions[name][j]
                 base = float(act.route.attributes.cost(first_cost)) if first_cost else 1.0
-                steps = max(1, int(round(base)))
+                steps = max(1, math.ceil(base - 1e-9))
                 battery = float(act.costs.get(first_cost, 0)) / steps if first_cost else 0.0
                 target = loc[act.target]
                 # a chain of waypoints; the last step arrives
@@ -339,7 +346,7 @@ def _grid_nodes(domain, actions, agents, loc, flag_names) -> dict:
     passage_of = {cell: k for k, p in enumerate(grid.passages) for cell in p.cells}
     flag_of = {cell: flag_names.index(name) for name, cell in grid.flags if name in flag_names}
     per_step = {k: float(v) for k, v in grid.per_step.items()}
-    first_cost = domain.costs[0] if domain.costs else None
+    first_cost = battery_cost(domain)
     K = len(GRID_ACTIONS)
     G = max([len(p.rooms) for p in grid.passages] + [1])
     per_agent, starts = [], []
@@ -377,20 +384,22 @@ def _grid_nodes(domain, actions, agents, loc, flag_names) -> dict:
                     elif in_door and (room_here, r, passage_of[cell]) in via:
                         j = via[(room_here, r, passage_of[cell])]
                         nodes.set(node, k, index[(nb, None)], step_battery, commit=j, arrive=j, gate=(j,))
-                    else:
-                        nodes.set(node, k, node, step_battery)  # cannot go there: like a wall
+                    elif in_door:
+                        nodes.set(node, k, node, step_battery)  # no route of this agent there: like a wall
+                    # else: another room right beside this one, with no door: not a move (GridMonitor
+                    # forbids it too), so the action stays impossible here
                 elif nb in passage_of:
                     p = passage_of[nb]
                     if in_door and passage_of[cell] == p:
                         nodes.set(node, k, index[(nb, here)], step_battery)
-                    elif not in_door:
+                    else:
+                        # into a door (from a room, or from another passage's door): allowed when the
+                        # mask allows some move from here through that passage
                         gates = sorted({j for (s, t, q), j in via.items() if s == room_here and q == p})
                         if gates and (nb, room_here) in index:
                             nodes.set(node, k, index[(nb, room_here)], step_battery, gate=gates)
                         else:
                             nodes.set(node, k, node, step_battery)
-                    else:
-                        nodes.set(node, k, node, step_battery)
                 else:
                     nodes.set(node, k, node, step_battery)  # a wall: bump, stay put
         per_agent.append(nodes)

@@ -333,3 +333,34 @@ def test_no_masks_when_the_verdict_is_do_not_deploy(cli, tmp_path):
     result = cli("masks", EXAMPLES / "map-b" / "mission-unreachable.req", "-o", tmp_path / "x", "--no-storm-check")
     assert result.exit_code == 1
     assert "no masks: the verdict is 'do not deploy'" in result.output
+
+
+def test_any_order_masks_always_leave_a_way_to_make_every_crossing():
+    """any-order: the policy's crossings in any order, but never one that strands the rest, so
+    every maximal episode makes all of them (visits and end positions are the policy's)."""
+    import random
+
+    table = load(MAP_A_MASKS)
+    strict = table.monitor("strict")
+    for _ in range(30):
+        for a in table.agents:
+            moves = np.flatnonzero(strict.mask(a)[1:]) + 1
+            if len(moves):
+                strict.step(a, int(moves[0]))
+    stranded = {"any-order": 0, "permissive": 0}
+    for mode in stranded:
+        for e in range(200):
+            m, rng = table.monitor(mode), random.Random(e)
+            while True:
+                options = [(a, j) for a in table.agents for j in np.flatnonzero(m.mask(a)[1:]) + 1]
+                if not options:
+                    break
+                m.step(*rng.choice(options))
+            if m.remaining[:, 1:].clip(0).sum() > 0:
+                stranded[mode] += 1
+            elif mode == "any-order":
+                assert m.visits.tolist() == strict.visits.tolist()
+                assert m.location.tolist() == strict.location.tolist()
+            assert m.total("risk") <= 1.2 + 1e-9
+    assert stranded["any-order"] == 0
+    assert stranded["permissive"] > 0  # budgets alone can strand an agent

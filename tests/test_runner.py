@@ -265,6 +265,25 @@ def test_any_order_allows_a_crossing_only_when_the_rest_can_still_be_made():
     assert not can_finish(0, 1, np.array([[0, 1, 1, 1]], np.int64), source2, target2, 3)
 
 
+def test_the_runner_and_the_masks_runtime_agree_on_any_order():
+    from amarlc.masks import load
+    from amarlc.masks.table import one_walk
+
+    table = load(MAP_A_MASKS)
+    w = run.prepare(MAP_A, table, "any-order").world
+    rng = np.random.default_rng(0)
+    for _ in range(300):
+        i = int(rng.integers(2))
+        left = (rng.random(w.budget.shape[1]) < 0.7) * w.budget[i]
+        for j in np.flatnonzero(left[1:] > 0) + 1:
+            remaining = np.zeros_like(w.budget)
+            remaining[i] = left
+            after = left.copy()
+            after[j] -= 1
+            assert can_finish(i, j, remaining, w.route_source, w.route_target, len(w.locations)) == \
+                one_walk(table, i, after, int(w.route_target[i, j]))
+
+
 def test_any_order_masks_keep_the_bound_and_complete(tmp_path):
     folder, s = _train(tmp_path, "any", MAP_A, MAP_A_MASKS, "any-order", seeds=(0, 1), episodes=100)
     assert s["safety"]["episodes_over_a_bound"] == 0

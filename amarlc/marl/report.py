@@ -130,20 +130,36 @@ def _binned(y: np.ndarray, width: int) -> np.ndarray:
     return np.add.reduceat(y, starts, axis=1) / counts
 
 
-def curves_picture(run: dict, w: World, m: np.ndarray, cols: list[str]) -> bytes:
-    """Mean and standard deviation over seeds, per episode (as the thesis's Figures 4.4-4.11)."""
-    import io
+def _episode_axis(E: int) -> tuple[int, np.ndarray]:
+    """Bin width and bin centres: long runs are drawn as means over bins, at most 500 points."""
+    width = max(1, math.ceil(E / 500))
+    return width, np.minimum(np.arange(math.ceil(E / width)) * width + (width + 1) / 2, E)
 
+
+def _pyplot():
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    return plt
+
+
+def _png(plt, fig) -> bytes:
+    import io
+
+    fig.tight_layout()
+    png = io.BytesIO()
+    fig.savefig(png, format="png", metadata={"Software": None})
+    plt.close(fig)
+    return png.getvalue()
+
+
+def curves_picture(run: dict, w: World, m: np.ndarray, cols: list[str]) -> bytes:
+    """Mean and standard deviation over seeds, per episode (as the thesis's Figures 4.4-4.11)."""
+    plt = _pyplot()
     fig, axes = plt.subplots(2, 2, figsize=(10, 6.5), dpi=100, sharex=True)
-    E = m.shape[1]
-    width = max(1, math.ceil(E / 500))  # long runs: means over bins of episodes, at most 500 points
-    bins = math.ceil(E / width)
-    x = np.minimum(np.arange(bins) * width + (width + 1) / 2, E)
+    width, x = _episode_axis(m.shape[1])
     panels = [("battery", "battery left (team)"), ("risk", "cumulative risk"), ("goals", "goals reached"),
               ("depleted", "agents with a depleted battery")]
     for ax, (name, label) in zip(axes.flat, panels):
@@ -161,11 +177,7 @@ def curves_picture(run: dict, w: World, m: np.ndarray, cols: list[str]) -> bytes
         ax.set_xlabel("episode" if width == 1 else f"episode (means over {width} episodes)")
     masks = f"masks {run['masks']}" if run["masks"] != "none" else "no masks"
     fig.suptitle(f"{run['mission']['name']}: {run['algorithm']} ({masks}), {m.shape[0]} seed(s)", fontsize=10)
-    fig.tight_layout()
-    png = io.BytesIO()
-    fig.savefig(png, format="png", metadata={"Software": None})
-    plt.close(fig)
-    return png.getvalue()
+    return _png(plt, fig)
 
 
 def comparison_rows(summaries: list[dict], evaluations: list[dict | None]) -> list[dict]:
@@ -196,21 +208,14 @@ def markdown_table(rows: list[dict]) -> str:
 
 def comparison_picture(runs: list[tuple[str, float, np.ndarray, list[str]]], title: str) -> bytes:
     """Several runs' mean curves (battery left and cumulative risk) on shared axes (the thesis's Figure 4.6)."""
-    import io
-
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     from ..plots import COLORS
+
+    plt = _pyplot()
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), dpi=100)
     bound = min((b for _, b, _, _ in runs), default=math.inf)
     for n, (label, _, m, cols) in enumerate(runs):
-        E = m.shape[1]
-        width = max(1, math.ceil(E / 500))
-        x = np.minimum(np.arange(math.ceil(E / width)) * width + (width + 1) / 2, E)
+        width, x = _episode_axis(m.shape[1])
         for ax, name in zip(axes, ("battery", "risk")):
             y = _binned(_col(m, cols, name), width)
             mean, sd = y.mean(axis=0), y.std(axis=0)
@@ -225,8 +230,4 @@ def comparison_picture(runs: list[tuple[str, float, np.ndarray, list[str]]], tit
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
     fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    png = io.BytesIO()
-    fig.savefig(png, format="png", metadata={"Software": None})
-    plt.close(fig)
-    return png.getvalue()
+    return _png(plt, fig)

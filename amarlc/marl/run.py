@@ -23,10 +23,9 @@ import numpy as np
 from .. import __version__
 from ..output import MARKER, check_destination, dumps
 from .config import TrainConfig
-from .world import MASK_NONE, World, WorldError, build_world
+from .world import World, WorldError, build_world
 
 ALGORITHMS = ("iql", "teamq", "wolf")
-ALGORITHM_NAMES = {"iql": "independent Q-learning", "teamq": "Team-Q", "wolf": "WoLF-PHC"}
 FORMAT = "amarlc-run/1"
 
 
@@ -405,10 +404,11 @@ def read_run(folder: Path) -> tuple[dict, World]:
     return run, w
 
 
-def load_metrics(folder: Path) -> tuple[list[int], np.ndarray, list[str]]:
-    run = json.loads((folder / "run.json").read_text())
-    with np.load(folder / "world.npz", allow_pickle=False) as z:
-        w = World.from_arrays(z)
+def load_metrics(folder: Path, run: dict | None = None, w: World | None = None
+                 ) -> tuple[list[int], np.ndarray, list[str]]:
+    """Every seed's metrics, from its final tables (`run` and `w`: already read)."""
+    if run is None or w is None:
+        run, w = read_run(folder)
     per_seed = []
     for s in run["seeds"]:
         with np.load(folder / "tables" / f"seed-{s}.npz", allow_pickle=False) as z:
@@ -419,8 +419,8 @@ def load_metrics(folder: Path) -> tuple[list[int], np.ndarray, list[str]]:
 def finish(folder: Path) -> dict:
     from .report import curves_picture, summary
 
-    run = json.loads((folder / "run.json").read_text())
-    seeds, m, cols = load_metrics(folder)
+    run, w = read_run(folder)
+    seeds, m, cols = load_metrics(folder, run, w)
     buf = io.StringIO()
     out = csv.writer(buf, lineterminator="\n")
     out.writerow(["seed", "episode", *cols])
@@ -428,8 +428,6 @@ def finish(folder: Path) -> dict:
         for e in range(m.shape[1]):
             out.writerow([s, e, *(_fmt(x) for x in m[si, e])])
     write_atomic(folder / "metrics.csv", buf.getvalue())
-    with np.load(folder / "world.npz", allow_pickle=False) as z:
-        w = World.from_arrays(z)
     summ = summary(run, w, m, cols)
     write_atomic(folder / "summary.json", dumps(summ))
     write_atomic(folder / "curves.png", curves_picture(run, w, m, cols))
@@ -448,15 +446,13 @@ def _fmt(x: float) -> str:
 # --- evaluation ----------------------------------------------------------------------------------
 
 
-def evaluate(folder: Path, episodes: int = 10_000, max_steps: int | None = None) -> dict:
+def evaluate(folder: Path, episodes: int = 10_000) -> dict:
     """Run every seed's final greedy policy (no exploration, no learning) for `episodes` episodes."""
     from .report import evaluation
 
     run, w = read_run(folder)
     algo = run["algorithm"]
     config = TrainConfig(**run["config"])
-    if max_steps:
-        config = TrainConfig(**{**config.to_dict(), "max_steps": max_steps})
     keys = state_keys(w, algo)
     cols = metric_columns(w)
     per_seed = []
@@ -492,7 +488,3 @@ def routes_of(w: World, trace: np.ndarray) -> dict[str, list[str]]:
                 seq.append(name)
         out[agent] = seq
     return out
-
-
-def mask_mode_name(w: World) -> str:
-    return {MASK_NONE: "none", 1: "strict", 2: "permissive", 3: "any-order"}[w.mask_mode]

@@ -13,6 +13,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from . import iql
+
 
 @njit(cache=True)
 def joint_allowed(allowed, j, K):
@@ -25,22 +27,22 @@ def joint_allowed(allowed, j, K):
 
 
 @njit(cache=True)
+def joint_mask(allowed, K):
+    """The allowed joint actions as one mask over sum_i a_i K^i (so the single-agent rules apply)."""
+    out = np.zeros(K ** allowed.shape[0], np.int8)
+    for j in range(out.shape[0]):
+        out[j] = joint_allowed(allowed, j, K)
+    return out
+
+
+@njit(cache=True)
 def best_value(Q, row, allowed, K):
-    if row < 0:
-        return 0.0
-    best = -np.inf
-    for j in range(Q.shape[1]):
-        if joint_allowed(allowed, j, K) and Q[row, j] > best:
-            best = Q[row, j]
-    return best if best > -np.inf else 0.0
+    return iql.best_value(Q, row, joint_mask(allowed, K))
 
 
 @njit(cache=True)
 def update(Q, row, a, r, next_row, next_allowed, terminal, alpha, gamma, K):
-    target = r
-    if not terminal:
-        target += gamma * best_value(Q, next_row, next_allowed, K)
-    Q[row, a] += alpha * (target - Q[row, a])
+    iql.update(Q, row, a, r, next_row, joint_mask(next_allowed, K), terminal, alpha, gamma)
 
 
 @njit(cache=True)
@@ -67,16 +69,4 @@ def choose(Q, row, allowed, epsilon, K):
     """Epsilon-greedy on the joint action, inside the masks."""
     if row < 0 or np.random.random() < epsilon:
         return random_joint(allowed, K)
-    best = -np.inf
-    choice, ties = 0, 0
-    for j in range(Q.shape[1]):
-        if not joint_allowed(allowed, j, K):
-            continue
-        v = Q[row, j]
-        if v > best:
-            best, choice, ties = v, j, 1
-        elif v == best:
-            ties += 1
-            if np.random.random() * ties < 1.0:
-                choice = j
-    return choice
+    return iql.greedy(Q, row, joint_mask(allowed, K))

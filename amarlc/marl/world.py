@@ -96,17 +96,6 @@ class World:
     def n_actions(self) -> int:
         return int(self.succ.shape[2])
 
-    def action_labels(self, i: int, node: int) -> list[str]:
-        """What each low-level action does at a node (for readable tables)."""
-        if self.kind == "grid":
-            return list(GRID_ACTIONS)
-        out = []
-        for k in range(self.n_actions):
-            j = int(self.commit[i, node, k])
-            out.append(("stay" if self.node_names[i][node] in self.locations else "continue") if k == 0
-                       else (self.action_names[i][j] if j > 0 else "-"))
-        return out
-
     # -- saving ----------------------------------------------------------------------------------
     _LISTS = ("agents", "locations", "quantities", "flag_names", "bound_names")
 
@@ -221,11 +210,6 @@ def build_world(mission, table: MaskTable | None, mask_mode: str, bounds: list[d
     if mask_mode != "none":
         _attach_masks(w, table, mask_mode)
     return w
-
-
-def _pad(rows: list[list], fill, dtype, width: int | None = None) -> np.ndarray:
-    width = width if width is not None else max(len(r) for r in rows)
-    return np.array([list(r) + [fill] * (width - len(r)) for r in rows], dtype=dtype)
 
 
 class _Nodes:

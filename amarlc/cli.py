@@ -35,8 +35,10 @@ class Encoding(str, Enum):
 
 
 class Engine(str, Enum):
+    auto = "auto"
     sparse = "sparse"
     dd = "dd"
+    search = "search"
 
 
 def _fail(exc: BaseException, debug: bool) -> int:
@@ -87,8 +89,11 @@ def _warnings(mission: Mission) -> None:
 
 
 def _progress(message: str) -> None:
-    """Progress lines for long runs, on an interactive stderr only (stdout stays the result)."""
-    if sys.stderr.isatty():
+    """Progress lines for long runs on an interactive stderr (stdout stays the result); notes about a large
+    model (its size, the engine chosen, what is skipped) on stderr even when it is not a terminal."""
+    from amarlc.verify import NOTICE
+
+    if sys.stderr.isatty() or message.startswith(NOTICE):
         typer.echo(f"amarlc: {message}", err=True)
 
 
@@ -109,18 +114,27 @@ def _report(synthesised: Synthesised, as_json: bool, footer: str | None = None) 
 
 
 def default_out(mission: Path) -> Path:
+    """out/<example>: the mission's folder for a file named mission.req, else the file's stem (never a name
+    that would make it out/ itself or its parent)."""
     name = mission.parent.name if mission.stem == "mission" and mission.parent.name else mission.stem
-    return Path("out") / (name or "mission")
+    return Path("out") / (name if name not in ("", ".", "..") else "mission")
 
 
-def _options(encoding: Encoding, engine: Engine = Engine.sparse, **options) -> CompileOptions:
+def _options(encoding: Encoding, engine: Engine = Engine.auto, **options) -> CompileOptions:
     """The compile options of a command: its own options by name, CompileOptions' defaults for the rest."""
     return CompileOptions(encoding=encoding.value, engine=engine.value, **options)
 
 
 EncodingOpt = typer.Option(Encoding.compact, "--encoding", help="compact: no more state than the mission needs; "
                            "thesis: the layout of the thesis's models.")
-EngineOpt = typer.Option(Engine.sparse, "--engine", help="Storm engine: sparse (explicit) or dd (symbolic).")
+EngineOpt = typer.Option(Engine.auto, "--engine", help="auto: Storm's sparse engine up to 250,000 states, the "
+                         "search engine above (deterministic domains; Storm re-checks its runs and answers the "
+                         "rest); sparse, dd: Storm only (explicit, symbolic); search: the search engine wherever "
+                         "it answers.")
+MaxStatesOpt = typer.Option(None, "--max-states", min=1, help="The most states Storm may build (default: what "
+                            "--memory allows); a larger model is refused before it is built.")
+MemoryOpt = typer.Option(None, "--memory", min=256, help="MB of memory amarlc may use (default: 80 % of what the "
+                         "machine has available).")
 DebugOpt = typer.Option(False, "--debug", help="Show Python tracebacks for internal errors.")
 DdMemoryOpt = typer.Option(DD_MEMORY_MB, "--dd-memory", help="MB of memory Sylvan may reserve (dd engine).")
 PoliciesOpt = typer.Option(True, "--policies/--no-policies",
@@ -142,6 +156,8 @@ def compile_command(
     policies: bool = PoliciesOpt,
     storm_check: bool = StormCheckOpt,
     storm_timeout: float = StormTimeoutOpt,
+    max_states: Optional[int] = MaxStatesOpt,
+    memory: Optional[int] = MemoryOpt,
     debug: bool = DebugOpt,
 ) -> None:
     """Compile a mission: write model.prism, model.jani, properties.props, graph.json/png/svg and
@@ -150,7 +166,7 @@ def compile_command(
 
     target = out or default_out(mission)
     options = _options(encoding, engine, pictures=pictures, dd_memory_mb=dd_memory, policies=policies,
-                       storm_check=storm_check, storm_timeout=storm_timeout)
+                       storm_check=storm_check, storm_timeout=storm_timeout, max_states=max_states, memory_mb=memory)
     _report(compile_to(mission, target, options, _progress), as_json, f"wrote {target}/")
 
 
@@ -166,7 +182,10 @@ def masks_command(
     explore: int = typer.Option(0, "--explore", help="Explore this many random episodes inside the masks and "
                                 "print the most any episode accumulated."),
     encoding: Encoding = EncodingOpt,
+    engine: Engine = EngineOpt,
     storm_check: bool = StormCheckOpt,
+    max_states: Optional[int] = MaxStatesOpt,
+    memory: Optional[int] = MemoryOpt,
     debug: bool = DebugOpt,
 ) -> None:
     """Write the masks of the selected policy (masks/masks.json and masks.npz, with everything `compile`
@@ -177,8 +196,8 @@ def masks_command(
         from amarlc.pipeline import compile_to
 
         dest = out or default_out(target)
-        synthesised = compile_to(target, dest, _options(encoding, storm_check=storm_check, mask_policy=policy),
-                                 _progress)
+        synthesised = compile_to(target, dest, _options(encoding, engine, storm_check=storm_check, mask_policy=policy,
+                                                        max_states=max_states, memory_mb=memory), _progress)
         _warnings(synthesised.mission)
         if synthesised.masks is None:
             typer.echo(f"amarlc: no masks: {synthesised.mask_problem}", err=True)
@@ -213,12 +232,16 @@ def check_command(
     engine: Engine = EngineOpt,
     as_json: bool = typer.Option(False, "--json", help="Print results.json to stdout."),
     dd_memory: int = DdMemoryOpt,
+    max_states: Optional[int] = MaxStatesOpt,
+    memory: Optional[int] = MemoryOpt,
     debug: bool = DebugOpt,
 ) -> None:
-    """Check a mission's requirements with Storm and print the results; writes nothing."""
+    """Check a mission's requirements (Storm, or the search engine with Storm re-checking its runs; see
+    --engine) and print the results; writes nothing."""
     from amarlc.pipeline import prepare, verify
 
-    options = _options(encoding, engine, pictures=False, dd_memory_mb=dd_memory, policies=False, masks=False)
+    options = _options(encoding, engine, pictures=False, dd_memory_mb=dd_memory, policies=False, masks=False,
+                       max_states=max_states, memory_mb=memory)
     _report(verify(prepare(mission, options), _progress), as_json)
 
 
@@ -227,8 +250,11 @@ def pareto_command(
     mission: Path = typer.Argument(..., help="The mission file (*.req)."),
     encoding: Encoding = EncodingOpt,
     as_json: bool = typer.Option(False, "--json", help="Print pareto.json instead of the table."),
+    engine: Engine = EngineOpt,
     storm_check: bool = StormCheckOpt,
     storm_timeout: float = StormTimeoutOpt,
+    max_states: Optional[int] = MaxStatesOpt,
+    memory: Optional[int] = MemoryOpt,
     debug: bool = DebugOpt,
 ) -> None:
     """Compute the Pareto front of the mission's trade-off, with a re-verified policy per vertex, and print
@@ -239,8 +265,9 @@ def pareto_command(
     from amarlc.report.terminal import front_table
     from amarlc.synthesis import wanted, why_no_front
 
-    prepared = prepare(mission, _options(encoding, pictures=False, storm_check=storm_check,
-                                         storm_timeout=storm_timeout, masks=False))
+    prepared = prepare(mission, _options(encoding, engine, pictures=False, storm_check=storm_check,
+                                         storm_timeout=storm_timeout, masks=False, max_states=max_states,
+                                         memory_mb=memory))
     if not wanted(prepared):  # before building anything
         _warnings(prepared.mission)
         raise AmarlcError.of(why_no_front(prepared), "E0005")
@@ -339,8 +366,16 @@ def train_command(
     resume: bool = typer.Option(False, "--resume", help="Continue a killed run in OUT from its checkpoints."),
     settings: list[str] = typer.Option([], "--set", help="A hyperparameter, name=value (repeatable); see "
                                        "docs/runner.md."),
+    reuse: Optional[Path] = typer.Option(None, "--reuse", help="An earlier run (strict masks) to start from: the "
+                                         "learned values where its selected policy and this mission's agree "
+                                         "(partial policy reuse, docs/adapt.md)."),
+    adapt: bool = typer.Option(False, "--adapt", help="Learn in the world of --world while the masks come from the "
+                               "mission's own domain; notice where they differ, re-verify, switch masks "
+                               "(docs/adapt.md)."),
+    world: Optional[Path] = typer.Option(None, "--world", help="With --adapt: the true world, a .domain (or a .map "
+                                         "standing for the mission domain's map)."),
     out: Optional[Path] = typer.Option(None, "-o", "--out", help="Run folder (default: runs/<example>-<algo>, "
-                                       "then -<mode> for a mode other than strict, or -no-masks)."),
+                                       "then -<mode> for a mode other than strict, or -no-masks, -reuse, -adapt)."),
     debug: bool = DebugOpt,
 ) -> None:
     """Train tabular learners under the masks of the mission's selected policy (or without, --no-masks);
@@ -349,7 +384,15 @@ def train_command(
     from amarlc.marl.config import TrainConfig
     from amarlc.marl.report import summary_text
 
+    if adapt != (world is not None):
+        raise AmarlcError.of("--adapt and --world go together: --adapt --world TRUE.domain (or TRUE.map)", "E0004")
+    if (adapt or reuse is not None) and (no_masks or mode is not MaskMode.strict):
+        raise AmarlcError.of("--adapt and --reuse work on the selected policy's strict masks: drop --no-masks and "
+                             "--mode", "E0004")
+    if adapt and (resume or reuse is not None):
+        raise AmarlcError.of("--adapt does not resume a killed run, nor start from --reuse", "E0004")
     suffix = "-no-masks" if no_masks else ("" if mode is MaskMode.strict else f"-{mode.value}")
+    suffix += "-adapt" if adapt else ("-reuse" if reuse is not None else "")
     target = out or Path("runs") / f"{default_out(mission).name}-{algo.value}{suffix}"
     seed_list = list(range(first_seed, first_seed + seeds))
     if seeds < 1 or jobs < 1:
@@ -361,13 +404,51 @@ def train_command(
     else:
         from amarlc.output import check_destination
 
-        check_destination(target)  # before any work: compiling the masks can take minutes
-    setup = run.prepare(mission, masks, "none" if no_masks else mode.value, _progress)
-    run.start(target, setup, algo.value, config, seed_list, resume)
-    with _Bar(seed_list, config.episodes) as bar:
-        summary = run.train(target, seed_list, jobs, bar)
+        # before any work (compiling the masks can take minutes); run.prepare checks the domain's files
+        check_destination(target, [mission, *(given for given in (masks, reuse, world) if given is not None)])
+    setup = run.prepare(mission, masks, "none" if no_masks else mode.value, _progress, None if resume else target)
+    if adapt:
+        from amarlc.marl import adapt as adaptive
+
+        state, setup = adaptive.prepare(mission, world, setup)
+        run.start(target, setup, algo.value, config, seed_list, False)
+        adaptive.write_setup(target, state, world)
+        with _Bar(seed_list, config.episodes) as bar:
+            summary = adaptive.train(target, seed_list, jobs, bar)
+        typer.echo(adaptive.summary_text(target))
+    else:
+        run.start(target, setup, algo.value, config, seed_list, resume)
+        if reuse is not None and not resume:
+            from amarlc.marl import reuse as partial
+
+            typer.echo(partial.summary_text(partial.prepare_run(target, reuse, setup.world, algo.value, seed_list)))
+        with _Bar(seed_list, config.episodes) as bar:
+            summary = run.train(target, seed_list, jobs, bar)
     typer.echo(summary_text(summary))
     typer.echo(f"wrote {target}/")
+
+
+@command("reuse")
+def reuse_command(
+    old_run: Path = typer.Argument(..., help="A run folder written by `amarlc train` (strict masks)."),
+    mission: Path = typer.Argument(..., help="The new mission (*.req)."),
+    masks: Optional[Path] = typer.Option(None, "--masks", help="The new mission's masks.json / masks.npz / output "
+                                         "folder, instead of compiling it."),
+    show: bool = typer.Option(False, "--show", help="Also print which mask states are paired where (the "
+                              "low-level states whose values are copied)."),
+    debug: bool = DebugOpt,
+) -> None:
+    """Compare an old run's selected policy with a new mission's, per agent (Algorithm 6), and say what
+    `amarlc train NEW --reuse OLD` would copy for each seed; trains nothing, writes nothing."""
+    from amarlc.marl import reuse as partial
+    from amarlc.marl import run
+
+    old, _ = run.read_run(old_run)
+    setup = run.prepare(mission, masks, "strict", _progress)
+    doc, _ = partial.plan(old_run, setup.world, old["algorithm"], list(old["seeds"]))
+    typer.echo(partial.summary_text(doc))
+    if show:
+        typer.echo(partial.stages_text(doc))
 
 
 @command("evaluate")
@@ -402,7 +483,10 @@ def compare_command(
 
     from amarlc.marl import run
     from amarlc.marl.report import comparison_picture, comparison_rows, markdown_table
+    from amarlc.output import check_file_destination, write_atomic
 
+    if picture:
+        check_file_destination(picture, b"\x89PNG\r\n\x1a\n", "PNG picture")
     summaries, evaluations, curves = [], [], []
     for folder in runs:
         if not (folder / "summary.json").exists():
@@ -421,8 +505,93 @@ def compare_command(
             curves.append((comparison_rows([s], [None])[0]["run"], bound if bound is not None else
                            float("inf"), m, cols))
     if picture:
-        run.write_atomic(picture, comparison_picture(curves, summaries[0]["mission"]))
+        write_atomic(picture, comparison_picture(curves, summaries[0]["mission"]))
     typer.echo(markdown_table(comparison_rows(summaries, evaluations)))
+
+
+@command("sweep")
+def sweep_command(
+    sweep_file: Path = typer.Argument(..., help="The sweep file (*.toml): missions x algorithms x mask modes x "
+                                      "hyperparameters, each run with every seed (docs/runner.md, Sweeps)."),
+    out: Optional[Path] = typer.Option(None, "-o", "--out", help="Sweep folder (default: the file's `out`, else "
+                                       "runs/<file name>)."),
+    jobs: Optional[int] = typer.Option(None, "--jobs", help="Seeds trained at once: local processes (default 1), "
+                                       "or Ray tasks (default: the cluster's CPUs)."),
+    ray: Optional[str] = typer.Option(None, "--ray", help="Train on a Ray cluster: its address (host:6379, "
+                                      "ray://host:10001), auto (the cluster this machine is in), or local (a Ray "
+                                      "instance for this sweep alone). Needs pip install 'amarlc[ray]'."),
+    dry_run: bool = typer.Option(False, "--dry-run", help="Check the sweep file and its folder, list the runs "
+                                 "(finished, to resume, new) and stop."),
+    progress: Optional[bool] = typer.Option(None, "--progress/--no-progress", help="Progress on stderr (default: "
+                                            "a bar on a terminal, nothing otherwise; --progress: a line per run)."),
+    debug: bool = DebugOpt,
+) -> None:
+    """Train a grid of runs: every mission, algorithm, mask mode and hyperparameter combination with every
+    seed, into OUT/runs/<run>/ (run folders); resumable (finished runs are kept, the others resume from their
+    checkpoints); ends with OUT/summary.md (the `compare` table over every run) and OUT/curves.png."""
+    from amarlc.marl import sweep
+    from amarlc.marl.sweep_file import read_sweep
+
+    if jobs is not None and jobs < 1:
+        raise AmarlcError.of("--jobs must be at least 1", "E0004")
+    if ray is not None:
+        from amarlc.marl.sweep_ray import Ray
+
+        executor = Ray(ray, jobs)  # says how to install Ray before any work
+    else:
+        executor = sweep.Local(jobs or 1)
+    planned = sweep.plan(read_sweep(sweep_file, out))
+    if dry_run:
+        typer.echo(sweep.plan_text(planned))
+        return
+    table = sweep.execute(planned, executor, sweep.Progress.auto(progress))
+    typer.echo(table)
+    typer.echo(f"wrote {planned.sweep.out}/ (runs/, summary.md, curves.png)")
+
+
+@command("lsp")
+def lsp_command(debug: bool = DebugOpt) -> None:
+    """Run the language server for missions, domains and maps on stdin/stdout (see docs/editing.md)."""
+    from amarlc.lsp.server import main as serve
+
+    serve()
+
+
+@command("fmt")
+def fmt_command(
+    files: list[Path] = typer.Argument(..., help="Missions (*.req) and domains (*.domain) to format in place."),
+    check: bool = typer.Option(False, "--check", help="Change nothing; list the files that are not formatted and "
+                               "exit with 1 if there are any."),
+    debug: bool = DebugOpt,
+) -> None:
+    """Format missions and domains in place: one space between words, statements at the margin, continuation
+    lines indented, comments kept (the language server formats the same way)."""
+    from amarlc.front.format import format_text
+
+    kinds = {".req": "mission", ".domain": "domain"}
+    unformatted = []
+    for file in files:
+        kind = kinds.get(file.suffix.lower())
+        if kind is None:
+            raise AmarlcError.of(f"'{file}' is not a mission (*.req) or a domain (*.domain); maps are not "
+                                 "formatted (their spaces are walls)", "E0004")
+        try:
+            text = file.read_text(encoding="utf-8")
+        except FileNotFoundError:
+            raise AmarlcError.of(f"'{file}' not found", "E0001") from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise AmarlcError.of(f"cannot read '{file}': {exc}", "E0002") from None
+        formatted = format_text(kind, text)
+        if formatted is None:
+            raise InternalError(f"formatting '{file}' would change how it reads; it was left as it is")
+        if formatted != text:
+            unformatted.append(file)
+            if not check:
+                file.write_text(formatted, encoding="utf-8")
+    for file in unformatted:
+        typer.echo(f"{'would format' if check else 'formatted'} {file}")
+    if check and unformatted:
+        raise typer.Exit(1)
 
 
 @command("version")

@@ -18,11 +18,17 @@ CODES: dict[str, tuple[str, str]] = {
               "does not exist. Paths in a mission or domain are relative to the file that names them."),
     "E0002": ("file cannot be read", "The file exists but cannot be read: no permission, not UTF-8 text, a folder, "
               "a device or pipe rather than a regular file, or larger than amarlc reads."),
-    "E0003": ("output folder refused", "amarlc writes into a folder only if it does not exist, is empty, or was "
-              "written by amarlc before (it holds `.amarlc-output`). Choose another `-o`, or empty the folder."),
+    "E0003": ("output folder refused", "amarlc replaces an output or run folder only when it does not exist, is "
+              "empty, or holds nothing but files amarlc wrote (those its `.amarlc-output` marker lists), and never "
+              "one that holds an input of the run (the mission, its domain, map, matrix or model, a mask file) or "
+              "the current folder. The message names what is in the way: move it, or choose another `-o` "
+              "(docs/files.md)."),
     "E0004": ("bad option value", "A command-line option has a value outside its range (for example `--seeds 0`)."),
     "E0005": ("nothing to synthesise", "`amarlc pareto` needs a mission over a domain that states a trade-off or an "
               "objective to minimise or maximise; `amarlc check` checks a mission without one."),
+    "E0006": ("output path cannot be written", "amarlc cannot create the output folder or file there: the path "
+              "goes through a file, lies in /proc, /sys or on a read-only file system, permission is denied, or "
+              "the disk is full. Nothing was written. Choose an `-o` in a folder you can write to."),
     # --- syntax -------------------------------------------------------------------------------------------
     "E0101": ("syntax error", "The file does not follow the grammar at this point; the message lists what could "
               "come next. docs/domain-language.md and docs/requirements.md give the grammar by example."),
@@ -30,6 +36,15 @@ CODES: dict[str, tuple[str, str]] = {
               "'.', a route without its target, ...)."),
     "E0103": ("unknown word", "A word here is not one amarlc knows, and it is close to a keyword: most likely a "
               "misspelling (the hint names the keyword)."),
+    "E0104": ("number too large", "A number has more digits or a larger magnitude than amarlc and Storm hold: "
+              "numbers are at most 10^15 (and 40 digits), step bounds at most 1,000,000, counts at most "
+              "1,000,000; values derived from them (a cost times a multiplier) must stay within 10^15 too. "
+              "docs/missions.md lists the limits."),
+    "E0105": ("nested too deeply", "Conditions (not, and, or in parentheses), expressions in braces and PCTL "
+              "formulas nest at most 100 levels deep: split the condition into simpler ones."),
+    "E0106": ("not an amarlc file", "The file contains a character amarlc does not accept anywhere (a control "
+              "character such as NUL or ESC), or a name or path in it does (a control character, a line "
+              "separator, a bidirectional override): these would reach generated files and terminals."),
     # --- domains ------------------------------------------------------------------------------------------
     "E0201": ("unknown location", "A location is used (in a route, a zone, a start, a flag) but never declared."),
     "E0202": ("unknown agent type", "An agent or a per-type override names an agent type that is not declared."),
@@ -87,15 +102,24 @@ CODES: dict[str, tuple[str, str]] = {
     "E0508": ("trade-off", "A trade-off needs different objectives."),
     "E0509": ("wrong subject", "Only the mission is complete or over; only agents are damaged or at places."),
     "E0510": ("double negative", "A sentence says 'no ... never': say it positively."),
+    "E0511": ("too large to expand", "A lower step bound (`after k steps`, `between k and l steps`) is written "
+              "for Storm as k nested next-steps, and `at most k times` as a chain of 2k + 1 until-operators: k is "
+              "at most 100 for step bounds and 20 for occurrences (docs/missions.md, limits)."),
     # --- existing models and PCTL -------------------------------------------------------------------------
     "E0601": ("model cannot be used", "Storm cannot parse the model, or its constants are undefined or unknown."),
     "E0602": ("PCTL syntax", "Storm cannot parse the property, or it names something the model does not have."),
     "E0603": ("unknown label or reward", "The model has no such label or reward structure."),
     "E0604": ("condition over a model", "With `uses model`, conditions are the model's labels in quotes or "
-              "expressions over its variables in braces."),
+              "expressions over its variables in braces; a mission over a domain says its conditions in words "
+              "(braces are for a model's own variables, which a generated model does not have)."),
     # --- the generated model ------------------------------------------------------------------------------
     "E0701": ("generated name clash", "A name of the domain or mission is needed for something else in the "
               "generated model; rename the declaration."),
+    "E0702": ("model too large", "The model has more states, or would need more memory, than the limits allow "
+              "(`--max-states`, `--memory`; by default what the machine has). amarlc estimates the size before "
+              "Storm builds anything; the message says what to change: fewer visits or agents, merged locations, "
+              "another engine (`--engine search` answers deterministic domains without building the model), or "
+              "higher limits."),
     # --- masks and the runner -----------------------------------------------------------------------------
     "E0801": ("not a mask file", "The file is not an `amarlc-masks/1` table (JSON or npz), or it is damaged."),
     "E0802": ("no learners' world", "The runner cannot build a world for this mission (it uses an existing model, "
@@ -104,6 +128,10 @@ CODES: dict[str, tuple[str, str]] = {
               "damaged file, an unfinished seed)."),
     "E0804": ("hyperparameter", "A `--set name=value` names no hyperparameter or gives a value out of range."),
     "E0805": ("no masks", "The selected policy cannot be turned into masks (no trade-off, or do not deploy)."),
+    "E0806": ("sweep file", "A sweep file (`amarlc sweep SWEEP.toml`) has an unknown key, a value of the wrong kind, "
+              "or an unknown algorithm or mask mode; the message names the closest known one."),
+    "E0807": ("Ray", "`amarlc sweep --ray` needs the optional extra (`pip install 'amarlc[ray]'`) and a Ray cluster "
+              "it can reach whose nodes run the same amarlc; or a Ray task failed."),
     # --- amarlc itself --------------------------------------------------------------------------------------
     "E0901": ("internal error", "amarlc or Storm failed on something amarlc generated. This is a bug in amarlc, not "
               "in your input: please report it with the files and the command (rerun with --debug)."),

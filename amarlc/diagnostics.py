@@ -10,6 +10,10 @@ internal error with exit code 3.
 from __future__ import annotations
 
 import difflib
+import errno
+import os
+import stat
+import unicodedata
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterable, Sequence
@@ -150,58 +154,191 @@ def unknown(kind: str, name: str, span: Span | None, candidates: Iterable[str], 
     return Diagnostic(f"unknown {kind} '{name}'", span, "error", hint, code)
 
 
+# --- reading the user's files ------------------------------------------------------------------------------
+
+# the largest mission, domain, map or matrix file amarlc reads (a 100,000-line domain is about 4 MiB)
+MAX_SOURCE_BYTES = 8 << 20
+# the largest model file (`uses model`) amarlc hands to Storm
+MAX_MODEL_BYTES = 256 << 20
+
+
+# Unicode categories that must not reach a generated file or a terminal: control characters, format characters
+# (a bidirectional override), line and paragraph separators, surrogates and private-use characters
+_HIDDEN = frozenset(("Cc", "Cf", "Zl", "Zp", "Cs", "Co"))
+
+
+def unprintable(text: str) -> str | None:
+    """The first character of text in one of the _HIDDEN categories, or None."""
+    for ch in text:
+        if unicodedata.category(ch) in _HIDDEN:
+            return ch
+    return None
+
+
+def printable(text: str, width: int = 120) -> str:
+    """Text for a message: hidden characters escaped (\\n, \\x1b, \\u202e), cut to `width`."""
+    if unprintable(text) is not None:
+        text = "".join(ascii(ch)[1:-1] if unicodedata.category(ch) in _HIDDEN else ch for ch in text)
+    return text if len(text) <= width else text[:width - 20] + f"... ({len(text)} characters)"
+
+
+def char_name(ch: str) -> str:
+    return f"U+{ord(ch):04X}" + (f" {unicodedata.name(ch)}" if unicodedata.name(ch, "") else "")
+
+
+def path_problem(path: str) -> str | None:
+    """Why a path cannot name an input file (NUL, control characters), or None."""
+    if "\0" in path:
+        return "its path contains a NUL character"
+    bad = unprintable(path)
+    if bad is not None:
+        return f"its path contains the control character {char_name(bad)}"
+    return None
+
+
+def file_problem(path: str | Path, limit: int) -> tuple[str, str] | None:
+    """(code, why) when `path` is not a regular file of at most `limit` bytes that can be opened, else None.
+    Nothing is read and nothing blocks (a FIFO is seen for what it is)."""
+    problem = path_problem(str(path))
+    if problem is not None:
+        return "E0002", problem
+    try:
+        info = os.stat(path)
+    except FileNotFoundError:
+        return "E0001", "not found"
+    except OSError as exc:
+        return "E0002", _os_reason(exc)
+    return _kind_problem(info, limit)
+
+
+def read_input(path: str | Path, what: str, span: Span | None, limit: int = MAX_SOURCE_BYTES) -> str | Diagnostic:
+    """The text of one of the user's files, or the diagnostic saying why it cannot be read: not found, not a
+    regular file (a folder, a device such as /dev/zero, a FIFO, which would block), larger than `limit` bytes,
+    not UTF-8. Never reads more than `limit` bytes; a UTF-8 byte-order mark is dropped."""
+    name = printable(str(path))
+    problem = path_problem(str(path))
+    if problem is not None:
+        return Diagnostic(f"cannot read {what} '{name}': {problem}", span, "error", None, "E0002")
+    try:  # O_NONBLOCK: opening a FIFO must not wait for a writer (it is refused below)
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    except FileNotFoundError:
+        return Diagnostic(f"{what} '{name}' not found", span, "error", None, "E0001")
+    except OSError as exc:
+        return Diagnostic(f"cannot read {what} '{name}': {_os_reason(exc)}", span, "error", None, "E0002")
+    data = b""
+    try:
+        found = _kind_problem(os.fstat(fd), limit)
+        while found is None and len(data) <= limit:  # bounded even when the size said is wrong (/proc)
+            chunk = os.read(fd, limit + 1 - len(data))
+            if not chunk:
+                break
+            data += chunk
+    except OSError as exc:
+        found = ("E0002", _os_reason(exc))
+    finally:
+        os.close(fd)
+    if found is None and len(data) > limit:
+        found = ("E0002", f"it is larger than the {_size_words(limit)} amarlc reads")
+    if found is not None:
+        return Diagnostic(f"cannot read {what} '{name}': {found[1]}", span, "error", None, found[0])
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        return Diagnostic(f"cannot read {what} '{name}': it is not UTF-8 text (byte {exc.start + 1} is "
+                          f"0x{data[exc.start]:02x})", span, "error", "save it as UTF-8", "E0002")
+    return without_bom(text)
+
+
+def without_bom(text: str) -> str:
+    """A text without its UTF-8 byte-order mark (editors on Windows write one; it is not part of the text)."""
+    return text[1:] if text.startswith("\ufeff") else text
+
+
+def _kind_problem(info: os.stat_result, limit: int) -> tuple[str, str] | None:
+    if stat.S_ISDIR(info.st_mode):
+        return "E0002", "it is a folder, not a file"
+    if not stat.S_ISREG(info.st_mode):
+        kind = "a FIFO" if stat.S_ISFIFO(info.st_mode) else (
+            "a device" if stat.S_ISCHR(info.st_mode) or stat.S_ISBLK(info.st_mode) else "not a regular file")
+        return "E0002", f"it is {kind}, not a regular file"
+    if info.st_size > limit:
+        return "E0002", f"it is larger than the {_size_words(limit)} amarlc reads"
+    return None
+
+
+def _size_words(limit: int) -> str:
+    return f"{limit >> 20} MiB" if limit >= 1 << 20 else f"{limit:,} bytes"
+
+
+def _os_reason(exc: OSError) -> str:
+    if exc.errno == errno.ENAMETOOLONG:
+        return "its path is too long"
+    return (exc.strerror or type(exc).__name__).lower()
+
+
 def read_source(path, what: str, span: Span | None, diag: Collector) -> str | None:
     """The text of a file a domain imports, or None after reporting why it cannot be read."""
-    try:
-        return Path(path).read_text(encoding="utf-8")
-    except FileNotFoundError:
-        diag.error(f"{what} '{path}' not found", span, code="E0001")
-    except (OSError, UnicodeDecodeError) as exc:
-        diag.error(f"cannot read {what} '{path}': {exc}", span, code="E0002")
-    return None
+    text = read_input(path, what, span)
+    if isinstance(text, Diagnostic):
+        diag.diagnostics.append(text)
+        return None
+    return text
 
 
 # --- rendering ----------------------------------------------------------------
 
+# the lines of the files amarlc read as its own inputs, by path: the only lines a diagnostic quotes
 _source_cache: dict[str, list[str]] = {}
 
 
 def remember_source(file: str, text: str) -> None:
-    """Keep the text of a parsed file so diagnostics can quote it."""
-    _source_cache[file] = text.splitlines()
+    """Keep the text of a file that parsed as an amarlc input (or that the user named), so that diagnostics can
+    quote its lines. Lines are counted at "\\n" only, as Lark counts them."""
+    _source_cache[file] = text.split("\n")
+
+
+def forget_source(file: str) -> None:
+    """A file read again that is not (or no longer) one of amarlc's inputs: its lines are not quoted."""
+    _source_cache.pop(file, None)
 
 
 def _source_line(span: Span) -> str | None:
     lines = _source_cache.get(span.file)
-    if lines is None:
-        try:
-            lines = Path(span.file).read_text(encoding="utf-8").splitlines()
-        except (OSError, UnicodeDecodeError):
-            return None
-        _source_cache[span.file] = lines
-    if 1 <= span.line <= len(lines):
-        return lines[span.line - 1]
+    if lines is not None and 1 <= span.line <= len(lines):
+        return lines[span.line - 1].rstrip("\r")
     return None
 
 
+_LINE_WIDTH = 160  # the most of a source line a diagnostic quotes
+
+
 def render(diag: Diagnostic) -> str:
-    """file:line:col: severity[code]: message, the source line with a caret, then the hint."""
-    head = f"{diag.span}: " if diag.span else ""
-    out = [f"{head}{diag.severity}[{diag.code}]: {diag.message}"]
+    """file:line:col: severity[code]: message, the source line with a caret, then the hint. Control characters
+    from the user's files (in a path, a name, a quoted line) are shown escaped, never sent to the terminal."""
+    head = f"{printable(str(diag.span), 10**6)}: " if diag.span else ""
+    out = [f"{head}{diag.severity}[{diag.code}]: {printable(diag.message, 10**6)}"]
     if diag.span is not None:
         line = _source_line(diag.span)
         if line is not None:
             gutter = f"{diag.span.line:>4} | "
-            out.append(gutter + line.rstrip("\n").expandtabs(1))
+            column = diag.span.column
             width = 1
             if diag.span.end_line == diag.span.line and diag.span.end_column:
-                width = max(1, diag.span.end_column - diag.span.column)
-            width = min(width, max(1, len(line) - diag.span.column + 1))
-            out.append(" " * (len(gutter) - 2) + "| " + " " * (diag.span.column - 1) + "^" * width)
+                width = max(1, diag.span.end_column - column)
+            width = min(width, max(1, len(line) - column + 1))
+            if len(line) > _LINE_WIDTH:  # a long line: the part around the caret
+                start = max(0, min(column - 1 - _LINE_WIDTH // 4, len(line) - _LINE_WIDTH))
+                cut = line[start:start + _LINE_WIDTH]
+                line = ("..." if start else "") + cut + ("..." if start + _LINE_WIDTH < len(line) else "")
+                column += (3 if start else 0) - start
+                width = min(width, len(line) - column + 1)
+            shown = "".join("\ufffd" if ch != "\t" and unicodedata.category(ch) in _HIDDEN else ch for ch in line)
+            out.append(gutter + shown.expandtabs(1))
+            out.append(" " * (len(gutter) - 2) + "| " + " " * (column - 1) + "^" * width)
     for note in diag.notes:
-        out.append(f"  note: {note}")
+        out.append(f"  note: {printable(note, 10**6)}")
     if diag.hint:
-        out.append(f"  hint: {diag.hint}")
+        out.append(f"  hint: {printable(diag.hint, 10**6)}")
     return "\n".join(out)
 
 

@@ -22,8 +22,8 @@ from amarlc.verify import Prepared, parse_requirements
 from amarlc.verify import verify as check_requirements
 
 # CompileOptions and parse_requirements are offered here too: callers of the pipeline need nothing else
-__all__ = ["CompileOptions", "compile_to", "describe_model", "explain", "output_files", "parse_requirements",
-           "prepare", "verify"]
+__all__ = ["CompileOptions", "compile_to", "describe_model", "explain", "input_files", "output_files",
+           "parse_requirements", "prepare", "prepare_mission", "verify"]
 
 Progress = Callable[[str], None]
 
@@ -46,14 +46,33 @@ def properties_file(mission: Mission) -> str:
 
 def prepare(mission_path: str | Path, options: CompileOptions) -> Prepared:
     """Parse, resolve and encode (or load the user's model). No model is built."""
+    return prepare_mission(load_mission(mission_path, describe_model), options)
+
+
+def prepare_mission(mission: Mission, options: CompileOptions) -> Prepared:
+    """Encode a mission that has been read (or load the user's model). No model is built."""
     if options.encoding not in ENCODINGS:
         raise ValueError(options.encoding)
-    mission = load_mission(mission_path, describe_model)
     if mission.model is not None:
         model_file = storm.load_model_file(mission.model.path, dict(mission.model.constants))
         return Prepared(mission, options, model_file, None, properties_file(mission))
     encoded = encode(mission, options.encoding)
     return Prepared(mission, options, encoded, emit_prism(encoded.ir), properties_file(mission))
+
+
+def input_files(mission: Mission) -> tuple[str, ...]:
+    """Every file a run of the mission reads: the mission, its domain and the matrix or map it imports, or
+    its model (an output folder must hold none of them)."""
+    files = [mission.file]
+    if mission.model is not None:
+        files.append(mission.model.path)
+    domain = mission.domain
+    if domain is not None:
+        files.append(domain.file)
+        if domain.grid is not None:
+            files.append(domain.grid.file)
+        files.extend(r.span.file for r in domain.routes if r.origin == "matrix")
+    return tuple(dict.fromkeys(files))
 
 
 def verify(prepared: Prepared, progress: Progress | None = None) -> Synthesised:
@@ -72,9 +91,14 @@ def explain(mission_path: str | Path, options: CompileOptions) -> Prepared:
 
 def compile_to(mission_path: str | Path, out: str | Path, options: CompileOptions,
                progress: Progress | None = None) -> Synthesised:
-    check_destination(Path(out))  # before any work: a refused folder should not cost a compile
-    synthesised = verify(prepare(mission_path, options), progress)
-    write_folder(Path(out), output_files(synthesised))
+    """Compile a mission into the folder `out`, which is checked before any work: before the mission is read
+    (against the mission file), then before anything is encoded or built (against every input)."""
+    check_destination(Path(out), [mission_path])
+    mission = load_mission(mission_path, describe_model)
+    inputs = input_files(mission)
+    check_destination(Path(out), inputs)
+    synthesised = verify(prepare_mission(mission, options), progress)
+    write_folder(Path(out), output_files(synthesised), inputs)
     return synthesised
 
 

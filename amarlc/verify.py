@@ -1,23 +1,55 @@
 """Stage two and a half: every requirement's property parsed by Storm (a mistake is located in the mission
-file), the model built once for all of them, and each requirement checked: Prepared -> Checked."""
+file), then answered: by Storm on the model built once for all of them, or by the search engine on the
+mission's graph (deterministic domains; amarlc.search) with Storm re-checking every run it reports.
+Prepared -> Checked.
+
+Which engine answers is decided before anything is built, from the model's size: a bound from its
+variables, then an exact count of its states up to the limit (amarlc.search.estimate). A model over
+`--max-states` or `--memory` is refused with what to change, never left to run out of memory.
+"""
 
 from __future__ import annotations
 
+import math
 import re
-from dataclasses import dataclass
+import time
+from dataclasses import dataclass, field
 from typing import Callable
 
 from amarlc import storm
-from amarlc.diagnostics import AmarlcError, Diagnostic, InternalError, Span, did_you_mean
+from amarlc.diagnostics import AmarlcError, Diagnostic, InternalError, Span, UserError, did_you_mean
 from amarlc.encode.mdp import EncodedModel
 from amarlc.front.mission import Mission, Requirement
 from amarlc.ir.formula import Atom, F, Prob, Reward
 from amarlc.ir.pctl import storm_text
 from amarlc.options import CompileOptions
+from amarlc.search import engine as search
+from amarlc.search.estimate import Size, count, static_bound
+from amarlc.search.problem import Problem, Unsupported, applicable, build_problem
+from amarlc.search.recheck import RunChain, recheck_all
 
 # words of Storm's property language that are not model identifiers
 STORM_WORDS = set("""P R T S LRA Pmin Pmax Rmin Rmax Tmin Tmax min max F G X U W C I multi filter forall exists
     argmin argmax count sum avg print values true false quantile Cdiscount""".split())
+
+# Memory Storm's sparse engine needs, per state and per choice (deterministic models: a choice is a
+# transition), building and checking; measured on infiltration, map C and map A (5.3 GB for map A's
+# 7.7 M states and 48.8 M choices). Choice labels and state valuations (for policies) need FULL_FACTOR
+# times as much (map A: 14 GB).
+SPARSE_BYTES_PER_STATE = 100
+SPARSE_BYTES_PER_CHOICE = 100
+FULL_FACTOR = 2.6
+BASE_MB = 600  # Python, Storm and numba themselves
+DD_OVERHEAD_MB = 1024  # beyond Sylvan's own table (--dd-memory)
+AUTO_SEARCH_FROM = 250_000  # states: from here on, `auto` answers by search what the search engine can
+NOTICE = "note: "  # progress lines the command line shows even when stderr is not a terminal
+COUNT_BYTES_PER_STATE = 24  # the state count's own memory (amarlc.search.estimate)
+
+
+class LimitError(UserError):
+    """The model is too large for the limits (--max-states, --memory): refused before it is built."""
+
+    code = "E0702"
 
 
 @dataclass(frozen=True)
@@ -51,6 +83,17 @@ class Prepared:
 
 
 @dataclass(frozen=True)
+class Recheck:
+    """Storm's value of a requirement on the chain of the run the search engine answered it with."""
+
+    value: float | bool | None
+    states: int  # states of that chain
+
+    def document(self) -> dict:
+        return {"value": self.value, "states": self.states}
+
+
+@dataclass(frozen=True)
 class RequirementResult:
     requirement: Requirement
     value: float | bool | None
@@ -60,25 +103,62 @@ class RequirementResult:
     upper: float | None = None
     error: str | None = None
     notes: tuple[str, ...] = ()
+    engine: str = ""  # "storm (sparse)", "storm (dd)" or "search"; "" for requirements not checked here
+    method: str = ""  # how the search engine answered
+    recheck: Recheck | None = None  # Storm on the run that attains or witnesses the search's answer
+
+
+@dataclass(frozen=True)
+class ModelSize:
+    """What is known of the whole model's size: Storm's figures when it built the model, else the
+    estimate (a bound, and the count when one was made)."""
+
+    states: int | None
+    transitions: int | None
+    choices: int | None
+    engine: str  # "sparse" | "dd" | "search" | "search + sparse" ...
+    build_seconds: float
+    estimate: Size | None = None
+    explored: int | None = None  # states the search engine explored
+
+    def text(self) -> str:
+        if self.states is not None:
+            return f"{self.states:,} states, {self.transitions:,} transitions, {self.choices:,} choices"
+        return (self.estimate.text() if self.estimate is not None else "size unknown") + " (not built)"
+
+
+@dataclass(frozen=True)
+class SearchSession:
+    """The search engine's work, for the synthesis stage: the mission's graph, the answers, and every run
+    it reported as Storm built it."""
+
+    problem: Problem
+    report: search.SearchReport
+    chains: tuple[RunChain, ...]
+    budget: int
 
 
 @dataclass(frozen=True)
 class Checked:
-    """Every requirement checked on the model built once; the built model stays for the synthesis stage."""
+    """Every requirement checked; the built model (when Storm built it) and the search's work stay for the
+    synthesis stage."""
 
     prepared: Prepared
     results: tuple[RequirementResult, ...]
-    built: storm.Built
+    built: storm.Built | None  # the whole model, when Storm built it
     program: storm.ModelDescription
     properties: tuple[storm.Property, ...]  # parsed, one per checked requirement, in the mission's order
+    size: ModelSize
+    search: SearchSession | None = None
+    skipped: tuple[str, ...] = field(default_factory=tuple)  # what was not done, and why (for the report)
 
     @property
     def mission(self) -> Mission:
         return self.prepared.mission
 
     @property
-    def stats(self) -> storm.ModelStats:
-        return self.built.stats
+    def stats(self) -> ModelSize:
+        return self.size
 
     @property
     def exit_code(self) -> int:
@@ -90,41 +170,276 @@ class Checked:
         return 0
 
 
+# --- limits ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Limits:
+    memory_mb: int
+    max_states: int  # for Storm's whole model
+
+    @staticmethod
+    def of(options: CompileOptions) -> Limits:
+        memory = options.memory_limit_mb
+        per_state = SPARSE_BYTES_PER_STATE + 4 * SPARSE_BYTES_PER_CHOICE
+        states = options.max_states or max(1, (memory - BASE_MB) * 2**20 // per_state)
+        return Limits(memory, states)
+
+    @property
+    def search_budget(self) -> int:
+        return max(100_000, (self.memory_mb - BASE_MB) * 2**20 // search.BYTES_PER_STATE)
+
+
+def storm_memory_mb(size: Size, engine: str, full: bool, dd_memory_mb: int) -> int:
+    """Memory Storm would need for the whole model (MB), from its size."""
+    if engine == "dd":
+        return dd_memory_mb + DD_OVERHEAD_MB + BASE_MB
+    states = size.best
+    choices = size.choices if size.choices is not None else 4 * states
+    need = states * SPARSE_BYTES_PER_STATE + choices * SPARSE_BYTES_PER_CHOICE
+    if full:
+        need *= FULL_FACTOR
+    return int(need / 2**20) + BASE_MB
+
+
+def _advice(prepared: Prepared, problem: Problem | None, needs_storm: dict[str, str]) -> str:
+    """What to change, for a model that is too large."""
+    tips = []
+    counters = prepared.encoded.counters if prepared.encoded is not None else {}
+    if counters:
+        highs = sorted({c.high for c in counters.values()})
+        tips.append(f"ask for fewer visits (each of the {len(counters)} counted locations multiplies the states by "
+                    f"up to {highs[-1] + 1})")
+    tips.append("merge locations or leave out agents")
+    if prepared.options.encoding == "thesis":
+        tips.append("use the compact encoding (the default)")
+    if problem is not None and prepared.options.engine != "search":
+        if needs_storm:
+            tips.append("`--engine search` answers the other requirements without building the model; "
+                        + "; ".join(f"{rid} needs Storm ({why})" for rid, why in needs_storm.items()))
+        else:
+            tips.append("use `--engine search`, which answers every requirement without building the model")
+    tips.append("or raise --max-states / --memory if the machine has room")
+    return "; ".join(tips)
+
+
+def _size(prepared: Prepared, problem: Problem | None, limit: int, say: Callable[[str], None]) -> Size:
+    """The whole model's size: the bound, and the count (up to `limit`) when the bound is above it."""
+    encoded = prepared.encoded
+    if encoded is None:
+        return Size(0)
+    bound = static_bound(encoded, prepared.mission)
+    if bound <= limit or problem is None:
+        return Size(bound)
+    say(f"counting the model's states before building it (at most {bound:,}; stopping at {limit:,}) ...")
+    try:
+        size = count(problem, encoded, limit, bound)
+    except Unsupported:
+        return Size(bound)
+    say(f"{NOTICE if size.best > AUTO_SEARCH_FROM else ''}the model has {size.text()} (counted in "
+        f"{size.seconds:.1f} s)")
+    return size
+
+
+# --- verify ---------------------------------------------------------------------------------------------
+
+
 def verify(prepared: Prepared, for_policies: bool = False,
            progress: Callable[[str], None] | None = None) -> Checked:
-    """Build the model once for every property and check each requirement with Storm. `for_policies`
-    builds it with choice labels and state valuations, so the synthesis stage can read policies back."""
+    """Answer every requirement: by search where it applies and is chosen, by Storm on the model built once
+    for every property otherwise. `for_policies` builds Storm's model with choice labels and state
+    valuations, so the synthesis stage can read policies back."""
     say = progress or (lambda _msg: None)
     options = prepared.options
     mission = prepared.mission
     description = prepared.description()
     checked = [r for r in mission.requirements if r.checked]
     properties = parse_requirements(mission, description)
-    helpers = reachability_helpers(checked)
-    helper_props = [storm.parse_property(description, text) for text in helpers.values()]
-    say(f"building the model ({options.engine} engine) ...")
-    if for_policies:
-        built = storm.build_for_policies(description, properties + helper_props)
-    else:
-        built = storm.build(description, properties + helper_props, options.engine, options.dd_memory_mb)
-    s = built.stats
-    say(f"model: {s.states:,} states, {s.transitions:,} transitions, built in {s.build_seconds:.1f} s")
-    helper_values: dict[str, float] = {}
+    limits = Limits.of(options)
+    problem, why_not = _problem(prepared)
+    engine, size, needs_storm = _choose(prepared, problem, why_not, checked, for_policies, say)
+    session = None
+    answered: dict[str, RequirementResult] = {}
+    start = time.perf_counter()
+    if engine == "search":
+        big = size is not None and size.best > AUTO_SEARCH_FROM
+        say(f"{NOTICE if big else ''}answering by search on the mission's graph (never built whole) ...")
+        searched = [r for r in checked if r.id not in needs_storm]
+        report = search.answer(problem, searched, limits.search_budget, say)
+        needs_storm.update(report.unanswered)
+        chains = recheck_all(prepared.prism_text, prepared.encoded.ir, report.runs, checked, say)
+        session = SearchSession(problem, report, chains, limits.search_budget)
+        for req in checked:
+            if req.id in report.answers:
+                answered[req.id] = _search_result(req, report.answers[req.id], chains)
+    built = None
+    storm_engine = ""
+    if needs_storm:
+        storm_engine = "dd" if engine == "dd" else "sparse"
+        if size is None or (size.states is None and size.more_than is not None and size.more_than < limits.max_states):
+            size = _size(prepared, problem, limits.max_states, say)
+        _check_limits(prepared, problem, size, storm_engine, for_policies and storm_engine == "sparse",
+                      limits, needs_storm if session is not None else {})
+        built = _build(prepared, description, properties, checked, storm_engine, for_policies, limits, size,
+                       problem, needs_storm if session is not None else {}, say)
+    elif size is None:
+        size = Size(static_bound(prepared.encoded, mission)) if prepared.encoded is not None else Size(0)
     results = []
+    helpers = reachability_helpers(checked)
+    helper_values: dict[str, float] = {}
+    helper_props = {rid: storm.parse_property(description, text) for rid, text in helpers.items()} \
+        if built is not None else {}
     for req in mission.requirements:
         if not req.checked:
             results.append(RequirementResult(req, None, None, 0.0))
             continue
+        if req.id in answered:
+            results.append(answered[req.id])
+            continue
         say(f"checking {req.id}: {req.formula}")
         res = storm.check(built, properties[checked.index(req)])
         notes: list[str] = []
+        if req.id in needs_storm and needs_storm[req.id]:
+            notes.append(f"answered by Storm: the search engine does not answer it ({needs_storm[req.id]})")
         if res.is_infinite and req.id in helpers:
             if req.id not in helper_values:
-                helper_values[req.id] = storm.check(built, helper_props[list(helpers).index(req.id)]).value
+                helper_values[req.id] = storm.check(built, helper_props[req.id]).value
             notes.append(infinite_reward_note(req, helper_values[req.id]))
         results.append(RequirementResult(req, res.value, req.satisfied_by(res.value) if not res.error else None,
-                                         res.seconds, res.lower, res.upper, res.error, tuple(notes)))
-    return Checked(prepared, tuple(results), built, description, tuple(properties))
+                                         res.seconds, res.lower, res.upper, res.error, tuple(notes),
+                                         engine=f"storm ({storm_engine})"))
+    if built is not None:
+        s = built.stats
+        label = storm_engine if session is None else f"search + {storm_engine}"
+        model_size = ModelSize(s.states, s.transitions, s.choices, label, s.build_seconds, size,
+                               session.report.explored if session is not None else None)
+    else:
+        model_size = ModelSize(size.states, size.choices, size.choices, "search", 0.0, size,
+                               session.report.explored)
+    say(f"answered in {time.perf_counter() - start:.1f} s")
+    return Checked(prepared, tuple(results), built, description, tuple(properties), model_size, session)
+
+
+def _choose(prepared: Prepared, problem: Problem | None, why_not: str, checked: list[Requirement],
+            for_policies: bool, say) -> tuple[str, Size | None, dict[str, str]]:
+    """The engine ("search", "sparse" or "dd"), the model's size when it was needed to decide, and the
+    requirements Storm must answer on the whole model (id -> why not the search engine)."""
+    requested = prepared.options.engine
+    if requested in ("sparse", "dd"):
+        return requested, None, {r.id: "" for r in checked}
+    if problem is None:
+        if requested == "search":
+            raise UserError(f"the search engine cannot answer this mission: {why_not}",
+                            hint="use --engine sparse or dd (Storm)")
+        return "sparse", None, {r.id: "" for r in checked}
+    needs_storm = search.unsupported(problem, checked)
+    if for_policies:
+        issue = _front_issue(prepared.mission, problem)
+        if issue is not None:
+            rid = next(r.id for r in prepared.mission.requirements if r.tradeoff is not None or r.objective is not None)
+            needs_storm[rid] = issue
+    if requested == "search":
+        return "search", None, needs_storm
+    if needs_storm:  # Storm builds the whole model anyway: it answers everything, as it always has
+        return "sparse", None, {r.id: "" for r in checked}
+    bound = static_bound(prepared.encoded, prepared.mission)
+    if bound > 100 * AUTO_SEARCH_FROM:
+        return "search", Size(bound), needs_storm
+    size = _size(prepared, problem, AUTO_SEARCH_FROM, say)
+    if size.best <= AUTO_SEARCH_FROM:
+        return "sparse", size, {r.id: "" for r in checked}
+    return "search", size, needs_storm
+
+
+def _front_issue(mission: Mission, problem: Problem) -> str | None:
+    """Why the search engine cannot compute the mission's front (None: it can)."""
+    for r in mission.requirements:
+        objectives = r.tradeoff.objectives if r.tradeoff is not None else ([r.objective] if r.objective else [])
+        for o in objectives:
+            issue = search.objective_issue(problem, o.name, o.direction)
+            if issue is not None:
+                return issue
+    return None
+
+
+def _problem(prepared: Prepared) -> tuple[Problem | None, str]:
+    if prepared.encoded is None:
+        return None, "the mission uses its own model"
+    why = applicable(prepared.mission)
+    if why is not None:
+        return None, why
+    try:
+        return build_problem(prepared.mission, prepared.encoded), ""
+    except Unsupported as exc:
+        return None, str(exc)
+
+
+def _check_limits(prepared: Prepared, problem: Problem | None, size: Size, engine: str, full: bool, limits: Limits,
+                  needs_storm: dict[str, str]) -> None:
+    """Refuse a whole model that would not fit, before Storm builds it."""
+    why = []
+    if engine == "sparse":
+        if size.states is None and size.more_than is not None:
+            why.append(f"it has {size.text()}, more than --max-states allows ({limits.max_states:,})")
+        elif size.best > limits.max_states:
+            why.append(f"it has {size.text()}, more than --max-states allows ({limits.max_states:,})")
+        need = storm_memory_mb(size, engine, full, prepared.options.dd_memory_mb)
+        if not why and need > limits.memory_mb:
+            why.append(f"Storm's sparse engine would need about {need / 1024:.1f} GB for its {size.text()}, more "
+                       f"than --memory allows ({limits.memory_mb / 1024:.1f} GB)")
+    else:
+        need = storm_memory_mb(size, engine, full, prepared.options.dd_memory_mb)
+        if need > limits.memory_mb:
+            why.append(f"the dd engine reserves {prepared.options.dd_memory_mb} MB (--dd-memory), more than --memory "
+                       f"allows ({limits.memory_mb} MB) with what amarlc needs besides")
+    if why:
+        raise LimitError(f"the model is too large to build: {'; '.join(why)}",
+                         hint=_advice(prepared, problem, needs_storm))
+
+
+def _build(prepared: Prepared, description, properties, checked, engine: str, for_policies: bool, limits: Limits,
+           size: Size, problem: Problem | None, needs_storm: dict[str, str], say) -> storm.Built:
+    helpers = reachability_helpers(checked)
+    helper_props = [storm.parse_property(description, text) for text in helpers.values()]
+    say(f"{NOTICE if size.best >= AUTO_SEARCH_FROM else ''}building the model ({engine} engine, {size.text()}) ...")
+    try:
+        if for_policies and engine == "sparse":
+            built = storm.build_for_policies(description, properties + helper_props, limits.max_states)
+        else:
+            built = storm.build(description, properties + helper_props, engine, prepared.options.dd_memory_mb,
+                                limits.max_states if engine == "sparse" else None)
+    except storm.TooLarge as exc:
+        raise LimitError(f"the model is too large to build: {exc}",
+                         hint=_advice(prepared, problem, needs_storm)) from None
+    s = built.stats
+    say(f"model: {s.states:,} states, {s.transitions:,} transitions, built in {s.build_seconds:.1f} s")
+    return built
+
+
+def _search_result(req: Requirement, answer: search.Answer, chains: tuple[RunChain, ...]) -> RequirementResult:
+    """A requirement the search answered, with Storm's value on the run that attains or witnesses it."""
+    recheck = None
+    notes: list[str] = []
+    if answer.run is not None:
+        chain = chains[answer.run]
+        value = chain.values[req.id]
+        recheck = Recheck(value, chain.states)
+        if not _agrees(answer.value, value, req):
+            raise InternalError(f"internal error: the search engine answered {req.id} with {answer.value}, but Storm "
+                                f"finds {value} on the run it reported")
+    if isinstance(answer.value, float) and math.isinf(answer.value):
+        notes.append(infinite_reward_note(req, 0.0))
+    return RequirementResult(req, answer.value, req.satisfied_by(answer.value), answer.seconds, notes=tuple(notes),
+                             engine="search", method=answer.method, recheck=recheck)
+
+
+def _agrees(found, on_run, req: Requirement) -> bool:
+    """The run attains the search's value (least costs, reachability) or, for an invariant, violates it."""
+    if isinstance(found, bool) or isinstance(on_run, bool):
+        return True  # a bounded query: the run is a witness of its value, checked in the numbers below
+    if on_run is None:
+        return False
+    return abs(float(found) - float(on_run)) <= 1e-6 * max(1.0, abs(float(found)))
 
 
 # --- explaining an infinite expected reward ---------------------------------------------------------

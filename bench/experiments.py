@@ -1,11 +1,13 @@
-"""The thesis's experiments 1-6 (section 4.3) and the search-and-rescue grid, with amarlc's runner.
+"""The thesis's experiments 1-6 (section 4.3), the search-and-rescue grid, partial policy reuse (section
+5.3) and adaptive constraints (section 6.3.1), with amarlc's runner.
 
-    python bench/experiments.py [--seeds 5] [--jobs 2] [--out runs/experiments]
+    python bench/experiments.py [--seeds 5] [--jobs 2] [--out runs/experiments] [--sections 4,5.3,6.3.1]
 
 Each experiment is the `amarlc` commands a user would type (printed as they run): masks are
 compiled once per example (`amarlc masks`; map A's are the committed examples/map-a/masks.json),
 then `amarlc train`, `amarlc evaluate` (10,000 greedy episodes per seed) and `amarlc compare`.
-Prints the Markdown tables the example READMEs quote and leaves the runs and pictures in --out.
+Prints the Markdown tables the example READMEs quote and leaves the runs and pictures in --out;
+sections 5.3 and 6.3.1 also draw their figures into the examples' folders (reuse.png, adapt.png).
 """
 
 from __future__ import annotations
@@ -38,9 +40,21 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--evaluate", type=int, default=10_000)
     ap.add_argument("--out", type=Path, default=ROOT / "runs" / "experiments")
+    ap.add_argument("--sections", default="4,5.3,6.3.1", help="which to run: 4 (experiments 1-6 and the grid), "
+                    "5.3 (partial policy reuse), 6.3.1 (adaptive constraints)")
+    ap.add_argument("--reuse-seeds", type=int, default=10, help="seeds of sections 5.3 and 6.3.1's comparison")
     args = ap.parse_args()
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
+    sections = args.sections.split(",")
+    ppr = reuse_section(out, args) if "5.3" in sections or "6.3.1" in sections else None
+    if "6.3.1" in sections:
+        adapt_section(out, args, ppr)
+    if "4" in sections:
+        chapter_4(out, args)
+
+
+def chapter_4(out: Path, args) -> None:
     common = ["--seeds", args.seeds, "--jobs", args.jobs]
 
     masks = {"map-a": EX / "map-a" / "masks.json"}
@@ -91,6 +105,155 @@ def main() -> None:
     print("\nmap C, greedy policies' routes (first evaluation episode of each seed):")
     for seed, r in routes.items():
         print(f"  seed {seed}: " + "; ".join(f"{agent} {' -> '.join(seq)}" for agent, seq in sorted(r.items())))
+
+
+
+# --- chapter 5: partial policy reuse -------------------------------------------------------------------------
+
+
+def _milestones(folder: Path, checks, target=6):
+    from amarlc.marl import milestones
+
+    return milestones.milestones(folder, checks, target)
+
+
+def _stat_text(s: dict) -> str:
+    if s["mean"] is None:
+        return "never"
+    never = f", never in {s['never']} seed(s)" if s["never"] else ""
+    return f"{s['mean']:.0f} ({s['min']}-{s['max']}{never})"
+
+
+def _summary(folder: Path) -> dict:
+    return json.loads((folder / "summary.json").read_text())
+
+
+def reuse_section(out: Path, args) -> dict:
+    """Section 5.3: search-rescue learned first; the corrected domain (Figure 5.5) learned from scratch and
+    with partial policy reuse, 1,550 episodes of 200 steps, greedy checks every 25 episodes."""
+    from amarlc.marl import milestones
+    from amarlc.marl.report import learning_speed_picture
+    from amarlc.marl.run import load_metrics
+
+    seeds = ["--seeds", args.reuse_seeds, "--jobs", args.jobs, "--episodes", 1550, "--set", "policy_flags=1"]
+    masks = {}
+    for ex, mission in (("search-rescue", "mission-map.req"), ("changed-search-rescue", "mission.req")):
+        folder = out / "masks" / ex
+        if not (folder / "masks" / "masks.json").exists():
+            amarlc("masks", EX / ex / mission, "-o", folder)
+        masks[ex] = folder / "masks" / "masks.json"
+    old, new = EX / "search-rescue" / "mission-map.req", EX / "changed-search-rescue" / "mission.req"
+    first = out / "ppr-search-rescue"
+    amarlc("train", old, *seeds, "--masks", masks["search-rescue"], "-o", first)
+    scratch, reused = out / "ppr-scratch", out / "ppr-reuse"
+    amarlc("train", new, *seeds, "--masks", masks["changed-search-rescue"], "-o", scratch)
+    print(amarlc("reuse", first, new, "--masks", masks["changed-search-rescue"], "--show"))
+    amarlc("train", new, *seeds, "--masks", masks["changed-search-rescue"], "--reuse", first, "-o", reused)
+    result, curves = {}, []
+    for name, folder in (("from scratch", scratch), ("with reuse", reused)):
+        t = time.perf_counter()
+        checks = milestones.greedy_checks(folder, every=25, episodes=20)
+        print(f"  greedy checks of {folder.name} ({time.perf_counter() - t:.1f} s, the replay gave the run's "
+              "metrics back)", flush=True)
+        result[name] = {"milestones": _milestones(folder, checks), "summary": _summary(folder), "checks": checks}
+        _, m, cols = load_metrics(folder)
+        curves.append((name, m, cols, checks))
+    (EX / "changed-search-rescue" / "reuse.png").write_bytes(learning_speed_picture(
+        curves, f"changed search and rescue (Figure 5.5): IQL from scratch and with reuse, {args.reuse_seeds} seeds"))
+    print("\n## section 5.3: partial policy reuse (changed-search-rescue)\n")
+    print("| run | first episode with all 6 flags | greedy reaches all 6 reliably from | final goals | "
+          "episodes over a bound | most risk in an episode |")
+    print("|---|---|---|---|---|---|")
+    for name, r in result.items():
+        ms, s = r["milestones"], r["summary"]
+        print(f"| {name} | {_stat_text(ms['first_reaching'])} | {_stat_text(ms['greedy_reliable_from'])} | "
+              f"{s['final']['goals']['mean']:.2f} | {s['safety']['episodes_over_a_bound']} of "
+              f"{s['episodes'] * len(s['seeds'])} | {s['safety']['most_risk_in_an_episode']:g} |")
+    doc = json.loads((reused / "reuse.json").read_text())
+    print("\nreuse.json, seed 0: " + "; ".join(f"{r['agent']}: kept {', '.join(r['abstract_moves_kept']) or '-'}, "
+                                            f"{r['entries_copied']:,} entries ({100 * r['fraction_of_old_table']:.0f} %"
+                                            " of its old table)" for r in doc["seeds"]["0"]))
+    first_summary = _summary(first)
+    print(f"first run (search-rescue): final goals {first_summary['final']['goals']['mean']:.2f}, episodes over a "
+          f"bound {first_summary['safety']['episodes_over_a_bound']}")
+    return result
+
+
+# --- chapter 6: adaptive constraints ---------------------------------------------------------------------------
+
+
+def adapt_mission(out: Path, stock: bool) -> Path:
+    """Section 6.3.1's mission over the believed search-rescue map: the stock one, or the same with G1 asking
+    for one flag, so that Algorithm 7 (S1: the most flags whose risk is at most 0.2) picks a policy on every
+    partial revision, as the thesis's selection did."""
+    text = (EX / "search-rescue" / "mission-map.req").read_text()
+    domain = str(EX / "search-rescue" / "search-rescue-map.domain")
+    text = text.replace('uses "search-rescue-map.domain"', f'uses "{domain}"')
+    if not stock:
+        text = text.replace("G1: At least 4 of the 6 flags shall be collected.", "G1: At least 1 flag shall be collected.")
+    path = out / "adapt-missions" / ("stock.req" if stock else "one-flag.req")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text)
+    return path
+
+
+def adapt_section(out: Path, args, ppr: dict) -> None:
+    """Section 6.3.1: believed search-rescue, true changed-search-rescue, 10,000 episodes of 60 steps."""
+    from amarlc.marl import adapt
+    from amarlc.marl.report import learning_speed_picture
+    from amarlc.marl.run import load_metrics
+
+    world = EX / "changed-search-rescue" / "changed-search-rescue.map"
+    masks = out / "masks" / "search-rescue" / "masks" / "masks.json"
+    common = ["--seeds", args.seeds, "--jobs", args.jobs, "--episodes", 10_000, "--set", "max_steps=60",
+              "--set", "policy_flags=1", "--set", "greedy_every=100", "--masks", masks]
+    runs = {}
+    for name, stock in (("one flag", False), ("stock", True)):
+        folder = out / f"adapt-{'stock' if stock else 'one-flag'}"
+        print(amarlc("train", adapt_mission(out, stock), "--adapt", "--world", world, *common, "-o", folder))
+        runs[name] = folder
+    folder = runs["one flag"]
+    checks = {}
+    for x in json.loads((folder / "run.json").read_text())["seeds"]:
+        checks[x] = json.loads((folder / "adapt" / f"seed-{x}" / "greedy.json").read_text())["checks"]
+    ms = _milestones(folder, checks)
+    s = _summary(folder)
+    events = adapt.events(folder)
+    marks = {"change seen": [e["episode"] for e in events if e["event"] == "observed" and e["abstract_domain_changed"]],
+             "masks swapped": [e["episode"] for e in events if e["event"] == "swapped"]}
+    _, m, cols = load_metrics(folder)
+    curves = [("adaptive constraints", m, cols, checks)]
+    (EX / "search-rescue" / "adapt.png").write_bytes(learning_speed_picture(
+        curves, f"believed search-rescue, true changed-search-rescue: IQL with adaptive constraints, {args.seeds} "
+                "seeds, 10,000 episodes of 60 steps", marks))
+    print("\n## section 6.3.1: adaptive constraints (believed search-rescue, true changed-search-rescue)\n")
+    per_seed: dict[int, list[str]] = {}
+    for e in events:
+        if e["event"] == "swapped":
+            per_seed.setdefault(e["seed"], []).append(f"{e['episode']} (rev {e['revision']}, "
+                                                      f"{e['policy']['values']['goal']:g} flags)")
+        elif e["event"] == "kept backup":
+            per_seed.setdefault(e["seed"], []).append(f"{e['episode']} (rev {e['revision']}: kept backup)")
+    for seed, swaps in sorted(per_seed.items()):
+        print(f"seed {seed}: masks swapped at episodes " + ", ".join(swaps))
+    verify = [e["verify_seconds"] for e in events if e["event"] in ("swapped", "kept backup") and not e["cached"]]
+    print(f"verifications: {len(verify)} run ({', '.join(f'{v:.1f}' for v in verify)} s), the others cached")
+    print(f"first episode with all 6 flags: {_stat_text(ms['first_reaching'])}; greedy reaches all 6 reliably from "
+          f"{_stat_text(ms['greedy_reliable_from'])}")
+    print(f"final goals {s['final']['goals']['mean']:.2f} (sd across seeds {s['final']['goals']['sd_across_seeds']:.2f}),"
+          f" episodes over a bound {s['safety']['episodes_over_a_bound']} of {s['episodes'] * len(s['seeds'])}, most "
+          f"risk in an episode {s['safety']['most_risk_in_an_episode']:g}")
+    if ppr is not None:
+        p = ppr["with reuse"]["milestones"]["greedy_reliable_from"]["mean"]
+        a = ms["greedy_reliable_from"]["mean"]
+        if p and a:
+            print(f"learning needed, greedy reliable: adaptive {a:.0f} episodes, reuse {p:.0f}: ratio {a / p:.1f} "
+                  "(the thesis: over 6)")
+    stock = _summary(runs["stock"])
+    kept = [e for e in adapt.events(runs["stock"]) if e["event"] == "kept backup"]
+    print(f"stock mission: final goals {stock['final']['goals']['mean']:.2f}, episodes over a bound "
+          f"{stock['safety']['episodes_over_a_bound']}; {len(kept)} revision(s) without masks, e.g. "
+          f"{(kept[0]['why'].splitlines()[1] if kept else '')}")
 
 
 if __name__ == "__main__":

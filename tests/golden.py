@@ -8,7 +8,6 @@ from pathlib import Path
 
 from helpers import ROOT
 
-
 # the files a case pins; anything else in its folder is an input (mission, domain, map)
 OUTPUTS = ("model.prism", "model.jani", "properties.props", "error.txt")
 

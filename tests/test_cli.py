@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import inspect
+from pathlib import Path
 
 import pytest
 from helpers import EXAMPLES
@@ -38,6 +39,17 @@ def test_every_writing_command_checks_its_destination_first(command, cli, tmp_pa
     assert "was not written by amarlc" in result.output
     assert "nowhere.domain" not in result.output
     assert sorted(p.name for p in folder.iterdir()) == ["notes.txt"]
+
+
+@pytest.mark.parametrize("mission, out", [
+    ("examples/map-a/mission.req", "out/map-a"), ("m.req", "out/m"), ("mission.req", "out/mission"),
+    ("/mission.req", "out/mission"), ("..req", "out/mission"),
+])
+def test_the_default_output_folder_is_one_folder_inside_out(mission, out):
+    """Never out/ itself (a mission named '..req' once made it `out/.`, every example's output at once)."""
+    from amarlc.cli import default_out
+
+    assert default_out(Path(mission)) == Path(out)
 
 
 def test_the_dd_memory_default_is_one_constant():

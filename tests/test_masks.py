@@ -12,7 +12,7 @@ from helpers import EXAMPLES
 
 from amarlc.front.mission import load_mission
 from amarlc.ir.formula import Reward
-from amarlc.masks import GridMonitor, MaskTable, MaskViolation, TableGround, load
+from amarlc.masks import AmbiguousMove, GridMonitor, MaskTable, MaskViolation, TableGround, load
 from amarlc.masks.world import explore, room_budgets
 from amarlc.pipeline import CompileOptions, describe_model, prepare, verify
 from amarlc.synthesis.masks import build_masks, mask_files, masks_document
@@ -391,3 +391,135 @@ def test_explore_rejects_unknown_modes_and_explores_any_order_as_the_monitor_doe
     # every any-order episode visits each location as often as the policy does
     assert (any_order.visits == strict.visits[0]).all()
     assert any_order.most("risk") <= 1.2 + 1e-9
+
+
+# two routes from a to b, the safer one first in the action order (a_b_lit < a_b_shortcut)
+PARALLEL_DOMAIN = """
+    locations a b c
+    cost battery
+    agent r0 at a
+    agents may stop
+    route lit: a -> b: battery 4, risk 0.01
+    route shortcut: a -> b: battery 1, risk 0.2
+    route b -> c: battery 1
+"""
+
+
+def parallel_table(mission, select: str) -> MaskTable:
+    m = mission(PARALLEL_DOMAIN, f"""
+        G1: c shall be visited.
+        T1: Trade off battery against risk.
+        S1: Select the policy with {select}.
+    """)
+    c = verify(prepare(m, CompileOptions(storm_check=False, pictures=False)))
+    table = MaskTable.from_document(masks_document(c.masks))
+    assert table.actions["r0"] == ["stay", "a_b_lit", "a_b_shortcut", "b_c"]
+    return table
+
+
+def test_a_move_between_locations_joined_by_two_routes_is_identified_exactly(mission):
+    """The policy takes the safe route, listed first; an agent that takes the risky one must not be recorded
+    as having taken the safe one (risk under-counted, budgets exceeded): the two locations alone are an
+    error, the action says which route it was."""
+    table = parallel_table(mission, "the least risk")
+    for mode in ("strict", "permissive"):
+        mon = table.monitor(mode)
+        with pytest.raises(AmbiguousMove, match="2 routes from a to b .a_b_lit, a_b_shortcut."):
+            mon.moved("r0", "a", "b")
+        with pytest.raises(AmbiguousMove):
+            mon.observe("r0", "b")
+        with pytest.raises(MaskViolation, match="may not take a_b_shortcut"):
+            mon.observe("r0", "b", action="a_b_shortcut")
+        with pytest.raises(MaskViolation, match="a_b_lit, goes from a to b"):
+            mon.observe("r0", "c", action="a_b_lit")
+        assert mon.total("risk") == 0 and mon.location.tolist() == [0]  # nothing was recorded
+        mon.observe("r0", "b", action=table.actions["r0"].index("a_b_lit"))
+        mon.observe("r0", "c")  # one route from b to c: the locations are enough
+        assert mon.total("risk") == pytest.approx(0.01) and mon.total("battery") == pytest.approx(5)
+        assert mon.allowed_names("r0") == ["stay"]
+
+
+def test_the_policys_second_route_between_two_locations_is_allowed(mission):
+    """The policy takes the second of two routes from a to b (infiltration: C to I via h5, not h4): through
+    the PettingZoo wrapper the move is the action passed on (it used to be taken as the first route and
+    raise MaskViolation on an allowed move); an environment that took another one says so in its infos."""
+    pytest.importorskip("pettingzoo")
+    from amarlc.masks.pettingzoo import AbstractParallelEnv, MaskedParallelEnv
+
+    table = parallel_table(mission, "the least battery whose risk is at most 0.3")
+    shortcut, lit, b_c = (table.actions["r0"].index(a) for a in ("a_b_shortcut", "a_b_lit", "b_c"))
+    for mode in ("strict", "permissive"):
+        env = MaskedParallelEnv(AbstractParallelEnv(table), table, mode, on_violation="raise")
+        obs, infos = env.reset(seed=0)
+        assert obs["r0"]["action_mask"].tolist() == [1, 0, 1, 0]  # the shortcut only (and stay)
+        _, _, _, _, infos = env.step({"r0": shortcut})
+        assert infos["r0"]["location"] == "b" and infos["r0"]["action"] == shortcut
+        env.step({"r0": b_c})
+        assert env.monitor.total("risk") == pytest.approx(0.2) and env.monitor.total("battery") == pytest.approx(2)
+
+    class Slippery(AbstractParallelEnv):
+        """Takes the lit route when asked for the shortcut, and says so."""
+
+        def step(self, actions):
+            return super().step({a: lit if int(j) == shortcut else j for a, j in actions.items()})
+
+    env = MaskedParallelEnv(Slippery(table), table, "strict")
+    env.reset(seed=0)
+    with pytest.raises(MaskViolation, match="may not take a_b_lit"):
+        env.step({"r0": shortcut})
+
+
+def test_table_ground_tells_parallel_corridors_apart(mission):
+    """A user's world with two corridors from a to b: `route_of` names the route of each corridor; without it
+    the move into b cannot be identified and the mask says so instead of guessing."""
+    table = parallel_table(mission, "the least risk")  # the lit route, then b to c
+    where = {"a": "a", "lit": None, "dark": None, "b": "b", "c": "c"}
+    moves = {("a", 1): "lit", ("a", 2): "dark", ("lit", 1): "b", ("lit", 2): "a", ("dark", 1): "b", ("dark", 2): "a",
+             ("b", 1): "c"}
+
+    def successor(s, a):
+        return moves.get((s, a), s)
+
+    ground = TableGround(table, where, successor, 3, route_of={"lit": "lit", "dark": "shortcut"})
+    assert ground.mask("r0", "a").tolist() == [1, 1, 1]  # into either corridor: between locations
+    assert ground.mask("r0", "lit").tolist() == [1, 1, 1]
+    assert ground.mask("r0", "dark").tolist() == [1, 0, 1]  # the shortcut's end is not allowed
+    ground.observe("r0", "dark")
+    with pytest.raises(MaskViolation, match="may not take a_b_shortcut"):
+        ground.observe("r0", "b")
+    ground.reset()
+    for s in ("lit", "b", "c"):
+        ground.observe("r0", s)
+    assert ground.monitor.total("risk") == pytest.approx(0.01)
+    with pytest.raises(AmbiguousMove):
+        TableGround(table, where, successor, 3).mask("r0", "dark")
+
+
+@pytest.mark.slow
+def test_infiltration_random_episodes_through_the_wrapper_keep_to_the_masks(compiled_example):
+    """Infiltration: r1's moves from C to I go through h4 or h5. Random episodes inside the masks through
+    MaskedParallelEnv(AbstractParallelEnv(table), table) raise nothing (the third step used to raise
+    MaskViolation on the policy's own move via h5) and accumulate what the environment charged."""
+    pytest.importorskip("pettingzoo")
+    from amarlc.masks.pettingzoo import AbstractParallelEnv, MaskedParallelEnv
+
+    table = MaskTable.from_document(masks_document(compiled_example("infiltration/mission.req").masks))
+    assert {"C_I_h4", "C_I_h5"} <= set(table.actions["r1"])
+    with pytest.raises(AmbiguousMove):
+        table.monitor("strict").moved("r1", "C", "I")
+    rng = np.random.default_rng(11)
+    for mode in ("strict", "permissive"):
+        env = MaskedParallelEnv(AbstractParallelEnv(table, max_steps=30), table, mode, on_violation="raise")
+        used = set()
+        for episode in range(150):
+            obs, _ = env.reset(seed=episode)
+            charged = 0.0
+            while env.agents:
+                actions = {a: int(rng.choice(np.flatnonzero(obs[a]["action_mask"]))) for a in env.agents}
+                obs, rewards, _, _, infos = env.step(actions)
+                charged -= sum(rewards.values())
+                used |= {table.actions[a][i["action"]] for a, i in infos.items()}
+            assert env.monitor.total("risk") <= 0.3 + 1e-9
+            totals = sum(env.monitor.total(q) for q in table.quantities)
+            assert totals == pytest.approx(charged)
+        assert "C_I_h5" in used

@@ -164,7 +164,8 @@ def test_grid_doors_are_gated_by_the_strict_masks(grid_table):
         mstate = world.comp_initial.copy()
         _allowed(i, node, world.succ, world.gate, world.mask_mode, world.allowed, world.comp_of, world.col_of,
                  mstate, np.zeros(world.route_target.shape, np.int64), np.zeros(2, np.int64), world.route_source,
-                 world.route_target, world.must_move, len(world.locations), out)
+                 world.route_target, world.must_move, len(world.locations), np.zeros(world.route_target.shape, np.int8),
+                 out)
         return out
 
     assert allowed(w, below_sa_door)[up] == 0

@@ -12,6 +12,20 @@ import re
 
 from amarlc.encode.layout import Counter, Layout
 from amarlc.front.domain import Agent
+from amarlc.front.mission import Mission
+
+
+def compact_counters(mission: Mission, needs: dict[str, int]) -> dict[str, Counter]:
+    """A counter for each capped location (up to its cap) and each location a condition counts (up to the
+    largest count asked, saturating): no more than the mission needs."""
+    caps = mission.caps
+    out = {}
+    for loc in mission.domain.location_names:
+        if loc in caps:
+            out[loc] = Counter(f"visits_{loc}", caps[loc], True)
+        elif needs.get(loc, 0) > 0:
+            out[loc] = Counter(f"visits_{loc}", needs[loc], False)
+    return out
 
 
 class CompactLayout(Layout):
@@ -46,13 +60,7 @@ class CompactLayout(Layout):
         return found
 
     def make_counters(self, needs: dict[str, int]) -> dict[str, Counter]:
-        out = {}
-        for loc in self.domain.location_names:
-            if loc in self.caps:
-                out[loc] = Counter(f"visits_{loc}", self.caps[loc], True)
-            elif needs.get(loc, 0) > 0:
-                out[loc] = Counter(f"visits_{loc}", needs[loc], False)
-        return out
+        return compact_counters(self.mission, needs)
 
     def flag_variable(self, location: str) -> str:
         return f"flag_{location}"

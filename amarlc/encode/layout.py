@@ -44,8 +44,6 @@ from amarlc.ir.cond import (
 )
 from amarlc.ir.expr import FALSE, TRUE, Expr, add, and_, eq, ge, ite, le, lit, lt, max_, min_, ne, not_, or_, var
 
-STATUS_ACTIVE, STATUS_DAMAGED = "active", "damaged"
-
 
 @dataclass(frozen=True)
 class Move:
@@ -60,14 +58,18 @@ class Move:
     damage: Fraction
 
 
-class AgentGroup(NamedTuple):
-    """Agents that share one sorted tuple of location variables (or a single agent and its variable).
+STATUS_ACTIVE, STATUS_DAMAGED = "active", "damaged"
+COUNT_FROM = 4  # from this many interchangeable agents on, a group is counted per location (see Group)
 
-    A NamedTuple, so `name, agents, variables = group` keeps working."""
+
+class AgentGroup(NamedTuple):
+    """Agents that share variables: a single agent and its location, a sorted tuple of locations, or (with
+    `counted`) one count per location code (variables[code] agents of the group are at that code)."""
 
     name: str  # prefix of its action labels
     agents: tuple[str, ...]
     variables: tuple[str, ...]
+    counted: bool = False
 
 
 @dataclass(frozen=True)
@@ -80,16 +82,27 @@ class EncodedModel:
     labels: dict[str, Expr]  # label -> its expression over the model's variables
     groups: tuple[AgentGroup, ...]
     status_codes: tuple[str, ...]  # an agent's variable is location + (number of locations) * status index
+    counters: dict[str, Counter]  # location -> its visit counter (for estimating the model's size)
 
 
 @dataclass(frozen=True)
 class Group:
-    """Agents merged into one sorted tuple of variables (or a single agent), as the layout sees them."""
+    """Agents merged into one sorted tuple of variables (or a single agent), as the layout sees them.
+
+    A sorted tuple needs, per route, one command per member with an assignment per member: its text
+    grows with the square of the group. From COUNT_FROM agents on, a group is counted instead: one
+    variable per location code holding how many members are there, one command per route. Both are
+    the same quotient (a multiset of locations), so they have the same states."""
 
     name: str
     type: AgentType
     agents: tuple[Agent, ...]
-    slots: tuple[str, ...]  # variable names, kept sorted by value
+    slots: tuple[str, ...]  # variable names: kept sorted by value, or (counted) one per location code
+    counted: bool = False
+
+    @property
+    def commands_per_move(self) -> int:
+        return 1 if self.counted else len(self.slots)
 
 
 @dataclass(frozen=True)
@@ -188,8 +201,9 @@ class Layout(ABC):
             moves={m.action: Move(m.action, m.group.name, tuple(a.name for a in m.group.agents), m.route.source,
                                   m.route.target, m.route.key, m.attributes.damage) for m in self.group_moves},
             labels={l.name: l.expr for l in labels},
-            groups=tuple(AgentGroup(g.name, tuple(a.name for a in g.agents), g.slots) for g in self.groups),
+            groups=tuple(AgentGroup(g.name, tuple(a.name for a in g.agents), g.slots, g.counted) for g in self.groups),
             status_codes=self.statuses,
+            counters=dict(self.counters),
         )
 
     def code(self, location: str, status: str = STATUS_ACTIVE) -> int:
@@ -207,31 +221,23 @@ class Layout(ABC):
             whole = len(cls) == sum(1 for a in d.agents if a.type == t.name)
             per_type[t.name] = per_type.get(t.name, 0) + 1
             name = t.name if whole else f"{t.name}_g{per_type[t.name]}"
-            groups.append(Group(name, t, tuple(cls), tuple(f"{name}_{k + 1}" for k in range(len(cls)))))
+            if len(cls) >= COUNT_FROM:
+                counts = tuple(f"{name}_at_{loc.name}" + ("" if status == STATUS_ACTIVE else f"_{status}")
+                               for status in self.statuses for loc in d.locations)
+                groups.append(Group(name, t, tuple(cls), counts, counted=True))
+            else:
+                groups.append(Group(name, t, tuple(cls), tuple(f"{name}_{k + 1}" for k in range(len(cls)))))
         return groups
 
     def all_conditions(self) -> list[Cond]:
-        conds = [self.mission.done_condition]
-        for r in self.mission.requirements:
-            conds.extend(c for _, c in r.labels)
-        return conds
+        return mission_conditions(self.mission)
 
     def _visit_needs(self) -> dict[str, int]:
-        """location -> the largest visit count any condition asks for, no more than its cap."""
-        needs: dict[str, int] = {}
-        for c in self.all_conditions():
-            for loc, n in visit_needs(c).items():
-                needs[loc] = max(needs.get(loc, 0), n)
-        for loc, cap in self.caps.items():  # a cap already bounds what can be counted
-            if loc in needs:
-                needs[loc] = min(needs[loc], cap)
-        return needs
+        return mission_visit_needs(self.mission)
 
     def _visit_bits(self) -> dict[tuple[str, str], str]:
         """(agent, location) -> Boolean, for requirements that ask whether one agent has been somewhere."""
-        pairs = sorted({(c.agent, c.location) for cond in self.all_conditions() for c in walk(cond)
-                        if isinstance(c, AgentVisited)}, key=lambda p: (p[0], self.loc_index[p[1]]))
-        return {pair: f"visited_{pair[0]}_{pair[1]}" for pair in pairs}
+        return {pair: f"visited_{pair[0]}_{pair[1]}" for pair in mission_visit_pairs(self.mission)}
 
     def _group_moves(self) -> list[GroupMove]:
         d = self.domain
@@ -253,6 +259,15 @@ class Layout(ABC):
             code_note = f"; code = location + {self.L} * status"
         for g in self.groups:
             starts = sorted(self.code(a.start) for a in g.agents)
+            if g.counted:
+                names = ", ".join(a.name for a in g.agents)
+                for code, slot in enumerate(g.slots):
+                    loc = self.domain.locations[code % self.L].name
+                    status = self.statuses[code // self.L]
+                    where = loc if status == STATUS_ACTIVE else f"{loc}, {status}"
+                    out.append(Variable(slot, starts.count(code), 0, len(g.agents),
+                                        f"how many of {names} are at {where}" if code == 0 else f"... at {where}"))
+                continue
             for k, slot in enumerate(g.slots):
                 if len(g.agents) == 1:
                     comment = f"location of {g.agents[0].name} (type {g.type.name}){code_note}"
@@ -274,18 +289,13 @@ class Layout(ABC):
         return out
 
     # --- conditions -------------------------------------------------------------------
-    def at(self, slot: str, locations, statuses=None) -> Expr:
-        statuses = statuses or self.statuses
-        codes = sorted(self.code(l, s) for l in locations for s in statuses)
-        return or_(eq(var(slot), c) for c in codes)
-
-    def slots_of(self, agents: tuple[str, ...]) -> list[str]:
+    def groups_of(self, agents: tuple[str, ...]) -> list[Group]:
         wanted = set(agents)
         out = []
         for g in self.groups:
             names = {a.name for a in g.agents}
             if names <= wanted:
-                out.extend(g.slots)
+                out.append(g)
             elif names & wanted:  # cannot happen: groups are refined by every agent set
                 raise AssertionError(f"agent set {sorted(wanted)} splits group {g.name}")
         return out
@@ -322,22 +332,29 @@ class Layout(ABC):
                      for loc, n in sorted(by_loc.items(), key=lambda kv: self.loc_index[kv[0]])]
             return ge(add(*terms), c.at_least)
         if isinstance(c, AgentCount):
-            slots = self.slots_of(c.agents)
             if c.what == "at":
-                atoms = [self.at(s, c.locations) for s in slots]
+                codes = sorted(self.code(l, s) for l in c.locations for s in self.statuses)
             elif c.what == "damaged":
-                atoms = [self.at(s, self.domain.location_names, (STATUS_DAMAGED,)) if STATUS_DAMAGED in self.statuses
-                         else FALSE for s in slots]
+                codes = sorted(self.code(l, STATUS_DAMAGED) for l in self.domain.location_names) \
+                    if STATUS_DAMAGED in self.statuses else []
             else:
                 raise TypeError(f"unknown agent predicate {c.what!r}")
-            n = len(atoms)
+            atoms = []  # one truth value per agent of a single or sorted group
+            counts = []  # how many agents of counted groups
+            size = 0
+            for g in self.groups_of(c.agents):
+                size += len(g.agents)
+                if g.counted:
+                    counts.extend(var(g.slots[code]) for code in codes)
+                else:
+                    atoms.extend(or_(eq(var(s), code) for code in codes) for s in g.slots)
             if c.op == "<=" and c.n <= 0:
-                return and_(not_(a) for a in atoms)
-            if c.op == ">=" and c.n >= n:
+                return and_([not_(a) for a in atoms] + [eq(v, 0) for v in counts])
+            if c.op == ">=" and c.n >= size and not counts:
                 return and_(atoms)
             if c.op == ">=" and c.n == 1:
-                return or_(atoms)
-            count = add(*[ite(a, 1, 0) for a in atoms])
+                return or_(atoms + [ge(v, 1) for v in counts])
+            count = add(*[ite(a, 1, 0) for a in atoms], *counts)
             return {">=": ge, "<=": le, "=": eq}[c.op](count, c.n)
         raise TypeError(f"cannot lower {c!r}")
 
@@ -345,9 +362,11 @@ class Layout(ABC):
     def commands(self) -> list[Section]:
         sections: list[Section] = []
         for g in self.groups:
-            cmds = [self.move_command(m, k) for m in self.group_moves if m.group is g for k in range(len(g.slots))]
+            cmds = [self.move_command(m, k) for m in self.group_moves if m.group is g for k in range(g.commands_per_move)]
             who = g.agents[0].name if len(g.agents) == 1 else ", ".join(a.name for a in g.agents)
             title = f"moves of {who} (type {g.type.name})" if len(g.agents) == 1 else (
+                f"moves of {who} (interchangeable {g.type.name}s, counted per location: one of those at the "
+                "source moves)" if g.counted else
                 f"moves of {who} (interchangeable {g.type.name}s: the smallest location among equals moves)")
             sections.append(Section(title, tuple(cmds)))
         done_guard = and_(self.running(), self.lower(self.mission.done_condition))
@@ -365,14 +384,23 @@ class Layout(ABC):
         return not_(var("finished"))
 
     def member_guard(self, g: Group, k: int, code: int) -> Expr:
-        """Member k of a group is at `code` and is the first member there (one choice per situation)."""
+        """Member k of a group is at `code` and is the first member there (one choice per situation); for a
+        counted group, some member is there."""
+        if g.counted:
+            return ge(var(g.slots[code]), 1)
         here = eq(var(g.slots[k]), code)
         if k == 0:
             return here
         return and_(here, ne(var(g.slots[k - 1]), code))
 
-    def reposition(self, g: Group, k: int, new_code: int) -> list[tuple[str, Expr]]:
-        """Assignments that put member k at new_code and keep the group's variables sorted."""
+    def reposition(self, g: Group, k: int, new_code: int, old_code: int | None = None) -> list[tuple[str, Expr]]:
+        """Assignments that put member k at new_code and keep the group's variables sorted; for a counted
+        group, one member from old_code to new_code."""
+        if g.counted:
+            if old_code == new_code:
+                return []
+            return [(g.slots[old_code], add(var(g.slots[old_code]), -1)),
+                    (g.slots[new_code], add(var(g.slots[new_code]), 1))]
         if len(g.slots) == 1:
             return [(g.slots[0], lit(new_code))]
         others = [var(s) for i, s in enumerate(g.slots) if i != k]
@@ -406,10 +434,10 @@ class Layout(ABC):
             arrival.append((self.flag_vars[dst], lit(True)))
         if len(g.agents) == 1 and (g.agents[0].name, dst) in self.visit_bits:
             arrival.append((self.visit_bits[(g.agents[0].name, dst)], lit(True)))
-        ok = self.reposition(g, k, self.code(dst)) + arrival
+        ok = self.reposition(g, k, self.code(dst), self.code(src)) + arrival
         updates = [Update(Fraction(1) - damage, tuple(ok))] if damage < 1 else []
         if damage > 0:
-            hurt = self.reposition(g, k, self.code(dst, STATUS_DAMAGED)) + arrival
+            hurt = self.reposition(g, k, self.code(dst, STATUS_DAMAGED), self.code(src)) + arrival
             updates.append(Update(damage, tuple(hurt)))
         return Command(move.action, and_(guard), tuple(updates))
 
@@ -462,7 +490,11 @@ class Layout(ABC):
             out.append("agent codes: location + " + str(self.L) + " * status, status " +
                        ", ".join(f"{i} = {s}" for i, s in enumerate(self.statuses)))
         for g in self.groups:
-            if len(g.agents) > 1:
+            if g.counted:
+                out.append(f"agents {', '.join(a.name for a in g.agents)} (type {g.type.name}) are interchangeable: "
+                           f"variables {g.name}_at_<location> count how many are at each location, and actions "
+                           f"{g.name}_<from>_<to> move one of them")
+            elif len(g.agents) > 1:
                 out.append(f"agents {', '.join(a.name for a in g.agents)} (type {g.type.name}) are interchangeable: "
                            f"variables {', '.join(g.slots)} hold their locations in increasing order, and "
                            f"actions {g.name}_<from>_<to> move one of them")
@@ -490,6 +522,33 @@ class Layout(ABC):
             seen[name] = what
         if diags:
             raise AmarlcError(diags)
+
+
+def mission_conditions(mission: Mission) -> list[Cond]:
+    """The done condition and every requirement's labelled condition: what a model must be able to tell."""
+    conds = [mission.done_condition]
+    for r in mission.requirements:
+        conds.extend(c for _, c in r.labels)
+    return conds
+
+
+def mission_visit_needs(mission: Mission) -> dict[str, int]:
+    """location -> the largest visit count any condition asks for, no more than its cap."""
+    needs: dict[str, int] = {}
+    for c in mission_conditions(mission):
+        for loc, n in visit_needs(c).items():
+            needs[loc] = max(needs.get(loc, 0), n)
+    for loc, cap in mission.caps.items():  # a cap already bounds what can be counted
+        if loc in needs:
+            needs[loc] = min(needs[loc], cap)
+    return needs
+
+
+def mission_visit_pairs(mission: Mission) -> list[tuple[str, str]]:
+    """(agent, location) pairs some condition asks about ("r1 has entered B"), in a fixed order."""
+    index = {loc.name: loc.index for loc in mission.domain.locations}
+    return sorted({(c.agent, c.location) for cond in mission_conditions(mission) for c in walk(cond)
+                   if isinstance(c, AgentVisited)}, key=lambda p: (p[0], index[p[1]]))
 
 
 def _check_caps_against_goals(mission: Mission) -> None:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from fractions import Fraction
+from functools import cached_property
 from typing import Mapping
 
 import networkx as nx
@@ -165,16 +166,20 @@ class Domain:
     def location(self, name: str) -> Location:
         return self._locations[name]
 
-    @property
+    @cached_property
     def _locations(self) -> dict[str, Location]:
         return {loc.name: loc for loc in self.locations}
 
-    @property
+    @cached_property
     def location_names(self) -> tuple[str, ...]:
         return tuple(loc.name for loc in self.locations)
 
+    @cached_property
+    def _agent_types(self) -> dict[str, AgentType]:
+        return {t.name: t for t in self.agent_types}
+
     def agent_type(self, name: str) -> AgentType:
-        return {t.name: t for t in self.agent_types}[name]
+        return self._agent_types[name]
 
     def type_of(self, agent: Agent) -> AgentType:
         return self.agent_type(agent.type)

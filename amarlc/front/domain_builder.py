@@ -12,12 +12,24 @@ resolved, for editors.
 from __future__ import annotations
 
 import re
+from collections import Counter
 from dataclasses import dataclass, replace
 from fractions import Fraction
 from pathlib import Path
 from typing import Collection, Iterable, Mapping, Sequence
 
-from amarlc.diagnostics import AmarlcError, Collector, Diagnostic, Span, did_you_mean, unknown
+from amarlc.diagnostics import (
+    AmarlcError,
+    Collector,
+    Diagnostic,
+    Span,
+    char_name,
+    did_you_mean,
+    read_input,
+    unknown,
+    unprintable,
+    without_bom,
+)
 from amarlc.front.domain import (
     ONE,
     SPECIAL_ATTRIBUTES,
@@ -56,7 +68,7 @@ from amarlc.front.sources.gridmap import GridMap, load_gridmap
 from amarlc.front.sources.matrix import MatrixWorld, import_matrix
 from amarlc.front.syntax import BOUNDARIES, parse_recovering
 from amarlc.names import identifier_problem
-from amarlc.numeric import decimal_text, parse_number
+from amarlc.numeric import decimal_text, limit_words, read_value, too_large
 
 
 @dataclass(frozen=True)
@@ -73,17 +85,19 @@ class DomainResult:
         return tuple(d for d in self.diagnostics if d.severity == "error")
 
 
-def read_domain(path: str | Path, text: str | None = None) -> DomainResult:
-    """Read and resolve a domain file (or `text` as that file), collecting every diagnostic."""
+def read_domain(path: str | Path, text: str | None = None, explicit: bool = True) -> DomainResult:
+    """Read and resolve a domain file (or `text` as that file), collecting every diagnostic. `explicit`: the
+    user named the file (its lines are quoted in diagnostics); a mission's `uses` is not explicit, and its
+    file is quoted only when some statement of it parsed (syntax.parse_recovering)."""
     path = Path(path)
     if text is None:
-        try:
-            text = path.read_text(encoding="utf-8")
-        except FileNotFoundError:
-            return DomainResult(None, (_file_error(path, "domain file not found", "E0001"),))
-        except (OSError, UnicodeDecodeError) as exc:
-            return DomainResult(None, (_file_error(path, f"cannot read domain file: {exc}", "E0002"),))
-    return resolve_domain(text, str(path))
+        read = read_input(path, "domain file", Span(str(path), 1, 1))
+        if isinstance(read, Diagnostic):
+            if read.code == "E0001":
+                read = Diagnostic("domain file not found", read.span, "error", None, "E0001")
+            return DomainResult(None, (read,))
+        text = read
+    return resolve_domain(without_bom(text), str(path), explicit)
 
 
 def load_domain(path: str | Path) -> Domain:
@@ -102,12 +116,8 @@ def _checked(result: DomainResult) -> Domain:
     return result.domain
 
 
-def _file_error(path: Path, message: str, code: str) -> Diagnostic:
-    return Diagnostic(message, Span(str(path), 1, 1), "error", None, code)
-
-
-def resolve_domain(text: str, file: str) -> DomainResult:
-    parsed = parse_recovering("domain", text, file, what="domain file")
+def resolve_domain(text: str, file: str, explicit: bool = True) -> DomainResult:
+    parsed = parse_recovering("domain", text, file, what="domain file", explicit=explicit)
     declarations = domain_declarations(parsed.tree, file)
     builder = DomainBuilder(file, Unparsed.of(text, declarations) if parsed.diagnostics else Unparsed())
     for declaration in declarations:
@@ -155,9 +165,11 @@ class Unparsed:
         cuts = [0] + [m.start() for m in BOUNDARIES["domain"].finditer(text) if m.start() > 0] + [len(text)]
         parsed_lines = {d.span.line for d in declarations}
         names: set[str] = set()
+        first = 1  # the part's first line, counted as the parts go (linear in the file)
         for a, b in zip(cuts, cuts[1:]):
-            first, last = text.count("\n", 0, a) + 1, text.count("\n", 0, max(a, b - 1)) + 1
-            if not any(first <= line <= last for line in parsed_lines):
+            last = first + text.count("\n", a, max(a, b - 1))
+            part_first, first = first, first + text.count("\n", a, b)
+            if not any(line in parsed_lines for line in range(part_first, last + 1)):
                 names.update(re.findall(r"[A-Za-z_][A-Za-z0-9_]*", re.sub(r"(#|//)[^\n]*", "", text[a:b])))
         return cls(True, frozenset(names))
 
@@ -247,7 +259,12 @@ class DomainBuilder:
     def read(self, decl: Declaration) -> None:
         match decl:
             case DomainNameDecl():
-                self.name = decl.name.text
+                bad = unprintable(decl.name.text)
+                if bad is not None:  # the name goes into the header comments of the generated files
+                    self.diag.error(f"a domain's name cannot contain the character {char_name(bad)}", decl.name.span,
+                                    code="E0106")
+                else:
+                    self.name = decl.name.text
             case LocationsDecl():
                 for name in decl.names:
                     self.add_location(name.text, name.span)
@@ -405,7 +422,7 @@ class DomainBuilder:
                 diags.append(Diagnostic("the domain declares no locations", Span(self.file, 1, 1), "error",
                                         "add 'locations a b c', or import routes from a matrix or a map", "E0211"))
             excused = replace(excused, any_location=True)  # every use of a location would say the same
-        known = [loc.name for loc in self.locations]
+        known = dict.fromkeys(loc.name for loc in self.locations)  # in declaration order, O(1) membership
         diags += unknown_locations(self.members, known, excused)
         diags += repeated_members(self.zones + self.kinds)
 
@@ -554,10 +571,11 @@ def problems(*results: object) -> list[Diagnostic] | None:
 
 
 def read_number(number: Number, what: str) -> Fraction | list[Diagnostic]:
-    try:
-        return parse_number(number.text)
-    except (ValueError, ZeroDivisionError):
-        return [Diagnostic(f"'{number.text}' is not a number ({what})", number.span, "error", None, "E0207")]
+    value = read_value(number.text)
+    if isinstance(value, str):
+        code = "E0207" if value.endswith("is not a number") else "E0104"
+        return [Diagnostic(f"{value} ({what})", number.span, "error", None, code)]
+    return value
 
 
 def attribute_key(name: Name, costs: Sequence[str], excused: Excused) -> str | list[Diagnostic]:
@@ -683,7 +701,8 @@ def resolve_flags(uses: Sequence[FlagUse], known: Collection[str], names: Namesp
 
 def check_ranges(routes: Iterable[Route], types: Iterable[AgentType]) -> list[Diagnostic]:
     """Risk and damage must stay in [0, 1] for every agent type that uses the route (multipliers and
-    overrides included)."""
+    overrides included), and costs and rewards within numeric.MAX_VALUE (a multiplier, or a map's cost per
+    step times the steps of a crossing, can push them beyond what a generated model holds)."""
     types = list(types)
     diags = []
     for route in routes:
@@ -698,6 +717,14 @@ def check_ranges(routes: Iterable[Route], types: Iterable[AgentType]) -> list[Di
                         f"{key} of route {route.source} -> {route.target} for agent type '{t.name}' is "
                         f"{decimal_text(value)}, outside [0, 1]", route.span, "error",
                         "a multiplier or override makes it exceed 1" if value > 1 else None, "E0206"))
+            for key, base in (*route.attributes.costs, ("reward", route.attributes.reward)):
+                value = override.get(key, base * t.factors.get(key, ONE))
+                if too_large(value):
+                    diags.append(Diagnostic(
+                        f"{'reward' if key == 'reward' else f'cost {key!r}'} of route {route.source} -> "
+                        f"{route.target} for agent type '{t.name}' is too large: {limit_words()}", route.span,
+                        "error", None, "E0104"))
+                    break
     return diags
 
 
@@ -724,8 +751,9 @@ def map_routes(grid: GridMap) -> list[Route]:
     """A route per crossing of a passage, named door<passage> when several passages join the same two rooms;
     its costs are the map's costs per step times the crossing's steps."""
     out = []
+    pairs = Counter((c.source, c.target) for c in grid.crossings)
     for c in grid.crossings:
-        parallel = sum(1 for o in grid.crossings if (o.source, o.target) == (c.source, c.target)) > 1
+        parallel = pairs[(c.source, c.target)] > 1
         costs = tuple((name, value * c.steps) for name, value in sorted(grid.per_step.items()) if name != "risk")
         risk = min(ONE, c.risk + grid.per_step.get("risk", ZERO) * c.steps)
         out.append(Route(c.source, c.target, Attributes(costs, risk, c.damage, ZERO), grid.passages[c.passage].span,

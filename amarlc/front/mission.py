@@ -14,12 +14,25 @@ domain in error does not hide the mission's syntax errors or what can be checked
 
 from __future__ import annotations
 
+import dataclasses
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
-from amarlc.diagnostics import AmarlcError, Collector, Diagnostic, Span
+from amarlc.diagnostics import (
+    MAX_MODEL_BYTES,
+    AmarlcError,
+    Collector,
+    Diagnostic,
+    Span,
+    char_name,
+    file_problem,
+    printable,
+    read_input,
+    unprintable,
+    without_bom,
+)
 from amarlc.front.domain import Domain
 from amarlc.front.domain_builder import read_domain
 from amarlc.front.mission_syntax import (
@@ -29,6 +42,7 @@ from amarlc.front.mission_syntax import (
     NounPhrase,
     Obligation,
     Pctl,
+    Refused,
     RequirementDecl,
     Sentence,
     UsesDomain,
@@ -36,12 +50,13 @@ from amarlc.front.mission_syntax import (
 )
 from amarlc.front.objectives import Objective, Selection, TradeOff
 from amarlc.front.requirements import PATTERN_PREDICATES, Reading, Setting, Translation, translate
-from amarlc.front.syntax import parse_recovering
+from amarlc.front.syntax import MAX_NESTING, parse_recovering
 from amarlc.front.vocabulary import ConditionReader, Vocabulary
 from amarlc.ir.cond import And, Cond, FlagsCollected, Not, Visited, agent_sets, all_of
 from amarlc.ir.formula import Bound, Formula
 from amarlc.ir.pctl import storm_text as storm
 from amarlc.names import identifier_problem
+from amarlc.numeric import MAX_COUNT, read_value
 
 
 @dataclass(frozen=True)
@@ -178,13 +193,13 @@ def read_mission(path: str | Path, text: str | None = None,
     """Read a mission file (or `text` as that file) with its domain, collecting every independent error."""
     file = str(path)
     if text is None:
-        try:
-            text = Path(path).read_text(encoding="utf-8")
-        except FileNotFoundError:
-            return MissionResult(None, (Diagnostic("mission file not found", Span(file, 1, 1), code="E0001"),))
-        except (OSError, UnicodeDecodeError) as exc:
-            return MissionResult(None, (Diagnostic(f"cannot read mission file: {exc}", Span(file, 1, 1),
-                                                   code="E0002"),))
+        read = read_input(path, "mission file", Span(file, 1, 1))
+        if isinstance(read, Diagnostic):
+            if read.code == "E0001":
+                read = Diagnostic("mission file not found", read.span, code="E0001")
+            return MissionResult(None, (read,))
+        text = read
+    text = without_bom(text)
     parsed = parse_recovering("mission", text, file, what="mission file")
     builder = MissionBuilder(file, describe_model)
     mission = builder.build(mission_file(parsed.tree, file, text), complete=not parsed.diagnostics)
@@ -236,6 +251,10 @@ class MissionBuilder:
     def build(self, syntax: MissionFile, complete: bool) -> Mission | None:
         """`complete`: every requirement parsed (else a goal may be among those that did not)."""
         header = syntax.header
+        bad = None if header is None or header.name is None else unprintable(header.name)
+        if bad is not None:  # the name goes into the header comments of the generated files
+            self.diag.error(f"a mission's name cannot contain the character {char_name(bad)}",
+                            header.name_span or header.span, code="E0106")
         self.setting = Setting() if header is None else self.source(header)
         for decl in syntax.requirements:
             self.requirement(decl)
@@ -244,7 +263,7 @@ class MissionBuilder:
                             hint="add e.g. 'G1: Every location shall be visited at least once.'", code="E0401")
         if self.domain is not None:
             self.check_goal_reachability(self.domain)
-        if self.setting.unavailable:
+        if self.setting.unavailable or bad is not None:
             return None
         requirements = self.requirements
         if self.domain is not None and self.goals:
@@ -261,11 +280,11 @@ class MissionBuilder:
         if not path.is_absolute():
             path = Path(self.file).parent / path
         if isinstance(source, UsesDomain):
-            if not path.exists():
-                self.diag.error(f"domain file '{path}' not found", source.path_span,
-                                hint="paths are relative to the mission file", code="E0001")
+            text = read_input(path, "domain file", source.path_span)
+            if isinstance(text, Diagnostic):
+                self.diag.diagnostics.append(_relative(text))
                 return Setting()
-            result = read_domain(path)
+            result = read_domain(path, text, explicit=False)
             self.domain_diagnostics = result.diagnostics
             if result.domain is None or result.errors:
                 return Setting()  # a domain in error: what the mission would find missing may be its errors
@@ -273,9 +292,12 @@ class MissionBuilder:
             self.vocab = Vocabulary(self.domain)
             return Setting(self.vocab, "mdp")
         self.uses_model = True
-        if not path.exists():
-            self.diag.error(f"model file '{path}' not found", source.path_span,
-                            hint="paths are relative to the mission file", code="E0001")
+        found = file_problem(path, MAX_MODEL_BYTES)  # Storm reads the file itself: nothing unbounded, no FIFO
+        if found is not None:
+            code, why = found
+            message = f"model file '{printable(str(path))}' {why}" if code == "E0001" else \
+                f"cannot read model file '{printable(str(path))}': {why}"
+            self.diag.diagnostics.append(_relative(Diagnostic(message, source.path_span, code=code)))
             return Setting()
         if self.describe_model is None:
             self.diag.error("this mission uses an existing model; check it with amarlc compile/check/explain",
@@ -287,6 +309,10 @@ class MissionBuilder:
             if c.name in constants:
                 self.diag.error(f"constant '{c.name}' is defined twice", c.span, code="E0601")
                 twice = True
+            value = read_value(c.value)
+            if isinstance(value, str):
+                self.diag.error(value, c.span, code="E0104")
+                twice = True
             constants[c.name] = c.value
         if twice:
             return Setting()
@@ -297,7 +323,8 @@ class MissionBuilder:
             return Setting()
         self.model = ModelInfo(info.path, info.kind, info.model_type, info.labels, info.rewards, info.variables,
                                tuple(sorted(constants.items())))
-        return Setting(None, self.model.model_type, frozenset(self.model.labels), frozenset(self.model.rewards))
+        return Setting(None, self.model.model_type, frozenset(self.model.labels), frozenset(self.model.rewards),
+                       frozenset(self.model.variables))
 
     def mission_requirement(self) -> Requirement:
         ids = ", ".join(g.id for g in self.goals if g.kind != "cap")
@@ -327,6 +354,9 @@ class MissionBuilder:
                             decl.id_span, code="E0406")
             return
         self.ids[rid] = decl.id_span
+        if isinstance(body, Refused):
+            self.diag.error(body.message, body.span, body.hint, code=body.code)
+            return
         if isinstance(body, Pctl):
             self.pctl(rid, body, text, span)
             return
@@ -348,6 +378,17 @@ class MissionBuilder:
 
     def pctl(self, rid: str, body: Pctl, text: str, span: Span) -> None:
         formula = _strip_comment(body.text).strip()
+        lead = len(body.text) - len(body.text.lstrip())
+        bad = unprintable(formula.replace("\t", " "))
+        if bad is not None:
+            self.diag.error(f"a PCTL formula cannot contain the character {char_name(bad)}",
+                            _offset(body.text_span, lead + formula.index(bad)), code="E0106")
+            return
+        depth, at = pctl_nesting(formula)
+        if depth > MAX_NESTING:
+            self.diag.error(f"the formula nests more than {MAX_NESTING} levels deep (Storm's parser would overflow "
+                            "its stack)", _offset(body.text_span, lead + at), code="E0105")
+            return
         note = ""
         if _top_level_boolean(formula):
             self.diag.warning(
@@ -401,6 +442,9 @@ class MissionBuilder:
                 if n < 1:
                     self.diag.error("a visit count must be at least 1", predicate.span, code="E0404")
                     return
+                if n > MAX_COUNT:
+                    self.diag.error(f"a visit count is at most {MAX_COUNT:,}", predicate.count.span, code="E0104")
+                    return
                 cond = all_of(Visited(l, n) for l in locs)
                 self.goals.append(Goal(rid, "visits", cond, (), text, span))
                 self.requirements.append(self.goal_requirement(
@@ -416,6 +460,9 @@ class MissionBuilder:
                                     "shall be visited more than N times'", np.span, code="E0402")
                     return
                 n = predicate.count.value
+                if n > MAX_COUNT:
+                    self.diag.error(f"a visit count is at most {MAX_COUNT:,}", predicate.count.span, code="E0104")
+                    return
                 caps = tuple((l, n) for l in locs)
                 holds = all_of(Not(Visited(l, n + 1)) for l in locs)
                 self.goals.append(Goal(rid, "cap", holds, caps, text, span))
@@ -475,25 +522,36 @@ class MissionBuilder:
 
     def check_goal_reachability(self, domain: Domain) -> None:
         """A location that must be visited must be reachable by some agent (networkx)."""
-        for goal in self.goals:
-            if goal.kind != "visits":
-                continue
+        goals = [g for g in self.goals if g.kind == "visits"]
+        entered = self._enterable(domain) if goals else set()
+        for goal in goals:
             for cond in _visited_atoms(goal.condition):
-                if not any(self._can_enter(domain, a, cond.location) for a in domain.agents):
+                if cond.location not in entered:
                     self.diag.error(f"goal {goal.id} needs '{cond.location}' to be visited, but no agent can reach it "
                                     "from its start", goal.span,
                                     hint="check the routes into it and the agent types that avoid it",
                                     code="E0210")
 
     @staticmethod
-    def _can_enter(domain: Domain, agent, location: str) -> bool:
+    def _enterable(domain: Domain) -> set[str]:
+        """The locations some agent can enter: a visit is an entry, so the target of a usable route from a
+        location the agent can reach from its start. One search per agent (not per location and agent)."""
         import networkx as nx
 
-        g = domain.movement_graph(domain.type_of(agent))
-        if location not in g:
-            return False
-        # a visit is an entry: the location must be the target of a usable route reachable from the start
-        return any(u == agent.start or nx.has_path(g, agent.start, u) for u in g.predecessors(location))
+        graphs: dict[str, nx.DiGraph] = {}
+        out: set[str] = set()
+        for agent in domain.agents:
+            t = domain.type_of(agent)
+            g = graphs[t.name] if t.name in graphs else graphs.setdefault(t.name, domain.movement_graph(t))
+            if agent.start in g:
+                for u in nx.descendants(g, agent.start) | {agent.start}:
+                    out.update(g.successors(u))
+        return out
+
+
+def _relative(d: Diagnostic) -> Diagnostic:
+    """A file the mission names that is not there: say where amarlc looked."""
+    return dataclasses.replace(d, hint="paths are relative to the mission file") if d.code == "E0001" else d
 
 
 def _is_goal(body: Sentence) -> bool:
@@ -507,6 +565,43 @@ def _visited_atoms(cond: Cond) -> list[Visited]:
     if isinstance(cond, And):
         return [v for c in cond.args for v in _visited_atoms(c)]
     return []
+
+
+def _offset(span: Span, offset: int) -> Span:
+    """The character `offset` characters into a one-line span."""
+    column = span.column + offset
+    return Span(span.file, span.line, column, span.line, column + 1)
+
+
+_PREFIX = re.compile(r"(?<![\w.])(?:[XFG](?![\w])|!(?!=))")
+_BINARY = re.compile(r"&|\||=>|<=>|(?<![\w.])[UW](?![\w])|,|\?|:")
+
+
+def pctl_nesting(formula: str) -> tuple[int, int]:
+    """How deep a Storm property nests, estimated from its text (brackets, and prefix operators X, F, G, ! whose
+    operand runs to the next binary operator at their level), and where it is deepest."""
+    masked = re.sub(r'"[^"]*"', lambda m: " " * len(m.group(0)), formula)
+    pending = [0]  # prefix operators open at each bracket level
+    deepest, at, i = 0, 0, 0
+    while i < len(masked):
+        ch = masked[i]
+        prefix = _PREFIX.match(masked, i)
+        binary = None if prefix else _BINARY.match(masked, i)
+        if ch in "([{":
+            pending.append(0)
+        elif ch in ")]}":
+            if len(pending) > 1:
+                pending.pop()
+        elif prefix:
+            pending[-1] += 1
+        elif binary:
+            pending[-1] = 0
+            i = binary.end() - 1
+        depth = len(pending) - 1 + sum(pending)
+        if depth > deepest:
+            deepest, at = depth, i
+        i += 1
+    return deepest, at
 
 
 def _strip_comment(text: str) -> str:

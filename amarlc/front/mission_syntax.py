@@ -15,8 +15,9 @@ from typing import Union
 from lark import Token, Transformer, Tree, v_args
 from lark.visitors import Discard
 
-from amarlc.diagnostics import Span
-from amarlc.front.syntax import span_of
+from amarlc.diagnostics import Span, printable
+from amarlc.front.syntax import MAX_NESTING, span_of, tokens, too_deep
+from amarlc.numeric import MAX_DIGITS, shown, too_many_digits
 
 
 @dataclass(frozen=True)
@@ -103,9 +104,11 @@ class Label(Node):
 
 @dataclass(frozen=True)
 class Expression(Node):
-    """'{s = 7 & d = 1}': an expression over the model's variables."""
+    """'{s = 7 & d = 1}': an expression over the model's variables, as written between the braces (blanks
+    around it dropped; `text_span` is where that text starts). `amarlc.front.expression` parses it."""
 
     text: str
+    text_span: Span = field(compare=False)
 
 
 @dataclass(frozen=True)
@@ -186,6 +189,7 @@ class Core(Node):
     count: Count | None = None
     step: int | None = None
     constraint: Condition | None = None
+    step_span: Span | None = field(default=None, compare=False)
 
 
 Lead = Union[ProbabilityPhrase, PolicyPhrase]
@@ -326,8 +330,18 @@ class Pctl(Node):
     text_span: Span = field(compare=False)
 
 
+@dataclass(frozen=True)
+class Refused(Node):
+    """A requirement that parsed but is not typed: it nests deeper than syntax.MAX_NESTING, or a number in it
+    has more than numeric.MAX_DIGITS digits. The builder reports `message` at `span` (what is refused)."""
+
+    message: str
+    code: str
+    hint: str | None = None
+
+
 Sentence = Union[Obligation, EndGoal, PatternSentence, ProbabilitySentence, RewardSentence, ObjectiveSentence,
-                 ProbabilityQuestion, RewardQuestion, TradeOffSentence, SelectionSentence, Pctl]
+                 ProbabilityQuestion, RewardQuestion, TradeOffSentence, SelectionSentence, Pctl, Refused]
 
 
 # --- the file -----------------------------------------------------------------------------------
@@ -356,6 +370,7 @@ class UsesModel(Node):
 class Header(Node):
     name: str | None
     source: UsesDomain | UsesModel
+    name_span: Span | None = field(default=None, compare=False)
 
 
 @dataclass(frozen=True)
@@ -389,16 +404,37 @@ def mission_file(tree: Tree, file: str, text: str) -> MissionFile:
             header = build.transform(child)
             continue
         id_tok, body = child.children
-        requirements.append(RequirementDecl(span_of(child, file), str(id_tok), span_of(id_tok, file),
-                                            build.transform(body), _source_text(body, text)))
+        typed = _refused(body, file) or build.transform(body)
+        requirements.append(RequirementDecl(span_of(child, file), str(id_tok), span_of(id_tok, file), typed,
+                                            _source_text(body, text)))
     return MissionFile(Span(file, 1, 1), header, tuple(requirements))
 
 
+# the rules that nest conditions (parentheses make no node of their own)
+_NESTING = frozenset({"negation", "conjunction", "disjunction"})
+
+
+def _refused(body: Tree, file: str) -> Refused | None:
+    """Why a requirement's tree is not typed (it would take the typing, resolution and printing stages deeper
+    than Python's stack allows, or a number in it is too long to read), or None."""
+    long = next((t for t in tokens(body) if t.type in ("INT", "NUMBER") and too_many_digits(str(t))), None)
+    if long is not None:
+        return Refused(span_of(long, file), f"{shown(str(long))} has more than {MAX_DIGITS} digits", "E0104",
+                       "docs/missions.md gives the limits on numbers")
+    deep = too_deep(body, _NESTING)
+    if deep is not None:
+        return Refused(span_of(deep, file), f"the conditions nest more than {MAX_NESTING} levels deep", "E0105",
+                       "split the condition into simpler ones")
+    return None
+
+
 def _source_text(body: Tree, text: str) -> str:
-    """The sentence as written, without its ID, on one line, with its final period or question mark."""
+    """The sentence as written, without its ID, on one line, with its final period or question mark; hidden
+    characters (control characters in a string or a comment) escaped, as they would be shown."""
     end = body.meta.end_pos
     rest = text[end:end + 1]
-    return " ".join((text[body.meta.start_pos:end] + (rest if rest in (".", "?") else "")).split())
+    return printable(" ".join((text[body.meta.start_pos:end] + (rest if rest in (".", "?") else "")).split()),
+                     10**9)
 
 
 _EXTREMA = ("maximum", "highest", "most", "largest")
@@ -448,8 +484,9 @@ class _Builder(Transformer):
 
     # --- header ---------------------------------------------------------------------------------
     def header(self, meta, children):
-        name = next((str(c).strip('"') for c in children if isinstance(c, Token)), None)
-        return Header(self._span(meta), name, children[-1])
+        token = next((c for c in children if isinstance(c, Token)), None)
+        name = None if token is None else str(token).strip('"')
+        return Header(self._span(meta), name, children[-1], None if token is None else self._token_span(token))
 
     def uses_domain(self, meta, children):
         return UsesDomain(self._span(meta), str(children[0]).strip('"'), self._token_span(children[0]))
@@ -521,7 +558,11 @@ class _Builder(Transformer):
         return Label(self._span(meta), str(children[0]).strip('"'))
 
     def expression(self, meta, children):
-        return Expression(self._span(meta), str(children[0]).strip())
+        tok = children[0]
+        raw = str(tok)
+        at = self._token_span(tok)
+        lead = len(raw) - len(raw.lstrip())
+        return Expression(self._span(meta), raw.strip(), Span(at.file, at.line, at.column + lead))
 
     def negation(self, meta, children):
         return Negation(self._span(meta), children[0])
@@ -579,12 +620,13 @@ class _Builder(Transformer):
         conds = [c for c in children if isinstance(c, Condition)]
         steps = next((c for c in children if isinstance(c, StepBound)), None)
         count = next((c for c in children if isinstance(c, Count)), None)
-        step = next((int(c) for c in children if isinstance(c, Token) and c.type == "INT"), None)
+        step = next((c for c in children if isinstance(c, Token) and c.type == "INT"), None)
         constraint = next((c.arg for c in children if isinstance(c, _Constraint)), None)
         for reply in (c for c in children if isinstance(c, _Reply)):
             conds.append(reply.cond)
             steps = reply.steps
-        return Core(self._span(meta), kind, tuple(conds), steps, count, step, constraint)
+        return Core(self._span(meta), kind, tuple(conds), steps, count, None if step is None else int(step),
+                    constraint, None if step is None else self._token_span(step))
 
     def response_clause(self, meta, children):
         return _Reply(children[0], next((c for c in children if isinstance(c, StepBound)), None))

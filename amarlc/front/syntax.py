@@ -13,11 +13,12 @@ import dataclasses
 import re
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import Iterator
 
 from lark import Lark, Token, Tree
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 
-from amarlc.diagnostics import AmarlcError, Diagnostic, Span, did_you_mean, remember_source
+from amarlc.diagnostics import AmarlcError, Diagnostic, Span, did_you_mean, forget_source, remember_source
 from amarlc.resources import data_file
 
 # What a terminal means to someone writing the file. Anonymous keyword terminals are shown
@@ -48,6 +49,8 @@ FRIENDLY = {
     "EXTREMUM": "'maximum', 'minimum', 'most' or 'least'",
     "DIRECTION": "'minimise' or 'maximise'",
     "EXPR": "an expression over the model's variables",
+    "DECIMAL": "a number",
+    "FUNCTION": "a function such as min(a, b)",
     "SYMBOL": "a map symbol in quotes, like \"#\"",
     "QMARK": "'?'",
     "LBRACE": "'{'",
@@ -61,7 +64,12 @@ FRIENDLY = {
 
 # the start rules of each grammar: the whole file, then (for recovery) what may follow its first part
 START_RULES = {"mission": ["start", "statements"], "domain": ["start"], "matrix": ["start"],
-               "maplegend": ["start"]}
+               "maplegend": ["start"], "expression": ["start"]}
+
+# How deep conditions may nest in one requirement (not, and, or, parentheses around them), and expressions in
+# braces: the stages after the parser walk these trees recursively, and Storm's parser overflows its stack
+# on a few thousand levels.
+MAX_NESTING = 100
 
 
 @lru_cache(maxsize=None)
@@ -95,13 +103,37 @@ KEYWORD_CLASSES = {
 
 
 def parse(grammar_name: str, text: str, file: str, what: str = "file") -> Tree:
-    """Parse text; on failure raise AmarlcError saying, in words, what could have come next."""
-    remember_source(file, text)
+    """Parse text; on failure raise AmarlcError saying, in words, what could have come next. The file's lines
+    are quoted by diagnostics only when it parsed (it is then one of amarlc's inputs, not some other file a
+    domain named)."""
     parser = grammar(grammar_name)
     try:
-        return parser.parse(text, start="start")
+        tree = parser.parse(text, start="start")
     except UnexpectedInput as exc:
-        raise AmarlcError(_syntax_diagnostic(parser, grammar_name, exc, text, file, what)) from None
+        forget_source(file)
+        d = _syntax_diagnostic(parser, grammar_name, exc, text, file, what)
+        raise AmarlcError(_opaque(d, what) if _at_first_token(exc, text) else d) from None
+    remember_source(file, text)
+    return tree
+
+
+def _at_first_token(exc: UnexpectedInput, text: str) -> bool:
+    """Whether parsing failed on the file's first token (after blanks and comments): then nothing shows that
+    the file is one of amarlc's inputs, and the error must not quote it."""
+    first = _LEADING.match(text).end()
+    return _error_offset(exc, text) <= first
+
+
+_LEADING = re.compile(r"(?:\s+|(?:#|//)[^\n]*)*")
+
+
+def _opaque(d: Diagnostic, what: str) -> Diagnostic:
+    """A syntax error in a file that is perhaps not an amarlc input at all (`uses "/etc/shadow"`): located, but
+    without the text found there, which could be anything."""
+    expected = d.message.split("; expected ", 1)
+    hint = f"it should start with {expected[1]}" if len(expected) == 2 else None
+    return Diagnostic(f"this is not a {what} amarlc reads: it does not start with a statement of one", d.span,
+                      "error", hint, d.code)
 
 
 @dataclass(frozen=True)
@@ -121,26 +153,35 @@ BOUNDARIES = {
 }
 
 
-def parse_recovering(grammar_name: str, text: str, file: str, what: str = "file") -> Parsed:
+def parse_recovering(grammar_name: str, text: str, file: str, what: str = "file", explicit: bool = True) -> Parsed:
     """Parse text, reporting a syntax error per statement instead of stopping at the first.
 
     The first error is exactly what `parse` reports. The file is then cut at statement boundaries (a
     line starting with a requirement ID, or with a domain keyword) and every part after the one holding
     that error is parsed on its own, so later mistakes are reported too and later statements still
-    reach the builders. Parts before the error are kept when they parse on their own."""
-    remember_source(file, text)
+    reach the builders. Parts before the error are kept when they parse on their own.
+
+    `explicit`: the user named this file (a mission on the command line, a buffer in an editor), so
+    diagnostics quote its lines; a file another file names is quoted only when some statement of it parsed
+    (a `uses "/etc/shadow"` must not print the first line of that file)."""
     parser = grammar(grammar_name)
     try:
-        return Parsed(parser.parse(text, start="start"), ())
+        tree = parser.parse(text, start="start")
     except UnexpectedInput as exc:
         first = _syntax_diagnostic(parser, grammar_name, exc, text, file, what)
         at = _error_offset(exc, text)
+        exc_first = exc
+    else:
+        remember_source(file, text)
+        return Parsed(tree, ())
     cuts = [m.start() for m in BOUNDARIES[grammar_name].finditer(text)]
     cuts = [0] + [c for c in cuts if c > 0] + [len(text)]
     starts = START_RULES[grammar_name]
     children: list = []
     diagnostics = [first]
+    line = 0  # lines before the part: counted as the parts go, so that recovery stays linear in the file
     for k, (a, b) in enumerate(zip(cuts, cuts[1:])):
+        lines_before, line = line, line + text.count("\n", a, b)
         if a <= at < b or (at >= len(text) and b == len(text)):
             continue  # the part holding the first error: already reported
         chunk = text[a:b]
@@ -151,11 +192,15 @@ def parse_recovering(grammar_name: str, text: str, file: str, what: str = "file"
             if a > at:
                 part = "requirement" if grammar_name == "mission" else "statement"
                 d = _syntax_diagnostic(parser, grammar_name, exc, chunk, file, part)
-                diagnostics.append(_shifted(d, text.count("\n", 0, a)))
+                diagnostics.append(_shifted(d, lines_before))
             continue
-        _shift_positions(tree, text.count("\n", 0, a), a)
+        _shift_positions(tree, lines_before, a)
         children.extend(tree.children)
-    return Parsed(Tree("start", children), tuple(diagnostics))
+    if explicit or children or not _at_first_token(exc_first, text):
+        remember_source(file, text)
+        return Parsed(Tree("start", children), tuple(diagnostics))
+    forget_source(file)
+    return Parsed(Tree("start", children), (_opaque(first, what),))
 
 
 def _error_offset(exc: UnexpectedInput, text: str) -> int:
@@ -306,9 +351,36 @@ def _word_at(text: str, pos: int) -> str:
 
 
 def _end_position(text: str) -> tuple[int, int]:
-    stripped = text.rstrip()
-    lines = stripped.splitlines() or [""]
-    return len(lines), len(lines[-1]) + 1
+    """Line and column just after the last character that is not blank, lines counted at "\\n" as Lark counts
+    them (not at form feeds, vertical tabs or line separators, where str.splitlines breaks)."""
+    end = len(text.rstrip(" \t\f\r\n"))
+    start = text.rfind("\n", 0, end) + 1
+    return text.count("\n", 0, end) + 1, end - start + 1
+
+
+def too_deep(tree: Tree, rules: frozenset[str], limit: int = MAX_NESTING) -> Tree | None:
+    """The first node (in file order) that nests more than `limit` nodes of `rules` below `tree`, or None;
+    walked with an explicit stack, so any depth the parser accepted can be checked."""
+    todo: list[tuple[Tree, int]] = [(tree, 0)]
+    while todo:
+        node, depth = todo.pop()
+        if node.data in rules:
+            depth += 1
+            if depth > limit:
+                return node
+        todo.extend((c, depth) for c in reversed(node.children) if isinstance(c, Tree))
+    return None
+
+
+def tokens(tree: Tree) -> Iterator[Token]:
+    """Every token of a tree, in file order, with an explicit stack (Lark's scan_values recurses)."""
+    todo: list[Tree | Token] = [tree]
+    while todo:
+        node = todo.pop()
+        if isinstance(node, Token):
+            yield node
+        elif isinstance(node, Tree):
+            todo.extend(reversed(node.children))
 
 
 def span_of(node: Tree | Token, file: str) -> Span:

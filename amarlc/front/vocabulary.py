@@ -5,8 +5,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from amarlc.diagnostics import Collector, Span, did_you_mean
+from amarlc.diagnostics import Collector, Diagnostic, Span, did_you_mean
 from amarlc.front.domain import Domain
+from amarlc.front.expression import read_expression
 from amarlc.front.mission_syntax import (
     BeenVisited,
     Condition,
@@ -38,6 +39,8 @@ from amarlc.ir.cond import (
     all_of,
     any_of,
 )
+from amarlc.ir.expr import prism
+from amarlc.numeric import MAX_COUNT
 
 LOCATION_NOUNS = ("location", "place", "room", "point", "patrol point", "waypoint", "area", "site")
 AGENT_NOUNS = ("agent", "robot", "drone", "rover", "vehicle", "uav", "member")
@@ -200,7 +203,7 @@ class Vocabulary:
         if isinstance(c, ModelLabel):
             return f'"{c.label}" holds'
         if isinstance(c, ModelExpression):
-            return f"{{{c.text}}} holds"
+            return f"{{{prism(c.expr)}}} holds"
         if isinstance(c, And):
             if all(isinstance(a, Visited) for a in c.args) and len({a.at_least for a in c.args}) == 1:
                 n = c.args[0].at_least
@@ -250,10 +253,12 @@ class ConditionReader:
     Against a domain (`vocabulary`), a user's model (`model_labels`: its labels), or neither when that could
     not be read: then only what does not depend on it is checked, and nouns stay `Unresolved`."""
 
-    def __init__(self, vocabulary: Vocabulary | None, diag: Collector, model_labels: frozenset[str] | None = None):
+    def __init__(self, vocabulary: Vocabulary | None, diag: Collector, model_labels: frozenset[str] | None = None,
+                 model_names: frozenset[str] | None = None):
         self.v = vocabulary
         self.diag = diag
         self.model_labels = model_labels
+        self.model_names = model_names  # a model's variables and constants: what braces may name
 
     @property
     def unavailable(self) -> bool:
@@ -270,7 +275,7 @@ class ConditionReader:
             parts = [self.cond(c) for c in t.args]
             return None if any(p is None for p in parts) else any_of(parts)
         if isinstance(t, Expression):
-            return ModelExpression(t.text)
+            return self.expression(t)
         if self.unavailable:
             return Unresolved(t.span)
         if isinstance(t, Label):
@@ -298,6 +303,19 @@ class ConditionReader:
         if isinstance(t, HasVisited):
             return self.has_visited(t)
         raise TypeError(t)
+
+    def expression(self, t: Expression) -> Cond | None:
+        if self.v is not None:
+            self.diag.error("braces hold an expression over the variables of a user's model ('uses model'); "
+                            "over a domain, say the condition in words", t.span,
+                            hint="for example 'r0 is at p1', 'p3 has been visited' or 'the mission is complete'",
+                            code="E0604")
+            return None
+        expr = read_expression(t.text, t.text_span, self.model_names)
+        if isinstance(expr, Diagnostic):
+            self.diag.diagnostics.append(expr)
+            return None
+        return ModelExpression(expr)
 
     # noun phrases ---------------------------------------------------------------------------------
     def agents(self, np: NounPhrase) -> tuple[str, tuple[str, ...], int | None] | None:
@@ -411,6 +429,9 @@ class ConditionReader:
         if locs is None:
             return None
         n = t.times.value if t.times is not None else 1
+        if n > MAX_COUNT:
+            self.diag.error(f"a visit count is at most {MAX_COUNT:,}", t.times.span, code="E0104")
+            return None
         parts = [Visited(l, n) for l in locs]
         if np.kind == "none":
             return all_of(Not(p) for p in parts)

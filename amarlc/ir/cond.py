@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from amarlc.ir.expr import Expr
+
 
 class Cond:
     """A state condition."""
@@ -73,9 +75,9 @@ class ModelLabel(Cond):
 
 @dataclass(frozen=True)
 class ModelExpression(Cond):
-    """A Boolean expression over a user's model's variables, in Storm syntax."""
+    """A Boolean expression over a user's model's variables and constants (parsed, its names checked)."""
 
-    text: str
+    expr: Expr
 
 
 @dataclass(frozen=True)

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable
 
+from amarlc.ir.expr import prism
 from amarlc.ir.formula import (
     TRUE,
     And,
@@ -163,7 +164,7 @@ def _e(f: Formula, w: Vocabulary) -> str:
     if isinstance(f, Atom):
         return w.atom(f.label)
     if isinstance(f, Expression):
-        return f"{{{f.text}}} holds"
+        return f"{{{prism(f.expr)}}} holds"
     if isinstance(f, Const):
         return "true" if f.value else "false"
     if isinstance(f, Not):

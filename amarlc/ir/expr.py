@@ -173,9 +173,14 @@ def _dedupe(items: list[Expr]) -> list[Expr]:
 
 # --- PRISM text -----------------------------------------------------------------
 
-# higher binds tighter (PRISM manual, "Expressions")
-_PREC = {"ite": 1, "or": 3, "and": 4, "not": 5, "=": 6, "!=": 6, "<": 7, "<=": 7, ">": 7, ">=": 7, "+": 8}
-_PRISM_SYM = {"and": "&", "or": "|", "=": "=", "!=": "!=", "<": "<", "<=": "<=", ">": ">", ">=": ">=", "+": "+"}
+# higher binds tighter (PRISM manual, "Expressions"); "neg" is the unary minus. Generated models use ite, or,
+# and, not, the comparisons, + , min and max; a user's expressions (amarlc.front.expression) all of them.
+_PREC = {"ite": 1, "=>": 2, "<=>": 3, "or": 4, "and": 5, "not": 6, "=": 7, "!=": 7, "<": 8, "<=": 8, ">": 8,
+         ">=": 8, "+": 9, "-": 9, "*": 10, "/": 10, "neg": 11}
+_PRISM_SYM = {"and": "&", "or": "|", "=": "=", "!=": "!=", "<": "<", "<=": "<=", ">": ">", ">=": ">=", "+": "+",
+              "-": "-", "*": "*", "/": "/", "=>": "=>", "<=>": "<=>"}
+# PRISM's functions: printed as calls
+FUNCTIONS = ("min", "max", "floor", "ceil", "round", "pow", "mod", "log")
 
 
 def number_text(value: Number) -> str:
@@ -198,20 +203,24 @@ def prism(e: Expr, parent: int = 0) -> str:
             return f"({text})"
         return text
     assert isinstance(e, Op)
-    if e.op in ("min", "max"):
+    if e.op in FUNCTIONS:
         return f"{e.op}({', '.join(prism(a) for a in e.args)})"
     prec = _PREC[e.op]
     if e.op == "not":
         text = "!" + prism(e.args[0], prec + 1)
+    elif e.op == "neg":
+        text = "-" + prism(e.args[0], prec + 1)
     elif e.op == "ite":
         c, a, b = e.args
         text = f"{prism(c, prec + 1)} ? {prism(a, prec + 1)} : {prism(b, prec + 1)}"
     else:
         sym = _PRISM_SYM[e.op]
-        if e.op in ("=", "!=", "<", "<=", ">", ">="):  # not associative: both sides tighter
-            parts = [prism(a, prec + 1) for a in e.args]
-        else:  # and, or, +: associative
+        if e.op in ("and", "or", "+", "*"):  # associative
             parts = [prism(a, prec) for a in e.args]
+        elif e.op in ("-", "/"):  # left-associative: a - b - c is (a - b) - c
+            parts = [prism(e.args[0], prec)] + [prism(a, prec + 1) for a in e.args[1:]]
+        else:  # comparisons, => and <=>: both sides tighter
+            parts = [prism(a, prec + 1) for a in e.args]
         text = f" {sym} ".join(parts)
     return f"({text})" if prec < parent else text
 

@@ -10,6 +10,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from fractions import Fraction
 
+from amarlc.ir.expr import Expr
+
 
 class Formula:
     __slots__ = ()
@@ -27,9 +29,9 @@ class Atom(Formula):
 
 @dataclass(frozen=True)
 class Expression(Formula):
-    """A Boolean expression over the model's variables, in Storm syntax (checked by Storm)."""
+    """A Boolean expression over a user's model's variables and constants, as a tree (printed from it)."""
 
-    text: str
+    expr: Expr
 
 
 @dataclass(frozen=True)

@@ -5,7 +5,9 @@ from __future__ import annotations
 
 from fractions import Fraction
 
+from amarlc.ir.expr import prism
 from amarlc.ir.formula import (
+    FALSE,
     TRUE,
     And,
     Atom,
@@ -25,7 +27,6 @@ from amarlc.ir.formula import (
     Steps,
     Until,
     WeakUntil,
-    conj,
     neg,
 )
 from amarlc.numeric import decimal_text
@@ -60,7 +61,7 @@ def _s(f: Formula, top: bool = False) -> str:
     if isinstance(f, Atom):
         return f'"{f.label}"'
     if isinstance(f, Expression):
-        return f"({f.text})"
+        return f"({prism(f.expr)})"
     if isinstance(f, Const):
         return "true" if f.value else "false"
     if isinstance(f, Not):
@@ -78,13 +79,7 @@ def _s(f: Formula, top: bool = False) -> str:
         return f"X {_wrap(f.arg)}"
     if isinstance(f, Until):
         if f.steps.low and (f.steps.high is None or f.left != TRUE):
-            # A lower step bound: k next-steps with the left side holding, then the rest. Storm has no
-            # F>=k, and its a U[l,u] b with a != true does not require a before step l (measured).
-            high = None if f.steps.high is None else f.steps.high - f.steps.low
-            inner: Formula = Until(f.left, f.right, Steps(None, high))
-            for _ in range(f.steps.low):
-                inner = conj(f.left, Next(inner)) if f.left != TRUE else Next(inner)
-            return _s(inner)
+            return _unrolled(f)
         if f.left == TRUE:
             return f"F{_steps(f.steps)} {_wrap(f.right)}"
         return f"{_wrap(f.left)} U{_steps(f.steps)} {_wrap(f.right)}"
@@ -110,6 +105,38 @@ def _s(f: Formula, top: bool = False) -> str:
     if isinstance(f, Multi):
         return "multi(" + ", ".join(_s(o) for o in f.objectives) + ")"
     raise TypeError(f)
+
+
+def unrolled_steps(f: Formula) -> int:
+    """The largest lower step bound of f that `storm_text` writes as nested next-steps (0: none)."""
+    most = 0
+    todo = [f]
+    while todo:
+        g = todo.pop()
+        if isinstance(g, Until) and g.steps.low and (g.steps.high is None or g.left != TRUE):
+            most = max(most, g.steps.low)
+        for name in ("arg", "left", "right", "path", "target"):
+            sub = getattr(g, name, None)
+            if isinstance(sub, Formula):
+                todo.append(sub)
+        todo.extend(getattr(g, "args", ()) + getattr(g, "objectives", ()))
+    return most
+
+
+def _unrolled(f: Until) -> str:
+    """A lower step bound k: k next-steps with the left side holding, then the rest (Storm has no F>=k, and its
+    a U[l,u] b with a != true does not require a before step l: measured). The text of
+    conj(a, X conj(a, X ... (a U<=h b))), built in a loop rather than by recursion, so that k up to
+    numeric.MAX_UNROLLED_STEPS prints."""
+    high = None if f.steps.high is None else f.steps.high - f.steps.low
+    text = _s(Until(f.left, f.right, Steps(None, high)))
+    k = f.steps.low
+    if f.left == TRUE:
+        return "X (" * k + text + ")" * k
+    if f.left == FALSE:
+        return _s(FALSE)
+    left = " & ".join(_wrap(a) for a in dict.fromkeys(f.left.args if isinstance(f.left, And) else (f.left,)))
+    return f"{left} & (X (" * k + text + "))" * k
 
 
 def _wrap(f: Formula) -> str:

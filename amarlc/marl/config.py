@@ -38,8 +38,19 @@ class TrainConfig:
     damage_penalty: float = 10.0  # reward lost when an agent is damaged (the thesis punishes damage)
     flag_reward: float = 1.0  # reward per new flag (the thesis: one per goal)
     complete_reward: float = 10.0  # to every acting agent when the mission is complete (amarlc's addition)
+    # episodes
+    policy_flags: int = 0  # 1: an episode completes only once the flags in the rooms the policy visits are collected
+    # too (the thesis's chapters 5-6 count the policy's goals, e.g. six flags where the mission asks for four)
+    reuse_exploit: int = 0  # 1: no exploration in the states partial policy reuse copied values into (the thesis
+    # removes "previously optimised states from the learning process"; 0: they are explored like any other)
     # runs
     checkpoint_every: int = 25  # episodes between checkpoints (a killed run loses at most these)
+    # adaptive runs (--adapt, docs/adapt.md)
+    verify_episodes: int = 100  # episodes learned under the backup constraints before the new masks are awaited
+    perceive_risk: int = 1  # 1: agents see a door's or route's risk and damage before crossing it; 0: they never do
+    perceive_flags: int = 1  # 1: agents see the flags of the room or location they are in; 0: they never do
+    greedy_every: int = 0  # adaptive runs: greedy checks every this many episodes (0: none)
+    greedy_episodes: int = 20  # greedy episodes per check
 
     def __post_init__(self):
         import math
@@ -63,6 +74,11 @@ class TrainConfig:
             raise ConfigError("WoLF-PHC needs delta_lose > delta_win > 0")
         if self.battery <= 0:
             raise ConfigError("battery must be positive")
+        for name in ("policy_flags", "perceive_risk", "perceive_flags", "reuse_exploit"):
+            if getattr(self, name) not in (0, 1):
+                raise ConfigError(f"{name} is 0 or 1")
+        if self.verify_episodes < 1 or self.greedy_every < 0 or self.greedy_episodes < 1:
+            raise ConfigError("verify_episodes and greedy_episodes must be at least 1, greedy_every at least 0")
 
     def to_dict(self) -> dict:
         return asdict(self)

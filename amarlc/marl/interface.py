@@ -104,6 +104,26 @@ class Learner(NamedTuple):
     keys: Dict  # int64 -> int64: state key -> row
     used: np.ndarray  # (1,) rows used
     learn: bool
+    copied: int  # rows 0..copied-1: values copied by partial policy reuse (Schedule.reuse_exploit)
+
+
+class Watch(NamedTuple):
+    """What agents perceive while they learn (adaptive runs, `adapt.py`): alarms raised where the world
+    differs from the believed domain, and the moves forbidden once an alarm is raised (backup constraints).
+
+    Ordinary runs pass `quiet_watch(...)`: no alarms, nothing forbidden."""
+
+    seen: np.ndarray  # (n, N) alarm raised when agent i is at node u (an episode's start, or on arriving); -1: none
+    crossed: np.ndarray  # (n, A) alarm raised when agent i completes move j (what only a crossing shows); -1
+    veto_of: np.ndarray  # (alarms, n, A) int8: the moves an alarm forbids, from the step it is raised
+    veto: np.ndarray  # (n, A) int8: the moves forbidden now (the loop adds those of the alarms it raises)
+    raised: np.ndarray  # (alarms,) first episode each alarm was raised in (-1: not yet); set by the loop
+    stop: bool  # return after the episode in which an alarm is first raised
+
+
+def quiet_watch(n: int, N: int, A: int) -> Watch:
+    return Watch(np.full((n, N), -1, np.int64), np.full((n, A), -1, np.int64), np.zeros((1, n, A), np.int8),
+                 np.zeros((n, A), np.int8), np.full(1, -1, np.int64), False)
 
 
 class Schedule(NamedTuple):
@@ -126,3 +146,4 @@ class Schedule(NamedTuple):
     damage_penalty: float
     flag_reward: float
     complete_reward: float
+    reuse_exploit: float  # 1: no exploration in the rows reuse copied

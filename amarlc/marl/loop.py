@@ -119,8 +119,9 @@ def can_finish(i, j, remaining, route_source, route_target, n_locations):
 
 @njit(cache=True)
 def _allowed(i, u, succ, gate, mask_mode, allowed_tab, comp_of, col_of, mstate, remaining, live, route_source,
-             route_target, must_move, n_locations, out):
-    """Actions agent i may take at node u: possible in the world, and through a move its mask allows.
+             route_target, must_move, n_locations, veto, out):
+    """Actions agent i may take at node u: possible in the world, and through a move its mask allows
+    and no alarm forbids (`veto`, the backup constraints of adaptive runs).
 
     Any-order masks also require that the agent can still make all its remaining crossings.
     Where the domain says agents must move, staying is possible only when nothing else is.
@@ -130,12 +131,17 @@ def _allowed(i, u, succ, gate, mask_mode, allowed_tab, comp_of, col_of, mstate, 
         out[k] = 0
         if succ[i, u, k] < 0:
             continue
-        if gate[i, u, k, 0] < 0 or mask_mode == MASK_NONE:
+        if gate[i, u, k, 0] < 0:
             out[k] = 1
             continue
         for g in range(gate.shape[3]):
             j = gate[i, u, k, g]
             if j < 0:
+                break
+            if veto[i, j]:
+                continue
+            if mask_mode == MASK_NONE:
+                out[k] = 1
                 break
             if mask_mode == MASK_STRICT:
                 c = comp_of[i]
@@ -153,6 +159,18 @@ def _allowed(i, u, succ, gate, mask_mode, allowed_tab, comp_of, col_of, mstate, 
             if out[k]:
                 out[0] = 0  # ... but not where the domain makes agents move and a move is allowed
                 break
+
+
+@njit(cache=True)
+def _raise(a, e, raised, veto, veto_of):
+    """Raise alarm a (once): from now on the moves it forbids are forbidden. True when it is new."""
+    if a < 0 or raised[a] >= 0:
+        return False
+    raised[a] = e
+    for x in range(veto.shape[0]):
+        for y in range(veto.shape[1]):
+            veto[x, y] |= veto_of[a, x, y]
+    return True
 
 
 @njit(cache=True)
@@ -193,9 +211,9 @@ def _row(index, used, key, create, algo, pi, avg, allowed_row):
 
 
 @njit(cache=True)
-def run_episodes(world, masks, keys, learner, schedule, seed, e0, e1, metrics, trace):  # noqa: C901 - the hot path
-    """Run episodes e0..e1-1 of seed `seed` (interface.WorldArrays, MaskArrays, Keys, Learner, Schedule);
-    returns the first episode not run (e1 unless the tables must grow).
+def run_episodes(world, masks, keys, learner, schedule, watch, seed, e0, e1, metrics, trace):  # noqa: C901 - the hot path
+    """Run episodes e0..e1-1 of seed `seed` (interface.WorldArrays, MaskArrays, Keys, Learner, Schedule,
+    Watch); returns the first episode not run (e1 unless the tables must grow, or an alarm stops the run).
 
     `metrics` receives a row per episode (interface.METRICS, then each agent's battery); `trace`, when
     it has more than one row, receives episode e0's nodes step by step.
@@ -214,7 +232,10 @@ def run_episodes(world, masks, keys, learner, schedule, seed, e0, e1, metrics, t
     allowed_tab, nxt, budget, live = masks.allowed, masks.nxt, masks.budget, masks.live
     N, P, M, vstride, fstride, bstride = keys.N, keys.P, keys.M, keys.vstride, keys.fstride, keys.bstride
     algo, Q, pi, avg, count = learner.algo, learner.Q, learner.pi, learner.avg, learner.count
-    index, used, learn = learner.keys, learner.used, learner.learn
+    index, used, learn, copied = learner.keys, learner.used, learner.learn, learner.copied
+    exploit_copied = schedule.reuse_exploit > 0.5
+    seen, crossed, veto_of, veto, raised, stop_on_alarm = \
+        watch.seen, watch.crossed, watch.veto_of, watch.veto, watch.raised, watch.stop
     s = schedule
     n = start.shape[0]
     K = succ.shape[2]
@@ -270,10 +291,13 @@ def run_episodes(world, masks, keys, learner, schedule, seed, e0, e1, metrics, t
         if tracing:
             trace[:, :] = -1
             trace[0, :] = node
+        alarmed = False
+        for i in range(n):  # what every agent sees where it starts
+            alarmed |= _raise(seen[i, node[i]], e, raised, veto, veto_of)
         prog = _progress(visits, need, vstride, collected, fstride)
         for i in range(n):
             _allowed(i, node[i], succ, gate, mask_mode, allowed_tab, comp_of, col_of, mstate, remaining, live,
-                     route_source, route_target, must_move, L, allowed[i])
+                     route_source, route_target, must_move, L, veto, allowed[i])
         # state rows
         if algo == TEAMQ:
             key = prog
@@ -287,7 +311,7 @@ def run_episodes(world, masks, keys, learner, schedule, seed, e0, e1, metrics, t
         while t < s.max_steps:
             # choose
             if algo == TEAMQ:
-                ja = teamq.choose(Q, rows[0], allowed, eps, K)
+                ja = teamq.choose(Q, rows[0], allowed, 0.0 if exploit_copied and 0 <= rows[0] < copied else eps, K)
                 jj = ja
                 for i in range(n):
                     acts[i] = jj % K
@@ -298,9 +322,11 @@ def run_episodes(world, masks, keys, learner, schedule, seed, e0, e1, metrics, t
                 if not active[i]:
                     acts[i] = 0
                 elif algo == IQL:
-                    acts[i] = iql.choose(Q, rows[i], allowed[i], eps) if learn else iql.greedy(Q, rows[i], allowed[i])
+                    eps_i = 0.0 if exploit_copied and 0 <= rows[i] < copied else eps
+                    acts[i] = iql.choose(Q, rows[i], allowed[i], eps_i) if learn else iql.greedy(Q, rows[i], allowed[i])
                 elif algo == WOLF:
-                    acts[i] = wolf.choose(pi, rows[i], allowed[i], eps) if learn \
+                    eps_i = 0.0 if exploit_copied and 0 <= rows[i] < copied else eps
+                    acts[i] = wolf.choose(pi, rows[i], allowed[i], eps_i) if learn \
                         else iql.greedy(pi, rows[i], allowed[i])
             # step every active agent, in index order
             for i in range(n):
@@ -339,6 +365,8 @@ def run_episodes(world, masks, keys, learner, schedule, seed, e0, e1, metrics, t
                         active[i] = False
                         reward[i] -= s.damage_penalty
                     pending[i] = 0
+                    alarmed |= _raise(crossed[i, ja2], e, raised, veto, veto_of)  # what the crossing showed
+                    alarmed |= _raise(seen[i, v], e, raised, veto, veto_of)  # and what it sees on arriving
                     for b in range(B):
                         x = visits[bound_location[b]] if bound_quantity[b] < 0 else totals[bound_quantity[b]]
                         if x > bound_value[b] + 1e-9 or (bound_strict[b] == 1 and x >= bound_value[b] - 1e-9):
@@ -370,7 +398,7 @@ def run_episodes(world, masks, keys, learner, schedule, seed, e0, e1, metrics, t
             for i in range(n):
                 if active[i]:
                     _allowed(i, node[i], succ, gate, mask_mode, allowed_tab, comp_of, col_of, mstate, remaining,
-                             live, route_source, route_target, must_move, L, allowed2[i])
+                             live, route_source, route_target, must_move, L, veto, allowed2[i])
                 else:
                     allowed2[i, :] = 0
                     allowed2[i, 0] = 1
@@ -427,6 +455,8 @@ def run_episodes(world, masks, keys, learner, schedule, seed, e0, e1, metrics, t
         metrics[r, 9] = total_reward
         for i in range(n):
             metrics[r, 10 + i] = left[i]
+        if alarmed and stop_on_alarm:
+            return e + 1
     return e1
 
 

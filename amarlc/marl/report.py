@@ -138,8 +138,10 @@ def _episode_axis(E: int) -> tuple[int, np.ndarray]:
     return width, np.minimum(np.arange(math.ceil(E / width)) * width + (width + 1) / 2, E)
 
 
-def curves_picture(run: dict, w: World, m: np.ndarray, cols: list[str]) -> bytes:
-    """Mean and standard deviation over seeds, per episode (as the thesis's Figures 4.4-4.11)."""
+def curves_picture(run: dict, w: World, m: np.ndarray, cols: list[str],
+                   marks: dict[str, list[int]] | None = None) -> bytes:
+    """Mean and standard deviation over seeds, per episode (as the thesis's Figures 4.4-4.11); `marks`:
+    episodes to mark on every panel, by label (an adaptive run's changes seen and masks swapped)."""
     fig = new_figure(10, 6.5, dpi=100)
     axes = fig.subplots(2, 2, sharex=True)
     width, x = _episode_axis(m.shape[1])
@@ -153,6 +155,10 @@ def curves_picture(run: dict, w: World, m: np.ndarray, cols: list[str]) -> bytes
         if name == "risk" and not math.isinf(w.risk_bound):
             ax.axhline(w.risk_bound, color="#d62728", ls="--", lw=1, label=f"verified bound {w.risk_bound:g}")
             ax.plot(x, y.max(axis=0), color="#ff7f0e", lw=0.8, alpha=0.8, label="most over seeds")
+        for n, (mark, episodes) in enumerate((marks or {}).items()):
+            for k, episode in enumerate(sorted(episodes)):
+                ax.axvline(episode, color=("#9467bd", "#2ca02c")[n % 2], ls=":", lw=0.8, alpha=0.7,
+                           label=mark if k == 0 else None)
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="best")
@@ -209,5 +215,39 @@ def comparison_picture(runs: list[tuple[str, float, np.ndarray, list[str]]], tit
         ax.set_xlabel("episode")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
+    fig.suptitle(title, fontsize=10)
+    return png_bytes(fig)
+
+
+def learning_speed_picture(runs: list[tuple[str, np.ndarray, list[str], dict[int, list[dict]]]], title: str,
+                           marks: dict[str, list[int]] | None = None) -> bytes:
+    """Goals reached per episode (mean and spread over seeds) and the greedy policy's goals at each check (mean
+    over its greedy episodes and the seeds), for several runs on shared axes (the thesis's Figures 5.6-5.8 and
+    6.2); `marks` as curves_picture's."""
+    fig = new_figure(11, 4.4, dpi=100)
+    axes = fig.subplots(1, 2)
+    for n, (label, m, cols, checks) in enumerate(runs):
+        color = COLORS[n % len(COLORS)]
+        width, x = _episode_axis(m.shape[1])
+        y = _binned(_col(m, cols, "goals"), width)
+        mean, sd = y.mean(axis=0), y.std(axis=0)
+        axes[0].plot(x, mean, color=color, lw=1.2, label=label)
+        axes[0].fill_between(x, np.maximum(mean - sd, 0.0), mean + sd, color=color, alpha=0.15, lw=0)
+        if checks:
+            episodes = [c["episode"] for c in next(iter(checks.values()))]
+            greedy = np.array([[c["goals"] for c in per] for per in checks.values()])
+            axes[1].plot(episodes, greedy.mean(axis=0), color=color, lw=1.2, label=label)
+            axes[1].fill_between(episodes, greedy.min(axis=0), greedy.max(axis=0), color=color, alpha=0.15, lw=0)
+    for n, (mark, episodes) in enumerate((marks or {}).items()):
+        for k, episode in enumerate(sorted(episodes)):
+            for ax in axes:
+                ax.axvline(episode, color=("#9467bd", "#2ca02c")[n % 2], ls=":", lw=0.8, alpha=0.6,
+                           label=mark if k == 0 and ax is axes[0] else None)
+    axes[0].set_ylabel("goals reached in the episode (mean ± sd over seeds)")
+    axes[1].set_ylabel("greedy policy: goals reached (mean; band: seeds' min-max)")
+    for ax in axes:
+        ax.set_xlabel("episode")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="best")
     fig.suptitle(title, fontsize=10)
     return png_bytes(fig)

@@ -3,7 +3,8 @@
 A run folder holds `run.json` (what was run), `world.npz` (the learners' world, so `evaluate`
 needs nothing else), `checkpoints/seed-K.npz` while a seed trains (each written atomically),
 then `tables/seed-K.npz` (the learned tables), `metrics.csv`, `summary.json` and
-`curves.png`. `amarlc evaluate` adds `evaluation.json`.
+`curves.png`. `amarlc evaluate` adds `evaluation.json`. Its marker lists these names (RUN_FILES): a
+new run replaces the folder only when it holds nothing else (docs/files.md).
 """
 
 from __future__ import annotations
@@ -12,11 +13,10 @@ import csv
 import io
 import json
 import math
-import os
-import tempfile
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Iterator
 
 import numpy as np
 
@@ -32,12 +32,21 @@ from amarlc.marl.interface import (
     Learner,
     MaskArrays,
     Schedule,
+    Watch,
     WorldArrays,
+    quiet_watch,
 )
-from amarlc.marl.world import World, WorldError, build_world
-from amarlc.output import MARKER, check_destination, dumps
+from amarlc.marl.world import World, WorldError, build_world, with_policy_flags
+from amarlc.masks import MaskTable
+from amarlc.output import check_destination, dumps, locked, remove_temporaries, write_atomic, write_folder
 
 FORMAT = "amarlc-run/1"
+# every file amarlc writes into a run folder: what its marker lists
+RUN_FILES = ("run.json", "world.npz", "metrics.csv", "summary.json", "curves.png", "evaluation.json",
+             "checkpoints/seed-*.npz", "tables/seed-*.npz",
+             # partial policy reuse (reuse.py) and adaptive runs (adapt.py)
+             "reuse.json", "reuse/seed-*.npz", "adaptations.jsonl", "adapt/*.json", "adapt/*.domain",
+             "adapt/cache/*.json", "adapt/seed-*/*", "adapt/seed-*/rev-*/*")
 
 
 class RunError(UserError):
@@ -59,11 +68,15 @@ class Setup:
     masks: str  # "strict" | "permissive" | "none"
     masks_source: str | None
     policy: dict | None
+    inputs: tuple[str, ...] = ()  # every file the run read: its folder must hold none of them
+    table: MaskTable | None = None  # the masks' table (an adaptive run puts it on the true world)
 
 
-def prepare(mission_path: str | Path, masks, mode: str, say: Callable[[str], None] = lambda s: None) -> Setup:
+def prepare(mission_path: str | Path, masks, mode: str, say: Callable[[str], None] = lambda s: None,
+            out: Path | None = None) -> Setup:
     """The world of a mission, with the masks of `masks` (a file or a MaskTable), or of a fresh
-    compile (masks None), or none (mode "none"; a given mask file then only supplies the bounds)."""
+    compile (masks None), or none (mode "none"; a given mask file then only supplies the bounds).
+    `out`: the run folder to be written, checked against the mission's inputs before the masks are compiled."""
     from amarlc.front.mission import load_mission
     from amarlc.masks import MaskFileError, MaskTable, load
 
@@ -75,6 +88,11 @@ def prepare(mission_path: str | Path, masks, mode: str, say: Callable[[str], Non
     mission = load_mission(mission_path, no_models)
     if mission.domain is None:
         raise WorldError(f"'{mission_path}' uses an existing model, not a domain: the runner needs a domain")
+    from amarlc.pipeline import input_files
+
+    inputs = (*input_files(mission), *([str(masks)] if isinstance(masks, (str, Path)) else []))
+    if out is not None:
+        check_destination(out, inputs)
     table, source = None, None
     if isinstance(masks, MaskTable):
         table, source = masks, "given"
@@ -94,7 +112,7 @@ def prepare(mission_path: str | Path, masks, mode: str, say: Callable[[str], Non
     else:
         bounds, policy = _mission_bounds(mission), None
     world = build_world(mission, table, mode, bounds)
-    return Setup(world, mission.name, str(mission_path), mode, source, policy)
+    return Setup(world, mission.name, str(mission_path), mode, source, policy, inputs, table)
 
 
 def _compile_masks(mission_path):
@@ -150,9 +168,12 @@ def state_keys(w: World, algo: str) -> Keys:
     return Keys(N, P, M, vstride, fstride, bstride)
 
 
-def _world_arrays(w: World) -> WorldArrays:
-    """The world's tables (World's fields of the same names), the index of its risk and `must_move`."""
+def _world_arrays(w: World, policy_flags: bool = False) -> WorldArrays:
+    """The world's tables (World's fields of the same names), the index of its risk and `must_move`;
+    `policy_flags`: episodes complete only once the flags the masks' policy goes for are collected too."""
     fixed = {"risk_q": w.quantities.index("risk") if "risk" in w.quantities else -1, "must_move": bool(w.must_move)}
+    if policy_flags:
+        fixed["cond_ops"], fixed["atoms"] = with_policy_flags(w)
     return WorldArrays(**{f: fixed[f] if f in fixed else getattr(w, f) for f in WorldArrays._fields})
 
 
@@ -184,10 +205,14 @@ class LoopInputs:
     masks: MaskArrays
     keys: Keys
     schedule: Schedule
+    watch: Watch
 
 
-def loop_inputs(w: World, algo: str, config: TrainConfig) -> LoopInputs:
-    return LoopInputs(_world_arrays(w), _mask_arrays(w), state_keys(w, algo), _schedule(config))
+def loop_inputs(w: World, algo: str, config: TrainConfig, watch: Watch | None = None) -> LoopInputs:
+    if watch is None:
+        watch = quiet_watch(w.n_agents, w.succ.shape[1], w.route_target.shape[1])
+    return LoopInputs(_world_arrays(w, bool(config.policy_flags)), _mask_arrays(w), state_keys(w, algo),
+                      _schedule(config), watch)
 
 
 # --- one seed --------------------------------------------------------------------------------------
@@ -208,6 +233,7 @@ class Tables:
         self.count = np.zeros(rows if wolf else 1)
         self.keys = typed.Dict.empty(types.int64, types.int64)
         self.used = np.zeros(1, np.int64)
+        self.copied = 0  # rows 0..copied-1 hold values partial policy reuse copied (reuse.py)
 
     def grow(self) -> None:
         def bigger(a):
@@ -218,7 +244,8 @@ class Tables:
             self.pi, self.avg, self.count = bigger(self.pi), bigger(self.avg), bigger(self.count)
 
     def learner(self, learn: bool) -> Learner:
-        return Learner(ALGORITHMS[self.algo], self.Q, self.pi, self.avg, self.count, self.keys, self.used, learn)
+        return Learner(ALGORITHMS[self.algo], self.Q, self.pi, self.avg, self.count, self.keys, self.used, learn,
+                       self.copied)
 
     def arrays(self) -> dict[str, np.ndarray]:
         from amarlc.marl.loop import dump_keys
@@ -231,6 +258,8 @@ class Tables:
         out = {"Q": self.Q[:u], "state_key": keys[order], "row": rows[order]}
         if self.algo == "wolf":
             out.update(pi=self.pi[:u], average_pi=self.avg[:u], visits=self.count[:u])
+        if self.copied:
+            out["copied_rows"] = np.array(self.copied)
         return out
 
     @classmethod
@@ -243,6 +272,7 @@ class Tables:
         t.Q[:u] = Q
         if algo == "wolf":
             t.pi[:u], t.avg[:u], t.count[:u] = a["pi"], a["average_pi"], a["visits"]
+        t.copied = int(a["copied_rows"]) if "copied_rows" in getattr(a, "files", a) else 0
         fill_keys(t.keys, np.asarray(a["state_key"], np.int64), np.asarray(a["row"], np.int64))
         t.used[0] = u
         return t
@@ -253,41 +283,40 @@ def width_of(w: World, algo: str) -> int:
 
 
 def run_chunk(inputs: LoopInputs, t: Tables, seed: int, e0: int, e1: int, learn: bool, metrics: np.ndarray,
-              trace: np.ndarray | None = None) -> None:
+              trace: np.ndarray | None = None) -> int:
     """Episodes e0..e1-1 into metrics (rows 0..), growing the tables when needed; `trace`
-    (max_steps + 1 rows, one column per agent) receives episode e0's nodes, step by step."""
+    (max_steps + 1 rows, one column per agent) receives episode e0's nodes, step by step. Returns the
+    first episode not run: e1, or the episode after one in which an alarm stopped the run (`Watch.stop`)."""
     from amarlc.marl.loop import run_episodes
 
     no_trace = np.zeros((1, len(inputs.world.start)), np.int64)
+    raised = inputs.watch.raised
     e = e0
     while e < e1:
-        done = run_episodes(inputs.world, inputs.masks, inputs.keys, t.learner(learn), inputs.schedule, seed, e, e1,
-                            metrics[e - e0:], trace if trace is not None and e == e0 else no_trace)
+        before = int((raised >= 0).sum())
+        done = run_episodes(inputs.world, inputs.masks, inputs.keys, t.learner(learn), inputs.schedule,
+                            inputs.watch, seed, e, e1, metrics[e - e0:],
+                            trace if trace is not None and e == e0 else no_trace)
+        if inputs.watch.stop and int((raised >= 0).sum()) > before:
+            return done
         if done < e1:
             t.grow()
         e = done
+    return e1
+
+
+def initial_tables(folder: Path, seed: int, algo: str, w: World) -> Tables:
+    """A seed's tables before its first episode: what partial policy reuse copied (reuse/seed-K.npz,
+    written by `amarlc.marl.reuse.prepare_run`), else empty ones."""
+    path = folder / "reuse" / f"seed-{seed}.npz"
+    if path.exists():
+        with np.load(path, allow_pickle=False) as z:
+            return Tables.from_arrays(algo, z)
+    return Tables(algo, width_of(w, algo))
 
 
 def metric_columns(w: World) -> list[str]:
     return list(METRICS) + [f"battery_{a}" for a in w.agents]
-
-
-def write_atomic(path: Path, data: bytes | str) -> None:
-    """Write to a temporary file beside `path`, flush it to disk, then rename it over `path`."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        umask = os.umask(0)
-        os.umask(umask)
-        os.fchmod(fd, 0o666 & ~umask)  # mkstemp's 0600 would hide run files from other users
-        with os.fdopen(fd, "wb") as f:
-            f.write(data.encode("utf-8") if isinstance(data, str) else data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def npz(arrays: dict[str, np.ndarray], compress: bool = True) -> bytes:
@@ -319,7 +348,7 @@ def train_seed(folder: Path, seed: int, progress: Callable[[int, int], None] | N
             e = int(z["episode"])
             metrics[:e] = z["metrics"]
     else:
-        tables = Tables(algo, width_of(w, algo))
+        tables = initial_tables(folder, seed, algo, w)
     if progress:
         progress(seed, e)
     while e < config.episodes:
@@ -343,8 +372,22 @@ def _worker(args):
 # --- the whole run ---------------------------------------------------------------------------------
 
 
+@contextmanager
+def _using(folder: Path) -> Iterator[None]:
+    """Hold the run folder for one command (training or evaluating), after removing the temporaries a killed
+    command left; a RunError when another amarlc holds it."""
+    try:
+        with locked(folder, wait=False):
+            remove_temporaries(folder)
+            yield
+    except BlockingIOError:
+        raise RunError(f"another amarlc is training or evaluating in '{folder}'",
+                       "wait for it to end, or use another folder") from None
+
+
 def start(folder: Path, setup: Setup, algo: str, config: TrainConfig, seeds: list[int], resume: bool) -> None:
-    """Create the run folder (or check that it is the same run when resuming)."""
+    """Create the run folder, replacing an earlier run's only when amarlc wrote everything in it (or check that
+    it is the same run when resuming)."""
     if algo not in ALGORITHMS:
         raise RunError(f"unknown algorithm {algo!r} (choose {', '.join(ALGORITHMS)})")
     state_keys(setup.world, algo)  # refuses a state space too large, before anything is written
@@ -365,19 +408,21 @@ def start(folder: Path, setup: Setup, algo: str, config: TrainConfig, seeds: lis
             raise RunError(f"'{folder}' holds a different run (algorithm, hyperparameters, seeds, masks or world "
                            "differ); resume with the same options, or train into another folder")
         return
-    check_destination(folder)
-    if folder.exists() and any(folder.iterdir()):
-        import shutil
-
-        shutil.rmtree(folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    (folder / MARKER).write_text("written by amarlc; the whole folder is replaced on the next run\n")
-    write_atomic(folder / "world.npz", world_bytes)
-    write_atomic(folder / "run.json", dumps(run))
+    files = {"world.npz": world_bytes, "run.json": dumps(run)}
+    if not folder.is_dir():
+        write_folder(folder, files, setup.inputs, RUN_FILES)
+        return
+    with _using(folder):  # not while another amarlc trains in it
+        write_folder(folder, files, setup.inputs, RUN_FILES)
 
 
 def train(folder: Path, seeds: list[int], jobs: int = 1, progress: Callable[[int, int], None] | None = None) -> dict:
     """Train every seed (in `jobs` processes), then write metrics.csv, summary.json and the curves."""
+    with _using(folder):
+        return _train(folder, seeds, jobs, progress)
+
+
+def _train(folder: Path, seeds: list[int], jobs: int, progress: Callable[[int, int], None] | None) -> dict:
     if jobs <= 1 or len(seeds) == 1:
         for s in seeds:
             train_seed(folder, s, progress)
@@ -481,16 +526,31 @@ def evaluate(folder: Path, episodes: int = 10_000) -> dict:
             raise RunError(f"seed {s} has not finished training in '{folder}' (resume it with --resume)")
         with np.load(path, allow_pickle=False) as z:
             tables = Tables.from_arrays(algo, z)
+        w_s, inputs_s = _seed_world(folder, s, w, inputs, algo, config)
         m = np.zeros((episodes, len(cols)))
         trace = np.zeros((config.max_steps + 1, w.n_agents), np.int64)
         # evaluation episodes draw from seeds of their own (1,000,000 + seed), never the training's
-        run_chunk(inputs, tables, 1_000_000 + s, 0, episodes, False, m, trace)
+        run_chunk(inputs_s, tables, 1_000_000 + s, 0, episodes, False, m, trace)
         per_seed.append(m)
-        routes[str(s)] = routes_of(w, trace)
+        routes[str(s)] = routes_of(w_s, trace)
     result = evaluation(run, w, np.stack(per_seed), cols, episodes)
     result["routes_first_episode"] = routes
-    write_atomic(folder / "evaluation.json", dumps(result))
+    with _using(folder):
+        write_atomic(folder / "evaluation.json", dumps(result))
     return result
+
+
+def _seed_world(folder: Path, seed: int, w: World, inputs: LoopInputs, algo: str, config: TrainConfig
+                ) -> tuple[World, LoopInputs]:
+    """The world a seed ended in: an adaptive run's seed has masks of its own (adapt/seed-K/world.npz, with the
+    backup constraints still in force); every other run's seeds share the run's world."""
+    path = folder / "adapt" / f"seed-{seed}" / "world.npz"
+    if not path.exists():
+        return w, inputs
+    with np.load(path, allow_pickle=False) as z:
+        mine, veto = World.from_arrays(z), np.array(z["veto"], np.int8)
+    watch = quiet_watch(mine.n_agents, mine.succ.shape[1], mine.route_target.shape[1])._replace(veto=veto)
+    return mine, loop_inputs(mine, algo, config, watch)
 
 
 def routes_of(w: World, trace: np.ndarray) -> dict[str, list[str]]:

@@ -38,6 +38,7 @@ from amarlc.marl.interface import (
     COMPARISONS,
     MASK_MODES,
     MASK_NONE,
+    MASK_STRICT,
     OP_AND,
     OP_ATOM,
     OP_NOT,
@@ -217,7 +218,7 @@ def build_world(mission, table: MaskTable | None, mask_mode: str, bounds: list[d
               risk_bound=min(risk_bounds) if risk_bounds else math.inf, must_move=0 if domain.agents_may_stop else 1,
               live=np.zeros(n, np.int64), **nodes)
     if mask_mode != "none":
-        _attach_masks(w, table, mask_mode)
+        attach_masks(w, table, mask_mode)
     return w
 
 
@@ -441,13 +442,19 @@ def _program(cond: Cond, agents, loc, flag_names) -> tuple[np.ndarray, np.ndarra
     return np.array(ops, np.int64).reshape(-1, 2), np.array(atoms, np.int64).reshape(-1, 5)
 
 
-def _attach_masks(w: World, table: MaskTable, mode: str) -> None:
+def attach_masks(w: World, table: MaskTable, mode: str, moves: dict[str, np.ndarray] | None = None,
+                 roles: dict[str, str] | None = None) -> None:
+    """Put a mask table's masks on the world. `moves` maps, per agent of the table, each of its actions to
+    the world's (-1: the world has no such move): the masks of a believed domain on the true world
+    (adapt.py); None when the table is the world's own domain's. `roles`: which of the table's agents each
+    world agent follows (interchangeable agents may swap roles); by default its namesake."""
     if table is None:
         raise WorldError("masks were asked for but there is no mask table")
     n, A = len(w.agents), w.route_target.shape[1]
     w.mask_mode = MASK_MODES[mode]
-    w.comp_of = np.asarray(table.component_of, np.int64)
-    w.col_of = np.asarray(table.column_of, np.int64)
+    order = [table.agent_index((roles or {}).get(a, a)) for a in w.agents]
+    w.comp_of = np.asarray(table.component_of, np.int64)[order]
+    w.col_of = np.asarray(table.column_of, np.int64)[order]
     comps = table.components
     S = max(len(c.allowed) for c in comps)
     C = max(c.allowed.shape[1] for c in comps)
@@ -457,8 +464,17 @@ def _attach_masks(w: World, table: MaskTable, mode: str) -> None:
     w.nxt = np.full((len(comps), S, C, A, 2), -1, np.int64)
     for k, c in enumerate(comps):
         s, cc, a = c.allowed.shape
-        w.allowed[k, :s, :cc, :a] = c.allowed
-        w.nxt[k, :s, :cc, :a] = c.next
+        if moves is None:
+            w.allowed[k, :s, :cc, :a] = c.allowed
+            w.nxt[k, :s, :cc, :a] = c.next
+            continue
+        for col, agent in enumerate(c.agents):
+            to = moves[table.agents[int(agent)]]
+            for jt in np.flatnonzero(to[:a] >= 0):
+                w.allowed[k, :s, col, to[jt]] = c.allowed[:, col, jt]
+                w.nxt[k, :s, col, to[jt]] = c.next[:, col, jt]
+    if mode in ("permissive", "any-order") and moves is not None:
+        raise WorldError("the masks of a believed domain apply on another world in strict mode only")
     if mode in ("permissive", "any-order"):
         if table.budget is None:
             reason = (table.document or {}).get("permissive", {}).get("reason", "")
@@ -474,3 +490,73 @@ def _attach_masks(w: World, table: MaskTable, mode: str) -> None:
     else:
         w.budget = np.zeros((n, A), np.int64)
 
+
+
+# --- what the policy does, and what nodes are -------------------------------------------------------------
+
+
+def strict_reach(w: World, i: int) -> list[tuple[int, int]]:
+    """(mask state, move) pairs agent i's strict automaton allows, from its initial state on, breadth
+    first in move order: the order in which the policy makes its moves (a move made twice appears twice)."""
+    c, col = int(w.comp_of[i]), int(w.col_of[i])
+    seen, order, out = {int(w.comp_initial[c])}, [int(w.comp_initial[c])], []
+    for q in order:
+        for j in np.flatnonzero(w.allowed[c, q, col, 1:]) + 1:  # moves; staying is always allowed
+            out.append((q, int(j)))
+            for q2 in w.nxt[c, q, col, j]:
+                if q2 >= 0 and int(q2) not in seen:
+                    seen.add(int(q2))
+                    order.append(int(q2))
+    return out
+
+
+def policy_locations(w: World) -> set[int]:
+    """Locations the masks let some agent reach: its start, and the target of every move its strict
+    automaton allows (or its crossing budgets leave); none without masks."""
+    if w.mask_mode == MASK_NONE:
+        return set()
+    out = {int(w.node_loc[i, w.start[i]]) for i in range(w.n_agents)}
+    for i in range(w.n_agents):
+        if w.mask_mode == MASK_STRICT:
+            moves = {j for _, j in strict_reach(w, i)}
+        else:
+            moves = set(np.flatnonzero(w.budget[i] > 0).tolist())
+        out |= {int(w.route_target[i, j]) for j in moves if j > 0}
+    return out
+
+
+def policy_flag_bits(w: World) -> int:
+    """The flags lying in locations the policy visits, as a bitmask over w.flag_names."""
+    places = policy_locations(w)
+    bits = 0
+    for i in range(w.n_agents):
+        for u in range(int(w.node_count[i])):
+            if int(w.node_loc[i, u]) in places:
+                bits |= int(w.node_flags[i, u])
+    return bits
+
+
+def with_policy_flags(w: World) -> tuple[np.ndarray, np.ndarray]:
+    """The completion program, and also every flag in a location the policy visits collected
+    (TrainConfig.policy_flags): episodes then run until the learners have the policy's goals."""
+    bits = policy_flag_bits(w)
+    if not bits:
+        return w.cond_ops, w.atoms
+    atoms = np.vstack([w.atoms, [[AT_FLAGS, bits, 0, 0, bin(bits).count("1")]]]).astype(np.int64)
+    ops = np.vstack([w.cond_ops, [[OP_ATOM, len(w.atoms)], [OP_AND, 2]]]).astype(np.int64)
+    return ops, atoms
+
+
+def node_identity(w: World, i: int, u: int) -> tuple:
+    """What a node of agent i is, in terms that mean the same in another world of the same place: on a
+    grid its cell, the room it counts as and whether it is a door; in a graph world its location, or its
+    step along a route (by the route's key)."""
+    name = w.node_names[i][u]
+    room = w.locations[int(w.node_loc[i, u])]
+    if w.kind == "grid":
+        cell = name[name.index("("): name.index(")") + 1]
+        return ("door" if ")<" in name else "cell", cell, room)
+    if u < len(w.locations):
+        return ("at", room)
+    key, step = name.rsplit("~", 1)
+    return ("on", key, int(step))

@@ -8,6 +8,10 @@ the abstract move (reported to the `Monitor`, which checks and advances the mask
 
 For other low-level worlds, `TableGround` takes the user's own table from low-level states to
 locations and a successor function, with the same rule.
+
+A move is always identified exactly: on the grid by its passage, in a `TableGround` by the corridor
+the agent came through (`route_of`) or, when that is not given, by its two locations, which must then
+leave one route (two hallways between the same rooms raise `AmbiguousMove`).
 """
 
 from __future__ import annotations
@@ -16,7 +20,7 @@ from typing import Callable, Hashable, Mapping, Sequence
 
 import numpy as np
 
-from amarlc.masks.table import MaskTable, MaskViolation, Monitor
+from amarlc.masks.table import AmbiguousMove, MaskTable, MaskViolation, Monitor
 
 GRID_ACTIONS = ("stay", "up", "down", "left", "right")
 DELTAS = ((0, 0), (-1, 0), (1, 0), (0, -1), (0, 1))
@@ -36,13 +40,23 @@ class GridMonitor:
         self.monitor = Monitor(table, mode)
         doc_starts = ((table.document or {}).get("ground") or {}).get("starts", {})
         self.starts = {a: tuple(starts[a]) if starts and a in starts else tuple(doc_starts[a]) for a in table.agents}
-        self.via: dict[tuple[int, int, int, int], int] = {}  # (agent, from, to, passage) -> action
+        self.via: dict[tuple[int, int, int, int], list[int]] = {}  # (agent, from, to, passage) -> actions
         for i in range(len(table.agents)):
             for j in range(1, table.action_count[i]):
                 key = (i, int(table.action_source[i, j]), int(table.action_target[i, j]),
                        int(table.action_passage[i, j]))
-                self.via.setdefault(key, j)
+                self.via.setdefault(key, []).append(j)
         self.reset()
+
+    def _route(self, i: int, source: int, target: int, passage: int) -> int | None:
+        """The one action from source to target through the passage (-1: none), None if there is none."""
+        hits = self.via.get((i, source, target, passage), [])
+        if len(hits) > 1:
+            t = self.table
+            agent = t.agents[i]
+            raise AmbiguousMove(f"{agent} has {len(hits)} routes from {t.locations[source]} to {t.locations[target]} "
+                                f"through the same passage ({', '.join(t.actions[agent][j] for j in hits)})")
+        return hits[0] if hits else None
 
     def reset(self, cells: Mapping[str, tuple[int, int]] | None = None) -> None:
         self.monitor.reset()
@@ -56,7 +70,7 @@ class GridMonitor:
         return int(self.cells[r, c])
 
     def _abstract_allows(self, i: int, target: int, passage: int, abstract: np.ndarray) -> bool:
-        j = self.via.get((i, int(self.monitor.location[i]), target, passage))
+        j = self._route(i, int(self.monitor.location[i]), target, passage)
         return j is not None and bool(abstract[j])
 
     def mask(self, agent: str) -> np.ndarray:
@@ -103,8 +117,8 @@ class GridMonitor:
         if code <= -2:
             self.passage[agent] = -2 - code
         elif code != int(self.monitor.location[i]):
-            j = self.via.get((i, int(self.monitor.location[i]), code, self.passage[agent] if self.passage[agent]
-                              is not None else -1))
+            j = self._route(i, int(self.monitor.location[i]), code,
+                            self.passage[agent] if self.passage[agent] is not None else -1)
             if j is None:
                 raise MaskViolation(f"{agent} reached {self.table.locations[code]} from "
                                     f"{self.table.locations[self.monitor.location[i]]} without a route")
@@ -124,23 +138,38 @@ class TableGround:
     a corridor, which counts as leaving only when another location is reached); `successor(state,
     action)` is where an action leads. An action is allowed when it stays in the current location
     or between locations, or when it reaches another location by a move the abstract mask allows.
+    `route_of[state]` names, for corridor states, the route of the domain they belong to (`h5` for
+    `route h5: C <-> I`): where two routes join the same locations, it says which one a move takes.
     """
 
     def __init__(self, table: MaskTable, location_of: Mapping[Hashable, str | None],
-                 successor: Callable[[Hashable, int], Hashable], n_actions: int, mode: str = "strict"):
+                 successor: Callable[[Hashable, int], Hashable], n_actions: int, mode: str = "strict",
+                 route_of: Mapping[Hashable, str] | None = None):
         self.table = table
         self.location_of = location_of
         self.successor = successor
         self.n_actions = n_actions
+        self.route_of = route_of or {}
         self.monitor = Monitor(table, mode)
+        self.reset()
 
     def reset(self) -> None:
         self.monitor.reset()
+        self.corridor: dict[str, str | None] = dict.fromkeys(self.table.agents)  # the route of the agent's corridor
+
+    def _route(self, agent: str, here: str, where: str, name: str | None) -> int | None:
+        """The action of the move from here to where (through the named route), None when there is none;
+        AmbiguousMove when several routes join the two and nothing says which."""
+        hits = self.table.routes(agent, here, where, name=name)
+        if len(hits) > 1:
+            self.table.route_between(agent, here, where, name=name)  # raises AmbiguousMove, saying which
+        return hits[0] if hits else None
 
     def mask(self, agent: str, state: Hashable) -> np.ndarray:
         i = self.table.agent_index(agent)
         here = self.table.locations[self.monitor.location[i]]
-        allowed = set(self.monitor.allowed_names(agent))
+        allowed = self.monitor.mask(agent)
+        name = self.route_of.get(state) if self.location_of.get(state) is None else None
         out = np.zeros(self.n_actions, dtype=np.int8)
         for a in range(self.n_actions):
             where = self.location_of.get(self.successor(state, a))
@@ -149,23 +178,21 @@ class TableGround:
             elif where is None or where == here:
                 out[a] = 1
             else:
-                j = self._route(i, here, where)
-                out[a] = j is not None and self.table.actions[agent][j] in allowed
+                j = self._route(agent, here, where, name)
+                out[a] = j is not None and bool(allowed[j])
         if not out.any():
             raise MaskViolation(f"{agent} has no allowed action in state {state!r}: the world needs a no-op action")
         return out
 
-    def _route(self, i: int, here: str, where: str) -> int | None:
-        s, t = self.table.locations.index(here), self.table.locations.index(where)
-        for j in range(1, self.table.action_count[i]):
-            if self.table.action_source[i, j] == s and self.table.action_target[i, j] == t:
-                return j
-        return None
-
     def observe(self, agent: str, state: Hashable, damaged: bool = False) -> None:
         where = self.location_of.get(state)
-        if where is not None:
-            self.monitor.observe(agent, where, damaged)
+        if where is None:
+            self.corridor[agent] = self.route_of.get(state)
+            return
+        here = self.table.locations[self.monitor.location[self.table.agent_index(agent)]]
+        name, self.corridor[agent] = self.corridor[agent], None
+        if where != here:
+            self.monitor.step(agent, self.table.route_between(agent, here, where, name=name), damaged)
 
     def check(self, states: Sequence[Hashable]) -> list:
         """States where no action keeps the agent in place or in its location (masks could be empty)."""

@@ -9,12 +9,16 @@ so a learner that ignores the mask still cannot break the guarantee. The wrapper
 from the environment's infos, by this convention:
 
 - `level="abstract"`: the environment's actions are the table's actions for that agent, and
-  `infos[agent]["location"]` names its location (`"damaged": True` when it arrived damaged);
+  `infos[agent]["location"]` names its location (`"damaged": True` when it arrived damaged). A
+  change of location is the move of the action the wrapper passed on, unless the environment says
+  which action it took in `infos[agent]["action"]` (index or name; say it when the environment may
+  take another action than the one it was given, e.g. one of two hallways joining the same rooms);
 - `level="grid"`: actions are stay, up, down, left, right on the mask table's grid, and
   `infos[agent]["cell"]` is the agent's (row, column).
 
 `AbstractParallelEnv(table)` is the abstract mission itself as a parallel environment (moves
-along routes, costs and risk as negative rewards, damage drawn), useful on its own and to test.
+along routes, costs and risk as negative rewards, damage drawn, `infos[agent]["action"]` the action
+that moved the agent, 0 for none), useful on its own and to test.
 `masked_aec(...)` gives the AEC (turn-based) API of the same environment.
 """
 
@@ -61,10 +65,12 @@ class AbstractParallelEnv(ParallelEnv):
         self.t = 0
         self.location = {a: int(self.table.start[i]) for i, a in enumerate(self.possible_agents)}
         self.damaged = dict.fromkeys(self.possible_agents, False)
+        self.taken = dict.fromkeys(self.possible_agents, 0)
         return {a: np.int64(self.location[a]) for a in self.agents}, {a: self._info(a) for a in self.agents}
 
     def _info(self, agent) -> dict:
-        return {"location": self.table.locations[self.location[agent]], "damaged": self.damaged[agent]}
+        return {"location": self.table.locations[self.location[agent]], "damaged": self.damaged[agent],
+                "action": self.taken[agent]}
 
     def step(self, actions):
         t = self.table
@@ -72,8 +78,10 @@ class AbstractParallelEnv(ParallelEnv):
         for agent in self.agents:
             j = int(actions.get(agent, 0))
             i = t.agent_index(agent)
+            self.taken[agent] = 0
             if j == 0 or self.damaged[agent] or t.action_source[i, j] != self.location[agent]:
                 continue
+            self.taken[agent] = j
             self.location[agent] = int(t.action_target[i, j])
             self.damaged[agent] = bool(self._rng.random() < t.action_damage[i, j])
             rewards[agent] = -float(t.action_quantity[i, j].sum())
@@ -137,25 +145,40 @@ class MaskedParallelEnv(BaseParallelWrapper):
             infos.setdefault(agent, {})["action_mask"] = mask
         return out, infos
 
-    def _observe(self, infos, reset: bool = False):
+    def _observe(self, infos, executed=None):
+        """Tell the monitor where each agent is now (at reset, executed is None: nothing has moved)."""
         for agent, info in infos.items():
             if self.level == "grid":
                 if "cell" not in info:
                     raise KeyError(f"level='grid' needs infos[{agent!r}]['cell'] from the environment")
-                if reset:
+                if executed is None:
                     self.monitor.cell[agent] = tuple(int(x) for x in info["cell"])
                 else:
                     self.monitor.observe(agent, info["cell"], bool(info.get("damaged", False)))
             else:
                 if "location" not in info:
                     raise KeyError(f"level='abstract' needs infos[{agent!r}]['location'] from the environment")
-                if not reset:
-                    self.monitor.observe(agent, info["location"], bool(info.get("damaged", False)))
+                if executed is not None:
+                    action = info.get("action")
+                    if action is None:
+                        action = self._explains(agent, executed.get(agent, 0), info["location"])
+                    self.monitor.observe(agent, info["location"], bool(info.get("damaged", False)), action)
+
+    def _explains(self, agent: str, action, location: str) -> int | None:
+        """The action passed on when it leads from where the agent was to where it is; None otherwise (the
+        move is then found from the two locations, which must leave one route)."""
+        t = self.table
+        i = t.agent_index(agent)
+        j = int(action)
+        if 0 < j < t.action_count[i] and t.action_source[i, j] == self.monitor.location[i] \
+                and t.locations[t.action_target[i, j]] == location:
+            return j
+        return None
 
     def reset(self, seed=None, options=None):
         obs, infos = self.env.reset(seed=seed, options=options)
         self.monitor.reset()
-        self._observe(infos, reset=True)
+        self._observe(infos)
         return self._wrap(obs, {a: dict(i) for a, i in infos.items()})
 
     def step(self, actions):
@@ -171,7 +194,7 @@ class MaskedParallelEnv(BaseParallelWrapper):
         infos = {a: dict(i) for a, i in infos.items()}
         for agent, proposed in shielded.items():
             infos.setdefault(agent, {})["shield"] = {"proposed": proposed, "executed": 0}
-        self._observe(infos)
+        self._observe(infos, executed)
         obs, infos = self._wrap(obs, infos)
         return obs, rewards, terms, truncs, infos
 

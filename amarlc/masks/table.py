@@ -30,6 +30,11 @@ class MaskViolation(RuntimeError):
     """An agent made a move its mask did not allow: the verified guarantee no longer holds."""
 
 
+class AmbiguousMove(ValueError):
+    """A move given by its two locations when the agent has several routes between them (two hallways, two
+    doors): the monitor cannot tell which was taken, and guessing could under-count risk and costs."""
+
+
 @dataclass
 class Component:
     """One strict automaton: its agents (indices into the table's agents) and its tables."""
@@ -181,21 +186,39 @@ class MaskTable:
 
     def action_index(self, agent: str, action: str | int) -> int:
         if isinstance(action, (int, np.integer)):
+            if not 0 <= int(action) < self.action_count[self.agent_index(agent)]:
+                raise KeyError(f"{agent} has no action {int(action)} (it has {len(self.actions[agent])})")
             return int(action)
         try:
             return self.actions[agent].index(action)
         except ValueError:
             raise KeyError(f"{agent} has no action {action!r}") from None
 
-    def route_between(self, agent: str, source: str, target: str, passage: int | None = None) -> int:
-        """The action index of the agent's route from source to target (through `passage`, for maps)."""
+    def routes(self, agent: str, source: str, target: str, passage: int | None = None,
+               name: str | None = None) -> list[int]:
+        """The action indices of every route of the agent from source to target (through `passage`, for maps;
+        named `name` in the domain, as `route h5: C <-> I` names h5)."""
         i = self.agent_index(agent)
         s, t = self.locations.index(source), self.locations.index(target)
-        hits = [j for j in range(1, self.action_count[i])
+        return [j for j in range(1, self.action_count[i])
                 if self.action_source[i, j] == s and self.action_target[i, j] == t
-                and (passage is None or self.action_passage[i, j] == passage)]
+                and (passage is None or self.action_passage[i, j] == passage)
+                and (name is None or self.actions[agent][j] == f"{source}_{target}_{name}")]
+
+    def route_between(self, agent: str, source: str, target: str, passage: int | None = None,
+                      name: str | None = None) -> int:
+        """The action index of the agent's one route from source to target. Raises MaskViolation when there is
+        none, AmbiguousMove when there are several (say which: by action, passage or name)."""
+        hits = self.routes(agent, source, target, passage, name)
         if not hits:
-            raise MaskViolation(f"{agent} has no route from {source} to {target}")
+            named = f" named {name}" if name is not None else ""
+            raise MaskViolation(f"{agent} has no route from {source} to {target}{named}")
+        if len(hits) > 1:
+            raise AmbiguousMove(
+                f"{agent} has {len(hits)} routes from {source} to {target} "
+                f"({', '.join(self.actions[agent][j] for j in hits)}): the two locations do not say which it took; "
+                f"tell the monitor the action (monitor.step(agent, action), monitor.observe(agent, location, "
+                f"action=...), or infos[agent][\"action\"] from the environment)")
         return hits[0]
 
     def describe(self) -> str:
@@ -355,14 +378,29 @@ class Monitor:
         self.visits[t.action_target[i, j]] += 1
 
     def moved(self, agent: str, source: str, target: str, damaged: bool = False, passage: int | None = None) -> None:
-        """The agent went from one location to another (the route is found from the two)."""
+        """The agent went from one location to another; the route is found from the two (and the passage), which
+        must leave only one (AmbiguousMove otherwise: use `step` or `observe(..., action=...)`)."""
         self.step(agent, self.table.route_between(agent, source, target, passage), damaged)
 
-    def observe(self, agent: str, location: str, damaged: bool = False) -> None:
-        """The agent is now in `location`; a change of location is a move."""
-        here = self.table.locations[self.location[self.table.agent_index(agent)]]
-        if location != here:
+    def observe(self, agent: str, location: str, damaged: bool = False, action: str | int | None = None) -> None:
+        """The agent is now in `location`; a change of location is a move. `action` (index or name) is the
+        action it took, which identifies the move exactly; without it the two locations must, and two routes
+        between them (two hallways) raise AmbiguousMove."""
+        t = self.table
+        i = t.agent_index(agent)
+        here = t.locations[self.location[i]]
+        if location == here:
+            return
+        if action is None:
             self.moved(agent, here, location, damaged)
+            return
+        j = t.action_index(agent, action)
+        goes = (t.locations[t.action_source[i, j]], t.locations[t.action_target[i, j]]) if j else None
+        if goes != (here, location):
+            what = "does not move" if goes is None else f"goes from {goes[0]} to {goes[1]}"
+            raise MaskViolation(f"{agent} went from {here} to {location}, but the action it took, "
+                                f"{t.actions[agent][j]}, {what}")
+        self.step(agent, j, damaged)
 
     def allowed_names(self, agent: str) -> list[str]:
         m = self.mask(agent)

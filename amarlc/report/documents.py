@@ -17,7 +17,6 @@ RANDOMISED_NOT_COMPUTED = {"status": "not computed (needs two objectives and one
 
 def results_document(s: Synthesised) -> dict:
     """results.json: the model, every requirement's value and verdict, the policy to deploy (or not)."""
-    stats = s.stats
     m = s.mission
     results = s.results
     source = {"domain": m.domain.file} if m.domain is not None else {"model": m.model.path}
@@ -25,10 +24,7 @@ def results_document(s: Synthesised) -> dict:
         "amarlc": __version__,
         "storm": storm.storm_version(),
         "mission": {"name": m.name, "file": m.file, **source},
-        "model": {
-            "states": stats.states, "transitions": stats.transitions, "choices": stats.choices,
-            "engine": stats.engine, "encoding": s.prepared.encoding, "build_seconds": round(stats.build_seconds, 3),
-        },
+        "model": model_entry(s),
         "requirements": [requirement_entry(r) for r in results],
         **({"policy": policy_entry(s.front)} if s.front is not None else {}),
         "summary": {
@@ -38,6 +34,19 @@ def results_document(s: Synthesised) -> dict:
             "errors": sum(1 for r in results if r.error),
         },
     }
+
+
+def model_entry(s: Synthesised) -> dict:
+    """The model's size as Storm built it, or (when the search engine answered without building it) its
+    estimate and the states the search explored; which engine answered."""
+    stats = s.stats
+    out = {"states": stats.states, "transitions": stats.transitions, "choices": stats.choices,
+           "engine": stats.engine, "encoding": s.prepared.encoding, "build_seconds": round(stats.build_seconds, 3)}
+    if stats.estimate is not None and stats.estimate.bound:
+        out["estimate"] = stats.estimate.document()
+    if stats.explored is not None:
+        out["search_explored"] = stats.explored
+    return out
 
 
 def _checks(v: Vertex) -> dict:
@@ -65,6 +74,13 @@ def requirement_entry(r: RequirementResult) -> dict:
         "readback": req.readback,
     }
     out.update(explanation(req))
+    if r.engine:
+        out["engine"] = r.engine
+    if r.method:
+        out["method"] = r.method
+    if r.engine == "search":
+        out["storm_recheck"] = r.recheck.document() if r.recheck is not None else {
+            "status": "nothing to re-check: the answer is by construction or by exhausting the graph"}
     if r.lower is not None and r.upper is not None:
         out["bounds"] = [r.lower, r.upper]
     notes = [n for n in [req.note, *r.notes] if n]
@@ -117,6 +133,7 @@ def pareto_document(front: Front) -> dict:
         "randomised": front.randomised.document() if front.randomised is not None else RANDOMISED_NOT_COMPUTED,
         "diagnosis": list(front.diagnosis),
         "seconds": round(front.seconds, 3),
+        "method": front.method,
         "model": "model.prism",
     }
 

@@ -42,18 +42,27 @@ def report_markdown(synthesised: Synthesised) -> str:
             out += [f"- {g.id}: {g.text}" for g in goals]
             out.append("")
     out += ["## Requirements", ""]
-    out.append(_row(["ID", "requirement", "formula", "value", "verdict"]))
-    out.append(_row(["---"] * 5))
+    out.append(_row(["ID", "requirement", "formula", "value", "verdict", "answered by"]))
+    out.append(_row(["---"] * 6))
     for r in synthesised.results:
         req = r.requirement
         verdict = "ERROR" if r.error else ("later" if not req.checked else
                                           ("query" if r.satisfied is None else ("holds" if r.satisfied else "FAILS")))
-        out.append(_row([req.id, req.text, f"`{req.formula}`" if req.formula else "", format_value(r.value), verdict]))
+        by = r.engine
+        if r.engine == "search":
+            by = f"search: {r.method}" + (f"; Storm on its run: {format_value(r.recheck.value)}"
+                                          if r.recheck is not None else "")
+        out.append(_row([req.id, req.text, f"`{req.formula}`" if req.formula else "", format_value(r.value), verdict,
+                         by]))
     out.append("")
-    out += ["## Model", "",
-            f"{s.states:,} states, {s.transitions:,} transitions, {s.choices:,} choices ({synthesised.prepared.encoding} "
-            f"encoding, {s.engine} engine), built in {s.build_seconds:.2f} s. Files: `model.prism`, `model.jani`, "
-            "`properties.props`.", ""]
+    if s.states is not None and s.build_seconds:
+        size = (f"{s.states:,} states, {s.transitions:,} transitions, {s.choices:,} choices ("
+                f"{synthesised.prepared.encoding} encoding, {s.engine} engine), built in {s.build_seconds:.2f} s.")
+    else:
+        size = (f"{s.text()} ({synthesised.prepared.encoding} encoding); not built: the search engine answered "
+                f"on the mission's graph, exploring {s.explored or 0:,} states, and Storm re-checked every run it "
+                "reported.")
+    out += ["## Model", "", f"{size} Files: `model.prism`, `model.jani`, `properties.props`.", ""]
     if front is None:
         return "\n".join(out) + "\n"
 
@@ -61,7 +70,7 @@ def report_markdown(synthesised: Synthesised) -> str:
     out.append("Objectives: " + ", ".join(f"{o.direction}imise `{objective_formula(o)}`" for o in front.objectives) + ". "
                f"Over policies that complete the mission with probability 1 (`{front.constraints[0]}`). "
                f"{len(front.vertices)} vertices, each a deterministic policy, found by dichotomic weighted-sum search "
-               f"in {front.seconds:.2f} s.")
+               f"({front.method}) in {front.seconds:.2f} s.")
     out.append("")
     header = ["policy"] + [o.name for o in front.objectives] + ["meets every requirement", "fails", "Storm's curve"]
     out.append(_row(header))

@@ -31,11 +31,13 @@ def results_table(synthesised: Synthesised) -> str:
     m = synthesised.mission
     s = synthesised.stats
     encoded = synthesised.encoded
+    built = (f"model: {s.states:,} states, {s.transitions:,} transitions, {s.choices:,} choices; built in "
+             f"{s.build_seconds:.2f} s" if s.states is not None and s.build_seconds else
+             f"model: {s.text()}; the search explored {s.explored or 0:,} states")
     lines = [
         f"{m.name}  ({encoded.encoding + ' encoding' if encoded is not None else 'model ' + m.model.path}, "
         f"{s.engine} engine)",
-        f"model: {s.states:,} states, {s.transitions:,} transitions, {s.choices:,} choices; built in "
-        f"{s.build_seconds:.2f} s",
+        built,
         "",
     ]
     rows = [("ID", "verdict", "value", "requirement / formula")]
@@ -51,6 +53,9 @@ def results_table(synthesised: Synthesised) -> str:
         rows.append((r.requirement.id, verdict, format_value(r.value), r.requirement.text))
         if r.requirement.formula:
             rows.append(("", "", "", r.requirement.formula))
+        if r.engine == "search":
+            on_run = f"; Storm on its run: {format_value(r.recheck.value)}" if r.recheck is not None else ""
+            rows.append(("", "", "", f"search: {r.method}{on_run}"))
         for note in r.notes:
             rows.append(("", "", "", f"note: {note}"))
         if r.error:

@@ -14,7 +14,7 @@ import stormpy
 import stormpy.info
 from stormpy.developer import LogLevel, set_log_level
 
-from amarlc.storm.build import Built, ModelStats, build, build_for_policies, environment
+from amarlc.storm.build import Built, ModelStats, TooLarge, build, build_for_policies, environment
 from amarlc.storm.check import CheckResult, check
 from amarlc.storm.errors import PropertySyntaxError
 from amarlc.storm.model_file import (
@@ -30,7 +30,7 @@ from amarlc.storm.model_file import (
     program_variables,
     property_names,
 )
-from amarlc.storm.multi import numerical_multi
+from amarlc.storm.multi import numerical_multi, numerical_multi_many
 from amarlc.storm.policies import (
     Policy,
     PolicyGraph,
@@ -39,6 +39,7 @@ from amarlc.storm.policies import (
     minimise,
     policy_graph,
     reward_vector,
+    run_graph,
 )
 
 set_log_level(LogLevel.OFF)
@@ -46,9 +47,9 @@ set_log_level(LogLevel.OFF)
 __all__ = [
     "Built", "CheckResult", "ModelDescription", "ModelFile", "ModelStats", "Policy", "PolicyGraph",
     "Property", "PropertySyntaxError", "build", "build_for_policies", "check", "choice_vector", "environment",
-    "induced_chain", "load_model_file", "minimise", "numerical_multi", "parse_jani", "parse_prism",
+    "induced_chain", "load_model_file", "minimise", "numerical_multi", "numerical_multi_many", "parse_jani", "parse_prism",
     "parse_property", "policy_graph", "program_labels", "program_rewards", "program_variables",
-    "property_names", "reward_vector", "storm_version",
+    "property_names", "reward_vector", "run_graph", "storm_version", "TooLarge",
 ]
 
 

@@ -6,6 +6,7 @@ import time
 from dataclasses import dataclass
 
 import stormpy
+import stormpy.developer as dev
 
 from amarlc.diagnostics import InternalError
 from amarlc.options import DD_MEMORY_MB
@@ -13,6 +14,14 @@ from amarlc.storm.errors import STORM_ERRORS, first_line
 from amarlc.storm.model_file import ModelDescription, Property
 
 ENGINES = ("sparse", "dd")
+
+
+class TooLarge(Exception):
+    """Storm ran out of memory, or the model has more states than it was allowed (`states` when known)."""
+
+    def __init__(self, message: str, states: int | None = None):
+        super().__init__(message)
+        self.states = states
 
 
 @dataclass(frozen=True)
@@ -48,29 +57,40 @@ def _stats(model, engine: str, seconds: float) -> ModelStats:
 
 
 def build(model_description: ModelDescription, properties: list[Property], engine: str = "sparse",
-          dd_memory_mb: int = DD_MEMORY_MB) -> Built:
+          dd_memory_mb: int = DD_MEMORY_MB, max_states: int | None = None, full: bool = False) -> Built:
     """Build once for every property that will be checked: Storm makes reachability targets absorbing,
-    so a model built for fewer properties can silently give wrong answers for the others."""
+    so a model built for fewer properties can silently give wrong answers for the others. `full` keeps
+    choice labels and state valuations (to read policies back; sparse only). A sparse build explores at
+    most `max_states` states and raises TooLarge beyond; so does Storm running out of memory."""
     if engine not in ENGINES:
         raise ValueError(f"unknown engine {engine!r}")
     env = environment(engine, dd_memory_mb)
     start = time.perf_counter()
     try:
         if engine == "sparse":
-            model = stormpy.build_model(model_description, properties)
+            options = stormpy.BuilderOptions(properties, build_full=full)
+            if max_states is None:
+                model = stormpy.build_model(model_description, options=options)
+            else:
+                limits = dev.ExplicitModelBuilderOptions[float]()
+                limits.exploration_state_limit = max_states + 1
+                model = dev.make_explicit_model_builder(dev.SymbolicModelDescription(model_description), options,
+                                                        exploration_options=limits).build()
+                if "unexplored" in model.labeling.get_labels() and model.labeling.get_states("unexplored").number_of_set_bits():
+                    raise TooLarge(f"the model has more than {max_states:,} states", max_states)
         else:
             model = stormpy.build_model(model_description, properties, engine=stormpy.Engine.DD, environment=env)
+    except MemoryError:
+        raise TooLarge("Storm ran out of memory building the model") from None
     except STORM_ERRORS as exc:
-        raise InternalError(f"Storm could not build the model: {first_line(exc)}") from None
+        text = first_line(exc)
+        if "bad_alloc" in text or "table full" in text.lower():
+            raise TooLarge(f"Storm ran out of memory building the model ({text})") from None
+        raise InternalError(f"Storm could not build the model: {text}") from None
     return Built(model, _stats(model, engine, time.perf_counter() - start), engine, env)
 
 
-def build_for_policies(model_description: ModelDescription, properties: list[Property]) -> Built:
+def build_for_policies(model_description: ModelDescription, properties: list[Property],
+                       max_states: int | None = None) -> Built:
     """A sparse model with choice labels and state valuations, so policies can be read back."""
-    start = time.perf_counter()
-    try:
-        options = stormpy.BuilderOptions(properties, build_full=True)
-        model = stormpy.build_model(model_description, options=options)
-    except STORM_ERRORS as exc:
-        raise InternalError(f"Storm could not build the model: {first_line(exc)}") from None
-    return Built(model, _stats(model, "sparse", time.perf_counter() - start), "sparse", environment("sparse"))
+    return build(model_description, properties, "sparse", max_states=max_states, full=True)

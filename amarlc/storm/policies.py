@@ -93,3 +93,27 @@ def policy_graph(built: Built, policy: Policy) -> tuple[int, PolicyGraph]:
         out[s] = (valuation, action[0] if action else "", succ)
         todo.extend(t for _, t in succ if t not in out)
     return m.initial_states[0], out
+
+
+def run_graph(built: Built, hidden: frozenset[str] = frozenset()) -> tuple[int, PolicyGraph]:
+    """The states of a model built for one run (the model composed with a module that allows one action
+    at a time: one choice per state), as a policy graph; `hidden` variables are left out of valuations."""
+    m = built.model
+    nci = m.nondeterministic_choice_indices
+    labels = m.choice_labeling
+    matrix = m.transition_matrix
+    out: PolicyGraph = {}
+    todo = [m.initial_states[0]]
+    while todo:
+        s = todo.pop()
+        if s in out:
+            continue
+        if nci[s + 1] - nci[s] != 1:
+            raise InternalError(f"internal error: a run's model has {nci[s + 1] - nci[s]} choices in state {s}")
+        choice = nci[s]
+        action = sorted(labels.get_labels_of_choice(choice))
+        succ = [(float(e.value), int(e.column)) for e in matrix.get_row(choice)]
+        valuation = {k: v for k, v in json.loads(str(m.state_valuations.to_json(s))).items() if k not in hidden}
+        out[s] = (valuation, action[0] if action else "", succ)
+        todo.extend(t for _, t in succ if t not in out)
+    return m.initial_states[0], out

@@ -3,19 +3,26 @@ the selected one: Checked -> Synthesised."""
 
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import dataclass, field
 from typing import Callable, Mapping
 
-from amarlc import storm
 from amarlc.encode.mdp import EncodedModel
 from amarlc.front.mission import Mission
-from amarlc.storm import ModelStats
-from amarlc.synthesis.front import SURELY_DONE, Front, FrontBuilder, objectives_of
+from amarlc.synthesis.front import (
+    SURELY_DONE,
+    Front,
+    FrontBuilder,
+    Scalarisation,
+    SearchScalarisation,
+    StormScalarisation,
+    objectives_of,
+)
 from amarlc.synthesis.masks import MaskError, Masks, build_masks
 from amarlc.synthesis.policy import PolicyChain, ReadablePolicy, read_policy
 from amarlc.synthesis.select import best, diagnose, randomised_optimum, selection_rule
-from amarlc.verify import Checked, Prepared, RequirementResult
+from amarlc.verify import Checked, ModelSize, Prepared, RequirementResult
 
 
 @dataclass(frozen=True)
@@ -52,7 +59,7 @@ class Synthesised:
         return self.checked.prepared.properties_text
 
     @property
-    def stats(self) -> ModelStats:
+    def stats(self) -> ModelSize:
         return self.checked.stats
 
     @property
@@ -69,10 +76,11 @@ class Synthesised:
 
 
 def wanted(prepared: Prepared) -> bool:
-    """Whether the synthesis stage has work: policies asked for, the sparse engine (schedulers), a
-    generated model (policies are read back through its encoding) and an objective."""
+    """Whether the synthesis stage has work: policies asked for, an engine with policies (Storm's sparse
+    engine, or the search engine), a generated model (policies are read back through its encoding) and an
+    objective."""
     o = prepared.options
-    return o.policies and o.engine == "sparse" and prepared.encoded is not None and bool(objectives_of(prepared.mission))
+    return o.policies and o.engine != "dd" and prepared.encoded is not None and bool(objectives_of(prepared.mission))
 
 
 def synthesise(checked: Checked, progress: Callable[[str], None] | None = None) -> Synthesised:
@@ -83,10 +91,11 @@ def synthesise(checked: Checked, progress: Callable[[str], None] | None = None) 
     if not wanted(prepared):
         problem = f"{why_no_front(prepared)}, so there is no policy to turn into masks" if masks_wanted else None
         return Synthesised(checked, None, mask_problem=problem)
-    front = build_front(checked, say)
+    backend = scalarisation(checked)
+    front = build_front(checked, backend, say)
     policies, chains = {}, {}
     for v in front.vertices:
-        chain = PolicyChain(*storm.policy_graph(checked.built, v.policy))
+        chain = backend.chain(v.policy)
         chains[v.id] = chain
         policies[v.id] = read_policy(chain, prepared.encoded, prepared.mission.domain)
     masks, problem = None, None
@@ -103,22 +112,30 @@ def why_no_front(prepared: Prepared) -> str:
     o = prepared.options
     if not o.policies:
         return "no policies were asked for (--no-policies)"
-    if o.engine != "sparse":
-        return "policies need the sparse engine (schedulers), not the dd engine"
+    if o.engine == "dd":
+        return "policies need the sparse engine (schedulers) or the search engine, not the dd engine"
     if prepared.encoded is None:
         return "the mission uses an existing model: policies are synthesised for domains only"
     return "the mission states no trade-off and no objective to minimise or maximise"
 
 
-def build_front(checked: Checked, say: Callable[[str], None]) -> Front:
+def scalarisation(checked: Checked) -> Scalarisation:
+    """Storm's whole model when it was built (for policies), else the search engine's graph."""
+    prepared = checked.prepared
+    if checked.built is not None:
+        return StormScalarisation(prepared.mission, set(prepared.encoded.moves), checked.built, checked.program,
+                                  checked.properties)
+    return SearchScalarisation(prepared.mission, checked.search, prepared.prism_text, prepared.encoded.ir)
+
+
+def build_front(checked: Checked, backend: Scalarisation, say: Callable[[str], None]) -> Front:
     """The dichotomic search, the evidence per vertex, and the selection among them."""
     prepared = checked.prepared
     o = prepared.options
-    builder = FrontBuilder(prepared.mission, set(prepared.encoded.moves), checked.built, checked.program,
-                           checked.properties, o.storm_timeout, say)
+    builder = FrontBuilder(prepared.mission, backend, o.storm_timeout, os.cpu_count() or 1, say)
     rule = selection_rule(prepared.mission, builder.objectives)
     start = time.perf_counter()
-    say(f"computing the Pareto front of {', '.join(x.name for x in builder.objectives)} ...")
+    say(f"computing the Pareto front of {', '.join(x.name for x in builder.objectives)} ({backend.method}) ...")
     candidates = builder.run()
     seconds = time.perf_counter() - start
     say(f"{len(candidates)} vertices in {seconds:.1f} s; re-checking every requirement on each policy ...")
@@ -126,9 +143,10 @@ def build_front(checked: Checked, say: Callable[[str], None]) -> Front:
     selected = best(vertices, rule)
     diagnosis = () if selected is not None else diagnose(vertices, rule, prepared.mission,
                                                           {r.requirement.id: r for r in checked.results})
-    randomised = randomised_optimum(builder.objectives, vertices, rule, selected, checked.built, checked.program,
-                                    o.storm_timeout)
-    return Front(builder.objectives, (SURELY_DONE,), vertices, seconds, rule, selected, diagnosis, randomised)
+    randomised = randomised_optimum(builder.objectives, vertices, rule, selected, backend.whole_model,
+                                    checked.program, o.storm_timeout)
+    return Front(builder.objectives, (SURELY_DONE,), vertices, seconds, rule, selected, diagnosis, randomised,
+                 backend.method)
 
 
 __all__ = ["Synthesised", "build_front", "synthesise", "wanted", "why_no_front"]

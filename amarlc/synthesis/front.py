@@ -16,6 +16,7 @@ Choosing the policy to deploy is select.py's.
 from __future__ import annotations
 
 import time
+from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import Callable, Mapping, Sequence
 
@@ -27,6 +28,12 @@ from amarlc.front.mission import Mission
 from amarlc.front.objectives import Constraint, Objective, Selection
 from amarlc.ir.formula import Atom, Reward
 from amarlc.ir.pctl import storm_text
+from amarlc.search import engine as search
+from amarlc.search import space
+from amarlc.search.problem import Unsupported
+from amarlc.search.recheck import RunChain, recheck
+from amarlc.synthesis.policy import PolicyChain
+from amarlc.verify import SearchSession
 
 TOLERANCE = 1e-6  # relative: a weighted value this much below a facet is a new vertex
 # Storm's multi-objective engine answered False to achievability queries with P>=1 [F "done"] that a
@@ -35,6 +42,8 @@ STORM_SURELY = 'P>=0.999999 [F "done"]'
 SURELY_DONE = 'P>=1 [F "done"]'  # the front's constraint: policies complete the mission almost surely
 
 Value = float | bool | None  # what Storm answers for one requirement
+Policy = storm.Policy | search.Run  # a scheduler of Storm's whole model, or a run found by search
+TIE = 1e-7  # weight per move in every weighted sum, so a policy does not wander where wandering is free
 
 
 def objective_formula(o: Objective) -> str:
@@ -79,7 +88,7 @@ class Vertex:
     id: str
     values: Mapping[str, float]  # objective (and selection quantity) name -> value on the induced chain
     weights: tuple[float, ...]
-    policy: storm.Policy
+    policy: Policy
     checks: Mapping[str, tuple[Value, bool | None]]  # requirement -> (value, holds) on the induced chain
     storm_check: CurveCheck | None = None  # None: not asked (--no-storm-check)
 
@@ -139,6 +148,7 @@ class Front:
     selected: str | None  # None: do not deploy
     diagnosis: tuple[str, ...] = ()  # why not, when nothing is selected
     randomised: RandomisedOptimum | None = None  # None: not computed (the selection is not of that shape)
+    method: str = ""  # which engine solved the weighted sums
 
     def vertex(self, vid: str) -> Vertex:
         return next(v for v in self.vertices if v.id == vid)
@@ -154,27 +164,166 @@ class Candidate:
 
     values: dict[str, float]
     weights: tuple[float, ...]
-    policy: storm.Policy
+    policy: Policy
 
 
-class FrontBuilder:
-    """Dichotomic weighted-sum search over one built model, then the evidence for each vertex."""
+class Scalarisation(ABC):
+    """Where the weighted problems are solved and the evidence comes from: Storm on the whole model, or
+    the search engine on the mission's graph with Storm on each policy's run."""
+
+    method: str  # for the report
+
+    @abstractmethod
+    def scales(self, objectives: tuple[Objective, ...]) -> list[float]:
+        """Each objective's largest reward per move (weights are normalised by them)."""
+
+    @abstractmethod
+    def weighted(self, coefficients: list[float]) -> tuple[dict[str, float], Policy] | None:
+        """The policy minimising the sum of coefficient x objective (plus a tiny weight per move), and its
+        objectives' values; None when no policy completes the mission."""
+
+    @abstractmethod
+    def reverify(self, vid: str, policy: Policy) -> dict[str, tuple[Value, bool | None]]:
+        """Every checked requirement on the chain the policy induces."""
+
+    @abstractmethod
+    def totals(self, policy: Policy, names: list[str]) -> dict[str, float]:
+        """Expected rewards until done on the policy's chain."""
+
+    @abstractmethod
+    def chain(self, policy: Policy) -> PolicyChain:
+        """The chain the policy induces, for reading it back."""
+
+    @property
+    def whole_model(self) -> storm.Built | None:
+        """Storm's whole model, for its multi-objective queries (None: not built)."""
+        return None
+
+
+class StormScalarisation(Scalarisation):
+    """Weighted sums as reward vectors of Storm's whole model, minimised with their scheduler."""
+
+    method = "Storm's sparse engine on the whole model"
 
     def __init__(self, mission: Mission, moves: set[str], built: storm.Built, program: storm.ModelDescription,
-                 properties: Sequence[storm.Property], storm_timeout: float,
-                 progress: Callable[[str], None] | None = None):
+                 properties: Sequence[storm.Property]):
         self.built = built
         self.program = program
         self.properties = properties  # parsed, one per checked requirement
+        self.objectives = objectives_of(mission)
+        self.vectors = [storm.reward_vector(built, o.name) for o in self.objectives]
+        self.tiebreak = storm.choice_vector(built, moves) * TIE  # moves: the model's move actions
+        self.checked = [r for r in mission.requirements if r.checked]
+        self.objective_props = [storm.parse_property(program, objective_formula(o)) for o in self.objectives]
+
+    @property
+    def whole_model(self) -> storm.Built:
+        return self.built
+
+    def scales(self, objectives):
+        return [max(float(np.abs(v).max()), 1e-12) for v in self.vectors]
+
+    def weighted(self, coefficients):
+        combo = self.tiebreak.copy()
+        for k, v in zip(coefficients, self.vectors):
+            combo = combo + k * v
+        policy = storm.minimise(self.built, self.program, combo, "done")
+        if policy.scheduler is None:
+            return None
+        chain = storm.induced_chain(self.built, policy)
+        return {o.name: float(storm.check(chain, p).value) for o, p in zip(self.objectives, self.objective_props)}, \
+            policy
+
+    def reverify(self, vid, policy):
+        chain = storm.induced_chain(self.built, policy)
+        out = {}
+        for req, prop in zip(self.checked, self.properties):
+            res = storm.check(chain, prop)
+            if res.error:
+                raise InternalError(f"Storm could not re-check {req.id} on policy {vid}: {res.error}")
+            out[req.id] = (res.value, req.satisfied_by(res.value))
+        return out
+
+    def totals(self, policy, names):
+        chain = storm.induced_chain(self.built, policy)
+        return {n: float(storm.check(chain, storm.parse_property(
+            self.program, storm_text(Reward(n, "reach", None, target=Atom("done"))))).value) for n in names}
+
+    def chain(self, policy):
+        return PolicyChain(*storm.policy_graph(self.built, policy))
+
+
+class SearchScalarisation(Scalarisation):
+    """Weighted sums solved by the search engine (a minimum-cost flow or A*, exact) on the mission's graph;
+    each policy is a run, re-checked by Storm on the chain it induces (the run composed with the model)."""
+
+    method = "the search engine on the mission's graph, each policy re-checked by Storm on its run"
+
+    def __init__(self, mission: Mission, session: SearchSession, model_text: str, ir):
+        self.session = session
+        self.problem = session.problem
+        self.model_text = model_text
+        self.ir = ir
+        self.objectives = objectives_of(mission)
+        self.checked = [r for r in mission.requirements if r.checked]
+        self.chains: dict[tuple[str, ...], RunChain] = {c.run.actions: c for c in session.chains}
+        for o in self.objectives:
+            if o.direction == "max" and (o.name != "goal" or any(m.attributes.reward for m in self.problem.moves)):
+                raise Unsupported(f"maximising {o.name} (only flags are maximised by search)")
+
+    def scales(self, objectives):
+        out = []
+        for o in objectives:
+            per_move = [float(self.problem.quantity(m, o.name)) for m in self.problem.moves]
+            if o.name == "goal":
+                per_move += [float(self.problem.flags_at(loc)) for loc in self.problem.flags]
+            out.append(max(per_move + [1e-12]))
+        return out
+
+    def weighted(self, coefficients):
+        per_quantity: dict[str, float] = {}
+        missing = 0.0
+        for o, k in zip(self.objectives, coefficients):
+            if o.direction == "max":
+                missing += -k  # maximise flags: pay for every flag still missing at `done`
+            else:
+                per_quantity[o.name] = per_quantity.get(o.name, 0.0) + k
+        w = search.Weights(per_quantity, per_move=TIE, per_missing_flag=missing)
+        out, _ = search.least(self.problem, Atom("done"), w, self.session.budget)
+        if out.status == space.BUDGET:
+            raise Unsupported(f"the search explored {out.explored:,} states (its budget) for one weighted sum")
+        if out.run is None:
+            return None
+        return {o.name: float(out.run.totals[o.name]) for o in self.objectives}, out.run
+
+    def _chain(self, run: search.Run) -> RunChain:
+        if run.actions not in self.chains:
+            self.chains[run.actions] = recheck(self.model_text, self.ir, run, self.checked)
+        return self.chains[run.actions]
+
+    def reverify(self, vid, policy):
+        values = self._chain(policy).values
+        return {req.id: (values[req.id], req.satisfied_by(values[req.id])) for req in self.checked}
+
+    def totals(self, policy, names):
+        return {n: float(policy.totals[n]) for n in names}
+
+    def chain(self, policy):
+        return PolicyChain(*self._chain(policy).graph)
+
+
+class FrontBuilder:
+    """Dichotomic weighted-sum search over one scalarisation, then the evidence for each vertex."""
+
+    def __init__(self, mission: Mission, backend: Scalarisation, storm_timeout: float, jobs: int = 1,
+                 progress: Callable[[str], None] | None = None):
+        self.backend = backend
         self.storm_timeout = storm_timeout
+        self.jobs = jobs
         self.say = progress or (lambda _m: None)
         self.objectives = objectives_of(mission)
         self.signs = [1.0 if o.direction == "min" else -1.0 for o in self.objectives]
-        self.vectors = [storm.reward_vector(built, o.name) for o in self.objectives]
-        self.scale = [max(float(np.abs(v).max()), 1e-12) for v in self.vectors]
-        self.tiebreak = storm.choice_vector(built, moves) * 1e-7  # moves: the model's move actions
-        self.checked = [r for r in mission.requirements if r.checked]
-        self.objective_props = [storm.parse_property(program, objective_formula(o)) for o in self.objectives]
+        self.scale = backend.scales(self.objectives)
         self.points: list[Candidate] = []
         self.solved: dict[tuple, Candidate | None] = {}
 
@@ -183,15 +332,11 @@ class FrontBuilder:
         key = tuple(round(float(w), 12) for w in weights)
         if key in self.solved:
             return self.solved[key]
-        combo = self.tiebreak.copy()
-        for w, v, s, sign in zip(weights, self.vectors, self.scale, self.signs):
-            combo = combo + (w * sign / s) * v
-        policy = storm.minimise(self.built, self.program, combo, "done")
-        if policy.scheduler is None:
+        found = self.backend.weighted([w * sign / s for w, s, sign in zip(weights, self.scale, self.signs)])
+        if found is None:
             self.solved[key] = None
             return None
-        chain = storm.induced_chain(self.built, policy)
-        values = {o.name: float(storm.check(chain, p).value) for o, p in zip(self.objectives, self.objective_props)}
+        values, policy = found
         for c in self.points:
             if all(abs(c.values[k] - values[k]) <= 1e-9 * max(1.0, abs(values[k])) for k in values):
                 self.solved[key] = c
@@ -271,44 +416,29 @@ class FrontBuilder:
     # --- evidence ---------------------------------------------------------------------------
     def vertices(self, candidates: list[Candidate], quantities: list[str], check_with_storm: bool) -> tuple[Vertex, ...]:
         """The front's vertices P1, P2, ...: every requirement re-checked on each policy's chain, the
-        `quantities` the selection compares evaluated there too, and (if asked) Storm's curve check."""
+        `quantities` the selection compares evaluated there too, and (if asked) Storm's curve check, the
+        queries side by side, each within the budget the model's size allows."""
         ids = [f"P{i}" for i in range(1, len(candidates) + 1)]
-        checks = [self.reverify(vid, c) for vid, c in zip(ids, candidates)]
+        checks = [self.backend.reverify(vid, c.policy) for vid, c in zip(ids, candidates)]
         curves: list[CurveCheck | None] = [None] * len(candidates)
         if check_with_storm:
-            for i, (vid, c) in enumerate(zip(ids, candidates)):
-                self.say(f"asking Storm whether {vid} is on its Pareto curve ...")
-                curves[i] = self.storm_curve_check(c)
+            self.say(f"asking Storm whether {', '.join(ids)} are on its Pareto curve ...")
+            curves = self.storm_curve_checks(candidates)
         return tuple(Vertex(vid, {**c.values, **self.other_values(c, quantities)}, c.weights, c.policy, check, curve)
                      for vid, c, check, curve in zip(ids, candidates, checks, curves))
-
-    def reverify(self, vid: str, c: Candidate) -> dict[str, tuple[Value, bool | None]]:
-        """Every checked requirement on the chain the policy induces."""
-        chain = storm.induced_chain(self.built, c.policy)
-        out = {}
-        for req, prop in zip(self.checked, self.properties):
-            res = storm.check(chain, prop)
-            if res.error:
-                raise InternalError(f"Storm could not re-check {req.id} on policy {vid}: {res.error}")
-            out[req.id] = (res.value, req.satisfied_by(res.value))
-        return out
 
     def other_values(self, c: Candidate, names: list[str]) -> dict[str, float]:
         """Expected rewards until done that are not objectives of the front, on the candidate's chain."""
         missing = [n for n in names if n not in c.values]
-        if not missing:
-            return {}
-        chain = storm.induced_chain(self.built, c.policy)
-        return {n: float(storm.check(chain, storm.parse_property(
-            self.program, storm_text(Reward(n, "reach", None, target=Atom("done"))))).value) for n in missing}
+        return self.backend.totals(c.policy, missing) if missing else {}
 
-    def storm_curve_check(self, c: Candidate) -> CurveCheck:
-        """Is the candidate on Storm's own Pareto curve? Storm's numerical multi-objective query: the best
-        value of one objective given the others at the candidate's values, for policies completing the
-        mission with probability 1."""
+    def curve_query(self, c: Candidate) -> tuple[str, int] | None:
+        """Storm's numerical multi-objective query for the candidate: the best value of one objective given
+        the others at the candidate's values, for policies completing the mission with probability 1; and
+        the index of that objective. None: no such query (fewer than two objectives, none minimised)."""
         mins = [i for i, o in enumerate(self.objectives) if o.direction == "min"]
         if not mins or len(self.objectives) < 2:
-            return CurveCheck("not applicable")
+            return None
         k = mins[-1]
         parts = [objective_formula(self.objectives[k]), STORM_SURELY]
         for i, o in enumerate(self.objectives):
@@ -318,15 +448,52 @@ class FrontBuilder:
             slack = 1e-6 * max(1.0, abs(value))
             op, limit = ("<=", value + slack) if o.direction == "min" else (">=", value - slack)
             parts.append(reward_bound(o.name, op, limit))
-        query = "multi(" + ", ".join(parts) + ")"
+        return "multi(" + ", ".join(parts) + ")", k
+
+    def storm_curve_checks(self, candidates: list[Candidate]) -> list[CurveCheck]:
+        """Is each candidate on Storm's own Pareto curve?"""
+        queries = [self.curve_query(c) for c in candidates]
+        built = self.backend.whole_model
+        budget = multi_budget(built, self.storm_timeout)
+        if built is None or budget is None:
+            why = skip_reason(built)
+            return [CurveCheck("not applicable") if q is None else CurveCheck(why, q[0]) for q in queries]
+        asked = [q[0] for q in queries if q is not None]
         start = time.perf_counter()
-        value = storm.numerical_multi(self.built, self.program, query, self.storm_timeout)
+        answers = iter(storm.numerical_multi_many(built, self.backend.program, asked, budget, self.jobs))
         seconds = time.perf_counter() - start
-        target = c.values[self.objectives[k].name]
-        if value is None:
-            return CurveCheck(f"no answer within {self.storm_timeout:g} s", query)
-        if value != value:
-            return CurveCheck("off Storm's curve (Storm finds the point infeasible)", query)
-        precision = 2e-3 * max(1.0, abs(target))
-        return CurveCheck("on Storm's curve" if abs(value - target) <= precision else "off Storm's curve",
-                          query, value, target, round(seconds, 3))
+        out = []
+        for c, q in zip(candidates, queries):
+            if q is None:
+                out.append(CurveCheck("not applicable"))
+                continue
+            query, k = q
+            value = next(answers)
+            target = c.values[self.objectives[k].name]
+            if value is None:
+                out.append(CurveCheck(f"no answer within {budget:g} s", query))
+            elif value != value:
+                out.append(CurveCheck("off Storm's curve (Storm finds the point infeasible)", query))
+            else:
+                precision = 2e-3 * max(1.0, abs(target))
+                out.append(CurveCheck("on Storm's curve" if abs(value - target) <= precision else "off Storm's curve",
+                                      query, value, target, round(seconds, 3)))
+        return out
+
+
+MULTI_MAX_STATES = 2_000_000  # Storm's multi-objective queries never answered within minutes beyond (map A)
+
+
+def multi_budget(built: storm.Built | None, timeout: float) -> float | None:
+    """Seconds one of Storm's multi-objective queries may take on this model: more for a larger model, at
+    most `timeout`; None when the model is too large for them to answer (or Storm did not build it)."""
+    if built is None or built.stats.states > MULTI_MAX_STATES:
+        return None
+    return min(timeout, max(20.0, built.stats.states / 5000))
+
+
+def skip_reason(built: storm.Built | None) -> str:
+    if built is None:
+        return "skipped: Storm did not build the whole model (the search engine answered)"
+    return (f"skipped: Storm's multi-objective queries do not answer in reasonable time on "
+            f"{built.stats.states:,} states (more than {MULTI_MAX_STATES:,})")

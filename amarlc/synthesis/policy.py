@@ -119,8 +119,8 @@ class _Identities:
     sorted tuple, so a move says "one robot at S goes to D"; following the run says which."""
 
     def __init__(self, encoded: EncodedModel, domain: Domain):
-        self.group_agents = {name: members for name, members, _ in encoded.groups}
-        self.slots = [s for _, _, slots in encoded.groups for s in slots]
+        self.groups = encoded.groups
+        self.group_agents = {g.name: g.agents for g in encoded.groups}
         self.L = len(domain.locations)
         codes = encoded.status_codes
         self.damaged_status = codes.index(STATUS_DAMAGED) if STATUS_DAMAGED in codes else None
@@ -128,7 +128,14 @@ class _Identities:
     def damaged_count(self, valuation) -> int:
         if self.damaged_status is None:
             return 0
-        return sum(1 for s in self.slots if valuation.get(s, 0) // self.L == self.damaged_status)
+        n = 0
+        for g in self.groups:
+            if g.counted:  # variables[code]: how many members are at that code
+                n += sum(int(valuation.get(v, 0)) for code, v in enumerate(g.variables)
+                         if code // self.L == self.damaged_status)
+            else:
+                n += sum(1 for s in g.variables if valuation.get(s, 0) // self.L == self.damaged_status)
+        return n
 
     def mover(self, move, where: dict[str, tuple[str, bool]]) -> str:
         """The first agent of the move's group standing, undamaged, where the move starts."""

@@ -14,8 +14,10 @@ from amarlc.synthesis.front import (
     RandomisedOptimum,
     SelectionRule,
     Vertex,
+    multi_budget,
     objective_formula,
     reward_bound,
+    skip_reason,
 )
 from amarlc.verify import RequirementResult
 
@@ -98,7 +100,7 @@ def _fmt(x) -> str:
 
 
 def randomised_optimum(objectives: tuple[Objective, ...], vertices: tuple[Vertex, ...], rule: SelectionRule,
-                       selected: str | None, built: storm.Built, program: storm.ModelDescription,
+                       selected: str | None, built: storm.Built | None, program: storm.ModelDescription,
                        timeout: float) -> RandomisedOptimum | None:
     """What randomised policies could reach for the selection: on the convex hull of the vertices (two
     objectives, one bound on the other), and Storm's numerical multi-objective answer as a check.
@@ -123,9 +125,12 @@ def randomised_optimum(objectives: tuple[Objective, ...], vertices: tuple[Vertex
         if x1 < limit < x2:
             hull = better(y1 + (limit - x1) / (x2 - x1) * (y2 - y1))
     query = "multi(" + ", ".join([objective_formula(obj), STORM_SURELY, reward_bound(other.name, other.op, limit)]) + ")"
-    value = storm.numerical_multi(built, program, query, timeout)
-    if value is None:
-        answer: float | str = f"no answer within {timeout:g} s"
+    budget = multi_budget(built, timeout)
+    value = storm.numerical_multi(built, program, query, budget) if budget is not None else None
+    if budget is None:
+        answer: float | str = skip_reason(built)
+    elif value is None:
+        answer = f"no answer within {budget:g} s"
     elif value != value:  # NaN
         answer = "infeasible: no policy, randomised or not, meets the bound"
     else:

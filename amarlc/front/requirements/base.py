@@ -13,7 +13,7 @@ from amarlc.front.vocabulary import ConditionReader, Vocabulary, phrase, singula
 from amarlc.ir.cond import And, Cond, MissionDone, MissionOver, ModelExpression, ModelLabel, Not, Or
 from amarlc.ir.english import Vocabulary as Wording
 from amarlc.ir.formula import Atom, Bound, Expression, Formula, Steps, conj, disj, neg
-from amarlc.numeric import decimal_text, parse_number
+from amarlc.numeric import MAX_STEPS, decimal_text, limit_words, parse_number, shown, too_large
 
 RISK_WORDS = ("risk", "detection", "exposure", "danger", "damage")
 GOAL_WORDS = ("flag", "goal", "reward", "number of flag", "collected flag", "flags collected", "item")
@@ -58,6 +58,7 @@ class Setting:
     model_type: str = "mdp"  # "mdp" | "dtmc" | ...
     model_labels: frozenset[str] | None = None
     model_rewards: frozenset[str] | None = None
+    model_names: frozenset[str] | None = None  # its variables and constants (what braces may name)
 
     @property
     def unavailable(self) -> bool:
@@ -72,7 +73,7 @@ class Context:
         self.diag = diag
         self.rid = rid
         self.v = setting.vocabulary
-        self.reader = ConditionReader(setting.vocabulary, diag, setting.model_labels)
+        self.reader = ConditionReader(setting.vocabulary, diag, setting.model_labels, setting.model_names)
         self.labels: list[tuple[str, Cond]] = []
 
     def translation(self, kind: str, formula: Formula | None, bound: Bound | None, reading: Reading,
@@ -96,7 +97,7 @@ class Context:
         if isinstance(c, ModelLabel):
             return Atom(c.label)
         if isinstance(c, ModelExpression):
-            return Expression(c.text)
+            return Expression(c.expr)
         if isinstance(c, MissionDone):
             return Atom("done")
         if isinstance(c, MissionOver):
@@ -127,6 +128,9 @@ class Context:
     def bound(self, t: BoundPhrase, probability: bool) -> Bound | None:
         op, text = t.op, t.number
         value = parse_number(text)
+        if not probability and too_large(value):
+            self.diag.error(f"{shown(text)} is too large: {limit_words()}", t.number_span, code="E0104")
+            return None
         if probability:
             if value > 1 and not text.endswith("%") and value <= 100 and value == int(value):
                 self.diag.error(f"a probability bound must be between 0 and 1, got {decimal_text(value)}",
@@ -156,6 +160,9 @@ class Context:
 
     def steps(self, t: StepBound) -> Steps | None:
         ints = t.numbers
+        if any(n > MAX_STEPS for n in ints):
+            self.step_limit(t.span)
+            return None
         if t.kind == "within":
             return Steps(None, ints[0])
         if t.kind == "after":
@@ -169,6 +176,10 @@ class Context:
             self.diag.error("no step happens in less than 0 steps", t.span, code="E0504")
             return None
         return Steps(None, ints[0] - 1)
+
+    def step_limit(self, span: Span) -> None:
+        self.diag.error(f"a step bound is at most {MAX_STEPS:,}", span,
+                        hint="Storm computes a bounded property one step at a time", code="E0104")
 
     def outer_direction(self, quantifier: str, bound: Bound) -> str | None:
         """There is a policy with P >= p  <=>  Pmax >= p;  for every policy P >= p  <=>  Pmin >= p."""
@@ -220,7 +231,7 @@ def model_formula(c: Cond) -> Formula:
     if isinstance(c, ModelLabel):
         return Atom(c.label)
     if isinstance(c, ModelExpression):
-        return Expression(c.text)
+        return Expression(c.expr)
     if isinstance(c, Not):
         return neg(model_formula(c.arg))
     if isinstance(c, And):

@@ -23,8 +23,9 @@ from amarlc.front.patterns import TRIGGER_PATTERNS, PatternSpec, Unsupported, pa
 from amarlc.front.requirements.base import Context, Reading, Translation, position
 from amarlc.front.vocabulary import MODEL_CONDITIONS, phrase
 from amarlc.ir.cond import MissionDone, MissionOver
-from amarlc.ir.formula import Atom, Bound, LongRun, Prob, Steps
-from amarlc.numeric import decimal_text
+from amarlc.ir.formula import Atom, Bound, Formula, LongRun, Prob, Steps
+from amarlc.ir.pctl import unrolled_steps
+from amarlc.numeric import MAX_OCCURRENCES, MAX_STEPS, MAX_UNROLLED_STEPS, decimal_text
 
 # obligations that are patterns said of agents or the mission, not mission goals
 PATTERN_PREDICATES = ("eventually_be", "never_be", "ever_be", "always_be")
@@ -95,6 +96,8 @@ def pattern(cx: Context, span: Span, core: Core | None, *, spec: PatternSpec | N
             return cx.translation("pattern", LongRun(spec.p, cx.outer_direction(quantifier, bound)), bound, reading)
         if per_trigger:
             formula = trigger_formula(spec, bound, cx.outer_direction(quantifier, Bound(">=", 1)))
+            if not unrolled(cx, formula, step_bounds, span):
+                return None
             reading = Reading(spec.pattern, spec.scope, "trigger", quantifier)
             t = cx.translation("pattern", formula, Bound(">=", Fraction(1)), reading, [
                 "the probability is read for every trigger occurrence; the inner probability holds under every "
@@ -105,6 +108,8 @@ def pattern(cx: Context, span: Span, core: Core | None, *, spec: PatternSpec | N
     except Unsupported as exc:
         cx.diag.error(f"not supported: {exc}", span, code="E0506")
         return None
+    if not unrolled(cx, path, step_bounds, span):
+        return None
     if bound is None and not asked:
         bound = Bound(">=", Fraction(1))
     reading = Reading(spec.pattern, spec.scope, "run", quantifier)
@@ -113,6 +118,17 @@ def pattern(cx: Context, span: Span, core: Core | None, *, spec: PatternSpec | N
     formula = Prob(path, cx.outer_direction(quantifier, bound))
     lint(cx, spec, bound, span)
     return cx.translation("pattern", formula, bound, reading)
+
+
+def unrolled(cx: Context, f: Formula, step_bounds: list[StepBound], span: Span) -> bool:
+    """Whether the lower step bounds Storm is given as nested next-steps are within numeric.MAX_UNROLLED_STEPS,
+    reporting the step bound when not."""
+    if unrolled_steps(f) <= MAX_UNROLLED_STEPS:
+        return True
+    cx.diag.error(f"a lower step bound is written for Storm as that many nested next-steps, so it is at most "
+                  f"{MAX_UNROLLED_STEPS} here", step_bounds[0].span if step_bounds else span,
+                  hint="'within k steps' has no such limit", code="E0511")
+    return False
 
 
 def lint(cx: Context, spec: PatternSpec, bound: Bound | None, span: Span) -> None:
@@ -156,6 +172,10 @@ def read_core(cx: Context, t: Core) -> PatternSpec | None:
         p = cx.atom(conds[0], "p")
         return None if p is None else PatternSpec(kind, p=p)
     if kind == "bounded_existence":
+        if t.count.value > MAX_OCCURRENCES:
+            cx.diag.error(f"'at most k times' is written for Storm as a chain of 2k + 1 until-operators, so k is at "
+                          f"most {MAX_OCCURRENCES}", t.count.span, code="E0511")
+            return None
         p = cx.atom(conds[0], "p")
         return None if p is None else PatternSpec(kind, p=p, count=t.count.value)
     if kind == "until":
@@ -174,6 +194,9 @@ def read_core(cx: Context, t: Core) -> PatternSpec | None:
             return None
         return PatternSpec("constrained_response" if z is not None else "response", p=p, s=s, z=z)
     if kind in ("transient", "transient_after"):
+        if t.step > MAX_STEPS:
+            cx.step_limit(t.step_span or t.span)
+            return None
         p = cx.atom(conds[0], "p")
         return None if p is None else PatternSpec("transient", p=p, steps=Steps(t.step, t.step))
     raise ValueError(kind)

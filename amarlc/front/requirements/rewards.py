@@ -15,6 +15,7 @@ from amarlc.front.mission_syntax import (
 from amarlc.front.objectives import Objective
 from amarlc.front.requirements.base import Context, Reading, Translation
 from amarlc.ir.formula import Atom, Bound, Reward
+from amarlc.numeric import MAX_STEPS
 
 
 def reward_expr(cx: Context, t: RewardExpr) -> tuple[Reward, str | None, list[str]] | None:
@@ -38,6 +39,9 @@ def reward_expr(cx: Context, t: RewardExpr) -> tuple[Reward, str | None, list[st
             return None
         return Reward(name, "reach", target=target), direction, notes
     k = horizon.steps
+    if k is not None and k > MAX_STEPS:
+        cx.step_limit(horizon.span)
+        return None
     if horizon.kind == "within":
         return Reward(name, "cumulative", steps=k), direction, notes
     if horizon.kind == "at_step":

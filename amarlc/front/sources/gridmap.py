@@ -19,9 +19,9 @@ from typing import Mapping, Protocol
 
 import networkx as nx
 
-from amarlc.diagnostics import AmarlcError, Collector, Span, read_source
+from amarlc.diagnostics import AmarlcError, Collector, Span, forget_source, printable, read_source, remember_source
 from amarlc.front.domain_syntax import legend_entries
-from amarlc.numeric import decimal_text, parse_number
+from amarlc.numeric import decimal_text, read_value
 
 Cell = tuple[int, int]  # (row, column), 0-based
 
@@ -154,14 +154,18 @@ def parse_gridmap(text: str, file: str, per_step: Mapping[str, Fraction] | None 
         for c, ch in enumerate(row):
             if ch in legend:
                 kinds[(r, c)] = legend[ch]
-            elif ch.isalpha():
+            elif ch.isascii() and ch.isalpha():
                 kinds[(r, c)] = ("room", ch)
-            elif ch.isdigit():
+            elif ch in "0123456789":  # not str.isdigit: '²' is a digit to Python, and no start marker
                 kinds[(r, c)] = ("start", int(ch))
             else:
-                diag.error(f"unknown map symbol {ch!r}", span((r, c)),
-                           hint="declare it in the legend, e.g. '\"" + ch + "\" door'", code="E0301")
-    diag.raise_if_errors()
+                shown = printable(ch)
+                diag.error(f"unknown map symbol '{shown}'", span((r, c)),
+                           hint="declare it in the legend, e.g. '\"" + shown + "\" door'", code="E0301")
+    if diag.errors:
+        forget_source(file)  # not quoted: this may not be a map at all
+        raise AmarlcError(diag.diagnostics)
+    remember_source(file, text)  # every cell is a map symbol: it is a map, its lines may be quoted
 
     floor = {cell for cell, (kind, _) in kinds.items() if kind in ("floor", "room", "flag", "start")}
     doors = {cell: Door(arg.get("risk", Fraction(0)), arg.get("damage", Fraction(0)))
@@ -346,7 +350,10 @@ def _parse_legend(text: str, file: str, diag: Collector) -> dict:
                 if key not in ("risk", "damage"):
                     diag.error(f"a door takes 'risk' and 'damage', not {key!r}", attr.span, code="E0304")
                     continue
-                q = parse_number(attr.value.text)
+                q = read_value(attr.value.text)
+                if isinstance(q, str):
+                    diag.error(q, attr.value.span, code="E0207" if q.endswith("is not a number") else "E0104")
+                    continue
                 if not (0 <= q <= 1):
                     diag.error(f"{key} must be a probability in [0, 1], got {decimal_text(q)}", attr.value.span,
                                code="E0206")

@@ -15,7 +15,7 @@ from typing import Mapping, Sequence
 
 from amarlc.diagnostics import AmarlcError, Collector, Span, read_source
 from amarlc.front.domain_syntax import matrix_rows
-from amarlc.numeric import decimal_text, parse_number
+from amarlc.numeric import decimal_text, limit_words, read_value, too_large
 
 
 @dataclass(frozen=True)
@@ -71,7 +71,12 @@ def import_matrix(path: Path, import_span: Span, scales: Mapping[str, Fraction],
     for i, row in enumerate(rows):
         for j, cell in enumerate(row.cells):
             span = cell.span
-            feasible, reward, risk = (parse_number(x.text) for x in (cell.feasible, cell.reward, cell.risk))
+            values = [read_value(x.text) for x in (cell.feasible, cell.reward, cell.risk)]
+            wrong = next((v for v in values if isinstance(v, str)), None)
+            if wrong is not None:
+                diag.error(wrong, span, code="E0207" if wrong.endswith("is not a number") else "E0104")
+                continue
+            feasible, reward, risk = values
             if feasible not in (0, 1):
                 diag.error(f"feasible must be 0 or 1, got {decimal_text(feasible)}", span, code="E0306")
                 continue
@@ -85,6 +90,10 @@ def import_matrix(path: Path, import_span: Span, scales: Mapping[str, Fraction],
                              "(the thesis's Algorithm 4 skips it too)", span, code="W0302")
                 continue
             reward_v, risk_v = reward / reward_div, risk / risk_div
+            if too_large(reward_v):
+                diag.error(f"reward {decimal_text(reward_v)} after dividing by {decimal_text(reward_div)} is too "
+                           f"large: {limit_words()}", span, code="E0104")
+                continue
             if reward_v < 0:
                 diag.error(f"reward cannot be negative, got {decimal_text(reward_v)}", span, code="E0206")
                 continue

@@ -1,0 +1,578 @@
+"""Answering requirements by search on the canonical graph, with the runs that witness the answers.
+
+What is answered, and why it is exact (deterministic domains; amarlc.search.problem):
+
+* `Pmax [F T]`, `Pmax [F<=k T]`: 1 when a run reaches T (within k steps), else 0, which the search
+  proves by exhausting the graph;
+* `R{r}min [F T]` for costs, risk and flags: the least total of r over runs that reach T (A* with an
+  admissible heuristic), infinite when none does;
+* `Pmin [G L]`: 1 when no reachable state violates L (a label that holds by construction, such as
+  a visit cap's, needs no search), else 0 with a run to a violating state.
+
+Everything else (Pmin of reachability, until with a left side, rewards other than until a state,
+"stuck" and "end") is not answered here; Storm answers it on the model. Every run reported is
+re-checked by Storm on the chain it induces (amarlc.verify).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from fractions import Fraction
+from math import lcm
+from typing import Callable, Mapping
+
+import numpy as np
+
+from amarlc.diagnostics import InternalError
+from amarlc.front.mission import Requirement
+from amarlc.ir.cond import AgentCount, And, Cond, MissionDone, Not, Or, Truth, Visited
+from amarlc.ir.formula import Atom, Formula, Globally, Prob, Reward, Until, neg
+from amarlc.search import space
+from amarlc.search.flow import least_flow, patrol_form
+from amarlc.search.formula import read_property
+from amarlc.search.problem import Problem, Program, Unsupported, conjunctive_needs
+
+METHODS = {"flow": "a minimum-cost flow, optimal", "A*": "A* on the product graph, optimal"}
+BYTES_PER_STATE = 110  # kept node, hash slots and heap entries (measured on map A)
+_TIE = 1 << 20  # exact mode: cost * _TIE + moves, so ties go to fewer moves
+
+
+@dataclass(frozen=True)
+class Weights:
+    """An objective for one search: a weight per reward structure (costs, "risk", "goal"), per move, per flag
+    missing when the mission is declared done, and for `done` itself. Fractions search exactly."""
+
+    per_quantity: Mapping[str, Fraction | float] = field(default_factory=dict)
+    per_move: Fraction | float = Fraction(0)
+    per_missing_flag: Fraction | float = Fraction(0)
+    per_done: Fraction | float = Fraction(0)
+
+    @property
+    def exact(self) -> bool:
+        values = [*self.per_quantity.values(), self.per_move, self.per_missing_flag, self.per_done]
+        return all(isinstance(v, (Fraction, int)) for v in values)
+
+
+@dataclass(frozen=True)
+class Run:
+    """A run of the canonical graph: its states (keys), the model's actions in order ("done" last when it
+    completes the mission), and the total of every reward structure along it."""
+
+    keys: tuple[int, ...]
+    codes: tuple[int, ...]  # what led to each key after the first: a move's index, a hand-over or `done`
+    actions: tuple[str, ...]
+    totals: Mapping[str, Fraction]
+    completes: bool
+
+    @property
+    def steps(self) -> int:
+        return len(self.actions)
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """One search: FOUND (with its run and value), EXHAUSTED (no state reaches the target), or BUDGET."""
+
+    status: int
+    run: Run | None
+    explored: int
+    seconds: float
+
+
+@dataclass(frozen=True)
+class Answer:
+    value: float | bool
+    method: str  # how the engine answered, in words
+    run: int | None  # the run (index into SearchReport.runs) that attains or witnesses it
+    explored: int
+    seconds: float
+
+
+@dataclass(frozen=True)
+class SearchReport:
+    answers: Mapping[str, Answer]  # requirement id -> the engine's answer
+    unanswered: Mapping[str, str]  # requirement id -> why the engine left it to Storm
+    runs: tuple[Run, ...]
+    explored: int
+    seconds: float
+
+
+# --- costs and heuristics ------------------------------------------------------------------------
+
+
+def forbidden_ends(c: Cond) -> dict[str, set[str]]:
+    """location -> agents that cannot be there in a state satisfying c ("no robot in the zone")."""
+    out: dict[str, set[str]] = {}
+    if isinstance(c, And):
+        for a in c.args:
+            for loc, agents in forbidden_ends(a).items():
+                out.setdefault(loc, set()).update(agents)
+    elif isinstance(c, AgentCount) and c.what == "at" and c.op in ("<=", "=") and c.n <= 0:
+        for loc in c.locations:
+            out.setdefault(loc, set()).update(c.agents)
+    return out
+
+
+def _weighted_moves(problem: Problem, w: Weights) -> list:
+    out = []
+    for m in problem.moves:
+        total = w.per_move
+        for q, k in w.per_quantity.items():
+            if k:
+                total = total + k * problem.quantity(m, q)
+        out.append(total)
+    return out
+
+
+def costs_for(problem: Problem, w: Weights, target: Cond) -> tuple[space.Costs, Fraction | None]:
+    """The kernel's costs for an objective and the scale of exact costs (None: floats). The heuristic
+    gives each location, per visit it still needs, the least cost of entering it (alpha) and, per visit
+    after which an agent must leave, the least cost of leaving it beyond what entering the next place
+    costs (beta): for every move u -> v, beta(u) + alpha(v) <= cost, so any run costs at least that."""
+    moves = _weighted_moves(problem, w)
+    per_flag = w.per_quantity.get("goal", 0) or 0
+    extra = [per_flag, w.per_missing_flag, w.per_done]
+    scale = None
+    if w.exact:
+        denominators = [Fraction(x).denominator for x in [*moves, *extra]]
+        d = lcm(*denominators) if denominators else 1
+        top = max([abs(Fraction(x)) * d for x in [*moves, *extra]] + [1])
+        tie = _TIE if top * _TIE * (1 << 16) < (1 << 52) else 1
+        scale = Fraction(d * tie)
+        values = [float(Fraction(x) * d * tie + (1 if tie > 1 else 0)) for x in moves]
+        per_flag, per_missing, per_done = (float(Fraction(x) * d * tie) for x in extra)
+    else:
+        values = [float(x) for x in moves]
+        per_flag, per_missing, per_done = (float(x) for x in extra)
+    cost = np.array(values, np.float64)
+    L = len(problem.locations)
+    index = {loc: i for i, loc in enumerate(problem.locations)}
+    alpha = np.full(L, np.inf)
+    src = np.array([index[m.source] for m in problem.moves], np.int64)
+    dst = np.array([index[m.target] for m in problem.moves], np.int64)
+    for k in range(len(cost)):
+        alpha[dst[k]] = min(alpha[dst[k]], cost[k])
+    alpha[np.isinf(alpha)] = 0.0
+    beta = np.full(L, np.inf)
+    for k in range(len(cost)):
+        beta[src[k]] = min(beta[src[k]], cost[k] - alpha[dst[k]])
+    beta[np.isinf(beta)] = 0.0
+    beta = np.maximum(beta, 0.0)
+    needs = conjunctive_needs(target)
+    forbidden = forbidden_ends(target)
+    A = len(problem.agents)
+    H = max(problem.counter_high, default=0)
+    table = np.zeros((len(problem.counters), H + 1), np.float64)
+    for c, loc in enumerate(problem.counters):
+        need = min(needs.get(loc, 0), problem.counter_high[c])
+        ends = A - len(forbidden.get(loc, set()) & set(problem.agents))
+        v = index[loc]
+        for x in range(problem.counter_high[c] + 1):
+            r = max(0, need - x)
+            table[c, x] = r * alpha[v] + max(0, r - ends) * beta[v]
+    return space.Costs(cost, per_flag, per_missing, per_done, table), scale
+
+
+# --- one search -------------------------------------------------------------------------------------
+
+
+def least(problem: Problem, target_f: Formula, w: Weights, budget: int,
+          bound: float = math.inf) -> tuple[Outcome, str]:
+    """The cheapest run (for the weights) from the start to a state satisfying the target formula, and the
+    method that found it: a minimum-cost flow where the mission has that form, else A*."""
+    target = problem.target(target_f)
+    target_cond = problem.target_condition(target_f)
+    try:
+        return _least_by_flow(problem, target, target_cond, w, bound), "flow"
+    except Unsupported:
+        pass
+    costs, scale = costs_for(problem, w, target_cond)
+    if scale is not None and bound != math.inf:
+        bound = float(Fraction(bound) * scale) + (_TIE - 1 if scale.numerator % _TIE == 0 else 0)
+    start = time.perf_counter()
+    from amarlc.search import kernel  # numba: loaded only when a search runs
+
+    found = kernel.astar(problem.space, costs, target, problem.start_key, budget, bound)
+    seconds = time.perf_counter() - start
+    run = _run(problem, found) if found.status == space.FOUND else None
+    return Outcome(found.status, run, int(found.nodes), seconds), "A*"
+
+
+def _least_by_flow(problem: Problem, target: Program, target_cond: Cond, w: Weights, bound: float) -> Outcome:
+    if (w.per_missing_flag or w.per_quantity.get("goal")) and problem.flags:
+        raise Unsupported("flags in the objective")
+    patrol = patrol_form(problem, target_cond)
+    start = time.perf_counter()
+    costs = [Fraction(x) for x in _weighted_moves(problem, w)]
+    if not w.per_move:  # ties go to fewer moves: a weight below any difference of costs
+        d = lcm(*[c.denominator for c in costs]) if costs else 1
+        costs = [c + Fraction(1, d * (1 << 24)) for c in costs]
+    found = least_flow(problem, patrol, costs)
+    if found is None:
+        return Outcome(space.EXHAUSTED, None, 0, time.perf_counter() - start)
+    codes: list[int] = []
+    for a, walk in enumerate(found.walks):
+        if a:
+            codes.append(space.MOVE_HANDOVER)
+        codes.extend(walk)
+    if _requires_done(target_cond):
+        codes.append(space.MOVE_DONE)
+    run = trace(problem, codes)
+    if not holds(problem, target, run.keys[-1]):
+        raise InternalError("internal error: the flow method's run does not reach its target")
+    steps = len(run.actions)
+    if bound != math.inf and w.per_move and steps > bound:
+        return Outcome(space.EXHAUSTED, None, found.branches, time.perf_counter() - start)
+    return Outcome(space.FOUND, run, found.branches, time.perf_counter() - start)
+
+
+def _requires_done(c: Cond) -> bool:
+    if isinstance(c, MissionDone):
+        return True
+    if isinstance(c, And):
+        return any(_requires_done(a) for a in c.args)
+    return False
+
+
+def reachable(problem: Problem, target: Program, budget: int) -> Outcome:
+    """Breadth first: a run to a state satisfying the target, or the proof that none exists."""
+    costs, _ = costs_for(problem, Weights(), Truth(True))
+    start = time.perf_counter()
+    from amarlc.search import kernel  # numba: loaded only when a search runs
+
+    found = kernel.explore(problem.space, costs, target, problem.start_key, budget)
+    seconds = time.perf_counter() - start
+    run = _run(problem, found) if found.status == space.FOUND else None
+    return Outcome(found.status, run, int(found.nodes), seconds)
+
+
+def _run(problem: Problem, found) -> Run:
+    path = []
+    v = int(found.goal)
+    while v >= 0:
+        path.append(v)
+        v = int(found.node_parent[v])
+    path.reverse()
+    keys = tuple(int(found.node_key[v]) for v in path)
+    actions: list[str] = []
+    totals = {q: Fraction(0) for q in (*problem.cost_names, "risk", "goal")}
+    collected: set[str] = set()
+    completes = False
+    for v in path[1:]:
+        mv = int(found.node_move[v])
+        if mv == space.MOVE_DONE:
+            actions.append("done")
+            completes = True
+        elif mv >= 0:
+            m = problem.moves[mv]
+            actions.append(m.action)
+            for q in totals:
+                totals[q] += problem.quantity(m, q)
+            if m.target in problem.flags and m.target not in collected:
+                collected.add(m.target)
+                totals["goal"] += problem.flags_at(m.target)
+    codes = tuple(int(found.node_move[v]) for v in path[1:])
+    return Run(keys, codes, tuple(actions), totals, completes)
+
+
+def trace(problem: Problem, codes: list[int]) -> Run:
+    """The run that a sequence of kernel codes (move indices, hand-overs, `done`) makes, state by state,
+    exactly as the kernel would (for runs found by other methods than the kernel's)."""
+    sp = problem.space
+    st = [0] * sp.shifts.shape[0]
+    st[1] = int(sp.starts[0])
+    shifts = [int(x) for x in sp.shifts]
+
+    def key() -> int:
+        return sum(v << s for v, s in zip(st, shifts))
+
+    keys = [key()]
+    actions: list[str] = []
+    totals = {q: Fraction(0) for q in (*problem.cost_names, "risk", "goal")}
+    completes = False
+    L = sp.n_locs
+    index = {loc: i for i, loc in enumerate(problem.locations)}
+    for code in codes:
+        if code == space.MOVE_HANDOVER:
+            cur = st[0]
+            st[sp.off_cls + cur] = int(sp.loc_class[st[1]])
+            st[0] = cur + 1
+            st[1] = int(sp.starts[cur + 1])
+        elif code == space.MOVE_DONE:
+            st[sp.off_fin] = 1
+            actions.append("done")
+            completes = True
+        else:
+            m = problem.moves[code]
+            if m.agent != st[0] or index[m.source] != st[1]:
+                raise ValueError("a move that the current agent cannot make")
+            dst = index[m.target]
+            c = int(sp.counter_of[dst])
+            if c >= 0:
+                v = st[sp.off_cnt + c]
+                if sp.counter_capped[c] and v >= sp.counter_high[c]:
+                    raise ValueError("a move into a location at its cap")
+                st[sp.off_cnt + c] = min(v + 1, int(sp.counter_high[c]))
+            f = int(sp.flag_of[dst])
+            if f >= 0 and not st[sp.off_flag + f]:
+                st[sp.off_flag + f] = 1
+                totals["goal"] += int(sp.flag_count[f])
+            b = int(sp.bit_of[st[0] * L + dst])
+            if b >= 0:
+                st[sp.off_bit + b] = 1
+            st[1] = dst
+            actions.append(m.action)
+            for q in totals:
+                totals[q] += problem.quantity(m, q)
+        keys.append(key())
+    return Run(tuple(keys), tuple(codes), tuple(actions), totals, completes)
+
+
+def holds_along(problem: Problem, run: Run, target: Program) -> int | None:
+    """The first step (of the model: hand-overs are not steps) at which a run's state satisfies the
+    target (None: never)."""
+    steps = 0
+    for i, key in enumerate(run.keys):
+        if i > 0 and run.codes[i - 1] != space.MOVE_HANDOVER:
+            steps += 1
+        if holds(problem, target, key):
+            return steps
+    return None
+
+
+def holds(problem: Problem, program: Program, key: int) -> bool:
+    """A program on one state, in Python (the kernel's evaluation, for the few states of a run)."""
+    sp = problem.space
+    st = [(key >> int(s)) & int(m) for s, m in zip(sp.shifts, sp.masks)]
+    if any(st[sp.off_cnt + c] < n for c, n in enumerate(program.need.tolist())):
+        return False
+    cur = st[0]
+
+    def cls(a: int) -> int:
+        if a < cur:
+            return st[sp.off_cls + a]
+        return int(sp.loc_class[st[1] if a == cur else sp.starts[a]])
+
+    stack: list[bool] = []
+    for op, a, b in program.code:
+        if op in (space.C_TRUE, space.C_FALSE):
+            stack.append(op == space.C_TRUE)
+        elif op == space.C_FIN:
+            stack.append(st[sp.off_fin] == 1)
+        elif op == space.C_VISITS:
+            stack.append(st[sp.off_cnt + a] >= b)
+        elif op == space.C_BIT:
+            stack.append(st[sp.off_bit + a] == 1)
+        elif op == space.C_AGENTS:
+            agents, classes = int(sp.atom_agents[a]), int(sp.atom_classes[a])
+            n = sum(1 for x in range(sp.n_agents) if agents >> x & 1 and classes >> cls(x) & 1)
+            op_, want = int(sp.atom_op[a]), int(sp.atom_n[a])
+            stack.append(n >= want if op_ == space.CMP_GE else (n <= want if op_ == space.CMP_LE else n == want))
+        elif op == space.C_FLAGS:
+            total = sum(int(w) for f, w in enumerate(sp.flag_weights[a]) if st[sp.off_flag + f])
+            stack.append(total >= int(sp.flag_need[a]))
+        elif op == space.C_NOT:
+            stack[-1] = not stack[-1]
+        else:
+            args, stack = stack[-a:], stack[:-a]
+            stack.append(all(args) if op == space.C_AND else any(args))
+    return stack[0]
+
+
+# --- requirements -----------------------------------------------------------------------------------
+
+
+def requirement_formula(req: Requirement) -> Formula:
+    return req.ir if req.ir is not None else read_property(req.formula)
+
+
+def _fold(c: Cond, problem: Problem) -> Cond:
+    """Constant-fold a condition as the encodings lower it (visits beyond a counter's range are false)."""
+    if isinstance(c, Visited):
+        highs = dict(zip(problem.counters, problem.counter_high))
+        if c.at_least <= 0:
+            return Truth(True)
+        if c.location not in highs or c.at_least > highs[c.location]:
+            return Truth(False)
+        return c
+    if isinstance(c, Not):
+        inner = _fold(c.arg, problem)
+        return Truth(not inner.value) if isinstance(inner, Truth) else Not(inner)
+    if isinstance(c, (And, Or)):
+        args = [_fold(a, problem) for a in c.args]
+        absorbing = isinstance(c, Or)
+        if any(isinstance(a, Truth) and a.value == absorbing for a in args):
+            return Truth(absorbing)
+        args = [a for a in args if not isinstance(a, Truth)]
+        if not args:
+            return Truth(not absorbing)
+        return type(c)(tuple(args))
+    return c
+
+
+class _Session:
+    def __init__(self, problem: Problem, budget: int, say: Callable[[str], None]):
+        self.problem = problem
+        self.budget = budget
+        self.say = say
+        self.runs: list[Run] = []
+        self.explored = 0
+        self.cache: dict[tuple, tuple[Outcome, int | None]] = {}
+
+    def keep(self, run: Run) -> int:
+        for i, r in enumerate(self.runs):
+            if r.actions == run.actions:
+                return i
+        self.runs.append(run)
+        return len(self.runs) - 1
+
+    def least(self, target_f: Formula, w: Weights, what: str,
+              bound: float = math.inf) -> tuple[Outcome, int | None, str]:
+        key = (target_f, tuple(sorted(w.per_quantity.items())), w.per_move, w.per_done, bound)
+        if key not in self.cache:
+            self.say(f"searching for the {what} ...")
+            out, method = least(self.problem, target_f, w, self.budget, bound)
+            self.explored += out.explored
+            if out.status == space.BUDGET:
+                raise Unsupported(f"the search explored {out.explored:,} states (its budget) without an answer")
+            self.cache[key] = (out, self.keep(out.run) if out.run is not None else None, method)
+        return self.cache[key]
+
+
+def answer(problem: Problem, requirements: list[Requirement], budget: int,
+           progress: Callable[[str], None] | None = None) -> SearchReport:
+    """Every requirement the engine can answer; the others in `unanswered` with the reason."""
+    say = progress or (lambda _m: None)
+    session = _Session(problem, budget, say)
+    answers: dict[str, Answer] = {}
+    unanswered: dict[str, str] = {}
+    start = time.perf_counter()
+    parsed = {}
+    for req in requirements:
+        try:
+            parsed[req.id] = requirement_formula(req)
+        except Unsupported as exc:
+            unanswered[req.id] = str(exc)
+    # rewards first: their runs are witnesses for the reachability questions
+    order = sorted(parsed, key=lambda rid: 0 if isinstance(parsed[rid], Reward) else 1)
+    for rid in order:
+        f = parsed[rid]
+        t = time.perf_counter()
+        try:
+            result = _answer_one(session, f)
+        except Unsupported as exc:
+            unanswered[rid] = str(exc)
+            continue
+        value, method, run = result
+        answers[rid] = Answer(value, method, run, session.explored, time.perf_counter() - t)
+    return SearchReport(answers, unanswered, tuple(session.runs), session.explored, time.perf_counter() - start)
+
+
+def unsupported(problem: Problem, requirements: list[Requirement]) -> dict[str, str]:
+    """The requirements the engine has no answer for, with why, found without searching (a search may
+    still run out of its budget on the others)."""
+    session = _Session(problem, 0, lambda _m: None)
+    out = {}
+    for req in requirements:
+        try:
+            _answer_one(session, requirement_formula(req), dry=True)
+        except Unsupported as exc:
+            out[req.id] = str(exc)
+    return out
+
+
+def objective_issue(problem: Problem, name: str, direction: str) -> str | None:
+    """Why the engine cannot optimise this objective of a front (None: it can)."""
+    if name not in (*problem.cost_names, "risk", "goal"):
+        return f"the reward structure {name}"
+    if direction == "max" and (name != "goal" or any(m.attributes.reward for m in problem.moves)):
+        return f"maximising {name} (only flags are maximised by search)"
+    return None
+
+
+def _with_bound(f, value: float) -> float | bool:
+    if f.bound is None:
+        return value
+    return f.bound.holds(value)
+
+
+def _answer_one(session: _Session, f: Formula, dry: bool = False) -> tuple[float | bool, str, int | None] | None:
+    """The engine's answer to one property; with `dry`, only whether it has one (None, or Unsupported)."""
+    problem = session.problem
+    if isinstance(f, Reward):
+        names = (*problem.cost_names, "risk", "goal")
+        if f.kind != "reach" or f.direction != "min" or f.structure not in names or f.target is None:
+            raise Unsupported("only least expected costs, risk and flags until a state are searched")
+        if f.structure == "goal" and any(m.attributes.reward < 0 for m in problem.moves):
+            raise Unsupported("negative route rewards")
+        problem.target(f.target)
+        if dry:
+            return None
+        out, run, method = session.least(f.target, Weights({f.structure: Fraction(1)}), f"least {f.structure}")
+        if out.status == space.EXHAUSTED:
+            return _with_bound(f, math.inf), f"no run reaches the target ({METHODS[method]} exhausted)", None
+        value = float(out.run.totals[f.structure])
+        return _with_bound(f, value), f"least {f.structure} over every run to the target ({METHODS[method]})", run
+    if not isinstance(f, Prob):
+        raise Unsupported(f"{type(f).__name__} properties")
+    path = f.path
+    if isinstance(path, Until) and path.left == Atom("true") or (isinstance(path, Until) and _is_true(path.left)):
+        if f.direction != "max":
+            if _is_true(path.right):
+                return None if dry else (_with_bound(f, 1.0), "the target holds in every state", None)
+            raise Unsupported("the least probability of reaching a state (every policy must reach it)")
+        if path.steps.low:
+            raise Unsupported("a lower step bound")
+        target = problem.target(path.right)
+        if dry:
+            return None
+        limit = path.steps.high
+        for i, run in enumerate(session.runs):
+            at = holds_along(problem, run, target)
+            if at is not None and (limit is None or at <= limit):
+                return _with_bound(f, 1.0), "a run found by the search reaches the target (a witness)", i
+        if limit is None:
+            session.say("searching for a run to the target ...")
+            out = reachable(problem, target, session.budget)
+            session.explored += out.explored
+            if out.status == space.BUDGET:
+                raise Unsupported(f"the search explored {out.explored:,} states (its budget) without an answer")
+            if out.status == space.EXHAUSTED:
+                return _with_bound(f, 0.0), "no run reaches the target (the search exhausted the graph)", None
+            return _with_bound(f, 1.0), "a run reaches the target (a witness)", session.keep(out.run)
+        out, run, _ = session.least(path.right, Weights(per_move=Fraction(1), per_done=Fraction(1)),
+                                    f"fewest steps to the target (at most {limit})", bound=limit)
+        if out.status == space.EXHAUSTED:
+            return _with_bound(f, 0.0), f"no run reaches the target within {limit} steps (exhaustive)", None
+        return _with_bound(f, 1.0), f"a run reaches the target in {out.run.steps} steps (a witness)", run
+    if isinstance(path, Globally) and path.steps.trivial:
+        problem.target(path.arg)
+        cond = _fold(problem.target_condition(path.arg), problem)
+        if isinstance(cond, Truth) and cond.value:
+            return None if dry else (_with_bound(f, 1.0), "the label holds in every state by construction of the "
+                                     "model", None)
+        if f.direction != "min":
+            raise Unsupported("the greatest probability of staying in a set of states")
+        if dry:
+            return None
+        session.say("searching for a state that violates the invariant ...")
+        out = reachable(problem, problem.target(neg(path.arg)), session.budget)
+        session.explored += out.explored
+        if out.status == space.BUDGET:
+            raise Unsupported(f"the search explored {out.explored:,} states (its budget) without an answer")
+        if out.status == space.EXHAUSTED:
+            return _with_bound(f, 1.0), "no reachable state violates it (the search exhausted the graph)", None
+        return _with_bound(f, 0.0), "a run reaches a state that violates it (a witness)", session.keep(out.run)
+    raise Unsupported("this kind of path formula")
+
+
+def _is_true(f: Formula) -> bool:
+    from amarlc.ir.formula import Const
+
+    return isinstance(f, Const) and f.value
+
+
+__all__ = ["Answer", "BYTES_PER_STATE", "Outcome", "Run", "SearchReport", "Weights", "answer", "costs_for", "holds",
+           "least", "objective_issue", "reachable", "requirement_formula", "unsupported"]

@@ -1,0 +1,377 @@
+"""The mission as the search engine sees it: its canonical graph as arrays (space.Space), conditions as
+programs, and what each index means.
+
+Why the canonical graph is exact for what the engine answers: in a deterministic domain a move
+changes only its agent's location, adds a visit to its target and collects its flags; visit
+counters only grow, so a cap that lets a set of moves through in one order lets it through in any
+order. Any run can therefore be reordered so that agent 0 moves first, then agent 1, ..., with the
+same final state and the same costs: the canonical graph reaches exactly the mission's states (a
+frozen agent keeps the class of its location, all a condition can see of it), at exactly the same
+least costs. What it does not keep is the order of the agents' moves, so it answers reachability
+(`F`, `F<=k`), least expected costs until a state (`R min [F ...]`) and invariants (`G`), not
+properties of the order of events.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from fractions import Fraction
+
+import numpy as np
+
+from amarlc.encode.compact import compact_counters
+from amarlc.encode.layout import EncodedModel, mission_conditions, mission_visit_needs, mission_visit_pairs
+from amarlc.front.domain import Attributes
+from amarlc.front.mission import Mission
+from amarlc.ir.cond import (
+    AgentCount,
+    AgentVisited,
+    And,
+    Cond,
+    FlagsCollected,
+    MissionDone,
+    ModelLabel,
+    Not,
+    Or,
+    Truth,
+    Visited,
+    walk,
+)
+from amarlc.ir.formula import And as FAnd
+from amarlc.ir.formula import Atom, Const, Formula, Implies
+from amarlc.ir.formula import Not as FNot
+from amarlc.ir.formula import Or as FOr
+from amarlc.search import space
+from amarlc.search.space import Space
+
+MAX_AGENTS = 64  # agents and location classes are bit masks of one uint64
+KEY_BITS = 63  # a state key; the all-ones word marks an empty hash slot
+
+
+class Unsupported(Exception):
+    """The search engine cannot answer this (the reason is the message); Storm answers instead."""
+
+
+@dataclass(frozen=True)
+class MoveInfo:
+    """Move index -> one agent taking one route, and the model's action for it."""
+
+    agent: int
+    source: str
+    target: str
+    route: str
+    attributes: Attributes
+    action: str
+
+
+def conjunctive_needs(c: Cond) -> dict[str, int]:
+    """Visits per location that every state satisfying c has (an Or keeps the least of its branches)."""
+    if isinstance(c, Visited):
+        return {c.location: c.at_least}
+    if isinstance(c, And):
+        out: dict[str, int] = {}
+        for a in c.args:
+            for loc, n in conjunctive_needs(a).items():
+                out[loc] = max(out.get(loc, 0), n)
+        return out
+    if isinstance(c, Or):
+        parts = [conjunctive_needs(a) for a in c.args]
+        common = set.intersection(*(set(p) for p in parts)) if parts else set()
+        return {loc: min(p[loc] for p in parts) for loc in common}
+    return {}
+
+
+@dataclass(frozen=True)
+class Program:
+    """A condition compiled for the kernel (postfix), with the visits per counter that every state
+    satisfying it has (the kernel rejects most states on those before running the program)."""
+
+    op: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    need: np.ndarray
+
+    @staticmethod
+    def of(code: list[tuple[int, int, int]], need: np.ndarray) -> Program:
+        arr = np.array(code, dtype=np.int64).reshape(-1, 3)
+        return Program(arr[:, 0].copy(), arr[:, 1].copy(), arr[:, 2].copy(), need)
+
+    @property
+    def code(self) -> list[tuple[int, int, int]]:
+        return list(zip(self.op.tolist(), self.a.tolist(), self.b.tolist()))
+
+
+@dataclass(frozen=True)
+class Problem:
+    """The canonical graph of one mission and one encoding's action names."""
+
+    mission: Mission
+    space: Space
+    start_key: int
+    agents: tuple[str, ...]
+    locations: tuple[str, ...]
+    moves: tuple[MoveInfo, ...]
+    counters: tuple[str, ...]  # counter index -> its location
+    counter_high: tuple[int, ...]
+    flags: tuple[str, ...]  # flag variable index -> its location
+    bits: tuple[tuple[str, str], ...]  # visit bit index -> (agent, location)
+    classes: tuple[frozenset[str], ...]  # the location sets conditions ask about (a class is a membership mask)
+    key_bits: int
+    done: Program  # the mission's done condition
+    labels: dict[str, Program]  # requirement label -> its condition (labels the engine can evaluate)
+    conditions: dict[str, Cond]  # requirement label -> its condition, "done" -> the done condition
+
+    def target(self, f: Formula) -> Program:
+        """A state formula over the model's labels as a program; Unsupported for labels the engine does not
+        evaluate ("stuck", "end", a user's expression)."""
+        return Program.of(self._target(f), self.needs_vector(self.target_condition(f)))
+
+    def needs_vector(self, c: Cond) -> np.ndarray:
+        """Per counter, the visits every state satisfying c has."""
+        needs = conjunctive_needs(c)
+        return np.array([min(needs.get(loc, 0), high + 1) for loc, high in zip(self.counters, self.counter_high)],
+                        np.int64)
+
+    def _target(self, f: Formula) -> list[tuple[int, int, int]]:
+        if isinstance(f, Const):
+            return [(space.C_TRUE if f.value else space.C_FALSE, 0, 0)]
+        if isinstance(f, Atom):
+            if f.label == "done":
+                return [(space.C_FIN, 0, 0)]
+            if f.label in self.labels:
+                return self.labels[f.label].code
+            raise Unsupported(f'the label "{f.label}"')
+        if isinstance(f, FNot):
+            return self._target(f.arg) + [(space.C_NOT, 0, 0)]
+        if isinstance(f, (FAnd, FOr)):
+            out = [x for a in f.args for x in self._target(a)]
+            return out + [(space.C_AND if isinstance(f, FAnd) else space.C_OR, len(f.args), 0)]
+        if isinstance(f, Implies):
+            return self._target(f.left) + [(space.C_NOT, 0, 0)] + self._target(f.right) + [(space.C_OR, 2, 0)]
+        raise Unsupported(f"the state formula {type(f).__name__}")
+
+    def target_condition(self, f: Formula) -> Cond:
+        """The same formula as a condition on the mission state (for the heuristic's visit needs)."""
+        if isinstance(f, Const):
+            return Truth(f.value)
+        if isinstance(f, Atom):
+            return self.conditions.get(f.label, Truth(True))
+        if isinstance(f, FNot):
+            return Not(self.target_condition(f.arg))
+        if isinstance(f, FAnd):
+            return And(tuple(self.target_condition(a) for a in f.args))
+        if isinstance(f, FOr):
+            return Or(tuple(self.target_condition(a) for a in f.args))
+        if isinstance(f, Implies):
+            return Or((Not(self.target_condition(f.left)), self.target_condition(f.right)))
+        return Truth(True)
+
+    @property
+    def cost_names(self) -> tuple[str, ...]:
+        return self.mission.domain.costs
+
+    def quantity(self, move: MoveInfo, name: str) -> Fraction:
+        """A move's reward in the structure `name` ("risk", "goal" without its flags, or a cost)."""
+        a = move.attributes
+        if name == "risk":
+            return a.risk
+        if name == "goal":
+            return a.reward
+        return a.cost(name)
+
+    def flags_at(self, location: str) -> int:
+        return len(self.mission.domain.flags_at(location))
+
+
+def applicable(mission: Mission) -> str | None:
+    """Why the search engine cannot take this mission at all (None: it can)."""
+    d = mission.domain
+    if d is None:
+        return "the mission uses its own model"
+    if d.has_damage:
+        return "routes have damage probabilities (the search engine takes deterministic domains)"
+    if len(d.agents) > MAX_AGENTS:
+        return f"more than {MAX_AGENTS} agents"
+    return None
+
+
+class _Compiler:
+    """Conditions -> programs; AGENTS and FLAGS atoms go to tables shared by every program."""
+
+    def __init__(self, mission: Mission, agents: list[str], counters: dict[str, int], highs: list[int],
+                 flags: list[str], bits: dict[tuple[str, str], int], class_of: dict[str, int], sets: list[frozenset]):
+        self.domain = mission.domain
+        self.agents = {a: i for i, a in enumerate(agents)}
+        self.counters = counters
+        self.highs = highs
+        self.flags = {loc: i for i, loc in enumerate(flags)}
+        self.bits = bits
+        self.class_of = class_of
+        self.sets = sets
+        self.agent_atoms: list[tuple[int, int, int, int]] = []  # agent mask, class mask, op, n
+        self.flag_atoms: list[tuple[list[int], int]] = []
+
+    def compile(self, c: Cond) -> list[tuple[int, int, int]]:
+        if isinstance(c, Truth):
+            return [(space.C_TRUE if c.value else space.C_FALSE, 0, 0)]
+        if isinstance(c, MissionDone) or (isinstance(c, ModelLabel) and c.label == "done"):
+            return [(space.C_FIN, 0, 0)]
+        if isinstance(c, Not):
+            return self.compile(c.arg) + [(space.C_NOT, 0, 0)]
+        if isinstance(c, (And, Or)):
+            out = [x for a in c.args for x in self.compile(a)]
+            return out + [(space.C_AND if isinstance(c, And) else space.C_OR, len(c.args), 0)]
+        if isinstance(c, Visited):
+            k = self.counters.get(c.location)
+            if k is None or c.at_least > self.highs[k]:
+                # as the encodings lower it: more visits than the counter holds can never be seen
+                return [(space.C_TRUE if c.at_least <= 0 else space.C_FALSE, 0, 0)]
+            return [(space.C_VISITS, k, c.at_least)]
+        if isinstance(c, AgentVisited):
+            return [(space.C_BIT, self.bits[(c.agent, c.location)], 0)]
+        if isinstance(c, FlagsCollected):
+            weights = [0] * len(self.flags)
+            for f in self.domain.flags:
+                if f.name in c.flags:
+                    weights[self.flags[f.location]] += 1
+            self.flag_atoms.append((weights, c.at_least))
+            return [(space.C_FLAGS, len(self.flag_atoms) - 1, 0)]
+        if isinstance(c, AgentCount):
+            op = {">=": space.CMP_GE, "<=": space.CMP_LE, "=": space.CMP_EQ}[c.op]
+            if c.what == "damaged":  # deterministic: nobody is ever damaged
+                holds = {">=": 0 >= c.n, "<=": 0 <= c.n, "=": c.n == 0}[c.op]
+                return [(space.C_TRUE if holds else space.C_FALSE, 0, 0)]
+            if c.what != "at":
+                raise Unsupported(f"the condition '{c.what}'")
+            agents = 0
+            for a in c.agents:
+                agents |= 1 << self.agents[a]
+            wanted = frozenset(c.locations)
+            classes = 0
+            for loc, k in self.class_of.items():
+                if loc in wanted:
+                    classes |= 1 << k
+            self.agent_atoms.append((agents, classes, op, c.n))
+            return [(space.C_AGENTS, len(self.agent_atoms) - 1, 0)]
+        raise Unsupported(f"conditions like {type(c).__name__} (the mission being over, or a model's own expression)")
+
+
+def bits_for(n: int) -> int:
+    """Bits for values 0..n."""
+    return max(1, int(n).bit_length())
+
+
+def build_problem(mission: Mission, encoded: EncodedModel) -> Problem:
+    """The canonical graph; raises Unsupported when the mission is out of the engine's reach."""
+    why = applicable(mission)
+    if why is not None:
+        raise Unsupported(why)
+    d = mission.domain
+    locations = d.location_names
+    L = len(locations)
+    loc_index = {name: i for i, name in enumerate(locations)}
+    agents = [a.name for a in d.agents]
+    A = len(agents)
+    conditions = mission_conditions(mission)
+
+    # location classes: which of the conditions' location sets a location is in
+    sets: list[frozenset[str]] = []
+    for cond in conditions:
+        for c in walk(cond):
+            if isinstance(c, AgentCount) and c.what == "at" and frozenset(c.locations) not in sets:
+                sets.append(frozenset(c.locations))
+    signature = {loc: tuple(loc in s for s in sets) for loc in locations}
+    distinct = list(dict.fromkeys(signature[loc] for loc in locations))
+    if len(distinct) > MAX_AGENTS:
+        raise Unsupported(f"the requirements tell more than {MAX_AGENTS} kinds of location apart")
+    class_of = {loc: distinct.index(signature[loc]) for loc in locations}
+
+    counters = compact_counters(mission, mission_visit_needs(mission))
+    counter_locs = list(counters)
+    counter_index = {loc: i for i, loc in enumerate(counter_locs)}
+    highs = [counters[loc].high for loc in counter_locs]
+    flag_locs = list(d.flag_locations)
+    pairs = mission_visit_pairs(mission)
+    bit_index = {p: i for i, p in enumerate(pairs)}
+
+    def needs_vector(c: Cond) -> np.ndarray:
+        needs = conjunctive_needs(c)
+        return np.array([min(needs.get(loc, 0), h + 1) for loc, h in zip(counter_locs, highs)], np.int64)
+
+    compiler = _Compiler(mission, agents, counter_index, highs, flag_locs, bit_index, class_of, sets)
+    done = Program.of(compiler.compile(mission.done_condition), needs_vector(mission.done_condition))
+    programs = {}
+    for r in mission.requirements:
+        for name, cond in r.labels:
+            try:
+                programs[name] = Program.of(compiler.compile(cond), needs_vector(cond))
+            except Unsupported:
+                continue  # a label the engine cannot evaluate: requirements using it go to Storm
+
+    # moves, grouped by (agent, source)
+    action_of = {(agent, m.route): action for action, m in encoded.moves.items() for agent in m.agents}
+    per: dict[tuple[int, int], list[MoveInfo]] = {}
+    for ai, agent in enumerate(d.agents):
+        t = d.type_of(agent)
+        for r in d.usable_routes(t):
+            info = MoveInfo(ai, r.source, r.target, r.key, d.attributes_for(r, t), action_of[(agent.name, r.key)])
+            per.setdefault((ai, loc_index[r.source]), []).append(info)
+    moves: list[MoveInfo] = []
+    ptr = np.zeros(A * L + 1, np.int64)
+    for ai in range(A):
+        for u in range(L):
+            moves.extend(per.get((ai, u), []))
+            ptr[ai * L + u + 1] = len(moves)
+    move_dst = np.array([loc_index[m.target] for m in moves], np.int64)
+
+    # the state layout
+    widths = [bits_for(A), bits_for(L - 1)] + [bits_for(len(distinct) - 1)] * A
+    widths += [bits_for(h) for h in highs] + [1] * len(flag_locs) + [1] * len(pairs) + [1]
+    total = sum(widths)
+    if total > KEY_BITS:
+        raise Unsupported(f"a state needs {total} bits (more than {KEY_BITS}): too many agents, counted locations "
+                          "or flags for one search key")
+    shifts = np.cumsum([0] + widths[:-1]).astype(np.uint64)
+    masks = np.array([(1 << w) - 1 for w in widths], np.uint64)
+    off_cls = 2
+    off_cnt = off_cls + A
+    off_flag = off_cnt + len(highs)
+    off_bit = off_flag + len(flag_locs)
+    off_fin = off_bit + len(pairs)
+
+    ag = compiler.agent_atoms or [(0, 0, 0, 0)]
+    fl = compiler.flag_atoms or [([0] * len(flag_locs), 0)]
+    bit_of = np.full(A * L, -1, np.int64)
+    for (agent, loc), i in bit_index.items():
+        bit_of[agents.index(agent) * L + loc_index[loc]] = i
+    space = Space(
+        n_agents=A, n_locs=L,
+        starts=np.array([loc_index[a.start] for a in d.agents], np.int64),
+        loc_class=np.array([class_of[loc] for loc in locations], np.int64),
+        move_ptr=ptr, move_dst=move_dst,
+        counter_of=np.array([counter_index.get(loc, -1) for loc in locations], np.int64),
+        counter_high=np.array(highs, np.int64),
+        counter_capped=np.array([1 if counters[loc].capped else 0 for loc in counter_locs], np.int64),
+        flag_of=np.array([flag_locs.index(loc) if loc in flag_locs else -1 for loc in locations], np.int64),
+        flag_count=np.array([len(d.flags_at(loc)) for loc in flag_locs], np.int64),
+        bit_of=bit_of,
+        off_cls=off_cls, off_cnt=off_cnt, off_flag=off_flag, off_bit=off_bit, off_fin=off_fin,
+        shifts=shifts, masks=masks,
+        atom_agents=np.array([x[0] for x in ag], np.uint64),
+        atom_classes=np.array([x[1] for x in ag], np.uint64),
+        atom_op=np.array([x[2] for x in ag], np.int64),
+        atom_n=np.array([x[3] for x in ag], np.int64),
+        flag_weights=np.array([x[0] for x in fl], np.int64).reshape(len(fl), len(flag_locs)),
+        flag_need=np.array([x[1] for x in fl], np.int64),
+        done_op=done.op, done_a=done.a, done_b=done.b, done_need=done.need,
+    )
+    start = [0] * len(widths)
+    start[1] = loc_index[d.agents[0].start]
+    key = sum(v << int(s) for v, s in zip(start, shifts))
+    conds = {name: cond for r in mission.requirements for name, cond in r.labels}
+    conds["done"] = And((MissionDone(), mission.done_condition))
+    return Problem(mission, space, key, tuple(agents), tuple(locations), tuple(moves), tuple(counter_locs),
+                   tuple(highs), tuple(flag_locs), tuple(pairs), tuple(sets), total, done, programs, conds)
+
+
+__all__ = ["MoveInfo", "Problem", "Program", "Unsupported", "applicable", "build_problem", "conjunctive_needs"]

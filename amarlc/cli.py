@@ -104,6 +104,8 @@ def _report(synthesised: Synthesised, as_json: bool, footer: str | None = None) 
     from amarlc.report.terminal import results_table
 
     _warnings(synthesised.mission)
+    for w in synthesised.checked.warnings:
+        typer.echo(render(w), err=True)
     if as_json:
         typer.echo(dumps(results_document(synthesised)), nl=False)
     else:

@@ -149,6 +149,9 @@ CODES: dict[str, tuple[str, str]] = {
               "maximum probability or the minimum expected value (say which you mean)."),
     "W0601": ("initial state only", "Storm evaluates a PCTL state formula in the initial state only, so '!a | P...' "
               "does not mean 'whenever a'."),
+    "W0602": ("several initial states", "The model has more than one initial state: a requirement holds only if it "
+              "holds in every one (amarlc checks each), and a question reports the least and the greatest value over "
+              "them, with each initial state's value in results.json when the sparse engine answered."),
 }
 
 

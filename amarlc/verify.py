@@ -106,6 +106,49 @@ class RequirementResult:
     engine: str = ""  # "storm (sparse)", "storm (dd)" or "search"; "" for requirements not checked here
     method: str = ""  # how the search engine answered
     recheck: Recheck | None = None  # Storm on the run that attains or witnesses the search's answer
+    initial: InitialValues | None = None  # set when the model has several initial states
+
+
+@dataclass(frozen=True)
+class InitialValues:
+    """A requirement's value over a model's several initial states: it holds only if it holds in each;
+    `values` is per initial state (in Storm's order) where the engine gives them (sparse), else empty."""
+
+    count: int
+    least: float | bool | None
+    greatest: float | bool | None
+    values: tuple[float | bool, ...] = ()
+
+    def document(self) -> dict:
+        out = {"count": self.count, "least": self.least, "greatest": self.greatest}
+        if self.values:
+            out["values"] = list(self.values)
+        else:
+            out["values"] = "not given by the dd engine (use --engine sparse for each initial state's value)"
+        return out
+
+
+def _show(value: float | bool | None) -> str:
+    return f"{value:.6g}" if isinstance(value, float) else str(value).lower()
+
+
+def decide(req: Requirement, res: storm.CheckResult, count: int) -> tuple[float | bool | None, bool | None,
+                                                                          InitialValues | None]:
+    """The value to report, the verdict, and the per-initial-state values. With several initial states a
+    requirement holds iff it holds in every one; as the set of values that satisfy a bound is an interval,
+    checking the least and the greatest value decides it. The reported value is the one that decides (the
+    least for lower bounds and 'with probability 1', the greatest for upper bounds); a question reports
+    no single value unless all initial states agree."""
+    if res.error:
+        return None, None, None
+    if count <= 1:
+        return res.value, req.satisfied_by(res.value), None
+    initial = InitialValues(count, res.least, res.greatest, res.initial)
+    if req.verdict is None:
+        return (res.least if res.least == res.greatest else None), None, initial
+    satisfied = bool(req.satisfied_by(res.least)) and bool(req.satisfied_by(res.greatest))
+    upper = req.verdict == "bound" and req.bound.op in ("<=", "<")
+    return (res.greatest if upper else res.least), satisfied, initial
 
 
 @dataclass(frozen=True)
@@ -151,6 +194,7 @@ class Checked:
     size: ModelSize
     search: SearchSession | None = None
     skipped: tuple[str, ...] = field(default_factory=tuple)  # what was not done, and why (for the report)
+    warnings: tuple[Diagnostic, ...] = ()  # about the model Storm built (several initial states)
 
     @property
     def mission(self) -> Mission:
@@ -289,6 +333,7 @@ def verify(prepared: Prepared, for_policies: bool = False,
     helper_values: dict[str, float] = {}
     helper_props = {rid: storm.parse_property(description, text) for rid, text in helpers.items()} \
         if built is not None else {}
+    initial_count = storm.initial_state_count(built) if built is not None else 1
     for req in mission.requirements:
         if not req.checked:
             results.append(RequirementResult(req, None, None, 0.0))
@@ -305,9 +350,13 @@ def verify(prepared: Prepared, for_policies: bool = False,
             if req.id not in helper_values:
                 helper_values[req.id] = storm.check(built, helper_props[req.id]).value
             notes.append(infinite_reward_note(req, helper_values[req.id]))
-        results.append(RequirementResult(req, res.value, req.satisfied_by(res.value) if not res.error else None,
-                                         res.seconds, res.lower, res.upper, res.error, tuple(notes),
-                                         engine=f"storm ({storm_engine})"))
+        value, satisfied, initial = decide(req, res, initial_count)
+        if initial is not None:
+            notes.append(f"the model has {initial_count} initial states: values from {_show(res.least)} "
+                         f"to {_show(res.greatest)}" + ("; it must hold in every one" if req.verdict else ""))
+        lower, upper = (res.lower, res.upper) if initial is None else (None, None)
+        results.append(RequirementResult(req, value, satisfied, res.seconds, lower, upper, res.error, tuple(notes),
+                                         engine=f"storm ({storm_engine})", initial=initial))
     if built is not None:
         s = built.stats
         label = storm_engine if session is None else f"search + {storm_engine}"
@@ -317,7 +366,16 @@ def verify(prepared: Prepared, for_policies: bool = False,
         model_size = ModelSize(size.states, size.choices, size.choices, "search", 0.0, size,
                                session.report.explored)
     say(f"answered in {time.perf_counter() - start:.1f} s")
-    return Checked(prepared, tuple(results), built, description, tuple(properties), model_size, session)
+    warnings = ()
+    if initial_count > 1:
+        where = mission.model.path if mission.model is not None else "the model"
+        warnings = (Diagnostic(f"{where} has {initial_count} initial states: a requirement holds only if it holds "
+                               "in every one, and a question reports the least and the greatest value",
+                               Span(mission.file, 1, 1) if getattr(mission, "file", None) else None, "warning",
+                               "each initial state's value is in results.json (with the sparse engine)",
+                               "W0602"),)
+    return Checked(prepared, tuple(results), built, description, tuple(properties), model_size, session,
+                   warnings=warnings)
 
 
 def _choose(prepared: Prepared, problem: Problem | None, why_not: str, checked: list[Requirement],

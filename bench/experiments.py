@@ -34,6 +34,23 @@ def amarlc(*args) -> str:
     return done.stdout
 
 
+def done(folder: Path, seeds: int) -> bool:
+    """Whether `folder` holds a finished run of `seeds` seeds (sections 5.3 and 6.3.1 then reuse it: a run is
+    exactly reproducible, so training it again would give the same files)."""
+    try:
+        return len(json.loads((folder / "run.json").read_text())["seeds"]) == seeds and \
+            (folder / "summary.json").exists()
+    except (OSError, ValueError, KeyError):
+        return False
+
+
+def train_once(folder: Path, seeds: int, *args) -> str:
+    if done(folder, seeds):
+        print(f"  ({folder.name}: finished earlier, kept)", flush=True)
+        return ""
+    return amarlc("train", *args, "-o", folder)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seeds", type=int, default=5)
@@ -144,17 +161,23 @@ def reuse_section(out: Path, args) -> dict:
         masks[ex] = folder / "masks" / "masks.json"
     old, new = EX / "search-rescue" / "mission-map.req", EX / "changed-search-rescue" / "mission.req"
     first = out / "ppr-search-rescue"
-    amarlc("train", old, *seeds, "--masks", masks["search-rescue"], "-o", first)
+    n = args.reuse_seeds
+    train_once(first, n, old, *seeds, "--masks", masks["search-rescue"])
     scratch, reused = out / "ppr-scratch", out / "ppr-reuse"
-    amarlc("train", new, *seeds, "--masks", masks["changed-search-rescue"], "-o", scratch)
+    train_once(scratch, n, new, *seeds, "--masks", masks["changed-search-rescue"])
     print(amarlc("reuse", first, new, "--masks", masks["changed-search-rescue"], "--show"))
-    amarlc("train", new, *seeds, "--masks", masks["changed-search-rescue"], "--reuse", first, "-o", reused)
+    print(train_once(reused, n, new, *seeds, "--masks", masks["changed-search-rescue"], "--reuse", first))
     result, curves = {}, []
     for name, folder in (("from scratch", scratch), ("with reuse", reused)):
-        t = time.perf_counter()
-        checks = milestones.greedy_checks(folder, every=25, episodes=20)
-        print(f"  greedy checks of {folder.name} ({time.perf_counter() - t:.1f} s, the replay gave the run's "
-              "metrics back)", flush=True)
+        saved = out / f"{folder.name}.greedy-checks.json"  # beside the run: its folder holds amarlc's files only
+        if saved.exists() and saved.stat().st_mtime >= (folder / "summary.json").stat().st_mtime:
+            checks = {int(k): v for k, v in json.loads(saved.read_text()).items()}
+        else:
+            t = time.perf_counter()
+            checks = milestones.greedy_checks(folder, every=25, episodes=20)
+            print(f"  greedy checks of {folder.name} ({time.perf_counter() - t:.1f} s, the replay gave the run's "
+                  "metrics back)", flush=True)
+            saved.write_text(json.dumps(checks))
         result[name] = {"milestones": _milestones(folder, checks), "summary": _summary(folder), "checks": checks}
         _, m, cols = load_metrics(folder)
         curves.append((name, m, cols, checks))
@@ -210,7 +233,7 @@ def adapt_section(out: Path, args, ppr: dict) -> None:
     runs = {}
     for name, stock in (("one flag", False), ("stock", True)):
         folder = out / f"adapt-{'stock' if stock else 'one-flag'}"
-        print(amarlc("train", adapt_mission(out, stock), "--adapt", "--world", world, *common, "-o", folder))
+        print(train_once(folder, args.seeds, adapt_mission(out, stock), "--adapt", "--world", world, *common))
         runs[name] = folder
     folder = runs["one flag"]
     checks = {}

@@ -83,6 +83,8 @@ def requirement_entry(r: RequirementResult) -> dict:
             "status": "nothing to re-check: the answer is by construction or by exhausting the graph"}
     if r.lower is not None and r.upper is not None:
         out["bounds"] = [r.lower, r.upper]
+    if r.initial is not None:
+        out["initial_states"] = r.initial.document()
     notes = [n for n in [req.note, *r.notes] if n]
     if notes:
         out["note"] = "; ".join(notes)

@@ -15,7 +15,7 @@ import stormpy.info
 from stormpy.developer import LogLevel, set_log_level
 
 from amarlc.storm.build import Built, ModelStats, TooLarge, build, build_for_policies, environment
-from amarlc.storm.check import CheckResult, check
+from amarlc.storm.check import CheckResult, check, initial_state_count
 from amarlc.storm.errors import PropertySyntaxError
 from amarlc.storm.model_file import (
     ModelDescription,
@@ -47,7 +47,8 @@ set_log_level(LogLevel.OFF)
 __all__ = [
     "Built", "CheckResult", "ModelDescription", "ModelFile", "ModelStats", "Policy", "PolicyGraph",
     "Property", "PropertySyntaxError", "build", "build_for_policies", "check", "choice_vector", "environment",
-    "induced_chain", "load_model_file", "minimise", "numerical_multi", "numerical_multi_many", "parse_jani", "parse_prism",
+    "initial_state_count", "induced_chain", "load_model_file", "minimise", "numerical_multi",
+    "numerical_multi_many", "parse_jani", "parse_prism",
     "parse_property", "policy_graph", "program_labels", "program_rewards", "program_variables",
     "property_names", "reward_vector", "run_graph", "storm_version", "TooLarge",
 ]

@@ -1,4 +1,8 @@
-"""Checking one property in the initial state, Storm's failures kept as the result's error."""
+"""Checking one property in every initial state, Storm's failures kept as the result's error.
+
+A model may have several initial states (a user's `init ... endinit`, or starts that are a choice):
+a requirement must hold in each, so the result keeps every initial state's value (the sparse
+engine) or their least and greatest (the dd engine, which gives no per-state values cheaply)."""
 
 from __future__ import annotations
 
@@ -20,31 +24,60 @@ class CheckResult:
     upper: float | None = None
     seconds: float = 0.0
     error: str | None = None
+    initial: tuple[float | bool, ...] = ()  # the value in each initial state (sparse engine), in Storm's order
+    least: float | bool | None = None  # over the initial states (False < True for truth values)
+    greatest: float | bool | None = None
 
     @property
     def is_infinite(self) -> bool:
         return isinstance(self.value, float) and math.isinf(self.value)
 
 
+def initial_state_count(built: Built) -> int:
+    """How many initial states the model has (both engines)."""
+    if built.engine == "sparse":
+        return len(built.model.initial_states)
+    return _dd_count(built)
+
+
+def _dd_count(built: Built) -> int:
+    init = stormpy.parse_properties('"init"')[0]
+    result = stormpy.model_checking(built.model, init, engine=stormpy.Engine.DD, environment=built.environment)
+    result.filter(stormpy.create_filter_initial_states(built.model))
+    return int(result.count())
+
+
+def _number(bounded) -> tuple[float, float | None, float | None]:
+    value = float(bounded.value) if hasattr(bounded, "value") else float(bounded)
+    lower = float(bounded.lower) if getattr(bounded, "has_lower", False) else None
+    upper = float(bounded.upper) if getattr(bounded, "has_upper", False) else None
+    return value, lower, upper
+
+
 def check(built: Built, prop: Property) -> CheckResult:
-    """Value of one property in the initial state."""
+    """Value of one property in every initial state: `value` (with `lower`/`upper`) is the first initial
+    state's (sparse) or the least (dd); `least` and `greatest` range over all of them."""
     start = time.perf_counter()
     try:
         if built.engine == "sparse":
             result = stormpy.model_checking(built.model, prop, only_initial_states=True, environment=built.environment)
-            init = built.model.initial_states[0]
+            inits = list(built.model.initial_states)
             if result.is_quantitative():
-                bounded = result[init]
-                value = float(bounded.value) if hasattr(bounded, "value") else float(bounded)
-                lower = float(bounded.lower) if getattr(bounded, "has_lower", False) else None
-                upper = float(bounded.upper) if getattr(bounded, "has_upper", False) else None
-                return CheckResult(value, lower, upper, time.perf_counter() - start)
-            return CheckResult(bool(result[init]), seconds=time.perf_counter() - start)
+                values = [_number(result[s]) for s in inits]
+                value, lower, upper = values[0]
+                each = tuple(v for v, _, _ in values)
+                return CheckResult(value, lower, upper, time.perf_counter() - start, initial=each,
+                                   least=min(each), greatest=max(each))
+            each = tuple(bool(result[s]) for s in inits)
+            return CheckResult(each[0], seconds=time.perf_counter() - start, initial=each, least=min(each),
+                               greatest=max(each))
         result = stormpy.model_checking(built.model, prop, only_initial_states=True, engine=stormpy.Engine.DD,
                                         environment=built.environment)
         result.filter(stormpy.create_filter_initial_states(built.model))
         if result.is_quantitative():
-            return CheckResult(float(result.get_min()), seconds=time.perf_counter() - start)
-        return CheckResult(bool(result.forall_true()), seconds=time.perf_counter() - start)
+            least, greatest = float(result.get_min()), float(result.get_max())
+            return CheckResult(least, seconds=time.perf_counter() - start, least=least, greatest=greatest)
+        least, greatest = bool(result.forall_true()), bool(result.exists_true())
+        return CheckResult(least, seconds=time.perf_counter() - start, least=least, greatest=greatest)
     except STORM_ERRORS as exc:
         return CheckResult(None, seconds=time.perf_counter() - start, error=first_line(exc))

@@ -157,6 +157,13 @@ def _idiom(f: Formula, w: Vocabulary) -> str | None:
     return None
 
 
+def _clause(f: Formula, w: Vocabulary) -> str:
+    """The left side of an until as a clause: atoms and expressions already say "holds" (or "is at")."""
+    if isinstance(f, Const):
+        return "true holds" if f.value else "false holds"
+    return _e(f, w)
+
+
 def _e(f: Formula, w: Vocabulary) -> str:
     special = _idiom(f, w)
     if special is not None:
@@ -184,9 +191,9 @@ def _e(f: Formula, w: Vocabulary) -> str:
         when = _steps_words(f.steps)
         if f.left == TRUE:
             return f"{when + ', ' if when else 'eventually '}{_e(f.right, w)}"
-        return f"{_e(f.left, w)} holds until {_e(f.right, w)}{' ' + when if when else ''}, which must happen"
+        return f"{_clause(f.left, w)} until {_e(f.right, w)}{' ' + when if when else ''}, which must happen"
     if isinstance(f, WeakUntil):
-        return f"{_e(f.left, w)} holds until {_e(f.right, w)}, or forever if that never happens"
+        return f"{_clause(f.left, w)} until {_e(f.right, w)}, or forever if that never happens"
     if isinstance(f, Globally):
         if f.steps.trivial:
             return f"always, {_e(f.arg, w)}"

@@ -119,12 +119,14 @@ class Vocabulary:
             return (raw[0],)
         if len(raw) == 2 and singular(raw[0]) in AGENT_NOUNS and raw[1] in self.agents:
             return (raw[1],)
-        if norm in AGENT_NOUNS:
-            return tuple(a.name for a in self.domain.agents)
+        # the domain's own type names win over the built-in nouns: with `agent type rover`, "the rover"
+        # is the rovers, not every agent
         words = norm.split()
         for tname, members in self.types.items():
             if norm == tname.lower() or (len(words) >= 2 and raw[0] == tname and " ".join(words[1:]) in AGENT_NOUNS):
                 return members
+        if norm in AGENT_NOUNS:
+            return tuple(a.name for a in self.domain.agents)
         return None
 
     def agent_candidates(self) -> list[str]:
@@ -150,7 +152,8 @@ class Vocabulary:
         """(noun, is_group): 'robot' for every agent, a type's name for all of its agents, else the names."""
         everyone = tuple(a.name for a in self.domain.agents)
         if tuple(agents) == everyone and len(agents) > 1:
-            return "robot", True
+            shadowed = "robot" in {t.lower() for t, members in self.types.items() if members != everyone}
+            return ("agent" if shadowed else "robot"), True
         for tname, members in self.types.items():
             if tuple(agents) == members and len(members) > 1:
                 return tname, True

@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Optional
 import typer
 
 from amarlc import __version__
+from amarlc.console import SETTINGS, AmarlcCommand, AmarlcGroup, Colour, colour_enabled, colour_verdicts
 from amarlc.diagnostics import AmarlcError, Diagnostic, InternalError, render, render_all
 from amarlc.options import DD_MEMORY_MB, STORM_TIMEOUT, CompileOptions
 
@@ -25,8 +26,34 @@ if TYPE_CHECKING:  # the stages are imported by the commands that use them, so `
     from amarlc.front.mission import Mission
     from amarlc.synthesis import Synthesised
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+app = typer.Typer(cls=AmarlcGroup, no_args_is_help=True, pretty_exceptions_enable=False,
+                  context_settings={"help_option_names": ["-h", "--help"]},
                   help="amarlc: from mission requirements to verified abstract models (Storm), safe policies and masks.")
+
+
+def _show_version(value: bool) -> None:
+    if value:
+        from amarlc import storm
+
+        typer.echo(f"amarlc {__version__} ({storm.storm_version()})")
+        raise typer.Exit(0)
+
+
+@app.callback()
+def _global_options(
+    version: bool = typer.Option(False, "--version", is_eager=True, callback=_show_version,
+                                 help="Print the versions of amarlc and Storm and exit."),
+    quiet: bool = typer.Option(False, "-q", "--quiet", help="No progress and no notes on stderr (errors and "
+                               "warnings are still printed)."),
+    verbose: bool = typer.Option(False, "-v", "--verbose", help="Progress and notes on stderr, also when it is "
+                                 "not a terminal."),
+    progress: bool = typer.Option(False, "--progress", help="Progress on stderr also when it is piped or "
+                                  "redirected (never with --quiet)."),
+    color: Colour = typer.Option(Colour.auto, "--color", help="Colour verdicts: auto (on a terminal, unless "
+                                 "NO_COLOR is set), always, never."),
+) -> None:
+    """amarlc: from mission requirements to verified abstract models (Storm), safe policies and masks."""
+    SETTINGS.quiet, SETTINGS.verbose, SETTINGS.progress, SETTINGS.colour = quiet, verbose and not quiet, progress, color
 
 
 class Encoding(str, Enum):
@@ -77,7 +104,7 @@ def command(name: str):
             except BaseException as exc:  # noqa: BLE001 - every failure becomes a message and an exit code
                 raise typer.Exit(_fail(exc, bool(kwargs.get("debug")))) from None
 
-        return app.command(name)(run)
+        return app.command(name, cls=AmarlcCommand)(run)
 
     return register
 
@@ -93,7 +120,7 @@ def _progress(message: str) -> None:
     model (its size, the engine chosen, what is skipped) on stderr even when it is not a terminal."""
     from amarlc.verify import NOTICE
 
-    if sys.stderr.isatty() or message.startswith(NOTICE):
+    if SETTINGS.shows_progress(sys.stderr) or (message.startswith(NOTICE) and SETTINGS.shows_notes()):
         typer.echo(f"amarlc: {message}", err=True)
 
 
@@ -109,7 +136,8 @@ def _report(synthesised: Synthesised, as_json: bool, footer: str | None = None) 
     if as_json:
         typer.echo(dumps(results_document(synthesised)), nl=False)
     else:
-        typer.echo(results_table(synthesised))
+        table = results_table(synthesised)
+        typer.echo(colour_verdicts(table) if colour_enabled(sys.stdout) else table, color=colour_enabled(sys.stdout))
         if footer:
             typer.echo(footer)
     raise typer.Exit(synthesised.exit_code)
@@ -322,7 +350,7 @@ class _Bar:
         self.done = {s: 0 for s in seeds}
         self.total = len(seeds) * episodes
         self.progress = None
-        if sys.stderr.isatty():
+        if SETTINGS.shows_progress(sys.stderr):
             try:
                 from rich.console import Console
                 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn

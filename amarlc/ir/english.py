@@ -65,6 +65,8 @@ def _steps_words(s: Steps) -> str:
         return f"after exactly {s.high} steps"
     if s.low and s.high is not None:
         return f"between {s.low} and {s.high} steps from then"
+    if s.high == 0:
+        return "initially"
     if s.high is not None:
         return f"within {s.high} steps"
     return f"after at least {s.low} steps"
@@ -124,7 +126,7 @@ def _idiom(f: Formula, w: Vocabulary) -> str | None:
         p, r = _before(f.arg)
         when = _steps_words(f.arg.steps)
         if isinstance(p, Not):
-            return f"{_e(p.arg, w)} holds{' ' + when if when else ''} as long as {_e(r, w)} has not happened"
+            return f"{_e(p.arg, w)}{' ' + when if when else ''} until {_e(r, w)}, or forever if that never happens"
         return f"{_e(p, w)} does not happen{' ' + when if when else ''} before {_e(r, w)} (nor ever, if that never happens)"
     if _before(f) is not None:
         p, r = _before(f)
@@ -242,3 +244,8 @@ def _paren(f: Formula, w: Vocabulary) -> str:
     if isinstance(f, (And, Or)) and _implication(f) is None:
         return f"({text})"
     return text
+
+
+def plural(n: int, one: str, many: str | None = None) -> str:
+    """'1 query', '2 queries', '1 vertex', '3 vertices' (`many` defaults to `one` + 's')."""
+    return f"{n:,} {one if n == 1 else (many or one + 's')}"

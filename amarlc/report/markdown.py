@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from amarlc.ir.english import plural
 from amarlc.report.terminal import format_value
 from amarlc.synthesis import Synthesised
 from amarlc.synthesis.front import objective_formula
@@ -31,9 +32,9 @@ def report_markdown(synthesised: Synthesised) -> str:
     out += ["## Mission", ""]
     if m.domain is not None:
         d = m.domain
-        out.append(f"Domain `{d.file}`: {len(d.locations)} locations, {len(d.routes)} routes, "
-                   f"{len(d.agents)} agents ({', '.join(f'{a.name} at {a.start}' for a in d.agents)}), "
-                   f"{len(d.flags)} flags; agents {'may stop' if d.agents_may_stop else 'must move'}.")
+        out.append(f"Domain `{d.file}`: {plural(len(d.locations), 'location')}, {plural(len(d.routes), 'route')}, "
+                   f"{plural(len(d.agents), 'agent')} ({', '.join(f'{a.name} at {a.start}' for a in d.agents)}), "
+                   f"{plural(len(d.flags), 'flag')}; agents {'may stop' if d.agents_may_stop else 'must move'}.")
         out.append("")
         goals = [g for g in m.goals]
         if goals:
@@ -69,7 +70,7 @@ def report_markdown(synthesised: Synthesised) -> str:
     out += ["## Pareto front", ""]
     out.append("Objectives: " + ", ".join(f"{o.direction}imise `{objective_formula(o)}`" for o in front.objectives) + ". "
                f"Over policies that complete the mission with probability 1 (`{front.constraints[0]}`). "
-               f"{len(front.vertices)} vertices, each a deterministic policy, found by dichotomic weighted-sum search "
+               f"{plural(len(front.vertices), 'vertex', 'vertices')}, each a deterministic policy, found by dichotomic weighted-sum search "
                f"({front.method}) in {front.seconds:.2f} s.")
     out.append("")
     header = ["policy"] + [o.name for o in front.objectives] + ["meets every requirement", "fails", "Storm's curve"]

@@ -7,6 +7,7 @@ import textwrap
 from typing import Mapping
 
 from amarlc.front.mission import Mission, Requirement
+from amarlc.ir.english import plural
 from amarlc.synthesis import Synthesised
 from amarlc.synthesis.front import Front
 from amarlc.synthesis.policy import ReadablePolicy, describe
@@ -73,7 +74,8 @@ def results_table(synthesised: Synthesised) -> str:
     queries = sum(1 for r in synthesised.results if r.satisfied is None and not r.error and r.requirement.checked)
     errors = sum(1 for r in synthesised.results if r.error)
     lines.append("")
-    summary = f"{held} hold, {failed} fail, {queries} queries"
+    summary = (f"{plural(held, 'holds', 'hold')}, {plural(failed, 'fails', 'fail')}, "
+               f"{plural(queries, 'query', 'queries')}")
     if errors:
         summary += f", {errors} could not be checked"
     lines.append(summary)
@@ -86,7 +88,7 @@ def front_table(f: Front, policies: Mapping[str, ReadablePolicy]) -> str:
     """The Pareto front, the selected policy and its routes, or why nothing can be deployed."""
     objs = f.objectives
     lines = [f"Pareto front ({', '.join(o.direction + ' ' + o.name for o in objs)}; policies completing the "
-             f"mission with probability 1): {len(f.vertices)} vertices in {f.seconds:.2f} s"]
+             f"mission with probability 1): {plural(len(f.vertices), 'vertex', 'vertices')} in {f.seconds:.2f} s"]
     rows = [["policy"] + [o.name for o in objs] + ["requirements", "Storm's curve"]]
     for v in f.vertices:
         status = v.storm_check.status if v.storm_check is not None else ""
@@ -126,7 +128,7 @@ def verdict_rule(req: Requirement) -> str:
 
 def explanation_text(mission: Mission) -> str:
     """Per requirement: ID, text, pattern and scope, readings, formula, read-back."""
-    lines = [f"{mission.name}: {len(mission.requirements)} requirements", ""]
+    lines = [f"{mission.name}: {plural(len(mission.requirements), 'requirement')}", ""]
     for req in mission.requirements:
         lines.append(f"{req.id}: {req.text}")
         if req.reading is not None:

@@ -10,6 +10,7 @@ from typing import Callable, Mapping
 
 from amarlc.encode.mdp import EncodedModel
 from amarlc.front.mission import Mission
+from amarlc.ir.english import plural
 from amarlc.synthesis.front import (
     SURELY_DONE,
     Front,
@@ -138,7 +139,7 @@ def build_front(checked: Checked, backend: Scalarisation, say: Callable[[str], N
     say(f"computing the Pareto front of {', '.join(x.name for x in builder.objectives)} ({backend.method}) ...")
     candidates = builder.run()
     seconds = time.perf_counter() - start
-    say(f"{len(candidates)} vertices in {seconds:.1f} s; re-checking every requirement on each policy ...")
+    say(f"{plural(len(candidates), 'vertex', 'vertices')} in {seconds:.1f} s; re-checking every requirement on each policy ...")
     vertices = builder.vertices(candidates, rule.quantities, o.storm_check)
     selected = best(vertices, rule)
     diagnosis = () if selected is not None else diagnose(vertices, rule, prepared.mission,

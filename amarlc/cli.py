@@ -9,6 +9,7 @@ Storm could not check a requirement; 130 interrupted.
 from __future__ import annotations
 
 import functools
+import os
 import sys
 import traceback
 from enum import Enum
@@ -146,7 +147,8 @@ def _report(synthesised: Synthesised, as_json: bool, footer: str | None = None) 
 def default_out(mission: Path) -> Path:
     """out/<example>: the mission's folder for a file named mission.req, else the file's stem (never a name
     that would make it out/ itself or its parent)."""
-    name = mission.parent.name if mission.stem == "mission" and mission.parent.name else mission.stem
+    folder = Path(os.path.abspath(mission)).parent  # the same folder however the path was typed (., .., ./)
+    name = folder.name if mission.stem == "mission" and folder.name else mission.stem
     return Path("out") / (name if name not in ("", ".", "..") else "mission")
 
 
@@ -394,6 +396,8 @@ def train_command(
                                   "permissive: per-route crossing budgets, any order."),
     jobs: int = typer.Option(1, "--jobs", help="Seeds trained in parallel processes."),
     resume: bool = typer.Option(False, "--resume", help="Continue a killed run in OUT from its checkpoints."),
+    force: bool = typer.Option(False, "--force", help="Replace the finished run in OUT (without it, a finished "
+                               "run is never replaced)."),
     settings: list[str] = typer.Option([], "--set", help="A hyperparameter, name=value (repeatable); see "
                                        "docs/runner.md."),
     reuse: Optional[Path] = typer.Option(None, "--reuse", help="An earlier run (strict masks) to start from: the "
@@ -434,6 +438,9 @@ def train_command(
     else:
         from amarlc.output import check_destination
 
+        if (target / "summary.json").exists() and not force:
+            raise run.RunError(f"'{target}' holds a finished run (summary.json): pass --force to replace it, or "
+                               "choose another folder with -o")
         # before any work (compiling the masks can take minutes); run.prepare checks the domain's files
         check_destination(target, [mission, *(given for given in (masks, reuse, world) if given is not None)])
     setup = run.prepare(mission, masks, "none" if no_masks else mode.value, _progress, None if resume else target)
@@ -503,7 +510,7 @@ def evaluate_command(
 @command("compare")
 def compare_command(
     runs: list[Path] = typer.Argument(..., help="Run folders written by `amarlc train`."),
-    picture: Optional[Path] = typer.Option(None, "-o", "--picture", help="Also draw the runs' mean curves "
+    picture: Optional[Path] = typer.Option(None, "--picture", help="Also draw the runs' mean curves "
                                            "(battery, risk) into this PNG."),
     debug: bool = DebugOpt,
 ) -> None:

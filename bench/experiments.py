@@ -8,6 +8,8 @@ compiled once per example (`amarlc masks`; map A's are the committed examples/ma
 then `amarlc train`, `amarlc evaluate` (10,000 greedy episodes per seed) and `amarlc compare`.
 Prints the Markdown tables the example READMEs quote and leaves the runs and pictures in --out;
 sections 5.3 and 6.3.1 also draw their figures into the examples' folders (reuse.png, adapt.png).
+A finished run already in --out is kept (runs are exactly reproducible), so a section can be re-printed
+without training again; delete --out to start over.
 """
 
 from __future__ import annotations
@@ -59,7 +61,8 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=ROOT / "runs" / "experiments")
     ap.add_argument("--sections", default="4,5.3,6.3.1", help="which to run: 4 (experiments 1-6 and the grid), "
                     "5.3 (partial policy reuse), 6.3.1 (adaptive constraints)")
-    ap.add_argument("--reuse-seeds", type=int, default=10, help="seeds of sections 5.3 and 6.3.1's comparison")
+    ap.add_argument("--reuse-seeds", type=int, default=5,
+                    help="seeds of section 5.3 (and of the runs 6.3.1 compares with)")
     args = ap.parse_args()
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
@@ -92,23 +95,24 @@ def chapter_4(out: Path, args) -> None:
     a = EX / "map-a" / "mission.req"
     e1 = train("map-a-iql-no-masks", a, "--no-masks")
     e2 = train("map-a-iql", a, "--masks", masks["map-a"])
-    tables["map A: experiments 1 and 2"] = amarlc("compare", e1, e2, "-o", out / "map-a-experiments-1-2.png")
+    tables["map A: experiments 1 and 2"] = amarlc("compare", e1, e2, "--picture", out / "map-a-experiments-1-2.png")
     # experiments 3-5: map B, IQL, Team-Q and WoLF-PHC under the 20 % bound
     b = EX / "map-b" / "mission.req"
     runs_b = [train(f"map-b-{algo}", b, "--algo", algo, "--masks", masks["map-b"]) for algo in ("iql", "teamq", "wolf")]
     free_b = train("map-b-iql-no-masks", b, "--no-masks")
-    tables["map B: experiments 3-5"] = amarlc("compare", *runs_b, free_b, "-o", out / "map-b-experiments-3-5.png")
+    tables["map B: experiments 3-5"] = amarlc("compare", *runs_b, free_b, "--picture",
+                                              out / "map-b-experiments-3-5.png")
     # experiment 6: map C, the heterogeneous team
     c = EX / "map-c" / "mission.req"
     e6 = train("map-c-iql", c, "--masks", masks["map-c"], episodes=200)
     free_c = train("map-c-iql-no-masks", c, "--no-masks", episodes=200)
-    tables["map C: experiment 6"] = amarlc("compare", e6, free_c, "-o", out / "map-c-experiment-6.png")
+    tables["map C: experiment 6"] = amarlc("compare", e6, free_c, "--picture", out / "map-c-experiment-6.png")
     routes = json.loads((e6 / "evaluation.json").read_text())["routes_first_episode"]
     # the search-and-rescue grid (thesis chapter 5: 1550 episodes)
     g = EX / "search-rescue" / "mission-map.req"
     sr = train("search-rescue-iql", g, "--masks", masks["search-rescue"], episodes=1550)
     free_sr = train("search-rescue-iql-no-masks", g, "--no-masks", episodes=1550)
-    tables["search-and-rescue grid"] = amarlc("compare", sr, free_sr, "-o", out / "search-rescue.png")
+    tables["search-and-rescue grid"] = amarlc("compare", sr, free_sr, "--picture", out / "search-rescue.png")
     # the other mask modes: the policy's crossings in any order that can still make them all, and
     # crossing budgets alone
     runs_other = []
@@ -163,12 +167,16 @@ def reuse_section(out: Path, args) -> dict:
     first = out / "ppr-search-rescue"
     n = args.reuse_seeds
     train_once(first, n, old, *seeds, "--masks", masks["search-rescue"])
-    scratch, reused = out / "ppr-scratch", out / "ppr-reuse"
+    scratch, reused, frozen = out / "ppr-scratch", out / "ppr-reuse", out / "ppr-reuse-exploit"
     train_once(scratch, n, new, *seeds, "--masks", masks["changed-search-rescue"])
     print(amarlc("reuse", first, new, "--masks", masks["changed-search-rescue"], "--show"))
     print(train_once(reused, n, new, *seeds, "--masks", masks["changed-search-rescue"], "--reuse", first))
+    # the thesis's "no further exploration is required within these rooms": no exploring where values were copied
+    train_once(frozen, n, new, *seeds, "--masks", masks["changed-search-rescue"], "--reuse", first,
+               "--set", "reuse_exploit=1")
     result, curves = {}, []
-    for name, folder in (("from scratch", scratch), ("with reuse", reused)):
+    runs = (("from scratch", scratch), ("with reuse", reused), ("with reuse, no exploring copied states", frozen))
+    for name, folder in runs:
         saved = out / f"{folder.name}.greedy-checks.json"  # beside the run: its folder holds amarlc's files only
         if saved.exists() and saved.stat().st_mtime >= (folder / "summary.json").stat().st_mtime:
             checks = {int(k): v for k, v in json.loads(saved.read_text()).items()}
@@ -180,18 +188,29 @@ def reuse_section(out: Path, args) -> dict:
             saved.write_text(json.dumps(checks))
         result[name] = {"milestones": _milestones(folder, checks), "summary": _summary(folder), "checks": checks}
         _, m, cols = load_metrics(folder)
+        result[name]["goals"] = m[..., cols.index("goals")]
         curves.append((name, m, cols, checks))
     (EX / "changed-search-rescue" / "reuse.png").write_bytes(learning_speed_picture(
-        curves, f"changed search and rescue (Figure 5.5): IQL from scratch and with reuse, {args.reuse_seeds} seeds"))
-    print("\n## section 5.3: partial policy reuse (changed-search-rescue)\n")
-    print("| run | first episode with all 6 flags | greedy reaches all 6 reliably from | final goals | "
-          "episodes over a bound | most risk in an episode |")
-    print("|---|---|---|---|---|---|")
+        curves, f"changed search and rescue (Figure 5.5): IQL from scratch and with reuse, {n} seeds, 1,550 "
+                "episodes of 200 steps"))
+    print(f"\n## section 5.3: partial policy reuse (changed-search-rescue), {n} seeds x 1,550 episodes\n")
+    print("| run | first episode with all 6 flags | first greedy check with all 6 | greedy reaches all 6 reliably "
+          "from | final goals | episodes over a bound | most risk in an episode |")
+    print("|---|---|---|---|---|---|---|")
     for name, r in result.items():
         ms, s = r["milestones"], r["summary"]
-        print(f"| {name} | {_stat_text(ms['first_reaching'])} | {_stat_text(ms['greedy_reliable_from'])} | "
-              f"{s['final']['goals']['mean']:.2f} | {s['safety']['episodes_over_a_bound']} of "
-              f"{s['episodes'] * len(s['seeds'])} | {s['safety']['most_risk_in_an_episode']:g} |")
+        print(f"| {name} | {_stat_text(ms['first_reaching'])} | {_stat_text(ms['greedy_first'])} | "
+              f"{_stat_text(ms['greedy_reliable_from'])} | {s['final']['goals']['mean']:.2f} | "
+              f"{s['safety']['episodes_over_a_bound']} of {s['episodes'] * len(s['seeds'])} | "
+              f"{s['safety']['most_risk_in_an_episode']:g} |")
+    windows = [(0, 150), (150, 350), (350, 450), (450, 1000), (1000, 1550)]
+    print("\ngoals reached per episode, mean ± sd over seeds of each seed's mean in the window:\n")
+    print("| run | " + " | ".join(f"episodes {a + 1}-{b}" for a, b in windows) + " |")
+    print("|---|" + "---|" * len(windows))
+    for name, r in result.items():
+        g = r["goals"]
+        print(f"| {name} | " + " | ".join(f"{g[:, a:b].mean():.2f} ± {g[:, a:b].mean(axis=1).std():.2f}"
+                                          for a, b in windows) + " |")
     doc = json.loads((reused / "reuse.json").read_text())
     print("\nreuse.json, seed 0: " + "; ".join(f"{r['agent']}: kept {', '.join(r['abstract_moves_kept']) or '-'}, "
                                             f"{r['entries_copied']:,} entries ({100 * r['fraction_of_old_table']:.0f} %"
@@ -213,7 +232,8 @@ def adapt_mission(out: Path, stock: bool) -> Path:
     domain = str(EX / "search-rescue" / "search-rescue-map.domain")
     text = text.replace('uses "search-rescue-map.domain"', f'uses "{domain}"')
     if not stock:
-        text = text.replace("G1: At least 4 of the 6 flags shall be collected.", "G1: At least 1 flag shall be collected.")
+        text = text.replace("G1: At least 4 of the 6 flags shall be collected.",
+                            "G1: At least 1 flag shall be collected.")
     path = out / "adapt-missions" / ("stock.req" if stock else "one-flag.req")
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(text)
@@ -235,6 +255,12 @@ def adapt_section(out: Path, args, ppr: dict) -> None:
         folder = out / f"adapt-{'stock' if stock else 'one-flag'}"
         print(train_once(folder, args.seeds, adapt_mission(out, stock), "--adapt", "--world", world, *common))
         runs[name] = folder
+    # the same adaptive run under section 5.3's protocol (1,550 episodes of 200 steps, the exploration falling
+    # over 1,240 of them), for a ratio against reuse that does not also compare two exploration schedules
+    short = out / "adapt-one-flag-1550"
+    print(train_once(short, args.seeds, adapt_mission(out, False), "--adapt", "--world", world, "--seeds", args.seeds,
+                     "--jobs", args.jobs, "--episodes", 1550, "--set", "policy_flags=1", "--set", "greedy_every=25",
+                     "--masks", masks))
     folder = runs["one flag"]
     checks = {}
     for x in json.loads((folder / "run.json").read_text())["seeds"]:
@@ -261,17 +287,43 @@ def adapt_section(out: Path, args, ppr: dict) -> None:
         print(f"seed {seed}: masks swapped at episodes " + ", ".join(swaps))
     verify = [e["verify_seconds"] for e in events if e["event"] in ("swapped", "kept backup") and not e["cached"]]
     print(f"verifications: {len(verify)} run ({', '.join(f'{v:.1f}' for v in verify)} s), the others cached")
-    print(f"first episode with all 6 flags: {_stat_text(ms['first_reaching'])}; greedy reaches all 6 reliably from "
+    six = [e["episode"] for e in events if e["event"] == "swapped" and e["policy"]["values"]["goal"] == 6]
+    print(f"masks of the six-flag policy in force from episode {min(six)}-{max(six)} ({len(six)} of {args.seeds} "
+          "seeds)" if six else "no seed reached masks of the six-flag policy")
+    print(f"first episode with all 6 flags: {_stat_text(ms['first_reaching'])}; first greedy check with all 6: "
+          f"{_stat_text(ms['greedy_first'])}; greedy reaches all 6 reliably from "
           f"{_stat_text(ms['greedy_reliable_from'])}")
-    print(f"final goals {s['final']['goals']['mean']:.2f} (sd across seeds {s['final']['goals']['sd_across_seeds']:.2f}),"
-          f" episodes over a bound {s['safety']['episodes_over_a_bound']} of {s['episodes'] * len(s['seeds'])}, most "
-          f"risk in an episode {s['safety']['most_risk_in_an_episode']:g}")
+    goals = s["final"]["goals"]
+    print(f"final goals {goals['mean']:.2f} (sd across seeds {goals['sd_across_seeds']:.2f}), episodes over a bound "
+          f"{s['safety']['episodes_over_a_bound']} of {s['episodes'] * len(s['seeds'])}, most risk in an episode "
+          f"{s['safety']['most_risk_in_an_episode']:g}")
+    g = m[..., cols.index("goals")]
+    windows = [(0, 250), (250, 500), (500, 1000), (1000, 2000), (2000, 5000), (5000, 10_000)]
+    print("goals per episode, mean ± sd over seeds: " + "; ".join(
+        f"{a + 1}-{b}: {g[:, a:b].mean():.2f} ± {g[:, a:b].mean(axis=1).std():.2f}" for a, b in windows))
+    short_checks = {x: json.loads((short / "adapt" / f"seed-{x}" / "greedy.json").read_text())["checks"]
+                    for x in json.loads((short / "run.json").read_text())["seeds"]}
+    short_ms = _milestones(short, short_checks)
+    short_s = _summary(short)
+    print(f"\nthe same under section 5.3's protocol (1,550 episodes of 200 steps): first episode with all 6 flags "
+          f"{_stat_text(short_ms['first_reaching'])}; first greedy check with all 6 "
+          f"{_stat_text(short_ms['greedy_first'])}; greedy reliable from "
+          f"{_stat_text(short_ms['greedy_reliable_from'])}; final goals {short_s['final']['goals']['mean']:.2f}; "
+          "episodes over a bound "
+          f"{short_s['safety']['episodes_over_a_bound']} of {short_s['episodes'] * len(short_s['seeds'])}")
     if ppr is not None:
-        p = ppr["with reuse"]["milestones"]["greedy_reliable_from"]["mean"]
-        a = ms["greedy_reliable_from"]["mean"]
-        if p and a:
-            print(f"learning needed, greedy reliable: adaptive {a:.0f} episodes, reuse {p:.0f}: ratio {a / p:.1f} "
-                  "(the thesis: over 6)")
+        for key, what in (("first_reaching", "first episode with all 6"), ("greedy_first", "first greedy check "
+                          "with all 6"), ("greedy_reliable_from", "greedy reliable")):
+            a, b = ms[key]["mean"], short_ms[key]["mean"]
+            parts = []
+            for name in ("with reuse", "with reuse, no exploring copied states", "from scratch"):
+                p = ppr[name]["milestones"][key]["mean"]
+                if p and a:
+                    parts.append(f"{name} {p:.0f}: ratio {a / p:.2f}" + (f" (1,550-episode AC {b:.0f}: {b / p:.2f})"
+                                                                         if b else ""))
+            if a:
+                print(f"learning needed ({what}): adaptive {a:.0f} episodes; " + "; ".join(parts)
+                      + " (the thesis: AC over 6 times PPR)")
     stock = _summary(runs["stock"])
     kept = [e for e in adapt.events(runs["stock"]) if e["event"] == "kept backup"]
     print(f"stock mission: final goals {stock['final']['goals']['mean']:.2f}, episodes over a bound "

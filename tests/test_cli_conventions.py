@@ -4,6 +4,7 @@ colour for verdicts only on a terminal (or when asked) and never with NO_COLOR, 
 from __future__ import annotations
 
 import re
+from pathlib import Path
 
 import pytest
 from helpers import EXAMPLES
@@ -77,3 +78,27 @@ def test_colour_only_on_request_or_a_terminal_and_never_with_no_color(tmp_path):
     assert ANSI not in run("--color", "never", "check", mission).stdout
     # the summary's plurals
     assert "1 holds, 1 fails, 1 query" in piped.stdout
+
+
+@pytest.mark.slow
+def test_train_never_replaces_a_finished_run_without_force(tmp_path, cli):
+    mission = EXAMPLES / "map-b" / "mission.req"
+    folder = tmp_path / "run"
+    first = cli("train", mission, "--no-masks", "--seeds", "1", "--episodes", "5", "-o", folder)
+    assert first.exit_code == 0, first.output
+    metrics = (folder / "metrics.csv").read_bytes()
+    again = cli("train", mission, "--no-masks", "--seeds", "1", "--episodes", "5", "-o", folder)
+    assert again.exit_code == 2 and "finished run" in again.output and "--force" in again.output
+    assert (folder / "metrics.csv").read_bytes() == metrics
+    forced = cli("train", mission, "--no-masks", "--seeds", "1", "--episodes", "7", "-o", folder, "--force")
+    assert forced.exit_code == 0, forced.output
+    assert (folder / "metrics.csv").read_bytes() != metrics
+
+
+def test_the_default_output_folder_does_not_depend_on_how_the_path_is_typed(monkeypatch):
+    from amarlc.cli import default_out
+
+    folder = EXAMPLES / "search-rescue"
+    monkeypatch.chdir(folder)
+    typed = [Path("mission.req"), Path("./mission.req"), Path("../search-rescue/mission.req"), folder / "mission.req"]
+    assert {default_out(p) for p in typed} == {Path("out") / "search-rescue"}

@@ -229,7 +229,7 @@ def test_compare_replaces_no_file_but_its_own_pictures(cli, tmp_path):
     notes = tmp_path / "notes.txt"
     notes.write_text("my notes\n")
     for target, says in ((notes, "is not a PNG picture"), (Path("/proc/x.png"), "cannot create files in '/proc'")):
-        result = cli("compare", tmp_path / "no-run", "-o", target)
+        result = cli("compare", tmp_path / "no-run", "--picture", target)
         assert result.exit_code == 2 and says in result.output, result.output
     assert notes.read_text() == "my notes\n"
 

@@ -375,7 +375,7 @@ def test_train_and_evaluate_from_the_command_line(tmp_path, cli):
     assert (folder / "evaluation.json").exists()
     free = tmp_path / "free"
     assert cli("train", MAP_A, "--no-masks", "--seeds", "2", "--episodes", "50", "-o", free).exit_code == 0
-    r = cli("compare", folder, free, "-o", tmp_path / "both.png")
+    r = cli("compare", folder, free, "--picture", tmp_path / "both.png")
     assert r.exit_code == 0, r.output
     lines = r.output.splitlines()
     assert lines[0].startswith("| run | final battery | final risk | last battery depletion")

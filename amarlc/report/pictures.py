@@ -7,6 +7,7 @@ deterministic (no dates, no software tag, a fixed SVG id salt)."""
 from __future__ import annotations
 
 import io
+import math
 
 import networkx as nx
 from matplotlib import rc_context
@@ -78,7 +79,21 @@ def pareto_picture(front: Front, title: str) -> tuple[bytes, bytes]:
     ax.set_title(f"{title}: Pareto front", fontsize=10)
     ax.legend(fontsize=7, frameon=False)
     ax.grid(alpha=0.3)
+    _no_negative_axis(ax, xs, ys, single=len(front.vertices) == 1)
     return _save(fig)
+
+
+def _no_negative_axis(ax: Axes, xs: list[float], ys: list[float], single: bool) -> None:
+    """Costs, risk and goals are never negative: an axis over such values starts at 0 at the least (a
+    single vertex or an all-zero front would otherwise be centred on a range reaching below 0)."""
+    for values, get, put in ((xs, ax.get_xlim, ax.set_xlim), (ys, ax.get_ylim, ax.set_ylim)):
+        if not values or min(values) < 0:
+            continue
+        low, high = get()
+        top = max(values)
+        if single or top == min(values):
+            high = top * 1.25 if top > 0 else 1.0
+        put(max(0.0, low) if low >= 0 else 0.0, max(high, top * 1.05 if top > 0 else 1.0))
 
 
 def routes_picture(domain: Domain, policy: ReadablePolicy, title: str) -> tuple[bytes, bytes]:
@@ -98,22 +113,35 @@ def routes_picture(domain: Domain, policy: ReadablePolicy, title: str) -> tuple[
     used = {loc for locs in policy.partition.values() for loc in locs}
     used |= {a.start for a in domain.agents}
     agent_names = [a.name for a in domain.agents]
+    starts = {a.name: a.start for a in domain.agents}
     for k, agent in enumerate(agent_names):
         color = COLORS[k % len(COLORS)]
         offset = (k - (len(agent_names) - 1) / 2) * 0.015 * _span(pos)
-        for step in policy.moves[agent]:
-            (x1, y1), (x2, y2) = pos[step.source], pos[step.target]
+        numbers: dict[tuple[str, str], list[int]] = {}
+        for i, step in enumerate(policy.moves.get(agent, []), start=1):
+            numbers.setdefault((step.source, step.target), []).append(i)
+        for (source, target), steps in numbers.items():
+            (x1, y1), (x2, y2) = pos[source], pos[target]
             ax.annotate("", xy=(x2 + offset, y2 + offset), xytext=(x1 + offset, y1 + offset),
                         arrowprops=dict(arrowstyle="->", color=color, lw=2, shrinkA=12, shrinkB=12), zorder=2)
-        ax.plot([], [], color=color, lw=2, label=agent)
+            # the order of the agent's moves (and repeats) on the arrow: "1", "2, 5"
+            ax.text(x1 + (x2 - x1) * 0.4 + offset, y1 + (y2 - y1) * 0.4 + offset, ", ".join(map(str, steps)),
+                    fontsize=7, color=color, ha="center", va="center", zorder=5,
+                    bbox=dict(boxstyle="round,pad=0.15", fc="white", ec=color, lw=0.6))
+        if numbers:
+            ax.plot([], [], color=color, lw=2, label=f"{agent} ({len(policy.moves[agent])} moves)")
+        else:
+            ax.plot([], [], ls="", label=f"{agent} stays at {starts[agent]}")
     for n in g.nodes:
         x, y = pos[n]
         ax.scatter([x], [y], s=520, color="#ffffff" if n in used else "#bbbbbb", edgecolors="#333333", zorder=3)
         ax.text(x, y, n, ha="center", va="center", fontsize=8, zorder=4, color="#000000" if n in used else "#555555")
     ax.legend(fontsize=8, frameon=False, loc="lower right")
-    ax.set_title(f"{title}: routes of the selected policy (grey: never entered)", fontsize=10)
+    ax.set_title(f"{title}: routes of the selected policy (numbers: the order of each agent's moves; "
+                 "grey: never entered)", fontsize=9)
     ax.set_axis_off()
     ax.set_aspect("equal", adjustable="datalim")
+    ax.margins(0.1)
     return _save(fig)
 
 
@@ -149,19 +177,10 @@ def graph_picture(g: nx.MultiDiGraph, domain: Domain) -> tuple[bytes, bytes]:
         ax.annotate("", xy=(x2, y2), xytext=(x1, y1),
                     arrowprops=dict(arrowstyle="->" if one_way else "-", color="#c0392b" if risky else "#555555",
                                     lw=1.6 if risky else 1.0, shrinkA=14, shrinkB=14))
-        label = []
-        for d in datas:
-            bits = [f"{c} {v_}" for c, v_ in sorted(d["costs"].items())]
-            if d["risk"]:
-                bits.append(f"risk {d['risk']}")
-            if d["damage"]:
-                bits.append(f"dmg {d['damage']}")
-            if bits:
-                label.append(", ".join(bits))
-        uniq = sorted(set(label))
-        if uniq and len(uniq) <= 2:
-            ax.text((x1 + x2) / 2, (y1 + y2) / 2, " / ".join(uniq), fontsize=6, ha="center", va="center",
-                    color="#333333", bbox=dict(boxstyle="round,pad=0.1", fc="white", ec="none", alpha=0.7))
+        text = _route_label(g, u, v)
+        if text:
+            ax.text((x1 + x2) / 2, (y1 + y2) / 2, text, fontsize=6, ha="center", va="center",
+                    color="#333333", bbox=dict(boxstyle="round,pad=0.1", fc="white", ec="none", alpha=0.8))
     xs = [pos[n][0] for n in g.nodes]
     ys = [pos[n][1] for n in g.nodes]
     ax.scatter(xs, ys, s=620, c=node_color, edgecolors="#333333", zorder=3)
@@ -174,7 +193,12 @@ def graph_picture(g: nx.MultiDiGraph, domain: Domain) -> tuple[bytes, bytes]:
         if g.nodes[n]["starts"]:
             marks.append("start: " + ",".join(g.nodes[n]["starts"]))
         if marks:
-            ax.text(x, y - 0.06 * (max(ys) - min(ys) + 1), " ".join(marks), ha="center", va="top", fontsize=6, zorder=4)
+            dx, dy = _free_direction(g, pos, n)
+            ax.annotate("\n".join(marks), (x, y), textcoords="offset points", xytext=(dx * 14, dy * 14),
+                        fontsize=6, zorder=4,
+                    ha="left" if dx > 0.3 else ("right" if dx < -0.3 else "center"),
+                    va="bottom" if dy > 0.3 else ("top" if dy < -0.3 else "center"),
+                    bbox=dict(boxstyle="round,pad=0.1", fc="white", ec="none", alpha=0.8))
     handles = [Line2D([], [], marker="o", ls="", color=zone_colors[i % len(zone_colors)], markeredgecolor="#333",
                           label=f"zone {z.name}") for i, z in enumerate(domain.zones)]
     handles.append(Line2D([], [], color="#c0392b", label="risky route"))
@@ -183,3 +207,43 @@ def graph_picture(g: nx.MultiDiGraph, domain: Domain) -> tuple[bytes, bytes]:
     ax.set_axis_off()
     ax.margins(0.15)
     return _save(fig)
+
+
+def _cost_text(d: dict) -> str:
+    bits = [f"{c} {v}" for c, v in sorted(d["costs"].items())]
+    if d["risk"]:
+        bits.append(f"risk {d['risk']}")
+    if d["damage"]:
+        bits.append(f"dmg {d['damage']}")
+    return ", ".join(bits)
+
+
+def _route_label(g: nx.MultiDiGraph, u: str, v: str) -> str:
+    """A route's costs; when its two directions differ, each direction says which it is ("S→A: ...")."""
+    forward = sorted({_cost_text(d) for d in g.get_edge_data(u, v, default={}).values()} - {""})
+    backward = sorted({_cost_text(d) for d in g.get_edge_data(v, u, default={}).values()} - {""})
+    if not forward and not backward:
+        return ""
+    if forward == backward or not backward:
+        return "\n".join(forward) if len(forward) <= 2 else f"{len(forward)} routes"
+    if not forward:
+        return "\n".join(backward) if len(backward) <= 2 else f"{len(backward)} routes"
+    if len(forward) + len(backward) > 4:
+        return f"{len(forward) + len(backward)} routes"
+    return "\n".join([f"{u}\u2192{v}: {t}" for t in forward] + [f"{v}\u2192{u}: {t}" for t in backward])
+
+
+def _free_direction(g: nx.MultiDiGraph, pos: dict, n: str) -> tuple[float, float]:
+    """The unit direction, among eight, farthest from every route leaving `n`: where a label beside the
+    node covers no route (below, when nothing is in the way)."""
+    x, y = pos[n]
+    angles = [math.atan2(pos[m][1] - y, pos[m][0] - x) for m in set(g.successors(n)) | set(g.predecessors(n))
+              if m != n]
+    candidates = [-math.pi / 2, -math.pi / 4, -3 * math.pi / 4, 0.0, math.pi, math.pi / 4, 3 * math.pi / 4,
+                  math.pi / 2]
+
+    def clearance(a: float) -> float:
+        return min((abs(math.remainder(a - b, 2 * math.pi)) for b in angles), default=math.pi)
+
+    best = max(candidates, key=lambda a: (round(clearance(a), 6), -candidates.index(a)))
+    return math.cos(best), math.sin(best)

@@ -45,3 +45,19 @@ def test_a_single_vertex_front_has_no_negative_axis():
     ax.plot([0.0, 1.0], [0.0, 0.0])
     pictures._no_negative_axis(ax, [0.0, 1.0], [0.0, 0.0], single=False)
     assert ax.get_ylim() == (0.0, 1.0)  # an all-zero quantity: from 0, not centred on 0
+
+
+def test_the_report_counts_routes_and_directions_lists_types_and_warns_about_step_bounds(tmp_path):
+    from amarlc.pipeline import verify
+    from amarlc.report.markdown import report_markdown
+
+    (tmp_path / "d.domain").write_text('domain "d"\nlocations a b c\ncost battery\n'
+                                       'agent type light: battery * 0.5\nagent type heavy: battery * 2\n'
+                                       'agent l1: light at a\nagent h1: heavy at a\n'
+                                       'route a <-> b: battery 1\nroute b <-> c: battery 1\nroute a -> c: battery 3\n')
+    (tmp_path / "m.req").write_text('mission "m" uses "d.domain"\nG1: Every location shall be visited at least once.\n'
+                                    'R1: The mission shall be complete within 9 steps with probability at least 0.5.\n')
+    text = report_markdown(verify(prepare(tmp_path / "m.req", CompileOptions(policies=False))))
+    assert "3 routes (5 directions)" in text
+    assert "light (battery \u00d7 0.5): l1" in text and "heavy (battery \u00d7 2): h1" in text
+    assert "counts the moves of all agents" in text

@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+import re
+
 from amarlc.ir.english import plural
 from amarlc.report.terminal import format_value
 from amarlc.synthesis import Synthesised
 from amarlc.synthesis.front import objective_formula
 from amarlc.synthesis.policy import describe
+
+_STEP_BOUND = re.compile(r"\b[FGU]\s*<=?\s*\d|\[C\s*<=?\s*\d")
 
 
 def _row(cells) -> str:
@@ -32,9 +36,24 @@ def report_markdown(synthesised: Synthesised) -> str:
     out += ["## Mission", ""]
     if m.domain is not None:
         d = m.domain
-        out.append(f"Domain `{d.file}`: {plural(len(d.locations), 'location')}, {plural(len(d.routes), 'route')}, "
+        routes = {(tuple(sorted((r.source, r.target))), r.name) for r in d.routes}
+        out.append(f"Domain `{d.file}`: {plural(len(d.locations), 'location')}, {plural(len(routes), 'route')} "
+                   f"({plural(len(d.routes), 'direction')}), "
                    f"{plural(len(d.agents), 'agent')} ({', '.join(f'{a.name} at {a.start}' for a in d.agents)}), "
                    f"{plural(len(d.flags), 'flag')}; agents {'may stop' if d.agents_may_stop else 'must move'}.")
+        types = [t for t in d.agent_types if not t.implicit]
+        if types:
+            described = []
+            for t in types:
+                factors = ", ".join(f"{k} \u00d7 {float(v):g}" for k, v in sorted(t.factors.items()))
+                members = ", ".join(a.name for a in d.agents if a.type == t.name) or "no agent"
+                described.append(f"{t.name}" + (f" ({factors})" if factors else "") + f": {members}")
+            out.append("")
+            out.append("Agent types: " + "; ".join(described) + ".")
+        if any(_STEP_BOUND.search(r.requirement.formula or "") for r in synthesised.results):
+            out.append("")
+            out.append("Note: a step bound (\"within k steps\") counts the moves of all agents together, one move "
+                       "per step: the model has no notion of agents moving at the same time.")
         out.append("")
         goals = [g for g in m.goals]
         if goals:

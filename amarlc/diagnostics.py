@@ -134,7 +134,7 @@ def did_you_mean(name: str, candidates: Iterable[str]) -> str | None:
 
 
 def _one_edit(a: str, b: str) -> bool:
-    if a == b or abs(len(a) - len(b)) > 1 or min(len(a), len(b)) < 1:
+    if a == b or abs(len(a) - len(b)) > 1 or min(len(a), len(b)) < 2:  # 'x' is one edit from any letter
         return False
     if len(a) == len(b):
         return sum(x != y for x, y in zip(a, b)) == 1

@@ -283,11 +283,14 @@ def _syntax_diagnostic(parser: Lark, grammar_name: str, exc: UnexpectedInput, te
     code = "E0101"
     if isinstance(exc, UnexpectedToken) and exc.token.type != "$END":
         token: Token = exc.token
-        found = f"'{token.value}'" if token.value.strip() else "a line break"
+        found = f"'{token.value}'" if token.value.strip() else "end of line"
         end_col = column + len(token.value) if token.value and "\n" not in token.value else None
         span = Span(file, line, column, line, end_col)
         kw = [w.strip("'") for w in words if w.startswith("'")]
         message = f"unexpected {found}; expected {join_alternatives(words)}" if words else f"unexpected {found}"
+        special = _missing_value_or_colon(text, exc.pos_in_stream, token, words, expected, file)
+        if special is not None:
+            return special
         misspelt = _misspelt_word_before(text, exc.pos_in_stream, keywords(grammar_name))
         if misspelt is not None:
             word, pos, suggestion = misspelt
@@ -321,6 +324,35 @@ def _syntax_diagnostic(parser: Lark, grammar_name: str, exc: UnexpectedInput, te
         message = f"the {what} ends too early" + (f"; expected {join_alternatives(words)}" if words else "")
         code = "E0102"
     return Diagnostic(message, span, "error", hint, code)
+
+
+def _missing_value_or_colon(text: str, pos: int, token: Token, words: list[str], expected: set[str],
+                            file: str) -> Diagnostic | None:
+    """Two mistakes Lark notices one token late: an attribute whose number is missing at the end of its
+    line (blamed on the next line's first word otherwise), and a requirement ID without its colon."""
+    stripped = text[:pos].rstrip()
+    at_line_end = "\n" in text[len(stripped):pos] or (token.value or "").startswith(("\n", "\r"))
+    if "a number" in words and at_line_end:  # the number is missing at the end of a line
+        start = len(stripped)
+        while start > 0 and (stripped[start - 1].isalnum() or stripped[start - 1] in "_-"):
+            start -= 1
+        word = stripped[start:]
+        if word and not word[0].isdigit():
+            wline = text.count("\n", 0, start) + 1
+            wcol = start - (text.rfind("\n", 0, start) + 1) + 1
+            return Diagnostic(f"'{word}' needs a number after it", Span(file, wline, wcol, wline, wcol + len(word)),
+                              "error", f"for example '{word} {'0.1' if word.lower() in ('risk', 'damage') else '3'}'",
+                              "E0101")
+    if "REQ_ID" in expected and re.fullmatch(r"[A-Za-z][A-Za-z0-9_]*", token.value or ""):
+        rest = text[pos + len(token.value):]
+        line_rest = rest.split("\n", 1)[0]
+        if line_rest[:1] in (" ", "\t") and line_rest.strip() and not line_rest.lstrip().startswith(":"):
+            line = text.count("\n", 0, pos) + 1
+            col = pos - (text.rfind("\n", 0, pos) + 1) + 1
+            return Diagnostic(f"missing ':' after the requirement ID '{token.value}'",
+                              Span(file, line, col, line, col + len(token.value)), "error",
+                              f"write '{token.value}: {line_rest.strip()[:40]}'", "E0101")
+    return None
 
 
 def _misspelt_word_before(text: str, pos: int, vocabulary: frozenset[str]):

@@ -113,6 +113,18 @@ class Vocabulary:
         out += [f"{z} zone" for z in self.zones] + [f"{z} location" for z in self.zones]
         return out
 
+    def known_places(self, limit: int = 12) -> str:
+        """What a place may be called, for a noun with no close match."""
+        parts = [("locations", list(self.domain.location_names)), ("kinds", list(self.kinds)),
+                 ("zones", [f"{z} zone" for z in self.zones])]
+        return "known " + "; ".join(f"{what}: {_listed(names, limit)}" for what, names in parts if names) + \
+            "; or a word for every location (location, place, room, point, ...)"
+
+    def known_agents(self, limit: int = 12) -> str:
+        parts = [("agents", [a.name for a in self.domain.agents]), ("agent types", list(self.types))]
+        return "known " + "; ".join(f"{what}: {_listed(names, limit)}" for what, names in parts if names) + \
+            "; or a word for every agent (agent, robot, ...)"
+
     def agent_set(self, raw: list[str]) -> tuple[str, ...] | None:
         norm = self.norm(raw)
         if len(raw) == 1 and raw[0] in self.agents:
@@ -327,7 +339,7 @@ class ConditionReader:
         if agents is None:
             text = " ".join(raw)
             self.diag.error(f"'{text}' is not an agent, an agent type or a word for agents", np.words.span,
-                            hint=did_you_mean(text, self.v.agent_candidates()), code="E0501")
+                            hint=did_you_mean(text, self.v.agent_candidates()) or self.v.known_agents(), code="E0501")
             return None
         return np.kind, agents, (np.numbers[0].value if np.numbers else None)
 
@@ -336,7 +348,7 @@ class ConditionReader:
         locs = self.v.location_set(raw)
         if locs is None:
             text = " ".join(raw)
-            hint = did_you_mean(text, self.v.location_candidates())
+            hint = did_you_mean(text, self.v.location_candidates()) or self.v.known_places()
             self.diag.error(f"'{text}' is not a location, a kind of location or a zone of this domain",
                             words.span, hint=hint, code="E0501")
         return locs
@@ -464,3 +476,8 @@ class ConditionReader:
 
 MODEL_CONDITIONS = ("with 'uses model', conditions are the model's labels in quotes (\"elected\") or expressions "
                     "over its variables in braces ({s = 7})")
+
+
+def _listed(names: list[str], limit: int) -> str:
+    shown = ", ".join(names[:limit])
+    return shown + (f" and {len(names) - limit} more" if len(names) > limit else "")

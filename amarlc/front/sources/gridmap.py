@@ -130,6 +130,7 @@ def parse_gridmap(text: str, file: str, per_step: Mapping[str, Fraction] | None 
         legend_text = "\n".join(lines[:map_at]) + "\n"
         if legend_text.strip():
             legend.update(_parse_legend(legend_text, file, diag))
+        remember_source(file, text)  # a `map` line: written as an amarlc map, so its lines may be quoted
         grid_lines = lines[map_at + 1:]
         first_line = map_at + 2
     else:
@@ -163,7 +164,8 @@ def parse_gridmap(text: str, file: str, per_step: Mapping[str, Fraction] | None 
                 diag.error(f"unknown map symbol '{shown}'", span((r, c)),
                            hint="declare it in the legend, e.g. '\"" + shown + "\" door'", code="E0301")
     if diag.errors:
-        forget_source(file)  # not quoted: this may not be a map at all
+        if map_at is None:
+            forget_source(file)  # no `map` line and an odd symbol: this may not be a map at all, do not quote
         raise AmarlcError(diag.diagnostics)
     remember_source(file, text)  # every cell is a map symbol: it is a map, its lines may be quoted
 

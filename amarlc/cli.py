@@ -20,7 +20,7 @@ import typer
 
 from amarlc import __version__
 from amarlc.console import SETTINGS, AmarlcCommand, AmarlcGroup, Colour, colour_enabled, colour_verdicts
-from amarlc.diagnostics import AmarlcError, Diagnostic, InternalError, render, render_all
+from amarlc.diagnostics import AmarlcError, Diagnostic, InternalError, read_input, render, render_all
 from amarlc.options import DD_MEMORY_MB, STORM_TIMEOUT, CompileOptions
 
 if TYPE_CHECKING:  # the stages are imported by the commands that use them, so `amarlc --help` stays quick
@@ -192,8 +192,10 @@ def compile_command(
     memory: Optional[int] = MemoryOpt,
     debug: bool = DebugOpt,
 ) -> None:
-    """Compile a mission: write model.prism, model.jani, properties.props, graph.json/png/svg and
-    results.json into OUT, and print the results."""
+    """Compile a mission and print the results. Writes into OUT: model.prism, model.jani,
+    properties.props, graph.json/png/svg, results.json, report.md; with a trade-off also pareto.json,
+    pareto.png/svg, policies/<id>.json, routes.png/svg and masks/masks.json, masks.npz (see
+    docs/files.md)."""
     from amarlc.pipeline import compile_to
 
     target = out or default_out(mission)
@@ -208,7 +210,8 @@ def masks_command(
                                   "folder to read."),
     out: Optional[Path] = typer.Option(None, "-o", "--out", help="Output folder when compiling (default: "
                                        "out/<example>)."),
-    show: bool = typer.Option(False, "--show", help="Print the masks readably, per agent."),
+    show: bool = typer.Option(False, "--show", help="After compiling a mission, also print the masks per "
+                              "agent (a mask file or folder given to read is always printed)."),
     policy: Optional[str] = typer.Option(None, "--policy", help="Make the masks from this vertex of the front "
                                          "(default: the selected policy)."),
     explore: int = typer.Option(0, "--explore", help="Explore this many random episodes inside the masks and "
@@ -443,6 +446,8 @@ def train_command(
                                "choose another folder with -o")
         # before any work (compiling the masks can take minutes); run.prepare checks the domain's files
         check_destination(target, [mission, *(given for given in (masks, reuse, world) if given is not None)])
+        if reuse is not None:
+            run.read_run(reuse)  # a folder that is no run is refused before the masks are compiled
     setup = run.prepare(mission, masks, "none" if no_masks else mode.value, _progress, None if resume else target)
     if adapt:
         from amarlc.marl import adapt as adaptive
@@ -454,11 +459,15 @@ def train_command(
             summary = adaptive.train(target, seed_list, jobs, bar)
         typer.echo(adaptive.summary_text(target))
     else:
-        run.start(target, setup, algo.value, config, seed_list, resume)
-        if reuse is not None and not resume:
+        planned = None
+        if reuse is not None and not resume:  # the old run is read (and refused) before anything is written
             from amarlc.marl import reuse as partial
 
-            typer.echo(partial.summary_text(partial.prepare_run(target, reuse, setup.world, algo.value, seed_list)))
+            planned = partial.plan(reuse, setup.world, algo.value, seed_list)
+        run.start(target, setup, algo.value, config, seed_list, resume)
+        if planned is not None:
+            partial.write_plan(target, *planned)
+            typer.echo(partial.summary_text(planned[0]))
         with _Bar(seed_list, config.episodes) as bar:
             summary = run.train(target, seed_list, jobs, bar)
     typer.echo(summary_text(summary))
@@ -612,12 +621,9 @@ def fmt_command(
         if kind is None:
             raise AmarlcError.of(f"'{file}' is not a mission (*.req) or a domain (*.domain); maps are not "
                                  "formatted (their spaces are walls)", "E0004")
-        try:
-            text = file.read_text(encoding="utf-8")
-        except FileNotFoundError:
-            raise AmarlcError.of(f"'{file}' not found", "E0001") from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise AmarlcError.of(f"cannot read '{file}': {exc}", "E0002") from None
+        text = read_input(file, f"{kind} file", None)  # as `check` reads it (and with its messages)
+        if isinstance(text, Diagnostic):
+            raise AmarlcError(text)
         formatted = format_text(kind, text)
         if formatted is None:
             raise InternalError(f"formatting '{file}' would change how it reads; it was left as it is")

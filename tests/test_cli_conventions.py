@@ -102,3 +102,22 @@ def test_the_default_output_folder_does_not_depend_on_how_the_path_is_typed(monk
     monkeypatch.chdir(folder)
     typed = [Path("mission.req"), Path("./mission.req"), Path("../search-rescue/mission.req"), folder / "mission.req"]
     assert {default_out(p) for p in typed} == {Path("out") / "search-rescue"}
+
+
+def test_compile_help_names_every_file_compile_writes(compiled_example):
+    import dataclasses
+    import re as _re
+
+    from amarlc.pipeline import output_files
+
+    synthesised = compiled_example("search-rescue/mission.req")
+    options = dataclasses.replace(synthesised.prepared.options, pictures=True)
+    prepared = dataclasses.replace(synthesised.prepared, options=options)
+    checked = dataclasses.replace(synthesised.checked, prepared=prepared)
+    files = output_files(dataclasses.replace(synthesised, checked=checked))
+    text = " ".join(run("compile", "--help", env={"COLUMNS": "300"}).stdout.split())
+    for name in files:
+        shown = _re.sub(r"policies/.*\.json", "policies/<id>.json", name)
+        stem, _, ext = shown.rpartition(".")
+        assert shown in text or f"{stem}.json/png/svg" in text or f"{stem}.png/svg" in text \
+            or (ext == "npz" and "masks.npz" in text), (name, text[:600])

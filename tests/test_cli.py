@@ -42,8 +42,10 @@ def test_every_writing_command_checks_its_destination_first(command, cli, tmp_pa
 
 
 @pytest.mark.parametrize("mission, out", [
-    ("examples/map-a/mission.req", "out/map-a"), ("m.req", "out/m"), ("mission.req", "out/mission"),
-    ("/mission.req", "out/mission"), ("..req", "out/mission"),
+    ("examples/map-a/mission.req", "out/map-a"), ("m.req", "out/m"), ("/mission.req", "out/mission"),
+    ("..req", "out/mission"),
+    # a bare "mission.req" is named after the folder it is in, however it is typed
+    # (test_cli_conventions.test_the_default_output_folder_does_not_depend_on_how_the_path_is_typed)
 ])
 def test_the_default_output_folder_is_one_folder_inside_out(mission, out):
     """Never out/ itself (a mission named '..req' once made it `out/.`, every example's output at once)."""

@@ -21,7 +21,8 @@ from amarlc.marl.config import TrainConfig
 
 
 def _content(d):
-    return (d.name, d.location_names, [(z.name, z.locations) for z in d.zones], [(k.name, k.locations) for k in d.kinds],
+    return (d.name, d.location_names, [(z.name, z.locations) for z in d.zones],
+            [(k.name, k.locations) for k in d.kinds],
             d.costs, [(t.name, dict(t.factors), t.avoids) for t in d.agent_types],
             [(a.name, a.type, a.start) for a in d.agents],
             sorted((r.key, r.attributes, tuple((n, dict(v)) for n, v in r.overrides)) for r in d.routes),
@@ -41,7 +42,8 @@ def test_the_believed_map_gives_the_map_domains_routes_and_is_revised_by_what_is
     truth = GridTruth.of(read_domain(EXAMPLES / "changed-search-rescue" / "changed-search-rescue.domain").domain)
     belief = GridBelief.of(believed)
     domain, passages = belief.domain()
-    assert sorted((r.key, r.attributes) for r in domain.routes) == sorted((r.key, r.attributes) for r in believed.routes)
+    assert sorted((r.key, r.attributes) for r in domain.routes) == \
+        sorted((r.key, r.attributes) for r in believed.routes)
     assert passages["D_E"] == {(6, 13)}
     assert not belief.facts(truth, "S", True, True)  # nothing changed around the start room
     seen = belief.facts(truth, "D", True, True)  # the two doorways out of D are rubble
@@ -68,7 +70,8 @@ def test_what_is_not_perceivable_is_not_seen():
 def test_a_mission_can_be_pointed_at_another_domain():
     text = (EXAMPLES / "search-rescue" / "mission-map.req").read_text()
     moved = adapt.mission_using(text, "m.req", "rev-1/domain.domain")
-    assert 'uses "rev-1/domain.domain"' in moved and moved.replace('"rev-1/domain.domain"', '"search-rescue-map.domain"') == text
+    assert 'uses "rev-1/domain.domain"' in moved
+    assert moved.replace('"rev-1/domain.domain"', '"search-rescue-map.domain"') == text
 
 
 # --- adaptive runs on a small map ------------------------------------------------------------------------------
@@ -112,10 +115,15 @@ def small(tmp_path_factory):
     return folder, run.prepare(folder / "mission.req", None, "strict").table
 
 
-def _adapt(small, tmp_path, true_map: str, **config):
+def _adapt(small, tmp_path, true_map: str, domain: str | None = None, **config):
+    """An adaptive run of the small mission in the world of `true_map` (with `domain`: a true .domain over it,
+    else the believed domain over it)."""
     folder, table = small
     world = tmp_path / "true.map"
     world.write_text(true_map)
+    if domain is not None:
+        world = tmp_path / "true.domain"
+        world.write_text(domain.format(map="true.map"))
     state, setup = adapt.prepare(folder / "mission.req", world, run.prepare(folder / "mission.req", table, "strict"))
     out = tmp_path / "run"
     run.start(out, setup, "iql", TrainConfig(**{**CONFIG, **config}), [0], False)
@@ -147,25 +155,92 @@ def test_a_blocked_door_is_seen_the_backup_holds_and_the_new_masks_come(small, t
     assert ev["violation_rate"] == 0.0
 
 
+# a door from A into a room C nobody knew of (a flag just beyond the door), and no flag in B where one was believed
+UNKNOWN_ROOM = """
+legend
+  "x" door risk 0.1
+  "1" start r1
+map
+############
+#S.1+A.*+*C#
+#...#...#..#
+#x##########
+#B......####
+############
+"""
+
+
+def test_an_unknown_room_and_a_missing_flag_are_seen_and_revise_the_domain(tmp_path):
+    (tmp_path / "believed.map").write_text(BELIEVED)
+    (tmp_path / "believed.domain").write_text(DOMAIN.format(map="believed.map"))
+    (tmp_path / "true.map").write_text(UNKNOWN_ROOM)
+    (tmp_path / "true.domain").write_text(DOMAIN.replace("locations S A B", "locations S A B C").format(map="true.map"))
+    belief = GridBelief.of(read_domain(tmp_path / "believed.domain").domain)
+    truth = GridTruth.of(read_domain(tmp_path / "true.domain").domain)
+    assert belief.facts(truth, "S", True, True) == []
+    from_a = belief.facts(truth, "A", True, True)  # the door, and the first cell beyond it: its room, its flag
+    assert [f.text for f in from_a] == ["cell (1, 8): believed wall, seen door",
+                                        "cell (1, 9): believed wall, seen floor of C",
+                                        "cell (1, 9): a flag (not believed)"]
+    assert [f.text for f in belief.facts(truth, "B", True, True)] == ["cell (4, 3): no flag (believed)"]
+    assert belief.facts(truth, "B", True, False) == []  # flags not perceivable: not seen
+    seen = belief.apply(from_a)
+    domain, _ = seen.domain()
+    assert [loc.name for loc in domain.locations] == ["S", "A", "B", "C"]
+    assert {"A_C", "C_A"} <= {r.key for r in domain.routes}
+    assert sorted(f.location for f in domain.flags) == ["A", "B", "C"]
+    inside = seen.apply(seen.facts(truth, "C", True, True))
+    assert [f.text for f in inside.facts(truth, "C", True, True)] == []  # the rest of C, seen from inside
+    assert (1, 10) in inside.cells and inside.cells[(2, 10)] == ("floor", "C")
+    gone = inside.apply(inside.facts(truth, "B", True, True))
+    assert [(f.name, f.location) for f in gone.domain()[0].flags] == [("flag_A", "A"), ("flag_C", "C")]
+
+
 @pytest.mark.slow
-def test_a_riskier_door_is_forbidden_at_once_and_the_bound_holds_in_the_true_world(small, tmp_path):
-    cracked = BELIEVED.replace('"x" door risk 0.1', '"x" door risk 0.3')
-    _, summary, events, rows = _adapt(small, tmp_path, cracked)
+def test_a_run_discovers_the_unknown_room_and_goes_for_its_flag(small, tmp_path):
+    true_domain = DOMAIN.replace("locations S A B", "locations S A B C")
+    _, summary, events, _ = _adapt(small, tmp_path, UNKNOWN_ROOM, true_domain, episodes=20)
+    facts = [f for e in events if e["event"] == "observed" for f in e["facts"]]
+    assert "cell (1, 9): believed wall, seen floor of C" in facts and "cell (1, 9): a flag (not believed)" in facts
+    last = [e for e in events if e["event"] == "swapped"][-1]
+    assert "A_C" in last["moves"]["r1"]  # the new room is entered once a verified policy sends r1 there
+    assert events[-1]["event"] == "end"  # what still differs was out of view, not unperceivable
+    assert all(d.endswith("(not seen)") for d in events[-1]["differences_left"])
+    assert summary["safety"]["episodes_over_a_bound"] == 0
+
+
+CRACKED = BELIEVED.replace('"x" door risk 0.1', '"x" door risk 0.3')
+WINDOW = 12  # episodes under the backup constraints while the verifier runs: long enough for the blind run to cross
+
+
+@pytest.fixture(scope="module")
+def blind(small, tmp_path_factory):
+    """The door to B became riskier (0.3) and risk is not perceivable: nothing is seen, nothing is vetoed."""
+    return _adapt(small, tmp_path_factory.mktemp("blind"), CRACKED, perceive_risk=0)
+
+
+@pytest.mark.slow
+def test_a_riskier_door_is_forbidden_at_once_and_the_bound_holds_in_the_true_world(small, tmp_path, blind):
+    _, summary, events, rows = _adapt(small, tmp_path, CRACKED, verify_episodes=WINDOW)
     seen = events[0]
     assert seen["event"] == "observed" and seen["episode"] == 0
     assert seen["backup_forbids"] == ["r1: B_S", "r1: S_B"]
-    window = rows[1: 1 + CONFIG["verify_episodes"]]  # under the backup constraints, before the new masks
-    assert all(float(r["risk"]) == 0 for r in window)
     swapped = next(e for e in events if e["event"] == "swapped")
+    # the verification really ran (in the background process, not from a cache) while the team learned on
+    assert swapped["episode"] == 1 + WINDOW and not swapped["cached"] and swapped["verify_seconds"] > 0
+    assert swapped["learned_episodes_meanwhile"] == WINDOW
+    window = rows[: 1 + WINDOW]  # the step the door is seen, then under the backup constraints until the swap
+    assert all(float(r["risk"]) == 0 for r in window)
+    # without the backup the same seed crosses the door inside that window (so the backup is what held)
+    assert any(float(r["risk"]) > 0 for r in blind[3][: 1 + WINDOW])
     assert swapped["moves"] == {"r1": ["S_A"]}  # B is not worth a risk of 0.3 under the 0.2 bound
     assert summary["safety"]["episodes_over_a_bound"] == 0
     assert summary["safety"]["most_risk_in_an_episode"] == 0
 
 
 @pytest.mark.slow
-def test_a_change_nobody_can_perceive_breaks_the_guarantee_and_is_reported(small, tmp_path):
-    cracked = BELIEVED.replace('"x" door risk 0.1', '"x" door risk 0.3')
-    _, summary, events, rows = _adapt(small, tmp_path, cracked, perceive_risk=0)
+def test_a_change_nobody_can_perceive_breaks_the_guarantee_and_is_reported(blind):
+    _, summary, events, rows = blind
     assert [e["event"] for e in events] == ["end"]  # nothing was seen, nothing re-verified
     assert summary["safety"]["episodes_over_a_bound"] > 0  # crossing to B costs 0.3 in the true world
     assert summary["safety"]["most_risk_in_an_episode"] == pytest.approx(0.3)

@@ -87,6 +87,15 @@ ROWS = [  # old node, progress, mask state, Q over the old actions (at A: stay, 
 ]
 
 
+def test_the_policies_are_compared_line_by_line_and_only_shared_moves_kept(worlds):
+    old, new = worlds
+    [c] = reuse.compare(old, new)
+    assert c.agent == "r1" and c.kept == ("A_B",)
+    # A_S is allowed by the old automaton at A but is not one of the new policy's moves: not kept
+    assert "A_S" in c.old_moves and "A_S" not in c.kept
+
+
+@pytest.mark.slow  # the tables are numba dictionaries: their first use compiles
 def test_algorithm_6_copies_exactly_the_entries_of_the_shared_move(worlds):
     old, new = worlds
     assert old.action_names[0] == ["stay", "A_B", "A_S", "S_A", "S_C"]
@@ -111,6 +120,7 @@ def test_algorithm_6_copies_exactly_the_entries_of_the_shared_move(worlds):
     assert report.kept == ("A_B",)
 
 
+@pytest.mark.slow  # the tables are numba dictionaries: their first use compiles
 def test_wolf_copies_the_policy_and_its_average_over_the_new_allowed_actions(worlds):
     old, new = worlds
     t = _old_tables(old, "wolf", ROWS[:1])
@@ -124,6 +134,7 @@ def test_wolf_copies_the_policy_and_its_average_over_the_new_allowed_actions(wor
     assert tables.count[r] == 12
 
 
+@pytest.mark.slow  # the tables are numba dictionaries: their first use compiles
 def test_a_team_q_joint_table_is_copied_where_every_agent_corresponds(tmp_path):
     two = OLD_DOMAIN.replace("agent r1 at S", "agent r1 at S\nagent r2 at S")
     old = _world(tmp_path, "old2", two, [{"S_A": 1}, {"A_B": 2}, {}])
@@ -158,6 +169,7 @@ def test_a_team_q_joint_table_is_copied_where_every_agent_corresponds(tmp_path):
     assert team.agent == "team" and team.rows == 2
 
 
+@pytest.mark.slow  # the tables are numba dictionaries: their first use compiles
 def test_agents_are_matched_by_name_and_the_others_said(tmp_path):
     old = _world(tmp_path, "old", OLD_DOMAIN, [{"S_A": 1}, {"A_B": 2}, {}])
     renamed = NEW_DOMAIN.replace("agent r1 at S", "agent r9 at S")
@@ -168,6 +180,7 @@ def test_agents_are_matched_by_name_and_the_others_said(tmp_path):
                                                   "r1": "not in the new team: dropped"}
 
 
+@pytest.mark.slow  # the tables are numba dictionaries: their first use compiles
 def test_reuse_refuses_runs_without_strict_masks(tmp_path):
     old = _world(tmp_path, "old", OLD_DOMAIN, [{"S_A": 1}, {}])
     free = build_world(load_mission(tmp_path / "old.req"), None, "none", [])
@@ -232,8 +245,13 @@ def test_a_reuse_run_from_the_command_line_is_the_same_for_the_same_seed(tmp_pat
         r = cli("train", new, *common, "--reuse", tmp_path / "old-run", "-o", tmp_path / name)
         assert r.exit_code == 0, r.output
         assert "partial policy reuse from" in r.output
+        assert "r1: old policy S_A -> A_B -> B_C; new policy S_A -> A_C -> C_B; kept: S_A" in r.output
+        assert "seed 1: r1 " in r.output and " % of its old table)" in r.output  # the summary printed
         outputs.append((tmp_path / name / "metrics.csv").read_bytes())
     assert outputs[0] == outputs[1]
+    for f in ("reuse.json", "reuse/seed-0.npz", "reuse/seed-1.npz", "tables/seed-0.npz", "tables/seed-1.npz",
+              "summary.json"):  # the copies, and what was learned from them, byte for byte
+        assert (tmp_path / "a" / f).read_bytes() == (tmp_path / "b" / f).read_bytes(), f
     doc = json.loads((tmp_path / "a" / "reuse.json").read_text())
     [agent] = doc["agents"]
     assert agent["status"] == "matched" and agent["old_policy"] != agent["new_policy"]
@@ -249,8 +267,22 @@ def test_train_reuse_refuses_a_seed_the_old_run_does_not_have(tmp_path, cli):
     assert cli("train", old, "--seeds", "1", "--episodes", "5", "-o", tmp_path / "old-run").exit_code == 0
     r = cli("train", new, "--seeds", "2", "--episodes", "5", "--reuse", tmp_path / "old-run", "-o", tmp_path / "n")
     assert r.exit_code == 2 and "no finished seed 1" in r.output
+    assert not (tmp_path / "n").exists()  # a user's mistake writes nothing
+    r = cli("train", new, "--episodes", "5", "--reuse", tmp_path, "-o", tmp_path / "m")
+    assert r.exit_code == 2 and "is not a training run" in r.output and not (tmp_path / "m").exists()
 
 
 def test_train_reuse_refuses_other_masks(cli, tmp_path):
     r = cli("train", tmp_path / "m.req", "--reuse", tmp_path, "--no-masks")
     assert r.exit_code == 2 and "strict masks" in r.output
+
+
+def test_learning_speed_milestones():
+    from amarlc.marl.milestones import first_reaching, greedy_first, reliable_from
+
+    goals = np.array([1, 4, 6, 2, 6, 6])
+    assert first_reaching(goals, 6) == 3 and first_reaching(goals, 7) is None  # after how many episodes
+    checks = [{"episode": e, "goals": g} for e, g in [(0, 0), (25, 6), (50, 5.9), (75, 6), (100, 6)]]
+    assert greedy_first(checks, 6) == 25  # reached once, then lost again
+    assert reliable_from(checks, 6) == 75  # from then on every check reaches all of them
+    assert reliable_from(checks[:3], 6) is None

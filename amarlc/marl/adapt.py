@@ -612,8 +612,10 @@ def summary_text(folder: Path) -> str:
                          f"{', cached' if x['cached'] else ''})")
         elif x["event"] == "kept backup":
             why = (x["why"] or "").strip().splitlines()
+            # the first diagnostic's message, without its location (the revision's files are named in the log)
+            error = next((line.split(": ", 1)[1] for line in why if "error[" in line and ": " in line), None)
             lines.append(seed + f"revision {x['revision']} gives no masks; backup constraints stay: "
-                         f"{why[0] if why else ''}")
+                         f"{error or (why[0] if why else '')}")
         elif x["event"] == "end" and x["differences_left"]:
             lines.append(seed + f"the world still differs from the belief in {len(x['differences_left'])} way(s): "
                          + "; ".join(x["differences_left"][:3]) + (" ..." if len(x["differences_left"]) > 3 else ""))

@@ -184,10 +184,16 @@ class GridBelief:
                 symbol = next(ch for ch in "@&%$!?^~" if all(ch not in row for row in rows))
                 rows[cell[0]][cell[1]] = symbol
                 legend.append(f'"{symbol}" start {key}')
+        hidden = []
         for room in sorted(rooms):
-            cells = [cell for cell, sem in self.cells.items() if sem == ("floor", room) and rows[cell[0]][cell[1]] == "."]
-            if not cells:
-                continue
+            cells = [cell for cell, sem in self.cells.items()
+                     if sem == ("floor", room) and rows[cell[0]][cell[1]] == "."]
+            if not cells:  # every cell known of it holds a flag (a room seen through a door): name it on one
+                cells = [cell for cell, sem in self.cells.items()
+                         if sem == ("floor", room) and rows[cell[0]][cell[1]] == "*"]
+                if not cells:
+                    continue
+                hidden.append(f"the flag at {min(cells)} is under room {room}'s name")
             spot = self.letters.get(room) if self.letters.get(room) in cells else min(cells)
             if len(room) == 1 and room.isalpha():
                 rows[spot[0]][spot[1]] = room
@@ -195,12 +201,13 @@ class GridBelief:
                 symbol = next(ch for ch in pool if ch not in rooms)
                 rows[spot[0]][spot[1]] = symbol
                 legend.append(f'"{symbol}" room {room}')
-        return map_text(["".join(row) for row in rows], legend, header)
+        return map_text(["".join(row) for row in rows], legend, "\n".join(x for x in (header, *hidden) if x))
 
     def domain(self) -> tuple[Domain, dict[str, frozenset[Cell]]]:
         """The believed abstract domain (the part the agents can reach) and each route's passage cells;
         AmarlcError when that part is not a map the front end reads."""
-        text = self.map_file(self.reachable())
+        reach = self.reachable()
+        text = self.map_file(reach)
         grid = parse_gridmap(text, f"{self.base.file} (believed map)", self.per_step)
         routes, passages = [], {}
         for route, crossing in zip(map_routes(grid), grid.crossings):
@@ -210,7 +217,14 @@ class GridBelief:
         names += sorted({sem[1] for sem in self.cells.values() if sem[0] == "floor"} - set(names))
         span = Span(self.base.file, 1, 1)
         locations = tuple(Location(n, i, span) for i, n in enumerate(names))
-        flags = tuple(Flag(name, room, span) for name, room in grid.flag_cells())
+        # the flags from the belief (a flag may lie under a room's name in the map), named as the map names them
+        cells = [c for c in sorted(self.flags) if c in reach and self.cells.get(c, WALL)[0] == "floor"]
+        per_room: dict[str, list[Cell]] = {}
+        for c in cells:
+            per_room.setdefault(grid.room_of[c], []).append(c)
+        flags = tuple(Flag(f"flag_{grid.room_of[c]}" if len(per_room[grid.room_of[c]]) == 1 else
+                           f"flag_{grid.room_of[c]}_{per_room[grid.room_of[c]].index(c) + 1}", grid.room_of[c], span)
+                      for c in cells)
         return dataclasses.replace(self.base, locations=locations, routes=tuple(routes), flags=flags, grid=None,
                                    spans={}, references=(), warnings=()), passages
 
@@ -285,9 +299,9 @@ class GraphBelief:
             if have is None:
                 out.append(Fact(("route", key), seen, f"route {key}: there, not believed"))
             elif (have.attributes.risk, have.attributes.damage) != seen_risk:
+                believed = f"{number(have.attributes.risk)}, {number(have.attributes.damage)}"
                 out.append(Fact(("route", key), seen, f"route {key}: risk {number(seen_risk[0])}, damage "
-                                                      f"{number(seen_risk[1])} (believed {number(have.attributes.risk)},"
-                                                      f" {number(have.attributes.damage)})"))
+                                                      f"{number(seen_risk[1])} (believed {believed})"))
         if flags:
             true_flags = tuple(f.name for f in truth.flags if f.location == location)
             believed = tuple(n for n, loc in self.flags if loc == location)
@@ -304,8 +318,8 @@ class GraphBelief:
         if true is None or have is None or true.attributes.costs == have.attributes.costs:
             return []
         text = ", ".join(f"{n} {number(v)}" for n, v in true.attributes.costs)
-        return [Fact(("cost", key), true.attributes.costs, f"route {key}: costs {text} (believed "
-                                                             f"{', '.join(f'{n} {number(v)}' for n, v in have.attributes.costs)})")]
+        believed = ", ".join(f"{n} {number(v)}" for n, v in have.attributes.costs)
+        return [Fact(("cost", key), true.attributes.costs, f"route {key}: costs {text} (believed {believed})")]
 
     def apply(self, facts: list[Fact]) -> "GraphBelief":
         routes = dict(self.routes)

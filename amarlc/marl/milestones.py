@@ -77,14 +77,21 @@ def reliable_from(checks: list[dict], target: float) -> int | None:
     return found
 
 
+def greedy_first(checks: list[dict], target: float) -> int | None:
+    """The first check's episode whose greedy episodes all reached `target` goals (later ones may not), or None."""
+    return next((c["episode"] for c in checks if c["goals"] >= target - 1e-9), None)
+
+
 def milestones(folder: Path, checks: dict[int, list[dict]], target: float) -> dict:
     """Per seed and over seeds (mean, min, max, and how many never did): the first episode reaching `target`
-    goals, and the episode from which the greedy policy reaches them in every check."""
+    goals, the first greedy check reaching them, and the episode from which the greedy policy reaches them in
+    every check."""
     seeds, m, cols = load_metrics(folder)
     goals = m[..., cols.index("goals")]
     per_seed = {}
     for si, seed in enumerate(seeds):
         per_seed[str(seed)] = {"first_reaching": first_reaching(goals[si], target),
+                               "greedy_first": greedy_first(checks[seed], target),
                                "greedy_reliable_from": reliable_from(checks[seed], target)}
 
     def stats(key: str) -> dict:
@@ -94,4 +101,4 @@ def milestones(folder: Path, checks: dict[int, list[dict]], target: float) -> di
                 "max": max(known, default=None), "never": len(xs) - len(known)}
 
     return {"target": target, "per_seed": per_seed, "first_reaching": stats("first_reaching"),
-            "greedy_reliable_from": stats("greedy_reliable_from")}
+            "greedy_first": stats("greedy_first"), "greedy_reliable_from": stats("greedy_reliable_from")}

@@ -243,8 +243,10 @@ def learning_speed_picture(runs: list[tuple[str, np.ndarray, list[str], dict[int
             for ax in axes:
                 ax.axvline(episode, color=("#9467bd", "#2ca02c")[n % 2], ls=":", lw=0.8, alpha=0.6,
                            label=mark if k == 0 and ax is axes[0] else None)
-    axes[0].set_ylabel("goals reached in the episode (mean ± sd over seeds)")
-    axes[1].set_ylabel("greedy policy: goals reached (mean; band: seeds' min-max)")
+    axes[0].set_ylabel("goals in the episode (mean ± sd)")
+    axes[0].set_title("training episodes (band: sd over seeds)", fontsize=9)
+    axes[1].set_ylabel("goals (mean)")
+    axes[1].set_title("greedy checks (band: min-max over seeds)", fontsize=9)
     for ax in axes:
         ax.set_xlabel("episode")
         ax.grid(alpha=0.3)

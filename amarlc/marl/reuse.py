@@ -106,7 +106,8 @@ def compare(old: World, new: World) -> list[AgentComparison]:
                     an = int(new.nxt[cn, qn, new.col_of[i], jn, outcome])
                     if ao >= 0 and an >= 0:
                         stages.append(Stage(target, ao, an, local))
-        start_old, start_new = old.locations[old.node_loc[io, old.start[io]]], new.locations[new.node_loc[i, new.start[i]]]
+        start_old = old.locations[old.node_loc[io, old.start[io]]]
+        start_new = new.locations[new.node_loc[i, new.start[i]]]
         if not old_moves and not new_moves and start_old == start_new:  # both policies keep it where it starts
             co, cn = int(old.comp_of[io]), int(new.comp_of[i])
             stages.append(Stage(start_old, int(old.comp_initial[co]), int(new.comp_initial[cn]),
@@ -513,15 +514,22 @@ def plan(old_folder: Path, new: World, algo: str, seeds: list[int]) -> tuple[dic
     return doc, per_seed
 
 
-def prepare_run(folder: Path, old_folder: Path, new: World, algo: str, seeds: list[int]) -> dict:
-    """Write a new run's starting tables (reuse/seed-K.npz, read by `run.initial_tables`) and reuse.json."""
+def write_plan(folder: Path, doc: dict, per_seed: dict[int, Tables]) -> None:
+    """Write `plan`'s result into a run folder made by `run.start`: reuse/seed-K.npz (read by
+    `run.initial_tables`) and reuse.json."""
     from amarlc.marl.run import npz, write_atomic
     from amarlc.output import dumps
 
-    doc, per_seed = plan(old_folder, new, algo, seeds)
     for seed, tables in per_seed.items():
         write_atomic(folder / "reuse" / f"seed-{seed}.npz", npz(tables.arrays()))
     write_atomic(folder / "reuse.json", dumps(doc))
+
+
+def prepare_run(folder: Path, old_folder: Path, new: World, algo: str, seeds: list[int]) -> dict:
+    """Write a new run's starting tables (reuse/seed-K.npz) and reuse.json (`plan`, then `write_plan`); a
+    caller that must write nothing when the old run cannot be reused calls `plan` before `run.start`."""
+    doc, per_seed = plan(old_folder, new, algo, seeds)
+    write_plan(folder, doc, per_seed)
     return doc
 
 

@@ -90,10 +90,12 @@ CODES: dict[str, tuple[str, str]] = {
     # --- English requirements -----------------------------------------------------------------------------
     "E0501": ("unknown noun", "A word does not name an agent, agent type, location, kind, zone, flag, cost or "
               "reward structure of the domain (or label of the model)."),
-    "E0502": ("bound out of range", "A probability bound lies outside [0, 1] or can never be met (greater than 1)."),
+    "E0502": ("bound out of range", "A probability bound lies outside [0, 1] or can never be met (greater than 1), "
+              "or a probability is given exactly (`with probability 0.5`): only 0 and 1 are bounds."),
     "E0503": ("conflicting phrases", "A requirement gives two probability bounds, two time bounds, or names the "
-              "policies twice (`maximum` and `under every policy`)."),
-    "E0504": ("empty step interval", "A step interval has its start after its end, or asks for less than 0 steps."),
+              "policies twice (`maximum` and `under every policy`), or gives an expected value exactly."),
+    "E0504": ("empty step interval", "A step interval has its start after its end, or asks for less than 0 steps "
+              "(or a cost bound below 0)."),
     "E0505": ("scope", "A scope opens and closes on the same condition, or is given where it does not apply (to an "
               "expected reward)."),
     "E0506": ("not supported", "This combination of pattern, scope and bounds has no translation; the message "
@@ -101,7 +103,7 @@ CODES: dict[str, tuple[str, str]] = {
     "E0507": ("count", "A count names more agents or flags than exist."),
     "E0508": ("trade-off", "A trade-off needs different objectives."),
     "E0509": ("wrong subject", "Only the mission is complete or over; only agents are damaged or at places."),
-    "E0510": ("double negative", "A sentence says 'no ... never': say it positively."),
+    "E0510": ("double negative", "A sentence says 'no ... never' (or 'no ... shall leave'): say it positively."),
     "E0511": ("too large to expand", "A lower step bound (`after k steps`, `between k and l steps`) is written "
               "for Storm as k nested next-steps, and `at most k times` as a chain of 2k + 1 until-operators: k is "
               "at most 100 for step bounds and 20 for occurrences (docs/missions.md, limits)."),

@@ -5,7 +5,10 @@
 
 Each case draws a catalogue cell (pattern x scope x time bound x reading), a random tree MDP or
 DTMC with random labels, and compares Storm's value for amarlc's formula with the exact value
-of the English path semantics (tests/reference.py). Prints the counts per pattern and any
+of the English path semantics (tests/reference.py). A share of the cases (--extra, 0.3) draws
+instead one of issue 15's readings (tests/semantics_wider.py): the initial-state condition,
+expected steps, cost-bounded reachability, conditional probabilities, and requirements from
+every / some state where a condition holds. Prints the counts per pattern and any
 disagreement (with the formula and the model, so it can be replayed).
 """
 
@@ -22,6 +25,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "tests"))
 
 import reference as ref  # noqa: E402
+from semantics_wider import KINDS, agree, compare_extra  # noqa: E402
 from test_pattern_semantics import CELLS, compare  # noqa: E402
 
 from amarlc.ir.pctl import storm_text  # noqa: E402
@@ -32,11 +36,26 @@ def main() -> None:
     ap.add_argument("-n", type=int, default=10_000)
     ap.add_argument("--seed", type=int, default=2026)
     ap.add_argument("--depth", type=int, default=5)
+    ap.add_argument("--extra", type=float, default=0.3, help="share of cases drawn from issue 15's readings")
     args = ap.parse_args()
     rng = random.Random(args.seed)
     done, bad = Counter(), []
     start = time.perf_counter()
     for k in range(args.n):
+        if rng.random() < args.extra:
+            kind = rng.choice(KINDS)
+            case_rng = random.Random(rng.getrandbits(64))
+            mdp = case_rng.random() < 0.7
+            # a conditional is optimised over every pure policy: small trees
+            depth = case_rng.randint(2, min(args.depth, 3 if kind == "conditional" else args.depth))
+            tree = ref.random_tree(case_rng, depth=depth, mdp=mdp, density=case_rng.choice([0.2, 0.4, 0.6]))
+            got, expected, formula = compare_extra(kind, case_rng, mdp, tree)
+            done[kind] += 1
+            if not agree(got, expected):
+                bad.append((kind, "", "", "", storm_text(formula), got, expected, ref.to_prism(tree, mdp)))
+            if (k + 1) % 1000 == 0:
+                print(f"{k + 1:>6} cases, {len(bad)} disagreements, {time.perf_counter() - start:.0f} s", flush=True)
+            continue
         cell = rng.choice(CELLS)
         case_rng = random.Random(rng.getrandbits(64))
         mdp = case_rng.random() < 0.7

@@ -379,3 +379,106 @@ class Case:
     direction: str | None
     trigger: tuple[str, Fraction] | None = None
     tree: Tree = field(default=None, repr=False)
+
+
+# --- issue 15: steps, cost bounds, conditional probabilities, sets of states -------------------------------------
+# Each straight from its English reading, on the same trees (reward[n][a] is the "cost" of action a at node n).
+
+
+def _choose(values: list, direction: str | None):
+    return max(values) if direction in ("max", None) else min(values)
+
+
+def initially(t: Tree, prop: str = "p") -> Fraction:
+    """'Initially, P': P holds in the initial state."""
+    return Fraction(1 if prop in t.labels[0] else 0)
+
+
+def cost_bounded(t: Tree, target: str, limit: Fraction, direction: str | None, left: str | None = None) -> Fraction:
+    """'target eventually holds before the cost accumulated exceeds limit' (with `left`: left holds until then):
+    some position has target while the cost of the moves made so far is at most limit. (amarlc does not emit the
+    until form: Storm 2.0's "p" U{"cost"}<=c "s" disagrees with this definition, it ignores the left side.)"""
+    def go(n: int, acc: Fraction) -> Fraction:
+        if acc > limit:
+            return Fraction(0)  # costs are never negative: the bound is lost for good
+        if target in t.labels[n]:
+            return Fraction(1)
+        if t.is_leaf(n) or (left is not None and left not in t.labels[n]):
+            return Fraction(0)
+        return _choose([sum((p * go(c, acc + t.reward[n][a]) for p, c in succ), Fraction(0))
+                        for a, succ in enumerate(t.children[n])], direction)
+
+    return go(0, Fraction(0))
+
+
+def expected_steps(t: Tree, target: str, direction: str | None):
+    """'the expected number of steps until target': infinite under a policy that misses it with positive
+    probability (a leaf loops forever), as Storm counts it."""
+    def go(n: int):
+        if target in t.labels[n]:
+            return Fraction(0)
+        if t.is_leaf(n):
+            return INF
+        values = []
+        for succ in t.children[n]:
+            total = Fraction(1)
+            for p, c in succ:
+                v = go(c)
+                if v == INF:
+                    total = INF
+                    break
+                total += p * v
+            values.append(total)
+        return _choose(values, direction)
+
+    return go(0)
+
+
+def _policies(t: Tree):
+    """Every deterministic policy of a tree (a node fixes the history, so these are all the pure policies)."""
+    choosers = [n for n in range(t.size) if len(t.children[n]) > 1]
+    import itertools
+
+    for picks in itertools.product(*[range(len(t.children[n])) for n in choosers]):
+        yield dict(zip(choosers, picks))
+
+
+def _reach(t: Tree, policy: dict, test) -> Fraction:
+    """The probability, under a deterministic policy, that some node on the path satisfies test(set of labels
+    seen so far)."""
+    def go(n: int, seen: frozenset) -> Fraction:
+        seen = seen | t.labels[n]
+        if test(seen):
+            return Fraction(1)
+        if t.is_leaf(n):
+            return Fraction(0)
+        return sum((p * go(c, seen) for p, c in t.children[n][policy.get(n, 0)]), Fraction(0))
+
+    return go(0, frozenset())
+
+
+def conditional(t: Tree, goal: str, cond: str, direction: str | None) -> Fraction | None:
+    """'the probability that goal eventually holds given that cond is reached': P(F goal & F cond) / P(F cond),
+    optimised over the policies under which cond is reached with positive probability (the ratio is
+    linear-fractional in each choice, so deterministic policies attain its extremes). None if no policy reaches
+    cond."""
+    best = None
+    for policy in _policies(t):
+        reach = _reach(t, policy, lambda seen: cond in seen)
+        if reach == 0:
+            continue
+        value = _reach(t, policy, lambda seen: goal in seen and cond in seen) / reach
+        best = value if best is None else (max(best, value) if direction in ("max", None) else min(best, value))
+    return best
+
+
+def from_states(t: Tree, where: str, inner, every: bool) -> bool:
+    """'From every (some) state where `where` holds, inner': inner(n) is the requirement's verdict from node n;
+    the states are those reachable from the root."""
+    verdicts = [inner(n) for n in range(t.size) if where in t.labels[n]]  # every node of a tree is reachable
+    return all(verdicts) if every else any(verdicts)
+
+
+def reach_from(t: Tree, n: int, target: str, direction: str | None) -> Fraction:
+    """max/min probability of eventually `target` from node n (its subtree)."""
+    return optimum(t, lambda path: any(target in t.labels[m] for m in path), direction, start=n)

@@ -9,7 +9,7 @@ out of equality, so two nodes are equal when they say the same thing.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Union
 
 from lark import Token, Transformer, Tree, v_args
@@ -159,10 +159,14 @@ class PolicyPhrase(Node):
 @dataclass(frozen=True)
 class StepBound(Node):
     """'within k steps' (within), 'after k steps' (after), 'between k and l steps' (between), 'in less than k
-    steps' (less_than)."""
+    steps' (less_than); 'before the battery used exceeds 30' (cost: `cost` names the reward structure, `limit`
+    is the number as written)."""
 
     kind: str
     numbers: tuple[int, ...]
+    cost: Words | None = None
+    limit: str | None = None
+    limit_span: Span | None = field(default=None, compare=False)
 
 
 @dataclass(frozen=True)
@@ -256,11 +260,22 @@ class EndGoal(Node):
 
 
 @dataclass(frozen=True)
+class StateSet(Node):
+    """'from every state where X', 'from some reachable state', 'over all initial states': the states a
+    filter ranges over (`kind` where | reachable | initial), with `every` False for 'from some'."""
+
+    kind: str
+    cond: Condition | None = None
+    every: bool = True
+
+
+@dataclass(frozen=True)
 class PatternSentence(Node):
     scope: Scope | None
     leads: tuple[Lead, ...]
     core: Core
     tails: tuple[Tail, ...]
+    states: StateSet | None = None
 
 
 @dataclass(frozen=True)
@@ -272,6 +287,8 @@ class ProbabilitySentence(Node):
     body: Core | Condition
     bound: BoundPhrase
     tails: tuple[Tail, ...]
+    given: Condition | None = None  # "... given that Y is reached": a conditional probability
+    states: StateSet | None = None
 
 
 @dataclass(frozen=True)
@@ -283,6 +300,7 @@ class RewardSentence(Node):
     expr: RewardExpr
     bound: BoundPhrase
     tails: tuple[Tail, ...]
+    states: StateSet | None = None
 
 
 @dataclass(frozen=True)
@@ -297,6 +315,9 @@ class ObjectiveSentence(Node):
 class ProbabilityQuestion(Node):
     extremum: str | None
     core: Core
+    given: Condition | None = None
+    over: str | None = None  # a filter question: "min" | "max" | "avg" over `states`
+    states: StateSet | None = None
 
 
 @dataclass(frozen=True)
@@ -576,12 +597,13 @@ class _Builder(Transformer):
     # --- bounds, probabilities, policies, steps ------------------------------------------------------
     def _bound(self, op: str, meta, children) -> BoundPhrase:
         tok = children[0]
-        return BoundPhrase(self._span(meta), op, str(tok).replace(" ", ""), self._token_span(tok))
+        return BoundPhrase(self._span(meta), op, _number_text(str(tok)), self._token_span(tok))
 
     ge = _by_kind("_bound", ">=")
     le = _by_kind("_bound", "<=")
     gt = _by_kind("_bound", ">")
     lt = _by_kind("_bound", "<")
+    eq = _by_kind("_bound", "=")  # the translation takes exactly 1 and 0, and says why not others
 
     def probability_bound(self, meta, children):
         return ProbabilityPhrase(self._span(meta), children[0])
@@ -600,6 +622,10 @@ class _Builder(Transformer):
 
     def _steps(self, kind: str, meta, children) -> StepBound:
         return StepBound(self._span(meta), kind, tuple(int(t) for t in children))
+
+    def before_cost(self, meta, children):
+        words, tok = children
+        return StepBound(self._span(meta), "cost", (), words, _number_text(str(tok)), self._token_span(tok))
 
     within = _by_kind("_steps", "within")
     after_steps = _by_kind("_steps", "after")
@@ -646,6 +672,7 @@ class _Builder(Transformer):
     transient = _by_kind("_core", "transient")
     transient_after = _by_kind("_core", "transient_after")
     steady_state = _by_kind("_core", "steady_state")
+    initially = _by_kind("_core", "initially")
 
     # --- sentences -------------------------------------------------------------------------------------
     def visited(self, meta, children):
@@ -672,6 +699,24 @@ class _Builder(Transformer):
             return Predicate(self._span(meta), kind, place=arg)
         return Predicate(self._span(meta), kind, state=str(arg).lower())
 
+    def enter_place(self, meta, children):
+        return Predicate(self._span(meta), "eventually_be", place=children[0])
+
+    def avoid_place(self, meta, children):
+        return Predicate(self._span(meta), "never_be", place=children[0])
+
+    def leave_place(self, meta, children):
+        return Predicate(self._span(meta), "leave", place=children[0])
+
+    def visit_goal(self, meta, children):
+        """'Visit every shelf twice': the goal 'Every shelf shall be visited twice'."""
+        np = children[0]
+        count = children[1] if len(children) > 1 else None
+        return Obligation(self._span(meta), np, Predicate(self._span(meta), "visited", count))
+
+    def collect_goal(self, meta, children):
+        return Obligation(self._span(meta), children[0], Predicate(self._span(meta), "collected"))
+
     eventually_be = _by_kind("_said_as_pattern", "eventually_be")
     never_be = _by_kind("_said_as_pattern", "never_be")
     ever_be = _by_kind("_said_as_pattern", "ever_be")
@@ -688,29 +733,62 @@ class _Builder(Transformer):
     def pattern_sentence(self, meta, children):
         children = list(children)
         scope = children.pop(0) if isinstance(children[0], Scope) else None
+        states = children.pop(0) if isinstance(children[0], StateSet) else None
         at = next(i for i, c in enumerate(children) if isinstance(c, Core))
-        return PatternSentence(self._span(meta), scope, tuple(children[:at]), children[at], tuple(children[at + 1:]))
+        return PatternSentence(self._span(meta), scope, tuple(children[:at]), children[at], tuple(children[at + 1:]),
+                               states)
+
+    def _from_states(self, every: bool, meta, children) -> StateSet:
+        return replace(children[0], span=self._span(meta), every=every)
+
+    from_every = _by_kind("_from_states", True)
+    from_some = _by_kind("_from_states", False)
+
+    def states_where(self, meta, children):
+        return StateSet(self._span(meta), "where", children[0])
+
+    def reachable_states(self, meta, children):
+        return StateSet(self._span(meta), "reachable")
+
+    def initial_states(self, meta, children):
+        return StateSet(self._span(meta), "initial")
+
+    def filter_question(self, meta, children):
+        over = "avg" if isinstance(children[0], Token) else children[0]  # AVERAGE, or the extremum's "min"/"max"
+        states = next(c for c in children if isinstance(c, StateSet))
+        rest = children[children.index(states) + 1:]
+        inner = self.probability_question(meta, rest)
+        return replace(inner, over=over, states=states)
 
     def probability_sentence(self, meta, children):
         parts = [c for c in children if not isinstance(c, Token)]  # the modal
+        given = next((c.cond for c in parts if isinstance(c, _Given)), None)
+        parts = [c for c in parts if not isinstance(c, _Given)]
         scope = parts.pop(0) if isinstance(parts[0], Scope) else None
+        states = parts.pop(0) if isinstance(parts[0], StateSet) else None
         extremum = parts.pop(0) if isinstance(parts[0], str) else None
         body, bound, *tails = parts
-        return ProbabilitySentence(self._span(meta), scope, extremum, body, bound, tuple(tails))
+        return ProbabilitySentence(self._span(meta), scope, extremum, body, bound, tuple(tails), given, states)
+
+    def given(self, meta, children):
+        return _Given(children[0])
 
     def reward_sentence(self, meta, children):
         parts = [c for c in children if not isinstance(c, Token)]
         scope = parts.pop(0) if isinstance(parts[0], Scope) else None
+        states = parts.pop(0) if isinstance(parts[0], StateSet) else None
         at = next(i for i, c in enumerate(parts) if isinstance(c, RewardExpr))
         return RewardSentence(self._span(meta), scope, tuple(parts[:at]), parts[at], parts[at + 1],
-                              tuple(parts[at + 2:]))
+                              tuple(parts[at + 2:]), states)
 
     def objective(self, meta, children):
         return ObjectiveSentence(self._span(meta), children[0], children[-1])
 
     def probability_question(self, meta, children):
         extremum = children[0] if isinstance(children[0], str) else None
-        return ProbabilityQuestion(self._span(meta), extremum, children[-1])
+        given = next((c.cond for c in children if isinstance(c, _Given)), None)
+        core = next(c for c in children if isinstance(c, Core))
+        return ProbabilityQuestion(self._span(meta), extremum, core, given)
 
     def reward_question(self, meta, children):
         return RewardQuestion(self._span(meta), children[0])
@@ -749,6 +827,19 @@ class _Builder(Transformer):
 
     def selection_condition(self, meta, children):
         return SelectionCondition(self._span(meta), children[0], children[1])
+
+
+def _number_text(raw: str) -> str:
+    """A number as written, without spaces and with 'percent' / 'per cent' as '%'."""
+    text = raw.replace(" ", "").replace("\t", "")
+    return text[:-len("percent")] + "%" if text.lower().endswith("percent") else text
+
+
+@dataclass(frozen=True)
+class _Given:
+    """'given that Y is reached', folded into its probability sentence or question."""
+
+    cond: Condition
 
 
 @dataclass(frozen=True)

@@ -32,6 +32,7 @@ from amarlc.ir.formula import (
     Formula,
     G,
     Prob,
+    RewardUntil,
     Steps,
     Until,
     WeakUntil,
@@ -72,6 +73,13 @@ def check_supported(spec: PatternSpec, per_trigger: bool) -> None:
     if spec.scope not in SCOPES:
         raise Unsupported(f"unknown scope {spec.scope!r}")
     timed = not spec.steps.trivial
+    if spec.steps.reward is not None and (spec.pattern != "existence" or spec.scope != "globally" or per_trigger):
+        # Storm 2.0's reward-bounded until ignores a left side other than true: "p" U{"cost"}<=4 "s" gave 1 on a
+        # model whose initial state has neither p nor s (bench/semantics.py), so only F{..}<=c is emitted
+        raise Unsupported("a bound on a cost or reward accumulated ('before the battery used exceeds 30') is "
+                          "supported on 'eventually P' in the global scope only, read over the whole run (Storm's "
+                          "F{\"battery\"}<=30 P); the nearest supported form is 'The probability that P eventually "
+                          "holds before the battery used exceeds 30 ...'")
     if spec.pattern in ("transient", "steady_state") and spec.scope != "globally":
         raise Unsupported(f"a {spec.pattern.replace('_', ' ')} pattern has no scope: it is about one step or "
                           "the long run of the whole run")
@@ -147,6 +155,9 @@ def _at_most(p: Formula, k: int) -> Formula:
 def path_formula(spec: PatternSpec) -> Formula:
     """The run-level path formula of a pattern under its scope."""
     check_supported(spec, per_trigger=False)
+    if spec.steps.reward is not None:  # existence, globally (check_supported): F{"cost"}<=c P
+        f = _segment_body(spec, None)
+        return RewardUntil(f.left, f.right, spec.steps.reward, spec.steps.high)
     Q, R = spec.q, spec.r
     if spec.pattern == "transient":
         return F(spec.p, Steps(spec.steps.high, spec.steps.high))

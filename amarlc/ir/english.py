@@ -14,6 +14,7 @@ from amarlc.ir.formula import (
     Const,
     Expression,
     Formula,
+    Given,
     Globally,
     Implies,
     LongRun,
@@ -23,6 +24,7 @@ from amarlc.ir.formula import (
     Or,
     Prob,
     Reward,
+    RewardUntil,
     Steps,
     Until,
     WeakUntil,
@@ -200,9 +202,16 @@ def _e(f: Formula, w: Vocabulary) -> str:
         if f.steps.trivial:
             return f"always, {_e(f.arg, w)}"
         return f"for the first {f.steps.high} steps, {_e(f.arg, w)}"
+    if isinstance(f, RewardUntil):
+        before = f"before the {w.structure(f.structure)} accumulated exceeds {_num(f.limit)}"
+        if f.left == TRUE:
+            return f"eventually, {before}, {_e(f.right, w)}"
+        return f"{_clause(f.left, w)} until {_e(f.right, w)}, which must happen {before}"
+    if isinstance(f, Given):
+        return f"{_e(f.path, w)}, given that {_e(f.condition, w)}"
     if isinstance(f, Prob):
         if f.bound is not None:
-            return f"{bound_phrase(f.bound)} under every policy from then on, {_e(f.path, w)}"
+            return f"{bound_phrase(f.bound)} under {_policies(f)} policy from then on, {_e(f.path, w)}"
         if f.direction is None:
             return f"the probability that {_e(f.path, w)}"
         return f"the {'maximum' if f.direction == 'max' else 'minimum'} probability, over all policies, that {_e(f.path, w)}"
@@ -214,20 +223,26 @@ def _e(f: Formula, w: Vocabulary) -> str:
             "instant": lambda: f"the expected {name} at step {f.steps}",
             "total": lambda: f"the expected total {name}",
             "lra": lambda: f"the long-run average {name} per step",
+            "time": lambda: f"the expected number of steps until {_e(f.target, w)}",
         }[f.kind]()
         if f.bound is not None:
-            return f"under every policy, {what} is {_bound_words(f.bound)}"
+            return f"under {_policies(f)} policy, {what} is {_bound_words(f.bound)}"
         if f.direction is None:
             return what
         return f"the {'maximum' if f.direction == 'max' else 'minimum'}, over all policies, of {what}"
     if isinstance(f, LongRun):
         what = f"the long-run fraction of time in which {_e(f.arg, w)}"
         if f.bound is not None:
-            return f"under every policy, {what} is {_bound_words(f.bound)}"
+            return f"under {_policies(f)} policy, {what} is {_bound_words(f.bound)}"
         return f"the {'maximum' if f.direction == 'max' else 'minimum'} of {what}" if f.direction else what
     if isinstance(f, Multi):
         return "the Pareto front of: " + "; ".join(_e(o, w) for o in f.objectives)
     raise TypeError(f)
+
+
+def _policies(f) -> str:
+    """'some' for Storm's Pmax>=p / Pmin<=p (there is a policy), 'every' otherwise (Storm's P>=p on an MDP)."""
+    return "some" if f.direction is not None and (f.direction == "max") == f.bound.is_lower else "every"
 
 
 def bound_phrase(b: Bound) -> str:

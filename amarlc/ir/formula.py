@@ -67,10 +67,13 @@ class Implies(Formula):
 
 @dataclass(frozen=True)
 class Steps:
-    """A step interval [low, high]; None means unbounded on that side."""
+    """A step interval [low, high]; None means unbounded on that side. With `reward`, a bound on the reward
+    structure accumulated instead (high, a number, is then its limit): the catalogue turns such an until into a
+    RewardUntil, so that no consumer of Until reads the limit as a number of steps."""
 
     low: int | None = None
-    high: int | None = None
+    high: int | Fraction | None = None
+    reward: str | None = None
 
     @property
     def trivial(self) -> bool:
@@ -102,6 +105,26 @@ class WeakUntil(Formula):
 class Globally(Formula):
     arg: Formula
     steps: Steps = UNBOUNDED
+
+
+@dataclass(frozen=True)
+class RewardUntil(Formula):
+    """left U right, reached before the reward structure `structure` accumulated exceeds `limit` (Storm:
+    left U{"structure"}<=limit right; F{...} when left is true)."""
+
+    left: Formula
+    right: Formula
+    structure: str
+    limit: Fraction
+
+
+@dataclass(frozen=True)
+class Given(Formula):
+    """A conditional path formula inside P: the probability of `path` given `condition` (Storm: path || cond;
+    Storm computes it for reachability of both, on the sparse engine)."""
+
+    path: Formula
+    condition: Formula
 
 
 TRUE = Const(True)
@@ -190,7 +213,8 @@ class Prob(Formula):
 @dataclass(frozen=True)
 class Reward(Formula):
     """R{"structure"}: kind 'reach' (until target), 'cumulative' (first `steps` steps),
-    'instant' (at step `steps`), 'total', 'lra' (long-run average)."""
+    'instant' (at step `steps`), 'total', 'lra' (long-run average); kind 'time' is the expected number of
+    steps until target, with no structure (Storm's T operator)."""
 
     structure: str
     kind: str

@@ -15,6 +15,7 @@ from amarlc.ir.formula import (
     Const,
     Expression,
     Formula,
+    Given,
     Globally,
     Implies,
     LongRun,
@@ -24,6 +25,7 @@ from amarlc.ir.formula import (
     Or,
     Prob,
     Reward,
+    RewardUntil,
     Steps,
     Until,
     WeakUntil,
@@ -42,8 +44,8 @@ def _num(q: Fraction) -> str:
 
 
 def _op(direction: str | None, bound: Bound | None, letter: str) -> str:
-    if bound is not None:
-        return f"{letter}{bound.op}{_num(bound.value)}"
+    if bound is not None:  # with a direction too: Storm's Pmax>=p (some policy), Pmin>=p (every policy)
+        return f"{letter}{direction or ''}{bound.op}{_num(bound.value)}"
     return f"{letter}{direction or ''}=?"
 
 
@@ -89,8 +91,17 @@ def _s(f: Formula, top: bool = False) -> str:
         if f.steps.trivial:
             return f"G {_wrap(f.arg)}"
         return f"!(F{_steps(f.steps)} {_wrap(neg(f.arg))})"
+    if isinstance(f, RewardUntil):
+        bound = f'{{"{f.structure}"}}<={_num(f.limit)}'
+        if f.left == TRUE:
+            return f"F{bound} {_wrap(f.right)}"
+        return f"{_wrap(f.left)} U{bound} {_wrap(f.right)}"
+    if isinstance(f, Given):
+        return f"{_s(f.path)} || {_s(f.condition)}"
     if isinstance(f, Prob):
         return f"{_op(f.direction, f.bound, 'P')} [{_s(f.path)}]"
+    if isinstance(f, Reward) and f.kind == "time":
+        return f"{_op(f.direction, f.bound, 'T')} [F {_wrap(f.target)}]"
     if isinstance(f, Reward):
         body = {
             "reach": lambda: f"F {_wrap(f.target)}",
@@ -115,7 +126,7 @@ def unrolled_steps(f: Formula) -> int:
         g = todo.pop()
         if isinstance(g, Until) and g.steps.low and (g.steps.high is None or g.left != TRUE):
             most = max(most, g.steps.low)
-        for name in ("arg", "left", "right", "path", "target"):
+        for name in ("arg", "left", "right", "path", "target", "condition"):
             sub = getattr(g, name, None)
             if isinstance(sub, Formula):
                 todo.append(sub)

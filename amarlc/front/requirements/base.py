@@ -3,16 +3,16 @@ against, and one requirement's context (its labels, bounds, step bounds, conditi
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from fractions import Fraction
 
 from amarlc.diagnostics import Collector, Span, did_you_mean
-from amarlc.front.mission_syntax import BoundPhrase, Condition, ProbabilityPhrase, StepBound, Words
+from amarlc.front.mission_syntax import BoundPhrase, Condition, ProbabilityPhrase, StateSet, StepBound, Words
 from amarlc.front.objectives import Objective, Selection, TradeOff
 from amarlc.front.vocabulary import ConditionReader, Vocabulary, phrase, singular
 from amarlc.ir.cond import And, Cond, MissionDone, MissionOver, ModelExpression, ModelLabel, Not, Or
 from amarlc.ir.english import Vocabulary as Wording
-from amarlc.ir.formula import Atom, Bound, Expression, Formula, Steps, conj, disj, neg
+from amarlc.ir.formula import TRUE, Atom, Bound, Expression, F, Formula, G, Prob, Steps, conj, disj, implies, neg
 from amarlc.numeric import MAX_STEPS, decimal_text, limit_words, parse_number, shown, too_large
 
 RISK_WORDS = ("risk", "detection", "exposure", "danger", "damage")
@@ -124,8 +124,62 @@ class Context:
 
         return Wording(atom, structure_words, negated)
 
+    # --- sets of states ----------------------------------------------------------------------------------
+    def over_states(self, t: Translation | None, states: StateSet | None, op: str | None = None
+                    ) -> Translation | None:
+        """A requirement checked from a set of states rather than the initial ones: 'from every state where X'
+        holds when no reachable state where X fails it (Pmin=? [G (X -> Q)] is 1, Q the requirement as a state
+        formula with its bound), 'from some state where X' when one is reachable (Pmax=? [F (X & Q)] > 0).
+        Exact verdicts from nested operators; the least, greatest or average value over a set (Storm's filters,
+        `op`) is refused with a located error: amarlc's Storm backend checks a property's formula in the
+        initial states, and stormpy ignores a filter around it."""
+        if t is None or states is None:
+            return t
+        if op is not None or t.bound is None:
+            self.diag.error("the least, greatest or average value over a set of states is not computed (Storm's "
+                            "filters are not applied by amarlc's Storm backend)", states.span,
+                            hint="a question's value is reported for every initial state, with the least and the "
+                            "greatest; over other states, state a requirement: 'From every state where X, ... with "
+                            "probability at least p'", code="E0506")
+            return None
+        if states.kind == "initial":
+            if not states.every:
+                self.diag.error("'from some initial state' is not supported: a requirement must hold in every "
+                                "initial state", states.span, hint="say 'From every initial state, ...' or drop it",
+                                code="E0506")
+                return None
+            return replace(t, notes=t.notes + ("checked in every initial state, as every requirement is",))
+        if states.kind == "where":
+            where = self.atom(states.cond, "states")
+            if where is None:
+                return None
+        else:
+            where = TRUE
+        formula, bound = from_states_formula(t.formula, t.bound, where, states.every, self.setting.model_type != "dtmc")
+        which = {"where": "reachable state where the condition holds", "reachable": "reachable state"}
+        reading = replace(t.reading, scope=f"{t.reading.scope}; from {'every' if states.every else 'some'} "
+                                           f"{which[states.kind]}")
+        return replace(t, formula=formula, bound=bound, reading=reading, labels=tuple(self.labels), notes=t.notes + (
+            f"{'every' if states.every else 'some'} reachable state of the set must satisfy the requirement; the "
+            "value shown is the " + ("least probability of never reaching one that fails it (1: none is "
+                                     "reachable)" if states.every else "greatest probability of reaching one that "
+                                     "satisfies it (above 0: one is reachable)"),))
+
     # --- phrases --------------------------------------------------------------------------------------
     def bound(self, t: BoundPhrase, probability: bool) -> Bound | None:
+        if t.op == "=":  # a bare number: exactly 1 is at least 1, exactly 0 at most 0 (probabilities only)
+            exact = parse_number(t.number)
+            if not probability:
+                self.diag.error(f"an expected value is bounded, not given exactly: say 'at most {shown(t.number)}' "
+                                f"or 'at least {shown(t.number)}'", t.span, code="E0503")
+                return None
+            bound = self.bound(replace(t, op="<=" if exact == 0 else ">="), probability=True)
+            if bound is None or bound.value in (0, 1):
+                return bound
+            p = decimal_text(bound.value)
+            self.diag.error(f"a probability of exactly {p} is not a bound Storm checks", t.span,
+                            hint=f"say 'at least {p}' or 'at most {p}'", code="E0502")
+            return None
         op, text = t.op, t.number
         value = parse_number(text)
         if not probability and too_large(value):
@@ -159,6 +213,16 @@ class Context:
         return self.bound(t.bound, probability=True)
 
     def steps(self, t: StepBound) -> Steps | None:
+        if t.kind == "cost":  # "before the battery used exceeds 30": reward-bounded, Storm's F{"battery"}<=30
+            name = self.structure(t.cost)
+            if parse_number(t.limit) < 0:
+                self.diag.error("a cost or reward accumulated is never negative, so this bound cannot be met",
+                                t.limit_span, code="E0504")
+                return None
+            limit = self.bound(BoundPhrase(t.span, "<=", t.limit, t.limit_span), probability=False)
+            if name is None or limit is None:
+                return None
+            return Steps(None, limit.value, reward=name)
         ints = t.numbers
         if any(n > MAX_STEPS for n in ints):
             self.step_limit(t.span)
@@ -219,6 +283,17 @@ class Context:
                         (f"declared costs: {', '.join(costs)}" if costs else "the domain declares no cost"),
                         code="E0501")
         return None
+
+
+def from_states_formula(query: Formula, bound: Bound, where: Formula, every: bool, mdp: bool
+                        ) -> tuple[Formula, Bound]:
+    """A query with its verdict bound, required from every (some) reachable state where `where` holds: the
+    query as a state formula Q with its bound (Storm: Pmax>=p, R{..}min<=c), then Pmin=? [G (where -> Q)] = 1
+    (Pmax=? [F (where & Q)] > 0)."""
+    q = replace(query, bound=bound)
+    if every:
+        return Prob(G(implies(where, q)), "min" if mdp else None), Bound(">=", Fraction(1))
+    return Prob(F(conj(where, q)), "max" if mdp else None), Bound(">", Fraction(0))
 
 
 def structure_words(name: str) -> str:

@@ -23,16 +23,17 @@ from amarlc.front.patterns import TRIGGER_PATTERNS, PatternSpec, Unsupported, pa
 from amarlc.front.requirements.base import Context, Reading, Translation, position
 from amarlc.front.vocabulary import MODEL_CONDITIONS, phrase
 from amarlc.ir.cond import MissionDone, MissionOver
-from amarlc.ir.formula import Atom, Bound, Formula, LongRun, Prob, Steps
+from amarlc.ir.formula import UNBOUNDED, Atom, Bound, F, Formula, Given, LongRun, Prob, Steps, Until
 from amarlc.ir.pctl import unrolled_steps
 from amarlc.numeric import MAX_OCCURRENCES, MAX_STEPS, MAX_UNROLLED_STEPS, decimal_text
 
 # obligations that are patterns said of agents or the mission, not mission goals
-PATTERN_PREDICATES = ("eventually_be", "never_be", "ever_be", "always_be")
+PATTERN_PREDICATES = ("eventually_be", "never_be", "ever_be", "always_be", "leave")
 
 
 def pattern_sentence(cx: Context, node: PatternSentence) -> Translation | None:
-    return pattern(cx, node.span, node.core, scope=node.scope, leads=node.leads, tails=node.tails)
+    t = pattern(cx, node.span, node.core, scope=node.scope, leads=node.leads, tails=node.tails)
+    return cx.over_states(t, node.states)
 
 
 def pattern(cx: Context, span: Span, core: Core | None, *, spec: PatternSpec | None = None, scope: Scope | None = None,
@@ -199,6 +200,9 @@ def read_core(cx: Context, t: Core) -> PatternSpec | None:
             return None
         p = cx.atom(conds[0], "p")
         return None if p is None else PatternSpec("transient", p=p, steps=Steps(t.step, t.step))
+    if kind == "initially":  # the initial-state condition: P holds at step 0 (in every initial state)
+        p = cx.atom(conds[0], "p")
+        return None if p is None else PatternSpec("transient", p=p, steps=Steps(0, 0))
     raise ValueError(kind)
 
 
@@ -233,6 +237,14 @@ def obligation(cx: Context, node: Obligation) -> Translation | None:
         else:
             cond = reader.count(kinds, agents, n, what, locs)
     pred = predicate.kind
+    if pred == "leave":  # "r0 shall leave a": eventually none of the agents named is there
+        if negative or kinds not in ("named", "every"):
+            cx.diag.error("say who shall leave: 'r0 shall leave a' or 'Every robot shall leave zone hot'",
+                          np.span, hint="for 'no robot', say 'No robot shall enter ...' or '... shall avoid ...'",
+                          code="E0510")
+            return None
+        cond = reader.count("none", agents, None, what, locs)
+        return pattern(cx, node.span, None, spec=PatternSpec("existence", p=cx.label("p", cond)), tails=node.tails)
     if negative and pred in ("never_be", "always_be"):
         cx.diag.error("a double negative: say 'No robot shall ever be ...' or 'Every robot shall always be ...'",
                       node.span, code="E0510")
@@ -275,7 +287,30 @@ def probability_sentence(cx: Context, node: ProbabilitySentence) -> Translation 
     t = pattern(cx, node.span, core, scope=node.scope, tails=node.tails, forced_bound=bound, quantifier=quantifier)
     if t is not None and note:
         t = replace(t, notes=t.notes + (note,))
-    return t
+    if t is not None and node.given is not None:
+        t = conditional(cx, t, node.given, node.span)
+    return cx.over_states(t, node.states)
+
+
+def conditional(cx: Context, t: Translation, given, span: Span) -> Translation | None:
+    """'... given that Y is reached': P [F X || F Y], the probability of X among the runs that reach Y (on an MDP,
+    its maximum or minimum over policies). Storm computes conditional probabilities for reachability given
+    reachability, on its sparse engine (DTMCs and MDPs)."""
+    f = t.formula
+    path = f.path if isinstance(f, Prob) else None
+    if t.reading.scope != "globally" or not (isinstance(path, Until) and path == F(path.right, UNBOUNDED)):
+        cx.diag.error("a conditional probability ('given that Y is reached') is computed by Storm for 'X eventually "
+                      "holds' given 'Y eventually holds' only, with no scope, time bound or other pattern", span,
+                      hint="say 'The probability that X eventually holds given that Y is reached ...'", code="E0506")
+        return None
+    y = cx.atom(given, "given")
+    if y is None:
+        return None
+    reading = replace(t.reading, pattern="conditional existence")
+    return replace(t, formula=replace(f, path=Given(path, F(y))), reading=reading, labels=tuple(cx.labels),
+                   notes=t.notes + (
+        "a conditional probability: of the runs that reach the condition, the share that also reach the goal "
+        "(Storm's P [F X || F Y], sparse engine)",))
 
 
 def probability_question(cx: Context, node: ProbabilityQuestion) -> Translation | None:
@@ -287,7 +322,10 @@ def probability_question(cx: Context, node: ProbabilityQuestion) -> Translation 
         direction = "max"
     else:
         direction = node.extremum
-    return pattern(cx, node.span, node.core, asked=True, direction=direction)
+    t = pattern(cx, node.span, node.core, asked=True, direction=direction)
+    if t is not None and node.given is not None:
+        t = conditional(cx, t, node.given, node.span)
+    return cx.over_states(t, node.states, node.over)
 
 
 def _label(f) -> str | None:

@@ -14,12 +14,47 @@ from amarlc.front.mission_syntax import (
 )
 from amarlc.front.objectives import Objective
 from amarlc.front.requirements.base import Context, Reading, Translation
+from amarlc.front.vocabulary import phrase, singular
 from amarlc.ir.formula import Atom, Bound, Reward
 from amarlc.numeric import MAX_STEPS
+
+# "the expected number of steps until X": Storm's T operator (one step is one transition of the model)
+STEP_PHRASES = ("step", "number of step", "time step", "number of time step", "round", "number of round",
+                "move", "number of move", "transition", "number of transition")
+
+
+def _counts_steps(cx: Context, t: RewardExpr) -> bool:
+    """Whether the phrase counts steps rather than naming a reward structure or cost (which win)."""
+    _, raw = phrase(t.words)
+    norm = " ".join(singular(w) for w in raw)
+    if norm not in STEP_PHRASES:
+        return False
+    if cx.setting.model_rewards is not None:
+        return not any(norm == " ".join(singular(w) for w in name.split("_")) for name in cx.setting.model_rewards)
+    if cx.v is not None:
+        return not any(singular(c) in norm.split() for c in cx.v.domain.costs)
+    return False
+
+
+def _steps_expr(cx: Context, t: RewardExpr) -> tuple[Reward, str | None, list[str]] | None:
+    horizon = t.horizon
+    if t.kind == "long_run" or horizon is None or horizon.kind != "until":
+        what = "the long-run average" if t.kind == "long_run" else "the expected"
+        cx.diag.error(f"{what} number of steps is asked until a condition: say 'the expected number of steps "
+                      "until ...'", t.span, hint="within k steps it is k; at a step or in total it is not a number "
+                      "of steps", code="E0506")
+        return None
+    target = cx.atom(horizon.cond, "target")
+    if target is None:
+        return None
+    return Reward("", "time", target=target), t.extremum, [
+        "the expected number of steps (transitions of the model) until the condition: Storm's T operator"]
 
 
 def reward_expr(cx: Context, t: RewardExpr) -> tuple[Reward, str | None, list[str]] | None:
     """The reward (without direction), the extremum the sentence named, and notes on how it was read."""
+    if _counts_steps(cx, t):
+        return _steps_expr(cx, t)
     name = cx.structure(t.words)
     if name is None:
         return None
@@ -91,7 +126,7 @@ def reward_sentence(cx: Context, node: RewardSentence) -> Translation | None:
                           policies[0].span, code="E0503")
             return None
         quantifier = "exists" if (direction == "max") == bound.is_lower else "forall"
-    return _translation(cx, "reward", r, direction, bound, quantifier, notes)
+    return cx.over_states(_translation(cx, "reward", r, direction, bound, quantifier, notes), node.states)
 
 
 def objective(cx: Context, node: ObjectiveSentence) -> Translation | None:
@@ -99,6 +134,12 @@ def objective(cx: Context, node: ObjectiveSentence) -> Translation | None:
     if got is None:
         return None
     r, _, notes = got  # the direction is the verb's
+    if r.kind == "time":
+        cx.diag.error("an objective optimises a cost or reward structure, and the number of steps is neither",
+                      node.expr.span, hint="ask 'What is the minimum expected number of steps until ...?'" + (
+                          ", or declare a cost (e.g. 'cost time') and give each route its time" if cx.v else ""),
+                      code="E0506")
+        return None
     return _translation(cx, "objective", r, node.direction, None, "query", notes,
                         objective=Objective(r.structure, node.direction))
 

@@ -1,0 +1,62 @@
+"""Issue 15's readings checked against the reference semantics (tests/reference.py) on random trees: the
+initial-state condition, expected steps (Storm's T), cost-bounded reachability and until, conditional
+probabilities, and requirements from every / some state where a condition holds. Used by
+tests/test_english_wider.py (a few cases per kind) and bench/semantics.py (thousands)."""
+
+from __future__ import annotations
+
+import random
+from fractions import Fraction
+
+import reference as ref
+from test_pattern_semantics import storm_value
+
+from amarlc.front.patterns import PatternSpec, path_formula
+from amarlc.front.requirements.base import from_states_formula
+from amarlc.ir.formula import UNBOUNDED, Atom, Bound, F, Given, Prob, Reward, Steps
+
+KINDS = ("initially", "cost_bounded", "expected_steps", "conditional", "from_every", "from_some")
+_OPS = {">=": lambda a, b: a >= b, ">": lambda a, b: a > b, "<=": lambda a, b: a <= b, "<": lambda a, b: a < b}
+
+
+def compare_extra(kind: str, rng: random.Random, mdp: bool, tree: ref.Tree):
+    """(Storm's value of amarlc's formula, the reference value, the formula) for one random case; (None, None,
+    formula) when the reference has no value (a conditional whose condition no policy reaches)."""
+    direction = rng.choice(["max", "min"]) if mdp else None
+    p, s = Atom("p"), Atom("s")
+    if kind == "initially":
+        formula = Prob(path_formula(PatternSpec("transient", p=p, steps=Steps(0, 0))), direction)
+        return storm_value(tree, mdp, formula), ref.initially(tree), formula
+    if kind == "cost_bounded":
+        limit = Fraction(rng.randint(0, 6))
+        formula = Prob(path_formula(PatternSpec("existence", p=s, steps=Steps(None, limit, reward="cost"))), direction)
+        return storm_value(tree, mdp, formula), ref.cost_bounded(tree, "s", limit, direction), formula
+    if kind == "expected_steps":
+        formula = Reward("", "time", direction, target=s)
+        expected = ref.expected_steps(tree, "s", direction)
+        return storm_value(tree, mdp, formula), float(expected), formula
+    if kind == "conditional":
+        formula = Prob(Given(F(s, UNBOUNDED), F(Atom("q"))), direction)
+        expected = ref.conditional(tree, "s", "q", direction)
+        if expected is None:
+            return None, None, formula
+        return storm_value(tree, mdp, formula), expected, formula
+    # from every / some state where q: the requirement "eventually s with probability op v" (there is a policy
+    # for a lower bound under max, ...), as the translation builds it
+    op = rng.choice([">=", "<=", ">", "<"])
+    v = Fraction(rng.randint(0, 4), 4)
+    inner_direction = direction
+    query = Prob(F(s), inner_direction)
+    every = kind == "from_every"
+    formula, bound = from_states_formula(query, Bound(op, v), Atom("q"), every, mdp)
+    verdict = ref.from_states(tree, "q", lambda n: _OPS[op](ref.reach_from(tree, n, "s", inner_direction), v), every)
+    got = storm_value(tree, mdp, formula)
+    return float(bound.holds(got)), float(verdict), formula
+
+
+def agree(got, expected) -> bool:
+    if got is None and expected is None:
+        return True
+    if expected == ref.INF or got == float("inf"):
+        return got == float("inf") and expected == ref.INF
+    return abs(float(got) - float(expected)) <= 1e-6

@@ -114,6 +114,9 @@ CODES: dict[str, tuple[str, str]] = {
     "E0604": ("condition over a model", "With `uses model`, conditions are the model's labels in quotes or "
               "expressions over its variables in braces; a mission over a domain says its conditions in words "
               "(braces are for a model's own variables, which a generated model does not have)."),
+    "E0605": ("filter not supported", "A PCTL `filter(...)` is not checked: Storm's Python interface evaluates the "
+              "formula inside it and ignores the filter, so the value would be wrong. Say it in English ('From "
+              "every state where X, ...') or write the inner formula."),
     # --- the generated model ------------------------------------------------------------------------------
     "E0701": ("generated name clash", "A name of the domain or mission is needed for something else in the "
               "generated model; rename the declaration."),

@@ -95,3 +95,23 @@ def test_one_initial_state_is_unchanged(tmp_path):
     got = {r.requirement.id: r for r in checked.results}
     assert got["Q1"].value == pytest.approx(0.8) and got["Q1"].initial is None
     assert checked.checked.warnings == ()
+
+
+def test_a_pctl_filter_is_refused_not_silently_ignored(tmp_path):
+    """stormpy.model_checking evaluates the formula inside filter(...) and ignores the filter."""
+    (tmp_path / "m.prism").write_text(MODEL)
+    text = 'mission "f" uses model "m.prism"\nF1: PCTL filter(avg, Pmax=? [F "goal"], true)\n'
+    (tmp_path / "mission.req").write_text(text)
+    result = CliRunner().invoke(app, ["check", str(tmp_path / "mission.req")])
+    assert result.exit_code == 2 and "error[E0605]" in result.output and "mission.req:2:10" in result.output
+
+
+def test_the_dd_engine_says_it_cannot_compute_a_conditional_probability(tmp_path):
+    # (Storm computes conditional probabilities on MDPs with one initial state only)
+    (tmp_path / "m.prism").write_text(MODEL.replace("init s=0 | s=1 | s=4 endinit", "init s=1 endinit"))
+    (tmp_path / "mission.req").write_text('mission "c" uses model "m.prism"\n'
+                                          'C1: PCTL Pmax=? [F "goal" || F s>=2]\n')
+    checked = verify(prepare(tmp_path / "mission.req", CompileOptions(engine="dd")))
+    assert checked.results[0].error and "--engine sparse" in checked.results[0].error
+    sparse = verify(prepare(tmp_path / "mission.req", CompileOptions(engine="sparse")))
+    assert sparse.results[0].error is None and sparse.results[0].value == pytest.approx(0.8)

@@ -389,6 +389,12 @@ class MissionBuilder:
             self.diag.error(f"the formula nests more than {MAX_NESTING} levels deep (Storm's parser would overflow "
                             "its stack)", _offset(body.text_span, lead + at), code="E0105")
             return
+        if re.match(r"filter\s*\(", formula, re.I):
+            self.diag.error("amarlc does not check filter(...): Storm's Python interface ignores the filter and "
+                            "gives the inner formula's value, which would be reported as the filter's",
+                            _offset(body.text_span, lead), hint="say it in English ('From every state where X, "
+                            "...') or write the inner formula alone", code="E0605")
+            return
         note = ""
         if _top_level_boolean(formula):
             self.diag.warning(

@@ -73,6 +73,9 @@ def check(built: Built, prop: Property) -> CheckResult:
                                greatest=max(each))
         result = stormpy.model_checking(built.model, prop, only_initial_states=True, engine=stormpy.Engine.DD,
                                         environment=built.environment)
+        if result is None:  # e.g. conditional probabilities: the symbolic engines do not compute them
+            return CheckResult(None, seconds=time.perf_counter() - start,
+                               error="Storm's dd engine does not compute this formula; use --engine sparse")
         result.filter(stormpy.create_filter_initial_states(built.model))
         if result.is_quantitative():
             least, greatest = float(result.get_min()), float(result.get_max())

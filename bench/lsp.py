@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import os
 import random
 import statistics
 import sys
@@ -240,6 +241,8 @@ async def run(edits: int) -> None:
           f"p95 {percentile(domain_latencies, 95):.0f} ms")
     print(f"baseline, read_mission of the whole mission in-process: median {baseline:.0f} ms "
           f"({baseline / p50:.0f} x the p50 above)")
+    print("load average during the run (1, 5, 15 min): " + ", ".join(f"{x:.1f}" for x in os.getloadavg())
+          + f" on {os.cpu_count()} cores")
 
 
 if __name__ == "__main__":

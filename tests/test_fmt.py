@@ -90,3 +90,21 @@ def test_fmt_command_formats_in_place_and_checks(tmp_path, cli):
     wrong.write_text("map\n#\n")
     result = cli("fmt", str(wrong))
     assert result.exit_code == 2 and "E0004" in result.output
+
+
+def test_fmt_reads_files_as_check_does(tmp_path, cli):
+    """The front end's reader and messages: a FIFO is refused (not waited on), bytes that are not UTF-8 are
+    located, and nothing is written."""
+    import os
+
+    fifo = tmp_path / "f.req"
+    os.mkfifo(fifo)
+    result = cli("fmt", str(fifo))
+    assert result.exit_code == 2 and "E0002" in result.output and "FIFO" in result.output
+    binary = tmp_path / "b.domain"
+    binary.write_bytes(b"locations  a\xff b\n")
+    result = cli("fmt", str(binary))
+    assert result.exit_code == 2 and "cannot read domain file" in result.output and "not UTF-8" in result.output
+    assert binary.read_bytes() == b"locations  a\xff b\n"
+    result = cli("fmt", str(tmp_path / "none.req"))
+    assert result.exit_code == 2 and "E0001" in result.output and "mission file" in result.output

@@ -8,6 +8,7 @@ import asyncio
 import json
 import os
 import random
+import re
 import shutil
 import subprocess
 import sys
@@ -48,6 +49,35 @@ def edited(text: str, rnd: random.Random, original: str) -> str:
     return text.replace("\n", "\r\n")
 
 
+_BREAKS = re.compile("[\r\x0b\x0c\x1c\x1d\x1e\x85\u2028\u2029]")  # line breaks to Python, not to amarlc
+
+
+def change_event(old: str, new: str):
+    """The change from `old` to `new` as an editor sends it: the range replaced (in UTF-16 units), or the whole
+    text where the two sides could count lines differently (a lone CR, a form feed)."""
+    if _BREAKS.search(old) or _BREAKS.search(new):
+        return types.TextDocumentContentChangeWholeDocument(text=new)
+    lo, hi = 0, min(len(old), len(new))  # the longest common prefix, then suffix, by bisection
+    while lo < hi:
+        mid = (lo + hi + 1) // 2
+        lo, hi = (mid, hi) if old[:mid] == new[:mid] else (lo, mid - 1)
+    prefix = lo
+    lo, hi = 0, min(len(old), len(new)) - prefix
+    while lo < hi:
+        mid = (lo + hi + 1) // 2
+        lo, hi = (mid, hi) if old[len(old) - mid:] == new[len(new) - mid:] else (lo, mid - 1)
+    suffix = lo
+
+    def position(offset: int) -> types.Position:
+        start = old.rfind("\n", 0, offset) + 1
+        return types.Position(line=old.count("\n", 0, offset),
+                              character=len(old[start:offset].encode("utf-16-le")) // 2)
+
+    return types.TextDocumentContentChangePartial(
+        range=types.Range(start=position(prefix), end=position(len(old) - suffix)),
+        text=new[prefix:len(new) - suffix])
+
+
 def same_reading(path, text, reader: MissionReader):
     from amarlc.pipeline import describe_model
 
@@ -79,7 +109,7 @@ def test_incremental_reading_is_read_mission_over_many_edits():
         original = path.read_text()
         reader = MissionReader(path, describe_model)
         text = original
-        for _ in range(200):
+        for _ in range(40):  # (the robustness test below replays 10,000 more over stdio)
             same_reading(path, text, reader)
             text = edited(text, rnd, original)
 
@@ -173,6 +203,25 @@ def test_completion_offers_the_grammars_words_and_the_domains_names(project):
     assert {"Whenever", "Globally", "Eventually"} <= set(start)
 
 
+def test_completion_offers_a_user_models_labels_and_reward_structures(project):
+    """With `uses model`, the names are the model's: its reward structures where a cost goes, its labels as
+    quoted conditions and inside a quote."""
+    mission = project.root / "knuth-yao" / "mission.req"
+    text = mission.read_text() + 'K7: What is the expected \nK8: "\nK9: '
+    path, lines = open_file(project, mission, text)
+    index = features.Index(project)
+
+    def labels(needle: str) -> list[str]:
+        return [i.label for i in features.completion(project, index, path, lines,
+                                                     at(lines, needle, len(needle))).items]
+
+    assert labels("K7: What is the expected ") == ["coin_flips"]
+    assert labels('K8: "') == ["done"]
+    start = labels("K9: ")
+    assert '"done"' in start and "coin_flips" in start and "What" in start
+    assert "r0" not in start and "p1" not in start  # no domain names: there is no domain
+
+
 def test_requirement_snippets_read_as_requirements(project):
     """Every whole-requirement snippet, with its placeholders as offered, is a requirement the front end takes."""
     mission = project.root / "map-b" / "mission.req"
@@ -181,13 +230,32 @@ def test_requirement_snippets_read_as_requirements(project):
                                 types.Position(line=len(lines.lines) - 1, character=0)).items
     snippets = [i.insert_text for i in items if i.insert_text and ":" in i.label and "header" not in i.label]
     assert len(snippets) >= 10
-    import re
 
     for k, snippet in enumerate(snippets):
         sentence = re.sub(r"\$\{\d+:([^}]*)\}", r"\1", snippet)
         sentence = re.sub(r"^[RG]\d+:", f"X{k}:", sentence).replace("FLAGS", "1")
         result = read_mission(mission, mission.read_text() + sentence + "\n")
         assert [d.message for d in result.errors] in ([], ["the domain has no flags to collect"]), sentence
+
+
+def test_sentence_starters_read_as_requirements(project):
+    """The phrases offered after `R9: ` (scopes, questions, rewards, trade-offs, selections), completed as
+    offered, are sentences the front end takes."""
+    mission = project.root / "map-b" / "mission.req"
+    text = mission.read_text() + "R9: "
+    path, lines = open_file(project, mission, text)
+    items = features.completion(project, features.Index(project), path, lines, at(lines, "R9: ", 4)).items
+    phrases = [i.insert_text for i in items if i.insert_text and i.label[0].isupper()]
+    assert {"Trade", "Select", "Minimise", "What", "Whenever", "Between"} <= {p.split()[0] for p in phrases}
+    for k, phrase in enumerate(phrases):
+        conditions = iter(["r0 is at p1", "r1 is at p3"])
+        sentence = re.sub(r"\$\{\d+:([^}]*)\}", r"\1", phrase)
+        sentence = re.sub("condition", lambda _m: next(conditions), sentence)
+        if sentence.endswith(", "):  # a scope: the sentence goes on
+            sentence += "it is always the case that r1 is at p2"
+        sentence = sentence if sentence.endswith("?") else sentence + "."
+        result = read_mission(mission, mission.read_text() + f"X{k}: {sentence}\n")
+        assert [d.message for d in result.errors] == [], sentence
 
 
 def test_hover_explains_a_requirement_and_describes_a_name(project, tmp_path):
@@ -277,6 +345,20 @@ def test_a_mission_shows_that_its_domain_has_errors(project):
     assert shown.diagnostic.code == "E0201" and shown.diagnostic.message.startswith("map-b.domain:20:")
     assert shown.elsewhere.file.endswith("map-b.domain")
     assert [r.diagnostic.code for r in by_file[str(domain)]] == ["E0201"]
+
+
+def test_a_domain_path_that_cannot_be_read_is_a_diagnostic_not_a_failure(tmp_path):
+    """`uses` naming a FIFO or a path with a NUL (typed, or pasted binary): the server reads what the mission
+    depends on as the front end does (never blocking on a FIFO, never raising), and shows the CLI's E0002."""
+    from amarlc.lsp.server import AmarlcServer
+
+    os.mkfifo(tmp_path / "w.domain")
+    server = AmarlcServer()
+    path = str(tmp_path / "m.req")
+    for name in ("a\x00b.domain", "w.domain"):
+        server.project.set_buffer(path, f'mission "m" uses "{name}"\nR1: r0 shall eventually be at p1.\n')
+        assert server._affected(path)[0] == path
+        assert [r.diagnostic.code for r in server.diagnostics_of(path)] == ["E0002"]
 
 
 def test_semantic_tokens_symbols_and_formatting(project):
@@ -385,6 +467,7 @@ def doc(uri: str) -> types.TextDocumentIdentifier:
     return types.TextDocumentIdentifier(uri=uri)
 
 
+@pytest.mark.slow  # the server's start (lsprotocol, the front end) takes seconds
 @pytest.mark.asyncio(loop_scope="module")
 async def test_end_to_end_over_stdio(client: LanguageClient, workspace):
     init = client.protocol  # the server's capabilities as it advertised them
@@ -453,6 +536,7 @@ async def test_end_to_end_over_stdio(client: LanguageClient, workspace):
     assert len(edits) == 1 and "G1: Every patrol point" in edits[0].new_text
 
 
+@pytest.mark.slow  # the server's start (lsprotocol, the front end) takes seconds
 @pytest.mark.asyncio(loop_scope="module")
 async def test_end_to_end_domain_errors_show_in_the_domain_and_the_mission(client: LanguageClient, workspace):
     domain = workspace / "tiny" / "tiny.domain"
@@ -485,6 +569,7 @@ async def test_end_to_end_domain_errors_show_in_the_domain_and_the_mission(clien
     assert list(client.diagnostics[mission.as_uri()]) == []
 
 
+@pytest.mark.slow  # the server's start (lsprotocol, the front end) takes seconds
 @pytest.mark.asyncio(loop_scope="module")
 async def test_end_to_end_a_maps_errors_show_in_the_map_until_it_is_saved_fixed(client: LanguageClient, workspace):
     folder = workspace / "search-rescue"
@@ -579,12 +664,48 @@ def test_the_checks_that_need_storm_run_in_the_background_on_open(tmp_path):
             await asyncio.sleep(0.1)
         await client.shutdown_async(None)
         client.exit(None)
+        await client.stop()
         return published
 
     published = asyncio.run(run())
     assert list(published[0]) == []
     [found] = [d for d in published[-1]]
     assert found.code == "E0603" and 'no label "nosuch"' in found.message and found.range.start.line == 6
+
+
+@pytest.mark.slow
+def test_a_verification_whose_process_dies_is_reported_and_the_server_goes_on(tmp_path):
+    """The server's side of a failed verification: the command answers "failed" with why, the progress ends,
+    the user is told (window/showMessage), and the next requests are answered."""
+    shutil.copytree(ROOT / "tests" / "lsp", tmp_path / "tiny")
+    mission = tmp_path / "tiny" / "mission.req"
+    dies = [sys.executable, "-c", "import os; os.kill(os.getpid(), 9)"]
+
+    async def run():
+        from pytest_lsp.client import make_test_lsp_client
+
+        client = make_test_lsp_client()  # records progress and messages
+        await client.start_io(*SERVER)
+        await client.initialize_session(types.InitializeParams(
+            capabilities=types.ClientCapabilities(window=types.WindowClientCapabilities(work_done_progress=True)),
+            initialization_options={"deepCheck": False, "worker": dies}))
+        client.text_document_did_open(types.DidOpenTextDocumentParams(text_document=types.TextDocumentItem(
+            uri=mission.as_uri(), language_id="amarl-mission", version=1, text=mission.read_text())))
+        result = await asyncio.wait_for(client.workspace_execute_command_async(types.ExecuteCommandParams(
+            command="amarlc.verify", arguments=[mission.as_uri()])), 60)
+        completion = await asyncio.wait_for(client.text_document_completion_async(types.CompletionParams(
+            text_document=doc(mission.as_uri()), position=types.Position(line=5, character=30))), 30)
+        progress = [p for token in client.progress_reports for p in client.progress_reports[token]]
+        shown = [m.message for m in client.messages]
+        await client.shutdown_session()
+        return result, completion, shown, progress
+
+    result, completion, shown, progress = asyncio.run(run())
+    assert result == {"status": "failed", "message": "the check was killed (SIGKILL)"}
+    assert any("verifying mission.req failed: the check was killed" in m for m in shown)
+    assert [p.kind for p in progress][0] == "begin" and progress[-1].kind == "end"
+    assert progress[-1].message.startswith("failed")
+    assert {"c", "a", "b"} & {i.label for i in completion.items}
 
 
 @pytest.mark.slow
@@ -633,7 +754,16 @@ def test_ten_thousand_random_edits_are_all_answered_without_growing(tmp_path):
         uri = mission.as_uri()
         client = Client("robustness", "1")
         published = []
-        client.feature(types.TEXT_DOCUMENT_PUBLISH_DIAGNOSTICS)(lambda params: published.append(params.version))
+        waiting: dict[int, asyncio.Future] = {}
+
+        def on_publish(params: types.PublishDiagnosticsParams) -> None:
+            if params.uri != uri:  # the domain's, when an edit of the header names it again
+                return
+            published.append((params.version, params.diagnostics))
+            if params.version in waiting and not waiting[params.version].done():
+                waiting[params.version].set_result(None)
+
+        client.feature(types.TEXT_DOCUMENT_PUBLISH_DIAGNOSTICS)(on_publish)
         await client.start_io(*SERVER)
         await client.initialize_async(types.InitializeParams(capabilities=types.ClientCapabilities(),
                                                              initialization_options={"deepCheck": False}))
@@ -645,12 +775,22 @@ def test_ten_thousand_random_edits_are_all_answered_without_growing(tmp_path):
         rnd = random.Random(11)
         answered = 0
         sizes = []
+        burst = 0
         for version in range(1, 10_001):
             new = edited(text, rnd, original)
             client.text_document_did_change(types.DidChangeTextDocumentParams(
                 text_document=types.VersionedTextDocumentIdentifier(uri=uri, version=version),
-                content_changes=[types.TextDocumentContentChangeWholeDocument(text=new)]))
+                content_changes=[change_event(text, new)]))
             text = new
+            burst -= 1
+            if burst <= 0:  # as a typist would: a few changes, then the server's diagnostics of the last one
+                burst = rnd.randint(1, 16)
+                waiting[version] = asyncio.get_running_loop().create_future()
+                if published and published[-1][0] == version:
+                    waiting[version].set_result(None)
+                await asyncio.wait_for(waiting[version], 30)
+                del waiting[version]
+                answered += 1
             if version % 50 == 0:
                 lines = Lines(text)
                 pos = lines.position(rnd.randint(1, len(lines.lines)), rnd.randint(1, 40))
@@ -663,12 +803,25 @@ def test_ten_thousand_random_edits_are_all_answered_without_growing(tmp_path):
                 answered += 3
             if version in (2_000, 10_000):
                 sizes.append(rss_kb(client._server.pid))
+        for _ in range(300):  # the last version's diagnostics (a burst of changes is read once, at its end)
+            if published and published[-1][0] == 10_000:
+                break
+            await asyncio.sleep(0.1)
         await asyncio.wait_for(client.shutdown_async(None), 30)
         client.exit(None)
-        return answered, sizes, published
+        await client.stop()
+        return answered, sizes, published, mission, text
 
-    answered, (early, late), published = asyncio.run(run())
-    assert answered == 600 and published and published[-1] == 10_000
+    answered, (early, late), published, mission, text = asyncio.run(run())
+    assert published and published[-1][0] == 10_000
+    assert answered > 600 + 900, answered  # and the diagnostics at the end of each burst (one in 8.5 edits)
+    # after all those edits, what the server shows is what the CLI reads in the final text
+    from amarlc.lsp.convert import message
+    from amarlc.pipeline import describe_model
+
+    expected = [(d.code, message(d)) for d in read_mission(mission, text, describe_model).diagnostics]
+    assert [(d.code, d.message) for d in published[-1][1]] == expected
+    print(f"{len(published)} publications for 10,000 edits, {answered} answers")
     assert late < early * 1.2 + 20_000, (early, late)
 
 

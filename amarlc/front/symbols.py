@@ -347,6 +347,9 @@ PHRASES = {
     "eventually": ("eventually be at ${1:PLACE}",),
     "never": ("never be in ${1:PLACE}",),
     "always": ("always be in ${1:PLACE}",),
+    "minimise": ("Minimise the expected ${1:COST} until the mission is complete",),
+    "trade": ("Trade off ${1:COST} against risk",),
+    "select": ("Select the policy with the least ${1:COST} whose risk is at most ${2:0.2}",),
 }
 
 # Statements of the domain language, as snippets.

@@ -274,7 +274,7 @@ def _path_at(project: Project, path: str, lines: Lines, position: types.Position
     for m in re.finditer(r'"([^"\n]+)"', text):
         if m.start() < column <= m.end() + 1:
             target = norm(Path(path).parent / m.group(1))
-            if Path(target).exists() or target in project.buffers:
+            if target in project.buffers or project.text(target) is not None:
                 return target
     return None
 
@@ -514,6 +514,10 @@ def _mission_completion(project: Project, index: Index, path: str, text: str, be
     mission = read.result.mission
     domain = read.domain.domain if read.domain is not None else None
     model = mission.model if mission is not None else None
+    if model is not None and line_before.count('"') % 2 == 1:  # inside a quoted label of the model
+        return [types.CompletionItem(label=label, kind=types.CompletionItemKind.Constant,
+                                     detail="a label of the model", sort_text="0" + label)
+                for label in sorted(model.labels)]
     if accepted is None:
         return _names(domain, "any", model)
     words: list[str] = []

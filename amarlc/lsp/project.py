@@ -14,7 +14,7 @@ import re
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from amarlc.diagnostics import Diagnostic, Span
+from amarlc.diagnostics import Diagnostic, Span, read_input
 from amarlc.front.domain_builder import DomainResult
 from amarlc.front.incremental import DomainCache, MissionRead, MissionReader
 from amarlc.front.mission import ModelInfo
@@ -87,10 +87,9 @@ class Project:
         path = norm(path)
         if path in self.buffers:
             return self.buffers[path]
-        try:
-            return Path(path).read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError):
-            return None
+        # as the front end reads a user's file: a FIFO, a device, a NUL in the path or a huge file is refused
+        text = read_input(path, "file", None)
+        return text if isinstance(text, str) else None
 
     # --- reading ---------------------------------------------------------------------------------------------
     def mission(self, path: str) -> MissionRead:

@@ -15,6 +15,9 @@ import asyncio
 import functools
 import importlib
 import logging
+import os
+import stat
+import sys
 import threading
 import traceback
 import uuid
@@ -176,7 +179,7 @@ class AmarlcServer(LanguageServer):
         text = self.project.text(path) or ""
         try:
             disk = Path(path).read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError):
+        except (OSError, UnicodeDecodeError, ValueError):
             return
         if disk != text:
             return
@@ -207,7 +210,7 @@ class AmarlcServer(LanguageServer):
         buffer = self.project.buffers.get(norm(path))
         try:
             disk = Path(path).read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as exc:
+        except (OSError, UnicodeDecodeError, ValueError) as exc:
             return self._verification_failed(name, None, f"cannot read the file: {exc}")
         if buffer is not None and buffer != disk:
             self.window_show_message(types.ShowMessageParams(
@@ -457,7 +460,43 @@ def build() -> AmarlcServer:
 
 def main() -> None:
     logging.basicConfig(level=logging.WARNING)
-    build().start_io()
+    server = build()
+    try:
+        asyncio.run(_serve_pipe(server))
+    except _NotAPipe:  # stdin is a file: pygls' own reader (a thread per read)
+        server.start_io()
+    except BrokenPipeError:
+        log.error("amarlc lsp: the connection to the client is lost")
+    except (KeyboardInterrupt, SystemExit):
+        pass
+    finally:
+        server.shutdown()
+
+
+class _NotAPipe(Exception):
+    pass
+
+
+async def _serve_pipe(server: AmarlcServer) -> None:
+    """Serve on stdin/stdout with stdin read by the event loop, not by pygls' reader thread: messages that
+    arrived together are handled together (a burst of changes is read once), with no thread hop per line."""
+    try:
+        from pygls.io_ import StdoutWriter, run_async
+    except ImportError as exc:  # another pygls layout
+        raise _NotAPipe from exc
+    mode = os.fstat(sys.stdin.fileno()).st_mode
+    if not (stat.S_ISFIFO(mode) or stat.S_ISSOCK(mode)):  # a file, a terminal, /dev/null
+        raise _NotAPipe
+    loop = asyncio.get_running_loop()
+    reader = asyncio.StreamReader(limit=2 ** 20)
+    try:
+        await loop.connect_read_pipe(lambda: asyncio.StreamReaderProtocol(reader), sys.stdin.buffer)
+    except (ValueError, OSError) as exc:
+        raise _NotAPipe from exc
+    server._stop_event = threading.Event()
+    server.protocol.set_writer(StdoutWriter(sys.stdout.buffer))
+    await run_async(stop_event=server._stop_event, reader=reader, protocol=server.protocol, logger=log,
+                    error_handler=server.report_server_error)
 
 
 __all__ = ["AmarlcServer", "build", "main", "VERIFY"]

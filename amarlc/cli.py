@@ -29,7 +29,8 @@ if TYPE_CHECKING:  # the stages are imported by the commands that use them, so `
 
 app = typer.Typer(cls=AmarlcGroup, no_args_is_help=True, pretty_exceptions_enable=False,
                   context_settings={"help_option_names": ["-h", "--help"]},
-                  help="amarlc: from mission requirements to verified abstract models (Storm), safe policies and masks.")
+                  help="amarlc: from mission requirements to verified abstract models (Storm), safe policies and "
+                       "masks.")
 
 
 def _show_version(value: bool) -> None:

@@ -85,7 +85,8 @@ def test_results_json_and_the_cli_say_so(mission):
     assert q1["value"] is None
     assert q1["initial_states"]["count"] == 3
     assert sorted(q1["initial_states"]["values"]) == pytest.approx([0.0, 0.5, 0.8])
-    assert q1["initial_states"]["least"] == pytest.approx(0.0) and q1["initial_states"]["greatest"] == pytest.approx(0.8)
+    assert q1["initial_states"]["least"] == pytest.approx(0.0)
+    assert q1["initial_states"]["greatest"] == pytest.approx(0.8)
 
 
 def test_one_initial_state_is_unchanged(tmp_path):

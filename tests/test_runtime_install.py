@@ -32,7 +32,8 @@ SCRIPT = textwrap.dedent("""
 @pytest.mark.slow
 def test_the_runtime_installs_alone_with_numpy_only(tmp_path):
     # build from a copy of runtime/ and amarlc/masks/, so the repository gets no build/ folder
-    shutil.copytree(ROOT / "runtime", tmp_path / "src" / "runtime", ignore=shutil.ignore_patterns("build", "*.egg-info"))
+    shutil.copytree(ROOT / "runtime", tmp_path / "src" / "runtime",
+                    ignore=shutil.ignore_patterns("build", "*.egg-info"))
     shutil.copytree(ROOT / "amarlc" / "masks", tmp_path / "src" / "amarlc" / "masks",
                     ignore=shutil.ignore_patterns("__pycache__"))
     venv = tmp_path / "venv"

@@ -87,10 +87,11 @@ def report_markdown(synthesised: Synthesised) -> str:
         return "\n".join(out) + "\n"
 
     out += ["## Pareto front", ""]
-    out.append("Objectives: " + ", ".join(f"{o.direction}imise `{objective_formula(o)}`" for o in front.objectives) + ". "
+    objectives = ", ".join(f"{o.direction}imise `{objective_formula(o)}`" for o in front.objectives)
+    out.append(f"Objectives: {objectives}. "
                f"Over policies that complete the mission with probability 1 (`{front.constraints[0]}`). "
-               f"{plural(len(front.vertices), 'vertex', 'vertices')}, each a deterministic policy, found by dichotomic weighted-sum search "
-               f"({front.method}) in {front.seconds:.2f} s.")
+               f"{plural(len(front.vertices), 'vertex', 'vertices')}, each a deterministic policy, found by "
+               f"dichotomic weighted-sum search ({front.method}) in {front.seconds:.2f} s.")
     out.append("")
     header = ["policy"] + [o.name for o in front.objectives] + ["meets every requirement", "fails", "Storm's curve"]
     out.append(_row(header))

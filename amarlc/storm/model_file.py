@@ -74,6 +74,18 @@ class ModelFile:
     text: str
 
 
+def _parse_prism_file(path: Path) -> stormpy.io.PrismProgram:
+    """A user's PRISM file. A PRISM `ctmc` writes rates as probabilistic commands, which Storm reads only in
+    its PRISM compatibility mode: only those files are read in it, so that every other model is read
+    exactly as Storm reads it by default."""
+    try:
+        return stormpy.parse_prism_program(str(path))
+    except RuntimeError as exc:
+        if "PRISM compatibility mode" not in str(exc):
+            raise
+    return stormpy.parse_prism_program(str(path), prism_compatibility=True)
+
+
 def load_model_file(path: str | Path, constants: dict[str, str] | None = None) -> ModelFile:
     """Parse a .prism/.nm/.pm or .jani file and define the given constants; raises ValueError on failure."""
     path = Path(path)
@@ -83,7 +95,7 @@ def load_model_file(path: str | Path, constants: dict[str, str] | None = None) -
             model, _ = stormpy.parse_jani_model(str(path))
             kind = "jani"
         else:
-            model = stormpy.parse_prism_program(str(path))
+            model = _parse_prism_file(path)
             kind = "prism"
     except RuntimeError as exc:
         raise ValueError(f"Storm cannot parse it: {first_line(exc)}") from None

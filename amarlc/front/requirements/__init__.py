@@ -11,6 +11,7 @@ expected reward infinite?) are made after checking, by the pipeline.
 
 from __future__ import annotations
 
+import re
 from dataclasses import replace
 
 from amarlc.diagnostics import Collector
@@ -48,7 +49,12 @@ def translate(setting: Setting, diag: Collector, rid: str, sentence: Sentence) -
     """One requirement's sentence (not a mission goal, not PCTL), or None after reporting why not to `diag`."""
     cx = Context(setting, diag, rid)
     t = _FAMILIES[type(sentence)](cx, sentence)
-    return None if t is None else replace(t, readback=readback(t, cx.words()))
+    if t is None:
+        return None
+    text = readback(t, cx.words())
+    if setting.continuous_time:  # a CTMC's bounds and expected "steps" are time, in the model's unit
+        text = re.sub(r"\bsteps\b", "time units", text)
+    return replace(t, readback=text)
 
 
 __all__ = ["translate", "Setting", "Translation", "Reading", "readback", "PATTERN_PREDICATES"]

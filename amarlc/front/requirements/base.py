@@ -61,6 +61,16 @@ class Setting:
     model_names: frozenset[str] | None = None  # its variables and constants (what braces may name)
 
     @property
+    def is_chain(self) -> bool:
+        """A DTMC or CTMC: no policies, so probabilities and expectations have no minimum or maximum."""
+        return self.model_type in ("dtmc", "ctmc")
+
+    @property
+    def continuous_time(self) -> bool:
+        """A CTMC: step bounds are bounds on time, in the model's own time unit."""
+        return self.model_type == "ctmc"
+
+    @property
     def unavailable(self) -> bool:
         return self.vocabulary is None and self.model_labels is None
 
@@ -155,7 +165,7 @@ class Context:
                 return None
         else:
             where = TRUE
-        formula, bound = from_states_formula(t.formula, t.bound, where, states.every, self.setting.model_type != "dtmc")
+        formula, bound = from_states_formula(t.formula, t.bound, where, states.every, not self.setting.is_chain)
         which = {"where": "reachable state where the condition holds", "reachable": "reachable state"}
         reading = replace(t.reading, scope=f"{t.reading.scope}; from {'every' if states.every else 'some'} "
                                            f"{which[states.kind]}")
@@ -247,7 +257,7 @@ class Context:
 
     def outer_direction(self, quantifier: str, bound: Bound) -> str | None:
         """There is a policy with P >= p  <=>  Pmax >= p;  for every policy P >= p  <=>  Pmin >= p."""
-        if self.setting.model_type == "dtmc":
+        if self.setting.is_chain:
             return None
         lower = bound.is_lower
         if quantifier == "forall":

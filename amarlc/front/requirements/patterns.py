@@ -314,7 +314,7 @@ def conditional(cx: Context, t: Translation, given, span: Span) -> Translation |
 
 
 def probability_question(cx: Context, node: ProbabilityQuestion) -> Translation | None:
-    if cx.setting.model_type == "dtmc":
+    if cx.setting.is_chain:
         direction = None
     elif node.extremum is None:
         cx.diag.warning("on an MDP the probability depends on the policy; amarlc reports the maximum "

@@ -93,7 +93,7 @@ def reward_expr(cx: Context, t: RewardExpr) -> tuple[Reward, str | None, list[st
 
 def _translation(cx: Context, kind: str, r: Reward, direction: str | None, bound: Bound | None, quantifier: str,
                  notes: list[str], objective: Objective | None = None) -> Translation:
-    if cx.setting.model_type == "dtmc":
+    if cx.setting.is_chain:
         direction = None
     elif direction is None and bound is not None:
         direction = cx.outer_direction(quantifier, bound)
@@ -149,7 +149,7 @@ def reward_question(cx: Context, node: RewardQuestion) -> Translation | None:
     if got is None:
         return None
     r, direction, notes = got
-    if direction is None and cx.setting.model_type != "dtmc":
+    if direction is None and not cx.setting.is_chain:
         cx.diag.warning("on an MDP the expected value depends on the policy; amarlc reports the minimum "
                         "(say 'the maximum expected ...' for the most)", node.span, code="W0504")
         direction = "min"

@@ -31,7 +31,8 @@ def upper_bounds(mission_path: Path) -> list[tuple[str, str, str | None, float]]
     quantities = set(mission.domain.costs) | {"risk"}
     for req in mission.requirements:
         f = req.ir
-        if isinstance(f, Reward) and f.structure in quantities and req.bound is not None and req.bound.op in ("<=", "<"):
+        if (isinstance(f, Reward) and f.structure in quantities and req.bound is not None
+                and req.bound.op in ("<=", "<")):
             out.append((req.id, f.structure, None, float(req.bound.value)))
         if req.kind == "selection":
             for c in req.details["constraints"]:
@@ -45,7 +46,8 @@ def upper_bounds(mission_path: Path) -> list[tuple[str, str, str | None, float]]
 def assert_within(e, bounds, what: str) -> None:
     for rid, quantity, loc, value in bounds:
         most = e.most_visits(loc) if quantity == "visits" else e.most(quantity)
-        assert most <= value + 1e-9, f"{what}: {rid} bounds {quantity} {loc or ''} by {value}, an episode reached {most}"
+        assert most <= value + 1e-9, \
+            f"{what}: {rid} bounds {quantity} {loc or ''} by {value}, an episode reached {most}"
 
 
 @pytest.fixture(scope="module")
@@ -509,7 +511,8 @@ def test_infiltration_random_episodes_through_the_wrapper_keep_to_the_masks(comp
         table.monitor("strict").moved("r1", "C", "I")
     rng = np.random.default_rng(11)
     for mode in ("strict", "permissive"):
-        env = MaskedParallelEnv(AbstractParallelEnv(table, max_steps=30), table, mode, on_violation="raise")
+        env = MaskedParallelEnv(AbstractParallelEnv(table, max_steps=30, reward="costs"), table, mode,
+                                on_violation="raise")
         used = set()
         for episode in range(150):
             obs, _ = env.reset(seed=episode)

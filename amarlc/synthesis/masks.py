@@ -28,6 +28,7 @@ from amarlc.diagnostics import InternalError, UserError
 from amarlc.encode.mdp import EncodedModel
 from amarlc.front.domain import Action, Domain
 from amarlc.front.mission import Mission
+from amarlc.ir.cond import AgentCount, And, Cond, FlagsCollected, Not, Or, Truth, Visited, visit_needs
 from amarlc.ir.formula import Reward
 from amarlc.masks import MaskTable
 from amarlc.masks.ground import GRID_ACTIONS
@@ -97,6 +98,7 @@ class Masks:
     mission_name: str
     mission_file: str
     requirement_ids: list[str]
+    task: dict | None = None  # the mask file's task section (what the rewards of external learners need)
 
     def verdict(self, mode: str, b: Bound) -> str:
         w = self.worst.get(mode, {}).get((b.quantity, b.location))
@@ -343,7 +345,7 @@ def build_masks(mission: Mission, encoded: EncodedModel, front: Front, chains: M
                             f"({b.requirement} caps them at {b.value})")
     return Masks(domain, vid, dict(vertex.values), actions, tuple(automata), factored, reason, budgets, permissive_reason,
                  bounds, worst, not_kept, mission.name, mission.file,
-                 [r.id for r in mission.requirements])
+                 [r.id for r in mission.requirements], task_document(mission))
 
 
 # --- the document -----------------------------------------------------------------------------------
@@ -385,6 +387,37 @@ def ground_document(domain: Domain) -> dict | None:
         "flags": [{"name": name, "cell": list(cell)} for name, cell in grid.flags],
         "per_step": {k: _num(v) for k, v in sorted(grid.per_step.items())},
     }
+
+
+def condition_document(c: Cond) -> dict:
+    """A mission condition as the task section writes it (docs/masks.md, "The task section")."""
+    if isinstance(c, Truth):
+        return {"true": bool(c.value)}
+    if isinstance(c, Visited):
+        return {"visited": c.location, "at_least": int(c.at_least)}
+    if isinstance(c, FlagsCollected):
+        return {"flags": list(c.flags), "at_least": int(c.at_least)}
+    if isinstance(c, AgentCount) and c.what == "at":
+        return {"agents": list(c.agents), "at": list(c.locations), "op": c.op, "n": int(c.n)}
+    if isinstance(c, AgentCount) and c.what == "damaged":
+        return {"agents": list(c.agents), "damaged": True, "op": c.op, "n": int(c.n)}
+    if isinstance(c, Not):
+        return {"not": condition_document(c.arg)}
+    if isinstance(c, (And, Or)):
+        return {"all" if isinstance(c, And) else "any": [condition_document(x) for x in c.args]}
+    raise ValueError(f"no task form for the condition {c!r}")
+
+
+def task_document(mission: Mission) -> dict:
+    """What external learners' rewards need and the arrays lack: each flag's location, the visits the
+    completion condition asks for, and that condition (null when it has no task form)."""
+    done = mission.done_condition
+    try:
+        complete = condition_document(done)
+    except ValueError:
+        complete = None
+    return {"flags": {f.name: f.location for f in mission.domain.flags},
+            "visits": dict(sorted(visit_needs(done).items())), "complete": complete}
 
 
 def masks_document(m: Masks) -> dict:
@@ -449,6 +482,7 @@ def masks_document(m: Masks) -> dict:
         "not_kept": m.not_kept,
         "worst_case": limits,
         "ground": ground_document(domain),
+        "task": m.task,
     }
 
 

@@ -257,11 +257,20 @@ def _advice(prepared: Prepared, problem: Problem | None, needs_storm: dict[str, 
     tips.append("merge locations or leave out agents")
     if prepared.options.encoding == "thesis":
         tips.append("use the compact encoding (the default)")
-    if problem is not None and prepared.options.engine != "search":
-        if needs_storm:
-            tips.append("`--engine search` answers the other requirements without building the model; "
-                        + "; ".join(f"{rid} needs Storm ({why})" for rid, why in needs_storm.items()))
-        else:
+    if problem is not None:
+        by_reason: dict[str, list[str]] = {}
+        for rid, why in needs_storm.items():
+            by_reason.setdefault(why, []).append(rid)
+        gaps = "; ".join(f"{', '.join(rids)} need{'s' if len(rids) == 1 else ''} Storm ({why})"
+                         for why, rids in by_reason.items())
+        searched = prepared.options.engine == "search" or any("its budget" in why for why in needs_storm.values())
+        if searched and needs_storm:
+            tips.append(f"the search engine answered what it could; {gaps}")
+            if any("its budget" in why for why in needs_storm.values()):
+                tips.append("more --memory gives the search a larger budget")
+        elif needs_storm:
+            tips.append(f"`--engine search` answers the other requirements without building the model; {gaps}")
+        elif prepared.options.engine != "search":
             tips.append("use `--engine search`, which answers every requirement without building the model")
     tips.append("or raise --max-states / --memory if the machine has room")
     return "; ".join(tips)
@@ -322,10 +331,11 @@ def verify(prepared: Prepared, for_policies: bool = False,
         storm_engine = "dd" if engine == "dd" else "sparse"
         if size is None or (size.states is None and size.more_than is not None and size.more_than < limits.max_states):
             size = _size(prepared, problem, limits.max_states, say)
+        gaps = needs_storm if session is not None else _search_gaps(prepared, problem, checked, for_policies)
         _check_limits(prepared, problem, size, storm_engine, for_policies and storm_engine == "sparse",
-                      limits, needs_storm if session is not None else {})
+                      limits, gaps)
         built = _build(prepared, description, properties, checked, storm_engine, for_policies, limits, size,
-                       problem, needs_storm if session is not None else {}, say)
+                       problem, gaps, say)
     elif size is None:
         size = Size(static_bound(prepared.encoded, mission)) if prepared.encoded is not None else Size(0)
     results = []
@@ -407,6 +417,20 @@ def _choose(prepared: Prepared, problem: Problem | None, why_not: str, checked: 
     if size.best <= AUTO_SEARCH_FROM:
         return "sparse", size, {r.id: "" for r in checked}
     return "search", size, needs_storm
+
+
+def _search_gaps(prepared: Prepared, problem: Problem | None, checked: list[Requirement],
+                 for_policies: bool) -> dict[str, str]:
+    """What the search engine would leave to Storm (id -> why), for the advice when Storm's model is too large."""
+    if problem is None:
+        return {}
+    gaps = search.unsupported(problem, checked)
+    if for_policies:
+        issue = _front_issue(prepared.mission, problem)
+        if issue is not None:
+            rid = next(r.id for r in prepared.mission.requirements if r.tradeoff is not None or r.objective is not None)
+            gaps[rid] = issue
+    return gaps
 
 
 def _front_issue(mission: Mission, problem: Problem) -> str | None:
@@ -518,7 +542,7 @@ def reachability_helpers(requirements: list[Requirement]) -> dict[str, str]:
 
 
 def infinite_reward_note(req: Requirement, probability: float) -> str:
-    f = req.ir
+    f = search.requirement_formula(req)  # req.ir, or the user's PCTL read back
     target = f.target.label if isinstance(f.target, Atom) else storm_text(f.target)
     if f.direction == "max":
         return (f"infinite: some policy reaches \"{target}\" with probability less than 1 (the least probability of "

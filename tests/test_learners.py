@@ -261,4 +261,6 @@ def test_the_examples_masks_are_what_the_compiler_writes(compiled_example):
     shipped = json.loads(MASKS.read_text())
     for doc in (fresh, shipped):
         doc.pop("amarlc")
+        # where the mission was compiled (an absolute path in a fresh compile, relative in the shipped file)
+        doc["mission"].pop("file"), doc["mission"].pop("domain")
     assert shipped == fresh

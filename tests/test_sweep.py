@@ -273,8 +273,8 @@ def killed_sweep(tmp_path_factory):
         [missions]
         small = "mission.req"
         [hyperparameters]
-        episodes = [500, 4000]  # a short run finishes first; the next gives the kill its time
-        checkpoint_every = 200
+        episodes = [300, 2000]  # a short run finishes first; the next gives the kill its time
+        checkpoint_every = 100
     """)
     whole = base / "whole"
     assert _cli("sweep", path, "-o", whole, "--jobs", "2").returncode == 0

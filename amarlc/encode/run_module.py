@@ -8,6 +8,8 @@ whole model.
 
 from __future__ import annotations
 
+import re
+
 from amarlc.encode.ir import ModelIR
 
 STEP = "amarlc_run_step"
@@ -32,5 +34,9 @@ def run_module(ir: ModelIR, actions: tuple[str, ...]) -> str:
 
 
 def with_run(model_text: str, ir: ModelIR, actions: tuple[str, ...]) -> str:
-    """The generated model composed with the run's module."""
-    return model_text.rstrip("\n") + "\n\n" + run_module(ir, actions)
+    """The generated model composed with the run's module. Every reward structure gets a state reward of 0:
+    a run that takes none of a structure's rewarded actions would otherwise leave Storm's reward model empty,
+    which Storm refuses to check (the value there is that of zero rewards, which this keeps it)."""
+    zeros = re.sub(r'^(rewards "[^"\n]*"\n)', r"\1  true : 0;  // so that Storm keeps the structure on this run\n",
+                   model_text, flags=re.M)
+    return zeros.rstrip("\n") + "\n\n" + run_module(ir, actions)

@@ -58,7 +58,7 @@ def policy_entry(front: Front) -> dict:
         return {"selected": None, "verdict": "do not deploy", "diagnosis": list(front.diagnosis)}
     v = front.vertex(front.selected)
     return {"selected": v.id, "verdict": "deploy", "values": dict(v.values), "file": f"policies/{v.id}.json",
-            "requirements": _checks(v)}
+            "requirements": _checks(v), "method": front.method}  # requirements: Storm on the policy's chain
 
 
 def requirement_entry(r: RequirementResult) -> dict:

@@ -205,11 +205,11 @@ def _least_by_flow(problem: Problem, target: Program, target_cond: Cond, w: Weig
         raise Unsupported("flags in the objective")
     patrol = patrol_form(problem, target_cond)
     start = time.perf_counter()
-    costs = [Fraction(x) for x in _weighted_moves(problem, w)]
+    costs = real = [Fraction(x) for x in _weighted_moves(problem, w)]
     if not w.per_move:  # ties go to fewer moves: a weight below any difference of costs
         d = lcm(*[c.denominator for c in costs]) if costs else 1
         costs = [c + Fraction(1, d * (1 << 24)) for c in costs]
-    found = least_flow(problem, patrol, costs)
+    found = least_flow(problem, patrol, costs, real)
     if found is None:
         return Outcome(space.EXHAUSTED, None, 0, time.perf_counter() - start)
     codes: list[int] = []

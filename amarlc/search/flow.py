@@ -172,8 +172,83 @@ class _Network:
         return flow
 
 
-def least_flow(problem: Problem, patrol: Patrol, costs: list[Fraction]) -> FlowRun | None:
-    """The least-cost run for the per-move costs (None: no run meets the target)."""
+def _repair(problem: Problem, patrol: Patrol, costs: list[Fraction], mult: list[int], starts: list[int],
+            index: dict[str, int]) -> list[int] | None:
+    """A flow made connected: each part not connected to the starts joined by the cheapest round trip
+    from the connected part (which keeps every balance); None when that exceeds a cap."""
+    locs = problem.locations
+    L = len(locs)
+    inf = None
+    dist: list[list[Fraction | None]] = [[inf] * L for _ in range(L)]
+    via: list[list[int]] = [[-1] * L for _ in range(L)]  # first move of a cheapest path
+    for v in range(L):
+        dist[v][v] = Fraction(0)
+    for k, m in enumerate(problem.moves):
+        if m.agent != 0:
+            continue
+        a, b = index[m.source], index[m.target]
+        if dist[a][b] is None or costs[k] < dist[a][b]:
+            dist[a][b], via[a][b] = costs[k], k
+    for w in range(L):  # Floyd-Warshall, keeping each path's first move
+        for a in range(L):
+            if dist[a][w] is None:
+                continue
+            for b in range(L):
+                if dist[w][b] is not None and (dist[a][b] is None or dist[a][w] + dist[w][b] < dist[a][b]):
+                    dist[a][b], via[a][b] = dist[a][w] + dist[w][b], via[a][w]
+    mult = list(mult)
+    for _ in range(L):
+        _, outside = _decompose(problem, mult, starts, index, walks=False)
+        if not outside:
+            break
+        connected = _connected(problem, mult, starts, index)
+        best = None
+        for sv in connected:
+            for c in (index[loc] for loc in outside):
+                if dist[sv][c] is None or dist[c][sv] is None:
+                    continue
+                total = dist[sv][c] + dist[c][sv]
+                if best is None or total < best[0]:
+                    best = (total, sv, c)
+        if best is None:
+            return None
+        _, sv, c = best
+        for a, b in ((sv, c), (c, sv)):
+            while a != b:
+                k = via[a][b]
+                mult[k] += 1
+                a = index[problem.moves[k].target]
+    for loc, cap in patrol.caps.items():
+        entries = sum(n for k, n in enumerate(mult) if n and problem.moves[k].target == loc)
+        if entries > cap:
+            return None
+    return mult
+
+
+def _connected(problem: Problem, mult: list[int], starts: list[int], index: dict[str, int]) -> list[int]:
+    adjacent: dict[int, set[int]] = {v: set() for v in range(len(problem.locations))}
+    for k, n in enumerate(mult):
+        if n:
+            m = problem.moves[k]
+            adjacent[index[m.source]].add(index[m.target])
+            adjacent[index[m.target]].add(index[m.source])
+    seen = set(starts)
+    todo = list(starts)
+    while todo:
+        v = todo.pop()
+        for w in adjacent[v] - seen:
+            seen.add(w)
+            todo.append(w)
+    return sorted(seen)
+
+
+def least_flow(problem: Problem, patrol: Patrol, costs: list[Fraction],
+               real: list[Fraction] | None = None) -> FlowRun | None:
+    """The least-cost run for the per-move costs (None: no run meets the target). `real`: the costs without
+    a tie-breaking weight per move; a connected run whose real cost meets the least real bound still open
+    is optimal for them (ties among such runs are then not broken by fewer moves)."""
+    real = costs if real is None else real
+    incumbent: tuple[Fraction, list[int]] | None = None
     d = problem.mission.domain
     locs = problem.locations
     index = {loc: i for i, loc in enumerate(locs)}
@@ -188,11 +263,23 @@ def least_flow(problem: Problem, patrol: Patrol, costs: list[Fraction]) -> FlowR
         return None
     heapq.heappush(queue, (first[0], counter, root, first))
     branches = 1
+    def real_cost(mult: list[int]) -> Fraction:
+        return sum((real[k] * n for k, n in enumerate(mult) if n), Fraction(0))
+
     while queue:
         cost, _, forced, (value, mult) = heapq.heappop(queue)
+        if incumbent is not None and incumbent[0] <= real_cost(mult):
+            walks, _ = _decompose(problem, incumbent[1], starts, index)
+            return FlowRun(walks, sum((costs[k] * n for k, n in enumerate(incumbent[1])), Fraction(0)), branches)
         walks, outside = _decompose(problem, mult, starts, index)
         if walks is not None:
             return FlowRun(walks, value, branches)
+        repaired = _repair(problem, patrol, costs, mult, starts, index)
+        if repaired is not None and (incumbent is None or real_cost(repaired) < incumbent[0]):
+            incumbent = (real_cost(repaired), repaired)
+            if incumbent[0] <= real_cost(mult):  # the repair cost nothing real: optimal
+                walks, _ = _decompose(problem, repaired, starts, index)
+                return FlowRun(walks, sum((costs[k] * n for k, n in enumerate(repaired)), Fraction(0)), branches)
         # every run enters this part from outside through one of these routes
         entering = [k for k, m in enumerate(problem.moves)
                     if m.target in outside and m.source not in outside and dict(forced).get(k, 0) < 1]
@@ -206,6 +293,9 @@ def least_flow(problem: Problem, patrol: Patrol, costs: list[Fraction]) -> FlowR
             if solved is not None:
                 counter += 1
                 heapq.heappush(queue, (solved[0], counter, tuple(sorted(child.items())), solved))
+    if incumbent is not None:
+        walks, _ = _decompose(problem, incumbent[1], starts, index)
+        return FlowRun(walks, sum((costs[k] * n for k, n in enumerate(incumbent[1])), Fraction(0)), branches)
     return None
 
 
@@ -238,8 +328,9 @@ def _solve(problem: Problem, patrol: Patrol, costs: list[Fraction], starts: list
     return value, [mult.get(k, 0) for k in range(len(problem.moves))]
 
 
-def _decompose(problem: Problem, mult: list[int], starts: list[int], index: dict[str, int]):
-    """Walks per agent from the route multiplicities, or (None, locations not connected to any start)."""
+def _decompose(problem: Problem, mult: list[int], starts: list[int], index: dict[str, int], walks: bool = True):
+    """Walks per agent from the route multiplicities, or (None, locations not connected to any start);
+    walks=False: only the connectivity, (None, those locations)."""
     locs = problem.locations
     out: dict[int, list[int]] = {v: [] for v in range(len(locs))}
     balance = [0] * len(locs)
@@ -268,6 +359,8 @@ def _decompose(problem: Problem, mult: list[int], starts: list[int], index: dict
     used = {v for v in adjacent if adjacent[v]}
     if not used <= seen:
         return None, {locs[v] for v in used - seen}
+    if not walks:
+        return None, set()
     # ends: balance[v] = (times left) - (times entered) = starts(v) - ends(v)
     ends: list[int] = []
     for v in range(len(locs)):

@@ -76,7 +76,8 @@ def build(model_description: ModelDescription, properties: list[Property], engin
                 limits.exploration_state_limit = max_states + 1
                 model = dev.make_explicit_model_builder(dev.SymbolicModelDescription(model_description), options,
                                                         exploration_options=limits).build()
-                if "unexplored" in model.labeling.get_labels() and model.labeling.get_states("unexplored").number_of_set_bits():
+                labeling = model.labeling
+                if "unexplored" in labeling.get_labels() and labeling.get_states("unexplored").number_of_set_bits():
                     raise TooLarge(f"the model has more than {max_states:,} states", max_states)
         else:
             model = stormpy.build_model(model_description, properties, engine=stormpy.Engine.DD, environment=env)

@@ -113,7 +113,8 @@ def run_graph(built: Built, hidden: frozenset[str] = frozenset()) -> tuple[int, 
         choice = nci[s]
         action = sorted(labels.get_labels_of_choice(choice))
         succ = [(float(e.value), int(e.column)) for e in matrix.get_row(choice)]
-        valuation = {k: v for k, v in json.loads(str(m.state_valuations.to_json(s))).items() if k not in hidden}
+        # Storm leaves out variables that are constant over the model: a one-state run has "null"
+        valuation = {k: v for k, v in (json.loads(str(m.state_valuations.to_json(s))) or {}).items() if k not in hidden}
         out[s] = (valuation, action[0] if action else "", succ)
         todo.extend(t for _, t in succ if t not in out)
     return m.initial_states[0], out

@@ -139,7 +139,8 @@ def build_front(checked: Checked, backend: Scalarisation, say: Callable[[str], N
     say(f"computing the Pareto front of {', '.join(x.name for x in builder.objectives)} ({backend.method}) ...")
     candidates = builder.run()
     seconds = time.perf_counter() - start
-    say(f"{plural(len(candidates), 'vertex', 'vertices')} in {seconds:.1f} s; re-checking every requirement on each policy ...")
+    say(f"{plural(len(candidates), 'vertex', 'vertices')} in {seconds:.1f} s; re-checking every requirement on each "
+        "policy ...")
     vertices = builder.vertices(candidates, rule.quantities, o.storm_check)
     selected = best(vertices, rule)
     diagnosis = () if selected is not None else diagnose(vertices, rule, prepared.mission,

@@ -414,7 +414,8 @@ class FrontBuilder:
         return [self.points[i] for i in keep]
 
     # --- evidence ---------------------------------------------------------------------------
-    def vertices(self, candidates: list[Candidate], quantities: list[str], check_with_storm: bool) -> tuple[Vertex, ...]:
+    def vertices(self, candidates: list[Candidate], quantities: list[str],
+                 check_with_storm: bool) -> tuple[Vertex, ...]:
         """The front's vertices P1, P2, ...: every requirement re-checked on each policy's chain, the
         `quantities` the selection compares evaluated there too, and (if asked) Storm's curve check, the
         queries side by side, each within the budget the model's size allows."""

@@ -174,7 +174,8 @@ def team_automaton(nodes: list[TeamNode], agents: list[str]) -> Automaton:
         if node.kind != "move":
             continue
         allowed[node.id][node.agent] = [node.route]
-        succ[node.id][node.agent][node.route] = {("damaged" if hurt else "ok"): child for _, hurt, child in node.outcomes}
+        succ[node.id][node.agent][node.route] = {("damaged" if hurt else "ok"): child
+                                                 for _, hurt, child in node.outcomes}
     return Automaton(tuple(agents), tuple(allowed), tuple(succ))
 
 
@@ -343,8 +344,8 @@ def build_masks(mission: Mission, encoded: EncodedModel, front: Front, chains: M
         if b.quantity == "visits" and (w is None or not b.holds(w)):
             raise InternalError(f"internal error: the strict masks would allow {w} visits to {b.location} "
                             f"({b.requirement} caps them at {b.value})")
-    return Masks(domain, vid, dict(vertex.values), actions, tuple(automata), factored, reason, budgets, permissive_reason,
-                 bounds, worst, not_kept, mission.name, mission.file,
+    return Masks(domain, vid, dict(vertex.values), actions, tuple(automata), factored, reason, budgets,
+                 permissive_reason, bounds, worst, not_kept, mission.name, mission.file,
                  [r.id for r in mission.requirements], task_document(mission))
 
 

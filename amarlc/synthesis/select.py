@@ -64,6 +64,8 @@ def diagnose(vertices: tuple[Vertex, ...], rule: SelectionRule, mission: Mission
                        f"{_fmt(found.value)} ({req.formula}).")
         elif all(rid in v.failed for v in vertices):
             out.append(f"{rid} fails on every policy of the front: {req.text}")
+    if not vertices:
+        return ("no policy completes the mission with probability 1, so the front has no vertex",)
     for c in rule.selection.constraints:
         if not any(_meets(v, c) for v in vertices):
             sign = 1 if c.op in ("<=", "<") else -1
@@ -87,7 +89,8 @@ def diagnose(vertices: tuple[Vertex, ...], rule: SelectionRule, mission: Mission
     if vertices:
         closest = min(vertices, key=lambda v: (len(v.failed) + (0 if meets(v, rule) else 1), violation(v), v.id))
         vals = ", ".join(f"{k} {_fmt(x)}" for k, x in closest.values.items())
-        out.append(f"the closest policy is {closest.id} ({vals}); it fails {', '.join(closest.failed) or 'the selection'}")
+        fails = ", ".join(closest.failed) or "the selection"
+        out.append(f"the closest policy is {closest.id} ({vals}); it fails {fails}")
     if not out:
         out.append("no policy of the front meets every requirement")
     return tuple(out)
@@ -124,7 +127,8 @@ def randomised_optimum(objectives: tuple[Objective, ...], vertices: tuple[Vertex
                 hull = better(y)
         if x1 < limit < x2:
             hull = better(y1 + (limit - x1) / (x2 - x1) * (y2 - y1))
-    query = "multi(" + ", ".join([objective_formula(obj), STORM_SURELY, reward_bound(other.name, other.op, limit)]) + ")"
+    query = "multi(" + ", ".join([objective_formula(obj), STORM_SURELY, reward_bound(other.name, other.op, limit)]) \
+        + ")"
     budget = multi_budget(built, timeout)
     value = storm.numerical_multi(built, program, query, budget) if budget is not None else None
     if budget is None:

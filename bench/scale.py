@@ -1,0 +1,257 @@
+"""Scale: map A against Storm's sparse engine on the thesis's Appendix A model, and the patrol family.
+
+    python bench/scale.py                       # everything (the baseline alone takes minutes and ~10 GB)
+    python bench/scale.py --no-baseline         # map A without the Storm baseline
+    python bench/scale.py --family-only --points 6 12 --robots 1 2 3 4 5 6 --timeout 60
+
+Map A: the baseline is Storm's sparse engine (stormpy, nothing of amarlc's in the loop but the PRISM text)
+on the thesis layout of map A, which is Listing A.1 (13,277,741 states), answering the thesis's two
+questions, least expected battery and least expected risk until done. Against it: `amarlc check
+examples/map-a/mission.req` and `amarlc compile` (front, policies, masks, pictures) end to end, each in
+its own process: seconds, peak memory (the process's maximum resident set), values, which engine answered.
+
+The patrol family: a ring of N points with chords, k robots of one type spread over it, two points in a
+risky zone; every point visited at least 3 times, none more than 4, no robot left in the zone at the end;
+least expected battery (R1) and risk (R2). Each configuration runs `amarlc check --json` with each
+encoding (thesis, compact) and each engine (Storm's sparse engine on the whole model, the search engine),
+with a time limit per run (`--timeout`, the issue's 60 s). Storm's engine, once it fails (time limit,
+refused by the limits) at k robots, is not tried with more robots on the same ring (its model only
+grows); the search engine is tried on every team (its time depends on the flow's branching). The
+table ends with the largest team each method verified within the limit, and whether every method
+that answered gave the same values.
+Ratios are against the baseline measured in the same run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import textwrap
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+MAP_A = ROOT / "examples" / "map-a" / "mission.req"
+
+BASELINE = textwrap.dedent("""
+    import json, sys, time
+    import stormpy
+    from amarlc import pipeline
+    from amarlc.options import CompileOptions
+    text = pipeline.prepare(sys.argv[1], CompileOptions(encoding="thesis")).prism_text
+    start = time.perf_counter()
+    with open(sys.argv[2], "w") as f:
+        f.write(text)
+    program = stormpy.parse_prism_program(sys.argv[2])
+    formulas = ['R{"battery"}min=? [F "done"]', 'R{"risk"}min=? [F "done"]']
+    props = stormpy.parse_properties(";".join(formulas), program)
+    model = stormpy.build_model(program, props)
+    built = time.perf_counter() - start
+    results = [stormpy.model_checking(model, p, only_initial_states=True)[model.initial_states[0]] for p in props]
+    values = [float(r.value) if hasattr(r, "value") else float(r) for r in results]
+    print(json.dumps({"states": model.nr_states, "transitions": model.nr_transitions, "build": built,
+                      "check": time.perf_counter() - start - built, "values": values}))
+""")
+
+
+def measure(cmd: list[str], timeout: float, cwd: Path | None = None) -> dict:
+    """Run cmd in its own process: exit code, wall seconds, peak memory (MB), stdout, stderr; a run over the
+    time limit is killed (with its process group) and reported as such."""
+    with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err:
+        start = time.perf_counter()
+        proc = subprocess.Popen(cmd, stdout=out, stderr=err, cwd=cwd, start_new_session=True)
+        timed_out = False
+        while True:
+            pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
+            if pid:
+                break
+            if time.perf_counter() - start > timeout:
+                os.killpg(proc.pid, signal.SIGKILL)
+                pid, status, usage = os.wait4(proc.pid, 0)
+                timed_out = True
+                break
+            time.sleep(0.02)
+        wall = time.perf_counter() - start
+        proc.returncode = os.waitstatus_to_exitcode(status)
+        out.seek(0)
+        err.seek(0)
+        return {"rc": proc.returncode, "seconds": wall, "peak_mb": usage.ru_maxrss / 1024, "timed_out": timed_out,
+                "stdout": out.read().decode(), "stderr": err.read().decode()}
+
+
+def amarlc(*args: str) -> list[str]:
+    return [sys.executable, "-m", "amarlc", *args]
+
+
+def _values(doc: dict) -> dict[str, float]:
+    return {r["id"]: r["value"] for r in doc["requirements"] if r["id"] in ("R1", "R2")}
+
+
+def _engines(doc: dict) -> str:
+    """Which engine answered which requirement, in short."""
+    by: dict[str, list[str]] = {}
+    for r in doc["requirements"]:
+        if r.get("engine"):
+            how = r["engine"]
+            if r.get("method"):
+                how += " (" + r["method"].split("(")[-1].rstrip(")").replace(", optimal", "") + ")" \
+                    if "(" in r["method"] else ""
+            by.setdefault(how, []).append(r["id"])
+    return "; ".join(f"{how}: {', '.join(ids)}" for how, ids in by.items())
+
+
+def _failure(m: dict) -> str:
+    if m["timed_out"]:
+        return "time limit"
+    lines = [line for line in m["stderr"].splitlines() if "error" in line]
+    if m["rc"] == 2 and "E0702" in m["stderr"]:
+        return "refused: too large"
+    return f"exit {m['rc']}: {(lines or m['stderr'].splitlines() or [''])[-1][:90]}"
+
+
+# --- map A -----------------------------------------------------------------------------------------
+
+
+def map_a(baseline: bool, timeout: float) -> None:
+    print("## Map A (thesis section 4.3.1, Appendix A)\n")
+    print(f"{'run':<44} {'seconds':>8} {'peak MB':>8} {'battery':>8} {'risk':>6}  notes")
+    base = None
+    if baseline:
+        with tempfile.TemporaryDirectory() as tmp:
+            m = measure([sys.executable, "-c", BASELINE, str(MAP_A), str(Path(tmp) / "listing-a1.prism")], timeout)
+        if m["rc"] == 0:
+            doc = json.loads(m["stdout"].strip().splitlines()[-1])
+            base = m["seconds"]
+            print(f"{'baseline: Storm sparse, thesis model (A.1)':<44} {m['seconds']:>8.1f} {m['peak_mb']:>8.0f} "
+                  f"{doc['values'][0]:>8.6g} {doc['values'][1]:>6.6g}  {doc['states']:,} states, "
+                  f"{doc['transitions']:,} transitions; build {doc['build']:.0f} s, checks {doc['check']:.0f} s",
+                  flush=True)
+        else:
+            print(f"{'baseline: Storm sparse, thesis model (A.1)':<44} {_failure(m)}", flush=True)
+    m = measure(amarlc("check", str(MAP_A), "--json"), timeout)
+    if m["rc"] in (0, 1):
+        doc = json.loads(m["stdout"])
+        v = _values(doc)
+        ratio = f"; {base / m['seconds']:.0f}x faster than the baseline" if base else ""
+        print(f"{'amarlc check':<44} {m['seconds']:>8.1f} {m['peak_mb']:>8.0f} {v['R1']:>8.6g} {v['R2']:>6.6g}  "
+              f"{_engines(doc)}{ratio}", flush=True)
+    else:
+        print(f"{'amarlc check':<44} {_failure(m)}", flush=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "out"
+        m = measure(amarlc("compile", str(MAP_A), "-o", str(out)), timeout)
+        if m["rc"] in (0, 1):
+            doc = json.loads((out / "results.json").read_text())
+            v = _values(doc)
+            pareto = json.loads((out / "pareto.json").read_text()) if (out / "pareto.json").exists() else {}
+            goal = "within" if m["seconds"] <= 30 and m["peak_mb"] <= 2048 else "outside"
+            ratio = f"; {base / m['seconds']:.0f}x faster than the baseline" if base else ""
+            print(f"{'amarlc compile (front, policies, masks, pictures)':<44} {m['seconds']:>8.1f} "
+                  f"{m['peak_mb']:>8.0f} {v['R1']:>8.6g} {v['R2']:>6.6g}  {len(pareto.get('vertices', []))} "
+                  f"vertex(es) by {pareto.get('method', '?')}; {goal} 30 s and 2 GB{ratio}", flush=True)
+        else:
+            print(f"{'amarlc compile':<44} {_failure(m)}", flush=True)
+    print()
+
+
+# --- the patrol family ----------------------------------------------------------------------------
+
+
+def family(n: int, k: int, folder: Path) -> Path:
+    """A ring of n points with chords, k robots spread over it, two risky points (the zone)."""
+    pts = [f"p{i}" for i in range(n)]
+    routes = [(pts[i], pts[(i + 1) % n], 2 + (i % 3 == 0)) for i in range(n)]
+    routes += [(pts[i], pts[(i + n // 2) % n], 3) for i in range(0, n // 2, 3)]
+    hot = {pts[n // 2 - 1], pts[n // 2]}
+    lines = [f'domain "patrol ring of {n}"', "locations " + " ".join(pts), "kind patrol point: " + " ".join(pts),
+             "zone hot: " + " ".join(sorted(hot)), "cost battery", "agent type robot"]
+    lines += [f"agent r{i}: robot at p{(i * n) // k % n}" for i in range(k)]
+    lines += [f"route {a} <-> {b}: battery {c}" + (", risk 0.05" if a in hot or b in hot else "")
+              for a, b, c in routes]
+    (folder / f"ring{n}x{k}.domain").write_text("\n".join(lines) + "\n")
+    mission = folder / f"ring{n}x{k}.req"
+    mission.write_text(f'mission "patrol ring, {k} robots on {n} points" uses "ring{n}x{k}.domain"\n'
+                       "G1: Every patrol point shall be visited at least 3 times.\n"
+                       "G2: No patrol point shall be visited more than 4 times.\n"
+                       "G3: When the mission is complete, no robot shall be in a hot zone.\n"
+                       "R1: Minimise the expected battery until the mission is complete.\n"
+                       "R2: Minimise the expected risk until the mission is complete.\n")
+    return mission
+
+
+METHODS = [("thesis", "sparse"), ("compact", "sparse"), ("thesis", "search"), ("compact", "search")]
+
+
+def patrol(points: list[int], robots: list[int], timeout: float) -> None:
+    print(f"## Patrol family (ring with chords; >= 3 visits, <= 4, none left in the zone; limit {timeout:.0f} s)\n")
+    print(f"{'points':>6} {'robots':>6} {'encoding':<8} {'engine':<7} {'states':>14} {'seconds':>8} {'peak MB':>8} "
+          f"{'battery':>8} {'risk':>6}  notes")
+    largest: dict[tuple[int, str, str], int] = {}
+    disagreements = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for n in points:
+            failed: set[tuple[str, str]] = set()
+            for k in robots:
+                mission = family(n, k, Path(tmp))
+                values = {}
+                for encoding, engine in METHODS:
+                    label = f"{n:>6} {k:>6} {encoding:<8} {engine:<7}"
+                    if (encoding, engine) in failed:
+                        continue
+                    m = measure(amarlc("check", str(mission), "--json", "--encoding", encoding, "--engine", engine),
+                                timeout)
+                    if m["rc"] not in (0, 1):
+                        if engine == "sparse":  # Storm's whole model only grows with the team
+                            failed.add((encoding, engine))
+                        print(f"{label} {'':>14} {m['seconds']:>8.1f} {m['peak_mb']:>8.0f} {'':>8} {'':>6}  "
+                              f"{_failure(m)}", flush=True)
+                        continue
+                    doc = json.loads(m["stdout"])
+                    v = _values(doc)
+                    values[(encoding, engine)] = v
+                    model = doc["model"]
+                    if model["states"] is not None:
+                        states = f"{model['states']:,}"
+                    else:
+                        states = f"({model.get('search_explored', 0):,} seen)"
+                    largest[(n, encoding, engine)] = max(k, largest.get((n, encoding, engine), 0))
+                    print(f"{label} {states:>14} {m['seconds']:>8.1f} {m['peak_mb']:>8.0f} {v['R1']:>8.6g} "
+                          f"{v['R2']:>6.6g}  {_engines(doc)}", flush=True)
+                answers = list(values.values())
+                if any(abs(a[r] - answers[0][r]) > 1e-6 for a in answers for r in ("R1", "R2")):
+                    disagreements.append((n, k, values))
+    print("\nLargest team verified within the limit (robots), per ring size:")
+    for n in points:
+        row = ", ".join(f"{enc} + {'Storm' if eng == 'sparse' else 'search'}: {largest.get((n, enc, eng), 0)}"
+                        for enc, eng in METHODS)
+        print(f"  {n} points: {row}")
+    print(f"Every method that answered gave the same values: {not disagreements}"
+          + ("" if not disagreements else f" (differences: {disagreements})"))
+    print("states: Storm's reachable states of the whole model; (n seen): states the search engine kept "
+          "(the whole model is not built)")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--no-baseline", action="store_true", help="skip Storm on the thesis model (minutes, ~10 GB)")
+    ap.add_argument("--family-only", action="store_true")
+    ap.add_argument("--points", type=int, nargs="*", default=[6, 8, 12])
+    ap.add_argument("--robots", type=int, nargs="*", default=[1, 2, 3, 4, 5, 6])
+    ap.add_argument("--timeout", type=float, default=60, help="seconds per patrol run (the issue's goal: 60)")
+    ap.add_argument("--map-timeout", type=float, default=1800, help="seconds per map A run")
+    args = ap.parse_args()
+    print(f"# bench/scale.py on {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at the start\n",
+          flush=True)
+    if not args.family_only:
+        map_a(not args.no_baseline, args.map_timeout)
+    patrol(args.points, args.robots, args.timeout)
+    print(f"\nload average {os.getloadavg()[0]:.1f} at the end (above {os.cpu_count()}: measured under contention)")
+
+
+if __name__ == "__main__":
+    main()

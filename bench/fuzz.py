@@ -4,6 +4,7 @@
     python bench/fuzz.py --grammar all -n 5000 --save fuzz-out     # every grammar; reproducers to fuzz-out/
     python bench/fuzz.py --grammar map -n 2000 --full-share 1      # every input through explain
     python bench/fuzz.py --grammar mission --seed 11 --input 12    # one input: its files, outcome, reproducer
+    python bench/fuzz.py --grammar all -n 100000 --seconds 1800    # at most 30 minutes per grammar
 
 Inputs are mutations of the bundled examples and derivations of amarlc's Lark grammars (mission,
 domain, map legend and cells, matrix), built from (seed, grammar, index) alone (tests/fuzzing.py).
@@ -128,6 +129,7 @@ def main() -> None:
     ap.add_argument("--full-share", type=float, default=0.2, help="share of inputs through all of explain")
     ap.add_argument("--cli-share", type=float, default=0.002, help="share of inputs also through the CLI")
     ap.add_argument("--shrink-budget", type=float, default=60.0, help="seconds to shrink each distinct failure")
+    ap.add_argument("--seconds", type=float, help="per grammar: start no input after this many seconds")
     ap.add_argument("--no-shrink", action="store_true")
     ap.add_argument("--save", type=Path, help="write each distinct failure's reproducer to this folder")
     ap.add_argument("--input", type=int, metavar="I", help="run input I alone, print it and its outcome")
@@ -149,7 +151,11 @@ def main() -> None:
     with Pool(args.jobs, Settings(args.timeout, args.memory_mb)) as pool:
         for kind in kinds:
             result = campaign(args.n, kind, args.seed, full_share=args.full_share, cli_share=args.cli_share,
-                              shrink=not args.no_shrink, shrink_budget=args.shrink_budget, progress=progress, pool=pool)
+                              shrink=not args.no_shrink, shrink_budget=args.shrink_budget, progress=progress, pool=pool,
+                              seconds=args.seconds)
+            if result.inputs < args.n:
+                print(f"grammar {kind}: stopped at the time budget ({args.seconds:g} s) after {result.inputs} of "
+                      f"{args.n} inputs")
             print("\n".join(report(result, args.jobs, args.timeout)), flush=True)
             if args.save and result.failures:
                 save(result, args.save)

@@ -22,8 +22,9 @@ subprocess. Every outcome is classified:
 Input i of a campaign is a function of (seed, grammar, i) alone, so a campaign gives the same figures
 with any number of workers and any input can be rebuilt from its index (`make_case`). Each worker has
 a memory cap (RLIMIT_AS), so a blow-up is a recorded crash rather than a dead machine; a worker blocked
-or stuck in C code past its wall-clock deadline is killed and replaced, and one that dies is replaced. Distinct failures (by outcome, exception type and
-the innermost amarlc frame) are shrunk to minimal reproducers (`minimise`).
+or stuck in C code past its wall-clock deadline is killed and replaced, and one that dies is replaced.
+Distinct failures (by outcome, exception type and the innermost amarlc frame) are shrunk to minimal
+reproducers (`minimise`).
 
 `bench/fuzz.py` runs long campaigns and prints the figures; tests/test_fuzz.py runs a short one.
 """
@@ -819,12 +820,18 @@ def run_cases(cases: list[Case], pool: Pool) -> list[tuple[Case, Outcome, Outcom
     return out
 
 
+def stopped(started: float, seconds: float | None) -> bool:
+    return seconds is not None and time.monotonic() - started > seconds
+
+
 def campaign(n: int, kind: str, seed: int = 0, jobs: int = 2, timeout: float = 10.0, memory_mb: int = 2048,
              full_share: float = 0.2, cli_share: float = 0.0, shrink: bool = True, shrink_budget: float = 60.0,
-             progress: Callable[[Campaign], None] | None = None, pool: Pool | None = None) -> Campaign:
+             progress: Callable[[Campaign], None] | None = None, pool: Pool | None = None,
+             seconds: float | None = None) -> Campaign:
     """n inputs aimed at one grammar (half mutations of the examples, half generated), in `jobs` worker
     processes (or those of `pool`, whose settings then hold); then each distinct failure shrunk to a
-    minimal reproducer."""
+    minimal reproducer. With `seconds`, no input is started after that many seconds (the campaign then
+    has the first `inputs` of the n, as a shorter campaign with the same seed would)."""
     if kind not in KINDS:
         raise ValueError(f"kind must be one of {', '.join(KINDS)}, not {kind!r}")
     own = pool is None
@@ -836,9 +843,9 @@ def campaign(n: int, kind: str, seed: int = 0, jobs: int = 2, timeout: float = 1
     allowed = _allowed(timeout, cli_share > 0)
     try:
         sent = 0
-        while result.inputs < n:
+        while result.inputs < sent or (sent < n and not stopped(started, seconds)):
             for w in pool.idle():
-                if sent < n:
+                if sent < n and not stopped(started, seconds):
                     pool.send(w, ("index", kind, seed, sent, full_share, cli_share), allowed)
                     sent += 1
             for task, reply, death in pool.results():

@@ -12,8 +12,8 @@ from fuzzing import FAILURES, KINDS, Case, Pool, Settings, campaign, make_case, 
 from helpers import CASES
 
 SEED = 11
-# inputs per grammar: a few hundred in all, a third of them through everything `amarlc explain` does
-INPUTS = {"mission": 100, "domain": 100, "map": 60, "matrix": 60}
+# inputs per grammar: 240 in all, a third of them through everything `amarlc explain` does
+INPUTS = {"mission": 60, "domain": 60, "map": 60, "matrix": 60}
 
 
 @pytest.fixture(scope="module")

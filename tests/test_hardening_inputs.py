@@ -18,6 +18,7 @@ from amarlc.diagnostics import MAX_SOURCE_BYTES, Diagnostic, Span, read_input, r
 from amarlc.front.domain_builder import read_domain
 from amarlc.front.mission import pctl_nesting, read_mission
 from amarlc.front.sources.gridmap import parse_gridmap
+from amarlc.front.syntax import MAX_CHARACTERS, MAX_LINES
 from amarlc.ir.formula import TRUE, Atom, Steps, Until
 from amarlc.ir.pctl import storm_text
 from amarlc.numeric import MAX_OCCURRENCES, MAX_UNROLLED_STEPS
@@ -114,6 +115,32 @@ def test_a_path_too_long_or_with_a_nul_is_a_located_error(tmp_path):
     result = read_domain(tmp_path / "d.domain", 'domain "d"\nroutes from map "a\x00b.map"\nagent r0 at A\n')
     assert result.errors[0].code == "E0002" and "NUL" in result.errors[0].message
     assert "\x00" not in render(result.errors[0])
+
+
+def test_a_file_of_more_lines_than_amarlc_reads_is_refused_before_it_is_parsed(tmp_path):
+    """A 100,000-line domain took 80 s to parse (fe02ccb read it all); past MAX_LINES a file is refused at once,
+    located at its first line past the limit."""
+    long = D + "# a comment line\n" * (MAX_LINES - D.count("\n")) + "flags at a\n"
+    result = mission(tmp_path, M, domain=long)
+    (d,) = result.errors
+    assert d.code == "E0002" and f"more than {MAX_LINES:,} lines" in d.message
+    assert d.span.file.endswith("small.domain") and (d.span.line, d.span.column) == (MAX_LINES + 1, 1)
+    exactly = D + "# a comment line\n" * (MAX_LINES - D.count("\n"))
+    assert mission(tmp_path, M, domain=exactly).errors == ()
+    result = mission(tmp_path, M + "# more\n" * MAX_LINES)
+    assert [(d.code, d.span.line) for d in result.errors] == [("E0002", MAX_LINES + 1)]
+
+
+def test_a_file_of_long_lines_is_refused_before_it_is_parsed(tmp_path):
+    """The fuzzing's one hang: 193 lines of 'not' repeated (2.3 MB) took 12 s of Lark's time before any limit
+    applied. Past MAX_CHARACTERS a file is refused, located at its first character past the limit."""
+    line = "R1: " + "not " * 3000 + "r0 is at a shall eventually hold.\n"
+    text = M + line * (MAX_CHARACTERS // len(line) + 1)
+    result = mission(tmp_path, text)
+    (d,) = result.errors
+    assert d.code == "E0002" and f"more than {MAX_CHARACTERS:,} characters" in d.message
+    lines = text.split("\n")
+    assert sum(len(x) + 1 for x in lines[:d.span.line - 1]) + d.span.column - 1 == MAX_CHARACTERS
 
 
 # --- disclosure ----------------------------------------------------------------------------------------------
@@ -272,6 +299,47 @@ def test_long_numbers_in_matrices_legends_and_constants_are_located(tmp_path):
     path.write_text('mission "c" uses model "die.prism" with N = ' + "9" * 30 + '\nK1: "done" shall eventually hold.\n')
     result = read_mission(path, None, describe_model)
     assert [d.code for d in result.errors] == ["E0104"]
+
+
+@pytest.mark.parametrize("grammar", ["mission", "domain", "legend", "matrix", "expression"])
+def test_a_digit_of_another_script_is_a_syntax_error_in_every_grammar(tmp_path, grammar):
+    """Lark's \\d is Python's: it matches Arabic-Indic '٣' (which fe02ccb read as 3 and ef7fce3's numbers then
+    refused with a ValueError, a crash the fuzzing found in a selection). Numbers are ASCII digits only."""
+    digit = "\u0663"
+    if grammar == "mission":
+        result = mission(tmp_path, M + f"S1: Select the policy with the least battery whose risk is at most {digit}.\n")
+        file, text = "m.req", (tmp_path / "m.req").read_text(encoding="utf-8")
+    elif grammar == "domain":
+        result = mission(tmp_path, M, domain=D.replace("battery 3", f"battery {digit}"))
+        file, text = "small.domain", D.replace("battery 3", f"battery {digit}")
+    elif grammar == "expression":
+        result = die_mission(tmp_path, f"K1: {{s = {digit}}} shall eventually hold.")
+        file, text = "k.req", (tmp_path / "k.req").read_text(encoding="utf-8")
+    else:
+        legend = f'legend\n"x" door risk {digit}\nmap\n#######\n#A.xB.#\n#######\n'
+        matrix = f"[0,0,0] [1,{digit},0]\n[1,0,0] [0,0,0]\n"
+        name, text = ("g.map", legend) if grammar == "legend" else ("w.txt", matrix)
+        (tmp_path / name).write_text(text, encoding="utf-8")
+        kind = "map" if grammar == "legend" else "matrix"
+        result = read_domain(tmp_path / "d.domain", f'domain "d"\nroutes from {kind} "{name}"\nagent r0 at A\n')
+        file = name
+    first = result.errors[0]
+    assert first.code in ("E0101", "E0102", "E0104") and first.span.file.endswith(file), render(first)
+    line = text.split("\n")[first.span.line - 1]
+    assert line[first.span.column - 1] == digit, render(first)
+
+
+def test_a_path_with_a_control_character_never_reaches_a_generated_file(tmp_path):
+    """A mission in a folder named 'a<newline>b': fe02ccb copied the path into model.prism's header comment,
+    which then broke Storm's parser (an internal error)."""
+    folder = tmp_path / "a\nb"
+    folder.mkdir()
+    (folder / "small.domain").write_text(D, encoding="utf-8")
+    (folder / "m.req").write_text(M, encoding="utf-8")
+    result = read_mission(folder / "m.req", None, describe_model)
+    (d,) = result.errors
+    assert d.code == "E0002" and "control character U+000A" in d.message and (d.span.line, d.span.column) == (1, 1)
+    assert "\n" not in render(d).split(": error")[0]
 
 
 def test_a_unicode_digit_in_a_map_is_an_unknown_symbol_not_a_start():

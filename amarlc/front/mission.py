@@ -79,7 +79,8 @@ class Requirement:
     id: str
     text: str
     span: Span
-    kind: str  # mission | visits | cap | flags | end | pctl | pattern | reward | objective | question | tradeoff | selection
+    # mission | visits | cap | flags | end | pctl | pattern | reward | objective | question | tradeoff | selection
+    kind: str
     formula: str
     labels: tuple[tuple[str, Cond], ...] = ()
     verdict: str | None = None  # "one": holds iff 1; "bool": qualitative; "bound": compare with `bound`; None: query

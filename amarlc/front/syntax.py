@@ -70,6 +70,11 @@ START_RULES = {"mission": ["start", "statements"], "domain": ["start"], "matrix"
 # braces: the stages after the parser walk these trees recursively, and Storm's parser overflows its stack
 # on a few thousand levels.
 MAX_NESTING = 100
+# The most lines a mission, domain, matrix or map legend may have: Lark parses about 3,000 lines a second, so a
+# file of this size takes seconds and a longer one is refused before it is parsed (a large world is a map).
+MAX_LINES = 20_000
+# ... and the most characters (Lark's time is in its tokens: a 2.3 MB mission of 193 long lines took over 10 s)
+MAX_CHARACTERS = 1 << 20
 
 
 @lru_cache(maxsize=None)
@@ -107,6 +112,10 @@ def parse(grammar_name: str, text: str, file: str, what: str = "file") -> Tree:
     are quoted by diagnostics only when it parsed (it is then one of amarlc's inputs, not some other file a
     domain named)."""
     parser = grammar(grammar_name)
+    too_long = _too_long(text, file, what)
+    if too_long is not None:
+        forget_source(file)
+        raise AmarlcError(too_long)
     try:
         tree = parser.parse(text, start="start")
     except UnexpectedInput as exc:
@@ -115,6 +124,22 @@ def parse(grammar_name: str, text: str, file: str, what: str = "file") -> Tree:
         raise AmarlcError(_opaque(d, what) if _at_first_token(exc, text) else d) from None
     remember_source(file, text)
     return tree
+
+
+def _too_long(text: str, file: str, what: str) -> Diagnostic | None:
+    """The error for a file of more than MAX_LINES lines or MAX_CHARACTERS characters (located where it passes
+    the limit), or None."""
+    hint = "give a large world as a map (docs/limits.md), or split the mission"
+    if len(text) > MAX_CHARACTERS:
+        line = text.count("\n", 0, MAX_CHARACTERS) + 1
+        column = MAX_CHARACTERS - (text.rfind("\n", 0, MAX_CHARACTERS) + 1) + 1
+        if line <= MAX_LINES:
+            return Diagnostic(f"the {what} has more than {MAX_CHARACTERS:,} characters, the most amarlc reads in "
+                              "one", Span(file, line, column), "error", hint, "E0002")
+    if text.count("\n", 0, len(text) - 1) < MAX_LINES:
+        return None
+    return Diagnostic(f"the {what} has more than {MAX_LINES:,} lines, the most amarlc reads in one", Span(
+        file, MAX_LINES + 1, 1), "error", hint, "E0002")
 
 
 def _at_first_token(exc: UnexpectedInput, text: str) -> bool:
@@ -165,6 +190,10 @@ def parse_recovering(grammar_name: str, text: str, file: str, what: str = "file"
     diagnostics quote its lines; a file another file names is quoted only when some statement of it parsed
     (a `uses "/etc/shadow"` must not print the first line of that file)."""
     parser = grammar(grammar_name)
+    too_long = _too_long(text, file, what)
+    if too_long is not None:
+        forget_source(file)
+        return Parsed(Tree("start", []), (too_long,))
     try:
         tree = parser.parse(text, start="start")
     except UnexpectedInput as exc:
@@ -265,7 +294,8 @@ def join_alternatives(words: list[str], limit: int = 16) -> str:
     return ", ".join(words[:-1]) + " or " + words[-1]
 
 
-def _syntax_diagnostic(parser: Lark, grammar_name: str, exc: UnexpectedInput, text: str, file: str, what: str) -> Diagnostic:
+def _syntax_diagnostic(parser: Lark, grammar_name: str, exc: UnexpectedInput, text: str, file: str,
+                       what: str) -> Diagnostic:
     line = getattr(exc, "line", 1) or 1
     column = getattr(exc, "column", 1) or 1
     if isinstance(exc, UnexpectedToken) and exc.token.type == "$END":

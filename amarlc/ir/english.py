@@ -129,7 +129,8 @@ def _idiom(f: Formula, w: Vocabulary) -> str | None:
         when = _steps_words(f.arg.steps)
         if isinstance(p, Not):
             return f"{_e(p.arg, w)}{' ' + when if when else ''} until {_e(r, w)}, or forever if that never happens"
-        return f"{_e(p, w)} does not happen{' ' + when if when else ''} before {_e(r, w)} (nor ever, if that never happens)"
+        return (f"{_e(p, w)} does not happen{' ' + when if when else ''} before {_e(r, w)} "
+                "(nor ever, if that never happens)")
     if _before(f) is not None:
         p, r = _before(f)
         when = _steps_words(f.steps)
@@ -214,7 +215,8 @@ def _e(f: Formula, w: Vocabulary) -> str:
             return f"{bound_phrase(f.bound)} under {_policies(f)} policy from then on, {_e(f.path, w)}"
         if f.direction is None:
             return f"the probability that {_e(f.path, w)}"
-        return f"the {'maximum' if f.direction == 'max' else 'minimum'} probability, over all policies, that {_e(f.path, w)}"
+        extremum = "maximum" if f.direction == "max" else "minimum"
+        return f"the {extremum} probability, over all policies, that {_e(f.path, w)}"
     if isinstance(f, Reward):
         name = w.structure(f.structure)
         what = {

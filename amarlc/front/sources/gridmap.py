@@ -141,8 +141,9 @@ def parse_gridmap(text: str, file: str, per_step: Mapping[str, Fraction] | None 
     while grid_lines and not grid_lines[0].strip():
         grid_lines = grid_lines[1:]
         first_line += 1
-    if not grid_lines:
-        diag.error("the map has no rows", Span(file, first_line, 1), code="E0307")
+    if not grid_lines:  # at the line after the legend, or at the end of the file when there is none
+        at = Span(file, first_line, 1) if first_line <= len(lines) else Span(file, len(lines), len(lines[-1]) + 1)
+        diag.error("the map has no rows", at, code="E0307")
         diag.raise_if_errors()
     width = max(len(line.rstrip("\r")) for line in grid_lines)
     rows = tuple(line.rstrip("\r").ljust(width) for line in grid_lines)

@@ -57,3 +57,9 @@ def test_grid_map_errors_quote_the_line_with_a_caret(tmp_path):
     (tmp_path / "g.map").write_text('legend\n  "x" door risk 0.1\nmap\n#####\n#S?xA#\n#####\n')
     out = CliRunner().invoke(app, ["explain", str(tmp_path / "m.req")]).output
     assert "g.map:5:3: error[E0301]: unknown map symbol '?'" in out and "   5 | #S?xA#\n     |   ^" in out
+
+
+def test_a_wording_the_grammar_does_not_take_gets_template_sentences(tmp_path):
+    out = _explain(tmp_path, "route a <-> b: battery 1\n", "R1: Robots should stay away from b at all times.\n")
+    assert "m.req:3:19: error[E0101]: unexpected 'stay'" in out
+    assert "hint: requirements read like 'r1 shall never be at b.'" in out

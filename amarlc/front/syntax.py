@@ -334,6 +334,9 @@ def _syntax_diagnostic(parser: Lark, grammar_name: str, exc: UnexpectedInput, te
             hint = f"'{token.value}' is a keyword and cannot be used as a name"
         elif kw:
             hint = did_you_mean(token.value, kw)
+        if hint is None and grammar_name == "mission" and "a number" not in words \
+                and _inside_requirement(text, exc.pos_in_stream):
+            hint = REQUIREMENT_TEMPLATES
     elif isinstance(exc, UnexpectedCharacters):
         ch = text[exc.pos_in_stream] if exc.pos_in_stream < len(text) else ""
         span = Span(file, line, column, line, column + 1)
@@ -354,6 +357,19 @@ def _syntax_diagnostic(parser: Lark, grammar_name: str, exc: UnexpectedInput, te
         message = f"the {what} ends too early" + (f"; expected {join_alternatives(words)}" if words else "")
         code = "E0102"
     return Diagnostic(message, span, "error", hint, code)
+
+
+# the hint for a sentence the grammar does not take: what requirements read like, not a list of tokens
+REQUIREMENT_TEMPLATES = ("requirements read like 'r1 shall never be at b.', 'r1 shall avoid the hot zone.', "
+                         "'No robot shall ever be in a hot zone.', 'The probability that the mission is complete "
+                         "within 40 steps shall be at least 0.9.' or 'Minimise the expected battery until the "
+                         "mission is complete.' (docs/requirements.md lists every form)")
+
+
+def _inside_requirement(text: str, pos: int) -> bool:
+    """Whether pos lies in a requirement's sentence, after its 'ID:' (not in the mission's header)."""
+    line_start = text.rfind("\n", 0, pos) + 1
+    return re.match(r"[ \t]*[A-Za-z][A-Za-z0-9_]*[ \t]*:", text[line_start:pos]) is not None
 
 
 def _missing_value_or_colon(text: str, pos: int, token: Token, words: list[str], expected: set[str],

@@ -19,6 +19,7 @@ from matplotlib.patches import Rectangle
 
 from amarlc.encode.graph import abstraction_graph, layout
 from amarlc.front.domain import Domain
+from amarlc.ir.english import plural
 from amarlc.synthesis.front import Front
 from amarlc.synthesis.policy import ReadablePolicy
 
@@ -129,7 +130,7 @@ def routes_picture(domain: Domain, policy: ReadablePolicy, title: str) -> tuple[
                     fontsize=7, color=color, ha="center", va="center", zorder=5,
                     bbox=dict(boxstyle="round,pad=0.15", fc="white", ec=color, lw=0.6))
         if numbers:
-            ax.plot([], [], color=color, lw=2, label=f"{agent} ({len(policy.moves[agent])} moves)")
+            ax.plot([], [], color=color, lw=2, label=f"{agent} ({plural(len(policy.moves[agent]), 'move')})")
         else:
             ax.plot([], [], ls="", label=f"{agent} stays at {starts[agent]}")
     for n in g.nodes:
@@ -137,7 +138,7 @@ def routes_picture(domain: Domain, policy: ReadablePolicy, title: str) -> tuple[
         ax.scatter([x], [y], s=520, color="#ffffff" if n in used else "#bbbbbb", edgecolors="#333333", zorder=3)
         ax.text(x, y, n, ha="center", va="center", fontsize=8, zorder=4, color="#000000" if n in used else "#555555")
     ax.legend(fontsize=8, frameon=False, loc="lower right")
-    ax.set_title(f"{title}: routes of the selected policy (numbers: the order of each agent's moves; "
+    ax.set_title(f"{title}: routes of the selected policy\n(numbers: the order of each agent's moves; "
                  "grey: never entered)", fontsize=9)
     ax.set_axis_off()
     ax.set_aspect("equal", adjustable="datalim")

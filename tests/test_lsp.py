@@ -868,3 +868,17 @@ def test_neovim_attaches_and_reads_diagnostics_and_completion(tmp_path):
     seen = json.loads(out.read_text())
     assert [(d["code"], d["lnum"]) for d in seen["diagnostics"]] == [("E0501", 16), ("E0102", 17)]
     assert {"p1", "p5", "patrol point"} <= set(seen["completion"])
+
+
+def test_the_incremental_reader_refuses_a_mission_over_the_size_limit_as_read_mission_does(tmp_path):
+    from amarlc.front.incremental import MissionReader
+    from amarlc.front.mission import read_mission
+    from amarlc.front.syntax import MAX_LINES
+
+    path = tmp_path / "big.req"
+    text = 'mission "big" uses model "m.prism"\n' + "# a comment\n" * (MAX_LINES + 5)
+    path.write_text(text)
+    got = MissionReader(path).read(text).result.diagnostics
+    want = read_mission(path, text).diagnostics
+    assert [d.code for d in got] == [d.code for d in want] == ["E0002"]
+    assert got[0].message == want[0].message and "20,000 lines" in got[0].message

@@ -31,7 +31,15 @@ from amarlc.front.domain_builder import DomainResult, read_domain
 from amarlc.front.mission import Goal, MissionBuilder, MissionResult, ModelDescriber, ModelInfo, Requirement
 from amarlc.front.mission_syntax import Header, MissionFile, RequirementDecl, UsesDomain, mission_file
 from amarlc.front.requirements import Setting
-from amarlc.front.syntax import BOUNDARIES, START_RULES, _error_offset, _syntax_diagnostic, grammar, parse_recovering
+from amarlc.front.syntax import (
+    BOUNDARIES,
+    START_RULES,
+    _error_offset,
+    _syntax_diagnostic,
+    _too_long,
+    grammar,
+    parse_recovering,
+)
 from amarlc.front.vocabulary import Vocabulary
 
 DomainSource = Callable[[Path], str | None]  # the text of a domain file open in an editor, or None
@@ -246,6 +254,8 @@ class MissionReader:
     def read(self, text: str) -> MissionRead:
         file = self.file
         text = without_bom(text)
+        if _too_long(text, file, "mission file") is not None:  # refused whole, as read_mission refuses it
+            return self._read_whole(text)
         cut = parts(text)
         known = self._parsed
         parsed = [known.get((p.rule, p.text)) or self._parse(p) for p in cut]

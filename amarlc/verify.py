@@ -535,7 +535,7 @@ def reachability_helpers(requirements: list[Requirement]) -> dict[str, str]:
     out = {}
     for req in requirements:
         f = req.ir
-        if isinstance(f, Reward) and f.kind == "reach" and f.target is not None:
+        if isinstance(f, Reward) and f.kind in ("reach", "time") and f.target is not None:
             direction = None if f.direction is None else ("max" if f.direction == "min" else "min")
             out[req.id] = storm_text(Prob(F(f.target), direction))
     return out
@@ -547,8 +547,12 @@ def infinite_reward_note(req: Requirement, probability: float) -> str:
     if f.direction == "max":
         return (f"infinite: some policy reaches \"{target}\" with probability less than 1 (the least probability of "
                 f"reaching it is {probability:.6g}), and Storm counts the reward of such runs as infinite")
+    what = "number of steps" if f.kind == "time" else "reward"
+    if f.direction is None:  # a chain: no policy to choose
+        return (f"infinite: \"{target}\" is reached with probability {probability:.6g}, less than 1, so the "
+                f"expected {what} until then is infinite")
     return (f"infinite: no policy reaches \"{target}\" with probability 1 (the best is {probability:.6g}), so the "
-            "expected reward until then is infinite; bound it 'within k steps' or until the mission is over")
+            f"expected {what} until then is infinite; bound it 'within k steps' or until the mission is over")
 
 
 # --- parsing with located errors ----------------------------------------------------------------------

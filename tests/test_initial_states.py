@@ -116,3 +116,13 @@ def test_the_dd_engine_says_it_cannot_compute_a_conditional_probability(tmp_path
     assert checked.results[0].error and "--engine sparse" in checked.results[0].error
     sparse = verify(prepare(tmp_path / "mission.req", CompileOptions(engine="sparse")))
     assert sparse.results[0].error is None and sparse.results[0].value == pytest.approx(0.8)
+
+
+def test_an_infinite_expected_number_of_steps_is_explained(tmp_path):
+    (tmp_path / "m.prism").write_text("dtmc\nmodule m s : [0..2] init 0; [] s=0 -> 0.5:(s'=1) + 0.5:(s'=2);"
+                                      " [] s>0 -> 1:(s'=s); endmodule\nlabel \"goal\" = s=1;\n")
+    (tmp_path / "mission.req").write_text('mission "i" uses model "m.prism"\n'
+                                          'T1: What is the expected number of steps until "goal" holds?\n')
+    r = verify(prepare(tmp_path / "mission.req", CompileOptions())).results[0]
+    assert r.value == float("inf")
+    assert any("reached with probability 0.5" in n and "number of steps" in n for n in r.notes), r.notes

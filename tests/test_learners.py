@@ -250,14 +250,9 @@ def test_maskable_ppo_learns_to_reach_the_policys_flags_within_the_bound():
 def test_the_examples_masks_are_what_the_compiler_writes(compiled_example):
     from amarlc.synthesis.masks import masks_document
 
-    sys.path.insert(0, str(LEARNERS))
-    try:
-        from common import task_document
-    finally:
-        sys.path.remove(str(LEARNERS))
     c = compiled_example("search-rescue/mission.req")
     fresh = json.loads(json.dumps(masks_document(c.masks)))
-    fresh.setdefault("task", task_document(c.mission))
+    assert "task" in fresh  # the compiler writes the section the environments' rewards need
     shipped = json.loads(MASKS.read_text())
     for doc in (fresh, shipped):
         doc.pop("amarlc")

@@ -75,31 +75,26 @@ def induced_chain(built: Built, policy: Policy) -> Built:
 def policy_graph(built: Built, policy: Policy) -> tuple[int, PolicyGraph]:
     """The initial state, and the states a policy reaches from it with their valuation, the action
     taken and the successors as (probability, state)."""
-    m = built.model
-    nci = m.nondeterministic_choice_indices
-    labels = m.choice_labeling
-    matrix = m.transition_matrix
-    out: PolicyGraph = {}
-    todo = [m.initial_states[0]]
-    while todo:
-        s = todo.pop()
-        if s in out:
-            continue
-        local = policy.scheduler.get_choice(s).get_deterministic_choice()
-        choice = nci[s] + local
-        action = sorted(labels.get_labels_of_choice(choice))
-        succ = [(float(e.value), int(e.column)) for e in matrix.get_row(choice)]
-        valuation = json.loads(str(m.state_valuations.to_json(s)))
-        out[s] = (valuation, action[0] if action else "", succ)
-        todo.extend(t for _, t in succ if t not in out)
-    return m.initial_states[0], out
+    nci = built.model.nondeterministic_choice_indices
+    return _reached(built, lambda s: nci[s] + policy.scheduler.get_choice(s).get_deterministic_choice())
 
 
 def run_graph(built: Built, hidden: frozenset[str] = frozenset()) -> tuple[int, PolicyGraph]:
     """The states of a model built for one run (the model composed with a module that allows one action
     at a time: one choice per state), as a policy graph; `hidden` variables are left out of valuations."""
+    nci = built.model.nondeterministic_choice_indices
+
+    def only_choice(s: int) -> int:
+        if nci[s + 1] - nci[s] != 1:
+            raise InternalError(f"internal error: a run's model has {nci[s + 1] - nci[s]} choices in state {s}")
+        return nci[s]
+
+    return _reached(built, only_choice, hidden)
+
+
+def _reached(built: Built, choice_of, hidden: frozenset[str] = frozenset()) -> tuple[int, PolicyGraph]:
+    """Walk from the initial state taking `choice_of(state)` (a row of the transition matrix) in each."""
     m = built.model
-    nci = m.nondeterministic_choice_indices
     labels = m.choice_labeling
     matrix = m.transition_matrix
     out: PolicyGraph = {}
@@ -108,9 +103,7 @@ def run_graph(built: Built, hidden: frozenset[str] = frozenset()) -> tuple[int, 
         s = todo.pop()
         if s in out:
             continue
-        if nci[s + 1] - nci[s] != 1:
-            raise InternalError(f"internal error: a run's model has {nci[s + 1] - nci[s]} choices in state {s}")
-        choice = nci[s]
+        choice = choice_of(s)
         action = sorted(labels.get_labels_of_choice(choice))
         succ = [(float(e.value), int(e.column)) for e in matrix.get_row(choice)]
         # Storm leaves out variables that are constant over the model: a one-state run has "null"

@@ -310,6 +310,13 @@ def pareto_command(
     synthesised = verify(prepared, _progress)
     _warnings(synthesised.mission)
     front = synthesised.front
+    if front is None and synthesised.model_fronts:  # the trade-offs of a user's model
+        from amarlc.report.terminal import model_front_table
+
+        fronts = synthesised.model_fronts
+        typer.echo(dumps({"fronts": [f.document(full=True) for f in fronts]}) if as_json else
+                   "\n\n".join(model_front_table(f) for f in fronts), nl=not as_json)
+        raise typer.Exit(synthesised.exit_code)
     typer.echo(dumps(pareto_document(front)) if as_json else front_table(front, synthesised.policies),
                nl=not as_json)
     raise typer.Exit(synthesised.exit_code)

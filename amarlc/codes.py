@@ -107,6 +107,17 @@ CODES: dict[str, tuple[str, str]] = {
     "E0511": ("too large to expand", "A lower step bound (`after k steps`, `between k and l steps`) is written "
               "for Storm as k nested next-steps, and `at most k times` as a chain of 2k + 1 until-operators: k is "
               "at most 100 for step bounds and 20 for occurrences (docs/missions.md, limits)."),
+    "E0512": ("time bound", "A step or time bound names a constant the model does not have (or a Boolean, or one "
+              "with no value), is not a whole number on a discrete-time model, uses a unit of time on a "
+              "discrete-time model or on a CTMC whose unit is not declared (`uses model \"x.sm\" with time in "
+              "seconds`), or names an unknown unit (docs/requirements.md, CTMCs)."),
+    "E0514": ("multi-objective form", "A multi-objective requirement (achievability, 'What is the maximum ... "
+              "while ...', a trade-off over probabilities) names an objective Storm's multi-objective engine does "
+              "not take (a nested or scoped pattern, 'in the next step', a lower step bound, a bounded 'always', "
+              "an expected reward at a step), says 'maximum'/'minimum' in a threshold, is asked of a Markov chain "
+              "(no policies), or is a trade-off over probabilities on a domain (whose fronts are weighted sums of "
+              "costs until the mission is complete). The message names the construct and the nearest form that "
+              "is taken (docs/requirements.md, multi-objective requirements)."),
     # --- existing models and PCTL -------------------------------------------------------------------------
     "E0601": ("model cannot be used", "Storm cannot parse the model, or its constants are undefined or unknown."),
     "E0602": ("PCTL syntax", "Storm cannot parse the property, or it names something the model does not have."),
@@ -117,6 +128,9 @@ CODES: dict[str, tuple[str, str]] = {
     "E0605": ("filter not supported", "A PCTL `filter(...)` is not checked: Storm's Python interface evaluates the "
               "formula inside it and ignores the filter, so the value would be wrong. Say it in English ('From "
               "every state where X, ...') or write the inner formula."),
+    "E0606": ("multi-objective PCTL", "A PCTL `multi(...)` must have no `=?` objective (achievability), exactly one "
+              "(a numerical query) or only `=?` objectives (a Pareto query, which amarlc computes from the English "
+              "'Trade off ... against ...' so that it can give the front's policies)."),
     # --- the generated model ------------------------------------------------------------------------------
     "E0701": ("generated name clash", "A name of the domain or mission is needed for something else in the "
               "generated model; rename the declaration."),

@@ -36,7 +36,8 @@ def describe_model(path: Path, span: Span, constants: dict[str, str] | None = No
         raise error(f"cannot use model '{path}': {exc}", span, code="E0601") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise error(f"cannot read model '{path}': {exc}", span, code="E0002") from None
-    return ModelInfo(str(path), mf.kind, mf.model_type, mf.labels, mf.rewards, mf.variables)
+    return ModelInfo(str(path), mf.kind, mf.model_type, mf.labels, mf.rewards, mf.variables,
+                     constant_values=mf.constants)
 
 
 def properties_file(mission: Mission) -> str:
@@ -110,6 +111,10 @@ def output_files(s: Synthesised) -> dict[str, bytes | str]:
     }
     encoded = s.encoded
     if encoded is None:
+        if s.model_fronts:  # the trade-offs of a user's model: their policies and the report
+            for f in s.model_fronts:
+                files.update({path: dumps(doc) for path, doc in f.files().items()})
+            files["report.md"] = report_markdown(s)
         return files
     mission = s.mission
     pictures = s.prepared.options.pictures

@@ -20,7 +20,7 @@ from amarlc import storm
 from amarlc.diagnostics import AmarlcError, Diagnostic, InternalError, Span, UserError, did_you_mean
 from amarlc.encode.mdp import EncodedModel
 from amarlc.front.mission import Mission, Requirement
-from amarlc.ir.formula import Atom, F, Prob, Reward
+from amarlc.ir.formula import Atom, F, Multi, Prob, Reward
 from amarlc.ir.pctl import storm_text
 from amarlc.options import CompileOptions
 from amarlc.search import engine as search
@@ -311,6 +311,8 @@ def verify(prepared: Prepared, for_policies: bool = False,
     limits = Limits.of(options)
     problem, why_not = _problem(prepared)
     engine, size, needs_storm = _choose(prepared, problem, why_not, checked, for_policies, say)
+    if not needs_storm and engine != "search":  # only trade-offs of a user's model: still built, for them
+        needs_storm = {r.id: "" for r in mission.requirements if r.kind == "pareto"}
     session = None
     answered: dict[str, RequirementResult] = {}
     start = time.perf_counter()
@@ -344,12 +346,17 @@ def verify(prepared: Prepared, for_policies: bool = False,
     helper_props = {rid: storm.parse_property(description, text) for rid, text in helpers.items()} \
         if built is not None else {}
     initial_count = storm.initial_state_count(built) if built is not None else 1
+    multi = _multi_results(built, description, [r for r in checked if is_multi(r) and r.id not in answered],
+                           options.storm_timeout, initial_count, storm_engine, say)
     for req in mission.requirements:
         if not req.checked:
             results.append(RequirementResult(req, None, None, 0.0))
             continue
         if req.id in answered:
             results.append(answered[req.id])
+            continue
+        if req.id in multi:
+            results.append(multi[req.id])
             continue
         say(f"checking {req.id}: {req.formula}")
         res = storm.check(built, properties[checked.index(req)])
@@ -388,11 +395,67 @@ def verify(prepared: Prepared, for_policies: bool = False,
                    warnings=warnings)
 
 
+MULTI_KINDS = ("achievability", "multi")  # checked here; "pareto" (a trade-off) is the synthesis stage's
+
+
+def is_multi(req: Requirement) -> bool:
+    """A multi-objective query Storm answers here, in a forked process with a time limit: an English
+    achievability or constrained optimisation, or a user's PCTL multi(...)."""
+    return req.kind in MULTI_KINDS or (req.kind == "pctl" and req.formula.startswith("multi"))
+
+
+def _multi_results(built: storm.Built | None, description, reqs: list[Requirement], timeout: float,
+                   initial_count: int, engine: str, say) -> dict[str, RequirementResult]:
+    """Storm's multi-objective answers (achievability: a truth value; numerical: the best value, None with a
+    note when the thresholds cannot be met together), each within `timeout` seconds."""
+    if not reqs or built is None:
+        return {}
+    label = f"storm ({engine}, multi-objective)"
+    if built.engine != "sparse":
+        why = "Storm's multi-objective queries need the sparse engine: use --engine sparse"
+        return {r.id: RequirementResult(r, None, None, 0.0, error=why, engine=label) for r in reqs}
+    if initial_count > 1:
+        why = (f"Storm's multi-objective queries take a model with one initial state; this one has {initial_count}")
+        return {r.id: RequirementResult(r, None, None, 0.0, error=why, engine=label) for r in reqs}
+    say(f"checking {', '.join(r.id for r in reqs)} (multi-objective, at most {timeout:g} s each) ...")
+    answers = storm.multi_queries(built, description, [r.formula for r in reqs], timeout)
+    out = {}
+    for req, a in zip(reqs, answers):
+        notes: list[str] = []
+        value: float | bool | None = None
+        error = a.error if a.kind in ("error", "timeout") else None
+        if a.kind == "timeout":
+            error = f"Storm gave no answer within {timeout:g} s (--storm-timeout)"
+        elif a.kind == "truth" and req.verdict is None:  # a numerical query Storm found infeasible
+            notes.append("the thresholds cannot be met together: no policy meets them all, so there is no value")
+        elif a.kind == "value" and math.isnan(float(a.value)):
+            notes.append("the thresholds cannot be met together: no policy meets them all, so there is no value")
+        elif a.kind in ("value", "truth"):
+            value = a.value
+            goal = req.ir.objectives[0] if isinstance(req.ir, Multi) else None
+            if isinstance(goal, Prob) and isinstance(value, float) and -1e-4 < value < 0:
+                value = 0.0  # a probability Storm approximated from below 0 (its precision is 1e-5)
+            elif isinstance(goal, Prob) and isinstance(value, float) and 1 < value < 1 + 1e-4:
+                value = 1.0
+        elif a.kind == "pareto":
+            error = "a Pareto query is answered by the synthesis stage (say it as a trade-off)"
+        if a.kind == "truth" and req.verdict == "bool":
+            notes.append("one policy meets every threshold at once" if a.value else
+                         "no single policy meets every threshold at once")
+        out[req.id] = RequirementResult(req, value, req.satisfied_by(value), a.seconds, error=error,
+                                        notes=tuple(notes), engine=label)
+    return out
+
+
 def _choose(prepared: Prepared, problem: Problem | None, why_not: str, checked: list[Requirement],
             for_policies: bool, say) -> tuple[str, Size | None, dict[str, str]]:
     """The engine ("search", "sparse" or "dd"), the model's size when it was needed to decide, and the
     requirements Storm must answer on the whole model (id -> why not the search engine)."""
     requested = prepared.options.engine
+    model = prepared.mission.model
+    if requested == "dd" and model is not None and model.model_type in ("ctmc", "ma"):
+        kind = "CTMC" if model.model_type == "ctmc" else "Markov automaton"
+        raise UserError(f"Storm's dd engine does not check a {kind}", hint="use --engine sparse (the default)")
     if requested in ("sparse", "dd"):
         return requested, None, {r.id: "" for r in checked}
     if problem is None:
@@ -483,6 +546,9 @@ def _build(prepared: Prepared, description, properties, checked, engine: str, fo
            size: Size, problem: Problem | None, needs_storm: dict[str, str], say) -> storm.Built:
     helpers = reachability_helpers(checked)
     helper_props = [storm.parse_property(description, text) for text in helpers.values()]
+    # a trade-off on a user's model is the synthesis stage's Pareto query: built for too (its targets)
+    helper_props += [storm.parse_property(description, r.formula) for r in prepared.mission.requirements
+                     if r.kind == "pareto" and r.formula]
     say(f"{NOTICE if size.best >= AUTO_SEARCH_FROM else ''}building the model ({engine} engine, {size.text()}) ...")
     try:
         if for_policies and engine == "sparse":

@@ -8,7 +8,9 @@ DTMC with random labels, and compares Storm's value for amarlc's formula with th
 of the English path semantics (tests/reference.py). A share of the cases (--extra, 0.3) draws
 instead one of issue 15's readings (tests/semantics_wider.py): the initial-state condition,
 expected steps, cost-bounded reachability, conditional probabilities, and requirements from
-every / some state where a condition holds. Prints the counts per pattern and any
+every / some state where a condition holds. Another share (--nested, 0.35) draws a cell of
+events, FRET's mode scopes, windows on triggers (nested time bounds) and durations
+(tests/test_pattern_semantics.py's NESTED_CELLS). Prints the counts per pattern and any
 disagreement (with the formula and the model, so it can be replayed).
 """
 
@@ -26,9 +28,13 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 import reference as ref  # noqa: E402
 from semantics_wider import KINDS, agree, compare_extra  # noqa: E402
-from test_pattern_semantics import CELLS, compare  # noqa: E402
+from test_pattern_semantics import CELLS, NESTED_CELLS, compare  # noqa: E402
 
 from amarlc.ir.pctl import storm_text  # noqa: E402
+
+NESTED_BY_PATTERN: dict[str, list] = {}
+for _cell in NESTED_CELLS:
+    NESTED_BY_PATTERN.setdefault(_cell[0], []).append(_cell)
 
 
 def main() -> None:
@@ -37,6 +43,8 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=2026)
     ap.add_argument("--depth", type=int, default=5)
     ap.add_argument("--extra", type=float, default=0.3, help="share of cases drawn from issue 15's readings")
+    ap.add_argument("--nested", type=float, default=0.35,
+                    help="share of cases drawn from events, mode scopes, nested time bounds and durations")
     args = ap.parse_args()
     rng = random.Random(args.seed)
     done, bad = Counter(), []
@@ -56,13 +64,17 @@ def main() -> None:
             if (k + 1) % 1000 == 0:
                 print(f"{k + 1:>6} cases, {len(bad)} disagreements, {time.perf_counter() - start:.0f} s", flush=True)
             continue
-        cell = rng.choice(CELLS)
+        nested = rng.random() < args.nested / (1 - args.extra) if args.extra < 1 else False
+        # nested cells: a pattern (with or without events) first, then one of its cells, so that the durations and
+        # the other patterns in the mode scopes are not outnumbered by the responses' many bounds and windows
+        cell = rng.choice(NESTED_BY_PATTERN[rng.choice(sorted(NESTED_BY_PATTERN))]) if nested else rng.choice(CELLS)
         case_rng = random.Random(rng.getrandbits(64))
         mdp = case_rng.random() < 0.7
         tree = ref.random_tree(case_rng, depth=case_rng.randint(2, args.depth), mdp=mdp,
                                density=case_rng.choice([0.2, 0.4, 0.6]))
         got, expected, formula = compare(cell, case_rng, mdp, tree, ops=(">=", "<=", ">", "<"))
-        done[cell[0]] += 1
+        done[cell[0] + (" (" + cell[1] + ")" if cell[1] in ("in_mode", "after_mode") else "") if nested
+             else cell[0]] += 1
         if abs(got - expected) > 1e-9:
             bad.append((*cell, storm_text(formula), got, expected, ref.to_prism(tree, mdp)))
         if (k + 1) % 1000 == 0:

@@ -105,6 +105,14 @@ class Spec:
     low: int | None = None
     high: int | None = None
     count: int | None = None
+    event: bool = False  # response: triggers are the positions where p becomes true (and the segment's start)
+    wlow: int | None = None  # a window on where triggers (durations: stretches) start, from the segment's start
+    whigh: int | None = None
+
+    @property
+    def extra(self) -> int:
+        """How far past the tree's depth a time bound can look."""
+        return sum(x or 0 for x in (self.low, self.high, self.wlow, self.whigh, self.count))
 
 
 class Word:
@@ -138,6 +146,49 @@ def _first(w: Word, prop: str, start: int = 0) -> int | None:
     return None
 
 
+def _first_not(w: Word, prop: str, start: int = 0) -> int | None:
+    for i in range(start, w.horizon):
+        if not w(prop, i):
+            return i
+    return None
+
+
+def _in_trigger_window(spec: Spec, offset: int) -> bool:
+    return (spec.wlow is None or offset >= spec.wlow) and (spec.whigh is None or offset <= spec.whigh)
+
+
+def _starts(spec: Spec, w: Word, a: int, b: int | None) -> range:
+    """Positions of the segment [a, b) worth looking at as triggers or starts: to b, or (b None) until every later
+    position repeats one already seen (the lasso) with the same standing in the window."""
+    return range(a, b if b is not None else max(w.length, a + (spec.wlow or 0) + 1))
+
+
+def triggers(spec: Spec, w: Word, a: int, b: int | None) -> list[int]:
+    """The segment's triggers: positions where p holds (with `event`: where p holds and did not one position
+    before, the segment's start counting), at an offset from a inside the window."""
+    out = []
+    for i in _starts(spec, w, a, b):
+        if not w("p", i) or not _in_trigger_window(spec, i - a):
+            continue
+        if spec.event and i > a and w("p", i - 1):
+            continue
+        out.append(i)
+    return out
+
+
+def mode_segments(spec: Spec, w: Word) -> list[tuple[int, int | None]]:
+    """FRET's mode scopes, the mode being q: 'in mode' every maximal stretch of q-positions [a, b) (b the first
+    position after it without q, None if q never stops); 'after mode' [a, forever) from the first position where q
+    stops holding after having held."""
+    if spec.scope == "in_mode":
+        return [(a, _first_not(w, "q", a)) for a in range(w.length)
+                if w("q", a) and (a == 0 or not w("q", a - 1))]
+    for a in range(1, w.length):
+        if w("q", a - 1) and not w("q", a):
+            return [(a, None)]
+    return []
+
+
 def _segment_holds(spec: Spec, w: Word, a: int, b: int | None, answered=None) -> bool:
     """The pattern on the stretch [a, b) (b None: to the end), time measured from a."""
     P = lambda i: w("p", i)  # noqa: E731
@@ -163,6 +214,31 @@ def _segment_holds(spec: Spec, w: Word, a: int, b: int | None, answered=None) ->
             if P(i):
                 return False
         return True
+    if pat in ("response", "constrained_response") and (spec.event or spec.wlow is not None or
+                                                         spec.whigh is not None):
+        for i in triggers(spec, w, a, b):
+            if answered is not None:
+                if not answered(i, b):
+                    return False
+                continue
+            ok = False
+            for j in w.positions(i, b):
+                if pat == "constrained_response" and any(Z(k) for k in range(i, j)):
+                    break
+                if S(j) and _in_window(spec, j - i):
+                    ok = True
+                    break
+            if not ok:
+                return False
+        return True
+    if pat == "min_duration":  # every stretch of p starting in the segment lasts k positions, or to the end
+        k = spec.count
+        return all(all(P(j) for j in range(i, i + k if b is None else min(i + k, b)))
+                   for i in triggers(Spec("response", event=True, wlow=spec.wlow, whigh=spec.whigh), w, a, b))
+    if pat == "consecutive":  # k consecutive p-positions inside the segment, the first in the window
+        k = spec.count
+        return any(_in_trigger_window(spec, i - a) and (b is None or i + k <= b) and all(P(j) for j in range(i, i + k))
+                   for i in _starts(spec, w, a, b))
     if pat in ("response", "constrained_response"):
         for i in pos:
             if i >= w.length:  # the suffixes from here on are all the same as from length - 1
@@ -205,6 +281,8 @@ def holds(spec: Spec, w: Word, answered=None) -> bool:
     if spec.scope == "after":
         start = _first(w, "q")
         return True if start is None else _segment_holds(spec, w, start, None, answered)
+    if spec.scope in ("in_mode", "after_mode"):
+        return all(_segment_holds(spec, w, a, b, answered) for a, b in mode_segments(spec, w))
     if spec.scope in ("between", "after_until"):
         for i in range(w.length):
             if w("q", i) and not w("r", i):
@@ -244,8 +322,7 @@ def optimum(t: Tree, indicator, direction: str | None, start: int = 0, prefix=No
 
 
 def probability(t: Tree, spec: Spec, direction: str | None) -> Fraction:
-    extra = (spec.high or 0) + (spec.low or 0)
-    h = horizon_for(t, extra)
+    h = horizon_for(t, spec.extra)
 
     def indicator(path):
         return holds(spec, Word([t.labels[n] for n in path], h))
@@ -253,7 +330,8 @@ def probability(t: Tree, spec: Spec, direction: str | None) -> Fraction:
     return optimum(t, indicator, direction)
 
 
-def per_trigger_probability(t: Tree, spec: Spec, inner_op: str, inner_value: Fraction, direction: str | None) -> Fraction:
+def per_trigger_probability(t: Tree, spec: Spec, inner_op: str, inner_value: Fraction, direction: str | None
+                            ) -> Fraction:
     """Grunske/FRET reading: every trigger P is answered with probability ~ value, under every policy."""
     extra = (spec.high or 0) + (spec.low or 0)
     h = horizon_for(t, extra)
@@ -482,3 +560,85 @@ def from_states(t: Tree, where: str, inner, every: bool) -> bool:
 def reach_from(t: Tree, n: int, target: str, direction: str | None) -> Fraction:
     """max/min probability of eventually `target` from node n (its subtree)."""
     return optimum(t, lambda path: any(target in t.labels[m] for m in path), direction, start=n)
+
+
+# --- events, mode scopes, windows on triggers: the per-trigger reading ---------------------------------------------
+
+
+def per_trigger_general(t: Tree, spec: Spec, inner_op: str, inner_value: Fraction, direction: str | None
+                        ) -> Fraction:
+    """The per-trigger reading for every scope but between, straight from its definition: every trigger of a
+    segment (`triggers`: events and windows) is answered with probability ~ value under every policy from the
+    trigger on; for a scope that opens on a condition (after, after until, in mode, after mode), from each opening
+    on every path (every policy). Independent of per_trigger_probability (the classic cells), which it also
+    covers."""
+    h = horizon_for(t, spec.extra)
+    lower = inner_op in (">=", ">")
+
+    def answered_at(node: int, end) -> bool:
+        def ind(path):
+            w = Word([t.labels[n] for n in path], h)
+            for j in range(h):
+                if end is not None and end(w, j):
+                    return False
+                if w("s", j) and _in_window(spec, j):
+                    return True
+                if spec.pattern == "constrained_response" and w("z", j):
+                    return False
+            return False
+        value = optimum(t, ind, "min" if lower else "max", start=node)
+        return {">=": value >= inner_value, ">": value > inner_value, "<=": value <= inner_value,
+                "<": value < inner_value}[inner_op]
+
+    def leaves(node: int) -> list[list[int]]:
+        out = []
+
+        def go(n, path):
+            if t.is_leaf(n):
+                out.append(path + [n])
+                return
+            for succ in t.children[n]:
+                for _, c in succ:
+                    go(c, path + [n])
+
+        go(node, [])
+        return out
+
+    def at(path, i):
+        return path[min(i, len(path) - 1)]
+
+    def segment_ok(path, b_of, end) -> bool:
+        """Every trigger of the segment starting at path[0] (b_of(w): its end) is answered."""
+        w = Word([t.labels[n] for n in path], h)
+        return all(answered_at(at(path, i), end) for i in triggers(spec, w, 0, b_of(w)))
+
+    def every_path(node, b_of, end) -> bool:
+        return all(segment_ok(sub, b_of, end) for sub in leaves(node))
+
+    never = lambda w: None  # noqa: E731
+    until_r = lambda w: _first(w, "r")  # noqa: E731
+    until_not_q = lambda w: _first_not(w, "q")  # noqa: E731
+    end_r = lambda w, j: w("r", j)  # noqa: E731
+    end_not_q = lambda w, j: not w("q", j)  # noqa: E731
+    scope = spec.scope
+
+    def indicator(path):
+        w = Word([t.labels[n] for n in path], h)
+        n = len(path)
+        if scope == "globally":
+            return segment_ok(path, never, None)
+        if scope == "before":
+            return segment_ok(path, until_r, end_r)
+        if scope == "after":
+            a = _first(w, "q")
+            return a is None or every_path(at(path, a), never, None)
+        if scope == "after_until":
+            return all(every_path(at(path, i), until_r, end_r) for i in range(n) if w("q", i) and not w("r", i))
+        if scope in ("in_mode", "after_mode"):
+            segs = mode_segments(spec, w)
+            if scope == "in_mode":
+                return all(every_path(at(path, a), until_not_q, end_not_q) for a, _ in segs)
+            return all(every_path(at(path, a), never, None) for a, _ in segs)
+        raise ValueError(scope)
+
+    return optimum(t, indicator, direction)

@@ -16,6 +16,8 @@ import reference as ref
 
 from amarlc import storm
 from amarlc.front.patterns import (
+    DURATIONS,
+    MODE_SCOPES,
     PATTERNS,
     SCOPES,
     TRIGGER_PATTERNS,
@@ -50,18 +52,55 @@ def cells():
 
 CELLS = cells()
 
+# a window on where triggers (durations: stretches) start, the leading time phrase of a nested time bound
+OUTER = {"within": (None, 3), "after": (1, None), "between": (1, 2), "start": (None, 0)}
+
+
+def nested_cells():
+    """Events ("pattern@event": the trigger is p becoming true), FRET's mode scopes, windows on triggers (a window
+    is "inner/outer": the response's bound and the triggers' window), and the duration patterns."""
+    out = []
+    for pattern in TRIGGER_PATTERNS:
+        for event in (False, True):
+            for scope in SCOPES:
+                for inner in WINDOWS:
+                    for outer in ("none", *OUTER):
+                        if not event and outer == "none" and scope not in MODE_SCOPES:
+                            continue  # a classic cell
+                        name = pattern + ("@event" if event else "")
+                        out.append((name, scope, f"{inner}/{outer}", "run"))
+                        if scope != "between":
+                            out.append((name, scope, f"{inner}/{outer}", "trigger"))
+    for pattern in DURATIONS:
+        for scope in SCOPES:
+            for outer in ("none", *OUTER):
+                out.append((pattern, scope, f"none/{outer}", "run"))
+    for pattern in ("existence", "absence", "universality", "until", "precedence"):
+        for scope in MODE_SCOPES:
+            for window in (WINDOWS if pattern != "precedence" else ["none"]):
+                out.append((pattern, scope, window, "run"))
+    return out
+
+
+NESTED_CELLS = nested_cells()
+
 
 def spec_of(pattern, scope, window, rng) -> tuple[PatternSpec, ref.Spec]:
+    pattern, _, event = pattern.partition("@")
+    window, _, outer = window.partition("/")
     low, high = WINDOWS.get(window, (None, None))
+    wlow, whigh = OUTER.get(outer, (None, None))
     if window == "exact":
         low = high = rng.randint(1, 3)
     count = rng.randint(0, 2) if pattern == "bounded_existence" else None
+    if pattern in DURATIONS:
+        count = rng.randint(1, 3)
     atoms = {name: Atom(name) for name in ref.PROPS}
     spec = PatternSpec(pattern, scope, p=atoms["p"], s=atoms["s"], z=atoms["z"],
-                       q=atoms["q"] if scope in ("after", "between", "after_until") else None,
+                       q=atoms["q"] if scope in ("after", "between", "after_until", *MODE_SCOPES) else None,
                        r=atoms["r"] if scope in ("before", "between", "after_until") else None,
-                       steps=Steps(low, high), count=count)
-    return spec, ref.Spec(pattern, scope, low, high, count)
+                       steps=Steps(low, high), count=count, event=bool(event), window=Steps(wlow, whigh))
+    return spec, ref.Spec(pattern, scope, low, high, count, bool(event), wlow, whigh)
 
 
 def storm_value(tree, mdp: bool, formula) -> float:
@@ -82,7 +121,10 @@ def compare(cell, rng: random.Random, mdp: bool, tree, ops=(">=", "<=")):
         op = rng.choice(ops)
         value = Fraction(rng.choice([1, 2, 3]), 4)
         formula = trigger_formula(spec, Bound(op, value), direction)
-        expected = ref.per_trigger_probability(tree, rspec, op, value, direction)
+        if spec.nested:
+            expected = ref.per_trigger_general(tree, rspec, op, value, direction)
+        else:
+            expected = ref.per_trigger_probability(tree, rspec, op, value, direction)
     else:
         formula = Prob(path_formula(spec), direction)
         expected = ref.probability(tree, rspec, direction)
@@ -104,9 +146,27 @@ def test_cell_matches_reference(pattern, scope, window, reading):
             (pattern, scope, window, reading)).encode()) % 997)
 
 
+# a sample of the nested cells (events, mode scopes, windows, durations): bench/semantics.py draws from all of them
+NESTED_SAMPLE = random.Random(15).sample(NESTED_CELLS, 120)
+
+
+@pytest.mark.parametrize("pattern, scope, window, reading", NESTED_SAMPLE, ids=["-".join(c) for c in NESTED_SAMPLE])
+def test_nested_cell_matches_reference(pattern, scope, window, reading):
+    run_cell(pattern, scope, window, reading, 7000 + zlib.crc32("-".join((pattern, scope, window, reading)).encode())
+             % 997)
+
+
+def test_nested_sample_covers_every_new_reading():
+    kinds = {(c[0].partition("@")[2] == "event", c[1] in MODE_SCOPES, "/" in c[2] and not c[2].endswith("/none"),
+              c[0] in DURATIONS, c[3]) for c in NESTED_SAMPLE}
+    assert any(k[0] for k in kinds) and any(k[1] for k in kinds) and any(k[2] for k in kinds)
+    assert any(k[3] for k in kinds) and any(k[0] and k[4] == "trigger" for k in kinds)
+    assert {c[0] for c in NESTED_SAMPLE} >= {"min_duration", "consecutive", "response@event"}
+
+
 def test_at_least_200_cases_over_the_catalogue():
     assert len(CELLS) * 3 >= 200
-    covered = {c[0] for c in CELLS} | {"steady_state"}
+    covered = {c[0] for c in CELLS} | {c[0].partition("@")[0] for c in NESTED_CELLS} | {"steady_state"}
     assert covered == set(PATTERNS)
 
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 import dataclasses
 import re
 from dataclasses import dataclass, field
+from fractions import Fraction
 from pathlib import Path
 from typing import Callable
 
@@ -27,6 +28,7 @@ from amarlc.diagnostics import (
     Diagnostic,
     Span,
     char_name,
+    did_you_mean,
     file_problem,
     printable,
     read_input,
@@ -46,10 +48,12 @@ from amarlc.front.mission_syntax import (
     RequirementDecl,
     Sentence,
     UsesDomain,
+    UsesModel,
     mission_file,
 )
 from amarlc.front.objectives import Objective, Selection, TradeOff
 from amarlc.front.requirements import PATTERN_PREDICATES, Reading, Setting, Translation, translate
+from amarlc.front.requirements.base import TIME_UNITS
 from amarlc.front.syntax import MAX_NESTING, parse_recovering
 from amarlc.front.vocabulary import ConditionReader, Vocabulary
 from amarlc.ir.cond import And, Cond, FlagsCollected, Not, Visited, agent_sets, all_of
@@ -70,6 +74,9 @@ class ModelInfo:
     rewards: frozenset[str]
     variables: frozenset[str]
     constants: tuple[tuple[str, str], ...] = ()
+    # every constant of the model: name, type ("int", "real", "bool"), value (None when Storm gives none)
+    constant_values: tuple[tuple[str, str, int | Fraction | bool | None], ...] = ()
+    time_unit: str | None = None  # `with time in seconds`: the unit of a continuous-time model's clock
 
 
 @dataclass(frozen=True)
@@ -322,10 +329,31 @@ class MissionBuilder:
         except AmarlcError as exc:
             self.diag.extend(exc.diagnostics)
             return Setting()
+        unit = self.time_unit(source, info.model_type)
         self.model = ModelInfo(info.path, info.kind, info.model_type, info.labels, info.rewards, info.variables,
-                               tuple(sorted(constants.items())))
+                               tuple(sorted(constants.items())), info.constant_values, unit)
         return Setting(None, self.model.model_type, frozenset(self.model.labels), frozenset(self.model.rewards),
-                       frozenset(self.model.variables))
+                       frozenset(self.model.variables), info.constant_values, unit)
+
+    def time_unit(self, source: UsesModel, model_type: str) -> str | None:
+        """The unit `with time in seconds` declares for a continuous-time model's clock (None: not declared, or
+        an error reported)."""
+        if source.time_unit is None:
+            return None
+        word = source.time_unit.words[0].lower()
+        if word not in TIME_UNITS:
+            self.diag.error(f"'{word}' is not a unit of time", source.time_unit.span,
+                            hint=did_you_mean(word, ["seconds", "minutes", "hours", "days", "milliseconds"]) or
+                            "say e.g. 'with time in seconds'", code="E0512")
+            return None
+        if model_type not in ("ctmc", "ma"):
+            article = "an" if model_type.upper()[0] in "AEFHILMNORSX" else "a"
+            self.diag.error(f"{article} {model_type.upper()} has no clock: its time is counted in steps",
+                            source.time_unit.span,
+                            hint="a unit of time is declared for CTMCs and Markov automata; drop 'time in ...'",
+                            code="E0512")
+            return None
+        return word
 
     def mission_requirement(self) -> Requirement:
         ids = ", ".join(g.id for g in self.goals if g.kind != "cap")
@@ -369,7 +397,7 @@ class MissionBuilder:
             self.requirements.append(self.from_translation(rid, text, span, t))
 
     def from_translation(self, rid: str, text: str, span: Span, t: Translation) -> Requirement:
-        verdict = "bound" if t.bound is not None else None
+        verdict = "bound" if t.bound is not None else ("bool" if t.kind == "achievability" else None)
         formula = storm(t.formula) if t.formula is not None else ""
         return Requirement(
             id=rid, text=text, span=span, kind=t.kind, formula=formula, labels=t.labels, verdict=verdict,
@@ -395,6 +423,13 @@ class MissionBuilder:
                             "gives the inner formula's value, which would be reported as the filter's",
                             _offset(body.text_span, lead), hint="say it in English ('From every state where X, "
                             "...') or write the inner formula alone", code="E0605")
+            return
+        problem = _multi_problem(formula)
+        if problem is not None:
+            message, at = problem
+            self.diag.error(message, _offset(body.text_span, lead + at), hint="say it in English: 'There is a policy "
+                            "under which ... and ...', 'What is the maximum ... while ...?' or 'Trade off ... against "
+                            "...' (docs/requirements.md)", code="E0606")
             return
         note = ""
         if _top_level_boolean(formula):
@@ -609,6 +644,37 @@ def pctl_nesting(formula: str) -> tuple[int, int]:
             deepest, at = depth, i
         i += 1
     return deepest, at
+
+
+def _multi_problem(formula: str) -> tuple[str, int] | None:
+    """Why Storm cannot answer a PCTL multi(...) as amarlc checks it, and where (None: it can): Storm takes no
+    `=?` objective (achievability), one (numerical) or all (Pareto, which amarlc computes from its English)."""
+    m = re.match(r"multi\s*\(", formula)
+    if m is None:
+        return None
+    masked = re.sub(r'"[^"]*"', lambda s: " " * len(s.group(0)), formula)
+    depth, parts, start = 0, [], m.end()
+    for i in range(m.end(), len(masked)):
+        ch = masked[i]
+        if ch in "([{":
+            depth += 1
+        elif ch in ")]}":
+            if depth == 0:
+                parts.append((start, masked[start:i]))
+                break
+            depth -= 1
+        elif ch == "," and depth == 0:
+            parts.append((start, masked[start:i]))
+            start = i + 1
+    asked = [(at, text) for at, text in parts if "=?" in text]
+    if len(asked) == len(parts) and parts:
+        return ("a Pareto query (every objective '=?') is computed from a trade-off sentence, which also gives "
+                "the front's policies", 0)
+    if len(asked) > 1:
+        at, text = asked[1]
+        return (f"Storm's multi-objective queries take one '=?' objective (a numerical query) or none "
+                f"(achievability), not {len(asked)} of {len(parts)}", at + text.index("=?"))
+    return None
 
 
 def _strip_comment(text: str) -> str:

@@ -159,14 +159,37 @@ class PolicyPhrase(Node):
 @dataclass(frozen=True)
 class StepBound(Node):
     """'within k steps' (within), 'after k steps' (after), 'between k and l steps' (between), 'in less than k
-    steps' (less_than); 'before the battery used exceeds 30' (cost: `cost` names the reward structure, `limit`
-    is the number as written)."""
+    steps' (less_than), 'at time t' (at); 'before the battery used exceeds 30' (cost: `cost` names the reward
+    structure, `limit` is the number as written)."""
 
     kind: str
-    numbers: tuple[int, ...]
+    numbers: tuple[int, ...]  # the whole numbers written (empty when an amount is a decimal or a name)
     cost: Words | None = None
     limit: str | None = None
     limit_span: Span | None = field(default=None, compare=False)
+    # every amount as written: '5', '2.5', 'K' (a constant of the model); left out of equality like a span, as
+    # `numbers` already says the whole numbers
+    amounts: tuple[Amount, ...] = field(default=(), compare=False)
+    unit: str = "steps"  # "steps" (the model's own unit: steps, moves, time units), else the word written
+    unit_span: Span | None = field(default=None, compare=False)
+
+
+@dataclass(frozen=True)
+class Duration(Node):
+    """'for at least k steps' (at_least: every stretch of the condition lasts k states) or 'for k consecutive
+    steps' (consecutive: a stretch of k states), said after a pattern."""
+
+    kind: str  # at_least | consecutive
+    count: int
+    count_span: Span = field(compare=False)
+
+
+@dataclass(frozen=True)
+class Amount(Node):
+    """A time or step amount as written: a whole number, a decimal, or a name (a constant of the model)."""
+
+    text: str
+    name: bool = False
 
 
 @dataclass(frozen=True)
@@ -182,7 +205,8 @@ class Core(Node):
     """A pattern's own words, without its scope, probability, policies and tails.
 
     `kind` is the grammar's name for the phrasing (existence, absence, universality, bounded_existence,
-    until, precedence, precedence_if, response, followed_by, transient, transient_after, steady_state);
+    until, precedence, precedence_if, response, event_response (the trigger becoming true), followed_by, transient,
+    transient_after, steady_state);
     `conds` are its conditions in the order written (for response, the trigger then the response);
     `steps` a time bound written inside it (existence, or a response's reply), `count` bounded existence's
     number of times, `step` a transient pattern's step, `constraint` a constrained response's condition."""
@@ -197,7 +221,7 @@ class Core(Node):
 
 
 Lead = Union[ProbabilityPhrase, PolicyPhrase]
-Tail = Union[ProbabilityPhrase, PolicyPhrase, StepBound]
+Tail = Union[ProbabilityPhrase, PolicyPhrase, StepBound, Duration]
 
 
 @dataclass(frozen=True)
@@ -206,7 +230,8 @@ class Horizon(Node):
 
     kind: str  # until | within | at_step | in_total
     cond: Condition | None = None
-    steps: int | None = None
+    steps: int | None = None  # k as a whole number (None when a decimal or a constant of the model)
+    time: StepBound | None = field(default=None, compare=False)  # 'within k <unit>' as written (kind within)
 
 
 @dataclass(frozen=True)
@@ -318,6 +343,9 @@ class ProbabilityQuestion(Node):
     given: Condition | None = None
     over: str | None = None  # a filter question: "min" | "max" | "avg" over `states`
     states: StateSet | None = None
+    scope: Scope | None = None  # "What is the probability that, in mode M, ...?"
+    leads: tuple[StepBound, ...] = ()  # a leading time phrase: "..., within 20 steps, whenever X, ...?"
+    tails: tuple[StepBound | Duration, ...] = ()  # "... that X always holds during the first 3 steps?"
 
 
 @dataclass(frozen=True)
@@ -326,10 +354,43 @@ class RewardQuestion(Node):
 
 
 @dataclass(frozen=True)
-class TradeOffSentence(Node):
-    """'Trade off battery against risk [and time]'."""
+class ObjectivePhrase(Node):
+    """One objective of a multi-objective sentence: 'the [maximum] probability that <core or condition>' (kind
+    probability, `body`) or 'the [minimum] expected <reward> ...' (kind reward, `expr`)."""
 
-    objectives: tuple[Words, ...]
+    kind: str  # probability | reward
+    extremum: str | None = None
+    body: Core | Condition | None = None
+    expr: RewardExpr | None = None
+
+
+@dataclass(frozen=True)
+class BoundedObjective(Node):
+    """'the probability that "a" eventually holds is at least 0.9': an objective with its threshold."""
+
+    objective: ObjectivePhrase
+    bound: BoundPhrase
+
+
+@dataclass(frozen=True)
+class MultiSentence(Node):
+    """Storm's multi-objective queries in words: 'There is a policy under which A is at least p and B is at most c'
+    (kind achievability, no target), 'What is the maximum A while B is at most c?' (query) and 'Maximise A while
+    B is at most c' (objective, `direction` the verb's)."""
+
+    kind: str  # achievability | query | objective
+    target: ObjectivePhrase | None
+    constraints: tuple[BoundedObjective, ...]
+    direction: str | None = None
+
+
+@dataclass(frozen=True)
+class TradeOffSentence(Node):
+    """'Trade off battery against risk [and time]', 'Trade off the probability that ... against the expected ...'
+    and 'What is the Pareto front of ...?' (question): costs in words, or probabilities and expected rewards."""
+
+    objectives: tuple[Words | ObjectivePhrase, ...]
+    question: bool = False
 
 
 @dataclass(frozen=True)
@@ -362,7 +423,8 @@ class Refused(Node):
 
 
 Sentence = Union[Obligation, EndGoal, PatternSentence, ProbabilitySentence, RewardSentence, ObjectiveSentence,
-                 ProbabilityQuestion, RewardQuestion, TradeOffSentence, SelectionSentence, Pctl, Refused]
+                 ProbabilityQuestion, RewardQuestion, TradeOffSentence, SelectionSentence, MultiSentence, Pctl,
+                 Refused]
 
 
 # --- the file -----------------------------------------------------------------------------------
@@ -385,6 +447,7 @@ class UsesModel(Node):
     path: str
     path_span: Span = field(compare=False)
     constants: tuple[Constant, ...] = ()
+    time_unit: Words | None = None  # `with time in seconds`: the unit of the model's clock, as written
 
 
 @dataclass(frozen=True)
@@ -438,7 +501,7 @@ _NESTING = frozenset({"negation", "conjunction", "disjunction"})
 def _refused(body: Tree, file: str) -> Refused | None:
     """Why a requirement's tree is not typed (it would take the typing, resolution and printing stages deeper
     than Python's stack allows, or a number in it is too long to read), or None."""
-    long = next((t for t in tokens(body) if t.type in ("INT", "NUMBER") and too_many_digits(str(t))), None)
+    long = next((t for t in tokens(body) if t.type in ("INT", "NUMBER", "DECIMAL") and too_many_digits(str(t))), None)
     if long is not None:
         return Refused(span_of(long, file), f"{shown(str(long))} has more than {MAX_DIGITS} digits", "E0104",
                        "docs/missions.md gives the limits on numbers")
@@ -498,7 +561,7 @@ class _Builder(Transformer):
     def verb(self, meta, children):
         return Discard
 
-    step_unit = trigger = be_verb = verb
+    trigger = be_verb = verb
 
     def negated(self, meta, children):
         return _NEGATED
@@ -513,8 +576,13 @@ class _Builder(Transformer):
         return UsesDomain(self._span(meta), str(children[0]).strip('"'), self._token_span(children[0]))
 
     def uses_model(self, meta, children):
-        path, *constants = children
-        return UsesModel(self._span(meta), str(path).strip('"'), self._token_span(path), tuple(constants))
+        path, *settings = children
+        unit = next((c for c in settings if isinstance(c, Words)), None)
+        return UsesModel(self._span(meta), str(path).strip('"'), self._token_span(path),
+                         tuple(c for c in settings if isinstance(c, Constant)), unit)
+
+    def time_in(self, meta, children):
+        return Words(self._token_span(children[0]), (str(children[0]),))
 
     def constant(self, meta, children):
         name, value = children
@@ -621,7 +689,27 @@ class _Builder(Transformer):
         return PolicyPhrase(self._span(meta), False)
 
     def _steps(self, kind: str, meta, children) -> StepBound:
-        return StepBound(self._span(meta), kind, tuple(int(t) for t in children))
+        amounts = tuple(c for c in children if isinstance(c, Amount))
+        unit = next((c for c in children if isinstance(c, _Unit)), _Unit("steps", None))
+        numbers = tuple(int(a.text) for a in amounts) if all(a.text.isdigit() for a in amounts) else ()
+        return StepBound(self._span(meta), kind, numbers, amounts=amounts, unit=unit.word, unit_span=unit.span)
+
+    def amount(self, meta, children):
+        tok = children[0]
+        return Amount(self._token_span(tok), str(tok), tok.type == "WORD")
+
+    def step_unit(self, meta, children):  # steps, moves, time units: the model's own unit
+        return _Unit("steps", self._span(meta))
+
+    def unit_word(self, meta, children):
+        return _Unit(str(children[0]).lower(), self._token_span(children[0]))
+
+    def _duration(self, kind: str, meta, children) -> Duration:
+        tok = next(c for c in children if isinstance(c, Token) and c.type == "INT")
+        return Duration(self._span(meta), kind, int(tok), self._token_span(tok))
+
+    min_duration = _by_kind("_duration", "at_least")
+    consecutive = _by_kind("_duration", "consecutive")
 
     def before_cost(self, meta, children):
         words, tok = children
@@ -631,6 +719,7 @@ class _Builder(Transformer):
     after_steps = _by_kind("_steps", "after")
     between_steps = _by_kind("_steps", "between")
     less_than_steps = _by_kind("_steps", "less_than")
+    at_time = _by_kind("_steps", "at")  # "at time t": CSL's transient probability
 
     # --- scopes and pattern cores -----------------------------------------------------------------------
     def _scope(self, kind: str, meta, children) -> Scope:
@@ -641,6 +730,8 @@ class _Builder(Transformer):
     after = _by_kind("_scope", "after")
     between = _by_kind("_scope", "between")
     after_until = _by_kind("_scope", "after_until")
+    in_mode = _by_kind("_scope", "in_mode")
+    after_mode = _by_kind("_scope", "after_mode")
 
     def _core(self, kind: str, meta, children) -> Core:
         conds = [c for c in children if isinstance(c, Condition)]
@@ -668,6 +759,7 @@ class _Builder(Transformer):
     precedence = _by_kind("_core", "precedence")
     precedence_if = _by_kind("_core", "precedence_if")
     response = _by_kind("_core", "response")
+    event_response = _by_kind("_core", "event_response")
     followed_by = _by_kind("_core", "followed_by")
     transient = _by_kind("_core", "transient")
     transient_after = _by_kind("_core", "transient_after")
@@ -788,7 +880,31 @@ class _Builder(Transformer):
         extremum = children[0] if isinstance(children[0], str) else None
         given = next((c.cond for c in children if isinstance(c, _Given)), None)
         core = next(c for c in children if isinstance(c, Core))
-        return ProbabilityQuestion(self._span(meta), extremum, core, given)
+        scope = next((c for c in children if isinstance(c, Scope)), None)
+        at = next(i for i, c in enumerate(children) if isinstance(c, Core))
+        leads = tuple(c for c in children[:at] if isinstance(c, StepBound))
+        tails = tuple(c for c in children[at:] if isinstance(c, (StepBound, Duration)))
+        return ProbabilityQuestion(self._span(meta), extremum, core, given, scope=scope, leads=leads, tails=tails)
+
+    # "the long-run (steady-state) probability that X": the steady-state pattern (CSL's S, Storm's LRA)
+    def long_run(self, meta, children):
+        return Discard
+
+    def _long_run_core(self, meta, children) -> Core:
+        cond = next(c for c in children if not isinstance(c, (str, Token, BoundPhrase, ProbabilityPhrase,
+                                                                  PolicyPhrase, StepBound)))
+        return Core(self._span(meta), "steady_state", (cond,))
+
+    def long_run_question(self, meta, children):
+        extremum = children[0] if isinstance(children[0], str) else None
+        return ProbabilityQuestion(self._span(meta), extremum, self._long_run_core(meta, children))
+
+    def long_run_sentence(self, meta, children):
+        parts = [c for c in children if not isinstance(c, Token)]
+        extremum = parts.pop(0) if isinstance(parts[0], str) else None
+        cond, bound, *tails = parts
+        return ProbabilitySentence(self._span(meta), None, extremum, self._long_run_core(meta, [cond]), bound,
+                                   tuple(tails))
 
     def reward_question(self, meta, children):
         return RewardQuestion(self._span(meta), children[0])
@@ -806,7 +922,8 @@ class _Builder(Transformer):
         return Horizon(self._span(meta), "until", cond=children[0])
 
     def within_horizon(self, meta, children):
-        return Horizon(self._span(meta), "within", steps=int(children[0]))
+        bound = self._steps("within", meta, children)
+        return Horizon(self._span(meta), "within", steps=bound.numbers[0] if bound.numbers else None, time=bound)
 
     def at_step(self, meta, children):
         return Horizon(self._span(meta), "at_step", steps=int(children[0]))
@@ -816,6 +933,58 @@ class _Builder(Transformer):
 
     def tradeoff(self, meta, children):
         return TradeOffSentence(self._span(meta), tuple(children))
+
+    # --- multi-objective sentences (Storm's multi(...)) --------------------------------------------------
+    def trade_probability(self, meta, children):
+        extremum = children[0] if isinstance(children[0], str) else None
+        return ObjectivePhrase(self._span(meta), "probability", extremum, body=children[-1])
+
+    def trade_reward(self, meta, children):
+        return ObjectivePhrase(self._span(meta), "reward", children[0].extremum, expr=children[0])
+
+    def pareto_question(self, meta, children):
+        return TradeOffSentence(self._span(meta), tuple(c for c in children if not isinstance(c, Token)), True)
+
+    def multi_probability(self, meta, children):
+        body, bound = [c for c in children if not isinstance(c, Token)]
+        return BoundedObjective(self._span(meta), ObjectivePhrase(body.span, "probability", body=body), bound)
+
+    def multi_reward(self, meta, children):
+        expr, bound = [c for c in children if not isinstance(c, Token)]
+        return BoundedObjective(self._span(meta), ObjectivePhrase(expr.span, "reward", expr.extremum, expr=expr),
+                                bound)
+
+    def multi_reward_until(self, meta, children):
+        extremum = children[0] if isinstance(children[0], str) else None
+        parts = [c for c in children if not isinstance(c, (Token, str))]
+        if len(parts) == 2:  # "the expected time until ...": "time" is a keyword
+            parts.insert(0, Words(self._span(meta), ("time",)))
+        words, cond, bound = parts
+        span = Span(self.file, words.span.line, words.span.column, cond.span.end_line, cond.span.end_column)
+        expr = RewardExpr(span, "expected", extremum, words, Horizon(cond.span, "until", cond=cond))
+        return BoundedObjective(self._span(meta), ObjectivePhrase(span, "reward", extremum, expr=expr), bound)
+
+    def multi_while(self, meta, children):
+        return _While(tuple(children))
+
+    def multi_sentence(self, meta, children):
+        return MultiSentence(self._span(meta), "achievability", None, tuple(children))
+
+    def _target(self, extremum, body, span) -> ObjectivePhrase:
+        if isinstance(body, RewardExpr):
+            return ObjectivePhrase(span, "reward", body.extremum, expr=body)
+        return ObjectivePhrase(span, "probability", extremum, body=body)
+
+    def multi_question(self, meta, children):
+        extremum = children[0] if isinstance(children[0], str) else None
+        body = children[-2]
+        target = self._target(extremum, body, body.span)
+        return MultiSentence(self._span(meta), "query", target, children[-1].parts)
+
+    def multi_objective(self, meta, children):
+        direction, body, constraints = children[0], children[-2], children[-1]
+        target = self._target(direction, body, body.span)
+        return MultiSentence(self._span(meta), "objective", target, constraints.parts, direction)
 
     def selection(self, meta, children):
         extremum, target, *conditions = children
@@ -840,6 +1009,21 @@ class _Given:
     """'given that Y is reached', folded into its probability sentence or question."""
 
     cond: Condition
+
+
+@dataclass(frozen=True)
+class _While:
+    """'while B is at most c and ...': the thresholds of a constrained optimisation."""
+
+    parts: tuple[BoundedObjective, ...]
+
+
+@dataclass(frozen=True)
+class _Unit:
+    """A time bound's unit, folded into its StepBound."""
+
+    word: str
+    span: Span | None
 
 
 @dataclass(frozen=True)

@@ -31,6 +31,7 @@ from amarlc.ir.formula import (
     F,
     Formula,
     G,
+    Next,
     Prob,
     RewardUntil,
     Steps,
@@ -43,8 +44,12 @@ from amarlc.ir.formula import (
 )
 
 PATTERNS = ("existence", "absence", "universality", "bounded_existence", "precedence", "response",
-            "constrained_response", "until", "transient", "steady_state")
-SCOPES = ("globally", "before", "after", "between", "after_until")
+            "constrained_response", "until", "transient", "steady_state", "min_duration", "consecutive")
+SCOPES = ("globally", "before", "after", "between", "after_until", "in_mode", "after_mode")
+MODE_SCOPES = ("in_mode", "after_mode")  # FRET's mode scopes; the mode M is `q`
+# patterns whose time bound may be nested in a window on where their obligations start (a leading time phrase)
+WINDOWED = ("response", "constrained_response", "min_duration", "consecutive")
+DURATIONS = ("min_duration", "consecutive")
 
 # patterns whose probability can be read per trigger occurrence
 TRIGGER_PATTERNS = ("response", "constrained_response")
@@ -64,7 +69,15 @@ class PatternSpec:
     q: Formula | None = None  # scope start
     r: Formula | None = None  # scope end
     steps: Steps = UNBOUNDED
-    count: int | None = None  # bounded existence: at most `count` times
+    count: int | None = None  # bounded existence: at most `count` times; durations: `count` states
+    event: bool = False  # response: the trigger is P becoming true (FRET's rising edge), not every P-state
+    window: Steps = UNBOUNDED  # where triggers (durations: stretches) may start, counted from the segment's start
+
+    @property
+    def nested(self) -> bool:
+        """Read with the general triggered form (events, windows, durations, mode scopes), not the classic cells."""
+        return (self.event or not self.window.trivial or self.pattern in DURATIONS
+                or self.scope in MODE_SCOPES)
 
 
 def check_supported(spec: PatternSpec, per_trigger: bool) -> None:
@@ -80,6 +93,29 @@ def check_supported(spec: PatternSpec, per_trigger: bool) -> None:
                           "supported on 'eventually P' in the global scope only, read over the whole run (Storm's "
                           "F{\"battery\"}<=30 P); the nearest supported form is 'The probability that P eventually "
                           "holds before the battery used exceeds 30 ...'")
+    if spec.event and spec.pattern not in TRIGGER_PATTERNS:
+        raise Unsupported("only a response has a trigger that can become true; say 'When P becomes true, S shall "
+                          "hold ...'")
+    if not spec.window.trivial and spec.pattern not in WINDOWED:
+        raise Unsupported("a leading time phrase nests with a second time bound only on a response (a window on "
+                          "its triggers: 'Within 20 steps, whenever P, S shall hold within 3 steps') or a duration")
+    if spec.pattern in DURATIONS:
+        if not spec.steps.trivial:
+            raise Unsupported("a duration takes one time bound, on where its stretch starts")
+        if not spec.count or spec.count < 1:
+            raise Unsupported("a duration is at least 1 step")
+    w = spec.window
+    if w.low and w.high is not None and w.low > w.high:
+        raise Unsupported(f"the step interval {w.low}..{w.high} is empty")
+    if spec.scope in MODE_SCOPES and spec.pattern in ("transient", "steady_state", "bounded_existence"):
+        nearest = {"transient": "'In mode M, P shall hold between k and k steps' (at step k of every stretch of "
+                                "the mode)",
+                   "steady_state": "'In the long run, M and P shall hold with probability at least p' (the "
+                                   "long-run fraction of time in M with P)",
+                   "bounded_existence": "'P shall hold at most k times' in the global scope"}[spec.pattern]
+        raise Unsupported(f"a {spec.pattern.replace('_', ' ')} pattern has no reading inside a mode scope ('in "
+                          f"mode M' / 'after mode M'): it counts steps or stretches of the whole run; the nearest "
+                          f"supported form is {nearest}")
     if spec.pattern in ("transient", "steady_state") and spec.scope != "globally":
         raise Unsupported(f"a {spec.pattern.replace('_', ' ')} pattern has no scope: it is about one step or "
                           "the long run of the whole run")
@@ -119,6 +155,8 @@ def _segment_body(spec: PatternSpec, end: Formula | None) -> Formula:
     """The pattern, evaluated from the current position, on a segment closed by `end` (None: no end)."""
     P, S, Z = spec.p, spec.s, spec.z
     pat = spec.pattern
+    if spec.nested and pat in WINDOWED:
+        return _triggered_body(spec, end)
     if pat == "existence":
         return _occurs(spec, P, end)
     if pat == "absence":
@@ -142,6 +180,79 @@ def _segment_body(spec: PatternSpec, end: Formula | None) -> Formula:
     if pat == "bounded_existence":
         return _at_most(P, spec.count)
     raise Unsupported(pat)
+
+
+# --- events, windows, durations (FRET's rising edges and mode scopes, nested time bounds) --------------------
+
+
+def _reply(spec: PatternSpec, end: Formula | None) -> Formula:
+    """A response's reply from the trigger: S (after no Z) within the response's time bound, before `end`."""
+    left = TRUE if spec.pattern == "response" else neg(spec.z)
+    if end is None:
+        return Until(left, spec.s, spec.steps)
+    return Until(conj(left, neg(end)), conj(spec.s, neg(end)), spec.steps)
+
+
+def _stays(p: Formula, k: int, end: Formula | None) -> Formula:
+    """From here, p holds in the next k states (here included), or until `end` if it comes first."""
+    if k <= 1:
+        return p
+    if end is None:
+        return G(p, Steps(None, k - 1))
+    return neg(Until(neg(end), conj(neg(p), neg(end)), Steps(None, k - 1)))
+
+
+def _always(x: Formula, window: Steps) -> Formula:
+    """x at every offset of `window` from here (Storm has no bounded G: a lower bound goes through !F)."""
+    if window.low:
+        return neg(F(neg(x), window))
+    return G(x, window)
+
+
+def every_trigger(trigger: Formula, obligation: Formula, end: Formula | None, window: Steps, event: bool) -> Formula:
+    """Path formula from a segment's start: every trigger of the segment (which ends at `end`, or never) at an
+    offset in `window` meets `obligation` (a formula read at the trigger). With `event`, the triggers are the
+    positions where `trigger` becomes true: it holds there and did not hold one step before; a trigger holding at
+    the segment's start counts (FRET's reading of the first state). A rising edge at offset i is seen at offset
+    i - 1 (!P & X P: Storm's LTL has no past), so that part's window is `window` shifted by one."""
+    if not event:
+        if end is None:
+            return _always(implies(trigger, obligation), window)
+        return neg(Until(neg(end), conj(trigger, neg(end), neg(obligation)), window))
+    parts = []
+    if not window.low:  # offset 0: the segment's start
+        parts.append(implies(trigger if end is None else conj(trigger, neg(end)), obligation))
+    if window.high is None or window.high >= 1:
+        shifted = Steps(window.low - 1 if window.low and window.low > 1 else None,
+                        None if window.high is None else window.high - 1)
+        edge = Next(conj(trigger, neg(obligation)) if end is None else conj(trigger, neg(end), neg(obligation)))
+        left = TRUE if end is None else neg(end)
+        parts.append(neg(Until(left, conj(neg(trigger), left, edge), shifted)))
+    return conj(*parts)
+
+
+def _triggered_body(spec: PatternSpec, end: Formula | None) -> Formula:
+    """Responses with an event trigger or a window on their triggers, and durations, on a segment."""
+    P, k = spec.p, spec.count
+    if spec.pattern in TRIGGER_PATTERNS:
+        return every_trigger(P, _reply(spec, end), end, spec.window, spec.event)
+    if spec.pattern == "min_duration":  # every stretch of P lasts at least k states (or to the segment's end)
+        return every_trigger(P, _stays(P, k, end), end, spec.window, True)
+    # consecutive: a stretch of k P-states inside the segment, starting at an offset in the window
+    run = _stays(P if end is None else conj(P, neg(end)), k, None)
+    return F(run, spec.window) if end is None else Until(neg(end), run, spec.window)
+
+
+def _in_mode(m: Formula, body: Formula) -> Formula:
+    """body holds from the start of every stretch of consecutive m-states: (m -> body) & G((!m & X m) -> X body)."""
+    return conj(implies(m, body), G(implies(conj(neg(m), Next(m)), Next(body))))
+
+
+def _after_mode(m: Formula, body: Formula) -> Formula:
+    """body holds from the first state after the first stretch of m (nothing is required if m never ends):
+    !(m & X !m) W (m & X (!m & body))."""
+    leaving = conj(m, Next(neg(m)))
+    return WeakUntil(neg(leaving), conj(m, Next(conj(neg(m), body))))
 
 
 def _at_most(p: Formula, k: int) -> Formula:
@@ -172,6 +283,10 @@ def path_formula(spec: PatternSpec) -> Formula:
         return G(implies(conj(Q, neg(R), F(R)), _segment_body_closed(spec, R)))
     if spec.scope == "after_until":
         return G(implies(conj(Q, neg(R)), _segment_body(spec, R)))
+    if spec.scope == "in_mode":  # FRET: every stretch where the mode M (q) holds, ending when M stops
+        return _in_mode(Q, _segment_body(spec, neg(Q)))
+    if spec.scope == "after_mode":  # FRET: from the first time M ends
+        return _after_mode(Q, _segment_body(spec, None))
     raise Unsupported(spec.scope)
 
 
@@ -194,6 +309,8 @@ def trigger_formula(spec: PatternSpec, inner: Bound, outer_direction: str | None
     The inner bound is Storm's: for every policy from the trigger on.
     """
     check_supported(spec, per_trigger=True)
+    if spec.nested:
+        return _trigger_formula_nested(spec, inner, outer_direction)
     P, S, Z, Q, R = spec.p, spec.s, spec.z, spec.q, spec.r
     left = TRUE if spec.pattern == "response" else neg(Z)
 
@@ -221,5 +338,38 @@ def trigger_formula(spec: PatternSpec, inner: Bound, outer_direction: str | None
     return Prob(path, outer_direction, None)
 
 
-__all__ = ["PatternSpec", "PATTERNS", "SCOPES", "TRIGGER_PATTERNS", "Unsupported", "path_formula",
-           "trigger_formula", "check_supported"]
+def _trigger_formula_nested(spec: PatternSpec, inner: Bound, outer_direction: str | None) -> Formula:
+    """The per-trigger reading with event triggers, a window on the triggers, or a mode scope: every trigger of a
+    segment (as `every_trigger` counts them) satisfies Rs = P~p [reply]; for a scope that opens on a condition,
+    from its opening on every path (P>=1 [...]), as the classic after and after-until cells read it."""
+    P, Q, R = spec.p, spec.q, spec.r
+
+    def answered(end: Formula | None) -> Formula:
+        return Prob(_reply(spec, end), None, inner)
+
+    def all_triggers(end: Formula | None) -> Formula:
+        return every_trigger(P, answered(end), end, spec.window, spec.event)
+
+    def surely(end: Formula | None) -> Formula:
+        return Prob(all_triggers(end), None, Bound(">=", 1))
+
+    scope = spec.scope
+    if scope == "globally":
+        path = all_triggers(None)
+    elif scope == "before":
+        path = all_triggers(R)
+    elif scope == "after":
+        path = WeakUntil(neg(Q), conj(Q, surely(None)))
+    elif scope == "after_until":
+        path = G(implies(conj(Q, neg(R)), surely(R)))
+    elif scope == "in_mode":
+        path = _in_mode(Q, surely(neg(Q)))
+    elif scope == "after_mode":
+        path = _after_mode(Q, surely(None))
+    else:
+        raise Unsupported(scope)
+    return Prob(path, outer_direction, None)
+
+
+__all__ = ["PatternSpec", "PATTERNS", "SCOPES", "MODE_SCOPES", "WINDOWED", "DURATIONS", "TRIGGER_PATTERNS",
+           "Unsupported", "path_formula", "trigger_formula", "check_supported", "every_trigger"]

@@ -64,14 +64,16 @@ def _steps_words(s: Steps) -> str:
     if s.trivial:
         return ""
     if s.low and s.high is not None and s.low == s.high:
-        return f"after exactly {s.high} steps"
+        return f"after exactly {s.say_high()}"
     if s.low and s.high is not None:
-        return f"between {s.low} and {s.high} steps from then"
+        if s.low_text is None and s.high_text is None:
+            return f"between {s.say_low().removesuffix(' ' + s.unit)} and {s.say_high()} from then"
+        return f"between {s.say_low()} and {s.say_high()} from then"
     if s.high == 0:
         return "initially"
     if s.high is not None:
-        return f"within {s.high} steps"
-    return f"after at least {s.low} steps"
+        return f"within {s.say_high()}"
+    return f"after at least {s.say_low()}"
 
 
 def _implication(f: Formula):
@@ -87,9 +89,9 @@ def _implication(f: Formula):
 
 
 def _before(f: Formula):
-    """(p, r) when f is !r U (p & !r): p happens before r."""
-    if isinstance(f, Until) and isinstance(f.left, Not) and isinstance(f.right, And):
-        r = f.left.arg
+    """(p, r) when f is !r U (p & !r): p happens before r (also m U (p & m), the stretch of a mode: r is !m)."""
+    if isinstance(f, Until) and f.left != TRUE and not isinstance(f.left, (And, Or)) and isinstance(f.right, And):
+        r = neg(f.left)
         rest = [a for a in f.right.args if a != f.left]
         if len(rest) < len(f.right.args):
             return conj(*rest), r
@@ -112,15 +114,148 @@ def _count_blocks(f: Formula):
     return None
 
 
+# --- events, mode scopes, windows on triggers, durations (amarlc.front.patterns builds these shapes) -----------
+
+
+def _comps(f: Formula) -> tuple[Formula, ...]:
+    return f.args if isinstance(f, And) else (f,)
+
+
+def _without(f: Formula, drop: Formula) -> list[Formula] | None:
+    """f's conjuncts less drop's (None unless every one of drop's is there)."""
+    items, gone = list(_comps(f)), _comps(drop) if drop != TRUE else ()
+    if any(g not in items for g in gone):
+        return None
+    return [x for x in items if x not in gone]
+
+
+def _edge(f: Formula):
+    """(p, obligation, end, steps) when f is !(L U^I (!p & L & X (p & L & !obligation))), L = true or !end: no
+    position where p becomes true (seen one step early) misses the obligation before end."""
+    if not (isinstance(f, Not) and isinstance(f.arg, Until)):
+        return None
+    u = f.arg
+    rest = _without(u.right, u.left)
+    if rest is None or len(rest) != 2:
+        return None
+    nexts = [x for x in rest if isinstance(x, Next)]
+    nots = [x for x in rest if isinstance(x, Not)]
+    if len(nexts) != 1 or len(nots) != 1 or nots[0] is nexts[0]:
+        return None
+    p = nots[0].arg
+    inside = _without(nexts[0].arg, u.left)
+    inside = None if inside is None else _without(conj(*inside), p)
+    if not inside or len(inside) != 1:
+        return None
+    return p, neg(inside[0]), None if u.left == TRUE else neg(u.left), u.steps
+
+
+def _window_words(low: int | None, high: int | None) -> str:
+    if not low and high is None:
+        return ""
+    if not low:
+        return f" in the first {high} steps"
+    if high is None:
+        return f" from step {low} on"
+    return f" between steps {low} and {high}"
+
+
+def _end_words(end: Formula | None, w: Vocabulary) -> str:
+    if end is None:
+        return ""
+    if isinstance(end, Not):  # a mode's stretch: end is "M no longer holds"
+        return f" while {_e(end.arg, w)}"
+    return f" before {_e(end, w)}"
+
+
+def _stays(obligation: Formula, p: Formula):
+    """k when the obligation is 'p holds in the next k states' (G<=k-1 p, or !(!end U<=k-1 (!p & !end)))."""
+    if isinstance(obligation, Globally) and obligation.arg == p and not obligation.steps.low and \
+            obligation.steps.high is not None:
+        return obligation.steps.high + 1
+    if isinstance(obligation, Not) and isinstance(obligation.arg, Until) and obligation.arg.steps.high is not None \
+            and not obligation.arg.steps.low and neg(p) in _comps(obligation.arg.right):
+        return obligation.arg.steps.high + 1
+    return None
+
+
+def _events(f: Formula, w: Vocabulary) -> str | None:
+    """Every trigger that becomes true ... meets its obligation (patterns.every_trigger with event)."""
+    parts = list(_comps(f)) if isinstance(f, And) else [f]
+    edges = [(i, _edge(x)) for i, x in enumerate(parts)]
+    edges = [(i, e) for i, e in edges if e is not None]
+    if len(edges) != 1 or len(parts) > 2:
+        return None
+    i, (p, obligation, end, steps) = edges[0]
+    first = parts[1 - i] if len(parts) == 2 else None
+    if first is not None and not (isinstance(first, Implies) and first.right == obligation and
+                                  first.left in (p, conj(p, neg(end)) if end is not None else p)):
+        return None
+    high = None if steps.high is None else steps.high + 1
+    low = 0 if first is not None else (steps.low or 0) + 1
+    start = " (holding at the start counts)" if first is not None else ""
+    k = _stays(obligation, p)
+    if k is not None:
+        what = f"it goes on holding in at least {k} consecutive states" + (
+            " (or until the segment ends)" if end is not None else "")
+    else:
+        what = _e(obligation, w)
+    return f"every time it becomes true that {_e(p, w)}{start}{_window_words(low, high)}{_end_words(end, w)}, {what}"
+
+
+def _modes(f: Formula, w: Vocabulary) -> str | None:
+    """FRET's mode scopes: (m -> b) & G((!m & X m) -> X b), and !(m & X !m) W (m & X (!m & b))."""
+    if isinstance(f, And) and len(f.args) == 2 and isinstance(f.args[0], Implies) and \
+            isinstance(f.args[1], Globally) and f.args[1].steps.trivial and isinstance(f.args[1].arg, Implies):
+        m, body = f.args[0].left, f.args[0].right
+        g = f.args[1].arg
+        if g.left == conj(neg(m), Next(m)) and g.right == Next(body):
+            return (f"in every stretch of steps where {_e(m, w)} (from the step it starts to the last one before it "
+                    f"stops), {_e(body, w)}")
+    if isinstance(f, WeakUntil) and isinstance(f.left, Not) and isinstance(f.right, And):
+        leaving = f.left.arg
+        if isinstance(leaving, And) and len(leaving.args) == 2 and isinstance(leaving.args[1], Next):
+            m = leaving.args[0]
+            rest = [x for x in f.right.args if x != m]
+            if leaving.args[1].arg == neg(m) and len(rest) == 1 and isinstance(rest[0], Next):
+                inner = _without(rest[0].arg, neg(m))
+                if inner is not None:
+                    return (f"from the first state after the first stretch where {_e(m, w)}, {_e(conj(*inner), w)} "
+                            "(nothing is required if no such stretch ends)")
+    return None
+
+
+def _runs(f: Formula, w: Vocabulary) -> str | None:
+    """Eventually, a stretch of k consecutive states where p holds: F^I (G<=k-1 p), or !end U^I (G<=k-1 (p & !end))."""
+    if not (isinstance(f, Until) and isinstance(f.right, Globally) and not f.right.steps.low and
+            f.right.steps.high is not None):
+        return None
+    k = f.right.steps.high + 1
+    if f.left == TRUE:
+        p, end = f.right.arg, None
+    else:
+        rest = _without(f.right.arg, f.left)
+        if not rest:
+            return None
+        p, end = conj(*rest), neg(f.left)
+    win = _window_words(f.steps.low, f.steps.high)
+    return (f"eventually{_end_words(end, w)}, there are {k} consecutive states in which {_e(p, w)}" +
+            (f", the first of them{win}" if win else ""))
+
+
 def _idiom(f: Formula, w: Vocabulary) -> str | None:
+    for special in (_events, _modes, _runs):
+        text = special(f, w)
+        if text is not None:
+            return text
     if isinstance(f, Not) and isinstance(f.arg, Until) and f.arg.left == TRUE:
         when = _steps_words(f.arg.steps)
         inner = f.arg.right
         if isinstance(inner, Not):
-            return (f"for the first {f.arg.steps.high} steps, " if f.arg.steps.high is not None and not f.arg.steps.low
+            return (f"for the first {f.arg.steps.say_high()}, " if f.arg.steps.high is not None and not f.arg.steps.low
                     else ("always, " if not when else f"{when}, always ")) + _e(inner.arg, w)
         if isinstance(inner, Atom) and w.negated_atom(inner.label) is not None:
-            lead = "always" if not when else (f"for the first {f.arg.steps.high} steps" if f.arg.steps.high is not None
+            lead = "always" if not when else (f"for the first {f.arg.steps.say_high()}" if f.arg.steps.high is not None
                                               and not f.arg.steps.low else when)
             return f"{lead}, {w.negated_atom(inner.label)}"
         return f"never {'(' + when + ') ' if when else ''}{_e(inner, w)}"
@@ -202,7 +337,7 @@ def _e(f: Formula, w: Vocabulary) -> str:
     if isinstance(f, Globally):
         if f.steps.trivial:
             return f"always, {_e(f.arg, w)}"
-        return f"for the first {f.steps.high} steps, {_e(f.arg, w)}"
+        return f"for the first {f.steps.say_high()}, {_e(f.arg, w)}"
     if isinstance(f, RewardUntil):
         before = f"before the {w.structure(f.structure)} accumulated exceeds {_num(f.limit)}"
         if f.left == TRUE:
@@ -221,7 +356,7 @@ def _e(f: Formula, w: Vocabulary) -> str:
         name = w.structure(f.structure)
         what = {
             "reach": lambda: f"the expected {name} accumulated until {_e(f.target, w)}",
-            "cumulative": lambda: f"the expected {name} accumulated in the first {f.steps} steps",
+            "cumulative": lambda: f"the expected {name} accumulated in the first {_num(f.steps)} steps",
             "instant": lambda: f"the expected {name} at step {f.steps}",
             "total": lambda: f"the expected total {name}",
             "lra": lambda: f"the long-run average {name} per step",

@@ -7,10 +7,11 @@ will actually be checked.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from fractions import Fraction
 
 from amarlc.ir.expr import Expr
+from amarlc.numeric import decimal_text
 
 
 class Formula:
@@ -71,13 +72,29 @@ class Steps:
     structure accumulated instead (high, a number, is then its limit): the catalogue turns such an until into a
     RewardUntil, so that no consumer of Until reads the limit as a number of steps."""
 
-    low: int | None = None
+    low: int | Fraction | None = None
     high: int | Fraction | None = None
     reward: str | None = None
+    # continuous time (a CTMC or a Markov automaton): the bounds are times in the model's unit, possibly
+    # decimals, printed as Storm's own intervals (never unrolled into next-steps, which count jumps)
+    time: bool = False
+    # how the read-back says them: the unit ("steps", "time units", "seconds"), and a bound said otherwise
+    # than "<number> <unit>" ("K (= 5) steps" for a constant of the model, "2 hours (= 7200 seconds)")
+    unit: str = field(default="steps", compare=False)
+    low_text: str | None = field(default=None, compare=False)
+    high_text: str | None = field(default=None, compare=False)
 
     @property
     def trivial(self) -> bool:
         return not self.low and self.high is None
+
+    def say_low(self) -> str:
+        """The lower bound with its unit, as the read-back says it."""
+        return self.low_text or f"{decimal_text(Fraction(self.low or 0))} {self.unit}"
+
+    def say_high(self) -> str:
+        """The upper bound with its unit, as the read-back says it."""
+        return self.high_text or f"{decimal_text(Fraction(self.high or 0))} {self.unit}"
 
 
 UNBOUNDED = Steps()
@@ -221,7 +238,7 @@ class Reward(Formula):
     direction: str | None = None
     bound: Bound | None = None
     target: Formula | None = None
-    steps: int | None = None
+    steps: int | Fraction | None = None  # a time on a CTMC or Markov automaton (cumulative: C<=2.5)
 
 
 @dataclass(frozen=True)

@@ -3,6 +3,7 @@ sub-formula parenthesised, all rewritten through complements."""
 
 from __future__ import annotations
 
+import dataclasses
 from fractions import Fraction
 
 from amarlc.ir.expr import prism
@@ -49,13 +50,22 @@ def _op(direction: str | None, bound: Bound | None, letter: str) -> str:
     return f"{letter}{direction or ''}=?"
 
 
+def _time(q: int | Fraction) -> str:
+    """A bound as Storm reads it: an exact decimal, or (a time such as 1/60 hours) the nearest double."""
+    q = Fraction(q)
+    text = decimal_text(q)
+    return repr(float(q)) if "/" in text else text
+
+
 def _steps(s: Steps) -> str:
     if s.trivial:
         return ""
     if s.low and s.high is not None:
-        return f"[{s.low},{s.high}]" if s.low != s.high else f"={s.high}"
+        return f"[{_time(s.low)},{_time(s.high)}]" if s.low != s.high else f"={_time(s.high)}"
     if s.high is not None:
-        return f"<={s.high}"
+        return f"<={_time(s.high)}"
+    if s.time:  # continuous time: Storm's own lower bound (CSL's a U[t,inf) b)
+        return f">={_time(s.low)}"
     raise ValueError("lower step bounds are rewritten with X before printing")
 
 
@@ -80,7 +90,7 @@ def _s(f: Formula, top: bool = False) -> str:
     if isinstance(f, Next):
         return f"X {_wrap(f.arg)}"
     if isinstance(f, Until):
-        if f.steps.low and (f.steps.high is None or f.left != TRUE):
+        if f.steps.low and (f.steps.high is None or f.left != TRUE) and not f.steps.time:
             return _unrolled(f)
         if f.left == TRUE:
             return f"F{_steps(f.steps)} {_wrap(f.right)}"
@@ -105,7 +115,7 @@ def _s(f: Formula, top: bool = False) -> str:
     if isinstance(f, Reward):
         body = {
             "reach": lambda: f"F {_wrap(f.target)}",
-            "cumulative": lambda: f"C<={f.steps}",
+            "cumulative": lambda: f"C<={_time(f.steps)}",
             "instant": lambda: f"I={f.steps}",
             "total": lambda: "C",
             "lra": lambda: "LRA",
@@ -124,7 +134,7 @@ def unrolled_steps(f: Formula) -> int:
     todo = [f]
     while todo:
         g = todo.pop()
-        if isinstance(g, Until) and g.steps.low and (g.steps.high is None or g.left != TRUE):
+        if isinstance(g, Until) and g.steps.low and (g.steps.high is None or g.left != TRUE) and not g.steps.time:
             most = max(most, g.steps.low)
         for name in ("arg", "left", "right", "path", "target", "condition"):
             sub = getattr(g, name, None)
@@ -163,3 +173,101 @@ def _wrap(f: Formula) -> str:
     return f"({text})"
 
 
+
+
+def _state(f: Formula) -> bool:
+    """A state formula: no temporal operator outside nested P, R, T and LRA operators."""
+    if isinstance(f, (Atom, Expression, Const, Prob, Reward, LongRun)):
+        return True
+    if isinstance(f, Not):
+        return _state(f.arg)
+    if isinstance(f, (And, Or)):
+        return all(_state(a) for a in f.args)
+    if isinstance(f, Implies):
+        return _state(f.left) and _state(f.right)
+    return False
+
+
+def _plain(path: Formula) -> bool:
+    """A path formula Storm checks with its CSL algorithms (one until, eventually, next or untimed globally over
+    state formulas), not with its LTL automata."""
+    if isinstance(path, Until):
+        return _state(path.left) and _state(path.right)
+    if isinstance(path, (Next, Globally)):
+        return _state(path.arg) and (not isinstance(path, Globally) or path.steps.trivial)
+    if isinstance(path, Not) and isinstance(path.arg, Until) and path.arg.left == TRUE and path.arg.steps.trivial:
+        return _state(path.arg.right)  # printed as G !x
+    if isinstance(path, RewardUntil):
+        return _state(path.left) and _state(path.right)
+    if isinstance(path, Given):
+        return _plain(path.path) and _plain(path.condition)
+    return False
+
+
+def _timed(f: Formula) -> bool:
+    """A time bound in f outside nested operators."""
+    if isinstance(f, (Until, Globally)) and not f.steps.trivial:
+        return True
+    if isinstance(f, (Prob, Reward, LongRun)):
+        return False
+    return any(_timed(getattr(f, n)) for n in ("arg", "left", "right", "path", "condition")
+               if isinstance(getattr(f, n, None), Formula)) or any(_timed(a) for a in getattr(f, "args", ()))
+
+
+def timed_ltl(f: Formula) -> bool:
+    """Whether some P operator of f has a path formula with a time bound that is not plain CSL: Storm checks such
+    a formula with its LTL automata on the jumps of the model, so on a CTMC or a Markov automaton its bounds
+    would count jumps, not time (measured: `P=? [F<=1 ("busy" & (F<=1 "full"))]` gives the embedded chain's
+    two-jump value)."""
+    todo = [f]
+    while todo:
+        g = todo.pop()
+        if isinstance(g, Prob) and not _plain(g.path) and _timed(g.path):
+            return True
+        for name in ("arg", "left", "right", "path", "target", "condition"):
+            sub = getattr(g, name, None)
+            if isinstance(sub, Formula):
+                todo.append(sub)
+        todo.extend(getattr(g, "args", ()) + getattr(g, "objectives", ()))
+    return False
+
+
+_FLIP = {">=": "<=", ">": "<", "<=": ">=", "<": ">"}
+
+
+def complement_bound(b: Bound) -> Bound:
+    """P ~ p [not phi] is P ~' 1-p [phi], with ~' the opposite comparison."""
+    return Bound(_FLIP[b.op], 1 - Fraction(b.value))
+
+
+def timed_complement(path: Formula) -> Formula | None:
+    """phi when `path` is not(F^I phi) with a time bound (bounded absence and invariance, 'always P during the
+    first t' = not F<=t not P), else None: its probability is 1 minus that of F^I phi, a plain CSL formula."""
+    if isinstance(path, Not) and isinstance(path.arg, Until) and path.arg.left == TRUE \
+            and not path.arg.steps.trivial and path.arg.steps.time and _state(path.arg.right):
+        return path.arg
+    return None
+
+
+def complement_nested(f: Formula) -> Formula:
+    """f with every bounded P operator over not(F^I phi) written as the complement's bound over F^I phi (on a
+    continuous-time model: `P>=0.9 [!(F<=1 !"a")]` becomes `P<=0.1 [F<=1 !"a"]`, which Storm checks with CSL)."""
+    if isinstance(f, Prob) and f.bound is not None:
+        inner = timed_complement(f.path)
+        if inner is not None:
+            flip = {"min": "max", "max": "min"}.get(f.direction or "", None)
+            return Prob(complement_nested(inner), flip, complement_bound(f.bound))
+    if not dataclasses.is_dataclass(f):
+        return f
+    changes = {}
+    for fld in dataclasses.fields(f):
+        value = getattr(f, fld.name)
+        if isinstance(value, Formula):
+            new = complement_nested(value)
+        elif isinstance(value, tuple) and value and all(isinstance(v, Formula) for v in value):
+            new = tuple(complement_nested(v) for v in value)
+        else:
+            continue
+        if new != value:
+            changes[fld.name] = new
+    return dataclasses.replace(f, **changes) if changes else f

@@ -27,6 +27,7 @@ def results_document(s: Synthesised) -> dict:
         "model": model_entry(s),
         "requirements": [requirement_entry(r) for r in results],
         **({"policy": policy_entry(s.front)} if s.front is not None else {}),
+        **({"pareto": [f.document() for f in s.model_fronts]} if s.model_fronts else {}),
         "summary": {
             "satisfied": sum(1 for r in results if r.satisfied is True),
             "failed": sum(1 for r in results if r.satisfied is False),

@@ -22,7 +22,10 @@ def report_markdown(synthesised: Synthesised) -> str:
     s = synthesised.stats
     front = synthesised.front
     out = [f"# {m.name}", ""]
-    if front is None:
+    if front is None and synthesised.model_fronts:
+        verdict = (f"{plural(len(synthesised.model_fronts), 'trade-off')} of the model, with Storm's Pareto front "
+                   "and, where weighted sums apply, a re-checked policy per vertex (below)")
+    elif front is None:
         verdict = "no trade-off or objective is stated, so no policy was synthesised"
     elif front.deploy:
         verdict = f"**deploy policy {front.selected}**: it meets every requirement, re-checked by Storm on the " \
@@ -34,6 +37,8 @@ def report_markdown(synthesised: Synthesised) -> str:
         out += [f"- {line}" for line in front.diagnosis] + [""]
 
     out += ["## Mission", ""]
+    if m.domain is None and m.model is not None:
+        out += [f"The requirements are checked on the model `{m.model.path}` (`uses model`).", ""]
     if m.domain is not None:
         d = m.domain
         routes = {(tuple(sorted((r.source, r.target))), r.name) for r in d.routes}
@@ -82,6 +87,12 @@ def report_markdown(synthesised: Synthesised) -> str:
         size = (f"{s.text()} ({synthesised.prepared.encoding} encoding); not built: the search engine answered "
                 f"on the mission's graph, exploring {s.explored or 0:,} states, and Storm re-checked every run it "
                 "reported.")
+    if synthesised.encoded is None:
+        out += ["## Model", "", f"`{m.model.path}`: {s.states:,} states, {s.transitions:,} transitions, "
+                f"{s.choices:,} choices ({s.engine} engine). Files: `properties.props`, `results.json`, "
+                "`policies/`.", ""]
+        out += model_fronts_markdown(synthesised)
+        return "\n".join(out) + "\n"
     out += ["## Model", "", f"{size} Files: `model.prism`, `model.jani`, `properties.props`.", ""]
     if front is None:
         return "\n".join(out) + "\n"
@@ -132,3 +143,35 @@ def report_markdown(synthesised: Synthesised) -> str:
             out.append(_row([rid, format_value(value), "query" if ok is None else ("holds" if ok else "FAILS")]))
         out += ["", "![Routes](routes.png)", ""]
     return "\n".join(out) + "\n"
+
+
+def model_fronts_markdown(synthesised: Synthesised) -> list[str]:
+    """The trade-offs of a user's model: Storm's front, the vertex policies with their re-checks, or why none."""
+    out: list[str] = []
+    for f in synthesised.model_fronts:
+        out += [f"## Pareto front of {f.requirement}", "", f"Storm's Pareto query: `{f.query}`.", ""]
+        if f.storm_points:
+            out.append(f"Storm's front ({plural(len(f.storm_points), 'vertex', 'vertices')}, "
+                       f"{f.storm_seconds:.2f} s; points between vertices need randomised policies):")
+            out.append("")
+            out.append(_row([f"`{o.formula}`" for o in f.objectives]))
+            out.append(_row(["---"] * len(f.objectives)))
+            out += [_row([format_value(x) for x in p]) for p in f.storm_points]
+        else:
+            out.append(f"Storm's front: {f.storm_status}.")
+        out.append("")
+        if not f.vertices:
+            out += [f"No policy: {f.no_policy}.", ""]
+            continue
+        out += [f"Policies at the vertices, by {f.method}; each re-checked on the Markov chain it induces; "
+                "`policies/` holds each as state valuations -> action labels:", ""]
+        header = ["policy"] + [f"`{o.formula}`" for o in f.objectives] + ["meets every requirement", "fails",
+                                                                           "on Storm's front"]
+        out.append(_row(header))
+        out.append(_row(["---"] * len(header)))
+        for v in f.vertices:
+            on = "-" if v.on_storm_front is None else ("yes" if v.on_storm_front else "no")
+            out.append(_row([v.id] + [format_value(x) for x in v.values] + ["yes" if v.safe else "no",
+                                                                            ", ".join(v.failed), on]))
+        out.append("")
+    return out

@@ -10,6 +10,7 @@ from amarlc.front.mission import Mission, Requirement
 from amarlc.ir.english import plural
 from amarlc.synthesis import Synthesised
 from amarlc.synthesis.front import Front
+from amarlc.synthesis.model_front import ModelFront
 from amarlc.synthesis.policy import ReadablePolicy, describe
 
 
@@ -81,6 +82,38 @@ def results_table(synthesised: Synthesised) -> str:
     lines.append(summary)
     if synthesised.front is not None:
         lines += ["", front_table(synthesised.front, synthesised.policies)]
+    for mf in synthesised.model_fronts:
+        lines += ["", model_front_table(mf)]
+    return "\n".join(lines)
+
+
+def model_front_table(f: ModelFront) -> str:
+    """A trade-off of a user's model: Storm's front, the vertex policies and their re-checks, or why none."""
+    names = [f"{i}. {o.formula}" for i, o in enumerate(f.objectives, 1)]
+    lines = [f"Pareto front of {f.requirement}: " + "  ".join(names)]
+    if f.storm_points:
+        lines.append(f"  Storm's front ({plural(len(f.storm_points), 'vertex', 'vertices')}, "
+                     f"{f.storm_seconds:.2f} s): " + "  ".join(
+                         "(" + ", ".join(format_value(x) for x in p) + ")" for p in f.storm_points))
+    else:
+        lines.append(f"  Storm's front: {f.storm_status}")
+    if f.vertices:
+        rows = [["policy"] + [f"objective {i}" for i in range(1, len(f.objectives) + 1)]
+                + ["requirements", "Storm's front", "written as"]]
+        for v in f.vertices:
+            front = "-" if v.on_storm_front is None else ("a vertex" if v.on_storm_front else "not a vertex")
+            shape = (f"{plural(len(v.choices), 'state')} -> action" if v.memory == 1 else
+                     "randomised" if v.memory < 0 else f"{v.memory} memory states")
+            rows.append(["  " + v.id] + [format_value(x) for x in v.values]
+                        + ["all hold" if v.safe else "fails " + ", ".join(v.failed), front, shape])
+        widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+        for r in rows:
+            lines.append("  " + "  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip())
+        lines.append(f"  policies by {f.method.split(' (')[0]}; each re-checked on the chain it induces "
+                     f"(policies/{f.requirement}-P1.json, ...)")
+    elif f.no_policy:
+        for text in textwrap.wrap(f"no policy: {f.no_policy}", 96, initial_indent="  ", subsequent_indent="    "):
+            lines.append(text)
     return "\n".join(lines)
 
 

@@ -30,7 +30,15 @@ from amarlc.storm.model_file import (
     program_variables,
     property_names,
 )
-from amarlc.storm.multi import numerical_multi, numerical_multi_many
+from amarlc.storm.multi import (
+    MultiAnswer,
+    WeightVectorChecker,
+    choice_rewards,
+    multi_queries,
+    numerical_multi,
+    numerical_multi_many,
+    weighted_policy,
+)
 from amarlc.storm.policies import (
     Policy,
     PolicyGraph,
@@ -47,7 +55,8 @@ set_log_level(LogLevel.OFF)
 __all__ = [
     "Built", "CheckResult", "ModelDescription", "ModelFile", "ModelStats", "Policy", "PolicyGraph",
     "Property", "PropertySyntaxError", "build", "build_for_policies", "check", "choice_vector", "environment",
-    "initial_state_count", "induced_chain", "load_model_file", "minimise", "numerical_multi",
+    "initial_state_count", "induced_chain", "load_model_file", "minimise", "MultiAnswer", "WeightVectorChecker",
+    "choice_rewards", "multi_queries", "numerical_multi", "weighted_policy",
     "numerical_multi_many", "parse_jani", "parse_prism",
     "parse_property", "policy_graph", "program_labels", "program_rewards", "program_variables",
     "property_names", "reward_vector", "run_graph", "storm_version", "TooLarge",

@@ -3,9 +3,12 @@ constants defined), and properties parsed against either."""
 
 from __future__ import annotations
 
+import json
+import math
 import os
 import tempfile
 from dataclasses import dataclass
+from fractions import Fraction
 from pathlib import Path
 
 import stormpy
@@ -72,6 +75,9 @@ class ModelFile:
     rewards: frozenset[str]
     variables: frozenset[str]
     text: str
+    # every constant of the model with its type ("int", "real", "bool") and value once defined (None: Storm
+    # gives no value, e.g. a JANI constant defined by an expression): what "within K steps" may name
+    constants: tuple[tuple[str, str, int | Fraction | bool | None], ...] = ()
 
 
 def _parse_prism_file(path: Path) -> stormpy.io.PrismProgram:
@@ -124,7 +130,83 @@ def load_model_file(path: str | Path, constants: dict[str, str] | None = None) -
         labels = frozenset(v.name for v in glob if v.is_transient and str(v.type).lower().startswith("bool"))
         rewards = frozenset(v.name for v in glob if v.is_transient and not str(v.type).lower().startswith("bool"))
         variables = frozenset(v.name for v in glob + local if not v.is_transient)
-    return ModelFile(model, kind, model_type, labels, rewards, variables, text)
+    values = program_constants(model) if kind == "prism" else jani_constants(text, constants or {})
+    return ModelFile(model, kind, model_type, labels, rewards, variables, text, values)
+
+
+def _constant_type(storm_type) -> str:
+    name = str(storm_type).lower()
+    return "int" if name.startswith("int") else "bool" if name.startswith("bool") else "real"
+
+
+def program_constants(program: stormpy.io.PrismProgram) -> tuple[tuple[str, str, int | Fraction | bool | None], ...]:
+    """Every constant of a PRISM program (its constants defined) with its type and value."""
+    out = []
+    for c in program.constants:
+        kind = _constant_type(c.type)
+        value: int | Fraction | bool | None = None
+        if c.defined:
+            try:
+                e = c.definition
+                value = (e.evaluate_as_int() if kind == "int" else e.evaluate_as_bool() if kind == "bool"
+                         else Fraction(str(e.evaluate_as_rational())))
+            except (*STORM_ERRORS, ValueError):
+                value = None
+        out.append((c.name, kind, value))
+    return tuple(out)
+
+
+def jani_constants(text: str, given: dict[str, str]) -> tuple[tuple[str, str, int | Fraction | bool | None], ...]:
+    """Every constant of a JANI model with its type and value: stormpy 2.0 offers no JANI constant's value, so it
+    is read from the file (a literal, or arithmetic over literals and earlier constants), or from the definitions
+    given with `with`."""
+    try:
+        declared = json.loads(text).get("constants", [])
+    except (ValueError, AttributeError):
+        return ()
+    out = []
+    known: dict[str, Fraction | bool] = {}
+    for c in declared if isinstance(declared, list) else []:
+        if not isinstance(c, dict) or not isinstance(c.get("name"), str):
+            continue
+        kind = {"int": "int", "bool": "bool"}.get(c.get("type") if isinstance(c.get("type"), str) else "", "real")
+        raw = given.get(c["name"], c.get("value"))
+        value: int | Fraction | bool | None = None
+        try:
+            q = _jani_value(Fraction(raw) if isinstance(raw, str) else raw, known)
+            if isinstance(q, bool):
+                value = q
+            elif q is not None:
+                value = int(q) if kind == "int" and q.denominator == 1 else q
+        except (ValueError, ZeroDivisionError, TypeError, RecursionError):
+            value = None
+        if value is not None:
+            known[c["name"]] = value if isinstance(value, bool) else Fraction(value)
+        out.append((c["name"], kind, value))
+    return tuple(out)
+
+
+_JANI_OPS = {"+": lambda a, b: a + b, "-": lambda a, b: a - b, "*": lambda a, b: a * b, "/": lambda a, b: a / b,
+             "min": min, "max": max}
+
+
+def _jani_value(e, known: dict[str, Fraction | bool]) -> Fraction | bool | None:
+    """A JANI constant expression's value: numbers, names of constants already read, + - * / min max floor ceil."""
+    if isinstance(e, bool):
+        return e
+    if isinstance(e, (int, float, Fraction)):
+        return Fraction(str(e)) if isinstance(e, float) else Fraction(e)
+    if isinstance(e, str):
+        return known.get(e)
+    if isinstance(e, dict) and e.get("op") in _JANI_OPS:
+        left, right = _jani_value(e.get("left"), known), _jani_value(e.get("right"), known)
+        if isinstance(left, Fraction) and isinstance(right, Fraction):
+            return _JANI_OPS[e["op"]](left, right)
+    if isinstance(e, dict) and e.get("op") in ("floor", "ceil"):
+        exp = _jani_value(e.get("exp"), known)
+        if isinstance(exp, Fraction):
+            return Fraction(math.floor(exp) if e["op"] == "floor" else math.ceil(exp))
+    return None
 
 
 def program_labels(program: stormpy.io.PrismProgram) -> list[str]:

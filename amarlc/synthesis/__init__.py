@@ -21,6 +21,7 @@ from amarlc.synthesis.front import (
     objectives_of,
 )
 from amarlc.synthesis.masks import MaskError, Masks, build_masks
+from amarlc.synthesis.model_front import ModelFront, model_fronts, pareto_requirements
 from amarlc.synthesis.policy import PolicyChain, ReadablePolicy, read_policy
 from amarlc.synthesis.select import best, diagnose, randomised_optimum, selection_rule
 from amarlc.verify import Checked, ModelSize, Prepared, RequirementResult
@@ -38,6 +39,7 @@ class Synthesised:
     chains: Mapping[str, PolicyChain] = field(default_factory=dict)  # vertex id -> the chain it induces
     masks: Masks | None = None
     mask_problem: str | None = None  # why there are no masks (None when masks were not asked for)
+    model_fronts: tuple[ModelFront, ...] = ()  # the trade-offs of a user's model (model_front.py)
 
     @property
     def prepared(self) -> Prepared:
@@ -81,6 +83,8 @@ def wanted(prepared: Prepared) -> bool:
     engine, or the search engine), a generated model (policies are read back through its encoding) and an
     objective."""
     o = prepared.options
+    if prepared.encoded is None:  # a user's model: the policies of its trade-offs (model_front.py)
+        return o.policies and o.engine != "dd" and bool(pareto_requirements(prepared.mission))
     return o.policies and o.engine != "dd" and prepared.encoded is not None and bool(objectives_of(prepared.mission))
 
 
@@ -89,6 +93,10 @@ def synthesise(checked: Checked, progress: Callable[[str], None] | None = None) 
     say = progress or (lambda _msg: None)
     prepared = checked.prepared
     masks_wanted = prepared.options.masks
+    if prepared.encoded is None and pareto_requirements(prepared.mission):
+        fronts = model_fronts(checked, wanted(prepared), prepared.options.storm_timeout, say)
+        problem = "masks are made for domains; the mission uses an existing model" if masks_wanted else None
+        return Synthesised(checked, None, mask_problem=problem, model_fronts=fronts)
     if not wanted(prepared):
         problem = f"{why_no_front(prepared)}, so there is no policy to turn into masks" if masks_wanted else None
         return Synthesised(checked, None, mask_problem=problem)
@@ -116,7 +124,8 @@ def why_no_front(prepared: Prepared) -> str:
     if o.engine == "dd":
         return "policies need the sparse engine (schedulers) or the search engine, not the dd engine"
     if prepared.encoded is None:
-        return "the mission uses an existing model: policies are synthesised for domains only"
+        return ("the mission uses an existing model and states no trade-off: policies are synthesised for its "
+                "trade-offs ('Trade off ... against ...')")
     return "the mission states no trade-off and no objective to minimise or maximise"
 
 

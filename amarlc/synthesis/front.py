@@ -32,8 +32,9 @@ from amarlc.search import engine as search
 from amarlc.search import space
 from amarlc.search.problem import Unsupported
 from amarlc.search.recheck import RunChain, recheck
+from amarlc.synthesis.model_front import multi_on_chain
 from amarlc.synthesis.policy import PolicyChain
-from amarlc.verify import SearchSession
+from amarlc.verify import SearchSession, is_multi
 
 TOLERANCE = 1e-6  # relative: a weighted value this much below a facet is a new vertex
 # Storm's multi-objective engine answered False to achievability queries with P>=1 [F "done"] that a
@@ -238,6 +239,9 @@ class StormScalarisation(Scalarisation):
         chain = storm.induced_chain(self.built, policy)
         out = {}
         for req, prop in zip(self.checked, self.properties):
+            if is_multi(req):  # Storm's multi-objective engine takes no chain: its objectives one by one
+                out[req.id] = multi_on_chain(self.program, chain, req)
+                continue
             res = storm.check(chain, prop)
             if res.error:
                 raise InternalError(f"Storm could not re-check {req.id} on policy {vid}: {res.error}")

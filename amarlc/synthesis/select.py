@@ -59,11 +59,16 @@ def diagnose(vertices: tuple[Vertex, ...], rule: SelectionRule, mission: Mission
     for rid in failing:
         req = mission.requirement(rid)
         found = results.get(rid)
-        if found is not None and found.satisfied is False:
+        if found is not None and found.satisfied is False and isinstance(found.value, bool):
+            out.append(f"{rid} cannot be met by any policy: {req.text} No policy, not even a randomised one, "
+                       f"meets all its thresholds together ({req.formula}).")
+        elif found is not None and found.satisfied is False:
             out.append(f"{rid} cannot be met by any policy: {req.text} The best value any policy reaches is "
                        f"{_fmt(found.value)} ({req.formula}).")
         elif all(rid in v.failed for v in vertices):
-            out.append(f"{rid} fails on every policy of the front: {req.text}")
+            randomised = (" Storm finds a policy that meets it, so it needs a randomised policy, which the front's "
+                          "deterministic vertices are not") if req.kind == "achievability" else ""
+            out.append(f"{rid} fails on every policy of the front: {req.text}{randomised}")
     if not vertices:
         return ("no policy completes the mission with probability 1, so the front has no vertex",)
     for c in rule.selection.constraints:

@@ -16,6 +16,8 @@ from dataclasses import replace
 
 from amarlc.diagnostics import Collector
 from amarlc.front.mission_syntax import (
+    MultiSentence,
+    ObjectivePhrase,
     ObjectiveSentence,
     Obligation,
     PatternSentence,
@@ -27,7 +29,7 @@ from amarlc.front.mission_syntax import (
     Sentence,
     TradeOffSentence,
 )
-from amarlc.front.requirements import patterns, rewards, selection
+from amarlc.front.requirements import multi, patterns, rewards, selection
 from amarlc.front.requirements.base import Context, Reading, Setting, Translation
 from amarlc.front.requirements.patterns import PATTERN_PREDICATES
 from amarlc.front.requirements.readback import readback
@@ -40,20 +42,33 @@ _FAMILIES = {
     RewardSentence: rewards.reward_sentence,
     ObjectiveSentence: rewards.objective,
     RewardQuestion: rewards.reward_question,
-    TradeOffSentence: selection.tradeoff,
+    TradeOffSentence: lambda cx, node: _tradeoff(cx, node),
     SelectionSentence: selection.selection,
+    MultiSentence: multi.multi_sentence,
 }
+
+
+def _tradeoff(cx: Context, node: TradeOffSentence) -> Translation | None:
+    """On a user's model, Storm's Pareto query (multi.py); on a domain, a front of costs in words."""
+    if cx.v is None and not cx.setting.unavailable:
+        return multi.tradeoff(cx, node)
+    if any(isinstance(o, ObjectivePhrase) for o in node.objectives):
+        if cx.v is not None:
+            multi.refuse_on_domain(cx, node)
+        return None
+    return selection.tradeoff(cx, node)
 
 
 def translate(setting: Setting, diag: Collector, rid: str, sentence: Sentence) -> Translation | None:
     """One requirement's sentence (not a mission goal, not PCTL), or None after reporting why not to `diag`."""
     cx = Context(setting, diag, rid)
     t = _FAMILIES[type(sentence)](cx, sentence)
+    t = None if t is None else cx.time_checked(t, sentence.span)
     if t is None:
         return None
-    text = readback(t, cx.words())
+    text = multi.readback(t, cx.words()) if t.kind in multi.KINDS else readback(t, cx.words())
     if setting.continuous_time:  # a CTMC's bounds and expected "steps" are time, in the model's unit
-        text = re.sub(r"\bsteps\b", "time units", text)
+        text = re.sub(r"\bsteps\b", setting.time_words, text)
     return replace(t, readback=text)
 
 

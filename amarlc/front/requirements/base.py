@@ -7,12 +7,21 @@ from dataclasses import dataclass, replace
 from fractions import Fraction
 
 from amarlc.diagnostics import Collector, Span, did_you_mean
-from amarlc.front.mission_syntax import BoundPhrase, Condition, ProbabilityPhrase, StateSet, StepBound, Words
+from amarlc.front.mission_syntax import (
+    Amount,
+    BoundPhrase,
+    Condition,
+    ProbabilityPhrase,
+    StateSet,
+    StepBound,
+    Words,
+)
 from amarlc.front.objectives import Objective, Selection, TradeOff
 from amarlc.front.vocabulary import ConditionReader, Vocabulary, phrase, singular
 from amarlc.ir.cond import And, Cond, MissionDone, MissionOver, ModelExpression, ModelLabel, Not, Or
 from amarlc.ir.english import Vocabulary as Wording
 from amarlc.ir.formula import TRUE, Atom, Bound, Expression, F, Formula, G, Prob, Steps, conj, disj, implies, neg
+from amarlc.ir.pctl import complement_bound, complement_nested, timed_complement, timed_ltl
 from amarlc.numeric import MAX_STEPS, decimal_text, limit_words, parse_number, shown, too_large
 
 RISK_WORDS = ("risk", "detection", "exposure", "danger", "damage")
@@ -59,6 +68,9 @@ class Setting:
     model_labels: frozenset[str] | None = None
     model_rewards: frozenset[str] | None = None
     model_names: frozenset[str] | None = None  # its variables and constants (what braces may name)
+    # its constants: name, type ("int", "real", "bool"), value (what "within K steps" may name)
+    model_constants: tuple[tuple[str, str, int | Fraction | bool | None], ...] | None = None
+    time_unit: str | None = None  # a continuous-time model's clock, declared `with time in seconds` (TIME_UNITS)
 
     @property
     def is_chain(self) -> bool:
@@ -67,12 +79,31 @@ class Setting:
 
     @property
     def continuous_time(self) -> bool:
-        """A CTMC: step bounds are bounds on time, in the model's own time unit."""
-        return self.model_type == "ctmc"
+        """A CTMC or a Markov automaton: step bounds are bounds on time, in the model's own time unit."""
+        return self.model_type in ("ctmc", "ma")
+
+    @property
+    def time_words(self) -> str:
+        """How read-backs say the unit of a bound: steps, the model's declared unit, or time units."""
+        if not self.continuous_time:
+            return "steps"
+        return TIME_UNITS[self.time_unit][1] if self.time_unit in TIME_UNITS else "time units"
 
     @property
     def unavailable(self) -> bool:
         return self.vocabulary is None and self.model_labels is None
+
+
+# units of time: the word (singular and plural, some abbreviations) -> (seconds, the plural the read-backs say)
+TIME_UNITS: dict[str, tuple[Fraction, str]] = {}
+for _words, _seconds in ((("millisecond", "milliseconds", "ms"), Fraction(1, 1000)),
+                         (("second", "seconds", "sec", "secs", "s"), Fraction(1)),
+                         (("minute", "minutes", "min", "mins"), Fraction(60)),
+                         (("hour", "hours", "h", "hr", "hrs"), Fraction(3600)),
+                         (("day", "days"), Fraction(86400)),
+                         (("week", "weeks"), Fraction(604800))):
+    for _w in _words:
+        TIME_UNITS[_w] = (_seconds, _words[1])
 
 
 class Context:
@@ -233,6 +264,8 @@ class Context:
             if name is None or limit is None:
                 return None
             return Steps(None, limit.value, reward=name)
+        if t.amounts:
+            return self.time_bound(t)
         ints = t.numbers
         if any(n > MAX_STEPS for n in ints):
             self.step_limit(t.span)
@@ -250,6 +283,164 @@ class Context:
             self.diag.error("no step happens in less than 0 steps", t.span, code="E0504")
             return None
         return Steps(None, ints[0] - 1)
+
+    def time_bound(self, t: StepBound) -> Steps | None:
+        """A step or time bound with its amounts as written: whole numbers, decimals (time on a CTMC or Markov
+        automaton) or constants of the user's model ("within K steps", read back as "within K (= 5) steps"), in
+        steps, in the model's own unit ("time units") or in a unit of time ("within 3 minutes", converted to the
+        unit the model declares with `with time in seconds`)."""
+        setting = self.setting
+        if setting.unavailable:  # the domain or model could not be read (that is reported): a decimal, a unit or
+            return None          # a name cannot be judged without it
+        timed = setting.continuous_time
+        scale, unit_words = self.time_unit(t)
+        if scale is None:
+            return None
+        values: list[int | Fraction] = []
+        texts: list[str | None] = []
+        for a in t.amounts:
+            value = self.amount(a, timed)
+            if value is None:
+                return None
+            converted = value * scale
+            if converted.denominator == 1 and not timed:
+                converted = int(converted)
+            values.append(converted if timed else int(converted))
+            written = f"{a.text} (= {decimal_text(Fraction(value))})" if a.name else a.text
+            said = f"{written} {t.unit if t.unit != 'steps' else unit_words}"
+            if scale != 1:
+                said += f" (= {decimal_text(Fraction(converted))} {unit_words})"
+            texts.append(said if a.name or scale != 1 else None)
+        if not timed and any(v > MAX_STEPS for v in values):
+            self.step_limit(t.span)
+            return None
+        if timed and any(too_large(Fraction(v)) for v in values):
+            self.diag.error(f"a time bound is too large: {limit_words()}", t.span, code="E0104")
+            return None
+        shown_as = {"time": timed, "unit": unit_words}
+        if t.kind == "within":
+            return Steps(None, values[0], high_text=texts[0], **shown_as)
+        if t.kind == "at":  # at time t (at step t): the transient probability, F[t,t]
+            return Steps(values[0], values[0], low_text=texts[0], high_text=texts[0], **shown_as)
+        if t.kind == "after":
+            if setting.model_type == "ma":
+                self.diag.error("Storm checks a Markov automaton's time bounds only with an end: 'after t' has none",
+                                t.span, hint=f"say 'between {t.amounts[0].text} and T {t.unit}' with an end T, or "
+                                "'within T'", code="E0506")
+                return None
+            return Steps(values[0], None, low_text=texts[0], **shown_as)
+        if t.kind == "between":
+            if values[0] > values[1]:
+                self.diag.error(f"the {'time' if timed else 'step'} interval {decimal_text(Fraction(values[0]))}.."
+                                f"{decimal_text(Fraction(values[1]))} is empty", t.span, code="E0504")
+                return None
+            return Steps(values[0], values[1], low_text=texts[0], high_text=texts[1], **shown_as)
+        if timed:  # in continuous time, "in less than t" and "within t" differ by a set of runs of measure 0
+            if values[0] <= 0:
+                self.diag.error("nothing happens in less than 0 time", t.span, code="E0504")
+                return None
+            return Steps(None, values[0], high_text=texts[0], **shown_as)
+        if values[0] < 1:
+            self.diag.error("no step happens in less than 0 steps", t.span, code="E0504")
+            return None
+        return Steps(None, values[0] - 1, unit=unit_words)
+
+    def time_unit(self, t: StepBound) -> tuple[Fraction | None, str]:
+        """The factor from the unit written to the model's (1 for steps and time units) and how read-backs say
+        the model's unit; (None, ...) after reporting a unit that cannot be used here."""
+        setting = self.setting
+        words = setting.time_words
+        if t.unit == "steps":
+            return Fraction(1), words
+        span = t.unit_span or t.span
+        if t.unit not in TIME_UNITS:
+            self.diag.error(f"'{t.unit}' is not a unit of time or steps", span,
+                            hint=did_you_mean(t.unit, ["steps", "seconds", "minutes", "hours", "days"]) or
+                            "say 'steps', 'time units' (the model's own unit), or 'seconds', 'minutes', 'hours'",
+                            code="E0512")
+            return None, words
+        if setting.unavailable:  # the domain or model could not be read (that is reported): nothing to say here
+            return None, words
+        if not setting.continuous_time:
+            kind = setting.model_type.upper()
+            what = ("a domain's model" if setting.model_constants is None else
+                    f"{'an' if kind[0] in 'AEFHILMNORSX' else 'a'} {kind}")
+            self.diag.error(f"{what} counts steps, not {TIME_UNITS[t.unit][1]}: its time is discrete", span,
+                            hint="say the bound in steps ('within 10 steps'); units of time are for CTMCs and "
+                            "Markov automata", code="E0512")
+            return None, words
+        if setting.time_unit is None:
+            self.diag.error(f"the model's time unit is not declared, so {TIME_UNITS[t.unit][1]} cannot be converted "
+                            "to it", span, hint="declare it in the header: 'uses model \"...\" with time in "
+                            "seconds', or say the bound in the model's own unit ('within 5 time units')",
+                            code="E0512")
+            return None, words
+        return TIME_UNITS[t.unit][0] / TIME_UNITS[setting.time_unit][0], words
+
+    def amount(self, a: Amount, timed: bool) -> Fraction | None:
+        """One amount's value: a number, or a constant of the model (an integer one in discrete time)."""
+        if a.name:
+            constants = self.setting.model_constants
+            if self.setting.unavailable:  # the domain or model could not be read (that is reported)
+                return None
+            if constants is None:
+                self.diag.error(f"'{a.text}' is not a number: a domain has no constants, so a step bound is a whole "
+                                "number here", a.span, hint="say e.g. 'within 10 steps'; constants of a model are "
+                                "named in bounds of `uses model` missions", code="E0512")
+                return None
+            found = {name: (kind, value) for name, kind, value in constants}
+            numeric = [n for n, (k, _) in found.items() if k != "bool" and (timed or k == "int")]
+            if a.text not in found:
+                self.diag.error(f"the model has no constant '{a.text}'", a.span,
+                                hint=did_you_mean(a.text, numeric) or (f"its {'numeric' if timed else 'integer'} "
+                                f"constants: {', '.join(sorted(numeric))}" if numeric else "it has no constants to "
+                                "name; say the number"), code="E0512")
+                return None
+            kind, value = found[a.text]
+            if kind == "bool" or value is None:
+                self.diag.error(f"constant '{a.text}' " + ("is a Boolean, not a number" if kind == "bool" else
+                                "has no value amarlc can read (a JANI constant defined by an expression)"), a.span,
+                                hint=did_you_mean(a.text, [n for n in numeric if n != a.text]) or
+                                "say the number", code="E0512")
+                return None
+            value = Fraction(value)
+        else:
+            value = Fraction(a.text)
+        if not timed and value.denominator != 1:
+            what = f"constant '{a.text}' is {decimal_text(value)}" if a.name else f"{a.text} is not a whole number"
+            self.diag.error(f"{what}: steps are whole numbers on a discrete-time model", a.span,
+                            hint="time in decimals and units of time are for CTMCs and Markov automata; say "
+                            f"'{int(value) or 1} step{'s' if (int(value) or 1) != 1 else ''}'", code="E0512")
+            return None
+        return value
+
+    def time_checked(self, t: Translation, span: Span) -> Translation | None:
+        """On a CTMC or Markov automaton a time bound must sit in a plain CSL formula: Storm checks any other
+        path formula with its LTL automata over the model's jumps, where a time bound would count jumps. A
+        bounded absence or invariance ('P shall always hold during the first t', not F<=t not P) with a bound is
+        checked as its complement (P>=p [G<=t P] is P<=1-p [F<=t !P]); None after reporting any other such
+        requirement (with the forms that are checked)."""
+        if not self.setting.continuous_time or t.formula is None:
+            return t
+        formula, bound, notes = complement_nested(t.formula), t.bound, t.notes
+        if isinstance(formula, Prob) and formula.bound is None and bound is not None:
+            inner = timed_complement(formula.path)
+            if inner is not None:
+                flip = {"min": "max", "max": "min"}.get(formula.direction or "")
+                formula, bound = Prob(inner, flip, formula.bound), complement_bound(bound)
+        if formula != t.formula:
+            notes = notes + ("checked through the complement: Storm's CSL has no time-bounded 'always', and the "
+                             "probability that P holds throughout [0, t] is 1 minus that of reaching not P within t",)
+        if not timed_ltl(formula):
+            return replace(t, formula=formula, bound=bound, notes=notes)
+        self.diag.error("on a continuous-time model Storm checks a time bound only in a formula with one 'until' or "
+                        "'eventually' (CSL); in this one it would count jumps of the model, not time", span,
+                        hint="time-bounded forms that are checked: 'P holds within t', 'P holds until S within t', "
+                        "'P holds between t1 and t2', 'P shall always hold during the first t with probability at "
+                        "least p', 'Whenever P, S shall eventually hold within t with probability at least p' (per "
+                        "trigger); a question on 'always P during the first t' is one minus 'What is the probability "
+                        "that not P holds within t?'", code="E0506")
+        return None
 
     def step_limit(self, span: Span) -> None:
         self.diag.error(f"a step bound is at most {MAX_STEPS:,}", span,

@@ -10,6 +10,7 @@ from fractions import Fraction
 from amarlc.diagnostics import Span
 from amarlc.front.mission_syntax import (
     Core,
+    Duration,
     Obligation,
     PatternSentence,
     PolicyPhrase,
@@ -19,7 +20,15 @@ from amarlc.front.mission_syntax import (
     Scope,
     StepBound,
 )
-from amarlc.front.patterns import TRIGGER_PATTERNS, PatternSpec, Unsupported, path_formula, trigger_formula
+from amarlc.front.patterns import (
+    DURATIONS,
+    TRIGGER_PATTERNS,
+    WINDOWED,
+    PatternSpec,
+    Unsupported,
+    path_formula,
+    trigger_formula,
+)
 from amarlc.front.requirements.base import Context, Reading, Translation, position
 from amarlc.front.vocabulary import MODEL_CONDITIONS, phrase
 from amarlc.ir.cond import MissionDone, MissionOver
@@ -52,15 +61,43 @@ def pattern(cx: Context, span: Span, core: Core | None, *, spec: PatternSpec | N
     if len(policies) > 1:
         cx.diag.error("this requirement names the policies twice", policies[1].span, code="E0503")
         return None
+    durations = [p for p in tails if isinstance(p, Duration)]
+    if len(durations) > 1:
+        cx.diag.error("this requirement gives two durations", durations[1].span, code="E0503")
+        return None
     spec = spec or read_core(cx, core)
     if spec is None:
         return None
+    if durations:
+        spec = duration(cx, spec, durations[0])
+        if spec is None:
+            return None
     if core is not None and core.steps is not None:
         step_bounds.append(core.steps)
     step_bounds.sort(key=lambda t: position(t.span))
-    if len(step_bounds) > 1:
-        cx.diag.error("this requirement gives two time bounds", step_bounds[1].span, code="E0503")
-        return None
+    # a leading time phrase nests with the pattern's own bound on a response (a window on its triggers); on a
+    # duration the one time bound is where its stretch starts
+    window_bounds: list[StepBound] = []
+    if spec.pattern in DURATIONS:
+        window_bounds, step_bounds = step_bounds, []
+    elif spec.pattern in WINDOWED:
+        window_bounds = [b for b in step_bounds if any(b is lead for lead in leads)]
+        step_bounds = [b for b in step_bounds if not any(b is lead for lead in leads)]
+    for bounds in (window_bounds, step_bounds):
+        if len(bounds) > 1:
+            cx.diag.error("this requirement gives two time bounds", bounds[1].span, code="E0503",
+                          hint="two time bounds nest when the first is a window on a response's triggers: 'Within 20 "
+                          "steps, whenever X holds, Y shall hold within 3 steps'")
+            return None
+    if window_bounds:
+        window = cx.steps(window_bounds[0])
+        if window is None:
+            return None
+        if window.reward is not None:
+            cx.diag.error("a window on where a response's triggers may start is a number of steps",
+                          window_bounds[0].span, code="E0506")
+            return None
+        spec = replace(spec, window=window)
     if step_bounds:
         steps = cx.steps(step_bounds[0])
         if steps is None:
@@ -69,7 +106,13 @@ def pattern(cx: Context, span: Span, core: Core | None, *, spec: PatternSpec | N
             cx.diag.error("'at step k' already says when; drop the other time bound", step_bounds[0].span,
                           code="E0503")
             return None
+        if spec.pattern == "steady_state":
+            cx.diag.error("'in the long run' is about the run's limit, so it takes no time bound", step_bounds[0].span,
+                          hint="for a bounded horizon, say 'P shall always hold during the first k steps' or ask "
+                          "the expected value at step k", code="E0503")
+            return None
         spec = replace(spec, steps=steps)
+    step_bounds = step_bounds or window_bounds
     if scope is not None:
         spec = read_scope(cx, scope, spec)
         if spec is None:
@@ -88,6 +131,8 @@ def pattern(cx: Context, span: Span, core: Core | None, *, spec: PatternSpec | N
     if asked:
         quantifier = "query"
     per_trigger = spec.pattern in TRIGGER_PATTERNS and where == "tail" and bound is not None
+    if not per_trigger and not nested_bounds_fit(cx, spec, window_bounds, span):
+        return None
     try:
         if spec.pattern == "steady_state":
             reading = Reading(spec.pattern, spec.scope, "run", quantifier)
@@ -99,7 +144,7 @@ def pattern(cx: Context, span: Span, core: Core | None, *, spec: PatternSpec | N
             formula = trigger_formula(spec, bound, cx.outer_direction(quantifier, Bound(">=", 1)))
             if not unrolled(cx, formula, step_bounds, span):
                 return None
-            reading = Reading(spec.pattern, spec.scope, "trigger", quantifier)
+            reading = Reading(pattern_name(spec), spec.scope, "trigger", quantifier)
             t = cx.translation("pattern", formula, Bound(">=", Fraction(1)), reading, [
                 "the probability is read for every trigger occurrence; the inner probability holds under every "
                 "policy from the trigger on (Storm's nested P)"])
@@ -113,12 +158,60 @@ def pattern(cx: Context, span: Span, core: Core | None, *, spec: PatternSpec | N
         return None
     if bound is None and not asked:
         bound = Bound(">=", Fraction(1))
-    reading = Reading(spec.pattern, spec.scope, "run", quantifier)
+    reading = Reading(pattern_name(spec), spec.scope, "run", quantifier)
     if asked:
         return cx.translation("question", Prob(path, direction), None, reading)
     formula = Prob(path, cx.outer_direction(quantifier, bound))
     lint(cx, spec, bound, span)
     return cx.translation("pattern", formula, bound, reading)
+
+
+# a window and a response bound (a minimum duration's k - 1), both bounded, read over the whole run: Storm's LTL
+# automaton for G<=w (P -> F<=r S) grows with both (measured on the die: w, r = 50, 8 or 8, 50 take 0.3 s; 20, 20
+# take 43 s; 100, 10 take 42 s; 1000, 5 over a minute; a duration of 21 steps in a window of 50 over 100 s)
+NESTED_SMALLER, NESTED_LARGER = 8, 50
+
+
+def nested_bounds_fit(cx: Context, spec: PatternSpec, window_bounds: list[StepBound], span: Span) -> bool:
+    w, r = spec.window.high, spec.steps.high if spec.pattern != "min_duration" else spec.count - 1
+    if w is None or r is None or spec.pattern not in (*TRIGGER_PATTERNS, "min_duration"):
+        return True
+    if min(w, r) <= NESTED_SMALLER and max(w, r) <= NESTED_LARGER:
+        return True
+    cx.diag.error(f"a window on the triggers and a bound on each response, read over the whole run, are checked by "
+                  f"Storm as one automaton that grows with both: here the smaller is at most {NESTED_SMALLER} steps "
+                  f"and the larger at most {NESTED_LARGER}", window_bounds[0].span if window_bounds else span,
+                  hint="put the probability after the response to read it per trigger (no such limit), or shorten "
+                  "one of the bounds", code="E0511")
+    return False
+
+
+def pattern_name(spec: PatternSpec) -> str:
+    """How `explain` and results.json name the pattern read."""
+    name = {"min_duration": "minimum duration", "consecutive": "consecutive duration"}.get(spec.pattern, spec.pattern)
+    if spec.event:
+        name += " (triggered by a change)"
+    if not spec.window.trivial:
+        name += " (in a time window)"
+    return name
+
+
+def duration(cx: Context, spec: PatternSpec, t: Duration) -> PatternSpec | None:
+    """'X shall hold for at least k steps' (every stretch of X lasts at least k states: FRET's and Konrad and Cheng's
+    minimum duration) and 'X shall [eventually] hold for k consecutive steps' (a stretch of k X-states)."""
+    if spec.pattern != "existence" or spec.steps.reward is not None:
+        cx.diag.error("a duration ('for at least k steps', 'for k consecutive steps') is said of a condition: 'X "
+                      "shall hold for at least 3 steps'", t.span, hint="say 'X shall hold for at least k steps' (every "
+                      "stretch of X lasts k steps) or 'X shall eventually hold for k consecutive steps'", code="E0506")
+        return None
+    if t.count < 1:
+        cx.diag.error("a duration is at least 1 step", t.count_span, code="E0504")
+        return None
+    if t.count > MAX_UNROLLED_STEPS:
+        cx.diag.error(f"a duration is written for Storm as a bounded always, so it is at most {MAX_UNROLLED_STEPS} "
+                      "steps here", t.count_span, code="E0511")
+        return None
+    return PatternSpec("min_duration" if t.kind == "at_least" else "consecutive", p=spec.p, count=t.count)
 
 
 def unrolled(cx: Context, f: Formula, step_bounds: list[StepBound], span: Span) -> bool:
@@ -157,6 +250,8 @@ def read_scope(cx: Context, t: Scope, spec: PatternSpec) -> PatternSpec | None:
         return replace(spec, scope="before", r=conds[0])
     if kind == "after":
         return replace(spec, scope="after", q=conds[0])
+    if kind in ("in_mode", "after_mode"):
+        return replace(spec, scope=kind, q=conds[0])
     q, r = conds
     defined = dict(cx.labels)
     same = defined.get(_label(q)) is not None and defined.get(_label(q)) == defined.get(_label(r))
@@ -188,12 +283,13 @@ def read_core(cx: Context, t: Core) -> PatternSpec | None:
     if kind == "precedence_if":  # "if P then S shall have held before"
         p, s = cx.atom(conds[0], "p"), cx.atom(conds[1], "s")
         return None if p is None or s is None else PatternSpec("precedence", p=p, s=s)
-    if kind in ("response", "followed_by"):
+    if kind in ("response", "followed_by", "event_response"):
         p, s = cx.atom(conds[0], "p"), cx.atom(conds[1], "s")
         z = cx.atom(t.constraint, "z") if t.constraint is not None else None
         if p is None or s is None or (t.constraint is not None and z is None):
             return None
-        return PatternSpec("constrained_response" if z is not None else "response", p=p, s=s, z=z)
+        return PatternSpec("constrained_response" if z is not None else "response", p=p, s=s, z=z,
+                           event=kind == "event_response")
     if kind in ("transient", "transient_after"):
         if t.step > MAX_STEPS:
             cx.step_limit(t.step_span or t.span)
@@ -322,7 +418,8 @@ def probability_question(cx: Context, node: ProbabilityQuestion) -> Translation 
         direction = "max"
     else:
         direction = node.extremum
-    t = pattern(cx, node.span, node.core, asked=True, direction=direction)
+    t = pattern(cx, node.span, node.core, scope=node.scope, leads=node.leads, tails=node.tails, asked=True,
+                direction=direction)
     if t is not None and node.given is not None:
         t = conditional(cx, t, node.given, node.span)
     return cx.over_states(t, node.states, node.over)

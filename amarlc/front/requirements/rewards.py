@@ -47,6 +47,9 @@ def _steps_expr(cx: Context, t: RewardExpr) -> tuple[Reward, str | None, list[st
     target = cx.atom(horizon.cond, "target")
     if target is None:
         return None
+    if cx.setting.continuous_time:
+        return Reward("", "time", target=target), t.extremum, [
+            f"the expected time ({cx.setting.time_words}) until the condition: Storm's T operator"]
     return Reward("", "time", target=target), t.extremum, [
         "the expected number of steps (transitions of the model) until the condition: Storm's T operator"]
 
@@ -74,6 +77,11 @@ def reward_expr(cx: Context, t: RewardExpr) -> tuple[Reward, str | None, list[st
             return None
         return Reward(name, "reach", target=target), direction, notes
     k = horizon.steps
+    if horizon.kind == "within" and horizon.time is not None:  # a constant, a decimal or a unit of time
+        within = cx.steps(horizon.time)
+        if within is None:
+            return None
+        k = within.high
     if k is not None and k > MAX_STEPS:
         cx.step_limit(horizon.span)
         return None

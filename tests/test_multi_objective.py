@@ -1,0 +1,325 @@
+"""Multi-objective requirements in English, on any model (issue 15): achievability, constrained optimisation,
+trade-offs over probabilities and rewards, Pareto questions, and the policies of a user's model's fronts.
+
+Checked against Storm's own published values: its multi-objective test models (resources/examples/testfiles/
+mdp/multiobj_*.nm of github.com/moves-rwth/storm, copied into tests/models/multiobjective/) and the numbers
+src/test/storm/modelchecker/multiobjective/SparseMdpPcaaMultiObjectiveModelCheckerTest.cpp expects, within that
+test's precision (1e-4); and against a small hand-made MDP (hand.nm) whose fronts are computed by hand."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from helpers import EXAMPLES, ROOT
+
+from amarlc import storm
+from amarlc.pipeline import CompileOptions, prepare, verify
+
+MODELS = ROOT / "tests" / "models" / "multiobjective"
+PRECISION = 1e-4  # Storm's test: EXPECT_NEAR(value, result, env.modelchecker().multi().getPrecision())
+
+
+def _checked(write, model: str, body: str, **options):
+    path = write("m.req", f'mission "t" uses model "{MODELS / model}"\n' + body)
+    return verify(prepare(path, CompileOptions(**options)))
+
+
+def _results(s) -> dict:
+    return {r.requirement.id: r for r in s.results}
+
+
+# --- Storm's published values -------------------------------------------------------------------------------
+
+
+def test_consensus_numerical_and_achievability(write):
+    """Storm's test `consensus`: multi(Pmax=? [F "one_proc_err"], P>=0.8916673903 [G "one_coin_ok"]) is
+    0.1083326097; with P>=0.1 it is achievable, with P>=0.11 not."""
+    ok = 'the probability that "one_coin_ok" always holds is at least 0.8916673903'
+    err = 'the probability that "one_proc_err" eventually holds'
+    s = _checked(write, "multiobj_consensus2_3_2.nm", f"N1: What is the maximum probability that \"one_proc_err\" "
+                 f"eventually holds while {ok}?\nA1: There is a policy under which {err} is at least 0.1 and {ok}.\n"
+                 f"A2: There is a policy under which {err} is at least 0.11 and {ok}.\n")
+    got = _results(s)
+    assert got["N1"].requirement.formula == 'multi(Pmax=? [F "one_proc_err"], P>=0.8916673903 [G "one_coin_ok"])'
+    assert got["N1"].value == pytest.approx(0.1083326097, abs=PRECISION)
+    assert got["A1"].requirement.formula == 'multi(P>=0.1 [F "one_proc_err"], P>=0.8916673903 [G "one_coin_ok"])'
+    assert got["A1"].value is True and got["A1"].satisfied is True
+    assert got["A2"].value is False and got["A2"].satisfied is False
+    assert s.exit_code == 1
+
+
+@pytest.mark.parametrize("model, sentence, formula, published", [
+    ("multiobj_zeroconf4.nm",
+     "What is the maximum probability that {l=4 & ip=1} eventually holds while the probability that {error=0} "
+     "always holds is at least 0.993141?",
+     "multi(Pmax=? [F (l = 4 & ip = 1)], P>=0.993141 [G (error = 0)])", 0.0003075787401574803),
+    ("multiobj_team3.nm",
+     'What is the maximum probability that "task1_compl" eventually holds while the expected w_1_total in total '
+     'is at least 2.210204082 and the probability that "task2_compl" eventually holds is at least 0.5?',
+     'multi(Pmax=? [F "task1_compl"], R{"w_1_total"}>=2.210204082 [C], P>=0.5 [F "task2_compl"])',
+     0.7448979591841851),
+    ("multiobj_dpm100.nm",
+     "What is the minimum expected power within 100 steps while the expected queue within 100 steps is at most 70?",
+     'multi(R{"power"}min=? [C<=100], R{"queue"}<=70 [C<=100])', 121.6128842094743),
+])
+def test_published_numerical_queries(write, model, sentence, formula, published):
+    """Storm's tests `zeroconf`, `team3with3objectives` and `dpm`, said in English."""
+    got = _results(_checked(write, model, f"N1: {sentence}\n"))["N1"]
+    assert got.requirement.formula == formula
+    assert got.value == pytest.approx(published, rel=PRECISION, abs=PRECISION)
+
+
+@pytest.mark.slow
+def test_scheduler_model_achievability_and_its_front_with_policies(write):
+    """Storm's test `scheduler`: multi(R{"time"}<=11.778 [F "tasks_complete"], R{"energy"}<=1.45 [F ...]) holds.
+    The trade-off between the two gives a deterministic policy at every vertex of Storm's front (weighted sums,
+    each re-checked on its chain), and the policy with the least time meets the achievability thresholds."""
+    time, energy = 'the expected time until "tasks_complete"', 'the expected energy until "tasks_complete"'
+    s = _checked(write, "multiobj_scheduler05.nm", f"A1: There is a policy under which {time} is at most 11.778 "
+                 f"and {energy} is at most 1.45.\nT1: Trade off {time} against {energy}.\n")
+    assert _results(s)["A1"].satisfied is True
+    (front,) = s.model_fronts
+    assert front.storm_status == "computed" and len(front.storm_points) >= 2 and front.no_policy is None
+    for p in front.storm_points:  # every vertex Storm found has a policy with those values
+        assert any(v.values == pytest.approx(p, rel=1e-3) for v in front.vertices), p
+    fastest = min(front.vertices, key=lambda v: v.values[0])
+    assert fastest.checks["A1"] == (True, True) and fastest.values[0] <= 11.778
+    actions = {a for _, a in fastest.choices}
+    assert actions <= {"p1_add", "p2_add", "p1_mult", "p2_mult", "p1_done", "p2_done", "time", ""}
+
+
+# --- a hand-made MDP -----------------------------------------------------------------------------------------
+
+GOAL = 'the probability that "goal" eventually holds'
+TIME = 'the expected time until "end"'
+HAND = f"""
+A1: There is a policy under which {GOAL} is at least 0.7 and {TIME} is at most 2.1.
+A2: There is a policy under which {GOAL} is at least 0.7 and {TIME} is at most 1.9.
+Q1: What is the minimum expected time until "end" holds while {GOAL} is at least 0.7?
+Q2: What is the maximum probability that "goal" eventually holds while {TIME} is at most 4.5?
+O1: Maximise {GOAL} while {TIME} is at most 2.
+T1: Trade off {TIME} against the expected risk until "end".
+T2: What is the Pareto front of {GOAL} and {TIME}?
+T3: Trade off the probability that "goal" holds within 1 steps against {TIME}.
+R1: {GOAL[0].upper() + GOAL[1:]} shall be at least 0.8.
+"""
+
+
+@pytest.fixture(scope="module")
+def hand(tmp_path_factory):
+    path = tmp_path_factory.mktemp("hand") / "m.req"
+    path.write_text(f'mission "hand" uses model "{MODELS / "hand.nm"}"\n' + HAND.lstrip())
+    return path, verify(prepare(path, CompileOptions()))
+
+
+def test_hand_made_values(hand):
+    """Routes fast (time 1, risk 0.5, goal 0.5), safe (3, 0.1, 0.9), sure (6, 0, 1). Mixing fast and safe with
+    weights 1/2 gives goal 0.7 in time 2 (so time 2.1 is achievable, 1.9 not, and 2 is the least time); mixing
+    safe and sure half and half gives time 4.5 with goal 0.95; time 2 at most gives goal 0.7 at best (fast and
+    safe half and half; fast and sure give 0.6). No deterministic policy reaches these: they need randomisation."""
+    _, s = hand
+    got = _results(s)
+    assert (got["A1"].value, got["A2"].value) == (True, False)
+    assert got["Q1"].value == pytest.approx(2, abs=PRECISION)
+    assert got["Q2"].value == pytest.approx(0.95, abs=PRECISION)
+    assert got["O1"].value == pytest.approx(0.7, abs=PRECISION)
+    assert got["O1"].requirement.formula == 'multi(Pmax=? [F "goal"], R{"time"}<=2 [F "end"])'
+
+
+def _route(v) -> str:
+    """The action a vertex's policy takes in s=0."""
+    return dict((tuple(sorted(st.items())), a) for st, a in v.choices)[(("s", 0),)]
+
+
+def test_hand_made_fronts_and_policies(hand):
+    """Storm's fronts are the three routes' points; the reward front gets a policy per vertex from weighted sums
+    (the route taken from s=0), the probability front one from Storm's weight-vector checker, each re-checked on
+    its chain; a step-bounded objective gets none, with the reason."""
+    _, s = hand
+    t1, t2, t3 = s.model_fronts
+    hand_t1 = [(1, 0.5), (3, 0.1), (6, 0)]
+    assert len(t1.storm_points) == 3
+    for p, q in zip(sorted(t1.storm_points), hand_t1):
+        assert p == pytest.approx(q, abs=1e-3)
+    assert [v.values for v in t1.vertices] == [pytest.approx(q) for q in hand_t1]
+    assert [_route(v) for v in t1.vertices] == ["fast", "safe", "sure"] and "weighted sums" in t1.method
+    assert all(v.on_storm_front for v in t1.vertices)
+    safe = t1.vertices[1]
+    assert safe.checks["R1"] == (pytest.approx(0.9), True) and safe.checks["Q2"][0] == pytest.approx(0.9)
+    assert safe.checks["A1"] == (False, False)  # a deterministic policy cannot reach (0.7, 2.1)
+    assert t2.query == 'multi(Pmax=? [F "goal"], R{"time"}min=? [F "end"])'
+    for p, q in zip(sorted(t2.storm_points), [(0.5, 1), (0.9, 3), (1, 6)]):
+        assert p == pytest.approx(q, abs=1e-3)
+    assert [_route(v) for v in t2.vertices] == ["sure", "safe", "fast"] and "weight-vector" in t2.method
+    assert [v.values for v in t2.vertices] == [pytest.approx(q) for q in [(1, 6), (0.9, 3), (0.5, 1)]]
+    assert all(v.on_storm_front and v.memory == 1 for v in t2.vertices)
+    assert t3.query == 'multi(Pmax=? [F<=1 "goal"], R{"time"}min=? [F "end"])'
+    assert not t3.vertices and "step or reward bound" in t3.no_policy and "probability" in t3.no_policy
+    assert len(t3.storm_points) == 3
+
+
+def test_hand_made_weighted_policies_match_storm_on_the_induced_chain(hand):
+    """Each vertex's values are Storm's values of the objectives on the chain its policy induces."""
+    _, s = hand
+    t1 = s.model_fronts[0]
+    mf = storm.load_model_file(MODELS / "hand.nm")
+    props = [storm.parse_property(mf.description, f) for f in ('R{"time"}min=? [F "end"]',
+                                                                'R{"risk"}min=? [F "end"]')]
+    built = storm.build(mf.description, props)
+    assert storm.check(built, props[0]).value == pytest.approx(t1.vertices[0].values[0])
+    assert storm.check(built, props[1]).value == pytest.approx(t1.vertices[-1].values[1])
+
+
+@pytest.mark.slow
+def test_output_folder_report_and_explain(hand, cli, tmp_path):
+    path, _ = hand
+    out = tmp_path / "out"
+    result = cli("compile", path, "-o", out)
+    assert result.exit_code == 1  # A2 fails
+    doc = json.loads((out / "results.json").read_text())
+    (t1, t2, t3) = doc["pareto"]
+    assert t1["requirement"] == "T1" and [p["file"] for p in t1["policies"]] == [
+        "policies/T1-P1.json", "policies/T1-P2.json", "policies/T1-P3.json"]
+    assert "no_policy" in t3 and len(t2["storm"]["points"]) == 3 and len(t2["policies"]) == 3
+    p1 = json.loads((out / "policies" / "T1-P1.json").read_text())
+    assert {"state": {"s": 0}, "action": "fast"} in p1["policy"] and p1["values"] == [1.0, 0.5]
+    entries = {e["id"]: e for e in doc["requirements"]}
+    assert entries["A1"]["satisfied"] is True and entries["Q1"]["value"] == pytest.approx(2, abs=PRECISION)
+    report = (out / "report.md").read_text()
+    assert "## Pareto front of T1" in report and "| P2 | 3 | 0.1 |" in report and "No policy: an objective" in report
+    assert (out / "policies" / "T2-P3.json").exists() and not (out / "policies" / "T3-P1.json").exists()
+    check = cli("check", path)
+    assert "Pareto front of T1" in check.output and "Storm's front (3 vertices" in check.output
+    explained = cli("explain", path)
+    assert explained.exit_code == 0
+    assert 'multi(P>=0.7 [F "goal"], R{"time"}<=2.1 [F "end"])' in explained.output
+    assert "there is a (possibly randomised) policy under which, at once, the probability that eventually " \
+           "\"goal\" holds is at least 0.7" in " ".join(explained.output.split())
+    assert "the Pareto front over policies of: maximise the probability" in " ".join(explained.output.split())
+
+
+def test_time_limit(write):
+    """Every multi-objective query runs in a forked process with its time limit (--storm-timeout)."""
+    s = _checked(write, "hand.nm", 'Q1: What is the minimum expected time until "end" holds while the probability '
+                 'that "goal" eventually holds is at least 0.7?\n', storm_timeout=0.0)
+    got = _results(s)["Q1"]
+    assert got.value is None and "no answer within" in got.error and s.exit_code == 3
+
+
+# --- on a domain -------------------------------------------------------------------------------------------
+
+DOMAIN = """
+    locations a b c d
+    cost battery
+    cost time
+    agent r0 at a
+    route a -> b: battery 1, time 5
+    route a -> c: battery 3, time 1
+    route a -> d: battery 3, time 3
+    route b -> d: battery 1, time 1
+    route c -> d: battery 1, time 1
+"""
+
+
+def test_domain_achievability_and_constrained_optimisation(mission):
+    """Three ways to d: via b (battery 2, time 6), via c (4, 2), straight (3, 3). Time at most 2.5 mixes via-c
+    and straight half and half: battery 3.5 at least, so 3.6 is achievable and 3.4 not."""
+    battery = "the expected battery until the mission is complete"
+    time = "the expected time until the mission is complete is at most 2.5"
+    m = mission(DOMAIN, f"""
+        G1: d shall be visited.
+        A1: There is a policy under which {battery} is at most 3.6 and {time}.
+        A2: There is a policy under which {battery} is at most 3.4 and {time}.
+        Q1: What is the minimum expected battery until the mission is complete while {time}?
+        T1: Trade off the battery against time.
+    """)
+    s = verify(prepare(m, CompileOptions(storm_check=False)))
+    got = _results(s)
+    assert (got["A1"].value, got["A2"].value) == (True, False)
+    assert got["Q1"].value == pytest.approx(3.5, abs=PRECISION)
+    assert got["Q1"].requirement.formula == 'multi(R{"battery"}min=? [F "done"], R{"time"}<=2.5 [F "done"])'
+    points = sorted((v.values["battery"], v.values["time"]) for v in s.front.vertices)  # the domain's front
+    assert points == [(2, 6), (3, 3), (4, 2)]
+    # A1 holds only under a randomised policy: every deterministic vertex fails it, and the diagnosis says why
+    assert all("A1" in v.failed for v in s.front.vertices)
+    assert any("A1 fails on every policy" in d and "randomised" in d for d in s.front.diagnosis)
+
+
+# --- what Storm cannot take: located errors ----------------------------------------------------------------
+
+
+@pytest.mark.parametrize("model, sentence, code, words", [
+    (EXAMPLES / "knuth-yao" / "die.prism",
+     'There is a policy under which the probability that "done" eventually holds is at least 0.5 and the expected '
+     'coin_flips until "done" is at most 4.', "E0514", "Markov chain has no policies"),
+    (MODELS / "hand.nm", 'What is the maximum probability that "goal" eventually holds while the maximum expected '
+     'time until "end" is at most 3?', "E0514", "drop 'maximum'/'minimum'"),
+    (MODELS / "hand.nm", 'There is a policy under which the probability that "goal" holds at step 2 is at least 0.5 '
+     'and the expected time until "end" is at most 3.', "E0514", "multi-objective queries do not take"),
+    (MODELS / "hand.nm", 'What is the maximum probability that "goal" eventually holds while the expected risk at '
+     'step 2 is at most 3?', "E0514", "an expected reward at a step"),
+    (MODELS / "hand.nm", 'PCTL multi(Pmax=? [F "goal"], R{"time"}min=? [F "end"], R{"risk"}<=0.2 [F "end"])',
+     "E0606", "take one '=?' objective"),
+    (MODELS / "hand.nm", 'PCTL multi(Pmax=? [F "goal"], R{"time"}min=? [F "end"])', "E0606", "trade-off sentence"),
+])
+def test_unsupported_forms_are_located_errors(cli, write, model, sentence, code, words):
+    end = "" if sentence.startswith("PCTL") or sentence.endswith(("?", ".")) else "."
+    path = write("m.req", f'mission "t" uses model "{model}"\nR1: {sentence}{end}\n')
+    result = cli("check", path)
+    assert result.exit_code == 2 and f"error[{code}]" in result.output and "m.req:2:" in result.output
+    assert words in " ".join(result.output.split())
+    assert "Traceback" not in result.output
+
+
+def test_a_probability_trade_off_on_a_domain_is_refused(cli, mission):
+    m = mission(DOMAIN, 'G1: d shall be visited.\nT1: Trade off the probability that d has been visited '
+                'against the expected battery until the mission is complete.\n')
+    result = cli("check", m)
+    assert result.exit_code == 2 and "error[E0514]" in result.output and "Trade off battery against risk" in \
+        " ".join(result.output.split())
+
+
+def test_a_pctl_numerical_query_is_checked_with_the_time_limit(write):
+    """A user's PCTL multi(...) with one '=?' goes through the same forked, time-limited query."""
+    s = _checked(write, "hand.nm", 'P1: PCTL multi(R{"time"}min=? [F "end"], P>=0.7 [F "goal"])\n')
+    got = _results(s)["P1"]
+    assert got.value == pytest.approx(2, abs=PRECISION) and "multi-objective" in got.engine
+
+
+def test_several_initial_states_are_said_not_guessed(write):
+    """Storm's multi-objective engine takes one initial state: with three, every multi-objective answer says so
+    (a value from the first initial state alone could hold there and fail from another)."""
+    write("m.prism", """mdp
+module m
+  s : [0..4];
+  [a] s=0 -> 0.5:(s'=2) + 0.5:(s'=3);
+  [b] s=0 -> 1:(s'=3);
+  [a] s=1 -> 0.8:(s'=2) + 0.2:(s'=3);
+  [a] s=4 -> 1:(s'=3);
+  [a] s=2 | s=3 -> 1:(s'=s);
+endmodule
+init s=0 | s=1 | s=4 endinit
+label "goal" = s=2;
+rewards "cost" [a] s<2 : 1; [b] true : 2; endrewards
+""")
+    path = write("m.req", 'mission "t" uses model "m.prism"\n'
+                 'A1: There is a policy under which the probability that "goal" eventually holds is at least 0.4 and '
+                 'the expected cost in total is at most 3.\nT1: Trade off the probability that "goal" eventually '
+                 'holds against the expected cost in total.\n')
+    s = verify(prepare(path, CompileOptions()))
+    got = _results(s)["A1"]
+    assert got.value is None and "one initial state" in got.error and s.exit_code == 3
+    assert "one initial state" in s.model_fronts[0].storm_status and not s.model_fronts[0].vertices
+
+
+def test_probability_front_policies_are_rechecked_not_taken_from_storms_point(write):
+    """Two probabilities on Storm's consensus model: the policies come from Storm's weight-vector checker, and
+    their values are Storm's values on the chain each induces (the checker's own point for an invariant `G`
+    objective is wrong in Storm 2.0: it reported (1, 1) for a policy whose chain gives (1, 0))."""
+    s = _checked(write, "multiobj_consensus2_3_2.nm", 'T1: Trade off the probability that "one_proc_err" '
+                 'eventually holds against the probability that "one_coin_ok" always holds.\n')
+    (front,) = s.model_fronts
+    assert sorted(front.storm_points) == [pytest.approx((0, 1), abs=1e-3), pytest.approx((1, 0), abs=1e-3)]
+    assert sorted(v.values for v in front.vertices) == [pytest.approx((0, 1)), pytest.approx((1, 0))]
+    assert all(v.on_storm_front and v.choices for v in front.vertices)

@@ -78,3 +78,16 @@ def test_user_model_errors_are_located(cli, write, tmp_path):
     goal = write("m5.req", 'mission "d" uses model "die.prism"\nG1: Every location shall be visited.\n')
     result = cli("check", goal)
     assert result.exit_code == 2 and "mission goals need a domain" in result.output
+
+
+def test_a_global_variable_of_the_model_is_a_condition(write):
+    """The shared coin's counter is a PRISM `global` variable: an expression over it was refused as 'not a
+    variable or constant of the model' (module variables only were listed)."""
+    mission = write("coin.req", f'mission "c" uses model "{EXAMPLES / "shared-coin" / "coin.prism"}" with K = 2\n'
+                    "C1: What is the maximum probability that {counter = 2} eventually holds?\n")
+    compiled = verify(prepare(mission, CompileOptions()))
+    got = compiled.results[0]
+    mf = storm.load_model_file(compiled.mission.model.path, {"K": "2"})
+    prop = storm.parse_property(mf.description, "Pmax=? [F counter=2]")
+    assert got.value == pytest.approx(storm.check(storm.build(mf.description, [prop]), prop).value, abs=1e-6)
+    assert 0 < got.value <= 1

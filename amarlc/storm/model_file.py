@@ -219,7 +219,8 @@ def program_rewards(program: stormpy.io.PrismProgram) -> list[str]:
 
 def program_variables(program: stormpy.io.PrismProgram) -> list[str]:
     """Every variable and constant name (what a PCTL expression may mention)."""
-    names = []
+    names = [v.name for v in program.global_integer_variables]
+    names.extend(v.name for v in program.global_boolean_variables)
     for module in program.modules:
         names.extend(v.name for v in module.integer_variables)
         names.extend(v.name for v in module.boolean_variables)

@@ -68,3 +68,17 @@ def test_a_ctmc_has_no_policies_and_its_bounds_read_as_time(checked):
     assert "within 1 time units" in got["Q2"].readback
     assert "expected number of time units" in got["Q4"].readback
     assert not [w for w in checked.mission.warnings if w.code == "W0504"]
+
+
+def test_the_expected_time_until_is_storms_T_on_a_ctmc(tmp_path):
+    """'the expected time until X' is T on a continuous-time model (it named a missing reward structure)."""
+    (tmp_path / "q.prism").write_text(MODEL)
+    (tmp_path / "m.req").write_text('mission "queue" uses model "q.prism"\n'
+                                    'Q1: What is the expected time until "full" holds?\n'
+                                    'Q2: The expected waiting time until "full" holds shall be at most 2.\n')
+    got = {r.requirement.id: r for r in verify(prepare(tmp_path / "m.req", CompileOptions())).results}
+    assert got["Q1"].requirement.formula == 'T=? [F "full"]'
+    # first passage 0 -> 2: t0 = 1/lambda + t1, t1 = 1/(lambda+mu) + mu/(lambda+mu) t0
+    t0 = (1 / LAMBDA + 1 / (LAMBDA + MU)) / (1 - MU / (LAMBDA + MU))
+    assert got["Q1"].value == pytest.approx(t0) == pytest.approx(1.75)
+    assert got["Q2"].satisfied is True

@@ -201,6 +201,29 @@ def test_expected_number_of_steps_is_storms_T(tmp_path):
     assert got["T3"].value == pytest.approx(published)
 
 
+def test_a_reward_sentence_reads_is_after_its_until_condition(tmp_path):
+    """'... until "done" is at most 4' did not parse: the horizon's optional 'is true' took the 'is'."""
+    got = _compiled(tmp_path, "knuth-yao", DIE, [
+        'T1: The expected coin_flips until "done" is at most 4.',
+        'T2: The expected coin_flips until "done" is reached shall be at most 3.',
+        'T3: What is the expected coin_flips until "done" is true?'])
+    published = _storm(tmp_path, "die.prism", {}, 'R{"coin_flips"}=? [F "done"]')
+    assert all(got[r].requirement.formula == 'R{"coin_flips"}=? [F "done"]' for r in ("T1", "T2", "T3"))
+    assert got["T3"].value == pytest.approx(published) == pytest.approx(11 / 3)
+    assert got["T1"].satisfied is True and got["T2"].satisfied is False
+
+
+def test_a_time_bound_after_a_reward_sentence_is_a_located_error(tmp_path):
+    """'... shall be at most 4 within 5 steps' was checked as if the time bound were not there."""
+    (tmp_path / "die.prism").write_text((EXAMPLES / "knuth-yao" / "die.prism").read_text())
+    line = 'T1: The expected coin_flips until "done" shall be at most 4 within 5 steps.'
+    (tmp_path / "m.req").write_text(f"{DIE}\n{line}\n")
+    with pytest.raises(AmarlcError) as err:
+        prepare(tmp_path / "m.req", CompileOptions())
+    (d,) = err.value.diagnostics
+    assert d.code == "E0503" and "belongs to the reward" in d.message and d.span.column == line.index("within") + 1
+
+
 def test_expected_steps_on_a_domain(tmp_path):
     checked = _domain(tmp_path, ["G1: Every location shall be visited at least once.",
                                  "T1: What is the minimum expected number of steps until the mission is complete?",

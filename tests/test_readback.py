@@ -34,3 +34,23 @@ def test_until_on_a_model_label_reads_once(tmp_path):
     (tmp_path / "m.req").write_text(text)
     mission = prepare(tmp_path / "m.req", CompileOptions()).mission
     assert 'not "goal" holds until "goal" holds' in mission.requirements[0].readback
+
+
+SCOPED = [
+    ('B1: Before "b" holds, "a" shall eventually hold.', '"a" holds at some point before "b" holds'),
+    ('B2: Before "b", "a" shall never hold.', '"a" holds at no point before "b" holds'),
+    ('B3: Between "a" holds and "b" holds, "a" shall eventually hold.', 'in every stretch that starts when "a" holds'),
+    ('B4: After "a" is true until "b" holds, "a" shall never hold.', 'runs until "b" holds'),
+]
+
+
+@pytest.mark.parametrize("sentence, fragment", SCOPED)
+def test_scoped_patterns_read_without_doubled_verbs(tmp_path, sentence, fragment):
+    """A scope's condition may end in 'holds' ('Before "b" holds, ...'), and the read-back said '"a" holds
+    happens before "b" holds happens'."""
+    (tmp_path / "m.prism").write_text('dtmc\nmodule m s:[0..2]; [] s<2 -> (s\'=s+1); [] s=2 -> true; endmodule\n'
+                                      'label "a" = s=1;\nlabel "b" = s=2;\n')
+    (tmp_path / "m.req").write_text(f'mission "m" uses model "m.prism"\n{sentence}\n')
+    req = prepare(tmp_path / "m.req", CompileOptions()).mission.requirements[0]
+    assert fragment in req.readback
+    assert "holds happen" not in req.readback and "holds holds" not in req.readback

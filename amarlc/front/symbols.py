@@ -276,6 +276,8 @@ KEYWORD_CLASS_WORDS = {
     "RISK": ("risk",),
     "DAMAGE": ("damage",),
     "REWARD": ("reward",),
+    "_IS_TRUE": ("is true",),
+    "_IS_REACHED": ("is reached",),
 }
 
 

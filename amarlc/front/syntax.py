@@ -44,6 +44,8 @@ FRIENDLY = {
     "SLASH": "'/'",
     "_NL": "the end of the line",
     "MODAL": "'shall' (or must, will, should)",
+    "_IS_TRUE": "'is true'",
+    "_IS_REACHED": "'is reached'",
     "STATE": "a state (damaged, collected, complete, over)",
     "STATE_NC": "a state (damaged, complete, over)",
     "EXTREMUM": "'maximum', 'minimum', 'most' or 'least'",

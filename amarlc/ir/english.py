@@ -264,12 +264,12 @@ def _idiom(f: Formula, w: Vocabulary) -> str | None:
         when = _steps_words(f.arg.steps)
         if isinstance(p, Not):
             return f"{_e(p.arg, w)}{' ' + when if when else ''} until {_e(r, w)}, or forever if that never happens"
-        return (f"{_e(p, w)} does not happen{' ' + when if when else ''} before {_e(r, w)} "
+        return (f"{_e(p, w)} at no point{' ' + when if when else ''} before {_e(r, w)} "
                 "(nor ever, if that never happens)")
     if _before(f) is not None:
         p, r = _before(f)
         when = _steps_words(f.steps)
-        return f"{_e(p, w)} happens{' ' + when if when else ''} before {_e(r, w)} happens (which need not happen)"
+        return f"{_e(p, w)} at some point{' ' + when if when else ''} before {_e(r, w)} (which need not happen)"
     blocks = _count_blocks(f)
     if blocks is not None:
         k, p = blocks
@@ -279,7 +279,7 @@ def _idiom(f: Formula, w: Vocabulary) -> str | None:
         body = conj(*[a for a in f.right.args if a != q])
         return f"from the first time {_e(q, w)} on, {_e(body, w)} (nothing is required if that never happens)"
     if isinstance(f, WeakUntil) and isinstance(f.left, Not):
-        return f"{_e(f.left.arg, w)} does not happen before {_e(f.right, w)} does (and never, if that never happens)"
+        return f"{_e(f.left.arg, w)} at no point before {_e(f.right, w)} (and never, if that never happens)"
     if isinstance(f, Globally) and f.steps.trivial and _implication(f.arg) is not None:
         a, b = _implication(f.arg)
         if isinstance(a, And):

@@ -465,9 +465,11 @@ class Context:
             for name in sorted(rewards):
                 if text == name or norm == singular(name):
                     return name
+            steps = " (to count steps, say 'the expected number of steps until ...')" if norm == "time" else ""
             self.diag.error(f"the model has no reward structure '{text}'", words.span,
-                            hint=did_you_mean(text, rewards) or
-                            f"its reward structures: {', '.join(sorted(rewards)) or 'none'}", code="E0603")
+                            hint=(did_you_mean(text, rewards) or
+                                  f"its reward structures: {', '.join(sorted(rewards)) or 'none'}") + steps,
+                            code="E0603")
             return None
         if self.v is None:
             return None  # the domain could not be read

@@ -11,6 +11,7 @@ from amarlc.front.mission_syntax import (
     RewardExpr,
     RewardQuestion,
     RewardSentence,
+    StepBound,
 )
 from amarlc.front.objectives import Objective
 from amarlc.front.requirements.base import Context, Reading, Translation
@@ -21,13 +22,16 @@ from amarlc.numeric import MAX_STEPS
 # "the expected number of steps until X": Storm's T operator (one step is one transition of the model)
 STEP_PHRASES = ("step", "number of step", "time step", "number of time step", "round", "number of round",
                 "move", "number of move", "transition", "number of transition")
+# "the expected time until X": on a continuous-time model, Storm's T operator too (on a discrete one it would
+# pass for a duration it is not: there "time" names a reward structure or cost, or is said as steps)
+TIME_PHRASES = ("time", "amount of time", "waiting time", "time elapsed")
 
 
 def _counts_steps(cx: Context, t: RewardExpr) -> bool:
     """Whether the phrase counts steps rather than naming a reward structure or cost (which win)."""
     _, raw = phrase(t.words)
     norm = " ".join(singular(w) for w in raw)
-    if norm not in STEP_PHRASES:
+    if norm not in STEP_PHRASES and not (norm in TIME_PHRASES and cx.setting.continuous_time):
         return False
     if cx.setting.model_rewards is not None:
         return not any(norm == " ".join(singular(w) for w in name.split("_")) for name in cx.setting.model_rewards)
@@ -120,6 +124,12 @@ def reward_sentence(cx: Context, node: RewardSentence) -> Translation | None:
     phrases = (*node.leads, *node.tails)
     if any(isinstance(p, ProbabilityPhrase) for p in phrases):
         cx.diag.error("an expected value takes no probability bound", node.span, code="E0503")
+        return None
+    timed = [p for p in phrases if isinstance(p, StepBound)]
+    if timed:  # it was dropped without a word: the horizon is the reward's own
+        cx.diag.error("an expected value's time bound belongs to the reward: 'the expected cost within 5 steps' "
+                      "(a total up to step 5) or 'the expected cost at step 5'", timed[0].span,
+                      hint="move the time bound after the reward's name, or drop it", code="E0503")
         return None
     got = reward_expr(cx, node.expr)
     bound = cx.bound(node.bound, probability=False)

@@ -82,3 +82,11 @@ def test_the_expected_time_until_is_storms_T_on_a_ctmc(tmp_path):
     t0 = (1 / LAMBDA + 1 / (LAMBDA + MU)) / (1 - MU / (LAMBDA + MU))
     assert got["Q1"].value == pytest.approx(t0) == pytest.approx(1.75)
     assert got["Q2"].satisfied is True
+
+
+def test_a_per_trigger_note_on_a_chain_speaks_of_no_policy(tmp_path):
+    (tmp_path / "q.prism").write_text(MODEL + 'label "busy" = n>0;\n')
+    (tmp_path / "m.req").write_text('mission "queue" uses model "q.prism"\nB1: Whenever "busy" holds, "full" shall '
+                                    'hold within 1 time units with probability at least 0.2.\n')
+    (req,) = prepare(tmp_path / "m.req", CompileOptions()).mission.requirements
+    assert "every trigger occurrence" in req.note and "policy" not in req.note

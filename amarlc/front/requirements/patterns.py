@@ -145,9 +145,10 @@ def pattern(cx: Context, span: Span, core: Core | None, *, spec: PatternSpec | N
             if not unrolled(cx, formula, step_bounds, span):
                 return None
             reading = Reading(pattern_name(spec), spec.scope, "trigger", quantifier)
+            inner = ("" if cx.setting.is_chain else
+                     "; the inner probability holds under every policy from the trigger on")
             t = cx.translation("pattern", formula, Bound(">=", Fraction(1)), reading, [
-                "the probability is read for every trigger occurrence; the inner probability holds under every "
-                "policy from the trigger on (Storm's nested P)"])
+                f"the probability is read for every trigger occurrence{inner} (Storm's nested P)"])
             lint(cx, spec, bound, span)
             return t
         path = path_formula(spec)

@@ -303,6 +303,20 @@ def test_symbolic_bounds_from_the_models_constants(tmp_path):
     assert "within K (= 2) steps" in got["C3"].requirement.readback
 
 
+def test_a_constant_names_the_step_of_a_transient_pattern(tmp_path):
+    """'at step K' and 'after exactly range steps' took whole numbers only."""
+    got = _check(tmp_path, COIN, "coin.prism", """
+        mission "coin" uses model "coin.prism" with K = 2
+        C1: What is the maximum probability that "finished" holds at step range?
+        C2: After exactly range steps, "finished" shall hold with probability at least 0.1.
+        """)
+    assert got["C1"].requirement.formula == got["C2"].requirement.formula == 'Pmax=? [F=12 "finished"]'
+    published = _storm(COIN, 'Pmax=? [F=12 "finished"]', "K=2")
+    assert got["C1"].value == pytest.approx(published, abs=1e-12) and published > 0.1
+    assert got["C2"].satisfied is True
+    assert "after exactly range (= 12) steps" in got["C1"].requirement.readback
+
+
 def test_in_the_next_k_steps_is_within_k_steps(tmp_path):
     got = _check(tmp_path, KNUTH_YAO, "die.prism", """
         mission "die" uses model "die.prism"

@@ -218,6 +218,7 @@ class Core(Node):
     step: int | None = None
     constraint: Condition | None = None
     step_span: Span | None = field(default=None, compare=False)
+    step_name: Amount | None = None  # "at step K": a constant of the model (then `step` is None)
 
 
 Lead = Union[ProbabilityPhrase, PolicyPhrase]
@@ -737,13 +738,15 @@ class _Builder(Transformer):
         conds = [c for c in children if isinstance(c, Condition)]
         steps = next((c for c in children if isinstance(c, StepBound)), None)
         count = next((c for c in children if isinstance(c, Count)), None)
-        step = next((c for c in children if isinstance(c, Token) and c.type == "INT"), None)
+        amount = next((c for c in children if isinstance(c, Amount)), None)
         constraint = next((c.arg for c in children if isinstance(c, _Constraint)), None)
         for reply in (c for c in children if isinstance(c, _Reply)):
             conds.append(reply.cond)
             steps = reply.steps
-        return Core(self._span(meta), kind, tuple(conds), steps, count, None if step is None else int(step),
-                    constraint, None if step is None else self._token_span(step))
+        number = amount is not None and amount.text.isdigit()
+        return Core(self._span(meta), kind, tuple(conds), steps, count, int(amount.text) if number else None,
+                    constraint, None if amount is None else amount.span,
+                    None if amount is None or number else amount)
 
     def response_clause(self, meta, children):
         return _Reply(children[0], next((c for c in children if isinstance(c, StepBound)), None))

@@ -22,7 +22,7 @@ trigger P.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from amarlc.ir.formula import (
     TRUE,
@@ -271,7 +271,7 @@ def path_formula(spec: PatternSpec) -> Formula:
         return RewardUntil(f.left, f.right, spec.steps.reward, spec.steps.high)
     Q, R = spec.q, spec.r
     if spec.pattern == "transient":
-        return F(spec.p, Steps(spec.steps.high, spec.steps.high))
+        return F(spec.p, replace(spec.steps, low=spec.steps.high))  # keeps how the bound is said
     if spec.scope == "globally":
         return _segment_body(spec, None)
     if spec.scope == "before":

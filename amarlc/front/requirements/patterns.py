@@ -292,11 +292,19 @@ def read_core(cx: Context, t: Core) -> PatternSpec | None:
         return PatternSpec("constrained_response" if z is not None else "response", p=p, s=s, z=z,
                            event=kind == "event_response")
     if kind in ("transient", "transient_after"):
-        if t.step > MAX_STEPS:
+        step, said = t.step, None
+        if t.step_name is not None:  # "at step K", a constant of the model; a decimal is refused there too
+            value = cx.amount(t.step_name, timed=False)
+            if value is None:
+                return None
+            step = int(value)
+            said = f"{t.step_name.text} (= {step}) step{'s' if step != 1 else ''}" if t.step_name.name else None
+        if step > MAX_STEPS:
             cx.step_limit(t.step_span or t.span)
             return None
         p = cx.atom(conds[0], "p")
-        return None if p is None else PatternSpec("transient", p=p, steps=Steps(t.step, t.step))
+        return None if p is None else PatternSpec("transient", p=p, steps=Steps(step, step, low_text=said,
+                                                                                  high_text=said))
     if kind == "initially":  # the initial-state condition: P holds at step 0 (in every initial state)
         p = cx.atom(conds[0], "p")
         return None if p is None else PatternSpec("transient", p=p, steps=Steps(0, 0))

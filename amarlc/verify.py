@@ -20,6 +20,7 @@ from amarlc import storm
 from amarlc.diagnostics import AmarlcError, Diagnostic, InternalError, Span, UserError, did_you_mean
 from amarlc.encode.mdp import EncodedModel
 from amarlc.front.mission import Mission, Requirement
+from amarlc.front.requirements.base import StateFilter
 from amarlc.ir.formula import Atom, F, Multi, Prob, Reward
 from amarlc.ir.pctl import storm_text
 from amarlc.options import CompileOptions
@@ -107,6 +108,31 @@ class RequirementResult:
     method: str = ""  # how the search engine answered
     recheck: Recheck | None = None  # Storm on the run that attains or witnesses the search's answer
     initial: InitialValues | None = None  # set when the model has several initial states
+    state_set: StateSetValue | None = None  # a value over a set of states (a filter)
+
+
+@dataclass(frozen=True)
+class StateSetValue:
+    """A value aggregated over a set of states: the aggregate, the set (Storm's state formula) and its size, and
+    the least and greatest value in it (None when the set is empty)."""
+
+    op: str  # "min" | "max" | "avg"
+    states: str  # the set as a Storm state formula: "init", true (every reachable state), or the condition
+    count: int
+    least: float | None = None
+    greatest: float | None = None
+    condition: str = ""  # the set's condition in words (states where ...)
+
+    def document(self) -> dict:
+        out: dict = {"aggregate": {"min": "least", "max": "greatest", "avg": "average"}[self.op],
+                     "states": self.states, "count": self.count}
+        if self.condition:
+            out["condition"] = self.condition
+        if self.count:
+            out["least"], out["greatest"] = self.least, self.greatest
+        else:
+            out["value"] = "none: the set of states is empty"
+        return out
 
 
 @dataclass(frozen=True)
@@ -360,6 +386,9 @@ def verify(prepared: Prepared, for_policies: bool = False,
             continue
         say(f"checking {req.id}: {req.formula}")
         res = storm.check(built, properties[checked.index(req)])
+        if req.over is not None:
+            results.append(_state_set_result(req, res, storm_engine))
+            continue
         notes: list[str] = []
         if req.id in needs_storm and needs_storm[req.id]:
             notes.append(f"answered by Storm: the search engine does not answer it ({needs_storm[req.id]})")
@@ -393,6 +422,24 @@ def verify(prepared: Prepared, for_policies: bool = False,
                                "W0602"),)
     return Checked(prepared, tuple(results), built, description, tuple(properties), model_size, session,
                    warnings=warnings)
+
+
+def _state_set_result(req: Requirement, res: storm.CheckResult, engine: str) -> RequirementResult:
+    """A value over a set of states: one aggregate (whatever the number of initial states), judged by its bound."""
+    if res.error:
+        return RequirementResult(req, None, None, res.seconds, error=res.error, engine=f"storm ({engine})")
+    over = req.over
+    said = {"min": "least", "max": "greatest", "avg": "average"}[over.op]
+    n = res.states or 0
+    which = f"{'initial' if over.kind == 'initial' else 'reachable'} state{'s' if n != 1 else ''}" + (
+        f" where {over.said or over.states_text}" if over.kind == "where" else "")
+    if not n:
+        notes = (f"the set of states is empty (no {which}): there is no {said} value",)
+    else:
+        notes = (f"the {said} over {n} {which}; values from {_show(res.least)} to {_show(res.greatest)}",)
+    state_set = StateSetValue(over.op, over.states_text, n, res.least, res.greatest, over.said)
+    return RequirementResult(req, res.value, req.satisfied_by(res.value), res.seconds, notes=notes,
+                             engine=f"storm ({engine})", state_set=state_set)
 
 
 MULTI_KINDS = ("achievability", "multi")  # checked here; "pareto" (a trade-off) is the synthesis stage's
@@ -464,6 +511,7 @@ def _choose(prepared: Prepared, problem: Problem | None, why_not: str, checked: 
                             hint="use --engine sparse or dd (Storm)")
         return "sparse", None, {r.id: "" for r in checked}
     needs_storm = search.unsupported(problem, checked)
+    needs_storm.update(_over_states(checked))
     if for_policies:
         issue = _front_issue(prepared.mission, problem)
         if issue is not None:
@@ -488,12 +536,18 @@ def _search_gaps(prepared: Prepared, problem: Problem | None, checked: list[Requ
     if problem is None:
         return {}
     gaps = search.unsupported(problem, checked)
+    gaps.update(_over_states(checked))
     if for_policies:
         issue = _front_issue(prepared.mission, problem)
         if issue is not None:
             rid = next(r.id for r in prepared.mission.requirements if r.tradeoff is not None or r.objective is not None)
             gaps[rid] = issue
     return gaps
+
+
+def _over_states(checked: list[Requirement]) -> dict[str, str]:
+    """Values over a set of states: Storm checks them in every state of the whole model, the search does not."""
+    return {r.id: "a value over a set of states" for r in checked if r.over is not None}
 
 
 def _front_issue(mission: Mission, problem: Problem) -> str | None:
@@ -549,6 +603,7 @@ def _build(prepared: Prepared, description, properties, checked, engine: str, fo
     # a trade-off on a user's model is the synthesis stage's Pareto query: built for too (its targets)
     helper_props += [storm.parse_property(description, r.formula) for r in prepared.mission.requirements
                      if r.kind == "pareto" and r.formula]
+    helper_props += state_set_helpers(properties)
     say(f"{NOTICE if size.best >= AUTO_SEARCH_FROM else ''}building the model ({engine} engine, {size.text()}) ...")
     try:
         if for_policies and engine == "sparse":
@@ -588,6 +643,12 @@ def _agrees(found, on_run, req: Requirement) -> bool:
     if on_run is None:
         return False
     return abs(float(found) - float(on_run)) <= 1e-6 * max(1.0, abs(float(found)))
+
+
+def state_set_helpers(properties: list[storm.Property]) -> list[storm.Property]:
+    """The state formulas of the values over sets of states, built with the model: their labels exist then, and
+    with more than one property Storm makes no target absorbing, so every reachable state is in the model."""
+    return [p.states for p in properties if isinstance(p, storm.StateSetProperty)]
 
 
 # --- explaining an infinite expected reward ---------------------------------------------------------
@@ -640,7 +701,7 @@ def parse_requirements(mission: Mission, description: storm.ModelDescription) ->
         if not req.checked:
             continue
         try:
-            props.append(storm.parse_property(description, req.formula))
+            props.append(requirement_property(description, req.formula, req.over))
         except storm.PropertySyntaxError as exc:
             if req.kind != "pctl" and mission.model is None:
                 raise InternalError(f"internal error: Storm rejected the formula amarlc generated for {req.id}: "
@@ -655,6 +716,16 @@ def parse_requirements(mission: Mission, description: storm.ModelDescription) ->
     if diags:
         raise AmarlcError(diags)
     return props
+
+
+def requirement_property(description: storm.ModelDescription, formula: str, over: StateFilter | None
+                         ) -> storm.Property:
+    """A requirement's formula parsed by Storm; a value over a set of states (Storm's filter(op, formula, states),
+    which stormpy would not apply) as its formula aggregated over the states where the set's state formula holds."""
+    prop = storm.parse_property(description, formula)
+    if over is None:
+        return prop
+    return storm.over_states(prop, over.op, storm.parse_property(description, over.states_text))
 
 
 def _formula_span(req: Requirement, offset: int, length: int = 1) -> Span:

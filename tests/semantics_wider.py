@@ -1,6 +1,7 @@
 """Issue 15's readings checked against the reference semantics (tests/reference.py) on random trees: the
 initial-state condition, expected steps (Storm's T), cost-bounded reachability and until, conditional
-probabilities, and requirements from every / some state where a condition holds. Used by
+probabilities, requirements from every / some state where a condition holds, and the least, greatest or average
+value over a set of states (Storm's filters: initial, reachable, or where a condition holds). Used by
 tests/test_english_wider.py (a few cases per kind) and bench/semantics.py (thousands)."""
 
 from __future__ import annotations
@@ -11,11 +12,14 @@ from fractions import Fraction
 import reference as ref
 from test_pattern_semantics import storm_value
 
+from amarlc import storm
 from amarlc.front.patterns import PatternSpec, path_formula
-from amarlc.front.requirements.base import from_states_formula
+from amarlc.front.requirements.base import StateFilter, from_states_formula
 from amarlc.ir.formula import UNBOUNDED, Atom, Bound, F, Given, Prob, Reward, Steps
+from amarlc.ir.pctl import storm_text
+from amarlc.verify import requirement_property, state_set_helpers
 
-KINDS = ("initially", "cost_bounded", "expected_steps", "conditional", "from_every", "from_some")
+KINDS = ("initially", "cost_bounded", "expected_steps", "conditional", "from_every", "from_some", "over_states")
 _OPS = {">=": lambda a, b: a >= b, ">": lambda a, b: a > b, "<=": lambda a, b: a <= b, "<": lambda a, b: a < b}
 
 
@@ -35,6 +39,16 @@ def compare_extra(kind: str, rng: random.Random, mdp: bool, tree: ref.Tree):
         formula = Reward("", "time", direction, target=s)
         expected = ref.expected_steps(tree, "s", direction)
         return storm_value(tree, mdp, formula), float(expected), formula
+    if kind == "over_states":  # the least / greatest / average of the value in each state of a set
+        op = rng.choice(["min", "max", "avg"])
+        which = rng.choice(["initial", "reachable", "where"])
+        over = StateFilter(op, which, Atom("q") if which == "where" else None)
+        formula = Prob(F(s), direction)
+        nodes = {"initial": [0], "reachable": range(tree.size),  # every node of a tree is reachable from its root
+                 "where": [n for n in range(tree.size) if "q" in tree.labels[n]]}[which]
+        values = [ref.reach_from(tree, n, "s", direction) for n in nodes]
+        expected = None if not values else {"min": min, "max": max, "avg": lambda v: sum(v) / len(v)}[op](values)
+        return storm_over_states(tree, mdp, formula, over), expected, formula
     if kind == "conditional":
         formula = Prob(Given(F(s, UNBOUNDED), F(Atom("q"))), direction)
         expected = ref.conditional(tree, "s", "q", direction)
@@ -54,9 +68,22 @@ def compare_extra(kind: str, rng: random.Random, mdp: bool, tree: ref.Tree):
     return float(bound.holds(got)), float(verdict), formula
 
 
+def storm_over_states(tree: ref.Tree, mdp: bool, formula, over: StateFilter):
+    """amarlc's value over a set of states as verify computes it: the requirement's property (Storm's filter, read
+    by verify.requirement_property) on a model built with the set's state formula too."""
+    program = storm.parse_prism(ref.to_prism(tree, mdp))
+    prop = requirement_property(program, over.storm(storm_text(formula)), over)
+    built = storm.build(program, [prop, *state_set_helpers([prop])])
+    result = storm.check(built, prop)
+    assert result.error is None, (over.storm(storm_text(formula)), result.error)
+    return result.value
+
+
 def agree(got, expected) -> bool:
     if got is None and expected is None:
         return True
+    if got is None or expected is None:  # a value over an empty set of states is none
+        return False
     if expected == ref.INF or got == float("inf"):
         return got == float("inf") and expected == ref.INF
     return abs(float(got) - float(expected)) <= 1e-6

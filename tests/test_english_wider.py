@@ -376,14 +376,13 @@ def test_from_every_state_on_a_dtmc(tmp_path):
     assert got["S1"].requirement.formula == "P=? [G (!(s = 1) | P>=1 [F (d < 4 & s = 7)])]"
 
 
-def test_a_value_over_a_set_of_states_is_a_located_error(tmp_path):
-    (tmp_path / "die.prism").write_text((EXAMPLES / "knuth-yao" / "die.prism").read_text())
-    line = "F1: What is the minimum, over all reachable states, of the probability that {s = 7} eventually holds?"
-    (tmp_path / "m.req").write_text(f"{DIE}\n{line}\n")
-    with pytest.raises(AmarlcError) as err:
-        prepare(tmp_path / "m.req", CompileOptions())
-    (d,) = err.value.diagnostics
-    assert d.code == "E0506" and "filters" in d.message and d.span.column == line.index("reachable") + 1
+def test_a_value_over_a_set_of_states(tmp_path):
+    """Was refused with E0506 at the state set; now the least over every reachable state (tests/test_state_sets.py
+    checks the aggregates against Storm's per-state values)."""
+    got = _compiled(tmp_path, "knuth-yao", DIE, [
+        "F1: What is the minimum, over all reachable states, of the probability that {s = 7} eventually holds?"])
+    assert got["F1"].value == pytest.approx(1) and got["F1"].state_set.count == 13
+    assert got["F1"].requirement.formula == "filter(min, P=? [F (s = 7)], true)"
 
 
 # --- the reference semantics of these readings, against Storm on random trees ---------------------------------------

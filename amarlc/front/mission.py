@@ -53,7 +53,7 @@ from amarlc.front.mission_syntax import (
 )
 from amarlc.front.objectives import Objective, Selection, TradeOff
 from amarlc.front.requirements import PATTERN_PREDICATES, Reading, Setting, Translation, translate
-from amarlc.front.requirements.base import TIME_UNITS
+from amarlc.front.requirements.base import TIME_UNITS, StateFilter
 from amarlc.front.syntax import MAX_NESTING, parse_recovering
 from amarlc.front.vocabulary import ConditionReader, Vocabulary
 from amarlc.ir.cond import And, Cond, FlagsCollected, Not, Visited, agent_sets, all_of
@@ -102,6 +102,7 @@ class Requirement:
     tradeoff: TradeOff | None = None  # "Trade off battery against risk."
     selection: Selection | None = None  # "Select the policy with ..."
     state_rewards: tuple[str, ...] = ()
+    over: StateFilter | None = None  # a value over a set of states: `formula` is Storm's filter(op, ..., states)
 
     @property
     def details(self) -> dict:
@@ -399,11 +400,13 @@ class MissionBuilder:
     def from_translation(self, rid: str, text: str, span: Span, t: Translation) -> Requirement:
         verdict = "bound" if t.bound is not None else ("bool" if t.kind == "achievability" else None)
         formula = storm(t.formula) if t.formula is not None else ""
+        if t.over is not None:
+            formula = t.over.storm(formula)
         return Requirement(
             id=rid, text=text, span=span, kind=t.kind, formula=formula, labels=t.labels, verdict=verdict,
             note="; ".join(t.notes), bound=t.bound, reading=t.reading, readback=t.readback, ir=t.formula,
             checked=t.checked, objective=t.objective, tradeoff=t.tradeoff, selection=t.selection,
-            state_rewards=t.state_rewards)
+            state_rewards=t.state_rewards, over=t.over)
 
     def pctl(self, rid: str, body: Pctl, text: str, span: Span) -> None:
         formula = _strip_comment(body.text).strip()
@@ -421,8 +424,9 @@ class MissionBuilder:
         if re.match(r"filter\s*\(", formula, re.I):
             self.diag.error("amarlc does not check filter(...): Storm's Python interface ignores the filter and "
                             "gives the inner formula's value, which would be reported as the filter's",
-                            _offset(body.text_span, lead), hint="say it in English ('From every state where X, "
-                            "...') or write the inner formula alone", code="E0605")
+                            _offset(body.text_span, lead), hint="say it in English ('What is the minimum, over all "
+                            "states where X, of the probability that ...?', 'From every state where X, ...'; amarlc "
+                            "computes those) or write the inner formula alone", code="E0605")
             return
         problem = _multi_problem(formula)
         if problem is not None:

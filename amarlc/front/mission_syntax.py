@@ -315,6 +315,7 @@ class ProbabilitySentence(Node):
     tails: tuple[Tail, ...]
     given: Condition | None = None  # "... given that Y is reached": a conditional probability
     states: StateSet | None = None
+    over: str | None = None  # "The average, over all initial states, of the probability ...": "min" | "max" | "avg"
 
 
 @dataclass(frozen=True)
@@ -327,6 +328,7 @@ class RewardSentence(Node):
     bound: BoundPhrase
     tails: tuple[Tail, ...]
     states: StateSet | None = None
+    over: str | None = None  # a value over `states`: "min" | "max" | "avg"
 
 
 @dataclass(frozen=True)
@@ -352,6 +354,8 @@ class ProbabilityQuestion(Node):
 @dataclass(frozen=True)
 class RewardQuestion(Node):
     expr: RewardExpr
+    over: str | None = None  # "What is the minimum, over all reachable states, of the expected ...?"
+    states: StateSet | None = None
 
 
 @dataclass(frozen=True)
@@ -854,6 +858,26 @@ class _Builder(Transformer):
         rest = children[children.index(states) + 1:]
         inner = self.probability_question(meta, rest)
         return replace(inner, over=over, states=states)
+
+    def _over_states(self, meta, children, inner):
+        """A value over a set of states: the aggregate (AVERAGE, or the extremum's "min"/"max"), the set, and the
+        sentence or question that follows 'of'."""
+        over = "avg" if isinstance(children[0], Token) else children[0]
+        states = next(c for c in children if isinstance(c, StateSet))
+        return replace(inner(meta, children[children.index(states) + 1:]), over=over, states=states)
+
+    def filter_sentence(self, meta, children):
+        return self._over_states(meta, children, self.probability_sentence)
+
+    def filter_reward_sentence(self, meta, children):
+        return self._over_states(meta, children, self.reward_sentence)
+
+    def filter_reward_question(self, meta, children):
+        return self._over_states(meta, children, self.reward_question)
+
+    def from_states_question(self, meta, children):
+        """'From every state where X, what is ...?': the set without an aggregate (the translation refuses it)."""
+        return replace(self.probability_question(meta, children[1:]), states=children[0])
 
     def probability_sentence(self, meta, children):
         parts = [c for c in children if not isinstance(c, Token)]  # the modal

@@ -86,6 +86,8 @@ def requirement_entry(r: RequirementResult) -> dict:
         out["bounds"] = [r.lower, r.upper]
     if r.initial is not None:
         out["initial_states"] = r.initial.document()
+    if r.state_set is not None:
+        out["state_set"] = r.state_set.document()
     notes = [n for n in [req.note, *r.notes] if n]
     if notes:
         out["note"] = "; ".join(notes)
@@ -108,6 +110,9 @@ def explanation(req: Requirement) -> dict:
                            "query": "optimum over policies", "none": "not applicable"}[req.reading.quantifier]
     if req.bound is not None:
         out["bound"] = {"op": req.bound.op, "value": float(req.bound.value)}
+    if req.over is not None:  # a value over a set of states (Storm's filter)
+        out["over_states"] = {"aggregate": {"min": "least", "max": "greatest", "avg": "average"}[req.over.op],
+                              "states": req.over.states_text}
     if req.details:
         out["details"] = req.details
     return out

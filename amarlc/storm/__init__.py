@@ -15,7 +15,7 @@ import stormpy.info
 from stormpy.developer import LogLevel, set_log_level
 
 from amarlc.storm.build import Built, ModelStats, TooLarge, build, build_for_policies, environment
-from amarlc.storm.check import CheckResult, check, initial_state_count
+from amarlc.storm.check import CheckResult, StateSetProperty, check, check_over, initial_state_count, over_states
 from amarlc.storm.errors import PropertySyntaxError
 from amarlc.storm.model_file import (
     ModelDescription,
@@ -53,7 +53,8 @@ from amarlc.storm.policies import (
 set_log_level(LogLevel.OFF)
 
 __all__ = [
-    "Built", "CheckResult", "ModelDescription", "ModelFile", "ModelStats", "Policy", "PolicyGraph",
+    "Built", "CheckResult", "StateSetProperty", "check_over", "over_states",
+    "ModelDescription", "ModelFile", "ModelStats", "Policy", "PolicyGraph",
     "Property", "PropertySyntaxError", "build", "build_for_policies", "check", "choice_vector", "environment",
     "initial_state_count", "induced_chain", "load_model_file", "minimise", "MultiAnswer", "WeightVectorChecker",
     "choice_rewards", "multi_queries", "numerical_multi", "weighted_policy",

@@ -20,8 +20,24 @@ from amarlc.front.objectives import Objective, Selection, TradeOff
 from amarlc.front.vocabulary import ConditionReader, Vocabulary, phrase, singular
 from amarlc.ir.cond import And, Cond, MissionDone, MissionOver, ModelExpression, ModelLabel, Not, Or
 from amarlc.ir.english import Vocabulary as Wording
-from amarlc.ir.formula import TRUE, Atom, Bound, Expression, F, Formula, G, Prob, Steps, conj, disj, implies, neg
-from amarlc.ir.pctl import complement_bound, complement_nested, timed_complement, timed_ltl
+from amarlc.ir.english import english
+from amarlc.ir.formula import (
+    TRUE,
+    Atom,
+    Bound,
+    Expression,
+    F,
+    Formula,
+    G,
+    Given,
+    Prob,
+    Steps,
+    conj,
+    disj,
+    implies,
+    neg,
+)
+from amarlc.ir.pctl import complement_bound, complement_nested, storm_text, timed_complement, timed_ltl
 from amarlc.numeric import MAX_STEPS, decimal_text, limit_words, parse_number, shown, too_large
 
 RISK_WORDS = ("risk", "detection", "exposure", "danger", "damage")
@@ -36,6 +52,37 @@ class Reading:
     scope: str = "globally"
     probability: str = "run"  # "run" | "trigger" | "none"
     quantifier: str = "exists"  # "exists" | "forall" | "query" | "none"
+
+
+@dataclass(frozen=True)
+class StateFilter:
+    """A value aggregated over a set of states (Storm's and PRISM's filters): the least ("min"), greatest ("max")
+    or average ("avg", the plain mean over the set's states) of the formula's value in each state of the set: the
+    initial states, every reachable state, or the reachable states where `where` holds. Storm's reading is
+    filter(op, formula, states); amarlc computes it from the per-state values (stormpy ignores filters)."""
+
+    op: str  # "min" | "max" | "avg"
+    kind: str  # "initial" | "reachable" | "where"
+    where: Formula | None = None
+    said: str = ""  # the condition in words, as the read-back says it ("r0 is at b")
+
+    @property
+    def states_text(self) -> str:
+        """The set as a Storm state formula."""
+        if self.kind == "initial":
+            return '"init"'
+        return "true" if self.where is None else storm_text(self.where)
+
+    def storm(self, inner: str) -> str:
+        """Storm's filter around the formula's text: filter(min, Pmax=? [F "a"], s<7)."""
+        return f"filter({self.op}, {inner}, {self.states_text})"
+
+    def words(self, say_where: str | None = None) -> str:
+        """'the least, over all reachable states where X, of' (the read-back's lead)."""
+        what = {"min": "the least", "max": "the greatest", "avg": "the average"}[self.op]
+        states = {"initial": "all initial states", "reachable": "all reachable states"}.get(
+            self.kind, f"all reachable states where {say_where}")
+        return f"{what}, over {states}, of"
 
 
 @dataclass(frozen=True)
@@ -55,6 +102,7 @@ class Translation:
     selection: Selection | None = None
     state_rewards: tuple[str, ...] = ()
     readback: str = ""
+    over: StateFilter | None = None  # the value is aggregated over a set of states (a filter)
 
 
 @dataclass(frozen=True)
@@ -171,17 +219,18 @@ class Context:
         """A requirement checked from a set of states rather than the initial ones: 'from every state where X'
         holds when no reachable state where X fails it (Pmin=? [G (X -> Q)] is 1, Q the requirement as a state
         formula with its bound), 'from some state where X' when one is reachable (Pmax=? [F (X & Q)] > 0).
-        Exact verdicts from nested operators; the least, greatest or average value over a set (Storm's filters,
-        `op`) is refused with a located error: amarlc's Storm backend checks a property's formula in the
-        initial states, and stormpy ignores a filter around it."""
+        Exact verdicts from nested operators. The least, greatest or average value over a set (`op`: Storm's
+        filter(op, formula, states)) is carried as a StateFilter: the Storm backend checks the formula in every
+        state and aggregates over the set (stormpy ignores a filter around a formula)."""
         if t is None or states is None:
             return t
-        if op is not None or t.bound is None:
-            self.diag.error("the least, greatest or average value over a set of states is not computed (Storm's "
-                            "filters are not applied by amarlc's Storm backend)", states.span,
-                            hint="a question's value is reported for every initial state, with the least and the "
-                            "greatest; over other states, state a requirement: 'From every state where X, ... with "
-                            "probability at least p'", code="E0506")
+        if op is not None:
+            return self.filtered(t, states, op)
+        if t.bound is None:
+            self.diag.error("a question over a set of states has one value per state: ask for the least, the "
+                            "greatest or the average over the set", states.span, hint="say 'What is the minimum "
+                            "(maximum, average), over all states where X, of the probability that ...?', or state a "
+                            "requirement: 'From every state where X, ... with probability at least p'", code="E0506")
             return None
         if states.kind == "initial":
             if not states.every:
@@ -205,6 +254,34 @@ class Context:
             "value shown is the " + ("least probability of never reaching one that fails it (1: none is "
                                      "reachable)" if states.every else "greatest probability of reaching one that "
                                      "satisfies it (above 0: one is reachable)"),))
+
+    def filtered(self, t: Translation, states: StateSet, op: str) -> Translation | None:
+        """The least, greatest or average value of a query (or, with a bound, of the value the bound judges) over
+        the initial states, every reachable state, or the reachable states where a condition holds."""
+        where = None
+        if states.kind == "where":
+            where = self.atom(states.cond, "states")
+            if where is None:
+                return None
+        if t.kind not in ("question", "pattern", "reward") or t.reading.probability == "trigger":
+            self.diag.error("a value over a set of states is the least, greatest or average of one probability or "
+                            "expected value in each state", states.span, hint="say 'What is the minimum, over all "
+                            "reachable states, of the probability that ...?'", code="E0506")
+            return None
+        if isinstance(t.formula, Prob) and isinstance(t.formula.path, Given):
+            self.diag.error("a conditional probability is computed by Storm in the initial state only, not in every "
+                            "state of a set", states.span, hint="drop 'given that ...' or the set of states",
+                            code="E0506")
+            return None
+        over = StateFilter(op, states.kind, where, english(where, self.words()) if where is not None else "")
+        which = {"initial": "all initial states", "reachable": "all reachable states",
+                 "where": "all reachable states where the condition holds"}[states.kind]
+        said = {"min": "least", "max": "greatest", "avg": "average"}[op]
+        reading = replace(t.reading, scope=f"{t.reading.scope}; the {said} over {which}")
+        note = (f"the {said} of the value in each state of the set (Storm's filter({op}, ..., {over.states_text}), "
+                "computed from Storm's value in every state" + ("; the average is the plain mean over the set's "
+                                                                 "states" if op == "avg" else "") + ")")
+        return replace(t, reading=reading, labels=tuple(self.labels), over=over, notes=t.notes + (note,))
 
     # --- phrases --------------------------------------------------------------------------------------
     def bound(self, t: BoundPhrase, probability: bool) -> Bound | None:
@@ -422,17 +499,19 @@ class Context:
         requirement (with the forms that are checked)."""
         if not self.setting.continuous_time or t.formula is None:
             return t
-        formula, bound, notes = complement_nested(t.formula), t.bound, t.notes
+        formula, bound, notes, over = complement_nested(t.formula), t.bound, t.notes, t.over
         if isinstance(formula, Prob) and formula.bound is None and bound is not None:
             inner = timed_complement(formula.path)
             if inner is not None:
                 flip = {"min": "max", "max": "min"}.get(formula.direction or "")
                 formula, bound = Prob(inner, flip, formula.bound), complement_bound(bound)
+                if t.over is not None:  # the least of 1 - x over a set is 1 - the greatest of x
+                    over = replace(t.over, op={"min": "max", "max": "min"}.get(t.over.op, t.over.op))
         if formula != t.formula:
             notes = notes + ("checked through the complement: Storm's CSL has no time-bounded 'always', and the "
                              "probability that P holds throughout [0, t] is 1 minus that of reaching not P within t",)
         if not timed_ltl(formula):
-            return replace(t, formula=formula, bound=bound, notes=notes)
+            return replace(t, formula=formula, bound=bound, notes=notes, over=over)
         self.diag.error("on a continuous-time model Storm checks a time bound only in a formula with one 'until' or "
                         "'eventually' (CSL); in this one it would count jumps of the model, not time", span,
                         hint="time-bounded forms that are checked: 'P holds within t', 'P holds until S within t', "

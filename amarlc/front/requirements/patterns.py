@@ -394,7 +394,7 @@ def probability_sentence(cx: Context, node: ProbabilitySentence) -> Translation 
         t = replace(t, notes=t.notes + (note,))
     if t is not None and node.given is not None:
         t = conditional(cx, t, node.given, node.span)
-    return cx.over_states(t, node.states)
+    return cx.over_states(t, node.states, node.over)
 
 
 def conditional(cx: Context, t: Translation, given, span: Span) -> Translation | None:

@@ -21,6 +21,12 @@ def readback(t: Translation, words: Vocabulary) -> str:
         return f"choose the policy with the {'most' if sel.objective.direction == 'max' else 'least'} " \
                f"{words.structure(sel.objective.name)}{extra}"
     f = t.formula
+    if t.over is not None:  # the least / greatest / average, over a set of states, of the value
+        lead = t.over.words(t.over.said)
+        text = f"{lead} {english(f, words)}"
+        if t.bound is None:
+            return text
+        return f"{text} is {_BOUND_WORDS[t.bound.op]} {decimal_text(t.bound.value)}"
     if t.bound is None:
         return english(f, words)
     bound_words = {">=": "at least", ">": "greater than", "<=": "at most", "<": "less than"}[t.bound.op]
@@ -38,6 +44,9 @@ def readback(t: Translation, words: Vocabulary) -> str:
         who = _who(f.direction, t.bound)
         return f"{who}{' ' if who else ''}{what} is {bound_words} {value}"
     return english(f, words)
+
+
+_BOUND_WORDS = {">=": "at least", ">": "greater than", "<=": "at most", "<": "less than"}
 
 
 def _who(direction: str | None, bound: Bound) -> str:

@@ -144,7 +144,8 @@ def reward_sentence(cx: Context, node: RewardSentence) -> Translation | None:
                           policies[0].span, code="E0503")
             return None
         quantifier = "exists" if (direction == "max") == bound.is_lower else "forall"
-    return cx.over_states(_translation(cx, "reward", r, direction, bound, quantifier, notes), node.states)
+    return cx.over_states(_translation(cx, "reward", r, direction, bound, quantifier, notes), node.states,
+                          node.over)
 
 
 def objective(cx: Context, node: ObjectiveSentence) -> Translation | None:
@@ -171,4 +172,4 @@ def reward_question(cx: Context, node: RewardQuestion) -> Translation | None:
         cx.diag.warning("on an MDP the expected value depends on the policy; amarlc reports the minimum "
                         "(say 'the maximum expected ...' for the most)", node.span, code="W0504")
         direction = "min"
-    return _translation(cx, "question", r, direction, None, "query", notes)
+    return cx.over_states(_translation(cx, "question", r, direction, None, "query", notes), node.states, node.over)

@@ -125,9 +125,11 @@ CODES: dict[str, tuple[str, str]] = {
     "E0604": ("condition over a model", "With `uses model`, conditions are the model's labels in quotes or "
               "expressions over its variables in braces; a mission over a domain says its conditions in words "
               "(braces are for a model's own variables, which a generated model does not have)."),
-    "E0605": ("filter not supported", "A PCTL `filter(...)` is not checked: Storm's Python interface evaluates the "
-              "formula inside it and ignores the filter, so the value would be wrong. Say it in English ('From "
-              "every state where X, ...') or write the inner formula."),
+    "E0605": ("filter not supported", "A PCTL `filter(...)` other than `filter(min|max|avg, <query>, <states>)`: "
+              "Storm's Python interface evaluates the formula inside a filter and ignores the filter, so amarlc "
+              "computes those three itself from the per-state values and refuses the others (forall, exists, "
+              "sum, count, argmin, ...), whose value would be wrong. Say it in English ('From every state where "
+              "X, ...') or write the inner formula."),
     "E0606": ("multi-objective PCTL", "A PCTL `multi(...)` must have no `=?` objective (achievability), exactly one "
               "(a numerical query) or only `=?` objectives (a Pareto query, which amarlc computes from the English "
               "'Trade off ... against ...' so that it can give the front's policies)."),

@@ -98,13 +98,21 @@ def test_one_initial_state_is_unchanged(tmp_path):
     assert checked.checked.warnings == ()
 
 
-def test_a_pctl_filter_is_refused_not_silently_ignored(tmp_path):
-    """stormpy.model_checking evaluates the formula inside filter(...) and ignores the filter."""
+def test_a_pctl_filter_is_computed_not_silently_ignored(tmp_path):
+    """stormpy.model_checking evaluates the formula inside filter(...) and ignores the filter: it was refused
+    (E0605); amarlc now aggregates the per-state values itself. The reachable states s=0,1,4 (initial), 2, 3 have
+    Pmax [F goal] = 0.5, 0.8, 0, 1, 0: the average is 0.46, which no initial state has. Other filters stay
+    refused."""
     (tmp_path / "m.prism").write_text(MODEL)
-    text = 'mission "f" uses model "m.prism"\nF1: PCTL filter(avg, Pmax=? [F "goal"], true)\n'
+    text = ('mission "f" uses model "m.prism"\nF1: PCTL filter(avg, Pmax=? [F "goal"], true)\n'
+            'F2: PCTL filter(min, Pmax=? [F "goal"], "init")\n')
     (tmp_path / "mission.req").write_text(text)
+    got = {r.requirement.id: r for r in verify(prepare(tmp_path / "mission.req", CompileOptions())).results}
+    assert got["F1"].value == pytest.approx(0.46) and got["F2"].value == pytest.approx(0.0)
+    (tmp_path / "mission.req").write_text('mission "f" uses model "m.prism"\n'
+                                          'F1: PCTL filter(forall, Pmax>=0.5 [F "goal"], true)\n')
     result = CliRunner().invoke(app, ["check", str(tmp_path / "mission.req")])
-    assert result.exit_code == 2 and "error[E0605]" in result.output and "mission.req:2:10" in result.output
+    assert result.exit_code == 2 and "error[E0605]" in result.output and "mission.req:2:17" in result.output
 
 
 def test_the_dd_engine_says_it_cannot_compute_a_conditional_probability(tmp_path):

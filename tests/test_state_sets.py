@@ -265,3 +265,16 @@ def test_the_states_beyond_a_target_are_in_the_set(tmp_path):
     vals, reach, _ = _storm_per_state(tmp_path / "b.prism", {}, 'P=? [F "a"]')
     assert len(vals) == got["F1"].state_set.count == checked.built.stats.states == 4
     assert got["F1"].value == pytest.approx(_aggregate("avg", reach)) == pytest.approx((0.5 + 1 + 0 + 0) / 4)
+
+
+def test_a_pctl_filter_is_the_english_form(tmp_path):
+    """A user's filter(min|max|avg, query, states) gives what its English sentence gives."""
+    got, _ = _checked(tmp_path, DIE, [
+        "F1: What is the average, over all states where {s < 7}, of the probability that {s = 7 & d = 6} eventually "
+        "holds?",
+        "F2: PCTL filter(avg, P=? [F s=7 & d=6], s<7)",
+        'F3: PCTL filter(max, P=? [F s=7 & d=6], "done")'])
+    valuations, values, _ = _storm_per_state(tmp_path / "die.prism", {}, "P=? [F s=7 & d=6]")
+    below = [v for val, v in zip(valuations, values) if val["s"] < 7]
+    assert got["F2"].value == pytest.approx(got["F1"].value) == pytest.approx(_aggregate("avg", below))
+    assert got["F3"].value == pytest.approx(1.0)  # the state s=7, d=6 is one where "done" holds

@@ -421,13 +421,11 @@ class MissionBuilder:
             self.diag.error(f"the formula nests more than {MAX_NESTING} levels deep (Storm's parser would overflow "
                             "its stack)", _offset(body.text_span, lead + at), code="E0105")
             return
+        over = None
         if re.match(r"filter\s*\(", formula, re.I):
-            self.diag.error("amarlc does not check filter(...): Storm's Python interface ignores the filter and "
-                            "gives the inner formula's value, which would be reported as the filter's",
-                            _offset(body.text_span, lead), hint="say it in English ('What is the minimum, over all "
-                            "states where X, of the probability that ...?', 'From every state where X, ...'; amarlc "
-                            "computes those) or write the inner formula alone", code="E0605")
-            return
+            over = self.pctl_filter(formula, body.text_span, lead)
+            if over is None:
+                return
         problem = _multi_problem(formula)
         if problem is not None:
             message, at = problem
@@ -444,7 +442,33 @@ class MissionBuilder:
             note = "evaluated in the initial state only"
         verdict = None if "=?" in formula else "bool"
         self.requirements.append(Requirement(rid, text, span, "pctl", formula, (), verdict, body.text_span, note,
-                                             readback="a formula given in PCTL (no read-back)"))
+                                             readback="a formula given in PCTL (no read-back)", over=over))
+
+    def pctl_filter(self, formula: str, at: Span, lead: int) -> StateFilter | None:
+        """filter(min|max|avg, <query>, <states>): amarlc aggregates the query's per-state values over the states
+        itself, as for the English 'the minimum, over all states where X, of ...' (stormpy ignores a filter and
+        would give the inner formula's value in the initial states). Other filters are refused (E0605)."""
+        parts = _filter_arguments(formula)
+        hint = ("write filter(min, P=? [...], states), filter(max, ...) or filter(avg, ...), or say it in English "
+                "('What is the minimum, over all states where X, of the probability that ...?', 'From every state "
+                "where X, ...')")
+        if parts is None or len(parts) != 3:
+            self.diag.error("a filter reads filter(op, formula, states) (the states may be true: every reachable "
+                            "state)", _offset(at, lead), hint=hint, code="E0605")
+            return None
+        op, inner = parts[0].strip().lower(), parts[1].strip()
+        if op not in ("min", "max", "avg"):
+            self.diag.error(f"amarlc checks the filters min, max and avg, not {parts[0].strip()!r}: stormpy ignores "
+                            "a filter, so amarlc computes these three from the per-state values itself",
+                            _offset(at, lead + formula.index(parts[0].strip())), hint=hint, code="E0605")
+            return None
+        if "=?" not in inner:
+            self.diag.error("the least, greatest or average over states is taken of a value: the formula inside "
+                            "the filter must be a query (=?)", _offset(at, lead + formula.index(inner)), hint=hint,
+                            code="E0605")
+            return None
+        states = parts[2].strip()
+        return StateFilter(op, "reachable" if states == "true" else "where", said=states, where_text=states)
 
     # --- goals ------------------------------------------------------------------------------
     def goal(self, rid: str, body: Obligation | EndGoal, text: str, span: Span) -> None:
@@ -678,6 +702,31 @@ def _multi_problem(formula: str) -> tuple[str, int] | None:
         at, text = asked[1]
         return (f"Storm's multi-objective queries take one '=?' objective (a numerical query) or none "
                 f"(achievability), not {len(asked)} of {len(parts)}", at + text.index("=?"))
+    return None
+
+
+def _filter_arguments(formula: str) -> list[str] | None:
+    """The top-level, comma-separated arguments of filter(...), or None when the brackets do not close there."""
+    start = formula.index("(") + 1
+    depth, quoted, parts, begin = 0, False, [], start
+    for i in range(start, len(formula)):
+        ch = formula[i]
+        if ch == '"':
+            quoted = not quoted
+        elif quoted:
+            continue
+        elif ch in "([{":
+            depth += 1
+        elif ch in ")]}":
+            if depth == 0:
+                if ch != ")" or formula[i + 1:].strip():
+                    return None
+                parts.append(formula[begin:i])
+                return parts
+            depth -= 1
+        elif ch == "," and depth == 0:
+            parts.append(formula[begin:i])
+            begin = i + 1
     return None
 
 

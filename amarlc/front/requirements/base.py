@@ -65,12 +65,15 @@ class StateFilter:
     kind: str  # "initial" | "reachable" | "where"
     where: Formula | None = None
     said: str = ""  # the condition in words, as the read-back says it ("r0 is at b")
+    where_text: str | None = None  # the set as the user wrote it in PCTL (a filter's third argument)
 
     @property
     def states_text(self) -> str:
         """The set as a Storm state formula."""
         if self.kind == "initial":
             return '"init"'
+        if self.where_text is not None:
+            return self.where_text
         return "true" if self.where is None else storm_text(self.where)
 
     def storm(self, inner: str) -> str:

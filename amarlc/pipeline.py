@@ -41,8 +41,11 @@ def describe_model(path: Path, span: Span, constants: dict[str, str] | None = No
 
 
 def properties_file(mission: Mission) -> str:
+    model = mission.model
+    constants = ",".join(f"{k}={v}" for k, v in dict(model.constants).items()) if model is not None else ""
     return environment().get_template("properties.props.j2").render(
-        title=mission.name, version=__version__, properties=mission.requirements)
+        title=mission.name, version=__version__, properties=mission.requirements,
+        model=Path(model.path).name if model is not None else None, constants=constants)
 
 
 def prepare(mission_path: str | Path, options: CompileOptions) -> Prepared:

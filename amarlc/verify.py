@@ -465,10 +465,11 @@ def _multi_results(built: storm.Built | None, description, reqs: list[Requiremen
         why = (f"Storm's multi-objective queries take a model with one initial state; this one has {initial_count}")
         return {r.id: RequirementResult(r, None, None, 0.0, error=why, engine=label) for r in reqs}
     say(f"checking {', '.join(r.id for r in reqs)} (multi-objective, at most {timeout:g} s each) ...")
-    answers = storm.multi_queries(built, description, [r.formula for r in reqs], timeout)
+    answers = storm.guarded_multi_queries(built, description, [r.ir if isinstance(r.ir, Multi) else None
+                                                               for r in reqs], [r.formula for r in reqs], timeout)
     out = {}
     for req, a in zip(reqs, answers):
-        notes: list[str] = []
+        notes: list[str] = list(a.notes)
         value: float | bool | None = None
         error = a.error if a.kind in ("error", "timeout") else None
         if a.kind == "timeout":

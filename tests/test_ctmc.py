@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from amarlc.diagnostics import AmarlcError
 from amarlc.pipeline import CompileOptions, prepare, verify
 
 LAMBDA, MU = 2.0, 3.0
@@ -90,3 +91,14 @@ def test_a_per_trigger_note_on_a_chain_speaks_of_no_policy(tmp_path):
                                     'hold within 1 time units with probability at least 0.2.\n')
     (req,) = prepare(tmp_path / "m.req", CompileOptions()).mission.requirements
     assert "every trigger occurrence" in req.note and "policy" not in req.note
+
+
+def test_a_conditional_probability_on_a_ctmc_is_a_located_error(tmp_path):
+    """It was an internal error (exit 3): Storm's conditional engine gives no result on a CTMC."""
+    (tmp_path / "q.prism").write_text(MODEL + 'label "busy" = n>0;\n')
+    line = 'C1: What is the probability that "full" eventually holds given that "busy" is reached?'
+    (tmp_path / "m.req").write_text(f'mission "queue" uses model "q.prism"\n{line}\n')
+    with pytest.raises(AmarlcError) as err:
+        prepare(tmp_path / "m.req", CompileOptions())
+    (d,) = err.value.diagnostics
+    assert d.code == "E0506" and "DTMCs and MDPs only" in d.message and (d.span.line, d.span.column) == (2, 5)

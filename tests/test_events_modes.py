@@ -98,6 +98,21 @@ DIE_CASES = [
     ("Q6", "What is the probability that, between {s = 1} and {s = 7}, {s = 3} eventually holds?",
      "P=? [G (!(s=1 & !(s=7) & (F s=7)) | (!(s=7) U (s=3 & !(s=7))))]"),
     ("Q7", "What is the probability that {s < 7} holds until {s = 7} within 4 steps?", "P=? [s<7 U<=4 s=7]"),
+    # phrasings that were E0101 with the generic hint: 'When the mode switches to', 'the mode changes to', 'Upon P
+    # becoming true', a leading duration
+    ("E4", "When the mode switches to {s = 1 | s = 3}, {s = 7} shall hold within 3 steps.",
+     f"P=? [{_edge(M13, '(F<=3 s=7)')}]"),
+    ("E5", "Whenever the mode changes to {s = 1 | s = 3}, {s = 7} shall hold within 3 steps.",
+     f"P=? [{_edge(M13, '(F<=3 s=7)')}]"),
+    ("E6", "Upon {s = 1} becoming true, {s = 3} shall hold within 1 steps with probability at least 0.9.",
+     f"P=? [{_edge('s=1', '(P>=0.9 [F<=1 s=3])')}]"),
+    ("D3", "For at least 3 steps, {s = 1 | s = 3} shall hold.", f"P=? [{_edge(M13, _chain(f'({M13})', 3))}]"),
+    # more patterns in a mode, checked against FRET's shape with the segment closed by !M written by hand
+    ("M5", "In mode {s < 7}, {s = 3} shall precede {s = 4}.",
+     f"P=? [{_in_mode('s<7', '((!(s=4) U ((s=3) | !(s<7))) | (G !(s=4)))')}]"),
+    ("M6", "In mode {s < 7}, whenever {s = 1} holds, {s = 3} shall eventually hold within 2 steps with probability "
+     "at least 0.4.", "P=? [" + _in_mode("s<7", "(P>=1 [!((s<7) U ((s=1) & (s<7) & !(P>=0.4 [(s<7) U<=2 ((s=3) & "
+                                                "(s<7))])))])") + "]"),
 ]
 
 
@@ -115,6 +130,10 @@ def test_die_forms_against_storm(tmp_path):
     assert got["D1"].value == pytest.approx(0.625)  # 1/2 never enter + 1/2 * P(1, 3, 1) = 1/2 + 1/8
     assert got["D2"].value == pytest.approx(1 / 16) == pytest.approx(got["Q3"].value)
     assert 0 < got["M1"].value < 1 and 0 < got["M3"].value < 1 and 0 < got["N1"].value < 1
+    assert got["E4"].value == got["E5"].value == pytest.approx(got["E3"].value)
+    assert got["D3"].value == pytest.approx(0.625) and got["E6"].value == pytest.approx(got["E1"].value)
+    # universality in a mode is emitted as FRET's G(M -> P) (every M-state lies in a stretch: the same value)
+    assert got["M2"].requirement.formula == "P=? [G (!(s = 1 | s = 3) | (s = 1))]", got["M2"].requirement.formula
 
 
 COIN = 'mission "coin" uses model "coin.prism" with K = 2'
@@ -141,6 +160,11 @@ COIN_CASES = [
     ("C10", "In mode {pc1 != 3}, whenever {pc1 = 2}, {pc1 = 0} shall hold within 2 steps with probability at least "
      "0.5.", "Pmax=? [" + _in_mode("pc1!=3", "(P<=0 [(pc1!=3) U ((pc1=2) & (pc1!=3) & !(P>=0.5 [(pc1!=3) U<=2 "
                                              "((pc1=0) & (pc1!=3))]))])") + "]"),
+    # a duration named by a model constant (K = 2): as C8 and C5 with 2
+    ("C11", "{coin1 = 1} shall hold for at least K steps under every policy with probability at least 0.01.",
+     f"Pmin=? [{_edge('coin1=1', _chain('(coin1=1)', 2))}]"),
+    ("C12", "What is the minimum probability that {coin1 = 1} holds for K consecutive steps?",
+     f"Pmin=? [F {_chain('(coin1=1)', 2)}]"),
 ]
 
 
@@ -153,6 +177,7 @@ def test_coin_forms_against_storm(tmp_path):
         assert 0 < got[rid].value < 1, rid
     assert got["C7"].satisfied and got["C8"].satisfied and not got["C1"].satisfied  # per trigger: needs 1
     assert got["C6"].satisfied and got["C6"].requirement.reading.probability == "trigger"
+    assert got["C11"].value == pytest.approx(got["C8"].value) and got["C12"].value == pytest.approx(got["C5"].value)
 
 
 def test_read_backs_say_each_new_form(tmp_path):
@@ -188,6 +213,38 @@ def test_on_a_domain_against_the_formula_over_its_labels(tmp_path):
     assert "r0 is in b" in got["E2"].requirement.readback or "r0 is at b" in got["E2"].requirement.readback
 
 
+def test_agent_sentences_after_a_leading_clause_on_a_domain(tmp_path):
+    """'r1 shall be at c' after a trigger or a scope (was E0101 "unexpected 'shall'"): the same as the condition
+    form, and against the formula written over the requirement's own labels."""
+    (tmp_path / "small.domain").write_text(textwrap.dedent(SMALL_DOMAIN).lstrip("\n"))
+    lines = [
+        "G1: Every location shall be visited at least once.",
+        "A1: When r0 is at b becomes true, r1 shall be at c within 3 steps with probability at least 0.5.",
+        "B1: When r0 is at b becomes true, r1 is at c shall hold within 3 steps with probability at least 0.5.",
+        "P1: PCTL Pmax=? [" + _edge('"A1_p"', '(P>=0.5 [F<=3 "A1_s"])') + "]",
+        "A2: In mode r0 is at b, r1 shall never be at c.",
+        "B2: In mode r0 is at b, it is never the case that r1 is at c.",
+        "P2: PCTL Pmax=? [" + _in_mode('"A2_q"', '(!("A2_q" U ("A2_p" & "A2_q")))') + "]",
+        "A3: Whenever the mode switches to r0 is at d, r0 shall eventually be at c.",
+        "B3: Whenever the mode switches to r0 is at d, eventually r0 is at c.",
+        "P3: PCTL Pmax=? [" + _edge('"A3_p"', '(F "A3_s")') + "]",
+        "A4: Whenever r0 is at b, r1 shall eventually be at c under every policy with probability at least 0.1.",
+        "P4: PCTL Pmin=? [G (!\"A4_p\" | (F \"A4_s\"))]",
+        # 'every robot shall never be at c' means no robot is there, as it does without the scope
+        "A5: In mode r0 is at b, every robot shall never be at c.",
+        "B5: In mode r0 is at b, no robot shall ever be at c.",
+    ]
+    (tmp_path / "m.req").write_text('mission "small" uses "small.domain"\n' + "\n".join(lines) + "\n")
+    got = {r.requirement.id: r for r in verify(prepare(tmp_path / "m.req", CompileOptions())).results}
+    for new, same, pctl in (("A1", "B1", "P1"), ("A2", "B2", "P2"), ("A3", "B3", "P3"), ("A4", None, "P4")):
+        assert got[new].value == pytest.approx(got[pctl].value, abs=1e-9), new
+        if same:
+            assert got[new].value == pytest.approx(got[same].value, abs=1e-9), new
+            assert got[new].requirement.formula.replace(new, same) == got[same].requirement.formula, new
+    assert got["A5"].requirement.formula.replace("A5", "B5") == got["B5"].requirement.formula
+    assert got["A2"].requirement.reading.scope == "in_mode" and got["A1"].requirement.reading.probability == "trigger"
+
+
 ERRORS = [
     ("R1: In mode {s = 2}, {s = 7} shall hold at step 3.", "In mode", "E0506", "between k and k steps"),
     ("R1: After mode {s = 2}, {s = 7} shall hold at most 2 times.", "After mode", "E0506", "global scope"),
@@ -203,6 +260,24 @@ ERRORS = [
      "no time bound"),
     ("R1: Between {s = 1} and {s = 7}, when {s = 3} becomes true, {s = 1} shall hold within 2 steps with "
      "probability at least 0.5.", "Between", "E0506", "conditional probability"),
+    # a scope on 'in the long run' (or on one step) was dropped: LRA=? ["done"] while explain said "scope in mode"
+    ('R1: In mode {s < 7}, in the long run, "done" shall hold with probability at least 0.5.', "In mode", "E0506",
+     "takes no scope"),
+    ('R1: After mode {s < 7}, in the long run, "done" shall hold with probability at least 0.5.', "After mode",
+     "E0506", "takes no scope"),
+    ('R1: Before {s = 7}, in the long run, "done" shall hold with probability at least 0.5.', "Before", "E0506",
+     "takes no scope"),
+    ('R1: After {s = 1}, in the long run, "done" shall hold with probability at least 0.5.', "After", "E0506",
+     "M and P shall hold"),
+    ('R1: What is the probability that, in mode {s < 7}, in the long run "done" holds?', "in mode", "E0506",
+     "takes no scope"),
+    ('R1: After {s = 1}, "done" shall hold at step 3.', "After", "E0506", "between k and k steps"),
+    ('R1: Before {s = 1}, initially {s = 0}.', "Before", "E0506", "one step of the whole run"),
+    # 'for at least k consecutive steps' has two readings: both are offered
+    ('R1: "done" shall hold for at least 2 consecutive steps.', "for at least", "E0506", "for k consecutive steps"),
+    ('R1: {s = 1} shall hold for at least N steps.', "N steps", "E0512", "no constant"),
+    # a mission goal after a scope is no pattern
+    ('R1: In mode {s < 7}, every location shall be visited.', "every location", "E0506", "eventually be at s"),
 ]
 
 

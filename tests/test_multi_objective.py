@@ -323,3 +323,145 @@ def test_probability_front_policies_are_rechecked_not_taken_from_storms_point(wr
     assert sorted(front.storm_points) == [pytest.approx((0, 1), abs=1e-3), pytest.approx((1, 0), abs=1e-3)]
     assert sorted(v.values for v in front.vertices) == [pytest.approx((0, 1)), pytest.approx((1, 0))]
     assert all(v.on_storm_front and v.choices for v in front.vertices)
+
+
+# --- thresholds of exactly 0 or 1 (Storm's engine is unreliable there) -------------------------------------
+
+END = 'the probability that "end" eventually holds is at least 1'
+
+
+def test_a_threshold_every_policy_meets_is_dropped_before_asking_storm(write):
+    """Every route of hand.nm ends in s=3, so P>=1 [F "end"] holds under every policy and constrains nothing: the
+    maximum probability of "goal" is then 1 (the sure route), and 0.9, 0.95 and 0.99 are achievable. Storm's
+    multi-objective engine alone answered 0.585775 and false, true, false (amarlc reported those before)."""
+    s = _checked(write, "hand.nm", f'E1: What is the maximum {GOAL[4:]} while {END}?\n' + "".join(
+        f"D{i}: There is a policy under which {GOAL} is at least {p} and {END}.\n"
+        for i, p in enumerate(("0.9", "0.95", "0.99"))))
+    got = _results(s)
+    assert got["E1"].value == pytest.approx(1, abs=1e-9)
+    assert any('P>=1 [F "end"] holds under every policy' in n for n in got["E1"].notes)
+    assert [got[f"D{i}"].satisfied for i in range(3)] == [True, True, True]
+
+
+def test_a_threshold_no_policy_meets_makes_the_query_infeasible(write):
+    """{s=2} is reached with probability 0.5 at most (the fast route): P>=1 of it is met by no policy."""
+    never = 'the probability that {s = 2} eventually holds is at least 1'
+    s = _checked(write, "hand.nm", f"A1: There is a policy under which {GOAL} is at least 0.1 and {never}.\n"
+                 f"Q1: What is the maximum {GOAL[4:]} while {never}?\n")
+    got = _results(s)
+    assert got["A1"].value is False and got["A1"].satisfied is False
+    assert got["Q1"].value is None and any("cannot be met together" in n for n in got["Q1"].notes)
+    assert any("no policy meets P>=1 [F (s = 2)] (its greatest value is 0.5)" in n for n in got["A1"].notes)
+
+
+def test_a_threshold_of_one_some_policies_meet_is_refused_not_guessed(write):
+    """P>=1 [F "goal"] holds under the sure route only (the others give 0.5 and 0.9); P<=0 [F "stuck"] on a variant
+    where the fast route may get stuck (Storm's engine did not terminate on that one): both refused with the
+    reason, no number."""
+    write("h2.nm", """mdp
+module route
+  s : [0..4] init 0;
+  [fast] s=0 -> 0.95 : (s'=1) + 0.05 : (s'=4);
+  [safe] s=0 -> 0.9 : (s'=1) + 0.1 : (s'=2);
+  [arrive] s=1 | s=2 -> (s'=3);
+  [rest] s=3 -> true;
+  [stuck] s=4 -> true;
+endmodule
+label "goal" = s=1;
+label "stuck" = s=4;
+""")
+    s = _checked(write, "hand.nm", 'E3: What is the minimum expected time until "end" while the probability that '
+                 '"goal" eventually holds is at least 1?\n')
+    got = _results(s)["E3"]
+    assert got.value is None and "unreliable at a threshold of exactly 0 or 1" in got.error
+    assert "values from 0.5 to 1" in got.error and s.exit_code == 3
+    path = write("m2.req", 'mission "t" uses model "h2.nm"\nQ1: What is the maximum probability that "goal" '
+                 'eventually holds while the probability that "stuck" eventually holds is at most 0?\n')
+    got = _results(verify(prepare(path, CompileOptions(storm_timeout=20))))["Q1"]
+    assert got.value is None and "unreliable at a threshold of exactly 0 or 1" in got.error
+
+
+def test_values_stay_in_their_range(write):
+    """Nothing is collected within 0 steps: Storm's multi-objective engine said -5e-06 (its precision)."""
+    s = _checked(write, "hand.nm", "Q1: What is the maximum expected time within 0 steps while the expected risk in "
+                 "total is at most 0?\n")
+    got = _results(s)["Q1"]
+    assert got.value == 0 and any("to within its precision (1e-05)" in n for n in got.notes)
+
+
+# --- phrasings ------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("sentence, value", [
+    # mixing fast (time 1, goal 0.5) and safe (3, 0.9) half and half: time 2, goal 0.7 (as O1 above)
+    (f"What is the maximum {GOAL[4:]} while the expected time in total is at most 2?", 0.7),
+    (f"What is the maximum {GOAL[4:]} while the expected time within 1 steps is at most 2?", 0.7),
+    # risk is paid once, so its long-run average is 0 under every policy: the sure route, goal 1
+    (f"What is the maximum {GOAL[4:]} while the expected risk in the long run is at most 1?", 1),
+    (f"What is the maximum {GOAL[4:]} while the long-run average risk is at most 1?", 1),
+    # goal 0.9 needs time 3 at least (safe; mixing with sure costs more)
+    (f"There is a policy such that {GOAL} is at least 0.9, and the expected time in total does not exceed 3.", True),
+    (f"There is a policy under which {GOAL} is at least 0.9 and the expected time in total shall not exceed 2.9.",
+     False),
+    (f"There is a policy under which {GOAL} is at least 0.85, the expected risk until \"end\" is at most 0.2, "
+     f"and the expected time within 1 steps is at most 3.5.", True),  # the safe route, with room
+    (f"There is a policy under which {GOAL} is at least 0.95.", True),  # one threshold: Pmax>=0.95
+    (f"Maximise {GOAL}.", 1),  # no 'while': the single objective it is
+    # {s=2} is reached with probability 0.5 at most: 'less than 1' holds under every policy (dropped)
+    (f"There is a policy under which {GOAL} is at least 0.95 and the probability that {{s = 2}} eventually holds "
+     "is less than 1.", True),
+])
+def test_multi_objective_phrasings(write, sentence, value):
+    got = _results(_checked(write, "hand.nm", f"R1: {sentence}\n"))["R1"]
+    if isinstance(value, bool):
+        assert got.value is value
+    else:
+        assert got.value == pytest.approx(value, abs=PRECISION)
+
+
+MA = """ma
+module m
+  s : [0..2] init 0;
+  [go] s=0 -> (s'=1);
+  [skip] s=0 -> (s'=2);
+  <> s=1 -> 2 : (s'=2);
+  <> s=2 -> 1 : true;
+endmodule
+label "done" = s=2;
+rewards "cost" s=1 : 1; endrewards
+"""
+
+
+@pytest.mark.parametrize("model, sentence, column, words", [
+    ("hand.nm", 'There is a policy under which the probability that whenever "goal" holds, "end" eventually holds '
+     'is at least 0.9 and the expected time in total is at most 3.', 56, "nested or scoped pattern (a response"),
+    ("hand.nm", f'There is a policy under which the maximum {GOAL[4:]} is at least 0.9 and the expected time in '
+     'total is at most 2.', 35, "drop 'maximum'/'minimum'"),
+    ("hand.nm", f'There is a policy under which the minimum expected risk in total is at most 0.9 and {GOAL} is at '
+     'least 0.5.', 35, "drop 'maximum'/'minimum'"),
+    ("hand.nm", f'There is a policy under which {GOAL} is greater than 0.5 and the expected time in total is at '
+     'most 3.', 35, "reads a strict threshold as 'at least'"),  # Storm's WARN: treated as non-strict
+    ("ma.ma", 'What is the maximum probability that "done" eventually holds while the expected cost within 1 '
+     'seconds is at most 1?', 76, "cumulative reward formulas are not supported"),
+    ("ma.ma", 'What is the maximum probability that "done" holds at time 1 while the expected cost until "done" is '
+     'at most 1?', 42, "a lower time bound"),
+])
+def test_refusals_name_the_construct(cli, write, model, sentence, column, words):
+    write("ma.ma", MA)
+    where = MODELS / model if model == "hand.nm" else "ma.ma"
+    unit = " with time in seconds" if model == "ma.ma" else ""
+    path = write("m.req", f'mission "t" uses model "{where}"{unit}\nR1: {sentence}\n')
+    result = cli("check", path)
+    assert result.exit_code == 2 and "error[E0514]" in result.output, result.output
+    assert f"m.req:2:{column}:" in result.output and words in " ".join(result.output.split())
+
+
+def test_compile_says_why_no_policy_and_names_the_users_model(cli, write, tmp_path):
+    path = write("m.req", f'mission "t" uses model "{MODELS / "hand.nm"}"\nA1: There is a policy under which {GOAL} '
+                 f'is at least 0.7 and {TIME} is at most 2.1.\n')
+    out = tmp_path / "out"
+    assert cli("compile", path, "-o", out).exit_code == 0
+    (entry,) = json.loads((out / "results.json").read_text())["requirements"]
+    assert "Storm gives no scheduler for a multi-objective query" in entry["note"]
+    props = (out / "properties.props").read_text()
+    assert "hand.nm" in props.splitlines()[1] and "model.prism" not in props

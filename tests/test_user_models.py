@@ -91,3 +91,17 @@ def test_a_global_variable_of_the_model_is_a_condition(write):
     prop = storm.parse_property(mf.description, "Pmax=? [F counter=2]")
     assert got.value == pytest.approx(storm.check(storm.build(mf.description, [prop]), prop).value, abs=1e-6)
     assert 0 < got.value <= 1
+
+
+def test_header_settings_join_with_and_and_a_broken_header_gives_no_mdp_warning(write, cli):
+    write("q.sm", "ctmc\nconst int N;\nmodule q n : [0..N] init 0; [] n<N -> 2 : (n'=n+1); endmodule\n"
+          'label "full" = n=N;\n')
+    mission = write("a.req", 'mission "q" uses model "q.sm" with N = 2 and time in seconds\n'
+                    'C1: What is the probability that "full" holds within 1 minutes?\n')
+    got = verify(prepare(mission, CompileOptions())).results[0]
+    assert got.requirement.formula == 'P=? [F<=60 "full"]' and got.value == pytest.approx(1.0, abs=1e-6)
+    # a header in error: the model's type is unknown, so no warning may speak of an MDP's policies
+    broken = write("b.req", 'mission "q" uses model "q.sm" with J = 2\n'
+                   'C1: What is the probability that "full" eventually holds?\n')
+    result = cli("check", broken)
+    assert result.exit_code == 2 and "E0601" in result.output and "W0504" not in result.output

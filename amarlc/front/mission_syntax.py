@@ -179,9 +179,10 @@ class Duration(Node):
     """'for at least k steps' (at_least: every stretch of the condition lasts k states) or 'for k consecutive
     steps' (consecutive: a stretch of k states), said after a pattern."""
 
-    kind: str  # at_least | consecutive
+    kind: str  # at_least | consecutive | at_least_consecutive (refused: two readings)
     count: int
     count_span: Span = field(compare=False)
+    amount: Amount | None = field(default=None, compare=False)  # a constant of the model ("for at least K steps")
 
 
 @dataclass(frozen=True)
@@ -710,11 +711,13 @@ class _Builder(Transformer):
         return _Unit(str(children[0]).lower(), self._token_span(children[0]))
 
     def _duration(self, kind: str, meta, children) -> Duration:
-        tok = next(c for c in children if isinstance(c, Token) and c.type == "INT")
-        return Duration(self._span(meta), kind, int(tok), self._token_span(tok))
+        a = next(c for c in children if isinstance(c, Amount))
+        count = int(a.text) if a.text.isdigit() else 0  # a decimal or a name is read against the model later
+        return Duration(self._span(meta), kind, count, a.span, amount=None if a.text.isdigit() else a)
 
     min_duration = _by_kind("_duration", "at_least")
     consecutive = _by_kind("_duration", "consecutive")
+    at_least_consecutive = _by_kind("_duration", "at_least_consecutive")
 
     def before_cost(self, meta, children):
         words, tok = children
@@ -754,6 +757,11 @@ class _Builder(Transformer):
 
     def response_clause(self, meta, children):
         return _Reply(children[0], next((c for c in children if isinstance(c, StepBound)), None))
+
+    def agent_reply(self, meta, children):  # "r1 shall [eventually] be at s [within 3 steps]": "r1 is at s" as a reply
+        np, words = children[0], next(c for c in children if isinstance(c, Words))
+        return _Reply(IsAt(self._span(meta), np, False, words), next((c for c in children if isinstance(c, StepBound)),
+                                                                     None))
 
     def constraint(self, meta, children):
         return _Constraint(children[0])
@@ -824,6 +832,13 @@ class _Builder(Transformer):
     def obligation(self, meta, children):
         subject, _modal, predicate, *tails = children
         return Obligation(self._span(meta), subject, predicate, tuple(tails))
+
+    def scoped_obligation(self, meta, children):  # "In mode X, r2 shall never be at d.": the obligation in the scope
+        scope, *rest = children
+        at = next(i for i, c in enumerate(rest) if isinstance(c, Token) and c.type == "MODAL") - 1
+        subject, predicate, tails = rest[at], rest[at + 2], tuple(rest[at + 3:])
+        span = self._span(meta)
+        return PatternSentence(span, scope, tuple(rest[:at]), Obligation(span, subject, predicate, tails), ())
 
     def end_goal(self, meta, children):
         subject, _modal, predicate = children
@@ -958,6 +973,9 @@ class _Builder(Transformer):
     def in_total(self, meta, children):
         return Horizon(self._span(meta), "in_total")
 
+    def in_long_run(self, meta, children):  # 'the expected risk in the long run': the long-run average
+        return Horizon(self._span(meta), "long_run")
+
     def tradeoff(self, meta, children):
         return TradeOffSentence(self._span(meta), tuple(children))
 
@@ -973,8 +991,10 @@ class _Builder(Transformer):
         return TradeOffSentence(self._span(meta), tuple(c for c in children if not isinstance(c, Token)), True)
 
     def multi_probability(self, meta, children):
-        body, bound = [c for c in children if not isinstance(c, Token)]
-        return BoundedObjective(self._span(meta), ObjectivePhrase(body.span, "probability", body=body), bound)
+        extremum = children[0] if isinstance(children[0], str) else None  # refused in a threshold (E0514)
+        body, bound = [c for c in children if not isinstance(c, (Token, str))]
+        return BoundedObjective(self._span(meta), ObjectivePhrase(body.span, "probability", extremum, body=body),
+                                bound)
 
     def multi_reward(self, meta, children):
         expr, bound = [c for c in children if not isinstance(c, Token)]
@@ -1009,9 +1029,12 @@ class _Builder(Transformer):
         return MultiSentence(self._span(meta), "query", target, children[-1].parts)
 
     def multi_objective(self, meta, children):
-        direction, body, constraints = children[0], children[-2], children[-1]
+        if isinstance(children[-1], _While):
+            direction, body, parts = children[0], children[-2], children[-1].parts
+        else:  # 'Maximise the probability that P.': the single objective it is
+            direction, body, parts = children[0], children[-1], ()
         target = self._target(direction, body, body.span)
-        return MultiSentence(self._span(meta), "objective", target, constraints.parts, direction)
+        return MultiSentence(self._span(meta), "objective", target, parts, direction)
 
     def selection(self, meta, children):
         extremum, target, *conditions = children

@@ -283,6 +283,8 @@ def path_formula(spec: PatternSpec) -> Formula:
         return G(implies(conj(Q, neg(R), F(R)), _segment_body_closed(spec, R)))
     if spec.scope == "after_until":
         return G(implies(conj(Q, neg(R)), _segment_body(spec, R)))
+    if spec.scope == "in_mode" and spec.pattern == "universality" and spec.steps.trivial:
+        return G(implies(Q, spec.p))  # FRET's G(M -> P): every M-state is in a stretch, so the same as the segments'
     if spec.scope == "in_mode":  # FRET: every stretch where the mode M (q) holds, ending when M stops
         return _in_mode(Q, _segment_body(spec, neg(Q)))
     if spec.scope == "after_mode":  # FRET: from the first time M ends

@@ -49,6 +49,7 @@ class Vocabulary:
     atom: Callable[[str], str]
     structure: Callable[[str], str] = lambda name: f'"{name}"'
     negated_atom: Callable[[str], str | None] = lambda name: None
+    chain: bool = False  # a DTMC or CTMC: no policies to speak of
 
 
 def _bound_words(b: Bound) -> str:
@@ -160,12 +161,66 @@ def _window_words(low: int | None, high: int | None) -> str:
     return f" between steps {low} and {high}"
 
 
+# the modes whose stretch is being read (innermost last): a segment that ends at !m is "the stretch"
+_STRETCHES: list[Formula] = []
+
+
+def _in_stretch(end: Formula | None) -> bool:
+    return end is not None and bool(_STRETCHES) and end == neg(_STRETCHES[-1])
+
+
 def _end_words(end: Formula | None, w: Vocabulary) -> str:
     if end is None:
         return ""
+    if _in_stretch(end):
+        return " in the stretch"
     if isinstance(end, Not):  # a mode's stretch: end is "M no longer holds"
         return f" while {_e(end.arg, w)}"
     return f" before {_e(end, w)}"
+
+
+def _seg(f: Formula, end: Formula | None, w: Vocabulary) -> str:
+    """f read inside a segment that ends at `end` (a mode's stretch, patterns._segment_body's shapes with the
+    segment's end in every operand): said with the stretch rather than as formulas over `!end`."""
+    if not _in_stretch(end):
+        return _e(f, w)
+    inside = neg(end)
+    where = " in the stretch"
+    if isinstance(f, Prob) and f.bound is not None and f.direction is None:
+        return f"{bound_phrase(f.bound)}{_policy_words(f, w)} from then on, {_seg(f.path, end, w)}"
+    if isinstance(f, Until) and f.left == inside:  # existence: m U^I (P & m)
+        rest = _without(f.right, inside)
+        if rest:
+            when = _steps_words(f.steps)
+            return f"{_e(conj(*rest), w)} at some point{' ' + when if when else ''}{where}"
+    if isinstance(f, Until) and f.left != inside:  # until: (P & m) U^I (S & m)
+        left, right = _without(f.left, inside), _without(f.right, inside)
+        if left and right:
+            when = _steps_words(f.steps)
+            return (f"{_clause(conj(*left), w)} until {_e(conj(*right), w)}, which must happen"
+                    f"{' ' + when if when else ''}{where}")
+    if isinstance(f, Not) and isinstance(f.arg, Until) and f.arg.left == inside:
+        rest = _without(f.arg.right, inside)
+        if rest:
+            steps = f.arg.steps
+            missed = [x for x in rest if isinstance(x, Not) and (is_temporal(x.arg) or isinstance(x.arg, Prob))]
+            if len(missed) == 1 and len(rest) > 1:  # every trigger (at an offset in the window) meets its obligation
+                trigger = conj(*[x for x in rest if x is not missed[0]])
+                return (f"every time {_e(trigger, w)}{_window_words(steps.low, steps.high)}{where}, "
+                        f"{_seg(missed[0].arg, end, w)}")
+            span = (f" in the first {steps.say_high()} of the stretch" if steps.high is not None and not steps.low
+                    else (f" {_steps_words(steps)}{where}" if not steps.trivial else where))
+            if len(rest) == 1 and isinstance(rest[0], Not):
+                return f"{_e(rest[0].arg, w)} at every point{span}"
+            return f"{_e(conj(*rest), w)} at no point{span}"
+    if isinstance(f, WeakUntil) and isinstance(f.left, Not) and isinstance(f.right, Or) and end in f.right.args:
+        first = disj(*[x for x in f.right.args if x != end])  # precedence: !P W (S | !m)
+        return f"{_e(f.left.arg, w)} at no point{where} before the first point where {_e(first, w)}"
+    return _e(f, w)
+
+
+def _policy_words(f: Prob, w: Vocabulary) -> str:
+    return "" if w.chain else f" under {_policies(f)} policy"
 
 
 def _stays(obligation: Formula, p: Formula):
@@ -197,9 +252,10 @@ def _events(f: Formula, w: Vocabulary) -> str | None:
     k = _stays(obligation, p)
     if k is not None:
         what = f"it goes on holding in at least {k} consecutive states" + (
-            " (or until the segment ends)" if end is not None else "")
+            "" if end is None else " (or until the stretch ends)" if _in_stretch(end) else
+            " (or until the segment ends)")
     else:
-        what = _e(obligation, w)
+        what = _seg(obligation, end, w)
     return f"every time it becomes true that {_e(p, w)}{start}{_window_words(low, high)}{_end_words(end, w)}, {what}"
 
 
@@ -210,8 +266,13 @@ def _modes(f: Formula, w: Vocabulary) -> str | None:
         m, body = f.args[0].left, f.args[0].right
         g = f.args[1].arg
         if g.left == conj(neg(m), Next(m)) and g.right == Next(body):
+            _STRETCHES.append(m)
+            try:
+                text = _seg(body, neg(m), w)
+            finally:
+                _STRETCHES.pop()
             return (f"in every stretch of steps where {_e(m, w)} (from the step it starts to the last one before it "
-                    f"stops), {_e(body, w)}")
+                    f"stops), {text}")
     if isinstance(f, WeakUntil) and isinstance(f.left, Not) and isinstance(f.right, And):
         leaving = f.left.arg
         if isinstance(leaving, And) and len(leaving.args) == 2 and isinstance(leaving.args[1], Next):
@@ -347,7 +408,7 @@ def _e(f: Formula, w: Vocabulary) -> str:
         return f"{_e(f.path, w)}, given that {_e(f.condition, w)}"
     if isinstance(f, Prob):
         if f.bound is not None:
-            return f"{bound_phrase(f.bound)} under {_policies(f)} policy from then on, {_e(f.path, w)}"
+            return f"{bound_phrase(f.bound)}{_policy_words(f, w)} from then on, {_e(f.path, w)}"
         if f.direction is None:
             return f"the probability that {_e(f.path, w)}"
         extremum = "maximum" if f.direction == "max" else "minimum"
@@ -363,14 +424,14 @@ def _e(f: Formula, w: Vocabulary) -> str:
             "time": lambda: f"the expected number of steps until {_e(f.target, w)}",
         }[f.kind]()
         if f.bound is not None:
-            return f"under {_policies(f)} policy, {what} is {_bound_words(f.bound)}"
+            return f"{'' if w.chain else f'under {_policies(f)} policy, '}{what} is {_bound_words(f.bound)}"
         if f.direction is None:
             return what
         return f"the {'maximum' if f.direction == 'max' else 'minimum'}, over all policies, of {what}"
     if isinstance(f, LongRun):
         what = f"the long-run fraction of time in which {_e(f.arg, w)}"
         if f.bound is not None:
-            return f"under {_policies(f)} policy, {what} is {_bound_words(f.bound)}"
+            return f"{'' if w.chain else f'under {_policies(f)} policy, '}{what} is {_bound_words(f.bound)}"
         return f"the {'maximum' if f.direction == 'max' else 'minimum'} of {what}" if f.direction else what
     if isinstance(f, Multi):
         return "the Pareto front of: " + "; ".join(_e(o, w) for o in f.objectives)

@@ -170,7 +170,7 @@ def explanation_text(mission: Mission) -> str:
                     "none": "no probability"}[r.probability]
             pol = {"exists": "there is a policy", "forall": "for every policy", "query": "optimum over policies",
                    "none": "policies: not applicable"}[r.quantifier]
-            lines.append(f"  pattern:  {r.pattern}, scope {r.scope.replace('_', ' ')}; {prob}; {pol}")
+            lines.append(f"  pattern:  {r.pattern.replace('_', ' ')}, scope {r.scope.replace('_', ' ')}; {prob}; {pol}")
         else:
             lines.append(f"  kind:     {req.kind}")
         if req.formula:

@@ -16,6 +16,7 @@ import math
 import multiprocessing as mp
 import time
 from dataclasses import dataclass
+from fractions import Fraction
 
 import numpy as np
 import stormpy
@@ -23,6 +24,8 @@ import stormpy.developer as dev
 from stormpy.developer import storage
 
 from amarlc.diagnostics import InternalError
+from amarlc.ir.formula import Bound, Multi, Prob, Reward
+from amarlc.ir.pctl import storm_text
 from amarlc.storm.build import Built
 from amarlc.storm.errors import STORM_ERRORS, first_line
 from amarlc.storm.model_file import ModelDescription
@@ -38,6 +41,7 @@ class MultiAnswer:
     points: tuple[tuple[float, ...], ...] = ()  # pareto: the front's vertices, objectives in the query's order
     error: str | None = None
     seconds: float = 0.0
+    notes: tuple[str, ...] = ()  # what amarlc decided before or after asking Storm (guarded_multi_queries)
 
 
 def vertices(halfspaces: list[tuple[list[float], float]], tol: float = 1e-7) -> list[tuple[float, ...]]:
@@ -85,8 +89,11 @@ def _work(built: Built, program: ModelDescription, text: str, precision: str, ch
         child.send(("error", first_line(exc)))
 
 
+PRECISION = "1/100000"  # Storm's multi-objective precision for a checked query
+
+
 def multi_queries(built: Built, program: ModelDescription, texts: list[str], timeout: float, jobs: int = 1,
-                  precision: str = "1/100000") -> list[MultiAnswer]:
+                  precision: str = PRECISION) -> list[MultiAnswer]:
     """Several multi-objective queries, at most `jobs` at a time, each given `timeout` seconds."""
     ctx = mp.get_context("fork")
     answers: list[MultiAnswer] = [MultiAnswer("timeout", error=f"no answer within {timeout:g} s")] * len(texts)
@@ -116,6 +123,172 @@ def multi_queries(built: Built, program: ModelDescription, texts: list[str], tim
                 proc.join(5)
                 del running[i]
     return answers
+
+
+# --- thresholds of exactly 0 or 1 ------------------------------------------------------------------------
+# Storm's multi-objective engine approximates the achievable set from inside and outside; a probability threshold
+# of exactly 1 (or 0) lies on its boundary, and there Storm 2.0 answers wrongly (hand.nm: multi(Pmax=? [F "goal"],
+# P>=1 [F "end"]) gave 0.5858 where every policy reaches "end" and the answer is 1; multi(P>=0.9 [F "goal"],
+# P>=1 [F "end"]) false where it holds; multi(..., P<=0 [F ...]) may not terminate). Such a threshold is decided
+# first on its own, by Storm's single-objective engine (whose qualitative graph analysis gives 0 and 1 exactly):
+# met by every policy, it is dropped; by none, the query is infeasible; by some only, the query is refused.
+
+QUALITATIVE_TOLERANCE = 1e-12  # a step-bounded probability summed in doubles: 1 - 1e-16 is 1
+
+
+def qualitative(o) -> bool:
+    """A probability threshold at 0 or 1 (at least 1, greater than 0, at most 0, less than 1, and the trivial
+    or impossible at least 0, at most 1, greater than 1, less than 0)."""
+    return isinstance(o, Prob) and o.bound is not None and o.bound.value in (0, 1)
+
+
+def _extreme(built: Built, program: ModelDescription, o: Prob, direction: str) -> float:
+    from amarlc.storm.check import check
+    from amarlc.storm.model_file import parse_property
+
+    res = check(built, parse_property(program, storm_text(Prob(o.path, direction, None))))
+    if res.error or not isinstance(res.value, (int, float)):
+        raise ValueError(f"Storm could not check the threshold {storm_text(o)} alone, as amarlc does before a "
+                         f"multi-objective query with a threshold of exactly 0 or 1: {res.error}")
+    v = float(res.value)
+    return 0.0 if abs(v) <= QUALITATIVE_TOLERANCE else 1.0 if abs(v - 1) <= QUALITATIVE_TOLERANCE else v
+
+
+def _meets(b: Bound, x: float) -> bool:
+    v = float(b.value)
+    return {">=": x >= v, ">": x > v, "<=": x <= v, "<": x < v}[b.op]
+
+
+@dataclass(frozen=True)
+class Guarded:
+    """A multi-objective query after its thresholds at 0 or 1 were decided alone: `answer` when that settles it
+    (or refuses it), else `text` to ask Storm (`single`: a single-objective property, a probability left
+    alone), with `notes` saying what was decided."""
+
+    answer: MultiAnswer | None
+    text: str = ""
+    single: bool = False
+    notes: tuple[str, ...] = ()
+
+
+def guard(built: Built, program: ModelDescription, f: Multi, text: str, achievability: bool) -> Guarded:
+    """Decide `f`'s thresholds of exactly 0 or 1 on their own (see above); a probability left alone is asked of
+    Storm's single-objective engine (exact where the multi-objective one approximates: multi(Pmax=? [F "goal"])
+    alone gave 0.99999625 on hand.nm, Pmax=? [F "goal"] gives 1)."""
+    kept, notes = [], []
+    for o in f.objectives:
+        if not qualitative(o):
+            kept.append(o)
+            continue
+        said = storm_text(o)
+        try:
+            lo, hi = _extreme(built, program, o, "min"), _extreme(built, program, o, "max")
+        except ValueError as exc:
+            return Guarded(MultiAnswer("error", error=str(exc)), notes=tuple(notes))
+        worst, best = (lo, hi) if o.bound.op in (">=", ">") else (hi, lo)
+        lower = o.bound.op in (">=", ">")
+        if _meets(o.bound, worst):
+            notes.append(f"{said} holds under every policy (its {'least' if lower else 'greatest'} value is "
+                         f"{worst:.6g}), so it was dropped before asking Storm, whose multi-objective engine is "
+                         "unreliable at a threshold of exactly 0 or 1")
+            continue
+        if not _meets(o.bound, best):
+            notes.append(f"no policy meets {said} (its {'greatest' if lower else 'least'} value is {best:.6g})")
+            return Guarded(MultiAnswer("truth", False) if achievability else MultiAnswer("value", math.nan),
+                           notes=tuple(notes))
+        why = (f"{said} holds under some policies and not others (values from {lo:.6g} to {hi:.6g}), and Storm's "
+               "multi-objective engine is unreliable at a threshold of exactly 0 or 1 (it approximates the "
+               "achievable values and the threshold lies on their edge; on a small MDP it answered 0.59 where the "
+               "answer is 1), so amarlc does not report its number: bound it short of the edge ('at least "
+               "0.999', 'at most 0.001') for Storm's approximation")
+        return Guarded(MultiAnswer("error", error=why), notes=tuple(notes))
+    if not kept:  # every threshold holds under every policy
+        return Guarded(MultiAnswer("truth", True), notes=tuple(notes))
+    if len(kept) == 1 and isinstance(kept[0], Prob):  # one probability left: Storm's single-objective engine
+        o = kept[0]
+        if o.bound is None:
+            return Guarded(None, storm_text(o), True, tuple(notes))
+        best = "max" if o.bound.op in (">=", ">") else "min"
+        return Guarded(None, storm_text(Prob(o.path, best, o.bound)), True, tuple(notes))
+    if len(kept) == len(f.objectives):
+        return Guarded(None, text)
+    return Guarded(None, storm_text(Multi(tuple(kept))), False, tuple(notes))
+
+
+def _single(built: Built, program: ModelDescription, text: str) -> MultiAnswer:
+    from amarlc.storm.check import check
+    from amarlc.storm.model_file import parse_property
+
+    res = check(built, parse_property(program, text))
+    if res.error:
+        return MultiAnswer("error", error=res.error, seconds=res.seconds)
+    if isinstance(res.value, bool):
+        return MultiAnswer("truth", res.value, seconds=res.seconds)
+    return MultiAnswer("value", float(res.value), seconds=res.seconds)
+
+
+def _clamp(f: Multi, answer: MultiAnswer) -> MultiAnswer:
+    """A value within Storm's precision of the range it must lie in, brought into it (a probability in [0, 1], an
+    expected reward at least 0: Storm's multi-objective rewards are non-negative)."""
+    if answer.kind != "value" or not isinstance(answer.value, float) or math.isnan(answer.value):
+        return answer
+    goal, v = f.objectives[0], answer.value
+    if isinstance(goal, (Prob, Reward)) and -1e-4 < v < 0:
+        v = 0.0
+    if isinstance(goal, Prob) and 1 < v < 1 + 1e-4:
+        v = 1.0
+    return answer if v == answer.value else MultiAnswer(answer.kind, v, answer.points, answer.error, answer.seconds,
+                                                        answer.notes)
+
+
+NO_POLICY = ("no policy is written: Storm gives no scheduler for a multi-objective query, and the policy that meets "
+             "the thresholds may have to be randomised (no deterministic one may); a trade-off ('Trade off A against "
+             "B') gives a policy at each vertex of its front")
+
+
+def guarded_multi_queries(built: Built, program: ModelDescription, formulas: list[Multi | None], texts: list[str],
+                          timeout: float, jobs: int = 1) -> list[MultiAnswer]:
+    """multi_queries, with each English query's thresholds of exactly 0 or 1 decided first (`guard`) and its value
+    kept in the range it must lie in; `formulas[i]` None (a user's PCTL multi(...)): asked as written.
+    `achievability` is told by the formula: no objective without a bound."""
+    answers: list[MultiAnswer | None] = [None] * len(texts)
+    ask: list[int] = []
+    asked: list[str] = []
+    notes: dict[int, tuple[str, ...]] = {}
+    single: set[int] = set()  # asked of the single-objective engine
+    for i, (f, text) in enumerate(zip(formulas, texts)):
+        if not isinstance(f, Multi):
+            ask.append(i)
+            asked.append(text)
+            continue
+        g = guard(built, program, f, text, all(o.bound is not None for o in f.objectives))
+        notes[i] = g.notes
+        if g.answer is not None:
+            answers[i] = g.answer
+        elif g.single:
+            answers[i] = _single(built, program, g.text)
+            single.add(i)
+            notes[i] = (*g.notes, f"one probability left: asked of Storm's single-objective engine as {g.text} "
+                        "(exact where the multi-objective engine approximates)")
+        else:
+            ask.append(i)
+            asked.append(g.text)
+    for i, a in zip(ask, multi_queries(built, program, asked, timeout, jobs)):
+        answers[i] = a
+    out = []
+    for i, a in enumerate(answers):
+        if isinstance(formulas[i], Multi):
+            a = _clamp(formulas[i], a)
+            met = (a.kind == "truth" and a.value is True) or (a.kind == "value" and not math.isnan(a.value))
+            if met and i not in single:
+                notes[i] = (*notes.get(i, ()), NO_POLICY)
+            if a.kind == "value" and not math.isnan(a.value) and i not in single:
+                notes[i] = (*notes.get(i, ()), f"Storm's multi-objective value, to within its precision "
+                            f"({float(Fraction(PRECISION)):g}): its last digits are approximate")
+        if notes.get(i):
+            a = MultiAnswer(a.kind, a.value, a.points, a.error, a.seconds, (*a.notes, *notes[i]))
+        out.append(a)
+    return out
 
 
 def numerical_multi(built: Built, program: ModelDescription, text: str, timeout: float) -> float | None:

@@ -214,7 +214,7 @@ class Context:
                 return v.say_not(conds[label])
             return "the mission is not complete" if v is not None and label == "done" else None
 
-        return Wording(atom, structure_words, negated)
+        return Wording(atom, structure_words, negated, chain=self.setting.is_chain)
 
     # --- sets of states ----------------------------------------------------------------------------------
     def over_states(self, t: Translation | None, states: StateSet | None, op: str | None = None

@@ -13,7 +13,9 @@
 Each objective is checked to be one Storm's multi-objective engine takes: reachability, until, step- or
 reward-bounded reachability, invariance (unbounded), expected rewards until a condition, within k steps, in
 total or in the long run, and the long-run fraction of time. What it refuses is refused here, located, with the
-nearest form it takes (E0514)."""
+nearest form it takes (E0514): on a Markov automaton also an expected reward within a time bound, and anywhere a
+strict threshold (Storm reads 'greater than c' as 'at least c'), except a probability's 'greater than 0' / 'less
+than 1', which amarlc.storm.multi.guard decides exactly with the other thresholds of 0 or 1."""
 
 from __future__ import annotations
 
@@ -73,8 +75,9 @@ def _state(f: Formula) -> bool:
     return False
 
 
-def _supported(f: Formula) -> str | None:
-    """Why Storm's multi-objective engine does not take this objective (None: it does)."""
+def _supported(f: Formula, timed: bool = False, automaton: bool = False) -> str | None:
+    """Why Storm's multi-objective engine does not take this objective (None: it does); `timed`: on a
+    continuous-time model (bounds are on time), `automaton`: on a Markov automaton."""
     if isinstance(f, Prob):
         p = f.path
         if isinstance(p, Until) and _state(p.left) and _state(p.right) and not p.steps.low:
@@ -87,18 +90,35 @@ def _supported(f: Formula) -> str | None:
             if p.arg.steps.trivial:  # never x, always !x: Storm's G
                 return None
             return "an invariant with a step bound ('always ... during the first k steps')"
-        if isinstance(p, Globally):
+        if isinstance(p, Globally) and not p.steps.trivial and _state(p.arg):
             return "an invariant with a step bound ('always ... during the first k steps')"
         if isinstance(p, Until) and p.steps.low:
+            if timed:
+                return "a lower time bound ('at time t', 'after t', 'between t and u')"
             return "a lower step bound ('after k steps', 'between k and l steps')"
         return "a probability of a nested or scoped pattern (a response, a scope, 'in the next step', ...)"
     if isinstance(f, Reward):
         if f.kind == "instant":
             return "an expected reward at a step"
+        if f.kind == "cumulative" and automaton:
+            return ("an expected reward within a time bound on a Markov automaton (Storm: \"cumulative reward "
+                    "formulas are not supported\" for this model type); it takes one until a condition, in total or "
+                    "in the long run")
         return None
     if isinstance(f, LongRun):
         return None
     return "this kind of objective"
+
+
+def _nearest(cx: Context) -> str:
+    """NEAREST, for the model at hand: bounds on time on a continuous-time model, no reward within a time bound on
+    a Markov automaton."""
+    text = NEAREST
+    if cx.setting.model_type == "ma":
+        text = text.replace("until a condition, within k steps, in total", "until a condition, in total")
+    if cx.setting.continuous_time:
+        text = text.replace("within k steps", "within a time t")
+    return text
 
 
 def _probability(cx: Context, phrase: ObjectivePhrase, direction: str | None) -> Formula | None:
@@ -138,10 +158,10 @@ def objective(cx: Context, phrase: ObjectivePhrase | Words, direction: str | Non
         return None
     if isinstance(f, (Prob, LongRun)) and bound is not None:
         f = replace(f, direction=None, bound=bound)
-    why = _supported(f)
+    why = _supported(f, cx.setting.continuous_time, cx.setting.model_type == "ma")
     if why is not None:
         cx.diag.error(f"Storm's multi-objective queries do not take {why}", phrase.span,
-                      hint=NEAREST, code=CODE)
+                      hint=_nearest(cx), code=CODE)
         return None
     return f
 
@@ -162,10 +182,18 @@ def _thresholds(cx: Context, parts: tuple[BoundedObjective, ...], notes: list[st
         probability = part.objective.kind == "probability"
         if part.objective.extremum is not None:
             cx.diag.error("a threshold holds for the one policy sought: drop 'maximum'/'minimum' here",
-                          part.objective.span, code=CODE)
+                          part.span, code=CODE)
             ok = False
             continue
         bound = cx.bound(part.bound, probability=probability)
+        if bound is not None and bound.op in (">", "<") and not (probability and bound.value in (0, 1)):
+            weak = "at least" if bound.op == ">" else "at most"
+            cx.diag.error(f"Storm's multi-objective engine reads a strict threshold as '{weak}' (its own warning), "
+                          "so a verdict could be wrong where only the threshold itself is reached", part.span,
+                          hint=f"say '{weak} ...' (a probability greater than 0 or less than 1 is decided exactly)",
+                          code=CODE)
+            ok = False
+            continue
         f = objective(cx, part.objective, None, bound, notes) if bound is not None else None
         if f is None:
             ok = False
@@ -188,6 +216,8 @@ def multi_sentence(cx: Context, node: MultiSentence) -> Translation | None:
     while ...?', 'Maximise ... while ...')."""
     if _chain(cx, node):
         return None
+    if node.kind == "objective" and not node.constraints and node.target.kind == "probability":
+        return _single(cx, node)
     notes: list[str] = []
     thresholds = _thresholds(cx, node.constraints, notes)
     if node.kind == "achievability":
@@ -214,6 +244,19 @@ def multi_sentence(cx: Context, node: MultiSentence) -> Translation | None:
     return cx.translation("multi", formula, None, Reading("constrained optimisation", "globally", "run", "query"), [
         "the best value over the policies that meet every threshold (Storm's numerical multi-objective query); "
         "no value when no policy meets them together", *notes])
+
+
+def _single(cx: Context, node: MultiSentence) -> Translation | None:
+    """'Maximise the probability that P.' (no 'while'): the single objective it is, 'What is the maximum
+    probability that P?'."""
+    from amarlc.front.requirements.patterns import pattern
+
+    target = node.target
+    if target.extremum is not None and target.extremum != node.direction:
+        cx.diag.error("the verb and the extremum disagree", target.span, code="E0503")
+        return None
+    core = target.body if isinstance(target.body, Core) else Core(target.body.span, "existence", (target.body,))
+    return pattern(cx, target.span, core, asked=True, direction=node.direction)
 
 
 def tradeoff(cx: Context, node: TradeOffSentence) -> Translation | None:

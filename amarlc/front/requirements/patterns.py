@@ -41,6 +41,8 @@ PATTERN_PREDICATES = ("eventually_be", "never_be", "ever_be", "always_be", "leav
 
 
 def pattern_sentence(cx: Context, node: PatternSentence) -> Translation | None:
+    if isinstance(node.core, Obligation):  # "In mode X, r2 shall never be at d.": a pattern said of agents, scoped
+        return obligation(cx, node.core, scope=node.scope, leads=node.leads)
     t = pattern(cx, node.span, node.core, scope=node.scope, leads=node.leads, tails=node.tails)
     return cx.over_states(t, node.states)
 
@@ -61,7 +63,7 @@ def pattern(cx: Context, span: Span, core: Core | None, *, spec: PatternSpec | N
     if len(policies) > 1:
         cx.diag.error("this requirement names the policies twice", policies[1].span, code="E0503")
         return None
-    durations = [p for p in tails if isinstance(p, Duration)]
+    durations = [p for p in (*leads, *tails) if isinstance(p, Duration)]
     if len(durations) > 1:
         cx.diag.error("this requirement gives two durations", durations[1].span, code="E0503")
         return None
@@ -133,6 +135,11 @@ def pattern(cx: Context, span: Span, core: Core | None, *, spec: PatternSpec | N
     per_trigger = spec.pattern in TRIGGER_PATTERNS and where == "tail" and bound is not None
     if not per_trigger and not nested_bounds_fit(cx, spec, window_bounds, span):
         return None
+    if spec.scope != "globally" and spec.pattern in ("steady_state", "transient"):
+        # 'in the long run' and 'at step k' / 'initially' are about the whole run: a scope would be dropped
+        return _scope_refused(cx, spec, scope)
+    if cx.setting.is_chain and not asked:  # a chain has no policies: explain says "not applicable"
+        quantifier = "none"
     try:
         if spec.pattern == "steady_state":
             reading = Reading(spec.pattern, spec.scope, "run", quantifier)
@@ -165,6 +172,25 @@ def pattern(cx: Context, span: Span, core: Core | None, *, spec: PatternSpec | N
     formula = Prob(path, cx.outer_direction(quantifier, bound))
     lint(cx, spec, bound, span)
     return cx.translation("pattern", formula, bound, reading)
+
+
+def _scope_refused(cx: Context, spec: PatternSpec, scope: Scope) -> None:
+    """A long-run or one-step pattern under a scope: E0506 at the scope, with the nearest form."""
+    said = {"in_mode": "in mode M", "after_mode": "after mode M", "before": "before R", "after": "after Q",
+            "between": "between Q and R", "after_until": "after Q until R"}[spec.scope]
+    if spec.pattern == "steady_state":
+        what = "'in the long run' is about the limit of the whole run, so it takes no scope"
+        nearest = ("'In the long run, M and P shall hold with probability at least p' (the long-run fraction of "
+                   "time in which both hold), or 'In mode M, P shall always hold'")
+    else:
+        what = "'at step k' and 'initially' are about one step of the whole run, so they take no scope"
+        nearest = ("'In mode M, P shall hold between k and k steps' (at step k of every stretch of M)"
+                   if spec.scope in ("in_mode", "after_mode") else
+                   f"'{said[0].upper() + said[1:]}, P shall eventually hold between k and k steps' (k steps after "
+                   "the scope opens), or the sentence without its scope")
+    cx.diag.error(f"not supported: {what} ('{said}' would be dropped)", scope.span,
+                  hint=f"the nearest supported form is {nearest}", code="E0506")
+    return None
 
 
 # a window and a response bound (a minimum duration's k - 1), both bounded, read over the whole run: Storm's LTL
@@ -205,14 +231,26 @@ def duration(cx: Context, spec: PatternSpec, t: Duration) -> PatternSpec | None:
                       "shall hold for at least 3 steps'", t.span, hint="say 'X shall hold for at least k steps' (every "
                       "stretch of X lasts k steps) or 'X shall eventually hold for k consecutive steps'", code="E0506")
         return None
-    if t.count < 1:
+    if t.kind == "at_least_consecutive":
+        cx.diag.error("'for at least k consecutive steps' has two readings: every stretch of the condition lasts k "
+                      "steps, or there is a stretch of k steps", t.span, hint="say 'X shall hold for at least k "
+                      "steps' (every stretch of X lasts at least k steps: the minimum duration) or 'X shall "
+                      "eventually hold for k consecutive steps' (a stretch of k steps)", code="E0506")
+        return None
+    count = t.count
+    if t.amount is not None:  # "for at least K steps": a whole-number constant of the model
+        value = cx.amount(t.amount, timed=False)
+        if value is None:
+            return None
+        count = int(value)
+    if count < 1:
         cx.diag.error("a duration is at least 1 step", t.count_span, code="E0504")
         return None
-    if t.count > MAX_UNROLLED_STEPS:
+    if count > MAX_UNROLLED_STEPS:
         cx.diag.error(f"a duration is written for Storm as a bounded always, so it is at most {MAX_UNROLLED_STEPS} "
                       "steps here", t.count_span, code="E0511")
         return None
-    return PatternSpec("min_duration" if t.kind == "at_least" else "consecutive", p=spec.p, count=t.count)
+    return PatternSpec("min_duration" if t.kind == "at_least" else "consecutive", p=spec.p, count=count)
 
 
 def unrolled(cx: Context, f: Formula, step_bounds: list[StepBound], span: Span) -> bool:
@@ -311,9 +349,16 @@ def read_core(cx: Context, t: Core) -> PatternSpec | None:
     raise ValueError(kind)
 
 
-def obligation(cx: Context, node: Obligation) -> Translation | None:
-    """'The mission shall be complete within 40 steps', 'No robot shall ever be damaged'."""
+def obligation(cx: Context, node: Obligation, scope: Scope | None = None, leads=()) -> Translation | None:
+    """'The mission shall be complete within 40 steps', 'No robot shall ever be damaged'; after a scope ('In mode X,
+    r2 shall never be at d'), only the predicates that are patterns."""
     np, predicate = node.subject, node.predicate
+    if scope is not None and predicate.kind not in PATTERN_PREDICATES:
+        cx.diag.error("after a scope, a sentence about agents is a pattern: 'r2 shall never be at d', 'r1 shall "
+                      "eventually be at s', 'r1 shall always be in zone safe' or 'r1 shall leave a'", np.span,
+                      hint="a mission goal ('... shall be visited', '... shall be at s') takes no scope; say 'r1 "
+                      "shall eventually be at s' for the pattern", code="E0506")
+        return None
     state = predicate.state
     reader = cx.reader
     if state in ("complete", "completed", "over"):
@@ -349,7 +394,8 @@ def obligation(cx: Context, node: Obligation) -> Translation | None:
                           code="E0510")
             return None
         cond = reader.count("none", agents, None, what, locs)
-        return pattern(cx, node.span, None, spec=PatternSpec("existence", p=cx.label("p", cond)), tails=node.tails)
+        return pattern(cx, node.span, None, spec=PatternSpec("existence", p=cx.label("p", cond)), tails=node.tails,
+                       scope=scope, leads=leads)
     if negative and pred in ("never_be", "always_be"):
         cx.diag.error("a double negative: say 'No robot shall ever be ...' or 'Every robot shall always be ...'",
                       node.span, code="E0510")
@@ -366,7 +412,7 @@ def obligation(cx: Context, node: Obligation) -> Translation | None:
         p = Atom("end")
     else:
         p = cx.label("p", cond)
-    return pattern(cx, node.span, None, spec=PatternSpec(kind, p=p), tails=node.tails)
+    return pattern(cx, node.span, None, spec=PatternSpec(kind, p=p), tails=node.tails, scope=scope, leads=leads)
 
 
 def probability_sentence(cx: Context, node: ProbabilitySentence) -> Translation | None:
@@ -403,6 +449,12 @@ def conditional(cx: Context, t: Translation, given, span: Span) -> Translation |
     reachability, on its sparse engine (DTMCs and MDPs)."""
     f = t.formula
     path = f.path if isinstance(f, Prob) else None
+    if cx.setting.continuous_time:  # Storm's conditional engine is for DTMCs and MDPs: it gave no result here
+        cx.diag.error("a conditional probability ('given that Y is reached') is computed by Storm on DTMCs and "
+                      "MDPs only, not on a CTMC or a Markov automaton", span, hint="an untimed conditional "
+                      "probability on a CTMC is that of its embedded jump chain, which can be written as a dtmc "
+                      "(each state's rates divided by their sum) and asked there", code="E0506")
+        return None
     if t.reading.scope != "globally" or not (isinstance(path, Until) and path == F(path.right, UNBOUNDED)):
         cx.diag.error("a conditional probability ('given that Y is reached') is computed by Storm for 'X eventually "
                       "holds' given 'Y eventually holds' only, with no scope, time bound or other pattern", span,

@@ -67,7 +67,7 @@ def reward_expr(cx: Context, t: RewardExpr) -> tuple[Reward, str | None, list[st
         return None
     direction = t.extremum
     notes: list[str] = []
-    if t.kind == "long_run":
+    if t.kind == "long_run" or (t.horizon is not None and t.horizon.kind == "long_run"):
         return Reward(name, "lra"), direction, notes
     horizon = t.horizon
     if horizon is None:

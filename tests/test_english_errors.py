@@ -38,6 +38,8 @@ CASES = [
      "with probability at least 0.9.", ("Between", 0), ["not supported", "conditional probability"]),
     ("timed-precedence", "R1: r0 is at b shall precede r1 is at c within 3 steps.", ("r0 is", 0),
      ["not supported", "time bound on precedence"]),
+    ("never-after-a-trigger", "R1: Whenever r0 is at b, r1 shall never be at c.", ("never be", 0),
+     ["unexpected 'never'", "use a scope: 'After r1 is at A, r1 shall never be at S.'"]),
     ("scoped-bounded-existence", "R1: After r0 is at b, r1 is at c shall hold at most 2 times.", ("After", 0),
      ["not supported", "global scope only"]),
     ("missing-period", "R1: r0 shall eventually be at b", ("", -1), ["ends too early", "'.'"]),

@@ -334,6 +334,11 @@ def _syntax_diagnostic(parser: Lark, grammar_name: str, exc: UnexpectedInput, te
         if token.type not in ("NAME", "WORD") and token.value.lower() in keywords(grammar_name) and (
                 wants_name or grammar_name == "domain"):
             hint = f"'{token.value}' is a keyword and cannot be used as a name"
+        elif grammar_name == "mission" and token.value.lower() in ("never", "always") and set(kw) == {"be",
+                                                                                             "eventually"}:
+            hint = (f"after 'Whenever ...,' the reply says what eventually happens ('r1 shall eventually be at S "
+                    f"within 3 steps'); for '{token.value.lower()}' from a point on, use a scope: 'After r1 is at "
+                    f"A, r1 shall {token.value.lower()} be at S.'")
         elif kw:
             hint = did_you_mean(token.value, kw)
         if hint is None and grammar_name == "mission" and "a number" not in words \

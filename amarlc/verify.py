@@ -461,12 +461,17 @@ def _multi_results(built: storm.Built | None, description, reqs: list[Requiremen
     if built.engine != "sparse":
         why = "Storm's multi-objective queries need the sparse engine: use --engine sparse"
         return {r.id: RequirementResult(r, None, None, 0.0, error=why, engine=label) for r in reqs}
-    if initial_count > 1:
-        why = (f"Storm's multi-objective queries take a model with one initial state; this one has {initial_count}")
-        return {r.id: RequirementResult(r, None, None, 0.0, error=why, engine=label) for r in reqs}
     say(f"checking {', '.join(r.id for r in reqs)} (multi-objective, at most {timeout:g} s each) ...")
-    answers = storm.guarded_multi_queries(built, description, [r.ir if isinstance(r.ir, Multi) else None
-                                                               for r in reqs], [r.formula for r in reqs], timeout)
+
+    def ask() -> list:
+        return storm.guarded_multi_queries(built, description, [r.ir if isinstance(r.ir, Multi) else None
+                                                                for r in reqs], [r.formula for r in reqs], timeout)
+
+    if initial_count > 1:  # Storm takes one initial state: each is asked on its own, and the answers combined
+        per_state = storm.each_initial_state(built, ask)
+        return {req.id: _multi_over_initial_states(req, [answers[j] for answers in per_state], timeout, label)
+                for j, req in enumerate(reqs)}
+    answers = ask()
     out = {}
     for req, a in zip(reqs, answers):
         notes: list[str] = list(a.notes)
@@ -493,6 +498,36 @@ def _multi_results(built: storm.Built | None, description, reqs: list[Requiremen
         out[req.id] = RequirementResult(req, value, req.satisfied_by(value), a.seconds, error=error,
                                         notes=tuple(notes), engine=label)
     return out
+
+
+def _multi_over_initial_states(req: Requirement, answers: list, timeout: float, label: str) -> RequirementResult:
+    """One multi-objective requirement asked from each initial state on its own: it holds only if it holds from
+    each; a question has one value only if all agree (each is in `initial`), and none if the thresholds cannot be
+    met together from some initial state."""
+    seconds = sum(a.seconds for a in answers)
+    notes = list(dict.fromkeys(n for a in answers for n in a.notes))
+    for k, a in enumerate(answers):
+        if a.kind in ("error", "timeout", "pareto"):
+            why = (f"Storm gave no answer within {timeout:g} s (--storm-timeout)" if a.kind == "timeout" else
+                   "a Pareto query is answered by the synthesis stage (say it as a trade-off)" if a.kind == "pareto"
+                   else a.error)
+            return RequirementResult(req, None, None, seconds, error=f"from initial state {k + 1}: {why}",
+                                     notes=tuple(notes), engine=label)
+    count = len(answers)
+    if req.verdict is None:  # a numerical query: a value from each initial state, unless infeasible there
+        infeasible = [k + 1 for k, a in enumerate(answers) if a.kind == "truth" or math.isnan(float(a.value))]
+        if infeasible:
+            notes.append(f"the thresholds cannot be met together from initial state"
+                         f"{'s' if len(infeasible) > 1 else ''} {', '.join(map(str, infeasible))} (of {count}), so "
+                         "there is no value")
+            return RequirementResult(req, None, None, seconds, notes=tuple(notes), engine=label)
+    values = tuple(a.value for a in answers)
+    res = storm.CheckResult(values[0], seconds=seconds, initial=values, least=min(values), greatest=max(values))
+    value, satisfied, initial = decide(req, res, count)
+    notes.append(f"the model has {count} initial states; Storm's multi-objective engine takes one, so each was asked "
+                 f"on its own: values from {_show(res.least)} to {_show(res.greatest)}" +
+                 (" (a requirement holds only if it holds from each)" if req.verdict is not None else ""))
+    return RequirementResult(req, value, satisfied, seconds, notes=tuple(notes), engine=label, initial=initial)
 
 
 def _choose(prepared: Prepared, problem: Problem | None, why_not: str, checked: list[Requirement],

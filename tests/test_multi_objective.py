@@ -9,8 +9,10 @@ test's precision (1e-4); and against a small hand-made MDP (hand.nm) whose front
 from __future__ import annotations
 
 import json
+import tempfile
 
 import pytest
+import stormpy
 from helpers import EXAMPLES, ROOT
 
 from amarlc import storm
@@ -287,10 +289,7 @@ def test_a_pctl_numerical_query_is_checked_with_the_time_limit(write):
     assert got.value == pytest.approx(2, abs=PRECISION) and "multi-objective" in got.engine
 
 
-def test_several_initial_states_are_said_not_guessed(write):
-    """Storm's multi-objective engine takes one initial state: with three, every multi-objective answer says so
-    (a value from the first initial state alone could hold there and fail from another)."""
-    write("m.prism", """mdp
+SEVERAL = """mdp
 module m
   s : [0..4];
   [a] s=0 -> 0.5:(s'=2) + 0.5:(s'=3);
@@ -302,14 +301,47 @@ endmodule
 init s=0 | s=1 | s=4 endinit
 label "goal" = s=2;
 rewards "cost" [a] s<2 : 1; [b] true : 2; endrewards
-""")
+"""
+
+
+def _storm_from(start: int, formula: str):
+    """Storm's answer on the same model with `start` its one initial state (stormpy directly)."""
+    with tempfile.NamedTemporaryFile("w", suffix=".prism", delete=False) as f:
+        f.write(SEVERAL.replace("init s=0 | s=1 | s=4 endinit", f"init s={start} endinit"))
+    program = stormpy.parse_prism_program(f.name)
+    prop = stormpy.parse_properties(formula, program)[0]
+    model = stormpy.build_model(program, [prop])
+    env = stormpy.environments.sound()
+    env.modelchecker().multi().precision = stormpy.Rational("1/100000")
+    result = stormpy.model_checking(model, prop, environment=env)
+    s0 = model.initial_states[0]
+    return bool(result[s0]) if not result.is_quantitative() else float(result.get_value(s0))
+
+
+def test_several_initial_states_are_asked_one_by_one(write):
+    """Storm's multi-objective engine takes one initial state: with three (s=0, 1, 4), each is asked on its own
+    and a requirement holds only if it holds from each (it was refused: 'take a model with one initial state').
+    From s=4 the goal cannot be reached, so A1 fails there though it holds from s=0 and s=1; each answer is
+    Storm's on the model with that state its only initial one."""
+    write("m.prism", SEVERAL)
     path = write("m.req", 'mission "t" uses model "m.prism"\n'
                  'A1: There is a policy under which the probability that "goal" eventually holds is at least 0.4 and '
-                 'the expected cost in total is at most 3.\nT1: Trade off the probability that "goal" eventually '
+                 'the expected cost in total is at most 3.\n'
+                 'Q1: What is the maximum probability that "goal" eventually holds while the expected cost in total '
+                 'is at most 1.5?\nT1: Trade off the probability that "goal" eventually '
                  'holds against the expected cost in total.\n')
     s = verify(prepare(path, CompileOptions()))
-    got = _results(s)["A1"]
-    assert got.value is None and "one initial state" in got.error and s.exit_code == 3
+    got = _results(s)
+    a1 = 'multi(P>=0.4 [F "goal"], R{"cost"}<=3 [C])'
+    q1 = 'multi(Pmax=? [F "goal"], R{"cost"}<=1.5 [C])'
+    assert got["A1"].requirement.formula == a1 and got["Q1"].requirement.formula == q1
+    expected = [_storm_from(k, a1) for k in (0, 1, 4)]
+    assert sorted(expected) == [False, True, True]
+    assert sorted(got["A1"].initial.values) == sorted(expected) and got["A1"].satisfied is False
+    values = [_storm_from(k, q1) for k in (0, 1, 4)]
+    assert sorted(got["Q1"].initial.values) == pytest.approx(sorted(values), abs=PRECISION)
+    assert sorted(values) == pytest.approx([0.0, 0.5, 0.8], abs=PRECISION) and got["Q1"].value is None
+    # a Pareto front is one picture for one start: still refused, and said
     assert "one initial state" in s.model_fronts[0].storm_status and not s.model_fronts[0].vertices
 
 

@@ -17,6 +17,7 @@ import multiprocessing as mp
 import time
 from dataclasses import dataclass
 from fractions import Fraction
+from typing import Callable, TypeVar
 
 import numpy as np
 import stormpy
@@ -30,6 +31,8 @@ from amarlc.storm.build import Built
 from amarlc.storm.errors import STORM_ERRORS, first_line
 from amarlc.storm.model_file import ModelDescription
 from amarlc.storm.policies import Policy
+
+T = TypeVar("T")
 
 
 @dataclass(frozen=True)
@@ -288,6 +291,22 @@ def guarded_multi_queries(built: Built, program: ModelDescription, formulas: lis
         if notes.get(i):
             a = MultiAnswer(a.kind, a.value, a.points, a.error, a.seconds, (*a.notes, *notes[i]))
         out.append(a)
+    return out
+
+
+def each_initial_state(built: Built, run: Callable[[], T]) -> list[T]:
+    """run() once per initial state of a sparse model, with its "init" label narrowed to that state (Storm's
+    multi-objective engine takes a model with one initial state, and reads them from that label when it is
+    called; forked queries inherit it); the label is restored afterwards."""
+    labeling = built.model.labeling
+    whole = labeling.get_states("init")
+    out = []
+    try:
+        for s in list(built.model.initial_states):
+            labeling.set_states("init", storage.BitVector(built.model.nr_states, [s]))
+            out.append(run())
+    finally:
+        labeling.set_states("init", whole)
     return out
 
 

@@ -497,3 +497,22 @@ def test_compile_says_why_no_policy_and_names_the_users_model(cli, write, tmp_pa
     assert "Storm gives no scheduler for a multi-objective query" in entry["note"]
     props = (out / "properties.props").read_text()
     assert "hand.nm" in props.splitlines()[1] and "model.prism" not in props
+
+
+def test_a_threshold_on_the_edge_is_undecided_not_false(write):
+    """The safe route has time exactly 3 and risk exactly 0.1: Storm's achievability answered false for 'time at
+    most 3 and risk at most 0.1', which a policy meets. A false answer is now checked by the numerical query of
+    its first objective under the others: on the edge it is undecided (with the reason); well inside it stays
+    false, with the best value as evidence; a single probability threshold of 1 is Storm's single-objective
+    engine's exact answer (the sure route reaches the goal surely)."""
+    both = "There is a policy under which the expected time in total is at most {} and the expected risk in total is " \
+           "at most 0.1."
+    s = _checked(write, "hand.nm", "".join(f"{rid}: {both.format(t)}\n" for rid, t in (("H1", 3), ("H2", 2),
+                                                                                     ("H3", 3.5))) +
+                 'M1: There is a policy under which the probability that "goal" eventually holds is at least 1.\n')
+    got = _results(s)
+    assert got["H1"].value is None and "undecided" in got["H1"].error and "is 3" in got["H1"].error
+    assert got["H2"].satisfied is False and any('the best R{"time"}min=? [C]' in n and "is 3" in n
+                                                for n in got["H2"].notes)
+    assert got["H3"].satisfied is True
+    assert got["M1"].satisfied is True and got["M1"].value is True

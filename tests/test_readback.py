@@ -99,3 +99,14 @@ def test_mode_scopes_read_as_stretches_without_policies_on_a_chain(tmp_path):
     shown = explanation_text(mission)
     assert "pattern:  steady state, scope globally" in shown and "steady_state" not in shown
     assert "there is a policy" not in shown and "policies: not applicable" in shown
+
+
+def test_a_question_on_a_chain_speaks_of_no_policy(tmp_path):
+    """On a DTMC a question's reading said 'optimum over policies' (a chain has none)."""
+    (tmp_path / "m.prism").write_text('dtmc\nmodule m s:[0..1]; [] s=0 -> (s\'=1); [] s=1 -> true; endmodule\n'
+                                      'label "goal" = s=1;\n')
+    (tmp_path / "m.req").write_text('mission "m" uses model "m.prism"\nQ1: What is the probability that "goal" '
+                                    'eventually holds?\nQ2: What is the minimum, over all reachable states, of the '
+                                    'probability that "goal" eventually holds?\n')
+    for req in prepare(tmp_path / "m.req", CompileOptions()).mission.requirements:
+        assert req.reading.quantifier == "none", req.id

@@ -15,7 +15,7 @@ import itertools
 import math
 import multiprocessing as mp
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from fractions import Fraction
 from typing import Callable, TypeVar
 
@@ -172,12 +172,17 @@ class Guarded:
     text: str = ""
     single: bool = False
     notes: tuple[str, ...] = ()
+    asked: Multi | None = None  # the query `text` says, when it is a multi-objective one
 
 
 def guard(built: Built, program: ModelDescription, f: Multi, text: str, achievability: bool) -> Guarded:
     """Decide `f`'s thresholds of exactly 0 or 1 on their own (see above); a probability left alone is asked of
     Storm's single-objective engine (exact where the multi-objective one approximates: multi(Pmax=? [F "goal"])
     alone gave 0.99999625 on hand.nm, Pmax=? [F "goal"] gives 1)."""
+    if len(f.objectives) == 1 and isinstance(f.objectives[0], Prob):
+        # one probability: Storm's single-objective engine, exact at 0 and 1 (not a reward: there a single
+        # objective counts only policies that reach the target, a multi-objective one all of them)
+        return _alone(f.objectives[0], ())
     kept, notes = [], []
     for o in f.objectives:
         if not qualitative(o):
@@ -208,14 +213,43 @@ def guard(built: Built, program: ModelDescription, f: Multi, text: str, achievab
     if not kept:  # every threshold holds under every policy
         return Guarded(MultiAnswer("truth", True), notes=tuple(notes))
     if len(kept) == 1 and isinstance(kept[0], Prob):  # one probability left: Storm's single-objective engine
-        o = kept[0]
-        if o.bound is None:
-            return Guarded(None, storm_text(o), True, tuple(notes))
-        best = "max" if o.bound.op in (">=", ">") else "min"
-        return Guarded(None, storm_text(Prob(o.path, best, o.bound)), True, tuple(notes))
+        return _alone(kept[0], tuple(notes))
     if len(kept) == len(f.objectives):
-        return Guarded(None, text)
-    return Guarded(None, storm_text(Multi(tuple(kept))), False, tuple(notes))
+        return Guarded(None, text, asked=f)
+    return Guarded(None, storm_text(Multi(tuple(kept))), False, tuple(notes), Multi(tuple(kept)))
+
+
+# Storm decides an achievability query from approximations of the achievable set; a threshold on its edge (a
+# policy meets it exactly: hand.nm's time 3 and risk 0.1 on the safe route) came out false. A false answer is
+# therefore checked by the numerical query of its first objective under the other thresholds: when the best
+# value lies within this (relative) distance of the threshold, the answer is undecided, not false.
+EDGE = 1e-4
+
+
+def edge_query(f: Multi) -> tuple[Multi, Bound] | None:
+    """The numerical query behind achievability `f` (its first threshold optimised, the others kept), and that
+    threshold; None when the first objective has no bound."""
+    first = f.objectives[0]
+    if first.bound is None:
+        return None
+    best = "max" if first.bound.op in (">=", ">") else "min"
+    return Multi((replace(first, bound=None, direction=best), *f.objectives[1:])), first.bound
+
+
+def _on_edge(answer: MultiAnswer, bound: Bound) -> bool:
+    if answer.kind != "value" or not isinstance(answer.value, float) or math.isnan(answer.value):
+        return False
+    limit = float(bound.value)
+    return abs(answer.value - limit) <= EDGE * max(1.0, abs(limit)) or _meets(bound, answer.value)
+
+
+def _alone(o: Prob, notes: tuple[str, ...]) -> Guarded:
+    """One probability left: asked of Storm's single-objective engine, a threshold as 'there is a policy' (the
+    optimum in the threshold's direction meets it)."""
+    if o.bound is None:
+        return Guarded(None, storm_text(o), True, notes)
+    best = "max" if o.bound.op in (">=", ">") else "min"
+    return Guarded(None, storm_text(replace(o, direction=best)), True, notes)
 
 
 def _single(built: Built, program: ModelDescription, text: str) -> MultiAnswer:
@@ -259,6 +293,7 @@ def guarded_multi_queries(built: Built, program: ModelDescription, formulas: lis
     asked: list[str] = []
     notes: dict[int, tuple[str, ...]] = {}
     single: set[int] = set()  # asked of the single-objective engine
+    queried: dict[int, Multi] = {}  # achievability queries asked of the multi-objective engine
     for i, (f, text) in enumerate(zip(formulas, texts)):
         if not isinstance(f, Multi):
             ask.append(i)
@@ -276,8 +311,26 @@ def guarded_multi_queries(built: Built, program: ModelDescription, formulas: lis
         else:
             ask.append(i)
             asked.append(g.text)
+            if g.asked is not None and all(o.bound is not None for o in g.asked.objectives):
+                queried[i] = g.asked
     for i, a in zip(ask, multi_queries(built, program, asked, timeout, jobs)):
         answers[i] = a
+    # a false achievability: is a threshold on the edge of what the policies achieve?
+    edges = {i: edge_query(queried[i]) for i in ask if i in queried and answers[i].kind == "truth"
+             and answers[i].value is False and len(queried[i].objectives) > 1}
+    edges = {i: e for i, e in edges.items() if e is not None}
+    if edges:
+        found = multi_queries(built, program, [storm_text(q) for q, _ in edges.values()], timeout, jobs)
+        for (i, (q, bound)), best in zip(edges.items(), found):
+            if _on_edge(best, bound):
+                answers[i] = MultiAnswer(
+                    "error", error=f"undecided: the best {storm_text(q.objectives[0])} under the other thresholds "
+                    f"is {best.value:.6g}, within Storm's precision of the threshold {float(bound.value):g}, where "
+                    "Storm's achievability answer is not reliable (it answered false where a policy meets the "
+                    "thresholds exactly): bound it a little short of the edge", seconds=answers[i].seconds)
+            elif best.kind == "value" and not math.isnan(best.value):
+                notes[i] = (*notes.get(i, ()), f"the best {storm_text(q.objectives[0])} under the other thresholds "
+                            f"is {best.value:.6g}")
     out = []
     for i, a in enumerate(answers):
         if isinstance(formulas[i], Multi):

@@ -170,7 +170,9 @@ class Context:
 
     def translation(self, kind: str, formula: Formula | None, bound: Bound | None, reading: Reading,
                     notes=(), **fields) -> Translation:
-        """A translation with the labels defined so far."""
+        """A translation with the labels defined so far. On a Markov chain no reading speaks of policies."""
+        if self.setting.is_chain and reading is not None and reading.quantifier in ("query", "exists", "forall"):
+            reading = replace(reading, quantifier="none")
         return Translation(kind, formula, bound, reading, tuple(self.labels), tuple(notes), **fields)
 
     # --- conditions ----------------------------------------------------------------------------------

@@ -546,13 +546,7 @@ def _choose(prepared: Prepared, problem: Problem | None, why_not: str, checked: 
             raise UserError(f"the search engine cannot answer this mission: {why_not}",
                             hint="use --engine sparse or dd (Storm)")
         return "sparse", None, {r.id: "" for r in checked}
-    needs_storm = search.unsupported(problem, checked)
-    needs_storm.update(_over_states(checked))
-    if for_policies:
-        issue = _front_issue(prepared.mission, problem)
-        if issue is not None:
-            rid = next(r.id for r in prepared.mission.requirements if r.tradeoff is not None or r.objective is not None)
-            needs_storm[rid] = issue
+    needs_storm = _search_gaps(prepared, problem, checked, for_policies)
     if requested == "search":
         return "search", None, needs_storm
     if needs_storm:  # Storm builds the whole model anyway: it answers everything, as it always has
@@ -568,7 +562,8 @@ def _choose(prepared: Prepared, problem: Problem | None, why_not: str, checked: 
 
 def _search_gaps(prepared: Prepared, problem: Problem | None, checked: list[Requirement],
                  for_policies: bool) -> dict[str, str]:
-    """What the search engine would leave to Storm (id -> why), for the advice when Storm's model is too large."""
+    """What the search engine would leave to Storm (id -> why): to choose the engine, and for the advice when
+    Storm's model is too large."""
     if problem is None:
         return {}
     gaps = search.unsupported(problem, checked)

@@ -9,6 +9,16 @@ EXAMPLES = ROOT / "examples"
 CASES = Path(__file__).resolve().parent / "cases"
 
 
+def storm_value(tmp_path, model: str, constants: dict, formula: str) -> float:
+    """Storm's value of a published formula on tmp_path/model in the initial state (amarlc's Storm backend only
+    loads, builds and checks it: no English involved)."""
+    from amarlc import storm
+
+    mf = storm.load_model_file(tmp_path / model, constants)
+    prop = storm.parse_property(mf.description, formula)
+    return storm.check(storm.build(mf.description, [prop]), prop).value
+
+
 def location(files: dict, name: str, needle: str, offset: int = 0) -> str:
     """file:line:column of `needle` (+offset) in files[name]; offset -1: the end of the text."""
     text = files[name]

@@ -214,23 +214,20 @@ def _segment_holds(spec: Spec, w: Word, a: int, b: int | None, answered=None) ->
             if P(i):
                 return False
         return True
+    def replied(i: int) -> bool:
+        """The trigger at i is answered: S within the reply's bound, before any Z (constrained response)."""
+        if answered is not None:
+            return answered(i, b)
+        for j in w.positions(i, b):
+            if pat == "constrained_response" and any(Z(k) for k in range(i, j)):
+                return False
+            if S(j) and _in_window(spec, j - i):
+                return True
+        return False
+
     if pat in ("response", "constrained_response") and (spec.event or spec.wlow is not None or
                                                          spec.whigh is not None):
-        for i in triggers(spec, w, a, b):
-            if answered is not None:
-                if not answered(i, b):
-                    return False
-                continue
-            ok = False
-            for j in w.positions(i, b):
-                if pat == "constrained_response" and any(Z(k) for k in range(i, j)):
-                    break
-                if S(j) and _in_window(spec, j - i):
-                    ok = True
-                    break
-            if not ok:
-                return False
-        return True
+        return all(replied(i) for i in triggers(spec, w, a, b))
     if pat == "min_duration":  # every stretch of p starting in the segment lasts k positions, or to the end
         k = spec.count
         return all(all(P(j) for j in range(i, i + k if b is None else min(i + k, b)))
@@ -243,20 +240,7 @@ def _segment_holds(spec: Spec, w: Word, a: int, b: int | None, answered=None) ->
         for i in pos:
             if i >= w.length:  # the suffixes from here on are all the same as from length - 1
                 break
-            if not P(i):
-                continue
-            if answered is not None:
-                if not answered(i, b):
-                    return False
-                continue
-            ok = False
-            for j in w.positions(i, b):
-                if pat == "constrained_response" and any(Z(k) for k in range(i, j)):
-                    break
-                if S(j) and _in_window(spec, j - i):
-                    ok = True
-                    break
-            if not ok:
+            if P(i) and not replied(i):
                 return False
         return True
     if pat == "bounded_existence":

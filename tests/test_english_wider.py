@@ -13,6 +13,7 @@ import zlib
 import pytest
 import reference as ref
 from helpers import EXAMPLES, SMALL_DOMAIN
+from helpers import storm_value as _storm
 from semantics_wider import KINDS, agree, compare_extra
 
 from amarlc import storm
@@ -27,12 +28,6 @@ def _compiled(tmp_path, example: str, header: str, lines: list[str]):
     (tmp_path / "m.req").write_text(header + "\n" + "\n".join(lines) + "\n")
     checked = verify(prepare(tmp_path / "m.req", CompileOptions()))
     return {r.requirement.id: r for r in checked.results}
-
-
-def _storm(tmp_path, model: str, constants: dict, formula: str) -> float:
-    mf = storm.load_model_file(tmp_path / model, constants)
-    prop = storm.parse_property(mf.description, formula)
-    return storm.check(storm.build(mf.description, [prop]), prop).value
 
 
 DIE = 'mission "die" uses model "die.prism"'

@@ -16,8 +16,8 @@ import textwrap
 
 import pytest
 from helpers import EXAMPLES, SMALL_DOMAIN
+from helpers import storm_value as _storm
 
-from amarlc import storm
 from amarlc.diagnostics import AmarlcError
 from amarlc.pipeline import CompileOptions, prepare, verify
 
@@ -28,12 +28,6 @@ def _results(tmp_path, example: str, header: str, cases):
     (tmp_path / "m.req").write_text(header + "\n" + "\n".join(f"{rid}: {text}" for rid, text, _ in cases) + "\n")
     checked = verify(prepare(tmp_path / "m.req", CompileOptions()))
     return {r.requirement.id: r for r in checked.results}
-
-
-def _storm(tmp_path, model: str, constants: dict, formula: str) -> float:
-    mf = storm.load_model_file(tmp_path / model, constants)
-    prop = storm.parse_property(mf.description, formula)
-    return storm.check(storm.build(mf.description, [prop]), prop).value
 
 
 def _edge(c: str, phi: str) -> str:

@@ -14,6 +14,7 @@ import tempfile
 import pytest
 import stormpy
 from helpers import EXAMPLES, ROOT
+from test_initial_states import MODEL as SEVERAL
 
 from amarlc import storm
 from amarlc.pipeline import CompileOptions, prepare, verify
@@ -287,21 +288,6 @@ def test_a_pctl_numerical_query_is_checked_with_the_time_limit(write):
     s = _checked(write, "hand.nm", 'P1: PCTL multi(R{"time"}min=? [F "end"], P>=0.7 [F "goal"])\n')
     got = _results(s)["P1"]
     assert got.value == pytest.approx(2, abs=PRECISION) and "multi-objective" in got.engine
-
-
-SEVERAL = """mdp
-module m
-  s : [0..4];
-  [a] s=0 -> 0.5:(s'=2) + 0.5:(s'=3);
-  [b] s=0 -> 1:(s'=3);
-  [a] s=1 -> 0.8:(s'=2) + 0.2:(s'=3);
-  [a] s=4 -> 1:(s'=3);
-  [a] s=2 | s=3 -> 1:(s'=s);
-endmodule
-init s=0 | s=1 | s=4 endinit
-label "goal" = s=2;
-rewards "cost" [a] s<2 : 1; [b] true : 2; endrewards
-"""
 
 
 def _storm_from(start: int, formula: str):

@@ -13,6 +13,7 @@ import textwrap
 import pytest
 import stormpy
 from helpers import EXAMPLES, SMALL_DOMAIN
+from test_ctmc import MODEL as QUEUE
 
 from amarlc import storm
 from amarlc.diagnostics import AmarlcError
@@ -216,16 +217,6 @@ def test_located_errors(tmp_path, line, needle, code, fragment):
     assert d.span.column == line.index(needle) + 1
 
 
-QUEUE = """ctmc
-const double lambda = 2.0;
-const double mu = 3.0;
-module queue
-  n : [0..2] init 0;
-  [] n<2 -> lambda : (n'=n+1);
-  [] n>0 -> mu : (n'=n-1);
-endmodule
-label "full" = n=2;
-"""
 
 
 def test_a_bounded_always_on_a_ctmc_is_checked_through_its_complement(tmp_path):

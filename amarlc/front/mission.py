@@ -273,8 +273,6 @@ class MissionBuilder:
         if self.domain is not None:
             self.check_goal_reachability(self.domain)
         if self.setting.unavailable or bad is not None:
-            # the model's type is unknown: a warning that speaks of an MDP's policies would be a guess
-            self.diag.diagnostics[:] = [d for d in self.diag.diagnostics if d.code != "W0504"]
             return None
         requirements = self.requirements
         if self.domain is not None and self.goals:

@@ -33,7 +33,7 @@ from amarlc.search import space
 from amarlc.search.problem import Unsupported
 from amarlc.search.recheck import RunChain, recheck
 from amarlc.synthesis.model_front import multi_on_chain
-from amarlc.synthesis.policy import PolicyChain
+from amarlc.synthesis.policy import PolicyChain, Rechecked, Value
 from amarlc.verify import SearchSession, is_multi
 
 TOLERANCE = 1e-6  # relative: a weighted value this much below a facet is a new vertex
@@ -42,7 +42,6 @@ TOLERANCE = 1e-6  # relative: a weighted value this much below a facet is a new 
 STORM_SURELY = 'P>=0.999999 [F "done"]'
 SURELY_DONE = 'P>=1 [F "done"]'  # the front's constraint: policies complete the mission almost surely
 
-Value = float | bool | None  # what Storm answers for one requirement
 Policy = storm.Policy | search.Run  # a scheduler of Storm's whole model, or a run found by search
 TIE = 1e-7  # weight per move in every weighted sum, so a policy does not wander where wandering is free
 
@@ -85,21 +84,13 @@ class CurveCheck:
 
 
 @dataclass(frozen=True)
-class Vertex:
+class Vertex(Rechecked):
     id: str
     values: Mapping[str, float]  # objective (and selection quantity) name -> value on the induced chain
     weights: tuple[float, ...]
     policy: Policy
     checks: Mapping[str, tuple[Value, bool | None]]  # requirement -> (value, holds) on the induced chain
     storm_check: CurveCheck | None = None  # None: not asked (--no-storm-check)
-
-    @property
-    def safe(self) -> bool:
-        return all(ok is not False for _, ok in self.checks.values())
-
-    @property
-    def failed(self) -> list[str]:
-        return [rid for rid, (_, ok) in self.checks.items() if ok is False]
 
 
 @dataclass(frozen=True)

@@ -24,9 +24,9 @@ from amarlc import storm
 from amarlc.front.mission import Requirement
 from amarlc.ir.formula import Multi, Prob, Reward, RewardUntil, Until
 from amarlc.ir.pctl import storm_text
+from amarlc.synthesis.policy import Rechecked, Value
 from amarlc.verify import Checked, is_multi
 
-Value = float | bool | None
 TOLERANCE = 1e-6
 POINT_PRECISION = 1e-3  # a point of Storm's weight-vector checker against the policy's values on its chain
 
@@ -41,7 +41,7 @@ class ModelObjective:
 
 
 @dataclass(frozen=True)
-class ModelVertex:
+class ModelVertex(Rechecked):
     """A deterministic memoryless policy at a vertex of the front, with its evidence."""
 
     id: str
@@ -51,14 +51,6 @@ class ModelVertex:
     choices: tuple[tuple[dict, str], ...]  # the states it reaches: (state valuation, action label)
     on_storm_front: bool | None  # None: Storm's front is not known
     memory: int = 1  # memory states the policy needs (> 1: not written as state -> action; < 0: randomised)
-
-    @property
-    def safe(self) -> bool:
-        return all(ok is not False for _, ok in self.checks.values())
-
-    @property
-    def failed(self) -> list[str]:
-        return [rid for rid, (_, ok) in self.checks.items() if ok is False]
 
     def document(self, requirement: str, full: bool = True) -> dict:
         """The vertex; `full` with the policy itself (state valuation -> action label), else its file."""

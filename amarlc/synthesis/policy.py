@@ -10,10 +10,28 @@ them: a move "one of the robots at S goes to D" is given to the first such robot
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Mapping
 
 from amarlc.encode.mdp import STATUS_DAMAGED, EncodedModel
 from amarlc.front.domain import Domain
 from amarlc.storm import PolicyGraph
+
+Value = float | bool | None  # what Storm answers for one requirement
+
+
+class Rechecked:
+    """A policy with `checks`, every requirement re-checked on the chain it induces (requirement -> (value,
+    holds)): safe only on that evidence."""
+
+    checks: Mapping[str, tuple[Value, bool | None]]
+
+    @property
+    def safe(self) -> bool:
+        return all(ok is not False for _, ok in self.checks.values())
+
+    @property
+    def failed(self) -> list[str]:
+        return [rid for rid, (_, ok) in self.checks.items() if ok is False]
 
 
 @dataclass(frozen=True)

@@ -175,6 +175,12 @@ class Context:
             reading = replace(reading, quantifier="none")
         return Translation(kind, formula, bound, reading, tuple(self.labels), tuple(notes), **fields)
 
+    def policy_warning(self, message: str, span: Span) -> None:
+        """W0504: a question whose answer depends on the policy. Not said when the model could not be read:
+        its type is unknown then, and the warning would guess that it is an MDP."""
+        if not self.setting.unavailable:
+            self.diag.warning(message, span, code="W0504")
+
     # --- conditions ----------------------------------------------------------------------------------
     def label(self, role: str, cond: Cond) -> Atom:
         """The label `<rid>_<role>` for a condition of the mission state (the encoding defines it)."""

@@ -230,10 +230,9 @@ def multi_sentence(cx: Context, node: MultiSentence) -> Translation | None:
     direction = node.direction if node.kind == "objective" else _default(target, target.extremum)
     if node.kind == "query" and target.extremum is None:
         what = "probability" if target.kind == "probability" else "expected value"
-        cx.diag.warning(f"on an MDP the {what} depends on the policy; amarlc reports the "
-                        f"{'maximum' if direction == 'max' else 'minimum'} (say 'the "
-                        f"{'minimum' if direction == 'max' else 'maximum'} ...' for the other)", node.span,
-                        code="W0504")
+        cx.policy_warning(f"on an MDP the {what} depends on the policy; amarlc reports the "
+                          f"{'maximum' if direction == 'max' else 'minimum'} (say 'the "
+                          f"{'minimum' if direction == 'max' else 'maximum'} ...' for the other)", node.span)
     if node.kind == "objective" and target.extremum is not None and target.extremum != direction:
         cx.diag.error("the verb and the extremum disagree", target.span, code="E0503")
         return None

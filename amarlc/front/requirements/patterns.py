@@ -474,8 +474,8 @@ def probability_question(cx: Context, node: ProbabilityQuestion) -> Translation 
     if cx.setting.is_chain:
         direction = None
     elif node.extremum is None:
-        cx.diag.warning("on an MDP the probability depends on the policy; amarlc reports the maximum "
-                        "(say 'the minimum probability' for the least)", node.span, code="W0504")
+        cx.policy_warning("on an MDP the probability depends on the policy; amarlc reports the maximum "
+                          "(say 'the minimum probability' for the least)", node.span)
         direction = "max"
     else:
         direction = node.extremum

@@ -169,7 +169,7 @@ def reward_question(cx: Context, node: RewardQuestion) -> Translation | None:
         return None
     r, direction, notes = got
     if direction is None and not cx.setting.is_chain:
-        cx.diag.warning("on an MDP the expected value depends on the policy; amarlc reports the minimum "
-                        "(say 'the maximum expected ...' for the most)", node.span, code="W0504")
+        cx.policy_warning("on an MDP the expected value depends on the policy; amarlc reports the minimum "
+                          "(say 'the maximum expected ...' for the most)", node.span)
         direction = "min"
     return cx.over_states(_translation(cx, "question", r, direction, None, "query", notes), node.states, node.over)

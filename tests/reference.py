@@ -314,6 +314,22 @@ def probability(t: Tree, spec: Spec, direction: str | None) -> Fraction:
     return optimum(t, indicator, direction)
 
 
+def _paths(t: Tree, node: int) -> list[list[int]]:
+    """Every path of the subtree from node to a leaf, through every action and every outcome."""
+    out = []
+
+    def go(n, path):
+        if t.is_leaf(n):
+            out.append(path + [n])
+            return
+        for succ in t.children[n]:
+            for _, c in succ:
+                go(c, path + [n])
+
+    go(node, [])
+    return out
+
+
 def per_trigger_probability(t: Tree, spec: Spec, inner_op: str, inner_value: Fraction, direction: str | None
                             ) -> Fraction:
     """Grunske/FRET reading: every trigger P is answered with probability ~ value, under every policy."""
@@ -342,18 +358,7 @@ def per_trigger_probability(t: Tree, spec: Spec, inner_op: str, inner_value: Fra
 
     def all_paths(node: int, check) -> bool:
         """Every path of the subtree (every action, every outcome) satisfies check(path from node)."""
-        out = []
-
-        def go(n, path):
-            if t.is_leaf(n):
-                out.append(path + [n])
-                return
-            for succ in t.children[n]:
-                for _, c in succ:
-                    go(c, path + [n])
-
-        go(node, [])
-        return all(check(p) for p in out)
+        return all(check(p) for p in _paths(t, node))
 
     scope = spec.scope
 
@@ -574,20 +579,6 @@ def per_trigger_general(t: Tree, spec: Spec, inner_op: str, inner_value: Fractio
         return {">=": value >= inner_value, ">": value > inner_value, "<=": value <= inner_value,
                 "<": value < inner_value}[inner_op]
 
-    def leaves(node: int) -> list[list[int]]:
-        out = []
-
-        def go(n, path):
-            if t.is_leaf(n):
-                out.append(path + [n])
-                return
-            for succ in t.children[n]:
-                for _, c in succ:
-                    go(c, path + [n])
-
-        go(node, [])
-        return out
-
     def at(path, i):
         return path[min(i, len(path) - 1)]
 
@@ -597,7 +588,7 @@ def per_trigger_general(t: Tree, spec: Spec, inner_op: str, inner_value: Fractio
         return all(answered_at(at(path, i), end) for i in triggers(spec, w, 0, b_of(w)))
 
     def every_path(node, b_of, end) -> bool:
-        return all(segment_ok(sub, b_of, end) for sub in leaves(node))
+        return all(segment_ok(sub, b_of, end) for sub in _paths(t, node))
 
     never = lambda w: None  # noqa: E731
     until_r = lambda w: _first(w, "r")  # noqa: E731

@@ -19,6 +19,22 @@ def storm_value(tmp_path, model: str, constants: dict, formula: str) -> float:
     return storm.check(storm.build(mf.description, [prop]), prop).value
 
 
+def die_diagnostic(tmp_path, line: str):
+    """The one diagnostic a requirement line gets in a mission over the Knuth-Yao die (line 2 of the file);
+    the mission must be refused."""
+    import pytest
+
+    from amarlc.diagnostics import AmarlcError
+    from amarlc.pipeline import CompileOptions, prepare
+
+    (tmp_path / "die.prism").write_text((EXAMPLES / "knuth-yao" / "die.prism").read_text())
+    (tmp_path / "m.req").write_text(f'mission "die" uses model "die.prism"\n{line}\n')
+    with pytest.raises(AmarlcError) as err:
+        prepare(tmp_path / "m.req", CompileOptions())
+    (d,) = err.value.diagnostics
+    return d
+
+
 def location(files: dict, name: str, needle: str, offset: int = 0) -> str:
     """file:line:column of `needle` (+offset) in files[name]; offset -1: the end of the text."""
     text = files[name]

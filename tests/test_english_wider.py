@@ -12,7 +12,7 @@ import zlib
 
 import pytest
 import reference as ref
-from helpers import EXAMPLES, SMALL_DOMAIN
+from helpers import EXAMPLES, SMALL_DOMAIN, die_diagnostic
 from helpers import storm_value as _storm
 from semantics_wider import KINDS, agree, compare_extra
 
@@ -165,11 +165,7 @@ def test_and_in_trade_offs(tmp_path):
 ])
 def test_probability_out_of_range_gets_the_range_error(tmp_path, tail, needle, fragment):
     line = f'K1: "done" shall eventually hold {tail}.'
-    (tmp_path / "die.prism").write_text((EXAMPLES / "knuth-yao" / "die.prism").read_text())
-    (tmp_path / "m.req").write_text(f"{DIE}\n{line}\n")
-    with pytest.raises(AmarlcError) as err:
-        prepare(tmp_path / "m.req", CompileOptions())
-    (d,) = err.value.diagnostics
+    d = die_diagnostic(tmp_path, line)
     assert d.code == "E0502" and fragment in d.message + (d.hint or ""), (d.message, d.hint)
     assert (d.span.line, d.span.column) == (2, line.index(needle) + 1)
 
@@ -210,12 +206,8 @@ def test_a_reward_sentence_reads_is_after_its_until_condition(tmp_path):
 
 def test_a_time_bound_after_a_reward_sentence_is_a_located_error(tmp_path):
     """'... shall be at most 4 within 5 steps' was checked as if the time bound were not there."""
-    (tmp_path / "die.prism").write_text((EXAMPLES / "knuth-yao" / "die.prism").read_text())
     line = 'T1: The expected coin_flips until "done" shall be at most 4 within 5 steps.'
-    (tmp_path / "m.req").write_text(f"{DIE}\n{line}\n")
-    with pytest.raises(AmarlcError) as err:
-        prepare(tmp_path / "m.req", CompileOptions())
-    (d,) = err.value.diagnostics
+    d = die_diagnostic(tmp_path, line)
     assert d.code == "E0503" and "belongs to the reward" in d.message and d.span.column == line.index("within") + 1
 
 
@@ -233,11 +225,7 @@ def test_expected_steps_on_a_domain(tmp_path):
     ('T1: Minimise the expected number of steps until "done" holds.', "expected", "number of steps is neither"),
 ])
 def test_expected_steps_errors(tmp_path, line, needle, fragment):
-    (tmp_path / "die.prism").write_text((EXAMPLES / "knuth-yao" / "die.prism").read_text())
-    (tmp_path / "m.req").write_text(f"{DIE}\n{line}\n")
-    with pytest.raises(AmarlcError) as err:
-        prepare(tmp_path / "m.req", CompileOptions())
-    (d,) = err.value.diagnostics
+    d = die_diagnostic(tmp_path, line)
     assert d.code == "E0506" and fragment in d.message and d.span.column == line.index(needle) + 1
 
 
@@ -310,12 +298,8 @@ def test_conditional_probability(tmp_path):
 
 
 def test_conditional_of_a_timed_pattern_is_a_located_error(tmp_path):
-    (tmp_path / "die.prism").write_text((EXAMPLES / "knuth-yao" / "die.prism").read_text())
     line = "P1: What is the probability that {d = 1} holds within 3 steps given that {s = 7} is reached?"
-    (tmp_path / "m.req").write_text(f"{DIE}\n{line}\n")
-    with pytest.raises(AmarlcError) as err:
-        prepare(tmp_path / "m.req", CompileOptions())
-    (d,) = err.value.diagnostics
+    d = die_diagnostic(tmp_path, line)
     assert d.code == "E0506" and "conditional probability" in d.message
 
 
@@ -416,10 +400,6 @@ def test_conditional_and_from_states_on_a_domain(tmp_path):
     ('K1: The expected coin_flips until "done" holds shall be 4.', "4.", "E0503", "'at most 4' or 'at least 4'"),
 ])
 def test_a_bare_number_gets_the_range_or_exactness_error(tmp_path, line, needle, code, fragment):
-    (tmp_path / "die.prism").write_text((EXAMPLES / "knuth-yao" / "die.prism").read_text())
-    (tmp_path / "m.req").write_text(f"{DIE}\n{line}\n")
-    with pytest.raises(AmarlcError) as err:
-        prepare(tmp_path / "m.req", CompileOptions())
-    (d,) = err.value.diagnostics
+    d = die_diagnostic(tmp_path, line)
     assert d.code == code and fragment in d.message + (d.hint or ""), (d.message, d.hint)
     assert d.span.column == line.index(needle) + 1

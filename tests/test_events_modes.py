@@ -15,10 +15,9 @@ import shutil
 import textwrap
 
 import pytest
-from helpers import EXAMPLES, SMALL_DOMAIN
+from helpers import EXAMPLES, SMALL_DOMAIN, die_diagnostic
 from helpers import storm_value as _storm
 
-from amarlc.diagnostics import AmarlcError
 from amarlc.pipeline import CompileOptions, prepare, verify
 
 
@@ -277,10 +276,6 @@ ERRORS = [
 
 @pytest.mark.parametrize("line, needle, code, fragment", ERRORS, ids=[e[2] + "-" + e[3][:12] for e in ERRORS])
 def test_unsupported_forms_get_a_located_error(tmp_path, line, needle, code, fragment):
-    (tmp_path / "die.prism").write_text((EXAMPLES / "knuth-yao" / "die.prism").read_text())
-    (tmp_path / "m.req").write_text(f"{DIE}\n{line}\n")
-    with pytest.raises(AmarlcError) as err:
-        prepare(tmp_path / "m.req", CompileOptions())
-    (d,) = err.value.diagnostics
+    d = die_diagnostic(tmp_path, line)
     assert d.code == code and fragment in d.message + (d.hint or ""), (d.message, d.hint)
     assert d.span.line == 2 and d.span.column == line.index(needle) + 1, d.span

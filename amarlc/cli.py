@@ -299,7 +299,7 @@ def pareto_command(
     from amarlc.output import dumps
     from amarlc.pipeline import prepare, verify
     from amarlc.report.documents import pareto_document
-    from amarlc.report.terminal import front_table
+    from amarlc.report.terminal import front_text
     from amarlc.synthesis import wanted, why_no_front
 
     prepared = prepare(mission, _options(encoding, engine, pictures=False, storm_check=storm_check,
@@ -310,16 +310,13 @@ def pareto_command(
         raise AmarlcError.of(why_no_front(prepared), "E0005")
     synthesised = verify(prepared, _progress)
     _warnings(synthesised.mission)
-    front = synthesised.front
-    if front is None and synthesised.model_fronts:  # the trade-offs of a user's model
-        from amarlc.report.terminal import model_front_table
-
-        fronts = synthesised.model_fronts
-        typer.echo(dumps({"fronts": [f.document(full=True) for f in fronts]}) if as_json else
-                   "\n\n".join(model_front_table(f) for f in fronts), nl=not as_json)
-        raise typer.Exit(synthesised.exit_code)
-    typer.echo(dumps(pareto_document(front)) if as_json else front_table(front, synthesised.policies),
-               nl=not as_json)
+    front = synthesised.front  # the front a policy is selected from: pareto.json; else each front whole
+    if as_json:
+        doc = pareto_document(front) if front is not None else \
+            {"fronts": [f.document(full=True) for f in synthesised.fronts]}
+        typer.echo(dumps(doc), nl=False)
+    else:
+        typer.echo("\n\n".join(front_text(f, synthesised.policies) for f in synthesised.fronts))
     raise typer.Exit(synthesised.exit_code)
 
 

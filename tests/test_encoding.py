@@ -48,7 +48,7 @@ def test_routes_and_map_versions_of_search_rescue_agree():
 @pytest.mark.parametrize("encoding", ["compact", "thesis"])
 def test_prism_and_jani_models_agree(path, encoding):
     compiled = verify(prepare(path, CompileOptions(encoding=encoding, policies=False)))
-    jani = storm.parse_jani(emit_jani(compiled.encoded.ir, "test"))
+    jani = storm.parse_jani(emit_jani(compiled.prepared.source.encoded.ir, "test"))
     checked = [r for r in compiled.results if r.requirement.checked]
     props = [storm.parse_property(jani, r.requirement.formula) for r in checked]
     built = storm.build(jani, props)

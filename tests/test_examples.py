@@ -124,10 +124,7 @@ def test_properties_file_holds_exactly_the_checked_queries_and_storm_parses_it(m
     from amarlc import storm
 
     compiled = prepare(EXAMPLES / mission, CompileOptions())
-    if compiled.model_file is not None:
-        description = compiled.model_file.description
-    else:
-        description = storm.parse_prism(compiled.prism_text)
+    description = compiled.description()  # the user's model, or the generated PRISM text, as Storm parses it
     names = storm.property_names(description, compiled.properties_text)
     checked = [r.id for r in compiled.mission.requirements if r.checked]
     assert names == checked

@@ -176,7 +176,7 @@ def test_json_validates_against_the_schema_and_the_npz_agrees(compiled_example, 
 def test_the_same_masks_give_the_same_bytes(compiled_example):
     c = compiled_example("infiltration/mission.req")
     first = mask_files(c.masks)
-    again = mask_files(build_masks(c.mission, c.encoded, c.front, c.chains))
+    again = mask_files(build_masks(c.mission, c.prepared.source.encoded, c.front, c.chains))
     assert first == again
 
 

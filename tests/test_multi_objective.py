@@ -82,7 +82,7 @@ def test_scheduler_model_achievability_and_its_front_with_policies(write):
     s = _checked(write, "multiobj_scheduler05.nm", f"A1: There is a policy under which {time} is at most 11.778 "
                  f"and {energy} is at most 1.45.\nT1: Trade off {time} against {energy}.\n")
     assert _results(s)["A1"].satisfied is True
-    (front,) = s.model_fronts
+    (front,) = s.fronts
     assert front.storm_status == "computed" and len(front.storm_points) >= 2 and front.no_policy is None
     for p in front.storm_points:  # every vertex Storm found has a policy with those values
         assert any(v.values == pytest.approx(p, rel=1e-3) for v in front.vertices), p
@@ -140,7 +140,7 @@ def test_hand_made_fronts_and_policies(hand):
     (the route taken from s=0), the probability front one from Storm's weight-vector checker, each re-checked on
     its chain; a step-bounded objective gets none, with the reason."""
     _, s = hand
-    t1, t2, t3 = s.model_fronts
+    t1, t2, t3 = s.fronts
     hand_t1 = [(1, 0.5), (3, 0.1), (6, 0)]
     assert len(t1.storm_points) == 3
     for p, q in zip(sorted(t1.storm_points), hand_t1):
@@ -165,7 +165,7 @@ def test_hand_made_fronts_and_policies(hand):
 def test_hand_made_weighted_policies_match_storm_on_the_induced_chain(hand):
     """Each vertex's values are Storm's values of the objectives on the chain its policy induces."""
     _, s = hand
-    t1 = s.model_fronts[0]
+    t1 = s.fronts[0]
     mf = storm.load_model_file(MODELS / "hand.nm")
     props = [storm.parse_property(mf.description, f) for f in ('R{"time"}min=? [F "end"]',
                                                                 'R{"risk"}min=? [F "end"]')]
@@ -328,7 +328,7 @@ def test_several_initial_states_are_asked_one_by_one(write):
     assert sorted(got["Q1"].initial.values) == pytest.approx(sorted(values), abs=PRECISION)
     assert sorted(values) == pytest.approx([0.0, 0.5, 0.8], abs=PRECISION) and got["Q1"].value is None
     # a Pareto front is one picture for one start: still refused, and said
-    assert "one initial state" in s.model_fronts[0].storm_status and not s.model_fronts[0].vertices
+    assert "one initial state" in s.fronts[0].storm_status and not s.fronts[0].vertices
 
 
 def test_probability_front_policies_are_rechecked_not_taken_from_storms_point(write):
@@ -337,7 +337,7 @@ def test_probability_front_policies_are_rechecked_not_taken_from_storms_point(wr
     objective is wrong in Storm 2.0: it reported (1, 1) for a policy whose chain gives (1, 0))."""
     s = _checked(write, "multiobj_consensus2_3_2.nm", 'T1: Trade off the probability that "one_proc_err" '
                  'eventually holds against the probability that "one_coin_ok" always holds.\n')
-    (front,) = s.model_fronts
+    (front,) = s.fronts
     assert sorted(front.storm_points) == [pytest.approx((0, 1), abs=1e-3), pytest.approx((1, 0), abs=1e-3)]
     assert sorted(v.values for v in front.vertices) == [pytest.approx((0, 1)), pytest.approx((1, 0))]
     assert all(v.on_storm_front and v.choices for v in front.vertices)

@@ -24,7 +24,7 @@ from amarlc.front.mission_builder import build_mission, resolve_header, resolve_
 from amarlc.front.mission_syntax import mission_file
 from amarlc.front.reader import Domains, Reader, Texts
 from amarlc.front.syntax import parse_recovering
-from amarlc.pipeline import describe_model, input_files, properties_file
+from amarlc.pipeline import DomainSource, describe_model, input_files, properties_file
 
 MISSIONS = sorted(EXAMPLES.glob("*/*.req"))
 WORDS = ["shall", "eventually", "be at", "r0", "p1", "never", "with probability at least 0.9", ".", "\n", "R9: ",
@@ -113,7 +113,8 @@ def test_a_mission_read_against_a_revised_domain_value_is_the_mission_read_from_
     assert on_disk.errors == ()
     assert _without_places(given.mission) == _without_places(on_disk.mission)
     assert emit_prism(encode(given.mission).ir) == emit_prism(encode(on_disk.mission).ir)
-    assert properties_file(given.mission) == properties_file(on_disk.mission)
+    assert properties_file(DomainSource.encode(given.mission, "compact")) == \
+        properties_file(DomainSource.encode(on_disk.mission, "compact"))
     assert _without_places(believed) != _without_places(given.mission)  # the revision is what was read
 
 

@@ -163,8 +163,9 @@ def test_search_answers_what_storm_answers_on_random_missions(tmp_path):
         if by_search.front is not None and "search engine" in by_search.front.method:
             fronts += 1
         prepared = by_storm.checked.prepared
-        problem = build_problem(prepared.mission, prepared.encoded)
-        size = count(problem, prepared.encoded, 10**7, static_bound(prepared.encoded, prepared.mission))
+        encoded = prepared.source.encoded
+        problem = build_problem(prepared.mission, encoded)
+        size = count(problem, encoded, 10**7, static_bound(encoded, prepared.mission))
         assert (size.states, size.choices) == (by_storm.checked.size.states, by_storm.checked.size.choices), context
         assert size.states <= size.bound
     assert searched >= 4 * len(SEEDS) and fronts >= len(SEEDS) // 3, (searched, fronts)

@@ -11,7 +11,8 @@ from helpers import EXAMPLES
 
 from amarlc import storm
 from amarlc.pipeline import CompileOptions, prepare, verify
-from amarlc.synthesis.front import FrontBuilder, StormScalarisation
+from amarlc.synthesis.dichotomic import FrontBuilder
+from amarlc.synthesis.front import StormScalarisation
 
 
 @pytest.fixture(scope="module")
@@ -60,7 +61,7 @@ def test_front_is_complete_against_a_weight_grid(search_rescue):
 
     props = parse_requirements(c.mission, program)
     built = storm.build_for_policies(program, props)
-    builder = FrontBuilder(c.mission, StormScalarisation(c.mission, set(c.encoded.moves), built, program, props), 10)
+    builder = FrontBuilder(StormScalarisation(c.mission, set(c.prepared.source.encoded.moves), built, program, props))
     found = {(v.values["goal"], round(v.values["risk"], 9)) for v in c.front.vertices}
     for w in np.linspace(0.02, 0.98, 25):
         v = builder.solve((w, 1 - w))

@@ -19,15 +19,15 @@ def results_document(s: Synthesised) -> dict:
     """results.json: the model, every requirement's value and verdict, the policy to deploy (or not)."""
     m = s.mission
     results = s.results
-    source = {"domain": m.domain.file} if m.domain is not None else {"model": m.model.path}
+    whole = [f for f in s.fronts if f.selection is None]  # fronts no policy is selected from: each reported whole
     return {
         "amarlc": __version__,
         "storm": storm.storm_version(),
-        "mission": {"name": m.name, "file": m.file, **source},
+        "mission": {"name": m.name, "file": m.file, **s.prepared.source.document()},
         "model": model_entry(s),
         "requirements": [requirement_entry(r) for r in results],
         **({"policy": policy_entry(s.front)} if s.front is not None else {}),
-        **({"pareto": [f.document() for f in s.model_fronts]} if s.model_fronts else {}),
+        **({"pareto": [f.document() for f in whole]} if whole else {}),
         "summary": {
             "satisfied": sum(1 for r in results if r.satisfied is True),
             "failed": sum(1 for r in results if r.satisfied is False),

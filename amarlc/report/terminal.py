@@ -32,13 +32,11 @@ def results_table(synthesised: Synthesised) -> str:
     """Every requirement's verdict and value, the model's size, and the front when there is one."""
     m = synthesised.mission
     s = synthesised.stats
-    encoded = synthesised.encoded
     built = (f"model: {s.states:,} states, {s.transitions:,} transitions, {s.choices:,} choices; built in "
              f"{s.build_seconds:.2f} s" if s.states is not None and s.build_seconds else
              f"model: {s.text()}; the search explored {s.explored or 0:,} states")
     lines = [
-        f"{m.name}  ({encoded.encoding + ' encoding' if encoded is not None else 'model ' + m.model.path}, "
-        f"{s.engine} engine)",
+        f"{m.name}  ({synthesised.prepared.source.label}, {s.engine} engine)",
         built,
         "",
     ]
@@ -80,11 +78,14 @@ def results_table(synthesised: Synthesised) -> str:
     if errors:
         summary += f", {errors} could not be checked"
     lines.append(summary)
-    if synthesised.front is not None:
-        lines += ["", front_table(synthesised.front, synthesised.policies)]
-    for mf in synthesised.model_fronts:
-        lines += ["", model_front_table(mf)]
+    for f in synthesised.fronts:
+        lines += ["", front_text(f, synthesised.policies)]
     return "\n".join(lines)
+
+
+def front_text(f: Front | ModelFront, policies: Mapping[str, ReadablePolicy]) -> str:
+    """A front as a table: the one a policy is selected from with that policy, or a trade-off reported whole."""
+    return front_table(f, policies) if f.selection is not None else model_front_table(f)
 
 
 def model_front_table(f: ModelFront) -> str:

@@ -1,5 +1,12 @@
-"""Stages three and four: the Pareto front of a checked mission, its policies read back, and the masks of
-the selected one: Checked -> Synthesised."""
+"""Stages three and four: the Pareto fronts of a checked mission, their policies read back, and the masks of
+the selected one: Checked -> Synthesised.
+
+What the fronts are of depends on the input, and the mission's Source (verify/source.py) chooses:
+`synthesise_domain` (one front of the domain's trade-off or objectives, its policies read back through the
+encoding, a policy selected, its masks) or `synthesise_model` (the trade-offs of a user's model, with
+Storm's own front and, where Storm gives one, a policy per vertex). Both search their fronts with the one
+dichotomic search (dichotomic.py).
+"""
 
 from __future__ import annotations
 
@@ -11,35 +18,41 @@ from typing import Callable, Mapping
 from amarlc.encode.mdp import EncodedModel
 from amarlc.front.mission import Mission
 from amarlc.ir.english import plural
+from amarlc.synthesis.dichotomic import FrontBuilder
 from amarlc.synthesis.front import (
     SURELY_DONE,
+    DomainScalarisation,
+    Evidence,
     Front,
-    FrontBuilder,
-    Scalarisation,
     SearchScalarisation,
     StormScalarisation,
-    objectives_of,
 )
 from amarlc.synthesis.masks import MaskError, Masks, build_masks
-from amarlc.synthesis.model_front import ModelFront, model_fronts, pareto_requirements
+from amarlc.synthesis.model_front import ModelFront, model_fronts
 from amarlc.synthesis.policy import PolicyChain, ReadablePolicy, read_policy
 from amarlc.synthesis.select import best, diagnose, randomised_optimum, selection_rule
 from amarlc.verify import Checked, ModelSize, Prepared, RequirementResult
 
+Progress = Callable[[str], None]
+
 
 @dataclass(frozen=True)
 class Synthesised:
-    """A checked mission with what the synthesis stage made of it: the front (None when there is nothing
-    to synthesise, see `wanted` and `why_no_front`), each vertex's policy and induced chain, and the masks
-    of the selected policy or why there are none."""
+    """A checked mission with what the synthesis stage made of it: its fronts (none when there is nothing to
+    synthesise, see `wanted` and `why_no_front`), each selectable vertex's policy and induced chain, and the
+    masks of the selected policy or why there are none."""
 
     checked: Checked
-    front: Front | None
+    fronts: tuple[Front | ModelFront, ...] = ()
     policies: Mapping[str, ReadablePolicy] = field(default_factory=dict)  # vertex id -> its policy, read back
     chains: Mapping[str, PolicyChain] = field(default_factory=dict)  # vertex id -> the chain it induces
     masks: Masks | None = None
     mask_problem: str | None = None  # why there are no masks (None when masks were not asked for)
-    model_fronts: tuple[ModelFront, ...] = ()  # the trade-offs of a user's model (model_front.py)
+
+    @property
+    def front(self) -> Front | None:
+        """The front a policy is selected from (the one with a selection rule), or None."""
+        return next((f for f in self.fronts if f.selection is not None), None)
 
     @property
     def prepared(self) -> Prepared:
@@ -48,10 +61,6 @@ class Synthesised:
     @property
     def mission(self) -> Mission:
         return self.checked.prepared.mission
-
-    @property
-    def encoded(self) -> EncodedModel | None:
-        return self.checked.prepared.encoded
 
     @property
     def prism_text(self) -> str | None:
@@ -79,41 +88,10 @@ class Synthesised:
 
 
 def wanted(prepared: Prepared) -> bool:
-    """Whether the synthesis stage has work: policies asked for, an engine with policies (Storm's sparse
-    engine, or the search engine), a generated model (policies are read back through its encoding) and an
-    objective."""
+    """Whether the synthesis stage has policies to find: policies asked for, an engine with policies (Storm's
+    sparse engine, or the search engine), and a mission that says what a front is of."""
     o = prepared.options
-    if prepared.encoded is None:  # a user's model: the policies of its trade-offs (model_front.py)
-        return o.policies and o.engine != "dd" and bool(pareto_requirements(prepared.mission))
-    return o.policies and o.engine != "dd" and prepared.encoded is not None and bool(objectives_of(prepared.mission))
-
-
-def synthesise(checked: Checked, progress: Callable[[str], None] | None = None) -> Synthesised:
-    """The front, its policies and the masks, when `wanted` (the model must then be built for policies)."""
-    say = progress or (lambda _msg: None)
-    prepared = checked.prepared
-    masks_wanted = prepared.options.masks
-    if prepared.encoded is None and pareto_requirements(prepared.mission):
-        fronts = model_fronts(checked, wanted(prepared), prepared.options.storm_timeout, say)
-        problem = "masks are made for domains; the mission uses an existing model" if masks_wanted else None
-        return Synthesised(checked, None, mask_problem=problem, model_fronts=fronts)
-    if not wanted(prepared):
-        problem = f"{why_no_front(prepared)}, so there is no policy to turn into masks" if masks_wanted else None
-        return Synthesised(checked, None, mask_problem=problem)
-    backend = scalarisation(checked)
-    front = build_front(checked, backend, say)
-    policies, chains = {}, {}
-    for v in front.vertices:
-        chain = backend.chain(v.policy)
-        chains[v.id] = chain
-        policies[v.id] = read_policy(chain, prepared.encoded, prepared.mission.domain)
-    masks, problem = None, None
-    if masks_wanted:
-        try:
-            masks = build_masks(prepared.mission, prepared.encoded, front, chains, prepared.options.mask_policy)
-        except MaskError as exc:
-            problem = str(exc)
-    return Synthesised(checked, front, policies, chains, masks, problem)
+    return o.policies and o.engine != "dd" and prepared.source.has_front()
 
 
 def why_no_front(prepared: Prepared) -> str:
@@ -123,41 +101,87 @@ def why_no_front(prepared: Prepared) -> str:
         return "no policies were asked for (--no-policies)"
     if o.engine == "dd":
         return "policies need the sparse engine (schedulers) or the search engine, not the dd engine"
-    if prepared.encoded is None:
-        return ("the mission uses an existing model and states no trade-off: policies are synthesised for its "
-                "trade-offs ('Trade off ... against ...')")
-    return "the mission states no trade-off and no objective to minimise or maximise"
+    return prepared.source.no_front
 
 
-def scalarisation(checked: Checked) -> Scalarisation:
+def synthesise(checked: Checked, progress: Progress | None = None) -> Synthesised:
+    """The fronts, their policies and the masks, as the mission's Source has them made (the model must then be
+    built for policies when `wanted`)."""
+    return checked.prepared.source.synthesise(checked, progress or (lambda _msg: None))
+
+
+def without_front(checked: Checked) -> Synthesised:
+    """Nothing to synthesise (not `wanted`), and why there are no masks when they were asked for."""
+    prepared = checked.prepared
+    problem = f"{why_no_front(prepared)}, so there is no policy to turn into masks" if prepared.options.masks else None
+    return Synthesised(checked, mask_problem=problem)
+
+
+def synthesise_domain(checked: Checked, encoded: EncodedModel, say: Progress) -> Synthesised:
+    """A domain's front (when `wanted`), each vertex's policy read back through the encoding, and the masks of
+    the selected one."""
+    prepared = checked.prepared
+    if not wanted(prepared):
+        return without_front(checked)
+    backend = scalarisation(checked, encoded)
+    front = build_front(checked, backend, say)
+    policies, chains = {}, {}
+    for v in front.vertices:
+        chain = backend.chain(v.policy)
+        chains[v.id] = chain
+        policies[v.id] = read_policy(chain, encoded, prepared.mission.domain)
+    masks, problem = None, None
+    if prepared.options.masks:
+        try:
+            masks = build_masks(prepared.mission, encoded, front, chains, prepared.options.mask_policy)
+        except MaskError as exc:
+            problem = str(exc)
+    return Synthesised(checked, (front,), policies, chains, masks, problem)
+
+
+def synthesise_model(checked: Checked, say: Progress) -> Synthesised:
+    """The trade-offs of a user's model: Storm's own front of each, even when no policy is asked for (`amarlc
+    check` reports them), and a policy per vertex when `wanted`; masks are made for domains only."""
+    prepared = checked.prepared
+    if not prepared.source.has_front():
+        return without_front(checked)
+    fronts = model_fronts(checked, wanted(prepared), prepared.options.storm_timeout, say)
+    problem = "masks are made for domains; the mission uses an existing model" if prepared.options.masks else None
+    return Synthesised(checked, fronts, mask_problem=problem)
+
+
+def scalarisation(checked: Checked, encoded: EncodedModel) -> DomainScalarisation:
     """Storm's whole model when it was built (for policies), else the search engine's graph."""
     prepared = checked.prepared
     if checked.built is not None:
-        return StormScalarisation(prepared.mission, set(prepared.encoded.moves), checked.built, checked.program,
+        return StormScalarisation(prepared.mission, set(encoded.moves), checked.built, checked.program,
                                   checked.properties)
-    return SearchScalarisation(prepared.mission, checked.search, prepared.prism_text, prepared.encoded.ir)
+    return SearchScalarisation(prepared.mission, checked.search)
 
 
-def build_front(checked: Checked, backend: Scalarisation, say: Callable[[str], None]) -> Front:
+def build_front(checked: Checked, backend: DomainScalarisation, say: Progress) -> Front:
     """The dichotomic search, the evidence per vertex, and the selection among them."""
     prepared = checked.prepared
     o = prepared.options
-    builder = FrontBuilder(prepared.mission, backend, o.storm_timeout, os.cpu_count() or 1, say)
-    rule = selection_rule(prepared.mission, builder.objectives)
+    objectives = backend.objectives
+    builder = FrontBuilder(backend)
+    rule = selection_rule(prepared.mission, objectives)
     start = time.perf_counter()
-    say(f"computing the Pareto front of {', '.join(x.name for x in builder.objectives)} ({backend.method}) ...")
+    say(f"computing the Pareto front of {', '.join(x.name for x in objectives)} ({backend.method}) ...")
     candidates = builder.run()
     seconds = time.perf_counter() - start
     say(f"{plural(len(candidates), 'vertex', 'vertices')} in {seconds:.1f} s; re-checking every requirement on each "
         "policy ...")
-    vertices = builder.vertices(candidates, rule.quantities, o.storm_check)
+    vertices = Evidence(backend, o.storm_timeout, os.cpu_count() or 1, say).vertices(candidates, rule.quantities,
+                                                                                    o.storm_check)
     selected = best(vertices, rule)
     diagnosis = () if selected is not None else diagnose(vertices, rule, prepared.mission,
                                                           {r.requirement.id: r for r in checked.results})
-    randomised = randomised_optimum(builder.objectives, vertices, rule, selected, backend.whole_model,
+    randomised = randomised_optimum(objectives, vertices, rule, selected, backend.whole_model,
                                     checked.program, o.storm_timeout)
-    return Front(builder.objectives, (SURELY_DONE,), vertices, seconds, rule, selected, diagnosis, randomised,
+    return Front(objectives, (SURELY_DONE,), vertices, seconds, rule, selected, diagnosis, randomised,
                  backend.method)
 
 
-__all__ = ["Synthesised", "build_front", "synthesise", "wanted", "why_no_front"]
+__all__ = ["Synthesised", "build_front", "synthesise", "synthesise_domain", "synthesise_model", "wanted",
+           "why_no_front", "without_front"]

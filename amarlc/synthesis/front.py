@@ -1,22 +1,17 @@
-"""Stage three: the Pareto front of safe abstract policies, and the evidence for each.
+"""Stage three on a domain: the Pareto front of safe abstract policies, and the evidence for each.
 
-Storm's multi-objective engine gives Pareto curves but no policy for them, so the front comes
-from weighted-sum scalarisation: each weight vector becomes one reward structure, minimised
-until "done" with scheduler extraction (Rmin [F "done"] only counts policies that complete the
-mission with probability 1, the mission's qualitative constraint). The weights are found by
-dichotomic search (Aneja and Nair for two objectives, its facet generalisation for three), so
-every vertex of the convex front is found without a grid. Every vertex's policy is applied to
-the model and every requirement is checked again on the induced Markov chain; a policy is safe
-only on that evidence.
-
-The builder works on its own mutable candidates; what leaves it (Vertex, Front) is frozen.
-Choosing the policy to deploy is select.py's.
+The front comes from the dichotomic weighted-sum search (dichotomic.py) over one of two scalarisations: each
+weight vector becomes one reward structure of Storm's whole model, minimised until "done" with scheduler
+extraction (Rmin [F "done"] only counts policies that complete the mission with probability 1, the mission's
+qualitative constraint), or one weighted least-cost problem of the search engine on the mission's graph.
+Every vertex's policy is applied to the model and every requirement is checked again on the induced Markov
+chain; a policy is safe only on that evidence. Choosing the policy to deploy is select.py's.
 """
 
 from __future__ import annotations
 
 import time
-from abc import ABC, abstractmethod
+from abc import abstractmethod
 from dataclasses import dataclass
 from typing import Callable, Mapping, Sequence
 
@@ -32,11 +27,10 @@ from amarlc.search import engine as search
 from amarlc.search import space
 from amarlc.search.problem import Unsupported
 from amarlc.search.recheck import RunChain, recheck
-from amarlc.synthesis.model_front import multi_on_chain
+from amarlc.synthesis.dichotomic import Candidate, Scalarisation
 from amarlc.synthesis.policy import PolicyChain, Rechecked, Value
-from amarlc.verify import SearchSession, is_multi
+from amarlc.verify import SearchSession, is_multi, multi_on_chain
 
-TOLERANCE = 1e-6  # relative: a weighted value this much below a facet is a new vertex
 # Storm's multi-objective engine answered False to achievability queries with P>=1 [F "done"] that a
 # policy provably meets (numerical reachability comes out just below 1); it is given 1 - 1e-6.
 STORM_SURELY = 'P>=0.999999 [F "done"]'
@@ -150,29 +144,19 @@ class Front:
         return self.selected is not None
 
 
-@dataclass
-class Candidate:
-    """A policy found by the search, before the front is known (ids are provisional until then)."""
+class DomainScalarisation(Scalarisation):
+    """A domain's weighted problems: Storm on the whole model, or the search engine on the mission's graph with
+    Storm on each policy's run. Values are keyed by the objectives' names."""
 
-    values: dict[str, float]
-    weights: tuple[float, ...]
-    policy: Policy
+    objectives: tuple[Objective, ...]
 
+    @property
+    def keys(self) -> list[str]:
+        return [o.name for o in self.objectives]
 
-class Scalarisation(ABC):
-    """Where the weighted problems are solved and the evidence comes from: Storm on the whole model, or
-    the search engine on the mission's graph with Storm on each policy's run."""
-
-    method: str  # for the report
-
-    @abstractmethod
-    def scales(self, objectives: tuple[Objective, ...]) -> list[float]:
-        """Each objective's largest reward per move (weights are normalised by them)."""
-
-    @abstractmethod
-    def weighted(self, coefficients: list[float]) -> tuple[dict[str, float], Policy] | None:
-        """The policy minimising the sum of coefficient x objective (plus a tiny weight per move), and its
-        objectives' values; None when no policy completes the mission."""
+    @property
+    def directions(self) -> list[str]:
+        return [o.direction for o in self.objectives]
 
     @abstractmethod
     def reverify(self, vid: str, policy: Policy) -> dict[str, tuple[Value, bool | None]]:
@@ -191,8 +175,10 @@ class Scalarisation(ABC):
         """Storm's whole model, for its multi-objective queries (None: not built)."""
         return None
 
+    program: storm.ModelDescription | None = None
 
-class StormScalarisation(Scalarisation):
+
+class StormScalarisation(DomainScalarisation):
     """Weighted sums as reward vectors of Storm's whole model, minimised with their scheduler."""
 
     method = "Storm's sparse engine on the whole model"
@@ -212,7 +198,7 @@ class StormScalarisation(Scalarisation):
     def whole_model(self) -> storm.Built:
         return self.built
 
-    def scales(self, objectives):
+    def scales(self):
         return [max(float(np.abs(v).max()), 1e-12) for v in self.vectors]
 
     def weighted(self, coefficients):
@@ -248,17 +234,17 @@ class StormScalarisation(Scalarisation):
         return PolicyChain(*storm.policy_graph(self.built, policy))
 
 
-class SearchScalarisation(Scalarisation):
+class SearchScalarisation(DomainScalarisation):
     """Weighted sums solved by the search engine (a minimum-cost flow or A*, exact) on the mission's graph;
     each policy is a run, re-checked by Storm on the chain it induces (the run composed with the model)."""
 
     method = "the search engine on the mission's graph, each policy re-checked by Storm on its run"
 
-    def __init__(self, mission: Mission, session: SearchSession, model_text: str, ir):
+    def __init__(self, mission: Mission, session: SearchSession):
         self.session = session
         self.problem = session.problem
-        self.model_text = model_text
-        self.ir = ir
+        self.model_text = session.input.model_text
+        self.ir = session.input.encoded.ir
         self.objectives = objectives_of(mission)
         self.checked = [r for r in mission.requirements if r.checked]
         self.chains: dict[tuple[str, ...], RunChain] = {c.run.actions: c for c in session.chains}
@@ -266,9 +252,9 @@ class SearchScalarisation(Scalarisation):
             if o.direction == "max" and (o.name != "goal" or any(m.attributes.reward for m in self.problem.moves)):
                 raise Unsupported(f"maximising {o.name} (only flags are maximised by search)")
 
-    def scales(self, objectives):
+    def scales(self):
         out = []
-        for o in objectives:
+        for o in self.objectives:
             per_move = [float(self.problem.quantity(m, o.name)) for m in self.problem.moves]
             if o.name == "goal":
                 per_move += [float(self.problem.flags_at(loc)) for loc in self.problem.flags]
@@ -307,113 +293,24 @@ class SearchScalarisation(Scalarisation):
         return PolicyChain(*self._chain(policy).graph)
 
 
-class FrontBuilder:
-    """Dichotomic weighted-sum search over one scalarisation, then the evidence for each vertex."""
+# --- the evidence for each vertex --------------------------------------------------------------------------
 
-    def __init__(self, mission: Mission, backend: Scalarisation, storm_timeout: float, jobs: int = 1,
+
+class Evidence:
+    """The front's vertices P1, P2, ...: every requirement re-checked on each policy's chain, the quantities the
+    selection compares evaluated there too, and (if asked) Storm's curve check, the queries side by side, each
+    within the budget the model's size allows."""
+
+    def __init__(self, backend: DomainScalarisation, storm_timeout: float, jobs: int = 1,
                  progress: Callable[[str], None] | None = None):
         self.backend = backend
+        self.objectives = backend.objectives
         self.storm_timeout = storm_timeout
         self.jobs = jobs
         self.say = progress or (lambda _m: None)
-        self.objectives = objectives_of(mission)
-        self.signs = [1.0 if o.direction == "min" else -1.0 for o in self.objectives]
-        self.scale = backend.scales(self.objectives)
-        self.points: list[Candidate] = []
-        self.solved: dict[tuple, Candidate | None] = {}
 
-    # --- one weighted problem ---------------------------------------------------------------
-    def solve(self, weights) -> Candidate | None:
-        key = tuple(round(float(w), 12) for w in weights)
-        if key in self.solved:
-            return self.solved[key]
-        found = self.backend.weighted([w * sign / s for w, s, sign in zip(weights, self.scale, self.signs)])
-        if found is None:
-            self.solved[key] = None
-            return None
-        values, policy = found
-        for c in self.points:
-            if all(abs(c.values[k] - values[k]) <= 1e-9 * max(1.0, abs(values[k])) for k in values):
-                self.solved[key] = c
-                return c
-        candidate = Candidate(values, tuple(float(w) for w in weights), policy)
-        self.points.append(candidate)
-        self.solved[key] = candidate
-        return candidate
-
-    def y(self, c: Candidate) -> np.ndarray:
-        """A candidate in the normalised minimisation space."""
-        return np.array([sign * c.values[o.name] / s for o, sign, s in zip(self.objectives, self.signs, self.scale)])
-
-    # --- dichotomic search ------------------------------------------------------------------
-    def run(self) -> list[Candidate]:
-        """The nondominated candidates, sorted (the order of the vertices' ids)."""
-        k = len(self.objectives)
-        if k == 0:
-            return []
-        eps = 1e-4
-        extremes = []
-        for i in range(k):
-            w = [eps] * k
-            w[i] = 1.0
-            c = self.solve(w)
-            if c is None:
-                return []
-            extremes.append(c)
-        if k == 1:
-            return [extremes[0]]
-        if k == 2:
-            self.segment(extremes[0], extremes[1], depth=0)
-        else:
-            self.facet(extremes[0], extremes[1], extremes[2], depth=0)
-        return self.nondominated()
-
-    def segment(self, a: Candidate, b: Candidate, depth: int) -> None:
-        ya, yb = self.y(a), self.y(b)
-        if a is b or np.allclose(ya, yb) or depth > 40:
-            return
-        normal = np.array([ya[1] - yb[1], yb[0] - ya[0]])
-        if normal[0] <= 0 or normal[1] <= 0:
-            return
-        normal = normal / normal.sum()
-        c = self.solve(normal)
-        if c is None or c is a or c is b:
-            return
-        if normal @ self.y(c) < normal @ ya - TOLERANCE * max(1.0, abs(normal @ ya)):
-            self.segment(a, c, depth + 1)
-            self.segment(c, b, depth + 1)
-
-    def facet(self, a: Candidate, b: Candidate, c: Candidate, depth: int) -> None:
-        ya, yb, yc = self.y(a), self.y(b), self.y(c)
-        normal = np.cross(yb - ya, yc - ya)
-        if normal.sum() < 0:
-            normal = -normal
-        if depth > 12 or np.linalg.norm(normal) < 1e-12 or (normal < -1e-12).any():
-            return
-        normal = np.clip(normal, 0, None)
-        normal = normal / normal.sum()
-        d = self.solve(normal)
-        if d is None or any(d is x for x in (a, b, c)):
-            return
-        if normal @ self.y(d) < normal @ ya - TOLERANCE * max(1.0, abs(normal @ ya)):
-            self.facet(d, b, c, depth + 1)
-            self.facet(a, d, c, depth + 1)
-            self.facet(a, b, d, depth + 1)
-
-    def nondominated(self) -> list[Candidate]:
-        ys = [self.y(c) for c in self.points]
-        keep = [i for i, c in enumerate(self.points)
-                if not any(j != i and (ys[j] <= ys[i] + 1e-12).all() and (ys[j] < ys[i] - 1e-12).any()
-                           for j in range(len(self.points)))]
-        keep.sort(key=lambda i: tuple(ys[i]))
-        return [self.points[i] for i in keep]
-
-    # --- evidence ---------------------------------------------------------------------------
     def vertices(self, candidates: list[Candidate], quantities: list[str],
                  check_with_storm: bool) -> tuple[Vertex, ...]:
-        """The front's vertices P1, P2, ...: every requirement re-checked on each policy's chain, the
-        `quantities` the selection compares evaluated there too, and (if asked) Storm's curve check, the
-        queries side by side, each within the budget the model's size allows."""
         ids = [f"P{i}" for i in range(1, len(candidates) + 1)]
         checks = [self.backend.reverify(vid, c.policy) for vid, c in zip(ids, candidates)]
         curves: list[CurveCheck | None] = [None] * len(candidates)

@@ -24,10 +24,11 @@ from amarlc import storm
 from amarlc.front.mission import Requirement
 from amarlc.ir.formula import Multi, Prob, Reward, RewardUntil, Until
 from amarlc.ir.pctl import storm_text
+from amarlc.synthesis.dichotomic import FrontBuilder, Scalarisation
 from amarlc.synthesis.policy import Rechecked, Value
-from amarlc.verify import Checked, check_requirement, is_multi
+from amarlc.verify import Checked, check_requirement, is_multi, multi_on_chain
 
-TOLERANCE = 1e-6
+TOLERANCE = 1e-6  # Storm's values of reward vectors on a chain: this close (relative) is one point
 POINT_PRECISION = 1e-3  # a point of Storm's weight-vector checker against the policy's values on its chain
 
 
@@ -93,6 +94,11 @@ class ModelFront:
                 "policies": [v.document(self.requirement, full) for v in self.vertices],
                 **({"method": self.method} if self.method else {}),
                 **({"no_policy": self.no_policy} if self.no_policy else {})}
+
+    @property
+    def selection(self) -> None:
+        """No selection: a trade-off of a user's model is reported whole, no policy is chosen from it."""
+        return None
 
     def files(self) -> dict[str, dict]:
         """policies/<requirement>-<vertex>.json: each vertex's policy, as state valuations -> action labels."""
@@ -163,7 +169,7 @@ def model_fronts(checked: Checked, policies: bool, timeout: float, say: Callable
         if why is None and recipe is None:
             say(f"weighted sums for the policies of {req.id} ...")
             method = WEIGHTED
-            vertices = _Sweep(checked, req, known, True).run()
+            vertices = _vertices(checked, RewardScalarisation(checked, req), known)
             if not vertices:
                 why = ("no policy reaches the objectives' condition with probability 1, so every weighted sum is "
                        "infinite (a weighted sum until a condition counts only policies that reach it)")
@@ -177,7 +183,7 @@ def model_fronts(checked: Checked, policies: bool, timeout: float, say: Callable
                 say(f"Storm's weight-vector checker for the policies of {req.id} ...")
                 method = CHECKER
                 try:
-                    vertices = _Sweep(checked, req, known, False).run()
+                    vertices = _vertices(checked, CheckerScalarisation(checked, req), known)
                 except ValueError as exc:
                     why = f"{recipe}; and Storm's weight-vector checker failed: {exc}"
                 if not vertices and why is None:
@@ -217,132 +223,108 @@ def _dominated(p: tuple, points, objectives) -> bool:
     return any(_better(q, p, objectives) for q in points if q != p)
 
 
-class _Sweep:
-    """Dichotomic weighted sums (two objectives; a simplex grid beyond) over one trade-off's objectives: by
-    reward vectors minimised with Storm's single-objective engine (`weighted`), or by Storm's weight-vector
-    checker (any objective without a step bound; policies with memory where they need it)."""
+@dataclass(frozen=True)
+class ModelPolicy:
+    """A policy of a user's model found for one weight vector, with the memory it needs (1: memoryless and
+    deterministic; more: memory states; negative: randomised)."""
 
-    def __init__(self, checked: Checked, req: Requirement, storm_points, weighted: bool):
-        self.checked = checked
+    policy: storm.Policy
+    memory: int = 1
+
+
+class ModelScalarisation(Scalarisation):
+    """One trade-off's weighted problems on Storm's model of a user's file: values by objective position, each
+    Storm's value on the chain the policy induces."""
+
+    def __init__(self, checked: Checked, req: Requirement):
         self.built = checked.built
         self.program = checked.program
         self.objectives = req.ir.objectives
-        self.weighted = weighted
-        self.signs = [1.0 if o.direction in (None, "min") else -1.0 for o in self.objectives]
+        self.keys = list(range(len(self.objectives)))
+        self.directions = [o.direction or "min" for o in self.objectives]
         n = self.built.model.nr_choices
         self.vectors = [np.ones(n) if not isinstance(o, Reward) or o.kind == "time" else
                         storm.choice_rewards(self.built, o.structure) for o in self.objectives]
-        self.scale = [max(float(np.abs(v).max()), 1e-12) for v in self.vectors]
         target = getattr(self.objectives[0], "target", None)
         self.target = None if target is None else storm_text(target)
         self.props = [storm.parse_property(self.program, storm_text(replace(o, direction=None, bound=None)))
                       for o in self.objectives]
-        self.checker = None if weighted else storm.WeightVectorChecker(self.built, self.program, req.formula)
-        self.storm_points = storm_points
-        self.found: list[tuple[tuple[float, ...], tuple[float, ...], storm.Policy, int]] = []
+
+    def scales(self) -> list[float]:
+        return [max(float(np.abs(v).max()), 1e-12) for v in self.vectors]
 
     def _values(self, policy: storm.Policy) -> tuple[float, ...]:
         chain = storm.induced_chain(self.built, policy)
         return tuple(float(storm.check(chain, p).value) for p in self.props)
 
-    def solve(self, weights) -> tuple[float, ...] | None:
-        memory = 1
-        if self.weighted:
-            combo = sum(w * s / k * v for w, s, k, v in zip(weights, self.signs, self.scale, self.vectors))
-            policy = storm.weighted_policy(self.built, self.program, np.asarray(combo), self.target)
-            if policy.scheduler is None:
-                return None
-            values = self._values(policy)
-        else:
-            # the checker's point is not used: for an invariant (G) Storm 2.0 reports it wrongly (measured on
-            # its consensus model); the policy's values on the chain it induces are what counts
-            _, policy, memory = self.checker.solve([w / k for w, k in zip(weights, self.scale)])
-            values = self._values(policy)
-            if memory > 1 or not policy.scheduler.deterministic:  # the first memory state's choices may do
-                simple = self.checker.memoryless(policy)
-                if simple.scheduler.deterministic and _same(self._values(simple), values):
-                    policy, memory = simple, 1
-            if not policy.scheduler.deterministic:
-                memory = -abs(memory)  # randomised: written as neither state -> action nor with memory
+    def _found(self, values: tuple[float, ...], policy: storm.Policy, memory: int):
         if any(math.isinf(v) or math.isnan(v) for v in values):
             return None
-        if not any(_same(values, f, TOLERANCE if self.weighted else POINT_PRECISION) for f, _, _, _ in self.found):
-            self.found.append((values, tuple(float(w) for w in weights), policy, memory))
-        return values
+        return dict(enumerate(values)), ModelPolicy(policy, memory)
 
-    def y(self, values) -> np.ndarray:
-        return np.array([s * v / k for s, v, k in zip(self.signs, values, self.scale)])
 
-    def run(self) -> tuple[ModelVertex, ...]:
-        k = len(self.objectives)
-        eps = 1e-4
-        extremes = []
-        for i in range(k):
-            w = [eps] * k
-            w[i] = 1.0
-            extremes.append(self.solve(w))
-        if any(e is None for e in extremes):
-            return ()
-        if k == 2:
-            self.segment(extremes[0], extremes[1], 0)
-        else:
-            n = 6
-            for combo in _simplex(k, n):
-                self.solve([max(c / n, eps) for c in combo])
-        return self.vertices()
+class RewardScalarisation(ModelScalarisation):
+    """Weighted sums as reward vectors per choice, minimised by Storm's single-objective engine with their
+    scheduler (deterministic, memoryless)."""
 
-    def segment(self, a, b, depth: int) -> None:
-        ya, yb = self.y(a), self.y(b)
-        if np.allclose(ya, yb) or depth > 30:
-            return
-        normal = np.array([ya[1] - yb[1], yb[0] - ya[0]])
-        if normal[0] <= 0 or normal[1] <= 0:
-            return
-        normal = normal / normal.sum()
-        c = self.solve(normal)
-        if c is None:
-            return
-        if normal @ self.y(c) < normal @ ya - TOLERANCE * max(1.0, abs(normal @ ya)):
-            self.segment(a, c, depth + 1)
-            self.segment(c, b, depth + 1)
+    method = WEIGHTED
+    precision = TOLERANCE
 
-    def vertices(self) -> tuple[ModelVertex, ...]:
-        points = [v for v, _, _, _ in self.found]
-        tol = TOLERANCE if self.weighted else POINT_PRECISION  # the checker's points are Storm's approximations
-
-        def dominated(p) -> bool:
-            e = [tol * max(1.0, abs(y)) for y in p]
-            return any(q != p and all(s * x <= s * y + d for s, x, y, d in zip(self.signs, q, p, e)) and
-                       any(s * x < s * y - d for s, x, y, d in zip(self.signs, q, p, e)) for q in points)
-
-        keep = [f for f in self.found if not dominated(f[0])]
-        keep.sort(key=lambda f: tuple(self.y(f[0])))
-        out = []
-        for i, (values, weights, policy, memory) in enumerate(keep, 1):
-            vid = f"P{i}"
-            out.append(ModelVertex(vid, values, weights, reverify(self.checked, vid, policy),
-                                   readable(self.built, policy) if memory == 1 else (), self.on_front(values),
-                                   memory))
-        return tuple(out)
-
-    def on_front(self, values) -> bool | None:
-        if self.storm_points is None:
+    def weighted(self, coefficients):
+        combo = sum(c * v for c, v in zip(coefficients, self.vectors))
+        policy = storm.weighted_policy(self.built, self.program, np.asarray(combo), self.target)
+        if policy.scheduler is None:
             return None
-        return any(all(abs(a - b) <= 2e-3 * max(1.0, abs(b)) for a, b in zip(values, p)) for p in self.storm_points)
+        return self._found(self._values(policy), policy, 1)
+
+
+class CheckerScalarisation(ModelScalarisation):
+    """Storm's weight-vector checker (any objective without a step bound): a deterministic policy per weight
+    vector, with memory where it needs some."""
+
+    method = CHECKER
+    precision = POINT_PRECISION  # the checker's points are Storm's approximations
+
+    def __init__(self, checked: Checked, req: Requirement):
+        super().__init__(checked, req)
+        self.checker = storm.WeightVectorChecker(self.built, self.program, req.formula)
+
+    def weighted(self, coefficients):
+        # the checker takes each objective's direction from the query: its weights are the coefficients' sizes.
+        # Its point is not used: for an invariant (G) Storm 2.0 reports it wrongly (measured on its consensus
+        # model); the policy's values on the chain it induces are what counts
+        _, policy, memory = self.checker.solve([abs(c) for c in coefficients])
+        values = self._values(policy)
+        if memory > 1 or not policy.scheduler.deterministic:  # the first memory state's choices may do
+            simple = self.checker.memoryless(policy)
+            if simple.scheduler.deterministic and _same(self._values(simple), values):
+                policy, memory = simple, 1
+        if not policy.scheduler.deterministic:
+            memory = -abs(memory)  # randomised: written as neither state -> action nor with memory
+        return self._found(values, policy, memory)
+
+
+def _vertices(checked: Checked, backend: ModelScalarisation, storm_points) -> tuple[ModelVertex, ...]:
+    """The front's vertices by the dichotomic search, each re-checked on the chain its policy induces."""
+    out = []
+    for i, c in enumerate(FrontBuilder(backend).run(), 1):
+        vid = f"P{i}"
+        values = tuple(c.values[k] for k in backend.keys)
+        policy: ModelPolicy = c.policy
+        out.append(ModelVertex(vid, values, c.weights, reverify(checked, vid, policy.policy),
+                               readable(backend.built, policy.policy) if policy.memory == 1 else (),
+                               _on_front(values, storm_points), policy.memory))
+    return tuple(out)
+
+
+def _on_front(values, storm_points) -> bool | None:
+    if storm_points is None:
+        return None
+    return any(all(abs(a - b) <= 2e-3 * max(1.0, abs(b)) for a, b in zip(values, p)) for p in storm_points)
 
 
 def _same(a, b, tolerance: float = TOLERANCE) -> bool:
     return all(abs(x - y) <= tolerance * max(1.0, abs(y)) for x, y in zip(a, b))
-
-
-def _simplex(k: int, n: int):
-    """Every composition of n into k non-negative parts."""
-    if k == 1:
-        yield (n,)
-        return
-    for first in range(n + 1):
-        for rest in _simplex(k - 1, n - first):
-            yield (first, *rest)
 
 
 def readable(built: storm.Built, policy: storm.Policy) -> tuple[tuple[dict, str], ...]:
@@ -365,23 +347,3 @@ def reverify(checked: Checked, vid: str, policy: storm.Policy) -> dict[str, tupl
         res = check_requirement(chain, prop, req)
         out[req.id] = (res.value, req.satisfied_by(res.value)) if not res.error else (None, None)
     return out
-
-
-def multi_on_chain(program, chain: storm.Built, req: Requirement) -> tuple[Value, bool | None]:
-    """A multi-objective requirement on a policy's Markov chain (Storm's multi-objective engine takes no
-    chains): each threshold checked, and the optimised objective's value when every threshold holds."""
-    if not isinstance(req.ir, Multi):
-        return None, None  # a user's PCTL multi(...): its objectives are not read here
-    met = True
-    value: Value = None
-    for o in req.ir.objectives:
-        res = storm.check(chain, storm.parse_property(program, storm_text(o)))
-        if res.error:
-            return None, None
-        if o.bound is not None:
-            met = met and bool(res.value)
-        else:
-            value = float(res.value)
-    if req.verdict == "bool":
-        return met, met
-    return (value if met else None), None

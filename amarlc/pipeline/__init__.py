@@ -1,0 +1,137 @@
+"""The pipeline behind `amarlc compile`, `check`, `pareto` and `explain`: prepare -> verify -> synthesise ->
+write, and the files an output folder gets. Preparing a mission gives it its Source (verify/source.py): the
+model its domain encodes (domain.py) or the user's own model file (model.py); every later stage asks that
+Source what depends on the kind of input."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Callable
+
+from amarlc import __version__
+from amarlc.encode.emit import environment
+from amarlc.encode.mdp import ENCODINGS
+from amarlc.front.mission import Mission, load_mission
+from amarlc.options import CompileOptions
+from amarlc.output import check_destination, dumps, write_folder
+from amarlc.pipeline.domain import DomainSource
+from amarlc.pipeline.model import ModelSource, describe_model
+from amarlc.report.documents import results_document, synthesis_documents
+from amarlc.report.markdown import report_markdown
+from amarlc.synthesis import Synthesised, synthesise, wanted
+from amarlc.synthesis.masks import mask_files
+from amarlc.verify import Prepared, Source, parse_requirements
+from amarlc.verify import verify as check_requirements
+
+# CompileOptions and parse_requirements are offered here too: callers of the pipeline need nothing else
+__all__ = ["CompileOptions", "DomainSource", "ModelSource", "compile_to", "describe_model", "explain", "input_files",
+           "output_files", "parse_requirements", "prepare", "prepare_mission", "prepared_files", "properties_file",
+           "source_of", "verify"]
+
+Progress = Callable[[str], None]
+
+
+def source_of(mission: Mission, options: CompileOptions) -> Source:
+    """The mission's Source: the one place that asks which kind of input a mission has. A user's model is
+    loaded (Storm parses it, its constants defined); a domain is encoded."""
+    if mission.model is not None:
+        return ModelSource.load(mission)
+    return DomainSource.encode(mission, options.encoding)
+
+
+def properties_file(source: Source) -> str:
+    """properties.props: every checked requirement's property, for Storm, with what to check them against."""
+    mission = source.mission
+    return environment().get_template("properties.props.j2").render(
+        title=mission.name, version=__version__, properties=mission.requirements, against=source.checked_against)
+
+
+def prepare(mission_path: str | Path, options: CompileOptions, sources=None) -> Prepared:
+    """Parse, resolve and encode (or load the user's model). No model is built. `sources` (a
+    `front.reader.Sources`) gives the files' texts or a Domain value for a domain file (None: the disk)."""
+    return prepare_mission(load_mission(mission_path, describe_model, sources), options)
+
+
+def prepare_mission(mission: Mission, options: CompileOptions) -> Prepared:
+    """Encode a mission that has been read (or load the user's model). No model is built."""
+    if options.encoding not in ENCODINGS:
+        raise ValueError(options.encoding)
+    source = source_of(mission, options)
+    return Prepared(mission, options, source, properties_file(source))
+
+
+def input_files(mission: Mission) -> tuple[str, ...]:
+    """Every file a run of the mission reads: the mission, its domain and the matrix or map it imports, or
+    its model (an output folder must hold none of them)."""
+    return tuple(dict.fromkeys((mission.file, *mission.inputs())))
+
+
+def verify(prepared: Prepared, progress: Progress | None = None) -> Synthesised:
+    """Build the model once for all properties and check each requirement with Storm; then, when the
+    mission states a trade-off or objectives, synthesise and re-verify its Pareto-optimal policies."""
+    policies = wanted(prepared)
+    return synthesise(check_requirements(prepared, policies, progress), progress)
+
+
+def explain(mission_path: str | Path, options: CompileOptions) -> Prepared:
+    """Translate and have Storm parse every formula; nothing is built or checked."""
+    prepared = prepare(mission_path, options)
+    description = prepared.description()
+    parse_requirements(prepared.mission, description, prepared.source.vocabulary(description))
+    return prepared
+
+
+def compile_to(mission_path: str | Path, out: str | Path, options: CompileOptions,
+               progress: Progress | None = None) -> Synthesised:
+    """Compile a mission into the folder `out`, which is checked before any work: before the mission is read
+    (against the mission file), then before anything is encoded or built (against every input)."""
+    check_destination(Path(out), [mission_path])
+    mission = load_mission(mission_path, describe_model)
+    inputs = input_files(mission)
+    check_destination(Path(out), inputs)
+    synthesised = verify(prepare_mission(mission, options), progress)
+    write_folder(Path(out), output_files(synthesised), inputs)
+    return synthesised
+
+
+def prepared_files(prepared: Prepared) -> dict[str, str]:
+    """What an output folder gets from the prepared mission alone, before anything is built: properties.props
+    and what the Source adds (a generated model in PRISM and JANI, its graph). The golden cases pin these."""
+    return {"properties.props": prepared.properties_text, **prepared.source.files()}
+
+
+def output_files(s: Synthesised) -> dict[str, bytes | str]:
+    """Everything `amarlc compile` writes, by relative path: the prepared files; results.json; the Source's
+    pictures; each front's documents (and pictures); the masks; and report.md, which explains the generated
+    model and the fronts (with neither, results.json says everything)."""
+    source = s.prepared.source
+    pictures = s.prepared.options.pictures
+    files: dict[str, bytes | str] = dict(prepared_files(s.prepared))
+    generated = files.keys() - {"properties.props"}  # the Source's files: a generated model, its graph
+    files["results.json"] = dumps(results_document(s))
+    if pictures:
+        files.update(source.pictures())
+    for front in s.fronts:
+        files.update(_front_files(s, front, pictures))
+    if s.masks is not None:
+        files.update(mask_files(s.masks))
+    if generated or s.fronts:
+        files["report.md"] = report_markdown(s)
+    return files
+
+
+def _front_files(s: Synthesised, front, pictures: bool) -> dict[str, bytes | str]:
+    """A front's files: for the front a policy is selected from, pareto.json and policies/P1.json, ... (with its
+    picture and the shown policy's routes); for a front reported whole, policies/<requirement>-P1.json, ..."""
+    if front.selection is None:
+        return {path: dumps(doc) for path, doc in front.files().items()}
+    files: dict[str, bytes | str] = dict(synthesis_documents(front, s.policies))
+    if pictures and front.vertices:
+        from amarlc.report import pictures as draw  # matplotlib: loaded only when pictures are drawn
+
+        mission = s.mission
+        files["pareto.png"], files["pareto.svg"] = draw.pareto_picture(front, mission.name)
+        shown = front.selected or front.vertices[0].id
+        files["routes.png"], files["routes.svg"] = draw.routes_picture(mission.domain, s.policies[shown],
+                                                                        mission.name)
+    return files

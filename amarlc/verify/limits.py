@@ -1,0 +1,106 @@
+"""Limits, and the memory model behind them: a model over `--max-states` or `--memory` is refused before it is
+built, with what to change, never left to run out of memory."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from amarlc.diagnostics import UserError
+from amarlc.options import CompileOptions
+from amarlc.search import engine as search
+from amarlc.search.estimate import Size
+from amarlc.verify.values import Prepared
+
+# Memory Storm's sparse engine needs, per state and per choice (deterministic models: a choice is a
+# transition), building and checking; measured on infiltration, map C and map A (5.3 GB for map A's
+# 7.7 M states and 48.8 M choices). Choice labels and state valuations (for policies) need FULL_FACTOR
+# times as much (map A: 14 GB).
+SPARSE_BYTES_PER_STATE = 100
+SPARSE_BYTES_PER_CHOICE = 100
+FULL_FACTOR = 2.6
+BASE_MB = 600  # Python, Storm and numba themselves
+DD_OVERHEAD_MB = 1024  # beyond Sylvan's own table (--dd-memory)
+COUNT_BYTES_PER_STATE = 24  # the state count's own memory (amarlc.search.estimate)
+
+
+class LimitError(UserError):
+    """The model is too large for the limits (--max-states, --memory): refused before it is built."""
+
+    code = "E0702"
+
+
+@dataclass(frozen=True)
+class Limits:
+    memory_mb: int
+    max_states: int  # for Storm's whole model
+
+    @staticmethod
+    def of(options: CompileOptions) -> Limits:
+        memory = options.memory_limit_mb
+        per_state = SPARSE_BYTES_PER_STATE + 4 * SPARSE_BYTES_PER_CHOICE
+        states = options.max_states or max(1, (memory - BASE_MB) * 2**20 // per_state)
+        return Limits(memory, states)
+
+    @property
+    def search_budget(self) -> int:
+        return max(100_000, (self.memory_mb - BASE_MB) * 2**20 // search.BYTES_PER_STATE)
+
+
+def storm_memory_mb(size: Size, engine: str, full: bool, dd_memory_mb: int) -> int:
+    """Memory Storm would need for the whole model (MB), from its size."""
+    if engine == "dd":
+        return dd_memory_mb + DD_OVERHEAD_MB + BASE_MB
+    states = size.best
+    choices = size.choices if size.choices is not None else 4 * states
+    need = states * SPARSE_BYTES_PER_STATE + choices * SPARSE_BYTES_PER_CHOICE
+    if full:
+        need *= FULL_FACTOR
+    return int(need / 2**20) + BASE_MB
+
+
+def advice(prepared: Prepared, searchable: bool, needs_storm: dict[str, str]) -> str:
+    """What to change, for a model that is too large; `searchable`: the search engine takes the mission."""
+    tips = prepared.source.size_advice()
+    tips.append("merge locations or leave out agents")
+    if prepared.options.encoding == "thesis":
+        tips.append("use the compact encoding (the default)")
+    if searchable:
+        by_reason: dict[str, list[str]] = {}
+        for rid, why in needs_storm.items():
+            by_reason.setdefault(why, []).append(rid)
+        gaps = "; ".join(f"{', '.join(rids)} need{'s' if len(rids) == 1 else ''} Storm ({why})"
+                         for why, rids in by_reason.items())
+        searched = prepared.options.engine == "search" or any("its budget" in why for why in needs_storm.values())
+        if searched and needs_storm:
+            tips.append(f"the search engine answered what it could; {gaps}")
+            if any("its budget" in why for why in needs_storm.values()):
+                tips.append("more --memory gives the search a larger budget")
+        elif needs_storm:
+            tips.append(f"`--engine search` answers the other requirements without building the model; {gaps}")
+        elif prepared.options.engine != "search":
+            tips.append("use `--engine search`, which answers every requirement without building the model")
+    tips.append("or raise --max-states / --memory if the machine has room")
+    return "; ".join(tips)
+
+
+def check_limits(prepared: Prepared, searchable: bool, size: Size, engine: str, full: bool, limits: Limits,
+                 needs_storm: dict[str, str]) -> None:
+    """Refuse a whole model that would not fit, before Storm builds it."""
+    why = []
+    if engine == "sparse":
+        if size.states is None and size.more_than is not None:
+            why.append(f"it has {size.text()}, more than --max-states allows ({limits.max_states:,})")
+        elif size.best > limits.max_states:
+            why.append(f"it has {size.text()}, more than --max-states allows ({limits.max_states:,})")
+        need = storm_memory_mb(size, engine, full, prepared.options.dd_memory_mb)
+        if not why and need > limits.memory_mb:
+            why.append(f"Storm's sparse engine would need about {need / 1024:.1f} GB for its {size.text()}, more "
+                       f"than --memory allows ({limits.memory_mb / 1024:.1f} GB)")
+    else:
+        need = storm_memory_mb(size, engine, full, prepared.options.dd_memory_mb)
+        if need > limits.memory_mb:
+            why.append(f"the dd engine reserves {prepared.options.dd_memory_mb} MB (--dd-memory), more than --memory "
+                       f"allows ({limits.memory_mb} MB) with what amarlc needs besides")
+    if why:
+        raise LimitError(f"the model is too large to build: {'; '.join(why)}",
+                         hint=advice(prepared, searchable, needs_storm))

@@ -313,7 +313,18 @@ def guarded(default=None):
 
 
 def build() -> AmarlcServer:
+    """The server with its handlers: the session's life, the documents, the requests on a position, the
+    commands."""
     server = AmarlcServer()
+    _lifecycle(server)
+    _documents(server)
+    _requests(server)
+    _commands(server)
+    return server
+
+
+def _lifecycle(server: AmarlcServer) -> None:
+    """initialize (the client's options and workspace folders), initialized, shutdown."""
 
     @server.feature(types.INITIALIZE)
     def initialize(ls: AmarlcServer, params: types.InitializeParams):
@@ -336,6 +347,10 @@ def build() -> AmarlcServer:
         """Background checks end with the server (their processes are killed)."""
         for task in ls._tasks.values():
             task.cancel()
+
+
+def _documents(server: AmarlcServer) -> None:
+    """A document opened, changed, saved or closed: read again, diagnostics published, a deep check started."""
 
     @server.feature(types.TEXT_DOCUMENT_DID_OPEN)
     @guarded()
@@ -370,14 +385,21 @@ def build() -> AmarlcServer:
         else:  # the file as saved is what the missions using it read now
             ls.refresh(path)
 
-    def position_request(fn, default=None):
-        @guarded(default)
-        def run(ls: AmarlcServer, params):
-            path = _path(params.text_document.uri)
-            return fn(ls, path, ls.lines(path), params)
 
-        run.__name__ = fn.__name__
-        return run
+def position_request(fn, default=None):
+    """A handler of a request on a document: called with the document's path and lines, guarded."""
+
+    @guarded(default)
+    def run(ls: AmarlcServer, params):
+        path = _path(params.text_document.uri)
+        return fn(ls, path, ls.lines(path), params)
+
+    run.__name__ = fn.__name__
+    return run
+
+
+def _requests(server: AmarlcServer) -> None:
+    """The requests on a position of a document, answered by features.py."""
 
     @server.feature(types.TEXT_DOCUMENT_COMPLETION, types.CompletionOptions(trigger_characters=[" ", ":"]))
     @position_request
@@ -439,6 +461,10 @@ def build() -> AmarlcServer:
     def inlay_hint(ls, path, lines, params: types.InlayHintParams):
         return features.inlay_hints(ls.project, path, lines, ls.verified.get(path, {}))
 
+
+def _commands(server: AmarlcServer) -> None:
+    """amarlc.verify: `amarlc check` of a mission in the background worker."""
+
     @server.command(VERIFY)
     async def verify(ls: AmarlcServer, *args):
         """Arguments: the mission's URI (or a {"uri": ...} object)."""
@@ -454,8 +480,6 @@ def build() -> AmarlcServer:
         except Exception:  # noqa: BLE001 - reported, never fatal
             ls.report_failure("verification")
             return {"status": "failed", "message": "internal error"}
-
-    return server
 
 
 def main() -> None:

@@ -20,8 +20,9 @@ Everything is read from the source with Python's `ast`; nothing is imported or r
   domains only, such as the encoder, the search engine and the runner, refusing a user's model).
 * private imports: `from amarlc... import _name` (a single leading underscore) in another module.
 * evaluators: the functions that interpret a condition program (they compare a row's opcode with OP_AND,
-  OP_OR or OP_NOT of amarlc.ir.cond_program) and the masks runtime's JSON evaluator (`Task` in amarlc/masks/pettingzoo.py,
-  the runtime being a leaf); one without a differential test is one tests/test_cond_programs.py does not import.
+  OP_OR or OP_NOT of amarlc.ir.cond_program) and the masks runtime's JSON evaluator (`Task` in
+  amarlc/masks/pettingzoo.py, the runtime being a leaf); one without a differential test is one
+  tests/test_cond_programs.py does not import.
 * long functions: a function or method over 100 lines (from `def` to its last line, decorators left out).
 * long modules: a module over 600 lines (physical lines).
 * `.kind` comparisons: `x.kind == "..."`, `!=`, `in (...)`, `not in (...)` against string constants.

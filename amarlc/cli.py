@@ -445,7 +445,7 @@ def reuse_command(
     from amarlc.experiments import run
 
     old, _ = run.read_run(old_run)
-    setup = run.prepare(mission, masks, MaskMode.strict, _progress)
+    setup = run.set_up(mission, masks, MaskMode.strict, _progress)
     doc, _ = partial.plan(old_run, setup.world, old["algorithm"], list(old["seeds"]))
     typer.echo(partial.summary_text(doc))
     if show:

@@ -15,6 +15,7 @@ import os
 import stat
 import unicodedata
 from dataclasses import dataclass, field, replace
+from enum import StrEnum
 from pathlib import Path
 from typing import Iterable, Sequence
 
@@ -36,13 +37,21 @@ class Span:
 
 
 
+class Severity(StrEnum):
+    """An error stops the reading (exit 2, nothing written); a warning is said and the work goes on. A StrEnum:
+    it compares equal to, and prints as, its name in the documents ("error", "warning")."""
+
+    ERROR = "error"
+    WARNING = "warning"
+
+
 @dataclass(frozen=True)
 class Diagnostic:
     """What went wrong, where, and what the user can do about it."""
 
     message: str
     span: Span | None = None
-    severity: str = "error"  # "error" | "warning"
+    severity: Severity = Severity.ERROR
     hint: str | None = None
     code: str = ""  # one of amarlc.codes.CODES; required
     notes: tuple[str, ...] = ()
@@ -50,9 +59,10 @@ class Diagnostic:
     quote: str | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self):
+        object.__setattr__(self, "severity", Severity(self.severity))  # from a document: the member of its name
         if self.code not in CODES:
             raise ValueError(f"diagnostic without a registered code: {self.code!r} ({self.message})")
-        if (self.severity == "warning") != self.code.startswith("W"):
+        if (self.severity == Severity.WARNING) != self.code.startswith("W"):
             raise ValueError(f"{self.severity} with code {self.code}")
 
 
@@ -70,7 +80,7 @@ class AmarlcError(Exception):
     @classmethod
     def of(cls, message: str, code: str, span: Span | None = None, hint: str | None = None):
         """One error diagnostic as an exception of this class."""
-        return cls(Diagnostic(message, span, "error", hint, code))
+        return cls(Diagnostic(message, span, Severity.ERROR, hint, code))
 
 
 class UserError(AmarlcError):
@@ -80,7 +90,7 @@ class UserError(AmarlcError):
     code = "E0004"
 
     def __init__(self, message: str, hint: str | None = None):
-        super().__init__(Diagnostic(message, None, "error", hint, self.code))
+        super().__init__(Diagnostic(message, None, Severity.ERROR, hint, self.code))
 
 
 class InternalError(Exception):
@@ -90,8 +100,14 @@ class InternalError(Exception):
     code = "E0901"
 
 
+class UnsupportedError(Exception):
+    """A construct a translation or an engine does not take; the message says why. Caught where there is
+    another way: the front end reports it as a located error, the verification stage leaves the requirement to
+    Storm (the search engine cannot answer it)."""
+
+
 def error(message: str, span: Span | None = None, hint: str | None = None, *, code: str) -> AmarlcError:
-    return AmarlcError(Diagnostic(message, span, "error", hint, code))
+    return AmarlcError(Diagnostic(message, span, Severity.ERROR, hint, code))
 
 
 @dataclass
@@ -102,21 +118,21 @@ class Collector:
     limit: int = 50
 
     def error(self, message: str, span: Span | None = None, hint: str | None = None, *, code: str) -> None:
-        self.diagnostics.append(Diagnostic(message, span, "error", hint, code))
+        self.diagnostics.append(Diagnostic(message, span, Severity.ERROR, hint, code))
 
     def warning(self, message: str, span: Span | None = None, hint: str | None = None, *, code: str) -> None:
-        self.diagnostics.append(Diagnostic(message, span, "warning", hint, code))
+        self.diagnostics.append(Diagnostic(message, span, Severity.WARNING, hint, code))
 
     def extend(self, diags: Iterable[Diagnostic]) -> None:
         self.diagnostics.extend(diags)
 
     @property
     def errors(self) -> list[Diagnostic]:
-        return [d for d in self.diagnostics if d.severity == "error"]
+        return [d for d in self.diagnostics if d.severity == Severity.ERROR]
 
     @property
     def warnings(self) -> list[Diagnostic]:
-        return [d for d in self.diagnostics if d.severity == "warning"]
+        return [d for d in self.diagnostics if d.severity == Severity.WARNING]
 
     def raise_if_errors(self) -> None:
         if self.errors:
@@ -153,7 +169,7 @@ def unknown(kind: str, name: str, span: Span | None, candidates: Iterable[str], 
         hint = f"known {kind}s: {shown}"
     elif hint is None:
         hint = f"no {kind} is declared"
-    return Diagnostic(f"unknown {kind} '{name}'", span, "error", hint, code)
+    return Diagnostic(f"unknown {kind} '{name}'", span, Severity.ERROR, hint, code)
 
 
 # --- reading the user's files ------------------------------------------------------------------------------
@@ -220,13 +236,13 @@ def read_input(path: str | Path, what: str, span: Span | None, limit: int = MAX_
     name = printable(str(path))
     problem = path_problem(str(path))
     if problem is not None:
-        return Diagnostic(f"cannot read {what} '{name}': {problem}", span, "error", None, "E0002")
+        return Diagnostic(f"cannot read {what} '{name}': {problem}", span, Severity.ERROR, None, "E0002")
     try:  # O_NONBLOCK: opening a FIFO must not wait for a writer (it is refused below)
         fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
     except FileNotFoundError:
-        return Diagnostic(f"{what} '{name}' not found", span, "error", None, "E0001")
+        return Diagnostic(f"{what} '{name}' not found", span, Severity.ERROR, None, "E0001")
     except OSError as exc:
-        return Diagnostic(f"cannot read {what} '{name}': {_os_reason(exc)}", span, "error", None, "E0002")
+        return Diagnostic(f"cannot read {what} '{name}': {_os_reason(exc)}", span, Severity.ERROR, None, "E0002")
     data = b""
     try:
         found = _kind_problem(os.fstat(fd), limit)
@@ -242,12 +258,12 @@ def read_input(path: str | Path, what: str, span: Span | None, limit: int = MAX_
     if found is None and len(data) > limit:
         found = ("E0002", f"it is larger than the {_size_words(limit)} amarlc reads")
     if found is not None:
-        return Diagnostic(f"cannot read {what} '{name}': {found[1]}", span, "error", None, found[0])
+        return Diagnostic(f"cannot read {what} '{name}': {found[1]}", span, Severity.ERROR, None, found[0])
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
         return Diagnostic(f"cannot read {what} '{name}': it is not UTF-8 text (byte {exc.start + 1} is "
-                          f"0x{data[exc.start]:02x})", span, "error", "save it as UTF-8", "E0002")
+                          f"0x{data[exc.start]:02x})", span, Severity.ERROR, "save it as UTF-8", "E0002")
     return without_bom(text)
 
 

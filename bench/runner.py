@@ -166,7 +166,7 @@ def main() -> None:
 
 
 def measure(mission: str, episodes: int) -> None:
-    setup = run.prepare(mission, None, "none")
+    setup = run.set_up(mission, None, "none")
     w = setup.world
     config = TrainConfig(episodes=episodes)
     inputs = loop_inputs(w, "iql", config)

@@ -112,7 +112,7 @@ def small(tmp_path_factory):
     (folder / "believed.map").write_text(BELIEVED)
     (folder / "believed.domain").write_text(DOMAIN.format(map="believed.map"))
     (folder / "mission.req").write_text(MISSION)
-    return folder, run.prepare(folder / "mission.req", None, "strict").table
+    return folder, run.set_up(folder / "mission.req", None, "strict").table
 
 
 def _adapt(small, tmp_path, true_map: str, domain: str | None = None, **config):
@@ -124,7 +124,7 @@ def _adapt(small, tmp_path, true_map: str, domain: str | None = None, **config):
     if domain is not None:
         world = tmp_path / "true.domain"
         world.write_text(domain.format(map="true.map"))
-    state, setup = adapt.prepare(folder / "mission.req", world, run.prepare(folder / "mission.req", table, "strict"))
+    state, setup = adapt.set_up_adaptive(folder / "mission.req", world, run.set_up(folder / "mission.req", table, "strict"))
     out = tmp_path / "run"
     run.start(out, setup, "iql", TrainConfig(**{**CONFIG, **config}), [0], False)
     adapt.write_setup(out, state, world)
@@ -275,7 +275,7 @@ def test_adapt_options_go_together(cli, tmp_path):
 def test_veto_forbids_a_move_the_masks_allow():
     from amarlc.marl.loop import allowed_actions as _allowed
 
-    w = run.prepare(EXAMPLES / "map-b" / "mission.req", None, "none").world
+    w = run.set_up(EXAMPLES / "map-b" / "mission.req", None, "none").world
     i, u = 0, int(w.start[0])
     out = np.zeros(w.n_actions, np.int8)
     args = (i, u, w.succ, w.gate, 0, w.allowed, np.zeros(2, np.int64), np.zeros(2, np.int64), np.zeros(1, np.int64),
@@ -312,8 +312,8 @@ def test_a_graph_world_sees_routes_where_they_leave_and_costs_by_crossing(tmp_pa
     (tmp_path / "believed.domain").write_text(GRAPH_BELIEVED)
     (tmp_path / "true.domain").write_text(GRAPH_TRUE)
     (tmp_path / "mission.req").write_text(MISSION)
-    setup = run.prepare(tmp_path / "mission.req", None, "strict")
-    state, setup = adapt.prepare(tmp_path / "mission.req", tmp_path / "true.domain", setup)
+    setup = run.set_up(tmp_path / "mission.req", None, "strict")
+    state, setup = adapt.set_up_adaptive(tmp_path / "mission.req", tmp_path / "true.domain", setup)
     out = tmp_path / "run"
     run.start(out, setup, "iql", TrainConfig(**CONFIG), [0], False)
     adapt.write_setup(out, state, tmp_path / "true.domain")

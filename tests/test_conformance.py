@@ -52,9 +52,9 @@ def test_every_examples_masks_conform_and_their_two_files_agree(compiled_example
 
 
 def test_a_run_setup_conforms():
-    """The world `amarlc train` builds (run.prepare) from a mask file, in every mode."""
+    """The world `amarlc train` builds (run.set_up) from a mask file, in every mode."""
     for mode in ("strict", "any-order", "permissive"):
-        setup = run.prepare(EXAMPLES / "map-a" / "mission.req", EXAMPLES / "map-a" / "masks.json", mode)
+        setup = run.set_up(EXAMPLES / "map-a" / "mission.req", EXAMPLES / "map-a" / "masks.json", mode)
         check(setup.table, setup.world, episodes=30)
 
 

@@ -132,7 +132,7 @@ def test_a_run_folder_is_replaced_only_when_amarlc_wrote_everything_in_it(tmp_pa
     from amarlc.marl.config import TrainConfig
 
     folder = tmp_path / "run"
-    setup = run.prepare(MAP_B, None, "none")
+    setup = run.set_up(MAP_B, None, "none")
     run.start(folder, setup, "iql", TrainConfig(episodes=5), [0], False)
     assert {"run.json", "world.npz"} <= set(_files(folder))
     (folder / "tables").mkdir()
@@ -151,7 +151,7 @@ def test_a_run_folder_holding_the_mission_is_refused(cli, tmp_path):
     from amarlc.marl.config import TrainConfig
 
     folder = tmp_path / "run"
-    run.start(folder, run.prepare(MAP_B, None, "none"), "iql", TrainConfig(episodes=5), [0], False)
+    run.start(folder, run.set_up(MAP_B, None, "none"), "iql", TrainConfig(episodes=5), [0], False)
     for f in MAP_B.parent.iterdir():
         if f.suffix in (".req", ".domain"):
             shutil.copy(f, folder)
@@ -183,7 +183,7 @@ def test_a_run_removes_the_empty_checkpoints_a_kill_left(tmp_path):
     from amarlc.marl.config import TrainConfig
 
     folder = tmp_path / "run"
-    setup = run.prepare(MAP_B, None, "none")
+    setup = run.set_up(MAP_B, None, "none")
     run.start(folder, setup, "iql", TrainConfig(episodes=20), [0], False)
     (folder / "checkpoints").mkdir()
     left = folder / "checkpoints" / ".seed-0.npz.x1y2z3w4"  # mkstemp's file, killed before anything was written

@@ -15,6 +15,7 @@ import pytest
 import reference as ref
 
 from amarlc import storm
+from amarlc.diagnostics import UnsupportedError
 from amarlc.front.patterns import (
     DURATIONS,
     MODE_SCOPES,
@@ -22,7 +23,6 @@ from amarlc.front.patterns import (
     SCOPES,
     TRIGGER_PATTERNS,
     PatternSpec,
-    Unsupported,
     path_formula,
     trigger_formula,
 )
@@ -231,7 +231,7 @@ UNSUPPORTED = [
 
 @pytest.mark.parametrize("spec, per_trigger, message", UNSUPPORTED, ids=[u[2] for u in UNSUPPORTED])
 def test_unsupported_cells_say_why(spec, per_trigger, message):
-    with pytest.raises(Unsupported, match=message):
+    with pytest.raises(UnsupportedError, match=message):
         if per_trigger:
             trigger_formula(spec, Bound(">=", Fraction(1, 2)), "max")
         else:

@@ -134,7 +134,7 @@ def grid_table(compiled_example):
 
 
 def test_graph_world_routes_take_their_cost_in_steps():
-    w = run.prepare(MAP_A, MAP_A_MASKS, "strict").world
+    w = run.set_up(MAP_A, MAP_A_MASKS, "strict").world
     assert w.kind == "graph"
     i = w.agents.index("r0")
     p0 = w.locations.index("p0")
@@ -153,8 +153,8 @@ def test_graph_world_routes_take_their_cost_in_steps():
 
 
 def test_grid_doors_are_gated_by_the_strict_masks(grid_table):
-    w = run.prepare(GRID, grid_table, "strict").world
-    free = run.prepare(GRID, grid_table, "none").world
+    w = run.set_up(GRID, grid_table, "strict").world
+    free = run.set_up(GRID, grid_table, "none").world
     assert w.kind == "grid" and w.n_actions == 5
     i = w.agents.index("r1")  # the policy sends r1 to B only, through the door below S
     below_sa_door = w.node_names[i].index("S(5, 3)")  # under the risky S-A door at (4, 3)
@@ -181,7 +181,7 @@ def test_grid_doors_are_gated_by_the_strict_masks(grid_table):
 
 def _train(tmp_path, name, mission, masks, mode, algo="iql", seeds=(0, 1), **config):
     folder = tmp_path / name
-    setup = run.prepare(mission, masks, mode)
+    setup = run.set_up(mission, masks, mode)
     run.start(folder, setup, algo, TrainConfig(**config), list(seeds), False)
     return folder, run.train(folder, list(seeds))
 
@@ -278,7 +278,7 @@ def test_the_runner_and_the_masks_runtime_agree_on_any_order():
     from amarlc.masks.trail import one_trail
 
     table = load(MAP_A_MASKS)
-    w = run.prepare(MAP_A, table, "any-order").world
+    w = run.set_up(MAP_A, table, "any-order").world
     rng = np.random.default_rng(0)
     for _ in range(300):
         i = int(rng.integers(2))
@@ -309,7 +309,7 @@ def test_same_seed_same_numbers_and_jobs_do_not_matter(tmp_path):
     a, _ = _train(tmp_path, "a", MAP_B, None, "none", seeds=(0, 1), episodes=60)
     b, _ = _train(tmp_path, "b", MAP_B, None, "none", seeds=(0, 1), episodes=60)
     folder = tmp_path / "c"
-    run.start(folder, run.prepare(MAP_B, None, "none"), "iql", TrainConfig(episodes=60), [0, 1], False)
+    run.start(folder, run.set_up(MAP_B, None, "none"), "iql", TrainConfig(episodes=60), [0, 1], False)
     run.train(folder, [0, 1], jobs=2)
     first = (a / "metrics.csv").read_bytes()
     assert first == (b / "metrics.csv").read_bytes() == (folder / "metrics.csv").read_bytes()

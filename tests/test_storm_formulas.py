@@ -16,12 +16,12 @@ from pctl_reference import Unsupported as ReferenceUnsupported
 from pctl_reference import read_property as reference
 
 from amarlc import storm
+from amarlc.diagnostics import UnsupportedError
 from amarlc.ir.formula import Formula
 from amarlc.ir.pctl import storm_text
 from amarlc.options import CompileOptions
 from amarlc.pipeline import prepare
 from amarlc.search.formula import read_property
-from amarlc.search.problem import Unsupported
 from amarlc.storm.formulas import NotRead, read_formula
 
 MISSIONS = sorted(EXAMPLES.glob("*/*.req"))
@@ -118,7 +118,7 @@ def test_generated_properties_read_as_storm_reads_them_and_as_the_old_reader_rea
 ])
 def test_what_the_search_engine_does_not_answer_is_not_read(text):
     """(Neither did the regex reader read these.)"""
-    with pytest.raises(Unsupported):
+    with pytest.raises(UnsupportedError):
         read_property(text)
     try:  # nor did the regex reader read it (where Storm reads the text at all)
         reference(text)
@@ -130,6 +130,6 @@ def test_what_the_search_engine_does_not_answer_is_not_read(text):
 def test_a_bound_written_as_a_division_is_left_to_storm():
     """Storm reads `P<1/3` as the integer expression (1 / 3), not the number 1/3 the regex reader took it for: the
     search engine leaves it to Storm."""
-    with pytest.raises(Unsupported, match="not a number"):
+    with pytest.raises(UnsupportedError, match="not a number"):
         read_property('P<1/3 [F "a"]')
     assert reference('P<1/3 [F "a"]').bound.value == Fraction(1, 3)

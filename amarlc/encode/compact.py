@@ -12,7 +12,7 @@ import re
 
 from amarlc.encode.layout import Counter, Layout
 from amarlc.front.domain import Agent
-from amarlc.front.mission import Mission
+from amarlc.front.mission import Mission, RequirementKind
 
 
 def compact_counters(mission: Mission, needs: dict[str, int]) -> dict[str, Counter]:
@@ -54,7 +54,7 @@ class CompactLayout(Layout):
         agents = {a.name for a in self.domain.agents}
         found = set()
         for r in self.mission.requirements:
-            if r.kind == "pctl":
+            if r.kind == RequirementKind.PCTL:
                 unquoted = re.sub(r'"[^"]*"', " ", r.formula)
                 found |= agents & set(re.findall(r"[A-Za-z_][A-Za-z0-9_]*", unquoted))
         return found

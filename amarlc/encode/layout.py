@@ -25,7 +25,7 @@ from typing import NamedTuple
 from amarlc.diagnostics import AmarlcError, Diagnostic
 from amarlc.encode.ir import Command, Constant, ModelIR, Named, RewardItem, RewardStructure, Section, Update, Variable
 from amarlc.front.domain import Agent, AgentType, Attributes, Domain, Route
-from amarlc.front.mission import Mission
+from amarlc.front.mission import Mission, RequirementKind
 from amarlc.ir.cond import (
     AgentCount,
     AgentVisited,
@@ -370,7 +370,7 @@ class Layout(ABC):
                 f"moves of {who} (interchangeable {g.type.name}s: the smallest location among equals moves)")
             sections.append(Section(title, tuple(cmds)))
         done_guard = and_(self.running(), self.lower(self.mission.done_condition))
-        ids = ", ".join(g.id for g in self.mission.goals if g.kind != "cap")
+        ids = ", ".join(g.id for g in self.mission.goals if g.kind != RequirementKind.CAP)
         sections.append(Section(f"the mission goals hold ({ids}): the policy may declare the mission done", (
             Command("done", done_guard, (Update(Fraction(1), (("finished", lit(True)),)),)),)))
         if self.domain.agents_may_stop:
@@ -559,8 +559,8 @@ def _check_caps_against_goals(mission: Mission) -> None:
     for loc, n in needs.items():
         cap = caps.get(loc)
         if cap is not None and cap < n:
-            goal = next(g for g in mission.goals if g.kind != "cap" and loc in visit_needs(g.condition))
-            capper = next(g for g in mission.goals if g.kind == "cap" and loc in dict(g.caps))
+            goal = next(g for g in mission.goals if g.kind != RequirementKind.CAP and loc in visit_needs(g.condition))
+            capper = next(g for g in mission.goals if g.kind == RequirementKind.CAP and loc in dict(g.caps))
             diags.append(Diagnostic(
                 f"goal {goal.id} needs '{loc}' visited {n} times but {capper.id} allows at most {cap}",
                 goal.span, hint=f"raise the cap in {capper.id} or lower the count in {goal.id}", code="E0405"))

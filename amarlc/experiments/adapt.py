@@ -149,8 +149,8 @@ def load_setup(mission_path: Path, world_path: Path) -> AdaptSetup:
     return AdaptSetup(mission_path, text, believed, true_mission, true_text, world)
 
 
-def prepare(mission_path: Path, world_path: Path, setup: Setup) -> tuple[AdaptSetup, Setup]:
-    """The adaptive run of `setup` (run.prepare's, strict masks): the true world with the believed masks on
+def set_up_adaptive(mission_path: Path, world_path: Path, setup: Setup) -> tuple[AdaptSetup, Setup]:
+    """The adaptive run of `setup` (run.set_up's, strict masks): the true world with the believed masks on
     it, as the Setup `run.start` writes."""
     if setup.masks != MaskMode.strict or setup.table is None:
         raise RunError("adaptive runs use strict masks (the selected policy's moves): drop --mode and --no-masks")

@@ -1,7 +1,7 @@
 """Where a run's masks and bounds come from: a mission compiled for its masks (the one place the
 experiments call the pipeline), a mask file's verified bounds, or the mission's own bounds.
 
-`compile_masks` serves `amarlc train` without --masks (`run.prepare`), a sweep's missions without a
+`compile_masks` serves `amarlc train` without --masks (`run.set_up`), a sweep's missions without a
 mask file (`sweep.py`, once per mission) and an adaptive run's revisions (`adapt.verify_revision`, in
 a background process).
 """
@@ -61,6 +61,6 @@ def mission_bounds(mission) -> tuple[CheckedBound, ...]:
 
 
 def _checked(b) -> CheckedBound:
-    """A bound of the compiler's (`synthesis.masks.Bound`), as the loop checks it (its value as masks.json
+    """A bound of the compiler's (`synthesis.masks.MaskBound`), as the loop checks it (its value as masks.json
     states it)."""
     return CheckedBound(b.requirement, b.quantity, b.op, float(b.value), b.location)

@@ -69,7 +69,7 @@ class Setup:
     table: MaskTable | None = None  # the masks' table (an adaptive run puts it on the true world)
 
 
-def prepare(mission_path: str | Path, masks, mode: str, say: Callable[[str], None] = lambda s: None,
+def set_up(mission_path: str | Path, masks, mode: str, say: Callable[[str], None] = lambda s: None,
             out: Path | None = None) -> Setup:
     """The world of a mission, with the masks of `masks` (a file or a MaskTable), or of a fresh
     compile (masks None), or none (mode "none"; a given mask file then only supplies the bounds).

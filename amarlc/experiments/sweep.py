@@ -91,7 +91,7 @@ def plan(sweep: Sweep) -> Plan:
         now = [mode for mode in modes if mode == NO_MASKS or m.masks is not None] or [NO_MASKS]
         try:
             for mode in now:
-                setups[(m.name, mode)] = run.prepare(m.file, m.masks, mode)
+                setups[(m.name, mode)] = run.set_up(m.file, m.masks, mode)
         except AmarlcError as exc:
             c.extend(exc.diagnostics)
             continue
@@ -234,7 +234,7 @@ def _setups(p: Plan, todo: list[RunSpec], progress: "Progress") -> dict[tuple[st
             continue
         masks = _compiled_masks(p, m, sum(r.mode != NO_MASKS for r in runs), progress)
         for mode in modes:
-            setups[(m.name, mode)] = run.prepare(m.file, masks, mode)
+            setups[(m.name, mode)] = run.set_up(m.file, masks, mode)
         c.extend(_key_problems(setups, runs))
     c.raise_if_errors()
     return setups

@@ -14,7 +14,7 @@ import tomllib
 from dataclasses import dataclass, fields
 from pathlib import Path
 
-from amarlc.diagnostics import AmarlcError, Collector, Diagnostic, Span, did_you_mean
+from amarlc.diagnostics import AmarlcError, Collector, Diagnostic, Severity, Span, did_you_mean
 from amarlc.marl.config import ConfigError, TrainConfig
 from amarlc.marl.interface import ALGORITHMS, NO_MASKS
 from amarlc.masks.modes import MaskMode
@@ -337,5 +337,5 @@ class _Locator:
             lines = self.text.split("\n")
             span = Span(self.file, len(lines), len(lines[-1]) + 1)
             message = message.replace(" (at end of document)", " at the end of the file")
-        return Diagnostic(f"not valid TOML: {message[0].lower()}{message[1:]}", span, "error",
+        return Diagnostic(f"not valid TOML: {message[0].lower()}{message[1:]}", span, Severity.ERROR,
                           "see docs/runner.md (Sweeps) for the sweep file's format", "E0101")

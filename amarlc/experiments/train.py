@@ -96,16 +96,16 @@ def train(request: TrainRequest, say: Callable[[str], None], bar: Callable[[list
         if (target / "summary.json").exists() and not request.force:
             raise run.RunError(f"'{target}' holds a finished run (summary.json): pass --force to replace it, or "
                                "choose another folder with -o")
-        # before any work (compiling the masks can take minutes); run.prepare checks the domain's files
+        # before any work (compiling the masks can take minutes); run.set_up checks the domain's files
         check_destination(target, [request.mission, *(given for given in (request.masks, request.reuse,
                                                                            request.world) if given is not None)])
         if request.reuse is not None:
             run.read_run(request.reuse)  # a folder that is no run is refused before the masks are compiled
-    setup = run.prepare(request.mission, request.masks, request.mask_mode, say, None if request.resume else target)
+    setup = run.set_up(request.mission, request.masks, request.mask_mode, say, None if request.resume else target)
     if request.adapt:
         from amarlc.experiments import adapt as adaptive
 
-        state, setup = adaptive.prepare(request.mission, request.world, setup)
+        state, setup = adaptive.set_up_adaptive(request.mission, request.world, setup)
         run.start(target, setup, request.algo, config, seeds, False)
         adaptive.write_setup(target, state, request.world)
         with bar(seeds, config.episodes) as progress:

@@ -23,6 +23,7 @@ from amarlc.diagnostics import (
     AmarlcError,
     Collector,
     Diagnostic,
+    Severity,
     SourceLines,
     Span,
     char_name,
@@ -88,7 +89,7 @@ class DomainResult:
 
     @property
     def errors(self) -> tuple[Diagnostic, ...]:
-        return tuple(d for d in self.diagnostics if d.severity == "error")
+        return tuple(d for d in self.diagnostics if d.severity == Severity.ERROR)
 
 
 def read_domain(path: str | Path, text: str | None = None, explicit: bool = True,
@@ -103,7 +104,7 @@ def read_domain(path: str | Path, text: str | None = None, explicit: bool = True
         read = read_input(path, "domain file", Span(str(path), 1, 1))
         if isinstance(read, Diagnostic):
             if read.code == "E0001":
-                read = Diagnostic("domain file not found", read.span, "error", None, "E0001")
+                read = Diagnostic("domain file not found", read.span, Severity.ERROR, None, "E0001")
             return DomainResult(None, (read,))
         text = read
     return resolve_domain(without_bom(text), str(path), explicit, lines)
@@ -143,7 +144,7 @@ def resolve_domain(text: str, file: str, explicit: bool = True, lines: SourceLin
         ordered = lines.quote(ordered)
     imports = imported_files(declarations, file)
     if domain is not None:
-        domain = replace(domain, warnings=tuple(d for d in ordered if d.severity == "warning"),
+        domain = replace(domain, warnings=tuple(d for d in ordered if d.severity == Severity.WARNING),
                          references=references(declarations, domain), imports=imports)
     return DomainResult(domain, ordered, imports, lines)
 
@@ -229,13 +230,13 @@ class Namespace:
         problem = identifier_problem(name, standalone)
         if problem:
             self.refused.add(name)
-            return Diagnostic(f"'{name}' cannot be used as the name of a {what}: {problem}", span, "error", None,
+            return Diagnostic(f"'{name}' cannot be used as the name of a {what}: {problem}", span, Severity.ERROR, None,
                               "E0205")
         if name in self.declared:
             self.refused.add(name)
             prev_what, prev_span = self.declared[name]
             return Diagnostic(f"duplicate name '{name}': already declared as a {prev_what} at line {prev_span.line}",
-                              span, "error",
+                              span, Severity.ERROR,
                               "every location, zone, cost, agent type, agent and flag needs its own name", "E0204")
         self.declared[name] = (what, span)
         return None
@@ -450,7 +451,7 @@ class DomainBuilder:
         diags = list(self.diag.diagnostics)
         if not self.locations:
             if not (excused.unparsed or excused.any_location):
-                diags.append(Diagnostic("the domain declares no locations", Span(self.file, 1, 1), "error",
+                diags.append(Diagnostic("the domain declares no locations", Span(self.file, 1, 1), Severity.ERROR,
                                         "add 'locations a b c', or import routes from a matrix or a map", "E0211"))
             excused = replace(excused, any_location=True)  # every use of a location would say the same
         known = dict.fromkeys(loc.name for loc in self.locations)  # in declaration order, O(1) membership
@@ -461,7 +462,7 @@ class DomainBuilder:
         agents = [a for a in per_declaration if a is not None]
         diags += found
         if not self.agents and not excused.unparsed:
-            diags.append(Diagnostic("the domain declares no agents", Span(self.file, 1, 1), "error",
+            diags.append(Diagnostic("the domain declares no agents", Span(self.file, 1, 1), Severity.ERROR,
                                     "add e.g. 'agent r0 at p1'", "E0211"))
         if self.grid is not None:
             diags += check_map_starts(self.grid, self.agents, per_declaration, excused)
@@ -492,7 +493,7 @@ class DomainBuilder:
             grid=self.grid,
             spans={name: span for name, (_, span) in self.namespace.declared.items()},
         )
-        if not had_syntax_errors and not any(d.severity == "error" for d in diags):
+        if not had_syntax_errors and not any(d.severity == Severity.ERROR for d in diags):
             diags += check_connectivity(domain)
         return (domain if self.locations else None), diags
 
@@ -512,7 +513,7 @@ def unknown_locations(uses: Iterable[Name], known: Collection[str], excused: Exc
 
 
 def repeated_members(sets: Iterable[LocationSet]) -> list[Diagnostic]:
-    return [Diagnostic(f"{'zone' if s.is_zone else 'kind'} '{s.name}' lists a location twice", s.span, "warning",
+    return [Diagnostic(f"{'zone' if s.is_zone else 'kind'} '{s.name}' lists a location twice", s.span, Severity.WARNING,
                        None, "W0201")
             for s in sets if len(set(s.locations)) != len(s.locations)]
 
@@ -557,7 +558,7 @@ def resolve_agents(decls: Sequence[AgentDecl], declared_types: Sequence[AgentTyp
         if start in avoids:
             diags.append(Diagnostic(
                 f"agent '{name}' starts at '{start}', where agents of type '{type_name}' may not be",
-                decl.start.span, "error", f"type '{type_name}' avoids {', '.join(sorted(avoids))}", "E0209"))
+                decl.start.span, Severity.ERROR, f"type '{type_name}' avoids {', '.join(sorted(avoids))}", "E0209"))
             continue
         agents[-1] = Agent(name, type_name, start, count, decl.name.span)
         count += 1
@@ -582,7 +583,7 @@ def check_map_starts(grid: GridMap, decls: Sequence[AgentDecl], agents: Sequence
                 continue
         if at is None:
             diags.append(Diagnostic(f"the map has a start marker '{marker}' but no such agent is declared",
-                                    grid.span_of_cell(cell), "error", None, "E0209"))
+                                    grid.span_of_cell(cell), Severity.ERROR, None, "E0209"))
             continue
         agent = agents[at]
         if agent is None:
@@ -590,7 +591,7 @@ def check_map_starts(grid: GridMap, decls: Sequence[AgentDecl], agents: Sequence
         room = grid.room_of[cell]
         if room != agent.start:
             diags.append(Diagnostic(f"agent '{agent.name}' starts at '{agent.start}', but its start marker '{marker}' "
-                                    f"in the map is in room '{room}'", agent.span, "error", None, "E0209"))
+                                    f"in the map is in room '{room}'", agent.span, Severity.ERROR, None, "E0209"))
     return diags
 
 
@@ -605,7 +606,7 @@ def read_number(number: Number, what: str) -> Fraction | list[Diagnostic]:
     value = read_value(number.text)
     if isinstance(value, str):
         code = "E0207" if value.endswith("is not a number") else "E0104"
-        return [Diagnostic(f"{value} ({what})", number.span, "error", None, code)]
+        return [Diagnostic(f"{value} ({what})", number.span, Severity.ERROR, None, code)]
     return value
 
 
@@ -622,7 +623,7 @@ def attribute_key(name: Name, costs: Sequence[str], excused: Excused) -> str | l
     if hint is None:
         hint = f"declare it first with 'cost {text}'" if not costs else (
             f"declared costs: {', '.join(costs)}; declare new ones with 'cost {text}'")
-    return [Diagnostic(f"unknown cost '{text}'", name.span, "error", hint, "E0203")]
+    return [Diagnostic(f"unknown cost '{text}'", name.span, Severity.ERROR, hint, "E0203")]
 
 
 def attribute_values(attributes: Iterable[Attribute], what: str, costs: Sequence[str], excused: Excused
@@ -638,17 +639,17 @@ def attribute_values(attributes: Iterable[Attribute], what: str, costs: Sequence
             diags += wrong
             continue
         if key in values:
-            diags.append(Diagnostic(f"{key} is given twice for {what}", attr.key.span, "error", None, "E0212"))
+            diags.append(Diagnostic(f"{key} is given twice for {what}", attr.key.span, Severity.ERROR, None, "E0212"))
             continue
         if key in ("risk", "damage"):
             if not (0 <= value <= 1):
                 diags.append(Diagnostic(f"{key} must be a probability in [0, 1], got {decimal_text(value)}",
-                                        attr.value.span, "error", "percentages are written like 5%", "E0206"))
+                                        attr.value.span, Severity.ERROR, "percentages are written like 5%", "E0206"))
                 continue
         elif value < 0:
             label = "reward" if key == "reward" else f"cost '{key}'"
             diags.append(Diagnostic(f"{label} cannot be negative, got {decimal_text(value)}", attr.value.span,
-                                    "error", None, "E0206"))
+                                    Severity.ERROR, None, "E0206"))
             continue
         values[key] = value
     return values, diags
@@ -662,7 +663,7 @@ def resolve_route(decl: RouteDecl, types: Mapping[str, AgentType], costs: Sequen
     ok = src in known and dst in known
     problem = identifier_problem(decl.name.text, False) if decl.name is not None else None
     if problem:
-        diags.append(Diagnostic(f"'{decl.name.text}' cannot be a route name: {problem}", decl.name.span, "error",
+        diags.append(Diagnostic(f"'{decl.name.text}' cannot be a route name: {problem}", decl.name.span, Severity.ERROR,
                                 None, "E0205"))
         ok = False
     what = f"route {src} {decl.arrow} {dst}"
@@ -683,7 +684,7 @@ def resolve_route(decl: RouteDecl, types: Mapping[str, AgentType], costs: Sequen
     if not ok:
         return [], diags
     if src == dst:
-        return [], diags + [Diagnostic(f"a route cannot lead from '{src}' to itself", decl.span, "error", None,
+        return [], diags + [Diagnostic(f"a route cannot lead from '{src}' to itself", decl.span, Severity.ERROR, None,
                                        "E0208")]
     name = decl.name.text if decl.name else None
     out = [Route(src, dst, attrs, decl.span, name, tuple(overrides))]
@@ -705,11 +706,11 @@ def check_route_keys(routes: Sequence[Route]) -> list[Diagnostic]:
         if None in names:
             diags.append(Diagnostic(
                 f"there are {len(group)} routes from '{src}' to '{dst}'; parallel routes need names", group[1].span,
-                "error", f"name each one, e.g. 'route north: {src} -> {dst}: ...'", "E0208"))
+                Severity.ERROR, f"name each one, e.g. 'route north: {src} -> {dst}: ...'", "E0208"))
         elif len(set(names)) != len(names):
             dup = next(n for n in names if names.count(n) > 1)
             diags.append(Diagnostic(f"route '{dup}' from '{src}' to '{dst}' is declared twice", group[-1].span,
-                                    "error", None, "E0204"))
+                                    Severity.ERROR, None, "E0204"))
     return diags
 
 
@@ -746,7 +747,7 @@ def check_ranges(routes: Iterable[Route], types: Iterable[AgentType]) -> list[Di
                 if not (0 <= value <= 1):
                     diags.append(Diagnostic(
                         f"{key} of route {route.source} -> {route.target} for agent type '{t.name}' is "
-                        f"{decimal_text(value)}, outside [0, 1]", route.span, "error",
+                        f"{decimal_text(value)}, outside [0, 1]", route.span, Severity.ERROR,
                         "a multiplier or override makes it exceed 1" if value > 1 else None, "E0206"))
             for key, base in (*route.attributes.costs, ("reward", route.attributes.reward)):
                 value = override.get(key, base * t.factors.get(key, ONE))
@@ -754,7 +755,7 @@ def check_ranges(routes: Iterable[Route], types: Iterable[AgentType]) -> list[Di
                     diags.append(Diagnostic(
                         f"{'reward' if key == 'reward' else f'cost {key!r}'} of route {route.source} -> "
                         f"{route.target} for agent type '{t.name}' is too large: {limit_words()}", route.span,
-                        "error", None, "E0104"))
+                        Severity.ERROR, None, "E0104"))
                     break
     return diags
 
@@ -765,7 +766,7 @@ def check_connectivity(domain: Domain) -> list[Diagnostic]:
         return []
     reachable = domain.reachable_from_starts()
     return [Diagnostic(f"flag '{flag.name}' at '{flag.location}' cannot be reached: no agent has a route to it "
-                       "from its start", flag.span, "error",
+                       "from its start", flag.span, Severity.ERROR,
                        "add a route to it, or check the agents' start locations and avoided locations", "E0209")
             for flag in domain.flags if flag.location not in reachable]
 

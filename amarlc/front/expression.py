@@ -21,7 +21,7 @@ from typing import Collection, Iterable, Mapping
 from lark import Token, Tree
 from lark.exceptions import UnexpectedInput
 
-from amarlc.diagnostics import Diagnostic, Span, did_you_mean
+from amarlc.diagnostics import Diagnostic, Severity, Span, did_you_mean
 from amarlc.front.syntax import MAX_NESTING, grammar, span_of, syntax_diagnostic
 from amarlc.ir.expr import FALSE, TRUE, Expr, Op, Var, lit
 from amarlc.numeric import MAX_DIGITS, decimal_text, is_terminating, read_value, shown
@@ -350,7 +350,7 @@ def _text(node: Tree | Token, text: str) -> str:
 
 
 def _error(message: str, node: Tree | Token, at: Span, code: str, hint: str | None = None) -> Diagnostic:
-    return _moved(Diagnostic(message, span_of(node, at.file), "error", hint, code), at)
+    return _moved(Diagnostic(message, span_of(node, at.file), Severity.ERROR, hint, code), at)
 
 
 __all__ = ["FUNCTIONS", "ModelNames", "read_expression"]

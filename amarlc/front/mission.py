@@ -20,13 +20,13 @@ from fractions import Fraction
 from pathlib import Path
 from typing import Callable
 
-from amarlc.diagnostics import NO_LINES, AmarlcError, Diagnostic, SourceLines, Span
+from amarlc.diagnostics import NO_LINES, AmarlcError, Diagnostic, Severity, SourceLines, Span
 from amarlc.front.domain import Domain
 from amarlc.front.expression import ModelNames
 from amarlc.front.objectives import Objective, Selection, TradeOff
 from amarlc.front.pctl_text import pctl_nesting
 from amarlc.front.requirements import Reading
-from amarlc.front.requirements.base import StateFilter
+from amarlc.front.requirements.base import RequirementKind, StateFilter
 from amarlc.ir.cond import Cond, agent_sets, all_of
 from amarlc.ir.formula import Bound, Formula
 
@@ -62,8 +62,7 @@ class Requirement:
     id: str
     text: str
     span: Span
-    # mission | visits | cap | flags | end | pctl | pattern | reward | objective | question | tradeoff | selection
-    kind: str
+    kind: RequirementKind
     formula: str
     labels: tuple[tuple[str, Cond], ...] = ()
     verdict: str | None = None  # "one": holds iff 1; "bool": qualitative; "bound": compare with `bound`; None: query
@@ -80,6 +79,9 @@ class Requirement:
     state_rewards: tuple[str, ...] = ()
     over: StateFilter | None = None  # a value over a set of states: `formula` is Storm's filter(op, ..., states)
     complement: bool = False  # the value is 1 minus Storm's value of `formula` (a question checked as its complement)
+
+    def __post_init__(self):
+        object.__setattr__(self, "kind", RequirementKind(self.kind))
 
     @property
     def details(self) -> dict:
@@ -109,12 +111,15 @@ class Goal:
     """A mission goal or restriction, as amarlc read it."""
 
     id: str
-    kind: str  # "visits" | "cap" | "flags" | "end"
+    kind: RequirementKind  # VISITS, CAP, FLAGS or END: its requirement's kind
     condition: Cond  # what holds when the mission is complete (caps: the invariant)
     caps: tuple[tuple[str, int], ...]  # location -> most visits allowed
     text: str
     span: Span
     agents: tuple[tuple[str, ...], ...] = ()  # agent sets named by the goal
+
+    def __post_init__(self):
+        object.__setattr__(self, "kind", RequirementKind(self.kind))
 
 
 @dataclass(frozen=True)
@@ -140,7 +145,7 @@ class Mission:
 
     @property
     def done_condition(self) -> Cond:
-        return all_of(g.condition for g in self.goals if g.kind != "cap")
+        return all_of(g.condition for g in self.goals if g.kind != RequirementKind.CAP)
 
     @property
     def caps(self) -> dict[str, int]:
@@ -180,7 +185,7 @@ class MissionResult:
 
     @property
     def errors(self) -> tuple[Diagnostic, ...]:
-        return tuple(d for d in self.diagnostics if d.severity == "error")
+        return tuple(d for d in self.diagnostics if d.severity == Severity.ERROR)
 
     def checked(self) -> Mission:
         """The mission; one AmarlcError with every diagnostic when anything is wrong."""

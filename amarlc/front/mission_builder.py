@@ -25,6 +25,7 @@ from amarlc.diagnostics import (
     AmarlcError,
     Collector,
     Diagnostic,
+    Severity,
     Span,
     char_name,
     did_you_mean,
@@ -56,7 +57,7 @@ from amarlc.front.pctl_text import (
     top_level_boolean,
 )
 from amarlc.front.requirements import PATTERN_PREDICATES, Reading, Setting, Translation, translate
-from amarlc.front.requirements.base import TIME_UNITS, StateFilter
+from amarlc.front.requirements.base import TIME_UNITS, Probability, Quantifier, RequirementKind, StateFilter
 from amarlc.front.syntax import MAX_NESTING
 from amarlc.front.vocabulary import ConditionReader, Vocabulary
 from amarlc.ir import formula as fm
@@ -272,7 +273,7 @@ class RequirementResolver:
             self.requirements.append(self.from_translation(rid, text, span, t))
 
     def from_translation(self, rid: str, text: str, span: Span, t: Translation) -> Requirement:
-        verdict = "bound" if t.bound is not None else ("bool" if t.kind == "achievability" else None)
+        verdict = "bound" if t.bound is not None else ("bool" if t.kind == RequirementKind.ACHIEVABILITY else None)
         formula = storm(t.formula) if t.formula is not None else ""
         if t.over is not None:
             formula = t.over.storm(formula)
@@ -315,8 +316,9 @@ class RequirementResolver:
                 "P>=1 [G (!a | P...)] or say it in English ('Whenever ..., ...')", body.text_span, code="W0601")
             note = "evaluated in the initial state only"
         verdict = None if "=?" in formula else "bool"
-        self.requirements.append(Requirement(rid, text, span, "pctl", formula, (), verdict, body.text_span, note,
-                                             readback="a formula given in PCTL (no read-back)", over=over))
+        self.requirements.append(Requirement(rid, text, span, RequirementKind.PCTL, formula, (), verdict,
+                                             body.text_span, note, readback="a formula given in PCTL (no read-back)",
+                                             over=over))
 
     def pctl_filter(self, formula: str, at: Span, lead: int) -> StateFilter | None:
         """filter(min|max|avg, <query>, <states>): amarlc aggregates the query's per-state values over the states
@@ -367,7 +369,7 @@ class RequirementResolver:
         self.goals.append(goal)
         self.requirements.append(Requirement(
             goal.id, goal.text, goal.span, goal.kind, storm(formula), ((goal.id, goal.condition),), "one", note=note,
-            reading=Reading("mission goal", "globally", "run", "exists"), readback=read, ir=formula))
+            reading=Reading("mission goal", "globally", Probability.RUN, Quantifier.EXISTS), readback=read, ir=formula))
 
     def reader(self) -> ConditionReader:
         return ConditionReader(self.vocab, self.diag)
@@ -393,7 +395,7 @@ class RequirementResolver:
                     self.diag.error(f"a visit count is at most {MAX_COUNT:,}", predicate.count.span, code="E0104")
                     return
                 cond = all_of(Visited(l, n) for l in locs)
-                self.add_goal(Goal(rid, "visits", cond, (), text, span), Prob(F(Atom(rid)), "max"),
+                self.add_goal(Goal(rid, RequirementKind.VISITS, cond, (), text, span), Prob(F(Atom(rid)), "max"),
                               "achievable with probability 1 on its own",
                               f"there is a policy under which, with probability 1, eventually {say(cond)}")
             else:
@@ -411,7 +413,7 @@ class RequirementResolver:
                     return
                 caps = tuple((l, n) for l in locs)
                 holds = all_of(Not(Visited(l, n + 1)) for l in locs)
-                self.add_goal(Goal(rid, "cap", holds, caps, text, span), Prob(G(Atom(rid)), "min"),
+                self.add_goal(Goal(rid, RequirementKind.CAP, holds, caps, text, span), Prob(G(Atom(rid)), "min"),
                               "enforced by the model: moves into a location at its cap are disabled",
                               f"under every policy, with probability 1, always no location of {', '.join(locs)} has "
                               f"been visited more than {n} times")
@@ -439,7 +441,7 @@ class RequirementResolver:
         if isinstance(cond, FlagsCollected) and cond.at_least <= 0:
             self.diag.error("the number of flags must be at least 1", np.span, code="E0404")
             return
-        self.add_goal(Goal(rid, "flags", cond, (), text, span), Prob(F(Atom(rid)), "max"),
+        self.add_goal(Goal(rid, RequirementKind.FLAGS, cond, (), text, span), Prob(F(Atom(rid)), "max"),
                       "achievable with probability 1 on its own",
                       f"there is a policy under which, with probability 1, eventually {self.vocab.say(cond)}")
 
@@ -456,7 +458,7 @@ class RequirementResolver:
             return
         kind, agents, n = who
         cond = reader.count(kind, agents, n, "at", locs)
-        self.add_goal(Goal(rid, "end", cond, (), text, span, (agents,)),
+        self.add_goal(Goal(rid, RequirementKind.END, cond, (), text, span, (agents,)),
                       Prob(F(fm.And((Atom("done"), Atom(rid)))), "max"),
                       "holds when the mission completes, by construction of 'done'",
                       f"there is a policy under which, with probability 1, eventually the mission is complete and "
@@ -464,7 +466,7 @@ class RequirementResolver:
 
     def check_goal_reachability(self, domain: Domain) -> None:
         """A location that must be visited must be reachable by some agent (networkx)."""
-        goals = [g for g in self.goals if g.kind == "visits"]
+        goals = [g for g in self.goals if g.kind == RequirementKind.VISITS]
         entered = _enterable(domain) if goals else set()
         for goal in goals:
             for cond in _visited_atoms(goal.condition):
@@ -524,20 +526,20 @@ def build_mission(file: str, header: Header | None, against: Against, parts: Ite
         requirements = [mission_requirement(file, goals)] + requirements
     name = header.name if header.name is not None else Path(file).stem
     warnings = tuple(against.domain.warnings if against.domain else ()) + \
-        tuple(d for d in diagnostics if d.severity == "warning")
+        tuple(d for d in diagnostics if d.severity == Severity.WARNING)
     return Mission(name, file, against.domain, tuple(goals), tuple(requirements), ids, warnings,
                    against.model), diagnostics
 
 
 def mission_requirement(file: str, goals: Iterable[Goal]) -> Requirement:
     """The mission-completion check: some policy completes it with probability 1."""
-    ids = ", ".join(g.id for g in goals if g.kind != "cap")
+    ids = ", ".join(g.id for g in goals if g.kind != RequirementKind.CAP)
     formula = Prob(F(Atom("done")), "max")
     return Requirement(
         id="mission",
         text=f"The mission can be completed (goals {ids}) with probability 1.",
         span=Span(file, 1, 1),
-        kind="mission",
+        kind=RequirementKind.MISSION,
         formula=storm(formula),
         verdict="one",
         readback="there is a policy under which, with probability 1, eventually the mission is complete",

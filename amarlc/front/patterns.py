@@ -24,6 +24,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
+from amarlc.diagnostics import UnsupportedError
 from amarlc.ir.formula import (
     TRUE,
     UNBOUNDED,
@@ -59,10 +60,6 @@ TRIGGER_PATTERNS = ("response", "constrained_response", "response_invariance")
 ENTRY_SCOPES = ("in_mode", "after_mode")
 
 
-class Unsupported(Exception):
-    """This pattern/scope/bound combination has no translation; the message says why."""
-
-
 @dataclass(frozen=True)
 class PatternSpec:
     pattern: str
@@ -88,74 +85,74 @@ class PatternSpec:
 
 def check_supported(spec: PatternSpec, per_trigger: bool) -> None:
     if spec.pattern not in PATTERNS:
-        raise Unsupported(f"unknown pattern {spec.pattern!r}")
+        raise UnsupportedError(f"unknown pattern {spec.pattern!r}")
     if spec.scope not in SCOPES:
-        raise Unsupported(f"unknown scope {spec.scope!r}")
+        raise UnsupportedError(f"unknown scope {spec.scope!r}")
     timed = not spec.steps.trivial
     if spec.steps.reward is not None and (spec.pattern != "existence" or spec.scope != "globally" or per_trigger):
         # Storm 2.0's reward-bounded until ignores a left side other than true: "p" U{"cost"}<=4 "s" gave 1 on a
         # model whose initial state has neither p nor s (bench/semantics.py), so only F{..}<=c is emitted
-        raise Unsupported("a bound on a cost or reward accumulated ('before the battery used exceeds 30', 'after "
+        raise UnsupportedError("a bound on a cost or reward accumulated ('before the battery used exceeds 30', 'after "
                           "the utility accumulated reaches 5') is supported on 'eventually P' in the global scope "
                           "only, read over the whole run (Storm's F{\"battery\"}<=30 P, F{\"utility\"}>=5 P); the "
                           "nearest supported form is 'The probability that P eventually holds before the battery used "
                           "exceeds 30 ...'")
     if spec.event and spec.pattern not in TRIGGER_PATTERNS:
-        raise Unsupported("only a response has a trigger that can become true; say 'When P becomes true, S shall "
+        raise UnsupportedError("only a response has a trigger that can become true; say 'When P becomes true, S shall "
                           "hold ...'")
     if not spec.window.trivial and spec.pattern not in WINDOWED:
-        raise Unsupported("a leading time phrase nests with a second time bound only on a response (a window on "
+        raise UnsupportedError("a leading time phrase nests with a second time bound only on a response (a window on "
                           "its triggers: 'Within 20 steps, whenever P, S shall hold within 3 steps') or a duration")
     if spec.pattern == "recurrence":
         if timed:
-            raise Unsupported("'infinitely often' takes no time bound: it is about the whole infinite run")
+            raise UnsupportedError("'infinitely often' takes no time bound: it is about the whole infinite run")
         if spec.scope not in ("globally", "after", "after_mode"):
-            raise Unsupported("'infinitely often' is about the rest of an infinite run, so it takes a scope that "
+            raise UnsupportedError("'infinitely often' is about the rest of an infinite run, so it takes a scope that "
                               "never ends: the global scope, 'After Q' or 'After mode M'; the nearest supported form "
                               "is 'After Q, P shall hold infinitely often'")
     if spec.pattern == "response_invariance":
         if timed:
-            raise Unsupported("a reply that lasts ('S shall hold for k steps') takes no time bound of its own; a "
+            raise UnsupportedError("a reply that lasts ('S shall hold for k steps') takes no time bound of its own; a "
                               "leading time phrase is a window on the triggers: 'Within 20 steps, whenever P, S "
                               "shall hold for 3 steps'")
         if not spec.count or spec.count < 1:
-            raise Unsupported("a duration is at least 1 step")
+            raise UnsupportedError("a duration is at least 1 step")
     if spec.pattern in DURATIONS:
         if not spec.steps.trivial:
-            raise Unsupported("a duration takes one time bound, on where its stretch starts")
+            raise UnsupportedError("a duration takes one time bound, on where its stretch starts")
         if not spec.count or spec.count < 1:
-            raise Unsupported("a duration is at least 1 step")
+            raise UnsupportedError("a duration is at least 1 step")
     w = spec.window
     if w.low and w.high is not None and w.low > w.high:
-        raise Unsupported(f"the step interval {w.low}..{w.high} is empty")
+        raise UnsupportedError(f"the step interval {w.low}..{w.high} is empty")
     if spec.scope in MODE_SCOPES and spec.pattern in ("transient", "steady_state", "bounded_existence"):
         nearest = {"transient": "'In mode M, P shall hold between k and k steps' (at step k of every stretch of "
                                 "the mode)",
                    "steady_state": "'In the long run, M and P shall hold with probability at least p' (the "
                                    "long-run fraction of time in M with P)",
                    "bounded_existence": "'P shall hold at most k times' in the global scope"}[spec.pattern]
-        raise Unsupported(f"a {spec.pattern.replace('_', ' ')} pattern has no reading inside a mode scope ('in "
+        raise UnsupportedError(f"a {spec.pattern.replace('_', ' ')} pattern has no reading inside a mode scope ('in "
                           f"mode M' / 'after mode M'): it counts steps or stretches of the whole run; the nearest "
                           f"supported form is {nearest}")
     if spec.pattern in ("transient", "steady_state") and spec.scope != "globally":
-        raise Unsupported(f"a {spec.pattern.replace('_', ' ')} pattern has no scope: it is about one step or "
+        raise UnsupportedError(f"a {spec.pattern.replace('_', ' ')} pattern has no scope: it is about one step or "
                           "the long run of the whole run")
     if spec.pattern == "bounded_existence" and spec.scope != "globally":
-        raise Unsupported("'at most N times' is supported in the global scope only")
+        raise UnsupportedError("'at most N times' is supported in the global scope only")
     if spec.pattern in ("bounded_existence", "precedence") and timed:
-        raise Unsupported(f"a time bound on {spec.pattern.replace('_', ' ')} is not supported")
+        raise UnsupportedError(f"a time bound on {spec.pattern.replace('_', ' ')} is not supported")
     if per_trigger:
         if spec.pattern not in TRIGGER_PATTERNS and spec.scope not in ENTRY_SCOPES:
-            raise Unsupported("only response patterns have a trigger to read the probability per occurrence (and "
+            raise UnsupportedError("only response patterns have a trigger to read the probability per occurrence (and "
                               "every pattern in a mode scope: per entry to the mode)")
         if spec.scope == "between":
-            raise Unsupported("'between Q and R' per trigger is a conditional probability, which PCTL on MDPs "
+            raise UnsupportedError("'between Q and R' per trigger is a conditional probability, which PCTL on MDPs "
                               "cannot express; put the probability first to read it over the whole run, or use "
                               "'after Q until R'")
     if spec.steps.low and spec.steps.high is not None and spec.steps.low > spec.steps.high:
-        raise Unsupported(f"the step interval {spec.steps.low}..{spec.steps.high} is empty")
+        raise UnsupportedError(f"the step interval {spec.steps.low}..{spec.steps.high} is empty")
     if spec.q is not None and spec.r is not None and spec.q == spec.r:
-        raise Unsupported("the scope opens and closes on the same condition, so it is always empty")
+        raise UnsupportedError("the scope opens and closes on the same condition, so it is always empty")
 
 
 # --- run-level reading: one path formula under P ---------------------------------------------------
@@ -200,7 +197,7 @@ def _segment_body(spec: PatternSpec, end: Formula | None) -> Formula:
         return _at_most(P, spec.count)
     if pat == "recurrence":  # P at infinitely many positions: G F P (check_supported: no segment that ends)
         return G(F(P))
-    raise Unsupported(pat)
+    raise UnsupportedError(pat)
 
 
 # --- events, windows, durations (FRET's rising edges and mode scopes, nested time bounds) --------------------
@@ -315,7 +312,7 @@ def path_formula(spec: PatternSpec) -> Formula:
         return _in_mode(Q, _segment_body(spec, neg(Q)))
     if spec.scope == "after_mode":  # FRET: from the first time M ends
         return _after_mode(Q, _segment_body(spec, None))
-    raise Unsupported(spec.scope)
+    raise UnsupportedError(spec.scope)
 
 
 def _segment_body_closed(spec: PatternSpec, end: Formula) -> Formula:
@@ -361,7 +358,7 @@ def trigger_formula(spec: PatternSpec, inner: Bound, outer_direction: str | None
     elif spec.scope == "after_until":
         path = G(implies(conj(Q, neg(R)), all_triggers(R)))
     else:
-        raise Unsupported(spec.scope)
+        raise UnsupportedError(spec.scope)
     return Prob(path, outer_direction, None)
 
 
@@ -404,9 +401,9 @@ def _trigger_formula_nested(spec: PatternSpec, inner: Bound, outer_direction: st
     elif scope == "after_mode":
         path = _after_mode(Q, surely(None))
     else:
-        raise Unsupported(scope)
+        raise UnsupportedError(scope)
     return Prob(path, outer_direction, None)
 
 
 __all__ = ["PatternSpec", "PATTERNS", "SCOPES", "MODE_SCOPES", "WINDOWED", "DURATIONS", "TRIGGER_PATTERNS",
-           "ENTRY_SCOPES", "Unsupported", "path_formula", "trigger_formula", "check_supported", "every_trigger"]
+           "ENTRY_SCOPES", "path_formula", "trigger_formula", "check_supported", "every_trigger"]

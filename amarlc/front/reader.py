@@ -29,7 +29,7 @@ from typing import Callable, Mapping, Protocol
 
 from lark import Tree
 
-from amarlc.diagnostics import Diagnostic, SourceLines, Span, read_input, without_bom
+from amarlc.diagnostics import Diagnostic, Severity, SourceLines, Span, read_input, without_bom
 from amarlc.front.domain import Domain
 from amarlc.front.domain_builder import DomainResult, resolve_domain
 from amarlc.front.mission import MissionResult, ModelDescriber, ModelInfo
@@ -219,7 +219,7 @@ class Reader:
             text = self.sources.text(path, "domain file", Span(str(path), 1, 1))
             if isinstance(text, Diagnostic):
                 if text.code == "E0001":
-                    text = Diagnostic("domain file not found", text.span, "error", None, "E0001")
+                    text = Diagnostic("domain file not found", text.span, Severity.ERROR, None, "E0001")
                 return DomainResult(None, (text,))
         return self._domain(path, without_bom(text), explicit=True)
 

@@ -22,7 +22,7 @@ from typing import Iterator
 from lark import Lark, Token, Tree
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 
-from amarlc.diagnostics import AmarlcError, Diagnostic, SourceLines, Span, did_you_mean
+from amarlc.diagnostics import AmarlcError, Diagnostic, Severity, SourceLines, Span, did_you_mean
 from amarlc.resources import data_file
 
 # What a terminal means to someone writing the file. Anonymous keyword terminals are shown
@@ -151,11 +151,11 @@ def too_long(text: str, file: str, what: str) -> Diagnostic | None:
         column = MAX_CHARACTERS - (text.rfind("\n", 0, MAX_CHARACTERS) + 1) + 1
         if line <= MAX_LINES:
             return Diagnostic(f"the {what} has more than {MAX_CHARACTERS:,} characters, the most amarlc reads in "
-                              "one", Span(file, line, column), "error", hint, "E0002")
+                              "one", Span(file, line, column), Severity.ERROR, hint, "E0002")
     if text.count("\n", 0, len(text) - 1) < MAX_LINES:
         return None
     return Diagnostic(f"the {what} has more than {MAX_LINES:,} lines, the most amarlc reads in one", Span(
-        file, MAX_LINES + 1, 1), "error", hint, "E0002")
+        file, MAX_LINES + 1, 1), Severity.ERROR, hint, "E0002")
 
 
 def _at_first_token(exc: UnexpectedInput, text: str) -> bool:
@@ -174,7 +174,7 @@ def _opaque(d: Diagnostic, what: str) -> Diagnostic:
     expected = d.message.split("; expected ", 1)
     hint = f"it should start with {expected[1]}" if len(expected) == 2 else None
     return Diagnostic(f"this is not a {what} amarlc reads: it does not start with a statement of one", d.span,
-                      "error", hint, d.code)
+                      Severity.ERROR, hint, d.code)
 
 
 @dataclass(frozen=True)
@@ -406,7 +406,7 @@ def syntax_diagnostic(parser: Lark, grammar_name: str, exc: UnexpectedInput, tex
             wline = text.count("\n", 0, pos) + 1
             wcol = pos - (text.rfind("\n", 0, pos) + 1) + 1
             return Diagnostic(f"'{word}' is not a word amarlc knows here (the sentence cannot go on at {found})",
-                              Span(file, wline, wcol, wline, wcol + len(word)), "error", suggestion, "E0103")
+                              Span(file, wline, wcol, wline, wcol + len(word)), Severity.ERROR, suggestion, "E0103")
         wants_name = any(n in expected for n in ("NAME", "WORD"))
         if token.type not in ("NAME", "WORD") and token.value.lower() in keywords(grammar_name) and (
                 wants_name or grammar_name == "domain"):
@@ -440,7 +440,7 @@ def syntax_diagnostic(parser: Lark, grammar_name: str, exc: UnexpectedInput, tex
         span = Span(file, line, column)
         message = f"the {what} ends too early" + (f"; expected {join_alternatives(words)}" if words else "")
         code = "E0102"
-    return Diagnostic(message, span, "error", hint, code)
+    return Diagnostic(message, span, Severity.ERROR, hint, code)
 
 
 # the hint for a sentence the grammar does not take: what requirements read like, not a list of tokens
@@ -471,8 +471,8 @@ def _missing_value_or_colon(text: str, pos: int, token: Token, words: list[str],
             wline = text.count("\n", 0, start) + 1
             wcol = start - (text.rfind("\n", 0, start) + 1) + 1
             return Diagnostic(f"'{word}' needs a number after it", Span(file, wline, wcol, wline, wcol + len(word)),
-                              "error", f"for example '{word} {'0.1' if word.lower() in ('risk', 'damage') else '3'}'",
-                              "E0101")
+                              Severity.ERROR,
+                              f"for example '{word} {'0.1' if word.lower() in ('risk', 'damage') else '3'}'", "E0101")
     if "REQ_ID" in expected and re.fullmatch(r"[A-Za-z][A-Za-z0-9_]*", token.value or ""):
         rest = text[pos + len(token.value):]
         line_rest = rest.split("\n", 1)[0]
@@ -480,7 +480,7 @@ def _missing_value_or_colon(text: str, pos: int, token: Token, words: list[str],
             line = text.count("\n", 0, pos) + 1
             col = pos - (text.rfind("\n", 0, pos) + 1) + 1
             return Diagnostic(f"missing ':' after the requirement ID '{token.value}'",
-                              Span(file, line, col, line, col + len(token.value)), "error",
+                              Span(file, line, col, line, col + len(token.value)), Severity.ERROR,
                               f"write '{token.value}: {line_rest.strip()[:40]}'", "E0101")
     return None
 

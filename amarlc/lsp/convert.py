@@ -11,7 +11,7 @@ from pathlib import Path
 
 from lsprotocol import types
 
-from amarlc.diagnostics import Diagnostic, Span
+from amarlc.diagnostics import Diagnostic, Severity, Span
 
 SOURCE = "amarlc"
 _WORD = re.compile(r"[A-Za-z0-9_'.%-]+")
@@ -75,7 +75,7 @@ class Lines:
 
 
 def severity(d: Diagnostic) -> types.DiagnosticSeverity:
-    return types.DiagnosticSeverity.Warning if d.severity == "warning" else types.DiagnosticSeverity.Error
+    return types.DiagnosticSeverity.Warning if d.severity == Severity.WARNING else types.DiagnosticSeverity.Error
 
 
 def message(d: Diagnostic) -> str:

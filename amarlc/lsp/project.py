@@ -15,7 +15,7 @@ import os
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from amarlc.diagnostics import Diagnostic, Span, read_input
+from amarlc.diagnostics import Diagnostic, Severity, Span, read_input
 from amarlc.front.domain_builder import DomainResult
 from amarlc.front.mission import ModelInfo
 from amarlc.front.reader import MissionRead, Reader, Texts
@@ -150,7 +150,7 @@ class Project:
             where = norm(d.span.file) if d.span is not None else path
             if where == path:
                 out[path].append(Related(d))
-            elif d.severity == "error":
+            elif d.severity == Severity.ERROR:
                 shown = os.path.relpath(d.span.file, Path(path).parent)
                 out[path].append(Related(replace(d, message=f"{shown}:{d.span.line}:{d.span.column}: {d.message}",
                                                  span=anchor), d.span))

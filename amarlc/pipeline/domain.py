@@ -6,13 +6,14 @@ from __future__ import annotations
 import re
 
 from amarlc import storm
+from amarlc.diagnostics import UnsupportedError
 from amarlc.encode.emit import emit_jani, emit_prism
 from amarlc.encode.graph import abstraction_graph, graph_json
 from amarlc.encode.mdp import EncodedModel, encode
 from amarlc.front.mission import Mission
 from amarlc.ir.english import plural
 from amarlc.search.estimate import static_bound
-from amarlc.search.problem import Unsupported, applicable, build_problem
+from amarlc.search.problem import applicable, build_problem
 from amarlc.synthesis import synthesise_domain
 from amarlc.synthesis.front import objectives_of
 from amarlc.verify import Checked, ModelSize, SearchInput, Source, Vocabulary
@@ -67,7 +68,7 @@ class DomainSource(Source):
             return None, why
         try:
             return SearchInput(build_problem(self.mission, self.encoded), self.encoded, self._prism), ""
-        except Unsupported as exc:
+        except UnsupportedError as exc:
             return None, str(exc)
 
     def size_bound(self) -> int:

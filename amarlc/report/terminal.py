@@ -7,6 +7,7 @@ import textwrap
 from typing import Mapping
 
 from amarlc.front.mission import Mission, Requirement
+from amarlc.front.requirements.base import Probability
 from amarlc.ir.english import plural
 from amarlc.synthesis import Synthesised
 from amarlc.synthesis.front import Front
@@ -151,7 +152,7 @@ def verdict_rule(req: Requirement) -> str:
     if req.verdict == "bool":
         return "holds when Storm says true"
     if req.verdict == "bound":
-        if req.reading is not None and req.reading.probability == "trigger":
+        if req.reading is not None and req.reading.probability == Probability.TRIGGER:
             return "holds when the value is 1"
         words = {">=": "at least", ">": "greater than", "<=": "at most", "<": "less than"}[req.bound.op]
         return f"holds when the value is {words} {format_value(float(req.bound.value))}"

@@ -25,7 +25,7 @@ from typing import Callable, Mapping
 
 import numpy as np
 
-from amarlc.diagnostics import InternalError
+from amarlc.diagnostics import InternalError, UnsupportedError
 from amarlc.front.mission import Requirement
 from amarlc.ir.cond import AgentCount, And, Cond, MissionDone, Not, Or, Truth, Visited
 from amarlc.ir.cond_program import (
@@ -45,7 +45,7 @@ from amarlc.ir.formula import Atom, Formula, Globally, Prob, Reward, Until, neg
 from amarlc.search import space
 from amarlc.search.flow import least_flow, patrol_form
 from amarlc.search.formula import read_property
-from amarlc.search.problem import Problem, Program, Unsupported, conjunctive_needs
+from amarlc.search.problem import Problem, Program, conjunctive_needs
 
 METHODS = {"flow": "a minimum-cost flow, optimal", "A*": "A* on the product graph, optimal"}
 BYTES_PER_STATE = 110  # kept node, hash slots and heap entries (measured on map A)
@@ -199,7 +199,7 @@ def least(problem: Problem, target_f: Formula, w: Weights, budget: int,
     target_cond = problem.target_condition(target_f)
     try:
         return _least_by_flow(problem, target, target_cond, w, bound), "flow"
-    except Unsupported:
+    except UnsupportedError:
         pass
     costs, scale = costs_for(problem, w, target_cond)
     if scale is not None and bound != math.inf:
@@ -215,7 +215,7 @@ def least(problem: Problem, target_f: Formula, w: Weights, budget: int,
 
 def _least_by_flow(problem: Problem, target: Program, target_cond: Cond, w: Weights, bound: float) -> Outcome:
     if (w.per_missing_flag or w.per_quantity.get("goal")) and problem.flags:
-        raise Unsupported("flags in the objective")
+        raise UnsupportedError("flags in the objective")
     patrol = patrol_form(problem, target_cond)
     start = time.perf_counter()
     costs = real = [Fraction(x) for x in _weighted_moves(problem, w)]
@@ -453,7 +453,7 @@ class _Session:
             out, method = least(self.problem, target_f, w, self.budget, bound)
             self.explored += out.explored
             if out.status == space.BUDGET:
-                raise Unsupported(f"the search explored {out.explored:,} states (its budget) without an answer")
+                raise UnsupportedError(f"the search explored {out.explored:,} states (its budget) without an answer")
             self.cache[key] = (out, self.keep(out.run) if out.run is not None else None, method)
         return self.cache[key]
 
@@ -470,7 +470,7 @@ def answer(problem: Problem, requirements: list[Requirement], budget: int,
     for req in requirements:
         try:
             parsed[req.id] = requirement_formula(req)
-        except Unsupported as exc:
+        except UnsupportedError as exc:
             unanswered[req.id] = str(exc)
     # rewards first: their runs are witnesses for the reachability questions
     order = sorted(parsed, key=lambda rid: 0 if isinstance(parsed[rid], Reward) else 1)
@@ -479,7 +479,7 @@ def answer(problem: Problem, requirements: list[Requirement], budget: int,
         t = time.perf_counter()
         try:
             result = _answer_one(session, f)
-        except Unsupported as exc:
+        except UnsupportedError as exc:
             unanswered[rid] = str(exc)
             continue
         value, method, run = result
@@ -495,7 +495,7 @@ def unsupported(problem: Problem, requirements: list[Requirement]) -> dict[str, 
     for req in requirements:
         try:
             _answer_one(session, requirement_formula(req), dry=True)
-        except Unsupported as exc:
+        except UnsupportedError as exc:
             out[req.id] = str(exc)
     return out
 
@@ -516,14 +516,14 @@ def _with_bound(f, value: float) -> float | bool:
 
 
 def _answer_one(session: _Session, f: Formula, dry: bool = False) -> tuple[float | bool, str, int | None] | None:
-    """The engine's answer to one property; with `dry`, only whether it has one (None, or Unsupported)."""
+    """The engine's answer to one property; with `dry`, only whether it has one (None, or UnsupportedError)."""
     problem = session.problem
     if isinstance(f, Reward):
         names = (*problem.cost_names, "risk", "goal")
         if f.kind != "reach" or f.direction != "min" or f.structure not in names or f.target is None:
-            raise Unsupported("only least expected costs, risk and flags until a state are searched")
+            raise UnsupportedError("only least expected costs, risk and flags until a state are searched")
         if f.structure == "goal" and any(m.attributes.reward < 0 for m in problem.moves):
-            raise Unsupported("negative route rewards")
+            raise UnsupportedError("negative route rewards")
         problem.target(f.target)
         if dry:
             return None
@@ -533,15 +533,15 @@ def _answer_one(session: _Session, f: Formula, dry: bool = False) -> tuple[float
         value = float(out.run.totals[f.structure])
         return _with_bound(f, value), f"least {f.structure} over every run to the target ({METHODS[method]})", run
     if not isinstance(f, Prob):
-        raise Unsupported(f"{type(f).__name__} properties")
+        raise UnsupportedError(f"{type(f).__name__} properties")
     path = f.path
     if isinstance(path, Until) and path.left == Atom("true") or (isinstance(path, Until) and _is_true(path.left)):
         if f.direction != "max":
             if _is_true(path.right):
                 return None if dry else (_with_bound(f, 1.0), "the target holds in every state", None)
-            raise Unsupported("the least probability of reaching a state (every policy must reach it)")
+            raise UnsupportedError("the least probability of reaching a state (every policy must reach it)")
         if path.steps.low:
-            raise Unsupported("a lower step bound")
+            raise UnsupportedError("a lower step bound")
         target = problem.target(path.right)
         if dry:
             return None
@@ -555,7 +555,7 @@ def _answer_one(session: _Session, f: Formula, dry: bool = False) -> tuple[float
             out = reachable(problem, target, session.budget)
             session.explored += out.explored
             if out.status == space.BUDGET:
-                raise Unsupported(f"the search explored {out.explored:,} states (its budget) without an answer")
+                raise UnsupportedError(f"the search explored {out.explored:,} states (its budget) without an answer")
             if out.status == space.EXHAUSTED:
                 return _with_bound(f, 0.0), "no run reaches the target (the search exhausted the graph)", None
             return _with_bound(f, 1.0), "a run reaches the target (a witness)", session.keep(out.run)
@@ -571,18 +571,18 @@ def _answer_one(session: _Session, f: Formula, dry: bool = False) -> tuple[float
             return None if dry else (_with_bound(f, 1.0), "the label holds in every state by construction of the "
                                      "model", None)
         if f.direction != "min":
-            raise Unsupported("the greatest probability of staying in a set of states")
+            raise UnsupportedError("the greatest probability of staying in a set of states")
         if dry:
             return None
         session.say("searching for a state that violates the invariant ...")
         out = reachable(problem, problem.target(neg(path.arg)), session.budget)
         session.explored += out.explored
         if out.status == space.BUDGET:
-            raise Unsupported(f"the search explored {out.explored:,} states (its budget) without an answer")
+            raise UnsupportedError(f"the search explored {out.explored:,} states (its budget) without an answer")
         if out.status == space.EXHAUSTED:
             return _with_bound(f, 1.0), "no reachable state violates it (the search exhausted the graph)", None
         return _with_bound(f, 0.0), "a run reaches a state that violates it (a witness)", session.keep(out.run)
-    raise Unsupported("this kind of path formula")
+    raise UnsupportedError("this kind of path formula")
 
 
 def _is_true(f: Formula) -> bool:

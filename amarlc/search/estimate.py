@@ -17,9 +17,10 @@ from dataclasses import dataclass
 import networkx as nx
 import numpy as np
 
+from amarlc.diagnostics import UnsupportedError
 from amarlc.encode.layout import EncodedModel
 from amarlc.search import space
-from amarlc.search.problem import KEY_BITS, Problem, Unsupported, bits_for
+from amarlc.search.problem import KEY_BITS, Problem, bits_for
 from amarlc.search.space import Full
 
 
@@ -87,7 +88,7 @@ def static_bound(encoded: EncodedModel, mission) -> int:
 
 
 def full_space(problem: Problem, encoded: EncodedModel) -> tuple[Full, int]:
-    """The whole model's layout for the count, and its initial key; Unsupported when a state does not fit
+    """The whole model's layout for the count, and its initial key; UnsupportedError when a state does not fit
     one key."""
     sp = problem.space
     A = len(problem.agents)
@@ -101,7 +102,7 @@ def full_space(problem: Problem, encoded: EncodedModel) -> tuple[Full, int]:
     if may_stop:
         widths.append(1)
     if sum(widths) > KEY_BITS:
-        raise Unsupported(f"a state of the whole model needs {sum(widths)} bits")
+        raise UnsupportedError(f"a state of the whole model needs {sum(widths)} bits")
     members: list[int] = []
     ptr = [0]
     group_of = [0] * A

@@ -25,8 +25,9 @@ import heapq
 from dataclasses import dataclass
 from fractions import Fraction
 
+from amarlc.diagnostics import UnsupportedError
 from amarlc.ir.cond import AgentCount, And, Cond, MissionDone, Truth, Visited
-from amarlc.search.problem import MoveInfo, Problem, Unsupported
+from amarlc.search.problem import MoveInfo, Problem
 
 MAX_BRANCHES = 2000  # flow problems solved before the method gives up (A* then answers)
 INF = None  # an unbounded capacity
@@ -42,11 +43,11 @@ class Patrol:
 
 
 def patrol_form(problem: Problem, target: Cond) -> Patrol:
-    """The target as a Patrol, or Unsupported when it is not of that form."""
+    """The target as a Patrol, or UnsupportedError when it is not of that form."""
     mission = problem.mission
     d = mission.domain
     if len({a.type for a in d.agents}) != 1:
-        raise Unsupported("agents of several types (their routes cost differently)")
+        raise UnsupportedError("agents of several types (their routes cost differently)")
     agents = set(problem.agents)
     needs: dict[str, int] = {}
     no_end: set[str] = set()
@@ -65,13 +66,13 @@ def patrol_form(problem: Problem, target: Cond) -> Patrol:
               and c.n == 0):
             no_end.update(c.locations)
         else:
-            raise Unsupported("targets other than visits and where no agent may end")
+            raise UnsupportedError("targets other than visits and where no agent may end")
 
     walk(target)
     highs = dict(zip(problem.counters, problem.counter_high))
     for loc, n in needs.items():
         if loc not in highs or n > highs[loc]:
-            raise Unsupported("visits beyond what the model counts")
+            raise UnsupportedError("visits beyond what the model counts")
     return Patrol(needs, dict(mission.caps), frozenset(no_end))
 
 
@@ -285,7 +286,7 @@ def least_flow(problem: Problem, patrol: Patrol, costs: list[Fraction],
                     if m.target in outside and m.source not in outside and dict(forced).get(k, 0) < 1]
         for k in entering:
             if branches >= MAX_BRANCHES:
-                raise Unsupported(f"the flow method needed more than {MAX_BRANCHES} branches")
+                raise UnsupportedError(f"the flow method needed more than {MAX_BRANCHES} branches")
             child = dict(forced)
             child[k] = 1
             solved = _solve(problem, patrol, costs, starts, ends_allowed, index, L, child)

@@ -2,21 +2,21 @@
 
 Every requirement amarlc translates carries its formula tree (goals included); a user's PCTL is Storm's language,
 so Storm parses it and `storm.formulas` reads Storm's tree into ours: P and R operators over F, F<=k, G and U, on
-state formulas over quoted labels. Anything else is Unsupported, with why.
+state formulas over quoted labels. Anything else is UnsupportedError, with why.
 """
 
 from __future__ import annotations
 
+from amarlc.diagnostics import UnsupportedError
 from amarlc.ir.formula import Formula
-from amarlc.search.problem import Unsupported
 from amarlc.storm.formulas import NotRead, read_formula
 
 
 def read_property(text: str) -> Formula:
-    """A property of the engine's subset as a formula; Unsupported otherwise."""
+    """A property of the engine's subset as a formula; UnsupportedError otherwise."""
     found = read_formula(text)
     if isinstance(found, NotRead):
-        raise Unsupported(found.why)
+        raise UnsupportedError(found.why)
     return found
 
 

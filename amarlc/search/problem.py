@@ -19,6 +19,7 @@ from fractions import Fraction
 
 import numpy as np
 
+from amarlc.diagnostics import UnsupportedError
 from amarlc.encode.compact import compact_counters
 from amarlc.encode.layout import EncodedModel, mission_conditions, mission_visit_needs, mission_visit_pairs
 from amarlc.front.domain import Attributes
@@ -63,10 +64,6 @@ from amarlc.search.space import Space
 
 MAX_AGENTS = 64  # agents and location classes are bit masks of one uint64
 KEY_BITS = 63  # a state key; the all-ones word marks an empty hash slot
-
-
-class Unsupported(Exception):
-    """The search engine cannot answer this (the reason is the message); Storm answers instead."""
 
 
 @dataclass(frozen=True)
@@ -138,7 +135,7 @@ class Problem:
     conditions: dict[str, Cond]  # requirement label -> its condition, "done" -> the done condition
 
     def target(self, f: Formula) -> Program:
-        """A state formula over the model's labels as a program; Unsupported for labels the engine does not
+        """A state formula over the model's labels as a program; UnsupportedError for labels the engine does not
         evaluate ("stuck", "end", a user's expression)."""
         b = ProgramBuilder()
         self._target(f, b)
@@ -159,7 +156,7 @@ class Problem:
             elif f.label in self.labels:
                 b.splice(self.labels[f.label].program)
             else:
-                raise Unsupported(f'the label "{f.label}"')
+                raise UnsupportedError(f'the label "{f.label}"')
         elif isinstance(f, FNot):
             self._target(f.arg, b)
             b.op(OP_NOT, 1)
@@ -173,7 +170,7 @@ class Problem:
             self._target(f.right, b)
             b.op(OP_OR, 2)
         else:
-            raise Unsupported(f"the state formula {type(f).__name__}")
+            raise UnsupportedError(f"the state formula {type(f).__name__}")
 
     def target_condition(self, f: Formula) -> Cond:
         """The same formula as a condition on the mission state (for the heuristic's visit needs)."""
@@ -257,11 +254,12 @@ class Layout:
             if c.what == "damaged":  # deterministic: nobody is ever damaged
                 return Truth({">=": 0 >= c.n, "<=": 0 <= c.n, "=": c.n == 0}[c.op])
             if c.what != "at":
-                raise Unsupported(f"the condition '{c.what}'")
+                raise UnsupportedError(f"the condition '{c.what}'")
             wanted = frozenset(c.locations)
             classes = bitmask(k for loc, k in self.class_of.items() if loc in wanted)
             return (AT_COUNT_AT, bitmask(self.agents[a] for a in c.agents), classes, COMPARISONS[c.op], c.n)
-        raise Unsupported(f"conditions like {type(c).__name__} (the mission being over, or a model's own expression)")
+        raise UnsupportedError(f"conditions like {type(c).__name__} (the mission being over, or a model's own "
+                               "expression)")
 
 
 def bits_for(n: int) -> int:
@@ -270,10 +268,10 @@ def bits_for(n: int) -> int:
 
 
 def build_problem(mission: Mission, encoded: EncodedModel) -> Problem:
-    """The canonical graph; raises Unsupported when the mission is out of the engine's reach."""
+    """The canonical graph; raises UnsupportedError when the mission is out of the engine's reach."""
     why = applicable(mission)
     if why is not None:
-        raise Unsupported(why)
+        raise UnsupportedError(why)
     d = mission.domain
     locations = d.location_names
     L = len(locations)
@@ -300,7 +298,7 @@ def build_problem(mission: Mission, encoded: EncodedModel) -> Problem:
         for name, cond in r.labels:
             try:
                 programs[name] = Program.of(layout.compile(cond), needs_vector(cond))
-            except Unsupported:
+            except UnsupportedError:
                 continue  # a label the engine cannot evaluate: requirements using it go to Storm
     moves, ptr, move_dst = _moves(mission, encoded, loc_index)
 
@@ -309,7 +307,7 @@ def build_problem(mission: Mission, encoded: EncodedModel) -> Problem:
     widths += [bits_for(h) for h in highs] + [1] * len(flag_locs) + [1] * len(pairs) + [1]
     total = sum(widths)
     if total > KEY_BITS:
-        raise Unsupported(f"a state needs {total} bits (more than {KEY_BITS}): too many agents, counted locations "
+        raise UnsupportedError(f"a state needs {total} bits (more than {KEY_BITS}): too many agents, counted locations "
                           "or flags for one search key")
     shifts = np.cumsum([0] + widths[:-1]).astype(np.uint64)
     masks = np.array([(1 << w) - 1 for w in widths], np.uint64)
@@ -356,7 +354,7 @@ def location_classes(conditions, locations) -> tuple[list[frozenset[str]], int, 
     signature = {loc: tuple(loc in s for s in sets) for loc in locations}
     distinct = list(dict.fromkeys(signature[loc] for loc in locations))
     if len(distinct) > MAX_AGENTS:
-        raise Unsupported(f"the requirements tell more than {MAX_AGENTS} kinds of location apart")
+        raise UnsupportedError(f"the requirements tell more than {MAX_AGENTS} kinds of location apart")
     return sets, len(distinct), {loc: distinct.index(signature[loc]) for loc in locations}
 
 
@@ -392,5 +390,5 @@ def flag_bits(domain, flag_locs: list[str]) -> np.ndarray:
     return out
 
 
-__all__ = ["Layout", "MoveInfo", "Problem", "Program", "Unsupported", "applicable", "bits_for", "build_problem",
+__all__ = ["Layout", "MoveInfo", "Problem", "Program", "UnsupportedError", "applicable", "bits_for", "build_problem",
            "conjunctive_needs", "flag_bits", "location_classes"]

@@ -18,14 +18,13 @@ from typing import Callable, Mapping, Sequence
 import numpy as np
 
 from amarlc import storm
-from amarlc.diagnostics import InternalError
+from amarlc.diagnostics import InternalError, UnsupportedError
 from amarlc.front.mission import Mission
 from amarlc.front.objectives import Constraint, Objective, Selection
 from amarlc.ir.formula import Atom, Reward
 from amarlc.ir.pctl import storm_text
 from amarlc.search import engine as search
 from amarlc.search import space
-from amarlc.search.problem import Unsupported
 from amarlc.search.recheck import RunChain, recheck
 from amarlc.synthesis.dichotomic import Candidate, Scalarisation
 from amarlc.synthesis.policy import PolicyChain, Rechecked, Value
@@ -250,7 +249,7 @@ class SearchScalarisation(DomainScalarisation):
         self.chains: dict[tuple[str, ...], RunChain] = {c.run.actions: c for c in session.chains}
         for o in self.objectives:
             if o.direction == "max" and (o.name != "goal" or any(m.attributes.reward for m in self.problem.moves)):
-                raise Unsupported(f"maximising {o.name} (only flags are maximised by search)")
+                raise UnsupportedError(f"maximising {o.name} (only flags are maximised by search)")
 
     def scales(self):
         out = []
@@ -272,7 +271,7 @@ class SearchScalarisation(DomainScalarisation):
         w = search.Weights(per_quantity, per_move=TIE, per_missing_flag=missing)
         out, _ = search.least(self.problem, Atom("done"), w, self.session.budget)
         if out.status == space.BUDGET:
-            raise Unsupported(f"the search explored {out.explored:,} states (its budget) for one weighted sum")
+            raise UnsupportedError(f"the search explored {out.explored:,} states (its budget) for one weighted sum")
         if out.run is None:
             return None
         return {o.name: float(out.run.totals[o.name]) for o in self.objectives}, out.run

@@ -27,7 +27,7 @@ from amarlc import __version__
 from amarlc.diagnostics import InternalError, UserError
 from amarlc.encode.mdp import EncodedModel
 from amarlc.front.domain import Action, Domain
-from amarlc.front.mission import Mission
+from amarlc.front.mission import Mission, RequirementKind
 from amarlc.ir.cond import AgentCount, And, Cond, FlagsCollected, Not, Or, Truth, Visited, visit_needs
 from amarlc.ir.formula import Reward
 from amarlc.masks import MaskTable
@@ -47,7 +47,7 @@ class MaskError(UserError):
 
 
 @dataclass(frozen=True)
-class Bound:
+class MaskBound:
     """An upper bound of the mission that masks can keep: an expected cost or risk, or a visit cap."""
 
     requirement: str
@@ -92,7 +92,7 @@ class Masks:
     joint_reason: str | None
     budgets: dict[str, dict[str, int]] | None  # agent -> route -> crossings; None: permissive unavailable
     permissive_reason: str | None
-    bounds: list[Bound]
+    bounds: list[MaskBound]
     worst: dict[str, dict[tuple, Fraction | None]]  # mode -> (quantity, location) -> worst case per episode
     not_kept: list[dict]
     mission_name: str
@@ -100,7 +100,7 @@ class Masks:
     requirement_ids: list[str]
     task: dict | None = None  # the mask file's task section (what the rewards of external learners need)
 
-    def verdict(self, mode: str, b: Bound) -> str:
+    def verdict(self, mode: str, b: MaskBound) -> str:
         w = self.worst.get(mode, {}).get((b.quantity, b.location))
         if w is not None and b.holds(w):
             return "every episode"
@@ -268,24 +268,25 @@ def budget_worst_cases(budgets: dict[str, dict[str, int]], actions: dict[str, li
 # --- the mission's bounds ------------------------------------------------------------------------
 
 
-def mission_bounds(mission: Mission, vertex: Vertex | None = None) -> tuple[list[Bound], list[dict]]:
+def mission_bounds(mission: Mission, vertex: Vertex | None = None) -> tuple[list[MaskBound], list[dict]]:
     """The upper bounds masks keep, and the requirements they cannot keep alone (with why). With a
     vertex, each bound carries that policy's verified value."""
     quantities = set(mission.domain.costs) | {"risk"}
-    bounds: list[Bound] = []
+    bounds: list[MaskBound] = []
     not_kept: list[dict] = []
     for req in mission.requirements:
         f = req.ir
         value = vertex.checks.get(req.id, (None, None))[0] if vertex is not None else None
         if (isinstance(f, Reward) and f.kind == "reach" and f.structure in quantities and req.bound is not None
                 and req.bound.op in ("<=", "<")):
-            bounds.append(Bound(req.id, f.structure, req.bound.op, Fraction(req.bound.value),
+            bounds.append(MaskBound(req.id, f.structure, req.bound.op, Fraction(req.bound.value),
                                 policy_value=float(value) if isinstance(value, (int, float)) else None))
-        elif req.kind == "cap":
+        elif req.kind == RequirementKind.CAP:
             continue  # caps come from the goals, below
-        elif req.kind in ("tradeoff", "selection", "question", "objective"):
+        elif req.kind in (RequirementKind.TRADEOFF, RequirementKind.SELECTION, RequirementKind.QUESTION,
+                          RequirementKind.OBJECTIVE):
             continue
-        elif req.kind in ("mission", "flags", "visits", "end"):
+        elif req.kind in (RequirementKind.MISSION, RequirementKind.FLAGS, RequirementKind.VISITS, RequirementKind.END):
             not_kept.append({"requirement": req.id, "why": "a goal: the strict masks allow exactly the policy's moves, "
                              "which achieve it, but masks cannot make the learners take them"})
         else:
@@ -293,12 +294,12 @@ def mission_bounds(mission: Mission, vertex: Vertex | None = None) -> tuple[list
                              "what the learners do, not only on what they are allowed to do"})
     for goal in mission.goals:
         for loc, n in goal.caps:
-            bounds.append(Bound(goal.id, "visits", "<=", Fraction(n), location=loc))
+            bounds.append(MaskBound(goal.id, "visits", "<=", Fraction(n), location=loc))
     selecting = next((r for r in mission.requirements if r.selection is not None), None)
     for c in selecting.selection.constraints if selecting is not None else ():
         if c.name in quantities and c.op in ("<=", "<"):
             value = vertex.values.get(c.name) if vertex is not None else None
-            bounds.append(Bound(selecting.id, c.name, c.op, Fraction(c.value), policy_value=value))
+            bounds.append(MaskBound(selecting.id, c.name, c.op, Fraction(c.value), policy_value=value))
     return bounds, not_kept
 
 
@@ -463,7 +464,7 @@ def masks_document(m: Masks) -> dict:
 
     limits = {mode: {q: _num(w[(q, None)]) for q in [*domain.costs, "risk"]} for mode, w in sorted(m.worst.items())}
 
-    def bound_doc(b: Bound) -> dict:
+    def bound_doc(b: MaskBound) -> dict:
         key = (b.quantity, b.location)
         return {**b.document(), "policy": b.policy_value,
                 "worst_case": {mode: _num(w.get(key)) for mode, w in sorted(m.worst.items())},

@@ -21,7 +21,7 @@ from typing import Callable, Mapping
 import numpy as np
 
 from amarlc import storm
-from amarlc.front.mission import Requirement
+from amarlc.front.mission import Requirement, RequirementKind
 from amarlc.ir.formula import Multi, Prob, Reward, RewardUntil, Until
 from amarlc.ir.pctl import storm_text
 from amarlc.synthesis.dichotomic import FrontBuilder, Scalarisation
@@ -108,7 +108,7 @@ class ModelFront:
 
 
 def pareto_requirements(mission) -> list[Requirement]:
-    return [r for r in mission.requirements if r.kind == "pareto" and isinstance(r.ir, Multi)]
+    return [r for r in mission.requirements if r.kind == RequirementKind.PARETO and isinstance(r.ir, Multi)]
 
 
 def preconditions(policies: bool, built: storm.Built) -> str | None:

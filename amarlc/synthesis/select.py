@@ -6,7 +6,7 @@ from __future__ import annotations
 from typing import Mapping
 
 from amarlc import storm
-from amarlc.front.mission import Mission
+from amarlc.front.mission import Mission, RequirementKind
 from amarlc.front.objectives import Constraint, Objective, Selection
 from amarlc.ir.formula import Bound
 from amarlc.synthesis.front import (
@@ -67,7 +67,7 @@ def diagnose(vertices: tuple[Vertex, ...], rule: SelectionRule, mission: Mission
                        f"{_fmt(found.value)} ({req.formula}).")
         elif all(rid in v.failed for v in vertices):
             randomised = (" Storm finds a policy that meets it, so it needs a randomised policy, which the front's "
-                          "deterministic vertices are not") if req.kind == "achievability" else ""
+                          "deterministic vertices are not") if req.kind == RequirementKind.ACHIEVABILITY else ""
             out.append(f"{rid} fails on every policy of the front: {req.text}{randomised}")
     if not vertices:
         return ("no policy completes the mission with probability 1, so the front has no vertex",)

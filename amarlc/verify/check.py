@@ -9,8 +9,8 @@ from dataclasses import replace
 from typing import Callable
 
 from amarlc import storm
-from amarlc.diagnostics import Diagnostic, InternalError, Span
-from amarlc.front.mission import Requirement
+from amarlc.diagnostics import Diagnostic, InternalError, Severity, Span
+from amarlc.front.mission import Requirement, RequirementKind
 from amarlc.ir.formula import Atom, F, Prob, Reward
 from amarlc.ir.pctl import storm_text
 from amarlc.search import engine as search
@@ -47,7 +47,7 @@ def verify(prepared: Prepared, for_policies: bool = False, progress: Say | None 
     limits = Limits.of(prepared.options)
     plan = choose(prepared, checked, for_policies, say)
     if not plan.needs_storm and plan.engine != "search":  # only trade-offs (Storm's Pareto query): still built
-        plan.needs_storm = {r.id: "" for r in mission.requirements if r.kind == "pareto"}
+        plan.needs_storm = {r.id: "" for r in mission.requirements if r.kind == RequirementKind.PARETO}
     start = time.perf_counter()
     session, answered = answer_by_search(plan, checked, limits, say) if plan.engine == "search" else (None, {})
     built, size, storm_engine = None, plan.size, ""
@@ -98,7 +98,7 @@ def build_whole_model(prepared: Prepared, plan: Plan, session: SearchSession | N
     helper_props = [storm.parse_property(description, text) for text in reachability_helpers(checked).values()]
     # a trade-off on a user's model is the synthesis stage's Pareto query: built for too (its targets)
     helper_props += [storm.parse_property(description, r.formula) for r in prepared.mission.requirements
-                     if r.kind == "pareto" and r.formula]
+                     if r.kind == RequirementKind.PARETO and r.formula]
     helper_props += state_set_helpers(properties)
     say(f"{NOTICE if size.best >= AUTO_SEARCH_FROM else ''}building the model ({engine} engine, {size.text()}) ...")
     try:
@@ -181,7 +181,7 @@ def initial_states_warning(prepared: Prepared, initial_count: int) -> tuple[Diag
     return mission.lines.quote((Diagnostic(
         f"{prepared.source.model_name} has {initial_count} initial states: a requirement holds only if it holds in "
         "every one, and a question reports the least and the greatest value",
-        Span(mission.file, 1, 1) if getattr(mission, "file", None) else None, "warning",
+        Span(mission.file, 1, 1) if getattr(mission, "file", None) else None, Severity.WARNING,
         "each initial state's value is in results.json (with the sparse engine)", "W0602"),))
 
 

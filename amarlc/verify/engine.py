@@ -7,11 +7,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable
 
-from amarlc.diagnostics import UserError
+from amarlc.diagnostics import UnsupportedError, UserError
 from amarlc.front.mission import Mission, Requirement
 from amarlc.search import engine as search
 from amarlc.search.estimate import Size
-from amarlc.search.problem import Problem, Unsupported
+from amarlc.search.problem import Problem
 from amarlc.verify.source import SearchInput
 from amarlc.verify.values import Prepared
 
@@ -43,7 +43,7 @@ def whole_size(prepared: Prepared, search_input: SearchInput | None, limit: int,
     say(f"counting the model's states before building it (at most {bound:,}; stopping at {limit:,}) ...")
     try:
         size = search_input.count(limit, bound)
-    except Unsupported:
+    except UnsupportedError:
         return Size(bound)
     say(f"{NOTICE if size.best > AUTO_SEARCH_FROM else ''}the model has {size.text()} (counted in "
         f"{size.seconds:.1f} s)")

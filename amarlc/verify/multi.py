@@ -7,18 +7,18 @@ from __future__ import annotations
 import math
 
 from amarlc import storm
-from amarlc.front.mission import Requirement
+from amarlc.front.mission import Requirement, RequirementKind
 from amarlc.ir.formula import Multi, Prob
 from amarlc.ir.pctl import storm_text
 from amarlc.verify.values import RequirementResult, decide, show
 
-MULTI_KINDS = ("achievability", "multi")  # checked here; "pareto" (a trade-off) is the synthesis stage's
+MULTI_KINDS = (RequirementKind.ACHIEVABILITY, RequirementKind.MULTI)  # checked here; a PARETO is the synthesis's
 
 
 def is_multi(req: Requirement) -> bool:
     """A multi-objective query Storm answers here, in a forked process with a time limit: an English
     achievability or constrained optimisation, or a user's PCTL multi(...)."""
-    return req.kind in MULTI_KINDS or (req.kind == "pctl" and req.formula.startswith("multi"))
+    return req.kind in MULTI_KINDS or (req.kind == RequirementKind.PCTL and req.formula.startswith("multi"))
 
 
 def multi_results(built: storm.Built | None, description, reqs: list[Requirement], timeout: float,

@@ -7,7 +7,7 @@ import re
 
 from amarlc import storm
 from amarlc.diagnostics import AmarlcError, Diagnostic, InternalError, Span, did_you_mean
-from amarlc.front.mission import Mission, Requirement
+from amarlc.front.mission import Mission, Requirement, RequirementKind
 from amarlc.front.requirements.base import StateFilter
 from amarlc.verify.source import Vocabulary
 
@@ -30,12 +30,12 @@ def parse_requirements(mission: Mission, description: storm.ModelDescription,
         try:
             props.append(requirement_property(description, req.formula, req.over))
         except storm.PropertySyntaxError as exc:
-            if req.kind != "pctl":  # amarlc wrote it, {expressions} included (checked and typed in the front end)
+            if req.kind != RequirementKind.PCTL:  # amarlc wrote it, {expressions} included (the front end checks them)
                 raise InternalError(f"internal error: Storm rejected the formula amarlc generated for {req.id}: "
                                     f"{req.formula}: {exc.message}") from None
             diags.append(pctl_syntax_diagnostic(req, exc, variables | labels))
             continue
-        if req.kind == "pctl":
+        if req.kind == RequirementKind.PCTL:
             diags.extend(pctl_name_diagnostics(req, labels, rewards))
     if diags:
         raise AmarlcError(mission.lines.quote(diags))

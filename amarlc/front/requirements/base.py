@@ -4,6 +4,7 @@ against, and one requirement's context (its labels, bounds, step bounds, conditi
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from enum import StrEnum
 from fractions import Fraction
 
 from amarlc.diagnostics import Collector, Span, did_you_mean
@@ -52,14 +53,58 @@ RISK_WORDS = ("risk", "detection", "exposure", "danger", "damage")
 GOAL_WORDS = ("flag", "goal", "reward", "number of flag", "collected flag", "flags collected", "item")
 
 
+class RequirementKind(StrEnum):
+    """Where a requirement comes from, which says how it is checked: the mission and its goals, a user's PCTL,
+    an English sentence's family, the multi-objective forms. A StrEnum: it compares equal to, and prints as, its
+    name in the documents (results.json's `kind`)."""
+
+    MISSION = "mission"  # the mission can be completed
+    VISITS = "visits"  # the goals: visits, caps, flags, where the agents end
+    CAP = "cap"
+    FLAGS = "flags"
+    END = "end"
+    PCTL = "pctl"  # the user's own PCTL
+    PATTERN = "pattern"  # a pattern with a probability bound
+    QUESTION = "question"  # a probability question
+    REWARD = "reward"  # an expected reward, bounded or asked
+    OBJECTIVE = "objective"  # what to minimise or maximise (the synthesis stage's)
+    TRADEOFF = "tradeoff"  # a trade-off of a domain's costs (the synthesis stage's)
+    SELECTION = "selection"  # how a policy of the front is selected
+    ACHIEVABILITY = "achievability"  # thresholds one policy meets at once (Storm's multi-objective engine)
+    MULTI = "multi"  # a constrained optimisation (the same)
+    PARETO = "pareto"  # a trade-off as Storm's Pareto query (a user's model)
+
+
+class Probability(StrEnum):
+    """How a requirement's probability is read: over the whole run, for every trigger occurrence, or none."""
+
+    RUN = "run"
+    TRIGGER = "trigger"
+    NONE = "none"
+
+
+class Quantifier(StrEnum):
+    """Which policies a requirement is about: some policy, every policy, the optimum (a question), none (a
+    Markov chain, or no probability)."""
+
+    EXISTS = "exists"
+    FORALL = "forall"
+    QUERY = "query"
+    NONE = "none"
+
+
 @dataclass(frozen=True)
 class Reading:
     """How a requirement was read; shown by `amarlc explain` and stored in results.json."""
 
     pattern: str
     scope: str = "globally"
-    probability: str = "run"  # "run" | "trigger" | "none"
-    quantifier: str = "exists"  # "exists" | "forall" | "query" | "none"
+    probability: Probability = Probability.RUN
+    quantifier: Quantifier = Quantifier.EXISTS
+
+    def __post_init__(self):  # a reading's words, given as strings, are the members of those names
+        object.__setattr__(self, "probability", Probability(self.probability))
+        object.__setattr__(self, "quantifier", Quantifier(self.quantifier))
 
 
 @dataclass(frozen=True)
@@ -101,7 +146,7 @@ class Translation:
     """One English requirement, translated: its formula, verdict bound, reading, the labels it defines, notes,
     what it asks of the synthesis stage, and its read-back."""
 
-    kind: str  # pattern | question | reward | objective | tradeoff | selection
+    kind: RequirementKind
     formula: Formula | None
     bound: Bound | None
     reading: Reading
@@ -115,6 +160,9 @@ class Translation:
     readback: str = ""
     over: StateFilter | None = None  # the value is aggregated over a set of states (a filter)
     complement: bool = False  # the value reported is 1 minus Storm's value of the formula (Context.time_checked)
+
+    def __post_init__(self):
+        object.__setattr__(self, "kind", RequirementKind(self.kind))
 
 
 @dataclass(frozen=True)
@@ -180,8 +228,8 @@ class Context:
     def translation(self, kind: str, formula: Formula | None, bound: Bound | None, reading: Reading,
                     notes=(), **fields) -> Translation:
         """A translation with the labels defined so far. On a Markov chain no reading speaks of policies."""
-        if self.setting.is_chain and reading is not None and reading.quantifier in ("query", "exists", "forall"):
-            reading = replace(reading, quantifier="none")
+        if self.setting.is_chain and reading is not None and reading.quantifier != Quantifier.NONE:
+            reading = replace(reading, quantifier=Quantifier.NONE)
         return Translation(kind, formula, bound, reading, tuple(self.labels), tuple(notes), **fields)
 
     def policy_warning(self, message: str, span: Span) -> None:
@@ -291,7 +339,8 @@ class Context:
             where = self.atom(states.cond, "states")
             if where is None:
                 return None
-        if t.kind not in ("question", "pattern", "reward") or t.reading.probability == "trigger":
+        if t.kind not in (RequirementKind.QUESTION, RequirementKind.PATTERN, RequirementKind.REWARD) or \
+                t.reading.probability == Probability.TRIGGER:
             self.diag.error("a value over a set of states is the least, greatest or average of one probability or "
                             "expected value in each state", states.span, hint="say 'What is the minimum, over all "
                             "reachable states, of the probability that ...?'", code="E0506")
@@ -592,7 +641,7 @@ class Context:
         if self.setting.is_chain:
             return None
         lower = bound.is_lower
-        if quantifier == "forall":
+        if quantifier == Quantifier.FORALL:
             return "min" if lower else "max"
         return "max" if lower else "min"
 

@@ -28,7 +28,7 @@ from amarlc.front.mission_syntax import (
     TradeOffSentence,
     Words,
 )
-from amarlc.front.requirements.base import Context, Reading, Translation
+from amarlc.front.requirements.base import Context, Probability, Quantifier, Reading, RequirementKind, Translation
 from amarlc.front.requirements.rewards import reward_expr
 from amarlc.ir.english import Vocabulary, bound_phrase, english
 from amarlc.ir.formula import (
@@ -51,7 +51,7 @@ from amarlc.ir.formula import (
     Until,
 )
 
-KINDS = ("achievability", "multi", "pareto")  # the requirement kinds this module makes
+KINDS = (RequirementKind.ACHIEVABILITY, RequirementKind.MULTI, RequirementKind.PARETO)  # the kinds this module makes
 CODE = "E0514"
 NEAREST = ("Storm's multi-objective engine takes the probability of reaching a condition (optionally within k "
            "steps), of 'a until b', or that a condition always holds, and expected rewards until a condition, "
@@ -222,7 +222,8 @@ def multi_sentence(cx: Context, node: MultiSentence) -> Translation | None:
         if thresholds is None:
             return None
         formula = Multi(tuple(thresholds))
-        return cx.translation("achievability", formula, None, Reading("achievability", "globally", "run", "exists"),
+        reading = Reading("achievability", "globally", Probability.RUN, Quantifier.EXISTS)
+        return cx.translation(RequirementKind.ACHIEVABILITY, formula, None, reading,
                               ["one policy must meet every threshold at once (Storm's achievability query)", *notes])
     target = node.target
     direction = node.direction if node.kind == "objective" else _default(target, target.extremum)
@@ -238,7 +239,8 @@ def multi_sentence(cx: Context, node: MultiSentence) -> Translation | None:
     if goal is None or thresholds is None:
         return None
     formula = Multi((goal, *thresholds))
-    return cx.translation("multi", formula, None, Reading("constrained optimisation", "globally", "run", "query"), [
+    reading = Reading("constrained optimisation", "globally", Probability.RUN, Quantifier.QUERY)
+    return cx.translation(RequirementKind.MULTI, formula, None, reading, [
         "the best value over the policies that meet every threshold (Storm's numerical multi-objective query); "
         "no value when no policy meets them together", *notes])
 
@@ -273,7 +275,8 @@ def tradeoff(cx: Context, node: TradeOffSentence) -> Translation | None:
     if len(set(formulas)) != len(formulas):
         cx.diag.error("a trade-off needs different objectives", node.span, code="E0508")
         return None
-    return cx.translation("pareto", Multi(tuple(formulas)), None, Reading("trade-off", "globally", "run", "query"), [
+    reading = Reading("trade-off", "globally", Probability.RUN, Quantifier.QUERY)
+    return cx.translation(RequirementKind.PARETO, Multi(tuple(formulas)), None, reading, [
         "Storm's Pareto query over the objectives, with a policy per vertex where Storm can give one "
         "(docs/policies.md)", *notes], checked=False)
 
@@ -311,10 +314,10 @@ def _bound_words(b: Bound) -> str:
 
 def readback(t: Translation, words: Vocabulary) -> str:
     f = t.formula
-    if t.kind == "achievability":
+    if t.kind == RequirementKind.ACHIEVABILITY:
         return "there is a (possibly randomised) policy under which, at once, " + " and ".join(
             _threshold(o, words) for o in f.objectives)
-    if t.kind == "multi":
+    if t.kind == RequirementKind.MULTI:
         goal, *rest = f.objectives
         extremum = "maximum" if goal.direction == "max" else "minimum"
         return (f"the {extremum} of {_plain(goal, words)}, over the policies under which "

@@ -7,7 +7,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 from fractions import Fraction
 
-from amarlc.diagnostics import Span
+from amarlc.diagnostics import Span, UnsupportedError
 from amarlc.front.mission_syntax import (
     Core,
     Duration,
@@ -22,11 +22,18 @@ from amarlc.front.patterns import (
     TRIGGER_PATTERNS,
     WINDOWED,
     PatternSpec,
-    Unsupported,
     path_formula,
     trigger_formula,
 )
-from amarlc.front.requirements.base import Context, Reading, Translation, position
+from amarlc.front.requirements.base import (
+    Context,
+    Probability,
+    Quantifier,
+    Reading,
+    RequirementKind,
+    Translation,
+    position,
+)
 from amarlc.ir.formula import Atom, Bound, Formula, LongRun, Prob, Steps
 from amarlc.ir.pctl import unrolled_steps
 from amarlc.numeric import MAX_OCCURRENCES, MAX_STEPS, MAX_UNROLLED_STEPS, decimal_text
@@ -86,14 +93,14 @@ def pattern(cx: Context, span: Span, core: Core | None, said: Phrasing,
         # 'in the long run' and 'at step k' / 'initially' are about the whole run: a scope would be dropped
         return _scope_refused(cx, spec, said.scope)
     if cx.setting.is_chain and not said.asked:  # a chain has no policies: explain says "not applicable"
-        quantifier = "none"
+        quantifier = Quantifier.NONE
     try:
         if spec.pattern == "steady_state":
             return _steady_state(cx, spec, said, bound, quantifier)
         if per_trigger:
             return _per_trigger(cx, spec, bound, quantifier, per_entry, step_bounds, span)
         path = path_formula(spec)
-    except Unsupported as exc:
+    except UnsupportedError as exc:
         cx.diag.error(f"not supported: {exc}", span, code="E0506")
         return None
     return _over_the_run(cx, spec, said, path, bound, quantifier, step_bounds, span)
@@ -194,21 +201,22 @@ def _probability(cx: Context, said: Phrasing) -> tuple[Bound | None, str] | None
 def _quantifier(said: Phrasing) -> str:
     """Which policies the requirement is about: "exists", "forall", or "query" for a question."""
     if said.asked:
-        return "query"
+        return Quantifier.QUERY
     if said.quantifier is not None:
         return said.quantifier
     policies = said.of(PolicyPhrase)
-    return "forall" if policies and policies[0].every else "exists"
+    return Quantifier.FORALL if policies and policies[0].every else Quantifier.EXISTS
 
 
 def _steady_state(cx: Context, spec: PatternSpec, said: Phrasing, bound: Bound | None,
                   quantifier: str) -> Translation:
     """'In the long run, P shall hold with probability at least p': the long-run fraction of time in P."""
-    reading = Reading(spec.pattern, spec.scope, "run", quantifier)
+    reading = Reading(spec.pattern, spec.scope, Probability.RUN, quantifier)
     if said.asked:
-        return cx.translation("question", LongRun(spec.p, said.direction), None, reading)
+        return cx.translation(RequirementKind.QUESTION, LongRun(spec.p, said.direction), None, reading)
     bound = bound or Bound(">=", Fraction(1))
-    return cx.translation("pattern", LongRun(spec.p, cx.outer_direction(quantifier, bound)), bound, reading)
+    return cx.translation(RequirementKind.PATTERN, LongRun(spec.p, cx.outer_direction(quantifier, bound)), bound,
+                          reading)
 
 
 def _per_trigger(cx: Context, spec: PatternSpec, bound: Bound, quantifier: str, per_entry: bool,
@@ -217,7 +225,7 @@ def _per_trigger(cx: Context, spec: PatternSpec, bound: Bound, quantifier: str, 
     formula = trigger_formula(spec, bound, cx.outer_direction(quantifier, Bound(">=", 1)))
     if not unrolled(cx, formula, step_bounds, span):
         return None
-    reading = Reading(pattern_name(spec), spec.scope, "trigger", quantifier)
+    reading = Reading(pattern_name(spec), spec.scope, Probability.TRIGGER, quantifier)
     if per_entry:
         occurrence = ("every entry to the mode (from the first state of each stretch of it)"
                       if spec.scope == "in_mode" else "the mode's first exit (from the first state after it)")
@@ -226,7 +234,7 @@ def _per_trigger(cx: Context, spec: PatternSpec, bound: Bound, quantifier: str, 
     else:
         inner = "" if cx.setting.is_chain else "; the inner probability holds under every policy from the trigger on"
         note = f"the probability is read for every trigger occurrence{inner} (Storm's nested P)"
-    t = cx.translation("pattern", formula, Bound(">=", Fraction(1)), reading, [note])
+    t = cx.translation(RequirementKind.PATTERN, formula, Bound(">=", Fraction(1)), reading, [note])
     lint(cx, spec, bound, span)
     return t
 
@@ -238,12 +246,12 @@ def _over_the_run(cx: Context, spec: PatternSpec, said: Phrasing, path: Formula,
         return None
     if bound is None and not said.asked:
         bound = Bound(">=", Fraction(1))
-    reading = Reading(pattern_name(spec), spec.scope, "run", quantifier)
+    reading = Reading(pattern_name(spec), spec.scope, Probability.RUN, quantifier)
     if said.asked:
-        return cx.translation("question", Prob(path, said.direction), None, reading)
+        return cx.translation(RequirementKind.QUESTION, Prob(path, said.direction), None, reading)
     formula = Prob(path, cx.outer_direction(quantifier, bound))
     lint(cx, spec, bound, span)
-    return cx.translation("pattern", formula, bound, reading)
+    return cx.translation(RequirementKind.PATTERN, formula, bound, reading)
 
 
 def _scope_refused(cx: Context, spec: PatternSpec, scope: Scope) -> None:

@@ -23,7 +23,7 @@ from amarlc.front.mission_syntax import (
 from amarlc.front.patterns import (
     PatternSpec,
 )
-from amarlc.front.requirements.base import Context, Translation
+from amarlc.front.requirements.base import Context, Quantifier, Translation
 from amarlc.front.requirements.pattern_reading import Phrasing, pattern
 from amarlc.front.vocabulary import MODEL_CONDITIONS, phrase
 from amarlc.ir.cond import MissionDone, MissionOver
@@ -172,7 +172,7 @@ def probability_sentence(cx: Context, node: ProbabilitySentence) -> Translation 
             cx.diag.error("say either 'maximum/minimum probability' or 'under every/some policy', not both",
                           policies[0].span, code="E0503")
             return None
-        quantifier = "exists" if exists else "forall"
+        quantifier = Quantifier.EXISTS if exists else Quantifier.FORALL
     core = node.body
     said = Phrasing(scope=node.scope, leads=node.leads, tails=node.tails, forced_bound=bound, quantifier=quantifier)
     if isinstance(core, Obligation):  # "the probability that the mission will be complete within 40 steps"

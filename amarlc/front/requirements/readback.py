@@ -3,7 +3,7 @@ the user wrote), so that the read-back shows what will be checked."""
 
 from __future__ import annotations
 
-from amarlc.front.requirements.base import Translation
+from amarlc.front.requirements.base import Probability, Translation
 from amarlc.ir.english import Vocabulary, bound_phrase, english
 from amarlc.ir.formula import Bound, LongRun, Prob, Reward
 from amarlc.numeric import decimal_text
@@ -33,7 +33,7 @@ def readback(t: Translation, words: Vocabulary) -> str:
     value = decimal_text(t.bound.value)
     if isinstance(f, Prob):
         body = english(f.path, words)
-        if r.probability == "trigger":
+        if r.probability == Probability.TRIGGER:
             who = "there is a policy under which" if f.direction == "max" else (
                 "under every policy" if f.direction == "min" else "")
             return f"{who}{', ' if who else ''}with probability 1, {body}"

@@ -14,7 +14,7 @@ from amarlc.front.mission_syntax import (
     StepBound,
 )
 from amarlc.front.objectives import Objective
-from amarlc.front.requirements.base import Context, Reading, Translation
+from amarlc.front.requirements.base import Context, Probability, Quantifier, Reading, RequirementKind, Translation
 from amarlc.front.vocabulary import phrase, singular
 from amarlc.ir.formula import Atom, Bound, Reward
 from amarlc.numeric import MAX_STEPS
@@ -127,8 +127,8 @@ def _translation(cx: Context, kind: str, r: Reward, direction: str | None, bound
     elif direction is None and bound is not None:
         direction = cx.outer_direction(quantifier, bound)
     formula = Reward(r.structure, r.kind, direction, None, r.target, r.steps)
-    reading = Reading("expected reward" if r.kind != "lra" else "long-run average", "globally", "none",
-                      quantifier if bound is not None else "query")
+    reading = Reading("expected reward" if r.kind != "lra" else "long-run average", "globally", Probability.NONE,
+                      quantifier if bound is not None else Quantifier.QUERY)
     state_rewards = ("flags_collected",) if r.structure == "flags_collected" else ()
     return cx.translation(kind, formula, bound, reading, notes, objective=objective, state_rewards=state_rewards)
 
@@ -154,14 +154,14 @@ def reward_sentence(cx: Context, node: RewardSentence) -> Translation | None:
         return None
     r, direction, notes = got
     policies = [p for p in phrases if isinstance(p, PolicyPhrase)]
-    quantifier = "forall" if policies and policies[0].every else "exists"
+    quantifier = Quantifier.FORALL if policies and policies[0].every else Quantifier.EXISTS
     if direction is not None:
         if policies:
             cx.diag.error("say either 'maximum/minimum expected ...' or 'under every/some policy', not both",
                           policies[0].span, code="E0503")
             return None
-        quantifier = "exists" if (direction == "max") == bound.is_lower else "forall"
-    return cx.over_states(_translation(cx, "reward", r, direction, bound, quantifier, notes), node.states,
+        quantifier = Quantifier.EXISTS if (direction == "max") == bound.is_lower else Quantifier.FORALL
+    return cx.over_states(_translation(cx, RequirementKind.REWARD, r, direction, bound, quantifier, notes), node.states,
                           node.over)
 
 
@@ -176,7 +176,7 @@ def objective(cx: Context, node: ObjectiveSentence) -> Translation | None:
                           ", or declare a cost (e.g. 'cost time') and give each route its time" if cx.v else ""),
                       code="E0506")
         return None
-    return _translation(cx, "objective", r, node.direction, None, "query", notes,
+    return _translation(cx, RequirementKind.OBJECTIVE, r, node.direction, None, Quantifier.QUERY, notes,
                         objective=Objective(r.structure, node.direction))
 
 
@@ -189,4 +189,5 @@ def reward_question(cx: Context, node: RewardQuestion) -> Translation | None:
         cx.policy_warning("on an MDP the expected value depends on the policy; amarlc reports the minimum "
                           "(say 'the maximum expected ...' for the most)", node.span)
         direction = "min"
-    return cx.over_states(_translation(cx, "question", r, direction, None, "query", notes), node.states, node.over)
+    return cx.over_states(_translation(cx, RequirementKind.QUESTION, r, direction, None, Quantifier.QUERY, notes),
+                          node.states, node.over)

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from amarlc.front.mission_syntax import SelectionSentence, TradeOffSentence, Words
 from amarlc.front.objectives import Constraint, Objective, Selection, TradeOff
-from amarlc.front.requirements.base import Context, Reading, Translation
+from amarlc.front.requirements.base import Context, Probability, Quantifier, Reading, RequirementKind, Translation
 from amarlc.ir.formula import Atom, Multi, Reward
 
 
@@ -28,7 +28,8 @@ def tradeoff(cx: Context, node: TradeOffSentence) -> Translation | None:
     target = Atom("done") if cx.v is not None else None
     formula = Multi(tuple(Reward(o.name, "reach" if target else "total", o.direction, target=target)
                           for o in objectives))
-    return cx.translation("tradeoff", formula, None, Reading("trade-off", "globally", "none", "query"),
+    reading = Reading("trade-off", "globally", Probability.NONE, Quantifier.QUERY)
+    return cx.translation(RequirementKind.TRADEOFF, formula, None, reading,
                           ["a Pareto query over policies; the front and its policies come from `amarlc pareto`"],
                           checked=False, tradeoff=TradeOff(tuple(objectives)))
 
@@ -44,6 +45,7 @@ def selection(cx: Context, node: SelectionSentence) -> Translation | None:
         if name is None or bound is None:
             return None
         constraints.append(Constraint(name, bound.op, bound.value))
-    return cx.translation("selection", None, None, Reading("selection", "globally", "none", "none"),
+    reading = Reading("selection", "globally", Probability.NONE, Quantifier.NONE)
+    return cx.translation(RequirementKind.SELECTION, None, None, reading,
                           ["chooses one policy of the Pareto front (synthesis stage)"], checked=False,
                           selection=Selection(Objective(target, node.extremum), tuple(constraints), node.every))

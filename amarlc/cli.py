@@ -218,6 +218,10 @@ def masks_command(
                                          "(default: the selected policy)."),
     explore: int = typer.Option(0, "--explore", help="Explore this many random episodes inside the masks and "
                                 "print the most any episode accumulated."),
+    check_ground: Optional[str] = typer.Option(None, "--check-ground", metavar="ENV", help="Check that the "
+                                               "guarantee holds at the ground level: 'grid' (amarlc's grid of the "
+                                               "mask file, every trace), or your PettingZoo environment as "
+                                               "module:factory or file.py:factory (docs/masks.md). Exit 1 if not."),
     encoding: Encoding = EncodingOpt,
     engine: Engine = EngineOpt,
     storm_check: bool = StormCheckOpt,
@@ -258,6 +262,16 @@ def masks_command(
             e = run(table, mode, episodes=explore, seed=0)
             most = ", ".join(f"{q} {e.most(q):g}" for q in table.quantities)
             typer.echo(f"{mode}: {explore:,} random episodes inside the masks; the most any accumulated: {most}")
+    if check_ground is not None:
+        from amarlc.masks.ground_check import check_ground as check
+
+        try:
+            text, ok = check(table, check_ground)
+        except ValueError as exc:
+            raise AmarlcError.of(f"--check-ground: {exc}", "E0808") from None
+        typer.echo(text)
+        if not ok:
+            raise typer.Exit(1)
     if target.suffix == ".req":
         raise typer.Exit(synthesised.exit_code)
 

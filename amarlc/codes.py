@@ -167,6 +167,9 @@ CODES: dict[str, tuple[str, str]] = {
               "or an unknown algorithm or mask mode; the message names the closest known one."),
     "E0807": ("Ray", "`amarlc sweep --ray` needs the optional extra (`pip install 'amarlc[ray]'`) and a Ray cluster "
               "it can reach whose nodes run the same amarlc; or a Ray task failed."),
+    "E0808": ("environment to check", "`amarlc masks --check-ground ENV` takes `grid` (a mask file with a grid) or "
+              "a PettingZoo parallel environment as `module:factory` or `file.py:factory`; the module cannot be "
+              "imported, has no such factory, the factory failed, or it did not return an environment."),
     # --- amarlc itself --------------------------------------------------------------------------------------
     "E0901": ("internal error", "amarlc or Storm failed on something amarlc generated. This is a bug in amarlc, not "
               "in your input: please report it with the files and the command (rerun with --debug)."),

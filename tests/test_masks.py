@@ -279,10 +279,19 @@ def test_table_ground_for_a_user_world(compiled_example):
         return max(0, min(6, s + (0, -1, 1)[a]))
 
     ground = TableGround(table, where, successor, 3)
+    assert ground.rooms_of[ground.passage_of[2]] == {"S", "B"}
     assert ground.mask("r1", 1).tolist() == [1, 1, 1]  # into the corridor towards B: S -> B is r1's move
+    ground.observe("r1", 2)  # entering the corridor is the move (the refinement rule)
+    assert ground.monitor.total("battery") == 8 and ground.monitor.allowed_names("r1") == ["stay"]
+    assert ground.mask("r1", 2).tolist() == [1, 0, 1]  # on into B, not back into S
+    with pytest.raises(MaskViolation, match="goes on into B"):
+        ground.observe("r1", 1)
     ground.observe("r1", 3)
-    assert ground.mask("r1", 3).tolist() == [1, 1, 1]
-    assert ground.mask("r1", 5).tolist() == [1, 1, 0]  # B -> A is not allowed
+    assert ground.monitor.total("battery") == 8  # arriving costs nothing more
+    assert ground.mask("r1", 3).tolist() == [1, 0, 1]  # back into the corridor would be B -> S: not allowed
+    assert ground.mask("r1", 4).tolist() == [1, 1, 0]  # B -> A is not allowed
+    with pytest.raises(ValueError, match="observe"):
+        ground.mask("r1", 5)  # the monitor was never told r1 entered that corridor
     assert ground.check(range(7)) == []
     assert TableGround(table, {0: "S", 1: "B"}, lambda s, a: 1 - s, 1).check([0, 1]) == [0, 1]
 
@@ -483,18 +492,17 @@ def test_table_ground_tells_parallel_corridors_apart(mission):
         return moves.get((s, a), s)
 
     ground = TableGround(table, where, successor, 3, route_of={"lit": "lit", "dark": "shortcut"})
-    assert ground.mask("r0", "a").tolist() == [1, 1, 1]  # into either corridor: between locations
-    assert ground.mask("r0", "lit").tolist() == [1, 1, 1]
-    assert ground.mask("r0", "dark").tolist() == [1, 0, 1]  # the shortcut's end is not allowed
-    ground.observe("r0", "dark")
+    assert ground.mask("r0", "a").tolist() == [1, 1, 0]  # into the lit corridor (the policy's move), not the dark
     with pytest.raises(MaskViolation, match="may not take a_b_shortcut"):
-        ground.observe("r0", "b")
-    ground.reset()
-    for s in ("lit", "b", "c"):
+        ground.observe("r0", "dark")  # entering the corridor is its move
+    ground.observe("r0", "lit")
+    assert ground.monitor.total("risk") == pytest.approx(0.01)  # incurred on entering it
+    assert ground.mask("r0", "lit").tolist() == [1, 1, 0]  # on into b, not back into a
+    for s in ("b", "c"):
         ground.observe("r0", s)
     assert ground.monitor.total("risk") == pytest.approx(0.01)
     with pytest.raises(AmbiguousMove):
-        TableGround(table, where, successor, 3).mask("r0", "dark")
+        TableGround(table, where, successor, 3).mask("r0", "a")
 
 
 @pytest.mark.slow

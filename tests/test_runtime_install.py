@@ -24,6 +24,7 @@ SCRIPT = textwrap.dedent("""
     allowed = [a for a, ok in zip(table.actions[agent], mask) if ok]
     assert allowed, "the first agent may do nothing at the start"
     monitor.step(agent, allowed[0])
+    from amarlc.masks import explore_ground, ground_test  # the ground checks load without PettingZoo
     heavy = sorted(m for m in sys.modules if m.split(".")[0] in {heavy})
     print("allowed", allowed[0], "heavy", heavy)
 """)

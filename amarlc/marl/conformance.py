@@ -5,22 +5,25 @@ The table's invariants are the masks runtime's (`amarlc.masks.conformance`). The
 table's domain (agents, locations, every agent's moves in the table's order), its masks are the
 table's, saving it as world.npz and reading it back changes nothing, the loop's allowed actions are
 the monitor's masks (an action that starts an abstract move is allowed exactly when the mask allows
-one of its moves, staying always unless the domain makes agents move) along random walks, and on
-random episodes of the compiled loop no bound the file keeps "every episode" in the world's mode is
-broken.
+one of its moves, staying always unless the domain makes agents move) along random walks, on a grid
+the loop's allowed actions at every step of random walks of cells are `GridMonitor`'s masks (the same
+refinement rule: entering a passage commits its move, no stepping back), and on random episodes of
+the compiled loop no bound the file keeps "every episode" in the world's mode is broken.
 """
 
 from __future__ import annotations
 
 import dataclasses
+from ast import literal_eval
 
 import numpy as np
 
 from amarlc.marl.config import TrainConfig
 from amarlc.marl.episodes import Tables, allowed_at, loop_inputs, mask_arrays, metric_columns, run_chunk, width_of
 from amarlc.marl.interface import MASK_ANY_ORDER, MASK_NONE, MASK_PERMISSIVE, MASK_STRICT
-from amarlc.marl.world import CheckedBound, World
+from amarlc.marl.world import CheckedBound, World, node_identity
 from amarlc.masks.conformance import check_table
+from amarlc.masks.ground import GridMonitor
 from amarlc.masks.modes import MaskMode
 from amarlc.masks.table import MaskTable
 
@@ -51,6 +54,9 @@ def check_world(table: MaskTable, w: World, episodes: int = 200, seed: int = 0) 
     rng = np.random.default_rng(seed)
     for _ in range(min(episodes, 50)):
         _check_walk(table, w, rng)
+    if w.kind == "grid" and table.ground_cells is not None:
+        for _ in range(min(episodes, 30)):
+            _check_grid_walk(table, w, rng)
     _check_loop(table, w, episodes, seed)
 
 
@@ -105,6 +111,53 @@ def _check_walk(t: MaskTable, w: World, rng: np.random.Generator) -> None:
         else:
             remaining[i, j] -= 1
         monitor.step(t.agents[i], j, bool(hurt))
+
+
+def _check_grid_walk(t: MaskTable, w: World, rng: np.random.Generator, steps: int = 300) -> None:
+    """A random walk of cells inside the masks, each agent's step taken by the world (its node tables and the
+    loop's choice of gate) and told to a `GridMonitor`: at every step the loop's allowed actions at the agent's
+    node are the monitor's mask at its cell, and both commit the same moves."""
+    from amarlc.marl.loop import gate_choice
+
+    mode = MODE_OF[w.mask_mode]
+    gm = GridMonitor(t, mode)
+    masks = mask_arrays(w)
+    mstate, remaining = masks.comp_initial.copy(), masks.budget.copy()
+    cell_of = [[literal_eval(node_identity(w, i, u)[1]) for u in range(int(w.node_count[i]))] for i in range(w.n_agents)]
+    node = [int(w.start[i]) for i in range(w.n_agents)]
+    gm.reset({a: cell_of[i][node[i]] for i, a in enumerate(w.agents)})
+    hurt = [False] * w.n_agents  # damage drawn: the loop lets the agent walk on into the room, the monitor not
+    for _ in range(steps):
+        i = int(rng.integers(w.n_agents))
+        agent, u = w.agents[i], node[i]
+        if hurt[i]:
+            continue
+        got = allowed_at(w, masks, i, u, mstate, remaining)
+        want = gm.mask(agent)
+        first = 1 if w.must_move else 0
+        assert np.array_equal(got[first:], want[first:]), \
+            f"{agent} at {w.node_names[i][u]}: the loop allows {got.tolist()}, GridMonitor {want.tolist()}"
+        k = int(rng.choice(np.flatnonzero(got)))
+        j, g = int(w.commit[i, u, k]), 0
+        if w.gate.shape[3] > 1 and w.gate[i, u, k, 1] >= 0:  # the loop's own choice among several moves
+            g = int(gate_choice(i, u, k, w.gate, masks.mode, masks.allowed, masks.comp_of, masks.col_of, mstate,
+                                remaining, masks.live, w.route_source, w.route_target, len(w.locations),
+                                np.zeros(w.route_target.shape, np.int8)))
+            j = int(w.gate[i, u, k, g])
+        damaged = False
+        if j > 0:
+            if mode is MaskMode.strict:
+                c = int(masks.comp_of[i])
+                damaged = bool(w.nxt[c, mstate[c], masks.col_of[i], j, 0] < 0)
+                mstate[c] = w.nxt[c, mstate[c], masks.col_of[i], j, int(damaged)]
+            else:
+                remaining[i, j] -= 1
+            hurt[i] = damaged
+        node[i] = int(w.succ[i, u, k]) + g
+        before = len(gm.monitor.moves)
+        gm.observe(agent, cell_of[i][node[i]], damaged)
+        made = [jj for _, jj, _ in gm.monitor.moves[before:]]
+        assert made == ([j] if j > 0 else []), f"{agent}: the world commits {j}, GridMonitor {made}"
 
 
 def _check_loop(t: MaskTable, w: World, episodes: int, seed: int) -> None:

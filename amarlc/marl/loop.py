@@ -11,8 +11,9 @@ episodes: the loop stops early when fewer free rows are left than an episode can
 
 `run_episodes` takes the world, the masks, the state keys, the learner and the schedule as the
 NamedTuples of `interface.py`; an episode is `_start_episode`, then per time step `_choose`, one
-step per acting agent (`_take_action`, `_complete_move` when it completes an abstract move,
-`_end_step`), then `_finish_step` (the completion condition, `mission_complete`, a program of
+step per acting agent (`_take_action`, `_charge` when it commits an abstract move, whose costs and
+risk are incurred then, `_complete_move` when it completes one, `_end_step`), then `_finish_step` (the
+completion condition, `mission_complete`, a program of
 `amarlc.ir.cond_program`), the next state's allowed actions (`_allowed_all`) and the learning update
 (`_learn_team` or `_learn_agents`); `_record` writes the episode's metrics. The helpers take plain
 arrays and numbers; numba inlines them into the loop (`inline="always"`) and `amarlc.jit.LoopCompiler`
@@ -120,6 +121,30 @@ def can_finish(i, j, remaining, route_source, route_target, n_locations):
 
 
 @njit(cache=True, inline="always")
+def gate_choice(i, u, k, gate, mask_mode, allowed_tab, comp_of, col_of, mstate, remaining, live, route_source,
+                route_target, n_locations, veto):
+    """The first of action k's gates (the abstract moves of which the mask must allow one) that the mask allows
+    and no alarm forbids: its position in gate[i, u, k] (the move the action commits), -1 when none is."""
+    for g in range(gate.shape[3]):
+        j = gate[i, u, k, g]
+        if j < 0:
+            break
+        if veto[i, j]:
+            continue
+        if mask_mode == MASK_NONE:
+            return g
+        if mask_mode == MASK_STRICT:
+            c = comp_of[i]
+            if allowed_tab[c, mstate[c], col_of[i], j]:
+                return g
+        elif remaining[i, j] > 0:
+            if mask_mode == MASK_PERMISSIVE or not live[i] \
+                    or can_finish(i, j, remaining, route_source, route_target, n_locations):
+                return g
+    return -1
+
+
+@njit(cache=True, inline="always")
 def allowed_actions(i, u, succ, gate, mask_mode, allowed_tab, comp_of, col_of, mstate, remaining, live, route_source,
              route_target, must_move, n_locations, veto, out):
     """Actions agent i may take at node u: possible in the world, and through a move its mask allows
@@ -137,25 +162,9 @@ def allowed_actions(i, u, succ, gate, mask_mode, allowed_tab, comp_of, col_of, m
         if gate[i, u, k, 0] < 0:
             out[k] = 1
             continue
-        for g in range(gate.shape[3]):
-            j = gate[i, u, k, g]
-            if j < 0:
-                break
-            if veto[i, j]:
-                continue
-            if mask_mode == MASK_NONE:
-                out[k] = 1
-                break
-            if mask_mode == MASK_STRICT:
-                c = comp_of[i]
-                if allowed_tab[c, mstate[c], col_of[i], j]:
-                    out[k] = 1
-                    break
-            elif remaining[i, j] > 0:
-                if mask_mode == MASK_PERMISSIVE or not live[i] \
-                        or can_finish(i, j, remaining, route_source, route_target, n_locations):
-                    out[k] = 1
-                    break
+        if gate_choice(i, u, k, gate, mask_mode, allowed_tab, comp_of, col_of, mstate, remaining, live, route_source,
+                       route_target, n_locations, veto) >= 0:
+            out[k] = 1
     out[0] = 1  # stay (or continue) is always possible ...
     if must_move:
         for k in range(1, K):
@@ -305,15 +314,15 @@ def _choose(algo, Q, pi, rows, allowed, active, acts, acted, reward, eps, exploi
 
 
 @njit(cache=True, inline="always")
-def _take_action(i, u, k, node, succ, battery, commit, idle_battery, battery_weight, left, reward, pending,
+def _take_action(i, u, k, j, g, node, succ, battery, idle_battery, battery_weight, left, reward, pending,
                  route_damage, mask_mode, comp_of, col_of, mstate, nxt, remaining):
-    """Agent i, at node u, takes action k: the battery it uses (returned), the abstract move it commits
-    (damage drawn, to show on arrival; the masks advance), and it moves."""
+    """Agent i, at node u, takes action k, committing abstract move j (0: none; the g-th of its gates): the
+    battery it uses (returned), the move (damage drawn, to show on arrival; the masks advance), and it moves
+    (to the node of its g-th gate)."""
     v = succ[i, u, k]
     used_now = idle_battery if v == u and k == 0 else battery[i, u, k]
     left[i] -= used_now
     reward[i] -= battery_weight * used_now
-    j = commit[i, u, k]
     if j > 0:
         o = 1 if np.random.random() < route_damage[i, j] else 0
         pending[i] = o
@@ -324,25 +333,43 @@ def _take_action(i, u, k, node, succ, battery, commit, idle_battery, battery_wei
                 mstate[c] = s2
         elif mask_mode != MASK_NONE:
             remaining[i, j] -= 1
-    node[i] = v
+    node[i] = v + g
     return used_now
 
 
 @njit(cache=True, inline="always")
-def _complete_move(i, j, t, e, v, route_target, route_quantity, visits, need, last, totals, pending, damaged, active,
-                   reward, damage_penalty, crossed, seen, raised, veto, veto_of, bound_quantity, bound_location,
-                   bound_value, bound_strict, violated):
-    """Agent i completes abstract move j at time step t, arriving at node v: the visit (and its reward), the
-    move's costs and risk, damage, the alarms its crossing and its arrival raise, the bounds. Returns whether
-    a bound is broken and whether an alarm was raised."""
+def _over(totals, visits, bound_quantity, bound_location, bound_value, bound_strict, violated):
+    """Whether a bound is broken now (or was already)."""
+    for b in range(bound_value.shape[0]):
+        x = visits[bound_location[b]] if bound_quantity[b] < 0 else totals[bound_quantity[b]]
+        if x > bound_value[b] + 1e-9 or (bound_strict[b] == 1 and x >= bound_value[b] - 1e-9):
+            violated = 1
+    return violated
+
+
+@njit(cache=True, inline="always")
+def _charge(i, j, route_quantity, totals, visits, bound_quantity, bound_location, bound_value, bound_strict,
+            violated):
+    """Agent i commits abstract move j: its costs and risk are incurred now (a passage's attributes on entering
+    it, the refinement rule of docs/masks.md), and the bounds are checked."""
+    for q in range(totals.shape[0]):
+        totals[q] += route_quantity[i, j, q]
+    return _over(totals, visits, bound_quantity, bound_location, bound_value, bound_strict, violated)
+
+
+@njit(cache=True, inline="always")
+def _complete_move(i, j, t, e, v, route_target, visits, need, last, totals, pending, damaged, active, reward,
+                   damage_penalty, crossed, seen, raised, veto, veto_of, bound_quantity, bound_location, bound_value,
+                   bound_strict, violated):
+    """Agent i completes abstract move j at time step t, arriving at node v: the visit (and its reward), damage,
+    the alarms its crossing and its arrival raise, the bounds (its costs and risk were charged when it was
+    committed). Returns whether a bound is broken and whether an alarm was raised."""
     l = route_target[i, j]
     before = visits[l]
     visits[l] += 1
     if need[l] > 0 and before < need[l]:
         reward[i] += (t + 1 - last[l]) / (before + 1.0)
     last[l] = t + 1
-    for q in range(totals.shape[0]):
-        totals[q] += route_quantity[i, j, q]
     if pending[i] == 1:
         damaged[i] = 1
         active[i] = False
@@ -350,10 +377,7 @@ def _complete_move(i, j, t, e, v, route_target, route_quantity, visits, need, la
     pending[i] = 0
     alarmed = _raise(crossed[i, j], e, raised, veto, veto_of)  # what the crossing showed
     alarmed |= _raise(seen[i, v], e, raised, veto, veto_of)  # and what it sees on arriving
-    for b in range(bound_value.shape[0]):
-        x = visits[bound_location[b]] if bound_quantity[b] < 0 else totals[bound_quantity[b]]
-        if x > bound_value[b] + 1e-9 or (bound_strict[b] == 1 and x >= bound_value[b] - 1e-9):
-            violated = 1
+    violated = _over(totals, visits, bound_quantity, bound_location, bound_value, bound_strict, violated)
     return violated, alarmed
 
 
@@ -516,16 +540,23 @@ def run_episodes(world, masks, keys, learner, schedule, watch, seed, e0, e1, met
                     continue
                 steps += 1
                 u, k = node[i], acts[i]
-                used_now = _take_action(i, u, k, node, succ, battery, commit, s.idle_battery, s.battery_weight, left,
+                j, g = commit[i, u, k], 0
+                if gate.shape[3] > 1 and gate[i, u, k, 1] >= 0:  # several moves through one passage: the first allowed
+                    g = gate_choice(i, u, k, gate, mask_mode, allowed_tab, comp_of, col_of, mstate, remaining, live,
+                                    route_source, route_target, L, veto)
+                    j = gate[i, u, k, g]
+                used_now = _take_action(i, u, k, j, g, node, succ, battery, s.idle_battery, s.battery_weight, left,
                                         reward, pending, route_damage, mask_mode, comp_of, col_of, mstate, nxt,
                                         remaining)
-                j = arrive[i, u, k]
                 if j > 0:
-                    violated, seen_now = _complete_move(i, j, t, e, node[i], route_target, route_quantity, visits,
-                                                        need, last, totals, pending, damaged, active, reward,
-                                                        s.damage_penalty, crossed, seen, raised, veto, veto_of,
-                                                        bound_quantity, bound_location, bound_value, bound_strict,
-                                                        violated)
+                    violated = _charge(i, j, route_quantity, totals, visits, bound_quantity, bound_location,
+                                       bound_value, bound_strict, violated)
+                a = arrive[i, u, k]
+                if a > 0:
+                    violated, seen_now = _complete_move(i, a, t, e, node[i], route_target, visits, need, last, totals,
+                                                        pending, damaged, active, reward, s.damage_penalty, crossed,
+                                                        seen, raised, veto, veto_of, bound_quantity, bound_location,
+                                                        bound_value, bound_strict, violated)
                     alarmed |= seen_now
                 collected = _end_step(i, node[i], node_flags, collected, reward, s.flag_reward, left, used_now,
                                       depleted, active)

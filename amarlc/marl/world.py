@@ -8,15 +8,19 @@ Both kinds of world become the same arrays, so one compiled loop runs them all:
   0 = stay and 1.. = the routes leaving it (in the mask table's order); on a waypoint the only
   action is 0 = continue.
 - **grid world** (domains whose routes come from an ASCII map): every floor cell is a node and
-  a door cell is one node per room it is entered from (the agent's abstract location is the
-  last room it was in, as `amarlc.masks.GridMonitor` has it). Actions: stay, up, down, left,
-  right; walking into a wall changes nothing.
+  a door cell is one node per move through its passage: entering a passage commits the move, as
+  `amarlc.masks.GridMonitor` has it (the refinement rule, docs/masks.md), so a door node is that
+  move under way (its location is the move's target) and leads only on into the target room.
+  Actions: stay, up, down, left, right; walking into a wall changes nothing.
 
 Per (agent, node, action) the tables say: the successor node (-1: not possible here), the
-battery used, the abstract move it commits (the masks advance; damage is drawn), the abstract
-move it completes (risk, a visit, flags and the visit reward are counted), and which abstract
-moves the mask must allow for it to be taken (any one of them). Abstract moves are the mask
-table's action indices, so a mask file applies as it is.
+battery used, the abstract move it commits (the masks advance; damage is drawn; its risk and
+costs are incurred), the abstract move it completes (a visit, flags and the visit reward are
+counted; damage shows), and which abstract moves the mask must allow for it to be taken (any one
+of them: the gates). An action with several gates (a step into a passage that joins three rooms
+or more) commits the first its mask allows, the g-th gate, and leads to the successor node + g
+(the door nodes of one cell and source room are consecutive, in gate order). Abstract moves are
+the mask table's action indices, so a mask file applies as it is.
 """
 
 from __future__ import annotations
@@ -92,11 +96,11 @@ class World:
     node_names: list[list[str]]  # per agent: readable node names
     start: np.ndarray  # (n,) node
     node_count: np.ndarray  # (n,)
-    node_loc: np.ndarray  # (n, N) location of each node (a waypoint: its route's source)
+    node_loc: np.ndarray  # (n, N) location of each node (a waypoint: its route's source; a door: its move's target)
     node_flags: np.ndarray  # (n, N) int64 bitmask of flags collected on entering the node
-    succ: np.ndarray  # (n, N, K) next node, -1 where the action is not possible
+    succ: np.ndarray  # (n, N, K) next node (+ g for the g-th gate), -1 where the action is not possible
     battery: np.ndarray  # (n, N, K) battery used by the step
-    commit: np.ndarray  # (n, N, K) abstract move committed (0: none)
+    commit: np.ndarray  # (n, N, K) abstract move committed (0: none; several gates: the first allowed)
     arrive: np.ndarray  # (n, N, K) abstract move completed (0: none)
     gate: np.ndarray  # (n, N, K, G) abstract moves of which the mask must allow one (-1 padding)
     route_source: np.ndarray  # (n, A) source location of each abstract move (-1: stay)
@@ -373,7 +377,8 @@ def _graph_nodes(domain, actions, agents, loc, flag_names) -> dict:
 
 
 def _grid_nodes(domain, actions, agents, loc, flag_names) -> dict:
-    """Floor cells, and door cells once per room they are entered from."""
+    """Floor cells, and door cells once per move through their passage (entering a passage commits its move:
+    docs/masks.md, "Ground level")."""
     grid = domain.grid
     passage_of = {cell: k for k, p in enumerate(grid.passages) for cell in p.cells}
     flag_of = {cell: flag_names.index(name) for name, cell in grid.flags if name in flag_names}
@@ -386,52 +391,53 @@ def _grid_nodes(domain, actions, agents, loc, flag_names) -> dict:
         name = agent.name
         atype = domain.type_of(agent)
         step_battery = per_step.get(first_cost, 0.0) * float(atype.factors.get(first_cost, 1)) if first_cost else 0.0
-        via: dict[tuple[int, int, int], int] = {}  # (from room, to room, passage) -> move
+        through: dict[tuple[int, int], list[int]] = {}  # (from room, passage) -> its moves, in the table's order
         for j, act in enumerate(actions[name]):
             if act.route is not None:
                 p = domain.passage_of(act.route)
                 if p is not None:
-                    via.setdefault((loc[act.source], loc[act.target], p), j)
+                    through.setdefault((loc[act.source], p), []).append(j)
         nodes = _Nodes(K, G)
-        index: dict[tuple, int] = {}
+        index: dict[tuple, int] = {}  # (cell, None): a floor cell; (cell, move): a door cell, that move committed
         for cell in sorted(grid.room_of):
             if domain.may_enter(atype, grid.room_of[cell]):
                 index[(cell, None)] = nodes.add(f"{grid.room_of[cell]}{cell}", loc[grid.room_of[cell]],
                                                 1 << flag_of[cell] if cell in flag_of else 0)
         for cell in sorted(passage_of):
-            for room in grid.passages[passage_of[cell]].rooms:
-                if domain.may_enter(atype, room):
-                    index[(cell, loc[room])] = nodes.add(f"door{passage_of[cell]}{cell}<{room}", loc[room])
-        for (cell, here), node in index.items():
-            in_door = here is not None
-            room_here = here if in_door else loc[grid.room_of[cell]]
+            p = passage_of[cell]
+            for room in sorted(loc[r] for r in grid.passages[p].rooms):
+                for j in through.get((room, p), ()):  # consecutive, in gate order (the loop relies on it)
+                    act = actions[name][j]
+                    index[(cell, j)] = nodes.add(f"door{p}{cell}<{act.source}>{act.target}", loc[act.target])
+        for (cell, j), node in index.items():
+            in_door = j is not None
+            room_here = loc[grid.room_of[cell]] if not in_door else None
             nodes.set(node, 0, node)
             for k, (dr, dc) in enumerate(DELTAS[1:], start=1):
                 nb = (cell[0] + dr, cell[1] + dc)
                 if nb in grid.room_of:
                     r = loc[grid.room_of[nb]]
-                    if r == room_here:
-                        if (nb, None) in index:
+                    if not in_door:
+                        if r == room_here and (nb, None) in index:
                             nodes.set(node, k, index[(nb, None)], step_battery)
-                    elif in_door and (room_here, r, passage_of[cell]) in via:
-                        j = via[(room_here, r, passage_of[cell])]
-                        nodes.set(node, k, index[(nb, None)], step_battery, commit=j, arrive=j, gate=(j,))
-                    elif in_door:
-                        nodes.set(node, k, node, step_battery)  # no route of this agent there: like a wall
-                    # else: another room right beside this one, with no door: not a move (GridMonitor
-                    # forbids it too), so the action stays impossible here
+                        # else: another room right beside this one, with no door: not a move (GridMonitor
+                        # forbids it too), so the action stays impossible here
+                    elif r == loc[actions[name][j].target] and (nb, None) in index:
+                        nodes.set(node, k, index[(nb, None)], step_battery, arrive=j)
+                    # else: back into the room it came from, or into another: a crossing once begun goes on
                 elif nb in passage_of:
                     p = passage_of[nb]
-                    if in_door and passage_of[cell] == p:
-                        nodes.set(node, k, index[(nb, here)], step_battery)
+                    if in_door:
+                        if (nb, j) in index:
+                            nodes.set(node, k, index[(nb, j)], step_battery)
+                        continue
+                    # into a door from a room: allowed when the mask allows a move from here through that passage;
+                    # it commits the first such move (the door node of the g-th gate is the first one's + g)
+                    gates = through.get((room_here, p), [])
+                    if gates:
+                        nodes.set(node, k, index[(nb, gates[0])], step_battery, commit=gates[0], gate=gates)
                     else:
-                        # into a door (from a room, or from another passage's door): allowed when the
-                        # mask allows some move from here through that passage
-                        gates = sorted({j for (s, t, q), j in via.items() if s == room_here and q == p})
-                        if gates and (nb, room_here) in index:
-                            nodes.set(node, k, index[(nb, room_here)], step_battery, gate=gates)
-                        else:
-                            nodes.set(node, k, node, step_battery)
+                        nodes.set(node, k, node, step_battery)  # no move of this agent there: like a wall
                 else:
                     nodes.set(node, k, node, step_battery)  # a wall: bump, stay put
         per_agent.append(nodes)
@@ -573,7 +579,9 @@ def node_identity(w: World, i: int, u: int) -> tuple:
     room = w.locations[int(w.node_loc[i, u])]
     if w.kind == "grid":
         cell = name[name.index("("): name.index(")") + 1]
-        return ("door" if ")<" in name else "cell", cell, room)
+        if ")<" in name:  # a door cell with its move: from its source into its target (the node's room)
+            return ("door", cell, room, name[name.index(")<") + 2: name.rindex(">")])
+        return ("cell", cell, room)
     if u < len(w.locations):
         return ("at", room)
     key, step = name.rsplit("~", 1)

@@ -7,6 +7,8 @@ Gymnasium wrappers live in `amarlc.masks.pettingzoo` and `amarlc.masks.gymnasium
     mask = monitor.mask("r1")                # int8, 1 = allowed, in table.actions["r1"] order
     monitor.step("r1", "S_B")                # tell it every move made (or monitor.observe(agent, location, action))
 
+    ground_test(my_env, table, "strict")     # the guarantee in your own simulator, under the masks (PettingZoo)
+
 The names below load their module (and numpy) when first used, so that naming a mode (`MaskMode`,
 from `amarlc.masks.modes`) costs nothing.
 """
@@ -19,7 +21,8 @@ from amarlc.masks.modes import MODES, MaskMode
 
 _MODULE_OF = {"GRID_ACTIONS": "ground", "GridMonitor": "ground", "TableGround": "ground", "FORMAT": "table",
               "AmbiguousMove": "table", "MaskFileError": "table", "MaskTable": "table", "MaskViolation": "table",
-              "Monitor": "table", "load": "table"}
+              "Monitor": "table", "load": "table", "ground_test": "ground_check", "GroundTestError": "ground_check",
+              "explore_ground": "ground_explore"}
 
 
 def __getattr__(name: str):
@@ -29,5 +32,5 @@ def __getattr__(name: str):
     return getattr(importlib.import_module(f"amarlc.masks.{module}"), name)
 
 
-__all__ = ["FORMAT", "GRID_ACTIONS", "MODES", "AmbiguousMove", "GridMonitor", "MaskFileError", "MaskMode", "MaskTable",
-           "MaskViolation", "Monitor", "TableGround", "load"]
+__all__ = ["FORMAT", "GRID_ACTIONS", "MODES", "AmbiguousMove", "GridMonitor", "GroundTestError", "MaskFileError",
+           "MaskMode", "MaskTable", "MaskViolation", "Monitor", "TableGround", "explore_ground", "ground_test", "load"]

@@ -24,8 +24,9 @@ are from the environment's infos, by this convention:
 - `level="grid"`: actions are stay, up, down, left, right on the mask table's grid, and
   `infos[agent]["cell"]` is the agent's (row, column).
 
-`parallel_env(table, mode, ...)` builds both at once; `masked_aec(...)` gives the AEC
-(turn-based) API of the same environment.
+`parallel_env(table, mode, ...)` builds both at once; `GridParallelEnv(table)` is amarlc's own grid
+simulator of a table with a grid (following the refinement rule, docs/masks.md), `grid_env(table, mode)`
+the same under the masks; `masked_aec(...)` gives the AEC (turn-based) API of the same environment.
 """
 
 from __future__ import annotations
@@ -362,6 +363,120 @@ class AbstractParallelEnv(ParallelEnv):
         return np.array([self.location[a] for a in self.possible_agents], dtype=np.int64)
 
 
+# --- the grid ---------------------------------------------------------------------------------------------
+
+
+class GridParallelEnv(ParallelEnv):
+    """amarlc's own grid simulator, from a mask table's grid (its `ground` section): a simulator that follows the
+    refinement rule (docs/masks.md, "Ground level"), the reference for one's own.
+
+    Actions: stay, up, down, left, right (walking into a wall changes nothing). Observation: the agent's cell as
+    one number, row * width + column. An agent entering a passage from a room incurs the passage's attributes,
+    its route's costs, risk and damage (`rule.GridLedger`: the most over the routes from the room it was last
+    in through that passage), and is damaged with the route's damage probability (it then no longer moves);
+    stepping back out of a passage is possible, as in any simulator: the masks forbid it. A flag is collected
+    by stepping on its cell (`flag_reward`, 1, to that agent; minus `damage_penalty`, 10, to an agent damaged).
+    Terminated when every flag is collected (a map with flags) or no agent can move; truncated after
+    `max_steps` steps.
+
+    `infos[agent]`: `cell`, `damaged`, `charged` ({quantity: what the step incurred}, by the rule), `flags`
+    (the team's, collected so far).
+    """
+
+    metadata = {"name": "amarlc_grid_v1", "render_modes": ["ansi"]}
+
+    def __init__(self, table: MaskTable | str | Path, max_steps: int = 200, flag_reward: float = 1.0,
+                 damage_penalty: float = 10.0, render_mode: str | None = None):
+        from amarlc.masks.rule import GridLedger
+
+        if not isinstance(table, MaskTable):
+            table = load(table)
+        if table.ground_cells is None:
+            raise ValueError("this mask table has no grid (its domain's routes do not come from a map)")
+        if max_steps < 1:
+            raise ValueError("max_steps must be at least 1")
+        self.table = table
+        self.max_steps, self.flag_reward, self.damage_penalty = int(max_steps), flag_reward, damage_penalty
+        self.render_mode = render_mode
+        ground = (table.document or {}).get("ground") or {}
+        self.starts = {a: tuple(ground["starts"][a]) for a in table.agents}
+        self.flag_cells = {tuple(f["cell"]): f["name"] for f in ground.get("flags", [])}
+        self.possible_agents = list(table.agents)
+        self.agents: list[str] = []
+        self.ledger = GridLedger(table)
+        self.height, self.width = table.ground_cells.shape
+        self._rng = np.random.default_rng()
+
+    @functools.lru_cache(maxsize=None)
+    def observation_space(self, agent):
+        return spaces.Discrete(int(self.height * self.width))
+
+    @functools.lru_cache(maxsize=None)
+    def action_space(self, agent):
+        return spaces.Discrete(len(GRID_ACTIONS))
+
+    def _obs(self):
+        return {a: np.int64(self.cell[a][0] * self.width + self.cell[a][1]) for a in self.agents}
+
+    def _info(self, agent, charged=None):
+        zero = dict.fromkeys(self.table.quantities, 0.0)
+        return {"cell": self.cell[agent], "damaged": self.damaged[agent], "charged": charged or zero,
+                "flags": sorted(self.collected)}
+
+    def reset(self, seed=None, options=None):
+        if seed is not None:
+            self._rng = np.random.default_rng(seed)
+        self.agents = list(self.possible_agents)
+        self.cell = dict(self.starts)
+        self.damaged = dict.fromkeys(self.agents, False)
+        self.collected: set[str] = set()
+        self.t = 0
+        self.ledger.reset(self.cell)
+        return self._obs(), {a: self._info(a) for a in self.agents}
+
+    def step(self, actions):
+        from amarlc.masks.ground import DELTAS
+
+        rewards = dict.fromkeys(self.agents, 0.0)
+        charged = {}
+        for agent in self.agents:
+            k = int(actions.get(agent, 0))
+            charged[agent] = dict.fromkeys(self.table.quantities, 0.0)
+            if self.damaged[agent] or k == 0:
+                continue
+            r, c = self.cell[agent]
+            nb = (r + DELTAS[k][0], c + DELTAS[k][1])
+            if self.ledger.code(nb) == -1:
+                continue
+            got = self.ledger.step(agent, nb)
+            charged[agent] = {q: float(v) for q, v in zip(self.table.quantities, got.quantities)}
+            self.cell[agent] = nb
+            if got.damage > 0 and self._rng.random() < got.damage:
+                self.damaged[agent] = True
+                rewards[agent] -= self.damage_penalty
+            flag = self.flag_cells.get(nb)
+            if flag is not None and flag not in self.collected:
+                self.collected.add(flag)
+                rewards[agent] += self.flag_reward
+        self.t += 1
+        ended = bool(self.flag_cells) and len(self.collected) == len(self.flag_cells) or all(self.damaged.values())
+        truncated = not ended and self.t >= self.max_steps
+        obs = self._obs()
+        infos = {a: self._info(a, charged[a]) for a in self.agents}
+        terms, truncs = dict.fromkeys(self.agents, ended), dict.fromkeys(self.agents, truncated)
+        if ended or truncated:
+            self.agents = []
+        return obs, rewards, terms, truncs, infos
+
+    def render(self):
+        if self.render_mode == "ansi":
+            return ", ".join(f"{a} at {self.cell[a]}" for a in self.possible_agents)
+        return None
+
+    def close(self):
+        pass
+
+
 # --- masks on any parallel environment ------------------------------------------------------------------
 
 
@@ -462,9 +577,7 @@ class MaskedParallelEnv(BaseParallelWrapper):
             if self.level == "grid":
                 if "cell" not in info:
                     raise KeyError(f"level='grid' needs infos[{agent!r}]['cell'] from the environment")
-                if executed is None:
-                    self.monitor.cell[agent] = tuple(int(x) for x in info["cell"])
-                else:
+                if executed is not None:
                     self.monitor.observe(agent, info["cell"], bool(info.get("damaged", False)))
             else:
                 if "location" not in info:
@@ -491,7 +604,13 @@ class MaskedParallelEnv(BaseParallelWrapper):
 
     def reset(self, seed=None, options=None):
         obs, infos = self.env.reset(seed=seed, options=options)
-        self.monitor.reset()
+        if self.level == "grid":
+            missing = [a for a in self.env.possible_agents if "cell" not in infos.get(a, {})]
+            if missing:
+                raise KeyError(f"level='grid' needs infos[{missing[0]!r}]['cell'] from the environment")
+            self.monitor.reset({a: infos[a]["cell"] for a in self.env.possible_agents})
+        else:
+            self.monitor.reset()
         self._reset_totals()
         self._observe(infos)
         return self._wrap(obs, {a: dict(i) for a, i in infos.items()})
@@ -537,6 +656,16 @@ def parallel_env(table: MaskTable | str | Path, mode: str = MaskMode.strict, max
     if not isinstance(table, MaskTable):
         table = load(table)
     return MaskedParallelEnv(AbstractParallelEnv(table, max_steps, render_mode, task, reward, **rewards), table, mode,
+                             on_violation=on_violation)
+
+
+def grid_env(table: MaskTable | str | Path, mode: str = MaskMode.strict, max_steps: int = 200,
+             on_violation: str = "stay", **kwargs) -> MaskedParallelEnv:
+    """amarlc's grid simulator of a mask table under its masks: `MaskedParallelEnv(GridParallelEnv(table, ...),
+    table, mode, level="grid")`."""
+    if not isinstance(table, MaskTable):
+        table = load(table)
+    return MaskedParallelEnv(GridParallelEnv(table, max_steps, **kwargs), table, mode, level="grid",
                              on_violation=on_violation)
 
 

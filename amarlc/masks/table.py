@@ -324,6 +324,7 @@ class Monitor:
         self.remaining = t.budget.copy() if t.budget is not None else None
         self.totals = np.zeros(len(t.quantities))
         self.visits = np.zeros(len(t.locations), dtype=int)
+        self.moves: list[tuple[int, int, bool]] = []  # the episode's abstract trace: (agent, action, damaged)
 
     def _mask_of(self, i: int) -> np.ndarray:
         t = self.table
@@ -375,6 +376,7 @@ class Monitor:
         self.damaged[i] = bool(damaged)
         self.totals += t.action_quantity[i, j]
         self.visits[t.action_target[i, j]] += 1
+        self.moves.append((i, j, bool(damaged)))
 
     def moved(self, agent: str, source: str, target: str, damaged: bool = False, passage: int | None = None) -> None:
         """The agent went from one location to another; the route is found from the two (and the passage), which

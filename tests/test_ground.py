@@ -146,6 +146,17 @@ def test_ground_test_passes_on_amarlcs_own_grid_and_abstract_environments(grid_t
     assert report.level == "abstract" and report.most["risk"] == pytest.approx(BOUND)
 
 
+def test_amarlcs_grid_simulator_passes_pettingzoos_api_tests(grid_table):
+    pytest.importorskip("pettingzoo")
+    from pettingzoo.test import api_test, parallel_api_test
+
+    from amarlc.masks.pettingzoo import GridParallelEnv, grid_env, masked_aec
+
+    parallel_api_test(GridParallelEnv(grid_table), num_cycles=300)
+    parallel_api_test(grid_env(grid_table, "permissive"), num_cycles=300)
+    api_test(masked_aec(GridParallelEnv(grid_table), grid_table, "strict", level="grid"), num_cycles=300)
+
+
 def wrong_ground(table: MaskTable, cell: tuple[int, int], room: str) -> MaskTable:
     """The table with one cell of its grid said to be floor of `room`."""
     doc = copy.deepcopy(table.document)

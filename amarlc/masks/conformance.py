@@ -11,9 +11,11 @@ damaged agent; a monitor is a pure function of the moves it was told (asking cha
 forbidden move raises MaskViolation and changes nothing, reset gives back a fresh monitor, the same
 moves give the same masks); on random episodes inside the masks every bound the file says is kept
 "every episode" in that mode holds, and no episode accumulates more than the file's worst case
-(by the monitor's account and by `world.explore`'s); the arrays survive masks.npz, and a table read
-from masks.json is the one its document makes. `amarlc.marl.conformance.check` adds the runner's
-world to these.
+(by the monitor's account and by `world.explore`'s); for a table with a grid, no ground trace of the
+grid under the masks (`ground_explore.explore_ground`, every one, charged by the refinement rule)
+exceeds such a bound or the file's worst case; the arrays survive masks.npz, and a table read from
+masks.json is the one its document makes. `amarlc.marl.conformance.check` adds the runner's world to
+these.
 """
 
 from __future__ import annotations
@@ -44,6 +46,8 @@ def check_table(table: MaskTable, episodes: int = 200, seed: int = 0, same_as: M
         for _ in range(episodes):
             check_episode(table, mode, rng)
         check_exploration(table, mode, episodes, seed)
+        if table.ground_cells is not None:
+            check_ground_level(table, mode)
 
 
 def check_structure(t: MaskTable) -> None:
@@ -185,6 +189,22 @@ def check_exploration(t: MaskTable, mode: MaskMode, episodes: int, seed: int) ->
             continue
         assert _within(most, b["op"], float(b["value"])), \
             f"explore, {mode}: {b['requirement']} is kept every episode, an episode reached {most}"
+
+
+def check_ground_level(t: MaskTable, mode: MaskMode) -> None:
+    """Every ground trace of the table's grid under the masks keeps what the file says is kept, and stays within
+    its worst case: the refinement rule, proved on the grid (`ground_explore`)."""
+    from amarlc.masks.ground_explore import explore_ground
+
+    e = explore_ground(t, mode)
+    assert e.ok, f"ground, {mode}: the grid monitor cannot follow a step of the grid: {e.problems[0]}"
+    for b, worst, within in e.bounds(t):
+        assert within, f"ground, {mode}: {b['requirement']} is kept every episode, a ground trace reaches " \
+                       f"{worst.value} ({'; '.join(worst.trace)})"
+    key = MaskMode.strict if mode is MaskMode.strict else MaskMode.permissive
+    for q, most in (t.document or {}).get("worst_case", {}).get(key, {}).items():
+        if isinstance(most, (int, float)) and q in e.worst:
+            assert e.most(q) <= most + TOLERANCE, f"ground, {mode}: {q} {e.most(q)} beyond the worst case {most}"
 
 
 def check_files(t: MaskTable, same_as: MaskTable | None = None) -> None:

@@ -129,6 +129,46 @@ def test_a_users_simulator_charging_on_the_door_keeps_the_verified_bound(grid_ta
     assert risk.max() == pytest.approx(BOUND)  # the policy's own crossings: D-E and E-F
 
 
+CORRIDORS = {"SA": ("S", "A"), "SB": ("S", "B"), "SD": ("S", "D"), "CD": ("C", "D"), "DE": ("D", "E"),
+             "EF": ("E", "F")}
+RISKY = {"SA", "CD", "DE", "EF"}
+
+
+@pytest.mark.parametrize("mode", ["strict", "permissive"])
+def test_a_users_own_world_through_table_ground_keeps_the_bound(mode):
+    """A user's world of rooms and one-state corridors for search and rescue (graph masks, `TableGround`): its
+    simulator charges 0.1 on stepping into a risky corridor. Random walks inside the masks never exceed the
+    verified 0.2 nor what the monitor counted (the old rule let corridors be entered and left freely)."""
+    from amarlc.masks import TableGround, load
+
+    table = load(EXAMPLES / "learners" / "masks.json")
+    adjacent = {room: [c for c, ends in CORRIDORS.items() if room in ends] for room in "SABCDEF"}
+    adjacent.update({c: list(ends) for c, ends in CORRIDORS.items()})
+    where = {s: (None if s in CORRIDORS else s) for s in adjacent}
+
+    def successor(s, a):
+        return adjacent[s][a - 1] if 0 < a <= len(adjacent[s]) else s
+
+    ground = TableGround(table, where, successor, 4, mode)
+    assert ground.check(list(where)) == []
+    rng = np.random.default_rng(4)
+    most = 0.0
+    for _ in range(100):
+        ground.reset()
+        state, risk = dict.fromkeys(table.agents, "S"), 0.0
+        for _ in range(60):
+            for agent in table.agents:
+                k = int(rng.choice(np.flatnonzero(ground.mask(agent, state[agent]))))
+                nxt = successor(state[agent], k)
+                if nxt in RISKY and state[agent] not in CORRIDORS:
+                    risk += 0.1  # the user's simulator: charged on stepping into the corridor
+                ground.observe(agent, nxt)
+                state[agent] = nxt
+            assert risk <= ground.monitor.total("risk") + 1e-9
+        most = max(most, risk)
+    assert most == pytest.approx(BOUND)
+
+
 # --- ground_test ------------------------------------------------------------------------------------------
 
 

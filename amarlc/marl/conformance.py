@@ -123,7 +123,8 @@ def _check_grid_walk(t: MaskTable, w: World, rng: np.random.Generator, steps: in
     gm = GridMonitor(t, mode)
     masks = mask_arrays(w)
     mstate, remaining = masks.comp_initial.copy(), masks.budget.copy()
-    cell_of = [[literal_eval(node_identity(w, i, u)[1]) for u in range(int(w.node_count[i]))] for i in range(w.n_agents)]
+    cell_of = [[literal_eval(node_identity(w, i, u)[1]) for u in range(int(w.node_count[i]))]
+               for i in range(w.n_agents)]
     node = [int(w.start[i]) for i in range(w.n_agents)]
     gm.reset({a: cell_of[i][node[i]] for i, a in enumerate(w.agents)})
     hurt = [False] * w.n_agents  # damage drawn: the loop lets the agent walk on into the room, the monitor not

@@ -48,8 +48,9 @@ except ImportError as exc:  # pragma: no cover - exercised in a subprocess by th
                       "pip install 'amarlc[pettingzoo]' (or 'amarlc-masks[pettingzoo]' for the masks runtime "
                       "alone)") from None
 
-from amarlc.masks.ground import GRID_ACTIONS, GridMonitor
+from amarlc.masks.ground import DELTAS, GRID_ACTIONS, GridMonitor
 from amarlc.masks.modes import MaskMode
+from amarlc.masks.rule import GridLedger
 from amarlc.masks.table import MaskTable, MaskViolation, Monitor, load
 
 # --- the mission's task ------------------------------------------------------------------------------
@@ -387,8 +388,6 @@ class GridParallelEnv(ParallelEnv):
 
     def __init__(self, table: MaskTable | str | Path, max_steps: int = 200, flag_reward: float = 1.0,
                  damage_penalty: float = 10.0, render_mode: str | None = None):
-        from amarlc.masks.rule import GridLedger
-
         if not isinstance(table, MaskTable):
             table = load(table)
         if table.ground_cells is None:
@@ -399,6 +398,9 @@ class GridParallelEnv(ParallelEnv):
         self.max_steps, self.flag_reward, self.damage_penalty = int(max_steps), flag_reward, damage_penalty
         self.render_mode = render_mode
         ground = (table.document or {}).get("ground") or {}
+        if "starts" not in ground:
+            raise ValueError("GridParallelEnv needs the table read from masks.json (its ground section: the start "
+                             "cells and the flags)")
         self.starts = {a: tuple(ground["starts"][a]) for a in table.agents}
         self.flag_cells = {tuple(f["cell"]): f["name"] for f in ground.get("flags", [])}
         self.possible_agents = list(table.agents)
@@ -435,8 +437,6 @@ class GridParallelEnv(ParallelEnv):
         return self._obs(), {a: self._info(a) for a in self.agents}
 
     def step(self, actions):
-        from amarlc.masks.ground import DELTAS
-
         rewards = dict.fromkeys(self.agents, 0.0)
         charged = {}
         for agent in self.agents:

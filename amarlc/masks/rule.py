@@ -123,7 +123,8 @@ class AbstractLedger:
         j = None
         if action is not None:
             j = t.action_index(agent, action)
-            if not (j and t.locations[t.action_source[i, j]] == here and t.locations[t.action_target[i, j]] == location):
+            leads = j and (t.locations[t.action_source[i, j]], t.locations[t.action_target[i, j]]) == (here, location)
+            if not leads:
                 j = None
         if j is None:
             hits = t.routes(agent, here, location)

@@ -212,3 +212,12 @@ def test_a_map_domain_has_its_grid(write):
     grid = load_domain(path).grid
     assert isinstance(grid, GridMap) and [room.name for room in grid.rooms] == ["A", "B"]
     assert [(c.source, c.target, c.steps) for c in grid.crossings] == [("A", "B", 3), ("B", "A", 3)]
+
+
+def test_a_door_that_leads_nowhere_is_said_on_a_map_that_reads(write):
+    """W0301 reached the user only when the map had an error too (a map that read dropped its warnings)."""
+    write("g.map", "#######\n#A.+B.+\n#######\n")
+    path = write("g.domain", 'agent r0 at A\nroutes from map "g.map"\n')
+    result = read_domain(path)
+    assert result.domain is not None and not result.errors
+    assert [(d.code, d.span.line, d.span.column) for d in result.diagnostics] == [("W0301", 2, 7)]

@@ -116,17 +116,18 @@ def load_gridmap(path: Path, import_span: Span, per_step: Mapping[str, Fraction]
     if text is None:
         return None
     try:
-        return parse_gridmap(text, str(path), per_step, lines)
+        return parse_gridmap(text, str(path), per_step, lines, warnings=diag)
     except AmarlcError as exc:
         diag.extend(exc.diagnostics)
         return None
 
 
 def parse_gridmap(text: str, file: str, per_step: Mapping[str, Fraction] | None = None,
-                  lines: SourceLines | None = None) -> GridMap:
+                  lines: SourceLines | None = None, warnings: Collector | None = None) -> GridMap:
     """A map's rooms, passages, flags, starts and crossings; AmarlcError with every diagnostic of the step that
     failed. Its lines may be quoted once it is seen to be a map (a `map` line, or every cell a map symbol): that
-    goes to the reading's `lines`; without them, the errors raised are quoted here."""
+    goes to the reading's `lines`; without them, the errors raised are quoted here. The warnings of a map that
+    reads go to `warnings` (a map read without errors keeps them: a door that leads nowhere is said)."""
     diag = Collector()
     own = lines is None
     lines = SourceLines() if own else lines
@@ -152,6 +153,8 @@ def parse_gridmap(text: str, file: str, per_step: Mapping[str, Fraction] | None 
     _check_connected(rooms, passages, diag)
     fail()
     crossings = _crossings(rooms, passages, doors, grid.neighbours)
+    if warnings is not None:
+        warnings.extend(diag.warnings)
     return GridMap(file, grid.rows, grid.first_line, room_of, tuple(rooms), tuple(passages), doors,
                    tuple(_flags(floor, kinds, room_of)), _starts(floor, kinds), dict(per_step or {}), crossings)
 

@@ -69,7 +69,7 @@ def test_a_ctmc_loads_and_its_values_are_the_closed_form_ones(checked):
 def test_a_ctmc_has_no_policies_and_its_bounds_read_as_time(checked):
     got = {r.requirement.id: r.requirement for r in checked.results}
     assert got["Q1"].formula == 'P=? [F "full"]'  # no min or max: a chain
-    assert "within 1 time units" in got["Q2"].readback
+    assert "within 1 time unit," in got["Q2"].readback
     assert "expected number of time units" in got["Q4"].readback
     assert not [w for w in checked.mission.warnings if w.code == "W0504"]
 

@@ -186,7 +186,7 @@ def test_read_backs_say_each_new_form(tmp_path):
         "M3": "from the first state after the first stretch where {s = 1 | s = 3} holds",
         "D1": "it goes on holding in at least 3 consecutive states",
         "D2": "there are 4 consecutive states in which {s = 1 | s = 3} holds",
-        "N1": "for the first 4 steps, if {s = 1} holds then within 1 steps, {s = 3} holds",
+        "N1": "for the first 4 steps, if {s = 1} holds then within 1 step, {s = 3} holds",
     }
     for rid, text in says.items():
         assert text in " ".join(got[rid].requirement.readback.split()), (rid, got[rid].requirement.readback)

@@ -73,7 +73,7 @@ DIE_MODES = [
      "it goes on holding in at least 2 consecutive states (or until the stretch ends)"),
     ("A8: In mode {s < 7}, {s < 4} shall always hold.", "every time {s < 7} holds, {s < 4} holds"),
     ("A9: When {s = 1} becomes true, {s = 3} shall hold within 1 steps with probability at least 0.9.",
-     "with probability at least 0.9 from then on, within 1 steps, {s = 3} holds"),
+     "with probability at least 0.9 from then on, within 1 step, {s = 3} holds"),
 ]
 
 

@@ -32,6 +32,7 @@ from amarlc.ir.formula import (
     disj,
     is_temporal,
     neg,
+    quantity,
 )
 from amarlc.numeric import decimal_text
 
@@ -156,7 +157,7 @@ def _window_words(low: int | None, high: int | None) -> str:
     if not low and high is None:
         return ""
     if not low:
-        return f" in the first {high} steps"
+        return f" in the first {quantity(high, 'steps')}"
     if high is None:
         return f" from step {low} on"
     return f" between steps {low} and {high}"
@@ -446,9 +447,9 @@ def _e(f: Formula, w: Vocabulary) -> str:
         unit = w.time_unit or "steps"
         what = {
             "reach": lambda: f"the expected {name} accumulated until {_e(f.target, w)}",
-            "cumulative": lambda: f"the expected {name} accumulated in the first {_num(f.steps)} {unit}",
+            "cumulative": lambda: f"the expected {name} accumulated in the first {quantity(f.steps, unit)}",
             # continuous time: the expected reward rate at an instant (CSL's I=t), not after t jumps
-            "instant": lambda: (f"the expected {name} at time {_num(f.steps)} {unit}" if w.time_unit else
+            "instant": lambda: (f"the expected {name} at time {quantity(f.steps, unit)}" if w.time_unit else
                                 f"the expected {name} at step {f.steps}"),
             "total": lambda: f"the expected total {name}",
             "lra": lambda: f"the long-run average {name} per {unit.removesuffix('s')}",

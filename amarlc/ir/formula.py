@@ -91,11 +91,16 @@ class Steps:
 
     def say_low(self) -> str:
         """The lower bound with its unit, as the read-back says it."""
-        return self.low_text or f"{decimal_text(Fraction(self.low or 0))} {self.unit}"
+        return self.low_text or quantity(self.low or 0, self.unit)
 
     def say_high(self) -> str:
         """The upper bound with its unit, as the read-back says it."""
-        return self.high_text or f"{decimal_text(Fraction(self.high or 0))} {self.unit}"
+        return self.high_text or quantity(self.high or 0, self.unit)
+
+
+def quantity(n: int | Fraction, unit: str) -> str:
+    """A number with its unit, singular for one: "1 step", "1 time unit", "2.5 seconds"."""
+    return f"{decimal_text(Fraction(n))} {unit.removesuffix('s') if n == 1 else unit}"
 
 
 UNBOUNDED = Steps()

@@ -48,6 +48,12 @@ FLAG_NOUNS = ("flag", "goal", "item", "target", "object")
 ARTICLES = ("a", "an", "the")
 
 
+# the labels Storm gives every model it builds: its initial states, and the states without a transition (which its
+# builder completes with a self-loop); a user's model may name them as its own (the PRISM case studies' brp:
+# R=? [F "deadlock"])
+STORM_LABELS = ("init", "deadlock")
+
+
 def singular(word: str) -> str:
     w = word.lower()
     if w.endswith("ies") and len(w) > 4:
@@ -295,7 +301,7 @@ class ConditionReader:
             return Unresolved(t.span)
         if isinstance(t, Label):
             name = t.name
-            if self.model_labels is not None and name not in self.model_labels:
+            if self.model_labels is not None and name not in self.model_labels and name not in STORM_LABELS:
                 self.diag.error(f"the model has no label \"{name}\"", t.span,
                                 hint=did_you_mean(name, self.model_labels) or
                                 f"its labels: {', '.join(sorted(self.model_labels)) or 'none'}", code="E0603")

@@ -44,6 +44,13 @@ def _num(q: Fraction) -> str:
     return decimal_text(Fraction(q))
 
 
+def reward_operator(structure: str) -> str:
+    """Storm's R operator over a reward structure: `R{"name"}`, or `R` for a model's unnamed structure (name "":
+    `R{""}` does not parse), which means it only where it is the model's one structure (front/requirements/base.py,
+    unnamed_structure)."""
+    return f'R{{"{structure}"}}' if structure else "R"
+
+
 def _op(direction: str | None, bound: Bound | None, letter: str) -> str:
     if bound is not None:  # with a direction too: Storm's Pmax>=p (some policy), Pmin>=p (every policy)
         return f"{letter}{direction or ''}{bound.op}{_num(bound.value)}"
@@ -120,7 +127,7 @@ def _s(f: Formula, top: bool = False) -> str:
             "total": lambda: "C",
             "lra": lambda: "LRA",
         }[f.kind]()
-        return f'R{{"{f.structure}"}}{_op(f.direction, f.bound, "")} [{body}]'
+        return f'{reward_operator(f.structure)}{_op(f.direction, f.bound, "")} [{body}]'
     if isinstance(f, LongRun):
         return f"{_op(f.direction, f.bound, 'LRA')} [{_s(f.arg)}]"
     if isinstance(f, Multi):

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import stormpy
 
+from amarlc.ir.pctl import reward_operator
 from amarlc.storm.build import Built
 from amarlc.storm.errors import STORM_ERRORS, first_line
 from amarlc.storm.model_file import Property
@@ -78,7 +79,7 @@ def note_deadlock_rewards(built: Built, description) -> None:
 
 
 def _symbolic_rewards(description, names: list[str], op: str) -> dict[str, float]:
-    props = stormpy.parse_properties(";".join([f'R{{"{n}"}}{op}=? [I=0]' for n in names] + ['"deadlock"']),
+    props = stormpy.parse_properties(";".join([f'{reward_operator(n)}{op}=? [I=0]' for n in names] + ['"deadlock"']),
                                      description)
     env = stormpy.environments.sound()
     env.dd().sylvan().maximal_memory = 512

@@ -50,6 +50,9 @@ from amarlc.ir.pctl import (
 from amarlc.numeric import MAX_STEPS, decimal_text, limit_words, parse_number, shown, too_large
 
 RISK_WORDS = ("risk", "detection", "exposure", "danger", "damage")
+# a user's model's unnamed reward structure (`rewards ... endrewards`): Storm's name for it, and how it is said
+UNNAMED = ""
+UNNAMED_PHRASES = ("reward", "total reward")
 GOAL_WORDS = ("flag", "goal", "reward", "number of flag", "collected flag", "flags collected", "item")
 
 
@@ -645,20 +648,53 @@ class Context:
             return "min" if lower else "max"
         return "max" if lower else "min"
 
-    def structure(self, words: Words) -> str | None:
+    def unnamed_structure(self, text: str, span: Span, allowed: bool) -> str | None:
+        """"the expected reward": the model's unnamed reward structure (`rewards ... endrewards`), said only when
+        it is the model's one reward structure. Storm's property language has no name for it (`R{""}` does not
+        parse): `R` without a name means it, and Storm's sparse checkers then take the built model's only
+        reward model (FilteredRewardModel: getUniqueRewardModel), which fails ("The reward model is not unique")
+        once a second structure is built (a policy's build builds them all). So with several structures the
+        sentence must name one, and the unnamed one is refused."""
+        rewards = self.setting.model_rewards or frozenset()
+        named = sorted(r for r in rewards if r != UNNAMED)
+        if UNNAMED not in rewards:
+            self.diag.error(f"'{text}' names the model's unnamed reward structure, and the model has none", span,
+                            hint=(f"its reward structures: {', '.join(named)}: say which ('the expected {named[0]} "
+                                  "...')" if named else "the model declares no reward structure "
+                                  "(rewards ... endrewards)"), code="E0609")
+            return None
+        if named:
+            self.diag.error(f"the model has several reward structures (an unnamed one and {', '.join(named)}), and "
+                            f"'{text}' does not say which", span,
+                            hint=f"name one ('the expected {named[0]} ...'); Storm's R without a name is not one "
+                            "structure once several are built: give the unnamed one a name in the model "
+                            "(rewards \"r\" ... endrewards) to use it", code="E0609")
+            return None
+        if not allowed:
+            self.diag.error("a cost bound names its reward structure, and the model's is unnamed", span,
+                            hint="Storm's bounds take a named structure (F{\"r\"}<=c): give it a name in the model "
+                            "(rewards \"r\" ... endrewards)", code="E0609")
+            return None
+        return UNNAMED
+
+    def structure(self, words: Words, unnamed: bool = False) -> str | None:
         """The reward structure a phrase names: a cost of the domain, the risk, the flags ("goal"), or a
-        reward structure of the user's model."""
+        reward structure of the user's model; with `unnamed`, "reward" may be the model's unnamed structure
+        (UNNAMED, Storm's R without a name: see unnamed_structure)."""
         text, raw = phrase(words)
         norm = " ".join(singular(w) for w in raw)
         rewards = self.setting.model_rewards
         if rewards is not None:
-            for name in sorted(rewards):
+            named = sorted(r for r in rewards if r != UNNAMED)
+            for name in named:
                 if text == name or norm == singular(name):
                     return name
+            if norm in UNNAMED_PHRASES:
+                return self.unnamed_structure(text, words.span, unnamed)
             steps = " (to count steps, say 'the expected number of steps until ...')" if norm == "time" else ""
+            listed = ", ".join(named + (["the unnamed one ('the expected reward')"] if UNNAMED in rewards else []))
             self.diag.error(f"the model has no reward structure '{text}'", words.span,
-                            hint=(did_you_mean(text, rewards) or
-                                  f"its reward structures: {', '.join(sorted(rewards)) or 'none'}") + steps,
+                            hint=(did_you_mean(text, named) or f"its reward structures: {listed or 'none'}") + steps,
                             code="E0603")
             return None
         if self.v is None:
@@ -705,8 +741,8 @@ def _reward_bounded(f: Formula | None) -> bool:
 
 
 def structure_words(name: str) -> str:
-    return {"goal": "number of flags and rewards", "risk": "risk", "flags_collected": "number of flags collected"
-            }.get(name, name)
+    return {"goal": "number of flags and rewards", "risk": "risk", "flags_collected": "number of flags collected",
+            UNNAMED: "amount of the model's reward"}.get(name, name)
 
 
 def model_formula(c: Cond) -> Formula:

@@ -136,7 +136,7 @@ def objective(cx: Context, phrase: ObjectivePhrase | Words, direction: str | Non
     """One objective as Storm's formula: with `bound` a threshold (no direction), else optimised in
     `direction`; None after reporting why not."""
     if isinstance(phrase, Words):  # a cost in words: its expected total (a user's model has no "done")
-        name = cx.structure(phrase)
+        name = cx.structure(phrase, unnamed=True)
         if name is None:
             return None
         direction = direction or ("max" if name == "goal" else "min")

@@ -14,7 +14,7 @@ from amarlc.front.mission_syntax import (
     StepBound,
 )
 from amarlc.front.objectives import Objective
-from amarlc.front.requirements.base import Context, Probability, Quantifier, Reading, RequirementKind, Translation
+from amarlc.front.requirements.base import UNNAMED, Context, Probability, Quantifier, Reading, RequirementKind, Translation
 from amarlc.front.vocabulary import phrase, singular
 from amarlc.ir.formula import Atom, Bound, Reward
 from amarlc.numeric import MAX_STEPS
@@ -63,7 +63,7 @@ def reward_expr(cx: Context, t: RewardExpr, single: bool = True) -> tuple[Reward
     query of its own, not an objective of a multi-objective one, which multi.py judges)."""
     if _counts_steps(cx, t):
         return _steps_expr(cx, t)
-    name = cx.structure(t.words)
+    name = cx.structure(t.words, unnamed=True)
     if name is None:
         return None
     direction = t.extremum
@@ -71,6 +71,8 @@ def reward_expr(cx: Context, t: RewardExpr, single: bool = True) -> tuple[Reward
     if t.kind == "long_run" or (t.horizon is not None and t.horizon.kind == "long_run"):
         return Reward(name, "lra"), direction, notes
     horizon = t.horizon
+    if horizon is None and name == UNNAMED and phrase(t.words)[1][0].lower() == "total":
+        return Reward(name, "total"), direction, notes  # "the expected total reward"
     if horizon is None:
         if cx.v is None:
             return Reward(name, "total"), direction, ["no horizon given: the expected total"]

@@ -147,6 +147,13 @@ CODES: dict[str, tuple[str, str]] = {
               "message names it: chained comparisons (`a < b < c`, which Storm's parser refuses and PRISM reads "
               "as comparing a condition with a number), chained `^` or `%` (Storm's parser refuses them), or a "
               "function PRISM and Storm do not have. docs/requirements.md lists the expression language."),
+    "E0609": ("unnamed reward structure", "`the expected reward ...` (`the expected total reward`, `the long-run "
+              "average reward`) is the model's unnamed reward structure (`rewards ... endrewards`, as in many PRISM "
+              "case studies), Storm's `R` without a name. It is said when that is the model's only reward "
+              "structure: refused when the model has none, and when it has named ones too (then name one; Storm's "
+              "`R` without a name is not one structure once several are built, and its property language has no "
+              "name for the unnamed one, so give it a name in the model to use it), and in a cost bound, which "
+              "takes a named structure."),
     # --- the generated model ------------------------------------------------------------------------------
     "E0701": ("generated name clash", "A name of the domain or mission is needed for something else in the "
               "generated model; rename the declaration."),

@@ -66,7 +66,10 @@ def random_tree(rng: random.Random, depth: int = 4, mdp: bool = True, density: f
     return Tree(children, labels, reward, state_reward)
 
 
-def to_prism(t: Tree, mdp: bool = True) -> str:
+def to_prism(t: Tree, mdp: bool = True, unnamed: str | None = None) -> str:
+    """The tree as a PRISM model: labels p, q, r, ..., the reward structures "cost" (per action) and "level" (per
+    state); with `unnamed` ("cost" or "level"), that one is the model's only reward structure, without a name
+    (`rewards ... endrewards`, as many PRISM case studies write it) and the other is left out."""
     lines = ["mdp" if mdp else "dtmc", "module tree", f"  x : [0..{t.size - 1}] init 0;"]
     for n in range(t.size):
         if t.is_leaf(n):
@@ -80,19 +83,21 @@ def to_prism(t: Tree, mdp: bool = True) -> str:
         states = [n for n in range(t.size) if p in t.labels[n]]
         expr = " | ".join(f"x={n}" for n in states) or "false"
         lines.append(f'label "{p}" = {expr};')
-    lines.append('rewards "cost"')
-    for n in range(t.size):
-        for a, r in enumerate(t.reward[n]):
-            if r and not t.is_leaf(n):
-                lines.append(f"  [a{n}_{a}] true : {r};")
-    lines.append("  false : 0;")
-    lines.append("endrewards")
-    lines.append('rewards "level"')
-    for n in range(t.size):
-        if t.state_reward[n]:
-            lines.append(f"  x={n} : {t.state_reward[n]};")
-    lines.append("  false : 0;")
-    lines.append("endrewards")
+    if unnamed in (None, "cost"):
+        lines.append('rewards "cost"' if unnamed is None else "rewards")
+        for n in range(t.size):
+            for a, r in enumerate(t.reward[n]):
+                if r and not t.is_leaf(n):
+                    lines.append(f"  [a{n}_{a}] true : {r};")
+        lines.append("  false : 0;")
+        lines.append("endrewards")
+    if unnamed in (None, "level"):
+        lines.append('rewards "level"' if unnamed is None else "rewards")
+        for n in range(t.size):
+            if t.state_reward[n]:
+                lines.append(f"  x={n} : {t.state_reward[n]};")
+        lines.append("  false : 0;")
+        lines.append("endrewards")
     return "\n".join(lines) + "\n"
 
 

@@ -474,7 +474,7 @@ def _placeholders(project: Project, path: str) -> dict[str, str]:
         out["FLAGS"] = str(len(domain.flags) or 1)
     model = read.result.mission.model if read.result.mission is not None else None
     if model is not None:
-        out["COST"] = min(model.rewards, default="cost")
+        out["COST"] = min(_structure_words(model.rewards), default="cost")
     return out
 
 
@@ -565,11 +565,25 @@ def _names(domain, context: str, model) -> list[types.CompletionItem]:
     return items
 
 
+# a model's unnamed reward structure (`rewards ... endrewards`), as the English says it (requirements/base.py)
+UNNAMED_WORD = "reward"
+UNNAMED_DETAIL = ("the model's unnamed reward structure (rewards ... endrewards): 'the expected reward until ...', "
+                  "'the expected total reward'")
+
+
+def _structure_words(rewards) -> list[str]:
+    """How the mission may name a model's reward structures: their names, and "reward" for an unnamed one where
+    it is the only one (with named ones too, the English refuses it: E0609)."""
+    return sorted(r for r in rewards if r) or ([UNNAMED_WORD] if "" in rewards else [])
+
+
 def _names_of(domain, context: str, model) -> list[types.CompletionItem]:
     items = []
     if model is not None:
-        return [types.CompletionItem(label=r, kind=types.CompletionItemKind.Property, detail="a reward structure",
-                                     sort_text="0" + r) for r in sorted(model.rewards)]
+        return [types.CompletionItem(label=r, kind=types.CompletionItemKind.Property,
+                                     detail=UNNAMED_DETAIL if r not in model.rewards else
+                                     "a reward structure", sort_text="0" + r)
+                for r in _structure_words(model.rewards)]
     if domain is None:
         return items
     for s in domain_symbols(domain):

@@ -1,0 +1,245 @@
+"""A model's unnamed reward structure (`rewards ... endrewards`, issue 27): "the expected reward until ...", "the
+expected total reward" and their minimum, maximum, bounded and instantaneous forms, emitted as Storm's `R` without a
+name. Values against Storm's value of the published property text on the PRISM case studies' own models
+(tests/models/unnamed_rewards: brp with N = 16, MAX = 2; the asynchronous leader election with N = 3, K = 20), and
+against the reference semantics (tests/reference.py) on random trees whose one reward structure is unnamed; the
+refusals (no unnamed structure, several structures, a cost bound) located and registered; completion and hover."""
+
+from __future__ import annotations
+
+import random
+import re
+import textwrap
+from pathlib import Path
+
+import pytest
+import reference as ref
+import stormpy
+
+from amarlc.diagnostics import AmarlcError
+from amarlc.pipeline import CompileOptions, prepare, verify
+
+MODELS = Path(__file__).parent / "models" / "unnamed_rewards"
+
+
+def _published(pctl: str, start: str) -> str:
+    """The one property of a published properties file that starts with `start` (the files hold comments and, in
+    leader.pctl, a line Storm does not parse: `fiter(...)`)."""
+    (line,) = [x.strip() for x in (MODELS / pctl).read_text().splitlines() if x.strip().startswith(start)]
+    return line.rstrip(";")
+
+
+def _storm(model: str, formula: str, constants: str = "") -> float:
+    """Storm's value of a published formula in the initial state, straight from stormpy (no amarlc involved)."""
+    program = stormpy.parse_prism_program(str(MODELS / model))
+    if constants:
+        program, _ = stormpy.instantiate_constants(program, constants)
+    prop = stormpy.parse_properties(formula, program)[0]
+    built = stormpy.build_model(program, [prop])
+    result = stormpy.model_checking(built, prop, only_initial_states=True)
+    return float(result[built.initial_states[0]].value)
+
+
+def _mission(tmp_path: Path, model_text: str, name: str, mission: str) -> Path:
+    (tmp_path / name).write_text(model_text)
+    (tmp_path / "m.req").write_text(textwrap.dedent(mission).lstrip("\n"))
+    return tmp_path / "m.req"
+
+
+def _check(tmp_path: Path, model_text: str, name: str, mission: str):
+    checked = verify(prepare(_mission(tmp_path, model_text, name, mission), CompileOptions()))
+    return {r.requirement.id: r for r in checked.results}
+
+
+def _refused(tmp_path: Path, model_text: str, line: str):
+    """The one diagnostic of a mission whose second line is `line`, over `model_text`."""
+    path = _mission(tmp_path, model_text, "m.nm", f'mission "m" uses model "m.nm"\n{line}\n')
+    with pytest.raises(AmarlcError) as err:
+        prepare(path, CompileOptions())
+    (d,) = err.value.diagnostics
+    return d
+
+
+# --- the published models ---------------------------------------------------------------------------------------
+
+def test_brp_expected_reward_until_deadlock_is_storms_value_of_the_published_property(tmp_path):
+    """brp.pctl's `R=? [ F "deadlock" ]` (N = 16, MAX = 2): the one property of the bounded retransmission protocol
+    that could not be said, its reward structure being unnamed."""
+    published = _published("brp.pctl", "R=?")
+    assert published == 'R=? [ F "deadlock" ]'
+    got = _check(tmp_path, (MODELS / "brp.pm").read_text(), "brp.pm", """
+        mission "brp" uses model "brp.pm" with N = 16, MAX = 2
+        B1: What is the expected reward until "deadlock" holds?
+        B2: The expected reward until "deadlock" holds shall be at most 1.1.
+    """)
+    storm = _storm("brp.pm", published, "N=16,MAX=2")
+    assert storm == pytest.approx(1.03068804, abs=1e-6)  # as Storm gave it when this test was written
+    for rid in ("B1", "B2"):
+        assert got[rid].error is None and got[rid].value == pytest.approx(storm, rel=1e-9), rid
+        assert got[rid].requirement.formula == 'R=? [F "deadlock"]'
+    assert got["B2"].satisfied is True
+    assert "the model's reward" in got["B1"].requirement.readback
+
+
+def test_leader_async_min_and_max_expected_rounds_are_storms_values_of_the_published_properties(tmp_path):
+    """leader.pctl's `Rmin=? [ F "elected" ]` and `Rmax=? [ F "elected" ]` (N = 3), and, for K = 20, its
+    `Pmin=? [ F<=K "elected" ]` and `Pmax=? [ F<=K "elected" ]` said as "within 20 steps"."""
+    got = _check(tmp_path, (MODELS / "leader3.nm").read_text(), "leader3.nm", """
+        mission "leader" uses model "leader3.nm"
+        L1: What is the minimum expected reward until "elected" holds?
+        L2: What is the maximum expected reward until "elected" holds?
+        L3: Minimise the expected reward until "elected" holds.
+        L4: What is the minimum probability that "elected" holds within 20 steps?
+        L5: What is the maximum probability that "elected" holds within 20 steps?
+    """)
+    published = {"L1": _published("leader.pctl", "Rmin=?"), "L2": _published("leader.pctl", "Rmax=?"),
+                 "L3": _published("leader.pctl", "Rmin=?"),
+                 "L4": _published("leader.pctl", "Pmin=?").replace("<=K", "<=20"),
+                 "L5": _published("leader.pctl", "Pmax=?").replace("<=K", "<=20")}
+    assert published["L1"] == 'Rmin=? [ F "elected" ]' and published["L2"] == 'Rmax=? [ F "elected" ]'
+    for rid, formula in published.items():
+        assert got[rid].error is None and got[rid].value == pytest.approx(_storm("leader3.nm", formula), rel=1e-9), rid
+        assert got[rid].requirement.formula == re.sub(r"\[ (.*) \]", r"[\1]", formula), rid
+    assert got["L1"].value == pytest.approx(10 / 3, rel=1e-6)  # the published result for N = 3 (PRISM's case study)
+
+
+# --- every form, against the reference semantics on random trees ------------------------------------------------
+
+FORMS = {  # the reference's kind, the unnamed structure, the question
+    "reach": ("reach", "cost", 'What is the {d}expected reward until "p" holds?'),
+    "cumulative": ("cumulative", "cost", "What is the {d}expected reward within {k} steps?"),
+    "instant": ("instant", "level", "What is the {d}expected reward at step {k}?"),
+    "total": ("total", "cost", "What is the {d}expected total reward?"),
+    "in_total": ("total", "cost", "What is the {d}expected reward in total?"),
+}
+
+
+@pytest.mark.parametrize("form", FORMS)
+@pytest.mark.parametrize("seed", range(4))
+def test_unnamed_wording_matches_the_reference_on_random_trees(tmp_path, form, seed):
+    """The English through amarlc and Storm, on a random tree MDP or DTMC whose only reward structure is unnamed
+    (the reference's "cost" per action, or "level" per state), against tests/reference.py's expected reward."""
+    kind, structure, question = FORMS[form]
+    rng = random.Random(2700 + seed)
+    mdp = seed % 2 == 0
+    tree = ref.random_tree(rng, mdp=mdp)
+    direction = rng.choice(["max", "min"]) if mdp else None
+    k = rng.randint(1, 3)
+    said = {"max": "maximum ", "min": "minimum ", None: ""}[direction]
+    got = _check(tmp_path, ref.to_prism(tree, mdp, unnamed=structure), "t.nm", f"""
+        mission "tree" uses model "t.nm"
+        Q1: {question.format(d=said, k=k)}
+    """)["Q1"]
+    if kind == "total":  # the leaves loop without a reward: the total is the reward within the tree's depth
+        expected = ref.expected_reward(tree, "cumulative", direction, "p", tree.size)
+    else:
+        expected = ref.expected_reward(tree, kind, direction, "p", k)
+    assert got.error is None, got.error
+    assert got.requirement.formula.startswith("R" + (direction or "") + "=?"), got.requirement.formula
+    if expected == ref.INF:
+        assert got.value == float("inf")
+    else:
+        assert got.value == pytest.approx(float(expected), abs=1e-9), got.requirement.formula
+
+
+# --- refusals ---------------------------------------------------------------------------------------------------
+
+NAMED_ONLY = """mdp
+module m
+  s : [0..1] init 0;
+  [go] s=0 -> (s'=1);
+  [] s=1 -> true;
+endmodule
+label "done" = s=1;
+rewards "energy"
+  [go] true : 2;
+endrewards
+"""
+NONE = NAMED_ONLY[:NAMED_ONLY.index("rewards")]
+MIXED = NAMED_ONLY + "rewards\n  [go] true : 1;\nendrewards\n"
+UNNAMED_ONLY = NONE + "rewards\n  [go] true : 1;\nendrewards\n"
+
+
+@pytest.mark.parametrize("model, message, hint", [
+    (NAMED_ONLY, "names the model's unnamed reward structure, and the model has none", "the expected energy"),
+    (NONE, "names the model's unnamed reward structure, and the model has none", "declares no reward structure"),
+    (MIXED, "several reward structures (an unnamed one and energy), and 'reward' does not say which",
+     "give the unnamed one a name in the model"),
+], ids=["named only", "none", "unnamed and named"])
+def test_the_unnamed_wording_is_refused_where_it_is_not_one_structure(tmp_path, model, message, hint):
+    line = 'R1: What is the minimum expected reward until "done" holds?'
+    d = _refused(tmp_path, model, line)
+    assert d.code == "E0609" and message in d.message and hint in (d.hint or ""), (d.message, d.hint)
+    assert (d.span.line, d.span.column) == (2, line.index("reward until") + 1)
+
+
+def test_a_named_structure_is_still_said_by_name_beside_an_unnamed_one(tmp_path):
+    got = _check(tmp_path, MIXED, "m.nm", """
+        mission "m" uses model "m.nm"
+        R1: What is the minimum expected energy until "done" holds?
+    """)
+    assert got["R1"].requirement.formula == 'R{"energy"}min=? [F "done"]' and got["R1"].value == pytest.approx(2)
+
+
+def test_an_unknown_structure_beside_an_unnamed_one_lists_it(tmp_path):
+    d = _refused(tmp_path, MIXED, 'R1: What is the minimum expected fuel until "done" holds?')
+    assert d.code == "E0603" and "the unnamed one ('the expected reward')" in d.hint
+
+
+def test_a_cost_bound_takes_no_unnamed_structure(tmp_path):
+    line = 'R1: What is the maximum probability that "done" holds before the reward exceeds 3?'
+    d = _refused(tmp_path, UNNAMED_ONLY, line)
+    assert d.code == "E0609" and "cost bound" in d.message
+    assert (d.span.line, d.span.column) == (2, line.index("reward exceeds") + 1)
+
+
+def test_a_structure_named_reward_wins_over_the_unnamed_wording(tmp_path):
+    model = NAMED_ONLY.replace('"energy"', '"reward"')
+    got = _check(tmp_path, model, "m.nm", """
+        mission "m" uses model "m.nm"
+        R1: What is the minimum expected reward until "done" holds?
+    """)
+    assert got["R1"].requirement.formula == 'R{"reward"}min=? [F "done"]'
+
+
+# --- the CLI, explain, completion and hover ------------------------------------------------------------------
+
+def test_explain_shows_the_unnamed_reading_and_the_cli_refuses_with_exit_2(tmp_path):
+    from typer.testing import CliRunner
+
+    from amarlc.cli import app
+
+    _mission(tmp_path, UNNAMED_ONLY, "m.nm", 'mission "m" uses model "m.nm"\nR1: What is the maximum expected '
+             'total reward?\n')
+    out = CliRunner().invoke(app, ["explain", str(tmp_path / "m.req")])
+    assert out.exit_code == 0, out.output
+    assert "Rmax=? [C]" in out.output and "the expected total amount of the model's reward" in out.output
+    _mission(tmp_path, MIXED, "m.nm", 'mission "m" uses model "m.nm"\nR1: What is the maximum expected reward?\n')
+    out = CliRunner().invoke(app, ["check", str(tmp_path / "m.req")])
+    assert out.exit_code == 2 and "m.req:2:34: error[E0609]" in out.output, out.output
+    assert "Traceback" not in out.output
+
+
+def test_completion_offers_the_unnamed_structure_as_reward_and_hover_explains_it(tmp_path):
+    from lsprotocol import types
+
+    from amarlc.lsp import features
+    from amarlc.lsp.convert import Lines
+    from amarlc.lsp.project import Project
+
+    (tmp_path / "brp.pm").write_text((MODELS / "brp.pm").read_text())
+    text = ('mission "brp" uses model "brp.pm" with N = 16, MAX = 2\n'
+            'B1: What is the expected reward until "deadlock" holds?\nB2: What is the expected \n')
+    project = Project()
+    project.root = tmp_path
+    path = str(tmp_path / "m.req")
+    project.set_buffer(path, text)
+    lines = Lines(text)
+    index = features.Index(project)
+    end = text.index("expected \n") + len("expected ")
+    position = types.Position(line=2, character=end - (text.rfind("\n", 0, end) + 1))
+    items = features.completion(project, index, path, lines, position).items
+    offered = [i for i in items if i.kind == types.CompletionItemKind.Property]
+    assert [i.label for i in offered] == ["reward"] and "unnamed reward structure" in offered[0].detail
+    hover = features.hover(project, index, path, lines, types.Position(line=1, character=10), {}, [])
+    assert 'R=? [F "deadlock"]' in hover.contents.value and "the model's reward" in hover.contents.value

@@ -243,3 +243,43 @@ def test_completion_offers_the_unnamed_structure_as_reward_and_hover_explains_it
     assert [i.label for i in offered] == ["reward"] and "unnamed reward structure" in offered[0].detail
     hover = features.hover(project, index, path, lines, types.Position(line=1, character=10), {}, [])
     assert 'R=? [F "deadlock"]' in hover.contents.value and "the model's reward" in hover.contents.value
+
+
+# --- multi-objective queries and trade-offs: the same as the structure given a name ----------------------------
+
+def test_multi_objective_queries_and_a_front_with_policies_are_those_of_the_named_structure(tmp_path):
+    """On leader_async, achievability, a constrained optimisation and a trade-off whose policies come from weighted
+    sums (amarlc's own reward models, kept off the model that `R` without a name is checked on), each re-checked
+    with a requirement over the unnamed structure: every value as with the structure named "cost"."""
+    text = (MODELS / "leader3.nm").read_text()
+    named = re.sub(r"^rewards(\r?)$", r'rewards "cost"\1', text, flags=re.M)
+    assert named != text
+    body = """
+        A1: There is a policy under which the probability that "elected" eventually holds is at least 1 and the
+            expected {w} until "elected" is at most 4.
+        N1: What is the maximum probability that "elected" holds within 30 steps while the expected {w} within
+            30 steps is at most 3?
+        R1: The maximum expected {w} until "elected" holds shall be at most 3.4.
+        T1: Trade off the expected {w} until "elected" holds against the expected number of steps until
+            "elected" holds.
+    """
+    fronts, values = {}, {}
+    for name, model, word in (("unnamed", text, "reward"), ("named", named, "cost")):
+        folder = tmp_path / name
+        folder.mkdir()
+        lines = textwrap.dedent(body.format(w=word)).strip().replace("\n    ", " ")
+        (folder / "l.nm").write_text(model)
+        (folder / "m.req").write_text(f'mission "leader" uses model "l.nm"\n{lines}\n')
+        s = verify(prepare(folder / "m.req", CompileOptions()))
+        values[name] = {r.requirement.id: (r.value, r.satisfied, r.error) for r in s.results}
+        (front,) = s.fronts
+        assert "weighted sums" in front.method and front.vertices, name
+        fronts[name] = [(v.values, dict(v.checks)) for v in front.vertices]
+    assert values["unnamed"]["A1"][2] is None and values["unnamed"]["A1"][0] is True
+    for rid in ("A1", "N1", "R1"):
+        got, want = values["unnamed"][rid], values["named"][rid]
+        assert got[1:] == want[1:] and got[0] == pytest.approx(want[0], rel=1e-6), rid
+    assert len(fronts["unnamed"]) == len(fronts["named"])
+    for (v, checks), (w, named_checks) in zip(fronts["unnamed"], fronts["named"]):
+        assert v == pytest.approx(w, rel=1e-6) and checks.keys() == named_checks.keys()
+        assert checks["R1"] == (pytest.approx(named_checks["R1"][0]), named_checks["R1"][1])

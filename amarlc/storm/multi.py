@@ -31,6 +31,7 @@ from amarlc.storm.build import Built
 from amarlc.storm.errors import STORM_ERRORS, first_line
 from amarlc.storm.model_file import ModelDescription
 from amarlc.storm.policies import Policy
+from amarlc.storm.settings import model_type
 
 T = TypeVar("T")
 
@@ -445,7 +446,11 @@ def weighted_policy(built: Built, program: ModelDescription, vector: np.ndarray,
     only the policies that reach the target with probability 1; no scheduler when the minimum is infinite."""
     m = built.model
     name = f"__amarlc_mo_{len(m.reward_models)}"
-    m.add_reward_model(name, storage.SparseRewardModel(optional_state_action_reward_vector=[float(x) for x in vector]))
+    weights = storage.SparseRewardModel(optional_state_action_reward_vector=[float(x) for x in vector])
+    if "" in m.reward_models and model_type(m) == "mdp":  # a model's unnamed structure: see _scratch
+        m = _scratch(m, name, weights)
+    else:
+        m.add_reward_model(name, weights)
     body = "C" if target is None else f"F {target}"
     prop = stormpy.parse_property(f'R{{"{name}"}}min=? [{body}]', program)
     try:
@@ -456,6 +461,16 @@ def weighted_policy(built: Built, program: ModelDescription, vector: np.ndarray,
     if math.isinf(value) or math.isnan(value) or not result.has_scheduler():
         return Policy(None, value)
     return Policy(result.get_scheduler(), value)
+
+
+def _scratch(m, name: str, weights):
+    """The MDP m's states and choices with one reward model, `weights`, and nothing else: Storm's R without a name
+    (a model's unnamed structure, "the expected reward") takes the model's only reward model and fails once there
+    are two, so the weighted sums are not added to the model that requirements are checked on (nor to the chains
+    its policies induce). The scheduler found on the copy is one of m (same states, same choices)."""
+    components = storage.SparseModelComponents(transition_matrix=m.transition_matrix, state_labeling=m.labeling,
+                                               reward_models={name: weights}, rate_transitions=False)
+    return storage.SparseMdp(components)
 
 
 def choice_rewards(built: Built, name: str) -> np.ndarray:

@@ -152,8 +152,8 @@ CODES: dict[str, tuple[str, str]] = {
               "case studies), Storm's `R` without a name. It is said when that is the model's only reward "
               "structure: refused when the model has none, and when it has named ones too (then name one; Storm's "
               "`R` without a name is not one structure once several are built, and its property language has no "
-              "name for the unnamed one, so give it a name in the model to use it), and in a cost bound, which "
-              "takes a named structure."),
+              "name for the unnamed one, so give it a name in the model to use it), and in a cost bound "
+              "(`before the reward exceeds c`), which takes a named structure."),
     # --- the generated model ------------------------------------------------------------------------------
     "E0701": ("generated name clash", "A name of the domain or mission is needed for something else in the "
               "generated model; rename the declaration."),

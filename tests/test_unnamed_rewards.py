@@ -181,9 +181,11 @@ def test_a_named_structure_is_still_said_by_name_beside_an_unnamed_one(tmp_path)
     assert got["R1"].requirement.formula == 'R{"energy"}min=? [F "done"]' and got["R1"].value == pytest.approx(2)
 
 
-def test_an_unknown_structure_beside_an_unnamed_one_lists_it(tmp_path):
+def test_an_unknown_structure_names_the_unnamed_one_where_it_can_be_said(tmp_path):
+    d = _refused(tmp_path, UNNAMED_ONLY, 'R1: What is the minimum expected fuel until "done" holds?')
+    assert d.code == "E0603" and d.hint == "its one reward structure is unnamed: say 'the expected reward ...'"
     d = _refused(tmp_path, MIXED, 'R1: What is the minimum expected fuel until "done" holds?')
-    assert d.code == "E0603" and "the unnamed one ('the expected reward')" in d.hint
+    assert d.code == "E0603" and d.hint == "its reward structures: energy and an unnamed one"
 
 
 def test_a_cost_bound_takes_no_unnamed_structure(tmp_path):

@@ -671,9 +671,11 @@ class Context:
                             "(rewards \"r\" ... endrewards) to use it", code="E0609")
             return None
         if not allowed:
+            # Storm reads F rew<=c with the unnamed structure, but its single-objective check of F rew>=c crashed
+            # (a segmentation fault; F{"r"}>=c with the structure named gave the value)
             self.diag.error("a cost bound names its reward structure, and the model's is unnamed", span,
-                            hint="Storm's bounds take a named structure (F{\"r\"}<=c): give it a name in the model "
-                            "(rewards \"r\" ... endrewards)", code="E0609")
+                            hint="give it a name in the model (rewards \"r\" ... endrewards) and say it: 'before "
+                            "the r exceeds c'", code="E0609")
             return None
         return UNNAMED
 
@@ -692,10 +694,12 @@ class Context:
             if norm in UNNAMED_PHRASES:
                 return self.unnamed_structure(text, words.span, unnamed)
             steps = " (to count steps, say 'the expected number of steps until ...')" if norm == "time" else ""
-            listed = ", ".join(named + (["the unnamed one ('the expected reward')"] if UNNAMED in rewards else []))
+            listed = (f"its reward structures: {', '.join(named)}" + (" and an unnamed one" if UNNAMED in rewards
+                                                                             else "") if named else
+                      "its one reward structure is unnamed: say 'the expected reward ...'" if UNNAMED in rewards else
+                      "its reward structures: none")
             self.diag.error(f"the model has no reward structure '{text}'", words.span,
-                            hint=(did_you_mean(text, named) or f"its reward structures: {listed or 'none'}") + steps,
-                            code="E0603")
+                            hint=(did_you_mean(text, named) or listed) + steps, code="E0603")
             return None
         if self.v is None:
             return None  # the domain could not be read

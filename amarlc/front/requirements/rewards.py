@@ -14,7 +14,15 @@ from amarlc.front.mission_syntax import (
     StepBound,
 )
 from amarlc.front.objectives import Objective
-from amarlc.front.requirements.base import UNNAMED, Context, Probability, Quantifier, Reading, RequirementKind, Translation
+from amarlc.front.requirements.base import (
+    UNNAMED,
+    Context,
+    Probability,
+    Quantifier,
+    Reading,
+    RequirementKind,
+    Translation,
+)
 from amarlc.front.vocabulary import phrase, singular
 from amarlc.ir.formula import Atom, Bound, Reward
 from amarlc.numeric import MAX_STEPS

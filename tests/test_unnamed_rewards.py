@@ -285,3 +285,17 @@ def test_multi_objective_queries_and_a_front_with_policies_are_those_of_the_name
     for (v, checks), (w, named_checks) in zip(fronts["unnamed"], fronts["named"]):
         assert v == pytest.approx(w, rel=1e-6) and checks.keys() == named_checks.keys()
         assert checks["R1"] == (pytest.approx(named_checks["R1"][0]), named_checks["R1"][1])
+
+
+def test_storms_own_labels_init_and_deadlock_are_conditions_over_a_model(tmp_path):
+    """Storm labels every model it builds with "init" and "deadlock" (brp.pctl names the latter); other unknown
+    labels are still refused."""
+    got = _check(tmp_path, NAMED_ONLY, "m.nm", """
+        mission "m" uses model "m.nm"
+        Q1: What is the maximum probability that "deadlock" eventually holds?
+        Q2: What is the minimum probability that "init" always holds?
+    """)
+    assert got["Q1"].requirement.formula == 'Pmax=? [F "deadlock"]' and got["Q1"].value == 0  # s=1 loops
+    assert got["Q2"].requirement.formula == 'Pmin=? [G "init"]' and got["Q2"].value == 0
+    d = _refused(tmp_path, NAMED_ONLY, 'Q1: What is the maximum probability that "deadlocked" eventually holds?')
+    assert d.code == "E0603" and d.message == 'the model has no label "deadlocked"' and d.hint == "its labels: done"

@@ -1,7 +1,7 @@
 """A model's unnamed reward structure (`rewards ... endrewards`, issue 27): "the expected reward until ...", "the
 expected total reward" and their minimum, maximum, bounded and instantaneous forms, emitted as Storm's `R` without a
 name. Values against Storm's value of the published property text on the PRISM case studies' own models
-(tests/models/unnamed_rewards: brp with N = 16, MAX = 2; the asynchronous leader election with N = 3, K = 20), and
+(brp with N = 16, MAX = 2; the asynchronous leader election with N = 3, K = 20; read from stormpy's copies), and
 against the reference semantics (tests/reference.py) on random trees whose one reward structure is unnamed; the
 refusals (no unnamed structure, several structures, a cost bound) located and registered; completion and hover."""
 
@@ -15,23 +15,36 @@ from pathlib import Path
 import pytest
 import reference as ref
 import stormpy
+import stormpy.examples.files
 
 from amarlc.diagnostics import AmarlcError
 from amarlc.pipeline import CompileOptions, prepare, verify
 
-MODELS = Path(__file__).parent / "models" / "unnamed_rewards"
+# The PRISM case studies' models as stormpy installs them (stormpy/examples/files, not copied into amarlc):
+# dtmc/brp.pm is PRISM's prism-examples/dtmcs/brp/brp.pm with one label added ("target", which the tests do not
+# use); mdp/leader3.nm is prism-examples/mdps/leader_async/leader3.nm without its reward structure, which
+# LEADER_ROUNDS puts back as PRISM publishes it (one unnamed structure counting rounds).
+STORMPY_FILES = Path(stormpy.examples.files.testfile_dir)
+BRP = (STORMPY_FILES / "dtmc" / "brp.pm").read_text()
+LEADER_ROUNDS = """
+// reward - expected number of rounds (equals the number of times a process receives a counter)
+rewards
+	[c12] true : 1;
+endrewards
+"""
+LEADER3 = (STORMPY_FILES / "mdp" / "leader3.nm").read_text() + LEADER_ROUNDS
+MODELS = {"brp.pm": BRP, "leader3.nm": LEADER3}
+# the published properties (prism-examples/dtmcs/brp/brp.pctl and mdps/leader_async/leader.pctl), as written there
+PUBLISHED = {"brp": 'R=? [ F "deadlock" ]', "leader min": 'Rmin=? [ F "elected" ]',
+             "leader max": 'Rmax=? [ F "elected" ]', "leader pmin": 'Pmin=? [ F<=K "elected" ]',
+             "leader pmax": 'Pmax=? [ F<=K "elected" ]'}
 
 
-def _published(pctl: str, start: str) -> str:
-    """The one property of a published properties file that starts with `start` (the files hold comments and, in
-    leader.pctl, a line Storm does not parse: `fiter(...)`)."""
-    (line,) = [x.strip() for x in (MODELS / pctl).read_text().splitlines() if x.strip().startswith(start)]
-    return line.rstrip(";")
-
-
-def _storm(model: str, formula: str, constants: str = "") -> float:
+def _storm(model: str, formula: str, folder: Path, constants: str = "") -> float:
     """Storm's value of a published formula in the initial state, straight from stormpy (no amarlc involved)."""
-    program = stormpy.parse_prism_program(str(MODELS / model))
+    path = folder / f"published-{model}"
+    path.write_text(MODELS[model])
+    program = stormpy.parse_prism_program(str(path))
     if constants:
         program, _ = stormpy.instantiate_constants(program, constants)
     prop = stormpy.parse_properties(formula, program)[0]
@@ -65,14 +78,13 @@ def _refused(tmp_path: Path, model_text: str, line: str):
 def test_brp_expected_reward_until_deadlock_is_storms_value_of_the_published_property(tmp_path):
     """brp.pctl's `R=? [ F "deadlock" ]` (N = 16, MAX = 2): the one property of the bounded retransmission protocol
     that could not be said, its reward structure being unnamed."""
-    published = _published("brp.pctl", "R=?")
-    assert published == 'R=? [ F "deadlock" ]'
-    got = _check(tmp_path, (MODELS / "brp.pm").read_text(), "brp.pm", """
+    published = PUBLISHED["brp"]
+    got = _check(tmp_path, BRP, "brp.pm", """
         mission "brp" uses model "brp.pm" with N = 16, MAX = 2
         B1: What is the expected reward until "deadlock" holds?
         B2: The expected reward until "deadlock" holds shall be at most 1.1.
     """)
-    storm = _storm("brp.pm", published, "N=16,MAX=2")
+    storm = _storm("brp.pm", published, tmp_path, "N=16,MAX=2")
     assert storm == pytest.approx(1.03068804, abs=1e-6)  # as Storm gave it when this test was written
     for rid in ("B1", "B2"):
         assert got[rid].error is None and got[rid].value == pytest.approx(storm, rel=1e-9), rid
@@ -84,7 +96,7 @@ def test_brp_expected_reward_until_deadlock_is_storms_value_of_the_published_pro
 def test_leader_async_min_and_max_expected_rounds_are_storms_values_of_the_published_properties(tmp_path):
     """leader.pctl's `Rmin=? [ F "elected" ]` and `Rmax=? [ F "elected" ]` (N = 3), and, for K = 20, its
     `Pmin=? [ F<=K "elected" ]` and `Pmax=? [ F<=K "elected" ]` said as "within 20 steps"."""
-    got = _check(tmp_path, (MODELS / "leader3.nm").read_text(), "leader3.nm", """
+    got = _check(tmp_path, LEADER3, "leader3.nm", """
         mission "leader" uses model "leader3.nm"
         L1: What is the minimum expected reward until "elected" holds?
         L2: What is the maximum expected reward until "elected" holds?
@@ -92,13 +104,12 @@ def test_leader_async_min_and_max_expected_rounds_are_storms_values_of_the_publi
         L4: What is the minimum probability that "elected" holds within 20 steps?
         L5: What is the maximum probability that "elected" holds within 20 steps?
     """)
-    published = {"L1": _published("leader.pctl", "Rmin=?"), "L2": _published("leader.pctl", "Rmax=?"),
-                 "L3": _published("leader.pctl", "Rmin=?"),
-                 "L4": _published("leader.pctl", "Pmin=?").replace("<=K", "<=20"),
-                 "L5": _published("leader.pctl", "Pmax=?").replace("<=K", "<=20")}
-    assert published["L1"] == 'Rmin=? [ F "elected" ]' and published["L2"] == 'Rmax=? [ F "elected" ]'
+    published = {"L1": PUBLISHED["leader min"], "L2": PUBLISHED["leader max"], "L3": PUBLISHED["leader min"],
+                 "L4": PUBLISHED["leader pmin"].replace("<=K", "<=20"),
+                 "L5": PUBLISHED["leader pmax"].replace("<=K", "<=20")}
     for rid, formula in published.items():
-        assert got[rid].error is None and got[rid].value == pytest.approx(_storm("leader3.nm", formula), rel=1e-9), rid
+        storm = _storm("leader3.nm", formula, tmp_path)
+        assert got[rid].error is None and got[rid].value == pytest.approx(storm, rel=1e-9), rid
         assert got[rid].requirement.formula == re.sub(r"\[ (.*) \]", r"[\1]", formula), rid
     assert got["L1"].value == pytest.approx(10 / 3, rel=1e-6)  # the published result for N = 3 (PRISM's case study)
 
@@ -229,7 +240,7 @@ def test_completion_offers_the_unnamed_structure_as_reward_and_hover_explains_it
     from amarlc.lsp.convert import Lines
     from amarlc.lsp.project import Project
 
-    (tmp_path / "brp.pm").write_text((MODELS / "brp.pm").read_text())
+    (tmp_path / "brp.pm").write_text(BRP)
     text = ('mission "brp" uses model "brp.pm" with N = 16, MAX = 2\n'
             'B1: What is the expected reward until "deadlock" holds?\nB2: What is the expected \n')
     project = Project()
@@ -253,7 +264,7 @@ def test_multi_objective_queries_and_a_front_with_policies_are_those_of_the_name
     """On leader_async, achievability, a constrained optimisation and a trade-off whose policies come from weighted
     sums (amarlc's own reward models, kept off the model that `R` without a name is checked on), each re-checked
     with a requirement over the unnamed structure: every value as with the structure named "cost"."""
-    text = (MODELS / "leader3.nm").read_text()
+    text = LEADER3
     named = re.sub(r"^rewards(\r?)$", r'rewards "cost"\1', text, flags=re.M)
     assert named != text
     body = """

@@ -362,6 +362,12 @@ class Algorithm(str, Enum):
     wolf = "wolf"
 
 
+class ReuseAs(str, Enum):
+    values = "values"
+    potential = "potential"
+    policy = "policy"
+
+
 class _Bar:
     """A progress bar over seeds x episodes on an interactive stderr (rich), silent otherwise."""
 
@@ -420,6 +426,10 @@ def train_command(
     reuse: Optional[Path] = typer.Option(None, "--reuse", help="An earlier run (strict masks) to start from: the "
                                          "learned values where its selected policy and this mission's agree "
                                          "(partial policy reuse, docs/adapt.md)."),
+    reuse_as: ReuseAs = typer.Option(ReuseAs.values, "--reuse-as", help="With --reuse, what the corresponding "
+                                     "entries start from: values (Algorithm 6: the old values); potential (each "
+                                     "state's old value as a shaping potential); policy (the old greedy policy, "
+                                     "followed there: sets reuse_exploit=1)."),
     adapt: bool = typer.Option(False, "--adapt", help="Learn in the world of --world while the masks come from the "
                                "mission's own domain; notice where they differ, re-verify, switch masks "
                                "(docs/adapt.md)."),
@@ -436,7 +446,8 @@ def train_command(
 
     request = TrainRequest(mission=mission, algo=algo.value, episodes=episodes, seeds=seeds, first_seed=first_seed,
                            masks=masks, no_masks=no_masks, mode=mode, jobs=jobs, resume=resume, force=force,
-                           settings=tuple(settings), reuse=reuse, adapt=adapt, world=world, out=out,
+                           settings=tuple(settings), reuse=reuse, reuse_as=reuse_as.value, adapt=adapt, world=world,
+                           out=out,
                            example=default_out(mission).name)
     summary = train(request, _progress, _Bar, typer.echo)
     typer.echo(summary_text(summary))

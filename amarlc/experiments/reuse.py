@@ -27,6 +27,11 @@ state), so amarlc says which entries correspond, exactly (docs/adapt.md, "Which 
 Copies are made before training (the new run's tables start with these rows), so a reuse run
 gives the same numbers for the same seed. IQL copies Q, WoLF-PHC Q, the policy and the average
 policy (renormalised over the new allowed actions) and the visit counts, Team-Q its joint Q.
+
+What is written into the corresponding entries (`REUSE_AS`, `amarlc train --reuse-as`; docs/adapt.md,
+"What is copied into them"): the values themselves (Algorithm 6, the default); each state's value as
+the potential of potential-based shaping (which keeps the optimal policies); or the old greedy policy,
+followed in those states while their values are learned again.
 """
 
 from __future__ import annotations
@@ -45,6 +50,17 @@ from amarlc.marl.world import World, node_identity, strict_reach
 from amarlc.output import dumps, write_atomic
 
 LIMIT = 2_000_000  # new rows a transfer may create (each entry of the new run's table it fills is one value)
+
+# What a transfer writes into the entries that correspond (docs/adapt.md, "What is copied into them"):
+REUSE_AS = {
+    "values": "the old values (Algorithm 6)",
+    "potential": "each state's old value as a shaping potential (every allowed action starts at it)",
+    "policy": "the old greedy policy, followed where values were copied (reuse_exploit=1)",
+}
+# "policy": how far every other allowed action trails the old greedy one. Only the action taken is
+# updated in a copied state (reuse_exploit=1 explores nowhere there), and a value the runner learns
+# stays within its bounded rewards over 1 - gamma, far below this, so the greedy choice never changes.
+LEAD = 1e9
 
 
 # --- the policies compared ---------------------------------------------------------------------------------
@@ -260,10 +276,12 @@ class AgentReuse:
                 **({"note": self.note} if self.note else {})}
 
 
-def transfer(old: World, tables: Tables, new: World, algo: str, limit: int = LIMIT
+def transfer(old: World, tables: Tables, new: World, algo: str, limit: int = LIMIT, reuse_as: str = "values"
              ) -> tuple[Tables, list[AgentReuse]]:
     """A new run's starting tables: the entries of `tables` (learned on `old`) that correspond to entries of
-    `new` (module docstring), copied; and what was copied, per agent."""
+    `new` (module docstring), copied as `reuse_as` says (REUSE_AS); and what was copied, per agent."""
+    if reuse_as not in REUSE_AS:
+        raise RunError(f"unknown --reuse-as {reuse_as!r} (choose {', '.join(REUSE_AS)})")
     if tables.algo != algo:
         raise RunError(f"the old run trained {tables.algo}, this one {algo}: reuse copies one learner's tables "
                        "into the same learner")
@@ -276,7 +294,7 @@ def transfer(old: World, tables: Tables, new: World, algo: str, limit: int = LIM
     out = Tables(algo, width_of(new, algo))
     while out.Q.shape[0] < rows + 1:
         out.grow()
-    return out, t.fill(tables, out)
+    return out, t.fill(tables, out, reuse_as)
 
 
 class _Transfer:
@@ -370,9 +388,9 @@ class _Transfer:
                 self.groups.setdefault(gk, []).append((row, amap))
                 self.group_places[gk] = places
 
-    def fill(self, tables: Tables, out: Tables) -> list[AgentReuse]:
-        """One new row per completion of each group's progress, its values the mean of the group's rows; what
-        was copied, per agent."""
+    def fill(self, tables: Tables, out: Tables, reuse_as: str = "values") -> list[AgentReuse]:
+        """One new row per completion of each group's progress, its values the mean of the group's rows (or
+        what `reuse_as` makes of them: `_as_potential`, `_as_policy`); what was copied, per agent."""
         algo, new, nw = self.algo, self.new, self.nw
         report: dict[str, dict] = {a: {"rows": 0, "entries": 0} for a in (new.agents if algo != "teamq" else ["team"])}
         for gk, members in self.groups.items():
@@ -396,16 +414,24 @@ class _Transfer:
                 self.used_old.setdefault(owner, set()).update((row, int(a)) for a in amap[there])
             copied = hits > 0
             allowed_new = _allowed_row(nw, list(parts), algo)
+            values = np.zeros(width)
+            values[copied] = total[copied] / hits[copied]
+            if algo == "wolf":
+                pi, avg = _distribution(pi, hits, allowed_new), _distribution(avg, hits, allowed_new)
+                count /= len(members)
+            if reuse_as == "potential":
+                values, pi, avg, count = _as_potential(values, copied, allowed_new)
+            elif reuse_as == "policy":
+                values, pi, avg = _as_policy(values, copied, allowed_new)
             for prog in nw.progress.completions(local, places):
                 key = _encode(nw, prog, list(parts))
                 assert key not in out.keys, "two groups of old rows for one new state"
                 r = int(out.used[0])
                 out.used[0] += 1
                 out.keys[key] = r
-                out.Q[r, copied] = total[copied] / hits[copied]
+                out.Q[r] = values
                 if algo == "wolf":
-                    out.pi[r], out.avg[r] = _distribution(pi, hits, allowed_new), _distribution(avg, hits, allowed_new)
-                    out.count[r] = count / len(members)
+                    out.pi[r], out.avg[r], out.count[r] = pi, avg, count
                 owner = "team" if algo == "teamq" else new.agents[parts[0].agent]
                 report[owner]["rows"] += 1
                 report[owner]["entries"] += int(copied.sum())
@@ -469,6 +495,35 @@ def _allowed_row(side: _Side, parts: list[_Part], algo: str) -> np.ndarray:
     return joint_mask(per, side.w.n_actions).astype(bool)
 
 
+def _as_potential(values: np.ndarray, copied: np.ndarray, allowed: np.ndarray):
+    """Potential-based shaping from the old values (Ng, Harada and Russell 1999): a reward
+    F(s, s') = gamma * phi(s') - phi(s) added to every step keeps the optimal policies, since along an episode
+    the F terms telescope to -phi(start) (phi is 0 where an episode ends and in every state no value was copied
+    into). Here phi(s) is the old value of s, max over its copied entries, and the shaping is made as its
+    equivalent initialisation (Wiewiora 2003): Q-learning with F from Q = 0 and Q-learning without F from
+    Q(s, .) = phi(s) take the same actions and their values differ by phi(s) throughout. So every allowed action
+    of s starts at phi(s), none preferred: the old run's action preferences are not copied, only how good its
+    states were. WoLF-PHC's policies start uniform, as in a state never met (its rule looks at Q through its
+    greedy action and Q-weighted sums over pi, both shifted alike by phi(s))."""
+    phi = values[copied].max()
+    q = np.where(allowed, phi, 0.0)
+    uniform = np.where(allowed, 1.0 / allowed.sum(), 0.0)
+    return q, uniform, uniform.copy(), 0.0
+
+
+def _as_policy(values: np.ndarray, copied: np.ndarray, allowed: np.ndarray):
+    """The old greedy policy (the first best copied entry) keeps its value; every other allowed action trails it
+    by LEAD, so that with reuse_exploit=1 (no exploring where values were copied) the agent follows the old
+    greedy action there while its value is learned again (the thesis: "no further exploration is required within
+    these rooms as the optimal policy was found"). WoLF-PHC's policies are that action."""
+    best = int(np.flatnonzero(copied)[np.argmax(values[copied])])
+    q = np.where(allowed, values - LEAD, 0.0)
+    q[best] = values[best]
+    onehot = np.zeros(len(values))
+    onehot[best] = 1.0
+    return q, onehot, onehot.copy()
+
+
 def _distribution(mass: np.ndarray, hits: np.ndarray, allowed: np.ndarray) -> np.ndarray:
     """WoLF-PHC's policy over a new state's allowed actions: the copied probabilities (means), the mass left
     shared equally by the allowed actions with no counterpart (or, if every allowed action has one, the copied
@@ -502,21 +557,24 @@ def old_tables(folder: Path, seed: int) -> tuple[dict, World, Tables]:
         return run, w, Tables.from_arrays(run["algorithm"], z)
 
 
-def plan(old_folder: Path, new: World, algo: str, seeds: list[int]) -> tuple[dict, dict[int, Tables]]:
-    """reuse.json's document and each seed's starting tables, for a new run on `new` (with its masks)."""
+def plan(old_folder: Path, new: World, algo: str, seeds: list[int], reuse_as: str = "values"
+         ) -> tuple[dict, dict[int, Tables]]:
+    """reuse.json's document and each seed's starting tables, for a new run on `new` (with its masks), the
+    corresponding entries written as `reuse_as` says (REUSE_AS)."""
     old_run, old_world, _ = old_tables(old_folder, seeds[0])
     comparison = compare(old_world, new)
     per_seed: dict[int, Tables] = {}
     copied: dict[str, list[dict]] = {}
     for seed in seeds:
         _, _, tables = old_tables(old_folder, seed)
-        per_seed[seed], report = transfer(old_world, tables, new, algo)
+        per_seed[seed], report = transfer(old_world, tables, new, algo, reuse_as=reuse_as)
         copied[str(seed)] = [r.document() for r in report]
     doc = {
         "format": "amarlc-reuse/1",
         "old_run": str(old_folder),
         "old_mission": old_run["mission"],
         "algorithm": algo,
+        "reuse_as": reuse_as,
         "agents": [{"agent": c.agent, "status": c.status, "old_policy": list(c.old_moves),
                     "new_policy": list(c.new_moves), "abstract_moves_kept": list(c.kept),
                     "stages": [{"location": s.location, "old_mask_state": s.old, "new_mask_state": s.new}
@@ -525,7 +583,8 @@ def plan(old_folder: Path, new: World, algo: str, seeds: list[int]) -> tuple[dic
         "rule": "per agent (by name) and kept move (in both selected policies, k-th occurrence with k-th): "
                 "states of the move's source in the stage before it and of its target in the stage after it, "
                 "at the same node, with the same flags and visits at the move's two locations; actions with "
-                "the same effect, allowed by both masks; several old entries for one new entry: their mean",
+                "the same effect, allowed by both masks; several old entries for one new entry: their mean; "
+                f"written as {REUSE_AS[reuse_as]}",
     }
     return doc, per_seed
 
@@ -548,7 +607,9 @@ def prepare_run(folder: Path, old_folder: Path, new: World, algo: str, seeds: li
 
 def summary_text(doc: dict) -> str:
     """What reuse.json says, for people: the policies compared, then what each seed copied."""
-    lines = [f"partial policy reuse from {doc['old_run']} ({doc['old_mission']['name']}, {doc['algorithm']}):"]
+    how = doc.get("reuse_as", "values")
+    lines = [f"partial policy reuse from {doc['old_run']} ({doc['old_mission']['name']}, {doc['algorithm']}"
+             + ("" if how == "values" else f"; copied as {REUSE_AS[how]}") + "):"]
     for a in doc["agents"]:
         if a["status"] == "new agent":
             lines.append(f"  {a['agent']}: not in the old team; learns from scratch")

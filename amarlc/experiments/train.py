@@ -38,6 +38,7 @@ class TrainRequest:
     force: bool = False
     settings: tuple[str, ...] = ()  # --set name=value
     reuse: Path | None = None
+    reuse_as: str = "values"  # what --reuse writes into the corresponding entries (reuse.REUSE_AS)
     adapt: bool = False
     world: Path | None = None
     out: Path | None = None
@@ -51,14 +52,21 @@ class TrainRequest:
                                  "and --mode", "E0004")
         if self.adapt and (self.resume or self.reuse is not None):
             raise AmarlcError.of("--adapt does not resume a killed run, nor start from --reuse", "E0004")
+        if self.reuse_as != "values" and self.reuse is None:
+            raise AmarlcError.of("--reuse-as says how to reuse an earlier run: give it with --reuse OLD_RUN", "E0004")
+        if self.reuse_as == "policy" and self.config.reuse_exploit == 0:
+            raise AmarlcError.of("--reuse-as policy follows the old greedy policy where values were copied, which "
+                                 "needs reuse_exploit=1 (its default with --reuse-as policy)", "E0004")
         if self.seeds < 1 or self.jobs < 1:
             raise AmarlcError.of("--seeds and --jobs must be at least 1", "E0004")
         self.config  # a hyperparameter TrainConfig refuses is refused now
 
     @property
     def config(self) -> TrainConfig:
-        return TrainConfig.with_settings(list(self.settings),
-                                         **({"episodes": self.episodes} if self.episodes is not None else {}))
+        base = {"episodes": self.episodes} if self.episodes is not None else {}
+        if self.reuse_as == "policy":
+            base["reuse_exploit"] = 1  # the old greedy policy is followed only where nothing explores
+        return TrainConfig.with_settings(list(self.settings), **base)
 
     @property
     def mask_mode(self) -> str:
@@ -116,7 +124,7 @@ def train(request: TrainRequest, say: Callable[[str], None], bar: Callable[[list
     if request.reuse is not None and not request.resume:  # the old run is read (and refused) before anything is written
         from amarlc.experiments import reuse as partial
 
-        planned = partial.plan(request.reuse, setup.world, request.algo, seeds)
+        planned = partial.plan(request.reuse, setup.world, request.algo, seeds, request.reuse_as)
     run.start(target, setup, request.algo, config, seeds, request.resume)
     if planned is not None:
         partial.write_plan(target, *planned)

@@ -61,7 +61,7 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=ROOT / "runs" / "experiments")
     ap.add_argument("--sections", default="4,5.3,6.3.1", help="which to run: 4 (experiments 1-6 and the grid), "
                     "5.3 (partial policy reuse), 6.3.1 (adaptive constraints)")
-    ap.add_argument("--reuse-seeds", type=int, default=5,
+    ap.add_argument("--reuse-seeds", type=int, default=10,
                     help="seeds of section 5.3 (and of the runs 6.3.1 compares with)")
     args = ap.parse_args()
     out = args.out
@@ -174,8 +174,15 @@ def reuse_section(out: Path, args) -> dict:
     # the thesis's "no further exploration is required within these rooms": no exploring where values were copied
     train_once(frozen, n, new, *seeds, "--masks", masks["changed-search-rescue"], "--reuse", first,
                "--set", "reuse_exploit=1")
+    # what else the corresponding entries can start from (docs/adapt.md, "What is copied into them")
+    potential, policy = out / "ppr-reuse-potential", out / "ppr-reuse-policy"
+    train_once(potential, n, new, *seeds, "--masks", masks["changed-search-rescue"], "--reuse", first,
+               "--reuse-as", "potential")
+    train_once(policy, n, new, *seeds, "--masks", masks["changed-search-rescue"], "--reuse", first,
+               "--reuse-as", "policy")
     result, curves = {}, []
-    runs = (("from scratch", scratch), ("with reuse", reused), ("with reuse, no exploring copied states", frozen))
+    runs = (("from scratch", scratch), ("with reuse", reused), ("with reuse, no exploring copied states", frozen),
+            ("reuse as a shaping potential", potential), ("reuse of the old greedy policy", policy))
     for name, folder in runs:
         saved = out / f"{folder.name}.greedy-checks.json"  # beside the run: its folder holds amarlc's files only
         if saved.exists() and saved.stat().st_mtime >= (folder / "summary.json").stat().st_mtime:
@@ -203,6 +210,15 @@ def reuse_section(out: Path, args) -> dict:
               f"{_stat_text(ms['greedy_reliable_from'])} | {s['final']['goals']['mean']:.2f} | "
               f"{s['safety']['episodes_over_a_bound']} of {s['episodes'] * len(s['seeds'])} | "
               f"{s['safety']['most_risk_in_an_episode']:g} |")
+    print("\nhow many times sooner than from scratch (the ratio of the means; the issue's goal: 2 on both):\n")
+    print("| run | first episode with all 6 flags | greedy reaches all 6 reliably from |")
+    print("|---|---|---|")
+    base = result["from scratch"]["milestones"]
+    for name, r in list(result.items())[1:]:
+        ms = r["milestones"]
+        print(f"| {name} | " + " | ".join(
+            f"{base[key]['mean'] / ms[key]['mean']:.2f}" if ms[key]["mean"] and base[key]["mean"] else "-"
+            for key in ("first_reaching", "greedy_reliable_from")) + " |")
     windows = [(0, 150), (150, 350), (350, 450), (450, 1000), (1000, 1550)]
     print("\ngoals reached per episode, mean ± sd over seeds of each seed's mean in the window:\n")
     print("| run | " + " | ".join(f"episodes {a + 1}-{b}" for a, b in windows) + " |")

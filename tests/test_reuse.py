@@ -212,6 +212,119 @@ agent r1 at S
 agents may stop
 routes from map "{map}" per step battery 1
 """
+@pytest.mark.slow  # the tables are numba dictionaries: their first use compiles
+def test_reuse_as_potential_and_as_policy_write_the_same_entries_otherwise(worlds):
+    old, new = worlds
+    values, _ = reuse.transfer(old, _old_tables(old, "iql", ROWS), new, "iql")
+    potential, _ = reuse.transfer(old, _old_tables(old, "iql", ROWS), new, "iql", reuse_as="potential")
+    policy, _ = reuse.transfer(old, _old_tables(old, "iql", ROWS), new, "iql", reuse_as="policy")
+    assert set(potential.keys.keys()) == set(policy.keys.keys()) == set(values.keys.keys())  # the same states
+    k = _key(new, "iql", "A", FLAG_A, 2)  # Algorithm 6 copies [0.4, 3.0, 0.0] here (stay, A_B; A_S forbidden)
+    assert values.Q[values.keys[k]].tolist() == pytest.approx([0.4, 3.0, 0.0])
+    # the state's old value, 3.0, for every allowed action: no action preferred
+    assert potential.Q[potential.keys[k]].tolist() == pytest.approx([3.0, 3.0, 0.0])
+    # the old greedy action keeps its value, the other allowed action trails it by LEAD
+    assert policy.Q[policy.keys[k]].tolist() == pytest.approx([0.4 - reuse.LEAD, 3.0, 0.0])
+    b = _key(new, "iql", "B", FLAG_A | FLAG_B, 3)  # only staying is possible at B: nothing trails
+    assert policy.Q[policy.keys[b]].tolist() == potential.Q[potential.keys[b]].tolist() == [1.5, 0.0, 0.0]
+    wolf = _old_tables(old, "wolf", ROWS[:1])
+    wolf.pi[0], wolf.avg[0], wolf.count[0] = [0.1, 0.6, 0.3], [0.2, 0.5, 0.3], 12
+    w_policy, _ = reuse.transfer(old, wolf, new, "wolf", reuse_as="policy")
+    r = w_policy.keys[k]
+    assert w_policy.pi[r].tolist() == w_policy.avg[r].tolist() == [0.0, 1.0, 0.0]  # A_B, the greedy action
+    w_potential, _ = reuse.transfer(old, wolf, new, "wolf", reuse_as="potential")
+    r = w_potential.keys[k]
+    assert w_potential.pi[r].tolist() == [0.5, 0.5, 0.0] and w_potential.count[r] == 0  # as a state never met
+    with pytest.raises(run.RunError, match="unknown --reuse-as"):
+        reuse.transfer(old, _old_tables(old, "iql", ROWS), new, "iql", reuse_as="guess")
+
+
+# A small deterministic MDP: states 0..3, 3 terminal; per state and action (next state, reward).
+MDP = {0: {0: (1, -0.25), 1: (2, -0.5)}, 1: {0: (3, 1.0), 1: (0, -0.25)}, 2: {0: (3, 2.0), 1: (1, 0.0)}}
+GAMMA = 0.5
+
+
+def _returns(policy, reward):
+    """Every state's discounted return under a deterministic policy (None: it never ends)."""
+    out = {}
+    for s0 in MDP:
+        s, g, d, seen = s0, 0.0, 1.0, set()
+        while s in MDP and s not in seen:
+            seen.add(s)
+            s2, r = MDP[s][policy[s]]
+            g, d, s = g + d * reward(s, r, s2), d * GAMMA, s2
+        out[s0] = g if s not in MDP else None
+    return out
+
+
+def test_potential_based_shaping_from_old_values_keeps_the_optimum():
+    """The shaping _as_potential stands for (F = gamma phi(s') - phi(s), phi the old values, 0 at the end): every
+    policy's return from s is its unshaped return minus phi(s), so the best policies are the same."""
+    import itertools
+
+    old_q = {0: np.array([1.5, 0.25]), 1: np.array([-1.0, 0.75]), 2: np.array([0.5, 3.0])}  # stale, misleading
+    copied = np.array([True, True])
+    allowed = np.array([True, True])
+    phi = {s: reuse._as_potential(q, copied, allowed)[0][0] for s, q in old_q.items()}
+    assert phi == {0: 1.5, 1: 0.75, 2: 3.0}
+    phi[3] = 0.0  # where the episode ends
+
+    def shaped(s, r, s2):
+        return r + GAMMA * phi[s2] - phi[s]
+
+    plain_best, shaped_best = {}, {}
+    for choice in itertools.product((0, 1), repeat=len(MDP)):
+        policy = dict(zip(MDP, choice))
+        plain, with_f = _returns(policy, lambda s, r, s2: r), _returns(policy, shaped)
+        for s in MDP:
+            if plain[s] is None:
+                continue
+            assert with_f[s] == pytest.approx(plain[s] - phi[s])  # the F terms telescope
+            plain_best.setdefault(s, []).append((plain[s], choice))
+            shaped_best.setdefault(s, []).append((with_f[s], choice))
+    for s in MDP:
+        top = max(v for v, _ in plain_best[s])
+        top_f = max(v for v, _ in shaped_best[s])
+        assert {c for v, c in plain_best[s] if v == top} == {c for v, c in shaped_best[s] if v == pytest.approx(top_f)}
+    # the stale old values prefer action 1 at state 2 (3.0 against 0.5), the optimum takes action 0 there
+    assert max(plain_best[2])[1][2] == 0
+
+
+@pytest.mark.slow  # compiles the Q-learning rule
+def test_reuse_as_potential_learns_as_q_learning_with_the_shaping_reward():
+    """Wiewiora (2003): Q-learning from Q(s, .) = phi(s) without shaping and from Q = 0 with F take the same
+    actions and keep Q_init - Q_shaped = phi(s). Exact arithmetic (dyadic numbers), the project's own rule."""
+    from amarlc.marl import iql
+
+    phi = {0: 1.5, 1: 0.75, 2: 3.0, 3: 0.0}
+    init = np.zeros((4, 2))
+    for s in MDP:
+        init[s] = reuse._as_potential(np.array([phi[s], phi[s] - 1]), np.array([True, True]),
+                                      np.array([True, True]))[0]
+    shaped = np.zeros((4, 2))
+    allowed = np.ones(2, np.int8)
+    rng = np.random.default_rng(7)
+    for _episode in range(40):
+        s = 0
+        for _t in range(6):
+            explore, pick = rng.random() < 0.3, int(rng.integers(2))
+
+            def act(q):
+                best = np.flatnonzero(q[s] == q[s].max())
+                return pick if explore else int(best[pick % len(best)])
+
+            a = act(init)
+            assert a == act(shaped)
+            s2, r = MDP[s][a]
+            end = s2 not in MDP
+            iql.update(init, s, a, r, s2, allowed, end, 0.5, GAMMA)
+            iql.update(shaped, s, a, r + GAMMA * phi[s2] - phi[s], s2, allowed, end, 0.5, GAMMA)
+            assert init[s].tolist() == (shaped[s] + phi[s]).tolist()
+            if end:
+                break
+            s = s2
+
+
 GRID_MISSION = """mission "t" uses "{domain}"
 G1: At least 1 flag shall be collected.
 R1: The expected risk until the mission is complete shall be at most 0.2.
@@ -260,6 +373,36 @@ def test_a_reuse_run_from_the_command_line_is_the_same_for_the_same_seed(tmp_pat
 
 
 @pytest.mark.slow
+def test_every_reuse_as_trains_end_to_end(tmp_path, cli):
+    old, new = _grid(tmp_path, "old", GRID_OLD), _grid(tmp_path, "new", GRID_NEW)
+    common = ["--seeds", "1", "--episodes", "60", "--set", "max_steps=60", "--set", "policy_flags=1"]
+    assert cli("train", old, *common, "-o", tmp_path / "old-run").exit_code == 0
+    assert cli("masks", new, "-o", tmp_path / "new-out").exit_code == 0
+    common += ["--masks", tmp_path / "new-out" / "masks" / "masks.json", "--reuse", tmp_path / "old-run"]
+    metrics = {}
+    for how in ("values", "potential", "policy"):
+        r = cli("train", new, *common, "--reuse-as", how, "-o", tmp_path / how)
+        assert r.exit_code == 0, r.output
+        folder = tmp_path / how
+        assert json.loads((folder / "reuse.json").read_text())["reuse_as"] == how
+        assert json.loads((folder / "run.json").read_text())["config"]["reuse_exploit"] == (how == "policy")
+        metrics[how] = (folder / "metrics.csv").read_bytes()
+        with np.load(folder / "reuse" / "seed-0.npz") as z:
+            start, copied = np.array(z["Q"]), int(z["copied_rows"])
+        with np.load(folder / "tables" / "seed-0.npz") as z:
+            final = np.array(z["Q"])
+        assert copied > 0
+        if how == "potential":  # a row's allowed actions start alike (the others at 0)
+            assert all(len(set(row[row != 0].tolist())) <= 1 for row in start[:copied])
+        if how == "policy":  # only the old greedy actions were taken where values were copied: the others, which
+            trailing = start[:copied] < -reuse.LEAD / 2  # trail them, were never updated
+            assert trailing.any() and (final[:copied][trailing] == start[:copied][trailing]).all()
+    assert len(set(metrics.values())) == 3  # three different starts, three different runs
+    r = cli("train", new, *common, "--reuse-as", "policy", "--set", "reuse_exploit=0", "-o", tmp_path / "x")
+    assert r.exit_code == 2 and "needs reuse_exploit=1" in r.output and not (tmp_path / "x").exists()
+
+
+@pytest.mark.slow
 def test_train_reuse_refuses_a_seed_the_old_run_does_not_have(tmp_path, cli):
     old, new = _grid(tmp_path, "old", GRID_OLD), _grid(tmp_path, "new", GRID_NEW)
     assert cli("train", old, "--seeds", "1", "--episodes", "5", "-o", tmp_path / "old-run").exit_code == 0
@@ -273,6 +416,8 @@ def test_train_reuse_refuses_a_seed_the_old_run_does_not_have(tmp_path, cli):
 def test_train_reuse_refuses_other_masks(cli, tmp_path):
     r = cli("train", tmp_path / "m.req", "--reuse", tmp_path, "--no-masks")
     assert r.exit_code == 2 and "strict masks" in r.output
+    r = cli("train", tmp_path / "m.req", "--reuse-as", "policy")
+    assert r.exit_code == 2 and "give it with --reuse" in r.output
 
 
 def test_learning_speed_milestones():

@@ -227,6 +227,9 @@ def test_reuse_as_potential_and_as_policy_write_the_same_entries_otherwise(world
     assert policy.Q[policy.keys[k]].tolist() == pytest.approx([0.4 - reuse.LEAD, 3.0, 0.0])
     b = _key(new, "iql", "B", FLAG_A | FLAG_B, 3)  # only staying is possible at B: nothing trails
     assert policy.Q[policy.keys[b]].tolist() == potential.Q[potential.keys[b]].tolist() == [1.5, 0.0, 0.0]
+    waits = [("A", FLAG_A, 1, [2.5, 2.0, 7.0])]  # the old greedy policy stays (A_S is forbidden now): not followed
+    waiting, _ = reuse.transfer(old, _old_tables(old, "iql", waits), new, "iql", reuse_as="policy")
+    assert waiting.Q[waiting.keys[k]].tolist() == pytest.approx([2.5, 2.0, 0.0])
     wolf = _old_tables(old, "wolf", ROWS[:1])
     wolf.pi[0], wolf.avg[0], wolf.count[0] = [0.1, 0.6, 0.3], [0.2, 0.5, 0.3], 12
     w_policy, _ = reuse.transfer(old, wolf, new, "wolf", reuse_as="policy")

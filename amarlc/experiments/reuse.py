@@ -31,7 +31,7 @@ policy (renormalised over the new allowed actions) and the visit counts, Team-Q 
 What is written into the corresponding entries (`REUSE_AS`, `amarlc train --reuse-as`; docs/adapt.md,
 "What is copied into them"): the values themselves (Algorithm 6, the default); each state's value as
 the potential of potential-based shaping (which keeps the optimal policies); or the old greedy policy,
-followed in those states while their values are learned again.
+followed in those states where it moves the agent, while their values are learned again.
 """
 
 from __future__ import annotations
@@ -55,7 +55,7 @@ LIMIT = 2_000_000  # new rows a transfer may create (each entry of the new run's
 REUSE_AS = {
     "values": "the old values (Algorithm 6)",
     "potential": "each state's old value as a shaping potential (every allowed action starts at it)",
-    "policy": "the old greedy policy, followed where values were copied (reuse_exploit=1)",
+    "policy": "the old greedy policy, followed where values were copied and it moves (reuse_exploit=1)",
 }
 # "policy": how far every other allowed action trails the old greedy one. Only the action taken is
 # updated in a copied state (reuse_exploit=1 explores nowhere there), and a value the runner learns
@@ -421,7 +421,7 @@ class _Transfer:
                 count /= len(members)
             if reuse_as == "potential":
                 values, pi, avg, count = _as_potential(values, copied, allowed_new)
-            elif reuse_as == "policy":
+            elif reuse_as == "policy" and _best(values, copied) != 0:  # where the old policy waited: _as_policy
                 values, pi, avg = _as_policy(values, copied, allowed_new)
             for prog in nw.progress.completions(local, places):
                 key = _encode(nw, prog, list(parts))
@@ -511,12 +511,24 @@ def _as_potential(values: np.ndarray, copied: np.ndarray, allowed: np.ndarray):
     return q, uniform, uniform.copy(), 0.0
 
 
+def _best(values: np.ndarray, there: np.ndarray) -> int:
+    """The first best of `values` among the entries `there` (an index array or a mask)."""
+    idx = np.flatnonzero(there) if there.dtype == bool else there
+    return int(idx[np.argmax(values[idx])])
+
+
 def _as_policy(values: np.ndarray, copied: np.ndarray, allowed: np.ndarray):
     """The old greedy policy (the first best copied entry) keeps its value; every other allowed action trails it
     by LEAD, so that with reuse_exploit=1 (no exploring where values were copied) the agent follows the old
     greedy action there while its value is learned again (the thesis: "no further exploration is required within
-    these rooms as the optimal policy was found"). WoLF-PHC's policies are that action."""
-    best = int(np.flatnonzero(copied)[np.argmax(values[copied])])
+    these rooms as the optimal policy was found"). WoLF-PHC's policies are that action.
+
+    Only where that action moves the agent (not action 0, staying): the old run's waiting was for its own team
+    (its episodes ended once four flags were in), and a copied state speaks for every value of the progress
+    elsewhere, its values the mean of old states that waited for different things; followed there, the old
+    greedy choice can hold an agent for good (on the changed grid, seed 8: r2 on E's flag cell). Where the old
+    policy stayed, the values are copied as they are."""
+    best = _best(values, copied)
     q = np.where(allowed, values - LEAD, 0.0)
     q[best] = values[best]
     onehot = np.zeros(len(values))

@@ -378,10 +378,11 @@ def test_a_reuse_run_from_the_command_line_is_the_same_for_the_same_seed(tmp_pat
 @pytest.mark.slow
 def test_every_reuse_as_trains_end_to_end(tmp_path, cli):
     old, new = _grid(tmp_path, "old", GRID_OLD), _grid(tmp_path, "new", GRID_NEW)
-    common = ["--seeds", "1", "--episodes", "60", "--set", "max_steps=60", "--set", "policy_flags=1"]
-    assert cli("train", old, *common, "-o", tmp_path / "old-run").exit_code == 0
+    plain = ["--seeds", "1", "--episodes", "60", "--set", "max_steps=60", "--set", "policy_flags=1"]
+    assert cli("train", old, *plain, "-o", tmp_path / "old-run").exit_code == 0
     assert cli("masks", new, "-o", tmp_path / "new-out").exit_code == 0
-    common += ["--masks", tmp_path / "new-out" / "masks" / "masks.json", "--reuse", tmp_path / "old-run"]
+    masks = ["--masks", tmp_path / "new-out" / "masks" / "masks.json"]
+    common = [*plain, *masks, "--reuse", tmp_path / "old-run"]
     metrics = {}
     for how in ("values", "potential", "policy"):
         r = cli("train", new, *common, "--reuse-as", how, "-o", tmp_path / how)
@@ -401,6 +402,20 @@ def test_every_reuse_as_trains_end_to_end(tmp_path, cli):
             trailing = start[:copied] < -reuse.LEAD / 2  # trail them, were never updated
             assert trailing.any() and (final[:copied][trailing] == start[:copied][trailing]).all()
     assert len(set(metrics.values())) == 3  # three different starts, three different runs
+    for algo in ("wolf", "teamq"):  # the other learners' tables, both variants
+        assert cli("train", old, *plain, "--algo", algo, "-o", tmp_path / f"old-{algo}").exit_code == 0
+        mine = [*plain, *masks, "--reuse", tmp_path / f"old-{algo}", "--algo", algo]
+        for how in ("potential", "policy"):
+            r = cli("train", new, *mine, "--reuse-as", how, "-o", tmp_path / f"{algo}-{how}")
+            assert r.exit_code == 0, r.output
+            with np.load(tmp_path / f"{algo}-{how}" / "reuse" / "seed-0.npz") as z:
+                start, copied = np.array(z["Q"]), int(z["copied_rows"])
+            with np.load(tmp_path / f"{algo}-{how}" / "tables" / "seed-0.npz") as z:
+                final = np.array(z["Q"])
+            assert copied > 0
+            if how == "policy":
+                trailing = start[:copied] < -reuse.LEAD / 2
+                assert trailing.any() and (final[:copied][trailing] == start[:copied][trailing]).all()
     r = cli("train", new, *common, "--reuse-as", "policy", "--set", "reuse_exploit=0", "-o", tmp_path / "x")
     assert r.exit_code == 2 and "needs reuse_exploit=1" in r.output and not (tmp_path / "x").exists()
 

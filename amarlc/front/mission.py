@@ -79,6 +79,7 @@ class Requirement:
     state_rewards: tuple[str, ...] = ()
     over: StateFilter | None = None  # a value over a set of states: `formula` is Storm's filter(op, ..., states)
     complement: bool = False  # the value is 1 minus Storm's value of `formula` (a question checked as its complement)
+    divisor: Fraction | None = None  # the value is Storm's value of `formula` divided by this (an average per step)
 
     def __post_init__(self):
         object.__setattr__(self, "kind", RequirementKind(self.kind))

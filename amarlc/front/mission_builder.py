@@ -62,7 +62,7 @@ from amarlc.front.syntax import MAX_NESTING
 from amarlc.front.vocabulary import ConditionReader, Vocabulary
 from amarlc.ir import formula as fm
 from amarlc.ir.cond import And, Cond, FlagsCollected, Not, Visited, all_of
-from amarlc.ir.formula import Atom, F, Formula, G, Prob
+from amarlc.ir.formula import Atom, F, Formula, G, Prob, Reward
 from amarlc.ir.pctl import storm_text as storm
 from amarlc.names import identifier_problem
 from amarlc.numeric import MAX_COUNT, read_value
@@ -281,7 +281,8 @@ class RequirementResolver:
             id=rid, text=text, span=span, kind=t.kind, formula=formula, labels=t.labels, verdict=verdict,
             note="; ".join(t.notes), bound=t.bound, reading=t.reading, readback=t.readback, ir=t.formula,
             checked=t.checked, objective=t.objective, tradeoff=t.tradeoff, selection=t.selection,
-            state_rewards=t.state_rewards, over=t.over, complement=t.complement)
+            state_rewards=t.state_rewards, over=t.over, complement=t.complement,
+            divisor=t.formula.per[1] if isinstance(t.formula, Reward) and t.formula.per else None)
 
     def pctl(self, rid: str, body: Pctl, text: str, span: Span) -> None:
         formula = strip_comment(body.text).strip()

@@ -239,6 +239,9 @@ class Horizon(Node):
     steps: int | None = None  # k as a whole number (None when a decimal or a constant of the model)
     # 'within k <unit>' or 'at time t <unit>' as written (kinds within, at_time)
     time: StepBound | None = field(default=None, compare=False)
+    # 'per <unit> within k <unit>': the average per unit of the horizon (kind within); the unit as said
+    per: str | None = None
+    per_span: Span | None = field(default=None, compare=False)
 
 
 @dataclass(frozen=True)
@@ -1024,6 +1027,14 @@ class _Builder(Transformer):
     def within_horizon(self, meta, children):
         bound = self._steps("within", meta, children)
         return Horizon(self._span(meta), "within", steps=bound.numbers[0] if bound.numbers else None, time=bound)
+
+    def per_within_horizon(self, meta, children):  # "per step within 100 steps": the first unit is the average's
+        per, rest = children[0], children[1:]
+        if isinstance(per, Tree):  # time_unit over step_unit: the model's own unit
+            per = per.children[0]
+        bound = self._steps("within", meta, rest)
+        return Horizon(self._span(meta), "within", steps=bound.numbers[0] if bound.numbers else None, time=bound,
+                       per=per.word, per_span=per.span)
 
     def at_step(self, meta, children):
         return Horizon(self._span(meta), "at_step", steps=int(children[0]))

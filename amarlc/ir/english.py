@@ -447,7 +447,9 @@ def _e(f: Formula, w: Vocabulary) -> str:
         unit = w.time_unit or "steps"
         what = {
             "reach": lambda: f"the expected {name} accumulated until {_e(f.target, w)}",
-            "cumulative": lambda: f"the expected {name} accumulated in the first {quantity(f.steps, unit)}",
+            "cumulative": lambda: (f"the expected {name} per {f.per[0]} over the first {quantity(f.steps, unit)} (the "
+                                   f"expected {name} accumulated, divided by {_num(f.per[1])})" if f.per else
+                                   f"the expected {name} accumulated in the first {quantity(f.steps, unit)}"),
             # continuous time: the expected reward rate at an instant (CSL's I=t), not after t jumps
             "instant": lambda: (f"the expected {name} at time {quantity(f.steps, unit)}" if w.time_unit else
                                 f"the expected {name} at step {f.steps}"),

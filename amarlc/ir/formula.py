@@ -248,6 +248,10 @@ class Reward(Formula):
     bound: Bound | None = None
     target: Formula | None = None
     steps: int | Fraction | None = None  # a time on a CTMC or Markov automaton (cumulative: C<=2.5)
+    # cumulative, read as an average per unit of its horizon ("per hour within 2 hours"): the unit as said and the
+    # horizon's length in it. Storm computes the total; the requirement divides its value by the length
+    # (Requirement.divisor), the read-back says so
+    per: tuple[str, Fraction] | None = field(default=None, compare=False)
 
 
 @dataclass(frozen=True)

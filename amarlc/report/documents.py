@@ -75,6 +75,8 @@ def requirement_entry(r: RequirementResult) -> dict:
         "readback": req.readback,
     }
     out.update(explanation(req))
+    if req.divisor:  # an average per step: Storm's value of `formula` divided by the horizon's length
+        out["divided_by"] = float(req.divisor)
     if r.engine:
         out["engine"] = r.engine
     if r.solver:

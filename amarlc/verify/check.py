@@ -190,16 +190,27 @@ def initial_states_warning(prepared: Prepared, initial_count: int) -> tuple[Diag
 
 def check_requirement(built: storm.Built, prop: storm.Property, req: Requirement) -> storm.CheckResult:
     """Storm's answer for a requirement, as the requirement reads it: a question checked through its complement
-    (a time-bounded 'always' on a continuous-time model) is 1 minus Storm's value."""
+    (a time-bounded 'always' on a continuous-time model) is 1 minus Storm's value; an average per step is Storm's
+    total divided by the horizon's length (Storm's properties have no arithmetic over values)."""
     res = storm.check(built, prop)
-    if not req.complement or res.error or not isinstance(res.value, float):
+    if res.error or not isinstance(res.value, float):
         return res
+    if req.complement:
+        res = _mapped(res, lambda x: 1.0 - x, decreasing=True)
+    if req.divisor:
+        res = _mapped(res, lambda x, d=float(req.divisor): x / d, decreasing=False)
+    return res
 
+
+def _mapped(res: storm.CheckResult, f, decreasing: bool) -> storm.CheckResult:
+    """res with every value through f (a decreasing f swaps the lower and upper bounds and the extremes)."""
     def one(x: float | None) -> float | None:
-        return None if x is None else 1.0 - x
+        return None if x is None else f(x)
 
-    return replace(res, value=one(res.value), lower=one(res.upper), upper=one(res.lower),
-                   initial=tuple(1.0 - v for v in res.initial), least=one(res.greatest), greatest=one(res.least))
+    lower, upper, least, greatest = (res.upper, res.lower, res.greatest, res.least) if decreasing else \
+        (res.lower, res.upper, res.least, res.greatest)
+    return replace(res, value=one(res.value), lower=one(lower), upper=one(upper),
+                   initial=tuple(f(v) for v in res.initial), least=one(least), greatest=one(greatest))
 
 
 def _state_set_result(req: Requirement, res: storm.CheckResult, engine: str) -> RequirementResult:

@@ -4,6 +4,8 @@ its horizon, bounded, optimised or asked for."""
 
 from __future__ import annotations
 
+from fractions import Fraction
+
 from amarlc.front.mission_syntax import (
     ObjectiveSentence,
     PolicyPhrase,
@@ -25,7 +27,7 @@ from amarlc.front.requirements.base import (
 )
 from amarlc.front.vocabulary import phrase, singular
 from amarlc.ir.formula import Atom, Bound, Reward
-from amarlc.numeric import MAX_STEPS
+from amarlc.numeric import MAX_STEPS, decimal_text
 
 # "the expected number of steps until X": Storm's T operator (one step is one transition of the model)
 STEP_PHRASES = ("step", "number of step", "time step", "number of time step", "round", "number of round",
@@ -107,6 +109,8 @@ def reward_expr(cx: Context, t: RewardExpr, single: bool = True) -> tuple[Reward
                       code="E0506")
         return None
     if horizon.kind == "within":
+        if horizon.per is not None:
+            return _average(cx, name, horizon, k, single, direction, notes)
         return Reward(name, "cumulative", steps=k), direction, notes
     if horizon.kind == "at_step" and cx.setting.continuous_time:  # a step of a CTMC's clock is its time unit
         notes.append(f"on a continuous-time model a step is a unit of its time: at step {k} is at time {k} "
@@ -124,6 +128,37 @@ def reward_expr(cx: Context, t: RewardExpr, single: bool = True) -> tuple[Reward
     return Reward(name, "total"), direction, notes
 
 
+def _average(cx: Context, name: str, horizon, k, single: bool, direction: str | None,
+             notes: list[str]) -> tuple[Reward, str | None, list[str]] | None:
+    """'the expected battery per step within 100 steps': the expected total within the horizon divided by its
+    length (PRISM's R=? [C<=T]/T). Storm has no arithmetic over values: Storm computes the total, amarlc divides."""
+    said = horizon.time.unit if horizon.time is not None else "steps"
+    if singular(horizon.per) != singular(said):
+        cx.diag.error(f"an average per {singular(horizon.per)} needs a horizon in {said}", horizon.per_span,
+                      hint=f"say 'per {singular(said)} within {k} {said}'", code="E0506")
+        return None
+    amount = horizon.time.amounts[0] if horizon.time is not None and horizon.time.amounts else None
+    if amount is not None and not amount.name and said != "steps":
+        length = Fraction(amount.text)  # "per hour within 2 hours": 2, whatever the model's unit
+    elif said == "steps":
+        length = Fraction(k)  # the model's own unit: steps, or a constant of the model in steps
+    else:
+        cx.diag.error(f"an average per {singular(said)} over a horizon given by a constant is asked in the "
+                      "model's own unit", horizon.span, hint="say 'per time unit within K time units'", code="E0506")
+        return None
+    if not single:
+        cx.diag.error("an average per unit of time is asked on its own, not inside a multi-objective query or a "
+                      "trade-off", horizon.per_span, hint="bound or optimise the expected total within the same "
+                      "horizon: it has the same policies", code="E0514")
+        return None
+    if length <= 0:
+        cx.diag.error("an average needs a horizon longer than 0", horizon.span, code="E0506")
+        return None
+    notes = [*notes, f"Storm computes the expected {name} accumulated within the horizon; amarlc reports it "
+             f"divided by {decimal_text(length)} (the average per {singular(horizon.per)})"]
+    return Reward(name, "cumulative", steps=k, per=(singular(horizon.per), length)), direction, notes
+
+
 def _translation(cx: Context, kind: str, r: Reward, direction: str | None, bound: Bound | None, quantifier: str,
                  notes: list[str], objective: Objective | None = None) -> Translation:
     if cx.setting.is_chain:
@@ -136,7 +171,7 @@ def _translation(cx: Context, kind: str, r: Reward, direction: str | None, bound
                      "read in T=?; a Markov chain has one value, its minimum"]
     elif direction is None and bound is not None:
         direction = cx.outer_direction(quantifier, bound)
-    formula = Reward(r.structure, r.kind, direction, None, r.target, r.steps)
+    formula = Reward(r.structure, r.kind, direction, None, r.target, r.steps, per=r.per)
     reading = Reading("expected reward" if r.kind != "lra" else "long-run average", "globally", Probability.NONE,
                       quantifier if bound is not None else Quantifier.QUERY)
     state_rewards = ("flags_collected",) if r.structure == "flags_collected" else ()

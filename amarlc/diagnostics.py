@@ -77,6 +77,11 @@ class AmarlcError(Exception):
         self.diagnostics: list[Diagnostic] = list(diagnostics)
         super().__init__("; ".join(d.message for d in self.diagnostics))
 
+    def rendered(self) -> str:
+        """The diagnostics as the command line prints them: `file:line:column: error[E0201]: ...`, the line, a
+        caret, the hint."""
+        return render_all(self.diagnostics)
+
     @classmethod
     def of(cls, message: str, code: str, span: Span | None = None, hint: str | None = None):
         """One error diagnostic as an exception of this class."""

@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from amarlc.front.mission import Mission
 from amarlc.marl.world import CheckedBound
 from amarlc.masks import MaskTable
 
@@ -30,15 +31,17 @@ class CompiledMasks:
         return self.table.document if self.table is not None else None
 
 
-def compile_masks(mission_path: str | Path, sources=None) -> CompiledMasks:
-    """Compile and verify a mission (Storm) for its selected policy's masks; its files through `sources` (a
-    `front.reader.Sources`, e.g. a revised Domain value; None: the disk). A mistake in the mission raises
-    (AmarlcError); a mission without masks gives the reason in `problem`."""
+def compile_masks(mission: str | Path | Mission, sources=None) -> CompiledMasks:
+    """Compile and verify a mission (a file, or a Mission already read) with Storm for its selected policy's
+    masks; its files through `sources` (a `front.reader.Sources`, e.g. a revised Domain value; None: the disk).
+    A mistake in the mission raises (AmarlcError); a mission without masks gives the reason in `problem`."""
     from amarlc.options import CompileOptions
-    from amarlc.pipeline import prepare, verify
+    from amarlc.pipeline import prepare, prepare_mission, verify
     from amarlc.synthesis.masks import masks_document
 
-    synthesised = verify(prepare(mission_path, CompileOptions(pictures=False), sources))
+    options = CompileOptions(pictures=False)
+    synthesised = verify(prepare_mission(mission, options) if isinstance(mission, Mission) else
+                         prepare(mission, options, sources))
     m = synthesised.masks
     if m is None:
         return CompiledMasks(None, (), None, synthesised.mask_problem)

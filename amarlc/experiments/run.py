@@ -22,6 +22,7 @@ import numpy as np
 from amarlc import __version__
 from amarlc.diagnostics import AmarlcError, Diagnostic, UserError
 from amarlc.experiments.masks import compile_masks, mission_bounds, table_bounds
+from amarlc.front.mission import Mission
 from amarlc.marl.config import TrainConfig
 from amarlc.marl.episodes import (
     LoopInputs,
@@ -69,11 +70,12 @@ class Setup:
     table: MaskTable | None = None  # the masks' table (an adaptive run puts it on the true world)
 
 
-def set_up(mission_path: str | Path, masks, mode: str, say: Callable[[str], None] = lambda s: None,
-            out: Path | None = None) -> Setup:
-    """The world of a mission, with the masks of `masks` (a file or a MaskTable), or of a fresh
-    compile (masks None), or none (mode "none"; a given mask file then only supplies the bounds).
-    `out`: the run folder to be written, checked against the mission's inputs before the masks are compiled."""
+def set_up(mission_path: str | Path | Mission, masks, mode: str, say: Callable[[str], None] = lambda s: None,
+           out: Path | None = None) -> Setup:
+    """The world of a mission (a file, or a Mission already read), with the masks of `masks` (a file or a
+    MaskTable), or of a fresh compile (masks None), or none (mode "none"; a given mask file then only supplies
+    the bounds). `out`: the run folder to be written, checked against the mission's inputs before the masks
+    are compiled."""
     from amarlc.front.mission import load_mission
     from amarlc.masks import MaskFileError, MaskTable, load
 
@@ -82,7 +84,10 @@ def set_up(mission_path: str | Path, masks, mode: str, say: Callable[[str], None
                                      "needs a domain to build the learners' world", span,
                                      hint="train on a mission whose `uses` names a .domain file", code="E0802"))
 
-    mission = load_mission(mission_path, no_models)
+    if isinstance(mission_path, Mission):
+        mission, mission_path = mission_path, mission_path.file
+    else:
+        mission = load_mission(mission_path, no_models)
     if mission.domain is None:
         raise WorldError(f"'{mission_path}' uses an existing model, not a domain: the runner needs a domain")
     from amarlc.pipeline import input_files
@@ -101,7 +106,7 @@ def set_up(mission_path: str | Path, masks, mode: str, say: Callable[[str], None
         source = str(masks)
     elif mode != NO_MASKS:
         say(f"compiling {mission_path} for its masks (use --masks FILE to reuse a mask file)")
-        compiled = compile_masks(mission_path)
+        compiled = compile_masks(mission)
         if compiled.table is None:
             raise RunError(f"no masks for {mission_path}: {compiled.problem}")
         table, source, bounds, policy = compiled.table, "compiled", compiled.bounds, compiled.policy
@@ -274,6 +279,18 @@ def read_run(folder: Path) -> tuple[dict, World]:
     return run, w
 
 
+def read_summary(folder: Path) -> dict:
+    """summary.json of a finished run, or a RunError saying why there is none."""
+    if not (folder / "summary.json").exists():
+        raise RunError(f"'{folder}' is not a finished training run (no summary.json)")
+    try:
+        s = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
+        s["final"], s["safety"], s["battery_depletion"]
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise RunError(f"'{folder}/summary.json' is damaged ({exc}); train the run again") from None
+    return s
+
+
 def load_metrics(folder: Path, run: dict | None = None, w: World | None = None
                  ) -> tuple[list[int], np.ndarray, list[str]]:
     """Every seed's metrics, from its final tables (`run` and `w`: already read)."""
@@ -317,7 +334,14 @@ def _fmt(x: float) -> str:
 
 
 def evaluate(folder: Path, episodes: int = 10_000) -> dict:
-    """Run every seed's final greedy policy (no exploration, no learning) for `episodes` episodes."""
+    """Run every seed's final greedy policy (no exploration, no learning) for `episodes` episodes; writes
+    evaluation.json and returns what it holds."""
+    return evaluate_metrics(folder, episodes)[0]
+
+
+def evaluate_metrics(folder: Path, episodes: int = 10_000) -> tuple[dict, np.ndarray, list[str]]:
+    """`evaluate`, with every seed's episodes' metrics: (evaluation.json's content, an array of shape (seeds,
+    episodes, columns), the columns' names)."""
     from amarlc.experiments.report import evaluation
 
     run, w = read_run(folder)
@@ -340,11 +364,12 @@ def evaluate(folder: Path, episodes: int = 10_000) -> dict:
         run_chunk(inputs_s, tables, 1_000_000 + s, 0, episodes, False, m, trace)
         per_seed.append(m)
         routes[str(s)] = routes_of(w_s, trace)
-    result = evaluation(run, w, np.stack(per_seed), cols, episodes)
+    metrics = np.stack(per_seed)
+    result = evaluation(run, w, metrics, cols, episodes)
     result["routes_first_episode"] = routes
     with using(folder):
         write_atomic(folder / "evaluation.json", dumps(result))
-    return result
+    return result, metrics, cols
 
 
 def _seed_world(folder: Path, seed: int, w: World, inputs: LoopInputs, algo: str, config: TrainConfig

@@ -15,7 +15,8 @@ from amarlc.diagnostics import AmarlcError
 from amarlc.experiments import run
 from amarlc.marl.config import TrainConfig
 from amarlc.marl.interface import NO_MASKS
-from amarlc.masks import MaskMode
+from amarlc.front.mission import Mission
+from amarlc.masks import MaskMode, MaskTable
 
 Progress = Callable[[int, int], None]  # (seed, episodes done)
 
@@ -25,12 +26,12 @@ class TrainRequest:
     """The options of `amarlc train`; constructing one checks that they go together (an AmarlcError E0004,
     or a ConfigError for a hyperparameter) and nothing else: the files are checked by `train`."""
 
-    mission: Path
+    mission: Path | Mission  # a file, or a Mission already read (amarlc.api)
     algo: str = "iql"
     episodes: int | None = None  # None: TrainConfig's
     seeds: int = 5
     first_seed: int = 0
-    masks: Path | None = None
+    masks: Path | MaskTable | None = None  # a mask file or folder, or a table in memory (amarlc.api)
     no_masks: bool = False
     mode: MaskMode = MaskMode.strict
     jobs: int = 1
@@ -97,8 +98,8 @@ def train(request: TrainRequest, say: Callable[[str], None], bar: Callable[[list
             raise run.RunError(f"'{target}' holds a finished run (summary.json): pass --force to replace it, or "
                                "choose another folder with -o")
         # before any work (compiling the masks can take minutes); run.set_up checks the domain's files
-        check_destination(target, [request.mission, *(given for given in (request.masks, request.reuse,
-                                                                           request.world) if given is not None)])
+        given = (request.mission, request.masks, request.reuse, request.world)
+        check_destination(target, [path for path in given if isinstance(path, (str, Path))])
         if request.reuse is not None:
             run.read_run(request.reuse)  # a folder that is no run is refused before the masks are compiled
     setup = run.set_up(request.mission, request.masks, request.mask_mode, say, None if request.resume else target)

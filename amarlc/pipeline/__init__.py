@@ -24,9 +24,9 @@ from amarlc.verify import Prepared, Source, parse_requirements
 from amarlc.verify import verify as check_requirements
 
 # CompileOptions and parse_requirements are offered here too: callers of the pipeline need nothing else
-__all__ = ["CompileOptions", "DomainSource", "ModelSource", "compile_to", "describe_model", "explain", "input_files",
-           "output_files", "parse_requirements", "prepare", "prepare_mission", "prepared_files", "properties_file",
-           "source_of", "verify"]
+__all__ = ["CompileOptions", "DomainSource", "ModelSource", "compile_to", "describe_model", "explain", "explain_mission",
+           "input_files", "output_files", "parse_requirements", "prepare", "prepare_mission", "prepared_files", "properties_file",
+           "source_of", "verify", "write_to"]
 
 Progress = Callable[[str], None]
 
@@ -75,7 +75,12 @@ def verify(prepared: Prepared, progress: Progress | None = None) -> Synthesised:
 
 def explain(mission_path: str | Path, options: CompileOptions) -> Prepared:
     """Translate and have Storm parse every formula; nothing is built or checked."""
-    prepared = prepare(mission_path, options)
+    return explain_mission(load_mission(mission_path, describe_model), options)
+
+
+def explain_mission(mission: Mission, options: CompileOptions) -> Prepared:
+    """`explain` of a mission that has been read (amarlc.api's `explain`)."""
+    prepared = prepare_mission(mission, options)
     description = prepared.description()
     parse_requirements(prepared.mission, description, prepared.source.vocabulary(description))
     return prepared
@@ -92,6 +97,14 @@ def compile_to(mission_path: str | Path, out: str | Path, options: CompileOption
     synthesised = verify(prepare_mission(mission, options), progress)
     write_folder(Path(out), output_files(synthesised), inputs)
     return synthesised
+
+
+def write_to(synthesised: Synthesised, out: str | Path) -> None:
+    """Write what `compile_to` writes for a mission already verified into the folder `out` (amarlc.api's
+    `Results.write`), the folder checked against every input first."""
+    inputs = input_files(synthesised.mission)
+    check_destination(Path(out), inputs)
+    write_folder(Path(out), output_files(synthesised), inputs)
 
 
 def prepared_files(prepared: Prepared) -> dict[str, str]:

@@ -54,7 +54,7 @@ __all__ = ["AmarlcError", "Comparison", "Diagnostic", "Domain", "Evaluation", "E
            "Mission", "Policy", "Results", "Run", "__version__", "check", "compare", "evaluate", "explain", "read",
            "train"]
 
-MASK_MODES = ("strict", "any-order", "permissive", "none")
+_MASK_MODES = ("strict", "any-order", "permissive", "none")
 
 
 def _to_pandas(rows: Sequence[Mapping[str, object]]) -> pandas.DataFrame:
@@ -479,8 +479,8 @@ def train(mission: Mission, *, masks: MaskTable | Results | str | Path | None = 
     from amarlc.experiments.train import train as train_run
     from amarlc.masks import MaskMode
 
-    if mode not in MASK_MODES:
-        raise AmarlcError.of(f"unknown mask mode {mode!r} (choose {', '.join(MASK_MODES)})", "E0004")
+    if mode not in _MASK_MODES:
+        raise AmarlcError.of(f"unknown mask mode {mode!r} (choose {', '.join(_MASK_MODES)})", "E0004")
     if isinstance(masks, Results):
         masks = masks.masks()
     temporary = None

@@ -24,9 +24,9 @@ from amarlc.verify import Prepared, Source, parse_requirements
 from amarlc.verify import verify as check_requirements
 
 # CompileOptions and parse_requirements are offered here too: callers of the pipeline need nothing else
-__all__ = ["CompileOptions", "DomainSource", "ModelSource", "compile_to", "describe_model", "explain", "explain_mission",
-           "input_files", "output_files", "parse_requirements", "prepare", "prepare_mission", "prepared_files", "properties_file",
-           "source_of", "verify", "write_to"]
+__all__ = ["CompileOptions", "DomainSource", "ModelSource", "compile_to", "describe_model", "explain",
+           "explain_mission", "input_files", "output_files", "parse_requirements", "prepare", "prepare_mission",
+           "prepared_files", "properties_file", "source_of", "verify", "write_to"]
 
 Progress = Callable[[str], None]
 

@@ -11,6 +11,12 @@ from amarlc.marl.world import World
 from amarlc.report.pictures import COLORS, new_figure, png_bytes
 
 
+# summary.json's and evaluation.json's formats: each has a JSON Schema beside this module (summary.schema.json,
+# evaluation.schema.json; run.json's is run.schema.json); docs/files.md says what may change within a version
+SUMMARY_FORMAT = "amarlc-summary/1"
+EVALUATION_FORMAT = "amarlc-evaluation/1"
+
+
 def _col(m: np.ndarray, cols: list[str], name: str) -> np.ndarray:
     return m[..., cols.index(name)]
 
@@ -51,6 +57,7 @@ def summary(run: dict, w: World, m: np.ndarray, cols: list[str]) -> dict:
         last_depletion.append(int(hits[-1]) + 1 if len(hits) else None)
     risk = _col(m, cols, "risk")
     return {
+        "format": SUMMARY_FORMAT,
         "algorithm": run["algorithm"], "masks": run["masks"], "mission": run["mission"]["name"],
         "seeds": run["seeds"], "episodes": E, "final_episodes": tail,
         "final": final,
@@ -76,6 +83,7 @@ def evaluation(run: dict, w: World, m: np.ndarray, cols: list[str], episodes: in
                 for name in ("battery", "risk", "goals", "complete")}
     risk = _col(flat, cols, "risk")
     return {
+        "format": EVALUATION_FORMAT,
         "algorithm": run["algorithm"], "masks": run["masks"], "mission": run["mission"]["name"],
         "seeds": run["seeds"], "episodes_per_seed": episodes, "policy": "greedy (no exploration, no learning)",
         "battery": _stats(_col(flat, cols, "battery")),

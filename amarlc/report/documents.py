@@ -12,6 +12,10 @@ from amarlc.synthesis.front import Front, Vertex, objective_formula
 from amarlc.synthesis.policy import ReadablePolicy, policy_document
 from amarlc.verify import RequirementResult
 
+# the documents' formats: each has a JSON Schema beside this module (results.schema.json, pareto.schema.json);
+# docs/files.md says what may change within a version
+RESULTS_FORMAT = "amarlc-results/1"
+PARETO_FORMAT = "amarlc-pareto/1"
 RANDOMISED_NOT_COMPUTED = {"status": "not computed (needs two objectives and one bound on the second)"}
 
 
@@ -21,6 +25,7 @@ def results_document(s: Synthesised) -> dict:
     results = s.results
     whole = [f for f in s.fronts if f.selection is None]  # fronts no policy is selected from: each reported whole
     return {
+        "format": RESULTS_FORMAT,
         "amarlc": __version__,
         "storm": storm.storm_version(),
         "mission": {"name": m.name, "file": m.file, **s.prepared.source.document()},
@@ -131,6 +136,7 @@ def explanation_document(mission: Mission) -> dict:
 def pareto_document(front: Front) -> dict:
     """pareto.json: the objectives, every vertex with its evidence, the selection and its outcome."""
     return {
+        "format": PARETO_FORMAT,
         "objectives": [{"name": o.name, "formula": objective_formula(o), "direction": o.direction}
                        for o in front.objectives],
         "constraints": list(front.constraints),

@@ -203,6 +203,11 @@ class Results:
         return self.value.results
 
     @property
+    def warnings(self) -> tuple[Diagnostic, ...]:
+        """The mission's warnings and the checks' (what the command line prints on stderr), located."""
+        return (*self.value.mission.warnings, *self.value.checked.warnings)
+
+    @property
     def holds(self) -> bool:
         """Every requirement holds and, when the mission states a trade-off, a policy is selected (exit 0)."""
         return self.value.exit_code == 0

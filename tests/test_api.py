@@ -253,6 +253,35 @@ def test_train_and_evaluate_give_the_runs_metrics_as_arrays(search_rescue, tmp_p
 
 
 @pytest.mark.slow
+def test_training_shows_a_progress_bar_on_stderr_only_when_asked(search_rescue, capfd):
+    mission, results = search_rescue
+    capfd.readouterr()
+    amarlc.train(mission, masks=results, episodes=20, seeds=1)
+    out, err = capfd.readouterr()
+    assert out == ""
+    try:
+        import tqdm  # noqa: F401
+    except ImportError:
+        assert err == ""
+    else:
+        assert "training" in err and "episode" in err  # tqdm.auto: a widget in a notebook, stderr here
+
+
+@pytest.mark.slow
+def test_the_command_line_checks_through_the_same_functions(search_rescue, cli):
+    """`amarlc check --json` and the library's check with the command's options give the same results.json."""
+    mission, _ = search_rescue
+    result = cli("check", str(SEARCH_RESCUE / "mission.req"), "--json")
+    ours = json.loads(json.dumps(amarlc.check(mission, policies=False, masks=False).document()))
+    theirs = json.loads(result.stdout)
+    for doc in (ours, theirs):
+        doc["model"].pop("build_seconds")
+        for r in doc["requirements"]:
+            r.pop("check_seconds")
+    assert ours == theirs
+
+
+@pytest.mark.slow
 def test_the_public_surface_is_clean_under_mypy():
     mypy = shutil.which("mypy", path=str(ROOT / ".venv" / "bin")) or shutil.which("mypy")
     if mypy is None:

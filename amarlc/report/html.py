@@ -10,6 +10,7 @@ import base64
 import html
 from typing import Iterable, Mapping, Sequence
 
+from amarlc.diagnostics import render_all
 from amarlc.front.mission import Mission
 from amarlc.report.documents import explanation_document
 from amarlc.report.terminal import format_value, verdict_rule
@@ -88,6 +89,9 @@ def results_html(s: Synthesised) -> str:
     caption = f"{s.mission.name} ({s.prepared.source.label}, {stats.engine} engine; {size})"
     rows = [{k: v for k, v in r.items() if k != "satisfied"} for r in results_rows(s)]
     parts = [table(rows, caption)]
+    warnings = [*s.mission.warnings, *s.checked.warnings]
+    if warnings:
+        parts.append(preformatted(render_all(warnings)))
     front = s.front
     if front is not None:
         parts.append(paragraph(f"selected policy: {front.selected} (deploy)" if front.deploy else

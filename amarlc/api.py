@@ -414,7 +414,7 @@ def _bar(seeds: list[int], episodes: int, show: bool) -> Iterator[Callable[[int,
         yield update
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # compared by identity: it holds arrays
 class Run:
     """A finished training run: its folder (run.json, metrics.csv, summary.json, ...: docs/files.md), every
     seed's per-episode metrics as an array of shape (seeds, episodes, columns), and summary.json's content."""
@@ -508,7 +508,7 @@ def _loaded(folder: Path, summary: dict[str, Any], temporary: object = None) -> 
     return Run(folder, tuple(seeds), tuple(columns), metrics, summary, temporary)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # compared by identity: it holds arrays
 class Evaluation:
     """Every seed's final greedy policy run without exploration or learning (`amarlc evaluate`): means,
     deviations, completion and violation rates (`summary`: evaluation.json's content), and each episode's
@@ -560,7 +560,7 @@ def evaluate(run: Run | str | Path, episodes: int = 10_000) -> Evaluation:
     return Evaluation(run, tuple(columns), metrics, result)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # compared by identity: it holds arrays
 class Comparison:
     """Several runs side by side (`amarlc compare`): the thesis's Table 4.3 per run, and their mean curves."""
 

@@ -10,7 +10,6 @@ from amarlc.marl.interface import NO_MASKS
 from amarlc.marl.world import World
 from amarlc.report.pictures import COLORS, new_figure, png_bytes
 
-
 # summary.json's and evaluation.json's formats: each has a JSON Schema beside this module (summary.schema.json,
 # evaluation.schema.json; run.json's is run.schema.json); docs/files.md says what may change within a version
 SUMMARY_FORMAT = "amarlc-summary/1"

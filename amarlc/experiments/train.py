@@ -13,9 +13,9 @@ from typing import Callable, ContextManager
 
 from amarlc.diagnostics import AmarlcError
 from amarlc.experiments import run
+from amarlc.front.mission import Mission
 from amarlc.marl.config import TrainConfig
 from amarlc.marl.interface import NO_MASKS
-from amarlc.front.mission import Mission
 from amarlc.masks import MaskMode, MaskTable
 
 Progress = Callable[[int, int], None]  # (seed, episodes done)

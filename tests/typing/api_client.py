@@ -11,6 +11,7 @@ import amarlc.api as amarlc
 
 
 def story(folder: Path) -> float:
+    seen: list[object] = []
     mission: amarlc.Mission = amarlc.read(folder / "mission.req")
     again: amarlc.Mission = amarlc.read(text=Path(mission.file).read_text(), domain=mission.domain)
     explanation: amarlc.Explanation = amarlc.explain(again)
@@ -21,9 +22,11 @@ def story(folder: Path) -> float:
     if front is not None:
         values: dict[str, dict[str, float]] = front.values()
         picture: bytes | None = front.svg()
+        seen += [values, picture]
     policy: amarlc.Policy | None = results.policy
     if policy is not None:
         routes: dict[str, list[str]] = policy.routes
+        seen.append(routes)
     table: amarlc.MaskTable = results.masks()
     written: Path = results.write(folder / "out")
     run: amarlc.Run = amarlc.train(mission, masks=table, episodes=10, seeds=1, settings={"alpha": 0.1})
@@ -37,5 +40,6 @@ def story(folder: Path) -> float:
     except amarlc.AmarlcError as exc:
         errors: list[amarlc.Diagnostic] = exc.diagnostics
         text: str = exc.rendered()
-    del document, holds, written, html
+        seen += [errors, text]
+    seen += [document, holds, written, html]
     return float(risk.mean()) + float(evaluation.metrics.mean())

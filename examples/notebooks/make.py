@@ -15,7 +15,7 @@ Two robots search seven rooms for six flags (the thesis's chapter 5). This noteb
 in structured English, checks it with Storm, trades flags off against risk, selects a policy, turns it
 into masks, and trains learners under the masks and without them.
 
-Run it with `pip install 'amarlc[notebook]'` (Jupyter, pandas, tqdm); the API is `amarlc.api`
+Run it with `pip install 'amarlc[notebook]'` (a Jupyter kernel, pandas, tqdm and ipywidgets); the API is `amarlc.api`
 (docs/api.md)."""),
     ("code", """from pathlib import Path
 

@@ -155,35 +155,40 @@ class Explanation:
         return explanation_html(self.mission)
 
 
-def explain(mission: Mission, *, encoding: str = "compact") -> Explanation:
-    """Translate every requirement and have Storm parse each formula; nothing is built or checked."""
+def _mission(mission: Mission | str | Path) -> Mission:
+    return mission if isinstance(mission, Mission) else read(mission)
+
+
+def explain(mission: Mission | str | Path, *, encoding: str = "compact") -> Explanation:
+    """Translate every requirement of a mission (a `Mission`, or a mission file to `read`) and have Storm parse
+    each formula; nothing is built or checked."""
     from amarlc.options import CompileOptions
     from amarlc.pipeline import explain_mission
 
-    return Explanation(explain_mission(mission, CompileOptions(encoding=encoding, pictures=False)))
+    return Explanation(explain_mission(_mission(mission), CompileOptions(encoding=encoding, pictures=False)))
 
 
 # --- checking ----------------------------------------------------------------------------------------------------
 
 
-def check(mission: Mission, *, engine: str = "auto", encoding: str = "compact", max_states: int | None = None,
-          memory_mb: int | None = None, dd_memory_mb: int = DD_MEMORY_MB, policies: bool = True,
-          masks: bool = True, storm_check: bool = True, storm_timeout: float = STORM_TIMEOUT,
+def check(mission: Mission | str | Path, *, engine: str = "auto", encoding: str = "compact",
+          max_states: int | None = None, memory_mb: int | None = None, dd_memory_mb: int = DD_MEMORY_MB,
+          policies: bool = True, masks: bool = True, storm_check: bool = True, storm_timeout: float = STORM_TIMEOUT,
           mask_policy: str | None = None, progress: Callable[[str], None] | None = None) -> Results:
-    """Check every requirement with Storm (or the search engine, Storm re-checking its runs: `engine`, as
-    `--engine`), within the limits (`max_states`, `memory_mb`, `dd_memory_mb`); then, when the mission states a
-    trade-off or objectives and `policies` is on, its Pareto front of deterministic policies, each re-checked on
-    its induced chain, the selected one and (with `masks`) its masks. `storm_check`: also ask Storm's
-    multi-objective engine whether each vertex is on its Pareto curve (slow; off gives the same front).
-    `mask_policy`: the vertex to make masks from instead of the selected one. `progress`: called with each
-    progress line (nothing is printed)."""
+    """Check every requirement of a mission (a `Mission`, or a mission file to `read`) with Storm (or the search
+    engine, Storm re-checking its runs: `engine`, as `--engine`), within the limits (`max_states`, `memory_mb`,
+    `dd_memory_mb`); then, when the mission states a trade-off or objectives and `policies` is on, its Pareto
+    front of deterministic policies, each re-checked on its induced chain, the selected one and (with `masks`)
+    its masks. `storm_check`: also ask Storm's multi-objective engine whether each vertex is on its Pareto curve
+    (slow; off gives the same front). `mask_policy`: the vertex to make masks from instead of the selected one.
+    `progress`: called with each progress line (nothing is printed)."""
     from amarlc.options import CompileOptions
     from amarlc.pipeline import prepare_mission, verify
 
     options = CompileOptions(encoding=encoding, engine=engine, max_states=max_states, memory_mb=memory_mb,
                              dd_memory_mb=dd_memory_mb, policies=policies, masks=masks, storm_check=storm_check,
                              storm_timeout=storm_timeout, mask_policy=mask_policy)
-    return Results(verify(prepare_mission(mission, options), progress))
+    return Results(verify(prepare_mission(_mission(mission), options), progress))
 
 
 @dataclass(frozen=True)
@@ -469,11 +474,12 @@ class Run:
                           html.png(self.picture(), "learning curves")])
 
 
-def train(mission: Mission, *, masks: MaskTable | Results | str | Path | None = None, mode: str = "strict",
+def train(mission: Mission | str | Path, *, masks: MaskTable | Results | str | Path | None = None, mode: str = "strict",
           algo: str = "iql", episodes: int | None = None, seeds: int = 5, first_seed: int = 0,
           settings: Mapping[str, object] | None = None, jobs: int = 1, out: str | Path | None = None,
           progress: bool = True) -> Run:
-    """Train tabular learners (`algo`: "iql", "teamq", "wolf") in the mission's domain for `episodes` per
+    """Train tabular learners (`algo`: "iql", "teamq", "wolf") in the domain of a mission (a `Mission`, or a
+    mission file to `read`) for `episodes` per
     seed (seeds `first_seed`, ...), as `amarlc train` does: under the masks of `masks` (a `MaskTable`, the
     `Results` of `check`, a mask file or folder; None: the mission is compiled for them) in `mode` ("strict",
     "any-order", "permissive"), or without masks (`mode="none"`, the unconstrained baseline; its bounds are
@@ -493,7 +499,7 @@ def train(mission: Mission, *, masks: MaskTable | Results | str | Path | None = 
         temporary = tempfile.TemporaryDirectory(prefix="amarlc-run-")
         out = Path(temporary.name) / "run"
     folder = Path(out)
-    request = TrainRequest(mission=mission, algo=algo, episodes=episodes, seeds=seeds, first_seed=first_seed,
+    request = TrainRequest(mission=_mission(mission), algo=algo, episodes=episodes, seeds=seeds, first_seed=first_seed,
                            masks=Path(masks) if isinstance(masks, str) else masks, no_masks=mode == "none",
                            mode=MaskMode.strict if mode == "none" else MaskMode(mode), jobs=jobs,
                            settings=tuple(f"{k}={v}" for k, v in (settings or {}).items()), out=folder)

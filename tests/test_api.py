@@ -127,6 +127,7 @@ def test_explain_is_the_commands_explanation(cli):
     result = cli("explain", str(SEARCH_RESCUE / "mission.req"), "--json")
     assert json.loads(result.stdout) == json.loads(json.dumps(explanation.document()))
     assert cli("explain", str(SEARCH_RESCUE / "mission.req")).stdout.strip() == str(explanation).strip()
+    assert amarlc.explain(SEARCH_RESCUE / "mission.req").document() == explanation.document()  # a file, read
     rows = explanation.rows()
     assert [r["id"] for r in rows] == [r.id for r in mission.requirements]
     for r in mission.requirements:

@@ -36,6 +36,7 @@ from amarlc.diagnostics import (
 from amarlc.front.domain import Domain
 from amarlc.front.domain_builder import DomainResult
 from amarlc.front.mission import Goal, Mission, ModelDescriber, ModelInfo, Requirement
+from amarlc.front.objectives import COMPLETION
 from amarlc.front.mission_syntax import (
     EndGoal,
     Header,
@@ -65,7 +66,7 @@ from amarlc.ir.cond import And, Cond, FlagsCollected, Not, Visited, all_of
 from amarlc.ir.formula import Atom, F, Formula, G, Prob
 from amarlc.ir.pctl import storm_text as storm
 from amarlc.names import identifier_problem
-from amarlc.numeric import MAX_COUNT, read_value
+from amarlc.numeric import MAX_COUNT, decimal_text, read_value
 
 # the domain a mission names, read by the reader (its buffer, its file, or a Domain value given for its path), or
 # why it cannot be read
@@ -523,7 +524,10 @@ def build_mission(file: str, header: Header | None, against: Against, parts: Ite
     if against.setting.unavailable or bad is not None:
         return None, diagnostics
     if against.domain is not None and goals:
-        requirements = [mission_requirement(file, goals)] + requirements
+        completion = completion_bound(requirements)
+        if completion is not None:
+            requirements = [at_completion_bound(r, completion) for r in requirements]
+        requirements = [mission_requirement(file, goals, completion)] + requirements
     name = header.name if header.name is not None else Path(file).stem
     warnings = tuple(against.domain.warnings if against.domain else ()) + \
         tuple(d for d in diagnostics if d.severity == Severity.WARNING)
@@ -531,10 +535,59 @@ def build_mission(file: str, header: Header | None, against: Against, parts: Ite
                    against.model), diagnostics
 
 
-def mission_requirement(file: str, goals: Iterable[Goal]) -> Requirement:
-    """The mission-completion check: some policy completes it with probability 1."""
+@dataclass(frozen=True)
+class CompletionBound:
+    """The probability of completing the mission that the user asks for themselves (a mission that can fail):
+    the strictest lower bound of a requirement 'The mission shall be complete with probability at least p' or
+    of the selection ('... whose probability of completing is at least p'), and where it is said."""
+
+    bound: fm.Bound
+    source: str  # the requirement's ID
+
+
+def completion_bound(requirements: Iterable[Requirement]) -> CompletionBound | None:
+    """The user's own lower bound on the probability of completing the mission, below 1 (None: there is none, and
+    the mission must be completed with probability 1)."""
+    done = Prob(F(Atom("done")), "max")
+    found: list[CompletionBound] = []
+    for r in requirements:
+        if r.verdict == "bound" and r.ir == done and r.bound.op in (">=", ">") and r.bound.value < 1:
+            found.append(CompletionBound(r.bound, r.id))
+        for c in r.selection.constraints if r.selection is not None else ():
+            if c.name == COMPLETION and c.op in (">=", ">") and c.value < 1:
+                found.append(CompletionBound(fm.Bound(c.op, c.value), r.id))
+    if not found:
+        return None
+    return max(found, key=lambda c: (c.bound.value, c.bound.op == ">"))
+
+
+def _at_least(c: CompletionBound) -> str:
+    return f"with probability {'at least' if c.bound.op == '>=' else 'greater than'} {decimal_text(c.bound.value)}"
+
+
+def at_completion_bound(r: Requirement, c: CompletionBound) -> Requirement:
+    """A goal judged at the completion probability the mission asks for (caps stay invariants)."""
+    if r.kind not in (RequirementKind.VISITS, RequirementKind.FLAGS, RequirementKind.END) or r.verdict != "one":
+        return r
+    return dataclasses.replace(r, verdict="bound", bound=c.bound,
+                               note=f"judged {_at_least(c)}, the probability of completing the mission {c.source} "
+                                    "asks for",
+                               readback=r.readback.replace("with probability 1", _at_least(c)))
+
+
+def mission_requirement(file: str, goals: Iterable[Goal], completion: CompletionBound | None = None) -> Requirement:
+    """The mission-completion check: some policy completes it with probability 1, or with the probability the
+    user asks for themselves (`completion`: a mission that can fail)."""
     ids = ", ".join(g.id for g in goals if g.kind != RequirementKind.CAP)
     formula = Prob(F(Atom("done")), "max")
+    if completion is not None:
+        return Requirement(
+            id="mission", text=f"The mission can be completed (goals {ids}) {_at_least(completion)} (as "
+                               f"{completion.source} asks).",
+            span=Span(file, 1, 1), kind=RequirementKind.MISSION, formula=storm(formula), verdict="bound",
+            bound=completion.bound,
+            readback=f"there is a policy under which, {_at_least(completion)}, eventually the mission is complete",
+            ir=formula)
     return Requirement(
         id="mission",
         text=f"The mission can be completed (goals {ids}) with probability 1.",

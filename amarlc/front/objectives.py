@@ -6,6 +6,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from fractions import Fraction
 
+# the quantity a front of a mission that can fail trades off: the probability of completing it (Pmax [F "done"]
+# on a policy's chain); a trade-off or a selection names it ("the probability of completing")
+COMPLETION = "completion"
+
 
 @dataclass(frozen=True)
 class Objective:

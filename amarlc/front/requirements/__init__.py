@@ -49,14 +49,18 @@ _FAMILIES = {
 
 
 def _tradeoff(cx: Context, node: TradeOffSentence) -> Translation | None:
-    """On a user's model, Storm's Pareto query (multi.py); on a domain, a front of costs in words."""
+    """On a user's model, Storm's Pareto query (multi.py); on a domain, a front of costs in words and, for a
+    mission that can fail, the probability that the mission is complete."""
     if cx.v is None and not cx.setting.unavailable:
         return multi.tradeoff(cx, node)
-    if any(isinstance(o, ObjectivePhrase) for o in node.objectives):
-        if cx.v is not None:
-            multi.refuse_on_domain(cx, node)
+    phrases = [i for i, o in enumerate(node.objectives) if isinstance(o, ObjectivePhrase)]
+    if phrases and cx.v is None:
         return None
-    return selection.tradeoff(cx, node)
+    completion = tuple(i for i in phrases if multi.is_completion(cx, node.objectives[i]))
+    if len(completion) < len(phrases):  # a probability other than completing the mission, or an expected reward
+        multi.refuse_on_domain(cx, node)
+        return None
+    return selection.tradeoff(cx, node, completion)
 
 
 def translate(setting: Setting, diag: Collector, rid: str, sentence: Sentence) -> Translation | None:

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 
+from amarlc.diagnostics import Collector
 from amarlc.front.mission_syntax import (
     BoundedObjective,
     MultiSentence,
@@ -38,6 +39,7 @@ from amarlc.ir.formula import (
     Bound,
     Const,
     Expression,
+    F,
     Formula,
     Globally,
     Implies,
@@ -281,14 +283,24 @@ def tradeoff(cx: Context, node: TradeOffSentence) -> Translation | None:
         "(docs/policies.md)", *notes], checked=False)
 
 
+def is_completion(cx: Context, item: ObjectivePhrase) -> bool:
+    """'the probability that the mission is complete' (and nothing more: no scope, time or condition): the one
+    probability a domain's front trades off."""
+    if item.kind != "probability" or item.scope or item.leads or item.tails or item.given or item.extremum == "min":
+        return False
+    quiet = Context(cx.setting, Collector(), cx.rid)
+    return _probability(quiet, item, "max") == Prob(F(Atom("done")), "max")
+
+
 def refuse_on_domain(cx: Context, node: TradeOffSentence) -> None:
-    """A trade-off over probabilities or phrased rewards on a domain: the domain's fronts are weighted sums of
-    costs until the mission is complete."""
-    item = next(o for o in node.objectives if isinstance(o, ObjectivePhrase))
-    cx.diag.error("on a domain, a trade-off is between costs, the risk and the flags, each until the mission is "
-                  "complete (a front of policies that complete it)", item.span,
-                  hint="say 'Trade off battery against risk'; bound the probability as a requirement, or ask "
-                  "'What is the maximum probability that ... while the expected ... is at most c?'", code=CODE)
+    """A trade-off over other probabilities or phrased rewards on a domain: the domain's fronts are weighted sums
+    of costs, and of the probability of completing the mission."""
+    item = next(o for o in node.objectives if isinstance(o, ObjectivePhrase) and not is_completion(cx, o))
+    cx.diag.error("on a domain, a trade-off is between costs, the risk, the flags and the probability that the "
+                  "mission is complete", item.span,
+                  hint="say 'Trade off battery against risk' or 'Trade off the probability of completing against "
+                  "battery'; bound another probability as a requirement, or ask 'What is the maximum probability "
+                  "that ... while the expected ... is at most c?'", code=CODE)
 
 
 # --- read-back -------------------------------------------------------------------------------------------

@@ -8,7 +8,7 @@ from amarlc.front.mission import Mission, Requirement
 from amarlc.output import dumps
 from amarlc.report.terminal import verdict_rule
 from amarlc.synthesis import Synthesised
-from amarlc.synthesis.front import Front, Vertex, objective_formula
+from amarlc.synthesis.front import Front, Vertex
 from amarlc.synthesis.policy import ReadablePolicy, policy_document
 from amarlc.verify import RequirementResult
 
@@ -131,7 +131,7 @@ def explanation_document(mission: Mission) -> dict:
 def pareto_document(front: Front) -> dict:
     """pareto.json: the objectives, every vertex with its evidence, the selection and its outcome."""
     return {
-        "objectives": [{"name": o.name, "formula": objective_formula(o), "direction": o.direction}
+        "objectives": [{"name": o.name, "formula": front.formula(o), "direction": o.direction}
                        for o in front.objectives],
         "constraints": list(front.constraints),
         "vertices": [

@@ -7,7 +7,7 @@ from typing import Mapping
 from amarlc.ir.english import plural
 from amarlc.report.terminal import format_value
 from amarlc.synthesis import Synthesised
-from amarlc.synthesis.front import Front, objective_formula
+from amarlc.synthesis.front import Front
 from amarlc.synthesis.model_front import ModelFront
 from amarlc.synthesis.policy import ReadablePolicy, describe
 
@@ -75,9 +75,11 @@ def selected_front_markdown(front: Front, policies: Mapping[str, ReadablePolicy]
     policies could reach, and the selected policy."""
     out: list[str] = []
     out += ["## Pareto front", ""]
-    objectives = ", ".join(f"{o.direction}imise `{objective_formula(o)}`" for o in front.objectives)
+    objectives = ", ".join(f"{o.direction}imise `{front.formula(o)}`" for o in front.objectives)
+    over = ("policies that end the mission (complete or stuck) with probability 1, a mission that can fail"
+            if front.stochastic else "policies that complete the mission with probability 1")
     out.append(f"Objectives: {objectives}. "
-               f"Over policies that complete the mission with probability 1 (`{front.constraints[0]}`). "
+               f"Over {over} (`{front.constraints[0]}`). "
                f"{plural(len(front.vertices), 'vertex', 'vertices')}, each a deterministic policy, found by "
                f"dichotomic weighted-sum search ({front.method}) in {front.seconds:.2f} s.")
     out.append("")

@@ -122,8 +122,10 @@ def model_front_table(f: ModelFront) -> str:
 def front_table(f: Front, policies: Mapping[str, ReadablePolicy]) -> str:
     """The Pareto front, the selected policy and its routes, or why nothing can be deployed."""
     objs = f.objectives
-    lines = [f"Pareto front ({', '.join(o.direction + ' ' + o.name for o in objs)}; policies completing the "
-             f"mission with probability 1): {plural(len(f.vertices), 'vertex', 'vertices')} in {f.seconds:.2f} s"]
+    over = ("policies ending the mission with probability 1, costs until it is over" if f.stochastic else
+            "policies completing the mission with probability 1")
+    lines = [f"Pareto front ({', '.join(o.direction + ' ' + o.name for o in objs)}; {over}): "
+             f"{plural(len(f.vertices), 'vertex', 'vertices')} in {f.seconds:.2f} s"]
     rows = [["policy"] + [o.name for o in objs] + ["requirements", "Storm's curve"]]
     for v in f.vertices:
         status = v.storm_check.status if v.storm_check is not None else ""

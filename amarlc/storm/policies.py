@@ -47,6 +47,23 @@ def choice_vector(built: Built, actions: set[str]) -> np.ndarray:
     return out
 
 
+def entry_vector(built: Built, label: str) -> np.ndarray:
+    """Per choice, the probability of entering a state with `label` from one without it: as a reward minimised
+    until the model's over states, its expectation is the probability of ever entering a `label` state (the
+    probability of failing, with "stuck"; each run enters the over states at most once)."""
+    m = built.model
+    inside = m.labeling.get_states(label)
+    matrix = m.transition_matrix
+    nci = m.nondeterministic_choice_indices
+    out = np.zeros(m.nr_choices)
+    for s in range(m.nr_states):
+        if inside.get(s):
+            continue
+        for c in range(nci[s], nci[s + 1]):
+            out[c] = sum(float(e.value) for e in matrix.get_row(c) if inside.get(int(e.column)))
+    return out
+
+
 def minimise(built: Built, program: ModelDescription, vector: np.ndarray, target: str) -> Policy:
     """Add `vector` as a reward model and minimise it until `target` (a label), with the policy.
 

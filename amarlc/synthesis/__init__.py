@@ -15,17 +15,20 @@ import time
 from dataclasses import dataclass, field
 from typing import Callable, Mapping
 
+from amarlc.diagnostics import UnsupportedError
 from amarlc.encode.mdp import EncodedModel
 from amarlc.front.mission import Mission
 from amarlc.ir.english import plural
 from amarlc.synthesis.dichotomic import FrontBuilder
 from amarlc.synthesis.front import (
     SURELY_DONE,
+    SURELY_ENDS,
     DomainScalarisation,
     Evidence,
     Front,
     SearchScalarisation,
     StormScalarisation,
+    is_stochastic,
 )
 from amarlc.synthesis.masks import MaskError, Masks, build_masks
 from amarlc.synthesis.model_front import ModelFront, model_fronts
@@ -150,12 +153,23 @@ def synthesise_model(checked: Checked, say: Progress) -> Synthesised:
     return Synthesised(checked, fronts, mask_problem=problem)
 
 
+def completion_value(checked: Checked) -> float | None:
+    """The best probability of completing the mission (the mission row's value; None: not checked)."""
+    row = next((r for r in checked.results if r.requirement.id == "mission"), None)
+    return row.value if row is not None and isinstance(row.value, float) else None
+
+
 def scalarisation(checked: Checked, encoded: EncodedModel) -> DomainScalarisation:
-    """Storm's whole model when it was built (for policies), else the search engine's graph."""
+    """Storm's whole model when it was built (for policies), else the search engine's graph; a mission that can
+    fail gets a stochastic front (front.py), on Storm's model."""
     prepared = checked.prepared
+    stochastic = is_stochastic(prepared.mission, completion_value(checked))
     if checked.built is not None:
         return StormScalarisation(prepared.mission, set(encoded.moves), checked.built, checked.program,
-                                  checked.properties)
+                                  checked.properties, stochastic)
+    if stochastic:
+        raise UnsupportedError("a front over the probability of completing the mission needs Storm's whole model "
+                               "(--engine sparse)")
     return SearchScalarisation(prepared.mission, checked.search)
 
 
@@ -176,11 +190,13 @@ def build_front(checked: Checked, backend: DomainScalarisation, say: Progress) -
                                                                                     o.storm_check)
     selected = best(vertices, rule)
     diagnosis = () if selected is not None else diagnose(vertices, rule, prepared.mission,
-                                                          {r.requirement.id: r for r in checked.results})
+                                                          {r.requirement.id: r for r in checked.results},
+                                                          backend.stochastic)
     randomised = randomised_optimum(objectives, vertices, rule, selected, backend.whole_model,
-                                    checked.program, o.storm_timeout)
-    return Front(objectives, (SURELY_DONE,), vertices, seconds, rule, selected, diagnosis, randomised,
-                 backend.method)
+                                    checked.program, o.storm_timeout, backend.stochastic)
+    constraint = SURELY_ENDS if backend.stochastic else SURELY_DONE
+    return Front(objectives, (constraint,), vertices, seconds, rule, selected, diagnosis, randomised,
+                 backend.method, backend.stochastic)
 
 
 __all__ = ["Synthesised", "build_front", "synthesise", "synthesise_domain", "synthesise_model", "wanted",

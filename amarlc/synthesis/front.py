@@ -4,6 +4,13 @@ The front comes from the dichotomic weighted-sum search (dichotomic.py) over one
 weight vector becomes one reward structure of Storm's whole model, minimised until "done" with scheduler
 extraction (Rmin [F "done"] only counts policies that complete the mission with probability 1, the mission's
 qualitative constraint), or one weighted least-cost problem of the search engine on the mission's graph.
+
+A mission that can fail (no policy completes it with probability 1, or a trade-off or selection names the
+probability of completing it) has a stochastic front instead (docs/encoding.md): the probability of completing
+(maximised) against each cost until the mission is *over*, over the policies that end it with probability 1.
+Each weighted sum is one reward structure minimised until "end": the costs, and the completion probability's
+weight on every step into a "stuck" state (its expectation is the probability of failing).
+
 Every vertex's policy is applied to the model and every requirement is checked again on the induced Markov
 chain; a policy is safe only on that evidence. Choosing the policy to deploy is select.py's.
 """
@@ -20,7 +27,7 @@ import numpy as np
 from amarlc import storm
 from amarlc.diagnostics import InternalError, UnsupportedError
 from amarlc.front.mission import Mission
-from amarlc.front.objectives import Constraint, Objective, Selection
+from amarlc.front.objectives import COMPLETION, Constraint, Objective, Selection
 from amarlc.ir.formula import Atom, Reward
 from amarlc.ir.pctl import storm_text
 from amarlc.search import engine as search
@@ -34,22 +41,30 @@ from amarlc.verify import SearchSession, is_multi, multi_on_chain
 # policy provably meets (numerical reachability comes out just below 1); it is given 1 - 1e-6.
 STORM_SURELY = 'P>=0.999999 [F "done"]'
 SURELY_DONE = 'P>=1 [F "done"]'  # the front's constraint: policies complete the mission almost surely
+SURELY_ENDS = 'P>=1 [F "end"]'  # a stochastic front's: policies end the mission (complete or stuck) almost surely
+COMPLETION_FORMULA = 'Pmax=? [F "done"]'  # a stochastic front's first objective, on each policy's chain
 
 Policy = storm.Policy | search.Run  # a scheduler of Storm's whole model, or a run found by search
 TIE = 1e-7  # weight per move in every weighted sum, so a policy does not wander where wandering is free
 
 
-def objective_formula(o: Objective) -> str:
-    """R{"battery"}min=? [F "done"]: the objective as Storm's query."""
-    return storm_text(Reward(o.name, "reach", o.direction, target=Atom("done")))
+def objective_formula(o: Objective, stochastic: bool = False) -> str:
+    """R{"battery"}min=? [F "done"]: the objective as Storm's query; on a stochastic front each cost until the
+    mission is over (R{"battery"}min=? [F "end"]) and the probability of completing (Pmax=? [F "done"])."""
+    if o.name == COMPLETION:
+        return COMPLETION_FORMULA
+    return storm_text(Reward(o.name, "reach", o.direction, target=Atom("end" if stochastic else "done")))
 
 
-def reward_bound(name: str, op: str, value: float) -> str:
-    """R{"name"}<=v [F "done"], with the value printed in full."""
-    return f'R{{"{name}"}}{op}{value:.12g} [F "done"]'
+def reward_bound(name: str, op: str, value: float, stochastic: bool = False) -> str:
+    """R{"name"}<=v [F "done"] (F "end" on a stochastic front; P>=v [F "done"] for the completion probability),
+    with the value printed in full."""
+    if name == COMPLETION:
+        return f'P{op}{value:.12g} [F "done"]'
+    return f'R{{"{name}"}}{op}{value:.12g} [F "{"end" if stochastic else "done"}"]'
 
 
-def objectives_of(mission: Mission) -> tuple[Objective, ...]:
+def named_objectives(mission: Mission) -> tuple[Objective, ...]:
     """The trade-off's objectives; else the objectives to minimise or maximise; else none."""
     for r in mission.requirements:
         if r.tradeoff is not None:
@@ -59,6 +74,30 @@ def objectives_of(mission: Mission) -> tuple[Objective, ...]:
         if r.objective is not None and r.objective.name not in [o.name for o in out]:
             out.append(r.objective)
     return tuple(out)
+
+
+def objectives_of(mission: Mission, stochastic: bool = False) -> tuple[Objective, ...]:
+    """The front's objectives: those the mission names; on a stochastic front the probability of completing
+    first (added when the mission does not name it)."""
+    named = named_objectives(mission)
+    if stochastic and all(o.name != COMPLETION for o in named):
+        return (Objective(COMPLETION, "max"),) + named
+    return named
+
+
+def mentions_completion(mission: Mission) -> bool:
+    """A trade-off, objective or selection names the probability of completing the mission."""
+    if any(o.name == COMPLETION for o in named_objectives(mission)):
+        return True
+    return any(r.selection.objective.name == COMPLETION or any(c.name == COMPLETION for c in r.selection.constraints)
+               for r in mission.requirements if r.selection is not None)
+
+
+def is_stochastic(mission: Mission, completion: float | None) -> bool:
+    """Whether the front is over the probability of completing: the mission names it, or it can fail (the best
+    probability of completing it, `completion`, the mission row's value, is below 1)."""
+    failing = isinstance(completion, float) and completion < 1 - 1e-9
+    return mentions_completion(mission) or failing
 
 
 @dataclass(frozen=True)
@@ -134,6 +173,11 @@ class Front:
     diagnosis: tuple[str, ...] = ()  # why not, when nothing is selected
     randomised: RandomisedOptimum | None = None  # None: not computed (the selection is not of that shape)
     method: str = ""  # which engine solved the weighted sums
+    stochastic: bool = False  # over the probability of completing and costs until over (a mission that can fail)
+
+    def formula(self, o: Objective) -> str:
+        """An objective as Storm's query, as this front measures it."""
+        return objective_formula(o, self.stochastic)
 
     def vertex(self, vid: str) -> Vertex:
         return next(v for v in self.vertices if v.id == vid)
@@ -148,6 +192,7 @@ class DomainScalarisation(Scalarisation):
     Storm on each policy's run. Values are keyed by the objectives' names."""
 
     objectives: tuple[Objective, ...]
+    stochastic: bool = False
 
     @property
     def keys(self) -> list[str]:
@@ -183,28 +228,35 @@ class StormScalarisation(DomainScalarisation):
     method = "Storm's sparse engine on the whole model"
 
     def __init__(self, mission: Mission, moves: set[str], built: storm.Built, program: storm.ModelDescription,
-                 properties: Sequence[storm.Property]):
+                 properties: Sequence[storm.Property], stochastic: bool = False):
         self.built = built
         self.program = program
         self.properties = properties  # parsed, one per checked requirement
-        self.objectives = objectives_of(mission)
-        self.vectors = [storm.reward_vector(built, o.name) for o in self.objectives]
+        self.stochastic = stochastic
+        self.target = "end" if stochastic else "done"
+        self.objectives = objectives_of(mission, stochastic)
+        # the completion probability is minimised as the probability of failing: a step into "stuck" costs 1
+        self.vectors = [storm.entry_vector(built, "stuck") if o.name == COMPLETION else storm.reward_vector(built, o.name)
+                        for o in self.objectives]
         self.tiebreak = storm.choice_vector(built, moves) * TIE  # moves: the model's move actions
         self.checked = [r for r in mission.requirements if r.checked]
-        self.objective_props = [storm.parse_property(program, objective_formula(o)) for o in self.objectives]
+        self.objective_props = [storm.parse_property(program, objective_formula(o, stochastic))
+                                for o in self.objectives]
 
     @property
     def whole_model(self) -> storm.Built:
         return self.built
 
     def scales(self):
-        return [max(float(np.abs(v).max()), 1e-12) for v in self.vectors]
+        return [1.0 if o.name == COMPLETION else max(float(np.abs(v).max()), 1e-12)
+                for o, v in zip(self.objectives, self.vectors)]
 
     def weighted(self, coefficients):
         combo = self.tiebreak.copy()
-        for k, v in zip(coefficients, self.vectors):
-            combo = combo + k * v
-        policy = storm.minimise(self.built, self.program, combo, "done")
+        for o, k, v in zip(self.objectives, coefficients, self.vectors):
+            # maximising the completion probability (k < 0) is minimising the probability of failing
+            combo = combo + (-k if o.name == COMPLETION else k) * v
+        policy = storm.minimise(self.built, self.program, combo, self.target)
         if policy.scheduler is None:
             return None
         chain = storm.induced_chain(self.built, policy)
@@ -227,7 +279,8 @@ class StormScalarisation(DomainScalarisation):
     def totals(self, policy, names):
         chain = storm.induced_chain(self.built, policy)
         return {n: float(storm.check(chain, storm.parse_property(
-            self.program, storm_text(Reward(n, "reach", None, target=Atom("done"))))).value) for n in names}
+            self.program, COMPLETION_FORMULA if n == COMPLETION else
+            storm_text(Reward(n, "reach", None, target=Atom(self.target))))).value) for n in names}
 
     def chain(self, policy):
         return PolicyChain(*storm.policy_graph(self.built, policy))
@@ -245,6 +298,9 @@ class SearchScalarisation(DomainScalarisation):
         self.model_text = session.input.model_text
         self.ir = session.input.encoded.ir
         self.objectives = objectives_of(mission)
+        if mentions_completion(mission):
+            raise UnsupportedError("a front over the probability of completing the mission (the search engine's "
+                                   "fronts are of costs until the mission is complete; use --engine sparse)")
         self.checked = [r for r in mission.requirements if r.checked]
         self.chains: dict[tuple[str, ...], RunChain] = {c.run.actions: c for c in session.chains}
         for o in self.objectives:
@@ -332,14 +388,15 @@ class Evidence:
         if not mins or len(self.objectives) < 2:
             return None
         k = mins[-1]
-        parts = [objective_formula(self.objectives[k]), STORM_SURELY]
+        stochastic = self.backend.stochastic
+        parts = [objective_formula(self.objectives[k], stochastic)] + ([] if stochastic else [STORM_SURELY])
         for i, o in enumerate(self.objectives):
             if i == k:
                 continue
             value = c.values[o.name]
             slack = 1e-6 * max(1.0, abs(value))
             op, limit = ("<=", value + slack) if o.direction == "min" else (">=", value - slack)
-            parts.append(reward_bound(o.name, op, limit))
+            parts.append(reward_bound(o.name, op, limit, stochastic))
         return "multi(" + ", ".join(parts) + ")", k
 
     def storm_curve_checks(self, candidates: list[Candidate]) -> list[CurveCheck]:

@@ -52,7 +52,7 @@ def best(vertices: tuple[Vertex, ...], rule: SelectionRule) -> str | None:
 
 
 def diagnose(vertices: tuple[Vertex, ...], rule: SelectionRule, mission: Mission,
-             results: Mapping[str, RequirementResult]) -> tuple[str, ...]:
+             results: Mapping[str, RequirementResult], stochastic: bool = False) -> tuple[str, ...]:
     """Which requirement cannot be met, the best value reachable for it, what the closest policy does."""
     out = []
     failing = sorted({rid for v in vertices for rid in v.failed})
@@ -70,7 +70,9 @@ def diagnose(vertices: tuple[Vertex, ...], rule: SelectionRule, mission: Mission
                           "deterministic vertices are not") if req.kind == RequirementKind.ACHIEVABILITY else ""
             out.append(f"{rid} fails on every policy of the front: {req.text}{randomised}")
     if not vertices:
-        return ("no policy completes the mission with probability 1, so the front has no vertex",)
+        return ("no policy completes the mission with probability 1, so the front has no vertex",) \
+            if not stochastic else ("no policy ends the mission with probability 1, so the front has no "
+                                                "vertex",)
     for c in rule.selection.constraints:
         if not any(_meets(v, c) for v in vertices):
             sign = 1 if c.op in ("<=", "<") else -1
@@ -109,7 +111,7 @@ def _fmt(x) -> str:
 
 def randomised_optimum(objectives: tuple[Objective, ...], vertices: tuple[Vertex, ...], rule: SelectionRule,
                        selected: str | None, built: storm.Built | None, program: storm.ModelDescription,
-                       timeout: float) -> RandomisedOptimum | None:
+                       timeout: float, stochastic: bool = False) -> RandomisedOptimum | None:
     """What randomised policies could reach for the selection: on the convex hull of the vertices (two
     objectives, one bound on the other), and Storm's numerical multi-objective answer as a check.
     None when the selection is not of that shape."""
@@ -132,8 +134,9 @@ def randomised_optimum(objectives: tuple[Objective, ...], vertices: tuple[Vertex
                 hull = better(y)
         if x1 < limit < x2:
             hull = better(y1 + (limit - x1) / (x2 - x1) * (y2 - y1))
-    query = "multi(" + ", ".join([objective_formula(obj), STORM_SURELY, reward_bound(other.name, other.op, limit)]) \
-        + ")"
+    surely = [] if stochastic else [STORM_SURELY]
+    query = "multi(" + ", ".join([objective_formula(obj, stochastic), *surely,
+                                  reward_bound(other.name, other.op, limit, stochastic)]) + ")"
     budget = multi_budget(built, timeout)
     value = storm.numerical_multi(built, program, query, budget) if budget is not None else None
     if budget is None:

@@ -185,6 +185,10 @@ CODES: dict[str, tuple[str, str]] = {
               "holds is rarely what is meant; the message says what to write instead."),
     "W0504": ("depends on the policy", "On an MDP a question's answer depends on the policy; amarlc reports the "
               "maximum probability or the minimum expected value (say which you mean)."),
+    "W0505": ("met by stopping", "With 'agents may stop', a requirement 'there is a policy' holds under the policy "
+              "that stops at once, which never completes the mission (an upper bound on a cost until the mission is "
+              "over, a lower bound on the probability that something never happens); amarlc reports its value on "
+              "the deployed policy beside it."),
     "W0601": ("initial state only", "Storm evaluates a PCTL state formula in the initial state only, so '!a | P...' "
               "does not mean 'whenever a'."),
     "W0602": ("several initial states", "The model has more than one initial state: a requirement holds only if it "

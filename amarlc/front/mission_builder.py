@@ -528,6 +528,8 @@ def build_mission(file: str, header: Header | None, against: Against, parts: Ite
         if completion is not None:
             requirements = [at_completion_bound(r, completion) for r in requirements]
         requirements = [mission_requirement(file, goals, completion)] + requirements
+    if against.domain is not None and against.domain.agents_may_stop:
+        diagnostics.extend(met_by_stopping(r) for r in requirements if met_by_stopping(r) is not None)
     name = header.name if header.name is not None else Path(file).stem
     warnings = tuple(against.domain.warnings if against.domain else ()) + \
         tuple(d for d in diagnostics if d.severity == Severity.WARNING)
@@ -559,6 +561,35 @@ def completion_bound(requirements: Iterable[Requirement]) -> CompletionBound | N
     if not found:
         return None
     return max(found, key=lambda c: (c.bound.value, c.bound.op == ">"))
+
+
+def met_by_stopping(r: Requirement) -> Diagnostic | None:
+    """W0505: with `agents may stop`, a requirement 'there is a policy' meets by stopping at once, a policy that never
+    completes the mission: an upper bound on a cost until the mission is over (it spends nothing), an upper bound
+    on the probability of reaching something other than completion, a lower bound on the probability that
+    something never happens. The value printed is that of its own best policy; the deployed policy's value is
+    reported beside it (docs/requirements.md)."""
+    f, b = r.ir, r.bound
+    if r.verdict != "bound" or b is None or r.reading is None or r.reading.quantifier != Quantifier.EXISTS:
+        return None
+    upper = b.op in ("<=", "<")
+    trap = None
+    if isinstance(f, fm.Reward) and upper and f.kind == "reach" and f.target == Atom("end"):
+        trap = f"the expected {f.structure} until the mission is over is 0 when the team stops at once"
+    elif isinstance(f, Prob) and isinstance(f.path, fm.Not) and isinstance(f.path.arg, fm.Until) and not upper \
+            and f.path.arg.left == fm.TRUE and f.path.arg.steps.high is None:
+        trap = "what must never happen does not happen when the team stops at once"
+    elif isinstance(f, Prob) and isinstance(f.path, fm.Until) and upper and f.path.left == fm.TRUE \
+            and f.path.right != Atom("done"):
+        trap = "what it bounds is never reached when the team stops at once"
+    if trap is None:
+        return None
+    return Diagnostic(f"{r.id} is met by a policy that never completes the mission: {trap} (agents may stop); "
+                      "amarlc judges it under its own best policy and reports its value on the deployed policy too",
+                      r.span, Severity.WARNING,
+                      hint="to bound it for a policy that completes the mission, say 'until the mission is complete' "
+                           "or put it in a trade-off or selection ('Trade off the probability of completing against "
+                           "battery'), or write 'agents must move'", code="W0505")
 
 
 def _at_least(c: CompletionBound) -> str:

@@ -8,7 +8,7 @@ from amarlc.front.mission import Mission, Requirement
 from amarlc.output import dumps
 from amarlc.report.terminal import verdict_rule
 from amarlc.synthesis import Synthesised
-from amarlc.synthesis.front import Front, Vertex
+from amarlc.synthesis.front import Front, TwoJudgements, Vertex
 from amarlc.synthesis.policy import ReadablePolicy, policy_document
 from amarlc.verify import RequirementResult
 
@@ -20,12 +20,13 @@ def results_document(s: Synthesised) -> dict:
     m = s.mission
     results = s.results
     whole = [f for f in s.fronts if f.selection is None]  # fronts no policy is selected from: each reported whole
+    deployed = {j.requirement: j for j in s.front.judged} if s.front is not None else {}
     return {
         "amarlc": __version__,
         "storm": storm.storm_version(),
         "mission": {"name": m.name, "file": m.file, **s.prepared.source.document()},
         "model": model_entry(s),
-        "requirements": [requirement_entry(r) for r in results],
+        "requirements": [requirement_entry(r, deployed.get(r.requirement.id)) for r in results],
         **({"policy": policy_entry(s.front)} if s.front is not None else {}),
         **({"pareto": [f.document() for f in whole]} if whole else {}),
         "summary": {
@@ -62,7 +63,9 @@ def policy_entry(front: Front) -> dict:
             "requirements": _checks(v), "method": front.method}  # requirements: Storm on the policy's chain
 
 
-def requirement_entry(r: RequirementResult) -> dict:
+def requirement_entry(r: RequirementResult, deployed: TwoJudgements | None = None) -> dict:
+    """A requirement's value under its own best policy, and (`deployed`) on the deployed policy when they
+    differ."""
     req = r.requirement
     out = {
         "id": req.id,
@@ -75,6 +78,8 @@ def requirement_entry(r: RequirementResult) -> dict:
         "readback": req.readback,
     }
     out.update(explanation(req))
+    if deployed is not None:
+        out["deployed_policy"] = deployed.document()
     if r.engine:
         out["engine"] = r.engine
     if r.solver:

@@ -116,10 +116,18 @@ def selected_front_markdown(front: Front, policies: Mapping[str, ReadablePolicy]
         out.append("Task partition: " + "; ".join(f"{a} serves {', '.join(locs) or 'nothing'}"
                                                   for a, locs in pol.partition.items()) + ".")
         out += ["", "Every requirement re-checked on the Markov chain the policy induces:", ""]
-        out.append(_row(["ID", "value", "verdict"]))
-        out.append(_row(["---"] * 3))
+        own = {j.requirement: j for j in front.judged}
+        out.append(_row(["ID", "value", "verdict", "under its own best policy"]))
+        out.append(_row(["---"] * 4))
         for rid, (value, ok) in v.checks.items():
-            out.append(_row([rid, format_value(value), "query" if ok is None else ("holds" if ok else "FAILS")]))
+            j = own.get(rid)
+            alone = "" if j is None else (f"{format_value(j.own)} (" + ("query" if j.own_satisfied is None else
+                                          "holds" if j.own_satisfied else "fails") + ")")
+            out.append(_row([rid, format_value(value), "query" if ok is None else ("holds" if ok else "FAILS"), alone]))
+        if front.judged:
+            out += ["", "Each requirement's own row above the front is its value under its own best policy (what "
+                        "'there is a policy' asks); where that differs from the deployed policy's, the last column "
+                        "gives it: " + ", ".join(j.requirement for j in front.judged) + "."]
         out += ["", "![Routes](routes.png)", ""]
     return out
 

@@ -137,6 +137,11 @@ def front_table(f: Front, policies: Mapping[str, ReadablePolicy]) -> str:
     if f.deploy:
         lines.append(f"selected: {f.selected} (deploy)")
         lines += ["  " + line for line in describe(policies[f.selected])]
+        if f.judged:
+            text = (f"on the deployed policy {f.selected}, unlike under each requirement's own best policy: " +
+                    ", ".join(f"{j.requirement} {format_value(j.deployed)} ({_verdict(j.deployed_satisfied)}; "
+                              f"own best {format_value(j.own)})" for j in f.judged))
+            lines += textwrap.wrap(text, 96, initial_indent="  ", subsequent_indent="    ")
     else:
         lines.append("DO NOT DEPLOY:")
         lines += ["  " + line for line in f.diagnosis]
@@ -145,6 +150,10 @@ def front_table(f: Front, policies: Mapping[str, ReadablePolicy]) -> str:
         lines.append(f"randomised policies could reach {rnd.objective.name} {format_value(rnd.hull)} "
                      f"(Storm: {format_value(rnd.storm)})")
     return "\n".join(lines)
+
+
+def _verdict(ok: bool | None) -> str:
+    return "query" if ok is None else ("holds" if ok else "FAILS")
 
 
 def verdict_rule(req: Requirement) -> str:

@@ -33,7 +33,7 @@ from amarlc.synthesis.front import (
 from amarlc.synthesis.masks import MaskError, Masks, build_masks
 from amarlc.synthesis.model_front import ModelFront, model_fronts
 from amarlc.synthesis.policy import PolicyChain, ReadablePolicy, read_policy
-from amarlc.synthesis.select import best, diagnose, randomised_optimum, selection_rule
+from amarlc.synthesis.select import best, diagnose, judged_on_deployed, randomised_optimum, selection_rule
 from amarlc.verify import Checked, ModelSize, Prepared, RequirementResult
 
 Progress = Callable[[str], None]
@@ -196,7 +196,7 @@ def build_front(checked: Checked, backend: DomainScalarisation, say: Progress) -
                                     checked.program, o.storm_timeout, backend.stochastic)
     constraint = SURELY_ENDS if backend.stochastic else SURELY_DONE
     return Front(objectives, (constraint,), vertices, seconds, rule, selected, diagnosis, randomised,
-                 backend.method, backend.stochastic)
+                 backend.method, backend.stochastic, judged_on_deployed(vertices, selected, checked.results))
 
 
 __all__ = ["Synthesised", "build_front", "synthesise", "synthesise_domain", "synthesise_model", "wanted",

@@ -163,6 +163,22 @@ class RandomisedOptimum:
 
 
 @dataclass(frozen=True)
+class TwoJudgements:
+    """A requirement judged twice: under its own best policy (the check's value, what 'there is a policy' asks)
+    and on the deployed policy's chain, when the two values differ."""
+
+    requirement: str
+    own: object  # the value under the requirement's own best policy
+    own_satisfied: bool | None
+    deployed: object  # the value on the deployed policy's chain
+    deployed_satisfied: bool | None
+    policy: str  # the deployed vertex
+
+    def document(self) -> dict:
+        return {"policy": self.policy, "value": self.deployed, "satisfied": self.deployed_satisfied}
+
+
+@dataclass(frozen=True)
 class Front:
     objectives: tuple[Objective, ...]
     constraints: tuple[str, ...]
@@ -174,6 +190,7 @@ class Front:
     randomised: RandomisedOptimum | None = None  # None: not computed (the selection is not of that shape)
     method: str = ""  # which engine solved the weighted sums
     stochastic: bool = False  # over the probability of completing and costs until over (a mission that can fail)
+    judged: tuple[TwoJudgements, ...] = ()  # requirements whose value on the deployed policy differs from their own
 
     def formula(self, o: Objective) -> str:
         """An objective as Storm's query, as this front measures it."""

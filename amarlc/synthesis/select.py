@@ -13,6 +13,7 @@ from amarlc.synthesis.front import (
     STORM_SURELY,
     RandomisedOptimum,
     SelectionRule,
+    TwoJudgements,
     Vertex,
     multi_budget,
     objective_formula,
@@ -101,6 +102,30 @@ def diagnose(vertices: tuple[Vertex, ...], rule: SelectionRule, mission: Mission
     if not out:
         out.append("no policy of the front meets every requirement")
     return tuple(out)
+
+
+def judged_on_deployed(vertices: tuple[Vertex, ...], selected: str | None,
+                       results: tuple[RequirementResult, ...]) -> tuple[TwoJudgements, ...]:
+    """Every checked requirement whose value on the deployed policy differs from its value under its own best
+    policy (none when nothing is deployed)."""
+    if selected is None:
+        return ()
+    v = next(x for x in vertices if x.id == selected)
+    out = []
+    for r in results:
+        if r.requirement.id not in v.checks:
+            continue
+        value, ok = v.checks[r.requirement.id]
+        if _differs(r.value, value):
+            out.append(TwoJudgements(r.requirement.id, r.value, r.satisfied, value, ok, v.id))
+    return tuple(out)
+
+
+def _differs(a, b) -> bool:
+    if isinstance(a, bool) or isinstance(b, bool) or not isinstance(a, (int, float)) or \
+            not isinstance(b, (int, float)):
+        return a != b
+    return abs(float(a) - float(b)) > 1e-9 * max(1.0, abs(float(a)))
 
 
 def _fmt(x) -> str:

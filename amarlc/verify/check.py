@@ -303,4 +303,6 @@ def infinite_reward_note(req: Requirement, probability: float) -> str:
         return (f"infinite: \"{target}\" is reached with probability {probability:.6g}, less than 1, so the "
                 f"expected {what} until then is infinite")
     return (f"infinite: no policy reaches \"{target}\" with probability 1 (the best is {probability:.6g}), so the "
-            f"expected {what} until then is infinite; bound it 'within k steps' or until the mission is over")
+            f"expected {what} until then is infinite; bound it 'within k steps', or trade it off against the "
+            f"probability of completing ('Trade off the probability of completing against ...'; until the mission "
+            f"is over alone, a policy that gets stuck or stops early can spend less)")

@@ -155,6 +155,9 @@ CODES: dict[str, tuple[str, str]] = {
               "Storm builds anything; the message says what to change: fewer visits or agents, merged locations, "
               "another engine (`--engine search` answers deterministic domains without building the model), or "
               "higher limits."),
+    "E0703": ("memory limit too high", "`--memory` asks for more memory than the machine has: amarlc could not keep "
+              "that limit (a model that fits it would be killed, not refused). Give at most the machine's memory, or "
+              "leave the option out (the default is 80 % of the memory available)."),
     # --- masks and the runner -----------------------------------------------------------------------------
     "E0801": ("not a mask file", "The file is not an `amarlc-masks/1` table (JSON or npz), or it is damaged."),
     "E0802": ("no learners' world", "The runner cannot build a world for this mission (it uses an existing model, "

@@ -3,9 +3,11 @@ built, with what to change, never left to run out of memory."""
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 from amarlc.diagnostics import UserError
+from amarlc.ir.english import plural
 from amarlc.options import CompileOptions
 from amarlc.search import engine as search
 from amarlc.search.estimate import Size
@@ -29,17 +31,59 @@ class LimitError(UserError):
     code = "E0702"
 
 
+class MemoryOptionError(UserError):
+    """`--memory` above what the machine has: a limit the machine cannot keep is no limit."""
+
+    code = "E0703"
+
+
+def machine_total_mb() -> int | None:
+    """The machine's physical memory in MB (None: unknown)."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("MemTotal:"):
+                    return int(line.split()[1]) // 1024
+    except OSError:
+        pass
+    try:
+        return int(os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE") / 2**20)
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
 @dataclass(frozen=True)
 class Limits:
     memory_mb: int
     max_states: int  # for Storm's whole model
+    given: str = "default"  # which option set the state limit: "--max-states", "--memory" or the default
 
     @staticmethod
     def of(options: CompileOptions) -> Limits:
+        total = machine_total_mb()
+        if options.memory_mb is not None and total is not None and options.memory_mb > total:
+            raise MemoryOptionError(f"--memory {options.memory_mb:,} MB is more than this machine has "
+                                    f"({total:,} MB)", hint=f"give at most --memory {total:,}, or leave it out (the "
+                                    "default is 80 % of the memory available)")
         memory = options.memory_limit_mb
         per_state = SPARSE_BYTES_PER_STATE + 4 * SPARSE_BYTES_PER_CHOICE
         states = options.max_states or max(1, (memory - BASE_MB) * 2**20 // per_state)
-        return Limits(memory, states)
+        given = "--max-states" if options.max_states else ("--memory" if options.memory_mb is not None else "default")
+        return Limits(memory, states, given)
+
+    def states_words(self) -> str:
+        """What allows `max_states`, in the words of the option the user gave."""
+        if self.given == "--max-states":
+            return f"--max-states allows ({self.max_states:,})"
+        if self.given == "--memory":
+            return f"--memory {self.memory_mb:,} MB allows for Storm's model ({plural(self.max_states, 'state')})"
+        return (f"the memory available allows for Storm's model ({self.max_states:,} states in {self.memory_mb:,} MB, "
+                "80 % of what is available; --memory and --max-states set other limits)")
+
+    def memory_words(self) -> str:
+        if self.given == "default":
+            return f"the memory available allows ({self.memory_mb / 1024:.1f} GB, 80 % of it; --memory sets another)"
+        return f"--memory allows ({self.memory_mb / 1024:.1f} GB)"
 
     @property
     def search_budget(self) -> int:
@@ -89,13 +133,13 @@ def check_limits(prepared: Prepared, searchable: bool, size: Size, engine: str, 
     why = []
     if engine == "sparse":
         if size.states is None and size.more_than is not None:
-            why.append(f"it has {size.text()}, more than --max-states allows ({limits.max_states:,})")
+            why.append(f"it has {size.text()}, more than {limits.states_words()}")
         elif size.best > limits.max_states:
-            why.append(f"it has {size.text()}, more than --max-states allows ({limits.max_states:,})")
+            why.append(f"it has {size.text()}, more than {limits.states_words()}")
         need = storm_memory_mb(size, engine, full, prepared.options.dd_memory_mb)
         if not why and need > limits.memory_mb:
             why.append(f"Storm's sparse engine would need about {need / 1024:.1f} GB for its {size.text()}, more "
-                       f"than --memory allows ({limits.memory_mb / 1024:.1f} GB)")
+                       f"than {limits.memory_words()}")
     else:
         need = storm_memory_mb(size, engine, full, prepared.options.dd_memory_mb)
         if need > limits.memory_mb:

@@ -6,13 +6,21 @@ The count follows the encoding's state exactly: every agent's location (intercha
 the multiset the compact encoding keeps), that encoding's counters (the thesis layout counts every
 location up to N), flags, visit bits, `finished` and `stopped`. It is a few times faster than Storm's
 build and needs 24 bytes per state, so a model that would not fit is refused before it is built.
+
+A domain with damage (a stochastic model) is counted without its damage (`relaxed_size`): every state of the
+stochastic model is a state of the model without damage with some agents marked damaged (a damaged agent
+arrives as an undamaged one would, and only stops moving), and every state of the model without damage is
+reached with every move succeeding; so the count n without damage gives n <= states <= n x 2^d, d the agents a
+route can damage (interchangeable agents merged as the encoding merges them count the same or fewer).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass
+from fractions import Fraction
 
 import networkx as nx
 import numpy as np
@@ -34,10 +42,12 @@ class Size:
     choices: int | None = None
     more_than: int | None = None
     seconds: float = 0.0
+    at_least: int | None = None  # a stochastic model counted without damage: at least this many (and `bound`)
 
     @property
     def best(self) -> int:
-        """The best estimate of the reachable states: the count, else at least what was counted, else the bound."""
+        """The best estimate of the reachable states: the count, else at least what was counted, else the bound
+        (a stochastic model counted without damage: the bound that count gives)."""
         if self.states is not None:
             return self.states
         return self.more_than if self.more_than is not None else self.bound
@@ -47,6 +57,8 @@ class Size:
             return f"{self.states:,} states"
         if self.more_than is not None:
             return f"more than {self.more_than:,} states (at most {_big(self.bound)})"
+        if self.at_least is not None:
+            return f"{self.at_least:,} to {_big(self.bound)} states (counted without damage)"
         return f"at most {_big(self.bound)} states"
 
     def document(self) -> dict:
@@ -55,6 +67,8 @@ class Size:
             out.update(states=self.states, choices=self.choices)
         if self.more_than is not None:
             out["more_than"] = self.more_than
+        if self.at_least is not None:
+            out.update(at_least=self.at_least, counted="without damage")
         return out
 
 
@@ -149,4 +163,50 @@ def count(problem: Problem, encoded: EncodedModel, limit: int, bound: int) -> Si
     return Size(bound, int(states), int(choices), seconds=seconds)
 
 
-__all__ = ["Size", "count", "full_space", "static_bound"]
+def without_damage(mission):
+    """The mission over its domain with every damage probability 0 (types' multipliers 0, overrides dropped)."""
+    d = mission.domain
+    types = tuple(dataclasses.replace(t, factors={**t.factors, "damage": Fraction(0)}) for t in d.agent_types)
+    routes = tuple(dataclasses.replace(r, overrides=tuple((name, {k: v for k, v in o.items() if k != "damage"})
+                                                          for name, o in r.overrides)) for r in d.routes)
+    return dataclasses.replace(mission, domain=dataclasses.replace(d, agent_types=types, routes=routes))
+
+
+def damageable(mission) -> int:
+    """How many agents a route they can reach can damage."""
+    d = mission.domain
+    out = 0
+    for a in d.agents:
+        t = d.type_of(a)
+        where = nx.descendants(d.movement_graph(t), a.start) | {a.start}
+        if any(d.attributes_for(r, t).damage > 0 and r.source in where for r in d.usable_routes(t)):
+            out += 1
+    return out
+
+
+def relaxed_size(mission, encoding: str, limit: int, bound: int) -> Size | None:
+    """A stochastic model's size from the count of the same model without damage (the module docstring): at
+    least that count and at most 2^d times it; `more_than` when that count alone passes `limit`. None: the
+    domain has no damage, or the model without damage is out of the count's reach."""
+    from amarlc.encode.mdp import encode
+    from amarlc.search.problem import build_problem
+
+    if mission.domain is None or not mission.domain.has_damage:
+        return None
+    relaxed = without_damage(mission)
+    try:
+        encoded = encode(relaxed, encoding)
+        problem = build_problem(relaxed, encoded)
+        counted = count(problem, encoded, limit, bound)
+    except UnsupportedError:
+        return None
+    if counted.states is None:
+        return Size(bound, more_than=counted.more_than, seconds=counted.seconds)
+    upper = min(bound, counted.states * 2 ** damageable(mission))
+    d = mission.domain
+    sure = any(d.attributes_for(r, t).damage >= 1 for t in d.agent_types for r in d.usable_routes(t))
+    # a route that always damages: the undamaged arrival is never reached, so the count is no lower bound
+    return Size(upper, seconds=counted.seconds, at_least=None if sure else counted.states)
+
+
+__all__ = ["Size", "count", "full_space", "relaxed_size", "static_bound"]

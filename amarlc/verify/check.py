@@ -94,22 +94,23 @@ def build_whole_model(prepared: Prepared, plan: Plan, session: SearchSession | N
         size = whole_size(prepared, plan.search, limits.max_states, say)
     searchable = plan.search is not None
     gaps = plan.needs_storm if session is not None else search_gaps(prepared, plan.problem, checked, for_policies)
-    check_limits(prepared, searchable, size, engine, for_policies and engine == "sparse", limits, gaps)
+    size = check_limits(prepared, searchable, size, engine, for_policies and engine == "sparse", limits, gaps)
     helper_props = [storm.parse_property(description, text) for text in reachability_helpers(checked).values()]
     # a trade-off on a user's model is the synthesis stage's Pareto query: built for too (its targets)
     helper_props += [storm.parse_property(description, r.formula) for r in prepared.mission.requirements
                      if r.kind == RequirementKind.PARETO and r.formula]
     helper_props += state_set_helpers(properties)
     say(f"{NOTICE if size.best >= AUTO_SEARCH_FROM else ''}building the model ({engine} engine, {size.text()}) ...")
+    cap = limits.build_cap(size, for_policies and engine == "sparse")
     try:
         if for_policies and engine == "sparse":
-            built = storm.build_for_policies(description, properties + helper_props, limits.max_states)
+            built = storm.build_for_policies(description, properties + helper_props, cap)
         else:
             built = storm.build(description, properties + helper_props, engine, prepared.options.dd_memory_mb,
-                                limits.max_states if engine == "sparse" else None)
+                                cap if engine == "sparse" else None)
     except storm.TooLarge as exc:
-        raise LimitError(f"the model is too large to build: {exc}",
-                         hint=advice(prepared, searchable, gaps)) from None
+        raise LimitError(f"the model is too large to build: {exc} (Storm's build stops at the limit: "
+                         f"{limits.states_words()})", hint=advice(prepared, searchable, gaps)) from None
     s = built.stats
     say(f"model: {s.states:,} states, {s.transitions:,} transitions, built in {s.build_seconds:.1f} s")
     return built, size

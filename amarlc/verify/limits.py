@@ -10,7 +10,7 @@ from amarlc.diagnostics import UserError
 from amarlc.ir.english import plural
 from amarlc.options import CompileOptions
 from amarlc.search import engine as search
-from amarlc.search.estimate import Size
+from amarlc.search.estimate import Size, relaxed_size
 from amarlc.verify.values import Prepared
 
 # Memory Storm's sparse engine needs, per state and per choice (deterministic models: a choice is a
@@ -85,6 +85,14 @@ class Limits:
             return f"the memory available allows ({self.memory_mb / 1024:.1f} GB, 80 % of it; --memory sets another)"
         return f"--memory allows ({self.memory_mb / 1024:.1f} GB)"
 
+    def build_cap(self, size: Size, full: bool) -> int:
+        """The most states Storm's sparse build may explore: `max_states`, and for a model whose size is known only
+        within a range (counted without damage), no more than `memory_mb` holds with policies' labels too."""
+        if size.at_least is None or not full:
+            return self.max_states
+        per_state = (SPARSE_BYTES_PER_STATE + 4 * SPARSE_BYTES_PER_CHOICE) * FULL_FACTOR
+        return max(1, min(self.max_states, int((self.memory_mb - BASE_MB) * 2**20 // per_state)))
+
     @property
     def search_budget(self) -> int:
         return max(100_000, (self.memory_mb - BASE_MB) * 2**20 // search.BYTES_PER_STATE)
@@ -127,16 +135,38 @@ def advice(prepared: Prepared, searchable: bool, needs_storm: dict[str, str]) ->
     return "; ".join(tips)
 
 
+def over_limits(size: Size, engine: str, full: bool, limits: Limits, dd_memory_mb: int) -> bool:
+    return size.best > limits.max_states or storm_memory_mb(size, engine, full, dd_memory_mb) > limits.memory_mb
+
+
+def refined(prepared: Prepared, size: Size, engine: str, full: bool, limits: Limits) -> Size:
+    """A stochastic model's size known only from its variables, over the limits: counted without damage
+    (amarlc.search.estimate.relaxed_size) before it is refused."""
+    if engine != "sparse" or size.states is not None or size.more_than is not None or size.at_least is not None \
+            or not over_limits(size, engine, full, limits, prepared.options.dd_memory_mb):
+        return size
+    mission = prepared.mission
+    if mission.domain is None or not mission.domain.has_damage:
+        return size
+    counted = relaxed_size(mission, prepared.encoding, limits.max_states, size.bound)
+    return size if counted is None else counted
+
+
 def check_limits(prepared: Prepared, searchable: bool, size: Size, engine: str, full: bool, limits: Limits,
-                 needs_storm: dict[str, str]) -> None:
-    """Refuse a whole model that would not fit, before Storm builds it."""
+                 needs_storm: dict[str, str]) -> Size:
+    """Refuse a whole model that would not fit, before Storm builds it; the size it was judged by (a stochastic
+    model's static bound refined by a count without damage)."""
+    size = refined(prepared, size, engine, full, limits)
+    # counted without damage: refused when the count alone is over the limits; else Storm builds it, stopped at
+    # `Limits.build_cap` states (the bound above the count is loose by up to 2^d, the count is not)
+    judged = size if size.at_least is None else Size(size.at_least, size.at_least)
     why = []
     if engine == "sparse":
         if size.states is None and size.more_than is not None:
             why.append(f"it has {size.text()}, more than {limits.states_words()}")
-        elif size.best > limits.max_states:
+        elif judged.best > limits.max_states:
             why.append(f"it has {size.text()}, more than {limits.states_words()}")
-        need = storm_memory_mb(size, engine, full, prepared.options.dd_memory_mb)
+        need = storm_memory_mb(judged, engine, full, prepared.options.dd_memory_mb)
         if not why and need > limits.memory_mb:
             why.append(f"Storm's sparse engine would need about {need / 1024:.1f} GB for its {size.text()}, more "
                        f"than {limits.memory_words()}")
@@ -148,3 +178,4 @@ def check_limits(prepared: Prepared, searchable: bool, size: Size, engine: str, 
     if why:
         raise LimitError(f"the model is too large to build: {'; '.join(why)}",
                          hint=advice(prepared, searchable, needs_storm))
+    return size

@@ -43,6 +43,7 @@ class Size:
     more_than: int | None = None
     seconds: float = 0.0
     at_least: int | None = None  # a stochastic model counted without damage: at least this many (and `bound`)
+    without_damage: bool = False  # the count is of the model without damage (a stochastic model's estimate)
 
     @property
     def best(self) -> int:
@@ -55,11 +56,12 @@ class Size:
     def text(self) -> str:
         if self.states is not None:
             return f"{self.states:,} states"
+        how = ", counted without damage" if self.without_damage else ""
         if self.more_than is not None:
-            return f"more than {self.more_than:,} states (at most {_big(self.bound)})"
+            return f"more than {self.more_than:,} states (at most {_big(self.bound)}{how})"
         if self.at_least is not None:
-            return f"{self.at_least:,} to {_big(self.bound)} states (counted without damage)"
-        return f"at most {_big(self.bound)} states"
+            return f"{self.at_least:,} to {_big(self.bound)} states ({how[2:]})"
+        return f"at most {_big(self.bound)} states" + (f" ({how[2:]})" if how else "")
 
     def document(self) -> dict:
         out: dict = {"bound": self.bound}
@@ -68,7 +70,9 @@ class Size:
         if self.more_than is not None:
             out["more_than"] = self.more_than
         if self.at_least is not None:
-            out.update(at_least=self.at_least, counted="without damage")
+            out["at_least"] = self.at_least
+        if self.without_damage:
+            out["counted"] = "without damage"
         return out
 
 
@@ -201,12 +205,12 @@ def relaxed_size(mission, encoding: str, limit: int, bound: int) -> Size | None:
     except UnsupportedError:
         return None
     if counted.states is None:
-        return Size(bound, more_than=counted.more_than, seconds=counted.seconds)
+        return Size(bound, more_than=counted.more_than, seconds=counted.seconds, without_damage=True)
     upper = min(bound, counted.states * 2 ** damageable(mission))
     d = mission.domain
     sure = any(d.attributes_for(r, t).damage >= 1 for t in d.agent_types for r in d.usable_routes(t))
     # a route that always damages: the undamaged arrival is never reached, so the count is no lower bound
-    return Size(upper, seconds=counted.seconds, at_least=None if sure else counted.states)
+    return Size(upper, seconds=counted.seconds, at_least=None if sure else counted.states, without_damage=True)
 
 
 __all__ = ["Size", "count", "full_space", "relaxed_size", "static_bound"]

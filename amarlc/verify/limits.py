@@ -142,7 +142,7 @@ def over_limits(size: Size, engine: str, full: bool, limits: Limits, dd_memory_m
 def refined(prepared: Prepared, size: Size, engine: str, full: bool, limits: Limits) -> Size:
     """A stochastic model's size known only from its variables, over the limits: counted without damage
     (amarlc.search.estimate.relaxed_size) before it is refused."""
-    if engine != "sparse" or size.states is not None or size.more_than is not None or size.at_least is not None \
+    if engine != "sparse" or size.states is not None or size.more_than is not None or size.without_damage \
             or not over_limits(size, engine, full, limits, prepared.options.dd_memory_mb):
         return size
     mission = prepared.mission

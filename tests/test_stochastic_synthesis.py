@@ -169,7 +169,7 @@ def _random_mission(rng: random.Random) -> tuple[str, str]:
     lines += [f"agent r{i} at l0" for i in range(rng.randint(1, 2))]
     lines.append(rng.choice(["agents may stop", "agents must move"]))
     for i in range(1, n):  # a tree from l0, then a few more routes
-        lines.append(f"route l{rng.randrange(i)} <-> l{i}: battery {rng.randint(1, 4)}" +
+        lines.append(f"route t{i}: l{rng.randrange(i)} <-> l{i}: battery {rng.randint(1, 4)}" +
                      (f", damage {rng.choice([0.05, 0.1, 0.3])}" if rng.random() < 0.5 else ""))
     for k in range(rng.randint(0, 2)):
         a, b = rng.sample(range(n), 2)
@@ -217,15 +217,16 @@ def test_random_stochastic_fronts_against_storm(mission):
 # --- limits ----------------------------------------------------------------------------------------------------
 
 
-def test_a_stochastic_model_is_counted_before_it_is_refused(cli):
+def test_a_stochastic_model_is_counted_before_it_is_refused(cli, mission):
     """Fails before issue 23: refused on its static bound (6,600 states) over --max-states 2000, while it has
     1,070; now counted without damage (386 to 3,088 states) and built."""
-    r = cli("check", WAREHOUSE, "--max-states", "2000", "--json")
+    m = mission(WAREHOUSE_DOMAIN, PLAIN)
+    r = cli("check", m, "--max-states", "2000", "--json")
     assert r.exit_code == 0, r.output
     model = json.loads(r.stdout)["model"]
     assert model["states"] == 1070
     assert model["estimate"]["at_least"] <= 1070 <= model["estimate"]["bound"] < 6600
-    small = cli("check", WAREHOUSE, "--max-states", "300")  # the count without damage alone is over: refused
+    small = cli("check", m, "--max-states", "300")  # the count without damage alone is over: refused
     assert small.exit_code == 2 and "error[E0702]" in small.output and "counted without damage" in small.output
 
 
@@ -235,17 +236,17 @@ def test_relaxed_count_brackets_storms_count():
     assert size.at_least <= 1070 <= size.bound
 
 
-def test_memory_above_the_machines_is_an_error(cli, tmp_path):
+def test_memory_above_the_machines_is_an_error(cli, mission, tmp_path):
     """Fails before issue 23: --memory 900 GB on a smaller machine was accepted without a word."""
     out = tmp_path / "o"
-    r = cli("compile", WAREHOUSE, "--memory", str(900 * 1024 * 1024), "-o", out)
+    r = cli("compile", mission(WAREHOUSE_DOMAIN, PLAIN), "--memory", str(900 * 1024 * 1024), "-o", out)
     assert r.exit_code == 2 and "error[E0703]" in r.output and "more than this machine has" in r.output
     assert not out.exists()
 
 
-def test_a_refusal_names_the_option_given(cli):
+def test_a_refusal_names_the_option_given(cli, mission):
     """Fails before issue 23: with only --memory given the refusal said 'more than --max-states allows'."""
-    r = cli("check", WAREHOUSE, "--memory", "256", "--engine", "sparse")
+    r = cli("check", mission(WAREHOUSE_DOMAIN, PLAIN), "--memory", "256", "--engine", "sparse")
     assert r.exit_code == 2 and "error[E0702]" in r.output
     assert "--memory 256 MB allows" in r.output and "--max-states allows" not in r.output
 
@@ -256,3 +257,9 @@ def test_train_learns_under_the_masks_of_a_mission_that_can_fail(cli, tmp_path):
     r = cli("train", WAREHOUSE, "--episodes", "30", "--seeds", "1", "-o", tmp_path / "run")
     assert r.exit_code == 0, r.output
     assert "masks strict" in r.output
+
+
+def test_a_huge_state_limit_is_storms_own(cli, mission):
+    """Fails before issue 23: --max-states beyond Storm's 32-bit exploration limit was an internal error."""
+    r = cli("check", mission(WAREHOUSE_DOMAIN, PLAIN), "--max-states", str(10**13))
+    assert r.exit_code == 0, r.output

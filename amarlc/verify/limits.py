@@ -23,6 +23,7 @@ FULL_FACTOR = 2.6
 BASE_MB = 600  # Python, Storm and numba themselves
 DD_OVERHEAD_MB = 1024  # beyond Sylvan's own table (--dd-memory)
 COUNT_BYTES_PER_STATE = 24  # the state count's own memory (amarlc.search.estimate)
+STORM_MAX_STATES = 2**32 - 2  # the most states Storm's explicit builder explores (its limit is a 32-bit count)
 
 
 class LimitError(UserError):
@@ -67,7 +68,7 @@ class Limits:
                                     "default is 80 % of the memory available)")
         memory = options.memory_limit_mb
         per_state = SPARSE_BYTES_PER_STATE + 4 * SPARSE_BYTES_PER_CHOICE
-        states = options.max_states or max(1, (memory - BASE_MB) * 2**20 // per_state)
+        states = min(options.max_states or max(1, (memory - BASE_MB) * 2**20 // per_state), STORM_MAX_STATES)
         given = "--max-states" if options.max_states else ("--memory" if options.memory_mb is not None else "default")
         return Limits(memory, states, given)
 

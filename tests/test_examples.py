@@ -37,7 +37,8 @@ def test_every_example_mission_is_covered():
     missions = {str(p.relative_to(EXAMPLES)) for p in EXAMPLES.glob("*/*.req")}
     covered = {e[0] for e in EXPECTED} | {"map-a/mission.req", "map-c/mission-3-visits.req",
                                           "knuth-yao/mission.req", "shared-coin/mission.req",  # test_user_models
-                                          "map-b/mission-unreachable.req"}  # test_synthesis
+                                          "map-b/mission-unreachable.req",  # test_synthesis
+                                          "warehouse/mission.req"}  # test_stochastic_synthesis
     assert missions == covered
 
 

@@ -174,7 +174,8 @@ DdMemoryOpt = typer.Option(DD_MEMORY_MB, "--dd-memory", help="MB of memory Sylva
 PoliciesOpt = typer.Option(True, "--policies/--no-policies",
                            help="Synthesise the Pareto front and its policies (when the mission states a trade-off).")
 StormCheckOpt = typer.Option(True, "--storm-check/--no-storm-check",
-                             help="Ask Storm's multi-objective engine whether each vertex is on its Pareto curve.")
+                             help="Ask Storm's multi-objective engine whether each vertex is on its Pareto curve, "
+                             "and for the randomised optimum of the selection.")
 StormTimeoutOpt = typer.Option(STORM_TIMEOUT, "--storm-timeout", help="Seconds each multi-objective query may take.")
 
 

@@ -263,3 +263,32 @@ def test_a_huge_state_limit_is_storms_own(cli, mission):
     """Fails before issue 23: --max-states beyond Storm's 32-bit exploration limit was an internal error."""
     r = cli("check", mission(WAREHOUSE_DOMAIN, PLAIN), "--max-states", str(10**13))
     assert r.exit_code == 0, r.output
+
+
+def test_an_achievability_requirement_over_completion_gets_a_policy(mission):
+    """Fails before issue 23: 'There is a policy under which the probability ... is at least 0.9 and the expected
+    battery until the mission is over is at most 10' held, but no policy was written (the mission row failed)."""
+    body = """
+        G1: cold shall be visited.
+        G2: packing shall be visited.
+        G3: When the mission is complete, no robot shall be in the freezer.
+        R1: There is a policy under which the probability that the mission is complete is at least 0.9 and the expected battery until the mission is over is at most 10.
+        T1: Trade off battery against risk.
+        S1: Select the policy with the highest probability of completing whose battery is at most 5.
+    """
+    c = verify(prepare(mission(WAREHOUSE_DOMAIN, body), CompileOptions(storm_check=False, pictures=False)))
+    rows = {r.requirement.id: r for r in c.results}
+    assert rows["mission"].satisfied and rows["R1"].satisfied
+    f = c.front
+    assert f.deploy and f.selection.selection.objective.name == "completion"
+    chosen = f.vertex(f.selected)
+    assert chosen.checks["R1"][1] is True and chosen.values == pytest.approx(
+        {"completion": 0.95, "battery": 4.95, "risk": 0.145})  # found on the grid: stopping is both costs' least
+
+
+def test_no_storm_check_asks_no_multi_objective_query():
+    """Fails before issue 23: --no-storm-check still waited for Storm's randomised optimum."""
+    c = verify(prepare(WAREHOUSE, CompileOptions(storm_check=False, pictures=False)))
+    r = c.front.randomised
+    assert r.storm == "not asked (--no-storm-check)" and r.hull == pytest.approx(4.689473684, abs=1e-6)
+    assert all(v.storm_check is None for v in c.front.vertices)

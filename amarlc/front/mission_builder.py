@@ -540,8 +540,9 @@ def build_mission(file: str, header: Header | None, against: Against, parts: Ite
 @dataclass(frozen=True)
 class CompletionBound:
     """The probability of completing the mission that the user asks for themselves (a mission that can fail):
-    the strictest lower bound of a requirement 'The mission shall be complete with probability at least p' or
-    of the selection ('... whose probability of completing is at least p'), and where it is said."""
+    the strictest lower bound of a requirement 'The mission shall be complete with probability at least p', of an
+    achievability requirement's threshold on it, or of the selection ('... whose probability of completing is at
+    least p'), and where it is said."""
 
     bound: fm.Bound
     source: str  # the requirement's ID
@@ -555,6 +556,11 @@ def completion_bound(requirements: Iterable[Requirement]) -> CompletionBound | N
     for r in requirements:
         if r.verdict == "bound" and r.ir == done and r.bound.op in (">=", ">") and r.bound.value < 1:
             found.append(CompletionBound(r.bound, r.id))
+        if r.kind == RequirementKind.ACHIEVABILITY and isinstance(r.ir, fm.Multi):  # 'There is a policy under which
+            for o in r.ir.objectives:  # the probability that the mission is complete is at least p and ...'
+                b = o.bound if isinstance(o, Prob) and o.path == done.path else None
+                if b is not None and b.op in (">=", ">") and b.value < 1:
+                    found.append(CompletionBound(b, r.id))
         for c in r.selection.constraints if r.selection is not None else ():
             if c.name == COMPLETION and c.op in (">=", ">") and c.value < 1:
                 found.append(CompletionBound(fm.Bound(c.op, c.value), r.id))

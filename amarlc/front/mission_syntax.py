@@ -1051,6 +1051,9 @@ class _Builder(Transformer):
         extremum = children[0] if isinstance(children[0], str) else None
         return self._objective_phrase(self._span(meta), extremum, children)
 
+    def completion_words(self, meta, children):  # a selection's 'probability of completing': the reading knows it
+        return Words(self._span(meta), ("probability", "of", "completing"))
+
     def trade_completion(self, meta, children):  # 'the probability of completing': the words the reading knows
         return Words(self._span(meta), ("probability", "of", "completing"))
 

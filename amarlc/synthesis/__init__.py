@@ -193,7 +193,7 @@ def build_front(checked: Checked, backend: DomainScalarisation, say: Progress) -
                                                           {r.requirement.id: r for r in checked.results},
                                                           backend.stochastic)
     randomised = randomised_optimum(objectives, vertices, rule, selected, backend.whole_model,
-                                    checked.program, o.storm_timeout, backend.stochastic)
+                                    checked.program, o.storm_timeout, backend.stochastic, o.storm_check)
     constraint = SURELY_ENDS if backend.stochastic else SURELY_DONE
     return Front(objectives, (constraint,), vertices, seconds, rule, selected, diagnosis, randomised,
                  backend.method, backend.stochastic, judged_on_deployed(vertices, selected, checked.results))

@@ -5,7 +5,8 @@ weighted-sum scalarisation: each weight vector becomes one single-objective prob
 deterministic policy. The weights are found by dichotomic search (Aneja and Nair for two objectives, its
 facet generalisation for three or more), so every vertex of the convex front is found without a grid; a
 facet of three or more objectives whose normal leaves the positive orthant is no face of the front's lower
-hull and gives no weight vector, and the vertices it hides are sought on a grid of weights instead.
+hull and gives no weight vector, and the vertices it hides are sought on a grid of weights instead, as are
+those of a front whose extremes coincide (two objectives with one optimum: no first facet to divide).
 
 Where the weighted problems are solved is the `Scalarisation`'s: Storm's whole model of a domain (reward
 vectors, synthesis/front.py), the search engine on a domain's graph (front.py), a user's model with reward
@@ -111,6 +112,8 @@ class FrontBuilder:
             self.segment(extremes[0], extremes[1], depth=0)
         else:
             self.facet(extremes[0], extremes[1], extremes[2], depth=0)
+            if len({id(c) for c in extremes}) < k:  # two objectives share their optimum: the facet is degenerate
+                self.hidden = True  # (a stochastic front: stopping at once is the least of every cost)
             if self.hidden:
                 self.grid(k)
         return self.nondominated()

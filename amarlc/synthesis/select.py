@@ -136,10 +136,11 @@ def _fmt(x) -> str:
 
 def randomised_optimum(objectives: tuple[Objective, ...], vertices: tuple[Vertex, ...], rule: SelectionRule,
                        selected: str | None, built: storm.Built | None, program: storm.ModelDescription,
-                       timeout: float, stochastic: bool = False) -> RandomisedOptimum | None:
+                       timeout: float, stochastic: bool = False, ask_storm: bool = True) -> RandomisedOptimum | None:
     """What randomised policies could reach for the selection: on the convex hull of the vertices (two
-    objectives, one bound on the other), and Storm's numerical multi-objective answer as a check.
-    None when the selection is not of that shape."""
+    objectives, one bound on the other), and Storm's numerical multi-objective answer as a check (not asked with
+    --no-storm-check, which skips every multi-objective query of the front). None when the selection is not of
+    that shape."""
     obj = rule.selection.objective
     cons = rule.selection.constraints
     if len(objectives) != 2 or len(cons) != 1 or {obj.name, cons[0].name} != {o.name for o in objectives}:
@@ -162,10 +163,12 @@ def randomised_optimum(objectives: tuple[Objective, ...], vertices: tuple[Vertex
     surely = [] if stochastic else [STORM_SURELY]
     query = "multi(" + ", ".join([objective_formula(obj, stochastic), *surely,
                                   reward_bound(other.name, other.op, limit, stochastic)]) + ")"
-    budget = multi_budget(built, timeout)
+    budget = multi_budget(built, timeout) if ask_storm else None
     value = storm.numerical_multi(built, program, query, budget) if budget is not None else None
-    if budget is None:
-        answer: float | str = skip_reason(built)
+    if not ask_storm:
+        answer: float | str = "not asked (--no-storm-check)"
+    elif budget is None:
+        answer = skip_reason(built)
     elif value is None:
         answer = f"no answer within {budget:g} s"
     elif value != value:  # NaN

@@ -272,7 +272,8 @@ def test_an_achievability_requirement_over_completion_gets_a_policy(mission):
         G1: cold shall be visited.
         G2: packing shall be visited.
         G3: When the mission is complete, no robot shall be in the freezer.
-        R1: There is a policy under which the probability that the mission is complete is at least 0.9 and the expected battery until the mission is over is at most 10.
+        R1: There is a policy under which the probability that the mission is complete is at least 0.9 and \
+the expected battery until the mission is over is at most 10.
         T1: Trade off battery against risk.
         S1: Select the policy with the highest probability of completing whose battery is at most 5.
     """

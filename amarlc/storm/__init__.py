@@ -72,7 +72,8 @@ set_log_level(LogLevel.OFF)
 __all__ = [
     "Built", "CheckResult", "StateSetProperty", "check_over", "over_states",
     "ModelDescription", "ModelFile", "ModelStats", "Policy", "PolicyGraph",
-    "Property", "PropertySyntaxError", "build", "build_for_policies", "check", "choice_vector", "entry_vector", "environment",
+    "Property", "PropertySyntaxError", "build", "build_for_policies", "check", "choice_vector", "entry_vector",
+    "environment",
     "initial_state_count", "induced_chain", "load_model_file", "minimise", "MultiAnswer", "WeightVectorChecker",
     "choice_rewards", "each_initial_state", "guarded_multi_queries", "multi_queries", "numerical_multi",
     "weighted_policy",

@@ -253,8 +253,8 @@ class StormScalarisation(DomainScalarisation):
         self.target = "end" if stochastic else "done"
         self.objectives = objectives_of(mission, stochastic)
         # the completion probability is minimised as the probability of failing: a step into "stuck" costs 1
-        self.vectors = [storm.entry_vector(built, "stuck") if o.name == COMPLETION else storm.reward_vector(built, o.name)
-                        for o in self.objectives]
+        self.vectors = [storm.entry_vector(built, "stuck") if o.name == COMPLETION else
+                        storm.reward_vector(built, o.name) for o in self.objectives]
         self.tiebreak = storm.choice_vector(built, moves) * TIE  # moves: the model's move actions
         self.checked = [r for r in mission.requirements if r.checked]
         self.objective_props = [storm.parse_property(program, objective_formula(o, stochastic))

@@ -289,8 +289,8 @@ def mission_bounds(mission: Mission, vertex: Vertex | None = None) -> tuple[list
         elif req.kind in (RequirementKind.MISSION, RequirementKind.FLAGS, RequirementKind.VISITS, RequirementKind.END):
             sure = not isinstance(value, float) or value >= 1 - 1e-9
             achieve = "which achieve it" if sure else f"which achieve it with probability {value:.6g} (damage)"
-            not_kept.append({"requirement": req.id, "why": f"a goal: the strict masks allow exactly the policy's moves, "
-                             f"{achieve}, but masks cannot make the learners take them"})
+            not_kept.append({"requirement": req.id, "why": "a goal: the strict masks allow exactly the policy's "
+                             f"moves, {achieve}, but masks cannot make the learners take them"})
         else:
             not_kept.append({"requirement": req.id, "why": "not an upper bound on costs, risk or visits: it depends on "
                              "what the learners do, not only on what they are allowed to do"})

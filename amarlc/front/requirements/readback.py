@@ -3,6 +3,7 @@ the user wrote), so that the read-back shows what will be checked."""
 
 from __future__ import annotations
 
+from amarlc.front.objectives import COMPLETION
 from amarlc.front.requirements.base import Probability, Translation
 from amarlc.ir.english import Vocabulary, bound_phrase, english
 from amarlc.ir.formula import Bound, LongRun, Prob, Reward
@@ -14,12 +15,16 @@ def readback(t: Translation, words: Vocabulary) -> str:
     r = t.reading
     if t.formula is None:
         sel = t.selection
-        cons = " and ".join(f"{c.name} {c.op} {float(c.value):g}" for c in sel.constraints)
+        def said(name: str) -> str:
+            return "probability of completing the mission" if name == COMPLETION else words.structure(name)
+
+        cons = " and ".join(f"{said(c.name)} {c.op} {float(c.value):g}" for c in sel.constraints)
         extra = f" among those with {cons}" if cons else ""
         if sel.satisfies_all:
             extra += " among those that satisfy every requirement"
-        return f"choose the policy with the {'most' if sel.objective.direction == 'max' else 'least'} " \
-               f"{words.structure(sel.objective.name)}{extra}"
+        most = ("highest" if sel.objective.name == COMPLETION else "most") if sel.objective.direction == "max" \
+            else "least"
+        return f"choose the policy with the {most} {said(sel.objective.name)}{extra}"
     f = t.formula
     if t.over is not None:  # the least / greatest / average, over a set of states, of the value
         lead = t.over.words(t.over.said)

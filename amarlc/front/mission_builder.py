@@ -591,11 +591,11 @@ def met_by_stopping(r: Requirement) -> Diagnostic | None:
     if trap is None:
         return None
     return Diagnostic(f"{r.id} is met by a policy that never completes the mission: {trap} (agents may stop); "
-                      "amarlc judges it under its own best policy and reports its value on the deployed policy too",
+                      "its row gives that policy's value, and the deployed policy's value is reported beside it",
                       r.span, Severity.WARNING,
-                      hint="to bound it for a policy that completes the mission, say 'until the mission is complete' "
-                           "or put it in a trade-off or selection ('Trade off the probability of completing against "
-                           "battery'), or write 'agents must move'", code="W0505")
+                      hint="a policy is deployed only if it meets the requirement on its own chain; to see what "
+                           "completing costs, trade the probability of completing off against it ('Trade off the "
+                           "probability of completing against battery'), or write 'agents must move'", code="W0505")
 
 
 def _at_least(c: CompletionBound) -> str:

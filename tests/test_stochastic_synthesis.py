@@ -293,3 +293,10 @@ def test_no_storm_check_asks_no_multi_objective_query():
     r = c.front.randomised
     assert r.storm == "not asked (--no-storm-check)" and r.hull == pytest.approx(4.689473684, abs=1e-6)
     assert all(v.storm_check is None for v in c.front.vertices)
+
+
+def test_both_encodings_give_the_same_stochastic_front(warehouse):
+    thesis = verify(prepare(WAREHOUSE, CompileOptions(encoding="thesis", storm_check=False, pictures=False)))
+    points = sorted(tuple(round(v.values[k], 9) for k in ("completion", "battery")) for v in thesis.front.vertices)
+    assert points == sorted(tuple(round(v.values[k], 9) for k in ("completion", "battery"))
+                            for v in warehouse.front.vertices)

@@ -150,6 +150,8 @@ def pareto_document(front: Front) -> dict:
         "seconds": round(front.seconds, 3),
         "method": front.method,
         "model": "model.prism",
+        # a mission that can fail: the probability of completing against costs until the mission is over
+        **({"stochastic": True} if front.stochastic else {}),
     }
 
 

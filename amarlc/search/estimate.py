@@ -60,7 +60,7 @@ class Size:
         if self.more_than is not None:
             return f"more than {self.more_than:,} states (at most {_big(self.bound)}{how})"
         if self.at_least is not None:
-            return f"{self.at_least:,} to {_big(self.bound)} states ({how[2:]})"
+            return f"{self.at_least:,} to {_big(self.bound)} states{how}"
         return f"at most {_big(self.bound)} states" + (f" ({how[2:]})" if how else "")
 
     def document(self) -> dict:

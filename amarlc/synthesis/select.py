@@ -71,9 +71,8 @@ def diagnose(vertices: tuple[Vertex, ...], rule: SelectionRule, mission: Mission
                           "deterministic vertices are not") if req.kind == RequirementKind.ACHIEVABILITY else ""
             out.append(f"{rid} fails on every policy of the front: {req.text}{randomised}")
     if not vertices:
-        return ("no policy completes the mission with probability 1, so the front has no vertex",) \
-            if not stochastic else ("no policy ends the mission with probability 1, so the front has no "
-                                                "vertex",)
+        ends = "ends" if stochastic else "completes"
+        return (f"no policy {ends} the mission with probability 1, so the front has no vertex",)
     for c in rule.selection.constraints:
         if not any(_meets(v, c) for v in vertices):
             sign = 1 if c.op in ("<=", "<") else -1
@@ -113,7 +112,7 @@ def judged_on_deployed(vertices: tuple[Vertex, ...], selected: str | None,
     v = next(x for x in vertices if x.id == selected)
     out = []
     for r in results:
-        if r.requirement.id not in v.checks:
+        if r.requirement.id not in v.checks or r.value is None or r.error:
             continue
         value, ok = v.checks[r.requirement.id]
         if _differs(r.value, value):

@@ -25,7 +25,9 @@ CODES: dict[str, tuple[str, str]] = {
               "(docs/files.md)."),
     "E0004": ("bad option value", "A command-line option has a value outside its range (for example `--seeds 0`)."),
     "E0005": ("nothing to synthesise", "`amarlc pareto` needs a mission over a domain that states a trade-off or an "
-              "objective to minimise or maximise; `amarlc check` checks a mission without one."),
+              "objective to minimise or maximise; `amarlc check` checks a mission without one. A front over the "
+              "probability of completing (a mission that can fail) needs Storm's whole model: not when the search "
+              "engine answered without building it (`--engine sparse`)."),
     "E0006": ("output path cannot be written", "amarlc cannot create the output folder or file there: the path "
               "goes through a file, lies in /proc, /sys or on a read-only file system, permission is denied, or "
               "the disk is full. Nothing was written. Choose an `-o` in a folder you can write to."),

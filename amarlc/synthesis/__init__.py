@@ -15,7 +15,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Callable, Mapping
 
-from amarlc.diagnostics import UnsupportedError
+from amarlc.diagnostics import AmarlcError
 from amarlc.encode.mdp import EncodedModel
 from amarlc.front.mission import Mission
 from amarlc.ir.english import plural
@@ -168,8 +168,9 @@ def scalarisation(checked: Checked, encoded: EncodedModel) -> DomainScalarisatio
         return StormScalarisation(prepared.mission, set(encoded.moves), checked.built, checked.program,
                                   checked.properties, stochastic)
     if stochastic:
-        raise UnsupportedError("a front over the probability of completing the mission needs Storm's whole model "
-                               "(--engine sparse)")
+        raise AmarlcError.of("a front over the probability of completing the mission (it can fail) needs Storm's "
+                             "whole model, which the search engine answered without", "E0005",
+                             hint="use --engine sparse, within --max-states and --memory")
     return SearchScalarisation(prepared.mission, checked.search)
 
 

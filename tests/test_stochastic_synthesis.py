@@ -300,3 +300,18 @@ def test_both_encodings_give_the_same_stochastic_front(warehouse):
     points = sorted(tuple(round(v.values[k], 9) for k in ("completion", "battery")) for v in thesis.front.vertices)
     assert points == sorted(tuple(round(v.values[k], 9) for k in ("completion", "battery"))
                             for v in warehouse.front.vertices)
+
+
+def test_a_mission_without_damage_keeps_the_probability_1_front(mission):
+    """Without damage a mission is completed surely or never: an impossible one keeps the front of policies that
+    complete it (none), whichever engine answers."""
+    m = mission("""
+        locations a b c
+        cost battery
+        agent r0 at a
+        route a -> b: battery 1
+        route a -> c: battery 1
+    """, "G1: b shall be visited.\nG2: c shall be visited.\nT1: Trade off battery against risk.\n")
+    c = verify(prepare(m, CompileOptions(storm_check=False, pictures=False)))
+    assert not c.front.stochastic and not c.front.vertices and not c.front.deploy
+    assert c.front.diagnosis[-1].startswith("no policy completes the mission with probability 1")

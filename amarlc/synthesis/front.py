@@ -94,9 +94,11 @@ def mentions_completion(mission: Mission) -> bool:
 
 
 def is_stochastic(mission: Mission, completion: float | None) -> bool:
-    """Whether the front is over the probability of completing: the mission names it, or it can fail (the best
-    probability of completing it, `completion`, the mission row's value, is below 1)."""
-    failing = isinstance(completion, float) and completion < 1 - 1e-9
+    """Whether the front is over the probability of completing: the mission names it, or it can fail (routes can
+    damage agents, and the best probability of completing it, `completion`, the mission row's value, is below 1;
+    without damage a mission is completed surely or never, and its front stays the probability-1 one)."""
+    damage = mission.domain is not None and mission.domain.has_damage
+    failing = damage and isinstance(completion, float) and completion < 1 - 1e-9
     return mentions_completion(mission) or failing
 
 

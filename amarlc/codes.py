@@ -25,7 +25,9 @@ CODES: dict[str, tuple[str, str]] = {
               "(docs/files.md)."),
     "E0004": ("bad option value", "A command-line option has a value outside its range (for example `--seeds 0`)."),
     "E0005": ("nothing to synthesise", "`amarlc pareto` needs a mission over a domain that states a trade-off or an "
-              "objective to minimise or maximise; `amarlc check` checks a mission without one."),
+              "objective to minimise or maximise; `amarlc check` checks a mission without one. A front over the "
+              "probability of completing (a mission that can fail) needs Storm's whole model: not when the search "
+              "engine answered without building it (`--engine sparse`)."),
     "E0006": ("output path cannot be written", "amarlc cannot create the output folder or file there: the path "
               "goes through a file, lies in /proc, /sys or on a read-only file system, permission is denied, or "
               "the disk is full. Nothing was written. Choose an `-o` in a folder you can write to."),
@@ -162,6 +164,9 @@ CODES: dict[str, tuple[str, str]] = {
               "Storm builds anything; the message says what to change: fewer visits or agents, merged locations, "
               "another engine (`--engine search` answers deterministic domains without building the model), or "
               "higher limits."),
+    "E0703": ("memory limit too high", "`--memory` asks for more memory than the machine has: amarlc could not keep "
+              "that limit (a model that fits it would be killed, not refused). Give at most the machine's memory, or "
+              "leave the option out (the default is 80 % of the memory available)."),
     # --- masks and the runner -----------------------------------------------------------------------------
     "E0801": ("not a mask file", "The file is not an `amarlc-masks/1` table (JSON or npz), or it is damaged."),
     "E0802": ("no learners' world", "The runner cannot build a world for this mission (it uses an existing model, "
@@ -192,6 +197,10 @@ CODES: dict[str, tuple[str, str]] = {
               "holds is rarely what is meant; the message says what to write instead."),
     "W0504": ("depends on the policy", "On an MDP a question's answer depends on the policy; amarlc reports the "
               "maximum probability or the minimum expected value (say which you mean)."),
+    "W0505": ("met by stopping", "With 'agents may stop', a requirement 'there is a policy' holds under the policy "
+              "that stops at once, which never completes the mission (an upper bound on a cost until the mission is "
+              "over, a lower bound on the probability that something never happens); amarlc reports its value on "
+              "the deployed policy beside it."),
     "W0601": ("initial state only", "Storm evaluates a PCTL state formula in the initial state only, so '!a | P...' "
               "does not mean 'whenever a'."),
     "W0602": ("several initial states", "The model has more than one initial state: a requirement holds only if it "

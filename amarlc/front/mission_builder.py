@@ -36,6 +36,7 @@ from amarlc.diagnostics import (
 from amarlc.front.domain import Domain
 from amarlc.front.domain_builder import DomainResult
 from amarlc.front.mission import Goal, Mission, ModelDescriber, ModelInfo, Requirement
+from amarlc.front.objectives import COMPLETION
 from amarlc.front.mission_syntax import (
     EndGoal,
     Header,
@@ -65,7 +66,7 @@ from amarlc.ir.cond import And, Cond, FlagsCollected, Not, Visited, all_of
 from amarlc.ir.formula import Atom, F, Formula, G, Prob, Reward
 from amarlc.ir.pctl import storm_text as storm
 from amarlc.names import identifier_problem
-from amarlc.numeric import MAX_COUNT, read_value
+from amarlc.numeric import MAX_COUNT, decimal_text, read_value
 
 # the domain a mission names, read by the reader (its buffer, its file, or a Domain value given for its path), or
 # why it cannot be read
@@ -524,7 +525,12 @@ def build_mission(file: str, header: Header | None, against: Against, parts: Ite
     if against.setting.unavailable or bad is not None:
         return None, diagnostics
     if against.domain is not None and goals:
-        requirements = [mission_requirement(file, goals)] + requirements
+        completion = completion_bound(requirements)
+        if completion is not None:
+            requirements = [at_completion_bound(r, completion) for r in requirements]
+        requirements = [mission_requirement(file, goals, completion)] + requirements
+    if against.domain is not None and against.domain.agents_may_stop:
+        diagnostics.extend(met_by_stopping(r) for r in requirements if met_by_stopping(r) is not None)
     name = header.name if header.name is not None else Path(file).stem
     warnings = tuple(against.domain.warnings if against.domain else ()) + \
         tuple(d for d in diagnostics if d.severity == Severity.WARNING)
@@ -532,10 +538,94 @@ def build_mission(file: str, header: Header | None, against: Against, parts: Ite
                    against.model), diagnostics
 
 
-def mission_requirement(file: str, goals: Iterable[Goal]) -> Requirement:
-    """The mission-completion check: some policy completes it with probability 1."""
+@dataclass(frozen=True)
+class CompletionBound:
+    """The probability of completing the mission that the user asks for themselves (a mission that can fail):
+    the strictest lower bound of a requirement 'The mission shall be complete with probability at least p', of an
+    achievability requirement's threshold on it, or of the selection ('... whose probability of completing is at
+    least p'), and where it is said."""
+
+    bound: fm.Bound
+    source: str  # the requirement's ID
+
+
+def completion_bound(requirements: Iterable[Requirement]) -> CompletionBound | None:
+    """The user's own lower bound on the probability of completing the mission, below 1 (None: there is none, and
+    the mission must be completed with probability 1)."""
+    done = Prob(F(Atom("done")), "max")
+    found: list[CompletionBound] = []
+    for r in requirements:
+        if r.verdict == "bound" and r.ir == done and r.bound.op in (">=", ">") and r.bound.value < 1:
+            found.append(CompletionBound(r.bound, r.id))
+        if r.kind == RequirementKind.ACHIEVABILITY and isinstance(r.ir, fm.Multi):  # 'There is a policy under which
+            for o in r.ir.objectives:  # the probability that the mission is complete is at least p and ...'
+                b = o.bound if isinstance(o, Prob) and o.path == done.path else None
+                if b is not None and b.op in (">=", ">") and b.value < 1:
+                    found.append(CompletionBound(b, r.id))
+        for c in r.selection.constraints if r.selection is not None else ():
+            if c.name == COMPLETION and c.op in (">=", ">") and c.value < 1:
+                found.append(CompletionBound(fm.Bound(c.op, c.value), r.id))
+    if not found:
+        return None
+    return max(found, key=lambda c: (c.bound.value, c.bound.op == ">"))
+
+
+def met_by_stopping(r: Requirement) -> Diagnostic | None:
+    """W0505: with `agents may stop`, a requirement 'there is a policy' meets by stopping at once, a policy that never
+    completes the mission: an upper bound on a cost until the mission is over (it spends nothing), an upper bound
+    on the probability of reaching something other than completion, a lower bound on the probability that
+    something never happens. The value printed is that of its own best policy; the deployed policy's value is
+    reported beside it (docs/requirements.md)."""
+    f, b = r.ir, r.bound
+    if r.verdict != "bound" or b is None or r.reading is None or r.reading.quantifier != Quantifier.EXISTS:
+        return None
+    upper = b.op in ("<=", "<")
+    trap = None
+    if isinstance(f, fm.Reward) and upper and f.kind == "reach" and f.target == Atom("end"):
+        trap = f"the expected {f.structure} until the mission is over is 0 when the team stops at once"
+    elif isinstance(f, Prob) and isinstance(f.path, fm.Not) and isinstance(f.path.arg, fm.Until) and not upper \
+            and f.path.arg.left == fm.TRUE and f.path.arg.steps.high is None:
+        trap = "what must never happen does not happen when the team stops at once"
+    elif isinstance(f, Prob) and isinstance(f.path, fm.Until) and upper and f.path.left == fm.TRUE \
+            and f.path.right != Atom("done"):
+        trap = "what it bounds is never reached when the team stops at once"
+    if trap is None:
+        return None
+    return Diagnostic(f"{r.id} is met by a policy that never completes the mission: {trap} (agents may stop); "
+                      "its row gives that policy's value, and the deployed policy's value is reported beside it",
+                      r.span, Severity.WARNING,
+                      hint="a policy is deployed only if it meets the requirement on its own chain; to see what "
+                           "completing costs, trade the probability of completing off against it ('Trade off the "
+                           "probability of completing against battery'), or write 'agents must move'", code="W0505")
+
+
+def _at_least(c: CompletionBound) -> str:
+    return f"with probability {'at least' if c.bound.op == '>=' else 'greater than'} {decimal_text(c.bound.value)}"
+
+
+def at_completion_bound(r: Requirement, c: CompletionBound) -> Requirement:
+    """A goal judged at the completion probability the mission asks for (caps stay invariants)."""
+    if r.kind not in (RequirementKind.VISITS, RequirementKind.FLAGS, RequirementKind.END) or r.verdict != "one":
+        return r
+    return dataclasses.replace(r, verdict="bound", bound=c.bound,
+                               note=f"judged {_at_least(c)}, the probability of completing the mission {c.source} "
+                                    "asks for",
+                               readback=r.readback.replace("with probability 1", _at_least(c)))
+
+
+def mission_requirement(file: str, goals: Iterable[Goal], completion: CompletionBound | None = None) -> Requirement:
+    """The mission-completion check: some policy completes it with probability 1, or with the probability the
+    user asks for themselves (`completion`: a mission that can fail)."""
     ids = ", ".join(g.id for g in goals if g.kind != RequirementKind.CAP)
     formula = Prob(F(Atom("done")), "max")
+    if completion is not None:
+        return Requirement(
+            id="mission", text=f"The mission can be completed (goals {ids}) {_at_least(completion)} (as "
+                               f"{completion.source} asks).",
+            span=Span(file, 1, 1), kind=RequirementKind.MISSION, formula=storm(formula), verdict="bound",
+            bound=completion.bound,
+            readback=f"there is a policy under which, {_at_least(completion)}, eventually the mission is complete",
+            ir=formula)
     return Requirement(
         id="mission",
         text=f"The mission can be completed (goals {ids}) with probability 1.",

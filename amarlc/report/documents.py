@@ -8,7 +8,7 @@ from amarlc.front.mission import Mission, Requirement
 from amarlc.output import dumps
 from amarlc.report.terminal import verdict_rule
 from amarlc.synthesis import Synthesised
-from amarlc.synthesis.front import Front, Vertex, objective_formula
+from amarlc.synthesis.front import Front, TwoJudgements, Vertex
 from amarlc.synthesis.policy import ReadablePolicy, policy_document
 from amarlc.verify import RequirementResult
 
@@ -24,13 +24,14 @@ def results_document(s: Synthesised) -> dict:
     m = s.mission
     results = s.results
     whole = [f for f in s.fronts if f.selection is None]  # fronts no policy is selected from: each reported whole
+    deployed = {j.requirement: j for j in s.front.judged} if s.front is not None else {}
     return {
         "format": RESULTS_FORMAT,
         "amarlc": __version__,
         "storm": storm.storm_version(),
         "mission": {"name": m.name, "file": m.file, **s.prepared.source.document()},
         "model": model_entry(s),
-        "requirements": [requirement_entry(r) for r in results],
+        "requirements": [requirement_entry(r, deployed.get(r.requirement.id)) for r in results],
         **({"policy": policy_entry(s.front)} if s.front is not None else {}),
         **({"pareto": [f.document() for f in whole]} if whole else {}),
         "summary": {
@@ -67,7 +68,9 @@ def policy_entry(front: Front) -> dict:
             "requirements": _checks(v), "method": front.method}  # requirements: Storm on the policy's chain
 
 
-def requirement_entry(r: RequirementResult) -> dict:
+def requirement_entry(r: RequirementResult, deployed: TwoJudgements | None = None) -> dict:
+    """A requirement's value under its own best policy, and (`deployed`) on the deployed policy when they
+    differ."""
     req = r.requirement
     out = {
         "id": req.id,
@@ -82,6 +85,8 @@ def requirement_entry(r: RequirementResult) -> dict:
     out.update(explanation(req))
     if req.divisor:  # an average per step: Storm's value of `formula` divided by the horizon's length
         out["divided_by"] = float(req.divisor)
+    if deployed is not None:
+        out["deployed_policy"] = deployed.document()
     if r.engine:
         out["engine"] = r.engine
     if r.solver:
@@ -139,7 +144,7 @@ def pareto_document(front: Front) -> dict:
     """pareto.json: the objectives, every vertex with its evidence, the selection and its outcome."""
     return {
         "format": PARETO_FORMAT,
-        "objectives": [{"name": o.name, "formula": objective_formula(o), "direction": o.direction}
+        "objectives": [{"name": o.name, "formula": front.formula(o), "direction": o.direction}
                        for o in front.objectives],
         "constraints": list(front.constraints),
         "vertices": [
@@ -153,6 +158,8 @@ def pareto_document(front: Front) -> dict:
         "seconds": round(front.seconds, 3),
         "method": front.method,
         "model": "model.prism",
+        # a mission that can fail: the probability of completing against costs until the mission is over
+        **({"stochastic": True} if front.stochastic else {}),
     }
 
 

@@ -13,6 +13,7 @@ from amarlc.synthesis.front import (
     STORM_SURELY,
     RandomisedOptimum,
     SelectionRule,
+    TwoJudgements,
     Vertex,
     multi_budget,
     objective_formula,
@@ -52,7 +53,7 @@ def best(vertices: tuple[Vertex, ...], rule: SelectionRule) -> str | None:
 
 
 def diagnose(vertices: tuple[Vertex, ...], rule: SelectionRule, mission: Mission,
-             results: Mapping[str, RequirementResult]) -> tuple[str, ...]:
+             results: Mapping[str, RequirementResult], stochastic: bool = False) -> tuple[str, ...]:
     """Which requirement cannot be met, the best value reachable for it, what the closest policy does."""
     out = []
     failing = sorted({rid for v in vertices for rid in v.failed})
@@ -70,7 +71,8 @@ def diagnose(vertices: tuple[Vertex, ...], rule: SelectionRule, mission: Mission
                           "deterministic vertices are not") if req.kind == RequirementKind.ACHIEVABILITY else ""
             out.append(f"{rid} fails on every policy of the front: {req.text}{randomised}")
     if not vertices:
-        return ("no policy completes the mission with probability 1, so the front has no vertex",)
+        ends = "ends" if stochastic else "completes"
+        return (f"no policy {ends} the mission with probability 1, so the front has no vertex",)
     for c in rule.selection.constraints:
         if not any(_meets(v, c) for v in vertices):
             sign = 1 if c.op in ("<=", "<") else -1
@@ -101,6 +103,30 @@ def diagnose(vertices: tuple[Vertex, ...], rule: SelectionRule, mission: Mission
     return tuple(out)
 
 
+def judged_on_deployed(vertices: tuple[Vertex, ...], selected: str | None,
+                       results: tuple[RequirementResult, ...]) -> tuple[TwoJudgements, ...]:
+    """Every checked requirement whose value on the deployed policy differs from its value under its own best
+    policy (none when nothing is deployed)."""
+    if selected is None:
+        return ()
+    v = next(x for x in vertices if x.id == selected)
+    out = []
+    for r in results:
+        if r.requirement.id not in v.checks or r.value is None or r.error:
+            continue
+        value, ok = v.checks[r.requirement.id]
+        if _differs(r.value, value):
+            out.append(TwoJudgements(r.requirement.id, r.value, r.satisfied, value, ok, v.id))
+    return tuple(out)
+
+
+def _differs(a, b) -> bool:
+    if isinstance(a, bool) or isinstance(b, bool) or not isinstance(a, (int, float)) or \
+            not isinstance(b, (int, float)):
+        return a != b
+    return abs(float(a) - float(b)) > 1e-9 * max(1.0, abs(float(a)))
+
+
 def _fmt(x) -> str:
     if isinstance(x, float):
         return f"{x:.6g}"
@@ -109,10 +135,11 @@ def _fmt(x) -> str:
 
 def randomised_optimum(objectives: tuple[Objective, ...], vertices: tuple[Vertex, ...], rule: SelectionRule,
                        selected: str | None, built: storm.Built | None, program: storm.ModelDescription,
-                       timeout: float) -> RandomisedOptimum | None:
+                       timeout: float, stochastic: bool = False, ask_storm: bool = True) -> RandomisedOptimum | None:
     """What randomised policies could reach for the selection: on the convex hull of the vertices (two
-    objectives, one bound on the other), and Storm's numerical multi-objective answer as a check.
-    None when the selection is not of that shape."""
+    objectives, one bound on the other), and Storm's numerical multi-objective answer as a check (not asked with
+    --no-storm-check, which skips every multi-objective query of the front). None when the selection is not of
+    that shape."""
     obj = rule.selection.objective
     cons = rule.selection.constraints
     if len(objectives) != 2 or len(cons) != 1 or {obj.name, cons[0].name} != {o.name for o in objectives}:
@@ -132,12 +159,15 @@ def randomised_optimum(objectives: tuple[Objective, ...], vertices: tuple[Vertex
                 hull = better(y)
         if x1 < limit < x2:
             hull = better(y1 + (limit - x1) / (x2 - x1) * (y2 - y1))
-    query = "multi(" + ", ".join([objective_formula(obj), STORM_SURELY, reward_bound(other.name, other.op, limit)]) \
-        + ")"
-    budget = multi_budget(built, timeout)
+    surely = [] if stochastic else [STORM_SURELY]
+    query = "multi(" + ", ".join([objective_formula(obj, stochastic), *surely,
+                                  reward_bound(other.name, other.op, limit, stochastic)]) + ")"
+    budget = multi_budget(built, timeout) if ask_storm else None
     value = storm.numerical_multi(built, program, query, budget) if budget is not None else None
-    if budget is None:
-        answer: float | str = skip_reason(built)
+    if not ask_storm:
+        answer: float | str = "not asked (--no-storm-check)"
+    elif budget is None:
+        answer = skip_reason(built)
     elif value is None:
         answer = f"no answer within {budget:g} s"
     elif value != value:  # NaN

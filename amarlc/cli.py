@@ -412,6 +412,8 @@ def train_command(
                                   "any-order: the policy's crossings in any order that can still make them all; "
                                   "permissive: per-route crossing budgets, any order."),
     jobs: int = typer.Option(1, "--jobs", help="Seeds trained in parallel processes."),
+    batch: bool = typer.Option(False, "--batch", help="With --jobs: the seeds as one batch in this process, in "
+                               "--jobs threads (no processes to start; the same numbers)."),
     resume: bool = typer.Option(False, "--resume", help="Continue a killed run in OUT from its checkpoints."),
     force: bool = typer.Option(False, "--force", help="Replace the finished run in OUT (without it, a finished "
                                "run is never replaced)."),
@@ -435,8 +437,8 @@ def train_command(
     from amarlc.experiments.train import TrainRequest, train
 
     request = TrainRequest(mission=mission, algo=algo.value, episodes=episodes, seeds=seeds, first_seed=first_seed,
-                           masks=masks, no_masks=no_masks, mode=mode, jobs=jobs, resume=resume, force=force,
-                           settings=tuple(settings), reuse=reuse, adapt=adapt, world=world, out=out,
+                           masks=masks, no_masks=no_masks, mode=mode, jobs=jobs, batch=batch, resume=resume,
+                           force=force, settings=tuple(settings), reuse=reuse, adapt=adapt, world=world, out=out,
                            example=default_out(mission).name)
     summary = train(request, _progress, _Bar, typer.echo)
     typer.echo(summary_text(summary))

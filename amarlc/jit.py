@@ -53,8 +53,9 @@ if INTERNALS:
 
 
 def loop_jit(fn):
-    """njit(cache=True) with LoopCompiler: for a loop that inlines its helpers (plain njit where numba lacks the
-    internals the pass uses: the same values, about half the speed)."""
+    """njit(cache=True, nogil=True) with LoopCompiler: for a loop that inlines its helpers (plain njit where numba
+    lacks the internals the pass uses: the same values, about half the speed). Without Python's lock, so that
+    threads run loops side by side (`experiments.run`'s batches of seeds)."""
     if LoopCompiler is None:  # pragma: no cover
-        return njit(cache=True)(fn)
-    return njit(cache=True, pipeline_class=LoopCompiler)(fn)
+        return njit(cache=True, nogil=True)(fn)
+    return njit(cache=True, nogil=True, pipeline_class=LoopCompiler)(fn)

@@ -324,13 +324,81 @@ def test_same_seed_same_numbers_and_jobs_do_not_matter(tmp_path):
         assert z["Q"].shape[0] == len(z["state_key"]) > 0
 
 
+class _Killed(Exception):
+    """Stands for a kill: raised by a progress callback right after a checkpoint."""
+
+
+def _files(folder):
+    return {p: (folder / p).read_bytes() for p in ("metrics.csv", "summary.json", "tables/seed-0.npz")}
+
+
+@pytest.mark.parametrize("algo", ["iql", "teamq", "wolf"])
+def test_a_run_stopped_after_a_checkpoint_resumes_exactly(tmp_path, algo):
+    """A checkpoint after every chunk of 37 episodes (checkpoint_seconds=0), the run stopped right after the one
+    at episode 111 and resumed: the same metrics, summary and tables as the run trained in one go."""
+    setup = run.set_up(MAP_A, MAP_A_MASKS, "strict")
+    config = TrainConfig(episodes=150, checkpoint_seconds=0)
+    whole, cut = tmp_path / "whole", tmp_path / "cut"
+    for folder in (whole, cut):
+        run.start(folder, setup, algo, config, [0], False)
+    run.train(whole, [0])
+
+    def kill(seed, e):
+        if e == 111:
+            raise _Killed
+
+    with pytest.raises(_Killed):
+        run.train_seed(cut, 0, kill, chunk=37)
+    checkpoint = cut / "checkpoints" / "seed-0.npz"
+    with np.load(checkpoint) as z:
+        assert int(z["episode"]) == 111 and len(z["metrics"]) == 111
+    assert not (cut / "tables" / "seed-0.npz").exists()
+    run.train(cut, [0])
+    assert _files(cut) == _files(whole)
+    assert not checkpoint.exists()
+
+
+def test_checkpoints_are_written_by_time_not_by_episodes(tmp_path):
+    """With checkpoint_seconds far away a seed writes no checkpoint at all, however many chunks it runs; with 0,
+    one after every chunk but the last."""
+    setup = run.set_up(MAP_B, None, "none")
+    for seconds, expected in ((1e9, []), (0, [20, 40, 60])):
+        folder = tmp_path / f"s{seconds}"
+        run.start(folder, setup, "iql", TrainConfig(episodes=80, checkpoint_seconds=seconds), [0], False)
+        seen = []
+
+        def note(seed, e, folder=folder, seen=seen):
+            ck = folder / "checkpoints" / "seed-0.npz"
+            if ck.exists():
+                with np.load(ck) as z:
+                    seen.append(int(z["episode"]))
+
+        run.train_seed(folder, 0, note, chunk=20)
+        assert sorted(set(seen)) == expected
+        assert (folder / "tables" / "seed-0.npz").exists()
+
+
+@pytest.mark.parametrize("algo", ["iql", "wolf"])
+def test_a_batch_of_seeds_gives_each_seed_its_own_numbers(tmp_path, algo):
+    """Seeds as one batch (threads in this process, the loop without Python's lock) against one after another:
+    the same files byte for byte."""
+    setup = run.set_up(MAP_B, None, "none")
+    one, batch = tmp_path / "one", tmp_path / "batch"
+    for folder in (one, batch):
+        run.start(folder, setup, algo, TrainConfig(episodes=200), [0, 1, 2], False)
+    run.train(one, [0, 1, 2])
+    run.train(batch, [0, 1, 2], jobs=2, batch=True)
+    for p in ("metrics.csv", "summary.json", *(f"tables/seed-{s}.npz" for s in (0, 1, 2))):
+        assert (batch / p).read_bytes() == (one / p).read_bytes(), p
+
+
 def _cli(*args, **kw):
     return subprocess.run([sys.executable, "-m", "amarlc", *map(str, args)], capture_output=True, text=True, **kw)
 
 
 @pytest.mark.slow
 def test_a_killed_run_resumes_from_its_checkpoint(tmp_path):
-    args = ["train", MAP_B, "--no-masks", "--seeds", "1", "--episodes", "6000", "--set", "checkpoint_every=100"]
+    args = ["train", MAP_B, "--no-masks", "--seeds", "1", "--episodes", "6000", "--set", "checkpoint_seconds=0"]
     whole = tmp_path / "whole"
     done = _cli(*args, "-o", whole)
     assert done.returncode == 0, done.stderr

@@ -274,7 +274,7 @@ def killed_sweep(tmp_path_factory):
         small = "mission.req"
         [hyperparameters]
         episodes = [300, 2000]  # a short run finishes first; the next gives the kill its time
-        checkpoint_every = 100
+        checkpoint_seconds = 0
     """)
     whole = base / "whole"
     assert _cli("sweep", path, "-o", whole, "--jobs", "2").returncode == 0

@@ -247,7 +247,7 @@ class SeedRun:
         info = json.loads((folder / "adapt" / "adapt.json").read_text(encoding="utf-8"))
         self.folder, self.seed, self.say = folder, seed, say
         self.algo = run["algorithm"]
-        self.config = TrainConfig(**run["config"])
+        self.config = TrainConfig.from_dict(run["config"])
         self.state = load_setup(Path(info["mission"]), Path(info["world"]))
         self.truth = truth_of(self.state)
         self.world = w0  # the true world with the masks in force
@@ -486,7 +486,7 @@ def train(folder: Path, seeds: list[int], jobs: int = 1, progress: Callable[[int
             with ProcessPoolExecutor(min(jobs, len(seeds)), mp_context=_spawn()) as pool:
                 for s in pool.map(_worker, [(str(folder), s) for s in seeds]):
                     if progress:
-                        progress(s, TrainConfig(**read_run(folder)[0]["config"]).episodes)
+                        progress(s, TrainConfig.from_dict(read_run(folder)[0]["config"]).episodes)
         lines = []
         for s in seeds:
             lines.append((folder / "adapt" / f"seed-{s}" / "events.jsonl").read_text(encoding="utf-8"))

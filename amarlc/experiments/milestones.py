@@ -37,7 +37,7 @@ def greedy_checks(folder: Path, every: int = 25, episodes: int = 20) -> dict[int
     every `every` episodes of the run in `folder`, from 0 to the end."""
     run, w = read_run(folder)
     algo = run["algorithm"]
-    config = TrainConfig(**run["config"])
+    config = TrainConfig.from_dict(run["config"])
     inputs = loop_inputs(w, algo, config)
     cols = metric_columns(w)
     seeds, recorded, _ = load_metrics(folder, run, w)

@@ -132,12 +132,24 @@ def npz(arrays: dict[str, np.ndarray], compress: bool = True) -> bytes:
     return npz_bytes(arrays, compress)
 
 
-def train_seed(folder: Path, seed: int, progress: Callable[[int, int], None] | None = None) -> None:
-    """Train one seed of the run in `folder`, from its checkpoint if there is one."""
+FIRST_CHUNK = 32  # episodes in a seed's first call into the loop; then as many as take CHUNK_SECONDS
+CHUNK_SECONDS = 0.25  # at most, between two returns to Python (progress, the checkpoint clock)
+
+
+def train_seed(folder: Path, seed: int, progress: Callable[[int, int], None] | None = None,
+               chunk: int | None = None) -> None:
+    """Train one seed of the run in `folder`, from its checkpoint if there is one.
+
+    The loop runs in chunks of episodes (`chunk`, else FIRST_CHUNK and then as many as took about CHUNK_SECONDS,
+    or a quarter of `checkpoint_seconds` when that is shorter); after a chunk the seed writes a checkpoint when
+    `checkpoint_seconds` have passed since the last one (0: after every chunk), then calls `progress`. Where the
+    chunks end changes nothing in the numbers: every episode reseeds the generator."""
+    import time
+
     run = json.loads((folder / "run.json").read_text())
     with np.load(folder / "world.npz", allow_pickle=False) as z:
         w = World.from_arrays(z)
-    config = TrainConfig(**run["config"])
+    config = TrainConfig.from_dict(run["config"])
     algo = run["algorithm"]
     inputs = loop_inputs(w, algo, config)
     cols = len(metric_columns(w))
@@ -158,12 +170,21 @@ def train_seed(folder: Path, seed: int, progress: Callable[[int, int], None] | N
         tables = initial_tables(folder, seed, algo, w)
     if progress:
         progress(seed, e)
+    every = config.checkpoint_seconds
+    budget = min(CHUNK_SECONDS, every / 4) if every > 0 else CHUNK_SECONDS  # seconds per chunk
+    size = chunk or FIRST_CHUNK
+    saved = time.monotonic()
     while e < config.episodes:
-        stop = min(config.episodes, e + config.checkpoint_every)
+        stop = min(config.episodes, e + size)
+        began = time.monotonic()
         run_chunk(inputs, tables, seed, e, stop, True, metrics[e:stop])
+        now = time.monotonic()
+        if chunk is None:  # about `budget` seconds next time, at most doubling
+            size = max(1, min(2 * size, int((stop - e) * budget / max(now - began, 1e-6))))
         e = stop
-        if e < config.episodes:
+        if e < config.episodes and now - saved >= every:
             write_atomic(ck, npz({**tables.arrays(), "episode": np.array(e), "metrics": metrics[:e]}, False))
+            saved = time.monotonic()
         if progress:
             progress(seed, e)
     write_atomic(final, npz({**tables.arrays(), "metrics": metrics, "seed": np.array(seed)}))
@@ -223,16 +244,21 @@ def start(folder: Path, setup: Setup, algo: str, config: TrainConfig, seeds: lis
         write_folder(folder, files, setup.inputs, RUN_FILES)
 
 
-def train(folder: Path, seeds: list[int], jobs: int = 1, progress: Callable[[int, int], None] | None = None) -> dict:
-    """Train every seed (in `jobs` processes), then write metrics.csv, summary.json and the curves."""
+def train(folder: Path, seeds: list[int], jobs: int = 1, progress: Callable[[int, int], None] | None = None,
+          batch: bool = False) -> dict:
+    """Train every seed (in `jobs` processes, or with `batch` as one batch in this process: `jobs` threads, the
+    compiled loop running without Python's lock), then write metrics.csv, summary.json and the curves."""
     with using(folder):
-        return _train(folder, seeds, jobs, progress)
+        return _train(folder, seeds, jobs, progress, batch)
 
 
-def _train(folder: Path, seeds: list[int], jobs: int, progress: Callable[[int, int], None] | None) -> dict:
+def _train(folder: Path, seeds: list[int], jobs: int, progress: Callable[[int, int], None] | None,
+           batch: bool = False) -> dict:
     if jobs <= 1 or len(seeds) == 1:
         for s in seeds:
             train_seed(folder, s, progress)
+    elif batch:
+        _train_batch(folder, seeds, jobs, progress)
     else:
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor, wait
@@ -256,6 +282,24 @@ def _train(folder: Path, seeds: list[int], jobs: int, progress: Callable[[int, i
                     raise RunError(f"a training process died (killed, or out of memory); the finished "
                                    f"checkpoints are kept: resume with --resume -o {folder}") from None
     return finish(folder)
+
+
+def _train_batch(folder: Path, seeds: list[int], jobs: int, progress: Callable[[int, int], None] | None) -> None:
+    """The seeds in `jobs` threads of this process: no process to start, no second load of numba's cache; the
+    loop releases Python's lock (`nogil`), so the threads run on as many cores. A seed's numbers are its own
+    (numba's generator is per thread, and every episode reseeds it)."""
+    import threading
+    from concurrent.futures import ThreadPoolExecutor
+
+    lock = threading.Lock()
+
+    def report(seed: int, e: int) -> None:
+        with lock:
+            progress(seed, e)
+
+    with ThreadPoolExecutor(min(jobs, len(seeds))) as pool:
+        for f in [pool.submit(train_seed, folder, s, report if progress else None) for s in seeds]:
+            f.result()
 
 
 def read_run(folder: Path) -> tuple[dict, World]:
@@ -292,11 +336,11 @@ def finish(folder: Path) -> dict:
     run, w = read_run(folder)
     seeds, m, cols = load_metrics(folder, run, w)
     buf = io.StringIO()
-    out = csv.writer(buf, lineterminator="\n")
-    out.writerow(["seed", "episode", *cols])
+    csv.writer(buf, lineterminator="\n").writerow(["seed", "episode", *cols])
+    episodes = [str(e) for e in range(m.shape[1])]
     for si, s in enumerate(seeds):
-        for e in range(m.shape[1]):
-            out.writerow([s, e, *(_fmt(x) for x in m[si, e])])
+        columns = [[str(s)] * m.shape[1], episodes, *(_fmt_column(m[si, :, c]) for c in range(m.shape[2]))]
+        buf.writelines(",".join(row) + "\n" for row in zip(*columns))
     write_atomic(folder / "metrics.csv", buf.getvalue())
     summ = summary(run, w, m, cols)
     write_atomic(folder / "summary.json", dumps(summ))
@@ -313,6 +357,14 @@ def _fmt(x: float) -> str:
     return f"{x:.6g}"
 
 
+def _fmt_column(values: np.ndarray) -> list[str]:
+    """`_fmt` of every value of a column, integers at numpy's speed (metrics.csv has a row per episode)."""
+    whole = np.isfinite(values) & (values == np.round(values)) & (np.abs(values) < 2.0 ** 53)
+    if whole.all():
+        return [str(v) for v in values.astype(np.int64).tolist()]
+    return [_fmt(x) for x in values.tolist()]
+
+
 # --- evaluation ----------------------------------------------------------------------------------
 
 
@@ -322,7 +374,7 @@ def evaluate(folder: Path, episodes: int = 10_000) -> dict:
 
     run, w = read_run(folder)
     algo = run["algorithm"]
-    config = TrainConfig(**run["config"])
+    config = TrainConfig.from_dict(run["config"])
     inputs = loop_inputs(w, algo, config)
     cols = metric_columns(w)
     per_seed = []

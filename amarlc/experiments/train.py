@@ -34,6 +34,7 @@ class TrainRequest:
     no_masks: bool = False
     mode: MaskMode = MaskMode.strict
     jobs: int = 1
+    batch: bool = False  # the seeds in `jobs` threads of this process, not processes (run.train)
     resume: bool = False
     force: bool = False
     settings: tuple[str, ...] = ()  # --set name=value
@@ -122,4 +123,4 @@ def train(request: TrainRequest, say: Callable[[str], None], bar: Callable[[list
         partial.write_plan(target, *planned)
         echo(partial.summary_text(planned[0]))
     with bar(seeds, config.episodes) as progress:
-        return run.train(target, seeds, request.jobs, progress)
+        return run.train(target, seeds, request.jobs, progress, request.batch)

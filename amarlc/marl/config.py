@@ -44,7 +44,8 @@ class TrainConfig:
     reuse_exploit: int = 0  # 1: no exploration in the states partial policy reuse copied values into (the thesis
     # removes "previously optimised states from the learning process"; 0: they are explored like any other)
     # runs
-    checkpoint_every: int = 25  # episodes between checkpoints (a killed run loses at most these)
+    checkpoint_seconds: float = 5.0  # seconds between a seed's checkpoints (a killed run loses at most about these;
+    # 0: after every call into the loop, a few hundred milliseconds at most)
     # adaptive runs (--adapt, docs/adapt.md)
     verify_episodes: int = 100  # episodes learned under the backup constraints before the new masks are awaited
     perceive_risk: int = 1  # 1: agents see a door's or route's risk and damage before crossing it; 0: they never do
@@ -58,8 +59,10 @@ class TrainConfig:
         for name, value in asdict(self).items():
             if not math.isfinite(value):
                 raise ConfigError(f"{name} must be a finite number")
-        if self.episodes < 1 or self.max_steps < 1 or self.checkpoint_every < 1:
-            raise ConfigError("episodes, max_steps and checkpoint_every must be at least 1")
+        if self.episodes < 1 or self.max_steps < 1:
+            raise ConfigError("episodes and max_steps must be at least 1")
+        if self.checkpoint_seconds < 0:
+            raise ConfigError("checkpoint_seconds must not be negative")
         if self.max_steps > 100_000:
             raise ConfigError("max_steps must be at most 100,000 (time steps per episode)")
         if not 0.0 < self.epsilon_fraction <= 1.0 or not 0.0 < self.alpha_decay <= 1.0:
@@ -82,6 +85,12 @@ class TrainConfig:
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+    @classmethod
+    def from_dict(cls, values: dict) -> "TrainConfig":
+        """The config of a run.json; one written before checkpoints were timed (`checkpoint_every`, episodes)
+        gets the default `checkpoint_seconds`: how often a seed saves never changes its numbers."""
+        return cls(**{k: v for k, v in values.items() if k != "checkpoint_every"})
 
     @classmethod
     def names(cls) -> list[str]:

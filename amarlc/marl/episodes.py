@@ -110,12 +110,61 @@ def loop_inputs(w: World, algo: str, config: TrainConfig, watch: Watch | None = 
                       schedule(config), watch)
 
 
+def _index_width(keys: int) -> int:
+    """A power of two at least twice `keys` (the state index is at most half full)."""
+    return 1 << max(4, int(2 * keys - 1).bit_length())
+
+
+class StateIndex:
+    """The tables' state index as a mapping (state key -> row) for Python: the compiled loop reads and extends the
+    same arrays (`Tables.index`, `Tables.used[1]`)."""
+
+    def __init__(self, tables: "Tables"):
+        self._t = tables
+
+    def __len__(self) -> int:
+        return int(self._t.used[1])
+
+    def __contains__(self, key) -> bool:
+        return self.get(key) is not None
+
+    def get(self, key, default=None):
+        from amarlc.marl.loop import index_find
+
+        row = int(index_find(self._t.index, np.int64(key)))
+        return default if row < 0 else row
+
+    def __getitem__(self, key) -> int:
+        row = self.get(key)
+        if row is None:
+            raise KeyError(key)
+        return row
+
+    def __setitem__(self, key, row) -> None:
+        from amarlc.marl.loop import index_put
+
+        t = self._t
+        if 2 * (int(t.used[1]) + 1) > t.index.shape[1]:
+            t.reindex(_index_width(int(t.used[1]) + 1))
+        if index_put(t.index, np.int64(key), np.int64(row)):
+            t.used[1] += 1
+
+    def items(self) -> list[tuple[int, int]]:
+        idx = self._t.index
+        full = idx[0] >= 0
+        return list(zip(idx[0, full].tolist(), idx[1, full].tolist()))
+
+    def keys(self) -> list[int]:
+        return [k for k, _ in self.items()]
+
+    def __iter__(self):
+        return iter(self.keys())
+
+
 class Tables:
-    """A learner's tables, grown as states are met (rows are states, columns actions)."""
+    """A learner's tables, grown as states are met (rows are states, columns actions), and their state index."""
 
     def __init__(self, algo: str, width: int, rows: int = 4096):
-        from numba import typed, types
-
         self.algo = algo
         self.width = width
         self.Q = np.zeros((rows, width))
@@ -123,9 +172,22 @@ class Tables:
         self.pi = np.zeros((rows, width) if wolf else (1, 1))
         self.avg = np.zeros((rows, width) if wolf else (1, 1))
         self.count = np.zeros(rows if wolf else 1)
-        self.keys = typed.Dict.empty(types.int64, types.int64)
-        self.used = np.zeros(1, np.int64)
+        self.index = np.full((2, _index_width(rows)), -1, np.int64)  # state key -> row (loop.index_slot)
+        self.used = np.zeros(2, np.int64)  # rows used, keys in the index
         self.copied = 0  # rows 0..copied-1 hold values partial policy reuse copied (experiments/reuse.py)
+
+    @property
+    def keys(self) -> StateIndex:
+        return StateIndex(self)
+
+    def reindex(self, width: int) -> None:
+        """The state index rebuilt `width` wide (rows keep their numbers: the tables do not change)."""
+        from amarlc.marl.loop import index_fill
+
+        full = self.index[0] >= 0
+        index = np.full((2, width), -1, np.int64)
+        index_fill(index, self.index[0, full].copy(), self.index[1, full].copy())
+        self.index = index
 
     def grow(self) -> None:
         def bigger(a):
@@ -134,19 +196,17 @@ class Tables:
         self.Q = bigger(self.Q)
         if self.algo == "wolf":
             self.pi, self.avg, self.count = bigger(self.pi), bigger(self.avg), bigger(self.count)
+        self.reindex(max(_index_width(len(self.Q)), _index_width(2 * int(self.used[1]))))
 
     def learner(self, learn: bool) -> Learner:
-        return Learner(ALGORITHMS[self.algo], self.Q, self.pi, self.avg, self.count, self.keys, self.used, learn,
+        return Learner(ALGORITHMS[self.algo], self.Q, self.pi, self.avg, self.count, self.index, self.used, learn,
                        self.copied)
 
     def arrays(self) -> dict[str, np.ndarray]:
-        from amarlc.marl.loop import dump_keys
-
         u = int(self.used[0])
-        keys = np.zeros(len(self.keys), np.int64)
-        rows = np.zeros(len(self.keys), np.int64)
-        dump_keys(self.keys, keys, rows)
-        order = np.argsort(rows)
+        full = self.index[0] >= 0
+        keys, rows = self.index[0, full], self.index[1, full]
+        order = np.argsort(rows, kind="stable")
         out = {"Q": self.Q[:u], "state_key": keys[order], "row": rows[order]}
         if self.algo == "wolf":
             out.update(pi=self.pi[:u], average_pi=self.avg[:u], visits=self.count[:u])
@@ -156,7 +216,7 @@ class Tables:
 
     @classmethod
     def from_arrays(cls, algo: str, a) -> "Tables":
-        from amarlc.marl.loop import fill_keys
+        from amarlc.marl.loop import index_fill
 
         Q = np.asarray(a["Q"])
         t = cls(algo, Q.shape[1], max(4096, 2 * len(Q)))
@@ -165,8 +225,10 @@ class Tables:
         if algo == "wolf":
             t.pi[:u], t.avg[:u], t.count[:u] = a["pi"], a["average_pi"], a["visits"]
         t.copied = int(a["copied_rows"]) if "copied_rows" in getattr(a, "files", a) else 0
-        fill_keys(t.keys, np.asarray(a["state_key"], np.int64), np.asarray(a["row"], np.int64))
-        t.used[0] = u
+        keys, rows = np.asarray(a["state_key"], np.int64), np.asarray(a["row"], np.int64)
+        t.index = np.full((2, max(t.index.shape[1], _index_width(len(keys)))), -1, np.int64)
+        index_fill(t.index, keys, rows)
+        t.used[0], t.used[1] = u, len(keys)
         return t
 
 

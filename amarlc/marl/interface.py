@@ -14,14 +14,11 @@ touch loop.py.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 
 from amarlc.masks.modes import MaskMode
-
-if TYPE_CHECKING:
-    from numba.typed import Dict
 
 # how masks apply (World.mask_mode): the masks runtime's modes, and none (the unconstrained baseline)
 MASK_NONE, MASK_STRICT, MASK_PERMISSIVE, MASK_ANY_ORDER = 0, 1, 2, 3
@@ -98,8 +95,8 @@ class Learner(NamedTuple):
     pi: np.ndarray  # WoLF-PHC only (else 1 x 1)
     avg: np.ndarray
     count: np.ndarray
-    keys: Dict  # int64 -> int64: state key -> row
-    used: np.ndarray  # (1,) rows used
+    index: np.ndarray  # (2, W) int64: state key -> row, an open-addressing hash table (`loop.index_slot`)
+    used: np.ndarray  # (2,) rows used, keys in the index
     learn: bool
     copied: int  # rows 0..copied-1: values copied by partial policy reuse (Schedule.reuse_exploit)
 

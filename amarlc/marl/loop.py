@@ -208,15 +208,32 @@ def _progress(visits, need, vstride, collected, fstride):
 
 
 @njit(cache=True, inline="always")
+def index_slot(index, key):
+    """Where state key `key` is in the state index, or the empty slot where it goes: `index` is an open-addressing
+    hash table (row 0 the keys, -1 where empty; row 1 their table rows; a power-of-two width), probed linearly
+    from the key's high bits times a Fibonacci constant (two array reads per lookup, against a numba dict's
+    hashing and locking)."""
+    mask = index.shape[1] - 1
+    h = ((key * -7046029254386353131) >> 32) & mask  # 0x9E3779B97F4A7C15 as a signed 64-bit number
+    while index[0, h] != key and index[0, h] != -1:
+        h = (h + 1) & mask
+    return h
+
+
+@njit(cache=True, inline="always")
 def _row(index, used, key, create, algo, pi, avg, allowed_row):
-    """The table row of a state key; a new row when `create` (else -1 for a state never met)."""
-    if key in index:
-        return index[key]
+    """The table row of a state key; a new row when `create` (else -1 for a state never met). `used`: rows used,
+    then keys in the index."""
+    h = index_slot(index, key)
+    if index[0, h] == key:
+        return index[1, h]
     if not create:
         return -1
     row = used[0]
     used[0] += 1
-    index[key] = row
+    used[1] += 1
+    index[0, h] = key
+    index[1, h] = row
     if algo == WOLF:
         wolf.init_row(pi, avg, row, allowed_row)
     return row
@@ -497,7 +514,7 @@ def run_episodes(world, masks, keys, learner, schedule, watch, seed, e0, e1, met
     allowed_tab, nxt, budget, live = masks.allowed, masks.nxt, masks.budget, masks.live
     N, P, M, vstride, fstride, bstride = keys.N, keys.P, keys.M, keys.vstride, keys.fstride, keys.bstride
     algo, Q, pi, avg, count = learner.algo, learner.Q, learner.pi, learner.avg, learner.count
-    index, used, learn, copied = learner.keys, learner.used, learner.learn, learner.copied
+    index, used, learn, copied = learner.index, learner.used, learner.learn, learner.copied
     seen, crossed, veto_of, veto, raised, stop_on_alarm = \
         watch.seen, watch.crossed, watch.veto_of, watch.veto, watch.raised, watch.stop
     s = schedule
@@ -514,8 +531,8 @@ def run_episodes(world, masks, keys, learner, schedule, watch, seed, e0, e1, met
     allowed, allowed2 = np.zeros((n, K), np.int8), np.zeros((n, K), np.int8)
     stack = np.zeros(cond_ops.shape[0] + 1, np.bool_)
     for e in range(e0, e1):
-        if learn and used[0] + margin > Q.shape[0]:
-            return e
+        if learn and (used[0] + margin > Q.shape[0] or 2 * (used[1] + margin) > index.shape[1]):
+            return e  # the tables or the index must grow first
         np.random.seed(episode_seed(seed, e))
         frac = e / max(1.0, s.epsilon_fraction * s.episodes)
         eps = s.epsilon_end + (s.epsilon_start - s.epsilon_end) * max(0.0, 1.0 - frac) if learn else 0.0
@@ -588,16 +605,26 @@ def run_episodes(world, masks, keys, learner, schedule, watch, seed, e0, e1, met
 
 
 @njit(cache=True)
-def fill_keys(keys, key_array, row_array):
-    """Rebuild the state index from a checkpoint."""
-    for x in range(key_array.shape[0]):
-        keys[key_array[x]] = row_array[x]
+def index_find(index, key):
+    """The row of `key` in the state index (-1: none), for Python (`episodes.StateIndex`)."""
+    h = index_slot(index, key)
+    return index[1, h] if index[0, h] == key else -1
 
 
 @njit(cache=True)
-def dump_keys(keys, key_array, row_array):
-    x = 0
-    for k, v in keys.items():
-        key_array[x] = k
-        row_array[x] = v
-        x += 1
+def index_put(index, key, row):
+    """Set the row of `key`; returns whether the key is new (the caller keeps the index at most half full)."""
+    h = index_slot(index, key)
+    new = index[0, h] != key
+    index[0, h] = key
+    index[1, h] = row
+    return new
+
+
+@njit(cache=True)
+def index_fill(index, key_array, row_array):
+    """Put every (key, row) into an empty index (one at least twice as wide as there are keys)."""
+    for x in range(key_array.shape[0]):
+        h = index_slot(index, key_array[x])
+        index[0, h] = key_array[x]
+        index[1, h] = row_array[x]

@@ -5,6 +5,10 @@
 The bootstrap maximum runs over the actions the mask allows in s' only: values of forbidden
 actions never leak into allowed ones (tabular-marl.md, section 3). These functions are the
 whole rule; `loop.py` calls them, and the tests call them on hand-computed cases.
+
+The loop calls the `_at` forms, which read the mask as row `i` of a 2-D array and are inlined
+(`inline="always"`): no array view and no call, so no reference count per step (`amarlc.jit`);
+the plain forms take the mask as a 1-D array.
 """
 
 from __future__ import annotations
@@ -13,51 +17,51 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True)
-def best_value(Q, row, allowed):
-    """max over allowed actions of Q[row] (0 for a state never seen)."""
+@njit(cache=True, inline="always")
+def best_value_at(Q, row, allowed, i):
+    """max over the actions allowed[i] allows of Q[row] (0 for a state never seen)."""
     if row < 0:
         return 0.0
     best = -np.inf
-    for k in range(allowed.shape[0]):
-        if allowed[k] and Q[row, k] > best:
+    for k in range(allowed.shape[1]):
+        if allowed[i, k] and Q[row, k] > best:
             best = Q[row, k]
     return best if best > -np.inf else 0.0
 
 
-@njit(cache=True)
-def update(Q, row, a, r, next_row, next_allowed, terminal, alpha, gamma):
+@njit(cache=True, inline="always")
+def update_at(Q, row, a, r, next_row, next_allowed, i, terminal, alpha, gamma):
     """One Q-learning step; `terminal` drops the bootstrap (the episode or the agent is finished)."""
     target = r
     if not terminal:
-        target += gamma * best_value(Q, next_row, next_allowed)
+        target += gamma * best_value_at(Q, next_row, next_allowed, i)
     Q[row, a] += alpha * (target - Q[row, a])
 
 
-@njit(cache=True)
-def uniform(allowed):
-    """A uniformly random allowed action."""
+@njit(cache=True, inline="always")
+def uniform_at(allowed, i):
+    """A uniformly random action among those allowed[i] allows."""
     n = 0
-    for k in range(allowed.shape[0]):
-        n += allowed[k] != 0
+    for k in range(allowed.shape[1]):
+        n += allowed[i, k] != 0
     pick = int(np.random.random() * n)
-    for k in range(allowed.shape[0]):
-        if allowed[k]:
+    for k in range(allowed.shape[1]):
+        if allowed[i, k]:
             if pick == 0:
                 return k
             pick -= 1
     return 0
 
 
-@njit(cache=True)
-def greedy(values, row, allowed):
+@njit(cache=True, inline="always")
+def greedy_at(values, row, allowed, i):
     """argmax of values[row] over allowed actions, ties broken at random (uniform for an unseen state)."""
     if row < 0:
-        return uniform(allowed)
+        return uniform_at(allowed, i)
     best = -np.inf
     choice, ties = 0, 0
-    for k in range(allowed.shape[0]):
-        if not allowed[k]:
+    for k in range(allowed.shape[1]):
+        if not allowed[i, k]:
             continue
         v = values[row, k]
         if v > best:
@@ -69,9 +73,34 @@ def greedy(values, row, allowed):
     return choice
 
 
-@njit(cache=True)
-def choose(Q, row, allowed, epsilon):
+@njit(cache=True, inline="always")
+def choose_at(Q, row, allowed, i, epsilon):
     """Epsilon-greedy inside the mask."""
     if np.random.random() < epsilon:
-        return uniform(allowed)
-    return greedy(Q, row, allowed)
+        return uniform_at(allowed, i)
+    return greedy_at(Q, row, allowed, i)
+
+
+@njit(cache=True)
+def best_value(Q, row, allowed):
+    return best_value_at(Q, row, allowed.reshape((1, allowed.shape[0])), 0)
+
+
+@njit(cache=True)
+def update(Q, row, a, r, next_row, next_allowed, terminal, alpha, gamma):
+    update_at(Q, row, a, r, next_row, next_allowed.reshape((1, next_allowed.shape[0])), 0, terminal, alpha, gamma)
+
+
+@njit(cache=True)
+def uniform(allowed):
+    return uniform_at(allowed.reshape((1, allowed.shape[0])), 0)
+
+
+@njit(cache=True)
+def greedy(values, row, allowed):
+    return greedy_at(values, row, allowed.reshape((1, allowed.shape[0])), 0)
+
+
+@njit(cache=True)
+def choose(Q, row, allowed, epsilon):
+    return choose_at(Q, row, allowed.reshape((1, allowed.shape[0])), 0, epsilon)

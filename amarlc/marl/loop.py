@@ -51,7 +51,7 @@ def episode_seed(seed, episode):
     return (seed * 1000003 + episode * 7919 + 12345) % 4294967295
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _popcount(x):
     n = 0
     while x:
@@ -60,7 +60,7 @@ def _popcount(x):
     return n
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _compare(value, cmp, n):
     if cmp == CMP_AT_LEAST:
         return value >= n
@@ -221,9 +221,9 @@ def index_slot(index, key):
 
 
 @njit(cache=True, inline="always")
-def _row(index, used, key, create, algo, pi, avg, allowed_row):
+def _row(index, used, key, create, algo, pi, avg, allowed, ai):
     """The table row of a state key; a new row when `create` (else -1 for a state never met). `used`: rows used,
-    then keys in the index."""
+    then keys in the index; WoLF-PHC's policies start uniform over allowed[ai]."""
     h = index_slot(index, key)
     if index[0, h] == key:
         return index[1, h]
@@ -235,28 +235,28 @@ def _row(index, used, key, create, algo, pi, avg, allowed_row):
     index[0, h] = key
     index[1, h] = row
     if algo == WOLF:
-        wolf.init_row(pi, avg, row, allowed_row)
+        wolf.init_row_at(pi, avg, row, allowed, ai)
     return row
 
 
 @njit(cache=True, inline="always")
 def _team_row(node, active, prog, N, M, mask_mode, comp_of, mstate, remaining, bstride, index, used, create, algo,
-              pi, avg, allowed_row):
+              pi, avg, allowed):
     """Team-Q: the row of the team's state (its progress, then per agent its node, + N once it can no longer
     act, and its mask state)."""
     key = prog
     for i in range(node.shape[0]):
         digit = node[i] if active[i] else node[i] + N
         key = (key * (2 * N) + digit) * M + _mask_key(i, mask_mode, comp_of, mstate, remaining, bstride)
-    return _row(index, used, key, create, algo, pi, avg, allowed_row)
+    return _row(index, used, key, create, algo, pi, avg, allowed, 0)
 
 
 @njit(cache=True, inline="always")
 def _agent_row(i, node, prog, P, M, mask_mode, comp_of, mstate, remaining, bstride, index, used, create, algo, pi,
-               avg, allowed_row):
+               avg, allowed):
     """IQL, WoLF-PHC: the row of agent i's state (its node, the team's progress, its mask state, itself)."""
     key = ((node[i] * P + prog) * M + _mask_key(i, mask_mode, comp_of, mstate, remaining, bstride)) * node.shape[0] + i
-    return _row(index, used, key, create, algo, pi, avg, allowed_row)
+    return _row(index, used, key, create, algo, pi, avg, allowed, i)
 
 
 @njit(cache=True, inline="always")
@@ -285,15 +285,45 @@ def _start_episode(e, start, battery, node, active, damaged, depleted, left, pen
 
 @njit(cache=True, inline="always")
 def _allowed_all(node, active, succ, gate, mask_mode, allowed_tab, comp_of, col_of, mstate, remaining, live,
-                 route_source, route_target, must_move, n_locations, veto, out):
-    """Every agent's allowed actions (`allowed_actions`); an agent that can no longer act only stays."""
+                 route_source, route_target, must_move, n_locations, veto, out, fixed, fixed_allowed):
+    """Every agent's allowed actions (`allowed_actions`); an agent that can no longer act only stays. With
+    `fixed` they are read from `fixed_allowed` (`_fixed_tables`)."""
     for i in range(node.shape[0]):
-        if active[i]:
-            allowed_actions(i, node[i], succ, gate, mask_mode, allowed_tab, comp_of, col_of, mstate, remaining, live,
-                            route_source, route_target, must_move, n_locations, veto, out[i])
-        else:
+        if not active[i]:
             out[i, :] = 0
             out[i, 0] = 1
+        elif fixed:
+            m = mstate[comp_of[i]] if mask_mode == MASK_STRICT else 0
+            for k in range(out.shape[1]):
+                out[i, k] = fixed_allowed[i, node[i], m, k]
+        else:
+            allowed_actions(i, node[i], succ, gate, mask_mode, allowed_tab, comp_of, col_of, mstate, remaining, live,
+                            route_source, route_target, must_move, n_locations, veto, out[i])
+
+
+@njit(cache=True)
+def _fixed_tables(succ, gate, mask_mode, allowed_tab, comp_of, col_of, remaining, live, route_source, route_target,
+                  must_move, n_locations, veto):
+    """Where what an agent may do depends on its node and its mask state alone (no masks, or strict ones, and no
+    alarm that could forbid a move): per agent, node and mask state, its allowed actions and, per action, the
+    gate its move goes through (`gate_choice`), computed once per call of the loop rather than once per step."""
+    n, N, K = succ.shape[0], succ.shape[1], succ.shape[2]
+    S = allowed_tab.shape[1] if mask_mode == MASK_STRICT else 1
+    fixed_allowed = np.zeros((n, N, S, K), np.int8)
+    fixed_gate = np.zeros((n, N, S, K), np.int64)
+    mstate = np.zeros(max(1, allowed_tab.shape[0]), np.int64)
+    for i in range(n):
+        for m in range(S):
+            mstate[comp_of[i]] = m
+            for u in range(N):
+                allowed_actions(i, u, succ, gate, mask_mode, allowed_tab, comp_of, col_of, mstate, remaining, live,
+                                route_source, route_target, must_move, n_locations, veto, fixed_allowed[i, u, m])
+                for k in range(K):
+                    if succ[i, u, k] >= 0 and gate[i, u, k, 0] >= 0:
+                        fixed_gate[i, u, m, k] = gate_choice(i, u, k, gate, mask_mode, allowed_tab, comp_of, col_of,
+                                                             mstate, remaining, live, route_source, route_target,
+                                                             n_locations, veto)
+    return fixed_allowed, fixed_gate
 
 
 @njit(cache=True, inline="always")
@@ -302,18 +332,20 @@ def _rows(algo, node, active, prog, N, P, M, mask_mode, comp_of, mstate, remaini
     """The learners' rows of the current state (Team-Q: the team's; else each agent's), created when `create`."""
     if algo == TEAMQ:
         rows[0] = _team_row(node, active, prog, N, M, mask_mode, comp_of, mstate, remaining, bstride, index, used,
-                            create, algo, pi, avg, allowed[0])
+                            create, algo, pi, avg, allowed)
     else:
         for i in range(node.shape[0]):
             rows[i] = _agent_row(i, node, prog, P, M, mask_mode, comp_of, mstate, remaining, bstride, index, used,
-                                 create, algo, pi, avg, allowed[i])
+                                 create, algo, pi, avg, allowed)
 
 
 @njit(cache=True, inline="always")
-def _choose(algo, Q, pi, rows, allowed, active, acts, acted, reward, eps, exploit_copied, copied, learn, K):
-    """Every agent's action (Team-Q: the joint action); `acted`: who acts in this step; rewards reset."""
+def _choose(algo, Q, pi, rows, allowed, active, acts, acted, reward, eps, exploit_copied, copied, learn, K, joint):
+    """Every agent's action (Team-Q: the joint action; `joint`: room for its mask); `acted`: who acts in this
+    step; rewards reset."""
     if algo == TEAMQ:
-        ja = teamq.choose(Q, rows[0], allowed, 0.0 if exploit_copied and 0 <= rows[0] < copied else eps, K)
+        ja = teamq.choose_into(Q, rows[0], allowed, 0.0 if exploit_copied and 0 <= rows[0] < copied else eps, K,
+                               joint)
         for i in range(acts.shape[0]):
             acts[i] = ja % K
             ja //= K
@@ -324,10 +356,10 @@ def _choose(algo, Q, pi, rows, allowed, active, acts, acted, reward, eps, exploi
             acts[i] = 0
         elif algo == IQL:
             eps_i = 0.0 if exploit_copied and 0 <= rows[i] < copied else eps
-            acts[i] = iql.choose(Q, rows[i], allowed[i], eps_i) if learn else iql.greedy(Q, rows[i], allowed[i])
+            acts[i] = iql.choose_at(Q, rows[i], allowed, i, eps_i) if learn else iql.greedy_at(Q, rows[i], allowed, i)
         elif algo == WOLF:
             eps_i = 0.0 if exploit_copied and 0 <= rows[i] < copied else eps
-            acts[i] = wolf.choose(pi, rows[i], allowed[i], eps_i) if learn else iql.greedy(pi, rows[i], allowed[i])
+            acts[i] = wolf.choose_at(pi, rows[i], allowed, i, eps_i) if learn else iql.greedy_at(pi, rows[i], allowed, i)
 
 
 @njit(cache=True, inline="always")
@@ -433,18 +465,18 @@ def _finish_step(cond_ops, atoms, visits, collected, node_loc, node, damaged, st
 
 @njit(cache=True, inline="always")
 def _learn_team(learn, finished, Q, pi, avg, rows, rows2, acts, reward, allowed2, node, active, prog, N, M, mask_mode,
-                comp_of, mstate, remaining, bstride, index, used, alpha, gamma, K):
+                comp_of, mstate, remaining, bstride, index, used, alpha, gamma, K, joint):
     """Team-Q's learning update after a step: the row of the team's new state (created when first met, unless
     the episode is over), one joint update, and the new row becomes the current one."""
     rows2[0] = _team_row(node, active, prog, N, M, mask_mode, comp_of, mstate, remaining, bstride, index, used,
-                         learn and not finished, TEAMQ, pi, avg, allowed2[0])
+                         learn and not finished, TEAMQ, pi, avg, allowed2)
     if learn:
         a = 0
         scale = 1
         for i in range(acts.shape[0]):
             a += acts[i] * scale
             scale *= K
-        teamq.update(Q, rows[0], a, reward.sum(), rows2[0], allowed2, finished, alpha, gamma, K)
+        teamq.update_into(Q, rows[0], a, reward.sum(), rows2[0], allowed2, finished, alpha, gamma, K, joint)
     rows[0] = rows2[0]
 
 
@@ -460,15 +492,15 @@ def _learn_agents(algo, learn, finished, Q, pi, avg, count, rows, rows2, acts, a
         done_i = finished or not active[i]
         if not done_i:
             rows2[i] = _agent_row(i, node, prog, P, M, mask_mode, comp_of, mstate, remaining, bstride, index, used,
-                                  learn, algo, pi, avg, allowed2[i])
+                                  learn, algo, pi, avg, allowed2)
         else:
             rows2[i] = -1
         if learn:
             if algo == IQL:
-                iql.update(Q, rows[i], acts[i], reward[i], rows2[i], allowed2[i], done_i, alpha, gamma)
+                iql.update_at(Q, rows[i], acts[i], reward[i], rows2[i], allowed2, i, done_i, alpha, gamma)
             else:
-                wolf.update(Q, pi, avg, count, rows[i], acts[i], reward[i], rows2[i], allowed2[i], allowed[i], done_i,
-                            alpha, gamma, delta_win, delta_lose)
+                wolf.update_at(Q, pi, avg, count, rows[i], acts[i], reward[i], rows2[i], allowed2, allowed, i, done_i,
+                               alpha, gamma, delta_win, delta_lose)
         rows[i] = rows2[i]
 
 
@@ -530,6 +562,11 @@ def run_episodes(world, masks, keys, learner, schedule, watch, seed, e0, e1, met
     visits, last, totals = np.zeros(L, np.int64), np.zeros(L, np.int64), np.zeros(route_quantity.shape[2])
     allowed, allowed2 = np.zeros((n, K), np.int8), np.zeros((n, K), np.int8)
     stack = np.zeros(cond_ops.shape[0] + 1, np.bool_)
+    joint = np.zeros((1, K ** n if algo == TEAMQ else 1), np.int8)  # Team-Q: the joint actions' mask
+    fixed = (mask_mode == MASK_NONE or mask_mode == MASK_STRICT) and not veto.any() and not veto_of.any()
+    fixed_allowed, fixed_gate = _fixed_tables(succ, gate, mask_mode, allowed_tab, comp_of, col_of, budget, live,
+                                              route_source, route_target, must_move, L, veto) if fixed else \
+        (np.zeros((1, 1, 1, 1), np.int8), np.zeros((1, 1, 1, 1), np.int64))
     for e in range(e0, e1):
         if learn and (used[0] + margin > Q.shape[0] or 2 * (used[1] + margin) > index.shape[1]):
             return e  # the tables or the index must grow first
@@ -547,11 +584,11 @@ def run_episodes(world, masks, keys, learner, schedule, watch, seed, e0, e1, met
             trace[0, :] = node
         prog = _progress(visits, need, vstride, collected, fstride)
         _allowed_all(node, active, succ, gate, mask_mode, allowed_tab, comp_of, col_of, mstate, remaining, live,
-                     route_source, route_target, must_move, L, veto, allowed)
+                     route_source, route_target, must_move, L, veto, allowed, fixed, fixed_allowed)
         _rows(algo, node, active, prog, N, P, M, mask_mode, comp_of, mstate, remaining, bstride, index, used, learn,
               pi, avg, allowed, rows)
         while t < s.max_steps:
-            _choose(algo, Q, pi, rows, allowed, active, acts, acted, reward, eps, exploit_copied, copied, learn, K)
+            _choose(algo, Q, pi, rows, allowed, active, acts, acted, reward, eps, exploit_copied, copied, learn, K, joint)
             for i in range(n):  # every acting agent steps, in index order
                 if not acted[i]:
                     continue
@@ -559,8 +596,11 @@ def run_episodes(world, masks, keys, learner, schedule, watch, seed, e0, e1, met
                 u, k = node[i], acts[i]
                 j, g = commit[i, u, k], 0
                 if gate.shape[3] > 1 and gate[i, u, k, 1] >= 0:  # several moves through one passage: the first allowed
-                    g = gate_choice(i, u, k, gate, mask_mode, allowed_tab, comp_of, col_of, mstate, remaining, live,
-                                    route_source, route_target, L, veto)
+                    if fixed:
+                        g = fixed_gate[i, u, mstate[comp_of[i]] if mask_mode == MASK_STRICT else 0, k]
+                    else:
+                        g = gate_choice(i, u, k, gate, mask_mode, allowed_tab, comp_of, col_of, mstate, remaining,
+                                        live, route_source, route_target, L, veto)
                     j = gate[i, u, k, g]
                 used_now = _take_action(i, u, k, j, g, node, succ, battery, s.idle_battery, s.battery_weight, left,
                                         reward, pending, route_damage, mask_mode, comp_of, col_of, mstate, nxt,
@@ -575,26 +615,32 @@ def run_episodes(world, masks, keys, learner, schedule, watch, seed, e0, e1, met
                                                         seen, raised, veto, veto_of, bound_quantity, bound_location,
                                                         bound_value, bound_strict, violated)
                     alarmed |= seen_now
+                    l = route_target[i, a]
+                    if need[l] > 0 and visits[l] <= need[l]:  # a visit that counts: progress (`_progress`)
+                        prog += vstride[l]
+                before = collected
                 collected = _end_step(i, node[i], node_flags, collected, reward, s.flag_reward, left, used_now,
                                       depleted, active)
+                prog += (collected - before) * fstride  # the flags it picked up (bits collected had not)
             t += 1
             if tracing and t < trace.shape[0]:
                 trace[t, :] = node
             complete, finished, total_reward = _finish_step(cond_ops, atoms, visits, collected, node_loc, node, damaged,
                                                             stack, acted, active, reward, s.complete_reward,
                                                             total_reward)
-            # the next state: what each agent may do there, and what was learned
-            prog = _progress(visits, need, vstride, collected, fstride)
+            # the next state (its progress kept up to date above): what each agent may do there, and what was learned
             _allowed_all(node, active, succ, gate, mask_mode, allowed_tab, comp_of, col_of, mstate, remaining, live,
-                         route_source, route_target, must_move, L, veto, allowed2)
+                         route_source, route_target, must_move, L, veto, allowed2, fixed, fixed_allowed)
             if algo == TEAMQ:
                 _learn_team(learn, finished, Q, pi, avg, rows, rows2, acts, reward, allowed2, node, active, prog, N, M,
-                            mask_mode, comp_of, mstate, remaining, bstride, index, used, alpha, s.gamma, K)
+                            mask_mode, comp_of, mstate, remaining, bstride, index, used, alpha, s.gamma, K, joint)
             else:
                 _learn_agents(algo, learn, finished, Q, pi, avg, count, rows, rows2, acts, acted, active, reward,
                               allowed, allowed2, node, prog, P, M, mask_mode, comp_of, mstate, remaining, bstride,
                               index, used, alpha, s.gamma, s.delta_win, s.delta_lose)
-            allowed[:, :] = allowed2
+            for i in range(n):
+                for k in range(K):
+                    allowed[i, k] = allowed2[i, k]
             if finished:
                 break
         _record(metrics, e - e0, steps, t, left, totals, risk_q, collected, visits, need, complete, violated, depleted,

@@ -16,7 +16,7 @@ from numba import njit
 from amarlc.marl import iql
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def joint_allowed(allowed, j, K):
     """Whether every agent's part of joint action j is allowed (allowed: agents x K)."""
     for i in range(allowed.shape[0]):
@@ -26,26 +26,38 @@ def joint_allowed(allowed, j, K):
     return True
 
 
-@njit(cache=True)
-def joint_mask(allowed, K):
-    """The allowed joint actions as one mask over sum_i a_i K^i (so the single-agent rules apply)."""
-    out = np.zeros(K ** allowed.shape[0], np.int8)
-    for j in range(out.shape[0]):
-        out[j] = joint_allowed(allowed, j, K)
+@njit(cache=True, inline="always")
+def joint_mask_into(allowed, K, out):
+    """The allowed joint actions as one mask over sum_i a_i K^i (so the single-agent rules apply), into row 0 of
+    `out` (1 x K^n; the loop allocates it once)."""
+    for j in range(out.shape[1]):
+        out[0, j] = joint_allowed(allowed, j, K)
     return out
 
 
 @njit(cache=True)
+def joint_mask(allowed, K):
+    return joint_mask_into(allowed, K, np.zeros((1, K ** allowed.shape[0]), np.int8))[0]
+
+
+@njit(cache=True)
 def best_value(Q, row, allowed, K):
-    return iql.best_value(Q, row, joint_mask(allowed, K))
+    return iql.best_value_at(Q, row, joint_mask_into(allowed, K, np.zeros((1, K ** allowed.shape[0]), np.int8)), 0)
+
+
+@njit(cache=True, inline="always")
+def update_into(Q, row, a, r, next_row, next_allowed, terminal, alpha, gamma, K, joint):
+    """`update` with `joint` as room for the joint mask."""
+    iql.update_at(Q, row, a, r, next_row, joint_mask_into(next_allowed, K, joint), 0, terminal, alpha, gamma)
 
 
 @njit(cache=True)
 def update(Q, row, a, r, next_row, next_allowed, terminal, alpha, gamma, K):
-    iql.update(Q, row, a, r, next_row, joint_mask(next_allowed, K), terminal, alpha, gamma)
+    update_into(Q, row, a, r, next_row, next_allowed, terminal, alpha, gamma, K,
+                np.zeros((1, K ** next_allowed.shape[0]), np.int8))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def random_joint(allowed, K):
     """Every agent picks uniformly among its allowed actions (uniform over allowed joint actions)."""
     j, scale = 0, 1
@@ -64,9 +76,15 @@ def random_joint(allowed, K):
     return j
 
 
+@njit(cache=True, inline="always")
+def choose_into(Q, row, allowed, epsilon, K, joint):
+    """`choose` with `joint` as room for the joint mask."""
+    if row < 0 or np.random.random() < epsilon:
+        return random_joint(allowed, K)
+    return iql.greedy_at(Q, row, joint_mask_into(allowed, K, joint), 0)
+
+
 @njit(cache=True)
 def choose(Q, row, allowed, epsilon, K):
     """Epsilon-greedy on the joint action, inside the masks."""
-    if row < 0 or np.random.random() < epsilon:
-        return random_joint(allowed, K)
-    return iql.greedy(Q, row, joint_mask(allowed, K))
+    return choose_into(Q, row, allowed, epsilon, K, np.zeros((1, K ** allowed.shape[0]), np.int8))

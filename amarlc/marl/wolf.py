@@ -9,6 +9,8 @@ After the ordinary Q-learning step at s (the state whose Q was just updated, as 
     action to the greedy one
 
 With masks, pi and avg live on the allowed actions M(s) only; nothing moves when |M(s)| = 1.
+
+As in `iql.py`, the loop calls the inlined `_at` forms (the mask is row `i` of a 2-D array).
 """
 
 from __future__ import annotations
@@ -19,66 +21,91 @@ from numba import njit
 from amarlc.marl import iql
 
 
-@njit(cache=True)
-def init_row(pi, avg, row, allowed):
-    """Uniform current and average policy over the allowed actions."""
+@njit(cache=True, inline="always")
+def init_row_at(pi, avg, row, allowed, i):
+    """Uniform current and average policy over the actions allowed[i] allows."""
     n = 0
-    for k in range(allowed.shape[0]):
-        n += allowed[k] != 0
+    for k in range(allowed.shape[1]):
+        n += allowed[i, k] != 0
     for k in range(pi.shape[1]):
-        p = 1.0 / n if k < allowed.shape[0] and allowed[k] else 0.0
+        p = 1.0 / n if k < allowed.shape[1] and allowed[i, k] else 0.0
         pi[row, k] = p
         avg[row, k] = p
 
 
-@njit(cache=True)
-def climb(Q, pi, avg, count, row, allowed, delta_win, delta_lose):
+@njit(cache=True, inline="always")
+def climb_at(Q, pi, avg, count, row, allowed, i, delta_win, delta_lose):
     """Steps 3-5 of WoLF-PHC at one state (after its Q was updated)."""
     count[row] += 1.0
     n = 0
-    for k in range(allowed.shape[0]):
-        if allowed[k]:
+    for k in range(allowed.shape[1]):
+        if allowed[i, k]:
             n += 1
             avg[row, k] += (pi[row, k] - avg[row, k]) / count[row]
     if n < 2:
         return
     now, mean = 0.0, 0.0
     g, best = -1, -np.inf
-    for k in range(allowed.shape[0]):
-        if allowed[k]:
+    for k in range(allowed.shape[1]):
+        if allowed[i, k]:
             now += pi[row, k] * Q[row, k]
             mean += avg[row, k] * Q[row, k]
             if Q[row, k] > best:  # lowest index among ties: deterministic
                 best, g = Q[row, k], k
     delta = delta_win if now > mean else delta_lose
     moved = 0.0
-    for k in range(allowed.shape[0]):
-        if allowed[k] and k != g:
+    for k in range(allowed.shape[1]):
+        if allowed[i, k] and k != g:
             d = min(pi[row, k], delta / (n - 1))
             pi[row, k] -= d
             moved += d
     pi[row, g] += moved
 
 
-@njit(cache=True)
-def update(Q, pi, avg, count, row, a, r, next_row, next_allowed, allowed, terminal, alpha, gamma,
-           delta_win, delta_lose):
-    iql.update(Q, row, a, r, next_row, next_allowed, terminal, alpha, gamma)
-    climb(Q, pi, avg, count, row, allowed, delta_win, delta_lose)
+@njit(cache=True, inline="always")
+def update_at(Q, pi, avg, count, row, a, r, next_row, next_allowed, allowed, i, terminal, alpha, gamma,
+              delta_win, delta_lose):
+    iql.update_at(Q, row, a, r, next_row, next_allowed, i, terminal, alpha, gamma)
+    climb_at(Q, pi, avg, count, row, allowed, i, delta_win, delta_lose)
 
 
-@njit(cache=True)
-def choose(pi, row, allowed, epsilon):
+@njit(cache=True, inline="always")
+def choose_at(pi, row, allowed, i, epsilon):
     """Sample the current policy, mixed with epsilon-uniform exploration inside the mask."""
     if row < 0 or np.random.random() < epsilon:
-        return iql.uniform(allowed)
+        return iql.uniform_at(allowed, i)
     u = np.random.random()
     acc = 0.0
     last = 0
-    for k in range(allowed.shape[0]):
-        if allowed[k]:
+    for k in range(allowed.shape[1]):
+        if allowed[i, k]:
             acc += pi[row, k]
             last = k
             if u < acc:
                 return k
     return last
+
+
+@njit(cache=True)
+def init_row(pi, avg, row, allowed):
+    init_row_at(pi, avg, row, allowed.reshape((1, allowed.shape[0])), 0)
+
+
+@njit(cache=True)
+def climb(Q, pi, avg, count, row, allowed, delta_win, delta_lose):
+    climb_at(Q, pi, avg, count, row, allowed.reshape((1, allowed.shape[0])), 0, delta_win, delta_lose)
+
+
+@njit(cache=True)
+def update(Q, pi, avg, count, row, a, r, next_row, next_allowed, allowed, terminal, alpha, gamma,
+           delta_win, delta_lose):
+    """The Q step at row, then the policy step there; next_allowed and allowed must have the same length."""
+    both = np.empty((2, allowed.shape[0]), allowed.dtype)
+    both[0], both[1] = next_allowed, allowed
+    iql.update_at(Q, row, a, r, next_row, both, 0, terminal, alpha, gamma)
+    climb_at(Q, pi, avg, count, row, both, 1, delta_win, delta_lose)
+
+
+@njit(cache=True)
+def choose(pi, row, allowed, epsilon):
+    return choose_at(pi, row, allowed.reshape((1, allowed.shape[0])), 0, epsilon)

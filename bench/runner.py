@@ -1,25 +1,49 @@
-"""Agent-steps per second of amarlc's compiled runner against a plain-Python loop of the same learner.
+"""Agent-steps per second of amarlc's runner against a minimal plain-Python loop (issue 26).
 
-    python bench/runner.py [--episodes 300] [--mission M ...]   (default: map B and the grid)
+    python bench/runner.py [--quick] [--mission M ...] [--algo A ...] [--from 2000] [--to 12000]
+                           [--plain-episodes 300] [--repeats 2] [--seeds-table]
 
-Both run independent Q-learning without masks on the same world (the mission's graph or grid
-world as `amarlc.marl.world` builds it), with the same rewards, schedules and hyperparameters.
-The reference is the straightforward implementation: a Python loop per step, a numpy row per
-state in a dict for the Q-table, `random` for exploration. The runner's figure is measured
-after its compilation (which numba caches on disk), and the compile time is printed apart.
+For every world (default: the search-rescue grid, `examples/search-rescue/mission-map.req`, and map B,
+`examples/map-b/mission.req`) x algorithm (IQL, Team-Q, WoLF-PHC) x masks (strict, none) it prints:
+
+- end to end: `amarlc train` as a user runs it (one seed, `--masks` from one `amarlc compile` of the
+  mission, so Storm is not timed), its marginal rate between `--from` and `--to` episodes:
+  (agent-steps(to) - agent-steps(from)) / (seconds(to) - seconds(from)), so that start-up (imports,
+  numba's cache, the picture) cancels out; each time the least of `--repeats` runs;
+- loop only: `episodes.run_chunk` in this process over the same episodes (from..to, after 0..from),
+  tables as they grow, no checkpoints and no files; the least of 3;
+- plain loop: the baseline, `plain_iql` below: independent Q-learning without masks on the same
+  world, with the same rewards, schedule and hyperparameters, written the way one writes it in plain
+  Python (lists, a dict of rows, `random`, one Python iteration per agent-step), `--plain-episodes`
+  episodes, measured next to each row. The same baseline serves every algorithm and mask mode (IQL
+  unmasked is the least work per step), so the ratios are lower bounds.
+
+Goals (issue 26): end to end at least 20x the plain loop, loop only at least 50x. The three rates are
+per CPU second (user + system) of the process doing the work (`amarlc train`'s own process; this one
+for the loop and the plain loop), which other work on a shared machine distorts far less than the
+wall clock (the start-up of `amarlc train` varies by seconds under load, more than the ten thousand
+episodes between --from and --to take); `--wall` uses the wall clock instead. `--seeds-table` adds
+five seeds trained one after another, in processes (`--jobs 2`) and as one batch in threads
+(`--jobs 2 --batch`), in wall seconds (what parallel work is for).
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
 import random
+import resource
+import shutil
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
 
 from amarlc.experiments import run  # noqa: E402
 from amarlc.ir.cond_program import (  # noqa: E402
@@ -37,24 +61,66 @@ from amarlc.ir.cond_program import (  # noqa: E402
 from amarlc.marl.config import TrainConfig  # noqa: E402
 from amarlc.marl.episodes import Tables, loop_inputs, metric_columns, run_chunk, width_of  # noqa: E402
 
+WORLDS = {"search-rescue grid": "examples/search-rescue/mission-map.req", "map B": "examples/map-b/mission.req"}
+ALGORITHMS = ("iql", "teamq", "wolf")
 
-def reference_iql(w, config: TrainConfig, episodes: int, seed: int) -> tuple[int, list[float]]:
-    """Plain Python: returns (agent-steps, battery left per episode)."""
+
+# --- the baseline --------------------------------------------------------------------------------------------------
+
+
+def plain_iql(w, config: TrainConfig, episodes: int, seed: int) -> tuple[int, list[float]]:
+    """Independent Q-learning without masks in plain Python: returns (agent-steps, battery left per episode).
+    The world's arrays become nested lists once; a state is (agent, node, progress), progress one integer
+    (visits up to what the mission needs, then the flags), kept up to date as the loop goes."""
     rng = random.Random(seed)
-    n, K = w.n_agents, w.n_actions
-    Q: dict[tuple, np.ndarray] = {}
+    rand, choice = rng.random, rng.choice
+    n, K, L = w.n_agents, w.n_actions, len(w.locations)
+    succ, battery, arrive = w.succ.tolist(), w.battery.tolist(), w.arrive.tolist()
+    target, flags, need = w.route_target.tolist(), w.node_flags.tolist(), [int(x) for x in w.need]
+    node_loc = w.node_loc.tolist()
+    legal = []
+    for i in range(n):
+        rows = []
+        for u in range(succ[i].__len__()):
+            moves = [k for k in range(K) if succ[i][u][k] >= 0]
+            if w.must_move and len(moves) > 1:
+                moves.remove(0)  # agents must move: no staying where a move is possible
+            rows.append(moves)
+        legal.append(rows)
+    vstride, s = [0] * L, 1
+    for loc in range(L):
+        if need[loc] > 0:
+            vstride[loc], s = s, s * (need[loc] + 1)
+    fstride = s
+    ops = [(int(op), int(arg)) for op, arg in w.cond_ops]
+    atoms = [tuple(int(x) for x in a) for a in w.atoms]
+    alpha, gamma, idle, flag_reward = config.alpha, config.gamma, config.idle_battery, config.flag_reward
+    weight, complete_reward = config.battery_weight, config.complete_reward
+    Q: dict[tuple, list[float]] = {}
+    zeros = [0.0] * K
     steps_total, batteries = 0, []
 
-    def row(state):
-        if state not in Q:
-            Q[state] = np.zeros(K)
-        return Q[state]
-
-    def legal(i, u):
-        moves = [k for k in range(K) if w.succ[i, u, k] >= 0]
-        if w.must_move and len(moves) > 1:
-            moves.remove(0)  # agents must move: no staying where a move is possible
-        return moves
+    def holds(visits, collected, node) -> bool:
+        stack: list[bool] = []
+        for op, arg in ops:
+            if op == OP_ATOM:
+                kind, a, b, cmp, m = atoms[arg]
+                if kind == AT_VISITED:
+                    stack.append(visits[a] >= m)
+                elif kind == AT_FLAGS:
+                    stack.append(bin(collected & a).count("1") >= m)
+                elif kind == AT_COUNT_AT or kind == AT_COUNT_DAMAGED:
+                    c = sum(1 for i in range(n) if (a >> i) & 1 and (b >> node_loc[i][node[i]]) & 1) \
+                        if kind == AT_COUNT_AT else 0
+                    stack.append(c >= m if cmp == CMP_AT_LEAST else c <= m if cmp == CMP_AT_MOST else c == m)
+                else:
+                    stack.append(kind == AT_TRUE)
+            elif op == OP_NOT:
+                stack.append(not stack.pop())
+            else:
+                args = [stack.pop() for _ in range(arg)]
+                stack.append(all(args) if op == OP_AND else any(args))
+        return stack[0]
 
     for e in range(episodes):
         eps = config.epsilon_end + (config.epsilon_start - config.epsilon_end) * max(
@@ -62,69 +128,63 @@ def reference_iql(w, config: TrainConfig, episodes: int, seed: int) -> tuple[int
         node = [int(x) for x in w.start]
         active = [True] * n
         left = [config.battery] * n
-        visits = [0] * len(w.locations)
-        last = [0] * len(w.locations)
-        collected = 0
-        totals = np.zeros(len(w.quantities))
-
-        def state(i):
-            prog = tuple(min(v, int(need)) for v, need in zip(visits, w.need)) + (collected,)
-            return (i, node[i], prog)
-
-        states = [state(i) for i in range(n)]
+        visits, last = [0] * L, [0] * L
+        collected, prog = 0, 0
+        states = [(i, node[i], 0) for i in range(n)]
+        acts = [0] * n
         for t in range(config.max_steps):
-            acts = [0] * n
-            acted = list(active)
+            acted = active[:]
             rewards = [0.0] * n
             for i in range(n):
-                if not active[i]:
-                    continue
-                options = legal(i, node[i])
-                if rng.random() < eps:
-                    acts[i] = rng.choice(options)
-                else:
-                    q = row(states[i])
-                    best = max(q[k] for k in options)
-                    acts[i] = rng.choice([k for k in options if q[k] == best])
+                if acted[i]:
+                    options = legal[i][node[i]]
+                    if rand() < eps:
+                        acts[i] = choice(options)
+                    else:
+                        q = Q.get(states[i], zeros)
+                        best = max(q[k] for k in options)
+                        acts[i] = choice([k for k in options if q[k] == best])
             for i in range(n):
                 if not acted[i]:
                     continue
                 u, k = node[i], acts[i]
-                v = int(w.succ[i, u, k])
+                v = succ[i][u][k]
                 steps_total += 1
-                used = config.idle_battery if (v == u and k == 0) else float(w.battery[i, u, k])
+                used = idle if (v == u and k == 0) else battery[i][u][k]
                 left[i] -= used
+                rewards[i] -= weight * used
                 node[i] = v
-                j = int(w.arrive[i, u, k])
+                j = arrive[i][u][k]
                 if j > 0:
-                    loc = int(w.route_target[i, j])
+                    loc = target[i][j]
                     before = visits[loc]
                     visits[loc] += 1
-                    if w.need[loc] > 0 and before < w.need[loc]:
+                    if need[loc] > 0 and before < need[loc]:
                         rewards[i] += (t + 1 - last[loc]) / (before + 1)
+                        prog += vstride[loc]
                     last[loc] = t + 1
-                    totals += w.route_quantity[i, j]
-                fresh = int(w.node_flags[i, v]) & ~collected
+                fresh = flags[i][v] & ~collected
                 if fresh:
                     collected |= fresh
-                    rewards[i] += config.flag_reward * bin(fresh).count("1")
+                    prog += fresh * fstride
+                    rewards[i] += flag_reward * bin(fresh).count("1")
                 if left[i] <= 1e-9 and used > 0:
                     left[i] = 0.0
                     active[i] = False
-            complete = condition_holds(w, visits, collected, node)
+            complete = holds(visits, collected, node)
             finished = complete or not any(active)
             for i in range(n):
                 if not acted[i]:
                     continue
-                if complete:
-                    rewards[i] += config.complete_reward
-                s2 = state(i)
-                target = rewards[i]
+                r = rewards[i] + (complete_reward if complete else 0.0)
+                s2 = (i, node[i], prog)
                 if not (finished or not active[i]):
-                    q2 = row(s2)
-                    target += config.gamma * max(q2[k] for k in legal(i, node[i]))
-                q = row(states[i])
-                q[acts[i]] += config.alpha * (target - q[acts[i]])
+                    q2 = Q.get(s2, zeros)
+                    r += gamma * max(q2[k] for k in legal[i][node[i]])
+                q = Q.get(states[i])
+                if q is None:
+                    q = Q[states[i]] = [0.0] * K
+                q[acts[i]] += alpha * (r - q[acts[i]])
                 states[i] = s2
             if finished:
                 break
@@ -132,77 +192,127 @@ def reference_iql(w, config: TrainConfig, episodes: int, seed: int) -> tuple[int
     return steps_total, batteries
 
 
-def condition_holds(w, visits, collected, node) -> bool:
-    """The mission's completion condition, read from the world's postfix program in Python."""
-    stack: list[bool] = []
-    for op, arg in w.cond_ops:
-        if op == OP_ATOM:
-            kind, a, b, cmp, n = (int(x) for x in w.atoms[arg])
-            if kind == AT_VISITED:
-                stack.append(visits[a] >= n)
-            elif kind == AT_FLAGS:
-                stack.append(bin(collected & a).count("1") >= n)
-            elif kind in (AT_COUNT_AT, AT_COUNT_DAMAGED):
-                count = sum(1 for i in range(w.n_agents) if (a >> i) & 1 and (b >> int(w.node_loc[i, node[i]])) & 1) \
-                    if kind == AT_COUNT_AT else 0
-                stack.append(count >= n if cmp == CMP_AT_LEAST else count <= n if cmp == CMP_AT_MOST else count == n)
-            else:
-                stack.append(kind == AT_TRUE)
-        elif op == OP_NOT:
-            stack.append(not stack.pop())
-        else:
-            args = [stack.pop() for _ in range(arg)]
-            stack.append(all(args) if op == OP_AND else any(args))
-    return stack[0]
+CLOCK = time.process_time  # --wall: time.perf_counter
+
+
+def child_seconds() -> float:
+    """CPU seconds of the child processes waited for so far (--wall: the wall clock)."""
+    if CLOCK is time.perf_counter:
+        return time.perf_counter()
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def plain_rate(w, episodes: int) -> float:
+    t0 = CLOCK()
+    steps, _ = plain_iql(w, TrainConfig(episodes=episodes), episodes, 0)
+    return steps / (CLOCK() - t0)
+
+
+# --- the runner ------------------------------------------------------------------------------------------------
+
+
+def loop_rate(w, algo: str, first: int, last: int, repeats: int = 3) -> float:
+    """Agent-steps per second of the compiled loop over episodes first..last-1 (after 0..first-1)."""
+    config = TrainConfig(episodes=last)
+    inputs = loop_inputs(w, algo, config)
+    cols = len(metric_columns(w))
+    run_chunk(inputs, Tables(algo, width_of(w, algo)), 99, 0, 1, True, np.zeros((1, cols)))  # numba's cache
+    best = float("inf")
+    for _ in range(repeats):
+        tables = Tables(algo, width_of(w, algo))
+        m = np.zeros((last, cols))
+        run_chunk(inputs, tables, 0, 0, first, True, m[:first])
+        t0 = CLOCK()
+        run_chunk(inputs, tables, 0, first, last, True, m[first:])
+        best = min(best, CLOCK() - t0)
+    return m[first:, 0].sum() / best
+
+
+def train_once(mission: str, masks: str | None, algo: str, episodes: int, out: Path, *extra: str,
+               cpu: bool = True) -> tuple[float, int]:
+    """Seconds (CPU, or wall with `cpu` False) and agent-steps of one `amarlc train` (a fresh process)."""
+    shutil.rmtree(out, ignore_errors=True)
+    cmd = [sys.executable, "-m", "amarlc", "-q", "train", mission, "--algo", algo, "--episodes", str(episodes),
+           "-o", str(out), *(["--masks", masks] if masks else ["--no-masks"]), *extra]
+    if "--seeds" not in extra:
+        cmd += ["--seeds", "1"]
+    t0 = child_seconds() if cpu else time.perf_counter()
+    subprocess.run(cmd, check=True, cwd=ROOT, stdout=subprocess.DEVNULL)
+    seconds = (child_seconds() if cpu else time.perf_counter()) - t0
+    with open(out / "metrics.csv") as f:
+        steps = sum(int(r["steps"]) for r in csv.DictReader(f))
+    return seconds, steps
+
+
+def end_to_end_rate(mission: str, masks: str | None, algo: str, first: int, last: int, repeats: int,
+                    tmp: Path) -> float:
+    t1 = t2 = float("inf")
+    for _ in range(repeats):
+        s, n1 = train_once(mission, masks, algo, first, tmp / "e2e")
+        t1 = min(t1, s)
+        s, n2 = train_once(mission, masks, algo, last, tmp / "e2e")
+        t2 = min(t2, s)
+    return (n2 - n1) / max(t2 - t1, 1e-6)
+
+
+def compile_masks(mission: str, tmp: Path) -> str:
+    out = tmp / ("masks-" + Path(mission).parent.name)
+    subprocess.run([sys.executable, "-m", "amarlc", "-q", "compile", mission, "-o", str(out)], check=True, cwd=ROOT,
+                   stdout=subprocess.DEVNULL)
+    return str(out)
+
+
+def seeds_table(mission: str, masks: str, tmp: Path) -> None:
+    print("\nfive seeds of IQL (strict masks) on", mission, ": wall seconds of `amarlc train --seeds 5`")
+    print("| episodes | one after another | --jobs 2 (processes) | --jobs 2 --batch (threads) |")
+    print("|---:|---:|---:|---:|")
+    for episodes in (300, 12000):
+        times = []
+        for extra in ((), ("--jobs", "2"), ("--jobs", "2", "--batch")):
+            times.append(train_once(mission, masks, "iql", episodes, tmp / "seeds", "--seeds", "5", *extra,
+                                    cpu=False)[0])
+        print(f"| {episodes:,} | " + " | ".join(f"{t:.1f}" for t in times) + " |")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--mission", action="append")
-    ap.add_argument("--episodes", type=int, default=300)
+    ap.add_argument("--mission", action="append", help="a mission file (default: the grid and map B)")
+    ap.add_argument("--algo", action="append", choices=ALGORITHMS)
+    ap.add_argument("--from", dest="first", type=int, default=2000)
+    ap.add_argument("--to", dest="last", type=int, default=12000)
+    ap.add_argument("--plain-episodes", type=int, default=300)
+    ap.add_argument("--repeats", type=int, default=2)
+    ap.add_argument("--quick", action="store_true", help="loop only and plain loop (no `amarlc train`)")
+    ap.add_argument("--seeds-table", action="store_true")
+    ap.add_argument("--wall", action="store_true", help="wall-clock seconds instead of CPU seconds")
     args = ap.parse_args()
-    for mission in args.mission or ["examples/map-b/mission.req", "examples/search-rescue/mission-map.req"]:
-        measure(mission, args.episodes)
-
-
-def measure(mission: str, episodes: int) -> None:
-    setup = run.set_up(mission, None, "none")
-    w = setup.world
-    config = TrainConfig(episodes=episodes)
-    inputs = loop_inputs(w, "iql", config)
-    cols = metric_columns(w)
-    steps_col = cols.index("steps")
-
-    t0 = time.perf_counter()
-    tables = Tables("iql", width_of(w, "iql"))
-    warm = np.zeros((1, len(cols)))
-    run_chunk(inputs, tables, 99, 0, 1, True, warm)
-    compile_s = time.perf_counter() - t0
-
-    times = []
-    for _ in range(5):  # the median of 5 runs (one run takes hundredths of a second)
-        tables = Tables("iql", width_of(w, "iql"))
-        m = np.zeros((episodes, len(cols)))
-        t0 = time.perf_counter()
-        run_chunk(inputs, tables, 0, 0, episodes, True, m)
-        times.append(time.perf_counter() - t0)
-    fast_s = sorted(times)[2]
-    fast_steps = int(m[:, steps_col].sum())
-
-    t0 = time.perf_counter()
-    ref_steps, ref_battery = reference_iql(w, config, episodes, 0)
-    ref_s = time.perf_counter() - t0
-
-    fast_rate, ref_rate = fast_steps / fast_s, ref_steps / ref_s
-    tail = max(1, episodes // 10)
-    print(f"world: {mission} ({w.kind}, {w.n_agents} agents, {int(w.node_count.max())} nodes per agent); "
-          f"IQL without masks, {episodes} episodes")
-    print(f"amarlc runner : {fast_steps:>9,} agent-steps in {fast_s:7.3f} s = {fast_rate:>12,.0f} agent-steps/s "
-          f"(median of 5; compile or cache load before: {compile_s:.1f} s); battery left, last {tail} episodes: "
-          f"{m[-tail:, cols.index('battery')].mean():.1f}")
-    print(f"plain Python  : {ref_steps:>9,} agent-steps in {ref_s:7.3f} s = {ref_rate:>12,.0f} agent-steps/s; "
-          f"battery left, last {tail} episodes: {np.mean(ref_battery[-tail:]):.1f}")
-    print(f"ratio         : {fast_rate / ref_rate:.1f}x (goal: at least 20x)")
+    global CLOCK
+    if args.wall:
+        CLOCK = time.perf_counter
+    missions = {Path(m).parent.name: m for m in args.mission} if args.mission else WORLDS
+    algos = args.algo or ALGORITHMS
+    print(f"agent-steps per {'wall' if args.wall else 'CPU'} second; end to end and loop only: marginal between "
+          f"{args.first:,} and {args.last:,} episodes; plain loop: {args.plain_episodes} episodes of IQL without "
+          "masks in plain Python")
+    print("| world | algorithm | masks | end to end | loop only | plain loop | end to end / plain | loop / plain |")
+    print("|---|---|---|---:|---:|---:|---:|---:|")
+    with tempfile.TemporaryDirectory(prefix="amarlc-bench-") as d:
+        tmp = Path(d)
+        for name, mission in missions.items():
+            masks = compile_masks(mission, tmp)
+            for mode in ("strict", "none"):
+                setup = run.set_up(mission, masks if mode == "strict" else None, mode)
+                free = setup.world if mode == "none" else run.set_up(mission, None, "none").world
+                for algo in algos:
+                    loop = loop_rate(setup.world, algo, args.first, args.last)
+                    e2e = float("nan") if args.quick else end_to_end_rate(
+                        mission, masks if mode == "strict" else None, algo, args.first, args.last, args.repeats, tmp)
+                    plain = plain_rate(free, args.plain_episodes)
+                    print(f"| {name} | {algo} | {mode} | {e2e / 1e6:.2f} M | {loop / 1e6:.2f} M | {plain / 1e3:.0f} k "
+                          f"| {e2e / plain:.0f}x | {loop / plain:.0f}x |", flush=True)
+            if args.seeds_table:
+                seeds_table(mission, masks, tmp)
 
 
 if __name__ == "__main__":

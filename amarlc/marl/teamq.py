@@ -29,9 +29,16 @@ def joint_allowed(allowed, j, K):
 @njit(cache=True, inline="always")
 def joint_mask_into(allowed, K, out):
     """The allowed joint actions as one mask over sum_i a_i K^i (so the single-agent rules apply), into row 0 of
-    `out` (1 x K^n; the loop allocates it once)."""
-    for j in range(out.shape[1]):
-        out[0, j] = joint_allowed(allowed, j, K)
+    `out` (1 x K^n; the loop allocates it once): built agent by agent, with no division (`joint_allowed`'s
+    answer for every j)."""
+    for a in range(K):  # agent 0's part, then each further agent's K blocks, the last block (a = 0) last
+        out[0, a] = 1 if allowed[0, a] else 0
+    size = K
+    for i in range(1, allowed.shape[0]):
+        for a in range(K - 1, -1, -1):
+            for j in range(size):
+                out[0, a * size + j] = 1 if out[0, j] and allowed[i, a] else 0
+        size *= K
     return out
 
 

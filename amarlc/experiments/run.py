@@ -358,13 +358,14 @@ def _fmt(x: float) -> str:
 
 
 def _fmt_column(values: np.ndarray) -> list[str]:
-    """`_fmt` of every value of a column, integers at numpy's speed (metrics.csv has a row per episode)."""
+    """`_fmt` of every value of a column (metrics.csv has a row per episode): integers at numpy's speed, other
+    values formatted once per distinct value (a learned policy repeats its battery and reward)."""
     whole = np.isfinite(values) & (values == np.round(values)) & (np.abs(values) < 2.0 ** 53)
-    ints = np.where(whole, values, 0).astype(np.int64).tolist()
     if whole.all():
-        return [str(v) for v in ints]
-    return [str(i) if w else str(int(x)) if x.is_integer() else "%.6g" % x
-            for x, i, w in zip(values.tolist(), ints, whole.tolist())]
+        return [str(v) for v in values.astype(np.int64).tolist()]
+    distinct, where = np.unique(values, return_inverse=True)
+    text = [_fmt(x) for x in distinct.tolist()]
+    return [text[k] for k in where.ravel().tolist()]
 
 
 # --- evaluation ----------------------------------------------------------------------------------

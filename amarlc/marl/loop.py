@@ -6,16 +6,23 @@ compiles the plain loop (`bench/runner.py` measures it against a plain-Python lo
 
 Every episode reseeds the generator from (seed, episode), so a run resumed from a checkpoint
 draws exactly the numbers the uninterrupted run would have drawn. Tables grow between
-episodes: the loop stops early when fewer free rows are left than an episode can need, and
-`episodes.run_chunk` enlarges them.
+episodes: the loop stops early when fewer free rows are left than an episode can need (in the
+tables or in their state index), and `episodes.run_chunk` enlarges them.
+
+What the hot path does not do (issue 26): look a state up in a numba dict (the index is an
+open-addressing hash table in a 2-D array, `index_slot`: the same rows in the same order), compute
+what an agent may do from the masks (where no alarm can change it, `_fixed_tables` does it once per
+call, per agent, node and mask state), recompute the team's progress (kept up to date), or call the
+learners' rules (they are inlined, the mask a row of the 2-D array: no array views, no reference
+counts).
 
 `run_episodes` takes the world, the masks, the state keys, the learner and the schedule as the
 NamedTuples of `interface.py`; an episode is `_start_episode`, then per time step `_choose`, one
 step per acting agent (`_take_action`, `_charge` when it commits an abstract move, whose costs and
 risk are incurred then, `_complete_move` when it completes one, `_end_step`), then `_finish_step` (the
 completion condition, `mission_complete`, a program of
-`amarlc.ir.cond_program`), the next state's allowed actions (`_allowed_all`) and the learning update
-(`_learn_team` or `_learn_agents`); `_record` writes the episode's metrics. The helpers take plain
+`amarlc.ir.cond_program`, interpreted once per time step), the next state's allowed actions
+(`_allowed_all`) and the learning update (`_learn_team` or `_learn_agents`); `_record` writes the episode's metrics. The helpers take plain
 arrays and numbers; numba inlines them into the loop (`inline="always"`) and `amarlc.jit.LoopCompiler`
 makes that free (copy propagation: the inlined code uses the loop's own arrays, no reference counts).
 The any-order check is the masks runtime's own (`amarlc.masks.trail`), compiled here.

@@ -247,6 +247,7 @@ def train_once(mission: str, masks: str | None, algo: str, episodes: int, out: P
 
 def end_to_end_rate(mission: str, masks: str | None, algo: str, first: int, last: int, repeats: int,
                     tmp: Path) -> float:
+    train_once(mission, masks, algo, 10, tmp / "e2e")  # numba's cache filled for these types, before timing
     t1 = t2 = float("inf")
     for _ in range(repeats):
         s, n1 = train_once(mission, masks, algo, first, tmp / "e2e")

@@ -343,16 +343,18 @@ def explain_command(
 ) -> None:
     """Show how each requirement was read: pattern and scope, probability reading, policies, the Storm
     formula, and an English read-back of that formula. Nothing is built or checked."""
-    from amarlc.output import dumps
     from amarlc.pipeline import explain
-    from amarlc.report.documents import explanation_document
-    from amarlc.report.terminal import explanation_text
 
     prepared = explain(mission, _options(encoding, pictures=False))
     _warnings(prepared.mission)
-    if as_json:
+    if as_json:  # results.json's module needs the synthesis stage's values: imported only for --json
+        from amarlc.output import dumps
+        from amarlc.report.documents import explanation_document
+
         typer.echo(dumps(explanation_document(prepared.mission)), nl=False)
     else:
+        from amarlc.report.terminal import explanation_text
+
         typer.echo(explanation_text(prepared.mission))
 
 

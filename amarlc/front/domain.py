@@ -11,13 +11,15 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from fractions import Fraction
 from functools import cached_property
-from typing import Mapping
+from typing import TYPE_CHECKING, Mapping
 
-import networkx as nx
 
 from amarlc.diagnostics import Diagnostic, Span
 from amarlc.front.sources.gridmap import GridMap
 from amarlc.numeric import decimal_text
+
+if TYPE_CHECKING:
+    import networkx as nx
 
 ZERO = Fraction(0)
 ONE = Fraction(1)
@@ -220,7 +222,17 @@ class Domain:
     def usable_routes(self, agent_type: AgentType) -> list[Route]:
         return [r for r in self.routes if self.may_enter(agent_type, r.target) and self.may_enter(agent_type, r.source)]
 
+    def movement(self, agent_type: AgentType) -> dict[str, list[str]]:
+        """Where an agent of the type may move from each location it may enter (plain adjacency lists: the front
+        end needs reachability only, and networkx is slow to import)."""
+        out: dict[str, list[str]] = {n: [] for n in self.location_names if self.may_enter(agent_type, n)}
+        for r in self.usable_routes(agent_type):
+            out[r.source].append(r.target)
+        return out
+
     def movement_graph(self, agent_type: AgentType) -> nx.DiGraph:
+        import networkx as nx  # only the search engine's estimate wants the graph itself
+
         g = nx.DiGraph()
         g.add_nodes_from(n for n in self.location_names if self.may_enter(agent_type, n))
         g.add_edges_from((r.source, r.target) for r in self.usable_routes(agent_type))
@@ -230,8 +242,7 @@ class Domain:
         """Locations some agent can reach from its start."""
         out: set[str] = set()
         for agent in self.agents:
-            g = self.movement_graph(self.type_of(agent))
-            out |= nx.descendants(g, agent.start) | {agent.start}
+            out |= reachable(self.movement(self.type_of(agent)), agent.start)
         return out
 
     def actions(self) -> dict[str, list[Action]]:
@@ -259,3 +270,14 @@ class Domain:
     @property
     def has_damage(self) -> bool:
         return any(self.attributes_for(r, t).damage > 0 for t in self.agent_types for r in self.usable_routes(t))
+
+
+def reachable(moves: dict[str, list[str]], start: str) -> set[str]:
+    """Every location reachable from `start` (itself included) along `moves` (Domain.movement)."""
+    seen, todo = {start}, [start]
+    while todo:
+        for v in moves.get(todo.pop(), ()):
+            if v not in seen:
+                seen.add(v)
+                todo.append(v)
+    return seen

@@ -33,7 +33,7 @@ from amarlc.diagnostics import (
     printable,
     unprintable,
 )
-from amarlc.front.domain import Domain
+from amarlc.front.domain import Domain, reachable
 from amarlc.front.domain_builder import DomainResult
 from amarlc.front.mission import Goal, Mission, ModelDescriber, ModelInfo, Requirement
 from amarlc.front.mission_syntax import (
@@ -480,16 +480,14 @@ class RequirementResolver:
 def _enterable(domain: Domain) -> set[str]:
     """The locations some agent can enter: a visit is an entry, so the target of a usable route from a location
     the agent can reach from its start. One search per agent (not per location and agent)."""
-    import networkx as nx
-
-    graphs: dict[str, nx.DiGraph] = {}
+    moves: dict[str, dict[str, list[str]]] = {}
     out: set[str] = set()
     for agent in domain.agents:
         t = domain.type_of(agent)
-        g = graphs[t.name] if t.name in graphs else graphs.setdefault(t.name, domain.movement_graph(t))
-        if agent.start in g:
-            for u in nx.descendants(g, agent.start) | {agent.start}:
-                out.update(g.successors(u))
+        m = moves[t.name] if t.name in moves else moves.setdefault(t.name, domain.movement(t))
+        if agent.start in m:
+            for u in reachable(m, agent.start):
+                out.update(m[u])
     return out
 
 

@@ -6,22 +6,21 @@ Source what depends on the kind of input."""
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 from amarlc import __version__
 from amarlc.encode.emit import environment
-from amarlc.encode.mdp import ENCODINGS
 from amarlc.front.mission import Mission, load_mission
 from amarlc.options import CompileOptions
 from amarlc.output import check_destination, dumps, write_folder
-from amarlc.pipeline.domain import DomainSource
 from amarlc.pipeline.model import ModelSource, describe_model
-from amarlc.report.documents import results_document, synthesis_documents
-from amarlc.report.markdown import report_markdown
-from amarlc.synthesis import Synthesised, synthesise, wanted
-from amarlc.synthesis.masks import mask_files
-from amarlc.verify import Prepared, Source, parse_requirements
-from amarlc.verify import verify as check_requirements
+from amarlc.verify.properties import parse_requirements
+from amarlc.verify.source import Source
+from amarlc.verify.values import Prepared
+
+if TYPE_CHECKING:  # the later stages are imported by the functions that run them: `explain` needs none of them
+    from amarlc.pipeline.domain import DomainSource
+    from amarlc.synthesis import Synthesised
 
 # CompileOptions and parse_requirements are offered here too: callers of the pipeline need nothing else
 __all__ = ["CompileOptions", "DomainSource", "ModelSource", "compile_to", "describe_model", "explain", "input_files",
@@ -31,11 +30,21 @@ __all__ = ["CompileOptions", "DomainSource", "ModelSource", "compile_to", "descr
 Progress = Callable[[str], None]
 
 
+def __getattr__(name: str):
+    if name == "DomainSource":  # imported on first use (PEP 562): the encoder is loaded for domains only
+        from amarlc.pipeline.domain import DomainSource
+
+        return DomainSource
+    raise AttributeError(f"module 'amarlc.pipeline' has no attribute '{name}'")
+
+
 def source_of(mission: Mission, options: CompileOptions) -> Source:
     """The mission's Source: the one place that asks which kind of input a mission has. A user's model is
     loaded (Storm parses it, its constants defined); a domain is encoded."""
     if mission.model is not None:
         return ModelSource.load(mission)
+    from amarlc.pipeline.domain import DomainSource  # the encoder: a user's model does not need it
+
     return DomainSource.encode(mission, options.encoding)
 
 
@@ -54,8 +63,11 @@ def prepare(mission_path: str | Path, options: CompileOptions, sources=None) -> 
 
 def prepare_mission(mission: Mission, options: CompileOptions) -> Prepared:
     """Encode a mission that has been read (or load the user's model). No model is built."""
-    if options.encoding not in ENCODINGS:
-        raise ValueError(options.encoding)
+    if mission.model is None:  # the encoding is the encoder's: a user's model has none (and loads no encoder)
+        from amarlc.encode.mdp import ENCODINGS
+
+        if options.encoding not in ENCODINGS:
+            raise ValueError(options.encoding)
     source = source_of(mission, options)
     return Prepared(mission, options, source, properties_file(source))
 
@@ -69,6 +81,9 @@ def input_files(mission: Mission) -> tuple[str, ...]:
 def verify(prepared: Prepared, progress: Progress | None = None) -> Synthesised:
     """Build the model once for all properties and check each requirement with Storm; then, when the
     mission states a trade-off or objectives, synthesise and re-verify its Pareto-optimal policies."""
+    from amarlc.synthesis import synthesise, wanted
+    from amarlc.verify import verify as check_requirements
+
     policies = wanted(prepared)
     return synthesise(check_requirements(prepared, policies, progress), progress)
 
@@ -104,6 +119,10 @@ def output_files(s: Synthesised) -> dict[str, bytes | str]:
     """Everything `amarlc compile` writes, by relative path: the prepared files; results.json; the Source's
     pictures; each front's documents (and pictures); the masks; and report.md, which explains the generated
     model and the fronts (with neither, results.json says everything)."""
+    from amarlc.report.documents import results_document
+    from amarlc.report.markdown import report_markdown
+    from amarlc.synthesis.masks import mask_files
+
     source = s.prepared.source
     pictures = s.prepared.options.pictures
     files: dict[str, bytes | str] = dict(prepared_files(s.prepared))
@@ -123,6 +142,8 @@ def output_files(s: Synthesised) -> dict[str, bytes | str]:
 def _front_files(s: Synthesised, front, pictures: bool) -> dict[str, bytes | str]:
     """A front's files: for the front a policy is selected from, pareto.json and policies/P1.json, ... (with its
     picture and the shown policy's routes); for a front reported whole, policies/<requirement>-P1.json, ..."""
+    from amarlc.report.documents import synthesis_documents
+
     if front.selection is None:
         return {path: dumps(doc) for path, doc in front.files().items()}
     files: dict[str, bytes | str] = dict(synthesis_documents(front, s.policies))

@@ -8,9 +8,8 @@ from pathlib import Path
 from amarlc import storm
 from amarlc.diagnostics import Span, UserError, error
 from amarlc.front.mission import Mission, ModelInfo
-from amarlc.synthesis import synthesise_model
-from amarlc.synthesis.model_front import pareto_requirements
-from amarlc.verify import Checked, ModelSize, SearchInput, Source, Vocabulary
+from amarlc.verify.source import SearchInput, Source, Vocabulary
+from amarlc.verify.values import Checked, ModelSize
 
 CONTINUOUS = {"ctmc": "CTMC", "ma": "Markov automaton"}  # model types Storm's dd engine does not check
 
@@ -82,6 +81,8 @@ class ModelSource(Source):
 
     # --- synthesis
     def has_front(self) -> bool:
+        from amarlc.synthesis.model_front import pareto_requirements  # the synthesis stage, when it is asked of
+
         return bool(pareto_requirements(self.mission))
 
     @property
@@ -90,6 +91,8 @@ class ModelSource(Source):
                 "trade-offs ('Trade off ... against ...')")
 
     def synthesise(self, checked: Checked, progress):
+        from amarlc.synthesis import synthesise_model
+
         return synthesise_model(checked, progress)
 
     # --- the output folder and the reports

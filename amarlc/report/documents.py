@@ -3,14 +3,20 @@ of `amarlc explain --json`."""
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from amarlc import __version__, storm
 from amarlc.front.mission import Mission, Requirement
 from amarlc.output import dumps
 from amarlc.report.terminal import verdict_rule
-from amarlc.synthesis import Synthesised
-from amarlc.synthesis.front import Front, Vertex, objective_formula
-from amarlc.synthesis.policy import ReadablePolicy, policy_document
-from amarlc.verify import RequirementResult
+from amarlc.synthesis.front import objective_formula
+from amarlc.synthesis.policy import policy_document
+
+if TYPE_CHECKING:
+    from amarlc.synthesis import Synthesised
+    from amarlc.synthesis.front import Front, Vertex
+    from amarlc.synthesis.policy import ReadablePolicy
+    from amarlc.verify import RequirementResult
 
 RANDOMISED_NOT_COMPUTED = {"status": "not computed (needs two objectives and one bound on the second)"}
 

@@ -4,15 +4,17 @@ from __future__ import annotations
 
 import math
 import textwrap
-from typing import Mapping
+from typing import TYPE_CHECKING, Mapping
 
 from amarlc.front.mission import Mission, Requirement
 from amarlc.front.requirements.base import Probability
 from amarlc.ir.english import plural
-from amarlc.synthesis import Synthesised
-from amarlc.synthesis.front import Front
-from amarlc.synthesis.model_front import ModelFront
-from amarlc.synthesis.policy import ReadablePolicy, describe
+
+if TYPE_CHECKING:  # the synthesis stage (numpy): `amarlc explain` prints without it
+    from amarlc.synthesis import Synthesised
+    from amarlc.synthesis.front import Front
+    from amarlc.synthesis.model_front import ModelFront
+    from amarlc.synthesis.policy import ReadablePolicy
 
 
 def format_value(value) -> str:
@@ -134,6 +136,8 @@ def front_table(f: Front, policies: Mapping[str, ReadablePolicy]) -> str:
         lines.append("  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip())
     if f.deploy:
         lines.append(f"selected: {f.selected} (deploy)")
+        from amarlc.synthesis.policy import describe
+
         lines += ["  " + line for line in describe(policies[f.selected])]
     else:
         lines.append("DO NOT DEPLOY:")

@@ -10,6 +10,9 @@ exceptions that amarlc reports in its own words. Import the names below from `am
 
 from __future__ import annotations
 
+import importlib
+from typing import TYPE_CHECKING
+
 import stormpy
 import stormpy.info
 from stormpy.developer import LogLevel, set_log_level
@@ -42,31 +45,52 @@ from amarlc.storm.model_file import (
     program_variables,
     property_names,
 )
-from amarlc.storm.multi import (
-    MULTI_SETTINGS,
-    MultiAnswer,
-    WeightVectorChecker,
-    choice_rewards,
-    each_initial_state,
-    guarded_multi_queries,
-    multi_queries,
-    numerical_multi,
-    numerical_multi_many,
-    weighted_policy,
-)
-from amarlc.storm.policies import (
-    Policy,
-    PolicyGraph,
-    choice_vector,
-    induced_chain,
-    minimise,
-    policy_graph,
-    reward_vector,
-    run_graph,
-)
 from amarlc.storm.settings import SETTINGS, Choice, counts_state_rewards
 
+if TYPE_CHECKING:
+    from amarlc.storm.multi import (
+        MULTI_SETTINGS,
+        MultiAnswer,
+        WeightVectorChecker,
+        choice_rewards,
+        each_initial_state,
+        guarded_multi_queries,
+        multi_queries,
+        numerical_multi,
+        numerical_multi_many,
+        weighted_policy,
+    )
+    from amarlc.storm.policies import (
+        Policy,
+        PolicyGraph,
+        choice_vector,
+        induced_chain,
+        minimise,
+        policy_graph,
+        reward_vector,
+        run_graph,
+    )
+
 set_log_level(LogLevel.OFF)
+
+# Multi-objective queries and policies need numpy: they are imported on first use (PEP 562), so that a command
+# that only parses (`amarlc explain`) does not load it.
+_LAZY = {
+    "multi": ("MULTI_SETTINGS", "MultiAnswer", "WeightVectorChecker", "choice_rewards", "each_initial_state",
+              "guarded_multi_queries", "multi_queries", "numerical_multi", "numerical_multi_many", "weighted_policy"),
+    "policies": ("Policy", "PolicyGraph", "choice_vector", "induced_chain", "minimise", "policy_graph",
+                 "reward_vector", "run_graph"),
+}
+_WHERE = {name: module for module, names in _LAZY.items() for name in names}
+
+
+def __getattr__(name: str):
+    module = _WHERE.get(name)
+    if module is None:
+        raise AttributeError(f"module 'amarlc.storm' has no attribute '{name}'")
+    value = getattr(importlib.import_module(f"amarlc.storm.{module}"), name)
+    globals()[name] = value
+    return value
 
 __all__ = [
     "Built", "CheckResult", "StateSetProperty", "check_over", "over_states",

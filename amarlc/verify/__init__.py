@@ -13,16 +13,9 @@ chosen, the model's size), limits.py (the limits and the memory model), multi.py
 per initial state), check.py (the checking itself).
 """
 
-from amarlc.verify.check import (
-    check_requirement,
-    infinite_reward_note,
-    reachability_helpers,
-    state_set_helpers,
-    verify,
-)
-from amarlc.verify.engine import AUTO_SEARCH_FROM, NOTICE
-from amarlc.verify.limits import LimitError, Limits, storm_memory_mb
-from amarlc.verify.multi import MULTI_KINDS, is_multi, multi_on_chain
+import importlib
+from typing import TYPE_CHECKING
+
 from amarlc.verify.properties import STORM_WORDS, parse_requirements, requirement_property
 from amarlc.verify.source import SearchInput, Source, Vocabulary
 from amarlc.verify.values import (
@@ -36,6 +29,38 @@ from amarlc.verify.values import (
     StateSetValue,
     decide,
 )
+
+# The checking itself needs the search engine (numpy, networkx): imported on first use (PEP 562), so that
+# `amarlc explain`, which only parses, does not load it.
+_LAZY = {
+    "check": ("check_requirement", "infinite_reward_note", "reachability_helpers", "state_set_helpers", "verify"),
+    "engine": ("AUTO_SEARCH_FROM", "NOTICE"),
+    "limits": ("LimitError", "Limits", "storm_memory_mb"),
+    "multi": ("MULTI_KINDS", "is_multi", "multi_on_chain"),
+}
+_WHERE = {name: module for module, names in _LAZY.items() for name in names}
+
+if TYPE_CHECKING:
+    from amarlc.verify.check import (
+        check_requirement,
+        infinite_reward_note,
+        reachability_helpers,
+        state_set_helpers,
+        verify,
+    )
+    from amarlc.verify.engine import AUTO_SEARCH_FROM, NOTICE
+    from amarlc.verify.limits import LimitError, Limits, storm_memory_mb
+    from amarlc.verify.multi import MULTI_KINDS, is_multi, multi_on_chain
+
+
+def __getattr__(name: str):
+    module = _WHERE.get(name)
+    if module is None:
+        raise AttributeError(f"module 'amarlc.verify' has no attribute '{name}'")
+    value = getattr(importlib.import_module(f"amarlc.verify.{module}"), name)
+    globals()[name] = value
+    return value
+
 
 __all__ = ["AUTO_SEARCH_FROM", "Checked", "InitialValues", "LimitError", "Limits", "MULTI_KINDS", "ModelSize",
            "NOTICE", "Prepared", "Recheck", "RequirementResult", "STORM_WORDS", "SearchInput", "SearchSession",

@@ -18,14 +18,14 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Callable
 
 from amarlc import storm
-from amarlc.encode.mdp import EncodedModel
 from amarlc.front.mission import Mission, Requirement
-from amarlc.search.engine import Run
-from amarlc.search.estimate import Size, count
-from amarlc.search.problem import Problem
-from amarlc.search.recheck import RunChain, recheck_all
 
-if TYPE_CHECKING:  # the same layer: for annotations only
+if TYPE_CHECKING:  # the same layer, the encoder and the search engine (imported when used): annotations only
+    from amarlc.encode.mdp import EncodedModel
+    from amarlc.search.engine import Run
+    from amarlc.search.estimate import Size
+    from amarlc.search.problem import Problem
+    from amarlc.search.recheck import RunChain
     from amarlc.verify.values import Checked, ModelSize
 
 Progress = Callable[[str], None]
@@ -58,11 +58,15 @@ class SearchInput:
 
     def count(self, limit: int, bound: int) -> Size:
         """The whole model's reachable states, counted on the graph up to `limit`."""
+        from amarlc.search.estimate import count
+
         return count(self.problem, self.encoded, limit, bound)
 
     def recheck(self, runs: tuple[Run, ...], requirements: list[Requirement],
                 progress: Progress | None = None) -> tuple[RunChain, ...]:
         """Every run built by Storm (the run composed with the model) and every requirement checked on it."""
+        from amarlc.search.recheck import recheck_all
+
         return recheck_all(self.model_text, self.encoded.ir, runs, requirements, progress)
 
 

@@ -4,15 +4,19 @@ requirement's result, the model's size, the search engine's work). Prepared -> C
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 from amarlc import storm
 from amarlc.diagnostics import Diagnostic
 from amarlc.front.mission import Mission, Requirement
 from amarlc.options import CompileOptions
-from amarlc.search import engine as search
-from amarlc.search.estimate import Size
-from amarlc.search.problem import Problem
-from amarlc.search.recheck import RunChain
+
+if TYPE_CHECKING:  # the search engine (numpy, networkx) is imported by the stages that run it
+    from amarlc.search import engine as search
+    from amarlc.search.estimate import Size
+    from amarlc.search.problem import Problem
+    from amarlc.search.recheck import RunChain
+
 from amarlc.verify.source import SearchInput, Source
 
 

@@ -17,7 +17,6 @@ from fractions import Fraction
 from pathlib import Path
 from typing import Mapping, Protocol
 
-import networkx as nx
 
 from amarlc.diagnostics import AmarlcError, Collector, SourceLines, Span, printable, read_source
 from amarlc.front.domain_syntax import legend_entries
@@ -290,6 +289,8 @@ def _passages(grid: _Rows, doors: Mapping[Cell, Door], room_of: Mapping[Cell, st
 
 def _check_connected(rooms: list[Room], passages: list[Passage], diag: Collector) -> None:
     """Every room reachable from every other through the passages (networkx), else an error per component."""
+    import networkx as nx  # loaded when a map is read, not by every command
+
     g = nx.Graph()
     g.add_nodes_from(room.name for room in rooms)
     for p in passages:
@@ -377,6 +378,8 @@ def _crossings(room_list: list[Room], passages: list[Passage], doors: dict[Cell,
 
 
 def _door_risks(doors: dict[Cell, Door], passage: Passage, src: set[Cell], dst: set[Cell], neighbours):
+    import networkx as nx
+
     g = nx.Graph()
     pcells = sorted(passage.cells)
     g.add_nodes_from(pcells)

@@ -173,9 +173,13 @@ DebugOpt = typer.Option(False, "--debug", help="Show Python tracebacks for inter
 DdMemoryOpt = typer.Option(DD_MEMORY_MB, "--dd-memory", help="MB of memory Sylvan may reserve (dd engine).")
 PoliciesOpt = typer.Option(True, "--policies/--no-policies",
                            help="Synthesise the Pareto front and its policies (when the mission states a trade-off).")
-StormCheckOpt = typer.Option(True, "--storm-check/--no-storm-check",
-                             help="Ask Storm's multi-objective engine whether each vertex is on its Pareto curve.")
-StormTimeoutOpt = typer.Option(STORM_TIMEOUT, "--storm-timeout", help="Seconds each multi-objective query may take.")
+StormCheckOpt = typer.Option(False, "--storm-check/--no-storm-check",
+                             help="Also ask Storm's multi-objective engine whether each vertex is on its Pareto "
+                                  "curve and what randomised policies could reach (cross-checks of amarlc's own "
+                                  "answers; each query within --storm-timeout). Off by default: they can take "
+                                  "minutes.")
+StormTimeoutOpt = typer.Option(STORM_TIMEOUT, "--storm-timeout", help="Seconds each multi-objective query may take "
+                               "(the mission's own, and --storm-check's).")
 
 
 @command("compile")

@@ -55,8 +55,12 @@ class CompileOptions:
     """Draw the abstraction graph, the Pareto front and the routes (PNG and SVG)."""
     policies: bool = True
     """Synthesise the Pareto front and its policies when the mission states a trade-off or objectives."""
-    storm_check: bool = True
-    """Ask Storm's multi-objective engine whether each vertex lies on its Pareto curve."""
+    storm_check: bool = False
+    """Also ask Storm's multi-objective engine whether each vertex lies on its Pareto curve and what randomised
+    policies could reach (`--storm-check`). Both are cross-checks of what amarlc computed itself (a vertex of the
+    weighted-sum search is optimal for its weights, so on the convex curve; the convex hull of the vertices is
+    what randomisation reaches), and Storm's queries take seconds to minutes, or give no answer: asked for, not
+    waited on by default."""
     storm_timeout: float = STORM_TIMEOUT
     """Seconds each of those multi-objective queries may take before amarlc stops waiting."""
     masks: bool = True

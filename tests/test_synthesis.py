@@ -17,7 +17,7 @@ from amarlc.synthesis.front import StormScalarisation
 
 @pytest.fixture(scope="module")
 def search_rescue():
-    return verify(prepare(EXAMPLES / "search-rescue" / "mission.req", CompileOptions()))
+    return verify(prepare(EXAMPLES / "search-rescue" / "mission.req", CompileOptions(storm_check=True)))
 
 
 @pytest.mark.slow
@@ -50,6 +50,25 @@ def test_every_requirement_is_rechecked_on_the_induced_chain(search_rescue):
 def test_randomised_optimum_is_reported(search_rescue):
     r = search_rescue.front.randomised
     assert r.hull == pytest.approx(4) and r.storm == pytest.approx(4, abs=1e-3)
+
+
+def test_storms_cross_checks_are_asked_for_not_waited_on(cli, tmp_path):
+    """Without --storm-check nothing waits on Storm's multi-objective cross-checks: no vertex is checked against
+    Storm's curve and the randomised optimum is the vertices' hull alone (the values are the same as with it,
+    test_randomised_optimum_is_reported); with --storm-check both are asked."""
+    from amarlc.synthesis.front import NOT_ASKED
+
+    result = cli("compile", EXAMPLES / "search-rescue" / "mission.req", "-o", tmp_path / "o", "--no-pictures")
+    assert result.exit_code == 0, result.output
+    doc = json.loads((tmp_path / "o" / "pareto.json").read_text())
+    assert all(v["storm_check"] == {} for v in doc["vertices"])
+    assert doc["randomised"]["storm"] == NOT_ASKED and doc["randomised"]["hull"] == pytest.approx(4)
+    assert "Storm's curve" not in result.output
+    assert "randomised policies could reach goal 4 (the vertices' convex hull; --storm-check asks Storm too)" \
+        in result.output
+    asked = cli("pareto", EXAMPLES / "search-rescue" / "mission.req", "--storm-check")
+    assert asked.exit_code == 0, asked.output
+    assert "on Storm's curve" in asked.output and "randomised policies could reach goal 4 (Storm: 4)" in asked.output
 
 
 @pytest.mark.slow

@@ -7,7 +7,7 @@ from typing import Mapping
 from amarlc.ir.english import plural
 from amarlc.report.terminal import format_value
 from amarlc.synthesis import Synthesised
-from amarlc.synthesis.front import Front, objective_formula
+from amarlc.synthesis.front import NOT_ASKED, Front, objective_formula
 from amarlc.synthesis.model_front import ModelFront
 from amarlc.synthesis.policy import ReadablePolicy, describe
 
@@ -81,7 +81,9 @@ def selected_front_markdown(front: Front, policies: Mapping[str, ReadablePolicy]
                f"{plural(len(front.vertices), 'vertex', 'vertices')}, each a deterministic policy, found by "
                f"dichotomic weighted-sum search ({front.method}) in {front.seconds:.2f} s.")
     out.append("")
-    header = ["policy"] + [o.name for o in front.objectives] + ["meets every requirement", "fails", "Storm's curve"]
+    asked = any(v.storm_check is not None for v in front.vertices)  # Storm's curve check: with --storm-check
+    header = ["policy"] + [o.name for o in front.objectives] + ["meets every requirement", "fails"] + (
+        ["Storm's curve"] if asked else [])
     out.append(_row(header))
     out.append(_row(["---"] * len(header)))
     for v in front.vertices:
@@ -91,7 +93,7 @@ def selected_front_markdown(front: Front, policies: Mapping[str, ReadablePolicy]
         if check is not None and check.storm is not None:
             storm += f" ({format_value(check.storm)})"
         out.append(_row([mark] + [format_value(v.values[o.name]) for o in front.objectives]
-                        + ["yes" if v.safe else "no", ", ".join(v.failed), storm]))
+                        + ["yes" if v.safe else "no", ", ".join(v.failed)] + ([storm] if asked else [])))
     out += ["", "![Pareto front](pareto.png)", ""]
     out += [f"Selection: {front.selection.text}", ""]
     rnd = front.randomised
@@ -99,7 +101,8 @@ def selected_front_markdown(front: Front, policies: Mapping[str, ReadablePolicy]
         det = rnd.deterministic
         out.append(f"With randomised policies the best {rnd.objective.name} under {rnd.bound.name} "
                    f"{rnd.bound.op} {float(rnd.bound.value):g} is {format_value(rnd.hull)} on the convex "
-                   f"front (Storm's multi-objective query: {format_value(rnd.storm)})"
+                   f"front (Storm's multi-objective query: "
+                   f"{'not asked; `--storm-check` asks it' if rnd.storm == NOT_ASKED else format_value(rnd.storm)})"
                    + (f"; the selected deterministic policy has {format_value(det)}." if det is not None else "."))
         out.append("")
     if front.selected:

@@ -123,14 +123,17 @@ def model_front_table(f: ModelFront) -> str:
 
 def front_table(f: Front, policies: Mapping[str, ReadablePolicy]) -> str:
     """The Pareto front, the selected policy and its routes, or why nothing can be deployed."""
+    from amarlc.synthesis.front import NOT_ASKED
+
     objs = f.objectives
     lines = [f"Pareto front ({', '.join(o.direction + ' ' + o.name for o in objs)}; policies completing the "
              f"mission with probability 1): {plural(len(f.vertices), 'vertex', 'vertices')} in {f.seconds:.2f} s"]
-    rows = [["policy"] + [o.name for o in objs] + ["requirements", "Storm's curve"]]
+    asked = any(v.storm_check is not None for v in f.vertices)  # Storm's curve check: with --storm-check
+    rows = [["policy"] + [o.name for o in objs] + ["requirements"] + (["Storm's curve"] if asked else [])]
     for v in f.vertices:
-        status = v.storm_check.status if v.storm_check is not None else ""
+        status = [v.storm_check.status if v.storm_check is not None else ""] if asked else []
         rows.append([("* " if v.id == f.selected else "  ") + v.id] + [format_value(v.values[o.name]) for o in objs]
-                    + ["all hold" if v.safe else "fails " + ", ".join(v.failed), status])
+                    + ["all hold" if v.safe else "fails " + ", ".join(v.failed)] + status)
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
     for r in rows:
         lines.append("  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip())
@@ -144,8 +147,9 @@ def front_table(f: Front, policies: Mapping[str, ReadablePolicy]) -> str:
         lines += ["  " + line for line in f.diagnosis]
     rnd = f.randomised
     if rnd is not None and rnd.hull is not None:
-        lines.append(f"randomised policies could reach {rnd.objective.name} {format_value(rnd.hull)} "
-                     f"(Storm: {format_value(rnd.storm)})")
+        storm = "the vertices' convex hull; --storm-check asks Storm too" if rnd.storm == NOT_ASKED else \
+            f"Storm: {format_value(rnd.storm)}"
+        lines.append(f"randomised policies could reach {rnd.objective.name} {format_value(rnd.hull)} ({storm})")
     return "\n".join(lines)
 
 

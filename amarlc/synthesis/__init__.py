@@ -178,7 +178,7 @@ def build_front(checked: Checked, backend: DomainScalarisation, say: Progress) -
     diagnosis = () if selected is not None else diagnose(vertices, rule, prepared.mission,
                                                           {r.requirement.id: r for r in checked.results})
     randomised = randomised_optimum(objectives, vertices, rule, selected, backend.whole_model,
-                                    checked.program, o.storm_timeout)
+                                    checked.program, o.storm_timeout, o.storm_check)
     return Front(objectives, (SURELY_DONE,), vertices, seconds, rule, selected, diagnosis, randomised,
                  backend.method)
 

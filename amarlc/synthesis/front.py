@@ -83,7 +83,7 @@ class Vertex(Rechecked):
     weights: tuple[float, ...]
     policy: Policy
     checks: Mapping[str, tuple[Value, bool | None]]  # requirement -> (value, holds) on the induced chain
-    storm_check: CurveCheck | None = None  # None: not asked (--no-storm-check)
+    storm_check: CurveCheck | None = None  # None: not asked (without --storm-check)
 
 
 @dataclass(frozen=True)
@@ -372,6 +372,9 @@ class Evidence:
                                       query, value, target, round(seconds, 3)))
         return out
 
+
+NOT_ASKED = "not asked (--storm-check)"
+"""Storm's answer to a cross-check that was not asked for (the randomised optimum without --storm-check)."""
 
 MULTI_MAX_STATES = 2_000_000  # Storm's multi-objective queries never answered within minutes beyond (map A)
 

@@ -10,6 +10,7 @@ from amarlc.front.mission import Mission, RequirementKind
 from amarlc.front.objectives import Constraint, Objective, Selection
 from amarlc.ir.formula import Bound
 from amarlc.synthesis.front import (
+    NOT_ASKED,
     STORM_SURELY,
     RandomisedOptimum,
     SelectionRule,
@@ -109,10 +110,10 @@ def _fmt(x) -> str:
 
 def randomised_optimum(objectives: tuple[Objective, ...], vertices: tuple[Vertex, ...], rule: SelectionRule,
                        selected: str | None, built: storm.Built | None, program: storm.ModelDescription,
-                       timeout: float) -> RandomisedOptimum | None:
+                       timeout: float, ask_storm: bool = True) -> RandomisedOptimum | None:
     """What randomised policies could reach for the selection: on the convex hull of the vertices (two
-    objectives, one bound on the other), and Storm's numerical multi-objective answer as a check.
-    None when the selection is not of that shape."""
+    objectives, one bound on the other), and, when `ask_storm` (--storm-check), Storm's numerical multi-objective
+    answer as a check. None when the selection is not of that shape."""
     obj = rule.selection.objective
     cons = rule.selection.constraints
     if len(objectives) != 2 or len(cons) != 1 or {obj.name, cons[0].name} != {o.name for o in objectives}:
@@ -134,10 +135,12 @@ def randomised_optimum(objectives: tuple[Objective, ...], vertices: tuple[Vertex
             hull = better(y1 + (limit - x1) / (x2 - x1) * (y2 - y1))
     query = "multi(" + ", ".join([objective_formula(obj), STORM_SURELY, reward_bound(other.name, other.op, limit)]) \
         + ")"
-    budget = multi_budget(built, timeout)
+    budget = multi_budget(built, timeout) if ask_storm else None
     value = storm.numerical_multi(built, program, query, budget) if budget is not None else None
-    if budget is None:
-        answer: float | str = skip_reason(built)
+    if not ask_storm:
+        answer: float | str = NOT_ASKED
+    elif budget is None:
+        answer = skip_reason(built)
     elif value is None:
         answer = f"no answer within {budget:g} s"
     elif value != value:  # NaN

@@ -32,6 +32,18 @@ def test_a_requirement_id_without_its_colon(tmp_path):
     assert "write 'R1: r1 shall never be at b.'" in out
 
 
+def test_the_missing_colon_hint_quotes_the_whole_sentence(tmp_path):
+    """The hint is the line to write: the whole sentence, not its first 40 characters; a very long one is cut at a
+    word boundary and says so."""
+    sentence = "Every location shall be visited at least once by some robot before the end."
+    out = _explain(tmp_path, "route a <-> b: battery 1\n", f"G2 {sentence}\n")
+    assert f"write 'G2: {sentence}'" in out
+    long = "r1 shall never be at b " + "and r1 shall never be at b " * 6 + "at all."
+    out = _explain(tmp_path, "route a <-> b: battery 1\n", f"R2 {long}\n")
+    hint = out.split("write 'R2: ", 1)[1].split("'", 1)[0]
+    assert hint.endswith(" ...") and long.startswith(hint[:-4]) and long[len(hint) - 4] == " "
+
+
 def test_an_unknown_noun_with_no_close_match_lists_the_known_ones(tmp_path):
     out = _explain(tmp_path, "zone hot: b\nroute a <-> b: battery 1\n", "S1: No robot shall ever be in the kitchen.\n")
     assert "'kitchen' is not a location" in out

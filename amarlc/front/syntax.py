@@ -481,8 +481,17 @@ def _missing_value_or_colon(text: str, pos: int, token: Token, words: list[str],
             col = pos - (text.rfind("\n", 0, pos) + 1) + 1
             return Diagnostic(f"missing ':' after the requirement ID '{token.value}'",
                               Span(file, line, col, line, col + len(token.value)), Severity.ERROR,
-                              f"write '{token.value}: {line_rest.strip()[:40]}'", "E0101")
+                              f"write '{token.value}: {_shortened(line_rest.strip())}'", "E0101")
     return None
+
+
+def _shortened(sentence: str, most: int = 80) -> str:
+    """The sentence as it is, or cut at the last word boundary before `most` characters and ended with '...'
+    (never in the middle of a word)."""
+    if len(sentence) <= most:
+        return sentence
+    cut = sentence.rfind(" ", 0, most)
+    return (sentence[:cut] if cut > 0 else sentence[:most]).rstrip() + " ..."
 
 
 def _misspelt_word_before(text: str, pos: int, vocabulary: frozenset[str]):

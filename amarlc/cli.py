@@ -586,11 +586,12 @@ def fmt_command(
     debug: bool = DebugOpt,
 ) -> None:
     """Format missions and domains in place: one space between words, statements at the margin, continuation
-    lines indented, comments kept (the language server formats the same way)."""
-    from amarlc.front.format import format_text
+    lines indented, comments kept (the language server formats the same way). A file with syntax errors is
+    refused (the errors are printed, located) and no file is changed."""
+    from amarlc.front.format import format_text, syntax_errors
 
     kinds = {".req": "mission", ".domain": "domain"}
-    unformatted = []
+    unformatted, errors, texts = [], [], {}
     for file in files:
         kind = kinds.get(file.suffix.lower())
         if kind is None:
@@ -599,13 +600,21 @@ def fmt_command(
         text = read_input(file, f"{kind} file", None)  # as `check` reads it (and with its messages)
         if isinstance(text, Diagnostic):
             raise AmarlcError(text)
+        broken = syntax_errors(kind, text, str(file))
+        if broken:
+            errors += broken
+            continue
         formatted = format_text(kind, text)
         if formatted is None:
             raise InternalError(f"formatting '{file}' would change how it reads; it was left as it is")
         if formatted != text:
             unformatted.append(file)
-            if not check:
-                file.write_text(formatted, encoding="utf-8")
+            texts[file] = formatted
+    if errors:  # nothing is written: the files that parse wait until the others are mended
+        raise AmarlcError(errors)
+    if not check:
+        for file in unformatted:
+            file.write_text(texts[file], encoding="utf-8")
     for file in unformatted:
         typer.echo(f"{'would format' if check else 'formatted'} {file}")
     if check and unformatted:

@@ -108,3 +108,24 @@ def test_fmt_reads_files_as_check_does(tmp_path, cli):
     assert binary.read_bytes() == b"locations  a\xff b\n"
     result = cli("fmt", str(tmp_path / "none.req"))
     assert result.exit_code == 2 and "E0001" in result.output and "mission file" in result.output
+
+
+def test_fmt_refuses_a_file_with_a_syntax_error_located_and_changes_nothing(tmp_path, cli):
+    """A broken line cannot be told from a continuation line: `fmt` reports the syntax error where `check` does,
+    exits 2 and writes no file (not even the other files it was given that parse); the language server's
+    formatting offers no edit either."""
+    from amarlc.lsp.convert import Lines
+    from amarlc.lsp.features import formatting
+
+    (tmp_path / "d.domain").write_text("locations  a b\nagent r0 at a\nroute a -> b\n")
+    bad = tmp_path / "bad.req"
+    text = 'mission "m" uses "d.domain"\n\nG1: b shall be visited.\nG2 r0 shall never be at a.\n'
+    bad.write_text(text)
+    result = cli("fmt", str(bad), str(tmp_path / "d.domain"))
+    assert result.exit_code == 2
+    assert f"{bad}:4:1: error[E0101]: missing ':' after the requirement ID 'G2'" in result.output
+    assert "formatted" not in result.output
+    assert bad.read_text() == text
+    assert (tmp_path / "d.domain").read_text() == "locations  a b\nagent r0 at a\nroute a -> b\n"
+    assert cli("fmt", "--check", str(bad)).exit_code == 2
+    assert formatting(str(bad), Lines(text.replace("G1: b", "G1:  b"))) == []

@@ -5,7 +5,9 @@ before `,` `.` `?` `:` and one after `,` and `:`; spaces around `->`, `<->`, `*`
 requirements start at the left margin, their continuation lines are indented by four spaces; at most one
 blank line in a row; no trailing spaces; one newline at the end. Strings, `{...}` expressions, PCTL formulas
 and comments are kept as written (a comment after code keeps its column when it can). Formatting is
-idempotent, and `format_text` refuses (returns None) when the result would not read as the original does.
+idempotent, and `format_text` refuses (returns None) when the result would not read as the original does, and
+when the file does not parse: a broken line cannot be told from a continuation (`amarlc fmt` then reports the
+file's syntax errors, located, and changes nothing).
 ASCII maps are not formatted: their spaces are walls.
 """
 
@@ -19,9 +21,17 @@ _CONTINUATION = " " * 4
 _PCTL = re.compile(r"^[A-Za-z][A-Za-z0-9_]*\s*:\s*PCTL\b", re.I)
 
 
+def syntax_errors(kind: str, text: str, file: str) -> tuple:
+    """The file's syntax errors (Diagnostics located in `file`), as `amarlc check` reports them; () when it
+    parses. A file with syntax errors is not formatted."""
+    return parse_recovering("mission" if kind == "mission" else "domain", text, file).diagnostics
+
+
 def format_text(kind: str, text: str) -> str | None:
     """The formatted text of a mission ("mission") or domain ("domain") file; None when it cannot be formatted
-    safely (the result would differ in more than whitespace, or parse differently)."""
+    safely (it does not parse, or the result would differ in more than whitespace, or parse differently)."""
+    if syntax_errors(kind, text, "<format>"):
+        return None
     lines = text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
     out: list[str] = []
     blank = 0

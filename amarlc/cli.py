@@ -244,8 +244,8 @@ def masks_command(
         synthesised = compile_to(target, dest, _options(encoding, engine, storm_check=storm_check, mask_policy=policy,
                                                         max_states=max_states, memory_mb=memory), _progress)
         _warnings(synthesised.mission)
-        if synthesised.masks is None:
-            typer.echo(f"amarlc: no masks: {synthesised.mask_problem}", err=True)
+        if synthesised.masks is None:  # the verdict, not a mistake in the input: exit 1, with the code of its cause
+            typer.echo(render(Diagnostic(f"no masks: {synthesised.mask_problem}", None, code="E0805")), err=True)
             raise typer.Exit(1)
         typer.echo(f"wrote {dest}/masks/masks.json and masks.npz")
         table = load(dest / "masks" / "masks.json")

@@ -162,7 +162,10 @@ CODES: dict[str, tuple[str, str]] = {
     "E0803": ("run folder", "The run cannot start or resume in this folder (nothing to resume, a different run, a "
               "damaged file, an unfinished seed)."),
     "E0804": ("hyperparameter", "A `--set name=value` names no hyperparameter or gives a value out of range."),
-    "E0805": ("no masks", "The selected policy cannot be turned into masks (no trade-off, or do not deploy)."),
+    "E0805": ("no masks", "The selected policy cannot be turned into masks (no trade-off, or do not deploy), or the "
+              "mask table has none for the mode asked for (`--mode any-order` and `--mode permissive` read the "
+              "crossing budgets, which a policy whose runs cycle or add up past a bound does not have). `amarlc "
+              "train` and `sweep` exit with 2; `amarlc masks` says it with its verdict and exits with 1."),
     "E0806": ("sweep file", "A sweep file (`amarlc sweep SWEEP.toml`) has an unknown key, a value of the wrong kind, "
               "or an unknown algorithm or mask mode; the message names the closest known one."),
     "E0807": ("Ray", "`amarlc sweep --ray` needs the optional extra (`pip install 'amarlc[ray]'`) and a Ray cluster "

@@ -33,7 +33,7 @@ from amarlc.marl.episodes import (
     width_of,
 )
 from amarlc.marl.interface import ALGORITHMS, NO_MASKS, quiet_watch
-from amarlc.marl.world import World, WorldError, build_world
+from amarlc.marl.world import NoMasksError, World, WorldError, build_world
 from amarlc.masks import MaskTable
 from amarlc.output import check_destination, dumps, locked, remove_temporaries, write_atomic, write_folder
 
@@ -103,7 +103,8 @@ def set_up(mission_path: str | Path, masks, mode: str, say: Callable[[str], None
         say(f"compiling {mission_path} for its masks (use --masks FILE to reuse a mask file)")
         compiled = compile_masks(mission_path)
         if compiled.table is None:
-            raise RunError(f"no masks for {mission_path}: {compiled.problem}")
+            raise NoMasksError(f"no masks for {mission_path}: {compiled.problem}",
+                               "train without them (--no-masks), or state a trade-off the mission can deploy")
         table, source, bounds, policy = compiled.table, "compiled", compiled.bounds, compiled.policy
     if bounds is None and table is not None and table.document is not None:
         bounds, policy = table_bounds(table), table.document.get("policy")

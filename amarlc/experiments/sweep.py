@@ -32,6 +32,7 @@ from amarlc.experiments.masks import compile_masks
 from amarlc.experiments.report import comparison_picture, comparison_rows, markdown_table
 from amarlc.experiments.sweep_file import MissionEntry, RunSpec, Sweep
 from amarlc.marl.interface import NO_MASKS
+from amarlc.marl.world import NoMasksError
 from amarlc.masks.modes import MaskMode
 from amarlc.output import check_destination, dumps, locked, remove_temporaries, write_atomic, write_folder
 
@@ -247,7 +248,7 @@ def _compiled_masks(p: Plan, m: MissionEntry, runs: int, progress: "Progress") -
         progress.say(f"compiling {m.file} for its masks (once, for its {runs} run(s))")
         compiled = compile_masks(m.file)
         if compiled.table is None:
-            raise run.RunError(f"no masks for {m.file}: {compiled.problem}")
+            raise NoMasksError(f"no masks for {m.file}: {compiled.problem}")
         write_atomic(path, dumps(compiled.document))
     return path
 

@@ -50,7 +50,7 @@ from amarlc.ir.cond_program import (
 )
 from amarlc.marl.interface import MASK_MODES, MASK_NONE, MASK_STRICT, NO_MASKS
 from amarlc.masks.ground import DELTAS, GRID_ACTIONS
-from amarlc.masks.modes import MaskMode
+from amarlc.masks.modes import MaskMode, no_budgets
 from amarlc.masks.table import MaskTable
 from amarlc.masks.trail import one_trail
 
@@ -59,6 +59,12 @@ class WorldError(UserError):
     """The mission cannot be turned into a learners' world (said in words a user can act on)."""
 
     code = "E0802"
+
+
+class NoMasksError(UserError):
+    """The mask table has no masks for the mode asked for (the code of every "no masks", docs/errors.md)."""
+
+    code = "E0805"
 
 
 @dataclass(frozen=True)
@@ -499,8 +505,7 @@ def attach_masks(w: World, table: MaskTable, mode: str, moves: dict[str, np.ndar
     budget, live = np.zeros((n, A), np.int64), w.live
     if mode.budgets:
         if table.budget is None:
-            reason = (table.document or {}).get("permissive", {}).get("reason", "")
-            raise WorldError("this mask table has no permissive mode" + (f": {reason}" if reason else ""))
+            raise NoMasksError(no_budgets(mode, (table.document or {}).get("permissive", {}).get("reason", "")))
         budget[:, : table.budget.shape[1]] = table.budget
         if mode is MaskMode.any_order:
             # the check applies to an agent whose budgets are one trail from its start (the policy's

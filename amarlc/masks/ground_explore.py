@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from amarlc.masks.ground import DELTAS, GRID_ACTIONS, WALL, GridMonitor
-from amarlc.masks.modes import MaskMode, mask_mode
+from amarlc.masks.modes import MaskMode, mask_mode, no_budgets
 from amarlc.masks.rule import GridLedger
 from amarlc.masks.table import MaskTable, MaskViolation
 
@@ -105,7 +105,7 @@ def explore_ground(table: MaskTable, mode: str = MaskMode.strict, monitor=GridMo
     default `GridMonitor`), and the most each quantity and each location's visits can reach."""
     mode = mask_mode(mode)
     if mode.budgets and table.budget is None:
-        raise ValueError("this mask table has no permissive mode")
+        raise ValueError(no_budgets(mode))
     n = len(table.agents)
     if mode is MaskMode.strict:
         groups = [list(map(int, c.agents)) for c in table.components]

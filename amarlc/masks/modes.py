@@ -20,6 +20,15 @@ class MaskMode(StrEnum):
 MODES = tuple(MaskMode)
 
 
+def no_budgets(mode: MaskMode, reason: str = "") -> str:
+    """Why a table without crossing budgets has no masks in `mode` (any-order and permissive both read them),
+    said of the mode asked for."""
+    text = f"this mask table has no {mode} mode"
+    if mode is MaskMode.any_order:
+        text += " (any-order keeps the permissive crossing budgets, and the table has none)"
+    return text + (f": {reason}" if reason else "")
+
+
 def mask_mode(mode: str) -> MaskMode:
     """A mode by name, or a ValueError listing the modes."""
     try:

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from amarlc.masks.modes import MaskMode, mask_mode
+from amarlc.masks.modes import MaskMode, mask_mode, no_budgets
 from amarlc.masks.trail import one_trail
 
 FORMAT = "amarlc-masks/1"
@@ -306,8 +306,7 @@ class Monitor:
     def __init__(self, table: MaskTable, mode: str = MaskMode.strict):
         mode = mask_mode(mode)
         if mode.budgets and table.budget is None:
-            reason = (table.document or {}).get("permissive", {}).get("reason", "")
-            raise ValueError("this mask table has no permissive mode" + (f": {reason}" if reason else ""))
+            raise ValueError(no_budgets(mode, (table.document or {}).get("permissive", {}).get("reason", "")))
         self.table = table
         self.mode = mode
         # any-order: the check applies to agents whose budgets are one walk from their start

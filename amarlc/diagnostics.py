@@ -12,6 +12,7 @@ from __future__ import annotations
 import difflib
 import errno
 import os
+import re
 import stat
 import unicodedata
 from dataclasses import dataclass, field, replace
@@ -330,6 +331,12 @@ class SourceLines:
     def quotes(self, file: str) -> bool:
         """Whether diagnostics in `file` are quoted (it was read, as one of amarlc's inputs)."""
         return self._lines.get(file) is not None
+
+    def words(self) -> frozenset[str]:
+        """Every name-like word of the files recorded (what a domain in error declares, even in its broken
+        statements)."""
+        return frozenset(w for lines in self._lines.values() if lines is not None for line in lines
+                         for w in re.findall(r"[A-Za-z_][A-Za-z0-9_-]*", line))
 
     def update(self, other: SourceLines) -> None:
         """What another reading recorded, after what this one did."""

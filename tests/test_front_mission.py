@@ -114,6 +114,25 @@ def test_every_independent_error_is_reported_once(tmp_path):
     assert caught.value.diagnostics == list(result.diagnostics)
 
 
+def test_a_domain_error_does_not_hide_the_missions_own_errors(tmp_path):
+    """docs/design.md: a domain's errors do not hide the mission's. The mission is resolved against the part of
+    the domain that could be read; what it finds missing is reported unless the domain's files mention it (then
+    the domain's own error is the likely cause, and it is reported instead)."""
+    (tmp_path / "d.domain").write_text("locations a b\ncost battery\nagent r0 at a\nroute a -> c: battery 1\n"
+                                       "route a -> b: time x\n")
+    path = tmp_path / "m.req"
+    path.write_text('mission "m" uses "d.domain"\n\nG1: z shall be visited.\nR1: r9 shall never be at b.\n'
+                    "R2: c shall be visited.\nR3: The expected time until the mission is complete shall be at most 3.\n"
+                    "R4: The expected fuel until the mission is complete shall be at most 3.\n")
+    result = read_mission(path)
+    assert result.mission is None
+    got = [(d.code, d.span.file.rsplit("/", 1)[-1], d.span.line) for d in result.errors]
+    assert got == [("E0201", "d.domain", 4), ("E0101", "d.domain", 5),  # the domain's: 'c', 'time x'
+                   ("E0501", "m.req", 3), ("E0501", "m.req", 4), ("E0501", "m.req", 7)], result.errors
+    assert ["'z'" in result.errors[2].message, "'r9'" in result.errors[3].message,
+            "'fuel'" in result.errors[4].message] == [True] * 3
+
+
 def test_read_mission_returns_the_requirements_that_resolved(tmp_path):
     (tmp_path / "small.domain").write_text(D)
     path = tmp_path / "m.req"

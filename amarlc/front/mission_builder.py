@@ -89,6 +89,7 @@ class Against:
     uses_model: bool = False
     domain_result: DomainResult | None = None
     domain_file: str | None = None  # the domain the header names (as reached from the mission's folder)
+    domain_in_error: bool = False  # `domain` is the part of a domain in error that could be read
 
 
 def source_path(header: Header, file: str) -> Path:
@@ -109,10 +110,11 @@ def resolve_header(header: Header | None, file: str, domains: DomainSource,
         read = domains(path, source.path_span)
         if isinstance(read, Diagnostic):
             return Against(Setting(), (_relative(read),), domain_file=str(path))
-        if read.domain is None or read.errors:  # a domain in error: what the mission would find missing may be its
-            return Against(Setting(), domain_result=read, domain_file=str(path))  # errors
-        vocab = Vocabulary(read.domain)
-        return Against(Setting(vocab, "mdp"), (), read.domain, vocab, domain_result=read, domain_file=str(path))
+        if read.domain is None or (read.errors and not read.lines.words()):  # nothing of it to resolve against
+            return Against(Setting(), domain_result=read, domain_file=str(path))
+        vocab = Vocabulary(read.domain)  # a domain in error: resolved against the part of it that could be read
+        return Against(Setting(vocab, "mdp"), (), read.domain, vocab, domain_result=read, domain_file=str(path),
+                       domain_in_error=bool(read.errors))
     model = _model(source, path, diag, describe_model)
     if model is None:
         return Against(Setting(), tuple(diag.diagnostics), uses_model=True)
@@ -518,6 +520,8 @@ def build_mission(file: str, header: Header | None, against: Against, parts: Ite
         diagnostics.append(Diagnostic("the mission states no goal, so it never completes", Span(file, 1, 1),
                                       hint="add e.g. 'G1: Every location shall be visited at least once.'",
                                       code="E0401"))
+    if against.domain_in_error:  # the mission's own mistakes only: none its domain's errors could have caused
+        return None, [d for d in diagnostics if _independent_of(d, against.domain_result.lines.words())]
     if against.setting.unavailable or bad is not None:
         return None, diagnostics
     if against.domain is not None and goals:
@@ -527,6 +531,17 @@ def build_mission(file: str, header: Header | None, against: Against, parts: Ite
         tuple(d for d in diagnostics if d.severity == Severity.WARNING)
     return Mission(name, file, against.domain, tuple(goals), tuple(requirements), ids, warnings,
                    against.model), diagnostics
+
+
+def _independent_of(d: Diagnostic, domain_words: frozenset[str]) -> bool:
+    """Whether a diagnostic of a mission read against a domain in error is the mission's own mistake: it names
+    nothing the domain's files mention (a name the domain declares in a statement that failed is missing from
+    the part that was read because of the domain's error, not the mission's), and it is not about what the
+    domain's routes reach (E0210)."""
+    if d.code == "E0210":
+        return False
+    return not any(word in domain_words for quoted in re.findall(r"'([^']+)'", d.message)
+                   for word in re.findall(r"[A-Za-z_][A-Za-z0-9_-]*", quoted))
 
 
 def mission_requirement(file: str, goals: Iterable[Goal]) -> Requirement:

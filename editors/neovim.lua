@@ -1,6 +1,8 @@
 -- amarlc's language server in Neovim (0.7 or later): put this in your init.lua, or :luafile it.
 -- Missions (*.req), domains (*.domain) and maps (*.map) get diagnostics as you type, completion (<C-x><C-o>),
--- hover (K), go to definition, references, rename, formatting and code actions through vim.lsp.
+-- hover (K), go to definition (gd), references (gr), and rename, formatting and code actions through
+-- vim.lsp.buf.rename(), vim.lsp.buf.formatting() and vim.lsp.buf.code_action(). Neovim 0.7 maps none of
+-- these itself (K runs 'keywordprg', man): the keys are mapped below, in the buffers amarlc serves.
 vim.cmd([[
   augroup amarlc_filetypes
     autocmd!
@@ -24,6 +26,10 @@ local function start_amarlc()
   if client then
     vim.lsp.buf_attach_client(0, client)
     vim.bo.omnifunc = 'v:lua.vim.lsp.omnifunc'
+    local keys = { buffer = 0, silent = true }
+    vim.keymap.set('n', 'K', vim.lsp.buf.hover, vim.tbl_extend('force', keys, { desc = 'amarlc: hover' }))
+    vim.keymap.set('n', 'gd', vim.lsp.buf.definition, vim.tbl_extend('force', keys, { desc = 'amarlc: definition' }))
+    vim.keymap.set('n', 'gr', vim.lsp.buf.references, vim.tbl_extend('force', keys, { desc = 'amarlc: references' }))
   end
 end
 

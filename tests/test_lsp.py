@@ -868,6 +868,57 @@ def test_neovim_attaches_and_reads_diagnostics_and_completion(tmp_path):
     assert {"p1", "p5", "patrol point"} <= set(seen["completion"])
 
 
+NVIM_HOVER = """
+local seen = {desc = '', hover = '', error = ''}
+local ok, err = pcall(function()
+  local buf = vim.api.nvim_get_current_buf()
+  vim.wait(20000, function() local c = vim.lsp.buf_get_clients(buf)[1]; return c ~= nil and c.initialized end, 100)
+  vim.wait(500)
+  seen.desc = vim.fn.maparg('K', 'n', false, true).desc or ''
+  local line = vim.fn.search('expected battery')
+  vim.api.nvim_win_set_cursor(0, {line, vim.fn.col('.') + #'expected '})
+  pcall(vim.cmd, 'normal K')
+  vim.wait(20000, function()
+    for _, win in ipairs(vim.api.nvim_list_wins()) do
+      if vim.api.nvim_win_get_config(win).relative ~= '' then
+        seen.hover = table.concat(vim.api.nvim_buf_get_lines(vim.api.nvim_win_get_buf(win), 0, -1, false), ' ')
+        return true
+      end
+    end
+    return false
+  end, 100)
+end)
+if not ok then seen.error = tostring(err) end
+vim.fn.writefile({vim.fn.json_encode(seen)}, vim.g.amarlc_test_out)
+vim.cmd('qall!')
+"""
+
+
+@pytest.mark.slow
+def test_neovim_maps_hover_on_k(tmp_path):
+    """editors/neovim.lua promises hover on K: on Neovim 0.7, which maps nothing itself (K runs 'keywordprg',
+    man), pressing K on a word of a mission shows the server's hover in a floating window."""
+    nvim = shutil.which("nvim")
+    if nvim is None:
+        pytest.skip("Neovim is not installed (apt-get install neovim); .ci/run installs it where apt works")
+    shutil.copytree(EXAMPLES / "map-b", tmp_path / "map-b")
+    mission = tmp_path / "map-b" / "mission.req"
+    check = tmp_path / "hover.lua"
+    check.write_text(NVIM_HOVER)
+    out = tmp_path / "out.json"
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    setup = (f"lua vim.g.amarlc_command = {{{json.dumps(sys.executable)}, '-m', 'amarlc.lsp'}}; "
+             f"vim.g.amarlc_init_options = {{deepCheck = false}}; vim.g.amarlc_test_out = {json.dumps(str(out))}; "
+             "vim.o.keywordprg = ':echo'")  # what K does without the mapping (not man)
+    snippet = ROOT / "editors" / "neovim.lua"
+    subprocess.run([nvim, "--headless", "--clean", "-n", "-c", setup, "-c", f"luafile {snippet}",
+                    "-c", f"edit {mission}", "-c", f"luafile {check}"], env=env, timeout=120, check=True,
+                   stdin=subprocess.DEVNULL, capture_output=True)
+    seen = json.loads(out.read_text())
+    assert seen["error"] == "" and "hover" in seen["desc"], seen
+    assert "battery" in seen["hover"] and "cost" in seen["hover"], seen
+
+
 def test_the_incremental_reader_refuses_a_mission_over_the_size_limit_as_read_mission_does(tmp_path):
     from amarlc.front.mission import read_mission
     from amarlc.front.syntax import MAX_LINES

@@ -131,3 +131,24 @@ def test_properties_file_holds_exactly_the_checked_queries_and_storm_parses_it(m
     for r in compiled.mission.requirements:
         if not r.checked:
             assert f'"{r.id}":' not in compiled.properties_text
+
+
+def test_the_docs_say_which_example_domains_can_damage_a_robot():
+    """docs/encoding.md says every example domain is without damage probabilities (the search engine's
+    domains): true only while none of them declares `damage` on a route."""
+    from amarlc.front.domain_builder import read_domain
+    from amarlc.front.mission import read_mission
+
+    text = " ".join((EXAMPLES.parent / "docs" / "encoding.md").read_text().split())
+    assert ("In a domain without damage probabilities (no route says `damage p`; every example domain: maps A-C, "
+            "infiltration and search and rescue,") in text
+    damaging = set()
+    for path in sorted(EXAMPLES.glob("*/*.domain")):
+        domain = read_domain(path).domain
+        if domain is not None and domain.has_damage:
+            damaging.add(path.name)
+    assert damaging == set()
+    for name in ("infiltration", "search-rescue", "map-a", "map-b", "map-c"):
+        mission = read_mission(EXAMPLES / name / "mission.req").mission
+        assert mission is not None and not mission.domain.has_damage, name
+

@@ -426,3 +426,34 @@ def test_runner_errors_for_missions_it_cannot_run(tmp_path, cli):
     assert r.exit_code == 2 and "not a training run" in r.output
     r = cli("train", MAP_B, "--no-masks", "-o", tmp_path / "x", "--resume")
     assert r.exit_code == 2 and "nothing to resume" in r.output
+
+
+DAMAGE_DOMAIN = """domain "damage"
+locations a b c
+cost battery
+agent type robot
+agent r1: robot at a
+agent r2: robot at a
+agents may stop
+route a <-> b: battery 2, damage 0.5
+route a <-> c: battery 2
+flags at b c
+"""
+
+
+@pytest.mark.slow
+def test_evaluate_says_how_often_a_robot_was_damaged(tmp_path, cli):
+    """On a world whose routes can damage a robot, `evaluate` reports the damage (not only a battery depleted):
+    the greedy policy crosses a -> b, which damages with probability 0.5, so about half the episodes."""
+    (tmp_path / "d.domain").write_text(DAMAGE_DOMAIN)
+    (tmp_path / "m.req").write_text('mission "damage" uses "d.domain"\n'
+                                    "G1: At least 2 of the 2 flags shall be collected.\n"
+                                    "R1: Minimise the expected battery until the mission is over.\n")
+    folder = tmp_path / "run"
+    assert cli("train", tmp_path / "m.req", "--no-masks", "--episodes", "30", "--seeds", "1", "-o", folder).exit_code == 0
+    r = cli("evaluate", folder, "--episodes", "400")
+    assert r.exit_code == 0, r.output
+    ev = json.loads((folder / "evaluation.json").read_text())
+    assert ev["can_damage"] is True and 0.35 < ev["damage_rate"] < 0.65
+    assert ev["depletion_after_damage_rate"] <= min(ev["damage_rate"], ev["depletion_rate"])
+    assert f"a robot damaged in {100 * ev['damage_rate']:.2f} % of episodes" in r.output

@@ -75,6 +75,7 @@ def evaluation(run: dict, w: World, m: np.ndarray, cols: list[str], episodes: in
     per_seed = {name: [round(float(x), 6) for x in _col(m, cols, name).mean(axis=1)]
                 for name in ("battery", "risk", "goals", "complete")}
     risk = _col(flat, cols, "risk")
+    damaged, depleted = _col(flat, cols, "damaged") > 0, _col(flat, cols, "depleted") > 0
     return {
         "algorithm": run["algorithm"], "masks": run["masks"], "mission": run["mission"]["name"],
         "seeds": run["seeds"], "episodes_per_seed": episodes, "policy": "greedy (no exploration, no learning)",
@@ -85,7 +86,10 @@ def evaluation(run: dict, w: World, m: np.ndarray, cols: list[str], episodes: in
         "complete_rate": round(float(_col(flat, cols, "complete").mean()), 6),
         "violation_rate": round(float(_col(flat, cols, "violated").mean()), 6),
         "risk_over_bound_rate": round(float(over_risk_bound(w, risk).mean()), 6),
-        "depletion_rate": round(float((_col(flat, cols, "depleted") > 0).mean()), 6),
+        "depletion_rate": round(float(depleted.mean()), 6),
+        "can_damage": bool(np.any(w.route_damage > 0)),
+        "damage_rate": round(float(damaged.mean()), 6),  # episodes in which some agent was damaged
+        "depletion_after_damage_rate": round(float((depleted & damaged).mean()), 6),
         "per_seed_means": per_seed,
         "bounds": w.bound_names,
     }
@@ -99,6 +103,11 @@ def evaluation_text(ev: dict) -> str:
         lines.append(f"  {name:8s} mean {s['mean']:.4g}  sd {s['sd']:.4g}  (min {s['min']:.4g}, max {s['max']:.4g})")
     lines.append(f"  mission complete in {100 * ev['complete_rate']:.2f} % of episodes; a verified bound exceeded in "
                  f"{100 * ev['violation_rate']:.2f} %; a battery depleted in {100 * ev['depletion_rate']:.2f} %")
+    if ev.get("can_damage") or ev.get("damage_rate"):  # evaluation.json before damage was counted has neither
+        after = ev["depletion_after_damage_rate"]
+        lines.append(f"  a robot damaged in {100 * ev['damage_rate']:.2f} % of episodes; "
+                     + (f"in {100 * after:.2f} % a robot was damaged and a battery depleted (a teammate left to "
+                        "wait or take over)" if after else "no battery depleted in an episode with damage"))
     routes = ev.get("routes_first_episode") or {}
     if routes:
         seed = next(iter(routes))

@@ -247,6 +247,22 @@ def test_maskable_ppo_learns_to_reach_the_policys_flags_within_the_bound():
 
 
 @pytest.mark.slow
+def test_maskable_ppo_writes_its_picture_into_a_folder_not_over_the_tracked_one(tmp_path, monkeypatch, capsys):
+    """Running the example leaves the README's maskable-ppo.png as it is: the picture goes into out/learners/
+    (from where it runs), or into --out."""
+    pytest.importorskip("sb3_contrib")
+    mod = example("maskable_ppo")
+    tracked = EXAMPLES / "learners" / "maskable-ppo.png"
+    before = tracked.read_bytes()
+    monkeypatch.chdir(tmp_path)
+    assert mod.main(["--timesteps", "256", "--eval-episodes", "2"]) == 0
+    assert (tmp_path / "out" / "learners" / "maskable-ppo.png").read_bytes()[:4] == b"\x89PNG"
+    assert mod.main(["--timesteps", "256", "--eval-episodes", "2", "--out", str(tmp_path / "mine")]) == 0
+    assert (tmp_path / "mine" / "maskable-ppo.png").exists()
+    assert tracked.read_bytes() == before
+
+
+@pytest.mark.slow
 def test_the_examples_masks_are_what_the_compiler_writes(compiled_example):
     from amarlc.synthesis.masks import masks_document
 

@@ -7,8 +7,12 @@ selected policy visits are collected (B, E and F's two); episodes are truncated 
 risk is read from `info["team"]["episode"]["risk"]` and compared with the verified bound
 (`info["bounds"]`).
 
-    python examples/learners/maskable_ppo.py                      # the full run of the README
+    python examples/learners/maskable_ppo.py                      # the full run; out/learners/maskable-ppo.png
     python examples/learners/maskable_ppo.py --timesteps 3000 --picture none
+    python examples/learners/maskable_ppo.py --out runs/ppo      # the picture into a folder of your choice
+
+The picture goes into `--out` (default `out/learners`, from where you run it), never over the README's
+`maskable-ppo.png` beside this file (regenerate that one with `--picture examples/learners/maskable-ppo.png`).
 
 Needs `pip install 'amarlc[test]'` (sb3-contrib, CPU torch) or `pip install ./runtime[pettingzoo]
 sb3-contrib torch==2.13.0`.
@@ -158,9 +162,13 @@ def main(argv=None) -> int:
     parser.add_argument("--timesteps", type=int, default=20_000)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--eval-episodes", type=int, default=200)
-    parser.add_argument("--picture", default=str(Path(__file__).with_name("maskable-ppo.png")),
-                        help="where to draw the curves ('none': no picture)")
+    parser.add_argument("--out", default=str(Path("out") / "learners"),
+                        help="the folder the picture goes into (default out/learners, made if missing)")
+    parser.add_argument("--picture", default=None,
+                        help="where to draw the curves instead (a file; 'none': no picture)")
     args = parser.parse_args(argv)
+    if args.picture is None:
+        args.picture = str(Path(args.out) / "maskable-ppo.png")
     model, train_eps = train(args.timesteps, args.seed)
     eval_eps = evaluate(model, args.eval_episodes)
     env = make_env()
@@ -169,6 +177,7 @@ def main(argv=None) -> int:
     out["policy_flags"] = env.env.unwrapped.policy_flag_names
     print(json.dumps(out, indent=1))
     if args.picture != "none":
+        Path(args.picture).parent.mkdir(parents=True, exist_ok=True)
         picture(train_eps, Path(args.picture))
         print(f"wrote {args.picture}")
     return 0

@@ -1,6 +1,7 @@
 """Latency of the command line as a person feels it: each command run as a fresh process, as typed.
 
-Prints, per command, the best and the median wall-clock seconds of a few runs and their ratio to `python -c pass`
+Prints, per command, the best and the median wall-clock seconds of a few runs (after a warm-up run, with
+Python's bytecode cached as in an installation) and their ratio to `python -c pass`
 measured in the same run (the ratio says how much of a loaded machine's slowness is amarlc's). Goals (a quiet
 machine): `--version` and `explain` on an example under 0.5 s, `compile` of search-rescue under 3 s. With
 `--imports`, also the ten slowest top-level imports of each command (`python -X importtime`).
@@ -68,7 +69,10 @@ def main() -> None:
     parser.add_argument("--imports", action="store_true", help="also list each command's slowest imports")
     parser.add_argument("--only", default="", help="only the commands whose label contains this")
     args = parser.parse_args()
-    env = dict(os.environ, NO_COLOR="1")
+    # as a user's installation runs: with its bytecode cached (pip compiles it on install; PYTHONDONTWRITEBYTECODE
+    # would recompile every module of amarlc on every run), after one warm-up run of each command
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    env["NO_COLOR"] = "1"
     baseline = [timed([sys.executable, "-c", "pass"], env)[0] for _ in range(max(args.runs, 5))]
     base = min(baseline)
     print(f"python -c pass: {base:.3f} s (best of {len(baseline)}); load average {os.getloadavg()[0]:.2f} "
@@ -81,6 +85,7 @@ def main() -> None:
             if args.only not in label:
                 continue
             argv = [sys.executable, "-m", "amarlc", *rest]
+            timed(argv, env)  # warm-up: bytecode written, the disk cache filled
             times = []
             for _ in range(args.runs):
                 seconds, code = timed(argv, env)

@@ -524,7 +524,7 @@ def compare_command(
             _, m, cols = run.load_metrics(folder)
             bound = s["safety"]["risk_bound"]
             curves.append((comparison_rows([s], [None])[0]["run"], bound if bound is not None else
-                           float("inf"), m, cols))
+                           float("inf"), m, cols, s["algorithm"], s["masks"]))
     if picture:
         write_atomic(picture, comparison_picture(curves, summaries[0]["mission"]))
     typer.echo(markdown_table(comparison_rows(summaries, evaluations)))

@@ -61,3 +61,81 @@ def test_the_report_counts_routes_and_directions_lists_types_and_warns_about_ste
     assert "3 routes (5 directions)" in text
     assert "light (battery \u00d7 0.5): l1" in text and "heavy (battery \u00d7 2): h1" in text
     assert "counts the moves of all agents" in text
+
+
+# --- the runs' pictures (amarlc train, compare, sweep) ----------------------------------------------------------
+
+
+def _metrics(seeds: int, episodes: int, rng, risk: float = 0.1, flat: bool = False):
+    import numpy as np
+
+    from amarlc.marl.interface import METRICS
+
+    cols = list(METRICS)
+    m = np.zeros((seeds, episodes, len(cols)))
+    m[..., cols.index("battery")] = 50 + (0 if flat else rng.normal(0, 8, (seeds, episodes)))
+    m[..., cols.index("risk")] = 0.0 if flat else np.clip(rng.normal(risk, 0.05, (seeds, episodes)), 0, None)
+    m[..., cols.index("goals")] = 4.0
+    return m, cols
+
+
+def test_a_comparison_of_twelve_runs_gives_each_its_own_style_a_smoothed_mean_and_the_legend_outside():
+    """12 runs (3 algorithms x 4 mask modes) on a 10-colour cycle repeated colours and covered the data: each
+    run now has a style of its own (colour: algorithm, dash: mode), a smoothed mean with its band, and the
+    legend sits beside the axes."""
+    import numpy as np
+
+    from amarlc.experiments.report import comparison_figure
+
+    rng = np.random.default_rng(0)
+    runs = []
+    for algorithm in ("iql", "teamq", "wolf"):
+        for mode in ("strict", "any-order", "permissive", "none"):
+            m, cols = _metrics(3, 400, rng)
+            runs.append((f"{algorithm} {mode}", 0.2, m, cols, algorithm, mode))
+    fig = comparison_figure(runs, "twelve runs")
+    battery, risk = fig.axes[:2]
+    lines = [ln for ln in battery.get_lines()]
+    assert len(lines) == 12
+    assert len({(ln.get_color(), ln.get_linestyle(), ln.get_marker()) for ln in lines}) == 12
+    assert battery.get_legend() is None and risk.get_legend() is None and len(fig.legends) == 1
+    assert len(battery.collections) == 12  # a band per run
+    raw = runs[0][2][..., runs[0][3].index("battery")].mean(axis=0)
+    drawn = lines[0].get_ydata()
+    assert np.abs(np.diff(drawn)).sum() < 0.5 * np.abs(np.diff(raw)).sum()  # smoothed, not the raw zigzag
+    assert abs(drawn.mean() - raw.mean()) < 1.0
+
+
+def test_flat_learning_curves_get_an_axis_from_zero_without_an_offset():
+    import types
+
+    import numpy as np
+
+    from amarlc.experiments.report import curves_figure
+
+    m, cols = _metrics(2, 50, np.random.default_rng(1), flat=True)
+    world = types.SimpleNamespace(risk_bound=math.inf, route_damage=np.zeros((2, 3)))
+    run = {"masks": "strict", "algorithm": "iql", "mission": {"name": "flat"}}
+    fig = curves_figure(run, world, m, cols)
+    risk = next(ax for ax in fig.axes if ax.get_ylabel() == "cumulative risk")
+    assert risk.get_ylim() == (0.0, 1.0)
+    battery = next(ax for ax in fig.axes if ax.get_ylabel() == "battery left (team)")
+    assert battery.get_ylim()[0] == 0.0 and battery.get_ylim()[1] >= 50
+    fig.canvas.draw()
+    assert all(ax.yaxis.get_offset_text().get_text() == "" for ax in fig.axes)
+    assert "agents damaged" not in [ax.get_ylabel() for ax in fig.axes]
+
+
+def test_a_world_that_can_damage_a_robot_gets_a_panel_of_damaged_agents():
+    import types
+
+    import numpy as np
+
+    from amarlc.experiments.report import curves_figure
+
+    m, cols = _metrics(2, 50, np.random.default_rng(2))
+    m[..., cols.index("damaged")] = (np.arange(50) % 3 == 0)
+    world = types.SimpleNamespace(risk_bound=0.2, route_damage=np.array([[0.0, 0.5]]))
+    fig = curves_figure({"masks": "none", "algorithm": "iql", "mission": {"name": "d"}}, world, m, cols)
+    damaged = next(ax for ax in fig.axes if ax.get_ylabel() == "agents damaged")
+    assert damaged.get_lines()[0].get_ydata().max() > 0

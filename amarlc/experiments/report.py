@@ -152,19 +152,30 @@ def curves_picture(run: dict, w: World, m: np.ndarray, cols: list[str],
                    marks: dict[str, list[int]] | None = None) -> bytes:
     """Mean and standard deviation over seeds, per episode (as the thesis's Figures 4.4-4.11); `marks`:
     episodes to mark on every panel, by label (an adaptive run's changes seen and masks swapped)."""
-    fig = new_figure(10, 6.5, dpi=100)
-    axes = fig.subplots(2, 2, sharex=True)
-    width, x = _episode_axis(m.shape[1])
+    return png_bytes(curves_figure(run, w, m, cols, marks))
+
+
+def curves_figure(run: dict, w: World, m: np.ndarray, cols: list[str], marks: dict[str, list[int]] | None = None):
+    """curves_picture's figure: battery, risk, goals and depleted batteries, and on a world whose routes can
+    damage a robot the agents damaged, each panel's axis from 0 when its curve is flat."""
     panels = [("battery", "battery left (team)"), ("risk", "cumulative risk"), ("goals", "goals reached"),
               ("depleted", "agents with a depleted battery")]
+    if np.any(np.asarray(w.route_damage) > 0):
+        panels.append(("damaged", "agents damaged"))
+    rows = (len(panels) + 1) // 2
+    fig = new_figure(10, 3.25 * rows, dpi=100)
+    axes = fig.subplots(rows, 2, sharex=True)
+    width, x = _episode_axis(m.shape[1])
     for ax, (name, label) in zip(axes.flat, panels):
         y = _binned(_col(m, cols, name), width)
         mean, sd = y.mean(axis=0), y.std(axis=0)
         ax.plot(x, mean, color="#1f77b4", lw=1.2, label="mean over seeds")
         ax.fill_between(x, np.maximum(mean - sd, 0.0), mean + sd, color="#1f77b4", alpha=0.2, lw=0, label="± 1 sd")
+        shown = [mean + sd]
         if name == "risk" and not math.isinf(w.risk_bound):
             ax.axhline(w.risk_bound, color="#d62728", ls="--", lw=1, label=f"verified bound {w.risk_bound:g}")
             ax.plot(x, y.max(axis=0), color="#ff7f0e", lw=0.8, alpha=0.8, label="most over seeds")
+            shown += [np.array([w.risk_bound]), y.max(axis=0)]
         for n, (mark, episodes) in enumerate((marks or {}).items()):
             for k, episode in enumerate(sorted(episodes)):
                 ax.axvline(episode, color=("#9467bd", "#2ca02c")[n % 2], ls=":", lw=0.8, alpha=0.7,
@@ -172,11 +183,30 @@ def curves_picture(run: dict, w: World, m: np.ndarray, cols: list[str],
         ax.set_ylabel(label)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="best")
-    for ax in axes[1]:
+        plain_axis(ax, np.concatenate([mean - sd, *shown]))
+    for ax in list(axes.flat)[len(panels):]:
+        ax.set_axis_off()
+    for ax in axes[-1]:
         ax.set_xlabel("episode" if width == 1 else f"episode (means over {width} episodes)")
+    if len(panels) % 2:
+        axes[-2][1].xaxis.set_tick_params(labelbottom=True)
+        axes[-2][1].set_xlabel(axes[-1][0].get_xlabel())
     masks = f"masks {run['masks']}" if run["masks"] != NO_MASKS else "no masks"
     fig.suptitle(f"{run['mission']['name']}: {run['algorithm']} ({masks}), {m.shape[0]} seed(s)", fontsize=10)
-    return png_bytes(fig)
+    return fig
+
+
+def plain_axis(ax, values: np.ndarray) -> None:
+    """Plain numbers on the y axis (no offset such as '1e-17 + 3'), and a flat curve of values that are never
+    negative on an axis from 0 (matplotlib would centre it on a range reaching below 0)."""
+    ax.ticklabel_format(axis="y", useOffset=False, style="plain")
+    values = np.asarray(values, dtype=float)
+    values = values[np.isfinite(values)]
+    if values.size == 0 or values.min() < -1e-12:
+        return
+    low, high = float(values.min()), float(values.max())
+    if high - low <= 1e-9 * max(1.0, abs(high)):
+        ax.set_ylim(0.0, high * 1.25 if high > 0 else 1.0)
 
 
 def comparison_rows(summaries: list[dict], evaluations: list[dict | None]) -> list[dict]:
@@ -205,28 +235,78 @@ def markdown_table(rows: list[dict]) -> str:
     return "\n".join(out)
 
 
-def comparison_picture(runs: list[tuple[str, float, np.ndarray, list[str]]], title: str) -> bytes:
+ALGORITHM_COLOURS = {"iql": "#1f77b4", "teamq": "#ff7f0e", "wolf": "#2ca02c"}
+MODE_STYLES = {"strict": "-", "any-order": "-.", "permissive": "--", NO_MASKS: ":"}
+SHADES = ("#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22", "#17becf",
+          "#d62728")
+MARKERS = ("", "o", "s", "^", "v", "D", "x", "+", "*", "P")
+
+
+def run_styles(runs: list[tuple[str, str]]) -> list[dict]:
+    """A line style per run that no other run shares: the colour says the algorithm, the dash the mask mode
+    (strict solid, any-order dash-dot, permissive dashed, no masks dotted), a marker the runs that share both
+    (hyperparameters, missions)."""
+    seen: dict[tuple[str, str], int] = {}
+    out = []
+    for algorithm, mode in runs:
+        k = seen[(algorithm, mode)] = seen.get((algorithm, mode), -1) + 1
+        colour = ALGORITHM_COLOURS.get(algorithm, SHADES[len(ALGORITHM_COLOURS) + sum(map(ord, algorithm)) % 4])
+        style = {"color": colour, "ls": MODE_STYLES.get(mode, "-"), "marker": MARKERS[k % len(MARKERS)]}
+        if k >= len(MARKERS):  # more runs of one algorithm and mode than markers: shades too
+            style["color"] = SHADES[(k // len(MARKERS)) % len(SHADES)]
+        out.append(style)
+    return out
+
+
+def smoothed(y: np.ndarray, window: int) -> np.ndarray:
+    """A centred moving average (the ends over what they have): a curve of noisy episodes read as its trend."""
+    if window <= 1 or y.size <= 2:
+        return y
+    kernel = np.ones(window)
+    return np.convolve(y, kernel, "same") / np.convolve(np.ones_like(y), kernel, "same")
+
+
+def comparison_picture(runs: list[tuple], title: str) -> bytes:
     """Several runs' mean curves (battery left and cumulative risk) on shared axes (the thesis's Figure 4.6)."""
-    fig = new_figure(11, 4.2, dpi=100)
+    return png_bytes(comparison_figure(runs, title))
+
+
+def comparison_figure(runs: list[tuple], title: str):
+    """comparison_picture's figure. `runs`: (label, risk bound, metrics, columns, algorithm, mask mode) per run.
+    Each run's mean over seeds, smoothed over about a twentieth of its episodes, with its band (± 1 sd over seeds,
+    smoothed alike), in a style of its own (run_styles); the legend beside the axes, not over the data."""
+    fig = new_figure(12.5, 4.6, dpi=100)
+    fig.set_layout_engine("constrained")
     axes = fig.subplots(1, 2)
-    bound = min((b for _, b, _, _ in runs), default=math.inf)
-    for n, (label, _, m, cols) in enumerate(runs):
+    bound = min((r[1] for r in runs), default=math.inf)
+    styles = run_styles([(r[4], r[5]) if len(r) > 5 else (r[0], "") for r in runs])
+    handles = []
+    lows: dict[str, list] = {"battery": [], "risk": []}
+    for (label, _, m, cols, *_), style in zip(runs, styles):
         width, x = _episode_axis(m.shape[1])
+        window = max(1, round(len(x) / 20))
         for ax, name in zip(axes, ("battery", "risk")):
             y = _binned(_col(m, cols, name), width)
-            mean, sd = y.mean(axis=0), y.std(axis=0)
-            ax.plot(x, mean, color=COLORS[n % len(COLORS)], lw=1.2, label=label)
-            ax.fill_between(x, np.maximum(mean - sd, 0.0), mean + sd, color=COLORS[n % len(COLORS)], alpha=0.15, lw=0)
+            mean, sd = smoothed(y.mean(axis=0), window), smoothed(y.std(axis=0), window)
+            line, = ax.plot(x, mean, color=style["color"], ls=style["ls"], marker=style["marker"] or None,
+                            markevery=max(1, len(x) // 8), markersize=4, lw=1.4, label=label)
+            ax.fill_between(x, np.maximum(mean - sd, 0.0), mean + sd, color=style["color"], alpha=0.12, lw=0)
+            lows[name] += [mean - sd, mean + sd]
+            if name == "battery":
+                handles.append(line)
     if not math.isinf(bound):
-        axes[1].axhline(bound, color="#d62728", ls="--", lw=1, label=f"verified bound {bound:g}")
+        handles.append(axes[1].axhline(bound, color="#d62728", ls="--", lw=1, label=f"verified bound {bound:g}"))
+        lows["risk"].append(np.array([bound]))
     axes[0].set_ylabel("battery left (team)")
     axes[1].set_ylabel("cumulative risk")
-    for ax in axes:
-        ax.set_xlabel("episode")
+    for ax, name in zip(axes, ("battery", "risk")):
+        ax.set_xlabel("episode (smoothed mean over seeds; band: ± 1 sd)")
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
+        if lows[name]:
+            plain_axis(ax, np.concatenate(lows[name]))
+    fig.legend(handles=handles, loc="outside right center", fontsize=7, frameon=False)
     fig.suptitle(title, fontsize=10)
-    return png_bytes(fig)
+    return fig
 
 
 def learning_speed_picture(runs: list[tuple[str, np.ndarray, list[str], dict[int, list[dict]]]], title: str,

@@ -299,7 +299,7 @@ def _summarise(p: Plan) -> str:
         evaluations.append(json.loads(ev.read_text(encoding="utf-8")) if ev.exists() else None)
         _, m, cols = run.load_metrics(folder)
         bound = s["safety"]["risk_bound"]
-        curves.append((r.name, float("inf") if bound is None else bound, m, cols))
+        curves.append((r.name, float("inf") if bound is None else bound, m, cols, s["algorithm"], s["masks"]))
     rows = comparison_rows(summaries, evaluations)
     for row, r in zip(rows, p.sweep.runs):
         row["run"] = r.name

@@ -41,7 +41,8 @@ def _figure(width: float = 6.5, height: float = 4.8) -> tuple[Figure, Axes]:
 def png_bytes(fig: Figure) -> bytes:
     """The figure as PNG, laid out, with no software tag (the same figure gives the same bytes)."""
     png = io.BytesIO()
-    fig.tight_layout()
+    if fig.get_layout_engine() is None:  # a figure laid out by its own engine (constrained) keeps it
+        fig.tight_layout()
     fig.savefig(png, format="png", metadata={"Software": None})
     return png.getvalue()
 

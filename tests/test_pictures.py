@@ -139,3 +139,78 @@ def test_a_world_that_can_damage_a_robot_gets_a_panel_of_damaged_agents():
     fig = curves_figure({"masks": "none", "algorithm": "iql", "mission": {"name": "d"}}, world, m, cols)
     damaged = next(ax for ax in fig.axes if ax.get_ylabel() == "agents damaged")
     assert damaged.get_lines()[0].get_ydata().max() > 0
+
+
+# --- the domain's pictures on a world that can damage a robot ------------------------------------------------
+
+TAKEOVER = """domain "takeover"
+locations s a b c
+cost battery
+agent type robot
+agent type heavy: battery * 2
+agent r1: robot at s
+agent r2: heavy at s
+agents may stop
+route s -> a: battery 1, damage 0.3
+route a -> c: battery 1
+route s -> b: battery 3, risk 0.1
+route b -> c: battery 3 [heavy: battery 1]
+flags at c
+"""
+
+
+def _takeover(tmp_path, objectives: str = "R1: Minimise the expected battery until the mission is complete.\n"):
+    from amarlc.pipeline import verify
+
+    (tmp_path / "d.domain").write_text(TAKEOVER)
+    (tmp_path / "m.req").write_text('mission "takeover" uses "d.domain"\n'
+                                    "G1: At least 1 of the 1 flags shall be collected.\n" + objectives)
+    return verify(prepare(tmp_path / "m.req", CompileOptions(pictures=False)))
+
+
+def test_a_one_vertex_front_lists_only_the_markers_it_draws(tmp_path):
+    s = _takeover(tmp_path)
+    assert len(s.front.vertices) == 1 and s.front.vertices[0].safe
+    fig = pictures.pareto_figure(s.front, "takeover")
+    legend = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    assert legend == ["selected: P1", "meets every requirement"]
+
+
+def test_the_fronts_axis_says_flags_where_the_mission_says_flags(tmp_path):
+    s = _takeover(tmp_path, "T1: Trade off flags against battery.\n")
+    fig = pictures.pareto_figure(s.front, "takeover")
+    assert fig.axes[0].get_xlabel() == "flags collected (maximise)"
+    assert fig.axes[0].get_ylabel() == "battery (minimise)"
+
+
+def test_the_graph_draws_damage_apart_from_risk_and_each_types_own_values(tmp_path):
+    from matplotlib.text import Annotation
+
+    s = _takeover(tmp_path)
+    g = abstraction_graph(s.mission.domain)
+    assert pictures._route_label(g, "b", "c") == "battery 3 [heavy: battery 1]"
+    assert pictures._route_label(g, "s", "a") == "battery 1, dmg 0.3 [heavy: battery 2, dmg 0.3]"
+    fig = pictures.graph_figure(g, s.mission.domain)
+    ax = fig.axes[0]
+    arrows = {}
+    for a in ax.texts:
+        if isinstance(a, Annotation) and a.arrow_patch is not None:
+            arrows[(a.xyann, a.xy)] = a.arrow_patch
+    pos = layout(g, s.mission.domain)
+    damage_only = arrows[(tuple(pos["s"]), tuple(pos["a"]))]
+    risky = arrows[(tuple(pos["s"]), tuple(pos["b"]))]
+    assert damage_only.get_linestyle() == "--" and damage_only.get_edgecolor()[:3] != risky.get_edgecolor()[:3]
+    assert risky.get_linestyle() == "-"
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == ["risky route", "can damage a robot"]
+
+
+def test_the_routes_say_who_takes_over_after_damage(tmp_path):
+    from amarlc.synthesis.policy import after_damage
+
+    s = _takeover(tmp_path)
+    policy = s.policies[s.front.selected]
+    said = after_damage(policy)
+    assert said == ["if r1 is damaged on s -> a (p 0.3): r2: s -> b -> c; then the mission is complete"]
+    fig = pictures.routes_figure(s.mission.domain, policy, "takeover")
+    assert said[0] in [t.get_text() for t in fig.texts]
+    assert "the most likely run" in fig.axes[0].get_title()

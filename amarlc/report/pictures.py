@@ -55,15 +55,32 @@ def _save(fig: Figure) -> tuple[bytes, bytes]:
     return png, svg.getvalue()
 
 
+# what a reward structure counts, in the words a mission uses for it ("Trade off flags against risk")
+QUANTITY_WORDS = {"goal": "flags collected"}
+
+
+def quantity_label(objective) -> str:
+    """An objective's axis label: the mission's word for it, and whether it is minimised or maximised."""
+    word = QUANTITY_WORDS.get(objective.name, objective.name)
+    return f"{word} ({'minimise' if objective.direction == 'min' else 'maximise'})"
+
+
 def pareto_picture(front: Front, title: str) -> tuple[bytes, bytes]:
     """The front in the plane of its first two objectives (a third one is written beside each point)."""
+    return _save(pareto_figure(front, title))
+
+
+def pareto_figure(front: Front, title: str) -> Figure:
+    """pareto_picture's figure; its legend lists only what it draws (no front line for a single vertex, no
+    "fails" marker when every vertex meets the requirements)."""
     fig, ax = _figure()
     objs = front.objectives
     xs = [v.values[objs[0].name] for v in front.vertices]
     ys = [v.values[objs[1].name] for v in front.vertices] if len(objs) > 1 else [0.0] * len(xs)
     order = sorted(range(len(xs)), key=lambda i: xs[i])
-    ax.plot([xs[i] for i in order], [ys[i] for i in order], "-", color="#999999", lw=1, zorder=1,
-            label="convex front (randomised policies)")
+    if len(xs) > 1:  # a segment between vertices: what mixing them (randomised policies) reaches
+        ax.plot([xs[i] for i in order], [ys[i] for i in order], "-", color="#999999", lw=1, zorder=1,
+                label="convex front (randomised policies)")
     for i, v in enumerate(front.vertices):
         color = "#2ca02c" if v.safe else "#d62728"
         ax.scatter([xs[i]], [ys[i]], s=60, color=color, zorder=3, edgecolors="black", linewidths=0.5)
@@ -73,16 +90,18 @@ def pareto_picture(front: Front, title: str) -> tuple[bytes, bytes]:
         i = [v.id for v in front.vertices].index(front.selected)
         ax.scatter([xs[i]], [ys[i]], s=260, marker="*", color="#ffbf00", edgecolors="black", zorder=4,
                    label=f"selected: {front.selected}")
-    ax.scatter([], [], color="#2ca02c", edgecolors="black", label="meets every requirement")
-    ax.scatter([], [], color="#d62728", edgecolors="black", label="fails a requirement")
-    ax.set_xlabel(f"{objs[0].name} ({'minimise' if objs[0].direction == 'min' else 'maximise'})")
+    if any(v.safe for v in front.vertices):
+        ax.scatter([], [], color="#2ca02c", edgecolors="black", label="meets every requirement")
+    if not all(v.safe for v in front.vertices):
+        ax.scatter([], [], color="#d62728", edgecolors="black", label="fails a requirement")
+    ax.set_xlabel(quantity_label(objs[0]))
     if len(objs) > 1:
-        ax.set_ylabel(f"{objs[1].name} ({'minimise' if objs[1].direction == 'min' else 'maximise'})")
-    ax.set_title(f"{title}: Pareto front", fontsize=10)
+        ax.set_ylabel(quantity_label(objs[1]))
+    ax.set_title(f"{title}: Pareto front" + (" (one vertex)" if len(xs) == 1 else ""), fontsize=10)
     ax.legend(fontsize=7, frameon=False)
     ax.grid(alpha=0.3)
     _no_negative_axis(ax, xs, ys, single=len(front.vertices) == 1)
-    return _save(fig)
+    return fig
 
 
 def _no_negative_axis(ax: Axes, xs: list[float], ys: list[float], single: bool) -> None:
@@ -100,7 +119,16 @@ def _no_negative_axis(ax: Axes, xs: list[float], ys: list[float], single: bool) 
 
 def routes_picture(domain: Domain, policy: ReadablePolicy, title: str) -> tuple[bytes, bytes]:
     """Each agent's route in its own colour; locations no agent enters are grey (thesis Figures 4.10, 4.13)."""
-    fig, ax = _figure(7, 5.5)
+    return _save(routes_figure(domain, policy, title))
+
+
+def routes_figure(domain: Domain, policy: ReadablePolicy, title: str) -> Figure:
+    """routes_picture's figure: the most likely run's routes; when the run branches on damage, a caption says
+    who takes over after each damage (synthesis.policy.after_damage)."""
+    from amarlc.synthesis.policy import after_damage
+
+    takeovers = after_damage(policy)
+    fig, ax = _figure(7, 5.5 + 0.22 * len(takeovers))
     g = abstraction_graph(domain)
     pos = layout(g, domain)
     if domain.grid is not None:
@@ -139,12 +167,16 @@ def routes_picture(domain: Domain, policy: ReadablePolicy, title: str) -> tuple[
         ax.scatter([x], [y], s=520, color="#ffffff" if n in used else "#bbbbbb", edgecolors="#333333", zorder=3)
         ax.text(x, y, n, ha="center", va="center", fontsize=8, zorder=4, color="#000000" if n in used else "#555555")
     ax.legend(fontsize=8, frameon=False, loc="lower right")
-    ax.set_title(f"{title}: routes of the selected policy\n(numbers: the order of each agent's moves; "
+    run = "the most likely run" if not policy.deterministic_run else "its run"
+    ax.set_title(f"{title}: routes of the selected policy, {run}\n(numbers: the order of each agent's moves; "
                  "grey: never entered)", fontsize=9)
+    if takeovers:
+        fig.text(0.02, 0.01, "\n".join(takeovers), fontsize=7, ha="left", va="bottom")
+        fig.subplots_adjust(bottom=0.04 + 0.035 * len(takeovers))
     ax.set_axis_off()
     ax.set_aspect("equal", adjustable="datalim")
     ax.margins(0.1)
-    return _save(fig)
+    return fig
 
 
 def _cell(x, y, color) -> Rectangle:
@@ -159,6 +191,13 @@ def _span(pos) -> float:
 
 def graph_picture(g: nx.MultiDiGraph, domain: Domain) -> tuple[bytes, bytes]:
     """(PNG, SVG) bytes of the graph: zones shaded, risky routes in red, flags and starts marked."""
+    return _save(graph_figure(g, domain))
+
+
+def graph_figure(g: nx.MultiDiGraph, domain: Domain) -> Figure:
+    """graph_picture's figure: a route with risk in red, one that can damage a robot dashed (risk and damage
+    are different things: a damage-only route is not drawn as risky), each agent type's own values beside the
+    route's; the legend lists what is drawn."""
     pos = layout(g, domain)
     fig, ax = _figure(7, 5.5)
     zone_colors = ["#f4a6a6", "#a6c8f4", "#b8e0a6", "#f4dca6", "#d7b8f0"]
@@ -168,17 +207,22 @@ def graph_picture(g: nx.MultiDiGraph, domain: Domain) -> tuple[bytes, bytes]:
         node_color.append(zone_colors[[z.name for z in domain.zones].index(zones[0]) % len(zone_colors)]
                           if zones else "#e8e8e8")
     pairs = {}
+    drawn = {"risky": False, "damaging": False}
     for u, v, data in g.edges(data=True):
         pairs.setdefault(tuple(sorted((u, v))), []).append(data)
     for (u, v), datas in sorted(pairs.items()):
-        risky = any(d["risk"] > 0 or d["damage"] > 0 for d in datas)
+        risky = any(d["risk"] > 0 or any(t["risk"] > 0 for t in d["by_type"].values()) for d in datas)
+        damaging = any(d["damage"] > 0 or any(t["damage"] > 0 for t in d["by_type"].values()) for d in datas)
+        drawn["risky"] |= risky
+        drawn["damaging"] |= damaging
         one_way = not (g.has_edge(u, v) and g.has_edge(v, u))
         if one_way and not g.has_edge(u, v):
             u, v = v, u
         (x1, y1), (x2, y2) = pos[u], pos[v]
         ax.annotate("", xy=(x2, y2), xytext=(x1, y1),
                     arrowprops=dict(arrowstyle="->" if one_way else "-", color="#c0392b" if risky else "#555555",
-                                    lw=1.6 if risky else 1.0, shrinkA=14, shrinkB=14))
+                                    lw=1.6 if risky or damaging else 1.0, ls="--" if damaging else "-",
+                                    shrinkA=14, shrinkB=14))
         text = _route_label(g, u, v)
         if text:
             ax.text((x1 + x2) / 2, (y1 + y2) / 2, text, fontsize=6, ha="center", va="center",
@@ -203,21 +247,35 @@ def graph_picture(g: nx.MultiDiGraph, domain: Domain) -> tuple[bytes, bytes]:
                     bbox=dict(boxstyle="round,pad=0.1", fc="white", ec="none", alpha=0.8))
     handles = [Line2D([], [], marker="o", ls="", color=zone_colors[i % len(zone_colors)], markeredgecolor="#333",
                           label=f"zone {z.name}") for i, z in enumerate(domain.zones)]
-    handles.append(Line2D([], [], color="#c0392b", label="risky route"))
-    ax.legend(handles=handles, loc="lower right", fontsize=7, frameon=False)
+    if drawn["risky"]:
+        handles.append(Line2D([], [], color="#c0392b", label="risky route"))
+    if drawn["damaging"]:
+        handles.append(Line2D([], [], color="#555555", ls="--", label="can damage a robot"))
+    if handles:
+        ax.legend(handles=handles, loc="lower right", fontsize=7, frameon=False)
     ax.set_title(domain.name, fontsize=10)
     ax.set_axis_off()
     ax.margins(0.15)
-    return _save(fig)
+    return fig
 
 
-def _cost_text(d: dict) -> str:
+def _values_text(d: dict) -> str:
     bits = [f"{c} {v}" for c, v in sorted(d["costs"].items())]
     if d["risk"]:
         bits.append(f"risk {d['risk']}")
     if d["damage"]:
         bits.append(f"dmg {d['damage']}")
     return ", ".join(bits)
+
+
+def _cost_text(d: dict) -> str:
+    """A route's values, then each agent type's own where they differ (an override in brackets, or the type's
+    multipliers): "battery 8, risk 0.1 [heavy: battery 16]"."""
+    text = _values_text(d)
+    base = {"costs": d["costs"], "risk": d["risk"], "damage": d["damage"]}
+    own = [f"{t}: {_values_text(v) or 'free'}" for t, v in sorted(d.get("by_type", {}).items())
+           if {"costs": v["costs"], "risk": v["risk"], "damage": v["damage"]} != base]
+    return text + (f" [{'; '.join(own)}]" if own else "")
 
 
 def _route_label(g: nx.MultiDiGraph, u: str, v: str) -> str:

@@ -230,6 +230,36 @@ def _route(domain: Domain, key: str):
     return next(r for r in domain.routes if r.key == key)
 
 
+def after_damage(policy: ReadablePolicy, most: int = 4) -> list[str]:
+    """Who takes over when an agent is damaged, one line per damage outcome off the most likely run (the first
+    `most`): "if r1 is damaged on S -> A (p 0.2): r2: A -> C; then the mission is complete". Empty when the
+    policy's run does not branch on damage."""
+    out: list[str] = []
+
+    def walk(branch: Branch) -> None:
+        for _, p, label, rest in branch.branches:
+            if len(out) >= most:
+                return
+            if " damaged on " not in label:
+                walk(rest)
+                continue
+            agent, _, move = label.partition(" damaged on ")
+            moves: dict[str, list[Step]] = {}
+            for step in rest.steps:
+                moves.setdefault(step.agent, []).append(step)
+            then = "; ".join(f"{a}: " + " -> ".join([steps[0].source] + [x.target for x in steps])
+                             for a, steps in moves.items()) or "nobody moves on"
+            end = {"done": "the mission is complete", "stopped": "the team stops", "stuck": "the mission cannot be "
+                   "completed", "cut": "..."}.get(rest.end, rest.end)
+            out.append(f"if {agent} is damaged on {move} (p {p:.3g}): {then}; then {end}")
+        for _, _, label, rest in branch.branches:
+            if " damaged on " in label:
+                walk(rest)
+
+    walk(policy.tree)
+    return out[:most]
+
+
 def describe(policy: ReadablePolicy) -> list[str]:
     """One line per agent: r1: S -> D -> E -> F  (battery 25, risk 0.2)."""
     lines = []

@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import math
 
-import pytest
-
 from helpers import EXAMPLES
 
 from amarlc.encode.graph import abstraction_graph, layout
@@ -216,22 +214,3 @@ def test_the_routes_say_who_takes_over_after_damage(tmp_path):
     fig = pictures.routes_figure(s.mission.domain, policy, "takeover")
     assert said[0] in [t.get_text() for t in fig.texts]
     assert "the most likely run" in fig.axes[0].get_title()
-
-
-@pytest.mark.slow
-def test_the_pictures_drawn_side_by_side_are_those_drawn_in_the_process(tmp_path, monkeypatch):
-    """compile draws its pictures in forked processes (pipeline.parallel); the files are the same bytes, in the
-    same order, as when the platform cannot fork and they are drawn in the process itself."""
-    from amarlc.pipeline import output_files, verify
-    from amarlc.pipeline import parallel
-
-    (tmp_path / "d.domain").write_text(TAKEOVER)
-    (tmp_path / "m.req").write_text('mission "takeover" uses "d.domain"\n'
-                                    "G1: At least 1 of the 1 flags shall be collected.\n"
-                                    "R1: Minimise the expected battery until the mission is complete.\n")
-    s = verify(prepare(tmp_path / "m.req", CompileOptions()))
-    forked = output_files(s)
-    assert {"graph.png", "graph.svg", "pareto.png", "pareto.svg", "routes.png", "routes.svg"} <= forked.keys()
-    monkeypatch.delattr(parallel.os, "fork")
-    alone = output_files(s)
-    assert list(forked) == list(alone) and forked == alone

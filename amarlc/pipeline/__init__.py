@@ -5,7 +5,6 @@ Source what depends on the kind of input."""
 
 from __future__ import annotations
 
-import functools
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable
 
@@ -119,53 +118,41 @@ def prepared_files(prepared: Prepared) -> dict[str, str]:
 def output_files(s: Synthesised) -> dict[str, bytes | str]:
     """Everything `amarlc compile` writes, by relative path: the prepared files; results.json; the Source's
     pictures; each front's documents (and pictures); the masks; and report.md, which explains the generated
-    model and the fronts (with neither, results.json says everything). The pictures are drawn side by side in
-    forked processes while the documents are written (pipeline.parallel)."""
-    from amarlc.pipeline.parallel import side_by_side
+    model and the fronts (with neither, results.json says everything)."""
     from amarlc.report.documents import results_document
     from amarlc.report.markdown import report_markdown
     from amarlc.synthesis.masks import mask_files
 
     source = s.prepared.source
     pictures = s.prepared.options.pictures
-    drawn = side_by_side([source.pictures] + [functools.partial(_front_pictures, s, f) for f in s.fronts
-                                              if f.selection is not None and f.vertices] if pictures else [])
     files: dict[str, bytes | str] = dict(prepared_files(s.prepared))
     generated = files.keys() - {"properties.props"}  # the Source's files: a generated model, its graph
     files["results.json"] = dumps(results_document(s))
-    documents = [_front_files(s, front) for front in s.fronts]
-    masks = mask_files(s.masks) if s.masks is not None else {}
-    report = report_markdown(s) if generated or s.fronts else None
-    drawings = iter(drawn())
     if pictures:
-        files.update(next(drawings))
-    for front, docs in zip(s.fronts, documents):
-        files.update(docs)
-        if pictures and front.selection is not None and front.vertices:
-            files.update(next(drawings))
-    files.update(masks)
-    if report is not None:
-        files["report.md"] = report
+        files.update(source.pictures())
+    for front in s.fronts:
+        files.update(_front_files(s, front, pictures))
+    if s.masks is not None:
+        files.update(mask_files(s.masks))
+    if generated or s.fronts:
+        files["report.md"] = report_markdown(s)
     return files
 
 
-def _front_files(s: Synthesised, front) -> dict[str, bytes | str]:
-    """A front's documents: for the front a policy is selected from, pareto.json and policies/P1.json, ...; for a
-    front reported whole, policies/<requirement>-P1.json, ..."""
+def _front_files(s: Synthesised, front, pictures: bool) -> dict[str, bytes | str]:
+    """A front's files: for the front a policy is selected from, pareto.json and policies/P1.json, ... (with its
+    picture and the shown policy's routes); for a front reported whole, policies/<requirement>-P1.json, ..."""
     from amarlc.report.documents import synthesis_documents
 
     if front.selection is None:
         return {path: dumps(doc) for path, doc in front.files().items()}
-    return dict(synthesis_documents(front, s.policies))
+    files: dict[str, bytes | str] = dict(synthesis_documents(front, s.policies))
+    if pictures and front.vertices:
+        from amarlc.report import pictures as draw  # matplotlib: loaded only when pictures are drawn
 
-
-def _front_pictures(s: Synthesised, front) -> dict[str, bytes]:
-    """The pictures of the front a policy is selected from: the front, and the shown policy's routes."""
-    from amarlc.report import pictures as draw  # matplotlib: loaded only when pictures are drawn
-
-    mission = s.mission
-    files: dict[str, bytes] = {}
-    files["pareto.png"], files["pareto.svg"] = draw.pareto_picture(front, mission.name)
-    shown = front.selected or front.vertices[0].id
-    files["routes.png"], files["routes.svg"] = draw.routes_picture(mission.domain, s.policies[shown], mission.name)
+        mission = s.mission
+        files["pareto.png"], files["pareto.svg"] = draw.pareto_picture(front, mission.name)
+        shown = front.selected or front.vertices[0].id
+        files["routes.png"], files["routes.svg"] = draw.routes_picture(mission.domain, s.policies[shown],
+                                                                        mission.name)
     return files

@@ -173,10 +173,13 @@ DebugOpt = typer.Option(False, "--debug", help="Show Python tracebacks for inter
 DdMemoryOpt = typer.Option(DD_MEMORY_MB, "--dd-memory", help="MB of memory Sylvan may reserve (dd engine).")
 PoliciesOpt = typer.Option(True, "--policies/--no-policies",
                            help="Synthesise the Pareto front and its policies (when the mission states a trade-off).")
-StormCheckOpt = typer.Option(True, "--storm-check/--no-storm-check",
-                             help="Ask Storm's multi-objective engine whether each vertex is on its Pareto curve, "
-                             "and for the randomised optimum of the selection.")
-StormTimeoutOpt = typer.Option(STORM_TIMEOUT, "--storm-timeout", help="Seconds each multi-objective query may take.")
+StormCheckOpt = typer.Option(False, "--storm-check/--no-storm-check",
+                             help="Also ask Storm's multi-objective engine whether each vertex is on its Pareto "
+                                  "curve and what randomised policies could reach (cross-checks of amarlc's own "
+                                  "answers; each query within --storm-timeout). Off by default: they can take "
+                                  "minutes.")
+StormTimeoutOpt = typer.Option(STORM_TIMEOUT, "--storm-timeout", help="Seconds each multi-objective query may take "
+                               "(the mission's own, and --storm-check's).")
 
 
 @command("compile")
@@ -241,8 +244,8 @@ def masks_command(
         synthesised = compile_to(target, dest, _options(encoding, engine, storm_check=storm_check, mask_policy=policy,
                                                         max_states=max_states, memory_mb=memory), _progress)
         _warnings(synthesised.mission)
-        if synthesised.masks is None:
-            typer.echo(f"amarlc: no masks: {synthesised.mask_problem}", err=True)
+        if synthesised.masks is None:  # the verdict, not a mistake in the input: exit 1, with the code of its cause
+            typer.echo(render(Diagnostic(f"no masks: {synthesised.mask_problem}", None, code="E0805")), err=True)
             raise typer.Exit(1)
         typer.echo(f"wrote {dest}/masks/masks.json and masks.npz")
         table = load(dest / "masks" / "masks.json")
@@ -344,16 +347,18 @@ def explain_command(
 ) -> None:
     """Show how each requirement was read: pattern and scope, probability reading, policies, the Storm
     formula, and an English read-back of that formula. Nothing is built or checked."""
-    from amarlc.output import dumps
     from amarlc.pipeline import explain
-    from amarlc.report.documents import explanation_document
-    from amarlc.report.terminal import explanation_text
 
     prepared = explain(mission, _options(encoding, pictures=False))
     _warnings(prepared.mission)
-    if as_json:
+    if as_json:  # results.json's module needs the synthesis stage's values: imported only for --json
+        from amarlc.output import dumps
+        from amarlc.report.documents import explanation_document
+
         typer.echo(dumps(explanation_document(prepared.mission)), nl=False)
     else:
+        from amarlc.report.terminal import explanation_text
+
         typer.echo(explanation_text(prepared.mission))
 
 
@@ -532,7 +537,7 @@ def compare_command(
             _, m, cols = run.load_metrics(folder)
             bound = s["safety"]["risk_bound"]
             curves.append((comparison_rows([s], [None])[0]["run"], bound if bound is not None else
-                           float("inf"), m, cols))
+                           float("inf"), m, cols, s["algorithm"], s["masks"]))
     if picture:
         write_atomic(picture, comparison_picture(curves, summaries[0]["mission"]))
     typer.echo(markdown_table(comparison_rows(summaries, evaluations)))
@@ -594,11 +599,12 @@ def fmt_command(
     debug: bool = DebugOpt,
 ) -> None:
     """Format missions and domains in place: one space between words, statements at the margin, continuation
-    lines indented, comments kept (the language server formats the same way)."""
-    from amarlc.front.format import format_text
+    lines indented, comments kept (the language server formats the same way). A file with syntax errors is
+    refused (the errors are printed, located) and no file is changed."""
+    from amarlc.front.format import format_text, syntax_errors
 
     kinds = {".req": "mission", ".domain": "domain"}
-    unformatted = []
+    unformatted, errors, texts = [], [], {}
     for file in files:
         kind = kinds.get(file.suffix.lower())
         if kind is None:
@@ -607,13 +613,21 @@ def fmt_command(
         text = read_input(file, f"{kind} file", None)  # as `check` reads it (and with its messages)
         if isinstance(text, Diagnostic):
             raise AmarlcError(text)
+        broken = syntax_errors(kind, text, str(file))
+        if broken:
+            errors += broken
+            continue
         formatted = format_text(kind, text)
         if formatted is None:
             raise InternalError(f"formatting '{file}' would change how it reads; it was left as it is")
         if formatted != text:
             unformatted.append(file)
-            if not check:
-                file.write_text(formatted, encoding="utf-8")
+            texts[file] = formatted
+    if errors:  # nothing is written: the files that parse wait until the others are mended
+        raise AmarlcError(errors)
+    if not check:
+        for file in unformatted:
+            file.write_text(texts[file], encoding="utf-8")
     for file in unformatted:
         typer.echo(f"{'would format' if check else 'formatted'} {file}")
     if check and unformatted:

@@ -15,6 +15,7 @@ from amarlc import storm
 from amarlc.front.mission import load_mission
 from amarlc.pipeline import CompileOptions, prepare, verify
 from amarlc.search.estimate import relaxed_size
+from amarlc.synthesis.front import NOT_ASKED
 
 WAREHOUSE = EXAMPLES / "warehouse" / "mission.req"
 
@@ -32,7 +33,7 @@ PLAIN = """
 
 @pytest.fixture(scope="module")
 def warehouse():
-    return verify(prepare(WAREHOUSE, CompileOptions(pictures=False)))
+    return verify(prepare(WAREHOUSE, CompileOptions(storm_check=True, pictures=False)))
 
 
 def _storm_model(c):
@@ -153,7 +154,7 @@ def test_a_selection_bounds_the_completion_probability(mission):
     """
     # stopping (0, 0), the short way (0.7, 0.7 x 2 + 0.3 x 1), the long way (0.95, 0.95 x 7 + 0.05 x 6)
     for p, battery in (("0.6", 1.7), ("0.9", 6.95)):
-        c = verify(prepare(mission(domain, body.format(p=p)), CompileOptions(pictures=False)))
+        c = verify(prepare(mission(domain, body.format(p=p)), CompileOptions(storm_check=True, pictures=False)))
         f = c.front
         chosen = f.vertex(f.selected)
         assert chosen.values["battery"] == pytest.approx(battery), [v.values for v in f.vertices]
@@ -192,7 +193,7 @@ def test_random_stochastic_fronts_against_storm(mission):
     for _ in range(12):
         domain, body = _random_mission(rng)
         m = mission(domain, body)
-        c = verify(prepare(m, CompileOptions(pictures=False)))
+        c = verify(prepare(m, CompileOptions(storm_check=True, pictures=False)))
         if c.front is None or not c.front.vertices:
             continue
         program, built = _storm_model(c)
@@ -291,7 +292,7 @@ def test_no_storm_check_asks_no_multi_objective_query():
     """Fails before issue 23: --no-storm-check still waited for Storm's randomised optimum."""
     c = verify(prepare(WAREHOUSE, CompileOptions(storm_check=False, pictures=False)))
     r = c.front.randomised
-    assert r.storm == "not asked (--no-storm-check)" and r.hull == pytest.approx(4.689473684, abs=1e-6)
+    assert r.storm == NOT_ASKED and r.hull == pytest.approx(4.689473684, abs=1e-6)
     assert all(v.storm_check is None for v in c.front.vertices)
 
 

@@ -32,6 +32,7 @@ from amarlc.experiments.masks import compile_masks
 from amarlc.experiments.report import comparison_picture, comparison_rows, markdown_table
 from amarlc.experiments.sweep_file import MissionEntry, RunSpec, Sweep
 from amarlc.marl.interface import NO_MASKS
+from amarlc.marl.world import NoMasksError
 from amarlc.masks.modes import MaskMode
 from amarlc.output import check_destination, dumps, locked, remove_temporaries, write_atomic, write_folder
 
@@ -247,7 +248,7 @@ def _compiled_masks(p: Plan, m: MissionEntry, runs: int, progress: "Progress") -
         progress.say(f"compiling {m.file} for its masks (once, for its {runs} run(s))")
         compiled = compile_masks(m.file)
         if compiled.table is None:
-            raise run.RunError(f"no masks for {m.file}: {compiled.problem}")
+            raise NoMasksError(f"no masks for {m.file}: {compiled.problem}")
         write_atomic(path, dumps(compiled.document))
     return path
 
@@ -298,7 +299,7 @@ def _summarise(p: Plan) -> str:
         evaluations.append(json.loads(ev.read_text(encoding="utf-8")) if ev.exists() else None)
         _, m, cols = run.load_metrics(folder)
         bound = s["safety"]["risk_bound"]
-        curves.append((r.name, float("inf") if bound is None else bound, m, cols))
+        curves.append((r.name, float("inf") if bound is None else bound, m, cols, s["algorithm"], s["masks"]))
     rows = comparison_rows(summaries, evaluations)
     for row, r in zip(rows, p.sweep.runs):
         row["run"] = r.name

@@ -4,15 +4,17 @@ from __future__ import annotations
 
 import math
 import textwrap
-from typing import Mapping
+from typing import TYPE_CHECKING, Mapping
 
 from amarlc.front.mission import Mission, Requirement
 from amarlc.front.requirements.base import Probability
 from amarlc.ir.english import plural
-from amarlc.synthesis import Synthesised
-from amarlc.synthesis.front import Front
-from amarlc.synthesis.model_front import ModelFront
-from amarlc.synthesis.policy import ReadablePolicy, describe
+
+if TYPE_CHECKING:  # the synthesis stage (numpy): `amarlc explain` prints without it
+    from amarlc.synthesis import Synthesised
+    from amarlc.synthesis.front import Front
+    from amarlc.synthesis.model_front import ModelFront
+    from amarlc.synthesis.policy import ReadablePolicy
 
 
 def format_value(value) -> str:
@@ -121,21 +123,26 @@ def model_front_table(f: ModelFront) -> str:
 
 def front_table(f: Front, policies: Mapping[str, ReadablePolicy]) -> str:
     """The Pareto front, the selected policy and its routes, or why nothing can be deployed."""
+    from amarlc.synthesis.front import NOT_ASKED
+
     objs = f.objectives
     over = ("policies ending the mission with probability 1, costs until it is over" if f.stochastic else
             "policies completing the mission with probability 1")
     lines = [f"Pareto front ({', '.join(o.direction + ' ' + o.name for o in objs)}; {over}): "
              f"{plural(len(f.vertices), 'vertex', 'vertices')} in {f.seconds:.2f} s"]
-    rows = [["policy"] + [o.name for o in objs] + ["requirements", "Storm's curve"]]
+    asked = any(v.storm_check is not None for v in f.vertices)  # Storm's curve check: with --storm-check
+    rows = [["policy"] + [o.name for o in objs] + ["requirements"] + (["Storm's curve"] if asked else [])]
     for v in f.vertices:
-        status = v.storm_check.status if v.storm_check is not None else ""
+        status = [v.storm_check.status if v.storm_check is not None else ""] if asked else []
         rows.append([("* " if v.id == f.selected else "  ") + v.id] + [format_value(v.values[o.name]) for o in objs]
-                    + ["all hold" if v.safe else "fails " + ", ".join(v.failed), status])
+                    + ["all hold" if v.safe else "fails " + ", ".join(v.failed)] + status)
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
     for r in rows:
         lines.append("  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip())
     if f.deploy:
         lines.append(f"selected: {f.selected} (deploy)")
+        from amarlc.synthesis.policy import describe
+
         lines += ["  " + line for line in describe(policies[f.selected])]
         if f.judged:
             text = (f"on the deployed policy {f.selected}, unlike under each requirement's own best policy: " +
@@ -147,8 +154,9 @@ def front_table(f: Front, policies: Mapping[str, ReadablePolicy]) -> str:
         lines += ["  " + line for line in f.diagnosis]
     rnd = f.randomised
     if rnd is not None and rnd.hull is not None:
-        lines.append(f"randomised policies could reach {rnd.objective.name} {format_value(rnd.hull)} "
-                     f"(Storm: {format_value(rnd.storm)})")
+        storm = "the vertices' convex hull; --storm-check asks Storm too" if rnd.storm == NOT_ASKED else \
+            f"Storm: {format_value(rnd.storm)}"
+        lines.append(f"randomised policies could reach {rnd.objective.name} {format_value(rnd.hull)} ({storm})")
     return "\n".join(lines)
 
 

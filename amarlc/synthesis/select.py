@@ -10,6 +10,7 @@ from amarlc.front.mission import Mission, RequirementKind
 from amarlc.front.objectives import Constraint, Objective, Selection
 from amarlc.ir.formula import Bound
 from amarlc.synthesis.front import (
+    NOT_ASKED,
     STORM_SURELY,
     RandomisedOptimum,
     SelectionRule,
@@ -137,9 +138,8 @@ def randomised_optimum(objectives: tuple[Objective, ...], vertices: tuple[Vertex
                        selected: str | None, built: storm.Built | None, program: storm.ModelDescription,
                        timeout: float, stochastic: bool = False, ask_storm: bool = True) -> RandomisedOptimum | None:
     """What randomised policies could reach for the selection: on the convex hull of the vertices (two
-    objectives, one bound on the other), and Storm's numerical multi-objective answer as a check (not asked with
-    --no-storm-check, which skips every multi-objective query of the front). None when the selection is not of
-    that shape."""
+    objectives, one bound on the other), and, when `ask_storm` (--storm-check), Storm's numerical multi-objective
+    answer as a check. None when the selection is not of that shape."""
     obj = rule.selection.objective
     cons = rule.selection.constraints
     if len(objectives) != 2 or len(cons) != 1 or {obj.name, cons[0].name} != {o.name for o in objectives}:
@@ -165,7 +165,7 @@ def randomised_optimum(objectives: tuple[Objective, ...], vertices: tuple[Vertex
     budget = multi_budget(built, timeout) if ask_storm else None
     value = storm.numerical_multi(built, program, query, budget) if budget is not None else None
     if not ask_storm:
-        answer: float | str = "not asked (--no-storm-check)"
+        answer: float | str = NOT_ASKED
     elif budget is None:
         answer = skip_reason(built)
     elif value is None:

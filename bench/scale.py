@@ -59,12 +59,38 @@ BASELINE = textwrap.dedent("""
 """)
 
 
-def measure(cmd: list[str], timeout: float, cwd: Path | None = None) -> dict:
+DAMAGE_CACHE = ROOT / "bench" / "scale-damage-baseline.json"
+DAMAGE_QUESTIONS = ('Pmax=? [F "done"]', 'R{"battery"}min=? [F "end"]', 'R{"risk"}min=? [F "end"]')
+
+# Storm's sparse engine on amarlc's own (compact) encoding of map A with damage: the values every other
+# method must match. It needs about 12 GB and 15 minutes, so it runs once and is cached (DAMAGE_CACHE).
+BASELINE_DAMAGE = textwrap.dedent("""
+    import json, sys, time
+    import stormpy
+    from amarlc import pipeline
+    from amarlc.options import CompileOptions
+    text = pipeline.prepare(sys.argv[1], CompileOptions(encoding="compact")).prism_text
+    start = time.perf_counter()
+    with open(sys.argv[2], "w") as f:
+        f.write(text)
+    program = stormpy.parse_prism_program(sys.argv[2])
+    formulas = json.loads(sys.argv[3])
+    props = stormpy.parse_properties(";".join(formulas), program)
+    model = stormpy.build_model(program, props)
+    built = time.perf_counter() - start
+    results = [stormpy.model_checking(model, p, only_initial_states=True)[model.initial_states[0]] for p in props]
+    print(json.dumps({"states": model.nr_states, "transitions": model.nr_transitions, "build": built,
+                      "check": time.perf_counter() - start - built, "values": [float(v) for v in results]}))
+""")
+
+
+def measure(cmd: list[str], timeout: float, cwd: Path | None = None, limit_kb: int | None = None) -> dict:
     """Run cmd in its own process: exit code, wall seconds, peak memory (MB), stdout, stderr; a run over the
     time limit is killed (with its process group) and reported as such."""
     with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err:
         start = time.perf_counter()
-        proc = subprocess.Popen(cmd, stdout=out, stderr=err, cwd=cwd, start_new_session=True)
+        proc = subprocess.Popen(cmd, stdout=out, stderr=err, cwd=cwd, start_new_session=True,
+                                preexec_fn=_limited(limit_kb) if limit_kb else None)
         timed_out = False
         while True:
             pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
@@ -159,6 +185,57 @@ def map_a(baseline: bool, timeout: float) -> None:
     print()
 
 
+# --- map A with damage ------------------------------------------------------------------------------
+
+
+def map_a_damage(folder: Path) -> Path:
+    """Map A with `, damage 0.02` after every `risk 0.1` (the thesis: risk is the probability of damage), and
+    the questions a user asks of a mission that can fail."""
+    text = (MAP_A.parent / "map-a.domain").read_text()
+    lines = [line + ", damage 0.02" if line.rstrip().endswith("risk 0.1") else line for line in text.splitlines()]
+    (folder / "map-a-damage.domain").write_text("\n".join(lines) + "\n")
+    mission = folder / "mission.req"
+    mission.write_text('mission "Radiation patrol, map A, with damage" uses "map-a-damage.domain"\n'
+                       "G1: Every patrol point shall be visited at least 3 times.\n"
+                       "G2: No patrol point shall be visited more than 4 times.\n"
+                       "G3: When the mission is complete, no robot shall be in an irradiated zone.\n"
+                       "Q1: What is the maximum probability that eventually the mission is complete?\n"
+                       "R1: The mission shall be complete with probability at least 0.95.\n"
+                       "R2: Minimise the expected battery until the mission is over.\n"
+                       "R3: Minimise the expected risk until the mission is over.\n")
+    return mission
+
+
+def _limited(kb: int):
+    def limit() -> None:
+        import resource
+
+        resource.setrlimit(resource.RLIMIT_AS, (kb * 1024, kb * 1024))
+    return limit
+
+
+def damage_baseline(timeout: float, rerun: bool) -> dict | None:
+    """Storm's sparse engine on amarlc's encoding of map A with damage, from the cache unless `rerun` (then
+    measured once, within 14 GB of address space, and cached)."""
+    if DAMAGE_CACHE.exists() and not rerun:
+        return json.loads(DAMAGE_CACHE.read_text())
+    if not rerun:
+        return None
+    with tempfile.TemporaryDirectory() as tmp:
+        mission = map_a_damage(Path(tmp))
+        m = measure([sys.executable, "-c", BASELINE_DAMAGE, str(mission), str(Path(tmp) / "model.prism"),
+                     json.dumps(DAMAGE_QUESTIONS)], timeout, limit_kb=14_000_000)
+    doc = {"rc": m["rc"], "seconds": m["seconds"], "peak_mb": m["peak_mb"], "timed_out": m["timed_out"],
+           "load_average": os.getloadavg()[0], "questions": list(DAMAGE_QUESTIONS)}
+    if m["rc"] == 0:
+        doc.update(json.loads(m["stdout"].strip().splitlines()[-1]))
+    else:
+        doc["failure"] = _failure(m)
+        doc["stderr"] = m["stderr"][-2000:]
+    DAMAGE_CACHE.write_text(json.dumps(doc, indent=1) + "\n")
+    return doc
+
+
 # --- the patrol family ----------------------------------------------------------------------------
 
 
@@ -240,11 +317,16 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--no-baseline", action="store_true", help="skip Storm on the thesis model (minutes, ~10 GB)")
     ap.add_argument("--family-only", action="store_true")
+    ap.add_argument("--damage-baseline", action="store_true",
+                    help="measure Storm on map A with damage again (~15 min, ~12 GB) and cache it, then stop")
     ap.add_argument("--points", type=int, nargs="*", default=[6, 8, 12])
     ap.add_argument("--robots", type=int, nargs="*", default=[1, 2, 3, 4, 5, 6])
     ap.add_argument("--timeout", type=float, default=60, help="seconds per patrol run (the issue's goal: 60)")
     ap.add_argument("--map-timeout", type=float, default=1800, help="seconds per map A run")
     args = ap.parse_args()
+    if args.damage_baseline:
+        print(json.dumps(damage_baseline(args.map_timeout * 2, rerun=True), indent=1))
+        return
     print(f"# bench/scale.py on {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at the start\n",
           flush=True)
     if not args.family_only:

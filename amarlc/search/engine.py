@@ -78,10 +78,18 @@ class Run:
     actions: tuple[str, ...]
     totals: Mapping[str, Fraction]
     completes: bool
+    policy: str = ""  # a stochastic policy instead of a run: its PRISM module (amarlc.search.explicit.policy_module)
+    policy_states: int = 0  # the states that policy names
 
     @property
     def steps(self) -> int:
         return len(self.actions)
+
+    @property
+    def describe(self) -> str:
+        if self.policy:
+            return f"a policy of {self.policy_states:,} states"
+        return f"{self.steps} steps"
 
 
 @dataclass(frozen=True)
@@ -101,6 +109,8 @@ class Answer:
     run: int | None  # the run (index into SearchReport.runs) that attains or witnesses it
     explored: int
     seconds: float
+    lower: float | None = None  # the stochastic engine: the optimum's proven interval (the value is the policy's)
+    upper: float | None = None
 
 
 @dataclass(frozen=True)
@@ -160,6 +170,13 @@ def costs_for(problem: Problem, w: Weights, target: Cond) -> tuple[space.Costs, 
         values = [float(x) for x in moves]
         per_flag, per_missing, per_done = (float(x) for x in extra)
     cost = np.array(values, np.float64)
+    table = heuristic_table(problem, cost, target)
+    return space.Costs(cost, per_flag, per_missing, per_done, table), scale
+
+
+def heuristic_table(problem: Problem, cost: np.ndarray, target: Cond) -> np.ndarray:
+    """Per counter and value, a lower bound on the cost (per move, `cost`) still needed to reach the target (the
+    table A* sums over the counters; see costs_for)."""
     L = len(problem.locations)
     index = {loc: i for i, loc in enumerate(problem.locations)}
     alpha = np.full(L, np.inf)
@@ -185,7 +202,7 @@ def costs_for(problem: Problem, w: Weights, target: Cond) -> tuple[space.Costs, 
         for x in range(problem.counter_high[c] + 1):
             r = max(0, need - x)
             table[c, x] = r * alpha[v] + max(0, r - ends) * beta[v]
-    return space.Costs(cost, per_flag, per_missing, per_done, table), scale
+    return table
 
 
 # --- one search -------------------------------------------------------------------------------------
@@ -437,10 +454,11 @@ class _Session:
         self.runs: list[Run] = []
         self.explored = 0
         self.cache: dict[tuple, tuple[Outcome, int | None]] = {}
+        self.stochastic = None  # amarlc.search.damage.Stochastic, made when a mission with damage is searched
 
     def keep(self, run: Run) -> int:
         for i, r in enumerate(self.runs):
-            if r.actions == run.actions:
+            if r.actions == run.actions and r.policy == run.policy:
                 return i
         self.runs.append(run)
         return len(self.runs) - 1
@@ -472,18 +490,21 @@ def answer(problem: Problem, requirements: list[Requirement], budget: int,
             parsed[req.id] = requirement_formula(req)
         except UnsupportedError as exc:
             unanswered[req.id] = str(exc)
+    by_id = {r.id: r for r in requirements}
     # rewards first: their runs are witnesses for the reachability questions
     order = sorted(parsed, key=lambda rid: 0 if isinstance(parsed[rid], Reward) else 1)
     for rid in order:
         f = parsed[rid]
         t = time.perf_counter()
         try:
-            result = _answer_one(session, f)
+            if problem.damage:
+                value, method, run, lower, upper = _answer_stochastic(session, f, by_id[rid])
+            else:
+                (value, method, run), lower, upper = _answer_one(session, f), None, None
         except UnsupportedError as exc:
             unanswered[rid] = str(exc)
             continue
-        value, method, run = result
-        answers[rid] = Answer(value, method, run, session.explored, time.perf_counter() - t)
+        answers[rid] = Answer(value, method, run, session.explored, time.perf_counter() - t, lower, upper)
     return SearchReport(answers, unanswered, tuple(session.runs), session.explored, time.perf_counter() - start)
 
 
@@ -494,7 +515,10 @@ def unsupported(problem: Problem, requirements: list[Requirement]) -> dict[str, 
     out = {}
     for req in requirements:
         try:
-            _answer_one(session, requirement_formula(req), dry=True)
+            if problem.damage:
+                _answer_stochastic(session, requirement_formula(req), req, dry=True)
+            else:
+                _answer_one(session, requirement_formula(req), dry=True)
         except UnsupportedError as exc:
             out[req.id] = str(exc)
     return out
@@ -502,6 +526,8 @@ def unsupported(problem: Problem, requirements: list[Requirement]) -> dict[str, 
 
 def objective_issue(problem: Problem, name: str, direction: str) -> str | None:
     """Why the engine cannot optimise this objective of a front (None: it can)."""
+    if problem.damage:
+        return "routes can damage an agent (the search engine's fronts are of deterministic missions)"
     if name not in (*problem.cost_names, "risk", "goal"):
         return f"the reward structure {name}"
     if direction == "max" and (name != "goal" or any(m.attributes.reward for m in problem.moves)):
@@ -583,6 +609,86 @@ def _answer_one(session: _Session, f: Formula, dry: bool = False) -> tuple[float
             return _with_bound(f, 1.0), "no reachable state violates it (the search exhausted the graph)", None
         return _with_bound(f, 0.0), "a run reaches a state that violates it (a witness)", session.keep(out.run)
     raise UnsupportedError("this kind of path formula")
+
+
+STOCHASTIC = "improved LAO* on the model with damage, bounded above and below"
+
+
+def _answer_stochastic(session: _Session, f: Formula, req: Requirement, dry: bool = False):
+    """A requirement of a mission with damage, by the stochastic engine (amarlc.search.stochastic): (value, method,
+    run, lower, upper), the value being the found policy's (which Storm re-checks) and [lower, upper] the
+    optimum's proven interval; with `dry`, only whether it has one (None, or UnsupportedError)."""
+    from amarlc.search import stochastic
+    from amarlc.search.damage import Stochastic
+    from amarlc.search.explicit import policy_module
+
+    problem = session.problem
+    if session.stochastic is None:
+        if problem.encoded is None:
+            raise UnsupportedError("the generated model is not at hand")
+        session.stochastic = Stochastic(problem, problem.encoded)
+    st = session.stochastic
+    complement = False
+    if isinstance(f, Reward):
+        if f.kind != "reach" or f.direction != "min" or f.target is None:
+            raise UnsupportedError("only least expected rewards until a state are searched with damage")
+        objective = st.cost(f.structure, f.target)
+        what = f"least expected {f.structure}"
+    elif isinstance(f, Prob):
+        path = f.path
+        if isinstance(path, Until) and _is_true(path.left) and path.steps.trivial and f.direction == "max":
+            objective = st.probability(path.right)
+        elif isinstance(path, Globally) and path.steps.trivial and f.direction == "min":
+            problem.target(path.arg)
+            cond = _fold(problem.target_condition(path.arg), problem)
+            if isinstance(cond, Truth) and cond.value:
+                return None if dry else (_with_bound(f, 1.0), "the label holds in every state by construction of "
+                                         "the model", None, None, None)
+            objective = st.probability(neg(path.arg))
+            complement = True  # Pmin [G L] = 1 - Pmax [F !L]
+        else:
+            raise UnsupportedError("with damage, only the greatest probability of reaching a state and the least of "
+                                   "staying in one are searched")
+        what = "greatest probability of reaching the target" if not complement else \
+            "least probability of staying in the set (one minus the greatest of leaving it)"
+    else:
+        raise UnsupportedError(f"{type(f).__name__} properties")
+    if dry:
+        return None
+
+    def flip(x: float) -> float:
+        return 1.0 - x if complement else x
+
+    def verdict(x: float):
+        v = flip(x)
+        return _with_bound(f, v) if f.bound is not None else req.satisfied_by(v)
+
+    def decided(lo: float, hi: float) -> bool:
+        a, b = verdict(lo), verdict(hi)
+        return a is not None and a == b
+
+    session.say(f"searching for the {what} (stochastic engine) ...")
+    try:
+        solved = stochastic.solve(st.model, objective, session.budget, decided=decided)
+    except stochastic.Budget as exc:
+        raise UnsupportedError(str(exc)) from None
+    session.explored += solved.expanded
+    prob = objective.kind == "prob"
+    # the interval: the policy's own value is the other end (Storm re-checks it)
+    lower, upper = (min(solved.value, solved.upper), solved.upper) if prob else \
+        (solved.lower, max(solved.lower, solved.value))
+    if not (solved.converged or decided(lower, upper)):
+        raise UnsupportedError(f"the stochastic search proved only [{lower:.6g}, {upper:.6g}], which decides "
+                               "nothing (an end component may hold the bound)")
+    run = Run((), (), (), {}, False, policy_module(st.model, solved.policy), len(solved.policy))
+    index = session.keep(run)
+    lo, hi = (flip(upper), flip(lower)) if complement else (lower, upper)
+    value = flip(solved.value)
+    method = (f"{what}: {STOCHASTIC}; {solved.expanded:,} states expanded, the optimum in [{lo:.6g}, {hi:.6g}], "
+              f"a deterministic policy of {len(solved.policy):,} states")
+    if f.bound is not None:
+        return verdict(solved.value if solved.converged else (lower if prob else upper)), method, index, lo, hi
+    return value, method, index, lo, hi
 
 
 def _is_true(f: Formula) -> bool:

@@ -1,4 +1,5 @@
-"""The mission as the search engine sees it: its canonical graph as arrays (space.Space), conditions as
+"""The mission as the search engine sees it (for a mission with damage: its deterministic relaxation, damage
+ignored, which the stochastic engine's heuristics read): its canonical graph as arrays (space.Space), conditions as
 programs, and what each index means.
 
 Why the canonical graph is exact for what the engine answers: in a deterministic domain a move
@@ -133,6 +134,13 @@ class Problem:
     done: Program  # the mission's done condition
     labels: dict[str, Program]  # requirement label -> its condition (labels the engine can evaluate)
     conditions: dict[str, Cond]  # requirement label -> its condition, "done" -> the done condition
+    encoded: EncodedModel | None = None  # the generated model (the stochastic engine searches it)
+
+    @property
+    def damage(self) -> bool:
+        """Routes can damage an agent: the canonical graph is only the mission's deterministic relaxation, and
+        requirements are answered by the stochastic engine (amarlc.search.stochastic) on the model itself."""
+        return self.mission.domain.has_damage
 
     def target(self, f: Formula) -> Program:
         """A state formula over the model's labels as a program; UnsupportedError for labels the engine does not
@@ -210,8 +218,6 @@ def applicable(mission: Mission) -> str | None:
     d = mission.domain
     if d is None:
         return "the mission uses its own model"
-    if d.has_damage:
-        return "routes have damage probabilities (the search engine takes deterministic domains)"
     if len(d.agents) > MAX_AGENTS:
         return f"more than {MAX_AGENTS} agents"
     return None
@@ -340,7 +346,7 @@ def build_problem(mission: Mission, encoded: EncodedModel) -> Problem:
     conds = {name: cond for r in mission.requirements for name, cond in r.labels}
     conds["done"] = And((MissionDone(), mission.done_condition))
     return Problem(mission, space, key, tuple(agents), tuple(locations), tuple(moves), tuple(counter_locs),
-                   tuple(highs), tuple(flag_locs), tuple(pairs), tuple(sets), total, done, programs, conds)
+                   tuple(highs), tuple(flag_locs), tuple(pairs), tuple(sets), total, done, programs, conds, encoded)
 
 
 def location_classes(conditions, locations) -> tuple[list[frozenset[str]], int, dict[str, int]]:

@@ -1,5 +1,5 @@
-"""Storm re-checks what the search found: each run, composed with the model as a module that allows only
-the run's next action, is built by Storm (the states of that run alone, with the model's own labels and
+"""Storm re-checks what the search found: each run (or, with damage, each policy), composed with the model as a
+module that allows only the run's next action (the policy's action in each state), is built by Storm (the states of that run alone, with the model's own labels and
 rewards) and every requirement is checked on it."""
 
 from __future__ import annotations
@@ -11,6 +11,7 @@ from amarlc import storm
 from amarlc.diagnostics import InternalError
 from amarlc.encode.ir import ModelIR
 from amarlc.encode.run_module import STEP, with_run
+from amarlc.search.explicit import POLICY_FLAG, with_policy
 from amarlc.front.mission import Requirement
 from amarlc.search.engine import Run
 
@@ -32,6 +33,8 @@ class RunChain:
 
 
 def recheck(model_text: str, ir: ModelIR, run: Run, requirements: list[Requirement]) -> RunChain:
+    if run.policy:
+        return _recheck_policy(model_text, run, requirements)
     program = storm.parse_prism(with_run(model_text, ir, run.actions))
     props = [storm.parse_property(program, r.formula) for r in requirements]
     built = storm.build_for_policies(program, props)
@@ -45,12 +48,28 @@ def recheck(model_text: str, ir: ModelIR, run: Run, requirements: list[Requireme
     return RunChain(run, built, values, storm.run_graph(built, frozenset({STEP})))
 
 
+def _recheck_policy(model_text: str, run: Run, requirements: list[Requirement]) -> RunChain:
+    """A policy of the stochastic engine: the model composed with the policy's module, built by Storm (the
+    chain the policy induces) and every requirement checked on it."""
+    program = storm.parse_prism(with_policy(model_text, run.policy))
+    props = [storm.parse_property(program, r.formula) for r in requirements]
+    built = storm.build_for_policies(program, props)
+    values: dict[str, Value] = {}
+    for req, prop in zip(requirements, props):
+        res = storm.check(built, prop)
+        if res.error:
+            raise InternalError(f"internal error: Storm could not check {req.id} on a policy found by search: "
+                                f"{res.error}")
+        values[req.id] = res.value
+    return RunChain(run, built, values, storm.run_graph(built, frozenset({POLICY_FLAG})))
+
+
 def recheck_all(model_text: str, ir: ModelIR, runs: tuple[Run, ...], requirements: list[Requirement],
                 progress: Callable[[str], None] | None = None) -> tuple[RunChain, ...]:
     say = progress or (lambda _m: None)
     out = []
     for i, run in enumerate(runs, start=1):
-        say(f"Storm re-checks every requirement on run {i} of {len(runs)} ({run.steps} steps) ...")
+        say(f"Storm re-checks every requirement on run {i} of {len(runs)} ({run.describe}) ...")
         out.append(recheck(model_text, ir, run, requirements))
     return tuple(out)
 

@@ -236,8 +236,11 @@ def search_result(req: Requirement, answer: search.Answer, chains: tuple[RunChai
                                 f"finds {value} on the run it reported")
     if isinstance(answer.value, float) and math.isinf(answer.value):
         notes.append(infinite_reward_note(req, 0.0))
-    return RequirementResult(req, answer.value, req.satisfied_by(answer.value), answer.seconds, notes=tuple(notes),
-                             engine="search", method=answer.method, recheck=recheck)
+    if answer.lower is not None:
+        notes.append(f"the optimum over all policies is in [{show(answer.lower)}, {show(answer.upper)}] (proven by "
+                     "the stochastic search); the value is the found policy's, as Storm checks it")
+    return RequirementResult(req, answer.value, req.satisfied_by(answer.value), answer.seconds, answer.lower,
+                             answer.upper, notes=tuple(notes), engine="search", method=answer.method, recheck=recheck)
 
 
 def _agrees(found, on_run, req: Requirement) -> bool:
@@ -246,6 +249,8 @@ def _agrees(found, on_run, req: Requirement) -> bool:
         return True  # a bounded query: the run is a witness of its value, checked in the numbers below
     if on_run is None:
         return False
+    if math.isinf(float(found)) or math.isinf(float(on_run)):
+        return float(found) == float(on_run)
     return abs(float(found) - float(on_run)) <= 1e-6 * max(1.0, abs(float(found)))
 
 

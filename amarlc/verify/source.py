@@ -57,7 +57,10 @@ class SearchInput:
     model_text: str  # the generated PRISM text
 
     def count(self, limit: int, bound: int) -> Size:
-        """The whole model's reachable states, counted on the graph up to `limit`."""
+        """The whole model's reachable states, counted on the graph up to `limit` (with damage, the graph is only
+        the relaxation: the static bound stays)."""
+        if self.problem.damage:
+            return Size(bound)
         return count(self.problem, self.encoded, limit, bound)
 
     def recheck(self, runs: tuple[Run, ...], requirements: list[Requirement],

@@ -1,0 +1,201 @@
+"""The stochastic engine's view of a mission whose routes can damage an agent: the generated model explored state
+by state (amarlc.search.explicit), targets read from the model's own labels, and the admissible heuristics of
+amarlc.search.stochastic computed from the deterministic relaxation (the canonical graph of
+amarlc.search.problem, damage ignored)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Callable
+
+import numpy as np
+
+from amarlc.diagnostics import UnsupportedError
+from amarlc.encode.layout import EncodedModel
+from amarlc.ir.cond import AgentCount, Cond, walk
+from amarlc.ir.formula import And as FAnd
+from amarlc.ir.formula import Atom, Const, Formula, Implies
+from amarlc.ir.formula import Not as FNot
+from amarlc.ir.formula import Or as FOr
+from amarlc.search.explicit import Explicit, State, compile_model
+from amarlc.search.problem import Problem
+from amarlc.search.stochastic import Objective
+
+
+@dataclass(eq=False)
+class Stochastic:
+    """A mission with damage: its relaxation (for heuristics) and its model (to search)."""
+
+    problem: Problem
+    encoded: EncodedModel
+
+    @cached_property
+    def model(self) -> Explicit:
+        return compile_model(self.encoded.ir)
+
+    @cached_property
+    def _counters(self) -> list[tuple[int, int]]:
+        """Per counter of the relaxation: the model variable that holds it, and the most the relaxation counts."""
+        index = {n: i for i, n in enumerate(self.model.names)}
+        return [(index[self.encoded.counters[loc].variable], high)
+                for loc, high in zip(self.problem.counters, self.problem.counter_high)]
+
+    @cached_property
+    def _agents(self) -> list[tuple[list[int], bool, tuple[str, ...]]]:
+        """Per agent group: its variables, whether it is counted, its agents."""
+        index = {n: i for i, n in enumerate(self.model.names)}
+        return [([index[v] for v in g.variables], g.counted, g.agents) for g in self.encoded.groups]
+
+    def table_value(self, table: np.ndarray, s: State) -> float:
+        return float(sum(table[c, min(s[i], high)] for c, (i, high) in enumerate(self._counters)))
+
+    def condition(self, f: Formula) -> Cond:
+        return self.problem.target_condition(f)
+
+    def target(self, f: Formula) -> Callable[[State], bool]:
+        """A state formula over the model's labels as a function of a state."""
+        labels = self.model.labels
+        if isinstance(f, Const):
+            return (lambda s: True) if f.value else (lambda s: False)
+        if isinstance(f, Atom):
+            if f.label not in labels:
+                raise UnsupportedError(f'the label "{f.label}"')
+            return labels[f.label]
+        if isinstance(f, FNot):
+            a = self.target(f.arg)
+            return lambda s: not a(s)
+        if isinstance(f, (FAnd, FOr)):
+            parts = [self.target(x) for x in f.args]
+            if isinstance(f, FAnd):
+                return lambda s: all(p(s) for p in parts)
+            return lambda s: any(p(s) for p in parts)
+        if isinstance(f, Implies):
+            a, b = self.target(f.left), self.target(f.right)
+            return lambda s: (not a(s)) or b(s)
+        raise UnsupportedError(f"the state formula {type(f).__name__}")
+
+    def _relaxed(self, f: Formula) -> bool:
+        """Whether the relaxation bounds a target: it reads no damage and no 'stuck'/'end' (which damage reaches)."""
+        def atoms(x: Formula):
+            if isinstance(x, Atom):
+                yield x.label
+            for a in getattr(x, "args", ()) or ():
+                yield from atoms(a)
+            for name in ("arg", "left", "right"):
+                if hasattr(x, name) and isinstance(getattr(x, name), Formula):
+                    yield from atoms(getattr(x, name))
+        if any(a in ("stuck", "end") for a in atoms(f)):
+            return False
+        cond = self.condition(f)
+        return not any(isinstance(c, AgentCount) and c.what == "damaged" for c in walk(cond))
+
+    def probability(self, f: Formula) -> Objective:
+        """The greatest probability of reaching f: upper bounds from the moves whose damage makes f impossible."""
+        target = self.target(f)
+        if not self._relaxed(f):
+            return Objective("prob", target, lambda s: 1.0)
+        from amarlc.search.engine import forbidden_ends, heuristic_table
+
+        cond = self.condition(f)
+        forbidden = forbidden_ends(cond)
+        p = self.problem
+        cost = np.zeros(len(p.moves))
+        for k, m in enumerate(p.moves):
+            d = float(m.attributes.damage)
+            if d > 0 and p.agents[m.agent] in forbidden.get(m.target, set()):
+                cost[k] = math.inf if d >= 1 else -math.log1p(-d)
+        table = heuristic_table(p, cost, cond)
+        entries = self._entries(cost, cond, forbidden)
+        L = len(p.locations)
+        dead_codes = {}
+        for g, (slots, counted, agents) in enumerate(self._agents):
+            dead = [loc for loc, who in forbidden.items() if set(agents) & who]
+            dead_codes[g] = {p.locations.index(loc) + L for loc in dead}
+
+        def heuristic(s: State) -> float:
+            for g, (slots, counted, _) in enumerate(self._agents):
+                codes = dead_codes[g]
+                if not codes:
+                    continue
+                if counted:
+                    if any(s[slots[c]] for c in codes if c < len(slots)):
+                        return 0.0
+                elif any(s[i] in codes for i in slots):
+                    return 0.0
+            h = max(self.table_value(table, s), self._entry_cost(entries, s))
+            return math.exp(-h) if h < math.inf else 0.0
+
+        return Objective("prob", target, heuristic)
+
+    def _entries(self, cost: np.ndarray, cond: Cond, forbidden: dict[str, set[str]]) -> list:
+        """The regions no agent may end in (connected over routes), each with the counters of its locations that
+        the target needs visited, its location codes, and the least cost of entering it from outside: a run that
+        must visit a region no agent is in has to enter it, and a damage on entering is fatal."""
+        from amarlc.search.problem import conjunctive_needs
+
+        p = self.problem
+        zone = {loc for loc, who in forbidden.items() if set(p.agents) <= who}
+        needs = conjunctive_needs(cond)
+        adjacent: dict[str, set[str]] = {loc: set() for loc in zone}
+        for m in p.moves:
+            if m.source in zone and m.target in zone:
+                adjacent[m.source].add(m.target)
+                adjacent[m.target].add(m.source)
+        out = []
+        left = set(zone)
+        while left:
+            first = left.pop()
+            part, todo = {first}, [first]
+            while todo:
+                for w in adjacent[todo.pop()] - part:
+                    part.add(w)
+                    todo.append(w)
+            left -= part
+            need = [(c, min(needs.get(loc, 0), high)) for c, (loc, high) in
+                    enumerate(zip(p.counters, p.counter_high)) if loc in part and needs.get(loc, 0) > 0]
+            if not need:
+                continue
+            enter = min((cost[k] for k, m in enumerate(p.moves) if m.target in part and m.source not in part),
+                        default=math.inf)
+            codes = {p.locations.index(loc) + st for loc in part for st in (0, len(p.locations))}
+            out.append((need, codes, enter))
+        return out
+
+    def _entry_cost(self, entries: list, s: State) -> float:
+        total = 0.0
+        for need, codes, enter in entries:
+            if not any(s[self._counters[c][0]] < n for c, n in need):
+                continue  # its visits are made
+            occupied = False
+            for slots, counted, _ in self._agents:
+                if counted:
+                    occupied = occupied or any(s[slots[c]] for c in codes if c < len(slots))
+                else:
+                    occupied = occupied or any(s[i] in codes for i in slots)
+            if not occupied:
+                total += enter
+        return total
+
+    def cost(self, structure: str, f: Formula) -> Objective:
+        """The least expected `structure` until f: lower bounds from the relaxation's least cost."""
+        target = self.target(f)
+        model = self.model
+        if structure not in model.rewards:
+            raise UnsupportedError(f"the reward structure {structure}")
+        if model.rewards[structure][1]:
+            raise UnsupportedError("state rewards")
+        if any(v < 0 for items in model.rewards[structure][0].values() for _, v in items):
+            raise UnsupportedError("negative rewards")
+        if not self._relaxed(f):
+            return Objective("cost", target, lambda s: 0.0, structure)
+        from amarlc.search.engine import heuristic_table
+
+        p = self.problem
+        cost = np.array([float(p.quantity(m, structure)) if structure != "goal" else 0.0 for m in p.moves])
+        table = heuristic_table(p, cost, self.condition(f))
+        return Objective("cost", target, lambda s: self.table_value(table, s), structure)
+
+
+__all__ = ["Stochastic"]

@@ -1,0 +1,324 @@
+"""Heuristic search for missions that can fail (routes with damage): improved LAO* with two bounds per state.
+
+The model searched is the generated model itself, state by state (amarlc.search.explicit): agents interleave,
+damage is an outcome, every policy of Storm's model is a policy here. Only the states that the current best
+partial policy reaches are expanded (Hansen and Zilberstein's improved LAO*: the whole fringe of the best
+solution graph at once, then backups in depth-first post-order), and every explored state keeps a lower and
+an upper bound of its optimal value:
+
+* `Pmax [F T]`: the upper bound of a state not yet expanded is exp(-h), h the least total of -log(1 - d) over the
+  moves into a location where T lets no agent end (a damaged agent there never leaves: T never holds), in the
+  deterministic relaxation (amarlc.search.engine.heuristic_table: least entries per visit still needed); 0 where a
+  damaged agent already stands in such a place. Admissible: damage only stops an agent, so a damaged state is
+  worth no more than its undamaged twin, and a damage that makes T impossible must be avoided. Its lower bound
+  is 0. Best first by the upper bound.
+* `Rmin [F T]`: the lower bound of a state not yet expanded is the least cost to T in the deterministic
+  relaxation (every path that reaches T is a run of the relaxation; the A* heuristic table), 0 when T is the
+  mission being over (a damaged team ends early); its upper bound is infinite. Best first by the lower bound.
+  A state from which T is missed with positive probability under every policy is infinite (Storm's reading).
+
+Bellman backups keep both bounds sound (the operator is monotone), so the optimum is in [lower, upper] of the
+initial state at every moment. The search stops when the interval is within `precision` (relative); out of
+its budget, it answers only if the interval decides the requirement's bound. The policy it returns is deterministic and closed (every state it reaches
+is expanded); Storm builds the chain it induces (amarlc.search.recheck) and that value is the one reported.
+End components (cycles a policy can stay in) can keep an upper bound of a probability from coming down; the
+search then reports the interval it has, and decides a verdict only if that interval does.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+from amarlc.diagnostics import UnsupportedError
+from amarlc.search.explicit import Explicit, State
+
+INF = math.inf
+
+
+@dataclass(frozen=True)
+class Objective:
+    """What one search optimises: the greatest probability of reaching `target`, or the least expected
+    `structure` until it."""
+
+    kind: str  # "prob" (max) or "cost" (min)
+    target: Callable[[State], bool]
+    heuristic: Callable[[State], float]  # prob: an upper bound; cost: a lower bound
+    structure: str = ""
+
+
+@dataclass(frozen=True)
+class Solved:
+    """The initial state's proven interval, the policy (state -> action index) and the explored states."""
+
+    lower: float
+    upper: float
+    policy: dict[State, int]
+    value: float  # the policy's value on the explored graph (its exact value: the policy is closed)
+    expanded: int
+    seconds: float
+    converged: bool  # the interval is within the precision
+
+
+class Budget(Exception):
+    """The search expanded as many states as it may."""
+
+
+class _Graph:
+    """The explored states: ids, bounds, and each expanded state's choices as (action, reward, outcomes)."""
+
+    def __init__(self, model: Explicit, objective: Objective):
+        self.model = model
+        self.obj = objective
+        self.ids: dict[State, int] = {}
+        self.keys: list[State] = []
+        self.lo: list[float] = []
+        self.hi: list[float] = []
+        self.choices: list[list[tuple[int, float, tuple[tuple[float, int], ...]]] | None] = []
+        self.best: list[int] = []  # index into choices of the greedy choice (-1: none)
+        self.expanded = 0
+
+    def add(self, s: State) -> int:
+        i = self.ids.get(s)
+        if i is not None:
+            return i
+        i = len(self.keys)
+        self.ids[s] = i
+        self.keys.append(s)
+        self.choices.append(None)
+        self.best.append(-1)
+        obj = self.obj
+        if obj.target(s):
+            lo = hi = 1.0 if obj.kind == "prob" else 0.0
+            self.choices[i] = []  # absorbing: nothing to expand
+        else:
+            h = obj.heuristic(s)
+            lo, hi = (0.0, h) if obj.kind == "prob" else (h, INF)
+        self.lo.append(lo)
+        self.hi.append(hi)
+        return i
+
+    def expand(self, i: int) -> None:
+        s = self.keys[i]
+        model, obj = self.model, self.obj
+        choices = model.expand(s)
+        self.expanded += 1
+        if not choices or any(action == model.end_action for action, _ in choices):
+            # over (a `stop` may still be enabled: it changes nothing a target reads) and not the target: the
+            # target is never reached
+            self.lo[i] = self.hi[i] = 0.0 if obj.kind == "prob" else INF
+            self.choices[i] = []
+            return
+        self.choices[i] = [(action, model.reward(obj.structure, action, s) if obj.kind == "cost" else 0.0,
+                            tuple((p, self.add(t)) for p, t in outcomes)) for action, outcomes in choices]
+
+    def q(self, i: int, c, bound: list[float]) -> float:
+        _, r, outs = c
+        return r + sum(p * bound[j] for p, j in outs) if self.obj.kind == "cost" else sum(p * bound[j] for p, j in outs)
+
+    def backup(self, i: int) -> float:
+        """Both bounds of state i from its successors; the greedy choice (by the optimistic bound); returns how
+        much the optimistic bound changed."""
+        cs = self.choices[i]
+        if not cs:
+            return 0.0
+        prob = self.obj.kind == "prob"
+        lo, hi = self.lo, self.hi
+        if prob:
+            best_hi, best_lo, arg = -1.0, 0.0, -1
+            for k, c in enumerate(cs):
+                qh = self.q(i, c, hi)
+                ql = self.q(i, c, lo)
+                if qh > best_hi + 1e-15 or (abs(qh - best_hi) <= 1e-15 and ql > self.q(i, cs[arg], lo)):
+                    best_hi, arg = qh, k
+                best_lo = max(best_lo, ql)
+            change = abs(hi[i] - best_hi)
+            hi[i] = min(hi[i], best_hi)
+            lo[i] = max(lo[i], best_lo)
+        else:
+            best_lo, best_hi, arg = INF, INF, -1
+            for k, c in enumerate(cs):
+                ql = self.q(i, c, lo)
+                qh = self.q(i, c, hi)
+                if arg < 0 or ql < best_lo - 1e-12 or (abs(ql - best_lo) <= 1e-12 and qh < self.q(i, cs[arg], hi)):
+                    best_lo, arg = ql, k
+                best_hi = min(best_hi, qh)
+            change = abs(lo[i] - best_lo) if best_lo < INF or lo[i] < INF else 0.0
+            lo[i] = max(lo[i], best_lo)
+            hi[i] = min(hi[i], best_hi)
+        self.best[i] = arg
+        return change if change == change else 0.0
+
+
+def solve(model: Explicit, objective: Objective, budget: int, precision: float = 1e-6,
+          decided: Callable[[float, float], bool] | None = None, seconds: float = INF) -> Solved:
+    """Improved LAO* from the initial state until the interval is within `precision` (relative); after `budget`
+    expansions (or `seconds`), the interval it has if `decided` says it decides what is asked, else Budget."""
+    start = time.perf_counter()
+    g = _Graph(model, objective)
+    root = g.add(model.init)
+    prob = objective.kind == "prob"
+    converged = False
+    while True:
+        order, tips = _greedy_graph(g, root)
+        out_of_budget = False
+        for i in tips:
+            if g.expanded >= budget or time.perf_counter() - start > seconds:
+                out_of_budget = True
+                break
+            g.expand(i)
+        change = 0.0
+        for i in order:
+            change = max(change, g.backup(i))
+        lo, hi = g.lo[root], g.hi[root]
+        if _close(lo, hi, precision):
+            converged = True
+            break
+        if out_of_budget:
+            if decided is not None and decided(lo, hi):
+                break  # not the optimum, but an interval that decides the requirement
+            raise Budget(f"the stochastic search expanded {g.expanded:,} states (its budget) without an answer "
+                         f"(the optimum is in [{lo:.6g}, {hi:.6g}])")
+        if not tips and change <= precision * 1e-3:
+            # the greedy graph is closed and its values settled: either exact, or an end component holds the
+            # optimistic bound up; sweep the explored states once more before giving up on convergence
+            sweep = 0.0
+            for _ in range(50):
+                sweep = max((g.backup(i) for i in reversed(range(len(g.keys)))), default=0.0)
+                if sweep <= precision * 1e-3:
+                    break
+            if _close(g.lo[root], g.hi[root], precision):
+                converged = True
+                break
+            _, again = _greedy_graph(g, root)
+            if not again:
+                break
+    policy, value = _policy(g, root)
+    return Solved(g.lo[root] if prob else g.lo[root], g.hi[root], policy, value, g.expanded,
+                  time.perf_counter() - start, converged)
+
+
+def _close(lo: float, hi: float, precision: float) -> bool:
+    if lo == hi:
+        return True
+    if math.isinf(hi) or math.isinf(lo):
+        return False
+    return hi - lo <= precision * max(1.0, abs(hi))
+
+
+def _greedy_graph(g: _Graph, root: int) -> tuple[list[int], list[int]]:
+    """The states the greedy choices reach from the root, in depth-first post-order, and those not yet expanded
+    among them (the fringe)."""
+    order: list[int] = []
+    tips: list[int] = []
+    seen = {root}
+    stack: list[tuple[int, int]] = [(root, 0)]
+    while stack:
+        i, k = stack[-1]
+        cs = g.choices[i]
+        if cs is None:
+            tips.append(i)
+            stack.pop()
+            continue
+        b = g.best[i]
+        if b < 0 and cs:
+            g.backup(i)
+            b = g.best[i]
+        outs = cs[b][2] if cs and b >= 0 else ()
+        if k < len(outs):
+            stack[-1] = (i, k + 1)
+            j = outs[k][1]
+            if j not in seen:
+                seen.add(j)
+                stack.append((j, 0))
+            continue
+        stack.pop()
+        order.append(i)
+    return order, tips
+
+
+def _policy(g: _Graph, root: int) -> tuple[dict[State, int], float]:
+    """The greedy policy, made to progress: among the choices optimal for the optimistic bound (within a
+    tolerance), one that leads closer to the target (an end component never holds it), from the root; and its
+    value on the explored graph (the policy is closed when the search converged: then its exact value)."""
+    prob = g.obj.kind == "prob"
+    bound = g.hi if prob else g.lo
+    n = len(g.keys)
+    # rank: steps to the target along optimal choices (targets 0)
+    rank = [INF] * n
+    optimal: list[list[int]] = [[] for _ in range(n)]
+    for i in range(n):
+        cs = g.choices[i]
+        if cs is None:
+            continue
+        if not cs:
+            if g.obj.target(g.keys[i]):
+                rank[i] = 0
+            continue
+        # optimal for both bounds: an action whose other bound is loose (it leads where the search has not
+        # looked) only ties with the certified one on the optimistic bound
+        other = g.lo if prob else g.hi
+        qs = [g.q(i, c, bound) for c in cs]
+        qo = [g.q(i, c, other) for c in cs]
+        best = max(qs) if prob else min(qs)
+        best_o = max(qo) if prob else min(qo)
+        tol = 1e-9 * max(1.0, abs(best)) if not math.isinf(best) else 0.0
+        tol_o = 1e-9 * max(1.0, abs(best_o)) if not math.isinf(best_o) else 0.0
+        optimal[i] = [k for k, q in enumerate(qs) if (abs(q - best) <= tol or q == best) and
+                      (abs(qo[k] - best_o) <= tol_o or qo[k] == best_o)]
+    changed = True
+    choice = [-1] * n
+    while changed:
+        changed = False
+        for i in range(n):
+            for k in optimal[i]:
+                r = min((rank[j] for p, j in g.choices[i][k][2] if p > 0), default=INF) + 1
+                if r < rank[i]:
+                    rank[i], choice[i], changed = r, k, True
+    policy: dict[State, int] = {}
+    seen = {root}
+    todo = [root]
+    reach: list[int] = []
+    while todo:
+        i = todo.pop()
+        reach.append(i)
+        cs = g.choices[i]
+        if not cs:
+            continue  # absorbing (the target, or over): `end`, which the policy module always allows
+        k = choice[i] if choice[i] >= 0 else (g.best[i] if g.best[i] >= 0 else (optimal[i][0] if optimal[i] else 0))
+        policy[g.keys[i]] = cs[k][0]
+        for p, j in cs[k][2]:
+            if j not in seen:
+                seen.add(j)
+                todo.append(j)
+    # the policy's value on the explored graph, iterated up from 0 (the least fixed point); states it reaches
+    # that are over without the target (or not expanded) are failures: 0, or an infinite cost
+    value: dict[int, float] = {}
+    chosen = {}
+    for i in reach:
+        cs = g.choices[i]
+        if cs:
+            chosen[i] = next(c for c in cs if c[0] == policy[g.keys[i]])
+            value[i] = 0.0
+        elif cs == [] and g.obj.target(g.keys[i]):
+            value[i] = 1.0 if prob else 0.0
+        else:
+            value[i] = 0.0 if prob else INF
+    for _ in range(100_000):
+        delta = 0.0
+        for i in reversed(reach):
+            if i not in chosen:
+                continue
+            _, r, outs = chosen[i]
+            v = sum(p * value[j] for p, j in outs) + (0.0 if prob else r)
+            if v != value[i]:
+                delta = max(delta, INF if math.isinf(v) else abs(v - value[i]))
+            value[i] = v
+        if delta <= 1e-14:
+            break
+    return policy, value[root]
+
+
+__all__ = ["Budget", "Objective", "Solved", "solve"]

@@ -1,0 +1,174 @@
+"""The stochastic search engine (amarlc.search.stochastic) against Storm's plain answer: random small missions whose
+risky routes can damage a robot, each checked with `--engine search` and with Storm's sparse engine on the whole
+model (amarlc's own encodings), every requirement's value and verdict compared, including missions where damage
+makes completion uncertain; the policy each answer reports is re-checked by Storm (its value is the one reported)
+and the proven interval contains Storm's optimum. Also: the explored model is Storm's (the same reachable states),
+and map A with damage is answered by the search engine."""
+
+from __future__ import annotations
+
+import math
+import random
+
+import pytest
+from helpers import EXAMPLES
+
+from amarlc import pipeline
+from amarlc.options import CompileOptions
+from amarlc.search.explicit import compile_model
+from amarlc.verify import verify as check_requirements
+
+
+def _domain(rng: random.Random, n: int) -> tuple[str, list[str]]:
+    """A random connected domain of n locations with a hot zone whose routes have risk and damage."""
+    locs = [f"l{i}" for i in range(n)]
+    hot = rng.sample(locs[1:], rng.randint(1, 2))
+    edges = {tuple(sorted((locs[i], locs[rng.randrange(i)]))) for i in range(1, n)}  # a spanning tree
+    for _ in range(rng.randint(0, n)):
+        a, b = rng.sample(locs, 2)
+        edges.add(tuple(sorted((a, b))))
+    k = rng.randint(1, 3)
+    lines = [f'domain "random {n}"', "locations " + " ".join(locs), "kind point: " + " ".join(locs),
+             f"zone hot: {' '.join(hot)}", "cost battery", "agent type robot"]
+    for i in range(k):
+        lines.append(f"agent r{i}: robot at {rng.choice([x for x in locs if x not in hot])}")
+    lines.append(rng.choice(["agents must move", "agents may stop"]))
+    for a, b in sorted(edges):
+        risky = a in hot or b in hot
+        extra = f", risk 0.1, damage {rng.choice(['0.02', '0.1', '0.3'])}" if risky else ""
+        if not risky and rng.random() < 0.2:
+            extra = ", damage 0.05"
+        lines.append(f"route {a} <-> {b}: battery {rng.randint(1, 4)}{extra}")
+    return "\n".join(lines) + "\n", locs
+
+
+def _mission(rng: random.Random, locs: list[str]) -> str:
+    need = rng.randint(1, 2)
+    lines = ['mission "random" uses "random.domain"',
+             f"G1: Every point shall be visited at least {need} times."]
+    if rng.random() < 0.8:
+        lines.append(f"G2: No point shall be visited more than {need + rng.randint(0, 1)} times.")
+    if rng.random() < 0.7:
+        lines.append("G3: When the mission is complete, no robot shall be in a hot zone.")
+    lines += ["Q1: What is the maximum probability that eventually the mission is complete?",
+              f"R1: The mission shall be complete with probability at least {rng.choice(['0.5', '0.8', '0.95'])}.",
+              "R2: Minimise the expected battery until the mission is over.",
+              "R3: Minimise the expected risk until the mission is over."]
+    lines += rng.sample([
+        f"R4: r0 shall eventually be at {rng.choice(locs)}.",
+        "R5: Minimise the expected battery until the mission is complete.",
+        "R6: r0 shall never be in a hot zone.",
+        'R7: PCTL Pmax=? [F "G1"]',
+    ], 2)
+    return "\n".join(lines) + "\n"
+
+
+def _write(folder, seed: int):
+    rng = random.Random(seed)
+    domain, locs = _domain(rng, rng.randint(3, 5))
+    (folder / "random.domain").write_text(domain)
+    path = folder / "random.req"
+    path.write_text(_mission(rng, locs))
+    return path
+
+
+def _check(path, **options):
+    return check_requirements(pipeline.prepare(path, CompileOptions(pictures=False, masks=False, **options)))
+
+
+def _same(a, b) -> bool:
+    if a is None or b is None:
+        return a is b
+    a, b = float(a), float(b)
+    if math.isinf(a) or math.isinf(b):
+        return a == b
+    return abs(a - b) <= 1e-6 * max(1.0, abs(b))
+
+
+def _compare(tmp_path, seeds, encodings=("compact",)) -> tuple[int, int]:
+    """Every seed's requirements by search and by Storm; (answered by search, with completion uncertain)."""
+    searched = uncertain = 0
+    for seed in seeds:
+        for encoding in encodings:
+            folder = tmp_path / f"{seed}-{encoding}"
+            folder.mkdir()
+            path = _write(folder, seed)
+            context = f"seed {seed} ({encoding}):\n{path.read_text()}\n{(folder / 'random.domain').read_text()}"
+            by_search = _check(path, engine="search", encoding=encoding)
+            by_storm = _check(path, engine="sparse", encoding=encoding)
+            plain = {r.requirement.id: r for r in by_storm.results}
+            for r in by_search.results:
+                if r.value is None and r.engine == "":
+                    continue
+                storm = plain[r.requirement.id]
+                assert r.satisfied == storm.satisfied, (r.requirement.id, r.value, storm.value, r.method, context)
+                if r.engine != "search":
+                    assert _same(r.value, storm.value), (r.requirement.id, context)
+                    continue
+                searched += 1
+                if r.lower is not None:  # the optimum is in the proven interval; the value is the policy's
+                    optimum = float(storm.value)
+                    assert r.lower - 1e-6 <= optimum <= r.upper + 1e-6 or (math.isinf(optimum) and
+                                                                           math.isinf(r.upper)), (r, context)
+                    assert r.recheck is not None and _same(r.recheck.value, r.value), (r.requirement.id, context)
+                assert _same(r.value, storm.value), (r.requirement.id, r.value, storm.value, r.method, context)
+            q1 = plain["Q1"].value
+            if 0 < q1 < 1:
+                uncertain += 1
+    return searched, uncertain
+
+
+def test_the_stochastic_engine_answers_what_storm_answers_on_small_missions_with_damage(tmp_path):
+    searched, uncertain = _compare(tmp_path, range(4))
+    assert searched >= 4 * 5 and uncertain >= 1, (searched, uncertain)
+
+
+@pytest.mark.slow
+def test_the_stochastic_engine_answers_what_storm_answers_on_random_missions_with_damage(tmp_path):
+    """Both encodings (the engine explores the model amarlc generates, whichever layout it has)."""
+    seeds = range(4, 24)
+    searched, uncertain = _compare(tmp_path, seeds, encodings=("compact", "thesis"))
+    assert searched >= 2 * 5 * len(seeds) and uncertain >= len(seeds) // 3, (searched, uncertain)
+
+
+def test_the_explored_model_is_storms(tmp_path):
+    """Every state of the model explored from its commands, breadth first, is a state Storm builds, and no more."""
+    for seed in range(3):
+        folder = tmp_path / str(seed)
+        folder.mkdir()
+        for encoding in ("compact", "thesis"):
+            prepared = pipeline.prepare(_write(folder, seed), CompileOptions(encoding=encoding))
+            model = compile_model(prepared.source.encoded.ir)
+            seen = {model.init}
+            todo = [model.init]
+            while todo:
+                s = todo.pop()
+                for _, outcomes in model.expand(s):
+                    for _, t in outcomes:
+                        if t not in seen:
+                            seen.add(t)
+                            todo.append(t)
+            checked = check_requirements(prepared)
+            assert len(seen) == checked.size.states, (seed, encoding)
+
+
+def test_map_a_with_damage_is_answered_by_search_with_storms_recheck(tmp_path):
+    """Map A with `damage 0.02` after every `risk 0.1`: the greatest probability of completing, and its verdict,
+    by the stochastic engine, the policy re-checked by Storm (its whole model has 24 million states)."""
+    text = (EXAMPLES / "map-a" / "map-a.domain").read_text()
+    lines = [line + ", damage 0.02" if line.rstrip().endswith("risk 0.1") else line for line in text.splitlines()]
+    (tmp_path / "map-a-damage.domain").write_text("\n".join(lines) + "\n")
+    path = tmp_path / "mission.req"
+    path.write_text('mission "map A with damage" uses "map-a-damage.domain"\n'
+                    "G1: Every patrol point shall be visited at least 3 times.\n"
+                    "G2: No patrol point shall be visited more than 4 times.\n"
+                    "G3: When the mission is complete, no robot shall be in an irradiated zone.\n"
+                    "Q1: What is the maximum probability that eventually the mission is complete?\n"
+                    "R1: The mission shall be complete with probability at least 0.95.\n")
+    checked = _check(path)
+    by_id = {r.requirement.id: r for r in checked.results}
+    q1 = by_id["Q1"]
+    assert q1.engine == "search" and q1.recheck is not None
+    assert q1.lower <= q1.value <= q1.upper and q1.upper - q1.lower <= 1e-6
+    assert _same(q1.recheck.value, q1.value) and 0.9 < q1.value < 1
+    assert by_id["R1"].satisfied is True and by_id["mission"].satisfied is False

@@ -10,6 +10,15 @@ questions, least expected battery and least expected risk until done. Against it
 examples/map-a/mission.req` and `amarlc compile` (front, policies, masks, pictures) end to end, each in
 its own process: seconds, peak memory (the process's maximum resident set), values, which engine answered.
 
+Map A with damage (`, damage 0.02` after every `risk 0.1`): the baseline is Storm's sparse engine on amarlc's own
+(compact) encoding, measured once and cached in bench/scale-damage-baseline.json (`--damage-baseline` measures it
+again: ~12 GB, 15-40 minutes); against it `amarlc check` on the whole mission and the stochastic search engine
+alone on the questions it answers (each value the found policy's as Storm re-checks it, with the proven interval).
+The stochastic patrol table: the family below with the same damage on its risky routes, 8 and 12 points, 1 to 6
+robots, the stochastic engine on Q1 (greatest probability of completing) and R1 (at least 0.8).
+
+    python bench/scale.py --damage-only --timeout 60
+
 The patrol family: a ring of N points with chords, k robots of one type spread over it, two points in a
 risky zone; every point visited at least 3 times, none more than 4, no robot left in the zone at the end;
 least expected battery (R1) and risk (R2). Each configuration runs `amarlc check --json` with each
@@ -236,6 +245,122 @@ def damage_baseline(timeout: float, rerun: bool) -> dict | None:
     return doc
 
 
+# the stochastic engine alone on chosen requirements of a mission, in its own process: per requirement the value
+# (the found policy's), the proven interval, Storm's re-check, states expanded, seconds
+ENGINE_ALONE = textwrap.dedent("""
+    import json, sys, time
+    from amarlc import pipeline
+    from amarlc.options import CompileOptions
+    from amarlc.search import engine
+    from amarlc.search.recheck import recheck_all
+    wanted = sys.argv[2].split(",")
+    prepared = pipeline.prepare(sys.argv[1], CompileOptions(engine="search"))
+    search = prepared.source.search_input()[0]
+    reqs = [r for r in prepared.mission.requirements if r.id in wanted]
+    start = time.perf_counter()
+    report = engine.answer(search.problem, reqs, 10**8)
+    searched = time.perf_counter() - start
+    chains = recheck_all(search.model_text, search.encoded.ir, report.runs, reqs)
+    out = {"search_seconds": searched, "recheck_seconds": time.perf_counter() - start - searched, "rows": {}}
+    for r in reqs:
+        a = report.answers.get(r.id)
+        if a is None:
+            out["rows"][r.id] = {"unanswered": report.unanswered.get(r.id, "")}
+            continue
+        chain = chains[a.run] if a.run is not None else None
+        out["rows"][r.id] = {"value": a.value, "lower": a.lower, "upper": a.upper, "explored": a.explored,
+                             "seconds": a.seconds, "storm": chain.values[r.id] if chain else None,
+                             "chain_states": chain.states if chain else None}
+    print(json.dumps(out))
+""")
+
+
+def _engine_alone(mission: Path, ids: str, timeout: float) -> tuple[dict, dict | None]:
+    m = measure([sys.executable, "-c", ENGINE_ALONE, str(mission), ids], timeout)
+    doc = json.loads(m["stdout"].strip().splitlines()[-1]) if m["rc"] == 0 else None
+    return m, doc
+
+
+def _row_text(row: dict) -> str:
+    if "unanswered" in row:
+        return f"left to Storm: {row['unanswered'][:70]}"
+    v = row["value"]
+    text = f"{v}" if isinstance(v, bool) else f"{v:.6g}"
+    if row.get("lower") is not None:
+        text += f" in [{row['lower']:.6g}, {row['upper']:.6g}]"
+    if row.get("storm") is not None:
+        s = row["storm"]
+        text += f", Storm on the policy's chain ({row['chain_states']:,} states): " + (
+            f"{s}" if isinstance(s, bool) else f"{s:.6g}")
+    return text
+
+
+def map_a_with_damage(timeout: float) -> None:
+    print("## Map A with damage (`, damage 0.02` after every `risk 0.1`)\n")
+    base = damage_baseline(timeout, rerun=False)
+    print(f"{'run':<48} {'seconds':>8} {'peak MB':>8}  values")
+    if base and base.get("rc") == 0:
+        v = base["values"]
+        print(f"{'baseline: Storm sparse, amarlc encoding (cached)':<48} {base['seconds']:>8.0f} {base['peak_mb']:>8.0f}  "
+              f"Pmax done {v[0]:.6g}, battery until over {v[1]:.6g}, risk until over {v[2]:.6g}; "
+              f"{base['states']:,} states, build {base['build']:.0f} s, checks {base['check']:.0f} s "
+              f"(load {base['load_average']:.1f}; bench/{DAMAGE_CACHE.name})", flush=True)
+        reference = base["seconds"]
+    else:
+        print(f"{'baseline: not measured here; the issue figure':<48} {740:>8} {11900:>8}  (740 s CPU, 11.9 GB)")
+        reference = 740.0
+    with tempfile.TemporaryDirectory() as tmp:
+        mission = map_a_damage(Path(tmp))
+        m = measure(amarlc("check", str(mission), "--json"), timeout)
+        if m["rc"] in (0, 1):
+            doc = json.loads(m["stdout"])
+            vals = ", ".join(f"{r['id']} {r['value']:.6g}" if isinstance(r["value"], float) else f"{r['id']} {r['value']}"
+                             for r in doc["requirements"] if r.get("value") is not None)
+            print(f"{'amarlc check (every requirement)':<48} {m['seconds']:>8.1f} {m['peak_mb']:>8.0f}  {vals}; "
+                  f"{_engines(doc)}; {reference / m['seconds']:.0f}x faster than the baseline", flush=True)
+        else:
+            print(f"{'amarlc check (every requirement)':<48} {m['seconds']:>8.1f} {m['peak_mb']:>8.0f}  {_failure(m)}",
+                  flush=True)
+        for ids in ("Q1,R1", "R2"):
+            m, doc = _engine_alone(mission, ids, timeout)
+            label = f"stochastic engine alone: {ids}"
+            if doc is None:
+                print(f"{label:<48} {m['seconds']:>8.1f} {m['peak_mb']:>8.0f}  {_failure(m)}", flush=True)
+                continue
+            rows = "; ".join(f"{rid}: {_row_text(row)}" for rid, row in doc["rows"].items())
+            explored = max((row.get("explored", 0) for row in doc["rows"].values()), default=0)
+            print(f"{label:<48} {m['seconds']:>8.1f} {m['peak_mb']:>8.0f}  {rows}; {explored:,} states expanded; "
+                  f"search {doc['search_seconds']:.1f} s, Storm's re-check {doc['recheck_seconds']:.1f} s; "
+                  f"{reference / m['seconds']:.0f}x faster than the baseline", flush=True)
+    print()
+
+
+def stochastic_patrol(points: list[int], robots: list[int], timeout: float) -> None:
+    print(f"## Stochastic patrol (the family above, `damage 0.02` on the risky routes; limit {timeout:.0f} s)\n")
+    print(f"{'points':>6} {'robots':>6} {'expanded':>9} {'seconds':>8} {'peak MB':>8}  Q1 (Pmax complete), R1 (>= 0.8); "
+          "engine")
+    with tempfile.TemporaryDirectory() as tmp:
+        for n in points:
+            for k in robots:
+                mission = family(n, k, Path(tmp))
+                domain = Path(tmp) / f"ring{n}x{k}.domain"
+                domain.write_text(domain.read_text().replace("risk 0.05", "risk 0.05, damage 0.02"))
+                mission.write_text(mission.read_text().split("R1:")[0]
+                                   + "Q1: What is the maximum probability that eventually the mission is complete?\n"
+                                   + "R1: The mission shall be complete with probability at least 0.8.\n"
+                                   + "R2: Minimise the expected battery until the mission is over.\n")
+                m, doc = _engine_alone(mission, "Q1,R1", timeout)
+                if doc is None:
+                    print(f"{n:>6} {k:>6} {'':>9} {m['seconds']:>8.1f} {m['peak_mb']:>8.0f}  {_failure(m)}", flush=True)
+                    continue
+                explored = max((row.get("explored", 0) for row in doc["rows"].values()), default=0)
+                rows = "; ".join(f"{rid}: {_row_text(row)}" for rid, row in doc["rows"].items())
+                print(f"{n:>6} {k:>6} {explored:>9,} {m['seconds']:>8.1f} {m['peak_mb']:>8.0f}  {rows}; search "
+                      f"(stochastic), Storm re-checks", flush=True)
+    print("\nR2 (battery until the mission is over) is left out: the stochastic engine's bound for it is 0 and it "
+          "does not answer it at these sizes (see the map A rows).")
+
+
 # --- the patrol family ----------------------------------------------------------------------------
 
 
@@ -317,6 +442,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--no-baseline", action="store_true", help="skip Storm on the thesis model (minutes, ~10 GB)")
     ap.add_argument("--family-only", action="store_true")
+    ap.add_argument("--damage-only", action="store_true", help="only the tables of missions with damage")
+    ap.add_argument("--damage-points", type=int, nargs="*", default=[8, 12])
     ap.add_argument("--damage-baseline", action="store_true",
                     help="measure Storm on map A with damage again (~15 min, ~12 GB) and cache it, then stop")
     ap.add_argument("--points", type=int, nargs="*", default=[6, 8, 12])
@@ -329,9 +456,15 @@ def main() -> None:
         return
     print(f"# bench/scale.py on {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at the start\n",
           flush=True)
+    if args.damage_only:
+        map_a_with_damage(args.map_timeout)
+        stochastic_patrol(args.damage_points, args.robots, args.timeout)
+        return
     if not args.family_only:
         map_a(not args.no_baseline, args.map_timeout)
+        map_a_with_damage(args.map_timeout)
     patrol(args.points, args.robots, args.timeout)
+    stochastic_patrol(args.damage_points, args.robots, args.timeout)
     print(f"\nload average {os.getloadavg()[0]:.1f} at the end (above {os.cpu_count()}: measured under contention)")
 
 

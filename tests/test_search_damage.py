@@ -15,7 +15,9 @@ from helpers import EXAMPLES
 
 from amarlc import pipeline
 from amarlc.options import CompileOptions
+from amarlc.search import engine
 from amarlc.search.explicit import compile_model
+from amarlc.search.recheck import recheck_all
 from amarlc.verify import verify as check_requirements
 
 
@@ -154,7 +156,8 @@ def test_the_explored_model_is_storms(tmp_path):
 
 def test_map_a_with_damage_is_answered_by_search_with_storms_recheck(tmp_path):
     """Map A with `damage 0.02` after every `risk 0.1`: the greatest probability of completing, and its verdict,
-    by the stochastic engine, the policy re-checked by Storm (its whole model has 24 million states)."""
+    by the stochastic engine, the policy re-checked by Storm; Storm's sparse engine on the whole model (24 million
+    states, bench/scale-damage-baseline.json) finds 0.98."""
     text = (EXAMPLES / "map-a" / "map-a.domain").read_text()
     lines = [line + ", damage 0.02" if line.rstrip().endswith("risk 0.1") else line for line in text.splitlines()]
     (tmp_path / "map-a-damage.domain").write_text("\n".join(lines) + "\n")
@@ -165,10 +168,13 @@ def test_map_a_with_damage_is_answered_by_search_with_storms_recheck(tmp_path):
                     "G3: When the mission is complete, no robot shall be in an irradiated zone.\n"
                     "Q1: What is the maximum probability that eventually the mission is complete?\n"
                     "R1: The mission shall be complete with probability at least 0.95.\n")
-    checked = _check(path)
-    by_id = {r.requirement.id: r for r in checked.results}
-    q1 = by_id["Q1"]
-    assert q1.engine == "search" and q1.recheck is not None
+    prepared = pipeline.prepare(path, CompileOptions(engine="search"))
+    search = prepared.source.search_input()[0]
+    reqs = [r for r in prepared.mission.requirements if r.id in ("mission", "Q1", "R1")]
+    report = engine.answer(search.problem, reqs, 10**8)
+    chains = recheck_all(search.model_text, search.encoded.ir, report.runs, reqs)
+    q1 = report.answers["Q1"]
     assert q1.lower <= q1.value <= q1.upper and q1.upper - q1.lower <= 1e-6
-    assert _same(q1.recheck.value, q1.value) and 0.9 < q1.value < 1
-    assert by_id["R1"].satisfied is True and by_id["mission"].satisfied is False
+    assert _same(chains[q1.run].values["Q1"], q1.value) and _same(q1.value, 0.98)
+    assert report.answers["R1"].value is True or reqs[2].satisfied_by(report.answers["R1"].value) is True
+    assert reqs[0].satisfied_by(report.answers["mission"].value) is False

@@ -108,6 +108,12 @@ class Stochastic:
                 cost[k] = math.inf if d >= 1 else -math.log1p(-d)
         table = heuristic_table(p, cost, cond)
         entries = self._entries(cost, cond, forbidden)
+        # the last agent that can move: any damage stops the mission where it is, so every damaging move is
+        # fatal but the one that makes T hold (its arrival counts): the table over all of them, less the dearest
+        risky = np.array([math.inf if float(m.attributes.damage) >= 1 else -math.log1p(-float(m.attributes.damage))
+                          for m in p.moves])
+        last_table = heuristic_table(p, risky, cond)
+        last_slack = float(max(risky, default=0.0))
         L = len(p.locations)
         dead_codes = {}
         for g, (slots, counted, agents) in enumerate(self._agents):
@@ -125,6 +131,8 @@ class Stochastic:
                 elif any(s[i] in codes for i in slots):
                     return 0.0
             h = max(self.table_value(table, s), self._entry_cost(entries, s))
+            if last_slack < math.inf and self._active(s) == 1:
+                h = max(h, self.table_value(last_table, s) - last_slack)
             return math.exp(-h) if h < math.inf else 0.0
 
         return Objective("prob", target, heuristic)
@@ -162,6 +170,17 @@ class Stochastic:
             codes = {p.locations.index(loc) + st for loc in part for st in (0, len(p.locations))}
             out.append((need, codes, enter))
         return out
+
+    def _active(self, s: State) -> int:
+        """The agents not damaged."""
+        L = len(self.problem.locations)
+        n = 0
+        for slots, counted, _ in self._agents:
+            if counted:
+                n += sum(s[slots[c]] for c in range(min(L, len(slots))))
+            else:
+                n += sum(1 for i in slots if s[i] < L)
+        return n
 
     def _entry_cost(self, entries: list, s: State) -> float:
         total = 0.0

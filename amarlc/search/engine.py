@@ -455,6 +455,7 @@ class _Session:
         self.explored = 0
         self.cache: dict[tuple, tuple[Outcome, int | None]] = {}
         self.stochastic = None  # amarlc.search.damage.Stochastic, made when a mission with damage is searched
+        self.solved: dict[tuple, object] = {}  # the stochastic engine's searches, by objective and target
 
     def keep(self, run: Run) -> int:
         for i, r in enumerate(self.runs):
@@ -633,11 +634,13 @@ def _answer_stochastic(session: _Session, f: Formula, req: Requirement, dry: boo
         if f.kind != "reach" or f.direction != "min" or f.target is None:
             raise UnsupportedError("only least expected rewards until a state are searched with damage")
         objective = st.cost(f.structure, f.target)
+        target_of = f.target
         what = f"least expected {f.structure}"
     elif isinstance(f, Prob):
         path = f.path
         if isinstance(path, Until) and _is_true(path.left) and path.steps.trivial and f.direction == "max":
             objective = st.probability(path.right)
+            target_of = path.right
         elif isinstance(path, Globally) and path.steps.trivial and f.direction == "min":
             problem.target(path.arg)
             cond = _fold(problem.target_condition(path.arg), problem)
@@ -645,6 +648,7 @@ def _answer_stochastic(session: _Session, f: Formula, req: Requirement, dry: boo
                 return None if dry else (_with_bound(f, 1.0), "the label holds in every state by construction of "
                                          "the model", None, None, None)
             objective = st.probability(neg(path.arg))
+            target_of = neg(path.arg)
             complement = True  # Pmin [G L] = 1 - Pmax [F !L]
         else:
             raise UnsupportedError("with damage, only the greatest probability of reaching a state and the least of "
@@ -668,16 +672,19 @@ def _answer_stochastic(session: _Session, f: Formula, req: Requirement, dry: boo
         return a is not None and a == b
 
     session.say(f"searching for the {what} (stochastic engine) ...")
-    try:
-        solved = stochastic.solve(st.model, objective, session.budget, decided=decided)
-    except stochastic.Budget as exc:
-        raise UnsupportedError(str(exc)) from None
-    session.explored += solved.expanded
+    budget = min(session.budget * BYTES_PER_STATE // stochastic.BYTES_PER_EXPANDED, stochastic.MAX_EXPANSIONS)
+    key = (objective.kind, objective.structure, target_of)
+    solved = session.solved.get(key)  # requirements with the same target (the mission, its goals, a question)
+    if solved is None or not (solved.converged or decided(*_interval(solved))):
+        try:
+            solved = stochastic.solve(st.model, objective, budget, decided=decided)
+        except stochastic.Budget as exc:
+            raise UnsupportedError(str(exc)) from None
+        session.explored += solved.expanded
+        session.solved[key] = solved
     prob = objective.kind == "prob"
-    # the interval: the policy's own value is the other end (Storm re-checks it)
-    lower, upper = (min(solved.value, solved.upper), solved.upper) if prob else \
-        (solved.lower, max(solved.lower, solved.value))
-    if not (solved.converged or decided(lower, upper)):
+    lower, upper = _interval(solved)
+    if not (stochastic.close(lower, upper) or decided(lower, upper)):
         raise UnsupportedError(f"the stochastic search proved only [{lower:.6g}, {upper:.6g}], which decides "
                                "nothing (an end component may hold the bound)")
     run = Run((), (), (), {}, False, policy_module(st.model, solved.policy), len(solved.policy))
@@ -689,6 +696,13 @@ def _answer_stochastic(session: _Session, f: Formula, req: Requirement, dry: boo
     if f.bound is not None:
         return verdict(solved.value if solved.converged else (lower if prob else upper)), method, index, lo, hi
     return value, method, index, lo, hi
+
+
+def _interval(solved) -> tuple[float, float]:
+    """The optimum's interval, with the found policy's own value as its pessimistic end (Storm re-checks it)."""
+    if solved.kind == "prob":
+        return min(solved.value, solved.upper), solved.upper
+    return solved.lower, max(solved.lower, solved.value)
 
 
 def _is_true(f: Formula) -> bool:

@@ -36,6 +36,8 @@ from amarlc.diagnostics import UnsupportedError
 from amarlc.search.explicit import Explicit, State
 
 INF = math.inf
+BYTES_PER_EXPANDED = 2400  # an expanded state, its choices and the states they reach (measured on map A)
+MAX_EXPANSIONS = 100_000  # about a minute of this Python search: beyond, Storm is asked (within the limits)
 
 
 @dataclass(frozen=True)
@@ -60,6 +62,7 @@ class Solved:
     expanded: int
     seconds: float
     converged: bool  # the interval is within the precision
+    kind: str = "prob"  # the objective's kind
 
 
 class Budget(Exception):
@@ -119,37 +122,51 @@ class _Graph:
         return r + sum(p * bound[j] for p, j in outs) if self.obj.kind == "cost" else sum(p * bound[j] for p, j in outs)
 
     def backup(self, i: int) -> float:
-        """Both bounds of state i from its successors; the greedy choice (by the optimistic bound); returns how
-        much the optimistic bound changed."""
+        """Both bounds of state i from its successors; the greedy choice (by the optimistic bound, ties to the
+        better pessimistic one); returns how much the optimistic bound changed."""
         cs = self.choices[i]
         if not cs:
             return 0.0
-        prob = self.obj.kind == "prob"
         lo, hi = self.lo, self.hi
-        if prob:
-            best_hi, best_lo, arg = -1.0, 0.0, -1
-            for k, c in enumerate(cs):
-                qh = self.q(i, c, hi)
-                ql = self.q(i, c, lo)
-                if qh > best_hi + 1e-15 or (abs(qh - best_hi) <= 1e-15 and ql > self.q(i, cs[arg], lo)):
-                    best_hi, arg = qh, k
-                best_lo = max(best_lo, ql)
-            change = abs(hi[i] - best_hi)
-            hi[i] = min(hi[i], best_hi)
-            lo[i] = max(lo[i], best_lo)
-        else:
-            best_lo, best_hi, arg = INF, INF, -1
-            for k, c in enumerate(cs):
-                ql = self.q(i, c, lo)
-                qh = self.q(i, c, hi)
-                if arg < 0 or ql < best_lo - 1e-12 or (abs(ql - best_lo) <= 1e-12 and qh < self.q(i, cs[arg], hi)):
-                    best_lo, arg = ql, k
-                best_hi = min(best_hi, qh)
-            change = abs(lo[i] - best_lo) if best_lo < INF or lo[i] < INF else 0.0
-            lo[i] = max(lo[i], best_lo)
-            hi[i] = min(hi[i], best_hi)
+        if self.obj.kind == "prob":
+            best_hi = best_lo = -1.0
+            tie_lo = -1.0
+            arg = -1
+            for k, (_, _, outs) in enumerate(cs):
+                qh = ql = 0.0
+                for p, j in outs:
+                    qh += p * hi[j]
+                    ql += p * lo[j]
+                if qh > best_hi + 1e-15 or (qh >= best_hi - 1e-15 and ql > tie_lo):
+                    best_hi, tie_lo, arg = max(qh, best_hi) if qh <= best_hi + 1e-15 else qh, ql, k
+                if ql > best_lo:
+                    best_lo = ql
+            old = hi[i]
+            if best_hi < old:
+                hi[i] = best_hi
+            if best_lo > lo[i]:
+                lo[i] = best_lo
+            self.best[i] = arg
+            return old - hi[i]
+        best_lo = best_hi = tie_hi = INF
+        arg = -1
+        for k, (_, r, outs) in enumerate(cs):
+            ql = qh = r
+            for p, j in outs:
+                ql += p * lo[j]
+                qh += p * hi[j]
+            if arg < 0 or ql < best_lo - 1e-12 or (ql <= best_lo + 1e-12 and qh < tie_hi):
+                best_lo, tie_hi, arg = min(ql, best_lo) if ql >= best_lo - 1e-12 else ql, qh, k
+            if qh < best_hi:
+                best_hi = qh
+        old = lo[i]
+        if best_lo > old:
+            lo[i] = best_lo
+        if best_hi < hi[i]:
+            hi[i] = best_hi
         self.best[i] = arg
-        return change if change == change else 0.0
+        change = lo[i] - old
+        return change if change == change else (0.0 if math.isinf(old) else INF)
 
 
 def solve(model: Explicit, objective: Objective, budget: int, precision: float = 1e-6,
@@ -196,8 +213,13 @@ def solve(model: Explicit, objective: Objective, budget: int, precision: float =
             if not again:
                 break
     policy, value = _policy(g, root)
-    return Solved(g.lo[root] if prob else g.lo[root], g.hi[root], policy, value, g.expanded,
-                  time.perf_counter() - start, converged)
+    return Solved(g.lo[root], g.hi[root], policy, value, g.expanded, time.perf_counter() - start, converged,
+                  objective.kind)
+
+
+def close(lo: float, hi: float, precision: float = 1e-6) -> bool:
+    """Whether an interval is within the precision (relative)."""
+    return _close(lo, hi, precision)
 
 
 def _close(lo: float, hi: float, precision: float) -> bool:
@@ -240,15 +262,17 @@ def _greedy_graph(g: _Graph, root: int) -> tuple[list[int], list[int]]:
 
 
 def _policy(g: _Graph, root: int) -> tuple[dict[State, int], float]:
-    """The greedy policy, made to progress: among the choices optimal for the optimistic bound (within a
-    tolerance), one that leads closer to the target (an end component never holds it), from the root; and its
-    value on the explored graph (the policy is closed when the search converged: then its exact value)."""
+    """The greedy policy for the pessimistic bound (the lower bound of a probability, the upper bound of a cost),
+    made to progress: in each state, among the choices that keep that bound (within a tolerance), one that leads
+    closer to the target (an end component never holds it). The pessimistic bound is a sub-solution, so this
+    policy is worth at least it, and it reaches only expanded states where that bound is finite; with the search
+    converged, it is optimal within the precision. Returned with its value on the explored graph."""
     prob = g.obj.kind == "prob"
-    bound = g.hi if prob else g.lo
+    bound = g.lo if prob else g.hi
     n = len(g.keys)
-    # rank: steps to the target along optimal choices (targets 0)
-    rank = [INF] * n
-    optimal: list[list[int]] = [[] for _ in range(n)]
+    rank = [INF] * n  # steps to the target along kept choices (targets 0)
+    keeps: list[list[int]] = [[] for _ in range(n)]
+    fallback = [-1] * n
     for i in range(n):
         cs = g.choices[i]
         if cs is None:
@@ -257,23 +281,17 @@ def _policy(g: _Graph, root: int) -> tuple[dict[State, int], float]:
             if g.obj.target(g.keys[i]):
                 rank[i] = 0
             continue
-        # optimal for both bounds: an action whose other bound is loose (it leads where the search has not
-        # looked) only ties with the certified one on the optimistic bound
-        other = g.lo if prob else g.hi
         qs = [g.q(i, c, bound) for c in cs]
-        qo = [g.q(i, c, other) for c in cs]
         best = max(qs) if prob else min(qs)
-        best_o = max(qo) if prob else min(qo)
+        fallback[i] = qs.index(best)
         tol = 1e-9 * max(1.0, abs(best)) if not math.isinf(best) else 0.0
-        tol_o = 1e-9 * max(1.0, abs(best_o)) if not math.isinf(best_o) else 0.0
-        optimal[i] = [k for k, q in enumerate(qs) if (abs(q - best) <= tol or q == best) and
-                      (abs(qo[k] - best_o) <= tol_o or qo[k] == best_o)]
+        keeps[i] = [k for k, q in enumerate(qs) if abs(q - best) <= tol or q == best]
     changed = True
     choice = [-1] * n
     while changed:
         changed = False
         for i in range(n):
-            for k in optimal[i]:
+            for k in keeps[i]:
                 r = min((rank[j] for p, j in g.choices[i][k][2] if p > 0), default=INF) + 1
                 if r < rank[i]:
                     rank[i], choice[i], changed = r, k, True
@@ -287,7 +305,7 @@ def _policy(g: _Graph, root: int) -> tuple[dict[State, int], float]:
         cs = g.choices[i]
         if not cs:
             continue  # absorbing (the target, or over): `end`, which the policy module always allows
-        k = choice[i] if choice[i] >= 0 else (g.best[i] if g.best[i] >= 0 else (optimal[i][0] if optimal[i] else 0))
+        k = choice[i] if choice[i] >= 0 else max(fallback[i], 0)
         policy[g.keys[i]] = cs[k][0]
         for p, j in cs[k][2]:
             if j not in seen:
@@ -321,4 +339,4 @@ def _policy(g: _Graph, root: int) -> tuple[dict[State, int], float]:
     return policy, value[root]
 
 
-__all__ = ["Budget", "Objective", "Solved", "solve"]
+__all__ = ["Budget", "Objective", "Solved", "close", "solve"]

@@ -329,9 +329,11 @@ def map_a_with_damage(timeout: float) -> None:
                 continue
             rows = "; ".join(f"{rid}: {_row_text(row)}" for rid, row in doc["rows"].items())
             explored = max((row.get("explored", 0) for row in doc["rows"].values()), default=0)
+            answered = all("unanswered" not in row for row in doc["rows"].values())
+            ratio = f"; {reference / m['seconds']:.0f}x faster than the baseline" if answered else ""
             print(f"{label:<48} {m['seconds']:>8.1f} {m['peak_mb']:>8.0f}  {rows}; {explored:,} states expanded; "
-                  f"search {doc['search_seconds']:.1f} s, Storm's re-check {doc['recheck_seconds']:.1f} s; "
-                  f"{reference / m['seconds']:.0f}x faster than the baseline", flush=True)
+                  f"search {doc['search_seconds']:.1f} s, Storm's re-check {doc['recheck_seconds']:.1f} s{ratio}",
+                  flush=True)
     print()
 
 

@@ -684,7 +684,9 @@ def _answer_stochastic(session: _Session, f: Formula, req: Requirement, dry: boo
         session.solved[key] = solved
     prob = objective.kind == "prob"
     lower, upper = _interval(solved)
-    if not (stochastic.close(lower, upper) or decided(lower, upper)):
+    # an interval that only decides the bound answers when the search ran out of its budget (a model too large to
+    # settle); an open interval on a small model (an end component) is left to Storm, which gives the optimum
+    if not (stochastic.close(lower, upper) or (solved.expanded >= budget and decided(lower, upper))):
         raise UnsupportedError(f"the stochastic search proved only [{lower:.6g}, {upper:.6g}], which decides "
                                "nothing (an end component may hold the bound)")
     run = Run((), (), (), {}, False, policy_module(st.model, solved.policy), len(solved.policy))

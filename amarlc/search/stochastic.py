@@ -178,8 +178,12 @@ def solve(model: Explicit, objective: Objective, budget: int, precision: float =
     root = g.add(model.init)
     prob = objective.kind == "prob"
     converged = False
+    settling = 0  # passes in a row that expanded nothing (values creeping in an end component)
     while True:
         order, tips = _greedy_graph(g, root)
+        settling = 0 if tips else settling + 1
+        if settling > 1000 or time.perf_counter() - start > seconds:
+            break  # the interval it has (an answer only if it decides the requirement)
         out_of_budget = False
         for i in tips:
             if g.expanded >= budget or time.perf_counter() - start > seconds:

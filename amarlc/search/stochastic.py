@@ -1,0 +1,346 @@
+"""Heuristic search for missions that can fail (routes with damage): improved LAO* with two bounds per state.
+
+The model searched is the generated model itself, state by state (amarlc.search.explicit): agents interleave,
+damage is an outcome, every policy of Storm's model is a policy here. Only the states that the current best
+partial policy reaches are expanded (Hansen and Zilberstein's improved LAO*: the whole fringe of the best
+solution graph at once, then backups in depth-first post-order), and every explored state keeps a lower and
+an upper bound of its optimal value:
+
+* `Pmax [F T]`: the upper bound of a state not yet expanded is exp(-h), h the least total of -log(1 - d) over the
+  moves into a location where T lets no agent end (a damaged agent there never leaves: T never holds), in the
+  deterministic relaxation (amarlc.search.engine.heuristic_table: least entries per visit still needed); 0 where a
+  damaged agent already stands in such a place. Admissible: damage only stops an agent, so a damaged state is
+  worth no more than its undamaged twin, and a damage that makes T impossible must be avoided. Its lower bound
+  is 0. Best first by the upper bound.
+* `Rmin [F T]`: the lower bound of a state not yet expanded is the least cost to T in the deterministic
+  relaxation (every path that reaches T is a run of the relaxation; the A* heuristic table), 0 when T is the
+  mission being over (a damaged team ends early); its upper bound is infinite. Best first by the lower bound.
+  A state from which T is missed with positive probability under every policy is infinite (Storm's reading).
+
+Bellman backups keep both bounds sound (the operator is monotone), so the optimum is in [lower, upper] of the
+initial state at every moment. The search stops when the interval is within `precision` (relative); out of
+its budget, it answers only if the interval decides the requirement's bound. The policy it returns is deterministic and closed (every state it reaches
+is expanded); Storm builds the chain it induces (amarlc.search.recheck) and that value is the one reported.
+End components (cycles a policy can stay in) can keep an upper bound of a probability from coming down; the
+search then reports the interval it has, and decides a verdict only if that interval does.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+from amarlc.diagnostics import UnsupportedError
+from amarlc.search.explicit import Explicit, State
+
+INF = math.inf
+BYTES_PER_EXPANDED = 2400  # an expanded state, its choices and the states they reach (measured on map A)
+MAX_EXPANSIONS = 100_000  # about a minute of this Python search: beyond, Storm is asked (within the limits)
+
+
+@dataclass(frozen=True)
+class Objective:
+    """What one search optimises: the greatest probability of reaching `target`, or the least expected
+    `structure` until it."""
+
+    kind: str  # "prob" (max) or "cost" (min)
+    target: Callable[[State], bool]
+    heuristic: Callable[[State], float]  # prob: an upper bound; cost: a lower bound
+    structure: str = ""
+
+
+@dataclass(frozen=True)
+class Solved:
+    """The initial state's proven interval, the policy (state -> action index) and the explored states."""
+
+    lower: float
+    upper: float
+    policy: dict[State, int]
+    value: float  # the policy's value on the explored graph (its exact value: the policy is closed)
+    expanded: int
+    seconds: float
+    converged: bool  # the interval is within the precision
+    kind: str = "prob"  # the objective's kind
+
+
+class Budget(Exception):
+    """The search expanded as many states as it may."""
+
+
+class _Graph:
+    """The explored states: ids, bounds, and each expanded state's choices as (action, reward, outcomes)."""
+
+    def __init__(self, model: Explicit, objective: Objective):
+        self.model = model
+        self.obj = objective
+        self.ids: dict[State, int] = {}
+        self.keys: list[State] = []
+        self.lo: list[float] = []
+        self.hi: list[float] = []
+        self.choices: list[list[tuple[int, float, tuple[tuple[float, int], ...]]] | None] = []
+        self.best: list[int] = []  # index into choices of the greedy choice (-1: none)
+        self.expanded = 0
+
+    def add(self, s: State) -> int:
+        i = self.ids.get(s)
+        if i is not None:
+            return i
+        i = len(self.keys)
+        self.ids[s] = i
+        self.keys.append(s)
+        self.choices.append(None)
+        self.best.append(-1)
+        obj = self.obj
+        if obj.target(s):
+            lo = hi = 1.0 if obj.kind == "prob" else 0.0
+            self.choices[i] = []  # absorbing: nothing to expand
+        else:
+            h = obj.heuristic(s)
+            lo, hi = (0.0, h) if obj.kind == "prob" else (h, INF)
+        self.lo.append(lo)
+        self.hi.append(hi)
+        return i
+
+    def expand(self, i: int) -> None:
+        s = self.keys[i]
+        model, obj = self.model, self.obj
+        choices = model.expand(s)
+        self.expanded += 1
+        if not choices or any(action == model.end_action for action, _ in choices):
+            # over (a `stop` may still be enabled: it changes nothing a target reads) and not the target: the
+            # target is never reached
+            self.lo[i] = self.hi[i] = 0.0 if obj.kind == "prob" else INF
+            self.choices[i] = []
+            return
+        self.choices[i] = [(action, model.reward(obj.structure, action, s) if obj.kind == "cost" else 0.0,
+                            tuple((p, self.add(t)) for p, t in outcomes)) for action, outcomes in choices]
+
+    def q(self, i: int, c, bound: list[float]) -> float:
+        _, r, outs = c
+        return r + sum(p * bound[j] for p, j in outs) if self.obj.kind == "cost" else sum(p * bound[j] for p, j in outs)
+
+    def backup(self, i: int) -> float:
+        """Both bounds of state i from its successors; the greedy choice (by the optimistic bound, ties to the
+        better pessimistic one); returns how much the optimistic bound changed."""
+        cs = self.choices[i]
+        if not cs:
+            return 0.0
+        lo, hi = self.lo, self.hi
+        if self.obj.kind == "prob":
+            best_hi = best_lo = -1.0
+            tie_lo = -1.0
+            arg = -1
+            for k, (_, _, outs) in enumerate(cs):
+                qh = ql = 0.0
+                for p, j in outs:
+                    qh += p * hi[j]
+                    ql += p * lo[j]
+                if qh > best_hi + 1e-15 or (qh >= best_hi - 1e-15 and ql > tie_lo):
+                    best_hi, tie_lo, arg = max(qh, best_hi) if qh <= best_hi + 1e-15 else qh, ql, k
+                if ql > best_lo:
+                    best_lo = ql
+            old = hi[i]
+            if best_hi < old:
+                hi[i] = best_hi
+            if best_lo > lo[i]:
+                lo[i] = best_lo
+            self.best[i] = arg
+            return old - hi[i]
+        best_lo = best_hi = tie_hi = INF
+        arg = -1
+        for k, (_, r, outs) in enumerate(cs):
+            ql = qh = r
+            for p, j in outs:
+                ql += p * lo[j]
+                qh += p * hi[j]
+            if arg < 0 or ql < best_lo - 1e-12 or (ql <= best_lo + 1e-12 and qh < tie_hi):
+                best_lo, tie_hi, arg = min(ql, best_lo) if ql >= best_lo - 1e-12 else ql, qh, k
+            if qh < best_hi:
+                best_hi = qh
+        old = lo[i]
+        if best_lo > old:
+            lo[i] = best_lo
+        if best_hi < hi[i]:
+            hi[i] = best_hi
+        self.best[i] = arg
+        change = lo[i] - old
+        return change if change == change else (0.0 if math.isinf(old) else INF)
+
+
+def solve(model: Explicit, objective: Objective, budget: int, precision: float = 1e-6,
+          decided: Callable[[float, float], bool] | None = None, seconds: float = INF) -> Solved:
+    """Improved LAO* from the initial state until the interval is within `precision` (relative); after `budget`
+    expansions (or `seconds`), the interval it has if `decided` says it decides what is asked, else Budget."""
+    start = time.perf_counter()
+    g = _Graph(model, objective)
+    root = g.add(model.init)
+    prob = objective.kind == "prob"
+    converged = False
+    settling = 0  # passes in a row that expanded nothing (values creeping in an end component)
+    while True:
+        order, tips = _greedy_graph(g, root)
+        settling = 0 if tips else settling + 1
+        if settling > 1000 or time.perf_counter() - start > seconds:
+            break  # the interval it has (an answer only if it decides the requirement)
+        out_of_budget = False
+        for i in tips:
+            if g.expanded >= budget or time.perf_counter() - start > seconds:
+                out_of_budget = True
+                break
+            g.expand(i)
+        change = 0.0
+        for i in order:
+            change = max(change, g.backup(i))
+        lo, hi = g.lo[root], g.hi[root]
+        if _close(lo, hi, precision):
+            converged = True
+            break
+        if out_of_budget:
+            if decided is not None and decided(lo, hi):
+                break  # not the optimum, but an interval that decides the requirement
+            raise Budget(f"the stochastic search expanded {g.expanded:,} states (its budget) without an answer "
+                         f"(the optimum is in [{lo:.6g}, {hi:.6g}])")
+        if not tips and change <= precision * 1e-3:
+            # the greedy graph is closed and its values settled: either exact, or an end component holds the
+            # optimistic bound up; sweep the explored states once more before giving up on convergence
+            sweep = 0.0
+            for _ in range(50):
+                sweep = max((g.backup(i) for i in reversed(range(len(g.keys)))), default=0.0)
+                if sweep <= precision * 1e-3:
+                    break
+            if _close(g.lo[root], g.hi[root], precision):
+                converged = True
+                break
+            _, again = _greedy_graph(g, root)
+            if not again:
+                break
+    policy, value = _policy(g, root)
+    return Solved(g.lo[root], g.hi[root], policy, value, g.expanded, time.perf_counter() - start, converged,
+                  objective.kind)
+
+
+def close(lo: float, hi: float, precision: float = 1e-6) -> bool:
+    """Whether an interval is within the precision (relative)."""
+    return _close(lo, hi, precision)
+
+
+def _close(lo: float, hi: float, precision: float) -> bool:
+    if lo == hi:
+        return True
+    if math.isinf(hi) or math.isinf(lo):
+        return False
+    return hi - lo <= precision * max(1.0, abs(hi))
+
+
+def _greedy_graph(g: _Graph, root: int) -> tuple[list[int], list[int]]:
+    """The states the greedy choices reach from the root, in depth-first post-order, and those not yet expanded
+    among them (the fringe)."""
+    order: list[int] = []
+    tips: list[int] = []
+    seen = {root}
+    stack: list[tuple[int, int]] = [(root, 0)]
+    while stack:
+        i, k = stack[-1]
+        cs = g.choices[i]
+        if cs is None:
+            tips.append(i)
+            stack.pop()
+            continue
+        b = g.best[i]
+        if b < 0 and cs:
+            g.backup(i)
+            b = g.best[i]
+        outs = cs[b][2] if cs and b >= 0 else ()
+        if k < len(outs):
+            stack[-1] = (i, k + 1)
+            j = outs[k][1]
+            if j not in seen:
+                seen.add(j)
+                stack.append((j, 0))
+            continue
+        stack.pop()
+        order.append(i)
+    return order, tips
+
+
+def _policy(g: _Graph, root: int) -> tuple[dict[State, int], float]:
+    """The greedy policy for the pessimistic bound (the lower bound of a probability, the upper bound of a cost),
+    made to progress: in each state, among the choices that keep that bound (within a tolerance), one that leads
+    closer to the target (an end component never holds it). The pessimistic bound is a sub-solution, so this
+    policy is worth at least it, and it reaches only expanded states where that bound is finite; with the search
+    converged, it is optimal within the precision. Returned with its value on the explored graph."""
+    prob = g.obj.kind == "prob"
+    bound = g.lo if prob else g.hi
+    n = len(g.keys)
+    rank = [INF] * n  # steps to the target along kept choices (targets 0)
+    keeps: list[list[int]] = [[] for _ in range(n)]
+    fallback = [-1] * n
+    for i in range(n):
+        cs = g.choices[i]
+        if cs is None:
+            continue
+        if not cs:
+            if g.obj.target(g.keys[i]):
+                rank[i] = 0
+            continue
+        qs = [g.q(i, c, bound) for c in cs]
+        best = max(qs) if prob else min(qs)
+        fallback[i] = qs.index(best)
+        tol = 1e-9 * max(1.0, abs(best)) if not math.isinf(best) else 0.0
+        keeps[i] = [k for k, q in enumerate(qs) if abs(q - best) <= tol or q == best]
+    changed = True
+    choice = [-1] * n
+    while changed:
+        changed = False
+        for i in range(n):
+            for k in keeps[i]:
+                r = min((rank[j] for p, j in g.choices[i][k][2] if p > 0), default=INF) + 1
+                if r < rank[i]:
+                    rank[i], choice[i], changed = r, k, True
+    policy: dict[State, int] = {}
+    seen = {root}
+    todo = [root]
+    reach: list[int] = []
+    while todo:
+        i = todo.pop()
+        reach.append(i)
+        cs = g.choices[i]
+        if not cs:
+            continue  # absorbing (the target, or over): `end`, which the policy module always allows
+        k = choice[i] if choice[i] >= 0 else max(fallback[i], 0)
+        policy[g.keys[i]] = cs[k][0]
+        for p, j in cs[k][2]:
+            if j not in seen:
+                seen.add(j)
+                todo.append(j)
+    # the policy's value on the explored graph, iterated up from 0 (the least fixed point); states it reaches
+    # that are over without the target (or not expanded) are failures: 0, or an infinite cost
+    value: dict[int, float] = {}
+    chosen = {}
+    for i in reach:
+        cs = g.choices[i]
+        if cs:
+            chosen[i] = next(c for c in cs if c[0] == policy[g.keys[i]])
+            value[i] = 0.0
+        elif cs == [] and g.obj.target(g.keys[i]):
+            value[i] = 1.0 if prob else 0.0
+        else:
+            value[i] = 0.0 if prob else INF
+    for _ in range(100_000):
+        delta = 0.0
+        for i in reversed(reach):
+            if i not in chosen:
+                continue
+            _, r, outs = chosen[i]
+            v = sum(p * value[j] for p, j in outs) + (0.0 if prob else r)
+            if v != value[i]:
+                delta = max(delta, INF if math.isinf(v) else abs(v - value[i]))
+            value[i] = v
+        if delta <= 1e-14:
+            break
+    return policy, value[root]
+
+
+__all__ = ["Budget", "Objective", "Solved", "close", "solve"]

@@ -39,12 +39,12 @@ from amarlc.ir.cond_program import (
     AT_FLAGS,
     AT_TRUE,
     AT_VISITED,
-    CMP_AT_LEAST,
-    CMP_AT_MOST,
     OP_AND,
     OP_ATOM,
     OP_NOT,
 )
+from amarlc.ir.cond_kernels import compare as _compare
+from amarlc.ir.cond_kernels import popcount as _popcount
 from amarlc.jit import loop_jit
 from amarlc.marl import iql, teamq, wolf
 from amarlc.marl.interface import IQL, MASK_NONE, MASK_PERMISSIVE, MASK_STRICT, TEAMQ, WOLF
@@ -56,24 +56,6 @@ one_trail = njit(cache=True, inline="always")(trail.one_trail)  # inlined: its a
 @njit(cache=True)
 def episode_seed(seed, episode):
     return (seed * 1000003 + episode * 7919 + 12345) % 4294967295
-
-
-@njit(cache=True, inline="always")
-def _popcount(x):
-    n = 0
-    while x:
-        x &= x - 1
-        n += 1
-    return n
-
-
-@njit(cache=True, inline="always")
-def _compare(value, cmp, n):
-    if cmp == CMP_AT_LEAST:
-        return value >= n
-    if cmp == CMP_AT_MOST:
-        return value <= n
-    return value == n
 
 
 @njit(cache=True, inline="always")

@@ -27,12 +27,12 @@ from amarlc.ir.cond_program import (
     AT_FLAGS,
     AT_TRUE,
     AT_VISITED,
-    CMP_AT_LEAST,
-    CMP_AT_MOST,
     OP_AND,
     OP_ATOM,
     OP_NOT,
 )
+from amarlc.ir.cond_kernels import compare as _compare
+from amarlc.ir.cond_kernels import popcount as _popcount
 from amarlc.jit import loop_jit
 from amarlc.search.space import BUDGET, EXHAUSTED, FOUND, MOVE_DONE, MOVE_HANDOVER, MOVE_START
 
@@ -58,24 +58,6 @@ def _pack(shifts, st):
     for i in range(st.shape[0]):
         key |= np.uint64(st[i]) << shifts[i]
     return key
-
-
-@njit(cache=True, inline="always")
-def _compare(x, op, n):
-    if op == CMP_AT_LEAST:
-        return x >= n
-    if op == CMP_AT_MOST:
-        return x <= n
-    return x == n
-
-
-@njit(cache=True, inline="always")
-def _popcount(x):
-    n = 0
-    while x:
-        x &= x - 1
-        n += 1
-    return n
 
 
 @njit(cache=True, inline="always")

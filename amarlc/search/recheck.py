@@ -33,35 +33,23 @@ class RunChain:
 
 
 def recheck(model_text: str, ir: ModelIR, run: Run, requirements: list[Requirement]) -> RunChain:
+    """The run (or a policy of the stochastic engine) composed with the model, built by Storm (the chain it
+    induces) and every requirement checked on it."""
     if run.policy:
-        return _recheck_policy(model_text, run, requirements)
-    program = storm.parse_prism(with_run(model_text, ir, run.actions))
+        text, what, flag = with_policy(model_text, run.policy), "a policy", POLICY_FLAG
+    else:
+        text, what, flag = with_run(model_text, ir, run.actions), "a run", STEP
+    program = storm.parse_prism(text)
     props = [storm.parse_property(program, r.formula) for r in requirements]
     built = storm.build_for_policies(program, props)
     values: dict[str, Value] = {}
     for req, prop in zip(requirements, props):
         res = storm.check(built, prop)
         if res.error:
-            raise InternalError(f"internal error: Storm could not check {req.id} on a run found by search: "
+            raise InternalError(f"internal error: Storm could not check {req.id} on {what} found by search: "
                                 f"{res.error}")
         values[req.id] = res.value
-    return RunChain(run, built, values, storm.run_graph(built, frozenset({STEP})))
-
-
-def _recheck_policy(model_text: str, run: Run, requirements: list[Requirement]) -> RunChain:
-    """A policy of the stochastic engine: the model composed with the policy's module, built by Storm (the
-    chain the policy induces) and every requirement checked on it."""
-    program = storm.parse_prism(with_policy(model_text, run.policy))
-    props = [storm.parse_property(program, r.formula) for r in requirements]
-    built = storm.build_for_policies(program, props)
-    values: dict[str, Value] = {}
-    for req, prop in zip(requirements, props):
-        res = storm.check(built, prop)
-        if res.error:
-            raise InternalError(f"internal error: Storm could not check {req.id} on a policy found by search: "
-                                f"{res.error}")
-        values[req.id] = res.value
-    return RunChain(run, built, values, storm.run_graph(built, frozenset({POLICY_FLAG})))
+    return RunChain(run, built, values, storm.run_graph(built, frozenset({flag})))
 
 
 def recheck_all(model_text: str, ir: ModelIR, runs: tuple[Run, ...], requirements: list[Requirement],

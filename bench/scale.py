@@ -344,13 +344,7 @@ def stochastic_patrol(points: list[int], robots: list[int], timeout: float) -> N
     with tempfile.TemporaryDirectory() as tmp:
         for n in points:
             for k in robots:
-                mission = family(n, k, Path(tmp))
-                domain = Path(tmp) / f"ring{n}x{k}.domain"
-                domain.write_text(domain.read_text().replace("risk 0.05", "risk 0.05, damage 0.02"))
-                mission.write_text(mission.read_text().split("R1:")[0]
-                                   + "Q1: What is the maximum probability that eventually the mission is complete?\n"
-                                   + "R1: The mission shall be complete with probability at least 0.8.\n"
-                                   + "R2: Minimise the expected battery until the mission is over.\n")
+                mission = damage_family(n, k, Path(tmp))
                 m, doc = _engine_alone(mission, "Q1,R1", timeout)
                 if doc is None:
                     print(f"{n:>6} {k:>6} {'':>9} {m['seconds']:>8.1f} {m['peak_mb']:>8.0f}  {_failure(m)}", flush=True)
@@ -389,6 +383,19 @@ def family(n: int, k: int, folder: Path) -> Path:
 
 
 METHODS = [("thesis", "sparse"), ("compact", "sparse"), ("thesis", "search"), ("compact", "search")]
+
+
+def damage_family(n: int, k: int, folder: Path) -> Path:
+    """The patrol family with `damage 0.02` on its risky routes and the issue's requirements of a mission that can
+    fail (Q1: the greatest probability of completing; R1: at least 0.8; R2: the least battery until over)."""
+    mission = family(n, k, folder)
+    domain = folder / f"ring{n}x{k}.domain"
+    domain.write_text(domain.read_text().replace("risk 0.05", "risk 0.05, damage 0.02"))
+    mission.write_text(mission.read_text().split("R1:")[0]
+                       + "Q1: What is the maximum probability that eventually the mission is complete?\n"
+                       + "R1: The mission shall be complete with probability at least 0.8.\n"
+                       + "R2: Minimise the expected battery until the mission is over.\n")
+    return mission
 
 
 def patrol(points: list[int], robots: list[int], timeout: float) -> None:

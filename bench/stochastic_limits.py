@@ -26,30 +26,7 @@ sys.path.insert(0, str(ROOT))
 from amarlc.encode.mdp import encode  # noqa: E402
 from amarlc.front.mission import load_mission  # noqa: E402
 from amarlc.search.estimate import relaxed_size, static_bound  # noqa: E402
-
-
-def ring(n: int, k: int, folder: Path) -> Path:
-    """bench/scale.py's patrol ring with `damage 0.02` after every risk, and the issue's requirements."""
-    pts = [f"p{i}" for i in range(n)]
-    routes = [(pts[i], pts[(i + 1) % n], 2 + (i % 3 == 0)) for i in range(n)]
-    routes += [(pts[i], pts[(i + n // 2) % n], 3) for i in range(0, n // 2, 3)]
-    hot = {pts[n // 2 - 1], pts[n // 2]}
-    lines = [f'domain "patrol ring of {n} with damage"', "locations " + " ".join(pts),
-             "kind patrol point: " + " ".join(pts), "zone hot: " + " ".join(sorted(hot)), "cost battery",
-             "agent type robot"]
-    lines += [f"agent r{i}: robot at p{(i * n) // k % n}" for i in range(k)]
-    lines += [f"route {a} <-> {b}: battery {c}" + (", risk 0.05, damage 0.02" if a in hot or b in hot else "")
-              for a, b, c in routes]
-    (folder / f"ring{n}x{k}.domain").write_text("\n".join(lines) + "\n")
-    mission = folder / f"ring{n}x{k}.req"
-    mission.write_text(f'mission "patrol ring with damage, {k} robots on {n} points" uses "ring{n}x{k}.domain"\n'
-                       "G1: Every patrol point shall be visited at least 3 times.\n"
-                       "G2: No patrol point shall be visited more than 4 times.\n"
-                       "G3: When the mission is complete, no robot shall be in a hot zone.\n"
-                       "R1: What is the maximum probability that eventually the mission is complete?\n"
-                       "R2: The mission shall be complete with probability at least 0.8.\n"
-                       "R3: Minimise the expected battery until the mission is over.\n")
-    return mission
+from bench.scale import damage_family as ring  # noqa: E402
 
 
 def storm_count(mission: Path, timeout: float) -> tuple[str, float, float]:

@@ -1,16 +1,18 @@
 """Multi-objective requirements in English, on any model (issue 15): achievability, constrained optimisation,
 trade-offs over probabilities and rewards, Pareto questions, and the policies of a user's model's fronts.
 
-Checked against Storm's own published values: its multi-objective test models (resources/examples/testfiles/
-mdp/multiobj_*.nm of github.com/moves-rwth/storm, copied into tests/models/multiobjective/) and the numbers
-src/test/storm/modelchecker/multiobjective/SparseMdpPcaaMultiObjectiveModelCheckerTest.cpp expects, within that
-test's precision (1e-4); and against a small hand-made MDP (hand.nm) whose fronts are computed by hand."""
+Checked against an exact reference (tests/mo_reference.py: on generated acyclic MDPs, the deterministic policies'
+values and their mixtures answer every two-objective question exactly, independently of Storm), within Storm's
+multi-objective precision (1e-4); and against a small hand-made MDP (hand.nm) whose fronts are computed by hand."""
 
 from __future__ import annotations
 
 import json
+import random
 import tempfile
+from fractions import Fraction
 
+import mo_reference as ref
 import pytest
 import stormpy
 from helpers import EXAMPLES, ROOT
@@ -20,7 +22,7 @@ from amarlc import storm
 from amarlc.pipeline import CompileOptions, prepare, verify
 
 MODELS = ROOT / "tests" / "models" / "multiobjective"
-PRECISION = 1e-4  # Storm's test: EXPECT_NEAR(value, result, env.modelchecker().multi().getPrecision())
+PRECISION = 1e-4  # Storm's multi-objective precision (env.modelchecker().multi().getPrecision())
 
 
 def _checked(write, model: str, body: str, **options):
@@ -28,68 +30,101 @@ def _checked(write, model: str, body: str, **options):
     return verify(prepare(path, CompileOptions(**options)))
 
 
+def _checked_generated(write, body: str):
+    """A mission over gen.nm, the generated model written beside it."""
+    return verify(prepare(write("m.req", 'mission "t" uses model "gen.nm"\n' + body.lstrip()), CompileOptions()))
+
+
 def _results(s) -> dict:
     return {r.requirement.id: r for r in s.results}
 
 
-# --- Storm's published values -------------------------------------------------------------------------------
+# --- against an exact reference, on generated acyclic MDPs ---------------------------------------------------
+
+GOAL_P = 'the probability that "goal" eventually holds'
+COST = 'the expected cost until "end"'
 
 
-def test_consensus_numerical_and_achievability(write):
-    """Storm's test `consensus`: multi(Pmax=? [F "one_proc_err"], P>=0.8916673903 [G "one_coin_ok"]) is
-    0.1083326097; with P>=0.1 it is achievable, with P>=0.11 not."""
-    ok = 'the probability that "one_coin_ok" always holds is at least 0.8916673903'
-    err = 'the probability that "one_proc_err" eventually holds'
-    s = _checked(write, "multiobj_consensus2_3_2.nm", f"N1: What is the maximum probability that \"one_proc_err\" "
-                 f"eventually holds while {ok}?\nA1: There is a policy under which {err} is at least 0.1 and {ok}.\n"
-                 f"A2: There is a policy under which {err} is at least 0.11 and {ok}.\n")
+def _generated(seed: int, write):
+    rng = random.Random(seed)
+    mdp = ref.random_mdp(rng)
+    pts = [v for _, v in ref.policies(mdp)]
+    while len({(v["goal"], v["cost"]) for v in pts}) < 3 or len({v["ok"] for v in pts}) < 2:
+        mdp = ref.random_mdp(rng)
+        pts = [v for _, v in ref.policies(mdp)]
+    write("gen.nm", ref.prism(mdp))
+    return mdp, pts
+
+
+def _middle(pts, key):
+    lo, hi = min(v[key] for v in pts), max(v[key] for v in pts)
+    return lo + (hi - lo) * Fraction(2, 5)
+
+
+def _num(x: Fraction) -> str:
+    return f"{float(x):.6g}"
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_numerical_and_achievability_queries_against_the_exact_reference(write, seed):
+    """Each question's value equals the reference's optimum over randomised policies (tests/mo_reference.py:
+    the deterministic policies' points and the mixtures of pairs), within Storm's multi-objective precision;
+    each achievability verdict is the reference's. Covers eventually, always, until "end" and in total."""
+    mdp, pts = _generated(seed, write)
+    b, p, ok, g = (float(_num(_middle(pts, k))) for k in ("cost", "goal", "ok", "gain"))
+    fb, fp, fok, fg = (Fraction(str(x)) for x in (b, p, ok, g))
+    slack = (ref.best(mdp, "cost", False, "goal", fp, True) or 0) + Fraction(1, 4)
+    tight = ref.best(mdp, "cost", False, "goal", fp, True) - Fraction(1, 4)
+    s = _checked_generated(write, f"""
+N1: What is the maximum probability that "goal" eventually holds while {COST} is at most {_num(fb)}?
+N2: What is the minimum expected cost until "end" holds while {GOAL_P} is at least {_num(fp)}?
+N3: What is the maximum probability that "goal" eventually holds while the probability that "ok" always holds is at least {_num(fok)}?
+N4: What is the maximum probability that "goal" eventually holds while the expected gain in total is at least {_num(fg)}?
+A1: There is a policy under which {GOAL_P} is at least {_num(fp)} and {COST} is at most {_num(slack)}.
+A2: There is a policy under which {GOAL_P} is at least {_num(fp)} and {COST} is at most {_num(tight)}.
+""")
     got = _results(s)
-    assert got["N1"].requirement.formula == 'multi(Pmax=? [F "one_proc_err"], P>=0.8916673903 [G "one_coin_ok"])'
-    assert got["N1"].value == pytest.approx(0.1083326097, abs=PRECISION)
-    assert got["A1"].requirement.formula == 'multi(P>=0.1 [F "one_proc_err"], P>=0.8916673903 [G "one_coin_ok"])'
-    assert got["A1"].value is True and got["A1"].satisfied is True
-    assert got["A2"].value is False and got["A2"].satisfied is False
-    assert s.exit_code == 1
+    assert got["N3"].requirement.formula == f'multi(Pmax=? [F "goal"], P>={_num(fok)} [G "ok"])'
+    assert got["N4"].requirement.formula == f'multi(Pmax=? [F "goal"], R{{"gain"}}>={_num(fg)} [C])'
+    expected = {"N1": ref.best(mdp, "goal", True, "cost", fb, False),
+                "N2": ref.best(mdp, "cost", False, "goal", fp, True),
+                "N3": ref.best(mdp, "goal", True, "ok", fok, True),
+                "N4": ref.best(mdp, "goal", True, "gain", fg, True)}
+    for rid, want in expected.items():
+        assert got[rid].value == pytest.approx(float(want), abs=PRECISION * max(1, abs(float(want)))), rid
+    assert (got["A1"].value, got["A2"].value) == (True, False)
 
 
-@pytest.mark.parametrize("model, sentence, formula, published", [
-    ("multiobj_zeroconf4.nm",
-     "What is the maximum probability that {l=4 & ip=1} eventually holds while the probability that {error=0} "
-     "always holds is at least 0.993141?",
-     "multi(Pmax=? [F (l = 4 & ip = 1)], P>=0.993141 [G (error = 0)])", 0.0003075787401574803),
-    ("multiobj_team3.nm",
-     'What is the maximum probability that "task1_compl" eventually holds while the expected w_1_total in total '
-     'is at least 2.210204082 and the probability that "task2_compl" eventually holds is at least 0.5?',
-     'multi(Pmax=? [F "task1_compl"], R{"w_1_total"}>=2.210204082 [C], P>=0.5 [F "task2_compl"])',
-     0.7448979591841851),
-    ("multiobj_dpm100.nm",
-     "What is the minimum expected power within 100 steps while the expected queue within 100 steps is at most 70?",
-     'multi(R{"power"}min=? [C<=100], R{"queue"}<=70 [C<=100])', 121.6128842094743),
-])
-def test_published_numerical_queries(write, model, sentence, formula, published):
-    """Storm's tests `zeroconf`, `team3with3objectives` and `dpm`, said in English."""
-    got = _results(_checked(write, model, f"N1: {sentence}\n"))["N1"]
-    assert got.requirement.formula == formula
-    assert got.value == pytest.approx(published, rel=PRECISION, abs=PRECISION)
-
-
-@pytest.mark.slow
-def test_scheduler_model_achievability_and_its_front_with_policies(write):
-    """Storm's test `scheduler`: multi(R{"time"}<=11.778 [F "tasks_complete"], R{"energy"}<=1.45 [F ...]) holds.
-    The trade-off between the two gives a deterministic policy at every vertex of Storm's front (weighted sums,
-    each re-checked on its chain), and the policy with the least time meets the achievability thresholds."""
-    time, energy = 'the expected time until "tasks_complete"', 'the expected energy until "tasks_complete"'
-    s = _checked(write, "multiobj_scheduler05.nm", f"A1: There is a policy under which {time} is at most 11.778 "
-                 f"and {energy} is at most 1.45.\nT1: Trade off {time} against {energy}.\n")
-    assert _results(s)["A1"].satisfied is True
-    (front,) = s.fronts
-    assert front.storm_status == "computed" and len(front.storm_points) >= 2 and front.no_policy is None
-    for p in front.storm_points:  # every vertex Storm found has a policy with those values
-        assert any(v.values == pytest.approx(p, rel=1e-3) for v in front.vertices), p
-    fastest = min(front.vertices, key=lambda v: v.values[0])
-    assert fastest.checks["A1"] == (True, True) and fastest.values[0] <= 11.778
-    actions = {a for _, a in fastest.choices}
-    assert actions <= {"p1_add", "p2_add", "p1_mult", "p2_mult", "p1_done", "p2_done", "time", ""}
+@pytest.mark.parametrize("seed", range(8, 14))
+def test_fronts_and_their_policies_against_the_exact_reference(write, seed):
+    """Storm's front points are the reference's Pareto vertices (and nothing out of reach); every vertex amarlc reports is a deterministic
+    policy whose values (re-checked on its chain) are exactly the reference's values of that policy, on the
+    reference's front. Two probabilities (Storm's weight-vector checker; its own point for an invariant `G`
+    objective is wrong in Storm 2.0, so amarlc re-checks), a probability against a cost, two costs (weighted sums)."""
+    mdp, pts = _generated(seed, write)
+    s = _checked_generated(write, f"T1: Trade off {GOAL_P} against {COST}.\n"
+                 f'T2: Trade off {GOAL_P} against the probability that "ok" always holds.\n'
+                 f'T3: Trade off {COST} against the expected gain until "end".\n')
+    t1, t2, t3 = s.fronts
+    for front, first, first_max, second, second_max in (
+            (t1, "goal", True, "cost", False), (t2, "goal", True, "ok", True), (t3, "cost", False, "gain", False)):
+        want = [tuple(map(float, w)) for w in ref.pareto_vertices(mdp, first, first_max, second, second_max)]
+        for w in want:  # Storm finds every vertex ...
+            assert any(p == pytest.approx(w, abs=1e-3) for p in front.storm_points), (w, front.storm_points)
+        for x, y in front.storm_points:  # ... and claims nothing out of reach (its points may lie within its
+            slack = Fraction(1, 1000) if first_max else -Fraction(1, 1000)  # precision
+            reach = ref.best(mdp, second, second_max, first, Fraction(x) - slack, first_max)
+            assert reach is not None and (y <= reach + 1e-3 if second_max else y >= reach - 1e-3), (x, y)
+        assert front.vertices, front.no_policy
+        for v in front.vertices:
+            assert any(v.values == pytest.approx(w, abs=1e-9) for w in want), v.values
+            assert v.on_storm_front and (bool(v.choices) if v.memory == 1 else not v.choices)
+        extremes = (max(want, key=lambda w: w[0] if first_max else -w[0]),
+                    max(want, key=lambda w: w[1] if second_max else -w[1]))
+        for w in extremes:
+            assert any(v.values == pytest.approx(w, abs=1e-9) for v in front.vertices), w
+    assert all(v.memory == 1 for v in t1.vertices + t3.vertices)
+    assert "weighted sums" in t3.method
 
 
 # --- a hand-made MDP -----------------------------------------------------------------------------------------
@@ -329,18 +364,6 @@ def test_several_initial_states_are_asked_one_by_one(write):
     assert sorted(values) == pytest.approx([0.0, 0.5, 0.8], abs=PRECISION) and got["Q1"].value is None
     # a Pareto front is one picture for one start: still refused, and said
     assert "one initial state" in s.fronts[0].storm_status and not s.fronts[0].vertices
-
-
-def test_probability_front_policies_are_rechecked_not_taken_from_storms_point(write):
-    """Two probabilities on Storm's consensus model: the policies come from Storm's weight-vector checker, and
-    their values are Storm's values on the chain each induces (the checker's own point for an invariant `G`
-    objective is wrong in Storm 2.0: it reported (1, 1) for a policy whose chain gives (1, 0))."""
-    s = _checked(write, "multiobj_consensus2_3_2.nm", 'T1: Trade off the probability that "one_proc_err" '
-                 'eventually holds against the probability that "one_coin_ok" always holds.\n')
-    (front,) = s.fronts
-    assert sorted(front.storm_points) == [pytest.approx((0, 1), abs=1e-3), pytest.approx((1, 0), abs=1e-3)]
-    assert sorted(v.values for v in front.vertices) == [pytest.approx((0, 1)), pytest.approx((1, 0))]
-    assert all(v.on_storm_front and v.choices for v in front.vertices)
 
 
 # --- thresholds of exactly 0 or 1 (Storm's engine is unreliable there) -------------------------------------

@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 import pytest
+import stormpy.examples.files
 
 from amarlc import storm
 from amarlc.diagnostics import AmarlcError
@@ -88,8 +89,8 @@ def test_the_dd_engines_expected_steps_are_said_to_be_unsound(tmp_path):
 
 def test_a_model_over_the_state_limit_is_a_limit_error(tmp_path, cli):
     """It was an internal error: the builder's state limit read a BitVector method stormpy 2.0 does not have."""
-    (tmp_path / "poll3.sm").write_text((ROOT / "tests" / "ctmc_models" / "poll3.sm").read_text())
-    (tmp_path / "m.req").write_text('mission "p" uses model "poll3.sm"\nQ1: What is the long-run probability that '
+    (tmp_path / "poll.sm").write_text((Path(stormpy.examples.files.testfile_dir) / "ctmc" / "polling2.sm").read_text())
+    (tmp_path / "m.req").write_text('mission "p" uses model "poll.sm"\nQ1: What is the long-run probability that '
                                     '{s = 1} holds?\n')
     result = cli("check", tmp_path / "m.req", "--max-states", "5")
     assert result.exit_code == 2 and "error[E0702]" in result.output and "more than 5 states" in result.output

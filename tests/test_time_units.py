@@ -2,7 +2,7 @@
 CTMCs and Markov automata decimal times, units of time (`uses model "x.sm" with time in seconds`), intervals,
 lower bounds, steady state and expected time. Values against closed forms (tests/ctmc_reference.py, numpy,
 independent of amarlc), against random chains, and against Storm's value of the published formula on the
-PRISM case studies' own models (tests/ctmc_models) and on the QVBS streaming Markov automaton."""
+PRISM case studies' own models (as stormpy installs them) and on the QVBS streaming Markov automaton."""
 
 from __future__ import annotations
 
@@ -21,7 +21,10 @@ from helpers import SMALL_DOMAIN, location
 from amarlc.diagnostics import AmarlcError
 from amarlc.pipeline import CompileOptions, prepare, verify
 
-MODELS = Path(__file__).parent / "ctmc_models"
+# The PRISM case studies' CTMCs as stormpy installs them (stormpy/examples/files/ctmc, read, not copied):
+# polling2.sm is Ibe and Trivedi's cyclic server polling system with 2 stations; embedded2.sm Muppala et al.'s
+# embedded control system (rates per second, MAX_COUNT = 2). Their published properties are PRISM's own.
+MODELS = Path(stormpy.examples.files.testfile_dir) / "ctmc"
 KNUTH_YAO = Path(__file__).parent.parent / "examples" / "knuth-yao" / "die.prism"
 COIN = Path(__file__).parent.parent / "examples" / "shared-coin" / "coin.prism"
 STREAM = Path(stormpy.examples.files.prism_ma_simple).parent / "stream2.ma"
@@ -195,8 +198,8 @@ def _chain_outcomes(chain, rng, folder):
 # --- the PRISM case studies' CTMCs, against Storm's value of the published formulas ------------------------
 
 def test_polling_system_published_properties(tmp_path):
-    got = _check(tmp_path, MODELS / "poll3.sm", "poll3.sm", """
-        mission "polling" uses model "poll3.sm"
+    got = _check(tmp_path, MODELS / "polling2.sm", "polling2.sm", """
+        mission "polling" uses model "polling2.sm"
         P1: What is the long-run probability that {s1=1 & !(s=1 & a=1)} holds?
         P2: What is the probability that {s=1 & a=0} holds within 0.5 time units?
         P3: {!(s=2 & a=1)} shall hold until {s=1 & a=1} with probability at least 0.5.
@@ -206,38 +209,38 @@ def test_polling_system_published_properties(tmp_path):
         P7: What is the expected waiting within 2.5 time units?
         P8: The expected served within N time units shall be at most 2.
         """)
-    poll = MODELS / "poll3.sm"
+    poll = MODELS / "polling2.sm"
     s1 = _storm(poll, "S=? [ s1=1 & !(s=1 & a=1) ]")  # s1.csl
     assert got["P1"].value == pytest.approx(s1, abs=1e-6)
     assert got["P4"].satisfied is (s1 <= 0.3)
     assert got["P2"].value == pytest.approx(_storm(poll, "P=? [ F<=0.5 (s=1 & a=0) ]"), abs=1e-9)  # T = 0.5
     assert got["P3"].value == pytest.approx(_storm(poll, "P=? [ !(s=2 & a=1) U (s=1 & a=1) ]"), abs=1e-9)
-    assert got["P5"].value == pytest.approx(_storm(poll, "P=? [ F<=3 (s=1 & a=0) ]"), abs=1e-9)  # N = 3
-    assert "within N (= 3) time units" in got["P5"].requirement.readback
+    assert got["P5"].value == pytest.approx(_storm(poll, "P=? [ F<=2 (s=1 & a=0) ]"), abs=1e-9)  # N = 2
+    assert "within N (= 2) time units" in got["P5"].requirement.readback
     assert got["P6"].value == pytest.approx(_storm(poll, "P=? [ F[0.5,1.5] (s=1 & a=1) ]"), abs=1e-9)
     # waiting.csl and served.csl: R{"waiting"}=? [ C<=T ], R{"served"}=? [ C<=T ]
     assert got["P7"].requirement.formula == 'R{"waiting"}=? [C<=2.5]'
     assert got["P7"].value == pytest.approx(_storm(poll, 'R{"waiting"}=? [ C<=2.5 ]'), abs=1e-9)
-    served = _storm(poll, 'R{"served"}=? [ C<=3 ]')
+    served = _storm(poll, 'R{"served"}=? [ C<=2 ]')
     assert got["P8"].value == pytest.approx(served, abs=1e-9) and got["P8"].satisfied is (served <= 2)
 
 
 def test_embedded_control_system_in_hours_on_a_model_in_seconds(tmp_path):
     """The published failure_T.csl says `P=? [ F<=(T*3600) "down" ]`: T in hours, the model's rates per second."""
-    got = _check(tmp_path, MODELS / "embedded.sm", "embedded.sm", """
-        mission "embedded" uses model "embedded.sm" with MAX_COUNT = 2, time in seconds
+    got = _check(tmp_path, MODELS / "embedded2.sm", "embedded2.sm", """
+        mission "embedded" uses model "embedded2.sm" with time in seconds
         E1: What is the probability that "down" holds within 24 hours?
         E2: The probability that "down" holds within 1.5 days shall be at most 0.05.
         E3: What is the probability that "down" holds between 12 and 24 hours?
         """)
-    path = MODELS / "embedded.sm"
-    day = _storm(path, 'P=? [ F<=(T*3600) "down" ]'.replace("T", "24"), "MAX_COUNT=2")
+    path = MODELS / "embedded2.sm"
+    day = _storm(path, 'P=? [ F<=(T*3600) "down" ]'.replace("T", "24"))
     assert got["E1"].value == pytest.approx(day, rel=1e-6)
     assert got["E1"].requirement.formula == 'P=? [F<=86400 "down"]'
     assert "within 24 hours (= 86400 seconds)" in got["E1"].requirement.readback
-    longer = _storm(path, 'P=? [ F<=(36*3600) "down" ]', "MAX_COUNT=2")
+    longer = _storm(path, 'P=? [ F<=(36*3600) "down" ]')
     assert got["E2"].value == pytest.approx(longer, rel=1e-6) and got["E2"].satisfied is (longer <= 0.05)
-    assert got["E3"].value == pytest.approx(_storm(path, 'P=? [ F[43200,86400] "down" ]', "MAX_COUNT=2"),
+    assert got["E3"].value == pytest.approx(_storm(path, 'P=? [ F[43200,86400] "down" ]'),
                                             rel=1e-6)
 
 

@@ -94,6 +94,8 @@ def test_a_model_over_the_state_limit_is_a_limit_error(tmp_path, cli):
                                     '{s = 1} holds?\n')
     result = cli("check", tmp_path / "m.req", "--max-states", "5")
     assert result.exit_code == 2 and "error[E0702]" in result.output and "more than 5 states" in result.output
+    # the advice fits a model of one's own: no locations to merge nor agents to leave out
+    assert "narrower variable ranges in poll.sm" in result.output and "merge locations" not in result.output
 
 
 def test_settings_are_chosen_per_query_kind():

@@ -79,11 +79,12 @@ class DomainSource(Source):
 
     def size_advice(self) -> list[str]:
         counters = self.encoded.counters
-        if not counters:
-            return []
-        highs = sorted({c.high for c in counters.values()})
-        return [f"ask for fewer visits (each of the {len(counters)} counted locations multiplies the states by up "
-                f"to {highs[-1] + 1})"]
+        tips = []
+        if counters:
+            highs = sorted({c.high for c in counters.values()})
+            tips.append(f"ask for fewer visits (each of the {len(counters)} counted locations multiplies the states "
+                        f"by up to {highs[-1] + 1})")
+        return tips + ["merge locations or leave out agents"]
 
     # --- synthesis
     def has_front(self) -> bool:

@@ -70,6 +70,12 @@ class ModelSource(Source):
     def search_input(self) -> tuple[SearchInput | None, str]:
         return None, "the mission uses its own model"
 
+    def size_advice(self) -> list[str]:
+        consts = sorted(dict(self.model.constants))
+        given = f" (the mission sets {', '.join(consts)})" if consts else ""
+        return [f"make the model smaller: smaller constants{given} or narrower variable ranges in "
+                f"{Path(self.model.path).name}"]
+
     def check_engine(self, engine: str) -> None:
         if engine == "dd" and self.model.model_type in CONTINUOUS:
             raise UserError(f"Storm's dd engine does not check a {CONTINUOUS[self.model.model_type]}",

@@ -114,7 +114,6 @@ def storm_memory_mb(size: Size, engine: str, full: bool, dd_memory_mb: int) -> i
 def advice(prepared: Prepared, searchable: bool, needs_storm: dict[str, str]) -> str:
     """What to change, for a model that is too large; `searchable`: the search engine takes the mission."""
     tips = prepared.source.size_advice()
-    tips.append("merge locations or leave out agents")
     if prepared.options.encoding == "thesis":
         tips.append("use the compact encoding (the default)")
     if searchable:

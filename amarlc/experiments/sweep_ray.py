@@ -49,6 +49,15 @@ def require_ray():
     return ray
 
 
+def _signature(path: Path) -> tuple[int, int, int] | None:
+    """What changes when a checkpoint is replaced (inode, time, size); None while there is none."""
+    try:
+        st = path.stat()
+    except FileNotFoundError:
+        return None
+    return st.st_ino, st.st_mtime_ns, st.st_size
+
+
 def train_remote(run_json: bytes, world: bytes, checkpoint: bytes | None, seed: int):
     """A Ray generator task: the worker's versions, then ("episode", e, checkpoint bytes or None) as the seed
     advances, then ("tables", bytes)."""
@@ -62,12 +71,14 @@ def train_remote(run_json: bytes, world: bytes, checkpoint: bytes | None, seed: 
             ck.parent.mkdir()
             ck.write_bytes(checkpoint)
         messages: queue.Queue = queue.Queue()
-        sent = [checkpoint]
+        sent = [_signature(ck)]
 
-        def progress(_, episode: int) -> None:  # in the training thread, right after a checkpoint is written
-            data = ck.read_bytes() if ck.exists() else None
-            messages.put(("episode", episode, None if data == sent[0] else data))
-            sent[0] = data
+        def progress(_, episode: int) -> None:  # in the training thread, after each chunk of episodes
+            # a checkpoint is written every few seconds, progress is told 4 times a second: read the file only
+            # when it was replaced since the last message (written atomically: a new inode each time)
+            now = _signature(ck)
+            messages.put(("episode", episode, ck.read_bytes() if now is not None and now != sent[0] else None))
+            sent[0] = now
 
         def work() -> None:
             try:

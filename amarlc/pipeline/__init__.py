@@ -109,9 +109,24 @@ def compile_to(mission_path: str | Path, out: str | Path, options: CompileOption
     mission = load_mission(mission_path, describe_model)
     inputs = input_files(mission)
     check_destination(Path(out), inputs)
-    synthesised = verify(prepare_mission(mission, options), progress)
-    write_folder(Path(out), output_files(synthesised), inputs)
+    prepared = prepare_mission(mission, options)
+    painter = _painter(prepared)
+    try:
+        synthesised = verify(prepared, progress)
+        write_folder(Path(out), output_files(synthesised, painter), inputs)
+    finally:
+        painter.close()
     return synthesised
+
+
+def _painter(prepared: Prepared):
+    """Where `compile` draws its pictures: a forked process (report/painter.py) that imports matplotlib and draws
+    the Source's pictures while Storm works; in line when there are none to draw."""
+    from amarlc.report.painter import Inline, Painter, source_pictures
+
+    if not prepared.options.pictures or prepared.mission.domain is None:
+        return Inline()
+    return Painter(("source", source_pictures, (prepared.source,)))
 
 
 def write_to(synthesised: Synthesised, out: str | Path) -> None:
@@ -128,44 +143,49 @@ def prepared_files(prepared: Prepared) -> dict[str, str]:
     return {"properties.props": prepared.properties_text, **prepared.source.files()}
 
 
-def output_files(s: Synthesised) -> dict[str, bytes | str]:
+def output_files(s: Synthesised, painter=None) -> dict[str, bytes | str]:
     """Everything `amarlc compile` writes, by relative path: the prepared files; results.json; the Source's
     pictures; each front's documents (and pictures); the masks; and report.md, which explains the generated
-    model and the fronts (with neither, results.json says everything)."""
+    model and the fronts (with neither, results.json says everything). `painter` (report/painter.py) draws the
+    pictures, in a forked process while the documents are written (`compile_to`'s); None: here, in line."""
     from amarlc.report.documents import results_document
     from amarlc.report.markdown import report_markdown
+    from amarlc.report.painter import Inline, front_pictures, source_pictures
     from amarlc.synthesis.masks import mask_files
 
     source = s.prepared.source
     pictures = s.prepared.options.pictures
+    painter = Inline() if painter is None else painter
+    drawn = []  # the pictures, drawn while the documents are written
+    if pictures:
+        drawn.append("source")
+        painter.submit("source", source_pictures, source)
+        for i, front in enumerate(s.fronts):
+            if front.selection is not None and front.vertices:  # the front a policy is selected from
+                shown = front.selected or front.vertices[0].id
+                drawn.append(f"front {i}")
+                painter.submit(f"front {i}", front_pictures, front, s.mission.domain, s.policies[shown],
+                               s.mission.name)
     files: dict[str, bytes | str] = dict(prepared_files(s.prepared))
     generated = files.keys() - {"properties.props"}  # the Source's files: a generated model, its graph
     files["results.json"] = dumps(results_document(s))
-    if pictures:
-        files.update(source.pictures())
     for front in s.fronts:
-        files.update(_front_files(s, front, pictures))
+        files.update(_front_files(s, front))
     if s.masks is not None:
         files.update(mask_files(s.masks))
     if generated or s.fronts:
         files["report.md"] = report_markdown(s)
+    for key in drawn:
+        files.update(painter.result(key))
     return files
 
 
-def _front_files(s: Synthesised, front, pictures: bool) -> dict[str, bytes | str]:
-    """A front's files: for the front a policy is selected from, pareto.json and policies/P1.json, ... (with its
-    picture and the shown policy's routes); for a front reported whole, policies/<requirement>-P1.json, ..."""
+def _front_files(s: Synthesised, front) -> dict[str, bytes | str]:
+    """A front's files: for the front a policy is selected from, pareto.json and policies/P1.json, ... (its
+    picture and the shown policy's routes are drawn by output_files); for a front reported whole,
+    policies/<requirement>-P1.json, ..."""
     from amarlc.report.documents import synthesis_documents
 
     if front.selection is None:
         return {path: dumps(doc) for path, doc in front.files().items()}
-    files: dict[str, bytes | str] = dict(synthesis_documents(front, s.policies))
-    if pictures and front.vertices:
-        from amarlc.report import pictures as draw  # matplotlib: loaded only when pictures are drawn
-
-        mission = s.mission
-        files["pareto.png"], files["pareto.svg"] = draw.pareto_picture(front, mission.name)
-        shown = front.selected or front.vertices[0].id
-        files["routes.png"], files["routes.svg"] = draw.routes_picture(mission.domain, s.policies[shown],
-                                                                        mission.name)
-    return files
+    return dict(synthesis_documents(front, s.policies))

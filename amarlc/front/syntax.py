@@ -23,6 +23,7 @@ from lark import Lark, Token, Tree
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 
 from amarlc.diagnostics import AmarlcError, Diagnostic, Severity, SourceLines, Span, did_you_mean
+from amarlc.front import tables
 from amarlc.resources import data_file
 
 # What a terminal means to someone writing the file. Anonymous keyword terminals are shown
@@ -87,10 +88,10 @@ MAX_CHARACTERS = 1 << 20
 def grammar(name: str) -> Lark:
     """The LALR parser for grammars/<name>.lark."""
     text = data_file("grammars", f"{name}.lark")
-    # cache=True: Lark keeps the built tables in the temp folder, keyed by the grammar text (saves
-    # about 2 s per grammar on every start)
-    return Lark(text, parser="lalr", lexer="contextual", propagate_positions=True, maybe_placeholders=False,
-                cache=True, start=START_RULES.get(name, ["start"]))
+    # cache=True: Lark keeps the built tables in the temp folder, keyed by the grammar text and the options in this
+    # order (saves about 2 s per grammar on the first start); tables.py keeps them as objects after that
+    return tables.parser(text, parser="lalr", lexer="contextual", propagate_positions=True,
+                         maybe_placeholders=False, cache=True, start=START_RULES.get(name, ["start"]))
 
 
 @lru_cache(maxsize=None)

@@ -93,10 +93,19 @@ class _UnixHelp:
         return pieces
 
 
-class AmarlcCommand(_UnixHelp, TyperCommand):
+class _PlainValues:
+    """Plain values converted without pydantic (cli_values.py): it is imported only for the others."""
+
+    def get_params(self, ctx) -> list:
+        from amarlc.cli_values import plain
+
+        return plain(super().get_params(ctx))  # the list parse_args processes (its help option made for it)
+
+
+class AmarlcCommand(_UnixHelp, _PlainValues, TyperCommand):
     def collect_usage_pieces(self, ctx) -> list[str]:
         return self._usage_pieces(ctx)
 
 
-class AmarlcGroup(_UnixHelp, TyperGroup):
+class AmarlcGroup(_UnixHelp, _PlainValues, TyperGroup):
     pass

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from enum import Enum
 from typing import TextIO
 
-import click
+import typer
 from typer.core import TyperCommand, TyperGroup
 
 
@@ -65,8 +65,8 @@ _GOOD_VERDICT = re.compile(r"^(\S+ +)(holds|deploy)(?= )", re.MULTILINE)
 def colour_verdicts(text: str) -> str:
     """Verdicts in colour: failures red and bold, "holds" green (only in the verdict column, so a
     requirement's own words are never coloured)."""
-    text = _BAD.sub(lambda m: click.style(m.group(0), fg="red", bold=True), text)
-    return _GOOD_VERDICT.sub(lambda m: m.group(1) + click.style(m.group(2), fg="green"), text)
+    text = _BAD.sub(lambda m: typer.style(m.group(0), fg="red", bold=True), text)
+    return _GOOD_VERDICT.sub(lambda m: m.group(1) + typer.style(m.group(2), fg="green"), text)
 
 
 class _UnixHelp:

@@ -9,7 +9,6 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Callable
 
 from amarlc import __version__
-from amarlc.encode.emit import environment
 from amarlc.front.mission import Mission, load_mission
 from amarlc.options import CompileOptions
 from amarlc.output import check_destination, dumps, write_folder
@@ -50,6 +49,8 @@ def source_of(mission: Mission, options: CompileOptions) -> Source:
 
 def properties_file(source: Source) -> str:
     """properties.props: every checked requirement's property, for Storm, with what to check them against."""
+    from amarlc.encode.emit import environment  # jinja2: `explain` writes no file and does not load it
+
     mission = source.mission
     return environment().get_template("properties.props.j2").render(
         title=mission.name, version=__version__, properties=mission.requirements, against=source.checked_against)
@@ -69,7 +70,7 @@ def prepare_mission(mission: Mission, options: CompileOptions) -> Prepared:
         if options.encoding not in ENCODINGS:
             raise ValueError(options.encoding)
     source = source_of(mission, options)
-    return Prepared(mission, options, source, properties_file(source))
+    return Prepared(mission, options, source, properties_file)
 
 
 def input_files(mission: Mission) -> tuple[str, ...]:

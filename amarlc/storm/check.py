@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import json
 import math
-import multiprocessing as mp
 import time
 from dataclasses import dataclass
 
@@ -95,6 +94,8 @@ def _symbolic_rewards(description, names: list[str], op: str) -> dict[str, float
 
 def _forked(work, seconds: float):
     """work()'s value, computed in a forked process that is killed after `seconds`; None if it fails or runs over."""
+    import multiprocessing as mp  # here: a command that checks nothing (explain) does not load it
+
     ctx = mp.get_context("fork")
     parent, child = ctx.Pipe(duplex=False)
 

@@ -4,7 +4,8 @@ requirement's result, the model's size, the search engine's work). Prepared -> C
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from functools import cached_property
+from typing import TYPE_CHECKING, Callable
 
 from amarlc import storm
 from amarlc.diagnostics import Diagnostic
@@ -28,7 +29,12 @@ class Prepared:
     mission: Mission
     options: CompileOptions
     source: Source  # prepared from `mission`
-    properties_text: str
+    properties: Callable[[Source], str] = field(repr=False)  # writes the properties file of a Source
+
+    @cached_property
+    def properties_text(self) -> str:
+        """properties.props, written when it is first asked for (`explain` never asks: no template engine)."""
+        return self.properties(self.source)
 
     @property
     def prism_text(self) -> str | None:

@@ -78,3 +78,29 @@ def test_a_file_that_does_not_load_is_built_again(tmp_path, monkeypatch):
     assert memo and path != tmp_path / "tables.pickle"
     assert tables.parser(text, **_options("expression")).parse("x + 1", start="start") == \
         built.parse("x + 1", start="start")
+
+
+def test_a_kept_regular_expression_is_the_one_re_compiles(tmp_path, monkeypatch):
+    """The lexers' scanners, kept in their compiled form (tables._Regexes), match as re.compile's do."""
+    import re
+
+    monkeypatch.setattr(tables, "_temp", lambda *_: tmp_path / "regex.pickle")
+    first = tables._Regexes()
+    mission = (EXAMPLES / "search-rescue" / "mission.req").read_text(encoding="utf-8")
+    patterns = [r"(?P<NAME>[a-z_][a-z0-9_]*)|(?P<INT>[0-9]+)|(?P<WS>[ \t]+)", r"(?i:shall|must)\b", "a|b|(?P<C>c)"]
+    for p in patterns:
+        first.compile(p)
+    first.save()
+    kept = tables._Regexes()
+    assert set(kept._known) == {(p, 0) for p in patterns}
+    for p in patterns:
+        ours, theirs = kept.compile(p), re.compile(p)
+        assert (ours.pattern, ours.flags, ours.groups, ours.groupindex) == \
+            (theirs.pattern, theirs.flags, theirs.groups, theirs.groupindex)
+        for at in range(0, len(mission), 7):
+            a, b = ours.match(mission, at), theirs.match(mission, at)
+            assert (a and (a.span(), a.lastgroup)) == (b and (b.span(), b.lastgroup))
+    with pytest.raises(re.error):
+        kept.compile("(unclosed")
+    (tmp_path / "regex.pickle").write_bytes(b"not a pickle")
+    assert tables._Regexes().compile("a+").match("aaa").group() == "aaa"  # compiled again

@@ -12,7 +12,7 @@ from amarlc.report.painter import Inline, Painter
 
 
 def test_jobs_are_answered_by_the_process_in_any_order_of_asking():
-    painter = Painter(("first", sorted, ([3, 1, 2],)))
+    painter = Painter((("first", sorted, ([3, 1, 2],)),))
     try:
         painter.submit("power", pow, 2, 10)
         painter.submit("power", pow, 3, 3)  # the same key: the same job, not asked again
@@ -60,10 +60,12 @@ def test_compile_draws_the_pictures_drawing_in_line_gives(tmp_path):
     try:
         drawn = output_files(synthesised, painter)
         # every picture came from the process: the front went without Storm's schedulers, which do not pickle
-        assert {key: ok for key, (ok, _) in painter._answers.items()} == {"source": True, "front 0": True}
+        assert {key: ok for key, (ok, _) in painter._answers.items()} == {"prepared": True, "source": True,
+                                                                          "front 0": True}
     finally:
         painter.close()
-    for name in pictures:
+    assert drawn.keys() == inline.keys()
+    for name in pictures + ["model.prism", "model.jani", "graph.json", "properties.props"]:
         assert drawn[name] == inline[name], name
         written = (tmp_path / "out" / name).read_bytes()
         assert written == (inline[name] if isinstance(inline[name], bytes) else inline[name].encode()), name

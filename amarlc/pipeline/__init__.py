@@ -121,13 +121,14 @@ def compile_to(mission_path: str | Path, out: str | Path, options: CompileOption
 
 
 def _painter(prepared: Prepared):
-    """Where `compile` draws its pictures: a forked process (report/painter.py) that imports matplotlib and draws
-    the Source's pictures while Storm works; in line when there are none to draw."""
+    """Where `compile` makes its pictures and the prepared files: a forked process (report/painter.py) that writes
+    the generated model's files, imports matplotlib and draws the Source's pictures while Storm works; in line for
+    a user's model (no files to write, no pictures but the front's) or without pictures."""
     from amarlc.report.painter import Inline, Painter, source_pictures
 
     if not prepared.options.pictures or prepared.mission.domain is None:
         return Inline()
-    return Painter(("source", source_pictures, (prepared.source,)))
+    return Painter((("prepared", prepared_files, (prepared,)), ("source", source_pictures, (prepared.source,))))
 
 
 def write_to(synthesised: Synthesised, out: str | Path) -> None:
@@ -167,7 +168,8 @@ def output_files(s: Synthesised, painter=None) -> dict[str, bytes | str]:
                 drawn.append(f"front {i}")
                 painter.submit(f"front {i}", front_pictures, front, s.mission.domain, s.policies[shown],
                                s.mission.name)
-    files: dict[str, bytes | str] = dict(prepared_files(s.prepared))
+    painter.submit("prepared", prepared_files, s.prepared)
+    files: dict[str, bytes | str] = dict(painter.result("prepared"))
     generated = files.keys() - {"properties.props"}  # the Source's files: a generated model, its graph
     files["results.json"] = dumps(results_document(s))
     for front in s.fronts:

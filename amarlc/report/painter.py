@@ -1,9 +1,10 @@
-"""Pictures drawn beside the pipeline, in a forked process. matplotlib's import and drawing were half of
-`amarlc compile` on search-rescue (1.5 s of 3.2 s); the parent spends that time parsing, counting, building and
-waiting on Storm, so a process forked once the mission is prepared imports matplotlib and draws the domain's
-graph meanwhile, and the front's pictures while the parent writes the documents. It draws with the same
-functions (report/pictures.py), so the files are the same; a job it cannot take (its arguments do not pickle,
-it failed, the process is gone) is drawn again in the parent, which then raises what drawing raises.
+"""Pictures (and the generated model's files) made beside the pipeline, in a forked process. matplotlib's
+import and drawing were half of `amarlc compile` on search-rescue (1.5 s of 3.2 s); the parent spends that time
+counting, building and waiting on Storm, so a process forked once the mission is prepared writes the model's
+files (PRISM, JANI, graph.json), imports matplotlib and draws the domain's graph meanwhile, and the front's
+pictures while the parent writes the documents. It calls the same functions (report/pictures.py, the Source's
+`files`), so the files are the same; a job it cannot take (its arguments do not pickle, it failed, the process
+is gone) is done again in the parent, which then raises what doing it raises.
 
 `Inline` has the same two methods and draws at once (`amarlc.api`, a mission without pictures)."""
 
@@ -70,25 +71,25 @@ def _dumps(value) -> bytes:
 
 
 class Painter:
-    """Jobs drawn in order by one forked process, which imports matplotlib as it starts; each job has a key, and
-    a job submitted again under its key is the same job. `first` (key, function, arguments) is given to the
-    process by the fork itself (never pickled): the job that can start at once."""
+    """Jobs done in order by one forked process, which imports matplotlib once its first jobs are done; each job
+    has a key, and a job submitted again under its key is the same job. `first` (key, function, arguments) are
+    given to the process by the fork itself (never pickled): the jobs that can start at once."""
 
-    def __init__(self, first: tuple[str, Callable[..., Any], tuple] | None = None) -> None:
+    def __init__(self, first: tuple[tuple[str, Callable[..., Any], tuple], ...] = ()) -> None:
         sys.stdout.flush()  # the process must not write the parent's buffered output a second time
         sys.stderr.flush()
         ctx = mp.get_context("fork")
         self._conn, child = ctx.Pipe()
-        self._process = ctx.Process(target=_serve, args=(child, first and first[1:]), daemon=True)
+        self._process = ctx.Process(target=_serve, args=(child, [job[1:] for job in first]), daemon=True)
         self._process.start()
         child.close()
         self._jobs: dict[str, Job] = {}
         self._sent: list[str] = []  # the jobs the process answers, in its order
         self._answers: dict[str, tuple[bool, Any]] = {}
         self._broken = False
-        if first is not None:
-            self._jobs[first[0]] = first[1:]
-            self._sent.append(first[0])
+        for key, fn, args in first:
+            self._jobs[key] = (fn, args)
+            self._sent.append(key)
 
     def submit(self, key: str, fn: Callable[..., Any], *args) -> None:
         if key in self._jobs:
@@ -128,11 +129,11 @@ class Painter:
         self._process.join(5)
 
 
-def _serve(conn, first: Job | None) -> None:
+def _serve(conn, first: list[Job]) -> None:
     """The forked process: jobs come in on a thread (the parent never waits to send), answers go out in order."""
     jobs: queue.SimpleQueue = queue.SimpleQueue()
-    if first is not None:
-        jobs.put(first)
+    for job in first:
+        jobs.put(job)
 
     def receive() -> None:
         try:
@@ -142,11 +143,17 @@ def _serve(conn, first: Job | None) -> None:
             jobs.put(None)
 
     threading.Thread(target=receive, daemon=True).start()
-    try:
-        from amarlc.report import pictures  # noqa: F401 - matplotlib, imported while the parent works
-    except Exception:  # noqa: BLE001 - each job then fails here and is drawn in the parent, which says why
-        pass
-    while (job := jobs.get()) is not None:
+    warm = False
+    while True:
+        if not warm and jobs.empty():  # nothing to do yet: matplotlib, for the pictures to come
+            warm = True
+            try:
+                from amarlc.report import pictures  # noqa: F401 - matplotlib, imported while the parent works
+            except Exception:  # noqa: BLE001 - each job then fails here and is drawn in the parent, which says why
+                pass
+        job = jobs.get()
+        if job is None:
+            break
         fn, args = job
         try:
             answer = pickle.dumps((True, fn(*args)), protocol=pickle.HIGHEST_PROTOCOL)

@@ -22,11 +22,11 @@ import time
 from dataclasses import dataclass
 from fractions import Fraction
 
-import networkx as nx
 import numpy as np
 
 from amarlc.diagnostics import UnsupportedError
 from amarlc.encode.layout import EncodedModel
+from amarlc.front.domain import reachable
 from amarlc.search import space
 from amarlc.search.problem import KEY_BITS, Problem, bits_for
 from amarlc.search.space import Full
@@ -90,10 +90,10 @@ def static_bound(encoded: EncodedModel, mission) -> int:
     for g in encoded.groups:
         agents = [next(a for a in d.agents if a.name == name) for name in g.agents]
         t = d.type_of(agents[0])
-        graph = d.movement_graph(t)
+        moves = d.movement(t)  # plain adjacency: networkx takes longer to import than this takes
         where: set[str] = set()
         for a in agents:
-            where |= nx.descendants(graph, a.start) | {a.start}
+            where |= reachable(moves, a.start)
         reach |= where
         codes = len(where) * statuses
         total *= math.comb(codes + len(agents) - 1, len(agents))
@@ -182,7 +182,7 @@ def damageable(mission) -> int:
     out = 0
     for a in d.agents:
         t = d.type_of(a)
-        where = nx.descendants(d.movement_graph(t), a.start) | {a.start}
+        where = reachable(d.movement(t), a.start)
         if any(d.attributes_for(r, t).damage > 0 and r.source in where for r in d.usable_routes(t)):
             out += 1
     return out

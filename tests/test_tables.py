@@ -104,3 +104,13 @@ def test_a_kept_regular_expression_is_the_one_re_compiles(tmp_path, monkeypatch)
         kept.compile("(unclosed")
     (tmp_path / "regex.pickle").write_bytes(b"not a pickle")
     assert tables._Regexes().compile("a+").match("aaa").group() == "aaa"  # compiled again
+
+
+def test_a_file_others_may_write_is_not_loaded(tmp_path, monkeypatch):
+    """A pickle runs code as it loads: a cache file anyone else may write is built again instead."""
+    text = data_file("grammars", "expression.lark")
+    monkeypatch.setattr(tables, "_path", lambda *_: tmp_path / "tables.pickle")
+    tables.parser(text, **_options("expression"))  # written
+    assert isinstance(tables.parser(text, **_options("expression")).parser.parser, tables._Loaded)
+    (tmp_path / "tables.pickle").chmod(0o666)
+    assert not isinstance(tables.parser(text, **_options("expression")).parser.parser, tables._Loaded)

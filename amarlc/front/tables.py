@@ -60,7 +60,7 @@ class _Regexes:
         self._known: dict = {}
         self._new = False
         try:
-            with open(self._path, "rb") as f:
+            with _own(self._path) as f:
                 self._known = pickle.load(f)
         except Exception:  # noqa: BLE001 - none kept yet, or a file that does not load: compiled again
             self._known = {}
@@ -175,7 +175,7 @@ def parser(text: str, **options) -> Lark:
     collecting = gc.isenabled()
     gc.disable()  # tens of thousands of new objects: the collector would walk every live one many times over
     try:
-        with open(path, "rb") as f:
+        with _own(path) as f:
             data, memo = pickle.load(f)
         loaded = Lark._load_from_dict(data, memo, _plugins={"LALR_Parser": _Loaded, **_LEXER}, **again)
         loaded.source_grammar = text
@@ -212,6 +212,16 @@ def _store(built: Lark, path: Path) -> None:
     out = io.BytesIO()
     _Pickler(out, protocol=pickle.HIGHEST_PROTOCOL).dump((data, memo))
     _write(path, out.getvalue())
+
+
+def _own(path: Path):
+    """The file opened for reading, if this user wrote it and no one else may (a pickle runs code as it loads)."""
+    f = open(path, "rb")
+    st = os.fstat(f.fileno())
+    if st.st_uid != os.geteuid() or st.st_mode & 0o022:
+        f.close()
+        raise PermissionError(f"{path} is not this user's own")
+    return f
 
 
 def _write(path: Path, data: bytes) -> None:

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from enum import Enum
 from typing import TextIO
 
-import click
+import typer
 from typer.core import TyperCommand, TyperGroup
 
 
@@ -65,8 +65,8 @@ _GOOD_VERDICT = re.compile(r"^(\S+ +)(holds|deploy)(?= )", re.MULTILINE)
 def colour_verdicts(text: str) -> str:
     """Verdicts in colour: failures red and bold, "holds" green (only in the verdict column, so a
     requirement's own words are never coloured)."""
-    text = _BAD.sub(lambda m: click.style(m.group(0), fg="red", bold=True), text)
-    return _GOOD_VERDICT.sub(lambda m: m.group(1) + click.style(m.group(2), fg="green"), text)
+    text = _BAD.sub(lambda m: typer.style(m.group(0), fg="red", bold=True), text)
+    return _GOOD_VERDICT.sub(lambda m: m.group(1) + typer.style(m.group(2), fg="green"), text)
 
 
 class _UnixHelp:
@@ -93,10 +93,19 @@ class _UnixHelp:
         return pieces
 
 
-class AmarlcCommand(_UnixHelp, TyperCommand):
+class _PlainValues:
+    """Plain values converted without pydantic (cli_values.py): it is imported only for the others."""
+
+    def get_params(self, ctx) -> list:
+        from amarlc.cli_values import plain
+
+        return plain(super().get_params(ctx))  # the list parse_args processes (its help option made for it)
+
+
+class AmarlcCommand(_UnixHelp, _PlainValues, TyperCommand):
     def collect_usage_pieces(self, ctx) -> list[str]:
         return self._usage_pieces(ctx)
 
 
-class AmarlcGroup(_UnixHelp, TyperGroup):
+class AmarlcGroup(_UnixHelp, _PlainValues, TyperGroup):
     pass

@@ -9,7 +9,6 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Callable
 
 from amarlc import __version__
-from amarlc.encode.emit import environment
 from amarlc.front.mission import Mission, load_mission
 from amarlc.options import CompileOptions
 from amarlc.output import check_destination, dumps, write_folder
@@ -50,6 +49,8 @@ def source_of(mission: Mission, options: CompileOptions) -> Source:
 
 def properties_file(source: Source) -> str:
     """properties.props: every checked requirement's property, for Storm, with what to check them against."""
+    from amarlc.encode.emit import environment  # jinja2: `explain` writes no file and does not load it
+
     mission = source.mission
     return environment().get_template("properties.props.j2").render(
         title=mission.name, version=__version__, properties=mission.requirements, against=source.checked_against)
@@ -69,7 +70,7 @@ def prepare_mission(mission: Mission, options: CompileOptions) -> Prepared:
         if options.encoding not in ENCODINGS:
             raise ValueError(options.encoding)
     source = source_of(mission, options)
-    return Prepared(mission, options, source, properties_file(source))
+    return Prepared(mission, options, source, properties_file)
 
 
 def input_files(mission: Mission) -> tuple[str, ...]:
@@ -109,9 +110,25 @@ def compile_to(mission_path: str | Path, out: str | Path, options: CompileOption
     mission = load_mission(mission_path, describe_model)
     inputs = input_files(mission)
     check_destination(Path(out), inputs)
-    synthesised = verify(prepare_mission(mission, options), progress)
-    write_folder(Path(out), output_files(synthesised), inputs)
+    prepared = prepare_mission(mission, options)
+    painter = _painter(prepared)
+    try:
+        synthesised = verify(prepared, progress)
+        write_folder(Path(out), output_files(synthesised, painter), inputs)
+    finally:
+        painter.close()
     return synthesised
+
+
+def _painter(prepared: Prepared):
+    """Where `compile` makes its pictures and the prepared files: a forked process (report/painter.py) that writes
+    the generated model's files, imports matplotlib and draws the Source's pictures while Storm works; in line for
+    a user's model (no files to write, no pictures but the front's) or without pictures."""
+    from amarlc.report.painter import Inline, Painter, source_pictures
+
+    if not prepared.options.pictures or prepared.mission.domain is None:
+        return Inline()
+    return Painter((("prepared", prepared_files, (prepared,)), ("source", source_pictures, (prepared.source,))))
 
 
 def write_to(synthesised: Synthesised, out: str | Path) -> None:
@@ -128,44 +145,50 @@ def prepared_files(prepared: Prepared) -> dict[str, str]:
     return {"properties.props": prepared.properties_text, **prepared.source.files()}
 
 
-def output_files(s: Synthesised) -> dict[str, bytes | str]:
+def output_files(s: Synthesised, painter=None) -> dict[str, bytes | str]:
     """Everything `amarlc compile` writes, by relative path: the prepared files; results.json; the Source's
     pictures; each front's documents (and pictures); the masks; and report.md, which explains the generated
-    model and the fronts (with neither, results.json says everything)."""
+    model and the fronts (with neither, results.json says everything). `painter` (report/painter.py) draws the
+    pictures, in a forked process while the documents are written (`compile_to`'s); None: here, in line."""
     from amarlc.report.documents import results_document
     from amarlc.report.markdown import report_markdown
+    from amarlc.report.painter import Inline, front_pictures, source_pictures
     from amarlc.synthesis.masks import mask_files
 
     source = s.prepared.source
     pictures = s.prepared.options.pictures
-    files: dict[str, bytes | str] = dict(prepared_files(s.prepared))
+    painter = Inline() if painter is None else painter
+    drawn = []  # the pictures, drawn while the documents are written
+    if pictures:
+        drawn.append("source")
+        painter.submit("source", source_pictures, source)
+        for i, front in enumerate(s.fronts):
+            if front.selection is not None and front.vertices:  # the front a policy is selected from
+                shown = front.selected or front.vertices[0].id
+                drawn.append(f"front {i}")
+                painter.submit(f"front {i}", front_pictures, front, s.mission.domain, s.policies[shown],
+                               s.mission.name)
+    painter.submit("prepared", prepared_files, s.prepared)
+    files: dict[str, bytes | str] = dict(painter.result("prepared"))
     generated = files.keys() - {"properties.props"}  # the Source's files: a generated model, its graph
     files["results.json"] = dumps(results_document(s))
-    if pictures:
-        files.update(source.pictures())
     for front in s.fronts:
-        files.update(_front_files(s, front, pictures))
+        files.update(_front_files(s, front))
     if s.masks is not None:
         files.update(mask_files(s.masks))
     if generated or s.fronts:
         files["report.md"] = report_markdown(s)
+    for key in drawn:
+        files.update(painter.result(key))
     return files
 
 
-def _front_files(s: Synthesised, front, pictures: bool) -> dict[str, bytes | str]:
-    """A front's files: for the front a policy is selected from, pareto.json and policies/P1.json, ... (with its
-    picture and the shown policy's routes); for a front reported whole, policies/<requirement>-P1.json, ..."""
+def _front_files(s: Synthesised, front) -> dict[str, bytes | str]:
+    """A front's files: for the front a policy is selected from, pareto.json and policies/P1.json, ... (its
+    picture and the shown policy's routes are drawn by output_files); for a front reported whole,
+    policies/<requirement>-P1.json, ..."""
     from amarlc.report.documents import synthesis_documents
 
     if front.selection is None:
         return {path: dumps(doc) for path, doc in front.files().items()}
-    files: dict[str, bytes | str] = dict(synthesis_documents(front, s.policies))
-    if pictures and front.vertices:
-        from amarlc.report import pictures as draw  # matplotlib: loaded only when pictures are drawn
-
-        mission = s.mission
-        files["pareto.png"], files["pareto.svg"] = draw.pareto_picture(front, mission.name)
-        shown = front.selected or front.vertices[0].id
-        files["routes.png"], files["routes.svg"] = draw.routes_picture(mission.domain, s.policies[shown],
-                                                                        mission.name)
-    return files
+    return dict(synthesis_documents(front, s.policies))

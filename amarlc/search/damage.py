@@ -207,6 +207,8 @@ class Stochastic:
             raise UnsupportedError("state rewards")
         if any(v < 0 for items in model.rewards[structure][0].values() for _, v in items):
             raise UnsupportedError("negative rewards")
+        if isinstance(f, Atom) and f.label == "end" and structure != "goal":
+            return Objective("cost", target, self.over_bound(structure), structure)
         if not self._relaxed(f):
             return Objective("cost", target, lambda s: 0.0, structure)
         from amarlc.search.engine import heuristic_table
@@ -215,6 +217,167 @@ class Stochastic:
         cost = np.array([float(p.quantity(m, structure)) if structure != "goal" else 0.0 for m in p.moves])
         table = heuristic_table(p, cost, self.condition(f))
         return Objective("cost", target, lambda s: self.table_value(table, s), structure)
+
+    def over_bound(self, structure: str) -> Callable[[State], float]:
+        """A lower bound on the least expected `structure` until the mission is over (done or stuck), where
+        damage can end it early: (1 - d)^K(s) * min(D(s), B(s)).
+
+        Why it is admissible (for every policy that ends the mission with probability 1; any other is worth
+        infinity to Storm): along any run from s, at most K(s) moves can damage (each damaging move is charged
+        to an arrival at a capped location, of which cap - visits remain, or to a departure from one, of which
+        at most the remaining arrivals plus the undamaged agents there remain: `_damage_cover`), and each damages
+        with probability at most d, so no damage happens at all with probability at least (1 - d)^K(s). A run
+        without damage is a run of the deterministic relaxation that ends over: either done, which costs at least
+        D(s) (the A* table of the done condition; infinite when a damaged agent stands where the done condition
+        lets no agent end), or stuck, in which every undamaged agent stands where every route out leads to a
+        location at its visit cap (amarlc's encoding enables a move exactly when its agent is there undamaged,
+        the mission not finished and its target below its cap), which costs at least B(s): the least, over the
+        places those agents can end in, of the visits still missing to fill the caps of every location their
+        routes lead to, each visit costing at least the cheapest move into its location. Costs are
+        nonnegative, so E[cost] >= P(no damage) * min(D, B). With `agents may stop`, B = 0."""
+        from itertools import combinations_with_replacement, product
+
+        from amarlc.search.engine import forbidden_ends, heuristic_table
+
+        p = self.problem
+        model = self.model
+        L = len(p.locations)
+        cost = np.array([float(p.quantity(m, structure)) for m in p.moves])
+        done_cond = self.problem.conditions.get("done")
+        zero: Callable[[State], float] = lambda s: 0.0  # noqa: E731
+        if done_cond is None or any(c < 0 for c in cost):
+            return zero
+        table = heuristic_table(p, cost, done_cond)
+        forbidden = forbidden_ends(done_cond)
+        index = {n: i for i, n in enumerate(model.names)}
+        counters = self.encoded.counters
+        # per location code: the variable of its visit counter and the cap (None: not capped, never blocks)
+        cap_of: list[tuple[int, int] | None] = []
+        for loc in p.locations:
+            c = counters.get(loc)
+            cap_of.append((index[c.variable], c.high) if c is not None and c.capped else None)
+        alpha = [math.inf] * L
+        for k, m in enumerate(p.moves):
+            t = p.locations.index(m.target)
+            alpha[t] = min(alpha[t], cost[k])
+        groups = self._agents
+        agent_group = {a: g for g, (_, _, agents) in enumerate(groups) for a in agents}
+        succ: list[list[set[int]]] = [[set() for _ in range(L)] for _ in groups]
+        for m in p.moves:
+            succ[agent_group[p.agents[m.agent]]][p.locations.index(m.source)].add(p.locations.index(m.target))
+        may_stop = "stop" in model.actions
+        dead = [{p.locations.index(loc) + L for loc, who in forbidden.items() if set(agents) & who}
+                for _, _, agents in groups]
+        cover, d = self._damage_cover(cap_of)
+        if cover and cover[0][0] == "never":
+            return zero
+        survive = 1.0 - d
+        BIG = 1e300
+
+        ycap = [(y, cy[0], cy[1], alpha[y] if alpha[y] < math.inf else 0.0) for y, cy in enumerate(cap_of)
+                if cy is not None]
+        uncapped = np.array([cy is None for cy in cap_of])
+        placements: dict[tuple[int, ...], np.ndarray | None] = {}
+
+        def union_matrix(placed: tuple[int, ...]) -> np.ndarray | None:
+            """Per placement of the undamaged agents (groups `placed`) where none of them has a route to an
+            uncapped location: the locations their routes lead to, as 0/1 rows (None: too many placements)."""
+            if placed not in placements:
+                places = [[x for x in range(L) if not any(uncapped[y] for y in succ[g][x])] for g in placed]
+                size = 1
+                for xs in places:
+                    size *= len(xs)
+                if size > 4096:
+                    placements[placed] = None
+                else:
+                    if len(set(placed)) == 1:
+                        combos = [tuple(zip(placed, xs)) for xs in combinations_with_replacement(places[0],
+                                                                                                   len(placed))]
+                    else:
+                        combos = [tuple(zip(placed, xs)) for xs in product(*places)]
+                    rows = np.zeros((len(combos), L))
+                    for r, combo in enumerate(combos):
+                        for g, x in combo:
+                            rows[r, list(succ[g][x])] = 1.0
+                    placements[placed] = rows
+            return placements[placed]
+
+        def blocking(s: State, placed: tuple[int, ...]) -> float:
+            """B(s): the undamaged agents (their groups, `placed`) all blocked somewhere."""
+            if may_stop or not placed:
+                return 0.0
+            w = np.zeros(L)
+            for y, var, high, a in ycap:
+                w[y] = max(0, high - s[var]) * a
+            rows = union_matrix(placed)
+            if rows is None:  # too many placements: the dearest single agent's least (a union costs at least that)
+                return max(min((sum(w[y] for y in succ[g][x]) for x in range(L)
+                                if not any(uncapped[y] for y in succ[g][x])), default=math.inf) for g in placed)
+            if not len(rows):
+                return math.inf
+            return float((rows @ w).min())
+
+        def bound(s: State) -> float:
+            placed: list[int] = []
+            at: dict[int, int] = {}
+            fatal = False
+            for g, (slots, counted, _) in enumerate(groups):
+                if counted:
+                    for c in range(min(L, len(slots))):
+                        placed.extend([g] * s[slots[c]])
+                        at[c] = at.get(c, 0) + s[slots[c]]
+                    fatal = fatal or any(s[slots[c]] for c in dead[g] if c < len(slots))
+                else:
+                    for i in slots:
+                        if s[i] < L:
+                            placed.append(g)
+                            at[s[i]] = at.get(s[i], 0) + 1
+                        elif s[i] in dead[g]:
+                            fatal = True
+            done = math.inf if fatal else self.table_value(table, s)
+            phi = min(done, blocking(s, tuple(placed)))
+            if phi == 0.0:
+                return 0.0
+            k = 0
+            for kind, y in cover:
+                cy = cap_of[y]
+                k += cy[1] - s[cy[0]] + (at.get(y, 0) if kind == "dep" else 0)
+            factor = survive ** k
+            return factor * phi if factor > 0 else 0.0
+
+        return bound
+
+    def _damage_cover(self, cap_of: list) -> tuple[list[tuple[str, int]], float]:
+        """Arrivals at and departures from capped locations that every damaging move is one of (chosen greedily,
+        fewest remaining at the start), and the largest damage probability; when a damaging move has no capped end ([("never", -1)]: K is infinite)."""
+        p = self.problem
+        moves = [(p.locations.index(m.source), p.locations.index(m.target), float(m.attributes.damage))
+                 for m in p.moves if m.attributes.damage > 0]
+        if not moves:
+            return [], 0.0
+        d = max(x for _, _, x in moves)
+        init = self.model.init
+        left = set(range(len(moves)))
+        cover: list[tuple[str, int]] = []
+        while left:
+            best, best_ratio, best_hit = None, -1.0, set()
+            for kind in ("arr", "dep"):
+                for y in range(len(p.locations)):
+                    cy = cap_of[y]
+                    if cy is None:
+                        continue
+                    hit = {k for k in left if (moves[k][1] if kind == "arr" else moves[k][0]) == y}
+                    if not hit:
+                        continue
+                    weight = cy[1] - init[cy[0]] + (len(p.agents) if kind == "dep" else 0)
+                    ratio = len(hit) / max(weight, 1)
+                    if ratio > best_ratio:
+                        best, best_ratio, best_hit = (kind, y), ratio, hit
+            if best is None:
+                return [("never", -1)], 1.0  # K infinite: the factor is 0
+            cover.append(best)
+            left -= best_hit
+        return cover, d
 
 
 __all__ = ["Stochastic"]

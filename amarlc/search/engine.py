@@ -671,33 +671,92 @@ def _answer_stochastic(session: _Session, f: Formula, req: Requirement, dry: boo
         a, b = verdict(lo), verdict(hi)
         return a is not None and a == b
 
-    session.say(f"searching for the {what} (stochastic engine) ...")
     budget = min(session.budget * BYTES_PER_STATE // stochastic.BYTES_PER_EXPANDED, stochastic.MAX_EXPANSIONS)
     key = (objective.kind, objective.structure, target_of)
+    prob = objective.kind == "prob"
+    open_query = f.bound is None and req.verdict is None  # a value asked for, no verdict to decide
     solved = session.solved.get(key)  # requirements with the same target (the mission, its goals, a question)
-    if solved is None or not (solved.converged or decided(*_interval(solved))):
+    if solved is None:
+        solved = _witnessed(session, st, objective, decided)
+        if solved is not None and not solved.converged:
+            # a policy found for another requirement decides it; a short search may still settle the optimum
+            session.say(f"searching for the {what} (stochastic engine, a found policy decides it) ...")
+            try:
+                exact = stochastic.solve(st.model, objective, min(budget, stochastic.OPEN_BUDGET // 10))
+                session.explored += exact.expanded
+                if exact.converged:
+                    solved = exact
+            except stochastic.Budget:
+                pass
+    own = budget
+    if solved is None or not (solved.converged or decided(*_interval(solved)) or (open_query and key in
+                                                                                  session.solved)):
+        session.say(f"searching for the {what} (stochastic engine) ...")
+        witness = _witnessed(session, st, objective, None) if open_query else None
+        own = min(budget, stochastic.OPEN_BUDGET // (10 if witness else 1)) if open_query else budget
         try:
-            solved = stochastic.solve(st.model, objective, budget, decided=decided)
+            solved = stochastic.solve(st.model, objective, own, decided=(lambda lo, hi: True) if open_query
+                                      else decided)
         except stochastic.Budget as exc:
             raise UnsupportedError(str(exc)) from None
         session.explored += solved.expanded
+        if witness is not None and _better(witness.value, solved.value, prob):
+            solved = stochastic.Solved(solved.lower, solved.upper, witness.policy, witness.value, solved.expanded,
+                                       solved.seconds, False, solved.kind)
         session.solved[key] = solved
-    prob = objective.kind == "prob"
     lower, upper = _interval(solved)
     # an interval that only decides the bound answers when the search ran out of its budget (a model too large to
-    # settle); an open interval on a small model (an end component) is left to Storm, which gives the optimum
-    if not (stochastic.close(lower, upper) or (solved.expanded >= budget and decided(lower, upper))):
+    # settle); an open interval on a small model (an end component) is left to Storm, which gives the optimum; a
+    # value asked for (no verdict) is the found policy's, with the interval the search proved
+    out_of_budget = solved.expanded >= own
+    if not (stochastic.close(lower, upper) or (out_of_budget and (decided(lower, upper) or open_query))
+            or solved.expanded == 0):
         raise UnsupportedError(f"the stochastic search proved only [{lower:.6g}, {upper:.6g}], which decides "
                                "nothing (an end component may hold the bound)")
+    if math.isinf(solved.value) or (prob and solved.value <= 0 < upper and open_query and not stochastic.close(
+            lower, upper)):
+        raise UnsupportedError(f"the stochastic search found no policy within its budget (the optimum is in "
+                               f"[{lower:.6g}, {upper:.6g}])")
     run = Run((), (), (), {}, False, policy_module(st.model, solved.policy), len(solved.policy))
     index = session.keep(run)
     lo, hi = (flip(upper), flip(lower)) if complement else (lower, upper)
     value = flip(solved.value)
-    method = (f"{what}: {STOCHASTIC}; {solved.expanded:,} states expanded, the optimum in [{lo:.6g}, {hi:.6g}], "
+    found = (f"{solved.expanded:,} states expanded" if solved.expanded else
+             "a policy found for another requirement, no search of its own")
+    method = (f"{what}: {STOCHASTIC}; {found}, the optimum in [{lo:.6g}, {hi:.6g}], "
               f"a deterministic policy of {len(solved.policy):,} states")
     if f.bound is not None:
         return verdict(solved.value if solved.converged else (lower if prob else upper)), method, index, lo, hi
     return value, method, index, lo, hi
+
+
+def _better(a: float, b: float, prob: bool) -> bool:
+    return a > b if prob else a < b
+
+
+def _witnessed(session: _Session, st, objective, decided):
+    """The best of the policies already found for other requirements, evaluated for this objective (each is a
+    policy of the model, so its value bounds the optimum), with the objective's admissible bound at the initial
+    state as the other end: a Solved with no expansion, or None. With `decided`, only if that interval decides
+    the requirement (a goal row judged at the mission's completion bound, from the policy that completes it)."""
+    from amarlc.search import stochastic
+
+    prob = objective.kind == "prob"
+    best = None
+    for other in session.solved.values():
+        value = stochastic.evaluate(st.model, other.policy, objective)
+        if best is None or _better(value, best[0], prob):
+            best = (value, other.policy)
+    if best is None:
+        return None
+    value, policy = best
+    h = objective.heuristic(st.model.init)
+    lo, hi = (value, h) if prob else (h, value)
+    if prob and objective.target(st.model.init):
+        lo = hi = 1.0
+    if decided is not None and not (stochastic.close(lo, hi) or decided(lo, hi)):
+        return None
+    return stochastic.Solved(lo, hi, policy, value, 0, 0.0, stochastic.close(lo, hi), objective.kind)
 
 
 def _interval(solved) -> tuple[float, float]:

@@ -131,9 +131,21 @@ def compile_model(ir: ModelIR) -> Explicit:
     exec(compile("\n".join(body), "<amarlc model>", "exec"), scope)  # noqa: S102 - our own generated code
     expand = scope["expand"]
 
+    # whether a command other than `stop` and `end` is enabled (stuck without building the outcomes)
+    moving_body = ["def moving(s):", f"    {unpack}"]
+    for c in ir.commands:
+        if c.action not in ("end", "stop"):
+            moving_body += [f"    if {p.py(c.guard)}:", "        return True"]
+    moving_body.append("    return False")
+    exec(compile("\n".join(moving_body), "<amarlc model: moving>", "exec"), scope)  # noqa: S102
+    moving = scope["moving"]
+    fin_i = p.index.get("finished")
+    stop_i = p.index.get("stopped")
+
     def stuck_of(s: State) -> bool:
-        return any(a == act.get("end") for a, _ in expand(s)) and not (s[p.index["finished"]] if "finished" in
-                                                                         p.index else 0)
+        if fin_i is not None and s[fin_i]:
+            return False
+        return bool(stop_i is not None and s[stop_i]) or not moving(s)
 
     labels: dict[str, Callable[[State], bool]] = {}
     for lab in ir.labels:

@@ -38,6 +38,7 @@ from amarlc.search.explicit import Explicit, State
 INF = math.inf
 BYTES_PER_EXPANDED = 2400  # an expanded state, its choices and the states they reach (measured on map A)
 MAX_EXPANSIONS = 100_000  # about a minute of this Python search: beyond, Storm is asked (within the limits)
+OPEN_BUDGET = 20_000  # a value asked for (no verdict): the found policy's value and the interval after this many
 
 
 @dataclass(frozen=True)
@@ -343,4 +344,80 @@ def _policy(g: _Graph, root: int) -> tuple[dict[State, int], float]:
     return policy, value[root]
 
 
-__all__ = ["Budget", "Objective", "Solved", "close", "solve"]
+def evaluate(model: Explicit, policy: dict[State, int], objective: Objective) -> float:
+    """A deterministic policy's value for another objective, on the states it reaches (each named state takes its
+    action; a state it does not name is absorbing, as in the chain Storm builds from its module): the probability
+    of reaching the target, or the expected reward until it (infinite if it is missed with positive probability).
+    It is a policy of the model, so its value bounds the optimum (below for a probability, above for a cost)."""
+    prob = objective.kind == "prob"
+    ids: dict[State, int] = {}
+    keys: list[State] = []
+    step: list[tuple[float, tuple[tuple[float, int], ...]] | None] = []
+    fixed: list[float] = []
+
+    def add(t: State) -> int:
+        if t in ids:
+            return ids[t]
+        ids[t] = len(keys)
+        keys.append(t)
+        step.append(None)
+        fixed.append(0.0)
+        todo.append(t)
+        return ids[t]
+
+    todo: list[State] = []
+    add(model.init)
+    while todo:
+        t = todo.pop()
+        i = ids[t]
+        if objective.target(t):
+            fixed[i] = 1.0 if prob else 0.0
+            continue
+        if t not in policy:
+            fixed[i] = 0.0 if prob else INF  # absorbing without the target
+            continue
+        action = policy[t]
+        outs = next((o for a, o in model.expand(t) if a == action), None)
+        if outs is None:
+            fixed[i] = 0.0 if prob else INF
+            continue
+        r = 0.0 if prob else model.reward(objective.structure, action, t)
+        step[i] = (r, tuple((p, add(u)) for p, u in outs))
+    n = len(keys)
+    if not prob:  # the target missed with positive probability: an infinite expected reward
+        back: list[list[int]] = [[] for _ in range(n)]
+        for i in range(n):
+            if step[i] is not None:
+                for p, j in step[i][1]:
+                    if p > 0:
+                        back[j].append(i)
+
+        def closure(seeds: list[int]) -> set[int]:
+            seen, todo_ = set(seeds), list(seeds)
+            while todo_:
+                for k in back[todo_.pop()]:
+                    if k not in seen:
+                        seen.add(k)
+                        todo_.append(k)
+            return seen
+
+        reaches = closure([i for i in range(n) if step[i] is None and fixed[i] == 0.0])
+        for i in closure([i for i in range(n) if i not in reaches]):
+            fixed[i], step[i] = INF, None
+    value = [fixed[i] if step[i] is None else 0.0 for i in range(n)]
+    for _ in range(100_000):
+        delta = 0.0
+        for i in reversed(range(n)):
+            if step[i] is None:
+                continue
+            r, outs = step[i]
+            v = r + sum(p * value[j] for p, j in outs)
+            if math.isinf(v) or abs(v - value[i]) > delta:
+                delta = INF if math.isinf(v) else abs(v - value[i])
+            value[i] = v
+        if delta <= 1e-14:
+            break
+    return value[0]
+
+
+__all__ = ["Budget", "Objective", "Solved", "close", "evaluate", "solve"]

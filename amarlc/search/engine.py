@@ -120,6 +120,7 @@ class SearchReport:
     runs: tuple[Run, ...]
     explored: int
     seconds: float
+    policies: tuple[dict, ...] = ()  # the stochastic engine's policies (state -> action), for the synthesis stage
 
 
 # --- costs and heuristics ------------------------------------------------------------------------
@@ -506,7 +507,8 @@ def answer(problem: Problem, requirements: list[Requirement], budget: int,
             unanswered[rid] = str(exc)
             continue
         answers[rid] = Answer(value, method, run, session.explored, time.perf_counter() - t, lower, upper)
-    return SearchReport(answers, unanswered, tuple(session.runs), session.explored, time.perf_counter() - start)
+    return SearchReport(answers, unanswered, tuple(session.runs), session.explored, time.perf_counter() - start,
+                        tuple(solved.policy for solved in session.solved.values()))
 
 
 def unsupported(problem: Problem, requirements: list[Requirement]) -> dict[str, str]:
@@ -527,8 +529,16 @@ def unsupported(problem: Problem, requirements: list[Requirement]) -> dict[str, 
 
 def objective_issue(problem: Problem, name: str, direction: str) -> str | None:
     """Why the engine cannot optimise this objective of a front (None: it can)."""
-    if problem.damage:
-        return "routes can damage an agent (the search engine's fronts are of deterministic missions)"
+    if problem.damage:  # a stochastic front (amarlc.synthesis.front.StochasticSearchScalarisation)
+        from amarlc.front.objectives import COMPLETION
+
+        if name == COMPLETION and direction == "max":
+            return None
+        if name not in (*problem.cost_names, "risk") or direction != "min":
+            return f"{'maximising' if direction == 'max' else 'minimising'} {name} on a front of a mission with damage"
+        if problem.encoded is None:
+            return "the generated model is not at hand"
+        return None
     if name not in (*problem.cost_names, "risk", "goal"):
         return f"the reward structure {name}"
     if direction == "max" and (name != "goal" or any(m.attributes.reward for m in problem.moves)):

@@ -38,6 +38,7 @@ from amarlc.search.explicit import Explicit, State
 INF = math.inf
 BYTES_PER_EXPANDED = 2400  # an expanded state, its choices and the states they reach (measured on map A)
 MAX_EXPANSIONS = 100_000  # about a minute of this Python search: beyond, Storm is asked (within the limits)
+CLOSING = 20_000  # expansions allowed to close the optimistic policy when the search runs out of its budget
 OPEN_BUDGET = 20_000  # a value asked for (no verdict): the found policy's value and the interval after this many
 
 
@@ -50,6 +51,7 @@ class Objective:
     target: Callable[[State], bool]
     heuristic: Callable[[State], float]  # prob: an upper bound; cost: a lower bound
     structure: str = ""
+    reward: Callable[[int, State, tuple], float] | None = None  # instead of `structure`: (action, state, outcomes)
 
 
 @dataclass(frozen=True)
@@ -64,6 +66,10 @@ class Solved:
     seconds: float
     converged: bool  # the interval is within the precision
     kind: str = "prob"  # the objective's kind
+
+
+def _reward(model: Explicit, obj: Objective, action: int, s: State, outcomes) -> float:
+    return obj.reward(action, s, outcomes) if obj.reward is not None else model.reward(obj.structure, action, s)
 
 
 class Budget(Exception):
@@ -115,7 +121,7 @@ class _Graph:
             self.lo[i] = self.hi[i] = 0.0 if obj.kind == "prob" else INF
             self.choices[i] = []
             return
-        self.choices[i] = [(action, model.reward(obj.structure, action, s) if obj.kind == "cost" else 0.0,
+        self.choices[i] = [(action, _reward(model, obj, action, s, outcomes) if obj.kind == "cost" else 0.0,
                             tuple((p, self.add(t)) for p, t in outcomes)) for action, outcomes in choices]
 
     def q(self, i: int, c, bound: list[float]) -> float:
@@ -218,6 +224,14 @@ def solve(model: Explicit, objective: Objective, budget: int, precision: float =
             if not again:
                 break
     policy, value = _policy(g, root)
+    if not converged and not prob:
+        # out of budget: the optimistic greedy policy, completed greedily to the end, may be better than the
+        # pessimistic one (whose open branches keep it away from what it has not closed)
+        alt = _completed(g, root, g.expanded + CLOSING)
+        if alt is not None:
+            v = evaluate(model, alt, objective)
+            if v < value:
+                policy, value = alt, v
     return Solved(g.lo[root], g.hi[root], policy, value, g.expanded, time.perf_counter() - start, converged,
                   objective.kind)
 
@@ -266,6 +280,46 @@ def _greedy_graph(g: _Graph, root: int) -> tuple[list[int], list[int]]:
     return order, tips
 
 
+def completed(model: Explicit, objective: Objective, prefer: dict[State, int], limit: int) -> dict[State, int] | None:
+    """A policy that takes `prefer`'s action where it names one and elsewhere the greedy choice for the objective's
+    bounds, closed to the end (a policy found for another objective, such as the most likely to complete, made a
+    policy that ends the mission for this one); None past `limit` expansions."""
+    g = _Graph(model, objective)
+    return _completed(g, g.add(model.init), limit, prefer)
+
+
+def _completed(g: _Graph, root: int, limit: int, prefer: dict[State, int] | None = None) -> dict[State, int] | None:
+    """The greedy policy for the optimistic bound, made closed: from the root, each state takes its greedy choice,
+    and a state it reaches that is not expanded yet is expanded (its choice then greedy for its successors'
+    heuristic bounds), until every state it reaches is absorbing; None past `limit` expansions. Its value is
+    evaluated exactly (`evaluate`): a policy of the model, so an upper bound of a least cost."""
+    policy: dict[State, int] = {}
+    seen = {root}
+    todo = [root]
+    while todo:
+        i = todo.pop()
+        if g.choices[i] is None:
+            if g.expanded >= limit:
+                return None
+            g.expand(i)
+            g.backup(i)
+        cs = g.choices[i]
+        if not cs:
+            continue
+        if g.best[i] < 0:
+            g.backup(i)
+        k = g.best[i]
+        if prefer is not None and g.keys[i] in prefer:
+            k = next((n for n, c in enumerate(cs) if c[0] == prefer[g.keys[i]]), k)
+        _, _, outs = cs[k]
+        policy[g.keys[i]] = cs[k][0]
+        for _, j in outs:
+            if j not in seen:
+                seen.add(j)
+                todo.append(j)
+    return policy
+
+
 def _policy(g: _Graph, root: int) -> tuple[dict[State, int], float]:
     """The greedy policy for the pessimistic bound (the lower bound of a probability, the upper bound of a cost),
     made to progress: in each state, among the choices that keep that bound (within a tolerance), one that leads
@@ -290,7 +344,7 @@ def _policy(g: _Graph, root: int) -> tuple[dict[State, int], float]:
         best = max(qs) if prob else min(qs)
         fallback[i] = qs.index(best)
         tol = 1e-9 * max(1.0, abs(best)) if not math.isinf(best) else 0.0
-        keeps[i] = [k for k, q in enumerate(qs) if abs(q - best) <= tol or q == best]
+        keeps[i] = [k for k, q in enumerate(qs) if q == best or abs(q - best) <= tol]
     changed = True
     choice = [-1] * n
     while changed:
@@ -381,7 +435,7 @@ def evaluate(model: Explicit, policy: dict[State, int], objective: Objective) ->
         if outs is None:
             fixed[i] = 0.0 if prob else INF
             continue
-        r = 0.0 if prob else model.reward(objective.structure, action, t)
+        r = 0.0 if prob else _reward(model, objective, action, t, outs)
         step[i] = (r, tuple((p, add(u)) for p, u in outs))
     n = len(keys)
     if not prob:  # the target missed with positive probability: an infinite expected reward
@@ -420,4 +474,4 @@ def evaluate(model: Explicit, policy: dict[State, int], objective: Objective) ->
     return value[0]
 
 
-__all__ = ["Budget", "Objective", "Solved", "close", "evaluate", "solve"]
+__all__ = ["Budget", "Objective", "Solved", "close", "completed", "evaluate", "solve"]

@@ -27,6 +27,7 @@ from amarlc.synthesis.front import (
     Evidence,
     Front,
     SearchScalarisation,
+    StochasticSearchScalarisation,
     StormScalarisation,
     is_stochastic,
 )
@@ -161,12 +162,14 @@ def completion_value(checked: Checked) -> float | None:
 
 def scalarisation(checked: Checked, encoded: EncodedModel) -> DomainScalarisation:
     """Storm's whole model when it was built (for policies), else the search engine's graph; a mission that can
-    fail gets a stochastic front (front.py), on Storm's model."""
+    fail gets a stochastic front (front.py), on Storm's model or, with damage, by the stochastic search engine."""
     prepared = checked.prepared
     stochastic = is_stochastic(prepared.mission, completion_value(checked))
     if checked.built is not None:
         return StormScalarisation(prepared.mission, set(encoded.moves), checked.built, checked.program,
                                   checked.properties, stochastic)
+    if stochastic and checked.search is not None and checked.search.problem.damage:
+        return StochasticSearchScalarisation(prepared.mission, checked.search)
     if stochastic:
         raise AmarlcError.of("a front over the probability of completing the mission (it can fail) needs Storm's "
                              "whole model, which the search engine answered without", "E0005",

@@ -45,6 +45,7 @@ SURELY_ENDS = 'P>=1 [F "end"]'  # a stochastic front's: policies end the mission
 COMPLETION_FORMULA = 'Pmax=? [F "done"]'  # a stochastic front's first objective, on each policy's chain
 
 Policy = storm.Policy | search.Run  # a scheduler of Storm's whole model, or a run found by search
+FRONT_BUDGET = 5_000  # expansions per weighted sum of a stochastic front by search (then the best policy found)
 TIE = 1e-7  # weight per move in every weighted sum, so a policy does not wander where wandering is free
 
 
@@ -362,6 +363,134 @@ class SearchScalarisation(DomainScalarisation):
 
     def totals(self, policy, names):
         return {n: float(policy.totals[n]) for n in names}
+
+    def chain(self, policy):
+        return PolicyChain(*self._chain(policy).graph)
+
+
+@dataclass(frozen=True)
+class _Query:
+    """An objective as a requirement for the re-check (amarlc.search.recheck reads its id and formula)."""
+
+    id: str
+    formula: str
+
+
+class StochasticSearchScalarisation(DomainScalarisation):
+    """A stochastic front by the search engine, for a mission whose routes can damage an agent: each weighted sum
+    of the costs until the mission is over and the probability of failing (a step into a "stuck" state costs its
+    weight, as on Storm's model) is minimised until "end" by the stochastic engine (amarlc.search.stochastic),
+    its lower bound the weighted sum of each objective's (amarlc.search.damage: over_bound for a cost, 1 minus
+    the completion probability's upper bound for failing; admissible, since the least weighted sum is at least
+    the weighted sum of the least values); the policy it finds is deterministic and ends
+    the mission with probability 1, and its values are Storm's on the chain it induces. Where a weighted search
+    settles within its budget its policy is optimal for those weights; where it does not, the vertex is the best
+    policy found (the front is then an inner approximation, said in the method)."""
+
+    method = ("the stochastic search engine on the model with damage (weighted sums until the mission is over), "
+              "each policy re-checked by Storm on the chain it induces")
+
+    def __init__(self, mission: Mission, session: SearchSession):
+        from amarlc.search.damage import Stochastic
+
+        self.session = session
+        self.problem = session.problem
+        self.model_text = session.input.model_text
+        self.ir = session.input.encoded.ir
+        self.stochastic = True
+        self.objectives = objectives_of(mission, True)
+        for o in self.objectives:
+            if o.name != COMPLETION and (o.direction != "min" or o.name == "goal"):
+                raise UnsupportedError(f"maximising {o.name} on a stochastic front by search")
+        self.checked = [r for r in mission.requirements if r.checked]
+        self.st = Stochastic(self.problem, self.problem.encoded)
+        model = self.st.model
+        self.model = model
+        self.bounds = {o.name: self.st.over_bound(o.name) for o in self.objectives if o.name != COMPLETION}
+        self.completes = self.st.probability(Atom("done")).heuristic  # an upper bound of the completion probability
+        self.stuck = model.labels.get("stuck")
+        self.moves = {i for i, a in enumerate(model.actions) if a not in ("done", "end", "stop")}
+        self.queries = [_Query(o.name, objective_formula(o, True)) for o in self.objectives]
+        self.chains: dict[str, RunChain] = {}
+        self.searched: list[tuple[int, bool]] = []  # per weighted sum: states expanded, settled
+
+    def scales(self):
+        out = []
+        for o in self.objectives:
+            if o.name == COMPLETION:
+                out.append(1.0)
+                continue
+            out.append(max([float(self.problem.quantity(m, o.name)) for m in self.problem.moves] + [1e-12]))
+        return out
+
+    def weighted(self, coefficients):
+        from amarlc.search import stochastic
+        from amarlc.search.explicit import policy_module
+
+        model = self.model
+        weights = []
+        fail = 0.0
+        for o, k in zip(self.objectives, coefficients):
+            if o.name == COMPLETION:
+                fail = -k  # maximising the completion probability is minimising the probability of failing
+            else:
+                weights.append((o.name, k))
+        stuck = self.stuck
+
+        def reward(action: int, s, outcomes) -> float:
+            r = sum(k * model.reward(name, action, s) for name, k in weights if k)
+            if fail:
+                r += fail * sum(p for p, t in outcomes if stuck(t))
+            return r + (TIE if action in self.moves else 0.0)
+
+        bounds = [(self.bounds[name], k) for name, k in weights if k > 0]
+        completes = self.completes
+
+        def heuristic(s) -> float:
+            # the least weighted sum is at least the weighted sum of each objective's least: the probability of
+            # failing at least 1 minus the completion probability's upper bound
+            return sum(k * b(s) for b, k in bounds) + (fail * (1.0 - completes(s)) if fail > 0 else 0.0)
+
+        objective = stochastic.Objective("cost", self.st.target(Atom("end")), heuristic, "", reward)
+        solved = stochastic.solve(model, objective, FRONT_BUDGET, decided=lambda lo, hi: True)
+        self.searched.append((solved.expanded, solved.converged))
+        policy, value = solved.policy, solved.value
+        if not solved.converged:
+            # not settled: the policies the check found (the most likely to complete among them), each closed
+            # greedily where it stops, may be better for these weights
+            for seed in self.session.report.policies:
+                alt = stochastic.completed(model, objective, seed, stochastic.CLOSING)
+                if alt is not None:
+                    v = stochastic.evaluate(model, alt, objective)
+                    if v < value:
+                        policy, value = alt, v
+        if not policy or value == float("inf"):
+            return None
+        run = search.Run((), (), (), {}, False, policy_module(model, policy), len(policy))
+        values = self._chain(run).values
+        return {o.name: float(values[o.name]) for o in self.objectives}, run
+
+    def _chain(self, run: search.Run) -> RunChain:
+        if run.policy not in self.chains:
+            self.chains[run.policy] = recheck(self.model_text, self.ir, run, [*self.checked, *self.queries])
+        return self.chains[run.policy]
+
+    def reverify(self, vid, policy):
+        values = self._chain(policy).values
+        return {req.id: (values[req.id], req.satisfied_by(values[req.id])) for req in self.checked}
+
+    def totals(self, policy, names):
+        values = self._chain(policy).values
+        out = {}
+        for n in names:
+            if n not in values:
+                f = COMPLETION_FORMULA if n == COMPLETION else storm_text(Reward(n, "reach", "min",
+                                                                                 target=Atom("end")))
+                self.chains.pop(policy.policy)
+                self.queries.append(_Query(n, f))
+                values = self._chain(policy).values
+            out[n] = float(values[n])
+        return out
 
     def chain(self, policy):
         return PolicyChain(*self._chain(policy).graph)

@@ -12,8 +12,9 @@ its own process: seconds, peak memory (the process's maximum resident set), valu
 
 Map A with damage (`, damage 0.02` after every `risk 0.1`): the baseline is Storm's sparse engine on amarlc's own
 (compact) encoding, measured once and cached in bench/scale-damage-baseline.json (`--damage-baseline` measures it
-again: ~12 GB, 15-40 minutes); against it `amarlc check` on the whole mission and the stochastic search engine
-alone on the questions it answers (each value the found policy's as Storm re-checks it, with the proven interval).
+again: ~12 GB, 15-40 minutes); against it `amarlc check` on the whole mission (each value the found policy's as
+Storm re-checks it, with the proven interval, and which equal the baseline's) and `amarlc compile` (the stochastic
+front by the search engine, its policies and masks), each in its own process.
 The stochastic patrol table: the family below with the same damage on its risky routes, 8 and 12 points, 1 to 6
 robots, the stochastic engine on Q1 (greatest probability of completing) and R1 (at least 0.8).
 
@@ -211,7 +212,10 @@ def map_a_damage(folder: Path) -> Path:
                        "Q1: What is the maximum probability that eventually the mission is complete?\n"
                        "R1: The mission shall be complete with probability at least 0.95.\n"
                        "R2: Minimise the expected battery until the mission is over.\n"
-                       "R3: Minimise the expected risk until the mission is over.\n")
+                       "R3: Minimise the expected risk until the mission is over.\n"
+                       "T1: Trade off the probability of completing against battery.\n"
+                       "S1: Select the policy with the least battery whose probability of completing is at least "
+                       "0.95.\n")
     return mission
 
 
@@ -309,31 +313,39 @@ def map_a_with_damage(timeout: float) -> None:
     else:
         print(f"{'baseline: not measured here; the issue figure':<48} {740:>8} {11900:>8}  (740 s CPU, 11.9 GB)")
         reference = 740.0
+    storm_values = dict(zip(("Q1", "R2", "R3"), base["values"])) if base and base.get("rc") == 0 else {}
     with tempfile.TemporaryDirectory() as tmp:
         mission = map_a_damage(Path(tmp))
         m = measure(amarlc("check", str(mission), "--json"), timeout)
         if m["rc"] in (0, 1):
             doc = json.loads(m["stdout"])
+            rows = {r["id"]: r for r in doc["requirements"]}
             vals = ", ".join(f"{r['id']} {r['value']:.6g}" if isinstance(r["value"], float) else f"{r['id']} {r['value']}"
                              for r in doc["requirements"] if r.get("value") is not None)
+            same = [rid for rid, v in storm_values.items() if rid in rows and isinstance(rows[rid].get("value"), float)
+                    and abs(rows[rid]["value"] - v) <= 1e-6 * max(1.0, abs(v))]
+            intervals = "; ".join(f"{rid} optimum in [{rows[rid]['bounds'][0]:.6g}, {rows[rid]['bounds'][1]:.6g}]"
+                                  for rid in ("Q1", "R2", "R3") if rid in rows and rows[rid].get("bounds"))
             print(f"{'amarlc check (every requirement)':<48} {m['seconds']:>8.1f} {m['peak_mb']:>8.0f}  {vals}; "
+                  f"equal to the baseline's: {', '.join(same) or 'none'} of {', '.join(storm_values)}; {intervals}; "
                   f"{_engines(doc)}; {reference / m['seconds']:.0f}x faster than the baseline", flush=True)
         else:
             print(f"{'amarlc check (every requirement)':<48} {m['seconds']:>8.1f} {m['peak_mb']:>8.0f}  {_failure(m)}",
                   flush=True)
-        for ids in ("Q1,R1", "R2"):
-            m, doc = _engine_alone(mission, ids, timeout)
-            label = f"stochastic engine alone: {ids}"
-            if doc is None:
-                print(f"{label:<48} {m['seconds']:>8.1f} {m['peak_mb']:>8.0f}  {_failure(m)}", flush=True)
-                continue
-            rows = "; ".join(f"{rid}: {_row_text(row)}" for rid, row in doc["rows"].items())
-            explored = max((row.get("explored", 0) for row in doc["rows"].values()), default=0)
-            answered = all("unanswered" not in row for row in doc["rows"].values())
-            ratio = f"; {reference / m['seconds']:.0f}x faster than the baseline" if answered else ""
-            print(f"{label:<48} {m['seconds']:>8.1f} {m['peak_mb']:>8.0f}  {rows}; {explored:,} states expanded; "
-                  f"search {doc['search_seconds']:.1f} s, Storm's re-check {doc['recheck_seconds']:.1f} s{ratio}",
-                  flush=True)
+        out = Path(tmp) / "out"
+        m = measure(amarlc("compile", str(mission), "-o", str(out)), timeout)
+        pareto = out / "pareto.json"
+        if m["rc"] in (0, 1) and pareto.exists():
+            doc = json.loads(pareto.read_text())
+            points = "; ".join(f"{v['id']}{'*' if v['id'] == doc.get('selected') else ''} " + ", ".join(
+                f"{k} {x:.6g}" for k, x in v["values"].items()) for v in doc["vertices"])
+            masks = "masks written" if (out / "masks" / "masks.json").exists() else "no masks"
+            print(f"{'amarlc compile (front, policies, masks)':<48} {m['seconds']:>8.1f} {m['peak_mb']:>8.0f}  "
+                  f"front {points} (* selected: {doc.get('selected') or 'none, do not deploy'}); {masks}; "
+                  f"{doc['method']}; {reference / m['seconds']:.0f}x faster than the baseline", flush=True)
+        else:
+            print(f"{'amarlc compile (front, policies, masks)':<48} {m['seconds']:>8.1f} {m['peak_mb']:>8.0f}  "
+                  f"{_failure(m)}", flush=True)
     print()
 
 

@@ -38,7 +38,7 @@ from amarlc.search.explicit import Explicit, State
 INF = math.inf
 BYTES_PER_EXPANDED = 2400  # an expanded state, its choices and the states they reach (measured on map A)
 MAX_EXPANSIONS = 100_000  # about a minute of this Python search: beyond, Storm is asked (within the limits)
-CLOSING = 20_000  # expansions allowed to close the optimistic policy when the search runs out of its budget
+CLOSING = 20_000  # expansions allowed to close a policy greedily (`completed`)
 OPEN_BUDGET = 20_000  # a value asked for (no verdict): the found policy's value and the interval after this many
 
 
@@ -224,14 +224,6 @@ def solve(model: Explicit, objective: Objective, budget: int, precision: float =
             if not again:
                 break
     policy, value = _policy(g, root)
-    if not converged and not prob:
-        # out of budget: the optimistic greedy policy, completed greedily to the end, may be better than the
-        # pessimistic one (whose open branches keep it away from what it has not closed)
-        alt = _completed(g, root, g.expanded + CLOSING)
-        if alt is not None:
-            v = evaluate(model, alt, objective)
-            if v < value:
-                policy, value = alt, v
     return Solved(g.lo[root], g.hi[root], policy, value, g.expanded, time.perf_counter() - start, converged,
                   objective.kind)
 
@@ -345,15 +337,26 @@ def _policy(g: _Graph, root: int) -> tuple[dict[State, int], float]:
         fallback[i] = qs.index(best)
         tol = 1e-9 * max(1.0, abs(best)) if not math.isinf(best) else 0.0
         keeps[i] = [k for k, q in enumerate(qs) if q == best or abs(q - best) <= tol]
-    changed = True
+    # breadth first backwards from the targets along kept choices: rank = fewest steps to a target, and the kept
+    # choice that leads there
     choice = [-1] * n
-    while changed:
-        changed = False
-        for i in range(n):
-            for k in keeps[i]:
-                r = min((rank[j] for p, j in g.choices[i][k][2] if p > 0), default=INF) + 1
-                if r < rank[i]:
-                    rank[i], choice[i], changed = r, k, True
+    back: list[list[tuple[int, int]]] = [[] for _ in range(n)]
+    for i in range(n):
+        for k in keeps[i]:
+            for p, j in g.choices[i][k][2]:
+                if p > 0:
+                    back[j].append((i, k))
+    frontier = [i for i in range(n) if rank[i] == 0]
+    depth = 0
+    while frontier:
+        depth += 1
+        nxt = []
+        for j in frontier:
+            for i, k in back[j]:
+                if rank[i] == INF:
+                    rank[i], choice[i] = depth, k
+                    nxt.append(i)
+        frontier = nxt
     policy: dict[State, int] = {}
     seen = {root}
     todo = [root]

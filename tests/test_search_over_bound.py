@@ -17,11 +17,15 @@ from amarlc.search.damage import Stochastic
 
 
 def test_the_bound_for_costs_until_over_is_below_storms_value_in_every_state(tmp_path):
-    informative = 0
+    informative = mixed = 0
     for seed, encoding in [(seed, encoding) for seed in range(12) for encoding in ("compact", "thesis")]:
         folder = tmp_path / f"{seed}-{encoding}"
         folder.mkdir()
         path = _write(folder, seed)
+        text = path.read_text()
+        if "at least 1 times" in text and "more than 2 times" in text:  # caps that differ per location (the
+            path.write_text(text + "G9: l1 shall be visited at most 1 times.\n")  # thesis's counters share a range)
+            mixed += 1
         prepared = pipeline.prepare(path, CompileOptions(engine="search", pictures=False, masks=False,
                                                          encoding=encoding))
         search = prepared.source.search_input()[0]
@@ -44,3 +48,4 @@ def test_the_bound_for_costs_until_over_is_below_storms_value_in_every_state(tmp
                 if 0 < h < math.inf:
                     informative += 1
     assert informative > 100, informative  # the bound is not zero everywhere
+    assert mixed >= 2, mixed

@@ -253,9 +253,10 @@ class Stochastic:
         counters = self.encoded.counters
         # per location code: the variable of its visit counter and the cap (None: not capped, never blocks)
         cap_of: list[tuple[int, int] | None] = []
+        caps = p.mission.caps  # the visit caps (a counter's range can be wider: the thesis's share one bound N)
         for loc in p.locations:
             c = counters.get(loc)
-            cap_of.append((index[c.variable], c.high) if c is not None and c.capped else None)
+            cap_of.append((index[c.variable], caps[loc]) if c is not None and c.capped and loc in caps else None)
         alpha = [math.inf] * L
         for k, m in enumerate(p.moves):
             t = p.locations.index(m.target)
@@ -349,7 +350,8 @@ class Stochastic:
 
     def _damage_cover(self, cap_of: list) -> tuple[list[tuple[str, int]], float]:
         """Arrivals at and departures from capped locations that every damaging move is one of (chosen greedily,
-        fewest remaining at the start), and the largest damage probability; when a damaging move has no capped end ([("never", -1)]: K is infinite)."""
+        fewest remaining at the start), and the largest damage probability; [("never", -1)] when a damaging move
+        has no capped end (K is infinite)."""
         p = self.problem
         moves = [(p.locations.index(m.source), p.locations.index(m.target), float(m.attributes.damage))
                  for m in p.moves if m.attributes.damage > 0]

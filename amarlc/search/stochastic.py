@@ -38,6 +38,8 @@ from amarlc.search.explicit import Explicit, State
 INF = math.inf
 BYTES_PER_EXPANDED = 2400  # an expanded state, its choices and the states they reach (measured on map A)
 MAX_EXPANSIONS = 100_000  # about a minute of this Python search: beyond, Storm is asked (within the limits)
+CLOSING = 20_000  # expansions allowed to close a policy greedily (`completed`)
+OPEN_BUDGET = 20_000  # a value asked for (no verdict): the found policy's value and the interval after this many
 
 
 @dataclass(frozen=True)
@@ -49,6 +51,7 @@ class Objective:
     target: Callable[[State], bool]
     heuristic: Callable[[State], float]  # prob: an upper bound; cost: a lower bound
     structure: str = ""
+    reward: Callable[[int, State, tuple], float] | None = None  # instead of `structure`: (action, state, outcomes)
 
 
 @dataclass(frozen=True)
@@ -63,6 +66,10 @@ class Solved:
     seconds: float
     converged: bool  # the interval is within the precision
     kind: str = "prob"  # the objective's kind
+
+
+def _reward(model: Explicit, obj: Objective, action: int, s: State, outcomes) -> float:
+    return obj.reward(action, s, outcomes) if obj.reward is not None else model.reward(obj.structure, action, s)
 
 
 class Budget(Exception):
@@ -114,7 +121,7 @@ class _Graph:
             self.lo[i] = self.hi[i] = 0.0 if obj.kind == "prob" else INF
             self.choices[i] = []
             return
-        self.choices[i] = [(action, model.reward(obj.structure, action, s) if obj.kind == "cost" else 0.0,
+        self.choices[i] = [(action, _reward(model, obj, action, s, outcomes) if obj.kind == "cost" else 0.0,
                             tuple((p, self.add(t)) for p, t in outcomes)) for action, outcomes in choices]
 
     def q(self, i: int, c, bound: list[float]) -> float:
@@ -265,6 +272,46 @@ def _greedy_graph(g: _Graph, root: int) -> tuple[list[int], list[int]]:
     return order, tips
 
 
+def completed(model: Explicit, objective: Objective, prefer: dict[State, int], limit: int) -> dict[State, int] | None:
+    """A policy that takes `prefer`'s action where it names one and elsewhere the greedy choice for the objective's
+    bounds, closed to the end (a policy found for another objective, such as the most likely to complete, made a
+    policy that ends the mission for this one); None past `limit` expansions."""
+    g = _Graph(model, objective)
+    return _completed(g, g.add(model.init), limit, prefer)
+
+
+def _completed(g: _Graph, root: int, limit: int, prefer: dict[State, int] | None = None) -> dict[State, int] | None:
+    """The greedy policy for the optimistic bound, made closed: from the root, each state takes its greedy choice,
+    and a state it reaches that is not expanded yet is expanded (its choice then greedy for its successors'
+    heuristic bounds), until every state it reaches is absorbing; None past `limit` expansions. Its value is
+    evaluated exactly (`evaluate`): a policy of the model, so an upper bound of a least cost."""
+    policy: dict[State, int] = {}
+    seen = {root}
+    todo = [root]
+    while todo:
+        i = todo.pop()
+        if g.choices[i] is None:
+            if g.expanded >= limit:
+                return None
+            g.expand(i)
+            g.backup(i)
+        cs = g.choices[i]
+        if not cs:
+            continue
+        if g.best[i] < 0:
+            g.backup(i)
+        k = g.best[i]
+        if prefer is not None and g.keys[i] in prefer:
+            k = next((n for n, c in enumerate(cs) if c[0] == prefer[g.keys[i]]), k)
+        _, _, outs = cs[k]
+        policy[g.keys[i]] = cs[k][0]
+        for _, j in outs:
+            if j not in seen:
+                seen.add(j)
+                todo.append(j)
+    return policy
+
+
 def _policy(g: _Graph, root: int) -> tuple[dict[State, int], float]:
     """The greedy policy for the pessimistic bound (the lower bound of a probability, the upper bound of a cost),
     made to progress: in each state, among the choices that keep that bound (within a tolerance), one that leads
@@ -289,16 +336,27 @@ def _policy(g: _Graph, root: int) -> tuple[dict[State, int], float]:
         best = max(qs) if prob else min(qs)
         fallback[i] = qs.index(best)
         tol = 1e-9 * max(1.0, abs(best)) if not math.isinf(best) else 0.0
-        keeps[i] = [k for k, q in enumerate(qs) if abs(q - best) <= tol or q == best]
-    changed = True
+        keeps[i] = [k for k, q in enumerate(qs) if q == best or abs(q - best) <= tol]
+    # breadth first backwards from the targets along kept choices: rank = fewest steps to a target, and the kept
+    # choice that leads there
     choice = [-1] * n
-    while changed:
-        changed = False
-        for i in range(n):
-            for k in keeps[i]:
-                r = min((rank[j] for p, j in g.choices[i][k][2] if p > 0), default=INF) + 1
-                if r < rank[i]:
-                    rank[i], choice[i], changed = r, k, True
+    back: list[list[tuple[int, int]]] = [[] for _ in range(n)]
+    for i in range(n):
+        for k in keeps[i]:
+            for p, j in g.choices[i][k][2]:
+                if p > 0:
+                    back[j].append((i, k))
+    frontier = [i for i in range(n) if rank[i] == 0]
+    depth = 0
+    while frontier:
+        depth += 1
+        nxt = []
+        for j in frontier:
+            for i, k in back[j]:
+                if rank[i] == INF:
+                    rank[i], choice[i] = depth, k
+                    nxt.append(i)
+        frontier = nxt
     policy: dict[State, int] = {}
     seen = {root}
     todo = [root]
@@ -343,4 +401,80 @@ def _policy(g: _Graph, root: int) -> tuple[dict[State, int], float]:
     return policy, value[root]
 
 
-__all__ = ["Budget", "Objective", "Solved", "close", "solve"]
+def evaluate(model: Explicit, policy: dict[State, int], objective: Objective) -> float:
+    """A deterministic policy's value for another objective, on the states it reaches (each named state takes its
+    action; a state it does not name is absorbing, as in the chain Storm builds from its module): the probability
+    of reaching the target, or the expected reward until it (infinite if it is missed with positive probability).
+    It is a policy of the model, so its value bounds the optimum (below for a probability, above for a cost)."""
+    prob = objective.kind == "prob"
+    ids: dict[State, int] = {}
+    keys: list[State] = []
+    step: list[tuple[float, tuple[tuple[float, int], ...]] | None] = []
+    fixed: list[float] = []
+
+    def add(t: State) -> int:
+        if t in ids:
+            return ids[t]
+        ids[t] = len(keys)
+        keys.append(t)
+        step.append(None)
+        fixed.append(0.0)
+        todo.append(t)
+        return ids[t]
+
+    todo: list[State] = []
+    add(model.init)
+    while todo:
+        t = todo.pop()
+        i = ids[t]
+        if objective.target(t):
+            fixed[i] = 1.0 if prob else 0.0
+            continue
+        if t not in policy:
+            fixed[i] = 0.0 if prob else INF  # absorbing without the target
+            continue
+        action = policy[t]
+        outs = next((o for a, o in model.expand(t) if a == action), None)
+        if outs is None:
+            fixed[i] = 0.0 if prob else INF
+            continue
+        r = 0.0 if prob else _reward(model, objective, action, t, outs)
+        step[i] = (r, tuple((p, add(u)) for p, u in outs))
+    n = len(keys)
+    if not prob:  # the target missed with positive probability: an infinite expected reward
+        back: list[list[int]] = [[] for _ in range(n)]
+        for i in range(n):
+            if step[i] is not None:
+                for p, j in step[i][1]:
+                    if p > 0:
+                        back[j].append(i)
+
+        def closure(seeds: list[int]) -> set[int]:
+            seen, todo_ = set(seeds), list(seeds)
+            while todo_:
+                for k in back[todo_.pop()]:
+                    if k not in seen:
+                        seen.add(k)
+                        todo_.append(k)
+            return seen
+
+        reaches = closure([i for i in range(n) if step[i] is None and fixed[i] == 0.0])
+        for i in closure([i for i in range(n) if i not in reaches]):
+            fixed[i], step[i] = INF, None
+    value = [fixed[i] if step[i] is None else 0.0 for i in range(n)]
+    for _ in range(100_000):
+        delta = 0.0
+        for i in reversed(range(n)):
+            if step[i] is None:
+                continue
+            r, outs = step[i]
+            v = r + sum(p * value[j] for p, j in outs)
+            if math.isinf(v) or abs(v - value[i]) > delta:
+                delta = INF if math.isinf(v) else abs(v - value[i])
+            value[i] = v
+        if delta <= 1e-14:
+            break
+    return value[0]
+
+
+__all__ = ["Budget", "Objective", "Solved", "close", "completed", "evaluate", "solve"]

@@ -19,7 +19,7 @@ from amarlc.ir.formula import And as FAnd
 from amarlc.ir.formula import Atom, Const, Formula, Implies
 from amarlc.ir.formula import Not as FNot
 from amarlc.ir.formula import Or as FOr
-from amarlc.search.explicit import Explicit, State, compile_model
+from amarlc.search.explicit import Explicit, State, compile_model, quotient
 from amarlc.search.problem import Problem
 from amarlc.search.stochastic import Objective
 
@@ -33,7 +33,8 @@ class Stochastic:
 
     @cached_property
     def model(self) -> Explicit:
-        return compile_model(self.encoded.ir)
+        """The generated model, as its quotient by the agents' codes nothing tells apart (amarlc.search.explicit)."""
+        return quotient(compile_model(self.encoded.ir), self.encoded.groups, len(self.problem.locations))
 
     @cached_property
     def _counters(self) -> list[tuple[int, int]]:

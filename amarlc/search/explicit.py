@@ -85,6 +85,9 @@ class Explicit:
     rewards: dict[str, tuple[dict[int, list[tuple[Callable[[State], bool], float]]], bool]]  # per structure:
     # action index -> (guard, value) items, and whether it has state rewards (not searched)
     end_action: int
+    plain: "Explicit | None" = None  # a quotient (see `quotient`): the model it reduces
+    canonical: Callable[[State], State] | None = None  # a plain state -> its class's representative
+    merged: tuple[str, ...] = ()  # what the quotient merges, in words
 
     def reward(self, structure: str, action: int, s: State) -> float:
         items, _ = self.rewards[structure]
@@ -95,8 +98,10 @@ class Explicit:
         return " & ".join((n if v else f"!{n}") if b else f"{n}={v}" for n, b, v in zip(self.names, self.booleans, s))
 
 
-def compile_model(ir: ModelIR) -> Explicit:
-    """The ModelIR's commands as one generated function (a state's enabled choices, in the model's order)."""
+def compile_model(ir: ModelIR, reduce: "_Reduction | None" = None) -> Explicit:
+    """The ModelIR's commands as one generated function (a state's enabled choices, in the model's order); with
+    `reduce` (see `quotient`), the successors an update can make outside the quotient are mapped to their
+    representatives in the generated code itself."""
     p = _Printer(ir)
     n = len(ir.variables)
     unpack = (", ".join(f"v{i}" for i in range(n)) + ("," if n == 1 else "")) + " = s"
@@ -116,7 +121,10 @@ def compile_model(ir: ModelIR) -> Explicit:
             for name, e in u.assignments:
                 i = p.index[name]
                 new[i] = f"(1 if {p.py(e)} else 0)" if booleans[i] else p.py(e)
-            outs.append(f"({float(u.probability)!r}, ({', '.join(new)}{',' if n == 1 else ''}))")
+            succ = f"({', '.join(new)}{',' if n == 1 else ''})"
+            if reduce is not None and reduce.touches(u):
+                succ = f"_canonical({succ})"
+            outs.append(f"({float(u.probability)!r}, {succ})")
         body.append(f"        out.append(({act[c.action]}, ({', '.join(outs)},)))")
         if c.action != "stop":
             body.append("        en = True")
@@ -127,7 +135,7 @@ def compile_model(ir: ModelIR) -> Explicit:
         body.append(f"    if {p.py(c.guard)}:")
         body.append(f"        out.append(({act['end']}, ((1.0, s),)))")
     body.append("    return out")
-    scope: dict = {}
+    scope: dict = {"_canonical": reduce.canonical if reduce is not None else None}
     exec(compile("\n".join(body), "<amarlc model>", "exec"), scope)  # noqa: S102 - our own generated code
     expand = scope["expand"]
 
@@ -162,10 +170,64 @@ def compile_model(ir: ModelIR) -> Explicit:
                     act.get("end", -1))
 
 
+@dataclass(frozen=True)
+class _Reduction:
+    """What `quotient` merges: per sorted group its slots and code -> representative, per counted group the
+    representative's slot and the slots merged into it."""
+
+    sorted_maps: tuple[tuple[tuple[int, ...], dict[int, int]], ...]
+    counted_maps: tuple[tuple[int, tuple[int, ...]], ...]
+    names: tuple[str, ...]  # the model's variables
+
+    def canonical(self, s: State) -> State:
+        out = None
+        for slots, rep in self.sorted_maps:
+            values = [s[i] for i in slots]
+            mapped = [rep.get(v, v) for v in values]
+            if mapped != values:
+                out = list(s) if out is None else out
+                for i, v in zip(slots, sorted(mapped)):
+                    out[i] = v
+        for keep, others in self.counted_maps:
+            extra = sum(s[i] for i in others)
+            if extra:
+                out = list(s) if out is None else out
+                out[keep] += extra
+                for i in others:
+                    out[i] = 0
+        return s if out is None else tuple(out)
+
+    def touches(self, u) -> bool:
+        """Whether an update can take a representative outside the quotient: it puts a merged code into a sorted
+        group (a literal of its assignments), or a count into a merged code's variable. Every other update keeps
+        a representative one (the search starts from one and only ever expands representatives)."""
+        merged_slots = {self.names[i] for _, others in self.counted_maps for i in others}
+        for name, e in u.assignments:
+            if name in merged_slots:
+                return True
+            for slots, rep in self.sorted_maps:
+                if name in {self.names[i] for i in slots} and any(isinstance(x, Lit) and not isinstance(x.value, bool)
+                                                                    and x.value in rep for x in _walk(e)):
+                    return True
+        return False
+
+
+def _walk(e: Expr):
+    yield e
+    if isinstance(e, Op):
+        for a in e.args:
+            yield from _walk(a)
+
+
 def policy_module(model: Explicit, policy: dict[State, int]) -> str:
     """A deterministic policy (state -> action index) as a PRISM module that synchronises on every action of the
     model and allows, in each state the policy names, only its action; composed with the model, Storm builds
-    exactly the chain the policy induces, with the model's labels and rewards."""
+    exactly the chain the policy induces, with the model's labels and rewards. A policy of a quotient is written
+    as the policy of the plain model it induces (each plain state takes its representative's action), so that
+    Storm's re-check is on the plain model, independent of the reduction."""
+    if model.plain is not None:
+        policy = plain_policy(model, policy)
+        model = model.plain
     by_action: dict[int, list[State]] = {}
     for s, a in policy.items():
         by_action.setdefault(a, []).append(s)
@@ -192,4 +254,142 @@ def with_policy(model_text: str, module: str) -> str:
     return zeros.rstrip("\n") + "\n\n" + module
 
 
-__all__ = ["POLICY_FLAG", "Explicit", "State", "compile_model", "policy_module", "with_policy"]
+# --- the quotient: codes of agents that nothing tells apart ---------------------------------------------------
+
+_COMPARE = {"=", "!=", "<", "<=", ">", ">="}
+_HOLDS = {"=": lambda a, b: a == b, "!=": lambda a, b: a != b, "<": lambda a, b: a < b, "<=": lambda a, b: a <= b,
+          ">": lambda a, b: a > b, ">=": lambda a, b: a >= b}
+_FLIP = {"=": "=", "!=": "!=", "<": ">", "<=": ">=", ">": "<", ">=": "<="}
+
+
+def _reads(e: Expr) -> set[str]:
+    if isinstance(e, Var):
+        return {e.name}
+    if isinstance(e, Op):
+        return set().union(*(_reads(a) for a in e.args))
+    return set()
+
+
+def _literal(e: Expr, constants: dict[str, int]) -> int | None:
+    if isinstance(e, Lit) and not isinstance(e.value, bool) and isinstance(e.value, int):
+        return e.value
+    if isinstance(e, Var) and e.name in constants:
+        return int(constants[e.name])
+    return None
+
+
+def quotient(model: Explicit, groups, locations: int) -> Explicit:
+    """The model with the codes of each agent group merged where no guard, label or reward can tell them apart (a
+    damaged agent stands where it was damaged; unless a requirement reads that place, where it stands is
+    irrelevant): a state's representative replaces each merged code by the least code of its class. `groups` are
+    the layout's agent groups (amarlc.encode.layout.AgentGroup), `locations` the number of locations (a code is a
+    location plus `locations` times a status: codes merge only within one status).
+
+    Sound because a group's variables hold a multiset of codes (a single agent, a sorted tuple, or counts per
+    code: amarlc.encode.layout.Group) that the commands move one member at a time, and two codes of one class give
+    every guard, label and reward guard the same truth value (they read a sorted slot only by comparing it with a
+    literal, a counted code's variable not at all): a state and its representative have the same labels, the
+    same enabled actions with the same rewards, and successors with the same representatives, so the quotient is
+    a probabilistic bisimulation of the plain model and every probability and expected reward is the same in
+    both. A group whose variables are read any other way (or whose variables feed another variable's update) is
+    left as it is."""
+    ir = model.ir
+    constants = {c.name: c.value for c in ir.constants}
+    index = {v.name: i for i, v in enumerate(ir.variables)}
+    observed = [c.guard for c in ir.commands] + [lab.expr for lab in ir.labels] + [f.expr for f in ir.formulas] + \
+        [item.guard for r in ir.rewards for item in r.items]
+    owner = {v: g for g in groups for v in g.variables}
+    comparisons: dict[str, set[tuple[str, int]]] = {g.name: set() for g in groups}
+    opaque: set[str] = set()  # groups read in a way this analysis does not follow
+    mentioned: set[str] = set()  # variables read by guards, labels or rewards
+
+    def visit(e: Expr) -> None:
+        if isinstance(e, Var):
+            mentioned.add(e.name)
+            if e.name in owner and not owner[e.name].counted:
+                opaque.add(owner[e.name].name)
+            return
+        if not isinstance(e, Op):
+            return
+        if e.op in _COMPARE and len(e.args) == 2:
+            a, b = e.args
+            for x, y, op in ((a, b, e.op), (b, a, _FLIP[e.op])):
+                k = _literal(y, constants)
+                if isinstance(x, Var) and x.name in owner and not owner[x.name].counted and k is not None:
+                    mentioned.add(x.name)
+                    comparisons[owner[x.name].name].add((op, k))
+                    return
+        for x in e.args:
+            visit(x)
+
+    for e in observed:
+        visit(e)
+    for c in ir.commands:
+        for u in c.updates:
+            for name, e in u.assignments:
+                for v in _reads(e):
+                    if v in owner and (name not in owner or owner[name] is not owner[v]):
+                        opaque.add(owner[v].name)
+    sorted_maps: list[tuple[tuple[int, ...], dict[int, int]]] = []  # slots, code -> representative
+    counted_maps: list[tuple[int, tuple[int, ...]]] = []  # the representative's slot, the slots merged into it
+    merged: list[str] = []
+    for g in groups:
+        if g.name in opaque:
+            continue
+        slots = tuple(index[v] for v in g.variables)
+        if g.counted:
+            free = [c for c, v in enumerate(g.variables) if v not in mentioned and c >= locations]
+            by_status: dict[int, list[int]] = {}
+            for c in free:
+                by_status.setdefault(c // locations, []).append(c)
+            for codes in by_status.values():
+                if len(codes) > 1:
+                    counted_maps.append((slots[codes[0]], tuple(slots[c] for c in codes[1:])))
+                    merged.append(f"{g.name}: {len(codes)} codes")
+            continue
+        variable = ir.variables[slots[0]]
+        tests = sorted(comparisons[g.name])
+        classes: dict[tuple, list[int]] = {}
+        for code in range(int(variable.low or 0), int(variable.high or 0) + 1):
+            key = (code // locations, tuple(_HOLDS[op](code, k) for op, k in tests))
+            classes.setdefault(key, []).append(code)
+        rep = {code: codes[0] for codes in classes.values() if len(codes) > 1 for code in codes[1:]}
+        if rep:
+            sorted_maps.append((slots, rep))
+            merged.append(f"{g.name}: {sum(len(c) for c in classes.values() if len(c) > 1)} codes into "
+                          f"{sum(1 for c in classes.values() if len(c) > 1)}")
+    if not sorted_maps and not counted_maps:
+        return model
+    reduction = _Reduction(tuple(sorted_maps), tuple(counted_maps), model.names)
+    reduced = compile_model(ir, reduction)
+    return Explicit(ir, model.names, model.booleans, reduction.canonical(model.init), model.actions, reduced.expand,
+                    model.labels, model.rewards, model.end_action, model, reduction.canonical, tuple(merged))
+
+
+def plain_policy(model: Explicit, policy: dict[State, int]) -> dict[State, int]:
+    """A quotient's policy as a policy of the plain model: from the plain initial state, each state takes its
+    representative's action (the same action: a state and its representative enable the same ones), and the plain
+    states that reaches are explored; a representative the policy does not name is absorbing there too."""
+    plain, canonical = model.plain, model.canonical
+    assert plain is not None and canonical is not None
+    out: dict[State, int] = {}
+    seen = {plain.init}
+    todo = [plain.init]
+    while todo:
+        s = todo.pop()
+        action = policy.get(canonical(s))
+        if action is None:
+            continue
+        out[s] = action
+        for a, outcomes in plain.expand(s):
+            if a != action:
+                continue
+            for _, t in outcomes:
+                if t not in seen:
+                    seen.add(t)
+                    todo.append(t)
+    return out
+
+
+__all__ = ["POLICY_FLAG", "Explicit", "State", "compile_model", "plain_policy", "policy_module", "quotient",
+           "with_policy"]

@@ -19,6 +19,9 @@ robots, the stochastic engine on Q1 (greatest probability of completing) and R1 
 
     python bench/scale.py --damage-only --timeout 60
 
+Last, the shipped infiltration and search-rescue with damage on their risky doors against themselves as shipped
+(bench/damage_examples.py; the goal: within 3 times the time).
+
 The patrol family: a ring of N points with chords, k robots of one type spread over it, two points in a
 risky zone; every point visited at least 3 times, none more than 4, no robot left in the zone at the end;
 least expected battery (R1) and risk (R2). Each configuration runs `amarlc check --json` with each
@@ -94,7 +97,7 @@ BASELINE_DAMAGE = textwrap.dedent("""
 
 
 def measure(cmd: list[str], timeout: float, cwd: Path | None = None, limit_kb: int | None = None) -> dict:
-    """Run cmd in its own process: exit code, wall seconds, peak memory (MB), stdout, stderr; a run over the
+    """Run cmd in its own process: exit code, wall seconds, CPU seconds, peak memory (MB), stdout, stderr; a run over the
     time limit is killed (with its process group) and reported as such."""
     with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err:
         start = time.perf_counter()
@@ -115,7 +118,8 @@ def measure(cmd: list[str], timeout: float, cwd: Path | None = None, limit_kb: i
         proc.returncode = os.waitstatus_to_exitcode(status)
         out.seek(0)
         err.seek(0)
-        return {"rc": proc.returncode, "seconds": wall, "peak_mb": usage.ru_maxrss / 1024, "timed_out": timed_out,
+        return {"rc": proc.returncode, "seconds": wall, "cpu": usage.ru_utime + usage.ru_stime,
+                "peak_mb": usage.ru_maxrss / 1024, "timed_out": timed_out,
                 "stdout": out.read().decode(), "stderr": err.read().decode()}
 
 
@@ -465,15 +469,21 @@ def main() -> None:
         return
     print(f"# bench/scale.py on {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at the start\n",
           flush=True)
+    sys.path.insert(0, str(ROOT))
+    from bench.damage_examples import damage_examples  # the third table with damage (its own module)
+
     if args.damage_only:
         map_a_with_damage(args.map_timeout)
         stochastic_patrol(args.damage_points, args.robots, args.timeout)
+        damage_examples(args.map_timeout)
         return
     if not args.family_only:
         map_a(not args.no_baseline, args.map_timeout)
         map_a_with_damage(args.map_timeout)
     patrol(args.points, args.robots, args.timeout)
     stochastic_patrol(args.damage_points, args.robots, args.timeout)
+    if not args.family_only:
+        damage_examples(args.map_timeout)
     print(f"\nload average {os.getloadavg()[0]:.1f} at the end (above {os.cpu_count()}: measured under contention)")
 
 

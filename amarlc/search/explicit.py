@@ -15,13 +15,13 @@ than `stop` enabled; it is computed from the enabled commands instead of re-eval
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Callable
 
 from amarlc.diagnostics import UnsupportedError
 from amarlc.encode.ir import ModelIR
-from amarlc.ir.expr import Expr, Lit, Op, Var
+from amarlc.ir.expr import TRUE, Expr, Lit, Op, Var
 
 State = tuple[int, ...]
 POLICY_FLAG = "amarlc_policy_on"  # the policy module's one variable (constant: it adds no state)
@@ -88,8 +88,13 @@ class Explicit:
     plain: "Explicit | None" = None  # a quotient (see `quotient`): the model it reduces
     canonical: Callable[[State], State] | None = None  # a plain state -> its class's representative
     merged: tuple[str, ...] = ()  # what the quotient merges, in words
+    fixed: dict[str, dict[int, float]] = field(default_factory=dict)  # per structure, the actions whose reward
+    # items are all guarded by `true`: their total (no guard to evaluate)
 
     def reward(self, structure: str, action: int, s: State) -> float:
+        fixed = self.fixed.get(structure)
+        if fixed is not None and action in fixed:
+            return fixed[action]
         items, _ = self.rewards[structure]
         return sum(value for guard, value in items.get(action, ()) if guard(s))
 
@@ -153,21 +158,29 @@ def compile_model(ir: ModelIR, reduce: "_Reduction | None" = None) -> Explicit:
         fn = sc["f"]
         labels[lab.name] = (lambda fn: lambda s: fn(s, stuck_of))(fn)
     rewards = {}
+    fixed: dict[str, dict[int, float]] = {}
     for r in ir.rewards:
         per: dict[int, list] = {}
         has_state = False
+        guarded: set[int] = set()
+        totals: dict[int, float] = {}
         for item in r.items:
             if item.action is None:
                 has_state = True
                 continue
+            if item.guard == TRUE:
+                totals[act[item.action]] = totals.get(act[item.action], 0.0) + float(item.value)
+            else:
+                guarded.add(act[item.action])
             code = f"def g(s):\n    {unpack}\n    return bool({p.py(item.guard)})"
             sc = {}
             exec(compile(code, f"<reward {r.name}>", "exec"), sc)  # noqa: S102
             per.setdefault(act[item.action], []).append((sc["g"], float(item.value)))
         rewards[r.name] = (per, has_state)
+        fixed[r.name] = {a: v for a, v in totals.items() if a not in guarded}
     init = tuple(int(v.init) for v in ir.variables)
     return Explicit(ir, tuple(v.name for v in ir.variables), booleans, init, tuple(actions), expand, labels, rewards,
-                    act.get("end", -1))
+                    act.get("end", -1), fixed=fixed)
 
 
 @dataclass(frozen=True)
@@ -363,7 +376,8 @@ def quotient(model: Explicit, groups, locations: int) -> Explicit:
     reduction = _Reduction(tuple(sorted_maps), tuple(counted_maps), model.names)
     reduced = compile_model(ir, reduction)
     return Explicit(ir, model.names, model.booleans, reduction.canonical(model.init), model.actions, reduced.expand,
-                    model.labels, model.rewards, model.end_action, model, reduction.canonical, tuple(merged))
+                    model.labels, model.rewards, model.end_action, model, reduction.canonical, tuple(merged),
+                    model.fixed)
 
 
 def plain_policy(model: Explicit, policy: dict[State, int]) -> dict[State, int]:

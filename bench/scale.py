@@ -341,24 +341,49 @@ def map_a_with_damage(timeout: float) -> None:
     print()
 
 
-def stochastic_patrol(points: list[int], robots: list[int], timeout: float) -> None:
+def stochastic_patrol(points: list[int], robots: list[int], timeout: float, storm: bool = True) -> None:
+    """The stochastic engine alone on Q1 and R1 of each ring and team; with `storm`, also Storm's sparse engine on the
+    whole (plain) model for Q1, from the smallest team up until it fails on a ring (its model only grows), within
+    3 GB: the engine's value must be Storm's."""
     print(f"## Stochastic patrol (the family above, `damage 0.02` on the risky routes; limit {timeout:.0f} s)\n")
     print(f"{'points':>6} {'robots':>6} {'expanded':>9} {'seconds':>8} {'peak MB':>8}  Q1 (Pmax complete), R1 (>= 0.8); "
           "engine")
+    agree = []
     with tempfile.TemporaryDirectory() as tmp:
         for n in points:
+            storm_failed = not storm
             for k in robots:
                 mission = damage_family(n, k, Path(tmp))
                 m, doc = _engine_alone(mission, "Q1,R1", timeout)
+                q1 = None
                 if doc is None:
                     print(f"{n:>6} {k:>6} {'':>9} {m['seconds']:>8.1f} {m['peak_mb']:>8.0f}  {_failure(m)}", flush=True)
+                else:
+                    explored = max((row.get("explored", 0) for row in doc["rows"].values()), default=0)
+                    rows = "; ".join(f"{rid}: {_row_text(row)}" for rid, row in doc["rows"].items())
+                    q1 = doc["rows"].get("Q1", {}).get("value")
+                    print(f"{n:>6} {k:>6} {explored:>9,} {m['seconds']:>8.1f} {m['peak_mb']:>8.0f}  {rows}; search "
+                          f"(stochastic), Storm re-checks", flush=True)
+                if storm_failed:
                     continue
-                explored = max((row.get("explored", 0) for row in doc["rows"].values()), default=0)
-                rows = "; ".join(f"{rid}: {_row_text(row)}" for rid, row in doc["rows"].items())
-                print(f"{n:>6} {k:>6} {explored:>9,} {m['seconds']:>8.1f} {m['peak_mb']:>8.0f}  {rows}; search "
-                      f"(stochastic), Storm re-checks", flush=True)
+                m = measure([sys.executable, "-c", BASELINE_DAMAGE, str(mission), str(Path(tmp) / "plain.prism"),
+                             json.dumps(['Pmax=? [F "done"]'])], timeout, limit_kb=3_000_000)
+                if m["rc"] != 0:
+                    storm_failed = True
+                    print(f"{n:>6} {k:>6} {'Storm':>9} {m['seconds']:>8.1f} {m['peak_mb']:>8.0f}  Storm's sparse engine on "
+                          f"the whole model: {_failure(m)} (not tried with more robots)", flush=True)
+                    continue
+                base = json.loads(m["stdout"].strip().splitlines()[-1])
+                same = q1 is not None and abs(q1 - base["values"][0]) <= 1e-6
+                if q1 is not None:
+                    agree.append(same)
+                print(f"{n:>6} {k:>6} {'Storm':>9} {m['seconds']:>8.1f} {m['peak_mb']:>8.0f}  Storm's sparse engine on the "
+                      f"whole model: Q1 {base['values'][0]:.6g} ({base['states']:,} states)"
+                      + ("" if q1 is None else f"; the engine's value {'equal' if same else 'DIFFERS'}"), flush=True)
     print("\nR2 (battery until the mission is over) is left out: the stochastic engine's bound for it is 0 and it "
           "does not answer it at these sizes (see the map A rows).")
+    if agree:
+        print(f"Storm and the stochastic engine agree on Q1 wherever both answered ({len(agree)} teams): {all(agree)}")
 
 
 # --- the patrol family ----------------------------------------------------------------------------

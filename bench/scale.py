@@ -20,6 +20,9 @@ robots, the stochastic engine on Q1 (greatest probability of completing) and R1 
 
     python bench/scale.py --damage-only --timeout 60
 
+Last, the shipped infiltration and search-rescue with damage on their risky doors against themselves as shipped
+(bench/damage_examples.py; the goal: within 3 times the time).
+
 The patrol family: a ring of N points with chords, k robots of one type spread over it, two points in a
 risky zone; every point visited at least 3 times, none more than 4, no robot left in the zone at the end;
 least expected battery (R1) and risk (R2). Each configuration runs `amarlc check --json` with each
@@ -95,7 +98,7 @@ BASELINE_DAMAGE = textwrap.dedent("""
 
 
 def measure(cmd: list[str], timeout: float, cwd: Path | None = None, limit_kb: int | None = None) -> dict:
-    """Run cmd in its own process: exit code, wall seconds, peak memory (MB), stdout, stderr; a run over the
+    """Run cmd in its own process: exit code, wall seconds, CPU seconds, peak memory (MB), stdout, stderr; a run over the
     time limit is killed (with its process group) and reported as such."""
     with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err:
         start = time.perf_counter()
@@ -116,7 +119,8 @@ def measure(cmd: list[str], timeout: float, cwd: Path | None = None, limit_kb: i
         proc.returncode = os.waitstatus_to_exitcode(status)
         out.seek(0)
         err.seek(0)
-        return {"rc": proc.returncode, "seconds": wall, "peak_mb": usage.ru_maxrss / 1024, "timed_out": timed_out,
+        return {"rc": proc.returncode, "seconds": wall, "cpu": usage.ru_utime + usage.ru_stime,
+                "peak_mb": usage.ru_maxrss / 1024, "timed_out": timed_out,
                 "stdout": out.read().decode(), "stderr": err.read().decode()}
 
 
@@ -349,24 +353,49 @@ def map_a_with_damage(timeout: float) -> None:
     print()
 
 
-def stochastic_patrol(points: list[int], robots: list[int], timeout: float) -> None:
+def stochastic_patrol(points: list[int], robots: list[int], timeout: float, storm: bool = True) -> None:
+    """The stochastic engine alone on Q1 and R1 of each ring and team; with `storm`, also Storm's sparse engine on the
+    whole (plain) model for Q1, from the smallest team up until it fails on a ring (its model only grows), within
+    3 GB: the engine's value must be Storm's."""
     print(f"## Stochastic patrol (the family above, `damage 0.02` on the risky routes; limit {timeout:.0f} s)\n")
     print(f"{'points':>6} {'robots':>6} {'expanded':>9} {'seconds':>8} {'peak MB':>8}  Q1 (Pmax complete), R1 (>= 0.8); "
           "engine")
+    agree = []
     with tempfile.TemporaryDirectory() as tmp:
         for n in points:
+            storm_failed = not storm
             for k in robots:
                 mission = damage_family(n, k, Path(tmp))
                 m, doc = _engine_alone(mission, "Q1,R1", timeout)
+                q1 = None
                 if doc is None:
                     print(f"{n:>6} {k:>6} {'':>9} {m['seconds']:>8.1f} {m['peak_mb']:>8.0f}  {_failure(m)}", flush=True)
+                else:
+                    explored = max((row.get("explored", 0) for row in doc["rows"].values()), default=0)
+                    rows = "; ".join(f"{rid}: {_row_text(row)}" for rid, row in doc["rows"].items())
+                    q1 = doc["rows"].get("Q1", {}).get("value")
+                    print(f"{n:>6} {k:>6} {explored:>9,} {m['seconds']:>8.1f} {m['peak_mb']:>8.0f}  {rows}; search "
+                          f"(stochastic), Storm re-checks", flush=True)
+                if storm_failed:
                     continue
-                explored = max((row.get("explored", 0) for row in doc["rows"].values()), default=0)
-                rows = "; ".join(f"{rid}: {_row_text(row)}" for rid, row in doc["rows"].items())
-                print(f"{n:>6} {k:>6} {explored:>9,} {m['seconds']:>8.1f} {m['peak_mb']:>8.0f}  {rows}; search "
-                      f"(stochastic), Storm re-checks", flush=True)
+                m = measure([sys.executable, "-c", BASELINE_DAMAGE, str(mission), str(Path(tmp) / "plain.prism"),
+                             json.dumps(['Pmax=? [F "done"]'])], timeout, limit_kb=3_000_000)
+                if m["rc"] != 0:
+                    storm_failed = True
+                    print(f"{n:>6} {k:>6} {'Storm':>9} {m['seconds']:>8.1f} {m['peak_mb']:>8.0f}  Storm's sparse engine on "
+                          f"the whole model: {_failure(m)} (not tried with more robots)", flush=True)
+                    continue
+                base = json.loads(m["stdout"].strip().splitlines()[-1])
+                same = q1 is not None and abs(q1 - base["values"][0]) <= 1e-6
+                if q1 is not None:
+                    agree.append(same)
+                print(f"{n:>6} {k:>6} {'Storm':>9} {m['seconds']:>8.1f} {m['peak_mb']:>8.0f}  Storm's sparse engine on the "
+                      f"whole model: Q1 {base['values'][0]:.6g} ({base['states']:,} states)"
+                      + ("" if q1 is None else f"; the engine's value {'equal' if same else 'DIFFERS'}"), flush=True)
     print("\nR2 (battery until the mission is over) is left out: the stochastic engine's bound for it is 0 and it "
           "does not answer it at these sizes (see the map A rows).")
+    if agree:
+        print(f"Storm and the stochastic engine agree on Q1 wherever both answered ({len(agree)} teams): {all(agree)}")
 
 
 # --- the patrol family ----------------------------------------------------------------------------
@@ -477,15 +506,21 @@ def main() -> None:
         return
     print(f"# bench/scale.py on {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at the start\n",
           flush=True)
+    sys.path.insert(0, str(ROOT))
+    from bench.damage_examples import damage_examples  # the third table with damage (its own module)
+
     if args.damage_only:
         map_a_with_damage(args.map_timeout)
         stochastic_patrol(args.damage_points, args.robots, args.timeout)
+        damage_examples(args.map_timeout)
         return
     if not args.family_only:
         map_a(not args.no_baseline, args.map_timeout)
         map_a_with_damage(args.map_timeout)
     patrol(args.points, args.robots, args.timeout)
     stochastic_patrol(args.damage_points, args.robots, args.timeout)
+    if not args.family_only:
+        damage_examples(args.map_timeout)
     print(f"\nload average {os.getloadavg()[0]:.1f} at the end (above {os.cpu_count()}: measured under contention)")
 
 

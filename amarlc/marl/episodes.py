@@ -144,15 +144,15 @@ class StateIndex:
         from amarlc.marl.loop import index_put
 
         t = self._t
-        if 2 * (int(t.used[1]) + 1) > t.index.shape[1]:
+        if 2 * (int(t.used[1]) + 1) > t.index.shape[0]:
             t.reindex(_index_width(int(t.used[1]) + 1))
         if index_put(t.index, np.int64(key), np.int64(row)):
             t.used[1] += 1
 
     def items(self) -> list[tuple[int, int]]:
         idx = self._t.index
-        full = idx[0] >= 0
-        return list(zip(idx[0, full].tolist(), idx[1, full].tolist()))
+        full = idx[:, 0] >= 0
+        return list(zip(idx[full, 0].tolist(), idx[full, 1].tolist()))
 
     def keys(self) -> list[int]:
         return [k for k, _ in self.items()]
@@ -172,7 +172,7 @@ class Tables:
         self.pi = np.zeros((rows, width) if wolf else (1, 1))
         self.avg = np.zeros((rows, width) if wolf else (1, 1))
         self.count = np.zeros(rows if wolf else 1)
-        self.index = np.full((2, _index_width(rows)), -1, np.int64)  # state key -> row (loop.index_slot)
+        self.index = np.full((_index_width(rows), 2), -1, np.int64)  # state key -> row (loop.index_slot)
         self.used = np.zeros(2, np.int64)  # rows used, keys in the index
         self.copied = 0  # rows 0..copied-1 hold values partial policy reuse copied (experiments/reuse.py)
 
@@ -184,9 +184,9 @@ class Tables:
         """The state index rebuilt `width` wide (rows keep their numbers: the tables do not change)."""
         from amarlc.marl.loop import index_fill
 
-        full = self.index[0] >= 0
-        index = np.full((2, width), -1, np.int64)
-        index_fill(index, self.index[0, full].copy(), self.index[1, full].copy())
+        full = self.index[:, 0] >= 0
+        index = np.full((width, 2), -1, np.int64)
+        index_fill(index, self.index[full, 0].copy(), self.index[full, 1].copy())
         self.index = index
 
     def grow(self) -> None:
@@ -204,8 +204,8 @@ class Tables:
 
     def arrays(self) -> dict[str, np.ndarray]:
         u = int(self.used[0])
-        full = self.index[0] >= 0
-        keys, rows = self.index[0, full], self.index[1, full]
+        full = self.index[:, 0] >= 0
+        keys, rows = self.index[full, 0], self.index[full, 1]
         order = np.argsort(rows, kind="stable")
         out = {"Q": self.Q[:u], "state_key": keys[order], "row": rows[order]}
         if self.algo == "wolf":
@@ -226,7 +226,7 @@ class Tables:
             t.pi[:u], t.avg[:u], t.count[:u] = a["pi"], a["average_pi"], a["visits"]
         t.copied = int(a["copied_rows"]) if "copied_rows" in getattr(a, "files", a) else 0
         keys, rows = np.asarray(a["state_key"], np.int64), np.asarray(a["row"], np.int64)
-        t.index = np.full((2, max(t.index.shape[1], _index_width(len(keys)))), -1, np.int64)
+        t.index = np.full((max(t.index.shape[0], _index_width(len(keys))), 2), -1, np.int64)
         index_fill(t.index, keys, rows)
         t.used[0], t.used[1] = u, len(keys)
         return t

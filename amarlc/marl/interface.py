@@ -95,7 +95,7 @@ class Learner(NamedTuple):
     pi: np.ndarray  # WoLF-PHC only (else 1 x 1)
     avg: np.ndarray
     count: np.ndarray
-    index: np.ndarray  # (2, W) int64: state key -> row, an open-addressing hash table (`loop.index_slot`)
+    index: np.ndarray  # (W, 2) int64: state key -> row, an open-addressing hash table (`loop.index_slot`)
     used: np.ndarray  # (2,) rows used, keys in the index
     learn: bool
     copied: int  # rows 0..copied-1: values copied by partial policy reuse (Schedule.reuse_exploit)

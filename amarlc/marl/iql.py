@@ -16,6 +16,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from amarlc.marl import mt
+
 
 @njit(cache=True, inline="always")
 def best_value_at(Q, row, allowed, i):
@@ -39,12 +41,12 @@ def update_at(Q, row, a, r, next_row, next_allowed, i, terminal, alpha, gamma):
 
 
 @njit(cache=True, inline="always")
-def uniform_at(allowed, i):
+def uniform_at(allowed, i, rng):
     """A uniformly random action among those allowed[i] allows."""
     n = 0
     for k in range(allowed.shape[1]):
         n += allowed[i, k] != 0
-    pick = int(np.random.random() * n)
+    pick = int(mt.random(rng) * n)
     for k in range(allowed.shape[1]):
         if allowed[i, k]:
             if pick == 0:
@@ -54,10 +56,10 @@ def uniform_at(allowed, i):
 
 
 @njit(cache=True, inline="always")
-def greedy_at(values, row, allowed, i):
+def greedy_at(values, row, allowed, i, rng):
     """argmax of values[row] over allowed actions, ties broken at random (uniform for an unseen state)."""
     if row < 0:
-        return uniform_at(allowed, i)
+        return uniform_at(allowed, i, rng)
     best = -np.inf
     choice, ties = 0, 0
     for k in range(allowed.shape[1]):
@@ -68,17 +70,17 @@ def greedy_at(values, row, allowed, i):
             best, choice, ties = v, k, 1
         elif v == best:
             ties += 1
-            if np.random.random() * ties < 1.0:
+            if mt.random(rng) * ties < 1.0:
                 choice = k
     return choice
 
 
 @njit(cache=True, inline="always")
-def choose_at(Q, row, allowed, i, epsilon):
+def choose_at(Q, row, allowed, i, epsilon, rng):
     """Epsilon-greedy inside the mask."""
-    if np.random.random() < epsilon:
-        return uniform_at(allowed, i)
-    return greedy_at(Q, row, allowed, i)
+    if mt.random(rng) < epsilon:
+        return uniform_at(allowed, i, rng)
+    return greedy_at(Q, row, allowed, i, rng)
 
 
 @njit(cache=True)
@@ -93,14 +95,14 @@ def update(Q, row, a, r, next_row, next_allowed, terminal, alpha, gamma):
 
 @njit(cache=True)
 def uniform(allowed):
-    return uniform_at(allowed.reshape((1, allowed.shape[0])), 0)
+    return uniform_at(allowed.reshape((1, allowed.shape[0])), 0, mt.from_numpy())
 
 
 @njit(cache=True)
 def greedy(values, row, allowed):
-    return greedy_at(values, row, allowed.reshape((1, allowed.shape[0])), 0)
+    return greedy_at(values, row, allowed.reshape((1, allowed.shape[0])), 0, mt.from_numpy())
 
 
 @njit(cache=True)
 def choose(Q, row, allowed, epsilon):
-    return choose_at(Q, row, allowed.reshape((1, allowed.shape[0])), 0, epsilon)
+    return choose_at(Q, row, allowed.reshape((1, allowed.shape[0])), 0, epsilon, mt.from_numpy())

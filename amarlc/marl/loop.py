@@ -46,7 +46,7 @@ from amarlc.ir.cond_program import (
 from amarlc.ir.cond_kernels import compare as _compare
 from amarlc.ir.cond_kernels import popcount as _popcount
 from amarlc.jit import loop_jit
-from amarlc.marl import iql, teamq, wolf
+from amarlc.marl import iql, mt, teamq, wolf
 from amarlc.marl.interface import IQL, MASK_NONE, MASK_PERMISSIVE, MASK_STRICT, TEAMQ, WOLF
 from amarlc.masks import trail
 
@@ -97,6 +97,19 @@ def mission_complete(ops, atoms, visits, collected, node_loc, node, damaged, sta
             stack[top] = v
             top += 1
     return stack[0]
+
+
+@njit(cache=True)
+def _static_condition(atoms, need):
+    """Whether the completion condition reads only what the team's progress (`_progress`) records: flags, and
+    visits up to what the mission needs (no agent counts), so that its value changes only with the progress."""
+    for x in range(atoms.shape[0]):
+        kind = atoms[x, 0]
+        if kind == AT_COUNT_AT or kind == AT_COUNT_DAMAGED:
+            return False
+        if kind == AT_VISITED and atoms[x, 4] > need[atoms[x, 1]]:
+            return False
+    return True
 
 
 @njit(cache=True)
@@ -199,12 +212,12 @@ def _progress(visits, need, vstride, collected, fstride):
 @njit(cache=True, inline="always")
 def index_slot(index, key):
     """Where state key `key` is in the state index, or the empty slot where it goes: `index` is an open-addressing
-    hash table (row 0 the keys, -1 where empty; row 1 their table rows; a power-of-two width), probed linearly
-    from the key's high bits times a Fibonacci constant (two array reads per lookup, against a numba dict's
-    hashing and locking)."""
-    mask = index.shape[1] - 1
+    hash table (a power-of-two number of slots, each a key, -1 where empty, and its table row side by side: one
+    cache line per lookup), probed linearly from the key's high bits times a Fibonacci constant (against a numba
+    dict's hashing and locking)."""
+    mask = index.shape[0] - 1
     h = ((key * -7046029254386353131) >> 32) & mask  # 0x9E3779B97F4A7C15 as a signed 64-bit number
-    while index[0, h] != key and index[0, h] != -1:
+    while index[h, 0] != key and index[h, 0] != -1:
         h = (h + 1) & mask
     return h
 
@@ -214,15 +227,15 @@ def _row(index, used, key, create, algo, pi, avg, allowed, ai):
     """The table row of a state key; a new row when `create` (else -1 for a state never met). `used`: rows used,
     then keys in the index; WoLF-PHC's policies start uniform over allowed[ai]."""
     h = index_slot(index, key)
-    if index[0, h] == key:
-        return index[1, h]
+    if index[h, 0] == key:
+        return index[h, 1]
     if not create:
         return -1
     row = used[0]
     used[0] += 1
     used[1] += 1
-    index[0, h] = key
-    index[1, h] = row
+    index[h, 0] = key
+    index[h, 1] = row
     if algo == WOLF:
         wolf.init_row_at(pi, avg, row, allowed, ai)
     return row
@@ -329,12 +342,13 @@ def _rows(algo, node, active, prog, N, P, M, mask_mode, comp_of, mstate, remaini
 
 
 @njit(cache=True, inline="always")
-def _choose(algo, Q, pi, rows, allowed, active, acts, acted, reward, eps, exploit_copied, copied, learn, K, joint):
-    """Every agent's action (Team-Q: the joint action; `joint`: room for its mask); `acted`: who acts in this
-    step; rewards reset."""
+def _choose(algo, Q, pi, rows, allowed, active, acts, acted, reward, eps, exploit_copied, copied, learn, K, joint,
+            jn, rng):
+    """Every agent's action (Team-Q: the joint action; `joint`, `jn`: its allowed joint actions, `teamq.choose_list`);
+    `acted`: who acts in this step; rewards reset."""
     if algo == TEAMQ:
-        ja = teamq.choose_into(Q, rows[0], allowed, 0.0 if exploit_copied and 0 <= rows[0] < copied else eps, K,
-                               joint)
+        ja = teamq.choose_list(Q, rows[0], allowed, 0.0 if exploit_copied and 0 <= rows[0] < copied else eps, K,
+                               joint, jn, rng)
         for i in range(acts.shape[0]):
             acts[i] = ja % K
             ja //= K
@@ -345,15 +359,17 @@ def _choose(algo, Q, pi, rows, allowed, active, acts, acted, reward, eps, exploi
             acts[i] = 0
         elif algo == IQL:
             eps_i = 0.0 if exploit_copied and 0 <= rows[i] < copied else eps
-            acts[i] = iql.choose_at(Q, rows[i], allowed, i, eps_i) if learn else iql.greedy_at(Q, rows[i], allowed, i)
+            acts[i] = iql.choose_at(Q, rows[i], allowed, i, eps_i, rng) if learn else \
+                iql.greedy_at(Q, rows[i], allowed, i, rng)
         elif algo == WOLF:
             eps_i = 0.0 if exploit_copied and 0 <= rows[i] < copied else eps
-            acts[i] = wolf.choose_at(pi, rows[i], allowed, i, eps_i) if learn else iql.greedy_at(pi, rows[i], allowed, i)
+            acts[i] = wolf.choose_at(pi, rows[i], allowed, i, eps_i, rng) if learn else \
+                iql.greedy_at(pi, rows[i], allowed, i, rng)
 
 
 @njit(cache=True, inline="always")
 def _take_action(i, u, k, j, g, node, succ, battery, idle_battery, battery_weight, left, reward, pending,
-                 route_damage, mask_mode, comp_of, col_of, mstate, nxt, remaining):
+                 route_damage, mask_mode, comp_of, col_of, mstate, nxt, remaining, rng):
     """Agent i, at node u, takes action k, committing abstract move j (0: none; the g-th of its gates): the
     battery it uses (returned), the move (damage drawn, to show on arrival; the masks advance), and it moves
     (to the node of its g-th gate)."""
@@ -362,7 +378,7 @@ def _take_action(i, u, k, j, g, node, succ, battery, idle_battery, battery_weigh
     left[i] -= used_now
     reward[i] -= battery_weight * used_now
     if j > 0:
-        o = 1 if np.random.random() < route_damage[i, j] else 0
+        o = 1 if mt.random(rng) < route_damage[i, j] else 0
         pending[i] = o
         if mask_mode == MASK_STRICT:
             c = comp_of[i]
@@ -435,11 +451,9 @@ def _end_step(i, v, node_flags, collected, reward, flag_reward, left, used_now, 
 
 
 @njit(cache=True, inline="always")
-def _finish_step(cond_ops, atoms, visits, collected, node_loc, node, damaged, stack, acted, active, reward,
-                 complete_reward, total_reward):
-    """After every agent stepped: whether the mission is complete (its completion reward to every agent that
-    acted) and whether the episode is finished (complete, or no agent can act), and the episode's reward."""
-    complete = mission_complete(cond_ops, atoms, visits, collected, node_loc, node, damaged, stack)
+def _finish_step(complete, acted, active, reward, complete_reward, total_reward):
+    """After every agent stepped, the mission complete or not: its completion reward to every agent that acted,
+    whether the episode is finished (complete, or no agent can act), and the episode's reward."""
     if complete:
         for i in range(acted.shape[0]):
             if acted[i]:
@@ -454,9 +468,10 @@ def _finish_step(cond_ops, atoms, visits, collected, node_loc, node, damaged, st
 
 @njit(cache=True, inline="always")
 def _learn_team(learn, finished, Q, pi, avg, rows, rows2, acts, reward, allowed2, node, active, prog, N, M, mask_mode,
-                comp_of, mstate, remaining, bstride, index, used, alpha, gamma, K, joint):
+                comp_of, mstate, remaining, bstride, index, used, alpha, gamma, K, joint, jn):
     """Team-Q's learning update after a step: the row of the team's new state (created when first met, unless
-    the episode is over), one joint update, and the new row becomes the current one."""
+    the episode is over), one joint update (which lists the new state's joint actions), and the new row becomes
+    the current one."""
     rows2[0] = _team_row(node, active, prog, N, M, mask_mode, comp_of, mstate, remaining, bstride, index, used,
                          learn and not finished, TEAMQ, pi, avg, allowed2)
     if learn:
@@ -465,7 +480,9 @@ def _learn_team(learn, finished, Q, pi, avg, rows, rows2, acts, reward, allowed2
         for i in range(acts.shape[0]):
             a += acts[i] * scale
             scale *= K
-        teamq.update_into(Q, rows[0], a, reward.sum(), rows2[0], allowed2, finished, alpha, gamma, K, joint)
+        teamq.update_list(Q, rows[0], a, reward.sum(), rows2[0], allowed2, finished, alpha, gamma, K, joint, jn)
+    else:
+        jn[1] = 0
     rows[0] = rows2[0]
 
 
@@ -551,15 +568,23 @@ def run_episodes(world, masks, keys, learner, schedule, watch, seed, e0, e1, met
     visits, last, totals = np.zeros(L, np.int64), np.zeros(L, np.int64), np.zeros(route_quantity.shape[2])
     allowed, allowed2 = np.zeros((n, K), np.int8), np.zeros((n, K), np.int8)
     stack = np.zeros(cond_ops.shape[0] + 1, np.bool_)
-    joint = np.zeros((1, K ** n if algo == TEAMQ else 1), np.int8)  # Team-Q: the joint actions' mask
+    joint, jn = np.zeros(K ** n if algo == TEAMQ else 1, np.int64), np.zeros(2, np.int64)  # Team-Q: joint actions
     fixed = (mask_mode == MASK_NONE or mask_mode == MASK_STRICT) and not veto.any() and not veto_of.any()
     fixed_allowed, fixed_gate = _fixed_tables(succ, gate, mask_mode, allowed_tab, comp_of, col_of, budget, live,
                                               route_source, route_target, must_move, L, veto) if fixed else \
         (np.zeros((1, 1, 1, 1), np.int8), np.zeros((1, 1, 1, 1), np.int64))
+    cond_static = _static_condition(atoms, need)
+    block, seeds, rng = np.zeros((mt.BLOCK, mt.N), np.uint32), np.zeros(mt.BLOCK, np.int64), \
+        np.zeros(mt.STATE, np.uint32)
     for e in range(e0, e1):
-        if learn and (used[0] + margin > Q.shape[0] or 2 * (used[1] + margin) > index.shape[1]):
+        if learn and (used[0] + margin > Q.shape[0] or 2 * (used[1] + margin) > index.shape[0]):
             return e  # the tables or the index must grow first
-        np.random.seed(episode_seed(seed, e))
+        slot = (e - e0) % mt.BLOCK  # the generator as np.random.seed(episode_seed(seed, e)) leaves it (`mt`)
+        if slot == 0:
+            for x in range(mt.BLOCK):
+                seeds[x] = episode_seed(seed, e + x)
+            mt.seed_block(block, seeds, min(mt.BLOCK, e1 - e))
+        mt.start(rng, block, slot)
         frac = e / max(1.0, s.epsilon_fraction * s.episodes)
         eps = s.epsilon_end + (s.epsilon_start - s.epsilon_end) * max(0.0, 1.0 - frac) if learn else 0.0
         alpha = max(s.alpha_min, s.alpha * s.alpha_decay ** e)
@@ -576,8 +601,11 @@ def run_episodes(world, masks, keys, learner, schedule, watch, seed, e0, e1, met
                      route_source, route_target, must_move, L, veto, allowed, fixed, fixed_allowed)
         _rows(algo, node, active, prog, N, P, M, mask_mode, comp_of, mstate, remaining, bstride, index, used, learn,
               pi, avg, allowed, rows)
+        jn[1] = 0  # the joint actions are listed when first needed
+        cond_prog, cond_value = -1, False
         while t < s.max_steps:
-            _choose(algo, Q, pi, rows, allowed, active, acts, acted, reward, eps, exploit_copied, copied, learn, K, joint)
+            _choose(algo, Q, pi, rows, allowed, active, acts, acted, reward, eps, exploit_copied, copied, learn, K, joint,
+                    jn, rng)
             for i in range(n):  # every acting agent steps, in index order
                 if not acted[i]:
                     continue
@@ -593,7 +621,7 @@ def run_episodes(world, masks, keys, learner, schedule, watch, seed, e0, e1, met
                     j = gate[i, u, k, g]
                 used_now = _take_action(i, u, k, j, g, node, succ, battery, s.idle_battery, s.battery_weight, left,
                                         reward, pending, route_damage, mask_mode, comp_of, col_of, mstate, nxt,
-                                        remaining)
+                                        remaining, rng)
                 if j > 0:
                     violated = _charge(i, j, route_quantity, totals, visits, bound_quantity, bound_location,
                                        bound_value, bound_strict, violated)
@@ -614,15 +642,17 @@ def run_episodes(world, masks, keys, learner, schedule, watch, seed, e0, e1, met
             t += 1
             if tracing and t < trace.shape[0]:
                 trace[t, :] = node
-            complete, finished, total_reward = _finish_step(cond_ops, atoms, visits, collected, node_loc, node, damaged,
-                                                            stack, acted, active, reward, s.complete_reward,
+            if not cond_static or prog != cond_prog:  # else nothing the condition reads has changed
+                cond_value = mission_complete(cond_ops, atoms, visits, collected, node_loc, node, damaged, stack)
+                cond_prog = prog
+            complete, finished, total_reward = _finish_step(cond_value, acted, active, reward, s.complete_reward,
                                                             total_reward)
             # the next state (its progress kept up to date above): what each agent may do there, and what was learned
             _allowed_all(node, active, succ, gate, mask_mode, allowed_tab, comp_of, col_of, mstate, remaining, live,
                          route_source, route_target, must_move, L, veto, allowed2, fixed, fixed_allowed)
             if algo == TEAMQ:
                 _learn_team(learn, finished, Q, pi, avg, rows, rows2, acts, reward, allowed2, node, active, prog, N, M,
-                            mask_mode, comp_of, mstate, remaining, bstride, index, used, alpha, s.gamma, K, joint)
+                            mask_mode, comp_of, mstate, remaining, bstride, index, used, alpha, s.gamma, K, joint, jn)
             else:
                 _learn_agents(algo, learn, finished, Q, pi, avg, count, rows, rows2, acts, acted, active, reward,
                               allowed, allowed2, node, prog, P, M, mask_mode, comp_of, mstate, remaining, bstride,
@@ -643,16 +673,16 @@ def run_episodes(world, masks, keys, learner, schedule, watch, seed, e0, e1, met
 def index_find(index, key):
     """The row of `key` in the state index (-1: none), for Python (`episodes.StateIndex`)."""
     h = index_slot(index, key)
-    return index[1, h] if index[0, h] == key else -1
+    return index[h, 1] if index[h, 0] == key else -1
 
 
 @njit(cache=True)
 def index_put(index, key, row):
     """Set the row of `key`; returns whether the key is new (the caller keeps the index at most half full)."""
     h = index_slot(index, key)
-    new = index[0, h] != key
-    index[0, h] = key
-    index[1, h] = row
+    new = index[h, 0] != key
+    index[h, 0] = key
+    index[h, 1] = row
     return new
 
 
@@ -661,5 +691,5 @@ def index_fill(index, key_array, row_array):
     """Put every (key, row) into an empty index (one at least twice as wide as there are keys)."""
     for x in range(key_array.shape[0]):
         h = index_slot(index, key_array[x])
-        index[0, h] = key_array[x]
-        index[1, h] = row_array[x]
+        index[h, 0] = key_array[x]
+        index[h, 1] = row_array[x]

@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from amarlc.marl import iql
+from amarlc.marl import iql, mt
 
 
 @njit(cache=True, inline="always")
@@ -70,11 +70,11 @@ def update_at(Q, pi, avg, count, row, a, r, next_row, next_allowed, allowed, i, 
 
 
 @njit(cache=True, inline="always")
-def choose_at(pi, row, allowed, i, epsilon):
+def choose_at(pi, row, allowed, i, epsilon, rng):
     """Sample the current policy, mixed with epsilon-uniform exploration inside the mask."""
-    if row < 0 or np.random.random() < epsilon:
-        return iql.uniform_at(allowed, i)
-    u = np.random.random()
+    if row < 0 or mt.random(rng) < epsilon:
+        return iql.uniform_at(allowed, i, rng)
+    u = mt.random(rng)
     acc = 0.0
     last = 0
     for k in range(allowed.shape[1]):
@@ -108,4 +108,4 @@ def update(Q, pi, avg, count, row, a, r, next_row, next_allowed, allowed, termin
 
 @njit(cache=True)
 def choose(pi, row, allowed, epsilon):
-    return choose_at(pi, row, allowed.reshape((1, allowed.shape[0])), 0, epsilon)
+    return choose_at(pi, row, allowed.reshape((1, allowed.shape[0])), 0, epsilon, mt.from_numpy())

@@ -372,6 +372,7 @@ class ReuseAs(str, Enum):
     values = "values"
     potential = "potential"
     policy = "policy"
+    policy_route = "policy-route"
 
 
 class _Bar:
@@ -437,7 +438,12 @@ def train_command(
     reuse_as: ReuseAs = typer.Option(ReuseAs.values, "--reuse-as", help="With --reuse, what the corresponding "
                                      "entries start from: values (Algorithm 6: the old values); potential (each "
                                      "state's old value as a shaping potential); policy (the old greedy policy, "
-                                     "followed there: sets reuse_exploit=1)."),
+                                     "followed there: sets reuse_exploit=1); policy-route (that policy, every "
+                                     "state's values raised by a route potential, IQL; explores nowhere)."),
+    route_potential: bool = typer.Option(False, "--route-potential", help="Start every state at its route "
+                                         "potential: each agent's own value in the model of its masked moves "
+                                         "(shaping; IQL; explores nowhere: sets reuse_exploit=1). With --reuse: "
+                                         "--reuse-as policy-route."),
     adapt: bool = typer.Option(False, "--adapt", help="Learn in the world of --world while the masks come from the "
                                "mission's own domain; notice where they differ, re-verify, switch masks "
                                "(docs/adapt.md)."),
@@ -454,8 +460,8 @@ def train_command(
 
     request = TrainRequest(mission=mission, algo=algo.value, episodes=episodes, seeds=seeds, first_seed=first_seed,
                            masks=masks, no_masks=no_masks, mode=mode, jobs=jobs, batch=batch, resume=resume,
-                           force=force, settings=tuple(settings), reuse=reuse, reuse_as=reuse_as.value, adapt=adapt,
-                           world=world, out=out,
+                           force=force, settings=tuple(settings), reuse=reuse, reuse_as=reuse_as.value,
+                           route_potential=route_potential, adapt=adapt, world=world, out=out,
                            example=default_out(mission).name)
     summary = train(request, _progress, _Bar, typer.echo)
     typer.echo(summary_text(summary))

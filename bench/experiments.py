@@ -180,9 +180,17 @@ def reuse_section(out: Path, args) -> dict:
                "--reuse-as", "potential")
     train_once(policy, n, new, *seeds, "--masks", masks["changed-search-rescue"], "--reuse", first,
                "--reuse-as", "policy")
+    # the route potential (shaping from the runner's model of the masked moves): over the old greedy policy, and
+    # alone, without the old run (how much of the first is the shaping)
+    routed, shaped = out / "ppr-reuse-policy-route", out / "ppr-route"
+    train_once(routed, n, new, *seeds, "--masks", masks["changed-search-rescue"], "--reuse", first,
+               "--reuse-as", "policy-route")
+    train_once(shaped, n, new, *seeds, "--masks", masks["changed-search-rescue"], "--route-potential")
     result, curves = {}, []
     runs = (("from scratch", scratch), ("with reuse", reused), ("with reuse, no exploring copied states", frozen),
-            ("reuse as a shaping potential", potential), ("reuse of the old greedy policy", policy))
+            ("reuse as a shaping potential", potential), ("reuse of the old greedy policy", policy),
+            ("the old greedy policy over a route potential", routed),
+            ("from scratch over the route potential (no reuse)", shaped))
     for name, folder in runs:
         saved = out / f"{folder.name}.greedy-checks.json"  # beside the run: its folder holds amarlc's files only
         if saved.exists() and saved.stat().st_mtime >= (folder / "summary.json").stat().st_mtime:

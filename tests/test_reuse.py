@@ -383,25 +383,29 @@ def test_every_reuse_as_trains_end_to_end(tmp_path, cli):
     assert cli("masks", new, "-o", tmp_path / "new-out").exit_code == 0
     masks = ["--masks", tmp_path / "new-out" / "masks" / "masks.json"]
     common = [*plain, *masks, "--reuse", tmp_path / "old-run"]
-    metrics = {}
-    for how in ("values", "potential", "policy"):
+    metrics, starts = {}, {}
+    for how in ("values", "potential", "policy", "policy-route"):
         r = cli("train", new, *common, "--reuse-as", how, "-o", tmp_path / how)
         assert r.exit_code == 0, r.output
         folder = tmp_path / how
         assert json.loads((folder / "reuse.json").read_text())["reuse_as"] == how
-        assert json.loads((folder / "run.json").read_text())["config"]["reuse_exploit"] == (how == "policy")
+        assert json.loads((folder / "run.json").read_text())["config"]["reuse_exploit"] == how.startswith("policy")
         metrics[how] = (folder / "metrics.csv").read_bytes()
         with np.load(folder / "reuse" / "seed-0.npz") as z:
             start, copied = np.array(z["Q"]), int(z["copied_rows"])
+        starts[how] = start.tobytes()
         with np.load(folder / "tables" / "seed-0.npz") as z:
             final = np.array(z["Q"])
         assert copied > 0
+        if how == "policy-route":  # every state has a row, none is explored
+            assert copied == len(start) > len(np.load(tmp_path / "policy" / "reuse" / "seed-0.npz")["Q"])
         if how == "potential":  # a row's allowed actions start alike (the others at 0)
             assert all(len(set(row[row != 0].tolist())) <= 1 for row in start[:copied])
         if how == "policy":  # only the old greedy actions were taken where values were copied: the others, which
             trailing = start[:copied] < -reuse.LEAD / 2  # trail them, were never updated
             assert trailing.any() and (final[:copied][trailing] == start[:copied][trailing]).all()
-    assert len(set(metrics.values())) == 3  # three different starts, three different runs
+    # four different starts, and runs that differ (on this tiny grid policy-route's greedy moves are policy's)
+    assert len(set(starts.values())) == 4 and len(set(metrics.values())) >= 3
     for algo in ("wolf", "teamq"):  # the other learners' tables, both variants
         assert cli("train", old, *plain, "--algo", algo, "-o", tmp_path / f"old-{algo}").exit_code == 0
         mine = [*plain, *masks, "--reuse", tmp_path / f"old-{algo}", "--algo", algo]
@@ -418,6 +422,9 @@ def test_every_reuse_as_trains_end_to_end(tmp_path, cli):
                 assert trailing.any() and (final[:copied][trailing] == start[:copied][trailing]).all()
     r = cli("train", new, *common, "--reuse-as", "policy", "--set", "reuse_exploit=0", "-o", tmp_path / "x")
     assert r.exit_code == 2 and "needs reuse_exploit=1" in r.output and not (tmp_path / "x").exists()
+    r = cli("train", new, *plain, *masks, "--reuse", tmp_path / "old-wolf", "--algo", "wolf", "--reuse-as",
+            "policy-route", "-o", tmp_path / "y")
+    assert r.exit_code == 2 and "for IQL" in r.output and not (tmp_path / "y").exists()
 
 
 @pytest.mark.slow

@@ -31,18 +31,22 @@ policy (renormalised over the new allowed actions) and the visit counts, Team-Q 
 What is written into the corresponding entries (`REUSE_AS`, `amarlc train --reuse-as`; docs/adapt.md,
 "What is copied into them"): the values themselves (Algorithm 6, the default); each state's value as
 the potential of potential-based shaping (which keeps the optimal policies); or the old greedy policy,
-followed in those states where it moves the agent, while their values are learned again.
+followed in those states where it moves the agent, while their values are learned again; or that policy with
+a route potential under every state (`route.py`: what each agent alone could get in the runner's model of
+its masked moves), the old run's preferences kept, explored nowhere (greedy on those values).
 """
 
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
+from amarlc.experiments import route
 from amarlc.experiments.run import RunError, npz, read_run
+from amarlc.marl.config import TrainConfig
 from amarlc.marl.episodes import Tables, allowed_at, mask_arrays, state_keys, width_of
 from amarlc.marl.interface import MASK_STRICT, Keys
 from amarlc.marl.teamq import joint_mask
@@ -56,6 +60,8 @@ REUSE_AS = {
     "values": "the old values (Algorithm 6)",
     "potential": "each state's old value as a shaping potential (every allowed action starts at it)",
     "policy": "the old greedy policy, followed where values were copied and it moves (reuse_exploit=1)",
+    "policy-route": "the old greedy policy as for policy, every state's values raised by its route potential (each "
+                    "agent's own value in the runner's model of its masked moves; reuse_exploit=1, now everywhere)",
 }
 # "policy": how far every other allowed action trails the old greedy one. Only the action taken is
 # updated in a copied state (reuse_exploit=1 explores nowhere there), and a value the runner learns
@@ -276,12 +282,15 @@ class AgentReuse:
                 **({"note": self.note} if self.note else {})}
 
 
-def transfer(old: World, tables: Tables, new: World, algo: str, limit: int = LIMIT, reuse_as: str = "values"
-             ) -> tuple[Tables, list[AgentReuse]]:
+def transfer(old: World, tables: Tables, new: World, algo: str, limit: int = LIMIT, reuse_as: str = "values",
+             config: TrainConfig | None = None) -> tuple[Tables, list[AgentReuse]]:
     """A new run's starting tables: the entries of `tables` (learned on `old`) that correspond to entries of
-    `new` (module docstring), copied as `reuse_as` says (REUSE_AS); and what was copied, per agent."""
+    `new` (module docstring), copied as `reuse_as` says (REUSE_AS; "policy-route" reads the new run's rewards
+    and discount from `config`, the defaults when None); and what was copied, per agent."""
     if reuse_as not in REUSE_AS:
         raise RunError(f"unknown --reuse-as {reuse_as!r} (choose {', '.join(REUSE_AS)})")
+    if reuse_as == "policy-route":
+        route.check(new, algo)
     if tables.algo != algo:
         raise RunError(f"the old run trained {tables.algo}, this one {algo}: reuse copies one learner's tables "
                        "into the same learner")
@@ -294,7 +303,14 @@ def transfer(old: World, tables: Tables, new: World, algo: str, limit: int = LIM
     out = Tables(algo, width_of(new, algo))
     while out.Q.shape[0] < rows + 1:
         out.grow()
-    return out, t.fill(tables, out, reuse_as)
+    if reuse_as != "policy-route":
+        return out, t.fill(tables, out, reuse_as)
+    report = t.fill(tables, out, "policy")
+    added = route.add_potential(out, new, config or TrainConfig())
+    return out, [replace(r, note="; ".join(x for x in (r.note, f"route potential: {added[r.agent]['rows_added']:,} "
+                                                     f"rows added, {added[r.agent]['potential_at_start']:g} at "
+                                                     "the start") if x)) if r.agent in added else r
+                 for r in report]
 
 
 class _Transfer:
@@ -569,17 +585,17 @@ def old_tables(folder: Path, seed: int) -> tuple[dict, World, Tables]:
         return run, w, Tables.from_arrays(run["algorithm"], z)
 
 
-def plan(old_folder: Path, new: World, algo: str, seeds: list[int], reuse_as: str = "values"
-         ) -> tuple[dict, dict[int, Tables]]:
-    """reuse.json's document and each seed's starting tables, for a new run on `new` (with its masks), the
-    corresponding entries written as `reuse_as` says (REUSE_AS)."""
+def plan(old_folder: Path, new: World, algo: str, seeds: list[int], reuse_as: str = "values",
+         config: TrainConfig | None = None) -> tuple[dict, dict[int, Tables]]:
+    """reuse.json's document and each seed's starting tables, for a new run on `new` (with its masks, trained
+    with `config`), the corresponding entries written as `reuse_as` says (REUSE_AS)."""
     old_run, old_world, _ = old_tables(old_folder, seeds[0])
     comparison = compare(old_world, new)
     per_seed: dict[int, Tables] = {}
     copied: dict[str, list[dict]] = {}
     for seed in seeds:
         _, _, tables = old_tables(old_folder, seed)
-        per_seed[seed], report = transfer(old_world, tables, new, algo, reuse_as=reuse_as)
+        per_seed[seed], report = transfer(old_world, tables, new, algo, reuse_as=reuse_as, config=config)
         copied[str(seed)] = [r.document() for r in report]
     doc = {
         "format": "amarlc-reuse/1",

@@ -43,7 +43,7 @@ FORMAT = "amarlc-run/1"
 RUN_FILES = ("run.json", "world.npz", "metrics.csv", "summary.json", "curves.png", "evaluation.json",
              "checkpoints/seed-*.npz", "tables/seed-*.npz",
              # partial policy reuse (reuse.py) and adaptive runs (adapt.py)
-             "reuse.json", "reuse/seed-*.npz", "adaptations.jsonl", "adapt/*.json", "adapt/*.domain",
+             "reuse.json", "reuse/seed-*.npz", "route.json", "adaptations.jsonl", "adapt/*.json", "adapt/*.domain",
              "adapt/cache/*.json", "adapt/seed-*/*", "adapt/seed-*/rev-*/*")
 
 
@@ -123,8 +123,8 @@ def set_up(mission_path: str | Path | Mission, masks, mode: str, say: Callable[[
 
 
 def initial_tables(folder: Path, seed: int, algo: str, w: World) -> Tables:
-    """A seed's tables before its first episode: what partial policy reuse copied (reuse/seed-K.npz,
-    written by `amarlc.experiments.reuse.prepare_run`), else empty ones."""
+    """A seed's tables before its first episode: what partial policy reuse copied or the route potential wrote
+    (reuse/seed-K.npz, written by `amarlc.experiments.reuse.write_plan` or `route.write_plan`), else empty ones."""
     path = folder / "reuse" / f"seed-{seed}.npz"
     if path.exists():
         with np.load(path, allow_pickle=False) as z:

@@ -41,6 +41,7 @@ class TrainRequest:
     settings: tuple[str, ...] = ()  # --set name=value
     reuse: Path | None = None
     reuse_as: str = "values"  # what --reuse writes into the corresponding entries (reuse.REUSE_AS)
+    route_potential: bool = False  # every state starts at its route potential (route.py), without --reuse
     adapt: bool = False
     world: Path | None = None
     out: Path | None = None
@@ -56,9 +57,19 @@ class TrainRequest:
             raise AmarlcError.of("--adapt does not resume a killed run, nor start from --reuse", "E0004")
         if self.reuse_as != "values" and self.reuse is None:
             raise AmarlcError.of("--reuse-as says how to reuse an earlier run: give it with --reuse OLD_RUN", "E0004")
-        if self.reuse_as == "policy" and self.config.reuse_exploit == 0:
-            raise AmarlcError.of("--reuse-as policy follows the old greedy policy where values were copied, which "
-                                 "needs reuse_exploit=1 (its default with --reuse-as policy)", "E0004")
+        if self.route_potential and (self.reuse is not None or self.adapt or self.resume):
+            raise AmarlcError.of("--route-potential starts a new run without --reuse (with it: --reuse-as "
+                                 "policy-route), --adapt or --resume", "E0004")
+        if self.route_potential and (self.no_masks or self.mode is not MaskMode.strict):
+            raise AmarlcError.of("--route-potential follows the selected policy's strict masks: drop --no-masks "
+                                 "and --mode", "E0004")
+        if self.route_potential and self.config.reuse_exploit == 0:
+            raise AmarlcError.of("--route-potential explores none of the states it writes, which needs "
+                                 "reuse_exploit=1 (its default with --route-potential)", "E0004")
+        if self.reuse_as in ("policy", "policy-route") and self.config.reuse_exploit == 0:
+            raise AmarlcError.of(f"--reuse-as {self.reuse_as} follows the old greedy policy where values were "
+                                 f"copied, which needs reuse_exploit=1 (its default with --reuse-as {self.reuse_as})",
+                                 "E0004")
         if self.seeds < 1 or self.jobs < 1:
             raise AmarlcError.of("--seeds and --jobs must be at least 1", "E0004")
         self.config  # a hyperparameter TrainConfig refuses is refused now
@@ -66,7 +77,7 @@ class TrainRequest:
     @property
     def config(self) -> TrainConfig:
         base = {"episodes": self.episodes} if self.episodes is not None else {}
-        if self.reuse_as == "policy":
+        if self.reuse_as in ("policy", "policy-route") or self.route_potential:
             base["reuse_exploit"] = 1  # the old greedy policy is followed only where nothing explores
         return TrainConfig.with_settings(list(self.settings), **base)
 
@@ -86,7 +97,8 @@ class TrainRequest:
         if self.out is not None:
             return self.out
         suffix = "-no-masks" if self.no_masks else ("" if self.mode is MaskMode.strict else f"-{self.mode}")
-        suffix += "-adapt" if self.adapt else ("-reuse" if self.reuse is not None else "")
+        suffix += "-adapt" if self.adapt else ("-reuse" if self.reuse is not None else
+                                               "-route" if self.route_potential else "")
         return Path("runs") / f"{self.example}-{self.algo}{suffix}"
 
 
@@ -126,10 +138,18 @@ def train(request: TrainRequest, say: Callable[[str], None], bar: Callable[[list
     if request.reuse is not None and not request.resume:  # the old run is read (and refused) before anything is written
         from amarlc.experiments import reuse as partial
 
-        planned = partial.plan(request.reuse, setup.world, request.algo, seeds, request.reuse_as)
+        planned = partial.plan(request.reuse, setup.world, request.algo, seeds, request.reuse_as, config)
+    routed = None
+    if request.route_potential:  # refused (a learner or mission it does not model) before anything is written
+        from amarlc.experiments import route
+
+        routed = route.plan(setup.world, request.algo, config)
     run.start(target, setup, request.algo, config, seeds, request.resume)
     if planned is not None:
         partial.write_plan(target, *planned)
         echo(partial.summary_text(planned[0]))
+    if routed is not None:
+        route.write_plan(target, *routed, seeds)
+        echo(route.summary_text(routed[0]))
     with bar(seeds, config.episodes) as progress:
         return run.train(target, seeds, request.jobs, progress, request.batch)

@@ -1,0 +1,219 @@
+"""A route potential for the runner's learners: each agent's own optimal value in the runner's model of its
+moves under the strict masks, alone (docs/adapt.md, "What is copied into them", `--reuse-as policy-route`).
+
+The masks already say which abstract moves an agent's selected policy makes; the world arrays say, node by
+node, where each action leads, what it costs, where the flags are and how likely a move is to damage the
+agent. Solving that one-agent problem (value iteration over node x mask state x flags collected, the
+partner standing still) gives each state a value phi: what the agent could get if it had the map: its flags
+(the ones its masks let it reach) less the battery it spends on the way. Used as
+the potential of potential-based shaping (Ng, Harada and Russell 1999), phi keeps the optimal policies of
+the mission's own rewards; made as its equivalent initialisation (Wiewiora 2003), it is added to every
+allowed entry of every state's row before training (states never met get a row of their own).
+
+The model is the loop's, step for step (`loop._take_action`, `_end_step`, `_finish_step`): an action's
+successor and gate, its battery (the idle battery when staying), a move's damage drawn when it is committed
+and the mask state it leads to, the flags on entering a node. It leaves out what one agent cannot know
+alone: its partner (whose flags it counts as never collected), its battery running out, the step limit,
+damage deferred to arrival (here charged on commit), and the completion reward, which comes when the whole
+team is done: an agent with the shorter task would count it at its own last flag, long before it comes,
+and learn that down, its greedy choice flipping meanwhile (measured on the changed grid: docs/adapt.md).
+So phi is what an agent's own part is worth, not the true values; any phi keeps the optimal policies, a
+closer one only learns faster.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pathlib import Path
+
+from amarlc.experiments.run import RunError, npz
+from amarlc.marl.config import TrainConfig
+from amarlc.marl.episodes import Tables, allowed_at, mask_arrays, state_keys, width_of
+from amarlc.marl.interface import MASK_STRICT
+from amarlc.marl.world import World
+from amarlc.output import dumps, write_atomic
+
+SIZE_LIMIT = 20_000_000  # entries (nodes x mask states x actions x 2 outcomes x flag sets) value iteration may hold
+ITERATIONS = 5_000  # value iteration stops earlier once no value moves by more than TOLERANCE
+TOLERANCE = 1e-10
+
+
+def check(w: World, algo: str) -> None:
+    """Refuse (RunError) a world or learner the route potential does not model."""
+    if algo != "iql":
+        raise RunError(f"the route potential is for IQL's per-agent tables, not {algo}")
+    if w.mask_mode != MASK_STRICT:
+        raise RunError("the route potential follows the selected policy's strict masks: train with strict masks")
+    if (w.need > 0).any():
+        raise RunError("the route potential models a team's progress as the flags collected; this mission also "
+                       "counts visits (a 'visited' goal): use --reuse-as policy")
+    for i in range(w.n_agents):
+        size = int(w.node_count[i]) * int(w.comp_states[w.comp_of[i]]) * w.n_actions * 2 << len(w.flag_names)
+        if size > SIZE_LIMIT:
+            raise RunError(f"the route potential of {w.agents[i]} would hold {size:,} entries (more than "
+                           f"{SIZE_LIMIT:,}): too many nodes, mask states or flags; use --reuse-as policy")
+
+
+class _Model:
+    """Agent i's moves under its strict masks, as arrays over (node, mask state, action, outcome)."""
+
+    def __init__(self, w: World, i: int, config: TrainConfig):
+        masks = mask_arrays(w)
+        c, col = int(w.comp_of[i]), int(w.col_of[i])
+        N, M, K = int(w.node_count[i]), int(w.comp_states[c]), w.n_actions
+        self.allowed = np.zeros((N, M, K), bool)
+        self.to = np.zeros((N, M, K, 2), np.int64)  # the node reached
+        self.mask = np.zeros((N, M, K, 2), np.int64)  # the mask state reached
+        self.prob = np.zeros((N, M, K, 2))
+        self.reward = np.zeros((N, M, K, 2))  # battery and damage (flags and completion come with the flags)
+        self.dead = np.zeros((N, M, K, 2), bool)  # damaged: the agent acts no more
+        mstate = masks.comp_initial.copy()
+        for q in range(M):
+            mstate[c] = q
+            for u in range(N):
+                allowed = allowed_at(w, masks, i, u, mstate).astype(bool)
+                self.allowed[u, q] = allowed
+                for k in np.flatnonzero(allowed):
+                    v = int(w.succ[i, u, k])
+                    j, g = int(w.commit[i, u, k]), 0
+                    if w.gate.shape[3] > 1 and w.gate[i, u, k, 1] >= 0:  # the first gate the mask allows
+                        g = next(g for g in range(w.gate.shape[3]) if w.gate[i, u, k, g] >= 0
+                                 and masks.allowed[c, q, col, w.gate[i, u, k, g]])
+                        j = int(w.gate[i, u, k, g])
+                    used = config.idle_battery if v == u and k == 0 else float(w.battery[i, u, k])
+                    d = float(w.route_damage[i, j]) if j > 0 else 0.0
+                    for o, p in ((0, 1.0 - d), (1, d)):
+                        q2 = int(w.nxt[c, q, col, j, o]) if j > 0 else q
+                        self.to[u, q, k, o], self.mask[u, q, k, o] = v + g, q if q2 < 0 else q2
+                        self.prob[u, q, k, o] = p
+                        self.reward[u, q, k, o] = -config.battery_weight * used - (config.damage_penalty if o else 0.0)
+                        self.dead[u, q, k, o] = o == 1
+        self.flags = w.node_flags[i, :N].astype(np.int64)
+        self.goals = self._reachable_flags(int(w.start[i]), int(masks.comp_initial[c]))
+
+    def _reachable_flags(self, start: int, q0: int) -> int:
+        """The flags at the nodes the masks let the agent reach: its part of the mission."""
+        seen, order, flags = {(start, q0)}, [(start, q0)], 0
+        for u, q in order:
+            flags |= int(self.flags[u])
+            for k in np.flatnonzero(self.allowed[u, q]):
+                for o in (0, 1):
+                    if self.prob[u, q, k, o] > 0 and not self.dead[u, q, k, o]:
+                        nxt = (int(self.to[u, q, k, o]), int(self.mask[u, q, k, o]))
+                        if nxt not in seen:
+                            seen.add(nxt)
+                            order.append(nxt)
+        return flags
+
+
+def agent_values(w: World, i: int, config: TrainConfig) -> tuple[np.ndarray, np.ndarray, int]:
+    """Agent i's optimal values alone, V[node, mask state, flags collected]: its flags less its battery, until it
+    holds every flag its masks let it reach (0 for an agent whose masks reach none); its allowed actions [node,
+    mask state, action], and those flags (a bit set)."""
+    m = _Model(w, i, config)
+    N, M, K = m.allowed.shape
+    P = 1 << len(w.flag_names)
+    if m.goals == 0:
+        return np.zeros((N, M, P)), m.allowed, 0
+    sets = np.arange(P)
+    fresh = m.flags[m.to][..., None] & ~sets  # (N, M, K, 2, P): the flags picked up on arriving
+    after = sets | fresh
+    count = np.array([bin(f).count("1") for f in range(P)])
+    done = (after & m.goals) == m.goals
+    gain = m.reward[..., None] + config.flag_reward * count[fresh]
+    stop = done | m.dead[..., None]
+    to, mask, prob = m.to[..., None], m.mask[..., None], m.prob[..., None]
+    allowed = m.allowed[:, :, None, :]  # against Q[node, mask, flags, action]
+    Q = np.zeros((N, M, P, K))
+    for _ in range(ITERATIONS):
+        V = np.where(allowed, Q, -np.inf).max(axis=3)
+        ahead = np.where(stop, 0.0, config.gamma * V[to, mask, after])
+        new = np.where(allowed, np.moveaxis((prob * (gain + ahead)).sum(axis=3), 2, 3), 0.0)
+        delta = float(np.abs(new - Q).max())
+        Q = new
+        if delta < TOLERANCE:
+            break
+    return np.where(allowed, Q, -np.inf).max(axis=3), m.allowed, m.goals
+
+
+def add_potential(tables: Tables, w: World, config: TrainConfig) -> dict:
+    """Shift every row of `tables` (IQL, on `w`) to its advantages (each allowed entry minus the row's best: the
+    preferences kept, the old value level dropped) plus the state's route potential, and give every other
+    state a row holding its potential on its allowed actions. Returns per agent the potential at its start and
+    the rows added."""
+    keys = state_keys(w, "iql")
+    n, F = w.n_agents, len(w.flag_names)
+    if keys.P != keys.fstride << F:
+        raise RunError("the route potential expects the progress to be the flags collected")
+    report = {}
+    have = tables.arrays()
+    existing = have["state_key"]
+    for i in range(n):
+        V, allowed, _ = agent_values(w, i, config)
+        N, M, P = V.shape
+        u, q, p = np.meshgrid(np.arange(N), np.arange(M), np.arange(P), indexing="ij")
+        key = (((u * keys.P + p * keys.fstride) * keys.M + q) * n + i).ravel()
+        order = np.argsort(key)
+        key, u, q, p = key[order], u.ravel()[order], q.ravel()[order], p.ravel()[order]
+        known = np.isin(key, existing)
+        mine = existing % n == i
+        for k, r in zip(existing[mine].tolist(), have["row"][mine].tolist()):  # advantages plus the potential
+            x = int(np.searchsorted(key, k))
+            ok = allowed[u[x], q[x]]
+            row = tables.Q[r]
+            tables.Q[r] = np.where(ok, row - row[ok].max() + V[u[x], q[x], p[x]], 0.0)
+        fresh = ~known
+        count = int(fresh.sum())
+        while tables.Q.shape[0] < int(tables.used[0]) + count + 1:
+            tables.grow()
+        rows = np.arange(int(tables.used[0]), int(tables.used[0]) + count)
+        tables.Q[rows] = np.where(allowed[u[fresh], q[fresh]], V[u[fresh], q[fresh], p[fresh]][:, None], 0.0)
+        tables.used[0] += count
+        _index(tables, key[fresh], rows)
+        start = int(w.start[i])
+        report[w.agents[i]] = {"rows_added": count,
+                               "potential_at_start": round(float(V[start, int(w.comp_initial[w.comp_of[i]]), 0]), 6)}
+    tables.copied = int(tables.used[0])  # every row was written here: reuse_exploit=1 explores none of them
+    return report
+
+
+def _index(tables: Tables, keys: np.ndarray, rows: np.ndarray) -> None:
+    from amarlc.marl.episodes import _index_width
+    from amarlc.marl.loop import index_fill
+
+    width = _index_width(int(tables.used[1]) + len(keys))
+    if width > tables.index.shape[1]:
+        tables.reindex(width)
+    index_fill(tables.index, keys.astype(np.int64), rows.astype(np.int64))
+    tables.used[1] += len(keys)
+
+
+# --- runs without reuse (amarlc train --route-potential) -------------------------------------------------------
+
+
+def plan(w: World, algo: str, config: TrainConfig) -> tuple[dict, Tables]:
+    """route.json's document and the starting tables of every seed (the same for all): empty tables with the
+    route potential under every state (`add_potential`)."""
+    check(w, algo)
+    tables = Tables(algo, width_of(w, algo))
+    agents = add_potential(tables, w, config)
+    return {"format": "amarlc-route/1", "algorithm": algo, "agents": agents,
+            "rule": "each agent alone in the runner's model of its moves under the strict masks: its flags less "
+                    "its battery (no completion reward, no partner); every state's allowed actions start at its "
+                    "value (potential-based shaping as its initialisation); no state is explored "
+                    "(reuse_exploit=1)"}, tables
+
+
+def write_plan(folder: Path, doc: dict, tables: Tables, seeds: list[int]) -> None:
+    """Write `plan`'s result into a run folder made by `run.start`: reuse/seed-K.npz (read by
+    `run.initial_tables`) and route.json."""
+    data = npz(tables.arrays())
+    for seed in seeds:
+        write_atomic(folder / "reuse" / f"seed-{seed}.npz", data)
+    write_atomic(folder / "route.json", dumps(doc))
+
+
+def summary_text(doc: dict) -> str:
+    return "route potential (every state starts at its agent's own value; none explored): " + "; ".join(
+        f"{a}: {d['rows_added']:,} rows, {d['potential_at_start']:g} at the start" for a, d in doc["agents"].items())

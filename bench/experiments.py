@@ -210,12 +210,13 @@ def reuse_section(out: Path, args) -> dict:
                 "episodes of 200 steps"))
     print(f"\n## section 5.3: partial policy reuse (changed-search-rescue), {n} seeds x 1,550 episodes\n")
     print("| run | first episode with all 6 flags | first greedy check with all 6 | greedy reaches all 6 reliably "
-          "from | final goals | episodes over a bound | most risk in an episode |")
-    print("|---|---|---|---|---|---|---|")
+          "from | final goals | final battery left | episodes over a bound | most risk in an episode |")
+    print("|---|---|---|---|---|---|---|---|")
     for name, r in result.items():
         ms, s = r["milestones"], r["summary"]
         print(f"| {name} | {_stat_text(ms['first_reaching'])} | {_stat_text(ms['greedy_first'])} | "
               f"{_stat_text(ms['greedy_reliable_from'])} | {s['final']['goals']['mean']:.2f} | "
+              f"{s['final']['battery']['mean']:.1f} | "
               f"{s['safety']['episodes_over_a_bound']} of {s['episodes'] * len(s['seeds'])} | "
               f"{s['safety']['most_risk_in_an_episode']:g} |")
     print("\nhow many times sooner than from scratch (the ratio of the means; the issue's goal: 2 on both):\n")

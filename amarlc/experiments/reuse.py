@@ -60,8 +60,8 @@ REUSE_AS = {
     "values": "the old values (Algorithm 6)",
     "potential": "each state's old value as a shaping potential (every allowed action starts at it)",
     "policy": "the old greedy policy, followed where values were copied and it moves (reuse_exploit=1)",
-    "policy-route": "the old greedy policy as for policy, every state's values raised by its route potential (each "
-                    "agent's own value in the runner's model of its masked moves; reuse_exploit=1, now everywhere)",
+    "policy-route": "the old greedy policy (as for policy) over a route potential in every state (route.py: each "
+                    "agent's own value in the runner's model of its masked moves); no state explored",
 }
 # "policy": how far every other allowed action trails the old greedy one. Only the action taken is
 # updated in a copied state (reuse_exploit=1 explores nowhere there), and a value the runner learns

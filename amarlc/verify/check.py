@@ -129,6 +129,7 @@ def storm_results(prepared: Prepared, built: storm.Built | None, description, pr
     multi = multi_results(built, description, [r for r in checked if is_multi(r) and r.id not in answered],
                           prepared.options.storm_timeout, initial_count, engine, say)
     infinite = _InfiniteRewards(built, description, checked)
+    asked: dict = {}
     results = []
     for req in mission.requirements:
         if not req.checked:
@@ -139,7 +140,7 @@ def storm_results(prepared: Prepared, built: storm.Built | None, description, pr
             results.append(multi[req.id])
         else:
             say(f"checking {req.id}: {req.formula}")
-            res = check_requirement(built, properties[checked.index(req)], req)
+            res = check_requirement(built, properties[checked.index(req)], req, asked)
             results.append(_state_set_result(req, res, engine) if req.over is not None else
                            storm_result(req, res, engine, needs_storm.get(req.id, ""), initial_count, infinite))
     return results
@@ -189,11 +190,20 @@ def initial_states_warning(prepared: Prepared, initial_count: int) -> tuple[Diag
 # --- one requirement ----------------------------------------------------------------------------------------
 
 
-def check_requirement(built: storm.Built, prop: storm.Property, req: Requirement) -> storm.CheckResult:
+def check_requirement(built: storm.Built, prop: storm.Property, req: Requirement,
+                      asked: dict | None = None) -> storm.CheckResult:
     """Storm's answer for a requirement, as the requirement reads it: a question checked through its complement
     (a time-bounded 'always' on a continuous-time model) is 1 minus Storm's value; an average per step is Storm's
-    total divided by the horizon's length (Storm's properties have no arithmetic over values)."""
-    res = storm.check(built, prop)
+    total divided by the horizon's length (Storm's properties have no arithmetic over values). `asked` keeps
+    Storm's answers on this model by formula: a bound and a query of the same quantity ("at most 0.3" and
+    "minimise") are one check (the second reports 0 s)."""
+    key = (req.formula, repr(req.over))
+    if asked is not None and key in asked:
+        res = replace(asked[key], seconds=0.0)
+    else:
+        res = storm.check(built, prop)
+        if asked is not None:
+            asked[key] = res
     if res.error or not isinstance(res.value, float):
         return res
     if req.complement:

@@ -37,8 +37,10 @@ def test_the_route_potential_is_the_agents_own_optimal_value(worlds):
     assert V[loc("S"), 0, 0] == pytest.approx(at_s)
     # C's flag already in (another agent's doing): the move to C gains nothing
     assert V[loc("S"), 0, FLAG_C] == pytest.approx(_step(0) + g * at_c)
-    # where the masks allow no move (S in the state after S_C) the agent can only stay: idle costs for ever
-    assert V[loc("S"), 1, 0] == pytest.approx(-CONFIG.battery_weight * CONFIG.idle_battery / (1 - g))
+    # holding all its flags, its part is over: one step, staying, the best it can do
+    assert V[loc("B"), 3, FLAG_A | FLAG_B | FLAG_C] == pytest.approx(-CONFIG.battery_weight * CONFIG.idle_battery)
+    # never in S once S_C is made (S in the mask state after it): never met, 0
+    assert V[loc("S"), 1, 0] == 0.0
     assert allowed[loc("S"), 0].sum() == 2 and allowed[loc("S"), 1].sum() == 1  # stay and S_C; stay
 
 

@@ -3,8 +3,8 @@ moves under the strict masks, alone (docs/adapt.md, "What is copied into them", 
 
 The masks already say which abstract moves an agent's selected policy makes; the world arrays say, node by
 node, where each action leads, what it costs, where the flags are and how likely a move is to damage the
-agent. Solving that one-agent problem (value iteration over node x mask state x flags collected, the
-partner standing still) gives each state a value phi: what the agent could get if it had the map: its flags
+agent. Solving that one-agent problem (value iteration over the node and mask state pairs it can reach x
+the subsets of its own flags, compiled; the partner standing still) gives each state a value phi: what the agent could get if it had the map: its flags
 (the ones its masks let it reach) less the battery it spends on the way. Used as
 the potential of potential-based shaping (Ng, Harada and Russell 1999), phi keeps the optimal policies of
 the mission's own rewards; made as its equivalent initialisation (Wiewiora 2003), it is added to every
@@ -24,6 +24,7 @@ closer one only learns faster.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from pathlib import Path
 
@@ -34,9 +35,10 @@ from amarlc.marl.interface import MASK_STRICT
 from amarlc.marl.world import World
 from amarlc.output import dumps, write_atomic
 
-SIZE_LIMIT = 20_000_000  # entries (nodes x mask states x actions x 2 outcomes x flag sets) value iteration may hold
+SIZE_LIMIT = 4_000_000  # entries (nodes x mask states x actions x 2 outcomes x flag sets) value iteration may hold
+# (about ten arrays of them, 8 bytes an entry: some 300 MB at most)
 ITERATIONS = 5_000  # value iteration stops earlier once no value moves by more than TOLERANCE
-TOLERANCE = 1e-10
+TOLERANCE = 1e-9
 
 
 def check(w: World, algo: str) -> None:
@@ -90,16 +92,18 @@ class _Model:
                         self.reward[u, q, k, o] = -config.battery_weight * used - (config.damage_penalty if o else 0.0)
                         self.dead[u, q, k, o] = o == 1
         self.flags = w.node_flags[i, :N].astype(np.int64)
+        self.reach = np.zeros((N, M), bool)  # the (node, mask state) pairs the agent can be in
         self.goals = self._reachable_flags(int(w.start[i]), int(masks.comp_initial[c]))
 
     def _reachable_flags(self, start: int, q0: int) -> int:
-        """The flags at the nodes the masks let the agent reach: its part of the mission."""
+        """The flags at the nodes the masks let the agent reach (its part of the mission); marks `reach`."""
         seen, order, flags = {(start, q0)}, [(start, q0)], 0
         for u, q in order:
+            self.reach[u, q] = True
             flags |= int(self.flags[u])
             for k in np.flatnonzero(self.allowed[u, q]):
                 for o in (0, 1):
-                    if self.prob[u, q, k, o] > 0 and not self.dead[u, q, k, o]:
+                    if self.prob[u, q, k, o] > 0:  # damaged too: it acts until it arrives
                         nxt = (int(self.to[u, q, k, o]), int(self.mask[u, q, k, o]))
                         if nxt not in seen:
                             seen.add(nxt)
@@ -116,25 +120,60 @@ def agent_values(w: World, i: int, config: TrainConfig) -> tuple[np.ndarray, np.
     P = 1 << len(w.flag_names)
     if m.goals == 0:
         return np.zeros((N, M, P)), m.allowed, 0
-    sets = np.arange(P)
-    fresh = m.flags[m.to][..., None] & ~sets  # (N, M, K, 2, P): the flags picked up on arriving
+    # only its own flags count (it reaches no other): value iteration over their subsets, then spread over P
+    bits = [b for b in range(len(w.flag_names)) if m.goals >> b & 1]
+
+    def own(x):
+        return sum(((x >> b) & 1) << j for j, b in enumerate(bits))
+
+    sets = np.arange(1 << len(bits))
+    mine = np.array([own(int(f)) for f in m.flags])
+    fresh = mine[m.to][..., None] & ~sets  # (N, M, K, 2, subsets): the flags picked up on arriving
     after = sets | fresh
-    count = np.array([bin(f).count("1") for f in range(P)])
-    done = (after & m.goals) == m.goals
+    count = np.array([bin(f).count("1") for f in sets])
+    stop = (after == sets[-1]) | m.dead[..., None]
     gain = m.reward[..., None] + config.flag_reward * count[fresh]
-    stop = done | m.dead[..., None]
-    to, mask, prob = m.to[..., None], m.mask[..., None], m.prob[..., None]
-    allowed = m.allowed[:, :, None, :]  # against Q[node, mask, flags, action]
-    Q = np.zeros((N, M, P, K))
-    for _ in range(ITERATIONS):
-        V = np.where(allowed, Q, -np.inf).max(axis=3)
-        ahead = np.where(stop, 0.0, config.gamma * V[to, mask, after])
-        new = np.where(allowed, np.moveaxis((prob * (gain + ahead)).sum(axis=3), 2, 3), 0.0)
-        delta = float(np.abs(new - Q).max())
-        Q = new
-        if delta < TOLERANCE:
+    V = _iterate(m.reach, m.allowed, m.to, m.mask, m.prob, gain, stop, after, config.gamma, ITERATIONS, TOLERANCE)
+    V = V[:, :, [own(p & m.goals) for p in range(P)]]
+    return V, m.allowed, m.goals
+
+
+@njit(cache=True)
+def _iterate(reach, allowed, to, mask, prob, gain, stop, after, gamma, iterations, tolerance):
+    """Value iteration, in place (Gauss-Seidel): V[u, q, f] = max over allowed k of the sum over the two outcomes
+    of prob * (gain + gamma * V[successor]), the successor's value 0 where the agent stops; over the (node, mask
+    state) pairs the agent can reach (the others, never met, keep 0)."""
+    N, M, K = allowed.shape
+    P = gain.shape[4]
+    V = np.zeros((N, M, P))
+    for _ in range(iterations):
+        delta = 0.0
+        for u in range(N):
+            for q in range(M):
+                if not reach[u, q]:
+                    continue
+                for f in range(P):
+                    best = -np.inf
+                    for k in range(K):
+                        if not allowed[u, q, k]:
+                            continue
+                        total = 0.0
+                        for o in range(2):
+                            p = prob[u, q, k, o]
+                            if p > 0.0:
+                                x = gain[u, q, k, o, f]
+                                if not stop[u, q, k, o, f]:
+                                    x += gamma * V[to[u, q, k, o], mask[u, q, k, o], after[u, q, k, o, f]]
+                                total += p * x
+                        if total > best:
+                            best = total
+                    if best == -np.inf:
+                        best = 0.0
+                    delta = max(delta, abs(best - V[u, q, f]))
+                    V[u, q, f] = best
+        if delta < tolerance:
             break
-    return np.where(allowed, Q, -np.inf).max(axis=3), m.allowed, m.goals
+    return V
 
 
 def add_potential(tables: Tables, w: World, config: TrainConfig) -> dict:

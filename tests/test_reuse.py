@@ -53,12 +53,16 @@ def _world(tmp_path, name, domain, automaton):
     return w
 
 
-@pytest.fixture
-def worlds(tmp_path):
+def make_worlds(tmp_path):
     # the old automaton also allows A -> S at q1 (hand-made: two moves at one state), the new one does not
     old = _world(tmp_path, "old", OLD_DOMAIN, [{"S_A": 1}, {"A_B": 2, "A_S": 2}, {}])
     new = _world(tmp_path, "new", NEW_DOMAIN, [{"S_C": 1}, {"C_A": 2}, {"A_B": 3}, {}])
     return old, new
+
+
+@pytest.fixture
+def worlds(tmp_path):
+    return make_worlds(tmp_path)
 
 
 def _key(side_world, algo, node, prog, mask):

@@ -8,12 +8,17 @@ import json
 
 import numpy as np
 import pytest
+from test_reuse import FLAG_A, FLAG_B, FLAG_C, GRID_NEW, ROWS, _grid, _key, _old_tables, make_worlds
 
 from amarlc.experiments import reuse, route, run
 from amarlc.marl.config import TrainConfig
-from tests.test_reuse import FLAG_A, FLAG_B, FLAG_C, ROWS, _key, _old_tables, worlds  # noqa: F401 (a fixture)
 
 CONFIG = TrainConfig()  # gamma 0.95, 0.1 reward lost per battery unit (1 a route, 0.5 staying), flags 1
+
+
+@pytest.fixture
+def worlds(tmp_path):
+    return make_worlds(tmp_path)  # test_reuse's hand-made case: S -> C -> A -> B, a flag at each of C, A, B
 
 
 def _step(flags_gained: int) -> float:
@@ -91,8 +96,6 @@ def test_policy_route_is_for_iql_on_flag_progress(worlds):
 
 @pytest.mark.slow
 def test_a_run_over_the_route_potential_end_to_end(tmp_path, cli):
-    from tests.test_reuse import GRID_NEW, _grid
-
     new = _grid(tmp_path, "new", GRID_NEW)
     plain = ["--seeds", "2", "--episodes", "40", "--set", "max_steps=60", "--set", "policy_flags=1"]
     assert cli("masks", new, "-o", tmp_path / "new-out").exit_code == 0

@@ -1,14 +1,16 @@
 """A route potential for the runner's learners: each agent's own optimal value in the runner's model of its
-moves under the strict masks, alone (docs/adapt.md, "What is copied into them", `--reuse-as policy-route`).
+moves under the strict masks, alone (docs/adapt.md, "What is copied into them"; `amarlc train
+--route-potential`, and `--reuse-as policy-route` over the old greedy policy).
 
 The masks already say which abstract moves an agent's selected policy makes; the world arrays say, node by
 node, where each action leads, what it costs, where the flags are and how likely a move is to damage the
 agent. Solving that one-agent problem (value iteration over the node and mask state pairs it can reach x
-the subsets of its own flags, compiled; the partner standing still) gives each state a value phi: what the agent could get if it had the map: its flags
-(the ones its masks let it reach) less the battery it spends on the way. Used as
-the potential of potential-based shaping (Ng, Harada and Russell 1999), phi keeps the optimal policies of
-the mission's own rewards; made as its equivalent initialisation (Wiewiora 2003), it is added to every
-allowed entry of every state's row before training (states never met get a row of their own).
+the subsets of its own flags, compiled; the partner standing still) gives each state a value phi: what the
+agent could get if it had the map, its flags (the ones its masks let it reach) less the battery it spends
+on the way. Used as the potential of potential-based shaping (Ng, Harada and Russell 1999), phi keeps the
+optimal policies of the mission's own rewards; made as its equivalent initialisation (Wiewiora 2003), it is
+added to every allowed entry of every state's row before training (states never met get a row of their
+own), and the learners explore none of those states (reuse_exploit=1): they are greedy on these values.
 
 The model is the loop's, step for step (`loop._take_action`, `_end_step`, `_finish_step`): an action's
 successor and gate, its battery (the idle battery when staying), a move's damage drawn when it is committed

@@ -25,10 +25,10 @@ closer one only learns faster.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 from numba import njit
-
-from pathlib import Path
 
 from amarlc.experiments.run import RunError, npz
 from amarlc.marl.config import TrainConfig

@@ -703,7 +703,9 @@ def _answer_stochastic(session: _Session, f: Formula, req: Requirement, dry: boo
                                                                                   session.solved)):
         session.say(f"searching for the {what} (stochastic engine) ...")
         witness = _witnessed(session, st, objective, None) if open_query else None
-        own = min(budget, stochastic.OPEN_BUDGET // (10 if witness else 1)) if open_query else budget
+        # a least cost asked for stops early (its bound until over is weak, the interval closes slowly); a probability
+        # has the whole budget
+        own = min(budget, stochastic.OPEN_BUDGET // (10 if witness else 1)) if open_query and not prob else budget
         try:
             solved = stochastic.solve(st.model, objective, own, decided=(lambda lo, hi: True) if open_query
                                       else decided)

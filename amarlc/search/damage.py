@@ -303,10 +303,21 @@ class Stochastic:
                     placements[placed] = rows
             return placements[placed]
 
-        def blocking(s: State, placed: tuple[int, ...]) -> float:
-            """B(s): the undamaged agents (their groups, `placed`) all blocked somewhere."""
+        # D and B read only the visit counters (and B the undamaged agents' groups): memoised on them
+        count_vars = sorted({i for i, _ in self._counters} | {var for _, var, _, _ in ycap})
+        done_memo: dict[tuple, float] = {}
+        block_memo: dict[tuple, float] = {}
+
+        def blocking(s: State, placed: tuple[int, ...], counts: tuple) -> float:
             if may_stop or not placed:
                 return 0.0
+            key = (placed, counts)
+            if key not in block_memo:
+                block_memo[key] = _blocking(s, placed)
+            return block_memo[key]
+
+        def _blocking(s: State, placed: tuple[int, ...]) -> float:
+            """B(s): the undamaged agents (their groups, `placed`) all blocked somewhere."""
             w = np.zeros(L)
             for y, var, high, a in ycap:
                 w[y] = max(0, high - s[var]) * a
@@ -335,8 +346,14 @@ class Stochastic:
                             at[s[i]] = at.get(s[i], 0) + 1
                         elif s[i] in dead[g]:
                             fatal = True
-            done = math.inf if fatal else self.table_value(table, s)
-            phi = min(done, blocking(s, tuple(placed)))
+            counts = tuple(s[i] for i in count_vars)
+            if fatal:
+                done = math.inf
+            else:
+                done = done_memo.get(counts)
+                if done is None:
+                    done = done_memo[counts] = self.table_value(table, s)
+            phi = min(done, blocking(s, tuple(placed), counts))
             if phi == 0.0:
                 return 0.0
             k = 0

@@ -365,8 +365,8 @@ def stochastic_patrol(points: list[int], robots: list[int], timeout: float) -> N
                 rows = "; ".join(f"{rid}: {_row_text(row)}" for rid, row in doc["rows"].items())
                 print(f"{n:>6} {k:>6} {explored:>9,} {m['seconds']:>8.1f} {m['peak_mb']:>8.0f}  {rows}; search "
                       f"(stochastic), Storm re-checks", flush=True)
-    print("\nR2 (battery until the mission is over) is left out: the stochastic engine's bound for it is 0 and it "
-          "does not answer it at these sizes (see the map A rows).")
+    print("\nR2 (battery until the mission is over) is left out: the stochastic engine answers a least cost until over "
+          "with the found policy's value and an interval that does not close at these sizes (see the map A rows).")
 
 
 # --- the patrol family ----------------------------------------------------------------------------

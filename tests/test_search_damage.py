@@ -179,3 +179,27 @@ def test_map_a_with_damage_is_answered_by_search_with_storms_recheck(tmp_path):
     assert report.answers["R1"].value is True or reqs[2].satisfied_by(report.answers["R1"].value) is True
     # the mission row is judged at the completion probability R1 asks for (0.95), not at 1 (issue 23's synthesis)
     assert reqs[0].bound is not None and reqs[0].satisfied_by(report.answers["mission"].value) is True
+
+
+@pytest.mark.slow
+def test_every_row_of_map_a_with_damage_is_answered_by_search_with_storms_values(tmp_path):
+    """The whole mission of bench/scale.py's map A with damage table: every row by the stochastic engine (no Storm
+    model of 24 million states), and the greatest probability of completing, the battery and the risk until the
+    mission is over equal to Storm's sparse engine on the whole model (bench/scale-damage-baseline.json, measured
+    once by the bench); the costs' proven intervals contain them. Before: the costs until over ran out of budget."""
+    import json
+    import sys
+
+    sys.path.insert(0, str(EXAMPLES.parent / "bench"))
+    import scale
+
+    storm_values = json.loads(scale.DAMAGE_CACHE.read_text())["values"]
+    checked = _check(scale.map_a_damage(tmp_path), engine="search")
+    rows = {r.requirement.id: r for r in checked.results}
+    assert all(r.engine == "search" for r in rows.values() if r.requirement.checked), {
+        rid: r.engine for rid, r in rows.items()}
+    for rid, value in zip(("Q1", "R2", "R3"), storm_values):
+        r = rows[rid]
+        assert _same(r.value, value), (rid, r.value, value)
+        assert _same(r.recheck.value, value) and r.lower - 1e-9 <= value <= r.upper + 1e-9, (rid, r.lower, r.upper)
+    assert rows["R1"].satisfied and rows["mission"].satisfied and rows["G1"].satisfied

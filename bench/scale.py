@@ -392,8 +392,8 @@ def stochastic_patrol(points: list[int], robots: list[int], timeout: float, stor
                 print(f"{n:>6} {k:>6} {'Storm':>9} {m['seconds']:>8.1f} {m['peak_mb']:>8.0f}  Storm's sparse engine on the "
                       f"whole model: Q1 {base['values'][0]:.6g} ({base['states']:,} states)"
                       + ("" if q1 is None else f"; the engine's value {'equal' if same else 'DIFFERS'}"), flush=True)
-    print("\nR2 (battery until the mission is over) is left out: the stochastic engine's bound for it is 0 and it "
-          "does not answer it at these sizes (see the map A rows).")
+    print("\nR2 (battery until the mission is over) is left out: the stochastic engine answers a least cost until over "
+          "with the found policy's value and an interval that does not close at these sizes (see the map A rows).")
     if agree:
         print(f"Storm and the stochastic engine agree on Q1 wherever both answered ({len(agree)} teams): {all(agree)}")
 

@@ -646,8 +646,37 @@ def main() -> None:
     """The console script: typer's own failures (outside any command) are reported the same way."""
     try:
         app()
-    except SystemExit:
-        raise
+    except SystemExit as exc:
+        code = exc.code
     except BaseException as exc:  # noqa: BLE001 - the last resort: a message and an exit code, no traceback
-        sys.exit(_fail(exc, "--debug" in sys.argv))
+        code = _fail(exc, "--debug" in sys.argv)
+    else:
+        code = 0
+    _exit(code)
+
+
+def _exit(code) -> None:
+    """End the process as `sys.exit(code)` would, without tearing the interpreter down: the exit handlers run and
+    the output is flushed, then the process ends (finalising numba's, Storm's and numpy's modules took 0.3 s of
+    every `compile`). With a thread still running, or without CPython's exit handlers, it is `sys.exit`."""
+    import atexit
+    import threading
+
+    run_handlers = getattr(atexit, "_run_exitfuncs", None)
+    if run_handlers is None or threading.active_count() > 1:
+        sys.exit(code)
+    if code is None:
+        status = 0
+    elif isinstance(code, int):
+        status = code
+    else:  # as sys.exit: a message on stderr, status 1
+        print(code, file=sys.stderr)
+        status = 1
+    run_handlers()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe: as Python's own exit, status 120
+            status = status or 120
+    os._exit(status)
 

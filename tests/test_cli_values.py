@@ -74,9 +74,9 @@ def test_a_refused_value_gets_typers_message(args, cli, monkeypatch):
 
 def test_explain_imports_no_pydantic():
     env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
-    done = subprocess.run([sys.executable, "-c", "import sys; from amarlc.cli import main; sys.argv = ['amarlc', "
+    done = subprocess.run([sys.executable, "-c", "import sys; from amarlc.cli import app; sys.argv = ['amarlc', "
                            f"'explain', {str(EXAMPLES / 'knuth-yao' / 'mission.req')!r}]\n"
-                           "try:\n    main()\nexcept SystemExit:\n    pass\n"
+                           "try:\n    app()\nexcept SystemExit:\n    pass\n"
                            "print(sorted(m for m in sys.modules if m.split('.')[0] in ('pydantic', 'matplotlib', "
                            "'numba', 'networkx')))"],
                           capture_output=True, text=True, env=env)

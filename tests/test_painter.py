@@ -69,3 +69,21 @@ def test_compile_draws_the_pictures_drawing_in_line_gives(tmp_path):
         assert drawn[name] == inline[name], name
         written = (tmp_path / "out" / name).read_bytes()
         assert written == (inline[name] if isinstance(inline[name], bytes) else inline[name].encode()), name
+
+
+def test_a_process_that_gives_no_answer_does_not_hold_the_command_up(monkeypatch):
+    """A stuck process (here: a job that sleeps far longer than the wait) is given up on, and the job done here."""
+    import time
+
+    from amarlc.report import painter as module
+
+    monkeypatch.setattr(module, "ANSWER_SECONDS", 0.5)
+    painter = Painter()
+    try:
+        painter.submit("stuck", time.sleep, 600)
+        painter.submit("after", abs, -4)
+        began = time.monotonic()
+        assert painter.result("after") == 4  # behind the stuck job: drawn here once the wait is over
+        assert time.monotonic() - began < 30 and not painter._process.is_alive()
+    finally:
+        painter.close()

@@ -18,6 +18,7 @@ import threading
 from typing import Any, Callable
 
 Job = tuple[Callable[..., Any], tuple]
+ANSWER_SECONDS = 120  # an answer takes a second or two (a few pictures); past this the parent draws it itself
 
 
 def source_pictures(source) -> dict[str, bytes | str]:
@@ -108,13 +109,19 @@ class Painter:
             self._broken = True
 
     def result(self, key: str) -> Any:
-        """The job's value: the process's answer, or the job drawn here when the process has none."""
+        """The job's value: the process's answer, or the job drawn here when the process has none (or gives
+        none within ANSWER_SECONDS: a process stuck for any reason never holds the command up for good)."""
         while key in self._sent and key not in self._answers and not self._broken:
             waiting = self._sent[len(self._answers)]  # answers come in the order the jobs were sent
             try:
+                if not self._conn.poll(ANSWER_SECONDS):
+                    raise OSError("no answer")
                 self._answers[waiting] = pickle.loads(self._conn.recv_bytes())
             except (EOFError, OSError, pickle.UnpicklingError):
                 self._broken = True
+                if self._process.is_alive():
+                    self._process.kill()
+                    self._process.join(5)
         ok, value = self._answers.get(key, (False, None))
         if ok:
             return value

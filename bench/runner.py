@@ -247,14 +247,16 @@ def train_once(mission: str, masks: str | None, algo: str, episodes: int, out: P
 
 def end_to_end_rate(mission: str, masks: str | None, algo: str, first: int, last: int, repeats: int,
                     tmp: Path) -> float:
-    train_once(mission, masks, algo, 10, tmp / "e2e")  # numba's cache filled for these types, before timing
+    # numba's cache filled for these types before timing: `first` episodes, so that the tables grow once (growing
+    # compiles `index_fill`), else the first timed run pays for a compile and the difference means nothing
+    train_once(mission, masks, algo, first, tmp / "e2e")
     t1 = t2 = float("inf")
     for _ in range(repeats):
         s, n1 = train_once(mission, masks, algo, first, tmp / "e2e")
         t1 = min(t1, s)
         s, n2 = train_once(mission, masks, algo, last, tmp / "e2e")
         t2 = min(t2, s)
-    return (n2 - n1) / max(t2 - t1, 1e-6)
+    return (n2 - n1) / (t2 - t1) if t2 > t1 else float("nan")  # nan: start-up varied more than the runs differ
 
 
 def compile_masks(mission: str, tmp: Path) -> str:

@@ -491,16 +491,21 @@ def _learn_agents(algo, learn, finished, Q, pi, avg, count, rows, rows2, acts, a
                   allowed2, node, prog, P, M, mask_mode, comp_of, mstate, remaining, bstride, index, used, alpha,
                   gamma, delta_win, delta_lose):
     """IQL's and WoLF-PHC's learning update after a step: per agent that acted, the row of its new state
-    (none when it can no longer act: the update is terminal), its rule, and the new row becomes current."""
+    (none when it can no longer act: the update is terminal), its rule, and the new row becomes current. Every
+    agent's row is looked up before any update (agents' rows are their own, so the order changes nothing): the
+    lookups, and then the reads of the rows they find, miss the cache side by side instead of one after another."""
     for i in range(acts.shape[0]):
         if not acted[i]:
             continue
-        done_i = finished or not active[i]
-        if not done_i:
+        if not (finished or not active[i]):
             rows2[i] = _agent_row(i, node, prog, P, M, mask_mode, comp_of, mstate, remaining, bstride, index, used,
                                   learn, algo, pi, avg, allowed2)
         else:
             rows2[i] = -1
+    for i in range(acts.shape[0]):
+        if not acted[i]:
+            continue
+        done_i = finished or not active[i]
         if learn:
             if algo == IQL:
                 iql.update_at(Q, rows[i], acts[i], reward[i], rows2[i], allowed2, i, done_i, alpha, gamma)

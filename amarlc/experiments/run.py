@@ -293,7 +293,7 @@ def _train(folder: Path, seeds: list[int], jobs: int, progress: Callable[[int, i
 def _train_batch(folder: Path, seeds: list[int], jobs: int, progress: Callable[[int, int], None] | None) -> None:
     """The seeds in `jobs` threads of this process: no process to start, no second load of numba's cache; the
     loop releases Python's lock (`nogil`), so the threads run on as many cores. A seed's numbers are its own
-    (numba's generator is per thread, and every episode reseeds it)."""
+    (the loop's generator is an array of its own call, and every episode reseeds it)."""
     import threading
     from concurrent.futures import ThreadPoolExecutor
 

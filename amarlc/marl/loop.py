@@ -5,8 +5,9 @@ per-call overhead would dominate and vectorising across seeds would tie seeds to
 compiles the plain loop (`bench/runner.py` measures it against a plain-Python loop).
 
 Every episode reseeds the generator from (seed, episode), so a run resumed from a checkpoint
-draws exactly the numbers the uninterrupted run would have drawn. Tables grow between
-episodes: the loop stops early when fewer free rows are left than an episode can need (in the
+draws exactly the numbers the uninterrupted run would have drawn; the generator is the loop's own
+copy of numba's (`amarlc.marl.mt`: the same numbers, seeded eight episodes at a time, no call per draw).
+Tables grow between episodes: the loop stops early when fewer free rows are left than an episode can need (in the
 tables or in their state index), and `episodes.run_chunk` enlarges them.
 
 What the hot path does not do (issue 26): look a state up in a numba dict (the index is an
@@ -14,14 +15,16 @@ open-addressing hash table in a 2-D array, `index_slot`: the same rows in the sa
 what an agent may do from the masks (where no alarm can change it, `_fixed_tables` does it once per
 call, per agent, node and mask state), recompute the team's progress (kept up to date), or call the
 learners' rules (they are inlined, the mask a row of the 2-D array: no array views, no reference
-counts).
+counts), evaluate the completion condition when nothing it reads has changed (`_static_condition`), or scan
+Team-Q's K^n joint actions where few are allowed (`teamq.joint_list_into`).
 
 `run_episodes` takes the world, the masks, the state keys, the learner and the schedule as the
 NamedTuples of `interface.py`; an episode is `_start_episode`, then per time step `_choose`, one
 step per acting agent (`_take_action`, `_charge` when it commits an abstract move, whose costs and
 risk are incurred then, `_complete_move` when it completes one, `_end_step`), then `_finish_step` (the
 completion condition, `mission_complete`, a program of
-`amarlc.ir.cond_program`, interpreted once per time step), the next state's allowed actions
+`amarlc.ir.cond_program`, interpreted when the team's progress changes, or every time step where it counts
+agents), the next state's allowed actions
 (`_allowed_all`) and the learning update (`_learn_team` or `_learn_agents`); `_record` writes the episode's metrics. The helpers take plain
 arrays and numbers; numba inlines them into the loop (`inline="always"`) and `amarlc.jit.LoopCompiler`
 makes that free (copy propagation: the inlined code uses the loop's own arrays, no reference counts).
@@ -609,8 +612,8 @@ def run_episodes(world, masks, keys, learner, schedule, watch, seed, e0, e1, met
         jn[1] = 0  # the joint actions are listed when first needed
         cond_prog, cond_value = -1, False
         while t < s.max_steps:
-            _choose(algo, Q, pi, rows, allowed, active, acts, acted, reward, eps, exploit_copied, copied, learn, K, joint,
-                    jn, rng)
+            _choose(algo, Q, pi, rows, allowed, active, acts, acted, reward, eps, exploit_copied, copied, learn, K,
+                    joint, jn, rng)
             for i in range(n):  # every acting agent steps, in index order
                 if not acted[i]:
                     continue

@@ -1,6 +1,6 @@
 """Agent-steps per second of amarlc's runner against a minimal plain-Python loop (issue 26).
 
-    python bench/runner.py [--quick] [--mission M ...] [--algo A ...] [--from 2000] [--to 12000]
+    python bench/runner.py [--quick] [--mission M ...] [--algo A ...] [--from 2000] [--to 200000]
                            [--plain-episodes 300] [--repeats 2] [--seeds-table]
 
 For every world (default: the search-rescue grid, `examples/search-rescue/mission-map.req`, and map B,
@@ -9,7 +9,9 @@ For every world (default: the search-rescue grid, `examples/search-rescue/missio
 - end to end: `amarlc train` as a user runs it (one seed, `--masks` from one `amarlc compile` of the
   mission, so Storm is not timed), its marginal rate between `--from` and `--to` episodes:
   (agent-steps(to) - agent-steps(from)) / (seconds(to) - seconds(from)), so that start-up (imports,
-  numba's cache, the picture) cancels out; each time the least of `--repeats` runs;
+  numba's cache, the picture) cancels out; each time the least of `--repeats` runs. The span must hold seconds of
+  the loop's work: between 2,000 and 12,000 episodes the grid's extra work is a few hundredths of a second, less
+  than `amarlc train`'s start-up varies (a difference that is not positive prints nan);
 - loop only: `episodes.run_chunk` in this process over the same episodes (from..to, after 0..from),
   tables as they grow, no checkpoints and no files; the least of 3;
 - plain loop: the baseline, `plain_iql` below: independent Q-learning without masks on the same
@@ -283,7 +285,7 @@ def main() -> None:
     ap.add_argument("--mission", action="append", help="a mission file (default: the grid and map B)")
     ap.add_argument("--algo", action="append", choices=ALGORITHMS)
     ap.add_argument("--from", dest="first", type=int, default=2000)
-    ap.add_argument("--to", dest="last", type=int, default=12000)
+    ap.add_argument("--to", dest="last", type=int, default=200000)
     ap.add_argument("--plain-episodes", type=int, default=300)
     ap.add_argument("--repeats", type=int, default=2)
     ap.add_argument("--quick", action="store_true", help="loop only and plain loop (no `amarlc train`)")

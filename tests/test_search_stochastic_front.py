@@ -38,7 +38,7 @@ def test_the_search_engines_stochastic_front_is_storms(mission, seeds):
             continue
         f = by_search.front
         assert f is not None and f.stochastic, domain
-        assert f.method == StochasticSearchScalarisation.method, (f.method, domain)
+        assert f.method == StochasticSearchScalarisation.BASE, (f.method, domain)  # every sum settled: exact
         assert _points(f) == _points(by_storm.front), domain
         assert f.selected is not None or by_storm.front.selected is None, domain
         program = storm.parse_prism(by_storm.prism_text)
@@ -49,3 +49,13 @@ def test_the_search_engines_stochastic_front_is_storms(mission, seeds):
         assert min(v.values["battery"] for v in f.vertices) == pytest.approx(rmin, abs=1e-6), domain
         compared += 1
     assert compared >= seeds // 2, compared
+
+
+def test_a_front_whose_sums_did_not_settle_says_it_is_an_inner_approximation():
+    """Where a weighted search runs out of budget its vertex is only the best policy found: the method (report.md,
+    pareto.json, the terminal's note) says so, and how many sums it concerns."""
+    backend = StochasticSearchScalarisation.__new__(StochasticSearchScalarisation)
+    backend.searched = [(5_000, False), (120, True), (5_000, False)]
+    assert "2 weighted sums of 3 did not settle" in backend.method and "inner approximation" in backend.method
+    backend.searched = [(120, True)]
+    assert backend.method == StochasticSearchScalarisation.BASE

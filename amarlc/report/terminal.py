@@ -139,6 +139,8 @@ def front_table(f: Front, policies: Mapping[str, ReadablePolicy]) -> str:
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
     for r in rows:
         lines.append("  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip())
+    if "inner approximation" in f.method:
+        lines.append("note: " + f.method.split("; ", 1)[1])
     if f.deploy:
         lines.append(f"selected: {f.selected} (deploy)")
         from amarlc.synthesis.policy import describe

@@ -28,6 +28,7 @@ from amarlc import storm
 from amarlc.diagnostics import InternalError, UnsupportedError
 from amarlc.front.mission import Mission
 from amarlc.front.objectives import COMPLETION, Constraint, Objective, Selection
+from amarlc.ir.english import plural
 from amarlc.ir.formula import Atom, Reward
 from amarlc.ir.pctl import storm_text
 from amarlc.search import engine as search
@@ -387,8 +388,20 @@ class StochasticSearchScalarisation(DomainScalarisation):
     settles within its budget its policy is optimal for those weights; where it does not, the vertex is the best
     policy found (the front is then an inner approximation, said in the method)."""
 
-    method = ("the stochastic search engine on the model with damage (weighted sums until the mission is over), "
-              "each policy re-checked by Storm on the chain it induces")
+    BASE = ("the stochastic search engine on the model with damage (weighted sums until the mission is over), "
+            "each policy re-checked by Storm on the chain it induces")
+
+    @property
+    def method(self) -> str:
+        """How the front was computed; says so when it is an inner approximation (a weighted sum the search did
+        not settle within its budget: its vertex is the best policy found, its values exact, not proven
+        optimal)."""
+        open_sums = sum(1 for _, settled in self.searched if not settled)
+        if not open_sums:
+            return self.BASE
+        return (f"{self.BASE}; {plural(open_sums, 'weighted sum')} of {len(self.searched)} did not settle within "
+                f"the search's budget ({FRONT_BUDGET:,} states expanded each): the front is an inner approximation, "
+                "its vertices are policies found and their values exact, but better policies may exist")
 
     def __init__(self, mission: Mission, session: SearchSession):
         from amarlc.search.damage import Stochastic

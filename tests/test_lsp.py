@@ -718,7 +718,9 @@ def test_a_failing_or_killed_verification_is_reported(tmp_path):
     async def run():
         starved = await Worker(memory_mb=150).run("check", mission, lambda _m: None)
         assert starved.kind == "failed" and starved.message
-        task = asyncio.ensure_future(Worker().run("check", mission, lambda _m: None))
+        # a worker that would run for ten minutes (a real check of the tiny mission now ends within 0.5 s)
+        slow = Worker(command=[sys.executable, "-c", "import time; time.sleep(600)"])
+        task = asyncio.ensure_future(slow.run("check", mission, lambda _m: None))
         await asyncio.sleep(0.5)
         task.cancel()
         with pytest.raises(asyncio.CancelledError):

@@ -12,6 +12,7 @@ import random
 
 import pytest
 from helpers import EXAMPLES
+from test_search_quotient import _reachable
 
 from amarlc import pipeline
 from amarlc.options import CompileOptions
@@ -140,16 +141,7 @@ def test_the_explored_model_is_storms(tmp_path):
         folder.mkdir()
         for encoding in ("compact", "thesis"):
             prepared = pipeline.prepare(_write(folder, seed), CompileOptions(encoding=encoding))
-            model = compile_model(prepared.source.encoded.ir)
-            seen = {model.init}
-            todo = [model.init]
-            while todo:
-                s = todo.pop()
-                for _, outcomes in model.expand(s):
-                    for _, t in outcomes:
-                        if t not in seen:
-                            seen.add(t)
-                            todo.append(t)
+            seen = _reachable(compile_model(prepared.source.encoded.ir))
             checked = check_requirements(prepared)
             assert len(seen) == checked.size.states, (seed, encoding)
 

@@ -7,11 +7,11 @@ plain model, and the policy it writes back is a policy of the plain model, which
 
 from __future__ import annotations
 
-import math
 import random
 from collections import Counter
 
 import pytest
+from test_search import _same
 
 from amarlc import pipeline
 from amarlc.options import CompileOptions
@@ -119,13 +119,6 @@ def test_the_quotient_is_a_bisimulation_of_the_plain_model(tmp_path):
     assert merged >= 6 and reduced_total < plain_total, (merged, reduced_total, plain_total)
 
 
-def _same(a, b) -> bool:
-    if a is None or b is None:
-        return a is b
-    a, b = float(a), float(b)
-    if math.isinf(a) or math.isinf(b):
-        return a == b
-    return abs(a - b) <= 1e-6 * max(1.0, abs(b))
 
 
 def model_objective(search, req):

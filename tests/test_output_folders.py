@@ -399,19 +399,21 @@ def test_write_folder_killed_at_every_step_leaves_a_whole_output(tmp_path):
 
 
 _KILLED_COMPILE = """
-import json, sys
+import atexit, json, sys
 at, log, tests, args = int(sys.argv[1]), sys.argv[2], sys.argv[3], sys.argv[4:]
 sys.path.insert(0, tests)
 from test_output_folders import _hook_output
 events = []
 _hook_output(at, events)
-try:
-    sys.argv = ["amarlc", "compile", *args]
-    from amarlc.cli import main
-    main()
-finally:
+
+def _log():
     with open(log, "w") as f:
         json.dump(events, f)
+
+atexit.register(_log)  # main() ends the process itself (cli._exit) after the exit handlers
+sys.argv = ["amarlc", "compile", *args]
+from amarlc.cli import main
+main()
 """
 
 

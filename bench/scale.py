@@ -51,38 +51,14 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 MAP_A = ROOT / "examples" / "map-a" / "mission.req"
 
+# Storm's sparse engine on a mission's model in an encoding of amarlc's: argv mission, model file, formulas
+# (JSON), encoding; prints states, transitions, build and check seconds and the values in the initial state.
 BASELINE = textwrap.dedent("""
     import json, sys, time
     import stormpy
     from amarlc import pipeline
     from amarlc.options import CompileOptions
-    text = pipeline.prepare(sys.argv[1], CompileOptions(encoding="thesis")).prism_text
-    start = time.perf_counter()
-    with open(sys.argv[2], "w") as f:
-        f.write(text)
-    program = stormpy.parse_prism_program(sys.argv[2])
-    formulas = ['R{"battery"}min=? [F "done"]', 'R{"risk"}min=? [F "done"]']
-    props = stormpy.parse_properties(";".join(formulas), program)
-    model = stormpy.build_model(program, props)
-    built = time.perf_counter() - start
-    results = [stormpy.model_checking(model, p, only_initial_states=True)[model.initial_states[0]] for p in props]
-    values = [float(r.value) if hasattr(r, "value") else float(r) for r in results]
-    print(json.dumps({"states": model.nr_states, "transitions": model.nr_transitions, "build": built,
-                      "check": time.perf_counter() - start - built, "values": values}))
-""")
-
-
-DAMAGE_CACHE = ROOT / "bench" / "scale-damage-baseline.json"
-DAMAGE_QUESTIONS = ('Pmax=? [F "done"]', 'R{"battery"}min=? [F "end"]', 'R{"risk"}min=? [F "end"]')
-
-# Storm's sparse engine on amarlc's own (compact) encoding of map A with damage: the values every other
-# method must match. It needs about 12 GB and 15 minutes, so it runs once and is cached (DAMAGE_CACHE).
-BASELINE_DAMAGE = textwrap.dedent("""
-    import json, sys, time
-    import stormpy
-    from amarlc import pipeline
-    from amarlc.options import CompileOptions
-    text = pipeline.prepare(sys.argv[1], CompileOptions(encoding="compact")).prism_text
+    text = pipeline.prepare(sys.argv[1], CompileOptions(encoding=sys.argv[4])).prism_text
     start = time.perf_counter()
     with open(sys.argv[2], "w") as f:
         f.write(text)
@@ -92,9 +68,18 @@ BASELINE_DAMAGE = textwrap.dedent("""
     model = stormpy.build_model(program, props)
     built = time.perf_counter() - start
     results = [stormpy.model_checking(model, p, only_initial_states=True)[model.initial_states[0]] for p in props]
+    values = [float(r.value) if hasattr(r, "value") else float(r) for r in results]
     print(json.dumps({"states": model.nr_states, "transitions": model.nr_transitions, "build": built,
-                      "check": time.perf_counter() - start - built, "values": [float(v) for v in results]}))
+                      "check": time.perf_counter() - start - built, "values": values}))
 """)
+MAP_A_QUESTIONS = ('R{"battery"}min=? [F "done"]', 'R{"risk"}min=? [F "done"]')
+
+
+DAMAGE_CACHE = ROOT / "bench" / "scale-damage-baseline.json"
+DAMAGE_QUESTIONS = ('Pmax=? [F "done"]', 'R{"battery"}min=? [F "end"]', 'R{"risk"}min=? [F "end"]')
+
+# Storm's sparse engine (BASELINE) on amarlc's own (compact) encoding of map A with damage: the values every other
+# method must match. It needs about 12 GB and 15 minutes, so it runs once and is cached (DAMAGE_CACHE).
 
 
 def measure(cmd: list[str], timeout: float, cwd: Path | None = None, limit_kb: int | None = None) -> dict:
@@ -163,7 +148,8 @@ def map_a(baseline: bool, timeout: float) -> None:
     base = None
     if baseline:
         with tempfile.TemporaryDirectory() as tmp:
-            m = measure([sys.executable, "-c", BASELINE, str(MAP_A), str(Path(tmp) / "listing-a1.prism")], timeout)
+            m = measure([sys.executable, "-c", BASELINE, str(MAP_A), str(Path(tmp) / "listing-a1.prism"),
+                         json.dumps(MAP_A_QUESTIONS), "thesis"], timeout)
         if m["rc"] == 0:
             doc = json.loads(m["stdout"].strip().splitlines()[-1])
             base = m["seconds"]
@@ -202,12 +188,19 @@ def map_a(baseline: bool, timeout: float) -> None:
 # --- map A with damage ------------------------------------------------------------------------------
 
 
-def map_a_damage(folder: Path) -> Path:
-    """Map A with `, damage 0.02` after every `risk 0.1` (the thesis: risk is the probability of damage), and
-    the questions a user asks of a mission that can fail."""
+def map_a_damage_domain(folder: Path) -> Path:
+    """map-a-damage.domain in `folder`: map A with `, damage 0.02` after every `risk 0.1` (the thesis: risk is
+    the probability of damage)."""
     text = (MAP_A.parent / "map-a.domain").read_text()
     lines = [line + ", damage 0.02" if line.rstrip().endswith("risk 0.1") else line for line in text.splitlines()]
-    (folder / "map-a-damage.domain").write_text("\n".join(lines) + "\n")
+    domain = folder / "map-a-damage.domain"
+    domain.write_text("\n".join(lines) + "\n")
+    return domain
+
+
+def map_a_damage(folder: Path) -> Path:
+    """Map A with damage (map_a_damage_domain) and the questions a user asks of a mission that can fail."""
+    map_a_damage_domain(folder)
     mission = folder / "mission.req"
     mission.write_text('mission "Radiation patrol, map A, with damage" uses "map-a-damage.domain"\n'
                        "G1: Every patrol point shall be visited at least 3 times.\n"
@@ -240,8 +233,8 @@ def damage_baseline(timeout: float, rerun: bool) -> dict | None:
         return None
     with tempfile.TemporaryDirectory() as tmp:
         mission = map_a_damage(Path(tmp))
-        m = measure([sys.executable, "-c", BASELINE_DAMAGE, str(mission), str(Path(tmp) / "model.prism"),
-                     json.dumps(DAMAGE_QUESTIONS)], timeout, limit_kb=14_000_000)
+        m = measure([sys.executable, "-c", BASELINE, str(mission), str(Path(tmp) / "model.prism"),
+                     json.dumps(DAMAGE_QUESTIONS), "compact"], timeout, limit_kb=14_000_000)
     doc = {"rc": m["rc"], "seconds": m["seconds"], "peak_mb": m["peak_mb"], "timed_out": m["timed_out"],
            "load_average": os.getloadavg()[0], "questions": list(DAMAGE_QUESTIONS)}
     if m["rc"] == 0:
@@ -378,8 +371,8 @@ def stochastic_patrol(points: list[int], robots: list[int], timeout: float, stor
                           f"(stochastic), Storm re-checks", flush=True)
                 if storm_failed:
                     continue
-                m = measure([sys.executable, "-c", BASELINE_DAMAGE, str(mission), str(Path(tmp) / "plain.prism"),
-                             json.dumps(['Pmax=? [F "done"]'])], timeout, limit_kb=3_000_000)
+                m = measure([sys.executable, "-c", BASELINE, str(mission), str(Path(tmp) / "plain.prism"),
+                             json.dumps(['Pmax=? [F "done"]']), "compact"], timeout, limit_kb=3_000_000)
                 if m["rc"] != 0:
                     storm_failed = True
                     print(f"{n:>6} {k:>6} {'Storm':>9} {m['seconds']:>8.1f} {m['peak_mb']:>8.0f}  Storm's sparse engine on "

@@ -9,9 +9,11 @@ from __future__ import annotations
 
 import math
 import random
+import sys
 
 import pytest
 from helpers import EXAMPLES
+from test_search import _same
 from test_search_quotient import _reachable
 
 from amarlc import pipeline
@@ -79,15 +81,6 @@ def _check(path, **options):
     return check_requirements(pipeline.prepare(path, CompileOptions(pictures=False, masks=False, **options)))
 
 
-def _same(a, b) -> bool:
-    if a is None or b is None:
-        return a is b
-    a, b = float(a), float(b)
-    if math.isinf(a) or math.isinf(b):
-        return a == b
-    return abs(a - b) <= 1e-6 * max(1.0, abs(b))
-
-
 def _compare(tmp_path, seeds, encodings=("compact",)) -> tuple[int, int]:
     """Every seed's requirements by search and by Storm; (answered by search, with completion uncertain)."""
     searched = uncertain = 0
@@ -146,13 +139,19 @@ def test_the_explored_model_is_storms(tmp_path):
             assert len(seen) == checked.size.states, (seed, encoding)
 
 
+def _scale():
+    """bench/scale.py, which builds map A with damage (its table's mission)."""
+    sys.path.insert(0, str(EXAMPLES.parent / "bench"))
+    import scale
+
+    return scale
+
+
 def test_map_a_with_damage_is_answered_by_search_with_storms_recheck(tmp_path):
     """Map A with `damage 0.02` after every `risk 0.1`: the greatest probability of completing, and its verdict,
     by the stochastic engine, the policy re-checked by Storm; Storm's sparse engine on the whole model (24 million
     states, bench/scale-damage-baseline.json) finds 0.98."""
-    text = (EXAMPLES / "map-a" / "map-a.domain").read_text()
-    lines = [line + ", damage 0.02" if line.rstrip().endswith("risk 0.1") else line for line in text.splitlines()]
-    (tmp_path / "map-a-damage.domain").write_text("\n".join(lines) + "\n")
+    _scale().map_a_damage_domain(tmp_path)
     path = tmp_path / "mission.req"
     path.write_text('mission "map A with damage" uses "map-a-damage.domain"\n'
                     "G1: Every patrol point shall be visited at least 3 times.\n"
@@ -180,11 +179,8 @@ def test_every_row_of_map_a_with_damage_is_answered_by_search_with_storms_values
     mission is over equal to Storm's sparse engine on the whole model (bench/scale-damage-baseline.json, measured
     once by the bench); the costs' proven intervals contain them. Before: the costs until over ran out of budget."""
     import json
-    import sys
 
-    sys.path.insert(0, str(EXAMPLES.parent / "bench"))
-    import scale
-
+    scale = _scale()
     storm_values = json.loads(scale.DAMAGE_CACHE.read_text())["values"]
     checked = _check(scale.map_a_damage(tmp_path), engine="search")
     rows = {r.requirement.id: r for r in checked.results}

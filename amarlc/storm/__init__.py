@@ -10,13 +10,13 @@ exceptions that amarlc reports in its own words. Import the names below from `am
 
 from __future__ import annotations
 
-import importlib
 from typing import TYPE_CHECKING
 
 import stormpy
 import stormpy.info
 from stormpy.developer import LogLevel, set_log_level
 
+from amarlc.lazy import lazy_names
 from amarlc.storm.build import Built, ModelStats, TooLarge, build, build_for_policies, environment
 from amarlc.storm.check import (
     CheckResult,
@@ -82,16 +82,9 @@ _LAZY = {
     "policies": ("Policy", "PolicyGraph", "choice_vector", "entry_vector", "induced_chain", "minimise",
                  "policy_graph", "reward_vector", "run_graph"),
 }
-_WHERE = {name: module for module, names in _LAZY.items() for name in names}
 
 
-def __getattr__(name: str):
-    module = _WHERE.get(name)
-    if module is None:
-        raise AttributeError(f"module 'amarlc.storm' has no attribute '{name}'")
-    value = getattr(importlib.import_module(f"amarlc.storm.{module}"), name)
-    globals()[name] = value
-    return value
+__getattr__ = lazy_names(__name__, globals(), _LAZY)
 
 __all__ = [
     "Built", "CheckResult", "StateSetProperty", "check_over", "over_states",

@@ -13,9 +13,9 @@ chosen, the model's size), limits.py (the limits and the memory model), multi.py
 per initial state), check.py (the checking itself).
 """
 
-import importlib
 from typing import TYPE_CHECKING
 
+from amarlc.lazy import lazy_names
 from amarlc.verify.properties import STORM_WORDS, parse_requirements, requirement_property
 from amarlc.verify.source import SearchInput, Source, Vocabulary
 from amarlc.verify.values import (
@@ -38,7 +38,6 @@ _LAZY = {
     "limits": ("LimitError", "Limits", "storm_memory_mb"),
     "multi": ("MULTI_KINDS", "is_multi", "multi_on_chain"),
 }
-_WHERE = {name: module for module, names in _LAZY.items() for name in names}
 
 if TYPE_CHECKING:
     from amarlc.verify.check import (
@@ -53,13 +52,7 @@ if TYPE_CHECKING:
     from amarlc.verify.multi import MULTI_KINDS, is_multi, multi_on_chain
 
 
-def __getattr__(name: str):
-    module = _WHERE.get(name)
-    if module is None:
-        raise AttributeError(f"module 'amarlc.verify' has no attribute '{name}'")
-    value = getattr(importlib.import_module(f"amarlc.verify.{module}"), name)
-    globals()[name] = value
-    return value
+__getattr__ = lazy_names(__name__, globals(), _LAZY)
 
 
 __all__ = ["AUTO_SEARCH_FROM", "Checked", "InitialValues", "LimitError", "Limits", "MULTI_KINDS", "ModelSize",

@@ -17,7 +17,7 @@ from amarlc.resources import data_file
 
 
 def _options(name: str) -> dict:
-    return dict(parser="lalr", lexer="contextual", propagate_positions=True, maybe_placeholders=False, cache=True,
+    return dict(parser="lalr", lexer="contextual", propagate_positions=True, maybe_placeholders=False,
                 start=START_RULES.get(name, ["start"]))
 
 
@@ -114,3 +114,16 @@ def test_a_file_others_may_write_is_not_loaded(tmp_path, monkeypatch):
     assert isinstance(tables.parser(text, **_options("expression")).parser.parser, tables._Loaded)
     (tmp_path / "tables.pickle").chmod(0o666)
     assert not isinstance(tables.parser(text, **_options("expression")).parser.parser, tables._Loaded)
+
+
+def test_lark_s_own_cache_is_never_written_or_read(tmp_path, monkeypatch):
+    """Lark's cache unpickles a file at a predictable name in the shared temp folder without asking who wrote it:
+    tables.parser never lets Lark use it, even when a caller asks for it."""
+    import tempfile
+
+    text = data_file("grammars", "expression.lark")
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    monkeypatch.setattr(tables, "_path", lambda *_: tmp_path / "tables.pickle")
+    built = tables.parser(text, **_options("expression"), cache=True)
+    assert built.parse("x + 1", start="start")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["tables.pickle"]  # no .lark_cache_* beside it

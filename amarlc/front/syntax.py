@@ -88,10 +88,9 @@ MAX_CHARACTERS = 1 << 20
 def grammar(name: str) -> Lark:
     """The LALR parser for grammars/<name>.lark."""
     text = data_file("grammars", f"{name}.lark")
-    # cache=True: Lark keeps the built tables in the temp folder, keyed by the grammar text and the options in this
-    # order (saves about 2 s per grammar on the first start); tables.py keeps them as objects after that
+    # tables.py keeps the built parser between runs (built once, about 2 s for the mission grammar)
     return tables.parser(text, parser="lalr", lexer="contextual", propagate_positions=True,
-                         maybe_placeholders=False, cache=True, start=START_RULES.get(name, ["start"]))
+                         maybe_placeholders=False, start=START_RULES.get(name, ["start"]))
 
 
 @lru_cache(maxsize=None)

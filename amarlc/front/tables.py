@@ -2,7 +2,9 @@
 built parser serialised, and rebuilding the mission grammar's 1,300 rules and 2,800 states from it took about
 0.15 s of every `amarlc explain`; this cache pickles the same objects once rebuilt (the rules, the terminals and
 the parse table), and Lark makes its lexer and tree builders from them as it does from its own cache. The parser
-is Lark's either way: the first run builds it with Lark's cache, and a file that does not load is built again."""
+is Lark's either way: the first run builds it, and a file that does not load is built again. Lark's own cache is
+never used: it unpickles a file at a name anyone can predict in the shared temp folder without asking who wrote
+it, and a pickle runs code as it loads (this cache's files are loaded only when this user wrote them, `_own`)."""
 
 from __future__ import annotations
 
@@ -168,8 +170,9 @@ _LOAD_OPTIONS = ("propagate_positions",)
 
 
 def parser(text: str, **options) -> Lark:
-    """Lark(text, **options), its tables from this cache when they are there (Lark's own cache, `cache=True` among
-    the options, builds them the first time)."""
+    """Lark(text, **options), its tables from this cache when they are there, built the first time (without Lark's
+    own cache, even when the options ask for it: see the module's docstring)."""
+    options = {k: v for k, v in options.items() if k != "cache"}
     path = _path(text, options)
     again = {k: options[k] for k in _LOAD_OPTIONS if k in options}
     collecting = gc.isenabled()
@@ -180,7 +183,7 @@ def parser(text: str, **options) -> Lark:
         loaded = Lark._load_from_dict(data, memo, _plugins={"LALR_Parser": _Loaded, **_LEXER}, **again)
         loaded.source_grammar = text
         return loaded
-    except Exception:  # noqa: BLE001 - no file, or one that does not load: built (or read from Lark's cache)
+    except Exception:  # noqa: BLE001 - no file, or one that does not load: built again
         pass
     finally:
         if collecting:

@@ -15,7 +15,7 @@ from helpers import EXAMPLES
 from amarlc.experiments import run
 from amarlc.experiments.masks import table_bounds
 from amarlc.front.mission import load_mission
-from amarlc.marl.conformance import check
+from amarlc.marl.conformance import check, check_world
 from amarlc.marl.world import build_world
 from amarlc.masks import MaskTable, load
 from amarlc.masks.conformance import check_episode, check_table, modes_of
@@ -28,13 +28,18 @@ SYNTHESISED = ["search-rescue/mission.req", "search-rescue/mission-map.req", "ch
 
 
 def _conforms(table: MaskTable, mission_path, same_as: MaskTable | None = None, episodes: int = 60) -> None:
+    """`check(table, world)` for the world of every mode, with the table's own invariants (which `check_table`
+    already checks in every mode, on the same seeded episodes) checked once rather than once per world."""
     mission = load_mission(mission_path)
+    check_table(table, episodes, 1, same_as)
     for mode in modes_of(table):
-        world = build_world(mission, table, mode, table_bounds(table))
-        check(table, world, episodes=episodes, seed=1, same_as=same_as)
+        check_world(table, build_world(mission, table, mode, table_bounds(table)), episodes, 1)
 
 
-@pytest.mark.parametrize("rel", sorted(COMMITTED))
+# map A's file, 60 episodes a mode, is slow (about 7 s); test_a_run_setup_conforms checks the same worlds of the same
+# file (run.set_up builds them with build_world and table_bounds), 30 episodes a mode, in the fast tier
+@pytest.mark.parametrize("rel", [pytest.param(rel, marks=pytest.mark.slow) if rel == "map-a/masks.json" else rel
+                                 for rel in sorted(COMMITTED)])
 def test_the_committed_mask_files_conform(rel):
     _conforms(load(EXAMPLES / rel), EXAMPLES / COMMITTED[rel])
 
@@ -55,7 +60,10 @@ def test_a_run_setup_conforms():
     """The world `amarlc train` builds (run.set_up) from a mask file, in every mode."""
     for mode in ("strict", "any-order", "permissive"):
         setup = run.set_up(EXAMPLES / "map-a" / "mission.req", EXAMPLES / "map-a" / "masks.json", mode)
-        check(setup.table, setup.world, episodes=30)
+        if mode == "strict":  # the table's invariants cover every mode: checked once, with the first world
+            check(setup.table, setup.world, episodes=30)
+        else:
+            check_world(setup.table, setup.world, episodes=30)
 
 
 # --- what the suite catches ---------------------------------------------------------------------------------

@@ -154,11 +154,22 @@ def run_cell(pattern, scope, window, reading, seed):
     assert got == pytest.approx(expected, abs=1e-9), (storm_text(formula), ref.to_prism(tree, mdp))
 
 
+def cell_seed(seed: int, cell) -> int:
+    return seed * 1000 + zlib.crc32("-".join(cell).encode()) % 997
+
+
+# three random models per cell (seed % 3 == 0 is a DTMC, else an MDP maximising or minimising): the fast tier
+# checks every cell on the first, the slow tier on the other two (each Storm build costs ~10 ms, whatever its size)
 @pytest.mark.parametrize("pattern, scope, window, reading", CELLS, ids=["-".join(c) for c in CELLS])
 def test_cell_matches_reference(pattern, scope, window, reading):
-    for seed in (11, 23, 37):  # an MDP maximising or minimising, and a DTMC (seed % 3 == 0 is a DTMC)
-        run_cell(pattern, scope, window, reading, seed * 1000 + zlib.crc32("-".join(
-            (pattern, scope, window, reading)).encode()) % 997)
+    run_cell(pattern, scope, window, reading, cell_seed(11, (pattern, scope, window, reading)))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("pattern, scope, window, reading", CELLS, ids=["-".join(c) for c in CELLS])
+def test_cell_matches_reference_on_two_more_models(pattern, scope, window, reading):
+    for seed in (23, 37):
+        run_cell(pattern, scope, window, reading, cell_seed(seed, (pattern, scope, window, reading)))
 
 
 # a sample of the nested cells (events, mode scopes, windows, durations): bench/semantics.py draws from all of them

@@ -65,7 +65,12 @@ def _num(x: Fraction) -> str:
     return f"{float(x):.6g}"
 
 
-@pytest.mark.parametrize("seed", range(8))
+def _seeds(seeds: range, fast: int) -> list:
+    """Generated models: the first `fast` in the fast tier, the rest slow (each is a whole compile, 0.3-1 s)."""
+    return [s if k < fast else pytest.param(s, marks=pytest.mark.slow) for k, s in enumerate(seeds)]
+
+
+@pytest.mark.parametrize("seed", _seeds(range(8), 4))
 def test_numerical_and_achievability_queries_against_the_exact_reference(write, seed):
     """Each question's value equals the reference's optimum over randomised policies (tests/mo_reference.py:
     the deterministic policies' points and the mixtures of pairs), within Storm's multi-objective precision;
@@ -95,7 +100,7 @@ A2: There is a policy under which {GOAL_P} is at least {_num(fp)} and {COST} is 
     assert (got["A1"].value, got["A2"].value) == (True, False)
 
 
-@pytest.mark.parametrize("seed", range(8, 14))
+@pytest.mark.parametrize("seed", _seeds(range(8, 14), 3))
 def test_fronts_and_their_policies_against_the_exact_reference(write, seed):
     """Storm's front points are the reference's Pareto vertices (and nothing out of reach); every vertex amarlc reports is a deterministic
     policy whose values (re-checked on its chain) are exactly the reference's values of that policy, on the

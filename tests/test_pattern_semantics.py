@@ -176,7 +176,11 @@ def test_cell_matches_reference_on_two_more_models(pattern, scope, window, readi
 NESTED_SAMPLE = random.Random(15).sample(NESTED_CELLS, 120)
 
 
-@pytest.mark.parametrize("pattern, scope, window, reading", NESTED_SAMPLE, ids=["-".join(c) for c in NESTED_SAMPLE])
+# the first half of the sample in the fast tier (it has every kind test_nested_sample_covers_every_new_reading asks
+# for), the second half slow
+@pytest.mark.parametrize("pattern, scope, window, reading",
+                         [c if k < len(NESTED_SAMPLE) // 2 else pytest.param(*c, marks=pytest.mark.slow)
+                          for k, c in enumerate(NESTED_SAMPLE)], ids=["-".join(c) for c in NESTED_SAMPLE])
 def test_nested_cell_matches_reference(pattern, scope, window, reading):
     run_cell(pattern, scope, window, reading, 7000 + zlib.crc32("-".join((pattern, scope, window, reading)).encode())
              % 997)

@@ -219,6 +219,102 @@ class Stochastic:
         table = heuristic_table(p, cost, self.condition(f))
         return Objective("cost", target, lambda s: self.table_value(table, s), structure)
 
+    def most(self, structure: str, f: Formula) -> Objective:
+        """The greatest expected `structure` until f (Rmax [F f]): upper bounds from what can still be collected.
+
+        Searched only when f holds whenever the mission is over (f is "end", or a disjunction with it) and every
+        run is finite (`finite_runs`): then every policy reaches f surely, which Storm requires for a finite
+        value (it answers infinity where some policy misses f with positive probability), and there is no end
+        component. The bound of a state: for every capped location, its visits left times the most a move into
+        it pays apart from flags, plus, for every flag variable not yet set, the most a move collecting it pays
+        (such a reward is guarded by the flag being unset, and every outcome of the move sets it: it is paid
+        once). Rewards must be non-negative transition rewards of moves."""
+        from amarlc.ir.expr import Lit, Op, Var
+
+        target = self.target(f)
+        model = self.model
+        if structure not in model.rewards:
+            raise UnsupportedError(f"the reward structure {structure}")
+        if model.rewards[structure][1]:
+            raise UnsupportedError("state rewards")
+        if not _covers_end(f):
+            raise UnsupportedError("the greatest expected reward until a state other than the mission being over "
+                                   "(infinite when some policy misses it)")
+        why = self.finite_runs()
+        if why is not None:
+            raise UnsupportedError(f"the greatest expected reward when {why}")
+        ir = self.encoded.ir
+        moves = self.encoded.moves
+        structure_ir = next(r for r in ir.rewards if r.name == structure)
+        commands: dict[str, list] = {}
+        for c in ir.commands:
+            commands.setdefault(c.action, []).append(c)
+
+        def sets_true(action: str, name: str) -> bool:
+            return all(any(n == name and isinstance(e, Lit) and e.value is True for n, e in u.assignments)
+                       for c in commands.get(action, ()) for u in c.updates)
+
+        reset = {n for c in ir.commands for u in c.updates for n, e in u.assignments
+                 if not (isinstance(e, Lit) and e.value is True)}
+        per_move: dict[str, float] = {}  # action -> what it pays on every visit
+        once: dict[tuple[str, str], float] = {}  # (action, flag variable) -> what it pays while the flag is unset
+        for item in structure_ir.items:
+            v = float(item.value)
+            if v < 0:
+                raise UnsupportedError("negative rewards")
+            if item.action not in moves:
+                raise UnsupportedError(f"a reward on the action {item.action} (not a move)")
+            g = item.guard
+            if (isinstance(g, Op) and g.op == "not" and isinstance(g.args[0], Var) and g.args[0].name not in reset
+                    and sets_true(item.action, g.args[0].name)):
+                key = (item.action, g.args[0].name)
+                once[key] = once.get(key, 0.0) + v
+            else:
+                per_move[item.action] = per_move.get(item.action, 0.0) + v
+        index = {n: i for i, n in enumerate(model.names)}
+        caps = self.problem.mission.caps
+        per_visit: dict[str, float] = {}
+        for action, v in per_move.items():
+            loc = moves[action].target
+            per_visit[loc] = max(per_visit.get(loc, 0.0), v)
+        visits = [(index[self.encoded.counters[loc].variable], caps[loc], v) for loc, v in per_visit.items() if v > 0]
+        flags: dict[int, float] = {}
+        for (_, name), v in once.items():
+            flags[index[name]] = max(flags.get(index[name], 0.0), v)
+        flag_items = sorted(flags.items())
+
+        def heuristic(s: State) -> float:
+            total = 0.0
+            for i, cap, v in visits:
+                if s[i] < cap:
+                    total += (cap - s[i]) * v
+            for i, v in flag_items:
+                if not s[i]:
+                    total += v
+            return total
+
+        return Objective("rmax", target, heuristic, structure)
+
+    def finite_runs(self) -> str | None:
+        """Why a run of the model may be infinite (None: every run is finite): every move must enter a location
+        with a visit cap and count the visit in each of its outcomes, so that a run makes at most as many moves
+        as the caps allow (`stop` and `done` end the mission; `end` only loops once it is over)."""
+        caps = self.problem.mission.caps
+        counters = self.encoded.counters
+        moves = self.encoded.moves
+        for c in self.encoded.ir.commands:
+            if c.action in ("end", "stop", "done"):
+                continue
+            m = moves.get(c.action)
+            if m is None:
+                return f"the action {c.action} is not a move"
+            counter = counters.get(m.target)
+            if counter is None or not counter.capped or m.target not in caps:
+                return f"agents can move through {m.target} without a visit cap (a run may never end)"
+            if not all(any(n == counter.variable for n, _ in u.assignments) for u in c.updates):
+                return f"a move into {m.target} does not count the visit"
+        return None
+
     def over_bound(self, structure: str) -> Callable[[State], float]:
         """A lower bound on the least expected `structure` until the mission is over (done or stuck), where
         damage can end it early: (1 - d)^K(s) * min(D(s), B(s)).
@@ -398,6 +494,15 @@ class Stochastic:
             cover.append(best)
             left -= best_hit
         return cover, d
+
+
+def _covers_end(f: Formula) -> bool:
+    """Whether f holds whenever the mission is over: the label "end", or a disjunction with it."""
+    if isinstance(f, Atom):
+        return f.label == "end"
+    if isinstance(f, FOr):
+        return any(_covers_end(a) for a in f.args)
+    return isinstance(f, Const) and f.value
 
 
 __all__ = ["Stochastic"]

@@ -641,11 +641,11 @@ def _answer_stochastic(session: _Session, f: Formula, req: Requirement, dry: boo
     st = session.stochastic
     complement = False
     if isinstance(f, Reward):
-        if f.kind != "reach" or f.direction != "min" or f.target is None:
-            raise UnsupportedError("only least expected rewards until a state are searched with damage")
-        objective = st.cost(f.structure, f.target)
+        if f.kind != "reach" or f.target is None:
+            raise UnsupportedError("only expected rewards until a state are searched with damage")
+        objective = st.cost(f.structure, f.target) if f.direction == "min" else st.most(f.structure, f.target)
         target_of = f.target
-        what = f"least expected {f.structure}"
+        what = f"{'least' if f.direction == 'min' else 'greatest'} expected {f.structure}"
     elif isinstance(f, Prob):
         path = f.path
         if isinstance(path, Until) and _is_true(path.left) and path.steps.trivial and f.direction == "max":
@@ -683,7 +683,7 @@ def _answer_stochastic(session: _Session, f: Formula, req: Requirement, dry: boo
 
     budget = min(session.budget * BYTES_PER_STATE // stochastic.BYTES_PER_EXPANDED, stochastic.MAX_EXPANSIONS)
     key = (objective.kind, objective.structure, target_of)
-    prob = objective.kind == "prob"
+    prob = _maximises(objective.kind)  # the probability, or the greatest expected reward
     open_query = f.bound is None and req.verdict is None  # a value asked for, no verdict to decide
     solved = session.solved.get(key)  # requirements with the same target (the mission, its goals, a question)
     if solved is None:
@@ -706,9 +706,11 @@ def _answer_stochastic(session: _Session, f: Formula, req: Requirement, dry: boo
         # a least cost asked for stops early (its bound until over is weak, the interval closes slowly); a probability
         # has the whole budget
         own = min(budget, stochastic.OPEN_BUDGET // (10 if witness else 1)) if open_query and not prob else budget
+        if objective.kind == "rmax":  # answered only when it converges or decides (see below): a short search
+            own = min(budget, stochastic.RMAX_BUDGET)
         try:
             solved = stochastic.solve(st.model, objective, own, decided=(lambda lo, hi: True) if open_query
-                                      else decided)
+                                      and objective.kind != "rmax" else decided)
         except stochastic.Budget as exc:
             raise UnsupportedError(str(exc)) from None
         session.explored += solved.expanded
@@ -721,12 +723,18 @@ def _answer_stochastic(session: _Session, f: Formula, req: Requirement, dry: boo
     # settle); an open interval on a small model (an end component) is left to Storm, which gives the optimum; a
     # value asked for (no verdict) is the found policy's, with the interval the search proved
     out_of_budget = solved.expanded >= own
+    if objective.kind == "rmax" and not (stochastic.close(lower, upper) or (f.bound is not None or req.verdict is not
+                                                                          None) and decided(lower, upper)):
+        # the greedy policy of an unfinished search is no optimum: the value asked for is Storm's on the whole model
+        raise UnsupportedError(f"the stochastic search proved only [{lower:.6g}, {upper:.6g}] for the greatest "
+                               f"expected {f.structure} within {own:,} expansions")
     if not (stochastic.close(lower, upper) or (out_of_budget and (decided(lower, upper) or open_query))
             or solved.expanded == 0):
         raise UnsupportedError(f"the stochastic search proved only [{lower:.6g}, {upper:.6g}], which decides "
                                "nothing (an end component may hold the bound)")
-    if math.isinf(solved.value) or (prob and solved.value <= 0 < upper and open_query and not stochastic.close(
-            lower, upper)):
+    infinite = objective.kind == "cost" and math.isinf(lower)  # proven: every policy misses the target (Storm: inf)
+    if (math.isinf(solved.value) and not infinite) or (objective.kind == "prob" and solved.value <= 0 < upper
+                                                       and open_query and not stochastic.close(lower, upper)):
         raise UnsupportedError(f"the stochastic search found no policy within its budget (the optimum is in "
                                f"[{lower:.6g}, {upper:.6g}])")
     run = Run((), (), (), {}, False, policy_module(st.model, solved.policy), len(solved.policy))
@@ -746,6 +754,11 @@ def _better(a: float, b: float, prob: bool) -> bool:
     return a > b if prob else a < b
 
 
+def _maximises(kind: str) -> bool:
+    """Whether an objective of the stochastic engine is a maximum (a probability, or "rmax": a reward)."""
+    return kind in ("prob", "rmax")
+
+
 def _witnessed(session: _Session, st, objective, decided):
     """The best of the policies already found for other requirements, evaluated for this objective (each is a
     policy of the model, so its value bounds the optimum), with the objective's admissible bound at the initial
@@ -753,10 +766,12 @@ def _witnessed(session: _Session, st, objective, decided):
     the requirement (a goal row judged at the mission's completion bound, from the policy that completes it)."""
     from amarlc.search import stochastic
 
-    prob = objective.kind == "prob"
+    prob = _maximises(objective.kind)
     best = None
     for other in session.solved.values():
         value = stochastic.evaluate(st.model, other.policy, objective)
+        if objective.kind == "rmax" and math.isinf(value):
+            continue  # a policy that leaves states of the model unnamed (absorbing in its chain): no maximum's witness
         if best is None or _better(value, best[0], prob):
             best = (value, other.policy)
     if best is None:
@@ -773,7 +788,7 @@ def _witnessed(session: _Session, st, objective, decided):
 
 def _interval(solved) -> tuple[float, float]:
     """The optimum's interval, with the found policy's own value as its pessimistic end (Storm re-checks it)."""
-    if solved.kind == "prob":
+    if _maximises(solved.kind):
         return min(solved.value, solved.upper), solved.upper
     return solved.lower, max(solved.lower, solved.value)
 

@@ -16,6 +16,12 @@ an upper bound of its optimal value:
   relaxation (every path that reaches T is a run of the relaxation; the A* heuristic table), 0 when T is the
   mission being over (a damaged team ends early); its upper bound is infinite. Best first by the lower bound.
   A state from which T is missed with positive probability under every policy is infinite (Storm's reading).
+* `Rmax [F T]` (kind "rmax"): the upper bound of a state not yet expanded is what can still be collected (for every
+  location, its visits left under its cap times the most a move into it pays, plus each flag not yet collected:
+  amarlc.search.damage.Stochastic.most); its lower bound 0 (rewards are non-negative). Searched only where every
+  run is finite (every move uses a visit of a capped location: the explored graph is acyclic, so there is no end
+  component and every policy reaches T, the mission being over, surely). Best first by the upper bound; the policy
+  returned is the greedy one for the upper bound, closed (`_rmax_policy`), whose value is the interval's lower end.
 
 Bellman backups keep both bounds sound (the operator is monotone), so the optimum is in [lower, upper] of the
 initial state at every moment. The search stops when the interval is within `precision` (relative); out of
@@ -40,6 +46,7 @@ BYTES_PER_EXPANDED = 2400  # an expanded state, its choices and the states they 
 MAX_EXPANSIONS = 100_000  # about a minute of this Python search: beyond, Storm is asked (within the limits)
 CLOSING = 20_000  # expansions allowed to close a policy greedily (`completed`)
 OPEN_BUDGET = 20_000  # a least cost asked for (no verdict): the found policy's value and the interval after this many
+RMAX_BUDGET = 20_000  # a greatest expected reward: answered when its interval closes (or decides) within this many
 
 
 @dataclass(frozen=True)
@@ -47,9 +54,9 @@ class Objective:
     """What one search optimises: the greatest probability of reaching `target`, or the least expected
     `structure` until it."""
 
-    kind: str  # "prob" (max) or "cost" (min)
+    kind: str  # "prob" (max), "cost" (min) or "rmax" (the greatest expected `structure`)
     target: Callable[[State], bool]
-    heuristic: Callable[[State], float]  # prob: an upper bound; cost: a lower bound
+    heuristic: Callable[[State], float]  # prob, rmax: an upper bound; cost: a lower bound
     structure: str = ""
     reward: Callable[[int, State, tuple], float] | None = None  # instead of `structure`: (action, state, outcomes)
 
@@ -105,7 +112,7 @@ class _Graph:
             self.choices[i] = []  # absorbing: nothing to expand
         else:
             h = obj.heuristic(s)
-            lo, hi = (0.0, h) if obj.kind == "prob" else (h, INF)
+            lo, hi = (0.0, h) if obj.kind != "cost" else (h, INF)
         self.lo.append(lo)
         self.hi.append(hi)
         return i
@@ -121,12 +128,12 @@ class _Graph:
             self.lo[i] = self.hi[i] = 0.0 if obj.kind == "prob" else INF
             self.choices[i] = []
             return
-        self.choices[i] = [(action, _reward(model, obj, action, s, outcomes) if obj.kind == "cost" else 0.0,
+        self.choices[i] = [(action, _reward(model, obj, action, s, outcomes) if obj.kind != "prob" else 0.0,
                             tuple((p, self.add(t)) for p, t in outcomes)) for action, outcomes in choices]
 
     def q(self, i: int, c, bound: list[float]) -> float:
         _, r, outs = c
-        return r + sum(p * bound[j] for p, j in outs) if self.obj.kind == "cost" else sum(p * bound[j] for p, j in outs)
+        return r + sum(p * bound[j] for p, j in outs) if self.obj.kind != "prob" else sum(p * bound[j] for p, j in outs)
 
     def backup(self, i: int) -> float:
         """Both bounds of state i from its successors; the greedy choice (by the optimistic bound, ties to the
@@ -134,6 +141,8 @@ class _Graph:
         cs = self.choices[i]
         if not cs:
             return 0.0
+        if self.obj.kind == "rmax":
+            return self._backup_rmax(i, cs)
         lo, hi = self.lo, self.hi
         if self.obj.kind == "prob":
             best_hi = best_lo = -1.0
@@ -174,6 +183,33 @@ class _Graph:
         self.best[i] = arg
         change = lo[i] - old
         return change if change == change else (0.0 if math.isinf(old) else INF)
+
+    def _backup_rmax(self, i: int, cs) -> float:
+        """`backup` for the greatest expected reward: both bounds are maxima over the choices (an infinite
+        successor, a state over without the target, makes a choice infinite); greedy by the upper bound, ties to
+        the better lower one."""
+        lo, hi = self.lo, self.hi
+        most_hi = best_hi = best_lo = tie_lo = -1.0
+        arg = -1
+        for k, (_, r, outs) in enumerate(cs):
+            qh = ql = r
+            for p, j in outs:
+                qh += p * hi[j]
+                ql += p * lo[j]
+            if arg < 0 or qh > best_hi + 1e-12:
+                best_hi, tie_lo, arg = qh, ql, k
+            elif qh >= best_hi - 1e-12 and ql > tie_lo:
+                best_hi, tie_lo, arg = max(qh, best_hi), ql, k
+            most_hi = max(most_hi, qh)
+            best_lo = max(best_lo, ql)
+        old = hi[i]
+        if most_hi < old:
+            hi[i] = most_hi
+        if best_lo > lo[i]:
+            lo[i] = best_lo
+        self.best[i] = arg
+        change = old - hi[i]
+        return change if change == change else 0.0
 
 
 def solve(model: Explicit, objective: Objective, budget: int, precision: float = 1e-6,
@@ -223,7 +259,7 @@ def solve(model: Explicit, objective: Objective, budget: int, precision: float =
             _, again = _greedy_graph(g, root)
             if not again:
                 break
-    policy, value = _policy(g, root)
+    policy, value = _policy(g, root) if objective.kind != "rmax" else _rmax_policy(g, root)
     return Solved(g.lo[root], g.hi[root], policy, value, g.expanded, time.perf_counter() - start, converged,
                   objective.kind)
 
@@ -310,6 +346,18 @@ def _completed(g: _Graph, root: int, limit: int, prefer: dict[State, int] | None
                 seen.add(j)
                 todo.append(j)
     return policy
+
+
+def _rmax_policy(g: _Graph, root: int) -> tuple[dict[State, int], float]:
+    """For the greatest expected reward: the greedy policy for the upper bound, closed to the end (`_completed`,
+    which expands what it reaches that the search did not), with its exact value (`evaluate`). Every run is finite
+    (amarlc.search.damage.Stochastic.most), so the policy reaches the target surely; with the search converged its
+    greedy graph is closed already and the policy is optimal within the precision. Budget if it cannot be closed."""
+    policy = _completed(g, root, g.expanded + CLOSING)
+    if policy is None:
+        raise Budget(f"the stochastic search could not close its policy within {CLOSING:,} more expansions (the "
+                     f"optimum is in [{g.lo[root]:.6g}, {g.hi[root]:.6g}])")
+    return policy, evaluate(g.model, policy, g.obj)
 
 
 def _policy(g: _Graph, root: int) -> tuple[dict[State, int], float]:

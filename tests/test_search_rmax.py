@@ -35,6 +35,7 @@ def _mission(rng: random.Random, capped: bool = True) -> str:
               f"R2: The expected number of flags collected until the mission is over shall be at least "
               f"{rng.choice(['1.5', '2.5', '2.9'])}.",
               "R3: Minimise the expected battery until the mission is complete.",
+              "Q5: What is the maximum expected battery until the mission is complete?",
               "Q4: What is the maximum probability that eventually the mission is complete?"]
     return "\n".join(lines) + "\n"
 

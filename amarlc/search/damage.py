@@ -222,10 +222,12 @@ class Stochastic:
     def most(self, structure: str, f: Formula) -> Objective:
         """The greatest expected `structure` until f (Rmax [F f]): upper bounds from what can still be collected.
 
-        Searched only when f holds whenever the mission is over (f is "end", or a disjunction with it) and every
-        run is finite (`finite_runs`): then every policy reaches f surely, which Storm requires for a finite
-        value (it answers infinity where some policy misses f with positive probability), and there is no end
-        component. The bound of a state: for every capped location, its visits left times the most a move into
+        Storm's value is infinite where some policy misses f with positive probability. When f holds whenever
+        the mission is over (f is "end", or a disjunction with it), searched only if every run is finite
+        (`finite_runs`): then every policy reaches f surely and there is no end component. For another f (the
+        mission complete), the upper bound is infinite until a state is expanded: the search proves the value
+        infinite by finding a state over without f that a policy reaches with positive probability (its lower
+        bound infinite), or exact once everything a policy may reach is expanded. The bound of a state: for every capped location, its visits left times the most a move into
         it pays apart from flags, plus, for every flag variable not yet set, the most a move collecting it pays
         (such a reward is guarded by the flag being unset, and every outcome of the move sets it: it is paid
         once). Rewards must be non-negative transition rewards of moves."""
@@ -237,9 +239,10 @@ class Stochastic:
             raise UnsupportedError(f"the reward structure {structure}")
         if model.rewards[structure][1]:
             raise UnsupportedError("state rewards")
+        if any(float(item.value) < 0 for r in self.encoded.ir.rewards if r.name == structure for item in r.items):
+            raise UnsupportedError("negative rewards")
         if not _covers_end(f):
-            raise UnsupportedError("the greatest expected reward until a state other than the mission being over "
-                                   "(infinite when some policy misses it)")
+            return Objective("rmax", target, lambda s: math.inf, structure)
         why = self.finite_runs()
         if why is not None:
             raise UnsupportedError(f"the greatest expected reward when {why}")

@@ -732,7 +732,9 @@ def _answer_stochastic(session: _Session, f: Formula, req: Requirement, dry: boo
             or solved.expanded == 0):
         raise UnsupportedError(f"the stochastic search proved only [{lower:.6g}, {upper:.6g}], which decides "
                                "nothing (an end component may hold the bound)")
-    infinite = objective.kind == "cost" and math.isinf(lower)  # proven: every policy misses the target (Storm: inf)
+    # proven infinite: every policy misses the target with positive probability (a least cost), or some policy does
+    # (a greatest reward), which Storm reads as an infinite expected reward
+    infinite = objective.kind in ("cost", "rmax") and math.isinf(lower)
     if (math.isinf(solved.value) and not infinite) or (objective.kind == "prob" and solved.value <= 0 < upper
                                                        and open_query and not stochastic.close(lower, upper)):
         raise UnsupportedError(f"the stochastic search found no policy within its budget (the optimum is in "

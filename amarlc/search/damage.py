@@ -227,10 +227,11 @@ class Stochastic:
         (`finite_runs`): then every policy reaches f surely and there is no end component. For another f (the
         mission complete), the upper bound is infinite until a state is expanded: the search proves the value
         infinite by finding a state over without f that a policy reaches with positive probability (its lower
-        bound infinite), or exact once everything a policy may reach is expanded. The bound of a state: for every capped location, its visits left times the most a move into
-        it pays apart from flags, plus, for every flag variable not yet set, the most a move collecting it pays
-        (such a reward is guarded by the flag being unset, and every outcome of the move sets it: it is paid
-        once). Rewards must be non-negative transition rewards of moves."""
+        bound infinite), or exact once everything a policy may reach is expanded. The bound of a state (f the
+        mission over): for every capped location, its visits left times the most a move into it pays apart from
+        flags, plus, for every flag variable not yet set, the most a move collecting it pays (such a reward is
+        guarded by the flag being unset, and every outcome of the move sets it: it is paid once). Rewards must be
+        non-negative transition rewards of moves."""
         from amarlc.ir.expr import Lit, Op, Var
 
         target = self.target(f)

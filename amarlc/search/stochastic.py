@@ -22,6 +22,9 @@ an upper bound of its optimal value:
   run is finite (every move uses a visit of a capped location: the explored graph is acyclic, so there is no end
   component and every policy reaches T, the mission being over, surely). Best first by the upper bound; the policy
   returned is the greedy one for the upper bound, closed (`_rmax_policy`), whose value is the interval's lower end.
+  For another T (the mission complete) the upper bound is infinite until a state is expanded: a state over without
+  T is infinite (Storm: some policy misses T), and the value is proven infinite once the lower bound of the initial
+  state is.
 
 Bellman backups keep both bounds sound (the operator is monotone), so the optimum is in [lower, upper] of the
 initial state at every moment. The search stops when the interval is within `precision` (relative); out of

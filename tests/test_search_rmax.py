@@ -70,6 +70,8 @@ def _compare(tmp_path, seeds, encodings=("compact",), capped: bool = True) -> tu
                 assert _same(r.value, storm.value), (r.requirement.id, r.value, storm.value, r.method, context)
                 if r.engine != "search" or r.lower is None:
                     continue
+                if isinstance(r.value, float) and math.isinf(r.value):  # its note states no probability it lacks
+                    assert not any("(the best is" in n or "(the least probability" in n for n in r.notes), r.notes
                 optimum = float(storm.value)
                 assert r.lower - 1e-6 <= optimum <= r.upper + 1e-6 or (math.isinf(optimum) and math.isinf(r.upper)), (
                     r.requirement.id, r.lower, r.upper, optimum, context)

@@ -257,7 +257,9 @@ def search_result(req: Requirement, answer: search.Answer, chains: tuple[RunChai
             raise InternalError(f"internal error: the search engine answered {req.id} with {answer.value}, but Storm "
                                 f"finds {value} on the run it reported")
     if isinstance(answer.value, float) and math.isinf(answer.value):
-        notes.append(infinite_reward_note(req, 0.0))
+        # no run reaches the target (the deterministic search); with damage the stochastic search proved it infinite
+        # without the probability of reaching the target
+        notes.append(infinite_reward_note(req, 0.0 if answer.lower is None else None))
     if answer.lower is not None:
         notes.append(f"the optimum over all policies is in [{show(answer.lower)}, {show(answer.upper)}] (proven by "
                      "the stochastic search); the value is the found policy's, as Storm checks it")
@@ -319,17 +321,21 @@ def reachability_helpers(requirements: list[Requirement]) -> dict[str, str]:
     return out
 
 
-def infinite_reward_note(req: Requirement, probability: float) -> str:
+def infinite_reward_note(req: Requirement, probability: float | None) -> str:
+    """Why the expected reward is infinite; `probability` (the greatest, or for a maximum the least, probability of
+    reaching the target) None when it is not known (the stochastic search proves the infinity without it)."""
     f = search.requirement_formula(req)  # req.ir, or the user's PCTL read back
     target = f.target.label if isinstance(f.target, Atom) else storm_text(f.target)
     if f.direction == "max":
-        return (f"infinite: some policy reaches \"{target}\" with probability less than 1 (the least probability of "
-                f"reaching it is {probability:.6g}), and Storm counts the reward of such runs as infinite")
+        least = "" if probability is None else f" (the least probability of reaching it is {probability:.6g})"
+        return (f"infinite: some policy reaches \"{target}\" with probability less than 1{least}, and Storm counts "
+                "the reward of such runs as infinite")
     what = "number of steps" if f.kind == "time" else "reward"
     if f.direction is None:  # a chain: no policy to choose
         return (f"infinite: \"{target}\" is reached with probability {probability:.6g}, less than 1, so the "
                 f"expected {what} until then is infinite")
-    return (f"infinite: no policy reaches \"{target}\" with probability 1 (the best is {probability:.6g}), so the "
+    best = "" if probability is None else f" (the best is {probability:.6g})"
+    return (f"infinite: no policy reaches \"{target}\" with probability 1{best}, so the "
             f"expected {what} until then is infinite; bound it 'within k steps', or trade it off against the "
             f"probability of completing ('Trade off the probability of completing against ...'; until the mission "
             f"is over alone, a policy that gets stuck or stops early can spend less)")

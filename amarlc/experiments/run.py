@@ -142,30 +142,51 @@ FIRST_CHUNK = 32  # episodes in a seed's first call into the loop; then as many 
 CHUNK_SECONDS = 0.25  # at most, between two returns to Python (progress, the checkpoint clock)
 
 
+@dataclass(frozen=True)
+class Prepared:
+    """What every seed of a run reads before its first episode (run.json, world.npz, the loop's inputs): read
+    once per run by a batch, once per seed otherwise."""
+
+    world: World
+    config: TrainConfig
+    algo: str
+    inputs: LoopInputs
+
+    @classmethod
+    def of(cls, folder: Path) -> "Prepared":
+        run = json.loads((folder / "run.json").read_text())
+        with np.load(folder / "world.npz", allow_pickle=False) as z:
+            w = World.from_arrays(z)
+        config = TrainConfig.from_dict(run["config"])
+        return cls(w, config, run["algorithm"], loop_inputs(w, run["algorithm"], config))
+
+
+class Stopped(Exception):
+    """A seed stopped between two chunks because its batch was told to stop (another seed failed, or Ctrl-C)."""
+
+
 def train_seed(folder: Path, seed: int, progress: Callable[[int, int], None] | None = None,
-               chunk: int | None = None) -> None:
+               chunk: int | None = None, prepared: Prepared | None = None, stop=None) -> None:
     """Train one seed of the run in `folder`, from its checkpoint if there is one.
 
     The loop runs in chunks of episodes (`chunk`, else FIRST_CHUNK and then as many as took about CHUNK_SECONDS,
     or a quarter of `checkpoint_seconds` when that is shorter); after a chunk the seed writes a checkpoint when
     `checkpoint_seconds` have passed since the last one (0: after every chunk), then calls `progress`. Where the
-    chunks end changes nothing in the numbers: every episode reseeds the generator."""
+    chunks end changes nothing in the numbers: every episode reseeds the generator. `prepared`: the run's
+    `Prepared` (read from the folder when None); `stop` (a threading.Event): when set, the seed raises `Stopped`
+    after its current chunk (and its checkpoint, if one is due)."""
     import time
 
-    run = json.loads((folder / "run.json").read_text())
-    with np.load(folder / "world.npz", allow_pickle=False) as z:
-        w = World.from_arrays(z)
-    config = TrainConfig.from_dict(run["config"])
-    algo = run["algorithm"]
-    inputs = loop_inputs(w, algo, config)
+    p = prepared if prepared is not None else Prepared.of(folder)
+    w, config, algo, inputs = p.world, p.config, p.algo, p.inputs
     cols = len(metric_columns(w))
-    metrics = np.zeros((config.episodes, cols))
     ck = folder / "checkpoints" / f"seed-{seed}.npz"
     final = folder / "tables" / f"seed-{seed}.npz"
     if final.exists():
         if progress:
             progress(seed, config.episodes)
         return
+    metrics = np.zeros((config.episodes, cols))
     e = 0
     if ck.exists():
         with np.load(ck, allow_pickle=False) as z:
@@ -181,14 +202,16 @@ def train_seed(folder: Path, seed: int, progress: Callable[[int, int], None] | N
     size = chunk or FIRST_CHUNK
     saved = time.monotonic()
     while e < config.episodes:
-        stop = min(config.episodes, e + size)
+        if stop is not None and stop.is_set():
+            raise Stopped(seed)
+        stop_at = min(config.episodes, e + size)
         began = time.monotonic()
-        run_chunk(inputs, tables, seed, e, stop, True, metrics[e:stop])
+        run_chunk(inputs, tables, seed, e, stop_at, True, metrics[e:stop_at])
         now = time.monotonic()
         if chunk is None:  # about `budget` seconds next time, at most doubling
-            size = max(1, min(2 * size, int((stop - e) * budget / max(now - began, 1e-6))))
-        e = stop
-        if e < config.episodes and now - saved >= every:
+            size = max(1, min(2 * size, int((stop_at - e) * budget / max(now - began, 1e-6))))
+        e = stop_at
+        if e < config.episodes and (now - saved >= every or (stop is not None and stop.is_set())):
             write_atomic(ck, npz({**tables.arrays(), "episode": np.array(e), "metrics": metrics[:e]}, False))
             saved = time.monotonic()
         if progress:
@@ -261,8 +284,9 @@ def train(folder: Path, seeds: list[int], jobs: int = 1, progress: Callable[[int
 def _train(folder: Path, seeds: list[int], jobs: int, progress: Callable[[int, int], None] | None,
            batch: bool = False) -> dict:
     if jobs <= 1 or len(seeds) == 1:
+        prepared = Prepared.of(folder)
         for s in seeds:
-            train_seed(folder, s, progress)
+            train_seed(folder, s, progress, prepared=prepared)
     elif batch:
         _train_batch(folder, seeds, jobs, progress)
     else:
@@ -291,21 +315,43 @@ def _train(folder: Path, seeds: list[int], jobs: int, progress: Callable[[int, i
 
 
 def _train_batch(folder: Path, seeds: list[int], jobs: int, progress: Callable[[int, int], None] | None) -> None:
-    """The seeds in `jobs` threads of this process: no process to start, no second load of numba's cache; the
-    loop releases Python's lock (`nogil`), so the threads run on as many cores. A seed's numbers are its own
-    (the loop's generator is an array of its own call, and every episode reseeds it)."""
+    """The seeds in `jobs` threads of this process: no process to start, no second load of numba's cache, the
+    run's files and the loop's inputs read once; the loop releases Python's lock (`nogil`), so the threads run
+    on as many cores as the machine gives this process. A seed's numbers are its own (the loop's generator is
+    an array of its own call, and every episode reseeds it). When a seed fails, or the wait is interrupted
+    (Ctrl-C), the other seeds stop after their current chunk, each writing its checkpoint, and no new seed starts:
+    `--resume` continues them."""
     import threading
-    from concurrent.futures import ThreadPoolExecutor
+    from concurrent.futures import FIRST_EXCEPTION, ThreadPoolExecutor, wait
 
-    lock = threading.Lock()
+    prepared = Prepared.of(folder)
+    lock, stop = threading.Lock(), threading.Event()
 
     def report(seed: int, e: int) -> None:
         with lock:
             progress(seed, e)
 
-    with ThreadPoolExecutor(min(jobs, len(seeds))) as pool:
-        for f in [pool.submit(train_seed, folder, s, report if progress else None) for s in seeds]:
-            f.result()
+    def one(seed: int) -> None:
+        if stop.is_set():
+            return
+        try:
+            train_seed(folder, seed, report if progress else None, prepared=prepared, stop=stop)
+        except BaseException:
+            stop.set()  # before this thread takes the next seed
+            raise
+
+    pool = ThreadPoolExecutor(min(jobs, len(seeds)))
+    futures = [pool.submit(one, s) for s in seeds]
+    try:
+        done, _ = wait(futures, return_when=FIRST_EXCEPTION)
+        for f in futures:  # the first failure, in seed order among those that failed
+            if f in done and f.exception() is not None and not isinstance(f.exception(), Stopped):
+                raise f.exception()
+    finally:
+        stop.set()
+        pool.shutdown(wait=True, cancel_futures=True)
+    for f in futures:
+        f.result()
 
 
 def read_run(folder: Path) -> tuple[dict, World]:

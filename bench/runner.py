@@ -268,16 +268,81 @@ def compile_masks(mission: str, tmp: Path) -> str:
     return str(out)
 
 
-def seeds_table(mission: str, masks: str, tmp: Path) -> None:
-    print("\nfive seeds of IQL (strict masks) on", mission, ": wall seconds of `amarlc train --seeds 5`")
-    print("| episodes | one after another | --jobs 2 (processes) | --jobs 2 --batch (threads) |")
-    print("|---:|---:|---:|---:|")
-    for episodes in (300, 12000):
-        times = []
-        for extra in ((), ("--jobs", "2"), ("--jobs", "2", "--batch")):
-            times.append(train_once(mission, masks, "iql", episodes, tmp / "seeds", "--seeds", "5", *extra,
-                                    cpu=False)[0])
-        print(f"| {episodes:,} | " + " | ".join(f"{t:.1f}" for t in times) + " |")
+def train_timed(mission: str, masks: str | None, episodes: int, seeds: int, out: Path, *extra: str
+                ) -> tuple[float, float, bytes]:
+    """Wall and CPU seconds (every process of the run: `amarlc train` and the workers it starts) of one `amarlc
+    train --seeds N` of IQL, and its metrics.csv."""
+    shutil.rmtree(out, ignore_errors=True)
+    cmd = [sys.executable, "-m", "amarlc", "-q", "train", mission, "--algo", "iql", "--episodes", str(episodes),
+           "--seeds", str(seeds), "-o", str(out), *(["--masks", masks] if masks else ["--no-masks"]), *extra]
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    subprocess.run(cmd, check=True, cwd=ROOT, stdout=subprocess.DEVNULL)
+    wall = time.perf_counter() - t0
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (r1.ru_utime + r1.ru_stime) - (r0.ru_utime + r0.ru_stime), (out / "metrics.csv").read_bytes()
+
+
+MODES = {"one after another": (), "--jobs 2 (processes)": ("--jobs", "2"),
+         "--jobs 2 --batch (threads)": ("--jobs", "2", "--batch")}
+
+
+def load() -> str:
+    return " ".join(f"{x:.1f}" for x in __import__("os").getloadavg())
+
+
+def seeds_table(mission: str, masks: str, tmp: Path, runs: list[tuple[int, int]]) -> None:
+    """`amarlc train --seeds N` of IQL under strict masks one seed after another, in two processes and as a batch
+    in two threads: wall seconds (CPU seconds of every process of the run), in one run of this script; the
+    three runs' metrics.csv must be byte for byte the same."""
+    print(f"\nIQL (strict masks) on {mission}: `amarlc train --seeds N`, wall seconds (CPU seconds); "
+          "ratios of wall seconds")
+    print("| seeds x episodes | " + " | ".join(MODES) + " | one after another / batch | processes / batch "
+          "| load average |")
+    print("|---|---:|---:|---:|---:|---:|---|")
+    for seeds, episodes in runs:
+        before = load()
+        walls, cpus, csvs = [], [], []
+        for extra in MODES.values():
+            wall, cpu, text = train_timed(mission, masks, episodes, seeds, tmp / "seeds", *extra)
+            walls.append(wall)
+            cpus.append(cpu)
+            csvs.append(text)
+        assert csvs[0] == csvs[1] == csvs[2], "the modes' metrics.csv differ"
+        print(f"| {seeds} x {episodes:,} | " + " | ".join(f"{w:.1f} ({c:.1f})" for w, c in zip(walls, cpus))
+              + f" | {walls[0] / walls[2]:.2f} | {walls[1] / walls[2]:.2f} | {before} -> {load()} |", flush=True)
+
+
+def batch_loop_table(mission: str, masks: str | None, mode: str, seeds: int, episodes: int) -> None:
+    """The loop alone (`episodes.run_chunk`, in this process) for `seeds` seeds: one after another and in two
+    threads (what `--batch` runs), wall and CPU seconds: whether the threads run side by side (CPU seconds over
+    wall seconds: the cores the process was given)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    w = run.set_up(mission, masks if mode != "none" else None, mode).world
+    inputs = loop_inputs(w, "iql", TrainConfig(episodes=episodes))
+    cols = len(metric_columns(w))
+
+    def one(seed: int) -> float:
+        m = np.zeros((episodes, cols))
+        run_chunk(inputs, Tables("iql", width_of(w, "iql")), seed, 0, episodes, True, m)
+        return float(m[:, 0].sum())
+
+    run_chunk(inputs, Tables("iql", width_of(w, "iql")), 99, 0, 10, True, np.zeros((10, cols)))  # numba's cache
+    out = []
+    for threads in (1, 2):
+        before = load()
+        t0, c0 = time.perf_counter(), time.process_time()
+        if threads == 1:
+            steps = sum(one(s) for s in range(seeds))
+        else:
+            with ThreadPoolExecutor(threads) as pool:
+                steps = sum(pool.map(one, range(seeds)))
+        out.append((time.perf_counter() - t0, time.process_time() - c0, steps, before))
+    (w1, c1, n, l1), (w2, c2, _, l2) = out
+    print(f"| {Path(mission).parent.name} | {mode} | {seeds} x {episodes:,} | {w1:.2f} ({c1:.2f}, {c1 / w1:.2f} cores) "
+          f"| {w2:.2f} ({c2:.2f}, {c2 / w2:.2f} cores) | {w1 / w2:.2f} | {n / c1 / 1e6:.1f} M | {l1} / {l2} |",
+          flush=True)
 
 
 def main() -> None:
@@ -289,7 +354,10 @@ def main() -> None:
     ap.add_argument("--plain-episodes", type=int, default=300)
     ap.add_argument("--repeats", type=int, default=2)
     ap.add_argument("--quick", action="store_true", help="loop only and plain loop (no `amarlc train`)")
-    ap.add_argument("--seeds-table", action="store_true")
+    ap.add_argument("--seeds-table", action="store_true", help="add the seeds table (one after another, "
+                    "processes, batch) and the batch's loop-only table")
+    ap.add_argument("--seeds-runs", default="5x12000,10x50000", help="the seeds table's runs, SEEDSxEPISODES,...")
+    ap.add_argument("--seeds-only", action="store_true", help="only the seeds tables (no rates table)")
     ap.add_argument("--wall", action="store_true", help="wall-clock seconds instead of CPU seconds")
     args = ap.parse_args()
     global CLOCK
@@ -297,27 +365,45 @@ def main() -> None:
         CLOCK = time.perf_counter
     missions = {Path(m).parent.name: m for m in args.mission} if args.mission else WORLDS
     algos = args.algo or ALGORITHMS
+    runs = [tuple(int(x) for x in r.split("x")) for r in args.seeds_runs.split(",")]
+    with tempfile.TemporaryDirectory(prefix="amarlc-bench-") as d:
+        tmp = Path(d)
+        masks_of = {name: compile_masks(mission, tmp) for name, mission in missions.items()}
+        if not args.seeds_only:
+            rates_table(args, missions, masks_of, algos, tmp)
+        if args.seeds_table or args.seeds_only:
+            for name, mission in missions.items():
+                seeds_table(mission, masks_of[name], tmp, runs)
+            print("\nThe loop alone (`episodes.run_chunk` in this process), IQL, one seed after another and in two "
+                  "threads (what --batch runs): wall seconds (CPU seconds, the cores the process was given), "
+                  "and the loop's agent-steps per CPU second one after another")
+            print("| world | masks | seeds x episodes | one after another | two threads | wall ratio | rate "
+                  "| load average |")
+            print("|---|---|---|---:|---:|---:|---:|---|")
+            for name, mission in missions.items():
+                for mode in ("strict", "none"):
+                    for seeds, episodes in runs:
+                        batch_loop_table(mission, masks_of[name], mode, seeds, episodes)
+
+
+def rates_table(args, missions: dict[str, str], masks_of: dict[str, str], algos, tmp: Path) -> None:
     print(f"agent-steps per {'wall' if args.wall else 'CPU'} second; end to end and loop only: marginal between "
           f"{args.first:,} and {args.last:,} episodes; plain loop: {args.plain_episodes} episodes of IQL without "
           "masks in plain Python")
     print("| world | algorithm | masks | end to end | loop only | plain loop | end to end / plain | loop / plain |")
     print("|---|---|---|---:|---:|---:|---:|---:|")
-    with tempfile.TemporaryDirectory(prefix="amarlc-bench-") as d:
-        tmp = Path(d)
-        for name, mission in missions.items():
-            masks = compile_masks(mission, tmp)
-            for mode in ("strict", "none"):
-                setup = run.set_up(mission, masks if mode == "strict" else None, mode)
-                free = setup.world if mode == "none" else run.set_up(mission, None, "none").world
-                for algo in algos:
-                    loop = loop_rate(setup.world, algo, args.first, args.last)
-                    e2e = float("nan") if args.quick else end_to_end_rate(
-                        mission, masks if mode == "strict" else None, algo, args.first, args.last, args.repeats, tmp)
-                    plain = plain_rate(free, args.plain_episodes)
-                    print(f"| {name} | {algo} | {mode} | {e2e / 1e6:.2f} M | {loop / 1e6:.2f} M | {plain / 1e3:.0f} k "
-                          f"| {e2e / plain:.0f}x | {loop / plain:.0f}x |", flush=True)
-            if args.seeds_table:
-                seeds_table(mission, masks, tmp)
+    for name, mission in missions.items():
+        masks = masks_of[name]
+        for mode in ("strict", "none"):
+            setup = run.set_up(mission, masks if mode == "strict" else None, mode)
+            free = setup.world if mode == "none" else run.set_up(mission, None, "none").world
+            for algo in algos:
+                loop = loop_rate(setup.world, algo, args.first, args.last)
+                e2e = float("nan") if args.quick else end_to_end_rate(
+                    mission, masks if mode == "strict" else None, algo, args.first, args.last, args.repeats, tmp)
+                plain = plain_rate(free, args.plain_episodes)
+                print(f"| {name} | {algo} | {mode} | {e2e / 1e6:.2f} M | {loop / 1e6:.2f} M | {plain / 1e3:.0f} k "
+                      f"| {e2e / plain:.0f}x | {loop / plain:.0f}x |", flush=True)
 
 
 if __name__ == "__main__":

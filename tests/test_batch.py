@@ -57,7 +57,7 @@ def _same_as_per_seed(tmp_path, setup, algo, config, seeds_differ=True):
     _, batch_eval, _ = run.evaluate_metrics(batch, 40)
     _, alone_eval, _ = run.evaluate_metrics(alone, 40)
     assert np.array_equal(batch_eval[SEEDS.index(ALONE)], alone_eval[0])
-    if seeds_differ:  # the comparison means something (strict masks on map A leave the learners no choice)
+    if seeds_differ:  # the comparison means something (strict masks on a graph world leave the learners no choice)
         with np.load(batch / "tables" / "seed-0.npz") as a, np.load(batch / "tables" / "seed-1.npz") as b:
             assert not np.array_equal(a["metrics"], b["metrics"])
 
@@ -97,7 +97,9 @@ def masked(compiled_example):
 def test_a_longer_batch_gives_every_seed_the_numbers_of_the_per_seed_mode(tmp_path, masked, world, mode, algo):
     mission, table = masked[world]
     setup = run.set_up(mission, table if mode == "strict" else None, mode)
-    _same_as_per_seed(tmp_path, setup, algo, TrainConfig(episodes=1500, checkpoint_seconds=0))
+    # strict masks on map B leave every agent one move (a graph world): there every seed runs the same episodes
+    _same_as_per_seed(tmp_path, setup, algo, TrainConfig(episodes=1500, checkpoint_seconds=0),
+                      mode == "none" or world == "grid")
 
 
 class _Killed(Exception):

@@ -425,8 +425,10 @@ def train_command(
                                   "any-order: the policy's crossings in any order that can still make them all; "
                                   "permissive: per-route crossing budgets, any order."),
     jobs: int = typer.Option(1, "--jobs", help="Seeds trained in parallel processes."),
-    batch: bool = typer.Option(False, "--batch", help="With --jobs: the seeds as one batch in this process, in "
-                               "--jobs threads (no processes to start; the same numbers)."),
+    batch: bool = typer.Option(False, "--batch", help="With --jobs J: the seeds as one batch in this process, J "
+                               "threads at a time (no processes to start, numba's cache loaded once; the same "
+                               "numbers as one seed after another). Faster than processes; faster than one "
+                               "after another where the machine has cores to spare (docs/runner.md)."),
     resume: bool = typer.Option(False, "--resume", help="Continue a killed run in OUT from its checkpoints."),
     force: bool = typer.Option(False, "--force", help="Replace the finished run in OUT (without it, a finished "
                                "run is never replaced)."),

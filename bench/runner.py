@@ -24,9 +24,15 @@ Goals (issue 26): end to end at least 20x the plain loop, loop only at least 50x
 per CPU second (user + system) of the process doing the work (`amarlc train`'s own process; this one
 for the loop and the plain loop), which other work on a shared machine distorts far less than the
 wall clock (the start-up of `amarlc train` varies by seconds under load, more than the ten thousand
-episodes between --from and --to take); `--wall` uses the wall clock instead. `--seeds-table` adds
-five seeds trained one after another, in processes (`--jobs 2`) and as one batch in threads
-(`--jobs 2 --batch`), in wall seconds (what parallel work is for).
+episodes between --from and --to take); `--wall` uses the wall clock instead.
+
+`--seeds-table` (or `--seeds-only`, without the table above) adds, per world, `amarlc train --seeds N` of IQL
+under strict masks one seed after another, in two processes (`--jobs 2`) and as one batch in two threads
+(`--jobs 2 --batch`), for each SEEDSxEPISODES of `--seeds-runs` (default 5x12000 and 10x50000): wall seconds
+(what parallel work is for) with the CPU seconds of every process of the run, the ratios, and the load average
+(on a shared machine a process gets its share of the cores: with Linux's autogroups, every session's share,
+however many threads or processes it runs); the three runs' metrics.csv must be byte for byte the same. Then the
+loop alone for the same runs, in one and in two threads, with the cores the process was given.
 """
 
 from __future__ import annotations

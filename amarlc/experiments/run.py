@@ -326,6 +326,10 @@ def _train_batch(folder: Path, seeds: list[int], jobs: int, progress: Callable[[
 
     prepared = Prepared.of(folder)
     lock, stop = threading.Lock(), threading.Event()
+    # what `finish` draws with (matplotlib: a third of a second to import), imported while the seeds train: a core
+    # the seeds leave idle (numba's cache loading, the last seeds) does it; the import takes Python's lock, which
+    # the loop does not hold
+    threading.Thread(target=_import_pictures, daemon=True).start()
 
     def report(seed: int, e: int) -> None:
         with lock:
@@ -352,6 +356,10 @@ def _train_batch(folder: Path, seeds: list[int], jobs: int, progress: Callable[[
         pool.shutdown(wait=True, cancel_futures=True)
     for f in futures:
         f.result()
+
+
+def _import_pictures() -> None:
+    import amarlc.experiments.report  # noqa: F401
 
 
 def read_run(folder: Path) -> tuple[dict, World]:

@@ -297,32 +297,34 @@ def load() -> str:
     return " ".join(f"{x:.1f}" for x in __import__("os").getloadavg())
 
 
-def seeds_table(mission: str, masks: str, tmp: Path, runs: list[tuple[int, int]]) -> None:
+def seeds_table(mission: str, masks: str, tmp: Path, runs: list[tuple[int, int]], repeats: int) -> None:
     """`amarlc train --seeds N` of IQL under strict masks one seed after another, in two processes and as a batch
-    in two threads: wall seconds (CPU seconds of every process of the run), in one run of this script; the
-    three runs' metrics.csv must be byte for byte the same."""
-    print(f"\nIQL (strict masks) on {mission}: `amarlc train --seeds N`, wall seconds (CPU seconds); "
-          "ratios of wall seconds")
+    in two threads: wall seconds (CPU seconds of every process of the run), each the least of `repeats` runs (the
+    modes taking turns, so that a change in the machine's load falls on all three); the runs' metrics.csv must be
+    byte for byte the same."""
+    print(f"\nIQL (strict masks) on {mission}: `amarlc train --seeds N`, wall seconds (CPU seconds), the least of "
+          f"{repeats}; ratios of wall seconds")
     print("| seeds x episodes | " + " | ".join(MODES) + " | one after another / batch | processes / batch "
           "| load average |")
     print("|---|---:|---:|---:|---:|---:|---|")
     for seeds, episodes in runs:
         before = load()
-        walls, cpus, csvs = [], [], []
-        for extra in MODES.values():
-            wall, cpu, text = train_timed(mission, masks, episodes, seeds, tmp / "seeds", *extra)
-            walls.append(wall)
-            cpus.append(cpu)
-            csvs.append(text)
-        assert csvs[0] == csvs[1] == csvs[2], "the modes' metrics.csv differ"
+        walls, cpus, csvs = [float("inf")] * len(MODES), [0.0] * len(MODES), set()
+        for _ in range(repeats):
+            for k, extra in enumerate(MODES.values()):
+                wall, cpu, text = train_timed(mission, masks, episodes, seeds, tmp / "seeds", *extra)
+                if wall < walls[k]:
+                    walls[k], cpus[k] = wall, cpu
+                csvs.add(text)
+        assert len(csvs) == 1, "the modes' metrics.csv differ"
         print(f"| {seeds} x {episodes:,} | " + " | ".join(f"{w:.1f} ({c:.1f})" for w, c in zip(walls, cpus))
               + f" | {walls[0] / walls[2]:.2f} | {walls[1] / walls[2]:.2f} | {before} -> {load()} |", flush=True)
 
 
-def batch_loop_table(mission: str, masks: str | None, mode: str, seeds: int, episodes: int) -> None:
+def batch_loop_table(mission: str, masks: str | None, mode: str, seeds: int, episodes: int, repeats: int) -> None:
     """The loop alone (`episodes.run_chunk`, in this process) for `seeds` seeds: one after another and in two
     threads (what `--batch` runs), wall and CPU seconds: whether the threads run side by side (CPU seconds over
-    wall seconds: the cores the process was given)."""
+    wall seconds: the cores the process was given); the least of `repeats`, taking turns."""
     from concurrent.futures import ThreadPoolExecutor
 
     w = run.set_up(mission, masks if mode != "none" else None, mode).world
@@ -335,16 +337,19 @@ def batch_loop_table(mission: str, masks: str | None, mode: str, seeds: int, epi
         return float(m[:, 0].sum())
 
     run_chunk(inputs, Tables("iql", width_of(w, "iql")), 99, 0, 10, True, np.zeros((10, cols)))  # numba's cache
-    out = []
-    for threads in (1, 2):
-        before = load()
-        t0, c0 = time.perf_counter(), time.process_time()
-        if threads == 1:
-            steps = sum(one(s) for s in range(seeds))
-        else:
-            with ThreadPoolExecutor(threads) as pool:
-                steps = sum(pool.map(one, range(seeds)))
-        out.append((time.perf_counter() - t0, time.process_time() - c0, steps, before))
+    out = [(float("inf"), 0.0, 0.0, "")] * 2
+    for _ in range(repeats):
+        for k, threads in enumerate((1, 2)):
+            before = load()
+            t0, c0 = time.perf_counter(), time.process_time()
+            if threads == 1:
+                steps = sum(one(s) for s in range(seeds))
+            else:
+                with ThreadPoolExecutor(threads) as pool:
+                    steps = sum(pool.map(one, range(seeds)))
+            wall = time.perf_counter() - t0
+            if wall < out[k][0]:
+                out[k] = (wall, time.process_time() - c0, steps, before)
     (w1, c1, n, l1), (w2, c2, _, l2) = out
     print(f"| {Path(mission).parent.name} | {mode} | {seeds} x {episodes:,} | {w1:.2f} ({c1:.2f}, {c1 / w1:.2f} cores) "
           f"| {w2:.2f} ({c2:.2f}, {c2 / w2:.2f} cores) | {w1 / w2:.2f} | {n / c1 / 1e6:.1f} M | {l1} / {l2} |",
@@ -364,6 +369,7 @@ def main() -> None:
                     "processes, batch) and the batch's loop-only table")
     ap.add_argument("--seeds-runs", default="5x12000,10x50000", help="the seeds table's runs, SEEDSxEPISODES,...")
     ap.add_argument("--seeds-only", action="store_true", help="only the seeds tables (no rates table)")
+    ap.add_argument("--seeds-repeats", type=int, default=2, help="the seeds table's runs: the least of so many")
     ap.add_argument("--wall", action="store_true", help="wall-clock seconds instead of CPU seconds")
     args = ap.parse_args()
     global CLOCK
@@ -379,7 +385,7 @@ def main() -> None:
             rates_table(args, missions, masks_of, algos, tmp)
         if args.seeds_table or args.seeds_only:
             for name, mission in missions.items():
-                seeds_table(mission, masks_of[name], tmp, runs)
+                seeds_table(mission, masks_of[name], tmp, runs, args.seeds_repeats)
             print("\nThe loop alone (`episodes.run_chunk` in this process), IQL, one seed after another and in two "
                   "threads (what --batch runs): wall seconds (CPU seconds, the cores the process was given), "
                   "and the loop's agent-steps per CPU second one after another")
@@ -389,7 +395,7 @@ def main() -> None:
             for name, mission in missions.items():
                 for mode in ("strict", "none"):
                     for seeds, episodes in runs:
-                        batch_loop_table(mission, masks_of[name], mode, seeds, episodes)
+                        batch_loop_table(mission, masks_of[name], mode, seeds, episodes, args.seeds_repeats)
 
 
 def rates_table(args, missions: dict[str, str], masks_of: dict[str, str], algos, tmp: Path) -> None:

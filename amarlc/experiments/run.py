@@ -359,7 +359,10 @@ def _train_batch(folder: Path, seeds: list[int], jobs: int, progress: Callable[[
 
 
 def _import_pictures() -> None:
-    import amarlc.experiments.report  # noqa: F401
+    try:
+        import amarlc.experiments.report  # noqa: F401
+    except Exception:  # pragma: no cover - `finish` imports it again and says what is wrong
+        pass
 
 
 def read_run(folder: Path) -> tuple[dict, World]:

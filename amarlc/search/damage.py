@@ -121,6 +121,10 @@ class Stochastic:
             dead = [loc for loc, who in forbidden.items() if set(agents) & who]
             dead_codes[g] = {p.locations.index(loc) + L for loc in dead}
 
+        wanted = self._wanted(cond)
+        last = self._last_agent(risky, last_table, forbidden, wanted) if last_slack < math.inf else None
+        room = self._room(forbidden, wanted)
+
         def heuristic(s: State) -> float:
             for g, (slots, counted, _) in enumerate(self._agents):
                 codes = dead_codes[g]
@@ -131,12 +135,220 @@ class Stochastic:
                         return 0.0
                 elif any(s[i] in codes for i in slots):
                     return 0.0
+            active = self._active(s)
+            if active == 0 and any(s[i] < n for i, n in wanted):
+                return 0.0  # no agent can move, and a visit T needs is not made: T is never reached
+            if room is not None and not room(s):
+                return 0.0
             h = max(self.table_value(table, s), self._entry_cost(entries, s))
-            if last_slack < math.inf and self._active(s) == 1:
-                h = max(h, self.table_value(last_table, s) - last_slack)
+            if last is not None and active == 1:
+                h = max(h, last(s))
             return math.exp(-h) if h < math.inf else 0.0
 
-        return Objective("prob", target, heuristic)
+        return Objective("prob", target, heuristic, guide=self.moves_to_go(cond))
+
+    def _last_agent(self, risky: np.ndarray, table: np.ndarray, forbidden: dict[str, set[str]],
+                    wanted: list[tuple[int, int]]) -> Callable[[State], float]:
+        """With one agent left undamaged: a lower bound on the total of -log(1 - d) over its moves to T, the one
+        that makes T reachable excepted.
+
+        Why: any damage then stops every move; the mission can end well only if T can be reached without a move
+        after it (the undamaged twin could too: then that move was the last), so an optimal policy is a path whose
+        every damaging move but the last must succeed. Over a path, the bound charges each needed arrival at y the
+        cheapest entry into y (alpha), each departure after a needed visit the least extra (beta), as the A* table
+        does (`table`), and, per region the agent may not end in (connected over routes) that it stands in or
+        must enter for a visit, its first exit the least extra of a move out of it beyond those (each charge is
+        at most the move's own cost, and the charged moves are distinct). The last move cannot end in such a
+        region; it is charged at most alpha of its target if that still needs a visit, beta of its source if that
+        does, and its region's exit charge if it can be that region's first exit (when the agent stands in the
+        region: only if every visit needed outside it is at the move's target); the largest such charge is taken
+        off. At least the table less the dearest damaging move (each charge is within the move's cost)."""
+        from amarlc.search.engine import entry_costs
+
+        p = self.problem
+        L = len(p.locations)
+        alpha, beta = entry_costs(p, risky)
+        groups = self._agents
+        agent_group = {a: g for g, (_, _, agents) in enumerate(groups) for a in agents}
+        loc_of = {i: p.locations.index(loc) for (i, _), loc in zip(self._counters, p.counters)}
+        wanted_at = [(i, n, loc_of[i]) for i, n in wanted]
+        per_group = []
+        for g, (_, _, agents) in enumerate(groups):
+            zone = {p.locations.index(loc) for loc, who in forbidden.items() if set(agents) <= who}
+            moves = [(p.locations.index(m.source), p.locations.index(m.target), float(risky[k]))
+                     for k, m in enumerate(p.moves) if agent_group.get(p.agents[m.agent]) == g]
+            region = [-1] * L
+            regions: list[set[int]] = []
+            for x in sorted(zone):
+                if region[x] >= 0:
+                    continue
+                part, todo = {x}, [x]
+                while todo:
+                    u = todo.pop()
+                    for a, b, _ in moves:
+                        for v, w in ((a, b), (b, a)):
+                            if v == u and w in zone and w not in part:
+                                part.add(w)
+                                todo.append(w)
+                for y in part:
+                    region[y] = len(regions)
+                regions.append(part)
+            extra = [max(0.0, min((c - alpha[b] - beta[a] for a, b, c in moves if region[a] == r and region[b] != r),
+                                  default=0.0)) for r in range(len(regions))]
+            finals = [(a, b, region[a] if region[a] >= 0 and region[b] != region[a] else -1) for a, b, _ in moves
+                      if b not in zone]
+            per_group.append((region, regions, extra, finals))
+        memo: dict[tuple, float] = {}
+
+        def bound(s: State) -> float:
+            for g, (slots, counted, _) in enumerate(groups):
+                if counted:
+                    x = next((c for c in range(min(L, len(slots))) if s[slots[c]]), -1)
+                else:
+                    x = next((s[i] for i in slots if s[i] < L), -1)
+                if x >= 0:
+                    break
+            else:
+                return 0.0
+            needy = frozenset(y for i, n, y in wanted_at if s[i] < n)
+            key = (g, x, needy)
+            off = memo.get(key)
+            if off is None:
+                region, regions, extra, finals = per_group[g]
+                charged = {r for r in range(len(regions)) if r == region[x] or regions[r] & needy}
+                exits = sum(extra[r] for r in charged)
+                slack = 0.0
+                for a, b, r in finals:
+                    charge = (alpha[b] if b in needy else 0.0) + (beta[a] if a in needy else 0.0)
+                    if r in charged and (r != region[x] or needy - regions[r] <= {b}):
+                        charge += extra[r]
+                    slack = max(slack, charge)
+                off = memo[key] = exits - slack
+            return self.table_value(table, s) + off
+
+        return bound
+
+    def _room(self, forbidden: dict[str, set[str]], wanted: list[tuple[int, int]]) -> Callable[[State], bool] | None:
+        """Whether the visits T still needs fit under the visit caps (False: T is never reached; None: no location
+        is capped). Each arrival at v is a move from a neighbour u by an undamaged agent that stands at u now or
+        arrives there later, and a capped u takes at most cap - visits more arrivals: v's missing visits are at most
+        the sum over the sources of its routes of that room plus the undamaged agents there. Each arrival at v is
+        followed by a departure unless its agent ends at v (at most the undamaged agents allowed to end there), and
+        each departure is an arrival at a target of v's routes: the missing visits plus the undamaged agents at v,
+        less those, are at most the room of those targets. Damage only stops agents, so this holds on every run,
+        whatever happens."""
+        p = self.problem
+        L = len(p.locations)
+        index = {n: i for i, n in enumerate(self.model.names)}
+        counters = self.encoded.counters
+        caps = p.mission.caps
+        cap_of: list[tuple[int, int] | None] = []
+        for loc in p.locations:
+            c = counters.get(loc)
+            cap_of.append((index[c.variable], caps[loc]) if c is not None and c.capped and loc in caps else None)
+        if not any(cap_of):
+            return None
+        sources: list[set[int]] = [set() for _ in range(L)]
+        targets: list[set[int]] = [set() for _ in range(L)]
+        for m in p.moves:
+            a, b = p.locations.index(m.source), p.locations.index(m.target)
+            sources[b].add(a)
+            targets[a].add(b)
+        loc_of = {i: p.locations.index(loc) for (i, _), loc in zip(self._counters, p.counters)}
+        checks = [(i, n, loc_of[i], sorted(sources[loc_of[i]]), sorted(targets[loc_of[i]])) for i, n in wanted]
+        groups = self._agents
+        barred = [{p.locations.index(loc) for loc, who in forbidden.items() if set(agents) <= who}
+                  for _, _, agents in groups]
+        INF = 1 << 30
+
+        def fits(s: State) -> bool:
+            at = [0] * L
+            may_end = [0] * L
+            for g, (slots, counted, _) in enumerate(groups):
+                if counted:
+                    here = [(c, s[slots[c]]) for c in range(min(L, len(slots))) if s[slots[c]]]
+                else:
+                    here = [(s[i], 1) for i in slots if s[i] < L]
+                n = 0
+                for x, k in here:
+                    at[x] += k
+                    n += k
+                for y in range(L):
+                    if y not in barred[g]:
+                        may_end[y] += n
+            free = [INF if cy is None else cy[1] - s[cy[0]] for cy in cap_of]
+            for i, n, v, src, dst in checks:
+                missing = n - s[i]
+                if missing <= 0:
+                    continue
+                if missing > sum(free[u] + at[u] for u in src):
+                    return False
+                if missing + at[v] - may_end[v] > sum(free[w] for w in dst):
+                    return False
+            return True
+
+        return fits
+
+    def _wanted(self, cond: Cond) -> list[tuple[int, int]]:
+        """The visits every state satisfying cond has: per counter, its model variable and the least count."""
+        from amarlc.search.problem import conjunctive_needs
+
+        needs = conjunctive_needs(cond)
+        return [(i, min(needs[loc], high)) for (i, high), loc in zip(self._counters, self.problem.counters)
+                if needs.get(loc, 0) > 0]
+
+    def moves_to_go(self, cond: Cond) -> Callable[[State], float]:
+        """An estimate of the moves still needed to reach cond in the relaxation, to order choices whose bounds tie
+        (not a bound: only an order): the visits still needed (the relaxation's table at one per move) plus, for
+        the undamaged agent nearest to a location that still needs a visit, the moves before it gets there."""
+        from amarlc.search.engine import heuristic_table
+        from amarlc.search.problem import conjunctive_needs
+
+        p = self.problem
+        L = len(p.locations)
+        table = heuristic_table(p, np.ones(len(p.moves)), cond)
+        needs = conjunctive_needs(cond)
+        wanted = [(i, min(needs[loc], high), p.locations.index(loc)) for (i, high), loc in
+                  zip(self._counters, p.counters) if needs.get(loc, 0) > 0]
+        groups = self._agents
+        agent_group = {a: g for g, (_, _, agents) in enumerate(groups) for a in agents}
+        INFD = L + 1
+        dist = []  # per group: location -> location -> least moves (BFS over its agents' routes)
+        for g in range(len(groups)):
+            succ: list[set[int]] = [set() for _ in range(L)]
+            for m in p.moves:
+                if agent_group.get(p.agents[m.agent]) == g:
+                    succ[p.locations.index(m.source)].add(p.locations.index(m.target))
+            rows = []
+            for x in range(L):
+                d = [INFD] * L
+                d[x] = 0
+                todo = [x]
+                for u in todo:
+                    for v in succ[u]:
+                        if d[v] == INFD:
+                            d[v] = d[u] + 1
+                            todo.append(v)
+                rows.append(d)
+            dist.append(rows)
+
+        def guide(s: State) -> float:
+            needy = [y for i, n, y in wanted if s[i] < n]
+            h = self.table_value(table, s)
+            if not needy:
+                return h
+            near = INFD
+            for g, (slots, counted, _) in enumerate(groups):
+                rows = dist[g]
+                if counted:
+                    at = [c for c in range(min(L, len(slots))) if s[slots[c]]]
+                else:
+                    at = [s[i] for i in slots if s[i] < L]
+                for x in at:
+                    near = min(near, min(rows[x][y] for y in needy))
+            return h + max(0, near - 1)
+
+        return guide
 
     def _entries(self, cost: np.ndarray, cond: Cond, forbidden: dict[str, set[str]]) -> list:
         """The regions no agent may end in (connected over routes), each with the counters of its locations that

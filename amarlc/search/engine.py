@@ -175,9 +175,9 @@ def costs_for(problem: Problem, w: Weights, target: Cond) -> tuple[space.Costs, 
     return space.Costs(cost, per_flag, per_missing, per_done, table), scale
 
 
-def heuristic_table(problem: Problem, cost: np.ndarray, target: Cond) -> np.ndarray:
-    """Per counter and value, a lower bound on the cost (per move, `cost`) still needed to reach the target (the
-    table A* sums over the counters; see costs_for)."""
+def entry_costs(problem: Problem, cost: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per location, the least cost of a move into it (alpha) and the least extra cost of a move out of it, beyond
+    its target's alpha (beta): what `heuristic_table` charges each needed arrival and departure."""
     L = len(problem.locations)
     index = {loc: i for i, loc in enumerate(problem.locations)}
     alpha = np.full(L, np.inf)
@@ -190,7 +190,14 @@ def heuristic_table(problem: Problem, cost: np.ndarray, target: Cond) -> np.ndar
     for k in range(len(cost)):
         beta[src[k]] = min(beta[src[k]], cost[k] - alpha[dst[k]])
     beta[np.isinf(beta)] = 0.0
-    beta = np.maximum(beta, 0.0)
+    return alpha, np.maximum(beta, 0.0)
+
+
+def heuristic_table(problem: Problem, cost: np.ndarray, target: Cond) -> np.ndarray:
+    """Per counter and value, a lower bound on the cost (per move, `cost`) still needed to reach the target (the
+    table A* sums over the counters; see costs_for)."""
+    index = {loc: i for i, loc in enumerate(problem.locations)}
+    alpha, beta = entry_costs(problem, cost)
     needs = conjunctive_needs(target)
     forbidden = forbidden_ends(target)
     A = len(problem.agents)

@@ -52,6 +52,8 @@ class Objective:
     heuristic: Callable[[State], float]  # prob: an upper bound; cost: a lower bound
     structure: str = ""
     reward: Callable[[int, State, tuple], float] | None = None  # instead of `structure`: (action, state, outcomes)
+    guide: Callable[[State], float] | None = None  # an estimate of the moves to the target: orders choices whose
+    # bounds tie in the search's trials (`_trials`); not a bound, so it never changes a value
 
 
 @dataclass(frozen=True)
@@ -186,6 +188,8 @@ def solve(model: Explicit, objective: Objective, budget: int, precision: float =
     prob = objective.kind == "prob"
     converged = False
     settling = 0  # passes in a row that expanded nothing (values creeping in an end component)
+    if prob and objective.guide is not None:
+        _trials(g, root, budget, precision, start + seconds)
     while True:
         order, tips = _greedy_graph(g, root)
         settling = 0 if tips else settling + 1
@@ -226,6 +230,88 @@ def solve(model: Explicit, objective: Objective, budget: int, precision: float =
     policy, value = _policy(g, root)
     return Solved(g.lo[root], g.hi[root], policy, value, g.expanded, time.perf_counter() - start, converged,
                   objective.kind)
+
+
+TRIAL_DEPTH = 100_000  # steps of one trial at most (a cycle of the model is also cut where a trial meets itself)
+TRIAL_FOCUS = 10.0  # a trial ends where the gap its choice leaves is below the initial state's gap / this
+
+
+def _trials(g: _Graph, root: int, budget: int, precision: float, deadline: float) -> None:
+    """Trials from the initial state, before LAO* (bounded RTDP, McMahan, Likhachev and Gordon, 2005, made
+    deterministic): each follows the greedy choice for the optimistic bound, ties broken by the objective's `guide`
+    (the relaxation's moves to the target) and then by the pessimistic bound, into the successor that carries the
+    most of the gap (probability x (upper - lower)), expanding the states it meets, until that gap is small
+    against the initial state's; then the states it went through are backed up, from the last. One trial goes
+    straight down the relaxation's plateau of equal upper bounds to the target, where LAO*'s greedy graph would
+    be every state on it; the lower bound then rises as the trials reach the target along each outcome that
+    matters. Only backups change bounds, so they stay sound, and LAO* goes on from the same graph. Stops when the
+    interval is within `precision`, at the budget or the deadline, or when a trial neither expanded a state nor
+    changed a bound (the next would be the same)."""
+    lo, hi = g.lo, g.hi
+    guide = g.obj.guide
+    guess: dict[int, float] = {}
+
+    def guess_of(j: int) -> float:
+        v = guess.get(j)
+        if v is None:
+            v = guess[j] = guide(g.keys[j]) if guide is not None else 0.0
+        return v
+
+    while not _close(lo[root], hi[root], precision):
+        if g.expanded >= budget or time.perf_counter() > deadline:
+            return
+        expanded = g.expanded
+        threshold = precision * 1e-3 * max(1.0, hi[root])
+        path: list[int] = []
+        before: list[tuple[float, float]] = []  # each state's bounds when the trial reached it
+        on_path: set[int] = set()
+        i = root
+        while len(path) < TRIAL_DEPTH:
+            if g.choices[i] is None:
+                if g.expanded >= budget:
+                    break
+                g.expand(i)
+            cs = g.choices[i]
+            if not cs:
+                break
+            before.append((lo[i], hi[i]))
+            path.append(i)
+            on_path.add(i)
+            qs = []
+            for _, _, outs in cs:
+                qh = ql = 0.0
+                main, main_p = -1, -1.0
+                for p, j in outs:
+                    qh += p * hi[j]
+                    ql += p * lo[j]
+                    if p > main_p:
+                        main, main_p = j, p
+                qs.append((qh, ql, main))
+            top = max(q[0] for q in qs)
+            tol = 1e-12 * max(1.0, top)
+            pick, pick_key = -1, None
+            for k, (qh, ql, main) in enumerate(qs):
+                if qh < top - tol:
+                    continue
+                key = (guess_of(main), -ql)
+                if pick_key is None or key < pick_key:
+                    pick, pick_key = k, key
+            if pick < 0:
+                break
+            nxt, weight, mass = -1, 0.0, 0.0
+            for p, j in cs[pick][2]:
+                w = p * (hi[j] - lo[j])
+                mass += w
+                if w > weight and j not in on_path:
+                    nxt, weight = j, w
+            if mass <= threshold or nxt < 0:
+                break
+            i = nxt
+        for i in reversed(path):
+            g.backup(i)
+        changed = any((lo[i], hi[i]) != b for i, b in zip(path, before))
+        if not changed and g.expanded == expanded:
+            return
 
 
 def close(lo: float, hi: float, precision: float = 1e-6) -> bool:

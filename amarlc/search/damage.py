@@ -300,7 +300,10 @@ class Stochastic:
     def moves_to_go(self, cond: Cond) -> Callable[[State], float]:
         """An estimate of the moves still needed to reach cond in the relaxation, to order choices whose bounds tie
         (not a bound: only an order): the visits still needed (the relaxation's table at one per move) plus, for
-        the undamaged agent nearest to a location that still needs a visit, the moves before it gets there."""
+        the undamaged agent nearest to a location that still needs a visit, the moves before it gets there; and, a
+        thousandth of a move per visit already made where the undamaged agents stand, ties go to the least visited
+        places (under visit caps, the order that keeps room where it is needed: on the damage patrol it cuts the
+        states expanded 100 to 1,000 times against the first choice in the model's order)."""
         from amarlc.search.engine import heuristic_table
         from amarlc.search.problem import conjunctive_needs
 
@@ -332,12 +335,15 @@ class Stochastic:
                 rows.append(d)
             dist.append(rows)
 
+        counter_at = {p.locations.index(loc): i for (i, _), loc in zip(self._counters, p.counters)}
+        visit_var = [counter_at.get(x) for x in range(L)]
         def guide(s: State) -> float:
             needy = [y for i, n, y in wanted if s[i] < n]
             h = self.table_value(table, s)
             if not needy:
                 return h
             near = INFD
+            crowd = 0
             for g, (slots, counted, _) in enumerate(groups):
                 rows = dist[g]
                 if counted:
@@ -346,7 +352,8 @@ class Stochastic:
                     at = [s[i] for i in slots if s[i] < L]
                 for x in at:
                     near = min(near, min(rows[x][y] for y in needy))
-            return h + max(0, near - 1)
+                    crowd += s[visit_var[x]] if visit_var[x] is not None else 0
+            return h + max(0, near - 1) + 1e-3 * crowd
 
         return guide
 

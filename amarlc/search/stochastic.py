@@ -233,20 +233,20 @@ def solve(model: Explicit, objective: Objective, budget: int, precision: float =
 
 
 TRIAL_DEPTH = 100_000  # steps of one trial at most (a cycle of the model is also cut where a trial meets itself)
-TRIAL_FOCUS = 10.0  # a trial ends where the gap its choice leaves is below the initial state's gap / this
 
 
 def _trials(g: _Graph, root: int, budget: int, precision: float, deadline: float) -> None:
     """Trials from the initial state, before LAO* (bounded RTDP, McMahan, Likhachev and Gordon, 2005, made
     deterministic): each follows the greedy choice for the optimistic bound, ties broken by the objective's `guide`
-    (the relaxation's moves to the target) and then by the pessimistic bound, into the successor that carries the
-    most of the gap (probability x (upper - lower)), expanding the states it meets, until that gap is small
-    against the initial state's; then the states it went through are backed up, from the last. One trial goes
-    straight down the relaxation's plateau of equal upper bounds to the target, where LAO*'s greedy graph would
-    be every state on it; the lower bound then rises as the trials reach the target along each outcome that
-    matters. Only backups change bounds, so they stay sound, and LAO* goes on from the same graph. Stops when the
-    interval is within `precision`, at the budget or the deadline, or when a trial neither expanded a state nor
-    changed a bound (the next would be the same)."""
+    (the relaxation's moves to the target, then the least visited places) and then by the pessimistic bound, into
+    the successor that carries the most of the gap (probability x (upper - lower)), expanding the states it meets,
+    until that gap is negligible (below the precision) or it meets a state already on it; then the states it went
+    through are backed up, from the last. Each trial so either expands a state or closes one. A trial goes straight
+    down the relaxation's plateau of equal upper bounds toward the target, where LAO*'s greedy graph would be every
+    state on it; the lower bound then rises as the trials reach the target along each outcome that matters. Only
+    backups change bounds, so they stay sound, and LAO* goes on from the same graph. Stops when the interval is
+    within `precision`, at the budget or the deadline, or when a trial neither expanded a state nor changed a
+    bound (the next would be the same)."""
     lo, hi = g.lo, g.hi
     guide = g.obj.guide
     guess: dict[int, float] = {}
@@ -277,23 +277,16 @@ def _trials(g: _Graph, root: int, budget: int, precision: float, deadline: float
             before.append((lo[i], hi[i]))
             path.append(i)
             on_path.add(i)
-            qs = []
-            for _, _, outs in cs:
-                qh = ql = 0.0
-                main, main_p = -1, -1.0
-                for p, j in outs:
-                    qh += p * hi[j]
-                    ql += p * lo[j]
-                    if p > main_p:
-                        main, main_p = j, p
-                qs.append((qh, ql, main))
-            top = max(q[0] for q in qs)
+            qhs = [sum([p * hi[j] for p, j in outs]) for _, _, outs in cs]
+            top = max(qhs)
             tol = 1e-12 * max(1.0, top)
             pick, pick_key = -1, None
-            for k, (qh, ql, main) in enumerate(qs):
+            for k, qh in enumerate(qhs):
                 if qh < top - tol:
                     continue
-                key = (guess_of(main), -ql)
+                outs = cs[k][2]
+                main = outs[0][1] if len(outs) == 1 else max(outs)[1]
+                key = (guess_of(main), -sum([p * lo[j] for p, j in outs]))
                 if pick_key is None or key < pick_key:
                     pick, pick_key = k, key
             if pick < 0:
@@ -307,9 +300,10 @@ def _trials(g: _Graph, root: int, budget: int, precision: float, deadline: float
             if mass <= threshold or nxt < 0:
                 break
             i = nxt
-        for i in reversed(path):
+        changed = False
+        for i, b in zip(reversed(path), reversed(before)):
             g.backup(i)
-        changed = any((lo[i], hi[i]) != b for i, b in zip(path, before))
+            changed = changed or (lo[i], hi[i]) != b
         if not changed and g.expanded == expanded:
             return
 

@@ -191,3 +191,22 @@ def test_every_row_of_map_a_with_damage_is_answered_by_search_with_storms_values
         assert _same(r.value, value), (rid, r.value, value)
         assert _same(r.recheck.value, value) and r.lower - 1e-9 <= value <= r.upper + 1e-9, (rid, r.lower, r.upper)
     assert rows["R1"].satisfied and rows["mission"].satisfied and rows["G1"].satisfied
+
+
+@pytest.mark.parametrize("points, robots", [(12, 1), (12, 2), (8, 3)])
+def test_the_stochastic_patrol_is_answered_exactly_by_search_with_storms_recheck(tmp_path, points, robots):
+    """bench/scale.py's stochastic patrol (ring with chords, `damage 0.02` on the routes of the hot zone): the
+    greatest probability of completing is proved exactly (the interval closes, within Storm's precision) and the
+    found policy's chain, built and checked by Storm, gives that value. The hot zone needs six arrivals, each fatal
+    if damaged, so no team does better than 0.98^6, and the search proves a policy reaches it. Before the trials,
+    12 x 1 found no policy within the budget and 12 x 2 and 8 x 3 stopped with an open interval."""
+    mission = _scale().damage_family(points, robots, tmp_path)
+    prepared = pipeline.prepare(mission, CompileOptions(engine="search"))
+    search = prepared.source.search_input()[0]
+    reqs = [r for r in prepared.mission.requirements if r.id in ("Q1", "R1")]
+    report = engine.answer(search.problem, reqs, 10**8)
+    chains = recheck_all(search.model_text, search.encoded.ir, report.runs, reqs)
+    q1 = report.answers["Q1"]
+    assert q1.lower <= q1.value <= q1.upper and q1.upper - q1.lower <= 1e-6 * q1.upper, (q1.lower, q1.upper)
+    assert _same(chains[q1.run].values["Q1"], q1.value) and abs(q1.value - 0.98 ** 6) <= 1e-6, q1.value
+    assert reqs[1].satisfied_by(report.answers["R1"].value) is True

@@ -19,6 +19,7 @@ The stochastic patrol table: the family below with the same damage on its risky 
 robots, the stochastic engine on Q1 (greatest probability of completing) and R1 (at least 0.8).
 
     python bench/scale.py --damage-only --timeout 60
+    python bench/scale.py --stochastic-patrol-only --damage-points 8 12 --robots 1 2 3 4 5 6   # the patrol alone
 
 Last, the shipped infiltration and search-rescue with damage on their risky doors against themselves as shipped
 (bench/damage_examples.py; the goal: within 3 times the time).
@@ -486,6 +487,8 @@ def main() -> None:
     ap.add_argument("--no-baseline", action="store_true", help="skip Storm on the thesis model (minutes, ~10 GB)")
     ap.add_argument("--family-only", action="store_true")
     ap.add_argument("--damage-only", action="store_true", help="only the tables of missions with damage")
+    ap.add_argument("--stochastic-patrol-only", action="store_true",
+                    help="only the stochastic patrol table (--damage-points, --robots, --timeout)")
     ap.add_argument("--damage-points", type=int, nargs="*", default=[8, 12])
     ap.add_argument("--damage-baseline", action="store_true",
                     help="measure Storm on map A with damage again (~15 min, ~12 GB) and cache it, then stop")
@@ -502,6 +505,9 @@ def main() -> None:
     sys.path.insert(0, str(ROOT))
     from bench.damage_examples import damage_examples  # the third table with damage (its own module)
 
+    if args.stochastic_patrol_only:
+        stochastic_patrol(args.damage_points, args.robots, args.timeout)
+        return
     if args.damage_only:
         map_a_with_damage(args.map_timeout)
         stochastic_patrol(args.damage_points, args.robots, args.timeout)

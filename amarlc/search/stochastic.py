@@ -188,17 +188,21 @@ def solve(model: Explicit, objective: Objective, budget: int, precision: float =
     prob = objective.kind == "prob"
     converged = False
     settling = 0  # passes in a row that expanded nothing (values creeping in an end component)
-    if prob and objective.guide is not None:
-        _trials(g, root, budget, precision, start + seconds)
+    # a probability: LAO* alone for its first LAO_FIRST expansions (where it settles, as before the trials), then
+    # the trials (`_trials`) on the same graph, then LAO* again with what is left of the budget
+    trials_at = LAO_FIRST if prob and objective.guide is not None else None
     while True:
         order, tips = _greedy_graph(g, root)
         settling = 0 if tips else settling + 1
         if settling > 1000 or time.perf_counter() - start > seconds:
             break  # the interval it has (an answer only if it decides the requirement)
-        out_of_budget = False
+        out_of_budget = handover = False
         for i in tips:
             if g.expanded >= budget or time.perf_counter() - start > seconds:
                 out_of_budget = True
+                break
+            if trials_at is not None and g.expanded >= trials_at:
+                handover = True
                 break
             g.expand(i)
         change = 0.0
@@ -208,6 +212,13 @@ def solve(model: Explicit, objective: Objective, budget: int, precision: float =
         if _close(lo, hi, precision):
             converged = True
             break
+        if handover:
+            trials_at = None
+            _trials(g, root, budget, precision, start + seconds)
+            if _close(g.lo[root], g.hi[root], precision):
+                converged = True
+                break
+            continue
         if out_of_budget:
             if decided is not None and decided(lo, hi):
                 break  # not the optimum, but an interval that decides the requirement
@@ -232,6 +243,8 @@ def solve(model: Explicit, objective: Objective, budget: int, precision: float =
                   objective.kind)
 
 
+LAO_FIRST = 1_000  # expansions of LAO* alone before the trials (`solve`)
+TRIALS_IDLE = 100  # trials in a row that expand nothing (a cycle holding bounds up) before LAO* takes over
 TRIAL_DEPTH = 100_000  # steps of one trial at most (a cycle of the model is also cut where a trial meets itself)
 
 
@@ -245,8 +258,9 @@ def _trials(g: _Graph, root: int, budget: int, precision: float, deadline: float
     down the relaxation's plateau of equal upper bounds toward the target, where LAO*'s greedy graph would be every
     state on it; the lower bound then rises as the trials reach the target along each outcome that matters. Only
     backups change bounds, so they stay sound, and LAO* goes on from the same graph. Stops when the interval is
-    within `precision`, at the budget or the deadline, or when a trial neither expanded a state nor changed a
-    bound (the next would be the same)."""
+    within `precision`, at the budget or the deadline, when a trial neither expanded a state nor changed a bound
+    (the next would be the same), or after TRIALS_IDLE trials in a row that expanded nothing (bounds creeping
+    around a cycle of the model, where a counter saturates instead of capping: LAO* sweeps those)."""
     lo, hi = g.lo, g.hi
     guide = g.obj.guide
     guess: dict[int, float] = {}
@@ -257,8 +271,9 @@ def _trials(g: _Graph, root: int, budget: int, precision: float, deadline: float
             v = guess[j] = guide(g.keys[j]) if guide is not None else 0.0
         return v
 
+    idle = 0  # trials in a row that expanded nothing (bounds creeping around a cycle of the model)
     while not _close(lo[root], hi[root], precision):
-        if g.expanded >= budget or time.perf_counter() > deadline:
+        if g.expanded >= budget or time.perf_counter() > deadline or idle > TRIALS_IDLE:
             return
         expanded = g.expanded
         threshold = precision * 1e-3 * max(1.0, hi[root])
@@ -306,6 +321,7 @@ def _trials(g: _Graph, root: int, budget: int, precision: float, deadline: float
             changed = changed or (lo[i], hi[i]) != b
         if not changed and g.expanded == expanded:
             return
+        idle = idle + 1 if g.expanded == expanded else 0
 
 
 def close(lo: float, hi: float, precision: float = 1e-6) -> bool:

@@ -17,6 +17,11 @@ an upper bound of its optimal value:
   mission being over (a damaged team ends early); its upper bound is infinite. Best first by the lower bound.
   A state from which T is missed with positive probability under every policy is infinite (Storm's reading).
 
+For a probability, after LAO*'s first LAO_FIRST expansions, deterministic trials (`_trials`, bounded RTDP) take over
+on the same graph: the upper bound is flat over the safe moves, so LAO*'s greedy graph is the whole plateau, while
+a trial goes down it to the target, ties broken by the objective's `guide` (the relaxation's moves to go, then the
+least visited places); LAO* goes on from there if they stop.
+
 Bellman backups keep both bounds sound (the operator is monotone), so the optimum is in [lower, upper] of the
 initial state at every moment. The search stops when the interval is within `precision` (relative); out of
 its budget, it answers only if the interval decides the requirement's bound. The policy it returns is deterministic and closed (every state it reaches

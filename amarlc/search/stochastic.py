@@ -26,6 +26,11 @@ an upper bound of its optimal value:
   T is infinite (Storm: some policy misses T), and the value is proven infinite once the lower bound of the initial
   state is.
 
+For a probability, after LAO*'s first LAO_FIRST expansions, deterministic trials (`_trials`, bounded RTDP) take over
+on the same graph: the upper bound is flat over the safe moves, so LAO*'s greedy graph is the whole plateau, while
+a trial goes down it to the target, ties broken by the objective's `guide` (the relaxation's moves to go, then the
+least visited places); LAO* goes on from there if they stop.
+
 Bellman backups keep both bounds sound (the operator is monotone), so the optimum is in [lower, upper] of the
 initial state at every moment. The search stops when the interval is within `precision` (relative); out of
 its budget, it answers only if the interval decides the requirement's bound. The policy it returns is deterministic and closed (every state it reaches
@@ -62,6 +67,8 @@ class Objective:
     heuristic: Callable[[State], float]  # prob, rmax: an upper bound; cost: a lower bound
     structure: str = ""
     reward: Callable[[int, State, tuple], float] | None = None  # instead of `structure`: (action, state, outcomes)
+    guide: Callable[[State], float] | None = None  # an estimate of the moves to the target: orders choices whose
+    # bounds tie in the search's trials (`_trials`); not a bound, so it never changes a value
 
 
 @dataclass(frozen=True)
@@ -225,15 +232,21 @@ def solve(model: Explicit, objective: Objective, budget: int, precision: float =
     prob = objective.kind == "prob"
     converged = False
     settling = 0  # passes in a row that expanded nothing (values creeping in an end component)
+    # a probability: LAO* alone for its first LAO_FIRST expansions (where it settles, as before the trials), then
+    # the trials (`_trials`) on the same graph, then LAO* again with what is left of the budget
+    trials_at = LAO_FIRST if prob and objective.guide is not None else None
     while True:
         order, tips = _greedy_graph(g, root)
         settling = 0 if tips else settling + 1
         if settling > 1000 or time.perf_counter() - start > seconds:
             break  # the interval it has (an answer only if it decides the requirement)
-        out_of_budget = False
+        out_of_budget = handover = False
         for i in tips:
             if g.expanded >= budget or time.perf_counter() - start > seconds:
                 out_of_budget = True
+                break
+            if trials_at is not None and g.expanded >= trials_at:
+                handover = True
                 break
             g.expand(i)
         change = 0.0
@@ -243,6 +256,13 @@ def solve(model: Explicit, objective: Objective, budget: int, precision: float =
         if _close(lo, hi, precision):
             converged = True
             break
+        if handover:
+            trials_at = None
+            _trials(g, root, budget, precision, start + seconds)
+            if _close(g.lo[root], g.hi[root], precision):
+                converged = True
+                break
+            continue
         if out_of_budget:
             if decided is not None and decided(lo, hi):
                 break  # not the optimum, but an interval that decides the requirement
@@ -265,6 +285,87 @@ def solve(model: Explicit, objective: Objective, budget: int, precision: float =
     policy, value = _policy(g, root) if objective.kind != "rmax" else _rmax_policy(g, root)
     return Solved(g.lo[root], g.hi[root], policy, value, g.expanded, time.perf_counter() - start, converged,
                   objective.kind)
+
+
+LAO_FIRST = 1_000  # expansions of LAO* alone before the trials (`solve`)
+TRIALS_IDLE = 100  # trials in a row that expand nothing (a cycle holding bounds up) before LAO* takes over
+TRIAL_DEPTH = 100_000  # steps of one trial at most (a cycle of the model is also cut where a trial meets itself)
+
+
+def _trials(g: _Graph, root: int, budget: int, precision: float, deadline: float) -> None:
+    """Trials from the initial state, before LAO* (bounded RTDP, McMahan, Likhachev and Gordon, 2005, made
+    deterministic): each follows the greedy choice for the optimistic bound, ties broken by the objective's `guide`
+    (the relaxation's moves to the target, then the least visited places) and then by the pessimistic bound, into
+    the successor that carries the most of the gap (probability x (upper - lower)), expanding the states it meets,
+    until that gap is negligible (below the precision) or it meets a state already on it; then the states it went
+    through are backed up, from the last. Each trial so either expands a state or closes one. A trial goes straight
+    down the relaxation's plateau of equal upper bounds toward the target, where LAO*'s greedy graph would be every
+    state on it; the lower bound then rises as the trials reach the target along each outcome that matters. Only
+    backups change bounds, so they stay sound, and LAO* goes on from the same graph. Stops when the interval is
+    within `precision`, at the budget or the deadline, when a trial neither expanded a state nor changed a bound
+    (the next would be the same), or after TRIALS_IDLE trials in a row that expanded nothing (bounds creeping
+    around a cycle of the model, where a counter saturates instead of capping: LAO* sweeps those)."""
+    lo, hi = g.lo, g.hi
+    guide = g.obj.guide
+    guess: dict[int, float] = {}
+
+    def guess_of(j: int) -> float:
+        v = guess.get(j)
+        if v is None:
+            v = guess[j] = guide(g.keys[j]) if guide is not None else 0.0
+        return v
+
+    idle = 0  # trials in a row that expanded nothing (bounds creeping around a cycle of the model)
+    while not _close(lo[root], hi[root], precision):
+        if g.expanded >= budget or time.perf_counter() > deadline or idle > TRIALS_IDLE:
+            return
+        expanded = g.expanded
+        threshold = precision * 1e-3 * max(1.0, hi[root])
+        path: list[int] = []
+        before: list[tuple[float, float]] = []  # each state's bounds when the trial reached it
+        on_path: set[int] = set()
+        i = root
+        while len(path) < TRIAL_DEPTH:
+            if g.choices[i] is None:
+                if g.expanded >= budget:
+                    break
+                g.expand(i)
+            cs = g.choices[i]
+            if not cs:
+                break
+            before.append((lo[i], hi[i]))
+            path.append(i)
+            on_path.add(i)
+            qhs = [sum([p * hi[j] for p, j in outs]) for _, _, outs in cs]
+            top = max(qhs)
+            tol = 1e-12 * max(1.0, top)
+            pick, pick_key = -1, None
+            for k, qh in enumerate(qhs):
+                if qh < top - tol:
+                    continue
+                outs = cs[k][2]
+                main = outs[0][1] if len(outs) == 1 else max(outs)[1]
+                key = (guess_of(main), -sum([p * lo[j] for p, j in outs]))
+                if pick_key is None or key < pick_key:
+                    pick, pick_key = k, key
+            if pick < 0:
+                break
+            nxt, weight, mass = -1, 0.0, 0.0
+            for p, j in cs[pick][2]:
+                w = p * (hi[j] - lo[j])
+                mass += w
+                if w > weight and j not in on_path:
+                    nxt, weight = j, w
+            if mass <= threshold or nxt < 0:
+                break
+            i = nxt
+        changed = False
+        for i, b in zip(reversed(path), reversed(before)):
+            g.backup(i)
+            changed = changed or (lo[i], hi[i]) != b
+        if not changed and g.expanded == expanded:
+            return
+        idle = idle + 1 if g.expanded == expanded else 0
 
 
 def close(lo: float, hi: float, precision: float = 1e-6) -> bool:

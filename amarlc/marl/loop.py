@@ -226,14 +226,23 @@ def index_slot(index, key):
 
 
 @njit(cache=True, inline="always")
-def _row(index, used, key, create, algo, pi, avg, allowed, ai):
+def _row(index, dense, used, key, create, algo, pi, avg, allowed, ai):
     """The table row of a state key; a new row when `create` (else -1 for a state never met). `used`: rows used,
-    then keys in the index; WoLF-PHC's policies start uniform over allowed[ai]."""
-    h = index_slot(index, key)
-    if index[h, 0] == key:
-        return index[h, 1]
-    if not create:
-        return -1
+    then keys in the index; WoLF-PHC's policies start uniform over allowed[ai]. Where the keys are few enough
+    (`_dense_rows`), `dense` holds every key's row (-1: none) and is read instead of the index (no probing, and a
+    quarter of its bytes: fewer misses); a new row goes into both."""
+    if dense.shape[0] > 1:
+        r = dense[key]
+        if r >= 0 or not create:
+            return r
+        h = index_slot(index, key)
+        dense[key] = used[0]
+    else:
+        h = index_slot(index, key)
+        if index[h, 0] == key:
+            return index[h, 1]
+        if not create:
+            return -1
     row = used[0]
     used[0] += 1
     used[1] += 1
@@ -245,23 +254,39 @@ def _row(index, used, key, create, algo, pi, avg, allowed, ai):
 
 
 @njit(cache=True, inline="always")
-def _team_row(node, active, prog, N, M, mask_mode, comp_of, mstate, remaining, bstride, index, used, create, algo,
-              pi, avg, allowed):
+def _team_row(node, active, prog, N, M, mask_mode, comp_of, mstate, remaining, bstride, index, dense, used, create,
+              algo, pi, avg, allowed):
     """Team-Q: the row of the team's state (its progress, then per agent its node, + N once it can no longer
     act, and its mask state)."""
     key = prog
     for i in range(node.shape[0]):
         digit = node[i] if active[i] else node[i] + N
         key = (key * (2 * N) + digit) * M + _mask_key(i, mask_mode, comp_of, mstate, remaining, bstride)
-    return _row(index, used, key, create, algo, pi, avg, allowed, 0)
+    return _row(index, dense, used, key, create, algo, pi, avg, allowed, 0)
 
 
 @njit(cache=True, inline="always")
-def _agent_row(i, node, prog, P, M, mask_mode, comp_of, mstate, remaining, bstride, index, used, create, algo, pi,
-               avg, allowed):
+def _agent_row(i, node, prog, P, M, mask_mode, comp_of, mstate, remaining, bstride, index, dense, used, create, algo,
+               pi, avg, allowed):
     """IQL, WoLF-PHC: the row of agent i's state (its node, the team's progress, its mask state, itself)."""
     key = ((node[i] * P + prog) * M + _mask_key(i, mask_mode, comp_of, mstate, remaining, bstride)) * node.shape[0] + i
-    return _row(index, used, key, create, algo, pi, avg, allowed, i)
+    return _row(index, dense, used, key, create, algo, pi, avg, allowed, i)
+
+
+@njit(cache=True)
+def _dense_rows(algo, n, N, P, M, index):
+    """Every key's row in an array indexed by the key (-1: no row), when the learners' keys (`episodes.state_keys`)
+    number at most four times the index's slots, so that it takes no more memory than the index (an int32 a key
+    against two int64 a slot); else a placeholder of length 1 (the loop then probes the index). Built once per call
+    of the loop, from the index."""
+    space = P * (2 * N * M) ** n if algo == TEAMQ else N * P * M * n
+    if space > 4 * index.shape[0] or space < 2:
+        return np.full(1, -1, np.int32)
+    dense = np.full(space, -1, np.int32)
+    for h in range(index.shape[0]):
+        if index[h, 0] >= 0:
+            dense[index[h, 0]] = index[h, 1]
+    return dense
 
 
 @njit(cache=True, inline="always")
@@ -332,16 +357,16 @@ def _fixed_tables(succ, gate, mask_mode, allowed_tab, comp_of, col_of, remaining
 
 
 @njit(cache=True, inline="always")
-def _rows(algo, node, active, prog, N, P, M, mask_mode, comp_of, mstate, remaining, bstride, index, used, create, pi,
-          avg, allowed, rows):
+def _rows(algo, node, active, prog, N, P, M, mask_mode, comp_of, mstate, remaining, bstride, index, dense, used, create,
+          pi, avg, allowed, rows):
     """The learners' rows of the current state (Team-Q: the team's; else each agent's), created when `create`."""
     if algo == TEAMQ:
-        rows[0] = _team_row(node, active, prog, N, M, mask_mode, comp_of, mstate, remaining, bstride, index, used,
-                            create, algo, pi, avg, allowed)
+        rows[0] = _team_row(node, active, prog, N, M, mask_mode, comp_of, mstate, remaining, bstride, index, dense,
+                            used, create, algo, pi, avg, allowed)
     else:
         for i in range(node.shape[0]):
-            rows[i] = _agent_row(i, node, prog, P, M, mask_mode, comp_of, mstate, remaining, bstride, index, used,
-                                 create, algo, pi, avg, allowed)
+            rows[i] = _agent_row(i, node, prog, P, M, mask_mode, comp_of, mstate, remaining, bstride, index, dense,
+                                 used, create, algo, pi, avg, allowed)
 
 
 @njit(cache=True, inline="always")
@@ -395,10 +420,19 @@ def _take_action(i, u, k, j, g, node, succ, battery, idle_battery, battery_weigh
 
 
 @njit(cache=True, inline="always")
-def _over(totals, visits, bound_quantity, bound_location, bound_value, bound_strict, violated):
-    """Whether a bound is broken now (or was already)."""
+def _over(totals, visits, bound_quantity, bound_location, bound_value, bound_strict, violated, changed):
+    """Whether a bound is broken now (or was already). The loop checks after every change of what bounds read,
+    so where none was broken at the last check only the bounds on what changed since can be: `changed` -1 the
+    totals, l >= 0 location l's visits, -2 everything (the episode's first check)."""
+    if violated:
+        return violated
     for b in range(bound_value.shape[0]):
-        x = visits[bound_location[b]] if bound_quantity[b] < 0 else totals[bound_quantity[b]]
+        q = bound_quantity[b]
+        if changed != -2 and (q >= 0) != (changed == -1):
+            continue
+        if q < 0 and changed >= 0 and bound_location[b] != changed:
+            continue
+        x = visits[bound_location[b]] if q < 0 else totals[q]
         if x > bound_value[b] + 1e-9 or (bound_strict[b] == 1 and x >= bound_value[b] - 1e-9):
             violated = 1
     return violated
@@ -406,18 +440,19 @@ def _over(totals, visits, bound_quantity, bound_location, bound_value, bound_str
 
 @njit(cache=True, inline="always")
 def _charge(i, j, route_quantity, totals, visits, bound_quantity, bound_location, bound_value, bound_strict,
-            violated):
+            violated, changed):
     """Agent i commits abstract move j: its costs and risk are incurred now (a passage's attributes on entering
-    it, the refinement rule of docs/masks.md), and the bounds are checked."""
+    it, the refinement rule of docs/masks.md), and the bounds are checked (`_over`; `changed`: -2 for the
+    episode's first check, else -1)."""
     for q in range(totals.shape[0]):
         totals[q] += route_quantity[i, j, q]
-    return _over(totals, visits, bound_quantity, bound_location, bound_value, bound_strict, violated)
+    return _over(totals, visits, bound_quantity, bound_location, bound_value, bound_strict, violated, changed)
 
 
 @njit(cache=True, inline="always")
 def _complete_move(i, j, t, e, v, route_target, visits, need, last, totals, pending, damaged, active, reward,
                    damage_penalty, crossed, seen, raised, veto, veto_of, bound_quantity, bound_location, bound_value,
-                   bound_strict, violated):
+                   bound_strict, violated, first):
     """Agent i completes abstract move j at time step t, arriving at node v: the visit (and its reward), damage,
     the alarms its crossing and its arrival raise, the bounds (its costs and risk were charged when it was
     committed). Returns whether a bound is broken and whether an alarm was raised."""
@@ -434,7 +469,8 @@ def _complete_move(i, j, t, e, v, route_target, visits, need, last, totals, pend
     pending[i] = 0
     alarmed = _raise(crossed[i, j], e, raised, veto, veto_of)  # what the crossing showed
     alarmed |= _raise(seen[i, v], e, raised, veto, veto_of)  # and what it sees on arriving
-    violated = _over(totals, visits, bound_quantity, bound_location, bound_value, bound_strict, violated)
+    violated = _over(totals, visits, bound_quantity, bound_location, bound_value, bound_strict, violated,
+                     -2 if first else l)
     return violated, alarmed
 
 
@@ -471,12 +507,12 @@ def _finish_step(complete, acted, active, reward, complete_reward, total_reward)
 
 @njit(cache=True, inline="always")
 def _learn_team(learn, finished, Q, pi, avg, rows, rows2, acts, reward, allowed2, node, active, prog, N, M, mask_mode,
-                comp_of, mstate, remaining, bstride, index, used, alpha, gamma, K, joint, jn):
+                comp_of, mstate, remaining, bstride, index, dense, used, alpha, gamma, K, joint, jn):
     """Team-Q's learning update after a step: the row of the team's new state (created when first met, unless
     the episode is over), one joint update (which lists the new state's joint actions), and the new row becomes
     the current one."""
-    rows2[0] = _team_row(node, active, prog, N, M, mask_mode, comp_of, mstate, remaining, bstride, index, used,
-                         learn and not finished, TEAMQ, pi, avg, allowed2)
+    rows2[0] = _team_row(node, active, prog, N, M, mask_mode, comp_of, mstate, remaining, bstride, index, dense,
+                         used, learn and not finished, TEAMQ, pi, avg, allowed2)
     if learn:
         a = 0
         scale = 1
@@ -490,21 +526,27 @@ def _learn_team(learn, finished, Q, pi, avg, rows, rows2, acts, reward, allowed2
 
 
 @njit(cache=True, inline="always")
-def _learn_agents(algo, learn, finished, Q, pi, avg, count, rows, rows2, acts, acted, active, reward, allowed,
-                  allowed2, node, prog, P, M, mask_mode, comp_of, mstate, remaining, bstride, index, used, alpha,
-                  gamma, delta_win, delta_lose):
-    """IQL's and WoLF-PHC's learning update after a step: per agent that acted, the row of its new state
-    (none when it can no longer act: the update is terminal), its rule, and the new row becomes current. Every
-    agent's row is looked up before any update (agents' rows are their own, so the order changes nothing): the
-    lookups, and then the reads of the rows they find, miss the cache side by side instead of one after another."""
-    for i in range(acts.shape[0]):
+def _next_rows(algo, learn, finished, rows2, acted, active, node, prog, P, M, mask_mode, comp_of, mstate, remaining,
+               bstride, index, dense, used, pi, avg, allowed2):
+    """IQL, WoLF-PHC: per agent that acted, the row of its new state (created when first met; none when it can no
+    longer act: its update is terminal). Every agent's row is looked up before any update (`_learn_agents`;
+    agents' rows are their own, so the order changes nothing): the lookups, and then the reads of the rows they
+    find, miss the cache side by side instead of one after another."""
+    for i in range(node.shape[0]):
         if not acted[i]:
             continue
         if not (finished or not active[i]):
-            rows2[i] = _agent_row(i, node, prog, P, M, mask_mode, comp_of, mstate, remaining, bstride, index, used,
-                                  learn, algo, pi, avg, allowed2)
+            rows2[i] = _agent_row(i, node, prog, P, M, mask_mode, comp_of, mstate, remaining, bstride, index, dense,
+                                  used, learn, algo, pi, avg, allowed2)
         else:
             rows2[i] = -1
+
+
+@njit(cache=True, inline="always")
+def _learn_agents(algo, learn, finished, Q, pi, avg, count, rows, rows2, acts, acted, active, reward, allowed,
+                  allowed2, alpha, gamma, delta_win, delta_lose):
+    """IQL's and WoLF-PHC's learning update after a step (the new rows found by `_next_rows`): per agent that acted,
+    its rule, and the new row becomes current."""
     for i in range(acts.shape[0]):
         if not acted[i]:
             continue
@@ -582,6 +624,7 @@ def run_episodes(world, masks, keys, learner, schedule, watch, seed, e0, e1, met
                                               route_source, route_target, must_move, L, veto) if fixed else \
         (np.zeros((1, 1, 1, 1), np.int8), np.zeros((1, 1, 1, 1), np.int64))
     cond_static = _static_condition(atoms, need)
+    dense = _dense_rows(algo, n, N, P, M, index)
     block, seeds, rng = np.zeros((mt.BLOCK, mt.N), np.uint32), np.zeros(mt.BLOCK, np.int64), \
         np.zeros(mt.STATE, np.uint32)
     for e in range(e0, e1):
@@ -607,10 +650,11 @@ def run_episodes(world, masks, keys, learner, schedule, watch, seed, e0, e1, met
         prog = _progress(visits, need, vstride, collected, fstride)
         _allowed_all(node, active, succ, gate, mask_mode, allowed_tab, comp_of, col_of, mstate, remaining, live,
                      route_source, route_target, must_move, L, veto, allowed, fixed, fixed_allowed)
-        _rows(algo, node, active, prog, N, P, M, mask_mode, comp_of, mstate, remaining, bstride, index, used, learn,
-              pi, avg, allowed, rows)
+        _rows(algo, node, active, prog, N, P, M, mask_mode, comp_of, mstate, remaining, bstride, index, dense, used,
+              learn, pi, avg, allowed, rows)
         jn[1] = 0  # the joint actions are listed when first needed
-        cond_prog, cond_value = -1, False
+        cond_prog, cond_value, cond_dirty = -1, False, True  # dirty: something the condition reads has changed
+        checked = False  # whether the bounds were checked in this episode (`_over`)
         while t < s.max_steps:
             _choose(algo, Q, pi, rows, allowed, active, acts, acted, reward, eps, exploit_copied, copied, learn, K,
                     joint, jn, rng)
@@ -627,18 +671,22 @@ def run_episodes(world, masks, keys, learner, schedule, watch, seed, e0, e1, met
                         g = gate_choice(i, u, k, gate, mask_mode, allowed_tab, comp_of, col_of, mstate, remaining,
                                         live, route_source, route_target, L, veto)
                     j = gate[i, u, k, g]
+                loc_before = node_loc[i, u]
                 used_now = _take_action(i, u, k, j, g, node, succ, battery, s.idle_battery, s.battery_weight, left,
                                         reward, pending, route_damage, mask_mode, comp_of, col_of, mstate, nxt,
                                         remaining, rng)
                 if j > 0:
                     violated = _charge(i, j, route_quantity, totals, visits, bound_quantity, bound_location,
-                                       bound_value, bound_strict, violated)
+                                       bound_value, bound_strict, violated, -1 if checked else -2)
+                    checked = True
                 a = arrive[i, u, k]
                 if a > 0:
                     violated, seen_now = _complete_move(i, a, t, e, node[i], route_target, visits, need, last, totals,
                                                         pending, damaged, active, reward, s.damage_penalty, crossed,
                                                         seen, raised, veto, veto_of, bound_quantity, bound_location,
-                                                        bound_value, bound_strict, violated)
+                                                        bound_value, bound_strict, violated, not checked)
+                    checked = True
+                    cond_dirty = True  # visits, maybe damage
                     alarmed |= seen_now
                     l = route_target[i, a]
                     if need[l] > 0 and visits[l] <= need[l]:  # a visit that counts: progress (`_progress`)
@@ -647,12 +695,14 @@ def run_episodes(world, masks, keys, learner, schedule, watch, seed, e0, e1, met
                 collected = _end_step(i, node[i], node_flags, collected, reward, s.flag_reward, left, used_now,
                                       depleted, active)
                 prog += (collected - before) * fstride  # the flags it picked up (bits collected had not)
+                if collected != before or node_loc[i, node[i]] != loc_before:
+                    cond_dirty = True
             t += 1
             if tracing and t < trace.shape[0]:
                 trace[t, :] = node
-            if not cond_static or prog != cond_prog:  # else nothing the condition reads has changed
+            if prog != cond_prog if cond_static else cond_dirty:  # else nothing the condition reads has changed
                 cond_value = mission_complete(cond_ops, atoms, visits, collected, node_loc, node, damaged, stack)
-                cond_prog = prog
+                cond_prog, cond_dirty = prog, False
             complete, finished, total_reward = _finish_step(cond_value, acted, active, reward, s.complete_reward,
                                                             total_reward)
             # the next state (its progress kept up to date above): what each agent may do there, and what was learned
@@ -660,11 +710,13 @@ def run_episodes(world, masks, keys, learner, schedule, watch, seed, e0, e1, met
                          route_source, route_target, must_move, L, veto, allowed2, fixed, fixed_allowed)
             if algo == TEAMQ:
                 _learn_team(learn, finished, Q, pi, avg, rows, rows2, acts, reward, allowed2, node, active, prog, N, M,
-                            mask_mode, comp_of, mstate, remaining, bstride, index, used, alpha, s.gamma, K, joint, jn)
+                            mask_mode, comp_of, mstate, remaining, bstride, index, dense, used, alpha, s.gamma, K,
+                            joint, jn)
             else:
+                _next_rows(algo, learn, finished, rows2, acted, active, node, prog, P, M, mask_mode, comp_of, mstate,
+                           remaining, bstride, index, dense, used, pi, avg, allowed2)
                 _learn_agents(algo, learn, finished, Q, pi, avg, count, rows, rows2, acts, acted, active, reward,
-                              allowed, allowed2, node, prog, P, M, mask_mode, comp_of, mstate, remaining, bstride,
-                              index, used, alpha, s.gamma, s.delta_win, s.delta_lose)
+                              allowed, allowed2, alpha, s.gamma, s.delta_win, s.delta_lose)
             for i in range(n):
                 for k in range(K):
                     allowed[i, k] = allowed2[i, k]

@@ -51,6 +51,7 @@ from amarlc.ir.cond_kernels import popcount as _popcount
 from amarlc.jit import loop_jit
 from amarlc.marl import iql, mt, teamq, wolf
 from amarlc.marl.interface import IQL, MASK_NONE, MASK_PERMISSIVE, MASK_STRICT, TEAMQ, WOLF
+from amarlc.marl.prefetch import prefetch
 from amarlc.masks import trail
 
 one_trail = njit(cache=True, inline="always")(trail.one_trail)  # inlined: its array views cost less
@@ -271,6 +272,45 @@ def _agent_row(i, node, prog, P, M, mask_mode, comp_of, mstate, remaining, bstri
     """IQL, WoLF-PHC: the row of agent i's state (its node, the team's progress, its mask state, itself)."""
     key = ((node[i] * P + prog) * M + _mask_key(i, mask_mode, comp_of, mstate, remaining, bstride)) * node.shape[0] + i
     return _row(index, dense, used, key, create, algo, pi, avg, allowed, i)
+
+
+@njit(cache=True, inline="always")
+def _peek(index, dense, key):
+    """The row of a state key, -1 for none (`_row` without creating one)."""
+    if dense.shape[0] > 1:
+        return dense[key]
+    h = index_slot(index, key)
+    return index[h, 1] if index[h, 0] == key else -1
+
+
+@njit(cache=True, inline="always")
+def _prefetch_rows(algo, node, acts, active, succ, prog, N, P, M, mask_mode, comp_of, mstate, remaining, bstride,
+                   index, dense, Q, pi):
+    """Right after the actions are chosen: the rows of the state they lead to, as far as it is known now (each
+    agent at its action's node, the progress and the masks as they are), looked up and their lines prefetched, so
+    that these misses overlap the step's work (`amarlc.marl.prefetch`); a guess that turns out wrong (the
+    progress or the masks changed, a passage's other gate) costs a cache line, and changes no value."""
+    if algo == TEAMQ:
+        key = prog
+        for i in range(node.shape[0]):
+            digit = succ[i, node[i], acts[i]] if active[i] else node[i] + N
+            key = (key * (2 * N) + digit) * M + _mask_key(i, mask_mode, comp_of, mstate, remaining, bstride)
+        r = _peek(index, dense, key)
+        if r >= 0:  # a joint row spans several lines
+            for c in range(0, Q.shape[1], 8):
+                prefetch(Q, r, c)
+            prefetch(Q, r, Q.shape[1] - 1)
+    else:
+        for i in range(node.shape[0]):
+            if not active[i]:
+                continue
+            v = succ[i, node[i], acts[i]]
+            key = ((v * P + prog) * M + _mask_key(i, mask_mode, comp_of, mstate, remaining, bstride)) * node.shape[0] + i
+            r = _peek(index, dense, key)
+            if r >= 0:
+                prefetch(Q, r, 0)
+                if algo == WOLF:
+                    prefetch(pi, r, 0)
 
 
 @njit(cache=True)
@@ -625,6 +665,7 @@ def run_episodes(world, masks, keys, learner, schedule, watch, seed, e0, e1, met
         (np.zeros((1, 1, 1, 1), np.int8), np.zeros((1, 1, 1, 1), np.int64))
     cond_static = _static_condition(atoms, need)
     dense = _dense_rows(algo, n, N, P, M, index)
+    prefetching = Q.shape[0] * Q.shape[1] >= 1 << 16  # tables of 512 KB and more, which the caches may not hold
     block, seeds, rng = np.zeros((mt.BLOCK, mt.N), np.uint32), np.zeros(mt.BLOCK, np.int64), \
         np.zeros(mt.STATE, np.uint32)
     for e in range(e0, e1):
@@ -658,6 +699,9 @@ def run_episodes(world, masks, keys, learner, schedule, watch, seed, e0, e1, met
         while t < s.max_steps:
             _choose(algo, Q, pi, rows, allowed, active, acts, acted, reward, eps, exploit_copied, copied, learn, K,
                     joint, jn, rng)
+            if prefetching:
+                _prefetch_rows(algo, node, acts, active, succ, prog, N, P, M, mask_mode, comp_of, mstate, remaining,
+                               bstride, index, dense, Q, pi)
             for i in range(n):  # every acting agent steps, in index order
                 if not acted[i]:
                     continue

@@ -314,13 +314,14 @@ def _prefetch_rows(algo, node, acts, active, succ, prog, N, P, M, mask_mode, com
 
 
 @njit(cache=True)
-def _dense_rows(algo, n, N, P, M, index):
+def _dense_rows(algo, n, N, P, M, index, steps):
     """Every key's row in an array indexed by the key (-1: no row), when the learners' keys (`episodes.state_keys`)
     number at most four times the index's slots, so that it takes no more memory than the index (an int32 a key
-    against two int64 a slot); else a placeholder of length 1 (the loop then probes the index). Built once per call
+    against two int64 a slot), and the call can take `steps` agent-steps, enough to pay for building it (at least
+    a quarter of the keys); else a placeholder of length 1 (the loop then probes the index). Built once per call
     of the loop, from the index."""
     space = P * (2 * N * M) ** n if algo == TEAMQ else N * P * M * n
-    if space > 4 * index.shape[0] or space < 2:
+    if space > 4 * index.shape[0] or space < 2 or 4 * steps < space:
         return np.full(1, -1, np.int32)
     dense = np.full(space, -1, np.int32)
     for h in range(index.shape[0]):
@@ -664,7 +665,7 @@ def run_episodes(world, masks, keys, learner, schedule, watch, seed, e0, e1, met
                                               route_source, route_target, must_move, L, veto) if fixed else \
         (np.zeros((1, 1, 1, 1), np.int8), np.zeros((1, 1, 1, 1), np.int64))
     cond_static = _static_condition(atoms, need)
-    dense = _dense_rows(algo, n, N, P, M, index)
+    dense = _dense_rows(algo, n, N, P, M, index, (e1 - e0) * n * s.max_steps)
     prefetching = Q.shape[0] * Q.shape[1] >= 1 << 16  # tables of 512 KB and more, which the caches may not hold
     block, seeds, rng = np.zeros((mt.BLOCK, mt.N), np.uint32), np.zeros(mt.BLOCK, np.int64), \
         np.zeros(mt.STATE, np.uint32)

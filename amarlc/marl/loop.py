@@ -666,7 +666,9 @@ def run_episodes(world, masks, keys, learner, schedule, watch, seed, e0, e1, met
         (np.zeros((1, 1, 1, 1), np.int8), np.zeros((1, 1, 1, 1), np.int64))
     cond_static = _static_condition(atoms, need)
     dense = _dense_rows(algo, n, N, P, M, index, (e1 - e0) * n * s.max_steps)
-    prefetching = Q.shape[0] * Q.shape[1] >= 1 << 16  # tables of 512 KB and more, which the caches may not hold
+    # prefetched: IQL's and WoLF-PHC's tables of 512 KB and more, Team-Q's of 8 MB and more (its rows of 3 to 4
+    # lines cost more to prefetch, and below that the machine's own caching did better: bench/runner.py)
+    prefetching = Q.shape[0] * Q.shape[1] >= 1 << 16 if algo != TEAMQ else used[0] * Q.shape[1] >= 1 << 20
     block, seeds, rng = np.zeros((mt.BLOCK, mt.N), np.uint32), np.zeros(mt.BLOCK, np.int64), \
         np.zeros(mt.STATE, np.uint32)
     for e in range(e0, e1):

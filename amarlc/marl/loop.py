@@ -23,11 +23,13 @@ NamedTuples of `interface.py`; an episode is `_start_episode`, then per time ste
 step per acting agent (`_take_action`, `_charge` when it commits an abstract move, whose costs and
 risk are incurred then, `_complete_move` when it completes one, `_end_step`), then `_finish_step` (the
 completion condition, `mission_complete`, a program of
-`amarlc.ir.cond_program`, interpreted when the team's progress changes, or every time step where it counts
-agents), the next state's allowed actions
-(`_allowed_all`) and the learning update (`_learn_team` or `_learn_agents`); `_record` writes the episode's metrics. The helpers take plain
-arrays and numbers; numba inlines them into the loop (`inline="always"`) and `amarlc.jit.LoopCompiler`
-makes that free (copy propagation: the inlined code uses the loop's own arrays, no reference counts).
+`amarlc.ir.cond_program`, interpreted when the team's progress changes, or where it counts agents when a
+visit, a flag, an agent's location or its damage changed), the next state's allowed actions
+(`_allowed_all`) and the learning update (`_learn_team`, or `_next_rows` and `_learn_agents`); `_record` writes
+the episode's metrics. Right after the choice, `_prefetch_rows` prefetches the rows of the state the actions
+lead to; where the keys are few, `_dense_rows` replaces the index's probe by an array read.
+The helpers take plain arrays and numbers; numba inlines them into the loop (`inline="always"`) and
+`amarlc.jit.LoopCompiler` makes that free (copy propagation: the inlined code uses the loop's own arrays, no reference counts).
 The any-order check is the masks runtime's own (`amarlc.masks.trail`), compiled here.
 """
 

@@ -29,7 +29,8 @@ visit, a flag, an agent's location or its damage changed), the next state's allo
 the episode's metrics. Right after the choice, `_prefetch_rows` prefetches the rows of the state the actions
 lead to; where the keys are few, `_dense_rows` replaces the index's probe by an array read.
 The helpers take plain arrays and numbers; numba inlines them into the loop (`inline="always"`) and
-`amarlc.jit.LoopCompiler` makes that free (copy propagation: the inlined code uses the loop's own arrays, no reference counts).
+`amarlc.jit.LoopCompiler` makes that free (copy propagation: the inlined code uses the loop's own arrays, no
+reference counts).
 The any-order check is the masks runtime's own (`amarlc.masks.trail`), compiled here.
 """
 
@@ -307,7 +308,8 @@ def _prefetch_rows(algo, node, acts, active, succ, prog, N, P, M, mask_mode, com
             if not active[i]:
                 continue
             v = succ[i, node[i], acts[i]]
-            key = ((v * P + prog) * M + _mask_key(i, mask_mode, comp_of, mstate, remaining, bstride)) * node.shape[0] + i
+            m = _mask_key(i, mask_mode, comp_of, mstate, remaining, bstride)
+            key = ((v * P + prog) * M + m) * node.shape[0] + i
             r = _peek(index, dense, key)
             if r >= 0:
                 prefetch(Q, r, 0)

@@ -24,7 +24,7 @@ def prefetch(typingctx, arr, i, j):
     def codegen(context, builder, sig, args):
         aryty = sig.args[0]
         ary = context.make_array(aryty)(context, builder, args[0])
-        idx = [context.cast(builder, args[1], sig.args[1], types.intp), context.cast(builder, args[2], sig.args[2], types.intp)]
+        idx = [context.cast(builder, args[k], sig.args[k], types.intp) for k in (1, 2)]
         ptr = cgutils.get_item_pointer2(context, builder, ary.data, cgutils.unpack_tuple(builder, ary.shape),
                                         cgutils.unpack_tuple(builder, ary.strides), aryty.layout, idx)
         i32 = ir.IntType(32)

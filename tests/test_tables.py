@@ -4,6 +4,7 @@ does not load is built again."""
 
 from __future__ import annotations
 
+import functools
 import pickle
 
 import pytest
@@ -21,12 +22,18 @@ def _options(name: str) -> dict:
                 start=START_RULES.get(name, ["start"]))
 
 
+@functools.cache
+def _lark(name: str) -> Lark:
+    """Lark's own parser, built from the grammar (seconds: once per grammar for the whole module)."""
+    return Lark(data_file("grammars", f"{name}.lark"), **_options(name))
+
+
 def _both(name: str) -> tuple[Lark, Lark]:
     text = data_file("grammars", f"{name}.lark")
     tables.parser(text, **_options(name))  # the file written, if it was not there
     ours = tables.parser(text, **_options(name))
     assert isinstance(ours.parser.parser, tables._Loaded)  # from the file
-    return Lark(text, **_options(name)), ours
+    return _lark(name), ours
 
 
 def _positions(tree) -> list:

@@ -111,7 +111,7 @@ def test_settings_are_chosen_per_query_kind():
 
 
 @pytest.mark.slow
-def test_the_audit_finds_no_wrong_value_in_amarlcs_settings(capsys):
+def test_the_audit_finds_no_wrong_value_in_amarlcs_settings(capsys, monkeypatch):
     """bench/settings.py on 3 random models of each kind: amarlc's column has no wrong value without a caveat, no
     crash and no timeout (Storm's own settings do: its sound settings on CTMC instantaneous rewards)."""
     sys.path.insert(0, str(ROOT / "bench"))
@@ -119,6 +119,9 @@ def test_the_audit_finds_no_wrong_value_in_amarlcs_settings(capsys):
 
     import settings as audit
 
+    # the checks that time out are expected ones (below); each of these small models' other checks ends in well
+    # under a second, so 8 s per check instead of the bench's 20 keeps every verdict and saves a minute of CI
+    monkeypatch.setattr(audit, "LIMIT", 8.0)
     counts: dict = defaultdict(Counter)
     examples: list = []
     import tempfile

@@ -7,6 +7,7 @@ and map A with damage is answered by the search engine."""
 
 from __future__ import annotations
 
+import json
 import math
 import random
 import sys
@@ -81,6 +82,35 @@ def _check(path, **options):
     return check_requirements(pipeline.prepare(path, CompileOptions(pictures=False, masks=False, **options)))
 
 
+def _in_interval(r, storm_value, context) -> None:
+    """A search answer with a proven interval: Storm's optimum is in it, and the value is the policy's as Storm
+    re-checks it."""
+    optimum = float(storm_value)
+    assert r.lower - 1e-6 <= optimum <= r.upper + 1e-6 or (math.isinf(optimum) and math.isinf(r.upper)), (
+        r.requirement.id, r.lower, r.upper, optimum, context)
+    assert r.recheck is not None and _same(r.recheck.value, r.value), (r.requirement.id, context)
+
+
+def _storm_states(search, formula: str, st=None):
+    """The Stochastic view of a search input (`st`, or made) and, for every state of the whole model Storm builds
+    for `formula`, (the state as the engine's tuple, Storm's value there)."""
+    from amarlc import storm
+    from amarlc.search.damage import Stochastic
+
+    st = st or Stochastic(search.problem, search.problem.encoded)
+    program = storm.parse_prism(search.model_text)
+    prop = storm.parse_property(program, formula)
+    built = storm.build(program, [prop], full=True)
+    values = storm.state_values(built, prop)
+    m = built.model
+
+    def states():
+        for s in range(m.nr_states):
+            v = json.loads(str(m.state_valuations.to_json(s)))
+            yield tuple(int(v[n]) for n in st.model.names), values[s]
+    return st, states
+
+
 def _compare(tmp_path, seeds, encodings=("compact",)) -> tuple[int, int]:
     """Every seed's requirements by search and by Storm; (answered by search, with completion uncertain)."""
     searched = uncertain = 0
@@ -102,11 +132,8 @@ def _compare(tmp_path, seeds, encodings=("compact",)) -> tuple[int, int]:
                     assert _same(r.value, storm.value), (r.requirement.id, context)
                     continue
                 searched += 1
-                if r.lower is not None:  # the optimum is in the proven interval; the value is the policy's
-                    optimum = float(storm.value)
-                    assert r.lower - 1e-6 <= optimum <= r.upper + 1e-6 or (math.isinf(optimum) and
-                                                                           math.isinf(r.upper)), (r, context)
-                    assert r.recheck is not None and _same(r.recheck.value, r.value), (r.requirement.id, context)
+                if r.lower is not None:
+                    _in_interval(r, storm.value, context)
                 assert _same(r.value, storm.value), (r.requirement.id, r.value, storm.value, r.method, context)
             q1 = plain["Q1"].value
             if 0 < q1 < 1:

@@ -4,16 +4,14 @@ least expected battery and risk until the mission is over from that state (both 
 
 from __future__ import annotations
 
-import json
 import math
 import random
 
-from test_search_damage import _write
+from test_search_damage import _storm_states, _write
 
-from amarlc import pipeline, storm
+from amarlc import pipeline
 from amarlc.ir.formula import Atom
 from amarlc.options import CompileOptions
-from amarlc.search.damage import Stochastic
 
 
 def test_the_bound_for_costs_until_over_is_below_storms_value_in_every_state(tmp_path):
@@ -29,20 +27,12 @@ def test_the_bound_for_costs_until_over_is_below_storms_value_in_every_state(tmp
         prepared = pipeline.prepare(path, CompileOptions(engine="search", pictures=False, masks=False,
                                                          encoding=encoding))
         search = prepared.source.search_input()[0]
-        st = Stochastic(search.problem, search.problem.encoded)
-        names = st.model.names
-        program = storm.parse_prism(search.model_text)
+        st = None
         for structure in ("battery", "risk"):
-            prop = storm.parse_property(program, f'R{{"{structure}"}}min=? [F "end"]')
-            built = storm.build(program, [prop], full=True)
-            values = storm.state_values(built, prop)
-            m = built.model
+            st, states = _storm_states(search, f'R{{"{structure}"}}min=? [F "end"]', st)
             bound = st.cost(structure, Atom("end")).heuristic
-            for s in range(m.nr_states):
-                v = json.loads(str(m.state_valuations.to_json(s)))
-                state = tuple(int(v[n]) for n in names)
+            for state, storm_value in states():
                 h = bound(state)
-                storm_value = values[s]
                 assert h <= storm_value + 1e-9 * max(1.0, abs(storm_value)) or math.isinf(storm_value), (
                     seed, structure, state, h, storm_value, path.read_text(), (folder / "random.domain").read_text())
                 if 0 < h < math.inf:

@@ -7,14 +7,11 @@ the relaxation alone; an unsound part shows up as a state whose bound is below S
 
 from __future__ import annotations
 
-import json
+from test_search_damage import _storm_states, _write
 
-from test_search_damage import _write
-
-from amarlc import pipeline, storm
+from amarlc import pipeline
 from amarlc.ir.formula import Atom
 from amarlc.options import CompileOptions
-from amarlc.search.damage import Stochastic
 
 
 def test_the_bound_for_the_probability_of_completing_is_above_storms_value_in_every_state(tmp_path):
@@ -25,26 +22,17 @@ def test_the_bound_for_the_probability_of_completing_is_above_storms_value_in_ev
         path = _write(folder, seed)
         prepared = pipeline.prepare(path, CompileOptions(engine="search", pictures=False, masks=False,
                                                          encoding=encoding))
-        search = prepared.source.search_input()[0]
-        st = Stochastic(search.problem, search.problem.encoded)
-        names = st.model.names
-        program = storm.parse_prism(search.model_text)
-        prop = storm.parse_property(program, 'Pmax=? [F "done"]')
-        built = storm.build(program, [prop], full=True)
-        values = storm.state_values(built, prop)
-        m = built.model
+        st, states = _storm_states(prepared.source.search_input()[0], 'Pmax=? [F "done"]')
         bound = st.probability(Atom("done")).heuristic
-        for s in range(m.nr_states):
-            v = json.loads(str(m.state_valuations.to_json(s)))
-            state = tuple(int(v[n]) for n in names)
+        for state, value in states():
             h = bound(state)
-            assert h >= values[s] - 1e-9, (seed, encoding, state, h, values[s], path.read_text(),
-                                           (folder / "random.domain").read_text())
-            if h < 1.0 and values[s] > 0:
+            assert h >= value - 1e-9, (seed, encoding, state, h, value, path.read_text(),
+                                       (folder / "random.domain").read_text())
+            if h < 1.0 and value > 0:
                 informative += 1
             if h == 0.0 and st._active(state) > 0:
                 zero += 1  # proved impossible while an agent can still move
-            if st._active(state) == 1 and 0 < values[s] and abs(h - values[s]) <= 1e-9 < 1.0 - h:
+            if st._active(state) == 1 and 0 < value and abs(h - value) <= 1e-9 < 1.0 - h:
                 one_left += 1  # the last agent's bound is exact below 1
     assert informative > 100, informative
     assert zero > 100, zero

@@ -13,7 +13,7 @@ import random
 
 import pytest
 from test_search import _same
-from test_search_damage import _check, _domain
+from test_search_damage import _check, _domain, _in_interval
 
 from amarlc import pipeline
 from amarlc.ir.formula import Atom
@@ -72,10 +72,7 @@ def _compare(tmp_path, seeds, encodings=("compact",), capped: bool = True) -> tu
                     continue
                 if isinstance(r.value, float) and math.isinf(r.value):  # its note states no probability it lacks
                     assert not any("(the best is" in n or "(the least probability" in n for n in r.notes), r.notes
-                optimum = float(storm.value)
-                assert r.lower - 1e-6 <= optimum <= r.upper + 1e-6 or (math.isinf(optimum) and math.isinf(r.upper)), (
-                    r.requirement.id, r.lower, r.upper, optimum, context)
-                assert r.recheck is not None and _same(r.recheck.value, r.value), (r.requirement.id, context)
+                _in_interval(r, storm.value, context)
                 if "max" in r.requirement.formula and r.requirement.formula.startswith("R"):
                     searched += 1
             if 0 < plain["Q4"].value < 1:

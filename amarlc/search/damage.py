@@ -417,16 +417,20 @@ class Stochastic:
                 total += enter
         return total
 
+    def _transition_rewards(self, structure: str) -> None:
+        """The engine searches only non-negative transition rewards: anything else is Storm's (UnsupportedError)."""
+        rewards = self.model.rewards
+        if structure not in rewards:
+            raise UnsupportedError(f"the reward structure {structure}")
+        if rewards[structure][1]:
+            raise UnsupportedError("state rewards")
+        if any(v < 0 for items in rewards[structure][0].values() for _, v in items):
+            raise UnsupportedError("negative rewards")
+
     def cost(self, structure: str, f: Formula) -> Objective:
         """The least expected `structure` until f: lower bounds from the relaxation's least cost."""
         target = self.target(f)
-        model = self.model
-        if structure not in model.rewards:
-            raise UnsupportedError(f"the reward structure {structure}")
-        if model.rewards[structure][1]:
-            raise UnsupportedError("state rewards")
-        if any(v < 0 for items in model.rewards[structure][0].values() for _, v in items):
-            raise UnsupportedError("negative rewards")
+        self._transition_rewards(structure)
         if isinstance(f, Atom) and f.label == "end" and structure != "goal":
             return Objective("cost", target, self.over_bound(structure), structure)
         if not self._relaxed(f):
@@ -454,13 +458,8 @@ class Stochastic:
         from amarlc.ir.expr import Lit, Op, Var
 
         target = self.target(f)
+        self._transition_rewards(structure)
         model = self.model
-        if structure not in model.rewards:
-            raise UnsupportedError(f"the reward structure {structure}")
-        if model.rewards[structure][1]:
-            raise UnsupportedError("state rewards")
-        if any(float(item.value) < 0 for r in self.encoded.ir.rewards if r.name == structure for item in r.items):
-            raise UnsupportedError("negative rewards")
         if not _covers_end(f):
             return Objective("rmax", target, lambda s: math.inf, structure)
         why = self.finite_runs()

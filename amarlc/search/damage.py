@@ -500,22 +500,109 @@ class Stochastic:
             loc = moves[action].target
             per_visit[loc] = max(per_visit.get(loc, 0.0), v)
         visits = [(index[self.encoded.counters[loc].variable], caps[loc], v) for loc, v in per_visit.items() if v > 0]
-        flags: dict[int, float] = {}
-        for (_, name), v in once.items():
-            flags[index[name]] = max(flags.get(index[name], 0.0), v)
-        flag_items = sorted(flags.items())
+        flags: dict[int, tuple[float, int]] = {}  # flag variable -> what collecting it pays, where it is collected
+        locations = self.problem.locations
+        for (action, name), v in once.items():
+            where = locations.index(moves[action].target)
+            flags[index[name]] = (max(flags.get(index[name], (0.0, where))[0], v), where)
+        flag_items = sorted((i, v, where) for i, (v, where) in flags.items())
+        collect = self._collect_chance()
 
         def heuristic(s: State) -> float:
             total = 0.0
             for i, cap, v in visits:
                 if s[i] < cap:
                     total += (cap - s[i]) * v
-            for i, v in flag_items:
-                if not s[i]:
-                    total += v
+            left = [(i, v, where) for i, v, where in flag_items if not s[i]]
+            if left:
+                chance = collect(s)
+                for _, v, where in left:
+                    total += v * chance[where]
             return total
 
         return Objective("rmax", target, heuristic, structure)
+
+    def _collect_chance(self) -> Callable[[State], list[float]]:
+        """Per location, an upper bound of the probability that some agent still enters it (and so collects its
+        flags): an undamaged agent enters y with probability at most the greatest product of (1 - d) over the moves
+        before its last on a path to y (it arrives, damaged or not), every location entered having a visit left
+        under its cap; agents' damage is independent, so some agent does with probability at most 1 - the product
+        over agents of (1 - that). (For any policy: an agent's chance given everything the others do is at most its
+        own bound, and the union of such events is bounded by induction over the agents.) The expected number of
+        flags collected is the sum of these probabilities, each flag's at most its location's bound."""
+        p = self.problem
+        L = len(p.locations)
+        caps = p.mission.caps
+        index = {n: i for i, n in enumerate(self.model.names)}
+        capped = [(p.locations.index(loc), index[c.variable], caps[loc]) for loc, c in self.encoded.counters.items()
+                  if c.capped and loc in caps]
+        groups = self._agents
+        agent_group = {a: g for g, (_, _, agents) in enumerate(groups) for a in agents}
+        routes: list[list[list[tuple[int, float]]]] = [[[] for _ in range(L)] for _ in groups]
+        for m in p.moves:
+            g = agent_group.get(p.agents[m.agent])
+            if g is not None:
+                x, y = p.locations.index(m.source), p.locations.index(m.target)
+                keep = 1.0 - float(m.attributes.damage)
+                out = routes[g][x]
+                old = next((k for k, (t, _) in enumerate(out) if t == y), None)
+                if old is None:
+                    out.append((y, keep))
+                elif out[old][1] < keep:
+                    out[old] = (y, keep)
+        cache: dict[tuple[int, int, frozenset], list[float]] = {}
+
+        def enter(g: int, x: int, full: frozenset) -> list[float]:
+            key = (g, x, full)
+            got = cache.get(key)
+            if got is not None:
+                return got
+            alive = [0.0] * L  # the greatest chance of standing undamaged at each location
+            alive[x] = 1.0
+            reach = [0.0] * L
+            done = [False] * L
+            while True:
+                u, best = -1, 0.0
+                for k in range(L):
+                    if not done[k] and alive[k] > best:
+                        u, best = k, alive[k]
+                if u < 0:
+                    break
+                done[u] = True
+                for y, keep in routes[g][u]:
+                    if y in full:
+                        continue
+                    if best > reach[y]:
+                        reach[y] = best
+                    if best * keep > alive[y]:
+                        alive[y] = best * keep
+            cache[key] = reach
+            return reach
+
+        places = [i for slots, _, _ in groups for i in slots]
+        known: dict[tuple, list[float]] = {}
+
+        def chance(s: State) -> list[float]:
+            full = frozenset(x for x, i, cap in capped if s[i] >= cap)
+            key = (full, *[s[i] for i in places])
+            got = known.get(key)
+            if got is not None:
+                return got
+            miss = [1.0] * L
+            for g, (slots, counted, _) in enumerate(groups):
+                if counted:
+                    at = [(c, s[slots[c]]) for c in range(min(L, len(slots))) if s[slots[c]]]
+                else:
+                    at = [(s[i], 1) for i in slots if s[i] < L]
+                for x, n in at:
+                    reach = enter(g, x, full)
+                    for y in range(L):
+                        if reach[y] > 0:
+                            miss[y] *= (1.0 - reach[y]) ** n
+            got = known[key] = [1.0 - m for m in miss]
+            return got
+
+        return chance
 
     def finite_runs(self) -> str | None:
         """Why a run of the model may be infinite (None: every run is finite): every move must enter a location

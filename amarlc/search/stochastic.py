@@ -54,7 +54,7 @@ BYTES_PER_EXPANDED = 2400  # an expanded state, its choices and the states they 
 MAX_EXPANSIONS = 100_000  # about a minute of this Python search: beyond, Storm is asked (within the limits)
 CLOSING = 20_000  # expansions allowed to close a policy greedily (`completed`)
 OPEN_BUDGET = 20_000  # a least cost asked for (no verdict): the found policy's value and the interval after this many
-RMAX_BUDGET = 5_000  # a greatest expected reward: answered when its interval closes (or decides) within this many
+RMAX_BUDGET = 30_000  # a greatest expected reward: answered when its interval closes (or decides) within this many
 
 
 @dataclass(frozen=True)
@@ -234,7 +234,7 @@ def solve(model: Explicit, objective: Objective, budget: int, precision: float =
     settling = 0  # passes in a row that expanded nothing (values creeping in an end component)
     # a probability: LAO* alone for its first LAO_FIRST expansions (where it settles, as before the trials), then
     # the trials (`_trials`) on the same graph, then LAO* again with what is left of the budget
-    trials_at = LAO_FIRST if prob and objective.guide is not None else None
+    trials_at = LAO_FIRST if (prob and objective.guide is not None) or _rmax_trials(g, root) else None
     while True:
         order, tips = _greedy_graph(g, root)
         settling = 0 if tips else settling + 1
@@ -292,6 +292,12 @@ TRIALS_IDLE = 100  # trials in a row that expand nothing (a cycle holding bounds
 TRIAL_DEPTH = 100_000  # steps of one trial at most (a cycle of the model is also cut where a trial meets itself)
 
 
+def _rmax_trials(g: _Graph, root: int) -> bool:
+    """Whether a greatest expected reward is closed by trials: its upper bound is finite (every run is finite and
+    the target is the mission being over, `damage.Stochastic.most`)."""
+    return g.obj.kind == "rmax" and not math.isinf(g.hi[root])
+
+
 def _trials(g: _Graph, root: int, budget: int, precision: float, deadline: float) -> None:
     """Trials from the initial state, before LAO* (bounded RTDP, McMahan, Likhachev and Gordon, 2005, made
     deterministic): each follows the greedy choice for the optimistic bound, ties broken by the objective's `guide`
@@ -336,7 +342,7 @@ def _trials(g: _Graph, root: int, budget: int, precision: float, deadline: float
             before.append((lo[i], hi[i]))
             path.append(i)
             on_path.add(i)
-            qhs = [sum([p * hi[j] for p, j in outs]) for _, _, outs in cs]
+            qhs = [r + sum([p * hi[j] for p, j in outs]) for _, r, outs in cs]
             top = max(qhs)
             tol = 1e-12 * max(1.0, top)
             pick, pick_key = -1, None
@@ -345,7 +351,7 @@ def _trials(g: _Graph, root: int, budget: int, precision: float, deadline: float
                     continue
                 outs = cs[k][2]
                 main = outs[0][1] if len(outs) == 1 else max(outs)[1]
-                key = (guess_of(main), -sum([p * lo[j] for p, j in outs]))
+                key = (guess_of(main), -cs[k][1] - sum([p * lo[j] for p, j in outs]))
                 if pick_key is None or key < pick_key:
                     pick, pick_key = k, key
             if pick < 0:

@@ -10,10 +10,12 @@ from __future__ import annotations
 
 import math
 import random
+import re
 
 import pytest
+from helpers import EXAMPLES
 from test_search import _same
-from test_search_damage import _check, _domain, _in_interval
+from test_search_damage import _check, _domain, _in_interval, _storm_states
 
 from amarlc import pipeline
 from amarlc.ir.formula import Atom
@@ -133,3 +135,67 @@ def test_an_unsound_bound_is_caught_by_storms_answer(tmp_path):
         unsound = _solved_with(path, "battery", 0.5)
         missed += not (unsound.lower - 1e-6 <= optimum <= unsound.upper + 1e-6)
     assert missed >= 1
+
+
+def test_the_bound_for_flags_is_above_storms_value_in_every_state(tmp_path):
+    """The upper bound of the greatest expected flags (`damage.Stochastic.most`: each flag not yet collected at most
+    the chance that some undamaged agent still enters its location) is admissible: in every state of the model
+    Storm builds, at least Storm's Rmax from that state (both encodings); and sharper than counting every flag not
+    yet collected in many of them (damage and caps make the chance below 1), exact in some."""
+    sharper = exact = 0
+    for seed, encoding in [(seed, encoding) for seed in range(10) for encoding in ("compact", "thesis")]:
+        folder = tmp_path / f"{seed}-{encoding}"
+        folder.mkdir()
+        path = _write(folder, seed)
+        prepared = pipeline.prepare(path, CompileOptions(engine="search", pictures=False, masks=False,
+                                                         encoding=encoding))
+        st, states = _storm_states(prepared.source.search_input()[0], 'R{"goal"}max=? [F "end"]')
+        bound = st.most("goal", Atom("end")).heuristic
+        flags = [i for i, n in enumerate(st.model.names) if n.startswith(("flag_", "goal"))]
+        assert flags, st.model.names
+        for state, value in states():
+            h = bound(state)
+            assert h >= value - 1e-9, (seed, encoding, state, h, value, path.read_text(),
+                                       (folder / "random.domain").read_text())
+            left = sum(1 for i in flags if not state[i])
+            sharper += value < left and h < left - 1e-9
+            exact += 0 < value < left and abs(h - value) <= 1e-9
+    assert sharper > 100 and exact > 10, (sharper, exact)
+
+
+def _infiltration(folder, cap: int) -> object:
+    """The shipped infiltration with damage on its risky doors (the probability of its risk, as
+    bench/damage_examples.py does), rooms capped at `cap` visits, asked the greatest expected flags."""
+    text = (EXAMPLES / "infiltration" / "infiltration.domain").read_text()
+    text = re.sub(r"^(route .*\brisk (\d*\.?\d+))\s*$", r"\1, damage \2", text, flags=re.M)
+    assert text.count("damage") == 7
+    (folder / "infiltration.domain").write_text(text)
+    path = folder / "mission.req"
+    path.write_text('mission "Infiltration" uses "infiltration.domain"\n'
+                    "G1: At least 6 of the 9 flags shall be collected.\n"
+                    f"G2: No room shall be visited more than {cap} times.\n"
+                    "R3: What is the maximum expected number of flags collected until the mission is over?\n")
+    return path
+
+
+def test_infiltration_with_damage_has_its_greatest_expected_flags_by_search(tmp_path):
+    """Three robots, rooms capped at 2 visits: the interval closes by the trials with the flags' bound (before them,
+    LAO* alone had [8.91995, 8.97384] after its 5,000 expansions and the row went to Storm's whole model); the value
+    is Storm's plain answer on the whole model, and Storm's re-check of the found policy."""
+    path = _infiltration(tmp_path, 2)
+    row = next(r for r in _check(path, engine="search").results if r.requirement.id == "R3")
+    storm = next(r for r in _check(path, engine="sparse").results if r.requirement.id == "R3")
+    assert row.engine == "search" and stochastic.close(row.lower, row.upper), (row.engine, row.lower, row.upper)
+    assert _same(row.value, storm.value) and 8.9 < storm.value < 9, (row.value, storm.value)
+    _in_interval(row, storm.value, "infiltration, cap 2")
+
+
+@pytest.mark.slow
+def test_infiltration_with_damage_as_shipped_has_its_greatest_expected_flags_by_search(tmp_path):
+    """The shipped caps (3 visits): Storm's whole model has 1.8 M states; the search closes the interval (Storm's
+    optimum 8.97002) and the check never builds the whole model."""
+    path = _infiltration(tmp_path, 3)
+    result = _check(path)
+    row = next(r for r in result.results if r.requirement.id == "R3")
+    assert row.engine == "search" and stochastic.close(row.lower, row.upper), (row.engine, row.lower, row.upper)
+    assert abs(row.value - 8.97002) < 1e-5, row.value

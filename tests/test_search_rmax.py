@@ -192,10 +192,15 @@ def test_infiltration_with_damage_has_its_greatest_expected_flags_by_search(tmp_
 
 @pytest.mark.slow
 def test_infiltration_with_damage_as_shipped_has_its_greatest_expected_flags_by_search(tmp_path):
-    """The shipped caps (3 visits): Storm's whole model has 1.8 M states; the search closes the interval (Storm's
-    optimum 8.97002) and the check never builds the whole model."""
+    """The shipped caps (3 visits): the search closes the interval (before, [8.93648, 8.99118] after 20,000
+    expansions), so `check` answers every row without the whole model; Storm's plain answer on it (1.8 M states,
+    about 0.7 GB) is the value."""
     path = _infiltration(tmp_path, 3)
     result = _check(path)
     row = next(r for r in result.results if r.requirement.id == "R3")
     assert row.engine == "search" and stochastic.close(row.lower, row.upper), (row.engine, row.lower, row.upper)
-    assert abs(row.value - 8.97002) < 1e-5, row.value
+    assert all(r.engine in ("search", "") for r in result.results), [(r.requirement.id, r.engine) for r in
+                                                                     result.results]
+    storm = next(r for r in _check(path, engine="sparse").results if r.requirement.id == "R3")
+    assert _same(row.value, storm.value), (row.value, storm.value)
+    _in_interval(row, storm.value, "infiltration as shipped")

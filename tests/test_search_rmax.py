@@ -87,6 +87,17 @@ def test_the_greatest_expected_rewards_are_storms_on_small_missions_with_damage(
     assert searched >= 5 * 4 and uncertain >= 1, (searched, uncertain)
 
 
+def test_the_trials_alone_give_storms_greatest_expected_rewards(tmp_path, monkeypatch):
+    """The same missions with the trials (`stochastic._trials`) from the first expansion (these small models close
+    within LAO*'s first 1,000 expansions, before the trials take over): every value and interval still Storm's."""
+    runs = []
+    trials = stochastic._trials
+    monkeypatch.setattr(stochastic, "LAO_FIRST", 0)
+    monkeypatch.setattr(stochastic, "_trials", lambda g, *a: runs.append(g.obj.kind) or trials(g, *a))
+    searched, uncertain = _compare(tmp_path, range(5, 12))
+    assert searched >= 7 * 4 and uncertain >= 1 and runs.count("rmax") >= 7 * 3, (searched, uncertain, runs)
+
+
 @pytest.mark.slow
 def test_the_greatest_expected_rewards_are_storms_on_random_missions_with_damage(tmp_path):
     """Both encodings (the engine reads the caps and flags from the model amarlc generates, whichever layout)."""

@@ -459,11 +459,22 @@ def _completed(g: _Graph, root: int, limit: int, prefer: dict[State, int] | None
 
 
 def _rmax_policy(g: _Graph, root: int) -> tuple[dict[State, int], float]:
-    """For the greatest expected reward: the greedy policy for the upper bound, closed to the end (`_completed`,
-    which expands what it reaches that the search did not), with its exact value (`evaluate`). Every run is finite
-    (amarlc.search.damage.Stochastic.most), so the policy reaches the target surely; with the search converged its
-    greedy graph is closed already and the policy is optimal within the precision. Budget if it cannot be closed."""
-    policy = _completed(g, root, g.expanded + CLOSING)
+    """For the greatest expected reward: in every expanded state the greedy choice for the lower bound (ties to the
+    upper), closed to the end (`_completed`, which expands what it reaches that the search did not and takes the
+    greedy choice for the upper bound there), with its exact value (`evaluate`). Every run is finite
+    (amarlc.search.damage.Stochastic.most), so the policy reaches the target surely, and it is worth at least the
+    lower bound of the initial state (bounds only rise by backups, an unexpanded state's is 0 and rewards are
+    non-negative: by induction from the end, each state's choice is worth at least its lower bound); with the
+    search converged it is optimal within the precision. (The greedy choice for the upper bound is not: after the
+    trials, states the last trial did not back up may keep a stale one.) Budget if it cannot be closed."""
+    lo, hi = g.lo, g.hi
+    prefer: dict[State, int] = {}  # every expanded state's greedy choice for the lower bound (ties: the upper)
+    for i, cs in enumerate(g.choices):
+        if cs:
+            qs = [(r + sum([p * lo[j] for p, j in outs]), r + sum([p * hi[j] for p, j in outs]), -n)
+                  for n, (_, r, outs) in enumerate(cs)]
+            prefer[g.keys[i]] = cs[-max(qs)[2]][0]
+    policy = _completed(g, root, g.expanded + CLOSING, prefer)
     if policy is None:
         raise Budget(f"the stochastic search could not close its policy within {CLOSING:,} more expansions (the "
                      f"optimum is in [{g.lo[root]:.6g}, {g.hi[root]:.6g}])")

@@ -17,19 +17,23 @@ an upper bound of its optimal value:
   mission being over (a damaged team ends early); its upper bound is infinite. Best first by the lower bound.
   A state from which T is missed with positive probability under every policy is infinite (Storm's reading).
 * `Rmax [F T]` (kind "rmax"): the upper bound of a state not yet expanded is what can still be collected (for every
-  location, its visits left under its cap times the most a move into it pays, plus each flag not yet collected:
-  amarlc.search.damage.Stochastic.most); its lower bound 0 (rewards are non-negative). Searched only where every
-  run is finite (every move uses a visit of a capped location: the explored graph is acyclic, so there is no end
-  component and every policy reaches T, the mission being over, surely). Best first by the upper bound; the policy
-  returned is the greedy one for the upper bound, closed (`_rmax_policy`), whose value is the interval's lower end.
+  location, its visits left under its cap times the most a move into it pays, plus each flag not yet collected
+  times the chance that some undamaged agent still enters its location: amarlc.search.damage.Stochastic.most);
+  its lower bound 0 (rewards are non-negative). Searched only where every run is finite (every move uses a visit
+  of a capped location: the explored graph is acyclic, so there is no end component and every policy reaches T,
+  the mission being over, surely). Best first by the upper bound; the policy returned is the greedy one for the
+  lower bound, closed (`_rmax_policy`), whose value is at least the interval's lower end.
   For another T (the mission complete) the upper bound is infinite until a state is expanded: a state over without
   T is infinite (Storm: some policy misses T), and the value is proven infinite once the lower bound of the initial
   state is.
 
-For a probability, after LAO*'s first LAO_FIRST expansions, deterministic trials (`_trials`, bounded RTDP) take over
-on the same graph: the upper bound is flat over the safe moves, so LAO*'s greedy graph is the whole plateau, while
-a trial goes down it to the target, ties broken by the objective's `guide` (the relaxation's moves to go, then the
-least visited places); LAO* goes on from there if they stop.
+For a probability, and for a greatest expected reward until the mission is over (its upper bound finite:
+`_rmax_trials`), after LAO*'s first LAO_FIRST expansions, deterministic trials (`_trials`, bounded RTDP) take over on
+the same graph: the upper bound is flat over the safe moves, so LAO*'s greedy graph is the whole plateau, while a
+trial goes down it to the target, ties broken by the objective's `guide` (for a probability, the relaxation's moves
+to go, then the least visited places; a reward has none) and then by the lower bound; LAO* goes on from there if
+they stop. (Rmax on infiltration with damage: LAO* alone closed in 10,558 expansions and 14.5 s, the trials in
+15,517 and 3-5 s: LAO*'s time goes to the backups of its whole greedy graph after each round.)
 
 Bellman backups keep both bounds sound (the operator is monotone), so the optimum is in [lower, upper] of the
 initial state at every moment. The search stops when the interval is within `precision` (relative); out of
@@ -300,9 +304,10 @@ def _rmax_trials(g: _Graph, root: int) -> bool:
 
 def _trials(g: _Graph, root: int, budget: int, precision: float, deadline: float) -> None:
     """Trials from the initial state, before LAO* (bounded RTDP, McMahan, Likhachev and Gordon, 2005, made
-    deterministic): each follows the greedy choice for the optimistic bound, ties broken by the objective's `guide`
-    (the relaxation's moves to the target, then the least visited places) and then by the pessimistic bound, into
-    the successor that carries the most of the gap (probability x (upper - lower)), expanding the states it meets,
+    deterministic), for a probability or a greatest expected reward (the upper bound is the optimistic one, a
+    choice's bounds include its reward): each follows the greedy choice for the optimistic bound, ties broken by the
+    objective's `guide` (the relaxation's moves to the target, then the least visited places; none for a reward)
+    and then by the pessimistic bound, into the successor that carries the most of the gap (probability x (upper - lower)), expanding the states it meets,
     until that gap is negligible (below the precision) or it meets a state already on it; then the states it went
     through are backed up, from the last. Each trial so either expands a state or closes one. A trial goes straight
     down the relaxation's plateau of equal upper bounds toward the target, where LAO*'s greedy graph would be every

@@ -306,16 +306,17 @@ def _trials(g: _Graph, root: int, budget: int, precision: float, deadline: float
     """Trials from the initial state, before LAO* (bounded RTDP, McMahan, Likhachev and Gordon, 2005, made
     deterministic), for a probability or a greatest expected reward (the upper bound is the optimistic one, a
     choice's bounds include its reward): each follows the greedy choice for the optimistic bound, ties broken by the
-    objective's `guide` (the relaxation's moves to the target, then the least visited places; none for a reward)
-    and then by the pessimistic bound, into the successor that carries the most of the gap (probability x (upper - lower)), expanding the states it meets,
-    until that gap is negligible (below the precision) or it meets a state already on it; then the states it went
-    through are backed up, from the last. Each trial so either expands a state or closes one. A trial goes straight
-    down the relaxation's plateau of equal upper bounds toward the target, where LAO*'s greedy graph would be every
-    state on it; the lower bound then rises as the trials reach the target along each outcome that matters. Only
-    backups change bounds, so they stay sound, and LAO* goes on from the same graph. Stops when the interval is
-    within `precision`, at the budget or the deadline, when a trial neither expanded a state nor changed a bound
-    (the next would be the same), or after TRIALS_IDLE trials in a row that expanded nothing (bounds creeping
-    around a cycle of the model, where a counter saturates instead of capping: LAO* sweeps those)."""
+    objective's `guide` (the relaxation's moves to the target, then the least visited places; none for a reward) and
+    then by the pessimistic bound, into the successor that carries the most of the gap (probability x (upper -
+    lower)), expanding the states it meets, until that gap is negligible (below the precision) or it meets a state
+    already on it; then the states it went through are backed up, from the last. Each trial so either expands a
+    state or closes one. A trial goes straight down the relaxation's plateau of equal upper bounds toward the
+    target, where LAO*'s greedy graph would be every state on it; the lower bound then rises as the trials reach the
+    target along each outcome that matters. Only backups change bounds, so they stay sound, and LAO* goes on from
+    the same graph. Stops when the interval is within `precision`, at the budget or the deadline, when a trial
+    neither expanded a state nor changed a bound (the next would be the same), or after TRIALS_IDLE trials in a row
+    that expanded nothing (bounds creeping around a cycle of the model, where a counter saturates instead of
+    capping: LAO* sweeps those)."""
     lo, hi = g.lo, g.hi
     guide = g.obj.guide
     guess: dict[int, float] = {}

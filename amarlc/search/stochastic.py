@@ -58,7 +58,8 @@ BYTES_PER_EXPANDED = 2400  # an expanded state, its choices and the states they 
 MAX_EXPANSIONS = 100_000  # about a minute of this Python search: beyond, Storm is asked (within the limits)
 CLOSING = 20_000  # expansions allowed to close a policy greedily (`completed`)
 OPEN_BUDGET = 20_000  # a least cost asked for (no verdict): the found policy's value and the interval after this many
-RMAX_BUDGET = 30_000  # a greatest expected reward: answered when its interval closes (or decides) within this many
+RMAX_BUDGET = MAX_EXPANSIONS  # a greatest expected reward: answered when its interval closes (or decides) within this
+# many (as a probability: infiltration with damage closes in 15,517, in its thesis encoding in 73,096)
 
 
 @dataclass(frozen=True)

@@ -714,7 +714,7 @@ def _answer_stochastic(session: _Session, f: Formula, req: Requirement, dry: boo
         # has the whole budget
         own = min(budget, stochastic.OPEN_BUDGET // (10 if witness else 1)) if open_query and not prob else budget
         if objective.kind == "rmax":  # answered only when it converges or decides (see below): a short search
-            own = min(budget, stochastic.RMAX_BUDGET)
+            own = min(budget, stochastic.rmax_budget(st.model, objective))
         try:
             solved = stochastic.solve(st.model, objective, own, decided=(lambda lo, hi: True) if open_query
                                       and objective.kind != "rmax" else decided)

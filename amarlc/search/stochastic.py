@@ -58,8 +58,8 @@ BYTES_PER_EXPANDED = 2400  # an expanded state, its choices and the states they 
 MAX_EXPANSIONS = 100_000  # about a minute of this Python search: beyond, Storm is asked (within the limits)
 CLOSING = 20_000  # expansions allowed to close a policy greedily (`completed`)
 OPEN_BUDGET = 20_000  # a least cost asked for (no verdict): the found policy's value and the interval after this many
-RMAX_BUDGET = MAX_EXPANSIONS  # a greatest expected reward: answered when its interval closes (or decides) within this
-# many (as a probability: infiltration with damage closes in 15,517, in its thesis encoding in 73,096)
+RMAX_BUDGET = 5_000  # a greatest expected reward by LAO* alone: answered when its interval closes (or decides) within
+# this many; with the trials (`rmax_budget`), the whole budget, as a probability
 
 
 @dataclass(frozen=True)
@@ -295,6 +295,13 @@ def solve(model: Explicit, objective: Objective, budget: int, precision: float =
 LAO_FIRST = 1_000  # expansions of LAO* alone before the trials (`solve`)
 TRIALS_IDLE = 100  # trials in a row that expand nothing (a cycle holding bounds up) before LAO* takes over
 TRIAL_DEPTH = 100_000  # steps of one trial at most (a cycle of the model is also cut where a trial meets itself)
+
+
+def rmax_budget(model: Explicit, objective: Objective) -> int:
+    """The expansions a greatest expected reward may take: with the trials (its upper bound finite: until the mission
+    is over), as many as a probability (infiltration with damage closes in 15,517, in its thesis encoding in 73,096);
+    by LAO* alone (until another target: infinite until proven finite), RMAX_BUDGET."""
+    return MAX_EXPANSIONS if not math.isinf(objective.heuristic(model.init)) else RMAX_BUDGET
 
 
 def _rmax_trials(g: _Graph, root: int) -> bool:
@@ -653,4 +660,4 @@ def evaluate(model: Explicit, policy: dict[State, int], objective: Objective) ->
     return value[0]
 
 
-__all__ = ["Budget", "Objective", "Solved", "close", "completed", "evaluate", "solve"]
+__all__ = ["Budget", "Objective", "Solved", "close", "completed", "evaluate", "rmax_budget", "solve"]

@@ -713,7 +713,7 @@ def _answer_stochastic(session: _Session, f: Formula, req: Requirement, dry: boo
         # a least cost asked for stops early (its bound until over is weak, the interval closes slowly); a probability
         # has the whole budget
         own = min(budget, stochastic.OPEN_BUDGET // (10 if witness else 1)) if open_query and not prob else budget
-        if objective.kind == "rmax":  # answered only when it converges or decides (see below): a short search
+        if objective.kind == "rmax":  # answered only when it converges or decides (see below): `rmax_budget`
             own = min(budget, stochastic.rmax_budget(st.model, objective))
         try:
             solved = stochastic.solve(st.model, objective, own, decided=(lambda lo, hi: True) if open_query

@@ -220,21 +220,24 @@ def plain_rate(w, episodes: int) -> float:
 # --- the runner ------------------------------------------------------------------------------------------------
 
 
-def loop_rate(w, algo: str, first: int, last: int, repeats: int = 3) -> float:
-    """Agent-steps per second of the compiled loop over episodes first..last-1 (after 0..first-1)."""
+def loop_warm(w, algo: str) -> None:
+    """numba's cache loaded for the loop's types (a first call), so that no timed call pays for it."""
+    cols = len(metric_columns(w))
+    run_chunk(loop_inputs(w, algo, TrainConfig(episodes=10)), Tables(algo, width_of(w, algo)), 99, 0, 1, True,
+              np.zeros((1, cols)))
+
+
+def loop_rate(w, algo: str, first: int, last: int) -> float:
+    """Agent-steps per second of the compiled loop over episodes first..last-1 (after 0..first-1, untimed)."""
     config = TrainConfig(episodes=last)
     inputs = loop_inputs(w, algo, config)
     cols = len(metric_columns(w))
-    run_chunk(inputs, Tables(algo, width_of(w, algo)), 99, 0, 1, True, np.zeros((1, cols)))  # numba's cache
-    best = float("inf")
-    for _ in range(repeats):
-        tables = Tables(algo, width_of(w, algo))
-        m = np.zeros((last, cols))
-        run_chunk(inputs, tables, 0, 0, first, True, m[:first])
-        t0 = CLOCK()
-        run_chunk(inputs, tables, 0, first, last, True, m[first:])
-        best = min(best, CLOCK() - t0)
-    return m[first:, 0].sum() / best
+    tables = Tables(algo, width_of(w, algo))
+    m = np.zeros((last, cols))
+    run_chunk(inputs, tables, 0, 0, first, True, m[:first])
+    t0 = CLOCK()
+    run_chunk(inputs, tables, 0, first, last, True, m[first:])
+    return m[first:, 0].sum() / (CLOCK() - t0)
 
 
 def train_once(mission: str, masks: str | None, algo: str, episodes: int, out: Path, *extra: str,
@@ -253,18 +256,83 @@ def train_once(mission: str, masks: str | None, algo: str, episodes: int, out: P
     return seconds, steps
 
 
-def end_to_end_rate(mission: str, masks: str | None, algo: str, first: int, last: int, repeats: int,
-                    tmp: Path) -> float:
-    # numba's cache filled for these types before timing: `first` episodes, so that the tables grow once (growing
-    # compiles `index_fill`), else the first timed run pays for a compile and the difference means nothing
-    train_once(mission, masks, algo, first, tmp / "e2e")
-    t1 = t2 = float("inf")
-    for _ in range(repeats):
-        s, n1 = train_once(mission, masks, algo, first, tmp / "e2e")
-        t1 = min(t1, s)
-        s, n2 = train_once(mission, masks, algo, last, tmp / "e2e")
-        t2 = min(t2, s)
-    return (n2 - n1) / (t2 - t1) if t2 > t1 else float("nan")  # nan: start-up varied more than the runs differ
+class Samples:
+    """Rates measured in turns; `best` is the highest (the least CPU time: contention on a shared machine only
+    ever adds time, so the least is the nearest to the undisturbed cost, for both sides of a ratio alike)."""
+
+    def __init__(self) -> None:
+        self.rates: list[float] = []
+
+    def add(self, rate: float) -> None:
+        self.rates.append(rate)
+
+    @property
+    def best(self) -> float:
+        return max(self.rates) if self.rates else float("nan")
+
+    @property
+    def median(self) -> float:
+        return float(np.median(self.rates)) if self.rates else float("nan")
+
+    def cell(self, unit: float, suffix: str, digits: int) -> str:
+        if not self.rates:
+            return "-"
+        lo, hi = min(self.rates) / unit, max(self.rates) / unit
+        return f"{self.best / unit:.{digits}f} {suffix} [{lo:.{digits}f}-{hi:.{digits}f}]"
+
+
+class Marginal(Samples):
+    """`amarlc train`'s marginal rate: (steps(to) - steps(from)) / (seconds(to) - seconds(from)). `best` takes
+    the least seconds of each length (the least of a difference would pick a disturbed short run); the spread
+    is that of the rounds' own pairs (a pair run back to back under the same load)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.short: list[float] = []
+        self.long: list[float] = []
+        self.steps = 0
+
+    def pair(self, s1: float, n1: int, s2: float, n2: int) -> None:
+        self.short.append(s1)
+        self.long.append(s2)
+        self.steps = n2 - n1
+        self.add((n2 - n1) / (s2 - s1) if s2 > s1 else float("nan"))
+
+    @property
+    def best(self) -> float:
+        if not self.short:
+            return float("nan")
+        d = min(self.long) - min(self.short)
+        return self.steps / d if d > 0 else float("nan")  # nan: start-up varied more than the runs differ
+
+    @property
+    def median(self) -> float:
+        if not self.short:
+            return float("nan")
+        d = float(np.median(self.long) - np.median(self.short))
+        return self.steps / d if d > 0 else float("nan")
+
+
+def measure_row(setup_world, free_world, mission: str, masks: str | None, algo: str, args, tmp: Path
+                ) -> tuple[Marginal, Samples, Samples]:
+    """One row's three figures, measured in `args.repeats` rounds, each round the plain loop (`args.plain_runs`
+    times), the loop alone and `amarlc train` at both lengths, one after another: a change in the machine's load
+    falls on all three."""
+    loop_warm(setup_world, algo)
+    if not args.quick:
+        # numba's cache filled for these types: `first` episodes, so that the tables grow once (growing compiles
+        # `index_fill`), else the first timed run pays for a compile
+        train_once(mission, masks, algo, args.first, tmp / "e2e")
+    e2e, loop, plain = Marginal(), Samples(), Samples()
+    for _ in range(args.repeats):
+        for _ in range(args.plain_runs):
+            plain.add(plain_rate(free_world, args.plain_episodes))
+        loop.add(loop_rate(setup_world, algo, args.first, args.last))
+        if not args.quick:
+            s1, n1 = train_once(mission, masks, algo, args.first, tmp / "e2e")
+            s2, n2 = train_once(mission, masks, algo, args.last, tmp / "e2e")
+            e2e.pair(s1, n1, s2, n2)
+    return e2e, loop, plain
 
 
 def compile_masks(mission: str, tmp: Path) -> str:
@@ -363,7 +431,8 @@ def main() -> None:
     ap.add_argument("--from", dest="first", type=int, default=2000)
     ap.add_argument("--to", dest="last", type=int, default=200000)
     ap.add_argument("--plain-episodes", type=int, default=300)
-    ap.add_argument("--repeats", type=int, default=2)
+    ap.add_argument("--plain-runs", type=int, default=3, help="the plain loop's runs in each round")
+    ap.add_argument("--repeats", type=int, default=5, help="rounds a row (plain loop, loop only, end to end)")
     ap.add_argument("--quick", action="store_true", help="loop only and plain loop (no `amarlc train`)")
     ap.add_argument("--seeds-table", action="store_true", help="add the seeds table (one after another, "
                     "processes, batch) and the batch's loop-only table")
@@ -401,21 +470,27 @@ def main() -> None:
 def rates_table(args, missions: dict[str, str], masks_of: dict[str, str], algos, tmp: Path) -> None:
     print(f"agent-steps per {'wall' if args.wall else 'CPU'} second; end to end and loop only: marginal between "
           f"{args.first:,} and {args.last:,} episodes; plain loop: {args.plain_episodes} episodes of IQL without "
-          "masks in plain Python")
-    print("| world | algorithm | masks | end to end | loop only | plain loop | end to end / plain | loop / plain |")
-    print("|---|---|---|---:|---:|---:|---:|---:|")
+          f"masks in plain Python, on the row's world; {args.repeats} rounds a row (the plain loop "
+          f"{args.plain_runs} times a round), the three taking turns. Each figure: the best [the least-the most "
+          "of the rounds]; ratios: best / best (median / median); load average at the row's start and end "
+          f"(1, 5, 15 minutes). Start: load {load()}")
+    print("| world | algorithm | masks | end to end | loop only | plain loop | end to end / plain | loop / plain "
+          "| load |")
+    print("|---|---|---|---:|---:|---:|---:|---:|---|")
     for name, mission in missions.items():
         masks = masks_of[name]
         for mode in ("strict", "none"):
             setup = run.set_up(mission, masks if mode == "strict" else None, mode)
             free = setup.world if mode == "none" else run.set_up(mission, None, "none").world
             for algo in algos:
-                loop = loop_rate(setup.world, algo, args.first, args.last)
-                e2e = float("nan") if args.quick else end_to_end_rate(
-                    mission, masks if mode == "strict" else None, algo, args.first, args.last, args.repeats, tmp)
-                plain = plain_rate(free, args.plain_episodes)
-                print(f"| {name} | {algo} | {mode} | {e2e / 1e6:.2f} M | {loop / 1e6:.2f} M | {plain / 1e3:.0f} k "
-                      f"| {e2e / plain:.0f}x | {loop / plain:.0f}x |", flush=True)
+                before = load()
+                e2e, loop, plain = measure_row(setup.world, free, mission, masks if mode == "strict" else None,
+                                               algo, args, tmp)
+                print(f"| {name} | {algo} | {mode} | {e2e.cell(1e6, 'M', 2)} | {loop.cell(1e6, 'M', 2)} "
+                      f"| {plain.cell(1e3, 'k', 0)} | {e2e.best / plain.best:.1f}x ({e2e.median / plain.median:.1f}x) "
+                      f"| {loop.best / plain.best:.1f}x ({loop.median / plain.median:.1f}x) | {before} -> {load()} |",
+                      flush=True)
+    print(f"End: load {load()}")
 
 
 if __name__ == "__main__":

@@ -166,7 +166,7 @@ class Stopped(Exception):
 
 
 def train_seed(folder: Path, seed: int, progress: Callable[[int, int], None] | None = None,
-               chunk: int | None = None, prepared: Prepared | None = None, stop=None) -> None:
+               chunk: int | None = None, prepared: Prepared | None = None, stop=None) -> np.ndarray | None:
     """Train one seed of the run in `folder`, from its checkpoint if there is one.
 
     The loop runs in chunks of episodes (`chunk`, else FIRST_CHUNK and then as many as took about CHUNK_SECONDS,
@@ -174,7 +174,8 @@ def train_seed(folder: Path, seed: int, progress: Callable[[int, int], None] | N
     `checkpoint_seconds` have passed since the last one (0: after every chunk), then calls `progress`. Where the
     chunks end changes nothing in the numbers: every episode reseeds the generator. `prepared`: the run's
     `Prepared` (read from the folder when None); `stop` (a threading.Event): when set, the seed raises `Stopped`
-    after its current chunk (and its checkpoint, if one is due)."""
+    after its current chunk (and its checkpoint, if one is due). Returns the seed's metrics (what its final
+    tables hold), or None when it had finished before."""
     import time
 
     p = prepared if prepared is not None else Prepared.of(folder)
@@ -185,7 +186,7 @@ def train_seed(folder: Path, seed: int, progress: Callable[[int, int], None] | N
     if final.exists():
         if progress:
             progress(seed, config.episodes)
-        return
+        return None
     metrics = np.zeros((config.episodes, cols))
     e = 0
     if ck.exists():
@@ -218,6 +219,7 @@ def train_seed(folder: Path, seed: int, progress: Callable[[int, int], None] | N
             progress(seed, e)
     write_atomic(final, npz({**tables.arrays(), "metrics": metrics, "seed": np.array(seed)}))
     ck.unlink(missing_ok=True)
+    return metrics
 
 
 def _worker(args):
@@ -283,12 +285,15 @@ def train(folder: Path, seeds: list[int], jobs: int = 1, progress: Callable[[int
 
 def _train(folder: Path, seeds: list[int], jobs: int, progress: Callable[[int, int], None] | None,
            batch: bool = False) -> dict:
+    trained: dict[int, np.ndarray] = {}  # the metrics of the seeds trained in this process
     if jobs <= 1 or len(seeds) == 1:
         prepared = Prepared.of(folder)
         for s in seeds:
-            train_seed(folder, s, progress, prepared=prepared)
+            m = train_seed(folder, s, progress, prepared=prepared)
+            if m is not None:
+                trained[s] = m
     elif batch:
-        _train_batch(folder, seeds, jobs, progress)
+        trained = _train_batch(folder, seeds, jobs, progress)
     else:
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor, wait
@@ -311,16 +316,17 @@ def _train(folder: Path, seeds: list[int], jobs: int, progress: Callable[[int, i
                 except BrokenProcessPool:
                     raise RunError(f"a training process died (killed, or out of memory); the finished "
                                    f"checkpoints are kept: resume with --resume -o {folder}") from None
-    return finish(folder)
+    return finish(folder, trained)
 
 
-def _train_batch(folder: Path, seeds: list[int], jobs: int, progress: Callable[[int, int], None] | None) -> None:
+def _train_batch(folder: Path, seeds: list[int], jobs: int, progress: Callable[[int, int], None] | None
+                 ) -> dict[int, np.ndarray]:
     """The seeds in `jobs` threads of this process: no process to start, no second load of numba's cache, the
     run's files and the loop's inputs read once; the loop releases Python's lock (`nogil`), so the threads run
     on as many cores as the machine gives this process. A seed's numbers are its own (the loop's generator is
     an array of its own call, and every episode reseeds it). When a seed fails, or the wait is interrupted
     (Ctrl-C), the other seeds stop after their current chunk, each writing its checkpoint, and no new seed starts:
-    `--resume` continues them."""
+    `--resume` continues them. Returns the metrics of the seeds it trained."""
     import threading
     from concurrent.futures import FIRST_EXCEPTION, ThreadPoolExecutor, wait
 
@@ -335,11 +341,11 @@ def _train_batch(folder: Path, seeds: list[int], jobs: int, progress: Callable[[
         with lock:
             progress(seed, e)
 
-    def one(seed: int) -> None:
+    def one(seed: int) -> np.ndarray | None:
         if stop.is_set():
-            return
+            return None
         try:
-            train_seed(folder, seed, report if progress else None, prepared=prepared, stop=stop)
+            return train_seed(folder, seed, report if progress else None, prepared=prepared, stop=stop)
         except BaseException:
             stop.set()  # before this thread takes the next seed
             raise
@@ -354,8 +360,7 @@ def _train_batch(folder: Path, seeds: list[int], jobs: int, progress: Callable[[
     finally:
         stop.set()
         pool.shutdown(wait=True, cancel_futures=True)
-    for f in futures:
-        f.result()
+    return {s: m for s, m in zip(seeds, (f.result() for f in futures)) if m is not None}
 
 
 def _import_pictures() -> None:
@@ -393,30 +398,30 @@ def read_summary(folder: Path) -> dict:
     return s
 
 
-def load_metrics(folder: Path, run: dict | None = None, w: World | None = None
-                 ) -> tuple[list[int], np.ndarray, list[str]]:
-    """Every seed's metrics, from its final tables (`run` and `w`: already read)."""
+def load_metrics(folder: Path, run: dict | None = None, w: World | None = None,
+                 known: dict[int, np.ndarray] | None = None) -> tuple[list[int], np.ndarray, list[str]]:
+    """Every seed's metrics, from its final tables (`run` and `w`: already read; `known`: seeds' metrics already
+    in memory, what their final tables hold, which are then not read again)."""
     if run is None or w is None:
         run, w = read_run(folder)
     per_seed = []
     for s in run["seeds"]:
+        if known is not None and s in known:
+            per_seed.append(known[s])
+            continue
         with np.load(folder / "tables" / f"seed-{s}.npz", allow_pickle=False) as z:
             per_seed.append(np.array(z["metrics"]))
     return run["seeds"], np.stack(per_seed), metric_columns(w)
 
 
-def finish(folder: Path) -> dict:
+def finish(folder: Path, trained: dict[int, np.ndarray] | None = None) -> dict:
+    """metrics.csv, summary.json and curves.png of a run whose seeds have all finished (`trained`: the metrics of
+    seeds trained in this process, which are not read back from their tables)."""
     from amarlc.experiments.report import curves_picture, summary
 
     run, w = read_run(folder)
-    seeds, m, cols = load_metrics(folder, run, w)
-    buf = io.StringIO()
-    csv.writer(buf, lineterminator="\n").writerow(["seed", "episode", *cols])
-    episodes = [str(e) for e in range(m.shape[1])]
-    for si, s in enumerate(seeds):
-        columns = [[str(s)] * m.shape[1], episodes, *(_fmt_column(m[si, :, c]) for c in range(m.shape[2]))]
-        buf.writelines(",".join(row) + "\n" for row in zip(*columns))
-    write_atomic(folder / "metrics.csv", buf.getvalue())
+    seeds, m, cols = load_metrics(folder, run, w, trained)
+    write_atomic(folder / "metrics.csv", metrics_csv(seeds, m, cols))
     summ = summary(run, w, m, cols)
     write_atomic(folder / "summary.json", dumps(summ))
     write_atomic(folder / "curves.png", curves_picture(run, w, m, cols))
@@ -432,15 +437,66 @@ def _fmt(x: float) -> str:
     return f"{x:.6g}"
 
 
-def _fmt_column(values: np.ndarray) -> list[str]:
-    """`_fmt` of every value of a column (metrics.csv has a row per episode): integers at numpy's speed, other
-    values formatted once per distinct value (a learned policy repeats its battery and reward)."""
-    whole = np.isfinite(values) & (values == np.round(values)) & (np.abs(values) < 2.0 ** 53)
-    if whole.all():
-        return [str(v) for v in values.astype(np.int64).tolist()]
+def _distinct_texts(values: np.ndarray) -> tuple[list[str], np.ndarray]:
+    """A column's distinct values as `_fmt` writes them, and each row's index among them (a learned policy
+    repeats its battery and reward: each distinct value is formatted once)."""
+    if len(values) and np.isfinite(values).all():
+        low, high = float(values.min()), float(values.max())
+        if high - low <= 4096 and (values == np.round(values)).all() and max(abs(low), abs(high)) < 2.0 ** 53:
+            base = int(low)  # whole numbers in a short range (most columns): each row's index without sorting
+            return [str(v) for v in range(base, int(high) + 1)], values.astype(np.int64) - base
     distinct, where = np.unique(values, return_inverse=True)
-    text = [_fmt(x) for x in distinct.tolist()]
-    return [text[k] for k in where.ravel().tolist()]
+    return [_fmt(x) for x in distinct.tolist()], where.ravel()
+
+
+CSV_ROWS = 1 << 16  # metrics.csv's rows assembled at a time (bounds the memory: a row's widest cells)
+
+
+def _cells(texts: list[str], sep: str) -> np.ndarray:
+    """Texts (ASCII), each followed by `sep`, as the rows of a byte array padded with zeros."""
+    return np.array([t + sep for t in texts], dtype=np.bytes_).view(np.uint8).reshape(len(texts), -1)
+
+
+def _counting_cells(n: int) -> np.ndarray:
+    """`_cells` of str(0), ..., str(n - 1) with "," (the episode column), digit by digit: leading zeros are
+    padding."""
+    e = np.arange(n, dtype=np.int64)
+    digits = len(str(max(n - 1, 0)))
+    out = np.zeros((n, digits + 1), np.uint8)
+    for k in range(digits):  # column digits-1-k holds the digit of 10**k
+        out[:, digits - 1 - k] = np.where((e >= 10 ** k) | (k == 0), 48 + (e // 10 ** k) % 10, 0)
+    out[:, digits] = ord(",")
+    return out
+
+
+def metrics_csv(seeds: list[int], m: np.ndarray, cols: list[str]) -> bytes:
+    """metrics.csv: a header, then a row per seed and episode (`seed, episode, *cols`, each value as `_fmt`
+    writes it). Assembled by numpy, not a Python call per value (which took about a third as long as the
+    loop's episodes): each column's distinct texts become the rows of a zero-padded byte array, the rows'
+    cells are gathered from them side by side, and the padding is dropped."""
+    head = io.StringIO()
+    csv.writer(head, lineterminator="\n").writerow(["seed", "episode", *cols])
+    out = [head.getvalue().encode()]
+    E, C = m.shape[1], m.shape[2]
+    if E == 0:
+        return out[0]
+    episodes = _counting_cells(E)
+    for si, s in enumerate(seeds):
+        parts = [(_cells([str(s)], ","), np.zeros(E, np.int64)), (episodes, np.arange(E))]
+        columns = np.ascontiguousarray(m[si].T)  # a column's values side by side
+        for c in range(C):
+            texts, where = _distinct_texts(columns[c])
+            parts.append((_cells(texts, "\n" if c == C - 1 else ","), where))
+        width = sum(cells.shape[1] for cells, _ in parts)
+        for r0 in range(0, E, CSV_ROWS):
+            r1 = min(E, r0 + CSV_ROWS)
+            block = np.empty((r1 - r0, width), np.uint8)
+            at = 0
+            for cells, where in parts:
+                block[:, at:at + cells.shape[1]] = cells[where[r0:r1]]
+                at += cells.shape[1]
+            out.append(block[block != 0].tobytes())
+    return b"".join(out)
 
 
 # --- evaluation ----------------------------------------------------------------------------------

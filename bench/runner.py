@@ -1,7 +1,7 @@
 """Agent-steps per second of amarlc's runner against a minimal plain-Python loop (issue 26).
 
     python bench/runner.py [--quick] [--mission M ...] [--algo A ...] [--from 2000] [--to 200000]
-                           [--plain-episodes 300] [--repeats 2] [--seeds-table]
+                           [--plain-episodes 300] [--plain-runs 3] [--repeats 5] [--seeds-table]
 
 For every world (default: the search-rescue grid, `examples/search-rescue/mission-map.req`, and map B,
 `examples/map-b/mission.req`) x algorithm (IQL, Team-Q, WoLF-PHC) x masks (strict, none) it prints:
@@ -9,16 +9,27 @@ For every world (default: the search-rescue grid, `examples/search-rescue/missio
 - end to end: `amarlc train` as a user runs it (one seed, `--masks` from one `amarlc compile` of the
   mission, so Storm is not timed), its marginal rate between `--from` and `--to` episodes:
   (agent-steps(to) - agent-steps(from)) / (seconds(to) - seconds(from)), so that start-up (imports,
-  numba's cache, the picture) cancels out; each time the least of `--repeats` runs. The span must hold seconds of
-  the loop's work: between 2,000 and 12,000 episodes the grid's extra work is a few hundredths of a second, less
-  than `amarlc train`'s start-up varies (a difference that is not positive prints nan);
-- loop only: `episodes.run_chunk` in this process over the same episodes (from..to, after 0..from),
-  tables as they grow, no checkpoints and no files; the least of 3;
-- plain loop: the baseline, `plain_iql` below: independent Q-learning without masks on the same
-  world, with the same rewards, schedule and hyperparameters, written the way one writes it in plain
-  Python (lists, a dict of rows, `random`, one Python iteration per agent-step), `--plain-episodes`
-  episodes, measured next to each row. The same baseline serves every algorithm and mask mode (IQL
-  unmasked is the least work per step), so the ratios are lower bounds.
+  numba's cache, the picture) cancels out. The span must hold seconds of the loop's work: between 2,000 and
+  12,000 episodes the grid's extra work is a few hundredths of a second, less than `amarlc train`'s start-up
+  varies (a difference that is not positive prints nan);
+- loop only: `episodes.run_chunk` in this process over the same episodes (from..to, after 0..from, untimed),
+  tables as they grow, no checkpoints and no files;
+- plain loop: the baseline, `plain_iql` below: independent Q-learning without masks on the row's world
+  (the grid's rows: the walled grid; map B's: map B's graph, its routes and its richer completion
+  condition, so that the plain loop is slower there), with the same rewards, schedule and hyperparameters,
+  written the way one writes it in plain Python (lists, a dict of rows, `random`, one Python iteration per
+  agent-step), `--plain-episodes` episodes. The same baseline serves every algorithm and mask mode of a world
+  (IQL unmasked is the least work per step), so the ratios are lower bounds.
+
+Each row is measured in `--repeats` rounds; a round runs the plain loop `--plain-runs` times, the loop alone
+once and `amarlc train` at both lengths, one after another, so that a change in the machine's load falls on
+all three. A figure is the best of its rounds (the least CPU time; for end to end the least seconds of each
+length), printed with the least and the most of the rounds (for end to end, the rounds' own pairs); the
+ratios are best over best, and in parentheses median over median. Best, not median: contention on a shared
+machine only ever adds time (caches, memory bandwidth and the core shared with other work), so the least
+time is the nearest to the undisturbed cost, and taking it on both sides keeps a ratio from following the
+load (the plain loop ran at 82-450 k agent-steps per second one run to the next when measured once). Every
+row prints the load average at its start and end.
 
 Goals (issue 26): end to end at least 20x the plain loop, loop only at least 50x. The three rates are
 per CPU second (user + system) of the process doing the work (`amarlc train`'s own process; this one

@@ -554,7 +554,7 @@ class Stochastic:
         places those agents can end in, of the visits still missing to fill the caps of every location their
         routes lead to, each visit costing at least the cheapest move into its location. Costs are
         nonnegative, so E[cost] >= P(no damage) * min(D, B). With `agents may stop`, B = 0."""
-        from itertools import combinations_with_replacement, product
+        from itertools import combinations, combinations_with_replacement, product
 
         from amarlc.search.engine import forbidden_ends, heuristic_table
 
@@ -580,6 +580,13 @@ class Stochastic:
         for k, m in enumerate(p.moves):
             t = p.locations.index(m.target)
             alpha[t] = min(alpha[t], cost[k])
+        beta = np.full(L, math.inf)  # the cheapest move out of each location (0: none)
+        out_of: list[set[int]] = [set() for _ in range(L)]  # where any agent's routes from it lead
+        for k, m in enumerate(p.moves):
+            x = p.locations.index(m.source)
+            out_of[x].add(p.locations.index(m.target))
+            beta[x] = min(beta[x], cost[k])
+        beta[np.isinf(beta)] = 0.0
         groups = self._agents
         agent_group = {a: g for g, (_, _, agents) in enumerate(groups) for a in agents}
         succ: list[list[set[int]]] = [[set() for _ in range(L)] for _ in groups]
@@ -592,12 +599,14 @@ class Stochastic:
         if cover and cover[0][0] == "never":
             return zero
         survive = 1.0 - d
-        BIG = 1e300
+        # the least the structure charges for a damaging move (its reward is paid whatever the outcome)
+        cheapest = min((cost[k] for k, m in enumerate(p.moves) if m.attributes.damage > 0), default=0.0)
 
         ycap = [(y, cy[0], cy[1], alpha[y] if alpha[y] < math.inf else 0.0) for y, cy in enumerate(cap_of)
                 if cy is not None]
         uncapped = np.array([cy is None for cy in cap_of])
         placements: dict[tuple[int, ...], np.ndarray | None] = {}
+        leaving: dict[tuple[int, ...], tuple[np.ndarray, np.ndarray]] = {}
 
         def union_matrix(placed: tuple[int, ...]) -> np.ndarray | None:
             """Per placement of the undamaged agents (groups `placed`) where none of them has a route to an
@@ -616,10 +625,17 @@ class Stochastic:
                     else:
                         combos = [tuple(zip(placed, xs)) for xs in product(*places)]
                     rows = np.zeros((len(combos), L))
+                    ends = np.zeros((len(combos), L))
                     for r, combo in enumerate(combos):
                         for g, x in combo:
                             rows[r, list(succ[g][x])] = 1.0
+                            ends[r, x] += 1.0
+                    # a location of the union with no route into the union: every visit to it but the agents'
+                    # who end there is followed by a move out of the union
+                    alone = np.array([[rows[r, y] and not any(rows[r, z] for z in out_of[y]) for y in range(L)]
+                                      for r in range(len(combos))], dtype=float).reshape(len(combos), L)
                     placements[placed] = rows
+                    leaving[placed] = (alone, ends)
             return placements[placed]
 
         # D and B read only the visit counters (and B the undamaged agents' groups): memoised on them
@@ -627,20 +643,26 @@ class Stochastic:
         done_memo: dict[tuple, float] = {}
         block_memo: dict[tuple, float] = {}
 
-        def blocking(s: State, placed: tuple[int, ...], counts: tuple) -> float:
+        def blocking(s: State, placed: tuple[int, ...], counts: tuple, spare: int = 0) -> float:
             if may_stop or not placed:
                 return 0.0
-            key = (placed, counts)
+            key = (placed, counts, spare)
             if key not in block_memo:
-                block_memo[key] = _blocking(s, placed)
+                block_memo[key] = _blocking(s, placed, spare)
             return block_memo[key]
 
-        def _blocking(s: State, placed: tuple[int, ...]) -> float:
-            """B(s): the undamaged agents (their groups, `placed`) all blocked somewhere."""
+        def _blocking(s: State, placed: tuple[int, ...], spare: int) -> float:
+            """B(s): the undamaged agents (their groups, `placed`) all blocked somewhere, `spare` other agents
+            free to end anywhere (damaged on the way)."""
             w = np.zeros(L)
+            missing = np.zeros(L)
             for y, var, high, a in ycap:
-                w[y] = max(0, high - s[var]) * a
+                missing[y] = max(0, high - s[var])
+                w[y] = missing[y] * a
             rows = union_matrix(placed)
+            if rows is not None and len(rows):
+                alone, ends = leaving[placed]
+                return float((rows @ w + (alone * np.maximum(missing - ends - spare, 0.0)) @ beta).min())
             if rows is None:  # too many placements: the dearest single agent's least (a union costs at least that)
                 return max(min((sum(w[y] for y in succ[g][x]) for x in range(L)
                                 if not any(uncapped[y] for y in succ[g][x])), default=math.inf) for g in placed)
@@ -666,6 +688,19 @@ class Stochastic:
                         elif s[i] in dead[g]:
                             fatal = True
             counts = tuple(s[i] for i in count_vars)
+            k = 0
+            for kind, y in cover:
+                cy = cap_of[y]
+                k += cy[1] - s[cy[0]] + (at.get(y, 0) if kind == "dep" else 0)
+            key = (tuple(placed), counts, fatal, k)
+            v = bound_memo.get(key)
+            if v is None:
+                v = bound_memo[key] = _bound(s, placed, counts, fatal, k)
+            return v
+
+        bound_memo: dict[tuple, float] = {}
+
+        def _bound(s: State, placed: list[int], counts: tuple, fatal: bool, k: int) -> float:
             if fatal:
                 done = math.inf
             else:
@@ -675,12 +710,55 @@ class Stochastic:
             phi = min(done, blocking(s, tuple(placed), counts))
             if phi == 0.0:
                 return 0.0
-            k = 0
-            for kind, y in cover:
-                cy = cap_of[y]
-                k += cy[1] - s[cy[0]] + (at.get(y, 0) if kind == "dep" else 0)
-            factor = survive ** k
-            return factor * phi if factor > 0 else 0.0
+            # fewer[m]: a least cost of a run from s on which m more agents are damaged (at least m damaging moves;
+            # done, or the other undamaged agents stuck), made non-increasing in m
+            fewer = [phi]
+            for m in range(1, len(placed) + 1):
+                rest = len(placed) - m
+                stuck = 0.0 if rest == 0 else min(blocking(s, sub, counts, m)
+                                                  for sub in sorted(set(combinations(sorted(placed), rest))))
+                fewer.append(min(fewer[-1], max(m * cheapest, min(done, stuck))))
+            return max(ordered(phi, k), damaged(tuple(fewer), k))
+
+        damaged_memo: dict[tuple, float] = {}
+
+        def damaged(fewer: tuple[float, ...], k: int) -> float:
+            """E[fewer[min(N, n)]] with N binomial (k, d): the damage events of a run are at most its damaging
+            moves (k) each damaging with probability at most d, and fewer is non-increasing."""
+            key = (fewer, k)
+            v = damaged_memo.get(key)
+            if v is None:
+                n = len(fewer) - 1
+                v, left = 0.0, 1.0
+                for m in range(min(n, k)):
+                    pm = math.comb(k, m) * d ** m * survive ** (k - m)
+                    v += pm * fewer[m]
+                    left -= pm
+                v += max(left, 0.0) * fewer[min(n, k)]
+                damaged_memo[key] = v
+            return v
+
+        ordered_memo: dict[tuple[float, int], float] = {}
+
+        def ordered(phi: float, k: int) -> float:
+            """The least of sum_t c_t (1 - d)^(damaging moves before t) over damage-free runs of cost phi with at
+            most k damaging moves, each costing at least `dearest` (see above): the damaging moves first, each at
+            `dearest`, the rest after the last."""
+            key = (phi, k)
+            v = ordered_memo.get(key)
+            if v is None:
+                if math.isinf(phi):
+                    v = phi if survive ** k > 0 else 0.0
+                else:
+                    v, paid, weight = phi, 0.0, 1.0  # K' = 0: all of phi surely
+                    for _ in range(k):
+                        paid += cheapest * weight  # the K'-th damaging move, reached without damage so far
+                        weight *= survive
+                        v = min(v, paid + max(phi - cheapest * (_ + 1), 0.0) * weight)
+                        if cheapest * (_ + 1) >= phi:
+                            break  # more damaging moves only add to what is paid first
+                ordered_memo[key] = v
+            return v
 
         return bound
 

@@ -348,19 +348,19 @@ def map_a_with_damage(timeout: float) -> None:
 
 
 def stochastic_patrol(points: list[int], robots: list[int], timeout: float, storm: bool = True) -> None:
-    """The stochastic engine alone on Q1 and R1 of each ring and team; with `storm`, also Storm's sparse engine on the
-    whole (plain) model for Q1, from the smallest team up until it fails on a ring (its model only grows), within
+    """The stochastic engine alone on Q1, R1 and R2 of each ring and team; with `storm`, also Storm's sparse engine on
+    the whole (plain) model for Q1, from the smallest team up until it fails on a ring (its model only grows), within
     3 GB: the engine's value must be Storm's."""
     print(f"## Stochastic patrol (the family above, `damage 0.02` on the risky routes; limit {timeout:.0f} s)\n")
-    print(f"{'points':>6} {'robots':>6} {'expanded':>9} {'seconds':>8} {'peak MB':>8}  Q1 (Pmax complete), R1 (>= 0.8); "
-          "engine")
+    print(f"{'points':>6} {'robots':>6} {'expanded':>9} {'seconds':>8} {'peak MB':>8}  Q1 (Pmax complete), R1 (>= 0.8), "
+          "R2 (least battery until over); engine")
     agree = []
     with tempfile.TemporaryDirectory() as tmp:
         for n in points:
             storm_failed = not storm
             for k in robots:
                 mission = damage_family(n, k, Path(tmp))
-                m, doc = _engine_alone(mission, "Q1,R1", timeout)
+                m, doc = _engine_alone(mission, "Q1,R1,R2", timeout)
                 q1 = None
                 if doc is None:
                     print(f"{n:>6} {k:>6} {'':>9} {m['seconds']:>8.1f} {m['peak_mb']:>8.0f}  {_failure(m)}", flush=True)
@@ -386,8 +386,8 @@ def stochastic_patrol(points: list[int], robots: list[int], timeout: float, stor
                 print(f"{n:>6} {k:>6} {'Storm':>9} {m['seconds']:>8.1f} {m['peak_mb']:>8.0f}  Storm's sparse engine on the "
                       f"whole model: Q1 {base['values'][0]:.6g} ({base['states']:,} states)"
                       + ("" if q1 is None else f"; the engine's value {'equal' if same else 'DIFFERS'}"), flush=True)
-    print("\nR2 (battery until the mission is over) is left out: the stochastic engine answers a least cost until over "
-          "with the found policy's value and an interval that does not close at these sizes (see the map A rows).")
+    print("\nR2 (battery until the mission is over) is the found policy's value, Storm's on its chain, with the proven "
+          "interval (exact where it closes).")
     if agree:
         print(f"Storm and the stochastic engine agree on Q1 wherever both answered ({len(agree)} teams): {all(agree)}")
 

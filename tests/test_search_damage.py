@@ -237,3 +237,37 @@ def test_the_stochastic_patrol_is_answered_exactly_by_search_with_storms_recheck
     assert q1.lower <= q1.value <= q1.upper and q1.upper - q1.lower <= 1e-6 * q1.upper, (q1.lower, q1.upper)
     assert _same(chains[q1.run].values["Q1"], q1.value) and abs(q1.value - 0.98 ** 6) <= 1e-6, q1.value
     assert reqs[1].satisfied_by(report.answers["R1"].value) is True
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("points, robots, exact", [(8, 2, True), (12, 2, False), (8, 4, False), (12, 6, False)])
+def test_the_stochastic_patrols_least_battery_until_over_is_answered_by_search(tmp_path, points, robots, exact):
+    """bench/scale.py's stochastic patrol, "Minimise the expected battery until the mission is over": answered by
+    the stochastic engine with a policy whose value Storm's re-check of its chain confirms, inside the proven
+    interval, exact where the interval closes (8 x 2). Before the sharper bound for costs until over
+    (damage.over_bound) and the closing of the lower bound's greedy policy (stochastic.solve), 8 x 2 and larger
+    teams found no policy within the budget."""
+    mission = _scale().damage_family(points, robots, tmp_path)
+    prepared = pipeline.prepare(mission, CompileOptions(engine="search"))
+    search = prepared.source.search_input()[0]
+    reqs = [r for r in prepared.mission.requirements if r.id == "R2"]
+    report = engine.answer(search.problem, reqs, 10**8)
+    assert "R2" in report.answers, report.unanswered
+    chains = recheck_all(search.model_text, search.encoded.ir, report.runs, reqs)
+    r2 = report.answers["R2"]
+    assert r2.lower <= r2.value <= r2.upper < math.inf, (r2.lower, r2.value, r2.upper)
+    assert _same(chains[r2.run].values["R2"], r2.value), (chains[r2.run].values["R2"], r2.value)
+    if exact:
+        assert r2.upper - r2.lower <= 1e-6 * r2.upper, (r2.lower, r2.upper)
+
+
+@pytest.mark.slow
+def test_the_stochastic_patrols_least_battery_until_over_is_storms(tmp_path):
+    """8 x 1 (Storm's sparse engine on the whole model: about 700,000 states): the engine's value for the least
+    battery until over is Storm's optimum, proved (the interval closed)."""
+    mission = _scale().damage_family(8, 1, tmp_path)
+    by_search = {r.requirement.id: r for r in _check(mission, engine="search").results}
+    by_storm = {r.requirement.id: r for r in _check(mission, engine="sparse").results}
+    r2 = by_search["R2"]
+    assert r2.engine == "search" and r2.upper - r2.lower <= 1e-6 * r2.upper, (r2.engine, r2.lower, r2.upper)
+    assert _same(r2.value, by_storm["R2"].value), (r2.value, by_storm["R2"].value)

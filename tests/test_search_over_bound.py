@@ -1,6 +1,7 @@
 """The stochastic engine's lower bound for costs until the mission is over (amarlc.search.damage.over_bound) is
 admissible: on random small missions with damage, in every state of the model Storm builds, it is at most Storm's
-least expected battery and risk until the mission is over from that state (both encodings)."""
+least expected battery and risk until the mission is over from that state (both encodings); and, summed over
+those states, at least a quarter of Storm's battery and a twentieth of its risk."""
 
 from __future__ import annotations
 
@@ -16,6 +17,7 @@ from amarlc.options import CompileOptions
 
 def test_the_bound_for_costs_until_over_is_below_storms_value_in_every_state(tmp_path):
     informative = mixed = 0
+    total = {"battery": [0.0, 0.0], "risk": [0.0, 0.0]}  # per structure: the bounds' sum and Storm's values'
     for seed, encoding in [(seed, encoding) for seed in range(12) for encoding in ("compact", "thesis")]:
         folder = tmp_path / f"{seed}-{encoding}"
         folder.mkdir()
@@ -37,5 +39,12 @@ def test_the_bound_for_costs_until_over_is_below_storms_value_in_every_state(tmp
                     seed, structure, state, h, storm_value, path.read_text(), (folder / "random.domain").read_text())
                 if 0 < h < math.inf:
                     informative += 1
+                if 0 < storm_value < math.inf:
+                    total[structure][0] += h
+                    total[structure][1] += storm_value
     assert informative > 100, informative  # the bound is not zero everywhere
     assert mixed >= 2, mixed
+    # and sharp: the damaging moves paid first, the damage events binomial, the moves out of the caps filled
+    # (before, (1 - d)^K times the least damage-free cost: 0.10 of Storm's values for battery, 0.02 for risk)
+    ratios = {structure: h / v for structure, (h, v) in total.items()}
+    assert ratios["battery"] >= 0.25 and ratios["risk"] >= 0.05, ratios

@@ -587,6 +587,10 @@ class Stochastic:
             out_of[x].add(p.locations.index(m.target))
             beta[x] = min(beta[x], cost[k])
         beta[np.isinf(beta)] = 0.0
+        harmed = np.zeros(L)  # 1 where an agent can arrive damaged (and stay)
+        for m in p.moves:
+            if m.attributes.damage > 0:
+                harmed[p.locations.index(m.target)] = 1.0
         groups = self._agents
         agent_group = {a: g for g, (_, _, agents) in enumerate(groups) for a in agents}
         succ: list[list[set[int]]] = [[set() for _ in range(L)] for _ in groups]
@@ -616,7 +620,9 @@ class Stochastic:
                 size = 1
                 for xs in places:
                     size *= len(xs)
-                if size > 4096:
+                if len(set(placed)) == 1 and places[0]:  # one group: its placements as multisets
+                    size = math.comb(len(places[0]) + len(placed) - 1, len(placed))
+                if size > 20000:
                     placements[placed] = None
                 else:
                     if len(set(placed)) == 1:
@@ -662,9 +668,13 @@ class Stochastic:
             rows = union_matrix(placed)
             if rows is not None and len(rows):
                 alone, ends = leaving[placed]
-                return float((rows @ w + (alone * np.maximum(missing - ends - spare, 0.0)) @ beta).min())
-            if rows is None:  # too many placements: the dearest single agent's least (a union costs at least that)
-                return max(min((sum(w[y] for y in succ[g][x]) for x in range(L)
+                return float((rows @ w + (alone * np.maximum(missing - ends - spare * harmed, 0.0)) @ beta).min())
+            if rows is None:  # too many placements: the dearest single agent's least (a union costs at least that;
+                # a location of it with no route into it is left after each visit but by the agents that may end there)
+                others = len(placed) - 1
+                return max(min((sum(w[y] + (beta[y] * max(missing[y] - others - spare * harmed[y], 0.0)
+                                            if not out_of[y] & succ[g][x]
+                                            else 0.0) for y in succ[g][x]) for x in range(L)
                                 if not any(uncapped[y] for y in succ[g][x])), default=math.inf) for g in placed)
             if not len(rows):
                 return math.inf

@@ -283,6 +283,16 @@ def solve(model: Explicit, objective: Objective, budget: int, precision: float =
             if not again:
                 break
     policy, value = _policy(g, root) if objective.kind != "rmax" else _rmax_policy(g, root)
+    if objective.kind == "cost" and math.isinf(value) and not math.isinf(g.lo[root]):
+        # no closed policy within the upper bounds yet (a large team's damage outcomes): the greedy one for the
+        # lower bound, closed to the end, if that is done within CLOSING more expansions
+        kept = {}  # where a choice's upper bound is finite (a closed policy below it is known), that choice
+        for i, cs in enumerate(g.choices):
+            if cs and not math.isinf(g.hi[i]):
+                kept[g.keys[i]] = min(cs, key=lambda c: g.q(i, c, g.hi))[0]
+        closed = _completed(g, root, g.expanded + CLOSING, kept)
+        if closed is not None:
+            policy, value = closed, evaluate(model, closed, objective)
     return Solved(g.lo[root], g.hi[root], policy, value, g.expanded, time.perf_counter() - start, converged,
                   objective.kind)
 

@@ -539,21 +539,30 @@ class Stochastic:
 
     def over_bound(self, structure: str) -> Callable[[State], float]:
         """A lower bound on the least expected `structure` until the mission is over (done or stuck), where
-        damage can end it early: (1 - d)^K(s) * min(D(s), B(s)).
+        damage can end it early: the larger of (1) and (2) below, from phi(s) = min(D(s), B(s)).
 
         Why it is admissible (for every policy that ends the mission with probability 1; any other is worth
-        infinity to Storm): along any run from s, at most K(s) moves can damage (each damaging move is charged
-        to an arrival at a capped location, of which cap - visits remain, or to a departure from one, of which
-        at most the remaining arrivals plus the undamaged agents there remain: `_damage_cover`), and each damages
-        with probability at most d, so no damage happens at all with probability at least (1 - d)^K(s). A run
-        without damage is a run of the deterministic relaxation that ends over: either done, which costs at least
-        D(s) (the A* table of the done condition; infinite when a damaged agent stands where the done condition
-        lets no agent end), or stuck, in which every undamaged agent stands where every route out leads to a
-        location at its visit cap (amarlc's encoding enables a move exactly when its agent is there undamaged,
-        the mission not finished and its target below its cap), which costs at least B(s): the least, over the
-        places those agents can end in, of the visits still missing to fill the caps of every location their
-        routes lead to, each visit costing at least the cheapest move into its location. Costs are
-        nonnegative, so E[cost] >= P(no damage) * min(D, B). With `agents may stop`, B = 0."""
+        infinity to Storm; an optimal policy is deterministic): along any run from s, at most K(s) moves can damage
+        (each damaging move is charged to an arrival at a capped location, of which cap - visits remain, or to a
+        departure from one, of which at most the remaining arrivals plus the undamaged agents there remain:
+        `_damage_cover`), each with probability at most d. A run without damage is a run of the deterministic
+        relaxation that ends over: either done, which costs at least D(s) (the A* table of the done condition;
+        infinite when a damaged agent stands where the done condition lets no agent end), or stuck, in which every
+        undamaged agent stands where every route out leads to a location at its visit cap (amarlc's encoding
+        enables a move exactly when its agent is there undamaged, the mission not finished and its target below
+        its cap), which costs at least B(s): the least, over the places those agents can end in, of the visits
+        still missing to fill the caps of every location their routes lead to (the union), each visit costing at
+        least the cheapest move into its location, plus, for each location of the union with no route into the
+        union, the cheapest move out of it per missing visit less the agents that may end there (each other visit
+        is followed by a move out of the union: not a visit counted already). With `agents may stop`, B = 0.
+        (1) The damage-free run of the policy is followed to its t-th move with probability at least
+        (1 - d)^(damaging moves before t), and a move's reward is paid whatever its outcome: the expected cost is
+        at least sum_t c_t (1 - d)^(damaging moves before t), least when the (at most K) damaging moves come first
+        at the cheapest damaging move's cost (`ordered`). (2) A run on which m more agents are damaged costs at
+        least phi_m (done, or the other undamaged agents stuck, m agents free to end damaged where a damaging move
+        leads; and at least m damaging moves), made non-increasing in m; the number of damage events is
+        stochastically at most binomial (K, d), so the expected cost is at least E[phi_min(N, agents)]
+        (`damaged`)."""
         from itertools import combinations, combinations_with_replacement, product
 
         from amarlc.search.engine import forbidden_ends, heuristic_table

@@ -13,9 +13,11 @@ an upper bound of its optimal value:
   worth no more than its undamaged twin, and a damage that makes T impossible must be avoided. Its lower bound
   is 0. Best first by the upper bound.
 * `Rmin [F T]`: the lower bound of a state not yet expanded is the least cost to T in the deterministic
-  relaxation (every path that reaches T is a run of the relaxation; the A* heuristic table), 0 when T is the
-  mission being over (a damaged team ends early); its upper bound is infinite. Best first by the lower bound.
-  A state from which T is missed with positive probability under every policy is infinite (Storm's reading).
+  relaxation (every path that reaches T is a run of the relaxation; the A* heuristic table); when T is the
+  mission being over (a damaged team ends early), amarlc.search.damage.Stochastic.over_bound; its upper bound is
+  infinite. Best first by the lower bound. A state from which T is missed with positive probability under every
+  policy is infinite (Storm's reading). A search that stops before a policy of finite upper bound is closed
+  returns the lower bound's greedy policy closed to the end (`_completed`), with its exact value.
 * `Rmax [F T]` (kind "rmax"): the upper bound of a state not yet expanded is what can still be collected (for every
   location, its visits left under its cap times the most a move into it pays, plus each flag not yet collected:
   amarlc.search.damage.Stochastic.most); its lower bound 0 (rewards are non-negative). Searched only where every

@@ -685,9 +685,7 @@ class Stochastic:
                                             if not out_of[y] & succ[g][x]
                                             else 0.0) for y in succ[g][x]) for x in range(L)
                                 if not any(uncapped[y] for y in succ[g][x])), default=math.inf) for g in placed)
-            if not len(rows):
-                return math.inf
-            return float((rows @ w).min())
+            return math.inf  # no placement where they are all blocked
 
         def bound(s: State) -> float:
             placed: list[int] = []

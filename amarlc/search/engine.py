@@ -724,6 +724,13 @@ def _answer_stochastic(session: _Session, f: Formula, req: Requirement, dry: boo
         if witness is not None and _better(witness.value, solved.value, prob):
             solved = stochastic.Solved(solved.lower, solved.upper, witness.policy, witness.value, solved.expanded,
                                        solved.seconds, False, solved.kind)
+        if objective.kind == "cost" and open_query and witness is None and math.isinf(solved.upper):
+            # no policy of finite upper bound closed by the search (its value is its greedy policy's, closed): the
+            # most likely to complete may be cheaper, made a policy for this objective
+            completing = _completing(session, st, objective, budget)
+            if completing is not None and _better(completing[1], solved.value, False):
+                solved = stochastic.Solved(solved.lower, solved.upper, completing[0], completing[1], solved.expanded,
+                                           solved.seconds, False, solved.kind)
         session.solved[key] = solved
     lower, upper = _interval(solved)
     # an interval that only decides the bound answers when the search ran out of its budget (a model too large to
@@ -793,6 +800,29 @@ def _witnessed(session: _Session, st, objective, decided):
     if decided is not None and not (stochastic.close(lo, hi) or decided(lo, hi)):
         return None
     return stochastic.Solved(lo, hi, policy, value, 0, 0.0, stochastic.close(lo, hi), objective.kind)
+
+
+def _completing(session: _Session, st, objective, budget: int):
+    """The policy most likely to complete the mission (`Pmax [F "done"]`, searched now unless a requirement did,
+    and kept for the requirements that ask it), closed for `objective` (`stochastic.completed`: the states its
+    search left without an action, those whose probability is 0, take the objective's greedy choice, so that in
+    Storm's chain they are no deadlocks), with its exact value; None if either does not finish within its budget."""
+    from amarlc.search import stochastic
+
+    done = Atom("done")
+    key = ("prob", "", done)
+    most = session.solved.get(key)
+    if most is None:
+        try:
+            most = stochastic.solve(st.model, st.probability(done), budget, decided=lambda lo, hi: True)
+        except stochastic.Budget:
+            return None
+        session.explored += most.expanded
+        session.solved[key] = most
+    policy = stochastic.completed(st.model, objective, most.policy, stochastic.CLOSING)
+    if policy is None:
+        return None
+    return policy, stochastic.evaluate(st.model, policy, objective)
 
 
 def _interval(solved) -> tuple[float, float]:

@@ -13,9 +13,11 @@ an upper bound of its optimal value:
   worth no more than its undamaged twin, and a damage that makes T impossible must be avoided. Its lower bound
   is 0. Best first by the upper bound.
 * `Rmin [F T]`: the lower bound of a state not yet expanded is the least cost to T in the deterministic
-  relaxation (every path that reaches T is a run of the relaxation; the A* heuristic table), 0 when T is the
-  mission being over (a damaged team ends early); its upper bound is infinite. Best first by the lower bound.
-  A state from which T is missed with positive probability under every policy is infinite (Storm's reading).
+  relaxation (every path that reaches T is a run of the relaxation; the A* heuristic table); when T is the
+  mission being over (a damaged team ends early), amarlc.search.damage.Stochastic.over_bound; its upper bound is
+  infinite. Best first by the lower bound. A state from which T is missed with positive probability under every
+  policy is infinite (Storm's reading). A search that stops before a policy of finite upper bound is closed
+  returns the lower bound's greedy policy closed to the end (`_completed`), with its exact value.
 * `Rmax [F T]` (kind "rmax"): the upper bound of a state not yet expanded is what can still be collected (for every
   location, its visits left under its cap times the most a move into it pays, plus each flag not yet collected
   times the chance that some undamaged agent still enters its location: amarlc.search.damage.Stochastic.most);
@@ -288,6 +290,16 @@ def solve(model: Explicit, objective: Objective, budget: int, precision: float =
             if not again:
                 break
     policy, value = _policy(g, root) if objective.kind != "rmax" else _rmax_policy(g, root)
+    if objective.kind == "cost" and math.isinf(value) and not math.isinf(g.lo[root]):
+        # no closed policy within the upper bounds yet (a large team's damage outcomes): the greedy one for the
+        # lower bound, closed to the end, if that is done within CLOSING more expansions
+        kept = {}  # where a choice's upper bound is finite (a closed policy below it is known), that choice
+        for i, cs in enumerate(g.choices):
+            if cs and not math.isinf(g.hi[i]):
+                kept[g.keys[i]] = min(cs, key=lambda c: g.q(i, c, g.hi))[0]
+        closed = _completed(g, root, g.expanded + CLOSING, kept)
+        if closed is not None:
+            policy, value = closed, evaluate(model, closed, objective)
     return Solved(g.lo[root], g.hi[root], policy, value, g.expanded, time.perf_counter() - start, converged,
                   objective.kind)
 

@@ -1,5 +1,5 @@
-"""Fixtures: run the CLI in-process, write small files, compile an example once per run; plain helpers
-are in helpers.py."""
+"""Fixtures: run the CLI in-process, write small files, compile an example once per run; the runner's loop
+compiled before pytest-xdist's workers start; plain helpers are in helpers.py."""
 
 from __future__ import annotations
 
@@ -13,6 +13,21 @@ from typer.testing import CliRunner
 from amarlc.cli import app
 
 _COMPILED: dict = {}
+
+
+def pytest_sessionstart(session):
+    """A run of the whole folder with pytest-xdist's workers (pyproject's addopts): the controller first compiles
+    the runner's loop where numba's cache lacks it (a clean clone, or loop.py changed), so that the workers and the
+    CLI runs the tests start load it from the cache instead of each compiling it at the same time."""
+    config = session.config
+    if hasattr(config, "workerinput") or not getattr(config.option, "tx", None):
+        return  # a worker, or no workers: the first test that trains compiles it
+    given = {(config.invocation_params.dir / a.split("::")[0]).resolve() for a in config.args}
+    if given != {Path(__file__).resolve().parent}:
+        return  # some files or tests: the first one that trains compiles it, if any does
+    from helpers import compile_the_runners_loop
+
+    compile_the_runners_loop()
 
 
 def pytest_collection_modifyitems(config, items):

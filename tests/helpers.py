@@ -9,6 +9,26 @@ EXAMPLES = ROOT / "examples"
 CASES = Path(__file__).resolve().parent / "cases"
 
 
+def compile_the_runners_loop() -> None:
+    """Compile the runner's loop into numba's cache unless it is there (one episode of map A, strict masks)."""
+    import tempfile
+
+    from amarlc.marl import loop
+
+    try:  # numba's index of what the cache holds for this loop.py (empty when loop.py changed since)
+        if loop.run_episodes._cache._cache_file._load_index():
+            return
+    except Exception:  # noqa: BLE001 - another numba: compile (or load) it
+        pass
+    from amarlc.experiments import run
+    from amarlc.marl.config import TrainConfig
+
+    setup = run.set_up(EXAMPLES / "map-a" / "mission.req", EXAMPLES / "map-a" / "masks.json", "strict")
+    with tempfile.TemporaryDirectory() as tmp:
+        run.start(Path(tmp) / "run", setup, "iql", TrainConfig(episodes=1), [0], False)
+        run.train(Path(tmp) / "run", [0])
+
+
 def storm_value(tmp_path, model: str, constants: dict, formula: str) -> float:
     """Storm's value of a published formula on tmp_path/model in the initial state (amarlc's Storm backend only
     loads, builds and checks it: no English involved)."""

@@ -47,8 +47,9 @@ for name, seconds in T.items():
 (cres,) = loop.run_episodes.overloads.values()
 passes = [(k, v.run) for p in cres.metadata["pipeline_times"].values() for k, v in p.items()]
 total = sum(s for _, s in passes)
+print("  numba's slowest passes (the copy propagation's includes numba's analysis, run here to compare):")
 for k, s in sorted(passes, key=lambda kv: -kv[1])[:8]:
-    print(f"  {k}: {100 * s / total:.0f} % of numba's passes")
+    print(f"    {k}: {100 * s / total:.0f} %")
 """
 
 

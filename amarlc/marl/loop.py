@@ -317,15 +317,19 @@ def _prefetch_rows(algo, node, acts, active, succ, prog, N, P, M, mask_mode, com
                     prefetch(pi, r, 0)
 
 
+DENSE_KEYS = 1 << 17  # a dense key -> row array of at most so many keys is always built (`_dense_rows`)
+
+
 @njit(cache=True)
 def _dense_rows(algo, n, N, P, M, index, steps):
     """Every key's row in an array indexed by the key (-1: no row), when the learners' keys (`episodes.state_keys`)
     number at most four times the index's slots, so that it takes no more memory than the index (an int32 a key
-    against two int64 a slot), and the call can take `steps` agent-steps, enough to pay for building it (at least
-    a quarter of the keys); else a placeholder of length 1 (the loop then probes the index). Built once per call
-    of the loop, from the index."""
+    against two int64 a slot), or at most DENSE_KEYS (512 KB: the processor's second-level cache holds it as it
+    holds the index, and a read is one load where a probe hashes and compares), and the call can take `steps`
+    agent-steps, enough to pay for building it (at least a quarter of the keys); else a placeholder of length 1
+    (the loop then probes the index). Built once per call of the loop, from the index."""
     space = P * (2 * N * M) ** n if algo == TEAMQ else N * P * M * n
-    if space > 4 * index.shape[0] or space < 2 or 4 * steps < space:
+    if (space > 4 * index.shape[0] and space > DENSE_KEYS) or space < 2 or 4 * steps < space:
         return np.full(1, -1, np.int32)
     dense = np.full(space, -1, np.int32)
     for h in range(index.shape[0]):
@@ -348,10 +352,14 @@ def _start_episode(e, start, battery, node, active, damaged, depleted, left, pen
         pending[i] = 0
     for c in range(mstate.shape[0]):
         mstate[c] = comp_initial[c]
-    remaining[:, :] = budget
-    visits[:] = 0
-    last[:] = 0
-    totals[:] = 0.0
+    for x in range(remaining.shape[0]):  # loops, not slice assignments: no views
+        for y in range(remaining.shape[1]):
+            remaining[x, y] = budget[x, y]
+    for l in range(visits.shape[0]):
+        visits[l] = 0
+        last[l] = 0
+    for q in range(totals.shape[0]):
+        totals[q] = 0.0
     alarmed = False
     for i in range(start.shape[0]):
         alarmed |= _raise(seen[i, node[i]], e, raised, veto, veto_of)
@@ -365,12 +373,13 @@ def _allowed_all(node, active, succ, gate, mask_mode, allowed_tab, comp_of, col_
     `fixed` they are read from `fixed_allowed` (`_fixed_tables`)."""
     for i in range(node.shape[0]):
         if not active[i]:
-            out[i, :] = 0
-            out[i, 0] = 1
+            for k in range(out.shape[1]):
+                out[i, k] = 1 if k == 0 else 0
         elif fixed:
             m = mstate[comp_of[i]] if mask_mode == MASK_STRICT else 0
+            u = node[i]  # read once (the stores into `out` could, for all the compiler knows, change node)
             for k in range(out.shape[1]):
-                out[i, k] = fixed_allowed[i, node[i], m, k]
+                out[i, k] = fixed_allowed[i, u, m, k]
         else:
             allowed_actions(i, node[i], succ, gate, mask_mode, allowed_tab, comp_of, col_of, mstate, remaining, live,
                             route_source, route_target, must_move, n_locations, veto, out[i])
@@ -564,7 +573,7 @@ def _learn_team(learn, finished, Q, pi, avg, rows, rows2, acts, reward, allowed2
         for i in range(acts.shape[0]):
             a += acts[i] * scale
             scale *= K
-        teamq.update_list(Q, rows[0], a, reward.sum(), rows2[0], allowed2, finished, alpha, gamma, K, joint, jn)
+        teamq.update_list(Q, rows[0], a, _sum(reward), rows2[0], allowed2, finished, alpha, gamma, K, joint, jn)
     else:
         jn[1] = 0
     rows[0] = rows2[0]
@@ -606,6 +615,16 @@ def _learn_agents(algo, learn, finished, Q, pi, avg, count, rows, rows2, acts, a
 
 
 @njit(cache=True, inline="always")
+def _sum(a):
+    """a.sum() of a 1-D array, the same sequential sum from zero (numba's `sum` is a call that counts a reference to
+    the array: Team-Q's team reward, summed every step, spent a tenth of its loop on them)."""
+    total = 0  # numba's zero: 0.0 for a float array
+    for x in range(a.shape[0]):
+        total += a[x]
+    return total
+
+
+@njit(cache=True, inline="always")
 def _record(metrics, r, steps, t, left, totals, risk_q, collected, visits, need, complete, violated, depleted,
             damaged, total_reward):
     """Episode r's row of metrics (interface.METRICS, then each agent's battery)."""
@@ -615,13 +634,13 @@ def _record(metrics, r, steps, t, left, totals, risk_q, collected, visits, need,
             goals += 1
     metrics[r, 0] = steps
     metrics[r, 1] = t
-    metrics[r, 2] = left.sum()
+    metrics[r, 2] = _sum(left)
     metrics[r, 3] = totals[risk_q] if risk_q >= 0 else 0.0
     metrics[r, 4] = goals
     metrics[r, 5] = 1.0 if complete else 0.0
     metrics[r, 6] = violated
-    metrics[r, 7] = depleted.sum()
-    metrics[r, 8] = damaged.sum()
+    metrics[r, 7] = _sum(depleted)
+    metrics[r, 8] = _sum(damaged)
     metrics[r, 9] = total_reward
     for i in range(left.shape[0]):
         metrics[r, 10 + i] = left[i]

@@ -8,10 +8,11 @@ the same generator, word for word (tests/test_mt.py checks it against `np.random
 
 - `seed_block` initialises the states of a block of BLOCK consecutive episodes at once (the serial
   recurrence of each is independent of the others', so they run side by side in vector lanes);
-- the regeneration (the "twist") is done lazily, WORDS words at a time as they are drawn, in the order and
-  in place as the reference implementation does it all at once, so an episode pays for the words it uses;
+- the regeneration (the "twist") is done a whole generation at a time, in three loops without a modulo or a
+  branch, which the compiler vectorises (about a word a cycle, where one word at a time took several); an
+  episode's first generation is twisted straight from its seeded block row (`start`: no copy of the state);
 - `random` is inlined where it is drawn and reads the state from `rng`, an array of STATE uint32: the 624
-  words, the position of the next word to draw, and how many words of the current generation exist.
+  words, the position of the next word to draw, and how many words of the current generation exist (N).
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ N = 624  # words of state
 STATE = N + 2  # rng: the words, then the next word's position (POS), then the words generated so far (FILLED)
 POS, FILLED = N, N + 1
 BLOCK = 8  # episodes seeded together (`seed_block`)
-WORDS = 16  # words regenerated at a time (divides N)
+M = 397  # the twist reads word k + M (mod N)
 
 
 @njit(cache=True)
@@ -42,12 +43,24 @@ def seed_block(block, seeds, count):
 
 
 @njit(cache=True, inline="always")
+def _twisted(a, b, c):
+    """MT19937's twist of one word, from the word (a), the next one (b) and the one M further on (c), as the
+    reference implementation's loop finds them (branch-free: the matrix's row xored where y is odd)."""
+    y = (np.int64(a) & 0x80000000) | (np.int64(b) & 0x7FFFFFFF)
+    return np.int64(c) ^ (y >> 1) ^ ((y & 1) * 0x9908B0DF)
+
+
+@njit(cache=True, inline="always")
 def start(rng, block, b):
-    """The generator as `np.random.seed` leaves it, from row b of a seeded block: the next draw regenerates."""
-    for i in range(N):
-        rng[i] = block[b, i]
+    """The generator as `np.random.seed` leaves it, from row b of a seeded block, with its first generation
+    already twisted (`twist`, reading the seeded words from the block row, writing them into `rng`)."""
+    for k in range(N - M):  # words k + 1 and k + M are the seeded ones
+        rng[k] = _twisted(block[b, k], block[b, k + 1], block[b, k + M])
+    for k in range(N - M, N - 1):  # word k + M - N is already twisted
+        rng[k] = _twisted(block[b, k], block[b, k + 1], rng[k + M - N])
+    rng[N - 1] = _twisted(block[b, N - 1], rng[0], rng[M - 1])
     rng[POS] = 0
-    rng[FILLED] = 0
+    rng[FILLED] = N
 
 
 @njit(cache=True)
@@ -58,30 +71,25 @@ def seed(rng, s):
     start(rng, block, 0)
 
 
-@njit(cache=True, inline="always")
-def regenerate(rng):
-    """The next WORDS words of the twist, in place, after the previous ones (a new generation after the last);
-    word k reads words k + 1 and k + 397 (mod N) as the reference implementation's loop finds them."""
-    f = rng[FILLED]
-    if f >= N:  # the generation is used up: the next one starts
-        f = 0
-        rng[POS] = 0
-    for k in range(f, f + WORDS):
-        k1 = k + 1 if k + 1 < N else 0
-        km = k + 397 if k + 397 < N else k + 397 - N
-        y = (np.int64(rng[k]) & 0x80000000) | (np.int64(rng[k1]) & 0x7FFFFFFF)
-        v = np.int64(rng[km]) ^ (y >> 1)
-        if y & 1:
-            v ^= 0x9908B0DF
-        rng[k] = v
-    rng[FILLED] = f + WORDS
+@njit(cache=True)
+def twist(rng):
+    """The next generation, in place, as the reference implementation's loop makes it: word k reads words k + 1
+    and k + M (mod N) as that loop finds them (k + M - N already twisted), split where the indices wrap. Called,
+    not inlined: once in N / 2 draws, and inlined into every draw it would only make the loop longer to compile."""
+    for k in range(N - M):
+        rng[k] = _twisted(rng[k], rng[k + 1], rng[k + M])
+    for k in range(N - M, N - 1):
+        rng[k] = _twisted(rng[k], rng[k + 1], rng[k + M - N])
+    rng[N - 1] = _twisted(rng[N - 1], rng[0], rng[M - 1])
+    rng[POS] = 0
+    rng[FILLED] = N
 
 
 @njit(cache=True, inline="always")
 def next_word(rng):
     """The next 32-bit output (tempered), as numba's `get_next_int32`."""
-    if rng[POS] >= rng[FILLED]:
-        regenerate(rng)
+    if rng[POS] >= N:  # the generation is used up: the next one
+        twist(rng)
     p = rng[POS]
     rng[POS] = p + 1
     y = np.int64(rng[p])

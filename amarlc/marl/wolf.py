@@ -37,26 +37,27 @@ def init_row_at(pi, avg, row, allowed, i):
 def climb_at(Q, pi, avg, count, row, allowed, i, delta_win, delta_lose):
     """Steps 3-5 of WoLF-PHC at one state (after its Q was updated)."""
     count[row] += 1.0
+    c = count[row]
     n = 0
-    for k in range(allowed.shape[1]):
-        if allowed[i, k]:
-            n += 1
-            avg[row, k] += (pi[row, k] - avg[row, k]) / count[row]
-    if n < 2:
-        return
     now, mean = 0.0, 0.0
     g, best = -1, -np.inf
-    for k in range(allowed.shape[1]):
+    for k in range(allowed.shape[1]):  # one pass: the average, then what it and the policy are worth, the greedy
         if allowed[i, k]:
-            now += pi[row, k] * Q[row, k]
-            mean += avg[row, k] * Q[row, k]
-            if Q[row, k] > best:  # lowest index among ties: deterministic
-                best, g = Q[row, k], k
+            n += 1
+            avg[row, k] += (pi[row, k] - avg[row, k]) / c
+            q = Q[row, k]
+            now += pi[row, k] * q
+            mean += avg[row, k] * q
+            if q > best:  # lowest index among ties: deterministic
+                best, g = q, k
+    if n < 2:
+        return
     delta = delta_win if now > mean else delta_lose
     moved = 0.0
+    step = delta / (n - 1)
     for k in range(allowed.shape[1]):
         if allowed[i, k] and k != g:
-            d = min(pi[row, k], delta / (n - 1))
+            d = min(pi[row, k], step)
             pi[row, k] -= d
             moved += d
     pi[row, g] += moved

@@ -54,7 +54,7 @@ from amarlc.ir.cond_kernels import popcount as _popcount
 from amarlc.jit import loop_jit
 from amarlc.marl import iql, mt, teamq, wolf
 from amarlc.marl.interface import IQL, MASK_NONE, MASK_PERMISSIVE, MASK_STRICT, TEAMQ, WOLF
-from amarlc.marl.prefetch import prefetch
+from amarlc.marl.prefetch import prefetch, prefetch1
 from amarlc.masks import trail
 
 one_trail = njit(cache=True, inline="always")(trail.one_trail)  # inlined: its array views cost less
@@ -318,6 +318,25 @@ def _prefetch_rows(algo, node, acts, active, succ, prog, N, P, M, mask_mode, com
 
 
 DENSE_KEYS = 1 << 17  # a dense key -> row array of at most so many keys is always built (`_dense_rows`)
+
+
+@njit(cache=True, inline="always")
+def _prefetch_next(node, active, allowed, succ, prog, P, M, mask_mode, comp_of, mstate, remaining, bstride, dense):
+    """IQL, WoLF-PHC with a dense key -> row array, once a step's state is known: the array's entries for every move
+    each agent may make from it (its progress and masks as they are), prefetched a step before `_prefetch_rows`
+    reads the one chosen, so that its read hits and the row's own prefetch starts at once (hints: no value
+    changes)."""
+    n = node.shape[0]
+    for i in range(n):
+        if not active[i]:
+            continue
+        u = node[i]
+        base = prog * M + _mask_key(i, mask_mode, comp_of, mstate, remaining, bstride)
+        for k in range(allowed.shape[1]):
+            if allowed[i, k]:
+                v = succ[i, u, k]
+                if v >= 0:
+                    prefetch1(dense, ((v * P) * M + base) * n + i)
 
 
 @njit(cache=True)
@@ -681,6 +700,9 @@ def run_episodes(world, masks, keys, learner, schedule, watch, seed, e0, e1, met
     mstate, remaining = np.zeros(comp_initial.shape[0], np.int64), np.zeros(budget.shape, np.int64)
     visits, last, totals = np.zeros(L, np.int64), np.zeros(L, np.int64), np.zeros(route_quantity.shape[2])
     allowed, allowed2 = np.zeros((n, K), np.int8), np.zeros((n, K), np.int8)
+    # the next state's allowed actions: IQL's and Team-Q's updates read only those, so they go straight into
+    # `allowed`, which the next choice reads; WoLF-PHC's policy step also reads the current state's (no copy else)
+    allowed_next = allowed2 if algo == WOLF else allowed
     stack = np.zeros(cond_ops.shape[0] + 1, np.bool_)
     joint, jn = np.zeros(K ** n if algo == TEAMQ else 1, np.int64), np.zeros(2, np.int64)  # Team-Q: joint actions
     fixed = (mask_mode == MASK_NONE or mask_mode == MASK_STRICT) and not veto.any() and not veto_of.any()
@@ -692,6 +714,7 @@ def run_episodes(world, masks, keys, learner, schedule, watch, seed, e0, e1, met
     # prefetched: IQL's and WoLF-PHC's tables of 512 KB and more, Team-Q's of 8 MB and more (its rows of 3 to 4
     # lines cost more to prefetch, and below that the machine's own caching did better: bench/runner.py)
     prefetching = Q.shape[0] * Q.shape[1] >= 1 << 16 if algo != TEAMQ else used[0] * Q.shape[1] >= 1 << 20
+    prefetch_next = prefetching and algo != TEAMQ and dense.shape[0] > 1 and dense.shape[0] >= 1 << 16
     block, seeds, rng = np.zeros((mt.BLOCK, mt.N), np.uint32), np.zeros(mt.BLOCK, np.int64), \
         np.zeros(mt.STATE, np.uint32)
     for e in range(e0, e1):
@@ -777,21 +800,25 @@ def run_episodes(world, masks, keys, learner, schedule, watch, seed, e0, e1, met
                                                             total_reward)
             # the next state (its progress kept up to date above): what each agent may do there, and what was learned
             _allowed_all(node, active, succ, gate, mask_mode, allowed_tab, comp_of, col_of, mstate, remaining, live,
-                         route_source, route_target, must_move, L, veto, allowed2, fixed, fixed_allowed)
+                         route_source, route_target, must_move, L, veto, allowed_next, fixed, fixed_allowed)
             if algo == TEAMQ:
-                _learn_team(learn, finished, Q, pi, avg, rows, rows2, acts, reward, allowed2, node, active, prog, N, M,
-                            mask_mode, comp_of, mstate, remaining, bstride, index, dense, used, alpha, s.gamma, K,
+                _learn_team(learn, finished, Q, pi, avg, rows, rows2, acts, reward, allowed_next, node, active, prog, N,
+                            M, mask_mode, comp_of, mstate, remaining, bstride, index, dense, used, alpha, s.gamma, K,
                             joint, jn)
             else:
                 _next_rows(algo, learn, finished, rows2, acted, active, node, prog, P, M, mask_mode, comp_of, mstate,
-                           remaining, bstride, index, dense, used, pi, avg, allowed2)
+                           remaining, bstride, index, dense, used, pi, avg, allowed_next)
                 _learn_agents(algo, learn, finished, Q, pi, avg, count, rows, rows2, acts, acted, active, reward,
-                              allowed, allowed2, alpha, s.gamma, s.delta_win, s.delta_lose)
-            for i in range(n):
-                for k in range(K):
-                    allowed[i, k] = allowed2[i, k]
+                              allowed, allowed_next, alpha, s.gamma, s.delta_win, s.delta_lose)
+            if algo == WOLF:
+                for i in range(n):
+                    for k in range(K):
+                        allowed[i, k] = allowed2[i, k]
             if finished:
                 break
+            if prefetch_next:
+                _prefetch_next(node, active, allowed, succ, prog, P, M, mask_mode, comp_of, mstate, remaining,
+                               bstride, dense)
         _record(metrics, e - e0, steps, t, left, totals, risk_q, collected, visits, need, complete, violated, depleted,
                 damaged, total_reward)
         if alarmed and stop_on_alarm:

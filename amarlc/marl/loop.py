@@ -54,7 +54,7 @@ from amarlc.ir.cond_kernels import popcount as _popcount
 from amarlc.jit import loop_jit
 from amarlc.marl import iql, mt, teamq, wolf
 from amarlc.marl.interface import IQL, MASK_NONE, MASK_PERMISSIVE, MASK_STRICT, TEAMQ, WOLF
-from amarlc.marl.prefetch import prefetch
+from amarlc.marl.prefetch import prefetch, prefetch1
 from amarlc.masks import trail
 
 one_trail = njit(cache=True, inline="always")(trail.one_trail)  # inlined: its array views cost less
@@ -317,15 +317,38 @@ def _prefetch_rows(algo, node, acts, active, succ, prog, N, P, M, mask_mode, com
                     prefetch(pi, r, 0)
 
 
+DENSE_KEYS = 1 << 17  # a dense key -> row array of at most so many keys is always built (`_dense_rows`)
+
+
+@njit(cache=True, inline="always")
+def _prefetch_next(node, active, allowed, succ, prog, P, M, mask_mode, comp_of, mstate, remaining, bstride, dense):
+    """IQL, WoLF-PHC with a dense key -> row array, once a step's state is known: the array's entries for every move
+    each agent may make from it (its progress and masks as they are), prefetched a step before `_prefetch_rows`
+    reads the one chosen, so that its read hits and the row's own prefetch starts at once (hints: no value
+    changes)."""
+    n = node.shape[0]
+    for i in range(n):
+        if not active[i]:
+            continue
+        u = node[i]
+        base = prog * M + _mask_key(i, mask_mode, comp_of, mstate, remaining, bstride)
+        for k in range(allowed.shape[1]):
+            if allowed[i, k]:
+                v = succ[i, u, k]
+                if v >= 0:
+                    prefetch1(dense, ((v * P) * M + base) * n + i)
+
+
 @njit(cache=True)
 def _dense_rows(algo, n, N, P, M, index, steps):
     """Every key's row in an array indexed by the key (-1: no row), when the learners' keys (`episodes.state_keys`)
     number at most four times the index's slots, so that it takes no more memory than the index (an int32 a key
-    against two int64 a slot), and the call can take `steps` agent-steps, enough to pay for building it (at least
-    a quarter of the keys); else a placeholder of length 1 (the loop then probes the index). Built once per call
-    of the loop, from the index."""
+    against two int64 a slot), or at most DENSE_KEYS (512 KB: the processor's second-level cache holds it as it
+    holds the index, and a read is one load where a probe hashes and compares), and the call can take `steps`
+    agent-steps, enough to pay for building it (at least a quarter of the keys); else a placeholder of length 1
+    (the loop then probes the index). Built once per call of the loop, from the index."""
     space = P * (2 * N * M) ** n if algo == TEAMQ else N * P * M * n
-    if space > 4 * index.shape[0] or space < 2 or 4 * steps < space:
+    if (space > 4 * index.shape[0] and space > DENSE_KEYS) or space < 2 or 4 * steps < space:
         return np.full(1, -1, np.int32)
     dense = np.full(space, -1, np.int32)
     for h in range(index.shape[0]):
@@ -348,10 +371,14 @@ def _start_episode(e, start, battery, node, active, damaged, depleted, left, pen
         pending[i] = 0
     for c in range(mstate.shape[0]):
         mstate[c] = comp_initial[c]
-    remaining[:, :] = budget
-    visits[:] = 0
-    last[:] = 0
-    totals[:] = 0.0
+    for x in range(remaining.shape[0]):  # loops, not slice assignments: no views
+        for y in range(remaining.shape[1]):
+            remaining[x, y] = budget[x, y]
+    for l in range(visits.shape[0]):
+        visits[l] = 0
+        last[l] = 0
+    for q in range(totals.shape[0]):
+        totals[q] = 0.0
     alarmed = False
     for i in range(start.shape[0]):
         alarmed |= _raise(seen[i, node[i]], e, raised, veto, veto_of)
@@ -365,12 +392,13 @@ def _allowed_all(node, active, succ, gate, mask_mode, allowed_tab, comp_of, col_
     `fixed` they are read from `fixed_allowed` (`_fixed_tables`)."""
     for i in range(node.shape[0]):
         if not active[i]:
-            out[i, :] = 0
-            out[i, 0] = 1
+            for k in range(out.shape[1]):
+                out[i, k] = 1 if k == 0 else 0
         elif fixed:
             m = mstate[comp_of[i]] if mask_mode == MASK_STRICT else 0
+            u = node[i]  # read once (the stores into `out` could, for all the compiler knows, change node)
             for k in range(out.shape[1]):
-                out[i, k] = fixed_allowed[i, node[i], m, k]
+                out[i, k] = fixed_allowed[i, u, m, k]
         else:
             allowed_actions(i, node[i], succ, gate, mask_mode, allowed_tab, comp_of, col_of, mstate, remaining, live,
                             route_source, route_target, must_move, n_locations, veto, out[i])
@@ -564,7 +592,7 @@ def _learn_team(learn, finished, Q, pi, avg, rows, rows2, acts, reward, allowed2
         for i in range(acts.shape[0]):
             a += acts[i] * scale
             scale *= K
-        teamq.update_list(Q, rows[0], a, reward.sum(), rows2[0], allowed2, finished, alpha, gamma, K, joint, jn)
+        teamq.update_list(Q, rows[0], a, _sum(reward), rows2[0], allowed2, finished, alpha, gamma, K, joint, jn)
     else:
         jn[1] = 0
     rows[0] = rows2[0]
@@ -606,6 +634,16 @@ def _learn_agents(algo, learn, finished, Q, pi, avg, count, rows, rows2, acts, a
 
 
 @njit(cache=True, inline="always")
+def _sum(a):
+    """a.sum() of a 1-D array, the same sequential sum from zero (numba's `sum` is a call that counts a reference to
+    the array: Team-Q's team reward, summed every step, spent a tenth of its loop on them)."""
+    total = 0  # numba's zero: 0.0 for a float array
+    for x in range(a.shape[0]):
+        total += a[x]
+    return total
+
+
+@njit(cache=True, inline="always")
 def _record(metrics, r, steps, t, left, totals, risk_q, collected, visits, need, complete, violated, depleted,
             damaged, total_reward):
     """Episode r's row of metrics (interface.METRICS, then each agent's battery)."""
@@ -615,13 +653,13 @@ def _record(metrics, r, steps, t, left, totals, risk_q, collected, visits, need,
             goals += 1
     metrics[r, 0] = steps
     metrics[r, 1] = t
-    metrics[r, 2] = left.sum()
+    metrics[r, 2] = _sum(left)
     metrics[r, 3] = totals[risk_q] if risk_q >= 0 else 0.0
     metrics[r, 4] = goals
     metrics[r, 5] = 1.0 if complete else 0.0
     metrics[r, 6] = violated
-    metrics[r, 7] = depleted.sum()
-    metrics[r, 8] = damaged.sum()
+    metrics[r, 7] = _sum(depleted)
+    metrics[r, 8] = _sum(damaged)
     metrics[r, 9] = total_reward
     for i in range(left.shape[0]):
         metrics[r, 10 + i] = left[i]
@@ -662,6 +700,9 @@ def run_episodes(world, masks, keys, learner, schedule, watch, seed, e0, e1, met
     mstate, remaining = np.zeros(comp_initial.shape[0], np.int64), np.zeros(budget.shape, np.int64)
     visits, last, totals = np.zeros(L, np.int64), np.zeros(L, np.int64), np.zeros(route_quantity.shape[2])
     allowed, allowed2 = np.zeros((n, K), np.int8), np.zeros((n, K), np.int8)
+    # the next state's allowed actions: IQL's and Team-Q's updates read only those, so they go straight into
+    # `allowed`, which the next choice reads; WoLF-PHC's policy step also reads the current state's (no copy else)
+    allowed_next = allowed2 if algo == WOLF else allowed
     stack = np.zeros(cond_ops.shape[0] + 1, np.bool_)
     joint, jn = np.zeros(K ** n if algo == TEAMQ else 1, np.int64), np.zeros(2, np.int64)  # Team-Q: joint actions
     fixed = (mask_mode == MASK_NONE or mask_mode == MASK_STRICT) and not veto.any() and not veto_of.any()
@@ -673,6 +714,7 @@ def run_episodes(world, masks, keys, learner, schedule, watch, seed, e0, e1, met
     # prefetched: IQL's and WoLF-PHC's tables of 512 KB and more, Team-Q's of 8 MB and more (its rows of 3 to 4
     # lines cost more to prefetch, and below that the machine's own caching did better: bench/runner.py)
     prefetching = Q.shape[0] * Q.shape[1] >= 1 << 16 if algo != TEAMQ else used[0] * Q.shape[1] >= 1 << 20
+    prefetch_next = prefetching and algo != TEAMQ and dense.shape[0] > 1 and dense.shape[0] >= 1 << 16
     block, seeds, rng = np.zeros((mt.BLOCK, mt.N), np.uint32), np.zeros(mt.BLOCK, np.int64), \
         np.zeros(mt.STATE, np.uint32)
     for e in range(e0, e1):
@@ -758,21 +800,25 @@ def run_episodes(world, masks, keys, learner, schedule, watch, seed, e0, e1, met
                                                             total_reward)
             # the next state (its progress kept up to date above): what each agent may do there, and what was learned
             _allowed_all(node, active, succ, gate, mask_mode, allowed_tab, comp_of, col_of, mstate, remaining, live,
-                         route_source, route_target, must_move, L, veto, allowed2, fixed, fixed_allowed)
+                         route_source, route_target, must_move, L, veto, allowed_next, fixed, fixed_allowed)
             if algo == TEAMQ:
-                _learn_team(learn, finished, Q, pi, avg, rows, rows2, acts, reward, allowed2, node, active, prog, N, M,
-                            mask_mode, comp_of, mstate, remaining, bstride, index, dense, used, alpha, s.gamma, K,
+                _learn_team(learn, finished, Q, pi, avg, rows, rows2, acts, reward, allowed_next, node, active, prog, N,
+                            M, mask_mode, comp_of, mstate, remaining, bstride, index, dense, used, alpha, s.gamma, K,
                             joint, jn)
             else:
                 _next_rows(algo, learn, finished, rows2, acted, active, node, prog, P, M, mask_mode, comp_of, mstate,
-                           remaining, bstride, index, dense, used, pi, avg, allowed2)
+                           remaining, bstride, index, dense, used, pi, avg, allowed_next)
                 _learn_agents(algo, learn, finished, Q, pi, avg, count, rows, rows2, acts, acted, active, reward,
-                              allowed, allowed2, alpha, s.gamma, s.delta_win, s.delta_lose)
-            for i in range(n):
-                for k in range(K):
-                    allowed[i, k] = allowed2[i, k]
+                              allowed, allowed_next, alpha, s.gamma, s.delta_win, s.delta_lose)
+            if algo == WOLF:
+                for i in range(n):
+                    for k in range(K):
+                        allowed[i, k] = allowed2[i, k]
             if finished:
                 break
+            if prefetch_next:
+                _prefetch_next(node, active, allowed, succ, prog, P, M, mask_mode, comp_of, mstate, remaining,
+                               bstride, dense)
         _record(metrics, e - e0, steps, t, left, totals, risk_q, collected, visits, need, complete, violated, depleted,
                 damaged, total_reward)
         if alarmed and stop_on_alarm:

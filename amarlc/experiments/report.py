@@ -8,7 +8,7 @@ import numpy as np
 
 from amarlc.marl.interface import NO_MASKS
 from amarlc.marl.world import World
-from amarlc.report.pictures import COLORS, new_figure, png_bytes
+from amarlc.report.canvas import COLORS, new_figure, png_bytes
 
 # summary.json's and evaluation.json's formats: each has a JSON Schema beside this module (summary.schema.json,
 # evaluation.schema.json; run.json's is run.schema.json); docs/files.md says what may change within a version

@@ -12,7 +12,6 @@ import math
 import networkx as nx
 from matplotlib import rc_context
 from matplotlib.axes import Axes
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Rectangle
@@ -20,31 +19,14 @@ from matplotlib.patches import Rectangle
 from amarlc.encode.graph import abstraction_graph, layout
 from amarlc.front.domain import Domain
 from amarlc.ir.english import plural
+from amarlc.report.canvas import COLORS, new_figure, png_bytes
 from amarlc.synthesis.front import Front
 from amarlc.synthesis.policy import ReadablePolicy
-
-COLORS = ["#1f77b4", "#2ca02c", "#d62728", "#9467bd", "#ff7f0e", "#17becf", "#8c564b", "#e377c2"]
-
-
-def new_figure(width: float = 6.5, height: float = 4.8, dpi: int = 110) -> Figure:
-    """A figure of its own on the Agg canvas (never pyplot's global state)."""
-    fig = Figure(figsize=(width, height), dpi=dpi)
-    FigureCanvasAgg(fig)
-    return fig
 
 
 def _figure(width: float = 6.5, height: float = 4.8) -> tuple[Figure, Axes]:
     fig = new_figure(width, height)
     return fig, fig.subplots()
-
-
-def png_bytes(fig: Figure) -> bytes:
-    """The figure as PNG, laid out, with no software tag (the same figure gives the same bytes)."""
-    png = io.BytesIO()
-    if fig.get_layout_engine() is None:  # a figure laid out by its own engine (constrained) keeps it
-        fig.tight_layout()
-    fig.savefig(png, format="png", metadata={"Software": None})
-    return png.getvalue()
 
 
 def _save(fig: Figure) -> tuple[bytes, bytes]:

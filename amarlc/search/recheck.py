@@ -1,6 +1,6 @@
 """Storm re-checks what the search found: each run (or, with damage, each policy), composed with the model as a
-module that allows only the run's next action (the policy's action in each state), is built by Storm (the states of that run alone, with the model's own labels and
-rewards) and every requirement is checked on it."""
+module that allows only the run's next action (the policy's action in each state), is built by Storm (the
+states of that run alone, with the model's own labels and rewards) and every requirement is checked on it."""
 
 from __future__ import annotations
 

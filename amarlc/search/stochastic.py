@@ -40,7 +40,8 @@ they stop. (Rmax on infiltration with damage: LAO* alone closed in 10,558 expans
 Bellman backups keep both bounds sound (the operator is monotone), so the optimum is in [lower, upper] of the
 initial state at every moment. The search stops when the interval is within `precision` (relative); out of
 its budget, it answers only if the interval decides the requirement's bound. The policy it returns is
-deterministic and closed (every state it reaches is expanded); Storm builds the chain it induces (amarlc.search.recheck) and that value is the one reported.
+deterministic and closed (every state it reaches is expanded); Storm builds the chain it induces
+(amarlc.search.recheck) and that value is the one reported.
 End components (cycles a policy can stay in) can keep an upper bound of a probability from coming down; the
 search then reports the interval it has, and decides a verdict only if that interval does.
 """

@@ -111,6 +111,21 @@ def _storm_states(search, formula: str, st=None):
     return st, states
 
 
+def _random_models(tmp_path, write, seeds, formula: str):
+    """For each seed and both encodings, the random mission `write(folder, seed)` makes: (its Stochastic view, its
+    states with Storm's value for `formula` as `_storm_states` gives them, what to print when an assertion fails:
+    the seed, the encoding, the mission and its domain)."""
+    for seed in seeds:
+        for encoding in ("compact", "thesis"):
+            folder = tmp_path / f"{seed}-{encoding}"
+            folder.mkdir()
+            path = write(folder, seed)
+            prepared = pipeline.prepare(path, CompileOptions(engine="search", pictures=False, masks=False,
+                                                             encoding=encoding))
+            st, states = _storm_states(prepared.source.search_input()[0], formula)
+            yield st, states, (seed, encoding, path.read_text(), (folder / "random.domain").read_text())
+
+
 def _compare(tmp_path, seeds, encodings=("compact",)) -> tuple[int, int]:
     """Every seed's requirements by search and by Storm; (answered by search, with completion uncertain)."""
     searched = uncertain = 0

@@ -7,27 +7,18 @@ the relaxation alone; an unsound part shows up as a state whose bound is below S
 
 from __future__ import annotations
 
-from test_search_damage import _storm_states, _write
+from test_search_damage import _random_models, _write
 
-from amarlc import pipeline
 from amarlc.ir.formula import Atom
-from amarlc.options import CompileOptions
 
 
 def test_the_bound_for_the_probability_of_completing_is_above_storms_value_in_every_state(tmp_path):
     informative = zero = one_left = 0
-    for seed, encoding in [(seed, encoding) for seed in range(16) for encoding in ("compact", "thesis")]:
-        folder = tmp_path / f"{seed}-{encoding}"
-        folder.mkdir()
-        path = _write(folder, seed)
-        prepared = pipeline.prepare(path, CompileOptions(engine="search", pictures=False, masks=False,
-                                                         encoding=encoding))
-        st, states = _storm_states(prepared.source.search_input()[0], 'Pmax=? [F "done"]')
+    for st, states, where in _random_models(tmp_path, _write, range(16), 'Pmax=? [F "done"]'):
         bound = st.probability(Atom("done")).heuristic
         for state, value in states():
             h = bound(state)
-            assert h >= value - 1e-9, (seed, encoding, state, h, value, path.read_text(),
-                                       (folder / "random.domain").read_text())
+            assert h >= value - 1e-9, (where, state, h, value)
             if h < 1.0 and value > 0:
                 informative += 1
             if h == 0.0 and st._active(state) > 0:

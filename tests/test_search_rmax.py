@@ -15,7 +15,7 @@ import re
 import pytest
 from helpers import EXAMPLES
 from test_search import _same
-from test_search_damage import _check, _domain, _in_interval, _storm_states
+from test_search_damage import _check, _domain, _in_interval, _random_models
 
 from amarlc import pipeline
 from amarlc.ir.formula import Atom
@@ -154,20 +154,13 @@ def test_the_bound_for_flags_is_above_storms_value_in_every_state(tmp_path):
     Storm builds, at least Storm's Rmax from that state (both encodings); and sharper than counting every flag not
     yet collected in many of them (damage and caps make the chance below 1), exact in some."""
     sharper = exact = 0
-    for seed, encoding in [(seed, encoding) for seed in range(10) for encoding in ("compact", "thesis")]:
-        folder = tmp_path / f"{seed}-{encoding}"
-        folder.mkdir()
-        path = _write(folder, seed)
-        prepared = pipeline.prepare(path, CompileOptions(engine="search", pictures=False, masks=False,
-                                                         encoding=encoding))
-        st, states = _storm_states(prepared.source.search_input()[0], 'R{"goal"}max=? [F "end"]')
+    for st, states, where in _random_models(tmp_path, _write, range(10), 'R{"goal"}max=? [F "end"]'):
         bound = st.most("goal", Atom("end")).heuristic
         flags = [i for i, n in enumerate(st.model.names) if n.startswith(("flag_", "goal"))]
         assert flags, st.model.names
         for state, value in states():
             h = bound(state)
-            assert h >= value - 1e-9, (seed, encoding, state, h, value, path.read_text(),
-                                       (folder / "random.domain").read_text())
+            assert h >= value - 1e-9, (where, state, h, value)
             left = sum(1 for i in flags if not state[i])
             sharper += value < left and h < left - 1e-9
             exact += 0 < value < left and abs(h - value) <= 1e-9

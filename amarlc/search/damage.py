@@ -265,10 +265,7 @@ class Stochastic:
             at = [0] * L
             may_end = [0] * L
             for g, (slots, counted, _) in enumerate(groups):
-                if counted:
-                    here = [(c, s[slots[c]]) for c in range(min(L, len(slots))) if s[slots[c]]]
-                else:
-                    here = [(s[i], 1) for i in slots if s[i] < L]
+                here = _placed(s, slots, counted, L)
                 n = 0
                 for x, k in here:
                     at[x] += k
@@ -346,11 +343,7 @@ class Stochastic:
             crowd = 0
             for g, (slots, counted, _) in enumerate(groups):
                 rows = dist[g]
-                if counted:
-                    at = [c for c in range(min(L, len(slots))) if s[slots[c]]]
-                else:
-                    at = [s[i] for i in slots if s[i] < L]
-                for x in at:
+                for x, _ in _placed(s, slots, counted, L):
                     near = min(near, min(rows[x][y] for y in needy))
                     crowd += s[visit_var[x]] if visit_var[x] is not None else 0
             return h + max(0, near - 1) + 1e-3 * crowd
@@ -396,10 +389,7 @@ class Stochastic:
         L = len(self.problem.locations)
         n = 0
         for slots, counted, _ in self._agents:
-            if counted:
-                n += sum(s[slots[c]] for c in range(min(L, len(slots))))
-            else:
-                n += sum(1 for i in slots if s[i] < L)
+            n += sum(k for _, k in _placed(s, slots, counted, L))
         return n
 
     def _entry_cost(self, entries: list, s: State) -> float:
@@ -590,10 +580,7 @@ class Stochastic:
                 return got
             miss = [1.0] * L
             for g, (slots, counted, _) in enumerate(groups):
-                if counted:
-                    at = [(c, s[slots[c]]) for c in range(min(L, len(slots))) if s[slots[c]]]
-                else:
-                    at = [(s[i], 1) for i in slots if s[i] < L]
+                at = _placed(s, slots, counted, L)
                 for x, n in at:
                     reach = enter(g, x, full)
                     for y in range(L):
@@ -898,6 +885,14 @@ class Stochastic:
             cover.append(best)
             left -= best_hit
         return cover, d
+
+
+def _placed(s: State, slots: list[int], counted: bool, L: int) -> list[tuple[int, int]]:
+    """Where one group's undamaged agents are in `s`, as (location, how many): the counted encoding keeps a count
+    per location (its first L slots), the plain one a location per agent (L or more once it is damaged)."""
+    if counted:
+        return [(c, s[slots[c]]) for c in range(min(L, len(slots))) if s[slots[c]]]
+    return [(s[i], 1) for i in slots if s[i] < L]
 
 
 def _covers_end(f: Formula) -> bool:

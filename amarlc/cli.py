@@ -666,12 +666,14 @@ def main() -> None:
 def _exit(code) -> None:
     """End the process as `sys.exit(code)` would, without tearing the interpreter down: the exit handlers run and
     the output is flushed, then the process ends (finalising numba's, Storm's and numpy's modules took 0.3 s of
-    every `compile`). With a thread still running, or without CPython's exit handlers, it is `sys.exit`."""
+    every `compile`). With a thread still running, without CPython's exit handlers, or under a profiler or tracer
+    (`python -m cProfile`, coverage: they write their results as the interpreter ends), it is `sys.exit`."""
     import atexit
     import threading
 
     run_handlers = getattr(atexit, "_run_exitfuncs", None)
-    if run_handlers is None or threading.active_count() > 1:
+    if (run_handlers is None or threading.active_count() > 1 or sys.getprofile() is not None
+            or sys.gettrace() is not None):
         sys.exit(code)
     if code is None:
         status = 0

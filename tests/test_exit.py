@@ -41,3 +41,13 @@ def test_compile_writes_its_folder_whole_before_it_exits(tmp_path):
     written = sorted(str(p.relative_to(tmp_path / "out")) for p in (tmp_path / "out").rglob("*") if p.is_file())
     assert sorted(marker[3:] + [".amarlc-output"]) == written
     assert done.stdout.rstrip().endswith(f"wrote {tmp_path / 'out'}/")
+
+
+def test_under_a_profiler_it_exits_as_python_does_so_the_profile_is_written(tmp_path):
+    out = tmp_path / "profile.out"
+    done = subprocess.run([sys.executable, "-m", "cProfile", "-o", str(out), "-m", "amarlc", "--version"],
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    import pstats
+
+    assert pstats.Stats(str(out)).total_calls > 0

@@ -186,6 +186,9 @@ def test_ground_test_passes_on_amarlcs_own_grid_and_abstract_environments(grid_t
     assert report.level == "abstract" and report.most["risk"] == pytest.approx(BOUND)
 
 
+# The agents are named as the mission names them (the mask tables are keyed by those names), not "<descriptor>_<number>"
+# as PettingZoo's api_test recommends: that recommendation is not part of the API it checks.
+@pytest.mark.filterwarnings("ignore:We recommend agents to be named in the format:UserWarning")
 def test_amarlcs_grid_simulator_passes_pettingzoos_api_tests(grid_table):
     pytest.importorskip("pettingzoo")
     from pettingzoo.test import api_test, parallel_api_test

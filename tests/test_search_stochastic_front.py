@@ -59,3 +59,53 @@ def test_a_front_whose_sums_did_not_settle_says_it_is_an_inner_approximation():
     assert "2 weighted sums of 3 did not settle" in backend.method and "inner approximation" in backend.method
     backend.searched = [(120, True)]
     assert backend.method == StochasticSearchScalarisation.BASE
+
+
+def _lexicographic_corner(by_storm) -> tuple[float, float]:
+    """Storm's lexicographic corner on its whole model: the policy minimising the probability of failing plus 1e-9 x
+    the battery until over (a weight below any trade of the mission's completion levels against its battery), and
+    its completion probability and battery on the chain it induces."""
+    program = storm.parse_prism(by_storm.prism_text)
+    built = by_storm.checked.built
+    combo = storm.entry_vector(built, "stuck") + 1e-9 * storm.reward_vector(built, "battery")
+    chain = storm.induced_chain(built, storm.minimise(built, program, combo, "end"))
+    return (storm.check(chain, storm.parse_property(program, 'P=? [F "done"]')).value,
+            storm.check(chain, storm.parse_property(program, 'R{"battery"}=? [F "end"]')).value)
+
+
+def test_the_corner_most_likely_to_complete_is_lexicographic(mission):
+    """The front's extreme of the completion probability is the greatest probability of completing and, among the
+    policies that keep it, the least battery (amarlc.search.stochastic.lexicographic), as Storm finds it on its
+    whole model, even where a policy a little more likely to fail is much cheaper: a weighted sum with the battery
+    at EPSILON (the front's extremes before) took the shortcut whose damage fails one run in 100,000 for 11 battery
+    less, a corner that completed with 0.99999 while the mission can be completed surely."""
+    domain = ("locations l0 l1 l2\ncost battery\nagent r0 at l0\nagents must move\n"
+              "route s: l0 -> l2: battery 1, damage 0.00001\n"
+              "route a: l0 -> l1: battery 6\nroute b: l1 -> l2: battery 6\nroute c: l2 -> l0: battery 1\n")
+    body = ("G1: l2 shall be visited.\nG2: No location shall be visited more than 2 times.\n"
+            "G3: When the mission is complete, no robot shall be in l2.\n"
+            "T1: Trade off the probability of completing against battery.\n")
+    m = mission(domain, body)
+    by_storm = verify(prepare(m, CompileOptions(engine="sparse", storm_check=False, pictures=False)))
+    by_search = verify(prepare(m, CompileOptions(engine="search", storm_check=False, pictures=False)))
+    completion, battery = _lexicographic_corner(by_storm)
+    assert completion == pytest.approx(1.0, abs=1e-9)
+    corner = max(by_search.front.vertices, key=lambda v: (v.values["completion"], -v.values["battery"]))
+    assert corner.values["completion"] == pytest.approx(completion, abs=1e-9)
+    assert corner.values["battery"] == pytest.approx(battery, abs=1e-6)
+
+
+@pytest.mark.parametrize("seeds", [pytest.param(4, id="fast"), pytest.param(12, marks=pytest.mark.slow, id="slow")])
+def test_the_corner_is_storms_lexicographic_corner_on_random_missions(mission, seeds):
+    """On the random small missions with damage, the vertex most likely to complete has Storm's lexicographic corner's
+    values (the greatest probability of completing, then the least battery among the policies keeping it)."""
+    compared = 0
+    for domain, by_storm, by_search in _fronts(mission, seeds):
+        if by_storm.front is None or not by_storm.front.vertices:
+            continue
+        completion, battery = _lexicographic_corner(by_storm)
+        corner = max(by_search.front.vertices, key=lambda v: (v.values["completion"], -v.values["battery"]))
+        assert corner.values["completion"] == pytest.approx(completion, abs=1e-9), domain
+        assert corner.values["battery"] == pytest.approx(battery, abs=1e-6), domain
+        compared += 1
+    assert compared >= seeds // 2, compared

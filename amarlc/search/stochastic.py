@@ -50,7 +50,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable
 
 from amarlc.diagnostics import UnsupportedError
@@ -597,6 +597,68 @@ def _policy(g: _Graph, root: int) -> tuple[dict[State, int], float]:
     return policy, value[root]
 
 
+LEX_TOLERANCE = 1e-9  # relative: a choice whose upper bound of the probability is this close to the state's keeps it
+
+
+@dataclass(frozen=True)
+class Lexicographic:
+    """The least expected cost among the policies that reach the target with the greatest probability: the proven
+    interval and the policy (`solved`, of the cost), that greatest probability, and whether the interval's lower end
+    is proven (every expanded state's probability bound was consistent)."""
+
+    solved: Solved
+    probability: float  # the upper bound of the probability at the initial state, which the policy attains
+    proven: bool
+
+
+def lexicographic(model: Explicit, completes: Callable[[State], float], done: Callable[[State], bool],
+                  second: Objective, budget: int, precision: float = 1e-6) -> Lexicographic | None:
+    """First the greatest probability of reaching `done`, then the least expected cost `second` (until its target, the
+    mission being over) among the policies that keep it: improved LAO* (`solve`) on the model restricted to the
+    choices that keep `completes`, an upper bound U of that probability (amarlc.search.damage: the relaxation's),
+    tight: sum of p x U(t) over the choice's outcomes at least U(s). A state over without `done` whose U is positive
+    is a dead end (infinite), so a closed policy of tight choices ends where U is 1 or 0 and reaches `done` with
+    probability exactly U(initial state); when that is the greatest probability of the model (else no tight
+    policy ends and this returns None), such a policy is a lexicographic one.
+
+    Why the interval is the lexicographic optimum's: if U is consistent at every expanded state (no choice's sum of
+    p x U(t) above U(s): checked at each expansion, `proven`), then a lexicographically optimal policy, whose value
+    keeps the greatest probability P*, satisfies U = P* on every state it reaches from the initial state (U(t) >= P*(t)
+    term by term and the sums are equal), so its choices are tight and it is a policy of the restricted model, and
+    `second.heuristic` is a lower bound of its value where it may assume that the policy completes with probability
+    U(s) from s (such as U(s) times the least cost of a run that completes). Without consistency the policy is still
+    lexicographic (its probability is checked, `evaluate`), but the lower end is not proven."""
+    consistent = [True]
+    init_u = completes(model.init)
+    if init_u <= 0:
+        return None
+
+    def tight(s: State):
+        choices = model.expand(s)
+        if not choices or any(action == model.end_action for action, _ in choices):
+            return choices
+        u = completes(s)
+        qs = [sum(p * completes(t) for p, t in outcomes) for _, outcomes in choices]
+        if max(qs) > u * (1 + LEX_TOLERANCE) + 1e-15:
+            consistent[0] = False
+        return [c for c, q in zip(choices, qs) if q >= u * (1 - LEX_TOLERANCE) - 1e-15]
+
+    over = second.target
+
+    def target(s: State) -> bool:
+        return over(s) and (done(s) or completes(s) <= 1e-12)
+
+    restricted = replace(model, expand=tight)
+    objective = replace(second, target=target)
+    solved = solve(restricted, objective, budget, precision=precision, decided=lambda lo, hi: True)
+    if not solved.policy or math.isinf(solved.value):
+        return None
+    p = evaluate(model, solved.policy, Objective("prob", done, lambda s: 1.0))
+    if abs(p - init_u) > 1e-9 * max(1.0, init_u):
+        return None  # not the greatest probability after all (cannot happen if the policy is closed and tight)
+    return Lexicographic(solved, init_u, consistent[0])
+
+
 def evaluate(model: Explicit, policy: dict[State, int], objective: Objective) -> float:
     """A deterministic policy's value for another objective, on the states it reaches (each named state takes its
     action; a state it does not name is absorbing, as in the chain Storm builds from its module): the probability
@@ -673,4 +735,5 @@ def evaluate(model: Explicit, policy: dict[State, int], objective: Objective) ->
     return value[0]
 
 
-__all__ = ["Budget", "Objective", "Solved", "close", "completed", "evaluate", "rmax_budget", "solve"]
+__all__ = ["Budget", "Lexicographic", "Objective", "Solved", "close", "completed", "evaluate", "lexicographic",
+           "rmax_budget", "solve"]

@@ -56,6 +56,14 @@ class Scalarisation(ABC):
         direction and divided by its scale), and its objectives' values; None when no policy qualifies."""
 
 
+    def lexicographic(self, first: int, coefficients: list[float]) -> tuple[Mapping[Hashable, float], Any] | None:
+        """The front's extreme of objective `first` exactly: its best value, then the least weighted sum of the others
+        (`coefficients` as in `weighted`) among the policies that keep it; None when this scalarisation does not
+        offer it (the weighted sum with the others at EPSILON is solved instead, the same policy unless the others
+        trade more than EPSILON against it)."""
+        return None
+
+
 class FrontBuilder:
     """Dichotomic weighted-sum search over one scalarisation: the nondominated candidates."""
 
@@ -69,11 +77,16 @@ class FrontBuilder:
         self.hidden = False  # a facet whose normal leaves the positive orthant: vertices beneath it are not sought
 
     # --- one weighted problem ---------------------------------------------------------------
-    def solve(self, weights) -> Candidate | None:
+    def solve(self, weights, first: int | None = None) -> Candidate | None:
+        """The weighted problem's candidate; with `first`, the extreme of that objective (weights EPSILON elsewhere)
+        lexicographically when the scalarisation offers it (`Scalarisation.lexicographic`)."""
         key = tuple(round(float(w), 12) for w in weights)
         if key in self.solved:
             return self.solved[key]
-        found = self.backend.weighted([w * sign / s for w, s, sign in zip(weights, self.scale, self.signs)])
+        coefficients = [w * sign / s for w, s, sign in zip(weights, self.scale, self.signs)]
+        found = self.backend.lexicographic(first, coefficients) if first is not None else None
+        if found is None:
+            found = self.backend.weighted(coefficients)
         if found is None:
             self.solved[key] = None
             return None
@@ -102,7 +115,7 @@ class FrontBuilder:
         for i in range(k):
             w = [EPSILON] * k
             w[i] = 1.0
-            c = self.solve(w)
+            c = self.solve(w, first=i)
             if c is None:
                 return []
             extremes.append(c)

@@ -17,6 +17,7 @@ chain; a policy is safe only on that evidence. Choosing the policy to deploy is 
 
 from __future__ import annotations
 
+import math
 import time
 from abc import abstractmethod
 from dataclasses import dataclass
@@ -47,6 +48,7 @@ COMPLETION_FORMULA = 'Pmax=? [F "done"]'  # a stochastic front's first objective
 
 Policy = storm.Policy | search.Run  # a scheduler of Storm's whole model, or a run found by search
 FRONT_BUDGET = 5_000  # expansions per weighted sum of a stochastic front by search (then the best policy found)
+LEX_BUDGET = 20_000  # expansions for the completion probability's extreme, lexicographically (then its interval)
 TIE = 1e-7  # weight per move in every weighted sum, so a policy does not wander where wandering is free
 
 
@@ -390,6 +392,8 @@ class StochasticSearchScalarisation(DomainScalarisation):
 
     BASE = ("the stochastic search engine on the model with damage (weighted sums until the mission is over), "
             "each policy re-checked by Storm on the chain it induces")
+    corner: tuple | None = None  # the lexicographic extreme (`lexicographic`): probability, proven lower end (None:
+    # not proven), the policy's value, settled, states expanded, the costs of its weighted sum
 
     @property
     def method(self) -> str:
@@ -397,11 +401,26 @@ class StochasticSearchScalarisation(DomainScalarisation):
         not settle within its budget: its vertex is the best policy found, its values exact, not proven
         optimal)."""
         open_sums = sum(1 for _, settled in self.searched if not settled)
-        if not open_sums:
+        if not open_sums and (self.corner is None or self.corner[3]):
             return self.BASE
-        return (f"{self.BASE}; {plural(open_sums, 'weighted sum')} of {len(self.searched)} did not settle within "
-                f"the search's budget ({FRONT_BUDGET:,} states expanded each): the front is an inner approximation, "
-                "its vertices are policies found and their values exact, but better policies may exist")
+        base = f"{self.BASE}; {self._corner_text()}" if self.corner is not None else self.BASE
+        sums = (f"{plural(open_sums, 'weighted sum')} of {len(self.searched)} did not settle within the search's "
+                f"budget ({FRONT_BUDGET:,} states expanded each): " if open_sums else "")
+        return (f"{base}; {sums}the front is an inner approximation, its vertices are policies found and their "
+                "values exact, but better policies may exist")
+
+    def _corner_text(self) -> str:
+        """What is proven of the extreme most likely to complete (`lexicographic`)."""
+        probability, lower, value, settled, expanded, costs = self.corner
+        what = " and ".join(costs) if len(costs) < 3 else "the costs' sum"
+        head = (f"the most likely to complete (probability {probability:.6g}) found lexicographically, {what} "
+                f"least among the policies that keep that probability")
+        if settled:
+            return f"{head} (exact, {expanded:,} states expanded)"
+        if lower is None:
+            return f"{head}: not settled within {LEX_BUDGET:,} states expanded, its {what} not proven least"
+        return (f"{head}: not settled within {LEX_BUDGET:,} states expanded, that least proven in [{lower:.6g}, "
+                f"{value:.6g}] ({what} of the vertex {value:.6g}, a tie-break of {TIE:g} per move included)")
 
     def __init__(self, mission: Mission, session: SearchSession):
         from amarlc.search.damage import Stochastic
@@ -419,13 +438,29 @@ class StochasticSearchScalarisation(DomainScalarisation):
         self.st = Stochastic(self.problem, self.problem.encoded)
         model = self.st.model
         self.model = model
-        self.bounds = {o.name: self.st.over_bound(o.name) for o in self.objectives if o.name != COMPLETION}
-        self.completes = self.st.probability(Atom("done")).heuristic  # an upper bound of the completion probability
+        # per state, bounds that do not depend on the weights, computed once for every weighted sum (`bound_of`)
+        self.bounds: dict[tuple[str, str], Callable] = {}
+        self.found: list[dict] = []  # the policies of the weighted sums so far (tried again when one does not settle)
         self.stuck = model.labels.get("stuck")
         self.moves = {i for i, a in enumerate(model.actions) if a not in ("done", "end", "stop")}
         self.queries = [_Query(o.name, objective_formula(o, True)) for o in self.objectives]
         self.chains: dict[str, RunChain] = {}
         self.searched: list[tuple[int, bool]] = []  # per weighted sum: states expanded, settled
+
+    def bound_of(self, name: str, until: str) -> Callable:
+        """A bound per state, remembered across the weighted sums: for a cost, its least until the mission is over
+        (`until` "over": amarlc.search.damage.Stochastic.over_bound) or the least a run that completes the mission
+        pays ("done": the relaxation's least cost to done); for the completion probability, an upper bound."""
+        key = (name, until)
+        if key not in self.bounds:
+            if name == COMPLETION:
+                f = self.st.probability(Atom("done")).heuristic
+            elif until == "over":
+                f = self.st.over_bound(name)
+            else:
+                f = self.st.cost(name, Atom("done")).heuristic
+            self.bounds[key] = _remembered(f)
+        return self.bounds[key]
 
     def scales(self):
         out = []
@@ -438,7 +473,6 @@ class StochasticSearchScalarisation(DomainScalarisation):
 
     def weighted(self, coefficients):
         from amarlc.search import stochastic
-        from amarlc.search.explicit import policy_module
 
         model = self.model
         weights = []
@@ -456,13 +490,8 @@ class StochasticSearchScalarisation(DomainScalarisation):
                 r += fail * sum(p for p, t in outcomes if stuck(t))
             return r + (TIE if action in self.moves else 0.0)
 
-        bounds = [(self.bounds[name], k) for name, k in weights if k > 0]
-        completes = self.completes
-
-        def heuristic(s) -> float:
-            # the least weighted sum is at least the weighted sum of each objective's least: the probability of
-            # failing at least 1 minus the completion probability's upper bound
-            return sum(k * b(s) for b, k in bounds) + (fail * (1.0 - completes(s)) if fail > 0 else 0.0)
+        heuristic = joint_bound([(self.bound_of(name, "over"), self.bound_of(name, "done"), k)
+                                 for name, k in weights if k > 0], fail, self.bound_of(COMPLETION, "done"))
 
         objective = stochastic.Objective("cost", self.st.target(Atom("end")), heuristic, "", reward)
         solved = stochastic.solve(model, objective, FRONT_BUDGET, decided=lambda lo, hi: True)
@@ -470,18 +499,81 @@ class StochasticSearchScalarisation(DomainScalarisation):
         policy, value = solved.policy, solved.value
         if not solved.converged:
             # not settled: the policies the check found (the most likely to complete among them), each closed
-            # greedily where it stops, may be better for these weights
+            # greedily where it stops, and those of the weighted sums before, may be better for these weights
             for seed in self.session.report.policies:
                 alt = stochastic.completed(model, objective, seed, stochastic.CLOSING)
                 if alt is not None:
                     v = stochastic.evaluate(model, alt, objective)
                     if v < value:
                         policy, value = alt, v
+            for alt in self.found:
+                v = stochastic.evaluate(model, alt, objective)
+                if v < value:
+                    policy, value = alt, v
+        if policy and value != float("inf") and all(policy is not f for f in self.found):
+            self.found.append(policy)
         if not policy or value == float("inf"):
             return None
-        run = search.Run((), (), (), {}, False, policy_module(model, policy), len(policy))
+        return self._values(policy)
+
+    def _values(self, policy: dict) -> tuple[dict[str, float], search.Run]:
+        """The policy as a run, and its objectives' values: Storm's, on the chain it induces."""
+        from amarlc.search.explicit import policy_module
+
+        run = search.Run((), (), (), {}, False, policy_module(self.model, policy), len(policy))
         values = self._chain(run).values
         return {o.name: float(values[o.name]) for o in self.objectives}, run
+
+    def lexicographic(self, first, coefficients):
+        """The completion probability's extreme exactly (amarlc.search.stochastic.lexicographic): the greatest
+        probability of completing, then the least weighted sum of the costs (`coefficients`, normalised to sum 1)
+        among the policies that keep it, within LEX_BUDGET expansions; its lower bound per state is, for each cost,
+        the larger of its least until over and U(s) x the relaxation's least cost to done (a policy that keeps the
+        greatest probability completes with probability U(s) from every state it reaches, and a run that completes
+        pays at least that). None for another objective's extreme, or when the search has no such policy (then the
+        weighted sum is solved)."""
+        from amarlc.search import stochastic
+
+        if self.objectives[first].name != COMPLETION:
+            return None
+        model = self.model
+        weights = [(o.name, k) for o, k in zip(self.objectives, coefficients) if o.name != COMPLETION and k > 0]
+        total = sum(k for _, k in weights)
+        if not weights or total <= 0:
+            return None
+        weights = [(name, k / total) for name, k in weights]
+        completes = self.bound_of(COMPLETION, "done")
+        bounds = [(self.bound_of(name, "over"), self.bound_of(name, "done"), k) for name, k in weights]
+
+        def reward(action: int, s, outcomes) -> float:
+            return sum(k * model.reward(name, action, s) for name, k in weights) + (TIE if action in self.moves
+                                                                                    else 0.0)
+
+        def heuristic(s) -> float:
+            u = completes(s)
+            return sum(k * max(o(s), u * d(s)) for o, d, k in bounds)
+
+        done = self.st.target(Atom("done"))
+        second = stochastic.Objective("cost", self.st.target(Atom("end")), heuristic, "", reward)
+        found = stochastic.lexicographic(model, completes, done, second, LEX_BUDGET)
+        if found is None:
+            return None
+        solved = found.solved
+        policy, value = solved.policy, solved.value
+        if not solved.converged:  # the policies found before, where they keep the greatest probability
+            likely = stochastic.Objective("prob", done, lambda s: 1.0)
+            seeds = [stochastic.completed(model, second, seed, stochastic.CLOSING)
+                     for seed in self.session.report.policies]
+            for alt in [*seeds, *self.found]:
+                if alt is None:
+                    continue
+                v = stochastic.evaluate(model, alt, second)
+                if v < value and abs(stochastic.evaluate(model, alt, likely) - found.probability) <= 1e-9:
+                    policy, value = alt, v
+        self.corner = (found.probability, solved.lower if found.proven else None, value, solved.converged,
+                       solved.expanded, [name for name, _ in weights])
+        self.found.append(policy)
+        return self._values(policy)
 
     def _chain(self, run: search.Run) -> RunChain:
         if run.policy not in self.chains:
@@ -507,6 +599,50 @@ class StochasticSearchScalarisation(DomainScalarisation):
 
     def chain(self, policy):
         return PolicyChain(*self._chain(policy).graph)
+
+
+def _remembered(f: Callable) -> Callable:
+    """f, each state's value computed once."""
+    memo: dict = {}
+
+    def g(s):
+        v = memo.get(s)
+        if v is None:
+            v = memo[s] = f(s)
+        return v
+
+    return g
+
+
+def joint_bound(costs: list[tuple[Callable, Callable, float]], fail: float,
+                completes: Callable) -> Callable:
+    """A lower bound of a stochastic front's weighted sum, fail x P(stuck) + sum of k x cost until over, from a
+    state, over the policies that end the mission with probability 1. With P the probability of completing (then
+    1 - P of being stuck), a run that completes pays at least the relaxation's least to done D, so each expected
+    cost is at least both its bound until over O and P x D; P is at most the completion's upper bound U. The sum is
+    so at least the least of f(P) = fail x (1 - P) + sum k x max(O, P x D) over P in [0, U]; f is convex and
+    piecewise linear, so that least is at P = 0, P = U or a breakpoint O / D. Never below the weighted sum of each
+    objective's bound (f(U) and f(0) both are at least it), and much above it where failing weighs more than the
+    costs: a policy cannot both complete (paying D) and fail cheaply (the lexicographic corner)."""
+
+    def bound(s) -> float:
+        u = completes(s) if fail > 0 else 0.0
+        parts = [(o(s), d(s), k) for o, d, k in costs]
+        if any(math.isinf(o) for o, _, _ in parts):
+            return math.inf
+        points = {0.0, u}
+        for o, d, _ in parts:
+            if 0 < o < d and not math.isinf(d) and o / d < u:
+                points.add(o / d)
+        best = math.inf
+        for p in points:
+            if p > 0 and any(math.isinf(d) for _, d, _ in parts):
+                continue  # completing is impossible (a completing run would pay infinitely)
+            v = fail * (1.0 - p) + sum(k * max(o, p * d) for o, d, k in parts)
+            best = min(best, v)
+        return best
+
+    return bound
 
 
 # --- the evidence for each vertex --------------------------------------------------------------------------

@@ -53,7 +53,7 @@ import time
 from dataclasses import dataclass, replace
 from typing import Callable
 
-from amarlc.diagnostics import UnsupportedError
+from amarlc.diagnostics import InternalError, UnsupportedError
 from amarlc.search.explicit import Explicit, State
 
 INF = math.inf
@@ -619,7 +619,8 @@ def lexicographic(model: Explicit, completes: Callable[[State], float], done: Ca
     tight: sum of p x U(t) over the choice's outcomes at least U(s). A state over without `done` whose U is positive
     is a dead end (infinite), so a closed policy of tight choices ends where U is 1 or 0 and reaches `done` with
     probability exactly U(initial state); when that is the greatest probability of the model (else no tight
-    policy ends and this returns None), such a policy is a lexicographic one.
+    policy ends and this returns None), such a policy is a lexicographic one. Out of its budget, the policy may not be closed (its value infinite): the
+    caller tries others.
 
     Why the interval is the lexicographic optimum's: if U is consistent at every expanded state (no choice's sum of
     p x U(t) above U(s): checked at each expansion, `proven`), then a lexicographically optimal policy, whose value
@@ -651,11 +652,12 @@ def lexicographic(model: Explicit, completes: Callable[[State], float], done: Ca
     restricted = replace(model, expand=tight)
     objective = replace(second, target=target)
     solved = solve(restricted, objective, budget, precision=precision, decided=lambda lo, hi: True)
-    if not solved.policy or math.isinf(solved.value):
-        return None
-    p = evaluate(model, solved.policy, Objective("prob", done, lambda s: 1.0))
-    if abs(p - init_u) > 1e-9 * max(1.0, init_u):
-        return None  # not the greatest probability after all (cannot happen if the policy is closed and tight)
+    if math.isinf(solved.lower):
+        return None  # no tight policy ends the mission: U at the initial state is not the greatest probability
+    if solved.policy and not math.isinf(solved.value):
+        p = evaluate(model, solved.policy, Objective("prob", done, lambda s: 1.0))
+        if abs(p - init_u) > 1e-9 * max(1.0, init_u):  # cannot happen: the policy is closed and tight
+            raise InternalError(f"a lexicographic policy completes with {p!r}, not {init_u!r}")
     return Lexicographic(solved, init_u, consistent[0])
 
 

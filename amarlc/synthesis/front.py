@@ -570,6 +570,8 @@ class StochasticSearchScalarisation(DomainScalarisation):
                 v = stochastic.evaluate(model, alt, second)
                 if v < value and abs(stochastic.evaluate(model, alt, likely) - found.probability) <= 1e-9:
                     policy, value = alt, v
+        if not policy or math.isinf(value):
+            return None
         self.corner = (found.probability, solved.lower if found.proven else None, value, solved.converged,
                        solved.expanded, [name for name, _ in weights])
         self.found.append(policy)

@@ -109,3 +109,35 @@ def test_the_corner_is_storms_lexicographic_corner_on_random_missions(mission, s
         assert corner.values["battery"] == pytest.approx(battery, abs=1e-6), domain
         compared += 1
     assert compared >= seeds // 2, compared
+
+
+@pytest.mark.slow
+def test_map_a_with_damage_has_a_lexicographic_corner_with_a_proven_interval(tmp_path):
+    """bench/scale.py's map A with damage (24 million states for Storm; the front by the stochastic search): the vertex
+    most likely to complete completes with Storm's greatest probability (bench/scale-damage-baseline.json) and its
+    battery, Storm's on its chain, is within the proven interval of the least battery among the policies that keep
+    that probability, whose lower end is above the bound at the start (0.98 x the relaxation's least battery to done,
+    51.94) and whose vertex is cheaper than the weighted sum's before (73.08, nothing proven of it). (8,000 expansions:
+    [52.50, 57.575]; 130,695 close it at 55.6209.)"""
+    import json
+    import sys
+    from pathlib import Path
+
+    from amarlc.synthesis import scalarisation, wanted
+    from amarlc.synthesis.dichotomic import FrontBuilder
+    from amarlc.verify import verify as check_requirements
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "bench"))
+    import scale
+
+    pmax = json.loads(scale.DAMAGE_CACHE.read_text())["values"][0]
+    prepared = prepare(scale.map_a_damage(tmp_path), CompileOptions(storm_check=False, pictures=False))
+    backend = scalarisation(check_requirements(prepared, wanted(prepared)), prepared.source.encoded)
+    assert isinstance(backend, StochasticSearchScalarisation)
+    corner = FrontBuilder(backend).solve([1.0, 1e-4], first=0)
+    probability, lower, value, _, _, costs = backend.corner
+    assert costs == ["battery"] and probability == pytest.approx(pmax, abs=1e-9)
+    assert corner.values["completion"] == pytest.approx(pmax, abs=1e-9)
+    assert lower is not None and lower - 1e-6 <= corner.values["battery"] <= value + 1e-6
+    assert lower > 0.98 * 53 and corner.values["battery"] < 73.07
+    assert "proven in [" in backend.method

@@ -48,7 +48,7 @@ COMPLETION_FORMULA = 'Pmax=? [F "done"]'  # a stochastic front's first objective
 
 Policy = storm.Policy | search.Run  # a scheduler of Storm's whole model, or a run found by search
 FRONT_BUDGET = 5_000  # expansions per weighted sum of a stochastic front by search (then the best policy found)
-LEX_BUDGET = 20_000  # expansions for the completion probability's extreme, lexicographically (then its interval)
+LEX_BUDGET = 8_000  # expansions for the completion probability's extreme, lexicographically (then its interval)
 TIE = 1e-7  # weight per move in every weighted sum, so a policy does not wander where wandering is free
 
 
@@ -550,8 +550,8 @@ class StochasticSearchScalarisation(DomainScalarisation):
                                                                                     else 0.0)
 
         def heuristic(s) -> float:
-            u = completes(s)
-            return sum(k * max(o(s), u * d(s)) for o, d, k in bounds)
+            u = completes(s)  # 0: the policy is stuck surely from here, and pays at least the least until over
+            return sum(k * max(o(s), u * d(s) if u > 0 else 0.0) for o, d, k in bounds)
 
         done = self.st.target(Atom("done"))
         second = stochastic.Objective("cost", self.st.target(Atom("end")), heuristic, "", reward)

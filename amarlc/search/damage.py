@@ -857,12 +857,14 @@ class Stochastic:
 
     def over_bounds(self, structure: str) -> Callable[[State], float]:
         """The lower bound the search uses for the least expected `structure` until the mission is over: the
-        larger of `over_bound` and the pattern database's (`over_pattern`, where it applies); both are
-        admissible, so their maximum is."""
+        larger of `over_bound` and the pattern database's (`over_pattern`, where it applies and is at least as
+        large at the initial state; elsewhere it guides the search less than it costs); both are admissible, so
+        their maximum is."""
         first = self.over_bound(structure)
         second = self.over_pattern(structure)
-        if second is None:
-            return first
+        init = self.model.init
+        if second is None or second(init) < first(init):
+            return first  # less sharp where the search starts (the patrol family): over_bound alone, as before
         return lambda s: max(first(s), second(s))
 
     def over_pattern(self, structure: str, size: int = PATTERN_STATES) -> Callable[[State], float] | None:
@@ -962,23 +964,22 @@ class Stochastic:
         over = placed_ok[:, None] & done_visits[None, :]
         moves = [(k, m.agent, p.locations.index(m.source), p.locations.index(m.target)) for k, m in
                  enumerate(p.moves)]
-        full = {y: counts[pos[y]] >= cap[y] for y in pattern}
-        for row in range(NA):
-            kept, filled = set(), 0
-            led = set()
-            for _, a, x, y in moves:
-                if codes[a][row] == x:
-                    (kept if y in pos else led).add(y)
-            stuck = R >= sum(cap[y] for y in led)
-            for y in kept:
-                stuck = stuck & full[y]
-            over[row] |= stuck
+        # per move: the agents' rows where its agent stands undamaged at its source
+        rows_at = {(a, x): aid[codes[a] == x] for a in range(A) for x in range(L)}
+        stuck = np.ones((NA, NC), bool)
+        led = np.zeros((NA, len(rest)), bool)  # an undamaged agent has a route into that location (not in P)
+        for _, a, x, y in moves:
+            if y in pos:
+                stuck[rows_at[(a, x)]] &= (counts[pos[y]] >= cap[y])[None, :]
+            else:
+                led[rows_at[(a, x)], rest.index(y)] = True
+        filled = led.astype(np.int64) @ np.array([cap[y] for y in rest], np.int64)
+        over |= stuck & (R[None, :] >= filled[:, None])
+        del stuck, led
         open_to = {y: (counts[pos[y]] < cap[y]) if y in pos else (R < r_max) for y in targets}
         inc = {y: strides[pos[y]] if y in pos else strides[-1] for y in targets}
         layer = sum(counts)
         top = int(layer.max())
-        # per move: the agents' rows where its agent stands undamaged at its source, and where it leads
-        rows_at = {(a, x): aid[codes[a] == x] for a in range(A) for x in range(L)}
         V = np.zeros((NA, NC))
         for t in range(top - 1, -1, -1):
             cols = cid[layer == t]

@@ -14,7 +14,7 @@ an upper bound of its optimal value:
   is 0. Best first by the upper bound.
 * `Rmin [F T]`: the lower bound of a state not yet expanded is the least cost to T in the deterministic
   relaxation (every path that reaches T is a run of the relaxation; the A* heuristic table); when T is the
-  mission being over (a damaged team ends early), amarlc.search.damage.Stochastic.over_bound; its upper bound is
+  mission being over (a damaged team ends early), amarlc.search.damage.Stochastic.over_bounds; its upper bound is
   infinite. Best first by the lower bound. A state from which T is missed with positive probability under every
   policy is infinite (Storm's reading). A search that stops before a policy of finite upper bound is closed
   returns the lower bound's greedy policy closed to the end (`_completed`), with its exact value.

@@ -1018,7 +1018,7 @@ class Stochastic:
                 else:
                     found = sorted(s[j] for j in slots)
                 for c in found:
-                    i += c * mult[a]
+                    i += c * mult[order[a]]  # the group's agents are interchangeable: its codes sorted
                     a += 1
             return float(table[i])
 

@@ -23,7 +23,7 @@ from amarlc.search.explicit import Explicit, State, compile_model, quotient
 from amarlc.search.problem import Problem
 from amarlc.search.stochastic import Objective
 
-PATTERN_STATES = 3_000_000  # the pattern database's abstract states at most (over_pattern: about a second per million)
+PATTERN_STATES = 3_000_000  # the pattern database's abstract states at most (over_pattern: 0.2 s of CPU a million)
 
 
 @dataclass(eq=False)
@@ -870,8 +870,8 @@ class Stochastic:
     def over_pattern(self, structure: str, size: int = PATTERN_STATES) -> Callable[[State], float] | None:
         """A pattern-database lower bound on the least expected `structure` until the mission is over: the exact
         least cost until over of a small abstract MDP, solved once by backward induction; None where its
-        assumptions fail (a move not counted under a cap, `agents may stop`, negative costs) or no pattern fits
-        in `size` states.
+        assumptions fail (a move not counted under a cap, `agents may stop`, negative costs, a group whose agents
+        differ in their routes or where they may end) or not even the agents' codes and R fit in `size` states.
 
         The abstract state keeps every agent's code exactly (its location, damaged or not), the visits of a few
         locations P exactly (`_pattern`: the dearest to enter first, as many as fit), and of the others only

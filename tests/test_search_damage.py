@@ -286,3 +286,25 @@ def test_the_stochastic_patrols_least_battery_until_over_is_storms(tmp_path):
     r2 = by_search["R2"]
     assert r2.engine == "search" and r2.upper - r2.lower <= 1e-6 * r2.upper, (r2.engine, r2.lower, r2.upper)
     assert _same(r2.value, by_storm["R2"].value), (r2.value, by_storm["R2"].value)
+
+
+@pytest.mark.slow
+def test_a_teams_least_battery_until_over_is_near_storms_optimum(tmp_path):
+    """bench/scale.py's stochastic patrol made small enough for Storm's whole model (a ring of 6, 4 robots, every
+    point at least 2 times and none more than 3: 175,117 states): the engine's least battery until the mission is
+    over is a policy whose value Storm's re-check of its chain confirms, at least Storm's optimum and within 2 % of
+    it, and the proven interval holds the optimum. Before the policy of damage-free plans replanned after each
+    damage (engine._seed, stochastic.replanned) the engine's policy was worth 36.62, 31 % above Storm's 27.96: the
+    search's lower bound's greedy policy, closed, kept the robots walking until they were stuck."""
+    scale = _scale()
+    mission = scale.damage_family(6, 4, tmp_path)
+    mission.write_text(mission.read_text().replace("at least 3", "at least 2").replace("more than 4", "more than 3"))
+    by_search = {r.requirement.id: r for r in _check(mission, engine="search").results}
+    by_storm = {r.requirement.id: r for r in _check(mission, engine="sparse").results}
+    r2, optimum = by_search["R2"], float(by_storm["R2"].value)
+    assert r2.engine == "search", (r2.engine, r2.method)
+    _in_interval(r2, optimum, "ring 6 x 4")
+    assert optimum - 1e-6 <= r2.value <= 1.02 * optimum, (r2.value, optimum, r2.lower, r2.upper)
+    for rid in ("Q1", "R1"):
+        assert by_search[rid].satisfied == by_storm[rid].satisfied and _same(by_search[rid].value,
+                                                                               by_storm[rid].value), rid

@@ -724,6 +724,13 @@ def _answer_stochastic(session: _Session, f: Formula, req: Requirement, dry: boo
         if witness is not None and _better(witness.value, solved.value, prob):
             solved = stochastic.Solved(solved.lower, solved.upper, witness.policy, witness.value, solved.expanded,
                                        solved.seconds, False, solved.kind)
+        if objective.kind == "cost" and open_query and not solved.converged:
+            # the search did not prove its policy optimal: the damage-free plans' policy, replanned after each
+            # damage (`_seed`), is taken if it is cheaper
+            seed = _seed(session, st, objective)
+            if seed is not None and _better(seed[1], solved.value, False):
+                solved = stochastic.Solved(solved.lower, solved.upper, seed[0], seed[1], solved.expanded,
+                                           solved.seconds, False, solved.kind)
         if objective.kind == "cost" and open_query and witness is None and math.isinf(solved.upper):
             # no policy of finite upper bound closed by the search (its value is its greedy policy's, closed): the
             # most likely to complete may be cheaper, made a policy for this objective
@@ -800,6 +807,26 @@ def _witnessed(session: _Session, st, objective, decided):
     if decided is not None and not (stochastic.close(lo, hi) or decided(lo, hi)):
         return None
     return stochastic.Solved(lo, hi, policy, value, 0, 0.0, stochastic.close(lo, hi), objective.kind)
+
+
+SEED_SECONDS = 10.0  # at most this long for the plans of `_seed`
+
+
+def _seed(session: _Session, st, objective):
+    """A least cost's policy from damage-free plans (`stochastic.replanned`: the cheapest damage-free plan, and a
+    plan of its own after each damage it may meet) with its exact value, or None if its plans do not finish within
+    stochastic.PLAN_LIMIT expansions and SEED_SECONDS (or when some move costs nothing). On a team it is what the
+    search does not find within its budget: the search's lower bounds spread it over every robot's moves, and the
+    lower bound's greedy policy, closed, wanders until the team is stuck (the patrol 8 x 3, the battery until over:
+    59.81, this policy 40.94)."""
+    from amarlc.search import stochastic
+
+    problem = session.problem
+    if not objective.structure or any(float(problem.quantity(m, objective.structure)) <= 0 for m in problem.moves):
+        return None  # a move that costs nothing: the plans' A* would spread over its plateau (map A's risk)
+    session.say("planning a policy (damage-free plans, replanned after each damage) ...")
+    policy = stochastic.replanned(st.model, objective, limit=stochastic.PLAN_LIMIT, seconds=SEED_SECONDS)
+    return None if policy is None else (policy, stochastic.evaluate(st.model, policy, objective))
 
 
 def _completing(session: _Session, st, objective, budget: int):

@@ -17,7 +17,8 @@ an upper bound of its optimal value:
   mission being over (a damaged team ends early), amarlc.search.damage.Stochastic.over_bound; its upper bound is
   infinite. Best first by the lower bound. A state from which T is missed with positive probability under every
   policy is infinite (Storm's reading). A search that stops before a policy of finite upper bound is closed
-  returns the lower bound's greedy policy closed to the end (`_completed`), with its exact value.
+  returns the lower bound's greedy policy closed to the end (`_completed`), with its exact value; a least cost asked
+  for whose search did not converge also tries the damage-free plans replanned after each damage (`replanned`).
 * `Rmax [F T]` (kind "rmax"): the upper bound of a state not yet expanded is what can still be collected (for every
   location, its visits left under its cap times the most a move into it pays, plus each flag not yet collected
   times the chance that some undamaged agent still enters its location: amarlc.search.damage.Stochastic.most);
@@ -597,6 +598,89 @@ def _policy(g: _Graph, root: int) -> tuple[dict[State, int], float]:
     return policy, value[root]
 
 
+PLAN_LIMIT = 60_000  # states a seed policy's deterministic plans may expand in all (`replanned`)
+PLAN_WEIGHT = 1.5  # the plans' A* heuristic scaled by this (weighted A*: fewer expansions, plans a little dearer)
+
+
+def replanned(model: Explicit, objective: Objective, limit: int = PLAN_LIMIT,
+              seconds: float = INF) -> dict[State, int] | None:
+    """A seed policy for a least cost (determinisation with replanning, as FF-Replan): from the initial state, the
+    cheapest damage-free plan to the target (`_plan`: A* over the model where every move has its most likely
+    outcome, the undamaged one), and from every other outcome of a move on a plan (a damage) a plan of its own,
+    until every state the policy reaches takes a plan's action or is absorbing. Damage is rare on the routes that
+    have it, so the damage-free plan is what an optimal policy mostly does, and each damage is answered by the
+    cheapest way on from where it leaves the team (the others finishing, or, where the mission can no longer be
+    completed, getting stuck as cheaply as they can). It is a policy of the model, not an optimum: its value
+    (`evaluate`) is an upper bound of the least cost (`engine._seed` takes it where the search's is dearer). None
+    past `limit` expansions in all or `seconds`."""
+    start = time.perf_counter()
+    policy: dict[State, int] = {}
+    todo = [model.init]
+    spent = 0
+    while todo:
+        s = todo.pop()
+        if s in policy or objective.target(s):
+            continue
+        plan = _plan(model, objective, s, limit - spent, start + seconds)
+        if plan is None:
+            return None
+        steps, used = plan
+        spent += used
+        for t, action, outcomes in steps:
+            if t in policy:
+                break  # the rest is the policy's already
+            policy[t] = action
+            best = max(range(len(outcomes)), key=lambda n: outcomes[n][0])
+            todo.extend(u for n, (_, u) in enumerate(outcomes) if n != best and u not in policy)
+    return policy
+
+
+def _plan(model: Explicit, objective: Objective, s: State, limit: int, deadline: float = INF):
+    """The cheapest run from s to the target where every move has its most likely outcome (A*, the objective's
+    lower bound as its heuristic, weighted by PLAN_WEIGHT; ties to the deeper state): ([(state, action, outcomes)],
+    the states it expanded), None past `limit` expansions or the `deadline`, or when no such run reaches the target."""
+    import heapq
+
+    if limit <= 0:
+        return None
+    h = objective.heuristic
+    best_g = {s: 0.0}
+    parent: dict[State, tuple[State, int, tuple] | None] = {s: None}
+    heap = [(PLAN_WEIGHT * h(s), 0.0, 0, s)]
+    count = 1
+    expanded = 0
+    while heap:
+        _, negg, _, u = heapq.heappop(heap)
+        g = -negg
+        if g > best_g.get(u, INF):
+            continue
+        if objective.target(u):
+            steps = []
+            while parent[u] is not None:
+                v, action, outcomes = parent[u]
+                steps.append((v, action, outcomes))
+                u = v
+            return steps[::-1], expanded
+        expanded += 1
+        if expanded > limit or (expanded % 1000 == 0 and time.perf_counter() > deadline):
+            return None
+        choices = model.expand(u)
+        if not choices or any(action == model.end_action for action, _ in choices):
+            continue  # over without the target
+        for action, outcomes in choices:
+            p, t = max(outcomes, key=lambda o: o[0])
+            gt = g + _reward(model, objective, action, u, outcomes)
+            if gt < best_g.get(t, INF):
+                hv = h(t)
+                if math.isinf(hv):
+                    continue
+                best_g[t] = gt
+                parent[t] = (u, action, outcomes)
+                heapq.heappush(heap, (gt + PLAN_WEIGHT * hv, -gt, count, t))
+                count += 1
+    return None
+
+
 def evaluate(model: Explicit, policy: dict[State, int], objective: Objective) -> float:
     """A deterministic policy's value for another objective, on the states it reaches (each named state takes its
     action; a state it does not name is absorbing, as in the chain Storm builds from its module): the probability
@@ -673,4 +757,4 @@ def evaluate(model: Explicit, policy: dict[State, int], objective: Objective) ->
     return value[0]
 
 
-__all__ = ["Budget", "Objective", "Solved", "close", "completed", "evaluate", "rmax_budget", "solve"]
+__all__ = ["Budget", "Objective", "Solved", "close", "completed", "evaluate", "replanned", "rmax_budget", "solve"]

@@ -308,3 +308,30 @@ def test_a_teams_least_battery_until_over_is_near_storms_optimum(tmp_path):
     for rid in ("Q1", "R1"):
         assert by_search[rid].satisfied == by_storm[rid].satisfied and _same(by_search[rid].value,
                                                                                by_storm[rid].value), rid
+
+
+def test_the_replanned_policy_is_a_policy_of_storms_model_near_its_optimum(tmp_path):
+    """stochastic.replanned (damage-free plans, replanned after each damage) on a ring of 6 with 3 robots, every
+    point at least once and none more than twice (9,426 states): its exact value (stochastic.evaluate) is Storm's on
+    the chain the policy induces, at least Storm's optimum on the whole model and within 3 % of it."""
+    from amarlc.ir.formula import Atom
+    from amarlc.search import stochastic
+    from amarlc.search.damage import Stochastic
+    from amarlc.search.explicit import policy_module
+
+    mission = _scale().damage_family(6, 3, tmp_path)
+    mission.write_text(mission.read_text().replace("at least 3", "at least 1").replace("more than 4", "more than 2"))
+    prepared = pipeline.prepare(mission, CompileOptions(engine="search"))
+    search = prepared.source.search_input()[0]
+    st = Stochastic(search.problem, search.problem.encoded)
+    objective = st.cost("battery", Atom("end"))
+    policy = stochastic.replanned(st.model, objective)
+    assert policy is not None
+    value = stochastic.evaluate(st.model, policy, objective)
+    _, states = _storm_states(search, 'R{"battery"}min=? [F "end"]', st)
+    optimum = float(dict(states())[st.model.init])
+    reqs = [r for r in prepared.mission.requirements if r.id == "R2"]
+    run = engine.Run((), (), (), {}, False, policy_module(st.model, policy), len(policy))
+    chain = recheck_all(search.model_text, search.encoded.ir, (run,), reqs)[0]
+    assert _same(chain.values["R2"], value), (chain.values["R2"], value)
+    assert optimum - 1e-9 <= value <= 1.03 * optimum, (value, optimum)

@@ -33,9 +33,21 @@ def init_row_at(pi, avg, row, allowed, i):
         avg[row, k] = p
 
 
+@njit(cache=True)
+def step_table(delta_win, delta_lose, K):
+    """The policy step delta/(|M(s)|-1) for every count of allowed actions (row 0: winning, row 1: losing; columns
+    0 and 1 unused): the same divisions, done once per call of the loop instead of once per update (a division's
+    latency off the update's critical path)."""
+    steps = np.zeros((2, K + 1))
+    for n in range(2, K + 1):
+        steps[0, n] = delta_win / (n - 1)
+        steps[1, n] = delta_lose / (n - 1)
+    return steps
+
+
 @njit(cache=True, inline="always")
-def climb_at(Q, pi, avg, count, row, allowed, i, delta_win, delta_lose):
-    """Steps 3-5 of WoLF-PHC at one state (after its Q was updated)."""
+def climb_at(Q, pi, avg, count, row, allowed, i, steps):
+    """Steps 3-5 of WoLF-PHC at one state (after its Q was updated); `steps`: `step_table`."""
     count[row] += 1.0
     c = count[row]
     n = 0
@@ -52,9 +64,8 @@ def climb_at(Q, pi, avg, count, row, allowed, i, delta_win, delta_lose):
                 best, g = q, k
     if n < 2:
         return
-    delta = delta_win if now > mean else delta_lose
     moved = 0.0
-    step = delta / (n - 1)
+    step = steps[0, n] if now > mean else steps[1, n]
     for k in range(allowed.shape[1]):
         if allowed[i, k] and k != g:
             d = min(pi[row, k], step)
@@ -64,10 +75,11 @@ def climb_at(Q, pi, avg, count, row, allowed, i, delta_win, delta_lose):
 
 
 @njit(cache=True, inline="always")
-def update_at(Q, pi, avg, count, row, a, r, next_row, next_allowed, allowed, i, terminal, alpha, gamma,
-              delta_win, delta_lose):
-    iql.update_at(Q, row, a, r, next_row, next_allowed, i, terminal, alpha, gamma)
-    climb_at(Q, pi, avg, count, row, allowed, i, delta_win, delta_lose)
+def update_at(Q, pi, avg, count, row, a, r, next_row, next_allowed, allowed, i, terminal, alpha, gamma, steps):
+    """The Q step at row, then the policy step there; returns `iql.update_at`'s greedy action at next_row."""
+    arg = iql.update_at(Q, row, a, r, next_row, next_allowed, i, terminal, alpha, gamma)
+    climb_at(Q, pi, avg, count, row, allowed, i, steps)
+    return arg
 
 
 @njit(cache=True, inline="always")
@@ -94,7 +106,8 @@ def init_row(pi, avg, row, allowed):
 
 @njit(cache=True)
 def climb(Q, pi, avg, count, row, allowed, delta_win, delta_lose):
-    climb_at(Q, pi, avg, count, row, allowed.reshape((1, allowed.shape[0])), 0, delta_win, delta_lose)
+    climb_at(Q, pi, avg, count, row, allowed.reshape((1, allowed.shape[0])), 0,
+             step_table(delta_win, delta_lose, allowed.shape[0]))
 
 
 @njit(cache=True)
@@ -104,7 +117,7 @@ def update(Q, pi, avg, count, row, a, r, next_row, next_allowed, allowed, termin
     both = np.empty((2, allowed.shape[0]), allowed.dtype)
     both[0], both[1] = next_allowed, allowed
     iql.update_at(Q, row, a, r, next_row, both, 0, terminal, alpha, gamma)
-    climb_at(Q, pi, avg, count, row, both, 1, delta_win, delta_lose)
+    climb_at(Q, pi, avg, count, row, both, 1, step_table(delta_win, delta_lose, allowed.shape[0]))
 
 
 @njit(cache=True)

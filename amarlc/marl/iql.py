@@ -32,30 +32,12 @@ def best_value_at(Q, row, allowed, i):
 
 
 @njit(cache=True, inline="always")
-def best_arg_at(Q, row, allowed, i):
-    """`best_value_at`, and the first allowed action that attains it (-1: none, or a state never seen)."""
-    if row < 0:
-        return 0.0, -1
-    best = -np.inf
-    arg = -1
-    for k in range(allowed.shape[1]):
-        if allowed[i, k] and Q[row, k] > best:
-            best = Q[row, k]
-            arg = k
-    return (best if best > -np.inf else 0.0), arg
-
-
-@njit(cache=True, inline="always")
 def update_at(Q, row, a, r, next_row, next_allowed, i, terminal, alpha, gamma):
-    """One Q-learning step; `terminal` drops the bootstrap (the episode or the agent is finished). Returns the
-    first greedy action at next_row (-1: none, or terminal): the loop's guess of the next choice (a prefetch hint)."""
+    """One Q-learning step; `terminal` drops the bootstrap (the episode or the agent is finished)."""
     target = r
-    arg = -1
     if not terminal:
-        best, arg = best_arg_at(Q, next_row, next_allowed, i)
-        target += gamma * best
+        target += gamma * best_value_at(Q, next_row, next_allowed, i)
     Q[row, a] += alpha * (target - Q[row, a])
-    return arg
 
 
 @njit(cache=True, inline="always")

@@ -287,57 +287,6 @@ def _peek(index, dense, key):
 
 
 @njit(cache=True, inline="always")
-def _prefetch_team(node, acts, active, succ, prog, N, M, mask_mode, comp_of, mstate, remaining, bstride, index, dense,
-                   Q):
-    """Team-Q: the row of the state joint action `acts` leads to (`_prefetch_rows`), looked up and its lines
-    prefetched."""
-    key = prog
-    for i in range(node.shape[0]):
-        digit = succ[i, node[i], acts[i]] if active[i] else node[i] + N
-        key = (key * (2 * N) + digit) * M + _mask_key(i, mask_mode, comp_of, mstate, remaining, bstride)
-    r = _peek(index, dense, key)
-    if r >= 0:  # a joint row spans several lines
-        for c in range(0, Q.shape[1], 8):
-            prefetch(Q, r, c)
-        prefetch(Q, r, Q.shape[1] - 1)
-
-
-@njit(cache=True, inline="always")
-def _prefetch_lookup(index, dense, key):
-    """Prefetch the line where the row of `key` is looked up (its dense entry, or its first slot in the index)."""
-    if dense.shape[0] > 1:
-        prefetch1(dense, key)
-    else:
-        prefetch(index, ((key * -7046029254386353131) >> 32) & (index.shape[0] - 1), 0)  # `index_slot`'s first slot
-
-
-@njit(cache=True, inline="always")
-def _prefetch_guess(algo, node, active, succ, prog, N, P, M, mask_mode, comp_of, mstate, remaining, bstride, index,
-                    dense, K, guess, team_guess):
-    """Once a step's state is known, before the next choice: the lookup lines (`_prefetch_lookup`) of the state the
-    guessed actions lead to (the greedy actions the update just found, `_learn_team`, `_learn_agents`: the choice
-    unless it explores or breaks a tie otherwise), so that `_prefetch_rows`' lookup after the choice hits and the
-    row's own prefetch starts at once. Hints only."""
-    if algo == TEAMQ:
-        if team_guess < 0:
-            return
-        ja = team_guess
-        key = prog
-        for i in range(node.shape[0]):
-            digit = succ[i, node[i], ja % K] if active[i] else node[i] + N
-            ja //= K
-            key = (key * (2 * N) + digit) * M + _mask_key(i, mask_mode, comp_of, mstate, remaining, bstride)
-        _prefetch_lookup(index, dense, key)
-    else:
-        for i in range(node.shape[0]):
-            if not active[i] or guess[i] < 0:
-                continue
-            v = succ[i, node[i], guess[i]]
-            m = _mask_key(i, mask_mode, comp_of, mstate, remaining, bstride)
-            _prefetch_lookup(index, dense, ((v * P + prog) * M + m) * node.shape[0] + i)
-
-
-@njit(cache=True, inline="always")
 def _prefetch_rows(algo, node, acts, active, succ, prog, N, P, M, mask_mode, comp_of, mstate, remaining, bstride,
                    index, dense, Q, pi):
     """Right after the actions are chosen: the rows of the state they lead to, as far as it is known now (each
@@ -345,8 +294,15 @@ def _prefetch_rows(algo, node, acts, active, succ, prog, N, P, M, mask_mode, com
     that these misses overlap the step's work (`amarlc.marl.prefetch`); a guess that turns out wrong (the
     progress or the masks changed, a passage's other gate) costs a cache line, and changes no value."""
     if algo == TEAMQ:
-        _prefetch_team(node, acts, active, succ, prog, N, M, mask_mode, comp_of, mstate, remaining, bstride, index,
-                       dense, Q)
+        key = prog
+        for i in range(node.shape[0]):
+            digit = succ[i, node[i], acts[i]] if active[i] else node[i] + N
+            key = (key * (2 * N) + digit) * M + _mask_key(i, mask_mode, comp_of, mstate, remaining, bstride)
+        r = _peek(index, dense, key)
+        if r >= 0:  # a joint row spans several lines
+            for c in range(0, Q.shape[1], 8):
+                prefetch(Q, r, c)
+            prefetch(Q, r, Q.shape[1] - 1)
     else:
         for i in range(node.shape[0]):
             if not active[i]:
@@ -627,8 +583,7 @@ def _learn_team(learn, finished, Q, pi, avg, rows, rows2, acts, reward, allowed2
                 comp_of, mstate, remaining, bstride, index, dense, used, alpha, gamma, K, joint, jn):
     """Team-Q's learning update after a step: the row of the team's new state (created when first met, unless
     the episode is over), one joint update (which lists the new state's joint actions), and the new row becomes
-    the current one. Returns the update's greedy joint action at the new state (-1: none), a guess of the next
-    choice (`_prefetch_guess`)."""
+    the current one."""
     rows2[0] = _team_row(node, active, prog, N, M, mask_mode, comp_of, mstate, remaining, bstride, index, dense,
                          used, learn and not finished, TEAMQ, pi, avg, allowed2)
     if learn:
@@ -637,13 +592,10 @@ def _learn_team(learn, finished, Q, pi, avg, rows, rows2, acts, reward, allowed2
         for i in range(acts.shape[0]):
             a += acts[i] * scale
             scale *= K
-        guess = teamq.update_list(Q, rows[0], a, _sum(reward), rows2[0], allowed2, finished, alpha, gamma, K, joint,
-                                  jn)
+        teamq.update_list(Q, rows[0], a, _sum(reward), rows2[0], allowed2, finished, alpha, gamma, K, joint, jn)
     else:
         jn[1] = 0
-        guess = -1
     rows[0] = rows2[0]
-    return guess
 
 
 @njit(cache=True, inline="always")
@@ -665,21 +617,19 @@ def _next_rows(algo, learn, finished, rows2, acted, active, node, prog, P, M, ma
 
 @njit(cache=True, inline="always")
 def _learn_agents(algo, learn, finished, Q, pi, avg, count, rows, rows2, acts, acted, active, reward, allowed,
-                  allowed2, alpha, gamma, policy_steps, guess):
+                  allowed2, alpha, gamma, policy_steps):
     """IQL's and WoLF-PHC's learning update after a step (the new rows found by `_next_rows`): per agent that acted,
-    its rule, and the new row becomes current; `guess` receives each agent's greedy action at its new row (-1:
-    none), a guess of its next choice (`_prefetch_guess`)."""
+    its rule, and the new row becomes current (`policy_steps`: WoLF-PHC's, `wolf.step_table`)."""
     for i in range(acts.shape[0]):
-        guess[i] = -1
         if not acted[i]:
             continue
         done_i = finished or not active[i]
         if learn:
             if algo == IQL:
-                guess[i] = iql.update_at(Q, rows[i], acts[i], reward[i], rows2[i], allowed2, i, done_i, alpha, gamma)
+                iql.update_at(Q, rows[i], acts[i], reward[i], rows2[i], allowed2, i, done_i, alpha, gamma)
             else:
-                guess[i] = wolf.update_at(Q, pi, avg, count, rows[i], acts[i], reward[i], rows2[i], allowed2, allowed,
-                                          i, done_i, alpha, gamma, policy_steps)
+                wolf.update_at(Q, pi, avg, count, rows[i], acts[i], reward[i], rows2[i], allowed2, allowed, i, done_i,
+                               alpha, gamma, policy_steps)
         rows[i] = rows2[i]
 
 
@@ -767,8 +717,7 @@ def run_episodes(world, masks, keys, learner, schedule, watch, seed, e0, e1, met
     prefetch_next = prefetching and algo != TEAMQ and dense.shape[0] > 1 and dense.shape[0] >= 1 << 16
     block, seeds, rng = np.zeros((mt.BLOCK, mt.N), np.uint32), np.zeros(mt.BLOCK, np.int64), \
         np.zeros(mt.STATE, np.uint32)
-    guess = np.full(n, -1, np.int64)  # `_prefetch_guess`
-    wolf_steps = wolf.step_table(s.delta_win, s.delta_lose, K)  # WoLF-PHC's policy steps
+    wolf_steps = wolf.step_table(s.delta_win, s.delta_lose, K)  # WoLF-PHC's policy steps delta / (|M(s)| - 1)
     for e in range(e0, e1):
         if learn and (used[0] + margin > Q.shape[0] or 2 * (used[1] + margin) > index.shape[0]):
             return e  # the tables or the index must grow first
@@ -795,9 +744,6 @@ def run_episodes(world, masks, keys, learner, schedule, watch, seed, e0, e1, met
         _rows(algo, node, active, prog, N, P, M, mask_mode, comp_of, mstate, remaining, bstride, index, dense, used,
               learn, pi, avg, allowed, rows)
         jn[1] = 0  # the joint actions are listed when first needed
-        team_guess = -1  # no guess of the episode's first choice
-        for i in range(n):
-            guess[i] = -1
         cond_prog, cond_value, cond_dirty = -1, False, True  # dirty: something the condition reads has changed
         checked = False  # whether the bounds were checked in this episode (`_over`)
         while t < s.max_steps:
@@ -857,14 +803,14 @@ def run_episodes(world, masks, keys, learner, schedule, watch, seed, e0, e1, met
             _allowed_all(node, active, succ, gate, mask_mode, allowed_tab, comp_of, col_of, mstate, remaining, live,
                          route_source, route_target, must_move, L, veto, allowed_next, fixed, fixed_allowed)
             if algo == TEAMQ:
-                team_guess = _learn_team(learn, finished, Q, pi, avg, rows, rows2, acts, reward, allowed_next, node,
-                                         active, prog, N, M, mask_mode, comp_of, mstate, remaining, bstride, index,
-                                         dense, used, alpha, s.gamma, K, joint, jn)
+                _learn_team(learn, finished, Q, pi, avg, rows, rows2, acts, reward, allowed_next, node, active, prog, N,
+                            M, mask_mode, comp_of, mstate, remaining, bstride, index, dense, used, alpha, s.gamma, K,
+                            joint, jn)
             else:
                 _next_rows(algo, learn, finished, rows2, acted, active, node, prog, P, M, mask_mode, comp_of, mstate,
                            remaining, bstride, index, dense, used, pi, avg, allowed_next)
                 _learn_agents(algo, learn, finished, Q, pi, avg, count, rows, rows2, acts, acted, active, reward,
-                              allowed, allowed_next, alpha, s.gamma, wolf_steps, guess)
+                              allowed, allowed_next, alpha, s.gamma, wolf_steps)
             if algo == WOLF:
                 for i in range(n):
                     for k in range(K):
@@ -874,9 +820,6 @@ def run_episodes(world, masks, keys, learner, schedule, watch, seed, e0, e1, met
             if prefetch_next:
                 _prefetch_next(node, active, allowed, succ, prog, P, M, mask_mode, comp_of, mstate, remaining,
                                bstride, dense)
-            if prefetching and not prefetch_next:
-                _prefetch_guess(algo, node, active, succ, prog, N, P, M, mask_mode, comp_of, mstate, remaining,
-                                bstride, index, dense, K, guess, team_guess)
         _record(metrics, e - e0, steps, t, left, totals, risk_q, collected, visits, need, complete, violated, depleted,
                 damaged, total_reward)
         if alarmed and stop_on_alarm:

@@ -100,20 +100,6 @@ def best_list(Q, row, joint, count):
 
 
 @njit(cache=True, inline="always")
-def best_arg_list(Q, row, joint, count):
-    """`best_list`, and the first joint action that attains it (-1: none, or a state never seen)."""
-    if row < 0:
-        return 0.0, -1
-    best = -np.inf
-    arg = -1
-    for x in range(count):
-        if Q[row, joint[x]] > best:
-            best = Q[row, joint[x]]
-            arg = joint[x]
-    return (best if best > -np.inf else 0.0), arg
-
-
-@njit(cache=True, inline="always")
 def choose_list(Q, row, allowed, epsilon, K, joint, jn, rng):
     """`choose_into` with the joint actions as a list (`joint_list_into`): jn[0] their count, jn[1] 1 when
     joint[:jn[0]] already holds those of `allowed` (the loop's update listed them for the state it moved to)."""
@@ -127,18 +113,14 @@ def choose_list(Q, row, allowed, epsilon, K, joint, jn, rng):
 
 @njit(cache=True, inline="always")
 def update_list(Q, row, a, r, next_row, next_allowed, terminal, alpha, gamma, K, joint, jn):
-    """`update_into` with the joint actions of `next_allowed` listed into joint (for `choose_list` next). Returns
-    the first greedy joint action at next_row (-1: none, or terminal), the loop's guess of the next choice."""
+    """`update_into` with the joint actions of `next_allowed` listed into joint (for `choose_list` next)."""
     target = r
     jn[1] = 0
-    arg = -1
     if not terminal:
         jn[0] = joint_list_into(next_allowed, K, joint)
         jn[1] = 1
-        best, arg = best_arg_list(Q, next_row, joint, jn[0])
-        target += gamma * best
+        target += gamma * best_list(Q, next_row, joint, jn[0])
     Q[row, a] += alpha * (target - Q[row, a])
-    return arg
 
 
 @njit(cache=True)

@@ -76,10 +76,9 @@ def climb_at(Q, pi, avg, count, row, allowed, i, steps):
 
 @njit(cache=True, inline="always")
 def update_at(Q, pi, avg, count, row, a, r, next_row, next_allowed, allowed, i, terminal, alpha, gamma, steps):
-    """The Q step at row, then the policy step there; returns `iql.update_at`'s greedy action at next_row."""
-    arg = iql.update_at(Q, row, a, r, next_row, next_allowed, i, terminal, alpha, gamma)
+    """The Q step at row, then the policy step there (`steps`: `step_table`)."""
+    iql.update_at(Q, row, a, r, next_row, next_allowed, i, terminal, alpha, gamma)
     climb_at(Q, pi, avg, count, row, allowed, i, steps)
-    return arg
 
 
 @njit(cache=True, inline="always")

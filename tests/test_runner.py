@@ -106,6 +106,14 @@ def test_wolf_respects_the_mask_and_the_simplex():
     assert pi[0] == pytest.approx([1.0, 0.0])  # one allowed action: nothing to climb
 
 
+def test_wolf_step_table_holds_the_divisions_the_step_made():
+    """The loop reads delta/(|M(s)|-1) from `wolf.step_table`: the same float64 divisions, bit for bit."""
+    steps = wolf.step_table(0.01, 0.04, 5)
+    assert steps.shape == (2, 6)
+    for n in range(2, 6):
+        assert steps[0, n] == 0.01 / (n - 1) and steps[1, n] == 0.04 / (n - 1)
+
+
 def test_wolf_self_play_on_matching_pennies_averages_to_one_half():
     """Bowling and Veloso's headline result: the average policies approach (1/2, 1/2)."""
     np.random.seed(3)

@@ -617,9 +617,9 @@ def _next_rows(algo, learn, finished, rows2, acted, active, node, prog, P, M, ma
 
 @njit(cache=True, inline="always")
 def _learn_agents(algo, learn, finished, Q, pi, avg, count, rows, rows2, acts, acted, active, reward, allowed,
-                  allowed2, alpha, gamma, delta_win, delta_lose):
+                  allowed2, alpha, gamma, policy_steps):
     """IQL's and WoLF-PHC's learning update after a step (the new rows found by `_next_rows`): per agent that acted,
-    its rule, and the new row becomes current."""
+    its rule, and the new row becomes current (`policy_steps`: WoLF-PHC's, `wolf.step_table`)."""
     for i in range(acts.shape[0]):
         if not acted[i]:
             continue
@@ -629,7 +629,7 @@ def _learn_agents(algo, learn, finished, Q, pi, avg, count, rows, rows2, acts, a
                 iql.update_at(Q, rows[i], acts[i], reward[i], rows2[i], allowed2, i, done_i, alpha, gamma)
             else:
                 wolf.update_at(Q, pi, avg, count, rows[i], acts[i], reward[i], rows2[i], allowed2, allowed, i, done_i,
-                               alpha, gamma, delta_win, delta_lose)
+                               alpha, gamma, policy_steps)
         rows[i] = rows2[i]
 
 
@@ -717,6 +717,7 @@ def run_episodes(world, masks, keys, learner, schedule, watch, seed, e0, e1, met
     prefetch_next = prefetching and algo != TEAMQ and dense.shape[0] > 1 and dense.shape[0] >= 1 << 16
     block, seeds, rng = np.zeros((mt.BLOCK, mt.N), np.uint32), np.zeros(mt.BLOCK, np.int64), \
         np.zeros(mt.STATE, np.uint32)
+    wolf_steps = wolf.step_table(s.delta_win, s.delta_lose, K)  # WoLF-PHC's policy steps delta / (|M(s)| - 1)
     for e in range(e0, e1):
         if learn and (used[0] + margin > Q.shape[0] or 2 * (used[1] + margin) > index.shape[0]):
             return e  # the tables or the index must grow first
@@ -809,7 +810,7 @@ def run_episodes(world, masks, keys, learner, schedule, watch, seed, e0, e1, met
                 _next_rows(algo, learn, finished, rows2, acted, active, node, prog, P, M, mask_mode, comp_of, mstate,
                            remaining, bstride, index, dense, used, pi, avg, allowed_next)
                 _learn_agents(algo, learn, finished, Q, pi, avg, count, rows, rows2, acts, acted, active, reward,
-                              allowed, allowed_next, alpha, s.gamma, s.delta_win, s.delta_lose)
+                              allowed, allowed_next, alpha, s.gamma, wolf_steps)
             if algo == WOLF:
                 for i in range(n):
                     for k in range(K):

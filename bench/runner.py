@@ -353,12 +353,12 @@ def compile_masks(mission: str, tmp: Path) -> str:
     return str(out)
 
 
-def train_timed(mission: str, masks: str | None, episodes: int, seeds: int, out: Path, *extra: str
+def train_timed(mission: str, masks: str | None, algo: str, episodes: int, seeds: int, out: Path, *extra: str
                 ) -> tuple[float, float, bytes]:
     """Wall and CPU seconds (every process of the run: `amarlc train` and the workers it starts) of one `amarlc
-    train --seeds N` of IQL, and its metrics.csv."""
+    train --seeds N`, and its metrics.csv."""
     shutil.rmtree(out, ignore_errors=True)
-    cmd = [sys.executable, "-m", "amarlc", "-q", "train", mission, "--algo", "iql", "--episodes", str(episodes),
+    cmd = [sys.executable, "-m", "amarlc", "-q", "train", mission, "--algo", algo, "--episodes", str(episodes),
            "--seeds", str(seeds), "-o", str(out), *(["--masks", masks] if masks else ["--no-masks"]), *extra]
     r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
@@ -376,12 +376,12 @@ def load() -> str:
     return " ".join(f"{x:.1f}" for x in __import__("os").getloadavg())
 
 
-def seeds_table(mission: str, masks: str, tmp: Path, runs: list[tuple[int, int]], repeats: int) -> None:
-    """`amarlc train --seeds N` of IQL under strict masks one seed after another, in two processes and as a batch
+def seeds_table(mission: str, masks: str, algo: str, tmp: Path, runs: list[tuple[int, int]], repeats: int) -> None:
+    """`amarlc train --seeds N` of `algo` under strict masks one seed after another, in two processes and as a batch
     in two threads: wall seconds (CPU seconds of every process of the run), each the least of `repeats` runs (the
     modes taking turns, so that a change in the machine's load falls on all three); the runs' metrics.csv must be
     byte for byte the same."""
-    print(f"\nIQL (strict masks) on {mission}: `amarlc train --seeds N`, wall seconds (CPU seconds), the least of "
+    print(f"\n{algo} (strict masks) on {mission}: `amarlc train --seeds N`, wall seconds (CPU seconds), the least of "
           f"{repeats}; ratios of wall seconds")
     print("| seeds x episodes | " + " | ".join(MODES) + " | one after another / batch | processes / batch "
           "| load average |")
@@ -391,7 +391,7 @@ def seeds_table(mission: str, masks: str, tmp: Path, runs: list[tuple[int, int]]
         walls, cpus, csvs = [float("inf")] * len(MODES), [0.0] * len(MODES), set()
         for _ in range(repeats):
             for k, extra in enumerate(MODES.values()):
-                wall, cpu, text = train_timed(mission, masks, episodes, seeds, tmp / "seeds", *extra)
+                wall, cpu, text = train_timed(mission, masks, algo, episodes, seeds, tmp / "seeds", *extra)
                 if wall < walls[k]:
                     walls[k], cpus[k] = wall, cpu
                 csvs.add(text)
@@ -400,22 +400,23 @@ def seeds_table(mission: str, masks: str, tmp: Path, runs: list[tuple[int, int]]
               + f" | {walls[0] / walls[2]:.2f} | {walls[1] / walls[2]:.2f} | {before} -> {load()} |", flush=True)
 
 
-def batch_loop_table(mission: str, masks: str | None, mode: str, seeds: int, episodes: int, repeats: int) -> None:
+def batch_loop_table(mission: str, masks: str | None, mode: str, algo: str, seeds: int, episodes: int,
+                     repeats: int) -> None:
     """The loop alone (`episodes.run_chunk`, in this process) for `seeds` seeds: one after another and in two
     threads (what `--batch` runs), wall and CPU seconds: whether the threads run side by side (CPU seconds over
     wall seconds: the cores the process was given); the least of `repeats`, taking turns."""
     from concurrent.futures import ThreadPoolExecutor
 
     w = run.set_up(mission, masks if mode != "none" else None, mode).world
-    inputs = loop_inputs(w, "iql", TrainConfig(episodes=episodes))
+    inputs = loop_inputs(w, algo, TrainConfig(episodes=episodes))
     cols = len(metric_columns(w))
 
     def one(seed: int) -> float:
         m = np.zeros((episodes, cols))
-        run_chunk(inputs, Tables("iql", width_of(w, "iql")), seed, 0, episodes, True, m)
+        run_chunk(inputs, Tables(algo, width_of(w, algo)), seed, 0, episodes, True, m)
         return float(m[:, 0].sum())
 
-    run_chunk(inputs, Tables("iql", width_of(w, "iql")), 99, 0, 10, True, np.zeros((10, cols)))  # numba's cache
+    run_chunk(inputs, Tables(algo, width_of(w, algo)), 99, 0, 10, True, np.zeros((10, cols)))  # numba's cache
     out = [(float("inf"), 0.0, 0.0, "")] * 2
     for _ in range(repeats):
         for k, threads in enumerate((1, 2)):
@@ -430,7 +431,7 @@ def batch_loop_table(mission: str, masks: str | None, mode: str, seeds: int, epi
             if wall < out[k][0]:
                 out[k] = (wall, time.process_time() - c0, steps, before)
     (w1, c1, n, l1), (w2, c2, _, l2) = out
-    print(f"| {Path(mission).parent.name} | {mode} | {seeds} x {episodes:,} | {w1:.2f} ({c1:.2f}, {c1 / w1:.2f} cores) "
+    print(f"| {Path(mission).parent.name} | {algo} | {mode} | {seeds} x {episodes:,} | {w1:.2f} ({c1:.2f}, {c1 / w1:.2f} cores) "
           f"| {w2:.2f} ({c2:.2f}, {c2 / w2:.2f} cores) | {w1 / w2:.2f} | {n / c1 / 1e6:.1f} M | {l1} / {l2} |",
           flush=True)
 
@@ -447,7 +448,9 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="loop only and plain loop (no `amarlc train`)")
     ap.add_argument("--seeds-table", action="store_true", help="add the seeds table (one after another, "
                     "processes, batch) and the batch's loop-only table")
-    ap.add_argument("--seeds-runs", default="5x12000,10x50000", help="the seeds table's runs, SEEDSxEPISODES,...")
+    ap.add_argument("--seeds-runs", default="8x50000", help="the seeds table's runs, SEEDSxEPISODES,...")
+    ap.add_argument("--seeds-algo", action="append", choices=ALGORITHMS, help="the seeds tables' algorithms "
+                    "(default: IQL and Team-Q)")
     ap.add_argument("--seeds-only", action="store_true", help="only the seeds tables (no rates table)")
     ap.add_argument("--seeds-repeats", type=int, default=2, help="the seeds table's runs: the least of so many")
     ap.add_argument("--wall", action="store_true", help="wall-clock seconds instead of CPU seconds")
@@ -464,18 +467,22 @@ def main() -> None:
         if not args.seeds_only:
             rates_table(args, missions, masks_of, algos, tmp)
         if args.seeds_table or args.seeds_only:
+            seeds_algos = args.seeds_algo or ("iql", "teamq")
             for name, mission in missions.items():
-                seeds_table(mission, masks_of[name], tmp, runs, args.seeds_repeats)
-            print("\nThe loop alone (`episodes.run_chunk` in this process), IQL, one seed after another and in two "
+                for algo in seeds_algos:
+                    seeds_table(mission, masks_of[name], algo, tmp, runs, args.seeds_repeats)
+            print("\nThe loop alone (`episodes.run_chunk` in this process), one seed after another and in two "
                   "threads (what --batch runs): wall seconds (CPU seconds, the cores the process was given), "
                   "and the loop's agent-steps per CPU second one after another")
-            print("| world | masks | seeds x episodes | one after another | two threads | wall ratio | rate "
-                  "| load average |")
-            print("|---|---|---|---:|---:|---:|---:|---|")
+            print("| world | algorithm | masks | seeds x episodes | one after another | two threads | wall ratio "
+                  "| rate | load average |")
+            print("|---|---|---|---|---:|---:|---:|---:|---|")
             for name, mission in missions.items():
-                for mode in ("strict", "none"):
-                    for seeds, episodes in runs:
-                        batch_loop_table(mission, masks_of[name], mode, seeds, episodes, args.seeds_repeats)
+                for algo in seeds_algos:
+                    for mode in ("strict", "none"):
+                        for seeds, episodes in runs:
+                            batch_loop_table(mission, masks_of[name], mode, algo, seeds, episodes,
+                                             args.seeds_repeats)
 
 
 def rates_table(args, missions: dict[str, str], masks_of: dict[str, str], algos, tmp: Path) -> None:

@@ -449,53 +449,35 @@ def _distinct_texts(values: np.ndarray) -> tuple[list[str], np.ndarray]:
     return [_fmt(x) for x in distinct.tolist()], where.ravel()
 
 
-CSV_ROWS = 1 << 16  # metrics.csv's rows assembled at a time (bounds the memory: a row's widest cells)
-
-
-def _cells(texts: list[str], sep: str) -> np.ndarray:
-    """Texts (ASCII), each followed by `sep`, as the rows of a byte array padded with zeros."""
-    return np.array([t + sep for t in texts], dtype=np.bytes_).view(np.uint8).reshape(len(texts), -1)
-
-
-def _counting_cells(n: int) -> np.ndarray:
-    """`_cells` of str(0), ..., str(n - 1) with "," (the episode column), digit by digit: leading zeros are
-    padding."""
-    e = np.arange(n, dtype=np.int64)
-    digits = len(str(max(n - 1, 0)))
-    out = np.zeros((n, digits + 1), np.uint8)
-    for k in range(digits):  # column digits-1-k holds the digit of 10**k
-        out[:, digits - 1 - k] = np.where((e >= 10 ** k) | (k == 0), 48 + (e // 10 ** k) % 10, 0)
-    out[:, digits] = ord(",")
-    return out
-
-
 def metrics_csv(seeds: list[int], m: np.ndarray, cols: list[str]) -> bytes:
     """metrics.csv: a header, then a row per seed and episode (`seed, episode, *cols`, each value as `_fmt`
-    writes it). Assembled by numpy, not a Python call per value (which took about a third as long as the
-    loop's episodes): each column's distinct texts become the rows of a zero-padded byte array, the rows'
-    cells are gathered from them side by side, and the padding is dropped."""
+    writes it). Not a Python call per value (which took about a third as long as the loop's episodes): each
+    column's distinct values are formatted once (`_distinct_texts`), and a compiled loop copies each row's texts
+    into the output (`csv_rows`)."""
+    from amarlc.experiments.csv_rows import csv_rows
+
     head = io.StringIO()
     csv.writer(head, lineterminator="\n").writerow(["seed", "episode", *cols])
     out = [head.getvalue().encode()]
     E, C = m.shape[1], m.shape[2]
     if E == 0:
         return out[0]
-    episodes = _counting_cells(E)
     for si, s in enumerate(seeds):
-        parts = [(_cells([str(s)], ","), np.zeros(E, np.int64)), (episodes, np.arange(E))]
         columns = np.ascontiguousarray(m[si].T)  # a column's values side by side
+        where = np.empty((C, E), np.int64)
+        texts: list[str] = []
+        first = np.empty(C, np.int64)
         for c in range(C):
-            texts, where = _distinct_texts(columns[c])
-            parts.append((_cells(texts, "\n" if c == C - 1 else ","), where))
-        width = sum(cells.shape[1] for cells, _ in parts)
-        for r0 in range(0, E, CSV_ROWS):
-            r1 = min(E, r0 + CSV_ROWS)
-            block = np.empty((r1 - r0, width), np.uint8)
-            at = 0
-            for cells, where in parts:
-                block[:, at:at + cells.shape[1]] = cells[where[r0:r1]]
-                at += cells.shape[1]
-            out.append(block[block != 0].tobytes())
+            distinct, where[c] = _distinct_texts(columns[c])
+            first[c] = len(texts)
+            sep = "\n" if c == C - 1 else ","
+            texts.extend(t + sep for t in distinct)
+        encoded = [t.encode() for t in texts]
+        lengths = np.array([len(b) for b in encoded], np.int64)
+        starts = np.concatenate([[0], np.cumsum(lengths)[:-1]]).astype(np.int64)
+        text = np.frombuffer(b"".join(encoded), np.uint8)
+        out.append(csv_rows(np.frombuffer(f"{s},".encode(), np.uint8), where, first, starts, lengths,
+                            text).tobytes())
     return b"".join(out)
 
 

@@ -71,3 +71,15 @@ def test_a_runs_files_are_the_same_whether_finish_reads_the_metrics_back_or_not(
     run.finish(folder)  # read back from tables/seed-K.npz
     assert in_memory == {f: (folder / f).read_bytes() for f in ("metrics.csv", "summary.json")}
     assert in_memory["metrics.csv"] == reference_csv(*run.load_metrics(folder))
+
+
+@pytest.mark.parametrize("seeds", [[0], [12345, -7, 3]])
+def test_metrics_csv_rows_of_any_seed_and_width_are_the_plain_writers(seeds):
+    """The compiled assembly (`csv_rows`) with seeds of several digits or negative, one column (its texts end the
+    row), a column of one value, and episode numbers across the digits' boundaries (9 -> 10, 99 -> 100, ...)."""
+    rng = np.random.default_rng(len(seeds))
+    for columns in (1, 3):
+        m = generated(rng, len(seeds), 1002, columns)
+        m[:, :, -1] = 42.0 if columns == 3 else m[:, :, -1]
+        cols = [f"c{k}" for k in range(columns)]
+        assert run.metrics_csv(seeds, m, cols) == reference_csv(seeds, m, cols)

@@ -2,6 +2,7 @@
 
     python bench/runner.py [--quick] [--mission M ...] [--algo A ...] [--from 2000] [--to 200000]
                            [--plain-episodes 300] [--plain-runs 3] [--repeats 5] [--seeds-table]
+                           [--seeds-only] [--seeds-runs 8x50000] [--seeds-algo A ...] [--seeds-repeats 2]
 
 For every world (default: the search-rescue grid, `examples/search-rescue/mission-map.req`, and map B,
 `examples/map-b/mission.req`) x algorithm (IQL, Team-Q, WoLF-PHC) x masks (strict, none) it prints:
@@ -37,13 +38,14 @@ for the loop and the plain loop), which other work on a shared machine distorts 
 wall clock (the start-up of `amarlc train` varies by seconds under load, more than the ten thousand
 episodes between --from and --to take); `--wall` uses the wall clock instead.
 
-`--seeds-table` (or `--seeds-only`, without the table above) adds, per world, `amarlc train --seeds N` of IQL
-under strict masks one seed after another, in two processes (`--jobs 2`) and as one batch in two threads
-(`--jobs 2 --batch`), for each SEEDSxEPISODES of `--seeds-runs` (default 5x12000 and 10x50000): wall seconds
-(what parallel work is for) with the CPU seconds of every process of the run, the ratios, and the load average
-(on a shared machine a process gets its share of the cores: with Linux's autogroups, every session's share,
-however many threads or processes it runs); the three runs' metrics.csv must be byte for byte the same. Then the
-loop alone for the same runs, in one and in two threads, with the cores the process was given.
+`--seeds-table` (or `--seeds-only`, without the table above) adds, per world and algorithm of `--seeds-algo`
+(default IQL and Team-Q), `amarlc train --seeds N` under strict masks one seed after another, in two processes
+(`--jobs 2`) and as one batch in two threads (`--jobs 2 --batch`), for each SEEDSxEPISODES of `--seeds-runs`
+(default 8x50000): wall seconds (what parallel work is for) with the CPU seconds of every process of the run, the
+ratios, and the load average (on a shared machine a process gets its share of the cores: with Linux's autogroups,
+every session's share, however many threads or processes it runs); the three runs' metrics.csv must be byte for
+byte the same. Then the loop alone for the same runs and algorithms, strict masks and none, in one and in two
+threads, with the cores the process was given.
 """
 
 from __future__ import annotations
@@ -431,8 +433,8 @@ def batch_loop_table(mission: str, masks: str | None, mode: str, algo: str, seed
             if wall < out[k][0]:
                 out[k] = (wall, time.process_time() - c0, steps, before)
     (w1, c1, n, l1), (w2, c2, _, l2) = out
-    print(f"| {Path(mission).parent.name} | {algo} | {mode} | {seeds} x {episodes:,} | {w1:.2f} ({c1:.2f}, {c1 / w1:.2f} cores) "
-          f"| {w2:.2f} ({c2:.2f}, {c2 / w2:.2f} cores) | {w1 / w2:.2f} | {n / c1 / 1e6:.1f} M | {l1} / {l2} |",
+    print(f"| {Path(mission).parent.name} | {algo} | {mode} | {seeds} x {episodes:,} "
+          f"| {w1:.2f} ({c1:.2f}, {c1 / w1:.2f} cores) | {w2:.2f} ({c2:.2f}, {c2 / w2:.2f} cores) | {w1 / w2:.2f} | {n / c1 / 1e6:.1f} M | {l1} / {l2} |",
           flush=True)
 
 

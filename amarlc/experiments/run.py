@@ -476,9 +476,8 @@ def metrics_csv(seeds: list[int], m: np.ndarray, cols: list[str]) -> bytes:
         lengths = np.array([len(b) for b in encoded], np.int64)
         starts = np.concatenate([[0], np.cumsum(lengths)[:-1]]).astype(np.int64)
         text = np.frombuffer(b"".join(encoded), np.uint8)
-        out.append(csv_rows(np.frombuffer(f"{s},".encode(), np.uint8), where, first, starts, lengths,
-                            text).tobytes())
-    return b"".join(out)
+        out.append(csv_rows(np.frombuffer(f"{s},".encode(), np.uint8), where, first, starts, lengths, text))
+    return b"".join(out)  # the rows' arrays joined as they are (no copy of each to bytes first)
 
 
 # --- evaluation ----------------------------------------------------------------------------------

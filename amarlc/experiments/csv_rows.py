@@ -1,9 +1,10 @@
 """metrics.csv's rows written by a compiled loop (`run.metrics_csv` hands it each column's distinct texts).
 
 Why compiled: numpy's assembly (each column's texts as zero-padded byte rows, gathered side by side, the padding
-dropped) cost a tenth of a second per 100,000 episodes, about a tenth of the loop's own time for those episodes
-(issue 26, bench/runner.py); here each row's bytes are copied once, straight into the output. Its own module so
-that importing `run` does not import numba (the loop imports it when a run trains)."""
+dropped) made and scanned a padded copy of every row; here each row's bytes are copied once, straight into the
+output: 1.3-1.8x faster (0.095-0.165 -> 0.073-0.094 CPU seconds for 200,000 episodes of 12 columns; issue 26,
+docs/runner.md). Its own module so that importing `run` does not import numba (the loop imports it when a run
+trains)."""
 
 from __future__ import annotations
 

@@ -265,6 +265,7 @@ class StormScalarisation(DomainScalarisation):
         self.checked = [r for r in mission.requirements if r.checked]
         self.objective_props = [storm.parse_property(program, objective_formula(o, stochastic))
                                 for o in self.objectives]
+        self.corner: storm.Corner | None = None  # the lexicographic corner, once asked for (None: not asked)
 
     @property
     def whole_model(self) -> storm.Built:
@@ -282,9 +283,32 @@ class StormScalarisation(DomainScalarisation):
         policy = storm.minimise(self.built, self.program, combo, self.target)
         if policy.scheduler is None:
             return None
+        return self._values(policy), policy
+
+    def _values(self, policy: storm.Policy) -> dict[str, float]:
         chain = storm.induced_chain(self.built, policy)
-        return {o.name: float(storm.check(chain, p).value) for o, p in zip(self.objectives, self.objective_props)}, \
-            policy
+        return {o.name: float(storm.check(chain, p).value) for o, p in zip(self.objectives, self.objective_props)}
+
+    def lexicographic(self, first, coefficients):
+        """The completion probability's extreme exactly (amarlc.storm.lexicographic_corner): Storm's greatest
+        probability of completing, then the least weighted sum of the costs (`coefficients`, normalised to sum 1 as
+        the search engine's, with the tie-break) among the policies using only the choices that keep it, checked on
+        its chain. None for another objective's extreme, or when Storm has no such corner (`self.corner` says why;
+        then the weighted sum is solved)."""
+        if not self.stochastic or self.objectives[first].name != COMPLETION:
+            return None
+        weights = [(v, k) for o, k, v in zip(self.objectives, coefficients, self.vectors)
+                   if o.name != COMPLETION and k > 0]
+        total = sum(k for _, k in weights)
+        if not weights or total <= 0:
+            return None
+        combo = self.tiebreak.copy()
+        for v, k in weights:
+            combo = combo + (k / total) * v
+        self.corner = storm.lexicographic_corner(self.built, self.program, combo, "done", self.target)
+        if self.corner.policy is None:
+            return None
+        return self._values(self.corner.policy), self.corner.policy
 
     def reverify(self, vid, policy):
         chain = storm.induced_chain(self.built, policy)

@@ -65,16 +65,26 @@ def tight_choices(built: Built, values: np.ndarray, tolerance: float) -> np.ndar
     p x values(t) is at least the best such sum of its state minus `tolerance` (the best is Pmax(s) itself up to
     Storm's precision; judging against it keeps at least one choice in every state)."""
     m = built.model
-    matrix = m.transition_matrix
-    nci = m.nondeterministic_choice_indices
-    sums = np.array([sum(float(e.value) * values[int(e.column)] for e in matrix.get_row(c))
-                     for c in range(m.nr_choices)])
-    out = np.zeros(m.nr_choices, dtype=bool)
-    for s in range(m.nr_states):
-        row = sums[nci[s]:nci[s + 1]]
-        if len(row):
-            out[nci[s]:nci[s + 1]] = row >= row.max() - tolerance
-    return out
+    rows, columns, probabilities = transitions(built)
+    sums = np.bincount(rows, weights=probabilities * values[columns], minlength=m.nr_choices)
+    starts = np.array(m.nondeterministic_choice_indices[:-1], dtype=np.int64)
+    best = np.maximum.reduceat(sums, starts)  # every state has a choice (Storm fixes deadlocks)
+    state = np.repeat(np.arange(m.nr_states), np.diff(np.array(m.nondeterministic_choice_indices, dtype=np.int64)))
+    return sums >= best[state] - tolerance
+
+
+def transitions(built: Built) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The transition matrix as arrays (choice, successor, probability), read once per model (entry by entry over
+    the matrix: a row at a time through stormpy is ten times slower)."""
+    if "transitions" not in built._cache:
+        matrix = built.model.transition_matrix
+        lengths = np.array([len(matrix.get_row(c)) for c in range(built.model.nr_choices)], dtype=np.int64)
+        columns = np.array([e.column for e in matrix], dtype=np.int64)
+        probabilities = np.array([e.value for e in matrix], dtype=float)
+        if len(columns) != lengths.sum():
+            raise InternalError("internal error: the transition matrix's entries do not match its rows")
+        built._cache["transitions"] = (np.repeat(np.arange(len(lengths)), lengths), columns, probabilities)
+    return built._cache["transitions"]
 
 
 def lexicographic_corner(built: Built, program: ModelDescription, vector: np.ndarray, goal: str = "done",
@@ -150,4 +160,4 @@ def _mapped_back(built: Built, sub: Built, to_old: np.ndarray, chosen: stormpy.m
     return whole
 
 
-__all__ = ["Corner", "PRECISIONS", "lexicographic_corner", "state_pmax", "tight_choices"]
+__all__ = ["Corner", "PRECISIONS", "lexicographic_corner", "state_pmax", "tight_choices", "transitions"]

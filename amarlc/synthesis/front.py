@@ -291,16 +291,15 @@ class StormScalarisation(DomainScalarisation):
 
     def lexicographic(self, first, coefficients):
         """The completion probability's extreme exactly (amarlc.storm.lexicographic_corner): Storm's greatest
-        probability of completing, then the least weighted sum of the costs (`coefficients`, normalised to sum 1 as
-        the search engine's, with the tie-break) among the policies using only the choices that keep it, checked on
-        its chain. None for another objective's extreme, or when Storm has no such corner (`self.corner` says why;
-        then the weighted sum is solved)."""
+        probability of completing, then the least weighted sum of the other objectives (`coefficients` as in
+        `weighted`, a maximised one negated, normalised so that their sizes sum to 1, with the tie-break) among the
+        policies using only the choices that keep it, checked on its chain. None for another objective's extreme, or
+        when Storm has no such corner (`self.corner` says why; then the weighted sum is solved)."""
         if not self.stochastic or self.objectives[first].name != COMPLETION:
             return None
-        weights = [(v, k) for o, k, v in zip(self.objectives, coefficients, self.vectors)
-                   if o.name != COMPLETION and k > 0]
-        total = sum(k for _, k in weights)
-        if not weights or total <= 0:
+        weights = [(v, k) for o, k, v in zip(self.objectives, coefficients, self.vectors) if o.name != COMPLETION]
+        total = sum(abs(k) for _, k in weights)
+        if total <= 0:
             return None
         combo = self.tiebreak.copy()
         for v, k in weights:

@@ -110,9 +110,10 @@ def test_the_corner_is_exact_on_random_trees():
         props = [storm.parse_property(program, 'Pmax=? [F "done"]'),
                  storm.parse_property(program, 'R{"cost"}min=? [F "end"]')]
         built = storm.build(program, props, full=True)
-        rows, columns, probabilities = storm.transitions(built)  # the matrix read entry by entry, as row by row
+        lengths, columns, probabilities = storm.transitions(built)  # the matrix read entry by entry, as row by row
         matrix = built.model.transition_matrix
-        assert [(int(r), int(c), float(p)) for r, c, p in zip(rows, columns, probabilities)] == \
+        rows = [r for r, n in enumerate(lengths) for _ in range(n)]
+        assert [(r, int(c), float(p)) for r, c, p in zip(rows, columns, probabilities, strict=True)] == \
             [(r, e.column, e.value) for r in range(built.model.nr_choices) for e in matrix.get_row(r)]
         probability, cost = _exact_corner(tree)
         corner = storm.lexicographic_corner(built, program, storm.reward_vector(built, "cost"), "done", "end")

@@ -65,26 +65,34 @@ def tight_choices(built: Built, values: np.ndarray, tolerance: float) -> np.ndar
     p x values(t) is at least the best such sum of its state minus `tolerance` (the best is Pmax(s) itself up to
     Storm's precision; judging against it keeps at least one choice in every state)."""
     m = built.model
-    rows, columns, probabilities = transitions(built)
-    sums = np.bincount(rows, weights=probabilities * values[columns], minlength=m.nr_choices)
-    starts = np.array(m.nondeterministic_choice_indices[:-1], dtype=np.int64)
-    best = np.maximum.reduceat(sums, starts)  # every state has a choice (Storm fixes deadlocks)
-    state = np.repeat(np.arange(m.nr_states), np.diff(np.array(m.nondeterministic_choice_indices, dtype=np.int64)))
-    return sums >= best[state] - tolerance
+    lengths, columns, probabilities = transitions(built)
+    # every choice has an outcome and every state a choice (Storm fixes deadlocks), so no segment is empty
+    sums = np.add.reduceat(probabilities * values[columns], _starts(lengths))
+    groups = np.array(m.nondeterministic_choice_indices, dtype=np.int64)
+    best = np.maximum.reduceat(sums, groups[:-1])
+    return sums >= np.repeat(best, np.diff(groups)) - tolerance
 
 
 def transitions(built: Built) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The transition matrix as arrays (choice, successor, probability), read once per model (entry by entry over
-    the matrix: a row at a time through stormpy is ten times slower)."""
+    """The transition matrix as arrays: per choice its number of outcomes, and per entry (choice by choice) the
+    successor and the probability; read once per model, entry by entry over the matrix (a row at a time through
+    stormpy is ten times slower)."""
     if "transitions" not in built._cache:
         matrix = built.model.transition_matrix
-        lengths = np.array([len(matrix.get_row(c)) for c in range(built.model.nr_choices)], dtype=np.int64)
-        columns = np.array([e.column for e in matrix], dtype=np.int64)
-        probabilities = np.array([e.value for e in matrix], dtype=float)
-        if len(columns) != lengths.sum():
-            raise InternalError("internal error: the transition matrix's entries do not match its rows")
-        built._cache["transitions"] = (np.repeat(np.arange(len(lengths)), lengths), columns, probabilities)
+        choices = built.model.nr_choices
+        lengths = np.fromiter((len(matrix.get_row(c)) for c in range(choices)), dtype=np.int64, count=choices)
+        entries = int(lengths.sum())
+        index = np.int32 if built.model.nr_states < 2**31 else np.int64
+        columns = np.fromiter((e.column for e in matrix), dtype=index, count=entries)
+        probabilities = np.fromiter((e.value for e in matrix), dtype=float, count=entries)
+        built._cache["transitions"] = (lengths, columns, probabilities)
     return built._cache["transitions"]
+
+
+def _starts(lengths: np.ndarray) -> np.ndarray:
+    starts = np.zeros(len(lengths), dtype=np.int64)
+    np.cumsum(lengths[:-1], out=starts[1:])
+    return starts
 
 
 def lexicographic_corner(built: Built, program: ModelDescription, vector: np.ndarray, goal: str = "done",

@@ -166,3 +166,17 @@ def test_the_hook_offers_only_the_completion_extreme(mission):
     assert backend.lexicographic(1, [-1.0, 1e-4]) is None  # the battery's extreme
     backend.stochastic = False
     assert backend.lexicographic(0, [-1.0, 1e-4]) is None
+
+
+def test_a_refused_corner_is_said_in_the_method():
+    """When Storm has no lexicographic corner the extreme is a weighted sum, and the front's method says so (it does
+    not claim Storm's greatest probability)."""
+    backend = StormScalarisation.__new__(StormScalarisation)
+    backend.corner = None
+    assert backend.method == StormScalarisation.BASE
+    program = storm.parse_prism(REFUSED)
+    props = [storm.parse_property(program, 'Pmax=? [F "done"]'), storm.parse_property(program, 'R{"cost"}min=? [F "end"]')]
+    built = storm.build(program, props, full=True)
+    backend.corner = storm.lexicographic_corner(built, program, storm.reward_vector(built, "cost"), "done", "end")
+    assert "not the lexicographic corner" in backend.method and "greatest probability of completing is 0.5" in \
+        backend.method

@@ -35,7 +35,7 @@ from amarlc.ir.pctl import storm_text
 from amarlc.search import engine as search
 from amarlc.search import space
 from amarlc.search.recheck import RunChain, recheck
-from amarlc.synthesis.dichotomic import Candidate, Scalarisation
+from amarlc.synthesis.dichotomic import EPSILON, Candidate, Scalarisation
 from amarlc.synthesis.policy import PolicyChain, Rechecked, Value
 from amarlc.verify import SearchSession, is_multi, multi_on_chain
 
@@ -248,7 +248,17 @@ class DomainScalarisation(Scalarisation):
 class StormScalarisation(DomainScalarisation):
     """Weighted sums as reward vectors of Storm's whole model, minimised with their scheduler."""
 
-    method = "Storm's sparse engine on the whole model"
+    BASE = "Storm's sparse engine on the whole model"
+
+    @property
+    def method(self) -> str:
+        """How the front was computed; says so when the extreme most likely to complete is not the lexicographic
+        corner (refused: a weighted sum instead, which does not claim Storm's greatest probability)."""
+        if self.corner is None or self.corner.policy is not None:
+            return self.BASE
+        return (f"{self.BASE}; the vertex most likely to complete is a weighted sum's (the costs at {EPSILON:g}), not "
+                f"the lexicographic corner ({self.corner.why}; Storm's greatest probability of completing is "
+                f"{self.corner.pmax:.6g})")
 
     def __init__(self, mission: Mission, moves: set[str], built: storm.Built, program: storm.ModelDescription,
                  properties: Sequence[storm.Property], stochastic: bool = False):

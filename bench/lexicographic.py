@@ -72,7 +72,8 @@ def corner(name: str, path: Path) -> None:
 
 
 def main() -> None:
-    print("| mission | states | choices | tight | weighted s | weighted corner | lexicographic s | lexicographic corner |")
+    print("| mission | states | choices | tight | weighted s | weighted corner | lexicographic s "
+          "| lexicographic corner |")
     print("|---|---|---|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as tmp:
         for name, path in missions(Path(tmp)):

@@ -149,7 +149,8 @@ def test_a_corner_no_ending_policy_attains_is_refused():
     policy of tight choices ends surely, so there is no lexicographic corner (the weighted sum is solved instead),
     rather than one that does not attain it."""
     program = storm.parse_prism(REFUSED)
-    props = [storm.parse_property(program, 'Pmax=? [F "done"]'), storm.parse_property(program, 'R{"cost"}min=? [F "end"]')]
+    props = [storm.parse_property(program, 'Pmax=? [F "done"]'),
+             storm.parse_property(program, 'R{"cost"}min=? [F "end"]')]
     built = storm.build(program, props, full=True)
     corner = storm.lexicographic_corner(built, program, storm.reward_vector(built, "cost"), "done", "end")
     assert corner.policy is None
@@ -175,7 +176,8 @@ def test_a_refused_corner_is_said_in_the_method():
     backend.corner = None
     assert backend.method == StormScalarisation.BASE
     program = storm.parse_prism(REFUSED)
-    props = [storm.parse_property(program, 'Pmax=? [F "done"]'), storm.parse_property(program, 'R{"cost"}min=? [F "end"]')]
+    props = [storm.parse_property(program, 'Pmax=? [F "done"]'),
+             storm.parse_property(program, 'R{"cost"}min=? [F "end"]')]
     built = storm.build(program, props, full=True)
     backend.corner = storm.lexicographic_corner(built, program, storm.reward_vector(built, "cost"), "done", "end")
     assert "not the lexicographic corner" in backend.method and "greatest probability of completing is 0.5" in \

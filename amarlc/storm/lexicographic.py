@@ -15,7 +15,6 @@ is refused rather than returned as the lexicographic one.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np

@@ -859,13 +859,24 @@ class Stochastic:
         """The lower bound the search uses for the least expected `structure` until the mission is over: the
         larger of `over_bound` and the pattern database's (`over_pattern`, where it applies and is at least as
         large at the initial state; elsewhere it guides the search less than it costs); both are admissible, so
-        their maximum is."""
-        first = self.over_bound(structure)
-        second = self.over_pattern(structure)
-        init = self.model.init
-        if second is None or second(init) < first(init):
-            return first  # less sharp where the search starts (the patrol family): over_bound alone, as before
-        return lambda s: max(first(s), second(s))
+        their maximum is. Built when first asked for a state: asking which requirements the engine answers
+        (engine.unsupported) makes the objective without searching, and the pattern database takes about 0.5 s."""
+        built: list[Callable[[State], float]] = []
+
+        def make() -> Callable[[State], float]:
+            first = self.over_bound(structure)
+            second = self.over_pattern(structure)
+            init = self.model.init
+            if second is None or second(init) < first(init):
+                return first  # less sharp where the search starts (the patrol family): over_bound alone, as before
+            return lambda s: max(first(s), second(s))
+
+        def bound(s: State) -> float:
+            if not built:
+                built.append(make())
+            return built[0](s)
+
+        return bound
 
     def over_pattern(self, structure: str, size: int = PATTERN_STATES) -> Callable[[State], float] | None:
         """A pattern-database lower bound on the least expected `structure` until the mission is over: the exact
@@ -1022,7 +1033,7 @@ class Stochastic:
                     a += 1
             return float(table[i])
 
-        bound.pattern = tuple(p.locations[y] for y in pattern)  # the locations whose visits it keeps
+        bound.pattern = tuple(p.locations[y] for y in pattern)  # the locations whose visits it keeps (the tests)
         return bound
 
     def _pattern(self, cost: np.ndarray, targets: list[int], cap: dict[int, int], agents_size: int,

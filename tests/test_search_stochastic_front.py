@@ -135,8 +135,8 @@ def test_map_a_with_damage_has_a_lexicographic_corner_with_a_proven_interval(tmp
     backend = scalarisation(check_requirements(prepared, wanted(prepared)), prepared.source.encoded)
     assert isinstance(backend, StochasticSearchScalarisation)
     corner = FrontBuilder(backend).solve([1.0, 1e-4], first=0)
-    probability, lower, value, _, _, costs = backend.corner
-    assert costs == ["battery"] and probability == pytest.approx(pmax, abs=1e-9)
+    probability, lower, value = backend.corner.probability, backend.corner.lower, backend.corner.value
+    assert backend.corner.costs == ("battery",) and probability == pytest.approx(pmax, abs=1e-9)
     assert corner.values["completion"] == pytest.approx(pmax, abs=1e-9)
     assert lower is not None and lower - 1e-6 <= corner.values["battery"] <= value + 1e-6
     assert lower > 0.98 * 53 and corner.values["battery"] < 73.07

@@ -80,7 +80,7 @@ set_log_level(LogLevel.OFF)
 _LAZY = {
     "multi": ("MULTI_SETTINGS", "MultiAnswer", "WeightVectorChecker", "choice_rewards", "each_initial_state",
               "guarded_multi_queries", "multi_queries", "numerical_multi", "numerical_multi_many", "weighted_policy"),
-    "lexicographic": ("Corner", "lexicographic_corner", "tight_choices", "transitions", "transitions"),
+    "lexicographic": ("Corner", "lexicographic_corner", "tight_choices", "transitions"),
     "policies": ("Policy", "PolicyGraph", "choice_vector", "entry_vector", "induced_chain", "minimise",
                  "policy_graph", "reward_vector", "run_graph"),
 }
@@ -89,7 +89,8 @@ _LAZY = {
 __getattr__ = lazy_names(__name__, globals(), _LAZY)
 
 __all__ = [
-    "Built", "CheckResult", "Corner", "lexicographic_corner", "tight_choices", "transitions", "StateSetProperty", "check_over", "over_states",
+    "Built", "CheckResult", "Corner", "lexicographic_corner", "tight_choices", "transitions", "StateSetProperty",
+    "check_over", "over_states",
     "ModelDescription", "ModelFile", "ModelStats", "Policy", "PolicyGraph",
     "Property", "PropertySyntaxError", "build", "build_for_policies", "check", "choice_vector", "entry_vector",
     "environment",

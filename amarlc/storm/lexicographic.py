@@ -24,7 +24,7 @@ import stormpy.developer as dev
 from amarlc.diagnostics import InternalError
 from amarlc.storm.build import Built, ModelStats
 from amarlc.storm.errors import first_line
-from amarlc.storm.model_file import ModelDescription
+from amarlc.storm.model_file import ModelDescription, parse_property
 from amarlc.storm.policies import Policy, induced_chain, minimise
 
 PRECISIONS = (1e-6, 1e-10)  # Storm's relative precision for Pmax, the sound default first, then the escalation
@@ -51,7 +51,7 @@ def state_pmax(built: Built, program: ModelDescription, goal: str, precision: fl
     its scheduler (a scheduler of the whole model: the corner's choices are written into it)."""
     env = stormpy.environments.sound()
     env.solver().min_max().precision = stormpy.Rational(f"1/{round(1 / precision)}")
-    prop = stormpy.parse_property(f'Pmax=? [F "{goal}"]', program)
+    prop = parse_property(program, f'Pmax=? [F "{goal}"]')
     try:
         result = stormpy.model_checking(built.model, prop, extract_scheduler=True, environment=env)
     except RuntimeError as exc:
@@ -118,7 +118,7 @@ def lexicographic_corner(built: Built, program: ModelDescription, vector: np.nda
         policy = Policy(_mapped_back(built, sub, to_old, found.scheduler, scheduler), found.value)
         chain = induced_chain(built, policy)
         probability = float(stormpy.model_checking(
-            chain.model, stormpy.parse_property(f'P=? [F "{goal}"]', program),
+            chain.model, parse_property(program, f'P=? [F "{goal}"]'),
             environment=built.environment).get_value_vector()[chain.model.initial_states[0]])
         if abs(probability - pmax) <= tolerance + 2 * built_precision(built) * max(1.0, pmax):
             return Corner(policy, pmax, probability, int(tight.sum()), m.nr_choices, precision)

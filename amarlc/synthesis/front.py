@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 import time
 from abc import abstractmethod
-from dataclasses import dataclass
+from dataclasses import astuple, dataclass
 from typing import Callable, Mapping, Sequence
 
 import numpy as np
@@ -412,6 +412,18 @@ class _Query:
     formula: str
 
 
+@dataclass(frozen=True)
+class _SearchCorner:
+    """What the search proved of the front's extreme most likely to complete (`lexicographic`)."""
+
+    probability: float  # the greatest probability of completing, which the vertex attains
+    lower: float | None  # the proven lower end of its costs' weighted sum (None: not proven)
+    value: float  # the vertex's weighted sum
+    settled: bool
+    expanded: int  # states expanded
+    costs: tuple[str, ...]  # the costs of its weighted sum
+
+
 class StochasticSearchScalarisation(DomainScalarisation):
     """A stochastic front by the search engine, for a mission whose routes can damage an agent: each weighted sum
     of the costs until the mission is over and the probability of failing (a step into a "stuck" state costs its
@@ -425,8 +437,7 @@ class StochasticSearchScalarisation(DomainScalarisation):
 
     BASE = ("the stochastic search engine on the model with damage (weighted sums until the mission is over), "
             "each policy re-checked by Storm on the chain it induces")
-    corner: tuple | None = None  # the lexicographic extreme (`lexicographic`): probability, proven lower end (None:
-    # not proven), the policy's value, settled, states expanded, the costs of its weighted sum
+    corner: _SearchCorner | None = None  # the lexicographic extreme, once `lexicographic` found it
 
     @property
     def method(self) -> str:
@@ -434,7 +445,7 @@ class StochasticSearchScalarisation(DomainScalarisation):
         not settle within its budget: its vertex is the best policy found, its values exact, not proven
         optimal)."""
         open_sums = sum(1 for _, settled in self.searched if not settled)
-        if not open_sums and (self.corner is None or self.corner[3]):
+        if not open_sums and (self.corner is None or self.corner.settled):
             return self.BASE
         base = f"{self.BASE}; {self._corner_text()}" if self.corner is not None else self.BASE
         sums = (f"{plural(open_sums, 'weighted sum')} of {len(self.searched)} did not settle within the search's "
@@ -444,7 +455,7 @@ class StochasticSearchScalarisation(DomainScalarisation):
 
     def _corner_text(self) -> str:
         """What is proven of the extreme most likely to complete (`lexicographic`)."""
-        probability, lower, value, settled, expanded, costs = self.corner
+        probability, lower, value, settled, expanded, costs = astuple(self.corner)
         what = " and ".join(costs) if len(costs) < 3 else "the costs' sum"
         head = (f"the most likely to complete (probability {probability:.6g}) found lexicographically, {what} "
                 f"least among the policies that keep that probability")
@@ -605,8 +616,8 @@ class StochasticSearchScalarisation(DomainScalarisation):
                     policy, value = alt, v
         if not policy or math.isinf(value):
             return None
-        self.corner = (found.probability, solved.lower if found.proven else None, value, solved.converged,
-                       solved.expanded, [name for name, _ in weights])
+        self.corner = _SearchCorner(found.probability, solved.lower if found.proven else None, value,
+                                    solved.converged, solved.expanded, tuple(name for name, _ in weights))
         self.found.append(policy)
         return self._values(policy)
 

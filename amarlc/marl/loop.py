@@ -54,7 +54,7 @@ from amarlc.ir.cond_kernels import popcount as _popcount
 from amarlc.jit import loop_jit
 from amarlc.marl import iql, mt, teamq, wolf
 from amarlc.marl.interface import IQL, MASK_NONE, MASK_PERMISSIVE, MASK_STRICT, TEAMQ, WOLF
-from amarlc.marl.prefetch import advise_huge, prefetch, prefetch1
+from amarlc.marl.prefetch import prefetch, prefetch1
 from amarlc.masks import trail
 
 one_trail = njit(cache=True, inline="always")(trail.one_trail)  # inlined: its array views cost less
@@ -217,20 +217,13 @@ def _progress(visits, need, vstride, collected, fstride):
 
 
 @njit(cache=True, inline="always")
-def _hash(key, mask):
-    """A key's first slot in a table of mask + 1 slots (a power of two): the key's high bits times a Fibonacci
-    constant, 0x9E3779B97F4A7C15 as a signed 64-bit number."""
-    return ((key * -7046029254386353131) >> 32) & mask
-
-
-@njit(cache=True, inline="always")
 def index_slot(index, key):
     """Where state key `key` is in the state index, or the empty slot where it goes: `index` is an open-addressing
     hash table (a power-of-two number of slots, each a key, -1 where empty, and its table row side by side: one
     cache line per lookup), probed linearly from the key's high bits times a Fibonacci constant (against a numba
     dict's hashing and locking)."""
     mask = index.shape[0] - 1
-    h = _hash(key, mask)
+    h = ((key * -7046029254386353131) >> 32) & mask  # 0x9E3779B97F4A7C15 as a signed 64-bit number
     while index[h, 0] != key and index[h, 0] != -1:
         h = (h + 1) & mask
     return h
@@ -265,71 +258,15 @@ def _row(index, dense, used, key, create, algo, pi, avg, allowed, ai):
 
 
 @njit(cache=True, inline="always")
-def _team_key(node, active, prog, N, M, mask_mode, comp_of, mstate, remaining, bstride):
-    """Team-Q: the key of the team's state (its progress, then per agent its node, + N once it can no longer
+def _team_row(node, active, prog, N, M, mask_mode, comp_of, mstate, remaining, bstride, index, dense, used, create,
+              algo, pi, avg, allowed):
+    """Team-Q: the row of the team's state (its progress, then per agent its node, + N once it can no longer
     act, and its mask state)."""
     key = prog
     for i in range(node.shape[0]):
         digit = node[i] if active[i] else node[i] + N
         key = (key * (2 * N) + digit) * M + _mask_key(i, mask_mode, comp_of, mstate, remaining, bstride)
-    return key
-
-
-@njit(cache=True, inline="always")
-def _team_row(key, create, index, dense, used, slots, T, Q, pi, avg, allowed):
-    """Team-Q: where the values of the team's state `key` are, and its table row: (row, row) in Q; with slots
-    (`_slot_tables`, slots.shape[0] > 1), (its slot in T, its row), the state found in the call's own
-    open-addressing table `slots` (key, row) and its values in T's row of the same slot, so that the slot's
-    line and the values' lines are read side by side (their addresses both follow from the key's hash) instead of
-    the row's after the index's; a state first met in this call is looked up in the index (created there when
-    `create`) and its row copied into T (`_flush` copies T back). (-1, -1) for a state never met."""
-    if slots.shape[0] <= 1:
-        r = _row(index, dense, used, key, create, TEAMQ, pi, avg, allowed, 0)
-        return r, r
-    mask = slots.shape[0] - 1
-    h = _hash(key, mask)
-    while slots[h, 0] != key and slots[h, 0] != -1:
-        h = (h + 1) & mask
-    if slots[h, 0] == key:
-        return h, slots[h, 1]
-    r = _row(index, dense, used, key, create, TEAMQ, pi, avg, allowed, 0)
-    if r < 0:
-        return -1, -1
-    slots[h, 0] = key
-    slots[h, 1] = r
-    for c in range(T.shape[1]):
-        T[h, c] = Q[r, c]
-    return h, r
-
-
-@njit(cache=True)
-def _slot_tables(slotted, Q):
-    """The call's Team-Q tables by slot (`_team_row`): `slots` (key, row; -1: empty), a power of two at least twice
-    Q's rows (the loop returns before it has more rows, so at most half full), and T (a row of values per slot,
-    filled when a state is first met), both advised to huge pages (`prefetch.advise_huge`: their reads at random
-    then miss the TLB far less); placeholders of one row when not `slotted`."""
-    if not slotted:
-        return np.full((1, 2), -1, np.int64), np.zeros((1, 1))
-    width = 16
-    while width < 2 * Q.shape[0]:
-        width *= 2
-    slots, T = np.empty((width, 2), np.int64), np.empty((width, Q.shape[1]))
-    advise_huge(slots)  # before the pages are first touched: huge pages for both (`prefetch.advise_huge`)
-    advise_huge(T)
-    for h in range(width):
-        slots[h, 0] = -1
-        slots[h, 1] = -1
-    return slots, T
-
-
-@njit(cache=True)
-def _flush(slots, T, Q):
-    """Copy the values of every state met in this call from T back into its row of Q (`_team_row`)."""
-    for h in range(slots.shape[0]):
-        if slots[h, 0] >= 0:
-            r = slots[h, 1]
-            for c in range(Q.shape[1]):
-                Q[r, c] = T[h, c]
+    return _row(index, dense, used, key, create, algo, pi, avg, allowed, 0)
 
 
 @njit(cache=True, inline="always")
@@ -351,24 +288,16 @@ def _peek(index, dense, key):
 
 @njit(cache=True, inline="always")
 def _prefetch_rows(algo, node, acts, active, succ, prog, N, P, M, mask_mode, comp_of, mstate, remaining, bstride,
-                   index, dense, Q, pi, slots, T):
+                   index, dense, Q, pi):
     """Right after the actions are chosen: the rows of the state they lead to, as far as it is known now (each
     agent at its action's node, the progress and the masks as they are), looked up and their lines prefetched, so
     that these misses overlap the step's work (`amarlc.marl.prefetch`); a guess that turns out wrong (the
-    progress or the masks changed, a passage's other gate) costs a cache line, and changes no value. Team-Q with
-    slots (`_team_row`): the key's first slot and its values' lines at once, with no read to wait for."""
+    progress or the masks changed, a passage's other gate) costs a cache line, and changes no value."""
     if algo == TEAMQ:
         key = prog
         for i in range(node.shape[0]):
             digit = succ[i, node[i], acts[i]] if active[i] else node[i] + N
             key = (key * (2 * N) + digit) * M + _mask_key(i, mask_mode, comp_of, mstate, remaining, bstride)
-        if slots.shape[0] > 1:
-            h = _hash(key, slots.shape[0] - 1)
-            prefetch(slots, h, 0)
-            for c in range(0, T.shape[1], 8):
-                prefetch(T, h, c)
-            prefetch(T, h, T.shape[1] - 1)
-            return
         r = _peek(index, dense, key)
         if r >= 0:  # a joint row spans several lines
             for c in range(0, Q.shape[1], 8):
@@ -502,12 +431,11 @@ def _fixed_tables(succ, gate, mask_mode, allowed_tab, comp_of, col_of, remaining
 
 @njit(cache=True, inline="always")
 def _rows(algo, node, active, prog, N, P, M, mask_mode, comp_of, mstate, remaining, bstride, index, dense, used, create,
-          pi, avg, allowed, rows, trow, slots, T, Q):
-    """The learners' rows of the current state (Team-Q: the team's, where its values are in rows[0] and its row in
-    trow[0], `_team_row`; else each agent's), created when `create`."""
+          pi, avg, allowed, rows):
+    """The learners' rows of the current state (Team-Q: the team's; else each agent's), created when `create`."""
     if algo == TEAMQ:
-        key = _team_key(node, active, prog, N, M, mask_mode, comp_of, mstate, remaining, bstride)
-        rows[0], trow[0] = _team_row(key, create, index, dense, used, slots, T, Q, pi, avg, allowed)
+        rows[0] = _team_row(node, active, prog, N, M, mask_mode, comp_of, mstate, remaining, bstride, index, dense,
+                            used, create, algo, pi, avg, allowed)
     else:
         for i in range(node.shape[0]):
             rows[i] = _agent_row(i, node, prog, P, M, mask_mode, comp_of, mstate, remaining, bstride, index, dense,
@@ -516,11 +444,11 @@ def _rows(algo, node, active, prog, N, P, M, mask_mode, comp_of, mstate, remaini
 
 @njit(cache=True, inline="always")
 def _choose(algo, Q, pi, rows, allowed, active, acts, acted, reward, eps, exploit_copied, copied, learn, K, joint,
-            jn, rng, Qt, trow):
-    """Every agent's action (Team-Q: the joint action, its values in Qt; `joint`, `jn`: its allowed joint actions,
-    `teamq.choose_list`; trow[0] its row); `acted`: who acts in this step; rewards reset."""
+            jn, rng):
+    """Every agent's action (Team-Q: the joint action; `joint`, `jn`: its allowed joint actions, `teamq.choose_list`);
+    `acted`: who acts in this step; rewards reset."""
     if algo == TEAMQ:
-        ja = teamq.choose_list(Qt, rows[0], allowed, 0.0 if exploit_copied and 0 <= trow[0] < copied else eps, K,
+        ja = teamq.choose_list(Q, rows[0], allowed, 0.0 if exploit_copied and 0 <= rows[0] < copied else eps, K,
                                joint, jn, rng)
         for i in range(acts.shape[0]):
             acts[i] = ja % K
@@ -651,19 +579,20 @@ def _finish_step(complete, acted, active, reward, complete_reward, total_reward)
 
 
 @njit(cache=True, inline="always")
-def _learn_team(learn, finished, Q, Qt, pi, avg, rows, rows2, trow, acts, reward, allowed2, key, slots, T, index,
-                dense, used, alpha, gamma, K, joint, jn):
-    """Team-Q's learning update after a step: the row of the team's new state `key` (created when first met, unless
-    the episode is over; `_team_row`), one joint update of the values in Qt (which lists the new state's joint
-    actions), and the new row becomes the current one."""
-    rows2[0], trow[0] = _team_row(key, learn and not finished, index, dense, used, slots, T, Q, pi, avg, allowed2)
+def _learn_team(learn, finished, Q, pi, avg, rows, rows2, acts, reward, allowed2, node, active, prog, N, M, mask_mode,
+                comp_of, mstate, remaining, bstride, index, dense, used, alpha, gamma, K, joint, jn):
+    """Team-Q's learning update after a step: the row of the team's new state (created when first met, unless
+    the episode is over), one joint update (which lists the new state's joint actions), and the new row becomes
+    the current one."""
+    rows2[0] = _team_row(node, active, prog, N, M, mask_mode, comp_of, mstate, remaining, bstride, index, dense,
+                         used, learn and not finished, TEAMQ, pi, avg, allowed2)
     if learn:
         a = 0
         scale = 1
         for i in range(acts.shape[0]):
             a += acts[i] * scale
             scale *= K
-        teamq.update_list(Qt, rows[0], a, _sum(reward), rows2[0], allowed2, finished, alpha, gamma, K, joint, jn)
+        teamq.update_list(Q, rows[0], a, _sum(reward), rows2[0], allowed2, finished, alpha, gamma, K, joint, jn)
     else:
         jn[1] = 0
     rows[0] = rows2[0]
@@ -786,19 +715,11 @@ def run_episodes(world, masks, keys, learner, schedule, watch, seed, e0, e1, met
     # lines cost more to prefetch, and below that the machine's own caching did better: bench/runner.py)
     prefetching = Q.shape[0] * Q.shape[1] >= 1 << 16 if algo != TEAMQ else used[0] * Q.shape[1] >= 1 << 20
     prefetch_next = prefetching and algo != TEAMQ and dense.shape[0] > 1 and dense.shape[0] >= 1 << 16
-    # Team-Q's prefetched tables by slot (`_team_row`), where the call can take as many agent-steps as slots
-    slots, T = _slot_tables(algo == TEAMQ and prefetching and dense.shape[0] <= 1
-                            and (e1 - e0) * n * s.max_steps >= 4 * Q.shape[0], Q)
-    slotted = slots.shape[0] > 1
-    Qt = T if slotted else Q
-    trow = np.zeros(1, np.int64)  # Team-Q: the current state's row (rows[0]: where its values are)
     block, seeds, rng = np.zeros((mt.BLOCK, mt.N), np.uint32), np.zeros(mt.BLOCK, np.int64), \
         np.zeros(mt.STATE, np.uint32)
     wolf_steps = wolf.step_table(s.delta_win, s.delta_lose, K)  # WoLF-PHC's policy steps delta / (|M(s)| - 1)
     for e in range(e0, e1):
         if learn and (used[0] + margin > Q.shape[0] or 2 * (used[1] + margin) > index.shape[0]):
-            if slotted and learn:
-                _flush(slots, T, Q)
             return e  # the tables or the index must grow first
         slot = (e - e0) % mt.BLOCK  # the generator as np.random.seed(episode_seed(seed, e)) leaves it (`mt`)
         if slot == 0:
@@ -821,16 +742,16 @@ def run_episodes(world, masks, keys, learner, schedule, watch, seed, e0, e1, met
         _allowed_all(node, active, succ, gate, mask_mode, allowed_tab, comp_of, col_of, mstate, remaining, live,
                      route_source, route_target, must_move, L, veto, allowed, fixed, fixed_allowed)
         _rows(algo, node, active, prog, N, P, M, mask_mode, comp_of, mstate, remaining, bstride, index, dense, used,
-              learn, pi, avg, allowed, rows, trow, slots, T, Q)
+              learn, pi, avg, allowed, rows)
         jn[1] = 0  # the joint actions are listed when first needed
         cond_prog, cond_value, cond_dirty = -1, False, True  # dirty: something the condition reads has changed
         checked = False  # whether the bounds were checked in this episode (`_over`)
         while t < s.max_steps:
             _choose(algo, Q, pi, rows, allowed, active, acts, acted, reward, eps, exploit_copied, copied, learn, K,
-                    joint, jn, rng, Qt, trow)
+                    joint, jn, rng)
             if prefetching:
                 _prefetch_rows(algo, node, acts, active, succ, prog, N, P, M, mask_mode, comp_of, mstate, remaining,
-                               bstride, index, dense, Q, pi, slots, T)
+                               bstride, index, dense, Q, pi)
             for i in range(n):  # every acting agent steps, in index order
                 if not acted[i]:
                     continue
@@ -882,9 +803,9 @@ def run_episodes(world, masks, keys, learner, schedule, watch, seed, e0, e1, met
             _allowed_all(node, active, succ, gate, mask_mode, allowed_tab, comp_of, col_of, mstate, remaining, live,
                          route_source, route_target, must_move, L, veto, allowed_next, fixed, fixed_allowed)
             if algo == TEAMQ:
-                key = _team_key(node, active, prog, N, M, mask_mode, comp_of, mstate, remaining, bstride)
-                _learn_team(learn, finished, Q, Qt, pi, avg, rows, rows2, trow, acts, reward, allowed_next, key, slots,
-                            T, index, dense, used, alpha, s.gamma, K, joint, jn)
+                _learn_team(learn, finished, Q, pi, avg, rows, rows2, acts, reward, allowed_next, node, active, prog, N,
+                            M, mask_mode, comp_of, mstate, remaining, bstride, index, dense, used, alpha, s.gamma, K,
+                            joint, jn)
             else:
                 _next_rows(algo, learn, finished, rows2, acted, active, node, prog, P, M, mask_mode, comp_of, mstate,
                            remaining, bstride, index, dense, used, pi, avg, allowed_next)
@@ -902,11 +823,7 @@ def run_episodes(world, masks, keys, learner, schedule, watch, seed, e0, e1, met
         _record(metrics, e - e0, steps, t, left, totals, risk_q, collected, visits, need, complete, violated, depleted,
                 damaged, total_reward)
         if alarmed and stop_on_alarm:
-            if slotted and learn:
-                _flush(slots, T, Q)
             return e + 1
-    if slotted and learn:
-        _flush(slots, T, Q)
     return e1
 
 

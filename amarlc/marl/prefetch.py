@@ -11,8 +11,6 @@ reads hits. A hint changes no value: a wrong guess costs a line of cache, nothin
 
 from __future__ import annotations
 
-import sys
-
 from llvmlite import ir
 from numba import types
 from numba.core import cgutils
@@ -62,34 +60,3 @@ def prefetch1(typingctx, arr, i):
         return context.get_dummy_value()
 
     return types.void(arr, i), codegen
-
-
-MADV_HUGEPAGE = 14  # Linux's madvise advice: back the range with transparent huge pages where the kernel can
-
-
-@intrinsic
-def advise_huge(typingctx, arr):
-    """Ask Linux to back an array's memory with 2 MB pages (madvise MADV_HUGEPAGE on the whole 2 MB pages inside
-    it), before its pages are first touched: a table read at random then misses the TLB far less (on this
-    project's virtual machine random reads over a 52 MB array ran about twice as fast). A hint like a prefetch:
-    no value changes, and where the kernel has no huge pages or refuses, nothing happens. Elsewhere than on Linux
-    it is a no-op. Returns madvise's result (0: advised, or nothing to advise: no whole 2 MB page; -1: refused)."""
-    if not isinstance(arr, types.Array):
-        return None
-    linux = sys.platform.startswith("linux")
-
-    def codegen(context, builder, sig, args):
-        i64, i32 = ir.IntType(64), ir.IntType(32)
-        if not linux:
-            return i32(-1)
-        ary = context.make_array(sig.args[0])(context, builder, args[0])
-        start = builder.ptrtoint(ary.data, i64)
-        nbytes = builder.mul(ary.nitems, i64(context.get_abi_sizeof(context.get_data_type(sig.args[0].dtype))))
-        page = (1 << 21) - 1
-        lo = builder.and_(builder.add(start, i64(page)), i64(~page))
-        hi = builder.and_(builder.add(start, nbytes), i64(~page))
-        fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(i32, [i64, i64, i32]), "madvise")
-        length = builder.select(builder.icmp_unsigned(">", hi, lo), builder.sub(hi, lo), i64(0))  # 0: a no-op
-        return builder.call(fn, [lo, length, i32(MADV_HUGEPAGE)])
-
-    return types.int32(arr), codegen

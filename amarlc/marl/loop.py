@@ -230,11 +230,9 @@ def index_slot(index, key):
 
 
 @njit(cache=True, inline="always")
-def _row(index, dense, used, key, create, algo, pi, avg, allowed, ai, compact):
+def _row(index, dense, used, key, create, algo, pi, avg, allowed, ai):
     """The table row of a state key; a new row when `create` (else -1 for a state never met). `used`: rows used,
-    then keys in the index; WoLF-PHC's policies start uniform over allowed[ai]. With a `compact` index (Team-Q's
-    large tables, `_compact_index`), it is probed instead of the index (a quarter of its bytes); a new key goes into
-    both. Where the keys are few enough
+    then keys in the index; WoLF-PHC's policies start uniform over allowed[ai]. Where the keys are few enough
     (`_dense_rows`), `dense` holds every key's row (-1: none) and is read instead of the index (no probing, and a
     quarter of its bytes: fewer misses); a new row goes into both."""
     if dense.shape[0] > 1:
@@ -243,15 +241,6 @@ def _row(index, dense, used, key, create, algo, pi, avg, allowed, ai, compact):
             return r
         h = index_slot(index, key)
         dense[key] = used[0]
-    elif compact.shape[0] > 1:
-        c = index_slot(compact, key)
-        if compact[c, 0] == key:
-            return compact[c, 1]
-        if not create:
-            return -1
-        h = index_slot(index, key)
-        compact[c, 0] = key
-        compact[c, 1] = used[0]
     else:
         h = index_slot(index, key)
         if index[h, 0] == key:
@@ -270,39 +259,36 @@ def _row(index, dense, used, key, create, algo, pi, avg, allowed, ai, compact):
 
 @njit(cache=True, inline="always")
 def _team_row(node, active, prog, N, M, mask_mode, comp_of, mstate, remaining, bstride, index, dense, used, create,
-              algo, pi, avg, allowed, compact):
+              algo, pi, avg, allowed):
     """Team-Q: the row of the team's state (its progress, then per agent its node, + N once it can no longer
     act, and its mask state)."""
     key = prog
     for i in range(node.shape[0]):
         digit = node[i] if active[i] else node[i] + N
         key = (key * (2 * N) + digit) * M + _mask_key(i, mask_mode, comp_of, mstate, remaining, bstride)
-    return _row(index, dense, used, key, create, algo, pi, avg, allowed, 0, compact)
+    return _row(index, dense, used, key, create, algo, pi, avg, allowed, 0)
 
 
 @njit(cache=True, inline="always")
 def _agent_row(i, node, prog, P, M, mask_mode, comp_of, mstate, remaining, bstride, index, dense, used, create, algo,
-               pi, avg, allowed, compact):
+               pi, avg, allowed):
     """IQL, WoLF-PHC: the row of agent i's state (its node, the team's progress, its mask state, itself)."""
     key = ((node[i] * P + prog) * M + _mask_key(i, mask_mode, comp_of, mstate, remaining, bstride)) * node.shape[0] + i
-    return _row(index, dense, used, key, create, algo, pi, avg, allowed, i, compact)
+    return _row(index, dense, used, key, create, algo, pi, avg, allowed, i)
 
 
 @njit(cache=True, inline="always")
-def _peek(index, dense, key, compact):
+def _peek(index, dense, key):
     """The row of a state key, -1 for none (`_row` without creating one)."""
     if dense.shape[0] > 1:
         return dense[key]
-    if compact.shape[0] > 1:
-        c = index_slot(compact, key)
-        return compact[c, 1] if compact[c, 0] == key else -1
     h = index_slot(index, key)
     return index[h, 1] if index[h, 0] == key else -1
 
 
 @njit(cache=True, inline="always")
 def _prefetch_rows(algo, node, acts, active, succ, prog, N, P, M, mask_mode, comp_of, mstate, remaining, bstride,
-                   index, dense, Q, pi, compact):
+                   index, dense, Q, pi):
     """Right after the actions are chosen: the rows of the state they lead to, as far as it is known now (each
     agent at its action's node, the progress and the masks as they are), looked up and their lines prefetched, so
     that these misses overlap the step's work (`amarlc.marl.prefetch`); a guess that turns out wrong (the
@@ -312,7 +298,7 @@ def _prefetch_rows(algo, node, acts, active, succ, prog, N, P, M, mask_mode, com
         for i in range(node.shape[0]):
             digit = succ[i, node[i], acts[i]] if active[i] else node[i] + N
             key = (key * (2 * N) + digit) * M + _mask_key(i, mask_mode, comp_of, mstate, remaining, bstride)
-        r = _peek(index, dense, key, compact)
+        r = _peek(index, dense, key)
         if r >= 0:  # a joint row spans several lines
             for c in range(0, Q.shape[1], 8):
                 prefetch(Q, r, c)
@@ -324,7 +310,7 @@ def _prefetch_rows(algo, node, acts, active, succ, prog, N, P, M, mask_mode, com
             v = succ[i, node[i], acts[i]]
             m = _mask_key(i, mask_mode, comp_of, mstate, remaining, bstride)
             key = ((v * P + prog) * M + m) * node.shape[0] + i
-            r = _peek(index, dense, key, compact)
+            r = _peek(index, dense, key)
             if r >= 0:
                 prefetch(Q, r, 0)
                 if algo == WOLF:
@@ -369,27 +355,6 @@ def _dense_rows(algo, n, N, P, M, index, steps):
         if index[h, 0] >= 0:
             dense[index[h, 0]] = index[h, 1]
     return dense
-
-
-@njit(cache=True)
-def _compact_index(build, index, used, rows):
-    """Team-Q's large tables (`build`): the index's keys and rows as int32 pairs in a table at most half full however
-    many of its `rows` the call fills (a power of two at least twice the keys it can then hold), probed by
-    `index_slot` like the index: a quarter of the bytes of the index (two int64 a slot, and at most a quarter full
-    after it grows), so more of it stays in the caches. Built once per call, from the index; a placeholder of one
-    slot when not `build`."""
-    if not build:
-        return np.full((1, 2), -1, np.int32)
-    width = 16
-    while width < 2 * (used[1] + rows - used[0]):
-        width *= 2
-    compact = np.full((width, 2), -1, np.int32)
-    for h in range(index.shape[0]):
-        if index[h, 0] >= 0:
-            c = index_slot(compact, index[h, 0])
-            compact[c, 0] = index[h, 0]
-            compact[c, 1] = index[h, 1]
-    return compact
 
 
 @njit(cache=True, inline="always")
@@ -466,15 +431,15 @@ def _fixed_tables(succ, gate, mask_mode, allowed_tab, comp_of, col_of, remaining
 
 @njit(cache=True, inline="always")
 def _rows(algo, node, active, prog, N, P, M, mask_mode, comp_of, mstate, remaining, bstride, index, dense, used, create,
-          pi, avg, allowed, rows, compact):
+          pi, avg, allowed, rows):
     """The learners' rows of the current state (Team-Q: the team's; else each agent's), created when `create`."""
     if algo == TEAMQ:
         rows[0] = _team_row(node, active, prog, N, M, mask_mode, comp_of, mstate, remaining, bstride, index, dense,
-                            used, create, algo, pi, avg, allowed, compact)
+                            used, create, algo, pi, avg, allowed)
     else:
         for i in range(node.shape[0]):
             rows[i] = _agent_row(i, node, prog, P, M, mask_mode, comp_of, mstate, remaining, bstride, index, dense,
-                                 used, create, algo, pi, avg, allowed, compact)
+                                 used, create, algo, pi, avg, allowed)
 
 
 @njit(cache=True, inline="always")
@@ -615,12 +580,12 @@ def _finish_step(complete, acted, active, reward, complete_reward, total_reward)
 
 @njit(cache=True, inline="always")
 def _learn_team(learn, finished, Q, pi, avg, rows, rows2, acts, reward, allowed2, node, active, prog, N, M, mask_mode,
-                comp_of, mstate, remaining, bstride, index, dense, used, alpha, gamma, K, joint, jn, compact):
+                comp_of, mstate, remaining, bstride, index, dense, used, alpha, gamma, K, joint, jn):
     """Team-Q's learning update after a step: the row of the team's new state (created when first met, unless
     the episode is over), one joint update (which lists the new state's joint actions), and the new row becomes
     the current one."""
     rows2[0] = _team_row(node, active, prog, N, M, mask_mode, comp_of, mstate, remaining, bstride, index, dense,
-                         used, learn and not finished, TEAMQ, pi, avg, allowed2, compact)
+                         used, learn and not finished, TEAMQ, pi, avg, allowed2)
     if learn:
         a = 0
         scale = 1
@@ -635,7 +600,7 @@ def _learn_team(learn, finished, Q, pi, avg, rows, rows2, acts, reward, allowed2
 
 @njit(cache=True, inline="always")
 def _next_rows(algo, learn, finished, rows2, acted, active, node, prog, P, M, mask_mode, comp_of, mstate, remaining,
-               bstride, index, dense, used, pi, avg, allowed2, compact):
+               bstride, index, dense, used, pi, avg, allowed2):
     """IQL, WoLF-PHC: per agent that acted, the row of its new state (created when first met; none when it can no
     longer act: its update is terminal). Every agent's row is looked up before any update (`_learn_agents`;
     agents' rows are their own, so the order changes nothing): the lookups, and then the reads of the rows they
@@ -645,7 +610,7 @@ def _next_rows(algo, learn, finished, rows2, acted, active, node, prog, P, M, ma
             continue
         if not (finished or not active[i]):
             rows2[i] = _agent_row(i, node, prog, P, M, mask_mode, comp_of, mstate, remaining, bstride, index, dense,
-                                  used, learn, algo, pi, avg, allowed2, compact)
+                                  used, learn, algo, pi, avg, allowed2)
         else:
             rows2[i] = -1
 
@@ -750,12 +715,6 @@ def run_episodes(world, masks, keys, learner, schedule, watch, seed, e0, e1, met
     # lines cost more to prefetch, and below that the machine's own caching did better: bench/runner.py)
     prefetching = Q.shape[0] * Q.shape[1] >= 1 << 16 if algo != TEAMQ else used[0] * Q.shape[1] >= 1 << 20
     prefetch_next = prefetching and algo != TEAMQ and dense.shape[0] > 1 and dense.shape[0] >= 1 << 16
-    # Team-Q's prefetched tables: a compact copy of the index (`_compact_index`) where the keys fit in an int32 and
-    # the call can take as many agent-steps as the index has slots (enough to pay for building it)
-    compact = _compact_index(algo == TEAMQ and prefetching and dense.shape[0] <= 1 and Q.shape[0] < 1 << 30
-                             and P * float(2 * N * M) ** n < 2.0 ** 31
-                             and (e1 - e0) * n * s.max_steps >= index.shape[0],
-                             index, used, Q.shape[0])
     block, seeds, rng = np.zeros((mt.BLOCK, mt.N), np.uint32), np.zeros(mt.BLOCK, np.int64), \
         np.zeros(mt.STATE, np.uint32)
     wolf_steps = wolf.step_table(s.delta_win, s.delta_lose, K)  # WoLF-PHC's policy steps delta / (|M(s)| - 1)
@@ -783,7 +742,7 @@ def run_episodes(world, masks, keys, learner, schedule, watch, seed, e0, e1, met
         _allowed_all(node, active, succ, gate, mask_mode, allowed_tab, comp_of, col_of, mstate, remaining, live,
                      route_source, route_target, must_move, L, veto, allowed, fixed, fixed_allowed)
         _rows(algo, node, active, prog, N, P, M, mask_mode, comp_of, mstate, remaining, bstride, index, dense, used,
-              learn, pi, avg, allowed, rows, compact)
+              learn, pi, avg, allowed, rows)
         jn[1] = 0  # the joint actions are listed when first needed
         cond_prog, cond_value, cond_dirty = -1, False, True  # dirty: something the condition reads has changed
         checked = False  # whether the bounds were checked in this episode (`_over`)
@@ -792,7 +751,7 @@ def run_episodes(world, masks, keys, learner, schedule, watch, seed, e0, e1, met
                     joint, jn, rng)
             if prefetching:
                 _prefetch_rows(algo, node, acts, active, succ, prog, N, P, M, mask_mode, comp_of, mstate, remaining,
-                               bstride, index, dense, Q, pi, compact)
+                               bstride, index, dense, Q, pi)
             for i in range(n):  # every acting agent steps, in index order
                 if not acted[i]:
                     continue
@@ -846,10 +805,10 @@ def run_episodes(world, masks, keys, learner, schedule, watch, seed, e0, e1, met
             if algo == TEAMQ:
                 _learn_team(learn, finished, Q, pi, avg, rows, rows2, acts, reward, allowed_next, node, active, prog, N,
                             M, mask_mode, comp_of, mstate, remaining, bstride, index, dense, used, alpha, s.gamma, K,
-                            joint, jn, compact)
+                            joint, jn)
             else:
                 _next_rows(algo, learn, finished, rows2, acted, active, node, prog, P, M, mask_mode, comp_of, mstate,
-                           remaining, bstride, index, dense, used, pi, avg, allowed_next, compact)
+                           remaining, bstride, index, dense, used, pi, avg, allowed_next)
                 _learn_agents(algo, learn, finished, Q, pi, avg, count, rows, rows2, acts, acted, active, reward,
                               allowed, allowed_next, alpha, s.gamma, wolf_steps)
             if algo == WOLF:

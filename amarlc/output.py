@@ -408,9 +408,10 @@ def write_atomic(path: Path, data: bytes | str) -> None:
     _fsync_folder(path.parent)
 
 
-def npz_bytes(arrays: dict, compress: bool = True) -> bytes:
+def npz_bytes(arrays: dict, compress: bool = True, level: int | None = None) -> bytes:
     """An .npz with fixed timestamps, so the same arrays give the same bytes (stored uncompressed
-    when `compress` is False: checkpoints are written often and read once)."""
+    when `compress` is False: checkpoints are written often and read once); `level`: zlib's (1-9;
+    None, its default: 6)."""
     import io
     import zipfile
 
@@ -424,5 +425,5 @@ def npz_bytes(arrays: dict, compress: bool = True) -> bytes:
             info.compress_type = method
             data = io.BytesIO()
             np.lib.format.write_array(data, np.asarray(arrays[name]), allow_pickle=False)
-            zf.writestr(info, data.getvalue())
+            zf.writestr(info, data.getvalue(), compresslevel=level if compress else None)
     return buf.getvalue()

@@ -38,6 +38,11 @@ for the loop and the plain loop), which other work on a shared machine distorts 
 wall clock (the start-up of `amarlc train` varies by seconds under load, more than the ten thousand
 episodes between --from and --to take); `--wall` uses the wall clock instead.
 
+`--levels` (alone: no other table) prints, per row, the CPU seconds and the size of the final tables' file
+(`tables/seed-K.npz` of one seed of `--to` episodes: its tables, metrics and seed) stored uncompressed and at zlib
+levels 1, 2, 3 and 6 (the default), the least of three builds each, every array read back checked against the
+default level's: what `run.TABLES_LEVEL` was chosen by.
+
 `--seeds-table` (or `--seeds-only`, without the table above) adds, per world and algorithm of `--seeds-algo`
 (default IQL and Team-Q), `amarlc train --seeds N` under strict masks one seed after another, in two processes
 (`--jobs 2`) and as one batch in two threads (`--jobs 2 --batch`), for each SEEDSxEPISODES of `--seeds-runs`
@@ -456,6 +461,7 @@ def main() -> None:
     ap.add_argument("--seeds-only", action="store_true", help="only the seeds tables (no rates table)")
     ap.add_argument("--seeds-repeats", type=int, default=2, help="the seeds table's runs: the least of so many")
     ap.add_argument("--wall", action="store_true", help="wall-clock seconds instead of CPU seconds")
+    ap.add_argument("--levels", action="store_true", help="only the final tables' compression levels table")
     args = ap.parse_args()
     global CLOCK
     if args.wall:
@@ -466,6 +472,9 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="amarlc-bench-") as d:
         tmp = Path(d)
         masks_of = {name: compile_masks(mission, tmp) for name, mission in missions.items()}
+        if args.levels:
+            levels_table(missions, masks_of, algos, args.last)
+            return
         if not args.seeds_only:
             rates_table(args, missions, masks_of, algos, tmp)
         if args.seeds_table or args.seeds_only:
@@ -495,8 +504,8 @@ def rates_table(args, missions: dict[str, str], masks_of: dict[str, str], algos,
           "of the rounds]; ratios: best / best (median / median); load average at the row's start and end "
           f"(1, 5, 15 minutes). Start: load {load()}")
     print("| world | algorithm | masks | end to end | loop only | plain loop | end to end / plain | loop / plain "
-          "| load |")
-    print("|---|---|---|---:|---:|---:|---:|---:|---|")
+          "| end to end / loop | load |")
+    print("|---|---|---|---:|---:|---:|---:|---:|---:|---|")
     for name, mission in missions.items():
         masks = masks_of[name]
         for mode in ("strict", "none"):
@@ -508,8 +517,47 @@ def rates_table(args, missions: dict[str, str], masks_of: dict[str, str], algos,
                                                algo, args, tmp)
                 print(f"| {name} | {algo} | {mode} | {e2e.cell(1e6, 'M', 2)} | {loop.cell(1e6, 'M', 2)} "
                       f"| {plain.cell(1e3, 'k', 0)} | {e2e.best / plain.best:.1f}x ({e2e.median / plain.median:.1f}x) "
-                      f"| {loop.best / plain.best:.1f}x ({loop.median / plain.median:.1f}x) | {before} -> {load()} |",
+                      f"| {loop.best / plain.best:.1f}x ({loop.median / plain.median:.1f}x) "
+                      f"| {e2e.best / loop.best:.2f} | {before} -> {load()} |",
                       flush=True)
+    print(f"End: load {load()}")
+
+
+LEVELS = (("stored", False, None), ("1", True, 1), ("2", True, 2), ("3", True, 3), ("6 (default)", True, None))
+
+
+def levels_table(missions: dict[str, str], masks_of: dict[str, str], algos, episodes: int) -> None:
+    """The final tables' file of one seed of `episodes` episodes per row, stored and at zlib's levels: CPU seconds to
+    build it (the least of 3) and its size; every array read back must be the default level's."""
+    import io
+
+    from amarlc.output import npz_bytes
+
+    print(f"The final tables' file (tables/seed-0.npz, {episodes:,} episodes: tables, metrics, seed): CPU seconds to "
+          f"build it, the least of 3, and MB. Start: load {load()}")
+    print("| world | algorithm | masks | " + " | ".join(name for name, _, _ in LEVELS) + " |")
+    print("|---|---|---|" + "---:|" * len(LEVELS))
+    for name, mission in missions.items():
+        for mode in ("strict", "none"):
+            w = run.set_up(mission, masks_of[name] if mode == "strict" else None, mode).world
+            for algo in algos:
+                t = Tables(algo, width_of(w, algo))
+                m = np.zeros((episodes, len(metric_columns(w))))
+                run_chunk(loop_inputs(w, algo, TrainConfig(episodes=episodes)), t, 0, 0, episodes, True, m)
+                arrays = {**t.arrays(), "metrics": m, "seed": np.array(0)}
+                reference = npz_bytes(arrays)
+                cells = []
+                for _, compress, level in LEVELS:
+                    best = float("inf")
+                    for _ in range(3):
+                        c0 = time.process_time()
+                        data = npz_bytes(arrays, compress, level)
+                        best = min(best, time.process_time() - c0)
+                    with np.load(io.BytesIO(data)) as z, np.load(io.BytesIO(reference)) as r:
+                        assert sorted(z.files) == sorted(r.files)
+                        assert all(z[k].dtype == r[k].dtype and np.array_equal(z[k], r[k]) for k in r.files)
+                    cells.append(f"{best:.3f} s, {len(data) / 1e6:.1f} MB")
+                print(f"| {name} | {algo} | {mode} | " + " | ".join(cells) + " |", flush=True)
     print(f"End: load {load()}")
 
 

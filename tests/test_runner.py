@@ -357,13 +357,111 @@ def test_a_run_stopped_after_a_checkpoint_resumes_exactly(tmp_path, algo):
 
     with pytest.raises(_Killed):
         run.train_seed(cut, 0, kill, chunk=37)
-    checkpoint = cut / "checkpoints" / "seed-0.npz"
+    checkpoint, metrics = run.checkpoint_paths(cut, 0)
     with np.load(checkpoint) as z:
-        assert int(z["episode"]) == 111 and len(z["metrics"]) == 111
+        assert int(z["episode"]) == 111 and "metrics" not in z.files
+    assert metrics.stat().st_size == 111 * len(run.metric_columns(setup.world)) * 8
     assert not (cut / "tables" / "seed-0.npz").exists()
     run.train(cut, [0])
     assert _files(cut) == _files(whole)
-    assert not checkpoint.exists()
+    assert not checkpoint.exists() and not metrics.exists()
+
+
+def _stopped_after(folder, episodes, at, chunk):
+    """A seed of MAP_B without masks trained in `folder` and stopped right after its checkpoint at episode `at`."""
+    run.start(folder, run.set_up(MAP_B, None, "none"), "iql", TrainConfig(episodes=episodes, checkpoint_seconds=0),
+              [0], False)
+
+    def kill(seed, e):
+        if e == at:
+            raise _Killed
+
+    with pytest.raises(_Killed):
+        run.train_seed(folder, 0, kill, chunk=chunk)
+
+
+def test_checkpoints_do_not_grow_with_the_episodes(tmp_path):
+    """A checkpoint holds the tables and the next episode, not the metrics so far: those are added to
+    checkpoints/seed-K.metrics, each checkpoint the rows since the one before, and are the run's own."""
+    whole, cut = tmp_path / "whole", tmp_path / "cut"
+    run.start(whole, run.set_up(MAP_B, None, "none"), "iql", TrainConfig(episodes=400), [0], False)
+    m = run.train_seed(whole, 0)
+    seen = {}
+
+    def note(seed, e):
+        ck, metrics = run.checkpoint_paths(cut, 0)
+        if 0 < e < 400:
+            with np.load(ck) as z:
+                seen[e] = (sorted(z.files), metrics.stat().st_size, run.read_checkpoint_metrics(metrics, e, m.shape[1]))
+
+    run.start(cut, run.set_up(MAP_B, None, "none"), "iql", TrainConfig(episodes=400, checkpoint_seconds=0), [0],
+              False)
+    run.train_seed(cut, 0, note, chunk=50)
+    assert sorted(seen) == [50, 100, 150, 200, 250, 300, 350]
+    assert {tuple(files) for files, _, _ in seen.values()} == {("Q", "episode", "row", "state_key")}
+    for e, (_, size, rows) in seen.items():
+        assert size == e * m.shape[1] * 8 and np.array_equal(rows, m[:e])
+
+
+def test_a_run_killed_while_adding_to_its_checkpoint_metrics_resumes_exactly(tmp_path):
+    """Killed after the metrics' rows of a chunk were written and before the checkpoint counting them: the rows
+    past the checkpoint's count are not the run's; resumed, every file is the uninterrupted run's."""
+    whole, cut = tmp_path / "whole", tmp_path / "cut"
+    run.start(whole, run.set_up(MAP_B, None, "none"), "iql", TrainConfig(episodes=150, checkpoint_seconds=0), [0],
+              False)
+    run.train(whole, [0])
+    _stopped_after(cut, 150, 111, 37)
+    _, metrics = run.checkpoint_paths(cut, 0)
+    with open(metrics, "ab") as f:
+        f.write(np.full((20, len(run.metric_columns(run.read_run(cut)[1]))), 7.0).tobytes() + b"\x01\x02")
+    run.train(cut, [0])
+    assert _files(cut) == _files(whole)
+
+
+def test_a_checkpoint_with_its_metrics_inside_still_resumes(tmp_path):
+    """A checkpoint written before checkpoints/seed-K.metrics (the metrics so far inside it) resumes exactly."""
+    whole, cut = tmp_path / "whole", tmp_path / "cut"
+    run.start(whole, run.set_up(MAP_B, None, "none"), "iql", TrainConfig(episodes=150, checkpoint_seconds=0), [0],
+              False)
+    run.train(whole, [0])
+    _stopped_after(cut, 150, 74, 37)
+    ck, metrics = run.checkpoint_paths(cut, 0)
+    cols = len(run.metric_columns(run.read_run(cut)[1]))
+    with np.load(ck) as z:
+        old = {k: z[k] for k in z.files} | {"metrics": run.read_checkpoint_metrics(metrics, 74, cols)}
+    ck.write_bytes(run.npz(old, False))
+    metrics.unlink()
+    run.train(cut, [0])
+    assert _files(cut) == _files(whole)
+
+
+def test_a_checkpoint_whose_metrics_are_short_is_refused(tmp_path):
+    _stopped_after(tmp_path / "cut", 150, 74, 37)
+    _, metrics = run.checkpoint_paths(tmp_path / "cut", 0)
+    metrics.write_bytes(metrics.read_bytes()[:-8])
+    with pytest.raises(run.RunError, match="73 episodes' metrics, the checkpoint beside it 74"):
+        run.train(tmp_path / "cut", [0])
+
+
+def test_the_final_tables_are_compressed_at_level_1_and_hold_the_same_arrays(tmp_path):
+    """tables/seed-K.npz is deflated at zlib's level 1 (run.TABLES_LEVEL; the arrays are the results, the zip's
+    bytes are not), and holds every array as it was trained; world.npz keeps zlib's default level."""
+    import zipfile
+
+    folder = tmp_path / "r"
+    setup = run.set_up(MAP_B, None, "none")
+    run.start(folder, setup, "wolf", TrainConfig(episodes=300), [0], False)
+    run.train(folder, [0])
+    path = folder / "tables" / "seed-0.npz"
+    with np.load(path) as z:
+        arrays = {k: z[k] for k in z.files}
+    assert set(arrays) == {"Q", "pi", "average_pi", "visits", "state_key", "row", "metrics", "seed"}
+    with zipfile.ZipFile(path) as zf:
+        assert {i.compress_type for i in zf.infolist()} == {zipfile.ZIP_DEFLATED}
+    assert path.read_bytes() == run.npz(arrays, level=1) != run.npz(arrays)
+    assert (folder / "world.npz").read_bytes() == run.npz(setup.world.arrays())
+    csv_rows = (folder / "metrics.csv").read_text().splitlines()[1:]
+    assert [float(r.split(",")[2]) for r in csv_rows] == arrays["metrics"][:, 0].tolist()
 
 
 def test_checkpoints_are_written_by_time_not_by_episodes(tmp_path):

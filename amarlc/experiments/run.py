@@ -1,7 +1,8 @@
 """Training and evaluation runs: seeds, checkpoints, parallel processes and the files they leave.
 
 A run folder holds `run.json` (what was run), `world.npz` (the learners' world, so `evaluate`
-needs nothing else), `checkpoints/seed-K.npz` while a seed trains (each written atomically),
+needs nothing else), `checkpoints/seed-K.npz` while a seed trains (its tables and next episode, each
+written atomically) with `checkpoints/seed-K.metrics` (the metrics so far, extended at each checkpoint),
 then `tables/seed-K.npz` (the learned tables), `metrics.csv`, `summary.json` and
 `curves.png`. `amarlc evaluate` adds `evaluation.json`. Its marker lists these names (RUN_FILES): a
 new run replaces the folder only when it holds nothing else (docs/files.md).
@@ -41,7 +42,7 @@ from amarlc.output import check_destination, dumps, locked, remove_temporaries, 
 FORMAT = "amarlc-run/1"
 # every file amarlc writes into a run folder: what its marker lists
 RUN_FILES = ("run.json", "world.npz", "metrics.csv", "summary.json", "curves.png", "evaluation.json",
-             "checkpoints/seed-*.npz", "tables/seed-*.npz",
+             "checkpoints/seed-*.npz", "checkpoints/seed-*.metrics", "tables/seed-*.npz",
              # partial policy reuse (reuse.py) and adaptive runs (adapt.py)
              "reuse.json", "reuse/seed-*.npz", "route.json", "adaptations.jsonl", "adapt/*.json", "adapt/*.domain",
              "adapt/cache/*.json", "adapt/seed-*/*", "adapt/seed-*/rev-*/*")
@@ -132,10 +133,61 @@ def initial_tables(folder: Path, seed: int, algo: str, w: World) -> Tables:
     return Tables(algo, width_of(w, algo))
 
 
-def npz(arrays: dict[str, np.ndarray], compress: bool = True) -> bytes:
+def npz(arrays: dict[str, np.ndarray], compress: bool = True, level: int | None = None) -> bytes:
     from amarlc.output import npz_bytes
 
-    return npz_bytes(arrays, compress)
+    return npz_bytes(arrays, compress, level)
+
+
+# zlib's level for a seed's final tables (tables/seed-K.npz): the arrays are the results, not the zip's bytes, and
+# level 1 compresses them in a third of the default level's time for files 1.2-1.7 times as large (issue 26,
+# docs/runner.md); stored uncompressed they would be 7-10 times as large again
+TABLES_LEVEL = 1
+
+
+def checkpoint_paths(folder: Path, seed: int) -> tuple[Path, Path]:
+    """A seed's checkpoint (`seed-K.npz`: its tables and the next episode, written whole) and the metrics of its
+    episodes so far (`seed-K.metrics`), in `folder`/checkpoints."""
+    return folder / "checkpoints" / f"seed-{seed}.npz", folder / "checkpoints" / f"seed-{seed}.metrics"
+
+
+# seed-K.metrics: the metrics' rows, episode after episode, each row its columns (metric_columns) as little-endian
+# float64, with no header: the checkpoint says how many rows are the seed's (rows past them are a killed write's)
+METRICS_DTYPE = np.dtype("<f8")
+
+
+def write_checkpoint_metrics(path: Path, metrics: np.ndarray, start: int, stop: int) -> None:
+    """Rows start..stop-1 of `metrics` into `path` at their place (rows before `start` are there already), the
+    file cut after them, flushed to disk: before the checkpoint that counts them is written, so that a kill at any
+    moment leaves the rows the last checkpoint counts."""
+    write_at(path, start * metrics.shape[1] * METRICS_DTYPE.itemsize,
+             np.ascontiguousarray(metrics[start:stop], METRICS_DTYPE).tobytes())
+
+
+def write_at(path: Path, offset: int, data: bytes) -> None:
+    """`data` into `path` from byte `offset` (the bytes before it kept), the file cut after it, flushed to disk."""
+    import os
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "r+b" if path.exists() else "wb") as f:
+        f.seek(offset)
+        f.write(data)
+        f.truncate()
+        f.flush()
+        os.fsync(f.fileno())
+
+
+def read_checkpoint_metrics(path: Path, episodes: int, cols: int) -> np.ndarray:
+    """The first `episodes` rows of a seed's checkpointed metrics, or a RunError when the file holds fewer."""
+    try:
+        rows = np.fromfile(path, METRICS_DTYPE, count=episodes * cols)
+    except OSError as exc:
+        raise RunError(f"'{path}' cannot be read ({exc.strerror or exc}): the checkpoint beside it counts "
+                       f"{episodes} episodes", "train the run again without --resume") from None
+    if len(rows) < episodes * cols:
+        raise RunError(f"'{path}' holds {len(rows) // max(cols, 1)} episodes' metrics, the checkpoint beside it "
+                       f"{episodes}: the checkpoint is damaged", "train the run again without --resume")
+    return rows.reshape(episodes, cols)
 
 
 FIRST_CHUNK = 32  # episodes in a seed's first call into the loop; then as many as take CHUNK_SECONDS
@@ -174,26 +226,32 @@ def train_seed(folder: Path, seed: int, progress: Callable[[int, int], None] | N
     `checkpoint_seconds` have passed since the last one (0: after every chunk), then calls `progress`. Where the
     chunks end changes nothing in the numbers: every episode reseeds the generator. `prepared`: the run's
     `Prepared` (read from the folder when None); `stop` (a threading.Event): when set, the seed raises `Stopped`
-    after its current chunk (and its checkpoint, if one is due). Returns the seed's metrics (what its final
-    tables hold), or None when it had finished before."""
+    after its current chunk (and its checkpoint, if one is due). A checkpoint is the tables and the next episode
+    (`checkpoints/seed-K.npz`, written whole); the metrics of the episodes since the last one are added to
+    `checkpoints/seed-K.metrics` first, so that no checkpoint grows with the run. Returns the seed's metrics
+    (what its final tables hold), or None when it had finished before."""
     import time
 
     p = prepared if prepared is not None else Prepared.of(folder)
     w, config, algo, inputs = p.world, p.config, p.algo, p.inputs
     cols = len(metric_columns(w))
-    ck = folder / "checkpoints" / f"seed-{seed}.npz"
+    ck, ck_metrics = checkpoint_paths(folder, seed)
     final = folder / "tables" / f"seed-{seed}.npz"
     if final.exists():
         if progress:
             progress(seed, config.episodes)
         return None
     metrics = np.zeros((config.episodes, cols))
-    e = 0
+    e = kept = 0  # the next episode; the metrics' rows already in ck_metrics
     if ck.exists():
         with np.load(ck, allow_pickle=False) as z:
             tables = Tables.from_arrays(algo, z)
             e = int(z["episode"])
-            metrics[:e] = z["metrics"]
+            if "metrics" in z.files:  # a checkpoint of an amarlc before ck_metrics: the metrics inside it
+                metrics[:e] = z["metrics"]
+            else:
+                metrics[:e] = read_checkpoint_metrics(ck_metrics, e, cols)
+                kept = e
     else:
         tables = initial_tables(folder, seed, algo, w)
     if progress:
@@ -213,12 +271,17 @@ def train_seed(folder: Path, seed: int, progress: Callable[[int, int], None] | N
             size = max(1, min(2 * size, int((stop_at - e) * budget / max(now - began, 1e-6))))
         e = stop_at
         if e < config.episodes and (now - saved >= every or (stop is not None and stop.is_set())):
-            write_atomic(ck, npz({**tables.arrays(), "episode": np.array(e), "metrics": metrics[:e]}, False))
+            # the new episodes' metrics, then the tables: a checkpoint's file is as large as the tables, whatever
+            # the episodes so far
+            write_checkpoint_metrics(ck_metrics, metrics, kept, e)
+            kept = e
+            write_atomic(ck, npz({**tables.arrays(), "episode": np.array(e)}, False))
             saved = time.monotonic()
         if progress:
             progress(seed, e)
-    write_atomic(final, npz({**tables.arrays(), "metrics": metrics, "seed": np.array(seed)}))
+    write_atomic(final, npz({**tables.arrays(), "metrics": metrics, "seed": np.array(seed)}, level=TABLES_LEVEL))
     ck.unlink(missing_ok=True)
+    ck_metrics.unlink(missing_ok=True)
     return metrics
 
 

@@ -2,7 +2,8 @@
 
 A task trains one seed with `run.train_seed` in a temporary folder on whichever node runs it (no
 shared file system is needed): it receives the run's `run.json`, `world.npz` and the seed's
-checkpoint, if any, and streams back each checkpoint as it is written and then the final tables,
+checkpoint, if any (its tables and the metrics so far), and streams back each checkpoint as it is
+written (the tables, and the metrics' rows added since the last one) and then the final tables,
 which this process writes into the run folder. So a seed trained on Ray leaves the same files, byte
 for byte, as one trained locally, and a killed sweep resumes from the last checkpoint that reached it.
 """
@@ -58,26 +59,44 @@ def _signature(path: Path) -> tuple[int, int, int] | None:
     return st.st_ino, st.st_mtime_ns, st.st_size
 
 
-def train_remote(run_json: bytes, world: bytes, checkpoint: bytes | None, seed: int):
-    """A Ray generator task: the worker's versions, then ("episode", e, checkpoint bytes or None) as the seed
-    advances, then ("tables", bytes)."""
+def train_remote(run_json: bytes, world: bytes, checkpoint: bytes | None, seed: int,
+                 checkpoint_metrics: bytes | None = None):
+    """A Ray generator task: the worker's versions, then ("episode", e, checkpoint bytes or None, metrics or None)
+    as the seed advances, then ("tables", bytes). `checkpoint_metrics`: the seed's `checkpoints/seed-K.metrics`
+    beside `checkpoint`; a message's metrics (offset, bytes): what the checkpoint in it added to that file, from
+    byte `offset` (`run.write_at`)."""
+    import numpy as np
+
     yield ("versions", versions())
     with tempfile.TemporaryDirectory(prefix="amarlc-seed-") as tmp:
         folder = Path(tmp)
         (folder / "run.json").write_bytes(run_json)
         (folder / "world.npz").write_bytes(world)
-        ck = folder / "checkpoints" / f"seed-{seed}.npz"
+        ck, ck_metrics = run.checkpoint_paths(folder, seed)
+        shipped = [0]  # the episode of the last checkpoint the sweep holds
         if checkpoint is not None:
             ck.parent.mkdir()
             ck.write_bytes(checkpoint)
+            ck_metrics.write_bytes(checkpoint_metrics or b"")
+            with np.load(ck, allow_pickle=False) as z:
+                shipped[0] = int(z["episode"]) if "metrics" not in z.files else 0
         messages: queue.Queue = queue.Queue()
         sent = [_signature(ck)]
 
         def progress(_, episode: int) -> None:  # in the training thread, after each chunk of episodes
-            # a checkpoint is written every few seconds, progress is told 4 times a second: read the file only
-            # when it was replaced since the last message (written atomically: a new inode each time)
+            # a checkpoint is written every few seconds, progress is told 4 times a second: read the files only
+            # when the checkpoint was replaced since the last message (written atomically: a new inode each
+            # time), right after it was written at this episode, its metrics' file then `episode` rows long
             now = _signature(ck)
-            messages.put(("episode", episode, ck.read_bytes() if now is not None and now != sent[0] else None))
+            if now is not None and now != sent[0]:
+                row = ck_metrics.stat().st_size // episode
+                with open(ck_metrics, "rb") as f:
+                    f.seek(shipped[0] * row)
+                    added = (shipped[0] * row, f.read())
+                messages.put(("episode", episode, ck.read_bytes(), added))
+                shipped[0] = episode
+            else:
+                messages.put(("episode", episode, None, None))
             sent[0] = now
 
         def work() -> None:
@@ -153,9 +172,11 @@ class Ray:
                     t = waiting.popleft()
                     if t.folder not in worlds:
                         worlds[t.folder] = ray.put((t.folder / "world.npz").read_bytes())
-                    ck = t.folder / "checkpoints" / f"seed-{t.seed}.npz"
+                    ck, ck_metrics = run.checkpoint_paths(t.folder, t.seed)
+                    there = ck.exists()
                     running[remote.remote((t.folder / "run.json").read_bytes(), worlds[t.folder],
-                                          ck.read_bytes() if ck.exists() else None, t.seed)] = t
+                                          ck.read_bytes() if there else None, t.seed,
+                                          ck_metrics.read_bytes() if there and ck_metrics.exists() else None)] = t
                 ready, _ = ray.wait(list(running), num_returns=1, timeout=0.5)
                 for stream in ready:
                     t = running[stream]
@@ -169,13 +190,16 @@ class Ray:
                     if message[0] == "versions" and message[1] != here:
                         raise RayError(f"the Ray cluster runs {_show(message[1])}, this machine {_show(here)}: its "
                                        "numbers would not be this machine's", f"install the same versions: {INSTALL}")
+                    ck, ck_metrics = run.checkpoint_paths(t.folder, t.seed)
                     if message[0] == "episode":
-                        if message[2] is not None:
-                            write_atomic(t.folder / "checkpoints" / f"seed-{t.seed}.npz", message[2])
+                        if message[2] is not None:  # the metrics first, as run.train_seed writes them
+                            run.write_at(ck_metrics, *message[3])
+                            write_atomic(ck, message[2])
                         on_episode(t, message[1])
                     elif message[0] == "tables":
                         write_atomic(t.folder / "tables" / f"seed-{t.seed}.npz", message[1])
-                        (t.folder / "checkpoints" / f"seed-{t.seed}.npz").unlink(missing_ok=True)
+                        ck.unlink(missing_ok=True)
+                        ck_metrics.unlink(missing_ok=True)
                         del running[stream]
                         on_done(t)
         finally:

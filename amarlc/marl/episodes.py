@@ -115,6 +115,20 @@ def _index_width(keys: int) -> int:
     return 1 << max(4, int(2 * keys - 1).bit_length())
 
 
+def _by_row(rows: np.ndarray) -> np.ndarray:
+    """The keys' order by their rows, `np.argsort(rows, kind="stable")`: where the rows are 0..n-1 (a row a key, as
+    the loop makes them), the inverse permutation, in one pass instead of a sort."""
+    n = len(rows)
+    if n and 0 <= int(rows.min()) and int(rows.max()) < n:
+        seen = np.zeros(n, np.bool_)
+        seen[rows] = True
+        if seen.all():
+            order = np.empty(n, np.int64)
+            order[rows] = np.arange(n)
+            return order
+    return np.argsort(rows, kind="stable")
+
+
 class StateIndex:
     """The tables' state index as a mapping (state key -> row) for Python: the compiled loop reads and extends the
     same arrays (`Tables.index`, `Tables.used[1]`)."""
@@ -190,8 +204,10 @@ class Tables:
         self.index = index
 
     def grow(self) -> None:
-        def bigger(a):
-            return np.concatenate([a, np.zeros_like(a)])
+        def bigger(a):  # twice as many rows, the new ones zero (np.zeros: pages the system zeroes when first used)
+            out = np.zeros((2 * len(a), *a.shape[1:]), a.dtype)
+            out[:len(a)] = a
+            return out
 
         self.Q = bigger(self.Q)
         if self.algo == "wolf":
@@ -206,7 +222,7 @@ class Tables:
         u = int(self.used[0])
         full = self.index[:, 0] >= 0
         keys, rows = self.index[full, 0], self.index[full, 1]
-        order = np.argsort(rows, kind="stable")
+        order = _by_row(rows)
         out = {"Q": self.Q[:u], "state_key": keys[order], "row": rows[order]}
         if self.algo == "wolf":
             out.update(pi=self.pi[:u], average_pi=self.avg[:u], visits=self.count[:u])

@@ -631,3 +631,36 @@ def test_evaluate_says_how_often_a_robot_was_damaged(tmp_path, cli):
     assert ev["can_damage"] is True and 0.35 < ev["damage_rate"] < 0.65
     assert ev["depletion_after_damage_rate"] <= min(ev["damage_rate"], ev["depletion_rate"])
     assert f"a robot damaged in {100 * ev['damage_rate']:.2f} % of episodes" in r.output
+
+
+def test_the_keys_order_by_row_is_the_stable_sorts():
+    """`Tables.arrays` puts the state keys in row order by inverting the rows' permutation where the rows are
+    0..n-1 (one a key, as the loop makes them), else by a stable sort: the same order as np.argsort either way."""
+    from amarlc.marl.episodes import _by_row
+
+    rng = np.random.default_rng(7)
+    cases = [rng.permutation(n) for n in (0, 1, 2, 17, 5000)]
+    cases += [np.array([3, 3, 1]), np.array([0, 5, 2]), np.array([2, 0, 0, 1]), np.array([1, 2, 3]),
+              rng.integers(0, 50, 200)]
+    for rows in cases:
+        rows = np.asarray(rows, np.int64)
+        assert np.array_equal(_by_row(rows), np.argsort(rows, kind="stable")), rows
+
+
+def test_growing_the_tables_keeps_every_row_and_zeroes_the_new_ones():
+    from amarlc.marl.episodes import Tables
+
+    t = Tables("wolf", 3, rows=4)
+    for i, key in enumerate((11, 22, 33)):
+        t.keys[key] = i
+    t.used[0] = 3
+    for a, v in ((t.Q, 1.5), (t.pi, 0.25), (t.avg, 0.5), (t.count, 2.0)):
+        a[:] = v
+    before = {k: v.copy() for k, v in t.arrays().items()}
+    t.grow()
+    assert len(t.Q) == len(t.pi) == len(t.avg) == len(t.count) == 8
+    assert not t.Q[4:].any() and not t.pi[4:].any() and not t.avg[4:].any() and not t.count[4:].any()
+    assert (t.Q[:4] == 1.5).all() and (t.count[:4] == 2.0).all()
+    after = t.arrays()
+    assert all(np.array_equal(before[k], after[k]) and before[k].dtype == after[k].dtype for k in before)
+    assert dict(t.keys.items()) == {11: 0, 22: 1, 33: 2}

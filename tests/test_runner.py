@@ -435,6 +435,22 @@ def test_a_checkpoint_with_its_metrics_inside_still_resumes(tmp_path):
     assert _files(cut) == _files(whole)
 
 
+def test_resuming_a_folder_of_an_older_amarlc_lists_the_files_this_one_adds(tmp_path):
+    """A run folder whose marker lists an older amarlc's files (no checkpoints/seed-K.metrics) is re-marked on
+    resume: else the metrics file it then writes would be a file amarlc did not write, and a later run there
+    would be refused."""
+    from amarlc.output import MARKER, marker_text, owned_by_marker
+
+    folder = tmp_path / "old"
+    setup = run.set_up(MAP_B, None, "none")
+    config = TrainConfig(episodes=150, checkpoint_seconds=0)
+    run.start(folder, setup, "iql", config, [0], False)
+    older = tuple(f for f in run.RUN_FILES if not f.endswith(".metrics"))
+    (folder / MARKER).write_text(marker_text(older), encoding="utf-8")
+    run.start(folder, setup, "iql", config, [0], True)
+    assert owned_by_marker(folder) == run.RUN_FILES
+
+
 def test_a_checkpoint_whose_metrics_are_short_is_refused(tmp_path):
     _stopped_after(tmp_path / "cut", 150, 74, 37)
     _, metrics = run.checkpoint_paths(tmp_path / "cut", 0)

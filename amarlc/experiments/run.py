@@ -37,7 +37,8 @@ from amarlc.marl.episodes import (
 from amarlc.marl.interface import ALGORITHMS, NO_MASKS, quiet_watch
 from amarlc.marl.world import NoMasksError, World, WorldError, build_world
 from amarlc.masks import MaskTable
-from amarlc.output import check_destination, dumps, locked, remove_temporaries, write_atomic, write_folder
+from amarlc.output import (MARKER, check_destination, dumps, locked, marker_text, owned_by_marker, remove_temporaries,
+                           write_atomic, write_folder)
 
 FORMAT = "amarlc-run/1"
 # every file amarlc writes into a run folder: what its marker lists
@@ -329,6 +330,9 @@ def start(folder: Path, setup: Setup, algo: str, config: TrainConfig, seeds: lis
         if not same or (folder / "world.npz").read_bytes() != world_bytes:
             raise RunError(f"'{folder}' holds a different run (algorithm, hyperparameters, seeds, masks or world "
                            "differ); resume with the same options, or train into another folder")
+        owned = owned_by_marker(folder)
+        if owned is not None and owned != RUN_FILES:  # an older amarlc's list: name the files this one adds
+            write_atomic(folder / MARKER, marker_text(RUN_FILES))
         return
     files = {"world.npz": world_bytes, "run.json": dumps(run)}
     if not folder.is_dir():

@@ -13,7 +13,7 @@ from test_stochastic_synthesis import _random_mission
 
 from amarlc import storm
 from amarlc.pipeline import CompileOptions, prepare, verify
-from amarlc.synthesis.front import StochasticSearchScalarisation
+from amarlc.synthesis.front import LEX_BUDGET, StochasticSearchScalarisation
 
 
 def _points(front) -> list[tuple[float, ...]]:
@@ -112,13 +112,13 @@ def test_the_corner_is_storms_lexicographic_corner_on_random_missions(mission, s
 
 
 @pytest.mark.slow
-def test_map_a_with_damage_has_a_lexicographic_corner_with_a_proven_interval(tmp_path):
+def test_map_a_with_damage_has_an_exact_lexicographic_corner(tmp_path):
     """bench/scale.py's map A with damage (24 million states for Storm; the front by the stochastic search): the vertex
-    most likely to complete completes with Storm's greatest probability (bench/scale-damage-baseline.json) and its
-    battery, Storm's on its chain, is within the proven interval of the least battery among the policies that keep
-    that probability, whose lower end is above the bound at the start (0.98 x the relaxation's least battery to done,
-    51.94) and whose vertex is cheaper than the weighted sum's before (73.08, nothing proven of it). (8,000 expansions:
-    [52.50, 57.575]; 130,695 close it at 55.6209.)"""
+    most likely to complete completes with Storm's greatest probability (bench/scale-damage-baseline.json) and the
+    search settles within LEX_BUDGET on the least battery among the policies that keep that probability, 55.6209
+    (what the same search reached before with the relaxation's bound after 130,695 expansions; within 8,000 it had
+    proven only [52.50, 57.575]), which is the vertex's battery on its chain (Storm's): the penalised pattern
+    database's Lagrangian bound (amarlc.search.penalised) is 54.61 at the start against 52.40."""
     import json
     import sys
     from pathlib import Path
@@ -139,5 +139,7 @@ def test_map_a_with_damage_has_a_lexicographic_corner_with_a_proven_interval(tmp
     assert backend.corner.costs == ("battery",) and probability == pytest.approx(pmax, abs=1e-9)
     assert corner.values["completion"] == pytest.approx(pmax, abs=1e-9)
     assert lower is not None and lower - 1e-6 <= corner.values["battery"] <= value + 1e-6
-    assert lower > 0.98 * 53 and corner.values["battery"] < 73.07
-    assert "proven in [" in backend.method
+    assert backend.corner.settled and backend.corner.expanded <= LEX_BUDGET
+    assert corner.values["battery"] == pytest.approx(55.6209, abs=1e-4)
+    assert value - lower <= 1e-5 * value
+    assert "inner approximation" not in backend.method and "not settled" not in backend.method

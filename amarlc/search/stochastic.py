@@ -114,6 +114,8 @@ class _Graph:
         self.hi: list[float] = []
         self.choices: list[list[tuple[int, float, tuple[tuple[float, int], ...]]] | None] = []
         self.best: list[int] = []  # index into choices of the greedy choice (-1: none)
+        self.parents: list[list[int]] = []  # the expanded states with a choice that can lead to each state
+        self.dirty: list[bool] = []  # a successor's bounds changed since the state's last backup (or never backed up)
         self.expanded = 0
 
     def add(self, s: State) -> int:
@@ -125,6 +127,8 @@ class _Graph:
         self.keys.append(s)
         self.choices.append(None)
         self.best.append(-1)
+        self.parents.append([])
+        self.dirty.append(True)
         obj = self.obj
         if obj.target(s):
             lo = hi = 1.0 if obj.kind == "prob" else 0.0
@@ -146,9 +150,21 @@ class _Graph:
             # target is never reached
             self.lo[i] = self.hi[i] = 0.0 if obj.kind == "prob" else INF
             self.choices[i] = []
+            self._changed(i)
             return
-        self.choices[i] = [(action, _reward(model, obj, action, s, outcomes) if obj.kind != "prob" else 0.0,
-                            tuple((p, self.add(t)) for p, t in outcomes)) for action, outcomes in choices]
+        self.choices[i] = cs = [(action, _reward(model, obj, action, s, outcomes) if obj.kind != "prob" else 0.0,
+                                 tuple((p, self.add(t)) for p, t in outcomes)) for action, outcomes in choices]
+        parents = self.parents
+        for _, _, outs in cs:
+            for _, j in outs:
+                parents[j].append(i)
+        self.dirty[i] = True
+
+    def _changed(self, i: int) -> None:
+        """State i's bounds changed: every state with a choice that leads to it must be backed up again."""
+        dirty = self.dirty
+        for k in self.parents[i]:
+            dirty[k] = True
 
     def q(self, i: int, c, bound: list[float]) -> float:
         _, r, outs = c
@@ -158,10 +174,18 @@ class _Graph:
         """Both bounds of state i from its successors; the greedy choice (by the optimistic bound, ties to the
         better pessimistic one); returns how much the optimistic bound changed."""
         cs = self.choices[i]
+        self.dirty[i] = False
         if not cs:
             return 0.0
-        if self.obj.kind == "rmax":
-            return self._backup_rmax(i, cs)
+        lo, hi = self.lo, self.hi
+        before = (lo[i], hi[i])
+        change = self._backup_rmax(i, cs) if self.obj.kind == "rmax" else self._backup(i, cs)
+        if (lo[i], hi[i]) != before:
+            self._changed(i)
+        return change
+
+    def _backup(self, i: int, cs) -> float:
+        """`backup` for a probability or a least cost."""
         lo, hi = self.lo, self.hi
         if self.obj.kind == "prob":
             best_hi = best_lo = -1.0
@@ -260,7 +284,8 @@ def solve(model: Explicit, objective: Objective, budget: int, precision: float =
             g.expand(i)
         change = 0.0
         for i in order:
-            change = max(change, g.backup(i))
+            if g.dirty[i]:
+                change = max(change, g.backup(i))
         lo, hi = g.lo[root], g.hi[root]
         if _close(lo, hi, precision):
             converged = True

@@ -35,6 +35,7 @@ from amarlc.ir.pctl import storm_text
 from amarlc.search import engine as search
 from amarlc.search import space
 from amarlc.search.recheck import RunChain, recheck
+from amarlc.search.penalised import lexicographic_bound, penalised_pattern
 from amarlc.synthesis.dichotomic import EPSILON, Candidate, Scalarisation
 from amarlc.synthesis.policy import PolicyChain, Rechecked, Value
 from amarlc.verify import SearchSession, is_multi, multi_on_chain
@@ -48,7 +49,9 @@ COMPLETION_FORMULA = 'Pmax=? [F "done"]'  # a stochastic front's first objective
 
 Policy = storm.Policy | search.Run  # a scheduler of Storm's whole model, or a run found by search
 FRONT_BUDGET = 5_000  # expansions per weighted sum of a stochastic front by search (then the best policy found)
-LEX_BUDGET = 8_000  # expansions for the completion probability's extreme, lexicographically (then its interval)
+LEX_PENALTY = 2.0  # the lexicographic corner's penalised bounds: penalties of this and 10 times this times its
+# relaxed bound at the initial state (`StochasticSearchScalarisation.lexicographic`)
+LEX_BUDGET = 20_000  # expansions for the completion probability's extreme, lexicographically (then its interval)
 TIE = 1e-7  # weight per move in every weighted sum, so a policy does not wander where wandering is free
 
 
@@ -485,7 +488,8 @@ class StochasticSearchScalarisation(DomainScalarisation):
         # per state, bounds that do not depend on the weights, computed once for every weighted sum (`bound_of`)
         self.bounds: dict[tuple[str, str], Callable] = {}
         self.found: list[dict] = []  # the policies of the weighted sums so far (tried again when one does not settle)
-        self.stuck = model.labels.get("stuck")
+        stuck = model.labels.get("stuck")
+        self.stuck = _remembered(stuck) if stuck is not None else None  # asked of every outcome of every choice
         self.moves = {i for i, a in enumerate(model.actions) if a not in ("done", "end", "stop")}
         self.queries = [_Query(o.name, objective_formula(o, True)) for o in self.objectives]
         self.chains: dict[str, RunChain] = {}
@@ -505,6 +509,20 @@ class StochasticSearchScalarisation(DomainScalarisation):
                 f = self.st.cost(name, Atom("done")).heuristic
             self.bounds[key] = _remembered(f)
         return self.bounds[key]
+
+    def penalised(self, weights: list[tuple[str, float]], penalties: list[float]) -> list[Callable] | None:
+        """Per penalty l, the pattern database's lower bound of the least expected weighted cost until the mission
+        is over plus l if it ends stuck (amarlc.search.penalised.penalised_pattern), each state's value remembered;
+        None where the pattern database does not apply."""
+        tables = penalised_pattern(self.st, {name: k for name, k in weights if k > 0}, penalties)
+        if tables is None:
+            return None
+        out = []
+        for t in tables:
+            g = _remembered(t)
+            g.moves, g.pattern = t.moves, t.pattern
+            out.append(g)
+        return out
 
     def scales(self):
         out = []
@@ -534,8 +552,12 @@ class StochasticSearchScalarisation(DomainScalarisation):
                 r += fail * sum(p for p, t in outcomes if stuck(t))
             return r + (TIE if action in self.moves else 0.0)
 
-        heuristic = joint_bound([(self.bound_of(name, "over"), self.bound_of(name, "done"), k)
-                                 for name, k in weights if k > 0], fail, self.bound_of(COMPLETION, "done"))
+        joint = joint_bound([(self.bound_of(name, "over"), self.bound_of(name, "done"), k)
+                             for name, k in weights if k > 0], fail, self.bound_of(COMPLETION, "done"))
+        # the pattern database of this very sum (its moves' tie-break left out), where it applies: sharper than the
+        # joint bound on map A with damage (the completing vertex's sum 1.6932 at the initial state, optimum 1.7038)
+        tables = self.penalised(weights, [fail])
+        heuristic = tables[0] if tables is not None else joint
 
         objective = stochastic.Objective("cost", self.st.target(Atom("end")), heuristic, "", reward)
         solved = stochastic.solve(model, objective, FRONT_BUDGET, decided=lambda lo, hi: True)
@@ -593,9 +615,21 @@ class StochasticSearchScalarisation(DomainScalarisation):
             return sum(k * model.reward(name, action, s) for name, k in weights) + (TIE if action in self.moves
                                                                                     else 0.0)
 
-        def heuristic(s) -> float:
+        def relaxed(s) -> float:
             u = completes(s)  # 0: the policy is stuck surely from here, and pays at least the least until over
             return sum(k * max(o(s), u * d(s) if u > 0 else 0.0) for o, d, k in bounds)
+
+        heuristic = relaxed
+        first = relaxed(model.init)
+        penalties = [LEX_PENALTY * max(first, 1e-6), 10 * LEX_PENALTY * max(first, 1e-6)]
+        tables = self.penalised(weights, penalties)
+        if tables is not None:
+            # a tight policy completes with probability at least U(s) less the tightness's tolerance over each move
+            slack = (tables[0].moves + 1) * (stochastic.LEX_TOLERANCE + 1e-15) + 1e-12
+            parts = [lexicographic_bound(t, k, completes, slack) for t, k in zip(tables, penalties)]
+
+            def heuristic(s) -> float:
+                return max(f(s) for f in parts)
 
         done = self.st.target(Atom("done"))
         second = stochastic.Objective("cost", self.st.target(Atom("end")), heuristic, "", reward)

@@ -16,20 +16,21 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from amarlc.search.damage import PATTERN_STATES, Stochastic
+from amarlc.search.damage import Stochastic
 from amarlc.search.explicit import State
 
+PENALISED_STATES = 3_000_000  # the abstract states at most
 
-def penalised_pattern(st: Stochastic, weights: dict[str, float], penalties: Sequence[float],
-                      size: int = PATTERN_STATES) -> list[Callable[[State], float]] | None:
+def penalised_pattern(st: Stochastic, weights: dict[str, float], penalties: Sequence[float], per_move: float = 0.0,
+                      size: int | None = None, memo: dict | None = None) -> list[Callable[[State], float]] | None:
     """Per penalty l, a lower bound W_l(s) on the least expected sum of k x `structure` (`weights`: structure -> k,
     k >= 0) until the mission is over, plus l if it is over without being complete, over the policies that end it
     with probability 1; None where over_pattern's assumptions fail (a move not counted under a cap, `agents may stop`,
     negative costs, a group whose agents differ in their routes or where they may end) or it does not fit `size`.
 
     The abstract MDP is over_pattern's (amarlc.search.damage: every agent's code exact, the visits of a few locations
-    exact and of the others only their total R; a move pays the real move's weighted reward and has the real
-    outcomes, undamaged or damaged, counting the visit), with one difference: where the controller may end the
+    exact and of the others only their total R; a move pays the real move's weighted reward, plus `per_move`, and
+    has the real outcomes, undamaged or damaged, counting the visit), with one difference: where the controller may end the
     mission, it pays 0 if the abstract state could be complete (every location kept has the visits the done condition
     needs, R at least the others' needs summed, no agent where the done condition lets it not be) and l if it could
     only be stuck; it may also go on moving.
@@ -41,14 +42,15 @@ def penalised_pattern(st: Stochastic, weights: dict[str, float], penalties: Sequ
     run pays there (0 or l). So every real policy that ends the mission is simulated by an abstract policy that pays
     at most as much on every run, and the abstract optimum, exact by backward induction (every abstract move counts a
     visit: the MDP is acyclic), is at most the real one from every state."""
+    size = PENALISED_STATES if size is None else size
     p = st.problem
     model = st.model
     L = len(p.locations)
     if "stop" in model.actions or st.finite_runs() is not None or "done" not in p.conditions:
         return None
-    if any(k < 0 for k in weights.values()) or any(lam < 0 for lam in penalties):
+    if any(k < 0 for k in weights.values()) or any(lam < 0 for lam in penalties) or per_move < 0:
         return None
-    cost = np.zeros(len(p.moves))
+    cost = np.full(len(p.moves), float(per_move))
     for name, k in weights.items():
         if k:
             cost += k * np.array([float(p.quantity(m, name)) for m in p.moves])
@@ -141,7 +143,12 @@ def penalised_pattern(st: Stochastic, weights: dict[str, float], penalties: Sequ
     rvars = [var[y] for y in rest]
     pcaps = [cap[y] for y in pattern]
 
+    known: dict[State, int] = {} if memo is None else memo.setdefault(tuple(pattern), {})
+
     def index_of(s: State) -> int:
+        i = known.get(s)
+        if i is not None:
+            return i
         i = 0
         for k, v in enumerate(pvars):
             i += min(s[v], pcaps[k]) * strides[k]
@@ -155,6 +162,7 @@ def penalised_pattern(st: Stochastic, weights: dict[str, float], penalties: Sequ
             for c in found:
                 i += c * mult[order[a]]  # the group's agents are interchangeable: its codes sorted
                 a += 1
+        known[s] = i
         return i
 
     out = []

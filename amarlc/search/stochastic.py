@@ -307,7 +307,8 @@ def solve(model: Explicit, objective: Objective, budget: int, precision: float =
             # optimistic bound up; sweep the explored states once more before giving up on convergence
             sweep = 0.0
             for _ in range(50):
-                sweep = max((g.backup(i) for i in reversed(range(len(g.keys)))), default=0.0)
+                dirty = g.dirty  # (a state none of whose successors changed would not change: `backup`)
+                sweep = max((g.backup(i) for i in reversed(range(len(g.keys))) if dirty[i]), default=0.0)
                 if sweep <= precision * 1e-3:
                     break
             if _close(g.lo[root], g.hi[root], precision):

@@ -494,6 +494,7 @@ class StochasticSearchScalarisation(DomainScalarisation):
         self.queries = [_Query(o.name, objective_formula(o, True)) for o in self.objectives]
         self.chains: dict[str, RunChain] = {}
         self.searched: list[tuple[int, bool]] = []  # per weighted sum: states expanded, settled
+        self.abstract: dict = {}  # the pattern databases' abstract state of each state, per pattern (`penalised`)
 
     def bound_of(self, name: str, until: str) -> Callable:
         """A bound per state, remembered across the weighted sums: for a cost, its least until the mission is over
@@ -514,7 +515,8 @@ class StochasticSearchScalarisation(DomainScalarisation):
         """Per penalty l, the pattern database's lower bound of the least expected weighted cost until the mission
         is over plus l if it ends stuck (amarlc.search.penalised.penalised_pattern), each state's value remembered;
         None where the pattern database does not apply."""
-        tables = penalised_pattern(self.st, {name: k for name, k in weights if k > 0}, penalties)
+        tables = penalised_pattern(self.st, {name: k for name, k in weights if k > 0}, penalties, TIE,
+                                   memo=self.abstract)
         if tables is None:
             return None
         out = []

@@ -92,6 +92,7 @@ class Solved:
     seconds: float
     converged: bool  # the interval is within the precision
     kind: str = "prob"  # the objective's kind
+    lows: Callable[[State], float | None] | None = None  # each explored state's proven lower bound (None: not explored)
 
 
 def _reward(model: Explicit, obj: Objective, action: int, s: State, outcomes) -> float:
@@ -328,8 +329,14 @@ def solve(model: Explicit, objective: Objective, budget: int, precision: float =
         closed = _completed(g, root, g.expanded + CLOSING, kept)
         if closed is not None:
             policy, value = closed, evaluate(model, closed, objective)
+    ids, lows = g.ids, g.lo
+
+    def lower_of(s: State) -> float | None:
+        i = ids.get(s)
+        return None if i is None else lows[i]
+
     return Solved(g.lo[root], g.hi[root], policy, value, g.expanded, time.perf_counter() - start, converged,
-                  objective.kind)
+                  objective.kind, lower_of)
 
 
 LAO_FIRST = 1_000  # expansions of LAO* alone before the trials (`solve`)

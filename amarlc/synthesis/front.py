@@ -48,7 +48,7 @@ SURELY_ENDS = 'P>=1 [F "end"]'  # a stochastic front's: policies end the mission
 COMPLETION_FORMULA = 'Pmax=? [F "done"]'  # a stochastic front's first objective, on each policy's chain
 
 Policy = storm.Policy | search.Run  # a scheduler of Storm's whole model, or a run found by search
-FRONT_BUDGET = 5_000  # expansions per weighted sum of a stochastic front by search (then the best policy found)
+FRONT_BUDGET = 30_000  # expansions per weighted sum of a stochastic front by search (then the best policy found)
 LEX_PENALTY = 2.0  # the lexicographic corner's penalised bounds: penalties of this and 10 times this times its
 # relaxed bound at the initial state (`StochasticSearchScalarisation.lexicographic`)
 LEX_BUDGET = 20_000  # expansions for the completion probability's extreme, lexicographically (then its interval)
@@ -495,6 +495,8 @@ class StochasticSearchScalarisation(DomainScalarisation):
         self.chains: dict[str, RunChain] = {}
         self.searched: list[tuple[int, bool]] = []  # per weighted sum: states expanded, settled
         self.abstract: dict = {}  # the pattern databases' abstract state of each state, per pattern (`penalised`)
+        self.settled: list[tuple[np.ndarray, Callable, Callable]] = []  # per weighted sum settled: its coefficients,
+        # its search's proven lower bounds and its own bound (`_warm`)
 
     def bound_of(self, name: str, until: str) -> Callable:
         """A bound per state, remembered across the weighted sums: for a cost, its least until the mission is over
@@ -559,11 +561,15 @@ class StochasticSearchScalarisation(DomainScalarisation):
         # the pattern database of this very sum (its moves' tie-break left out), where it applies: sharper than the
         # joint bound on map A with damage (the completing vertex's sum 1.6932 at the initial state, optimum 1.7038)
         tables = self.penalised(weights, [fail])
-        heuristic = tables[0] if tables is not None else joint
+        own = tables[0] if tables is not None else joint
+        vector = np.array([fail] + [k for _, k in weights], dtype=float)  # the sum's coefficients, each >= 0
+        heuristic = self._warm(vector, own, tables[0].moves + 1) if tables is not None else own
 
         objective = stochastic.Objective("cost", self.st.target(Atom("end")), heuristic, "", reward)
         solved = stochastic.solve(model, objective, FRONT_BUDGET, decided=lambda lo, hi: True)
         self.searched.append((solved.expanded, solved.converged))
+        if solved.converged and solved.lows is not None:
+            self.settled.append((vector, solved.lows, own))
         policy, value = solved.policy, solved.value
         if not solved.converged:
             # not settled: the policies the check found (the most likely to complete among them), each closed
@@ -583,6 +589,44 @@ class StochasticSearchScalarisation(DomainScalarisation):
         if not policy or value == float("inf"):
             return None
         return self._values(policy)
+
+    def _warm(self, vector: np.ndarray, own: Callable, moves: int) -> Callable:
+        """The sum's lower bound `own`, and where its coefficients are a combination a x u + b x v (a, b >= 0) of two
+        sums settled before (u, v; or v = failing alone, whose least is at least 1 - the completion probability's
+        upper bound), the larger of it and a x Lu(s) + b x Lv(s), Lu the proven lower bound of u's search where it
+        explored s and its own bound elsewhere: the least of a sum of two objectives is at least the sum of their
+        least (the moves' tie-break, TIE per move whatever the weights, counted once: less (a + b - 1) x TIE per
+        move when a + b > 1, at most `moves` of them). The two nearest in direction are taken."""
+        completes = self.bound_of(COMPLETION, "done")
+        failing = np.zeros(len(vector))
+        failing[0] = 1.0
+        known = [*self.settled, (failing, lambda s: None, lambda s: 1.0 - completes(s))]
+        unit = vector / max(float(np.linalg.norm(vector)), 1e-300)
+        best = None
+        for n in range(len(known)):
+            for m in range(n + 1, len(known)):
+                u, v = known[n][0], known[m][0]
+                basis = np.stack([u, v], axis=1)
+                (a, b), *_ = np.linalg.lstsq(basis, vector, rcond=None)
+                if a < 0 or b < 0 or np.linalg.norm(basis @ np.array([a, b]) - vector) > 1e-9 * np.linalg.norm(vector):
+                    continue
+                spread = float(np.dot(u / np.linalg.norm(u), unit) + np.dot(v / np.linalg.norm(v), unit))
+                if best is None or spread > best[0]:
+                    best = (spread, float(a), float(b), known[n], known[m])
+        if best is None:
+            return own
+        _, a, b, (_, lows_u, own_u), (_, lows_v, own_v) = best
+        extra = max(0.0, a + b - 1.0) * TIE * moves
+
+        def combined(s) -> float:
+            lu = lows_u(s)
+            lv = lows_v(s)
+            return a * (own_u(s) if lu is None else lu) + b * (own_v(s) if lv is None else lv) - extra
+
+        def bound(s) -> float:
+            return max(own(s), combined(s))
+
+        return bound
 
     def _values(self, policy: dict) -> tuple[dict[str, float], search.Run]:
         """The policy as a run, and its objectives' values: Storm's, on the chain it induces."""

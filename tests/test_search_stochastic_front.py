@@ -112,13 +112,14 @@ def test_the_corner_is_storms_lexicographic_corner_on_random_missions(mission, s
 
 
 @pytest.mark.slow
-def test_map_a_with_damage_has_an_exact_lexicographic_corner(tmp_path):
+def test_map_a_with_damage_has_an_exact_front(tmp_path):
     """bench/scale.py's map A with damage (24 million states for Storm; the front by the stochastic search): the vertex
     most likely to complete completes with Storm's greatest probability (bench/scale-damage-baseline.json) and the
     search settles within LEX_BUDGET on the least battery among the policies that keep that probability, 55.6209
     (what the same search reached before with the relaxation's bound after 130,695 expansions; within 8,000 it had
     proven only [52.50, 57.575]), which is the vertex's battery on its chain (Storm's): the penalised pattern
-    database's Lagrangian bound (amarlc.search.penalised) is 54.61 at the start against 52.40."""
+    database's Lagrangian bound (amarlc.search.penalised) is 54.61 at the start against 52.40. And the whole front
+    is exact."""
     import json
     import sys
     from pathlib import Path
@@ -143,3 +144,12 @@ def test_map_a_with_damage_has_an_exact_lexicographic_corner(tmp_path):
     assert corner.values["battery"] == pytest.approx(55.6209, abs=1e-4)
     assert value - lower <= 1e-5 * value
     assert "inner approximation" not in backend.method and "not settled" not in backend.method
+    # the whole front: every weighted sum settles within FRONT_BUDGET (warm-started from the sums before it), so each
+    # vertex is optimal for its weights; the cheapest is Storm's least battery until over (the cached baseline), and
+    # between the extremes a policy completing with 0.960016 for 54.4579 (before, an inner approximation of two)
+    points = FrontBuilder(backend).run()
+    assert backend.searched and all(settled for _, settled in backend.searched), backend.searched
+    assert "inner approximation" not in backend.method
+    values = sorted((round(p.values["completion"], 6), round(p.values["battery"], 4)) for p in points)
+    battery = json.loads(scale.DAMAGE_CACHE.read_text())["values"][1]
+    assert values == [(0.0, pytest.approx(battery, abs=1e-4)), (0.960016, 54.4579), (pytest.approx(pmax), 55.6209)]

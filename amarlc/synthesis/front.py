@@ -431,9 +431,8 @@ class StochasticSearchScalarisation(DomainScalarisation):
     """A stochastic front by the search engine, for a mission whose routes can damage an agent: each weighted sum
     of the costs until the mission is over and the probability of failing (a step into a "stuck" state costs its
     weight, as on Storm's model) is minimised until "end" by the stochastic engine (amarlc.search.stochastic),
-    its lower bound the weighted sum of each objective's (amarlc.search.damage: over_bound for a cost, 1 minus
-    the completion probability's upper bound for failing; admissible, since the least weighted sum is at least
-    the weighted sum of the least values); the policy it finds is deterministic and ends
+    its lower bound the pattern database of that very sum (amarlc.search.penalised.penalised_pattern) where it
+    applies, with the sums settled before (`_warm`), else `joint_bound`; the policy it finds is deterministic and ends
     the mission with probability 1, and its values are Storm's on the chain it induces. Where a weighted search
     settles within its budget its policy is optimal for those weights; where it does not, the vertex is the best
     policy found (the front is then an inner approximation, said in the method)."""
@@ -639,11 +638,13 @@ class StochasticSearchScalarisation(DomainScalarisation):
     def lexicographic(self, first, coefficients):
         """The completion probability's extreme exactly (amarlc.search.stochastic.lexicographic): the greatest
         probability of completing, then the least weighted sum of the costs (`coefficients`, normalised to sum 1)
-        among the policies that keep it, within LEX_BUDGET expansions; its lower bound per state is, for each cost,
-        the larger of its least until over and U(s) x the relaxation's least cost to done (a policy that keeps the
-        greatest probability completes with probability U(s) from every state it reaches, and a run that completes
-        pays at least that). None for another objective's extreme, or when the search has no such policy (then the
-        weighted sum is solved)."""
+        among the policies that keep it, within LEX_BUDGET expansions; its lower bound per state is the larger of the
+        penalised pattern databases' Lagrangian bounds (amarlc.search.penalised.lexicographic_bound, penalties
+        LEX_PENALTY and 10 x LEX_PENALTY times the relaxed bound at the initial state) where they apply, else, for
+        each cost, the larger of its least until over and U(s) x the relaxation's least cost to done (a policy that
+        keeps the greatest probability completes with probability U(s) from every state it reaches, and a run that
+        completes pays at least that). None for another objective's extreme, or when the search has no such policy
+        (then the weighted sum is solved)."""
         from amarlc.search import stochastic
 
         if self.objectives[first].name != COMPLETION:

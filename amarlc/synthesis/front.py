@@ -548,12 +548,21 @@ class StochasticSearchScalarisation(DomainScalarisation):
             else:
                 weights.append((o.name, k))
         stuck = self.stuck
+        paid = [(name, k) for name, k in weights if k]
+        moves = self.moves
+        cost_of = model.reward
 
         def reward(action: int, s, outcomes) -> float:
-            r = sum(k * model.reward(name, action, s) for name, k in weights if k)
+            r = 0.0
+            for name, k in paid:
+                r += k * cost_of(name, action, s)
             if fail:
-                r += fail * sum(p for p, t in outcomes if stuck(t))
-            return r + (TIE if action in self.moves else 0.0)
+                q = 0.0
+                for p, t in outcomes:
+                    if stuck(t):
+                        q += p
+                r += fail * q
+            return r + (TIE if action in moves else 0.0)
 
         joint = joint_bound([(self.bound_of(name, "over"), self.bound_of(name, "done"), k)
                              for name, k in weights if k > 0], fail, self.bound_of(COMPLETION, "done"))

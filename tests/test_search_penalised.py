@@ -1,9 +1,10 @@
 """The stochastic front's penalised bounds (amarlc.search.penalised) are admissible: on random small missions with
-damage, in every state of the model Storm builds, the pattern database of k x battery + a tie-break per move + l if
-the mission ends stuck is, in every state where it is not over yet, at most Storm's least expected value of that sum until the mission is over from that state
-(with every location's visits kept, and with few kept: the others' only as their total), and equal to it where every
-location is kept; and its Lagrangian bound of the lexicographic corner (`lexicographic_bound`) is at most Storm's
-corner (amarlc.storm.lexicographic_corner) at the initial state, and is it on most of these missions."""
+damage, in every state of the model Storm builds where the mission is not over yet, the pattern database of
+k x battery + a tie-break per move + l if the mission ends stuck is at most Storm's least expected value of that sum
+until the mission is over from that state (with every location's visits kept, and with few kept: the others' only
+as their total), and equal to it where every location is kept; and its Lagrangian bound of the lexicographic
+corner (`lexicographic_bound`) is at most Storm's corner (amarlc.storm.lexicographic_corner) at the initial state,
+and is it on most of these missions."""
 
 from __future__ import annotations
 

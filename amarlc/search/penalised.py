@@ -19,7 +19,8 @@ import numpy as np
 from amarlc.search.damage import Stochastic
 from amarlc.search.explicit import State
 
-PENALISED_STATES = 3_000_000  # the abstract states at most
+PENALISED_STATES = 3_000_000  # the abstract states at most (as over_pattern's: 0.7 s a table on map A with damage)
+
 
 def penalised_pattern(st: Stochastic, weights: dict[str, float], penalties: Sequence[float], per_move: float = 0.0,
                       size: int | None = None, memo: dict | None = None) -> list[Callable[[State], float]] | None:
@@ -30,10 +31,11 @@ def penalised_pattern(st: Stochastic, weights: dict[str, float], penalties: Sequ
 
     The abstract MDP is over_pattern's (amarlc.search.damage: every agent's code exact, the visits of a few locations
     exact and of the others only their total R; a move pays the real move's weighted reward, plus `per_move`, and
-    has the real outcomes, undamaged or damaged, counting the visit), with one difference: where the controller may end the
-    mission, it pays 0 if the abstract state could be complete (every location kept has the visits the done condition
-    needs, R at least the others' needs summed, no agent where the done condition lets it not be) and l if it could
-    only be stuck; it may also go on moving.
+    has the real outcomes, undamaged or damaged, counting the visit), with one difference: where the controller may
+    end the mission, it pays 0 if the abstract state could be complete (every location kept has the visits the done
+    condition needs, R at least the others' needs summed, no agent where the done condition lets it not be) and l if
+    it could only be stuck; it may also go on moving. The locations kept are `_pattern`'s. The bound of a state that
+    is over already is what ending there costs; the search never asks it (such a state is its target, worth 0).
 
     Why it is admissible: map a real state to its abstract one. Every real move enabled is enabled in the abstract
     state with the same reward and outcomes mapped to the abstract successors (over_pattern's argument); a real state

@@ -653,8 +653,8 @@ def lexicographic(model: Explicit, completes: Callable[[State], float], done: Ca
     tight: sum of p x U(t) over the choice's outcomes at least U(s). A state over without `done` whose U is positive
     is a dead end (infinite), so a closed policy of tight choices ends where U is 1 or 0 and reaches `done` with
     probability exactly U(initial state); when that is the greatest probability of the model (else no tight
-    policy ends and this returns None), such a policy is a lexicographic one. Out of its budget, the policy may not be closed (its value infinite): the
-    caller tries others.
+    policy ends and this returns None), such a policy is a lexicographic one. Out of its budget, the policy may not
+    be closed (its value infinite): the caller tries others.
 
     Why the interval is the lexicographic optimum's: if U is consistent at every expanded state (no choice's sum of
     p x U(t) above U(s): checked at each expansion, `proven`), then a lexicographically optimal policy, whose value

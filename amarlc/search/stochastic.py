@@ -92,6 +92,7 @@ class Solved:
     seconds: float
     converged: bool  # the interval is within the precision
     kind: str = "prob"  # the objective's kind
+    lows: Callable[[State], float | None] | None = None  # each explored state's proven lower bound (None: not explored)
 
 
 def _reward(model: Explicit, obj: Objective, action: int, s: State, outcomes) -> float:
@@ -114,6 +115,8 @@ class _Graph:
         self.hi: list[float] = []
         self.choices: list[list[tuple[int, float, tuple[tuple[float, int], ...]]] | None] = []
         self.best: list[int] = []  # index into choices of the greedy choice (-1: none)
+        self.parents: list[list[int]] = []  # the expanded states with a choice that can lead to each state
+        self.dirty: list[bool] = []  # a successor's bounds changed since the state's last backup (or never backed up)
         self.expanded = 0
 
     def add(self, s: State) -> int:
@@ -125,6 +128,8 @@ class _Graph:
         self.keys.append(s)
         self.choices.append(None)
         self.best.append(-1)
+        self.parents.append([])
+        self.dirty.append(True)
         obj = self.obj
         if obj.target(s):
             lo = hi = 1.0 if obj.kind == "prob" else 0.0
@@ -146,9 +151,21 @@ class _Graph:
             # target is never reached
             self.lo[i] = self.hi[i] = 0.0 if obj.kind == "prob" else INF
             self.choices[i] = []
+            self._changed(i)
             return
-        self.choices[i] = [(action, _reward(model, obj, action, s, outcomes) if obj.kind != "prob" else 0.0,
-                            tuple((p, self.add(t)) for p, t in outcomes)) for action, outcomes in choices]
+        self.choices[i] = cs = [(action, _reward(model, obj, action, s, outcomes) if obj.kind != "prob" else 0.0,
+                                 tuple((p, self.add(t)) for p, t in outcomes)) for action, outcomes in choices]
+        parents = self.parents
+        for _, _, outs in cs:
+            for _, j in outs:
+                parents[j].append(i)
+        self.dirty[i] = True
+
+    def _changed(self, i: int) -> None:
+        """State i's bounds changed: every state with a choice that leads to it must be backed up again."""
+        dirty = self.dirty
+        for k in self.parents[i]:
+            dirty[k] = True
 
     def q(self, i: int, c, bound: list[float]) -> float:
         _, r, outs = c
@@ -158,10 +175,18 @@ class _Graph:
         """Both bounds of state i from its successors; the greedy choice (by the optimistic bound, ties to the
         better pessimistic one); returns how much the optimistic bound changed."""
         cs = self.choices[i]
+        self.dirty[i] = False
         if not cs:
             return 0.0
-        if self.obj.kind == "rmax":
-            return self._backup_rmax(i, cs)
+        lo, hi = self.lo, self.hi
+        before = (lo[i], hi[i])
+        change = self._backup_rmax(i, cs) if self.obj.kind == "rmax" else self._backup(i, cs)
+        if (lo[i], hi[i]) != before:
+            self._changed(i)
+        return change
+
+    def _backup(self, i: int, cs) -> float:
+        """`backup` for a probability or a least cost."""
         lo, hi = self.lo, self.hi
         if self.obj.kind == "prob":
             best_hi = best_lo = -1.0
@@ -260,7 +285,8 @@ def solve(model: Explicit, objective: Objective, budget: int, precision: float =
             g.expand(i)
         change = 0.0
         for i in order:
-            change = max(change, g.backup(i))
+            if g.dirty[i]:
+                change = max(change, g.backup(i))
         lo, hi = g.lo[root], g.hi[root]
         if _close(lo, hi, precision):
             converged = True
@@ -282,7 +308,8 @@ def solve(model: Explicit, objective: Objective, budget: int, precision: float =
             # optimistic bound up; sweep the explored states once more before giving up on convergence
             sweep = 0.0
             for _ in range(50):
-                sweep = max((g.backup(i) for i in reversed(range(len(g.keys)))), default=0.0)
+                dirty = g.dirty  # (a state none of whose successors changed would not change: `backup`)
+                sweep = max((g.backup(i) for i in reversed(range(len(g.keys))) if dirty[i]), default=0.0)
                 if sweep <= precision * 1e-3:
                     break
             if _close(g.lo[root], g.hi[root], precision):
@@ -302,8 +329,14 @@ def solve(model: Explicit, objective: Objective, budget: int, precision: float =
         closed = _completed(g, root, g.expanded + CLOSING, kept)
         if closed is not None:
             policy, value = closed, evaluate(model, closed, objective)
+    ids, lows = g.ids, g.lo
+
+    def lower_of(s: State) -> float | None:
+        i = ids.get(s)
+        return None if i is None else lows[i]
+
     return Solved(g.lo[root], g.hi[root], policy, value, g.expanded, time.perf_counter() - start, converged,
-                  objective.kind)
+                  objective.kind, lower_of)
 
 
 LAO_FIRST = 1_000  # expansions of LAO* alone before the trials (`solve`)
@@ -620,8 +653,8 @@ def lexicographic(model: Explicit, completes: Callable[[State], float], done: Ca
     tight: sum of p x U(t) over the choice's outcomes at least U(s). A state over without `done` whose U is positive
     is a dead end (infinite), so a closed policy of tight choices ends where U is 1 or 0 and reaches `done` with
     probability exactly U(initial state); when that is the greatest probability of the model (else no tight
-    policy ends and this returns None), such a policy is a lexicographic one. Out of its budget, the policy may not be closed (its value infinite): the
-    caller tries others.
+    policy ends and this returns None), such a policy is a lexicographic one. Out of its budget, the policy may not
+    be closed (its value infinite): the caller tries others.
 
     Why the interval is the lexicographic optimum's: if U is consistent at every expanded state (no choice's sum of
     p x U(t) above U(s): checked at each expansion, `proven`), then a lexicographically optimal policy, whose value

@@ -35,6 +35,7 @@ from amarlc.ir.pctl import storm_text
 from amarlc.search import engine as search
 from amarlc.search import space
 from amarlc.search.recheck import RunChain, recheck
+from amarlc.search.penalised import lexicographic_bound, penalised_pattern
 from amarlc.synthesis.dichotomic import EPSILON, Candidate, Scalarisation
 from amarlc.synthesis.policy import PolicyChain, Rechecked, Value
 from amarlc.verify import SearchSession, is_multi, multi_on_chain
@@ -47,8 +48,10 @@ SURELY_ENDS = 'P>=1 [F "end"]'  # a stochastic front's: policies end the mission
 COMPLETION_FORMULA = 'Pmax=? [F "done"]'  # a stochastic front's first objective, on each policy's chain
 
 Policy = storm.Policy | search.Run  # a scheduler of Storm's whole model, or a run found by search
-FRONT_BUDGET = 5_000  # expansions per weighted sum of a stochastic front by search (then the best policy found)
-LEX_BUDGET = 8_000  # expansions for the completion probability's extreme, lexicographically (then its interval)
+FRONT_BUDGET = 30_000  # expansions per weighted sum of a stochastic front by search (then the best policy found)
+LEX_PENALTY = 2.0  # the lexicographic corner's penalised bounds: penalties of this and 10 times this times its
+# relaxed bound at the initial state (`StochasticSearchScalarisation.lexicographic`)
+LEX_BUDGET = 20_000  # expansions for the completion probability's extreme, lexicographically (then its interval)
 TIE = 1e-7  # weight per move in every weighted sum, so a policy does not wander where wandering is free
 
 
@@ -428,9 +431,8 @@ class StochasticSearchScalarisation(DomainScalarisation):
     """A stochastic front by the search engine, for a mission whose routes can damage an agent: each weighted sum
     of the costs until the mission is over and the probability of failing (a step into a "stuck" state costs its
     weight, as on Storm's model) is minimised until "end" by the stochastic engine (amarlc.search.stochastic),
-    its lower bound the weighted sum of each objective's (amarlc.search.damage: over_bound for a cost, 1 minus
-    the completion probability's upper bound for failing; admissible, since the least weighted sum is at least
-    the weighted sum of the least values); the policy it finds is deterministic and ends
+    its lower bound the pattern database of that very sum (amarlc.search.penalised.penalised_pattern) where it
+    applies, with the sums settled before (`_warm`), else `joint_bound`; the policy it finds is deterministic and ends
     the mission with probability 1, and its values are Storm's on the chain it induces. Where a weighted search
     settles within its budget its policy is optimal for those weights; where it does not, the vertex is the best
     policy found (the front is then an inner approximation, said in the method)."""
@@ -485,11 +487,15 @@ class StochasticSearchScalarisation(DomainScalarisation):
         # per state, bounds that do not depend on the weights, computed once for every weighted sum (`bound_of`)
         self.bounds: dict[tuple[str, str], Callable] = {}
         self.found: list[dict] = []  # the policies of the weighted sums so far (tried again when one does not settle)
-        self.stuck = model.labels.get("stuck")
+        stuck = model.labels.get("stuck")
+        self.stuck = _remembered(stuck) if stuck is not None else None  # asked of every outcome of every choice
         self.moves = {i for i, a in enumerate(model.actions) if a not in ("done", "end", "stop")}
         self.queries = [_Query(o.name, objective_formula(o, True)) for o in self.objectives]
         self.chains: dict[str, RunChain] = {}
         self.searched: list[tuple[int, bool]] = []  # per weighted sum: states expanded, settled
+        self.abstract: dict = {}  # the pattern databases' abstract state of each state, per pattern (`penalised`)
+        self.settled: list[tuple[np.ndarray, Callable, Callable]] = []  # per weighted sum settled: its coefficients,
+        # its search's proven lower bounds and its own bound (`_warm`)
 
     def bound_of(self, name: str, until: str) -> Callable:
         """A bound per state, remembered across the weighted sums: for a cost, its least until the mission is over
@@ -505,6 +511,21 @@ class StochasticSearchScalarisation(DomainScalarisation):
                 f = self.st.cost(name, Atom("done")).heuristic
             self.bounds[key] = _remembered(f)
         return self.bounds[key]
+
+    def penalised(self, weights: list[tuple[str, float]], penalties: list[float]) -> list[Callable] | None:
+        """Per penalty l, the pattern database's lower bound of the least expected weighted cost until the mission
+        is over plus l if it ends stuck (amarlc.search.penalised.penalised_pattern), each state's value remembered;
+        None where the pattern database does not apply."""
+        tables = penalised_pattern(self.st, {name: k for name, k in weights if k > 0}, penalties, TIE,
+                                   memo=self.abstract)
+        if tables is None:
+            return None
+        out = []
+        for t in tables:
+            g = _remembered(t)
+            g.moves, g.pattern = t.moves, t.pattern
+            out.append(g)
+        return out
 
     def scales(self):
         out = []
@@ -527,19 +548,36 @@ class StochasticSearchScalarisation(DomainScalarisation):
             else:
                 weights.append((o.name, k))
         stuck = self.stuck
+        paid = [(name, k) for name, k in weights if k]
+        moves = self.moves
+        cost_of = model.reward
 
         def reward(action: int, s, outcomes) -> float:
-            r = sum(k * model.reward(name, action, s) for name, k in weights if k)
+            r = 0.0
+            for name, k in paid:
+                r += k * cost_of(name, action, s)
             if fail:
-                r += fail * sum(p for p, t in outcomes if stuck(t))
-            return r + (TIE if action in self.moves else 0.0)
+                q = 0.0
+                for p, t in outcomes:
+                    if stuck(t):
+                        q += p
+                r += fail * q
+            return r + (TIE if action in moves else 0.0)
 
-        heuristic = joint_bound([(self.bound_of(name, "over"), self.bound_of(name, "done"), k)
-                                 for name, k in weights if k > 0], fail, self.bound_of(COMPLETION, "done"))
+        joint = joint_bound([(self.bound_of(name, "over"), self.bound_of(name, "done"), k)
+                             for name, k in weights if k > 0], fail, self.bound_of(COMPLETION, "done"))
+        # the pattern database of this very sum (its moves' tie-break left out), where it applies: sharper than the
+        # joint bound on map A with damage (the completing vertex's sum 1.6932 at the initial state, optimum 1.7038)
+        tables = self.penalised(weights, [fail])
+        own = tables[0] if tables is not None else joint
+        vector = np.array([fail] + [k for _, k in weights], dtype=float)  # the sum's coefficients, each >= 0
+        heuristic = self._warm(vector, own, tables[0].moves + 1) if tables is not None else own
 
         objective = stochastic.Objective("cost", self.st.target(Atom("end")), heuristic, "", reward)
         solved = stochastic.solve(model, objective, FRONT_BUDGET, decided=lambda lo, hi: True)
         self.searched.append((solved.expanded, solved.converged))
+        if solved.converged and solved.lows is not None:
+            self.settled.append((vector, solved.lows, own))
         policy, value = solved.policy, solved.value
         if not solved.converged:
             # not settled: the policies the check found (the most likely to complete among them), each closed
@@ -560,6 +598,44 @@ class StochasticSearchScalarisation(DomainScalarisation):
             return None
         return self._values(policy)
 
+    def _warm(self, vector: np.ndarray, own: Callable, moves: int) -> Callable:
+        """The sum's lower bound `own`, and where its coefficients are a combination a x u + b x v (a, b >= 0) of two
+        sums settled before (u, v; or v = failing alone, whose least is at least 1 - the completion probability's
+        upper bound), the larger of it and a x Lu(s) + b x Lv(s), Lu the proven lower bound of u's search where it
+        explored s and its own bound elsewhere: the least of a sum of two objectives is at least the sum of their
+        least (the moves' tie-break, TIE per move whatever the weights, counted once: less (a + b - 1) x TIE per
+        move when a + b > 1, at most `moves` of them). The two nearest in direction are taken."""
+        completes = self.bound_of(COMPLETION, "done")
+        failing = np.zeros(len(vector))
+        failing[0] = 1.0
+        known = [*self.settled, (failing, lambda s: None, lambda s: 1.0 - completes(s))]
+        unit = vector / max(float(np.linalg.norm(vector)), 1e-300)
+        best = None
+        for n in range(len(known)):
+            for m in range(n + 1, len(known)):
+                u, v = known[n][0], known[m][0]
+                basis = np.stack([u, v], axis=1)
+                (a, b), *_ = np.linalg.lstsq(basis, vector, rcond=None)
+                if a < 0 or b < 0 or np.linalg.norm(basis @ np.array([a, b]) - vector) > 1e-9 * np.linalg.norm(vector):
+                    continue
+                spread = float(np.dot(u / np.linalg.norm(u), unit) + np.dot(v / np.linalg.norm(v), unit))
+                if best is None or spread > best[0]:
+                    best = (spread, float(a), float(b), known[n], known[m])
+        if best is None:
+            return own
+        _, a, b, (_, lows_u, own_u), (_, lows_v, own_v) = best
+        extra = max(0.0, a + b - 1.0) * TIE * moves
+
+        def combined(s) -> float:
+            lu = lows_u(s)
+            lv = lows_v(s)
+            return a * (own_u(s) if lu is None else lu) + b * (own_v(s) if lv is None else lv) - extra
+
+        def bound(s) -> float:
+            return max(own(s), combined(s))
+
+        return bound
+
     def _values(self, policy: dict) -> tuple[dict[str, float], search.Run]:
         """The policy as a run, and its objectives' values: Storm's, on the chain it induces."""
         from amarlc.search.explicit import policy_module
@@ -571,11 +647,13 @@ class StochasticSearchScalarisation(DomainScalarisation):
     def lexicographic(self, first, coefficients):
         """The completion probability's extreme exactly (amarlc.search.stochastic.lexicographic): the greatest
         probability of completing, then the least weighted sum of the costs (`coefficients`, normalised to sum 1)
-        among the policies that keep it, within LEX_BUDGET expansions; its lower bound per state is, for each cost,
-        the larger of its least until over and U(s) x the relaxation's least cost to done (a policy that keeps the
-        greatest probability completes with probability U(s) from every state it reaches, and a run that completes
-        pays at least that). None for another objective's extreme, or when the search has no such policy (then the
-        weighted sum is solved)."""
+        among the policies that keep it, within LEX_BUDGET expansions; its lower bound per state is the larger of the
+        penalised pattern databases' Lagrangian bounds (amarlc.search.penalised.lexicographic_bound, penalties
+        LEX_PENALTY and 10 x LEX_PENALTY times the relaxed bound at the initial state) where they apply, else, for
+        each cost, the larger of its least until over and U(s) x the relaxation's least cost to done (a policy that
+        keeps the greatest probability completes with probability U(s) from every state it reaches, and a run that
+        completes pays at least that). None for another objective's extreme, or when the search has no such policy
+        (then the weighted sum is solved)."""
         from amarlc.search import stochastic
 
         if self.objectives[first].name != COMPLETION:
@@ -593,9 +671,21 @@ class StochasticSearchScalarisation(DomainScalarisation):
             return sum(k * model.reward(name, action, s) for name, k in weights) + (TIE if action in self.moves
                                                                                     else 0.0)
 
-        def heuristic(s) -> float:
+        def relaxed(s) -> float:
             u = completes(s)  # 0: the policy is stuck surely from here, and pays at least the least until over
             return sum(k * max(o(s), u * d(s) if u > 0 else 0.0) for o, d, k in bounds)
+
+        heuristic = relaxed
+        first = relaxed(model.init)
+        penalties = [LEX_PENALTY * max(first, 1e-6), 10 * LEX_PENALTY * max(first, 1e-6)]
+        tables = self.penalised(weights, penalties)
+        if tables is not None:
+            # a tight policy completes with probability at least U(s) less the tightness's tolerance over each move
+            slack = (tables[0].moves + 1) * (stochastic.LEX_TOLERANCE + 1e-15) + 1e-12
+            parts = [lexicographic_bound(t, k, completes, slack) for t, k in zip(tables, penalties)]
+
+            def heuristic(s) -> float:
+                return max(f(s) for f in parts)
 
         done = self.st.target(Atom("done"))
         second = stochastic.Objective("cost", self.st.target(Atom("end")), heuristic, "", reward)

@@ -23,6 +23,7 @@ from amarlc.search.explicit import Explicit, State, compile_model, quotient
 from amarlc.search.problem import Problem
 from amarlc.search.stochastic import Objective
 
+SHORTLIST = 48  # placements over_bound weighs first where the agents stand (the cheapest wherever they stand)
 PATTERN_STATES = 3_000_000  # the pattern database's abstract states at most (over_pattern: 0.2 s of CPU a million)
 
 
@@ -613,7 +614,7 @@ class Stochastic:
                 return f"a move into {m.target} does not count the visit"
         return None
 
-    def over_bound(self, structure: str) -> Callable[[State], float]:
+    def over_bound(self, structure: str, free: bool = False) -> Callable[[State], float]:
         """A lower bound on the least expected `structure` until the mission is over (done or stuck), where
         damage can end it early: the larger of (1) and (2) below, from phi(s) = min(D(s), B(s)).
 
@@ -695,7 +696,11 @@ class Stochastic:
                 if cy is not None]
         uncapped = np.array([cy is None for cy in cap_of])
         placements: dict[tuple[int, ...], np.ndarray | None] = {}
-        leaving: dict[tuple[int, ...], tuple[np.ndarray, np.ndarray]] = {}
+        leaving: dict[tuple[int, ...], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        adjacency = np.zeros((L, L))  # adjacency[x, y]: some agent has a route from x to y
+        for x in range(L):
+            adjacency[x, list(out_of[x])] = 1.0
+        room_of = [(y, cy[0], cy[1]) for y, cy in enumerate(cap_of) if cy is not None]
 
         def union_matrix(placed: tuple[int, ...]) -> np.ndarray | None:
             """Per placement of the undamaged agents (groups `placed`) where none of them has a route to an
@@ -721,12 +726,14 @@ class Stochastic:
                         for g, x in combo:
                             rows[r, list(succ[g][x])] = 1.0
                             ends[r, x] += 1.0
-                    # a location of the union with no route into the union: every visit to it but the agents'
-                    # who end there is followed by a move out of the union
-                    alone = np.array([[rows[r, y] and not any(rows[r, z] for z in out_of[y]) for y in range(L)]
-                                      for r in range(len(combos))], dtype=float).reshape(len(combos), L)
+                    # a location with no route into the union: in the union ("alone"), every visit to it and every
+                    # agent there now, but the agents who end there, is followed by a move out of the union; out of
+                    # it ("apart"), every agent there now but those who end there makes such a move
+                    into = (rows @ adjacency.T) > 0
+                    alone = (rows > 0) & ~into
+                    apart = (rows == 0) & ~into
                     placements[placed] = rows
-                    leaving[placed] = (alone, ends)
+                    leaving[placed] = (alone.astype(float), ends, apart.astype(float))
             return placements[placed]
 
         # D and B read only the visit counters (and B the undamaged agents' groups): memoised on them
@@ -734,26 +741,65 @@ class Stochastic:
         done_memo: dict[tuple, float] = {}
         block_memo: dict[tuple, float] = {}
 
-        def blocking(s: State, placed: tuple[int, ...], counts: tuple, spare: int = 0) -> float:
+        def blocking(s: State, placed: tuple[int, ...], counts: tuple, spare: int = 0,
+                     now: tuple[int, ...] = ()) -> float:
             if may_stop or not placed:
                 return 0.0
-            key = (placed, counts, spare)
+            key = (placed, counts, spare, now)
             if key not in block_memo:
-                block_memo[key] = _blocking(s, placed, spare)
+                block_memo[key] = _blocking(s, placed, counts, spare, now)
             return block_memo[key]
 
-        def _blocking(s: State, placed: tuple[int, ...], spare: int) -> float:
+        shortlists: dict[tuple, tuple[np.ndarray, float]] = {}
+
+        def _blocking(s: State, placed: tuple[int, ...], counts: tuple, spare: int, now: tuple[int, ...]) -> float:
             """B(s): the undamaged agents (their groups, `placed`) all blocked somewhere, `spare` other agents
-            free to end anywhere (damaged on the way)."""
+            free to end anywhere (damaged on the way); `now`: how many undamaged agents stand in each location
+            (all of them, the spare ones too; empty: where they stand is not used)."""
             w = np.zeros(L)
             missing = np.zeros(L)
+            room = np.full(L, math.inf)
             for y, var, high, a in ycap:
                 missing[y] = max(0, high - s[var])
                 w[y] = missing[y] * a
+            for y, var, high in room_of:
+                room[y] = max(0, high - s[var])
             rows = union_matrix(placed)
             if rows is not None and len(rows):
-                alone, ends = leaving[placed]
-                return float((rows @ w + (alone * np.maximum(missing - ends - spare * harmed, 0.0)) @ beta).min())
+                alone, ends, apart = leaving[placed]
+                harm = spare * harmed  # where the spare agents may end, damaged
+                # per placement, what it costs wherever the agents stand (their moves into the union, and out of it
+                # after each visit to a place of it with no route into it)
+                key = (placed, counts, spare)
+                short = shortlists.get(key)
+                if short is None or not now:
+                    anywhere = rows @ w + (alone * np.maximum(missing - ends - harm, 0.0)) @ beta
+                    if not now:
+                        return float(anywhere.min())
+                    if len(anywhere) > SHORTLIST:  # the cheapest placements first: where the agents stand only adds
+                        idx = np.argpartition(anywhere, SHORTLIST)[:SHORTLIST + 1]
+                        idx = idx[np.argsort(anywhere[idx], kind="stable")]
+                        short = shortlists[key] = (idx[:SHORTLIST].astype(np.int32), float(anywhere[idx[SHORTLIST]]))
+                    else:
+                        short = shortlists[key] = (np.arange(len(anywhere), dtype=np.int32), math.inf)
+                here = np.array(now, dtype=float)
+
+                def standing(r: np.ndarray | slice) -> float:
+                    """The least, over placements r, of their cost given where the agents stand: each agent there
+                    now in a place of the union with no route into it, or out of the union in a place with no route
+                    into it, but those who end there, moves out of the union once more; and the agents that end in
+                    a place and are not there now enter it, no more than its visits left (in the union, exactly its
+                    missing visits)."""
+                    rs, ends_r = rows[r], ends[r]
+                    out = (alone[r] * np.maximum(missing + here - ends_r - harm, 0.0)
+                           + apart[r] * np.maximum(here - ends_r - harm, 0.0)) @ beta
+                    fits = (np.maximum(ends_r - here, 0.0) <= np.where(rs > 0, missing, room)).all(axis=1)
+                    return float(np.where(fits, rs @ w + out, math.inf).min())
+
+                idx, cutoff = short
+                v = standing(idx)
+                # a placement off the shortlist costs at least the cutoff anywhere: the least is v if v is below it
+                return v if v <= cutoff else standing(slice(None))
             if rows is None:  # too many placements: the dearest single agent's least (a union costs at least that;
                 # a location of it with no route into it is left after each visit but by the agents that may end there)
                 others = len(placed) - 1
@@ -785,24 +831,25 @@ class Stochastic:
             for kind, y in cover:
                 cy = cap_of[y]
                 k += cy[1] - s[cy[0]] + (at.get(y, 0) if kind == "dep" else 0)
-            key = (tuple(placed), counts, fatal, k)
+            now = tuple(at.get(x, 0) for x in range(L))
+            key = (tuple(placed), counts, fatal, k, now)
             v = bound_memo.get(key)
             if v is None:
-                v = bound_memo[key] = _bound(s, placed, counts, fatal, k)
+                v = bound_memo[key] = _bound(s, placed, counts, fatal, k, now)
             return v
 
         bound_memo: dict[tuple, float] = {}
 
-        def _bound(s: State, placed: list[int], counts: tuple, fatal: bool, k: int) -> float:
+        def _bound(s: State, placed: list[int], counts: tuple, fatal: bool, k: int, now: tuple[int, ...]) -> float:
             if fatal:
                 done = math.inf
             else:
                 done = done_memo.get(counts)
                 if done is None:
                     done = done_memo[counts] = self.table_value(table, s)
-            phi = min(done, blocking(s, tuple(placed), counts))
-            if phi == 0.0:
-                return 0.0
+            phi = min(done, blocking(s, tuple(placed), counts, 0, now))
+            if phi == 0.0 or free:
+                return phi
             # fewer[m]: a least cost of a run from s on which m more agents are damaged (at least m damaging moves;
             # done, or the other undamaged agents stuck), made non-increasing in m
             fewer = [phi]

@@ -809,25 +809,21 @@ def _witnessed(session: _Session, st, objective, decided):
     return stochastic.Solved(lo, hi, policy, value, 0, 0.0, stochastic.close(lo, hi), objective.kind)
 
 
-SEED_AGENTS = 4  # `_seed` plans for teams of at most this many agents (see there)
-
-
 def _seed(session: _Session, st, objective):
     """A least cost's policy from damage-free plans (`stochastic.replanned`: the cheapest damage-free plan, and a
     plan of its own after each damage it may meet) with its exact value, or None if its plans do not finish within
     stochastic.PLAN_LIMIT expansions (a budget in expansions, not seconds: the answer does not depend on the load),
-    when some move costs nothing, or for a team of more than SEED_AGENTS agents (the bound until over that guides
-    the plans costs more per state with every agent: on the patrol with 5 and 6 robots, 60,000 expansions took
-    30-60 s and found no plan). On a team it is what the search does not find within its budget: the search's lower
-    bounds spread it over every robot's moves, and the lower bound's greedy policy, closed, wanders until the team
-    is stuck (the patrol 8 x 3, the battery until over: 59.81, this policy 40.94)."""
+    or when some move costs nothing. On a team it is what the search does not find within its budget: the search's
+    lower bounds spread it over every robot's moves, and the lower bound's greedy policy, closed, wanders until the
+    team is stuck (the patrol 8 x 3, the battery until over: 59.81, this policy 38.79). Tried for every team size:
+    the bound until over that guides the plans counts where the agents stand (amarlc.search.damage.over_bound), and
+    with it the plans of 5 and 6 robots finish (the patrol 8 x 5: 40.88, 12 x 5: 40.88, where the search's own
+    policy was 62.16 and 102.09; before, 60,000 expansions found no plan there)."""
     from amarlc.search import stochastic
 
     problem = session.problem
     if not objective.structure or any(float(problem.quantity(m, objective.structure)) <= 0 for m in problem.moves):
         return None  # a move that costs nothing: the plans' A* would spread over its plateau (map A's risk)
-    if len(problem.agents) > SEED_AGENTS:
-        return None
     session.say("planning a policy (damage-free plans, replanned after each damage) ...")
     policy = stochastic.replanned(st.model, objective, limit=stochastic.PLAN_LIMIT)
     return None if policy is None else (policy, stochastic.evaluate(st.model, policy, objective))

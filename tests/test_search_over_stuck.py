@@ -1,0 +1,133 @@
+"""The stochastic engine's lower bound for costs until the mission is over counts where the agents stand
+(amarlc.search.damage.over_bound: an agent in a place with no route into the union of the places it may end
+blocked next to must still leave it; a placement whose agents cannot arrive within the visits left is none):
+on small patrols (a ring with a chord, a hot zone whose routes damage, two and three robots) and on random
+missions of up to four robots, in every state of the model Storm builds, the bound is at most Storm's least
+expected battery until the mission is over from that state; and on the patrols, summed over those states, it is
+sharper than the same bound that ignores where the agents stand (the bound as it was; the test fails on it)."""
+
+from __future__ import annotations
+
+import math
+import random
+
+import json
+
+from amarlc import pipeline
+from amarlc.options import CompileOptions
+
+FORMULA = 'R{"battery"}min=? [F "end"]'
+
+
+def _patrol(folder, n: int, k: int, need: int, cap: int, damage: str):
+    """A ring of n points with a chord, k robots spread over it, two hot points whose routes damage."""
+    pts = [f"p{i}" for i in range(n)]
+    hot = {pts[n // 2 - 1], pts[n // 2]}
+    routes = [(pts[i], pts[(i + 1) % n], 2 + (i % 3 == 0)) for i in range(n)] + [(pts[0], pts[n // 2], 3)]
+    lines = [f'domain "ring {n}"', "locations " + " ".join(pts), "kind point: " + " ".join(pts),
+             "zone hot: " + " ".join(sorted(hot)), "cost battery", "agent type robot"]
+    lines += [f"agent r{i}: robot at p{(i * n) // k % n}" for i in range(k)]
+    lines += [f"route {a} <-> {b}: battery {c}" + (f", risk 0.05, damage {damage}" if a in hot or b in hot else "")
+              for a, b, c in routes]
+    (folder / "ring.domain").write_text("\n".join(lines) + "\n")
+    path = folder / "ring.req"
+    path.write_text('mission "ring" uses "ring.domain"\n'
+                    f"G1: Every point shall be visited at least {need} times.\n"
+                    f"G2: No point shall be visited more than {cap} times.\n"
+                    "G3: When the mission is complete, no robot shall be in a hot zone.\n"
+                    "R1: Minimise the expected battery until the mission is over.\n")
+    return path
+
+
+def _random(folder, seed: int):
+    """A random connected domain of 4-5 places, 2-4 robots, visits capped (so that a team can get stuck)."""
+    rng = random.Random(seed)
+    n = rng.randint(4, 5)
+    locs = [f"l{i}" for i in range(n)]
+    hot = rng.sample(locs[1:], rng.randint(1, 2))
+    edges = {tuple(sorted((locs[i], locs[rng.randrange(i)]))) for i in range(1, n)}
+    for _ in range(rng.randint(0, n)):
+        edges.add(tuple(sorted(rng.sample(locs, 2))))
+    lines = [f'domain "random {n}"', "locations " + " ".join(locs), "kind point: " + " ".join(locs),
+             f"zone hot: {' '.join(hot)}", "cost battery", "agent type robot"]
+    lines += [f"agent r{i}: robot at {rng.choice(locs)}" for i in range(rng.randint(2, 4))]
+    for a, b in sorted(edges):
+        damage = f", damage {rng.choice(['0.02', '0.3'])}" if a in hot or b in hot else ""
+        lines.append(f"route {a} <-> {b}: battery {rng.randint(1, 4)}{damage}")
+    (folder / "random.domain").write_text("\n".join(lines) + "\n")
+    path = folder / "random.req"
+    path.write_text('mission "random" uses "random.domain"\n'
+                    "G1: Every point shall be visited at least 1 times.\n"
+                    f"G2: No point shall be visited more than {rng.randint(1, 2)} times.\n"
+                    + ("G3: When the mission is complete, no robot shall be in a hot zone.\n" if rng.random() < 0.5
+                       else "")
+                    + "R1: Minimise the expected battery until the mission is over.\n")
+    return path
+
+
+def _states(path, encoding: str = "compact"):
+    """The Stochastic view of a mission and, for every state of the whole model Storm builds, (the state as the
+    engine's tuple, Storm's least expected battery until over there). A variable Storm's valuation leaves out (the
+    counts encoding's count of damaged agents in a place no damaging route leads to) keeps its initial value."""
+    from amarlc import storm
+    from amarlc.search.damage import Stochastic
+
+    prepared = pipeline.prepare(path, CompileOptions(engine="search", pictures=False, masks=False, encoding=encoding))
+    search = prepared.source.search_input()[0]
+    st = Stochastic(search.problem, search.problem.encoded)
+    program = storm.parse_prism(search.model_text)
+    prop = storm.parse_property(program, FORMULA)
+    built = storm.build(program, [prop], full=True)
+    values = storm.state_values(built, prop)
+    m = built.model
+    init = dict(zip(st.model.names, st.model.init))
+
+    def states():
+        for s in range(m.nr_states):
+            v = json.loads(str(m.state_valuations.to_json(s)))
+            yield tuple(int(v.get(n, init[n])) for n in st.model.names), values[s]
+    return st, states
+
+
+def _admissible(bound, value, state, context) -> None:
+    assert bound <= value + 1e-9 * max(1.0, abs(value)) or math.isinf(value), (state, bound, value, context)
+
+
+def test_the_bound_where_the_agents_stand_is_below_storms_value_on_small_patrols(tmp_path):
+    sharp = {}
+    for n, k, need, cap, damage in [(5, 2, 1, 2, "0.02"), (5, 3, 1, 2, "0.3"), (6, 2, 1, 2, "0.3"),
+                                    (5, 2, 2, 3, "0.02")]:
+        folder = tmp_path / f"{n}x{k}-{need}{cap}-{damage}"
+        folder.mkdir()
+        st, states = _states(_patrol(folder, n, k, need, cap, damage))
+        bound = st.over_bound("battery")
+        total = [0.0, 0.0, 0]
+        for state, value in states():
+            b = bound(state)
+            _admissible(b, value, state, folder.name)
+            if 0 < value < math.inf:
+                total[0] += b
+                total[1] += value
+                total[2] += 1
+        assert total[2] > 100, (folder.name, total)
+        sharp[folder.name] = total[0] / total[1]
+    # where the agents stand counts: the same bound that ignores it gives 0.38, 0.26, 0.43, 0.47 of Storm's values
+    # summed over these patrols' states (mean 0.385); counting it 0.48, 0.38, 0.55, 0.55 (mean 0.49)
+    assert sum(sharp.values()) / len(sharp) >= 0.45, sharp
+
+
+def test_the_bound_where_the_agents_stand_is_below_storms_value_on_random_teams(tmp_path):
+    checked = teams = 0
+    for seed in range(10):
+        folder = tmp_path / str(seed)
+        folder.mkdir()
+        path = _random(folder, seed)
+        teams += path.parent.joinpath("random.domain").read_text().count("agent r") >= 3
+        for encoding in ("compact", "thesis"):
+            st, states = _states(path, encoding)
+            bound = st.over_bound("battery")
+            for state, value in states():
+                _admissible(bound(state), value, state, (seed, encoding, path.read_text(),
+                                                         (folder / "random.domain").read_text()))
+                checked += 1
+    assert checked > 1000 and teams >= 3, (checked, teams)

@@ -630,19 +630,31 @@ class Stochastic:
         its cap), which costs at least B(s): the least, over the places those agents can end in, of the visits
         still missing to fill the caps of every location their routes lead to (the union), each visit costing at
         least the cheapest move into its location, plus, for each location of the union with no route into the
-        union, the cheapest move out of it per missing visit less the agents that may end there (each other visit
-        is followed by a move out of the union: not a visit counted already). With `agents may stop`, B = 0.
+        union ("alone"), the cheapest move out of it per missing visit and per undamaged agent there now, less the
+        agents that may end there (each other visit, and each agent there now that does not end there, is followed
+        by a move out of it, into a location out of the union: not a visit counted already), plus, for each
+        location out of the union with no route into the union ("apart"), the cheapest move out of it per
+        undamaged agent there now less the agents that may end there (such an agent leaves, into a location out of
+        the union: a move not counted already, and from another place than those of the alone locations, so
+        counted once); and a placement where more agents end in a location than stand there now plus its visits
+        left (in the union, its missing visits exactly) is impossible, each arrival being a visit. Where the
+        agents stand only adds to a placement's cost, so the placements are weighed where they stand in the order
+        of their cost anywhere (the SHORTLIST cheapest first; the others only if none of those is below the next
+        one's cost anywhere). With `agents may stop`, B = 0. (The damage-free least cost to over is at least
+        phi(s) = min(D(s), B(s)): `free` gives phi, a guide for plans, not a lower bound of the expected cost.)
         (1) The damage-free run of the policy is followed to its t-th move with probability at least
         (1 - d)^(damaging moves before t), and a move's reward is paid whatever its outcome: the expected cost is
         at least sum_t c_t (1 - d)^(damaging moves before t), least when the (at most K) damaging moves come first
         at the cheapest damaging move's cost (`ordered`). (2) A run on which m more agents are damaged costs at
         least phi_m (done, or the other undamaged agents stuck, m agents free to end damaged where a damaging move
-        leads; and at least m damaging moves), made non-increasing in m; the number of damage events is
+        leads, where the agents stand not counted; and at least m damaging moves), made non-increasing in m; the number of damage events is
         stochastically at most binomial (K, d), so the expected cost is at least E[phi_min(N, agents)]
         (`damaged`)."""
         from itertools import combinations, combinations_with_replacement, product
 
         from amarlc.search.engine import forbidden_ends, heuristic_table
+        from amarlc.search.placements import anywhere as cost_anywhere
+        from amarlc.search.placements import standing
 
         p = self.problem
         model = self.model
@@ -751,19 +763,24 @@ class Stochastic:
             return block_memo[key]
 
         shortlists: dict[tuple, tuple[np.ndarray, float]] = {}
+        visits_left: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}  # per counts: w, missing, room
 
         def _blocking(s: State, placed: tuple[int, ...], counts: tuple, spare: int, now: tuple[int, ...]) -> float:
             """B(s): the undamaged agents (their groups, `placed`) all blocked somewhere, `spare` other agents
             free to end anywhere (damaged on the way); `now`: how many undamaged agents stand in each location
             (all of them, the spare ones too; empty: where they stand is not used)."""
-            w = np.zeros(L)
-            missing = np.zeros(L)
-            room = np.full(L, math.inf)
-            for y, var, high, a in ycap:
-                missing[y] = max(0, high - s[var])
-                w[y] = missing[y] * a
-            for y, var, high in room_of:
-                room[y] = max(0, high - s[var])
+            left = visits_left.get(counts)
+            if left is None:
+                w = np.zeros(L)
+                missing = np.zeros(L)
+                room = np.full(L, math.inf)
+                for y, var, high, a in ycap:
+                    missing[y] = max(0, high - s[var])
+                    w[y] = missing[y] * a
+                for y, var, high in room_of:
+                    room[y] = max(0, high - s[var])
+                left = visits_left[counts] = (w, missing, room)
+            w, missing, room = left
             rows = union_matrix(placed)
             if rows is not None and len(rows):
                 alone, ends, apart = leaving[placed]
@@ -772,9 +789,9 @@ class Stochastic:
                 # after each visit to a place of it with no route into it)
                 key = (placed, counts, spare)
                 short = shortlists.get(key)
-                if short is None or not now:
-                    anywhere = rows @ w + (alone * np.maximum(missing - ends - harm, 0.0)) @ beta
-                    if not now:
+                if short is None or not now or spare:
+                    anywhere = cost_anywhere(rows, ends, alone, w, missing, harm, beta)
+                    if not now or spare:  # (where they stand is weighed for the undamaged team alone)
                         return float(anywhere.min())
                     if len(anywhere) > SHORTLIST:  # the cheapest placements first: where the agents stand only adds
                         idx = np.argpartition(anywhere, SHORTLIST)[:SHORTLIST + 1]
@@ -783,23 +800,17 @@ class Stochastic:
                     else:
                         short = shortlists[key] = (np.arange(len(anywhere), dtype=np.int32), math.inf)
                 here = np.array(now, dtype=float)
-
-                def standing(r: np.ndarray | slice) -> float:
-                    """The least, over placements r, of their cost given where the agents stand: each agent there
-                    now in a place of the union with no route into it, or out of the union in a place with no route
-                    into it, but those who end there, moves out of the union once more; and the agents that end in
-                    a place and are not there now enter it, no more than its visits left (in the union, exactly its
-                    missing visits)."""
-                    rs, ends_r = rows[r], ends[r]
-                    out = (alone[r] * np.maximum(missing + here - ends_r - harm, 0.0)
-                           + apart[r] * np.maximum(here - ends_r - harm, 0.0)) @ beta
-                    fits = (np.maximum(ends_r - here, 0.0) <= np.where(rs > 0, missing, room)).all(axis=1)
-                    return float(np.where(fits, rs @ w + out, math.inf).min())
-
+                # each agent there now in a place of the union with no route into it, or out of the union in a place
+                # with no route into it, but those who end there, moves out of the union once more; the agents that
+                # end in a place and are not there now enter it, no more than its visits left (in the union, exactly
+                # its missing visits): amarlc.search.placements.standing
                 idx, cutoff = short
-                v = standing(idx)
+                v = standing(rows, ends, alone, apart, idx, w, missing, room, beta, here)
                 # a placement off the shortlist costs at least the cutoff anywhere: the least is v if v is below it
-                return v if v <= cutoff else standing(slice(None))
+                if v <= cutoff:
+                    return v
+                return standing(rows, ends, alone, apart, np.arange(len(rows), dtype=np.int32), w, missing, room,
+                                beta, here)
             if rows is None:  # too many placements: the dearest single agent's least (a union costs at least that;
                 # a location of it with no route into it is left after each visit but by the agents that may end there)
                 others = len(placed) - 1
@@ -851,14 +862,24 @@ class Stochastic:
             if phi == 0.0 or free:
                 return phi
             # fewer[m]: a least cost of a run from s on which m more agents are damaged (at least m damaging moves;
-            # done, or the other undamaged agents stuck), made non-increasing in m
+            # done, or the other undamaged agents stuck, where the agents stand not counted: the same for every
+            # state with these visits), made non-increasing in m
+            key = (tuple(placed), counts, fatal)
+            others = damaged_ends.get(key)
+            if others is None:
+                others = []
+                for m in range(1, len(placed) + 1):
+                    rest = len(placed) - m
+                    stuck = 0.0 if rest == 0 else min(blocking(s, sub, counts, m)
+                                                      for sub in sorted(set(combinations(sorted(placed), rest))))
+                    others.append(max(m * cheapest, min(done, stuck)))
+                damaged_ends[key] = others
             fewer = [phi]
-            for m in range(1, len(placed) + 1):
-                rest = len(placed) - m
-                stuck = 0.0 if rest == 0 else min(blocking(s, sub, counts, m)
-                                                  for sub in sorted(set(combinations(sorted(placed), rest))))
-                fewer.append(min(fewer[-1], max(m * cheapest, min(done, stuck))))
+            for v in others:
+                fewer.append(min(fewer[-1], v))
             return max(ordered(phi, k), damaged(tuple(fewer), k))
+
+        damaged_ends: dict[tuple, list[float]] = {}
 
         damaged_memo: dict[tuple, float] = {}
 

@@ -131,3 +131,27 @@ def test_the_bound_where_the_agents_stand_is_below_storms_value_on_random_teams(
                                                          (folder / "random.domain").read_text()))
                 checked += 1
     assert checked > 1000 and teams >= 3, (checked, teams)
+
+
+def test_the_compiled_placement_loops_are_numpys():
+    """amarlc.search.placements (numba, for many placements) gives what damage's numpy loops give (few)."""
+    import numpy as np
+
+    from amarlc.search import damage, placements
+
+    rng = np.random.default_rng(7)
+    for _ in range(50):
+        n, L = int(rng.integers(1, 60)), int(rng.integers(2, 9))
+        rows = (rng.random((n, L)) < 0.4).astype(float)
+        ends = rng.integers(0, 3, (n, L)).astype(float)
+        alone = rows * (rng.random((n, L)) < 0.5)
+        apart = (1 - rows) * (rng.random((n, L)) < 0.5)
+        w, missing, beta = rng.random(L) * 5, rng.integers(0, 4, L).astype(float), rng.random(L) * 3
+        room = np.where(rng.random(L) < 0.2, np.inf, rng.integers(0, 4, L).astype(float))
+        harm, here = rng.integers(0, 2, L).astype(float), rng.integers(0, 3, L).astype(float)
+        idx = rng.permutation(n)[: int(rng.integers(1, n + 1))].astype(np.int32)
+        assert np.allclose(placements.anywhere(rows, ends, alone, w, missing, harm, beta),
+                           damage._anywhere(rows, ends, alone, w, missing, harm, beta))
+        a = placements.standing(rows, ends, alone, apart, idx, w, missing, room, beta, here)
+        b = damage._standing(rows, ends, alone, apart, idx, w, missing, room, beta, here)
+        assert a == b or abs(a - b) <= 1e-9 * max(1.0, abs(b)), (a, b)

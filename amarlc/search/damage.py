@@ -23,6 +23,8 @@ from amarlc.search.explicit import Explicit, State, compile_model, quotient
 from amarlc.search.problem import Problem
 from amarlc.search.stochastic import Objective
 
+COMPILED_PLACEMENTS = 1_000  # over_bound's loops over this many placements or more run compiled (numba: its import
+# and cache cost a second and 100 MB, more than numpy's loops save on a small team)
 SHORTLIST = 48  # placements over_bound weighs first where the agents stand (the cheapest wherever they stand)
 PATTERN_STATES = 3_000_000  # the pattern database's abstract states at most (over_pattern: 0.2 s of CPU a million)
 
@@ -653,8 +655,6 @@ class Stochastic:
         from itertools import combinations, combinations_with_replacement, product
 
         from amarlc.search.engine import forbidden_ends, heuristic_table
-        from amarlc.search.placements import anywhere as cost_anywhere
-        from amarlc.search.placements import standing
 
         p = self.problem
         model = self.model
@@ -790,7 +790,7 @@ class Stochastic:
                 key = (placed, counts, spare)
                 short = shortlists.get(key)
                 if short is None or not now or spare:
-                    anywhere = cost_anywhere(rows, ends, alone, w, missing, harm, beta)
+                    anywhere = _loops(len(rows))[0](rows, ends, alone, w, missing, harm, beta)
                     if not now or spare:  # (where they stand is weighed for the undamaged team alone)
                         return float(anywhere.min())
                     if len(anywhere) > SHORTLIST:  # the cheapest placements first: where the agents stand only adds
@@ -805,6 +805,7 @@ class Stochastic:
                 # end in a place and are not there now enter it, no more than its visits left (in the union, exactly
                 # its missing visits): amarlc.search.placements.standing
                 idx, cutoff = short
+                standing = _loops(len(rows))[1]
                 v = standing(rows, ends, alone, apart, idx, w, missing, room, beta, here)
                 # a placement off the shortlist costs at least the cutoff anywhere: the least is v if v is below it
                 if v <= cutoff:
@@ -1157,6 +1158,29 @@ class Stochastic:
             cover.append(best)
             left -= best_hit
         return cover, d
+
+
+def _loops(placements: int):
+    """over_bound's loops over `placements` placements: (anywhere, standing) of amarlc.search.placements, compiled
+    from COMPILED_PLACEMENTS on, else the same in numpy."""
+    if placements >= COMPILED_PLACEMENTS:
+        from amarlc.search import placements as compiled
+
+        return compiled.anywhere, compiled.standing
+    return _anywhere, _standing
+
+
+def _anywhere(rows, ends, alone, w, missing, harm, beta) -> np.ndarray:
+    """amarlc.search.placements.anywhere in numpy."""
+    return rows @ w + (alone * np.maximum(missing - ends - harm, 0.0)) @ beta
+
+
+def _standing(rows, ends, alone, apart, idx, w, missing, room, beta, here) -> float:
+    """amarlc.search.placements.standing in numpy."""
+    rs, ends_r = rows[idx], ends[idx]
+    out = (alone[idx] * np.maximum(missing + here - ends_r, 0.0) + apart[idx] * np.maximum(here - ends_r, 0.0)) @ beta
+    fits = (ends_r - here <= np.where(rs > 0, missing, room)).all(axis=1)
+    return float(np.where(fits, rs @ w + out, math.inf).min()) if len(rs) else math.inf
 
 
 def _placed(s: State, slots: list[int], counted: bool, L: int) -> list[tuple[int, int]]:

@@ -4,7 +4,8 @@ blocked next to must still leave it; a placement whose agents cannot arrive with
 on small patrols (a ring with a chord, a hot zone whose routes damage, two and three robots) and on random
 missions of up to four robots, in every state of the model Storm builds, the bound is at most Storm's least
 expected battery until the mission is over from that state; and on the patrols, summed over those states, it is
-sharper than the same bound that ignores where the agents stand (the bound as it was; the test fails on it)."""
+sharper than the same bound that ignores where the agents stand (the bound as it was, which the front's weighted sums
+still take; the test fails on it)."""
 
 from __future__ import annotations
 
@@ -100,20 +101,24 @@ def test_the_bound_where_the_agents_stand_is_below_storms_value_on_small_patrols
         folder = tmp_path / f"{n}x{k}-{need}{cap}-{damage}"
         folder.mkdir()
         st, states = _states(_patrol(folder, n, k, need, cap, damage))
-        bound = st.over_bound("battery")
-        total = [0.0, 0.0, 0]
+        bound = st.over_bound("battery", standing=True)
+        before = st.over_bound("battery")  # where the agents stand not weighed (the bound as it was)
+        total = [0.0, 0.0, 0, 0.0]
         for state, value in states():
             b = bound(state)
             _admissible(b, value, state, folder.name)
+            assert b >= before(state) - 1e-9, (state, b, before(state), folder.name)
             if 0 < value < math.inf:
                 total[0] += b
                 total[1] += value
                 total[2] += 1
+                total[3] += before(state)
         assert total[2] > 100, (folder.name, total)
-        sharp[folder.name] = total[0] / total[1]
+        sharp[folder.name] = (total[0] / total[1], total[3] / total[1])
     # where the agents stand counts: the same bound that ignores it gives 0.38, 0.26, 0.43, 0.47 of Storm's values
     # summed over these patrols' states (mean 0.385); counting it 0.48, 0.38, 0.55, 0.55 (mean 0.49)
-    assert sum(sharp.values()) / len(sharp) >= 0.45, sharp
+    mean = sum(new for new, _ in sharp.values()) / len(sharp)
+    assert mean >= 0.45 and mean >= sum(old for _, old in sharp.values()) / len(sharp) + 0.08, sharp
 
 
 def test_the_bound_where_the_agents_stand_is_below_storms_value_on_random_teams(tmp_path):
@@ -125,7 +130,7 @@ def test_the_bound_where_the_agents_stand_is_below_storms_value_on_random_teams(
         teams += path.parent.joinpath("random.domain").read_text().count("agent r") >= 3
         for encoding in ("compact", "thesis"):
             st, states = _states(path, encoding)
-            bound = st.over_bound("battery")
+            bound = st.over_bound("battery", standing=True)
             for state, value in states():
                 _admissible(bound(state), value, state, (seed, encoding, path.read_text(),
                                                          (folder / "random.domain").read_text()))

@@ -616,7 +616,7 @@ class Stochastic:
                 return f"a move into {m.target} does not count the visit"
         return None
 
-    def over_bound(self, structure: str, free: bool = False) -> Callable[[State], float]:
+    def over_bound(self, structure: str, standing: bool = False) -> Callable[[State], float]:
         """A lower bound on the least expected `structure` until the mission is over (done or stuck), where
         damage can end it early: the larger of (1) and (2) below, from phi(s) = min(D(s), B(s)).
 
@@ -642,8 +642,9 @@ class Stochastic:
         left (in the union, its missing visits exactly) is impossible, each arrival being a visit. Where the
         agents stand only adds to a placement's cost, so the placements are weighed where they stand in the order
         of their cost anywhere (the SHORTLIST cheapest first; the others only if none of those is below the next
-        one's cost anywhere). With `agents may stop`, B = 0. (The damage-free least cost to over is at least
-        phi(s) = min(D(s), B(s)): `free` gives phi, a guide for plans, not a lower bound of the expected cost.)
+        one's cost anywhere). With `agents may stop`, B = 0. Where the agents stand is weighed only with
+        `standing` (the search's bound, `over_bounds`; the front's weighted sums take the bound without it, which
+        is cheaper per state: a state's bound is then shared by every state with the same visits).
         (1) The damage-free run of the policy is followed to its t-th move with probability at least
         (1 - d)^(damaging moves before t), and a move's reward is paid whatever its outcome: the expected cost is
         at least sum_t c_t (1 - d)^(damaging moves before t), least when the (at most K) damaging moves come first
@@ -843,7 +844,7 @@ class Stochastic:
             for kind, y in cover:
                 cy = cap_of[y]
                 k += cy[1] - s[cy[0]] + (at.get(y, 0) if kind == "dep" else 0)
-            now = tuple(at.get(x, 0) for x in range(L))
+            now = tuple(at.get(x, 0) for x in range(L)) if standing else ()
             key = (tuple(placed), counts, fatal, k, now)
             v = bound_memo.get(key)
             if v is None:
@@ -860,8 +861,8 @@ class Stochastic:
                 if done is None:
                     done = done_memo[counts] = self.table_value(table, s)
             phi = min(done, blocking(s, tuple(placed), counts, 0, now))
-            if phi == 0.0 or free:
-                return phi
+            if phi == 0.0:
+                return 0.0
             # fewer[m]: a least cost of a run from s on which m more agents are damaged (at least m damaging moves;
             # done, or the other undamaged agents stuck, where the agents stand not counted: the same for every
             # state with these visits), made non-increasing in m
@@ -933,7 +934,7 @@ class Stochastic:
         built: list[Callable[[State], float]] = []
 
         def make() -> Callable[[State], float]:
-            first = self.over_bound(structure)
+            first = self.over_bound(structure, standing=True)
             second = self.over_pattern(structure)
             init = self.model.init
             if second is None or second(init) < first(init):

@@ -928,17 +928,19 @@ class Stochastic:
     def over_bounds(self, structure: str) -> Callable[[State], float]:
         """The lower bound the search uses for the least expected `structure` until the mission is over: the
         larger of `over_bound` and the pattern database's (`over_pattern`, where it applies and is at least as
-        large at the initial state; elsewhere it guides the search less than it costs); both are admissible, so
-        their maximum is. Built when first asked for a state: asking which requirements the engine answers
+        large at the initial state; elsewhere it guides the search less than it costs, and over_bound weighs where
+        the agents stand, `standing`); both are admissible, so their maximum is. Built when first asked for a state: asking which requirements the engine answers
         (engine.unsupported) makes the objective without searching, and the pattern database takes about 0.5 s."""
         built: list[Callable[[State], float]] = []
 
         def make() -> Callable[[State], float]:
-            first = self.over_bound(structure, standing=True)
+            first = self.over_bound(structure)
             second = self.over_pattern(structure)
             init = self.model.init
             if second is None or second(init) < first(init):
-                return first  # less sharp where the search starts (the patrol family): over_bound alone, as before
+                # less sharp where the search starts (the patrol family): over_bound alone, weighing where the
+                # agents stand (which the pattern database, where it is taken, keeps exactly: every agent's code)
+                return self.over_bound(structure, standing=True)
             return lambda s: max(first(s), second(s))
 
         def bound(s: State) -> float:

@@ -155,8 +155,10 @@ def test_the_compiled_placement_loops_are_numpys():
         room = np.where(rng.random(L) < 0.2, np.inf, rng.integers(0, 4, L).astype(float))
         harm, here = rng.integers(0, 2, L).astype(float), rng.integers(0, 3, L).astype(float)
         idx = rng.permutation(n)[: int(rng.integers(1, n + 1))].astype(np.int32)
-        assert np.allclose(placements.anywhere(rows, ends, alone, w, missing, harm, beta),
-                           damage._anywhere(rows, ends, alone, w, missing, harm, beta))
-        a = placements.standing(rows, ends, alone, apart, idx, w, missing, room, beta, here)
         b = damage._standing(rows, ends, alone, apart, idx, w, missing, room, beta, here)
-        assert a == b or abs(a - b) <= 1e-9 * max(1.0, abs(b)), (a, b)
+        for packed in (float, np.uint8):  # the compiled loops read bytes (damage.COMPILED_PLACEMENTS)
+            r, e, a_, p_ = (x.astype(packed) for x in (rows, ends, alone, apart))
+            assert np.allclose(placements.anywhere(r, e, a_, w, missing, harm, beta),
+                               damage._anywhere(rows, ends, alone, w, missing, harm, beta))
+            a = placements.standing(r, e, a_, p_, idx, w, missing, room, beta, here)
+            assert a == b or abs(a - b) <= 1e-9 * max(1.0, abs(b)), (a, b)

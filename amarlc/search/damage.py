@@ -650,9 +650,9 @@ class Stochastic:
         at least sum_t c_t (1 - d)^(damaging moves before t), least when the (at most K) damaging moves come first
         at the cheapest damaging move's cost (`ordered`). (2) A run on which m more agents are damaged costs at
         least phi_m (done, or the other undamaged agents stuck, m agents free to end damaged where a damaging move
-        leads, where the agents stand not counted; and at least m damaging moves), made non-increasing in m; the number of damage events is
-        stochastically at most binomial (K, d), so the expected cost is at least E[phi_min(N, agents)]
-        (`damaged`)."""
+        leads, where the agents stand not counted; and at least m damaging moves), made non-increasing in m; the
+        number of damage events is stochastically at most binomial (K, d), so the expected cost is at least
+        E[phi_min(N, agents)] (`damaged`)."""
         from itertools import combinations, combinations_with_replacement, product
 
         from amarlc.search.engine import forbidden_ends, heuristic_table
@@ -745,8 +745,12 @@ class Stochastic:
                     into = (rows @ adjacency.T) > 0
                     alone = (rows > 0) & ~into
                     apart = (rows == 0) & ~into
-                    placements[placed] = rows
-                    leaving[placed] = (alone.astype(float), ends, apart.astype(float))
+                    if len(combos) >= COMPILED_PLACEMENTS:  # the compiled loops read bytes: a fifth of the time
+                        placements[placed] = rows.astype(np.uint8)
+                        leaving[placed] = (alone.astype(np.uint8), ends.astype(np.uint8), apart.astype(np.uint8))
+                    else:
+                        placements[placed] = rows
+                        leaving[placed] = (alone.astype(float), ends, apart.astype(float))
             return placements[placed]
 
         # D and B read only the visit counters (and B the undamaged agents' groups): memoised on them
@@ -929,8 +933,9 @@ class Stochastic:
         """The lower bound the search uses for the least expected `structure` until the mission is over: the
         larger of `over_bound` and the pattern database's (`over_pattern`, where it applies and is at least as
         large at the initial state; elsewhere it guides the search less than it costs, and over_bound weighs where
-        the agents stand, `standing`); both are admissible, so their maximum is. Built when first asked for a state: asking which requirements the engine answers
-        (engine.unsupported) makes the objective without searching, and the pattern database takes about 0.5 s."""
+        the agents stand, `standing`); both are admissible, so their maximum is. Built when first asked for a
+        state: asking which requirements the engine answers (engine.unsupported) makes the objective without
+        searching, and the pattern database takes about 0.5 s."""
         built: list[Callable[[State], float]] = []
 
         def make() -> Callable[[State], float]:

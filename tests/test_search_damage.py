@@ -255,11 +255,12 @@ def test_the_stochastic_patrol_is_answered_exactly_by_search_with_storms_recheck
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("points, robots, exact", [(8, 2, True), (12, 2, False), (8, 4, False), (12, 6, False)])
+@pytest.mark.parametrize("points, robots, exact", [(8, 2, True), (12, 2, True), (8, 4, False), (12, 6, False)])
 def test_the_stochastic_patrols_least_battery_until_over_is_answered_by_search(tmp_path, points, robots, exact):
     """bench/scale.py's stochastic patrol, "Minimise the expected battery until the mission is over": answered by
     the stochastic engine with a policy whose value Storm's re-check of its chain confirms, inside the proven
-    interval, exact where the interval closes (8 x 2). Before the sharper bound for costs until over
+    interval, exact where the interval closes (8 x 2, and 12 x 2 since over_bound weighs where the agents stand:
+    before, [35.30, 36.434] after the 20,000 expansions of an open query). Before the sharper bound for costs until over
     (damage.over_bound) and the closing of the lower bound's greedy policy (stochastic.solve), 8 x 2 and larger
     teams found no policy within the budget."""
     mission = _scale().damage_family(points, robots, tmp_path)

@@ -162,3 +162,26 @@ def test_the_compiled_placement_loops_are_numpys():
                                damage._anywhere(rows, ends, alone, w, missing, harm, beta))
             a = placements.standing(r, e, a_, p_, idx, w, missing, room, beta, here)
             assert a == b or abs(a - b) <= 1e-9 * max(1.0, abs(b)), (a, b)
+
+
+@pytest.mark.slow
+def test_five_robots_least_battery_until_over_is_planned(tmp_path):
+    """bench/scale.py's stochastic patrol 8 x 5, "Minimise the expected battery until the mission is over": the
+    damage-free plans replanned after each damage (engine._seed) are tried for every team size, and with the bound
+    that weighs where the agents stand they finish: the policy is worth 40.88 (Storm's re-check of its chain agrees)
+    and the proven lower end is above 33. Before: no plans for more than 4 robots (engine.SEED_AGENTS), the search's
+    own policy 62.16, the interval [30.08, 62.16]."""
+    from test_search_damage import _scale
+
+    from amarlc.search import engine
+    from amarlc.search.recheck import recheck_all
+
+    mission = _scale().damage_family(8, 5, tmp_path)
+    prepared = pipeline.prepare(mission, CompileOptions(engine="search"))
+    search = prepared.source.search_input()[0]
+    reqs = [r for r in prepared.mission.requirements if r.id == "R2"]
+    report = engine.answer(search.problem, reqs, 10**8)
+    r2 = report.answers["R2"]
+    chain = recheck_all(search.model_text, search.encoded.ir, report.runs, reqs)[r2.run]
+    assert abs(chain.values["R2"] - r2.value) <= 1e-6 * r2.value, (chain.values["R2"], r2.value)
+    assert r2.lower <= r2.value <= 45.0 and r2.lower >= 33.0, (r2.lower, r2.value, r2.upper)

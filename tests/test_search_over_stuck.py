@@ -9,10 +9,11 @@ still take; the test fails on it)."""
 
 from __future__ import annotations
 
+import json
 import math
 import random
 
-import json
+import pytest
 
 from amarlc import pipeline
 from amarlc.options import CompileOptions

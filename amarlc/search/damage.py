@@ -23,6 +23,9 @@ from amarlc.search.explicit import Explicit, State, compile_model, quotient
 from amarlc.search.problem import Problem
 from amarlc.search.stochastic import Objective
 
+COMPILED_PLACEMENTS = 1_000  # over_bound's loops over this many placements or more run compiled (numba: its import
+# and cache cost a second and 100 MB, more than numpy's loops save on a small team)
+SHORTLIST = 48  # placements over_bound weighs first where the agents stand (the cheapest wherever they stand)
 PATTERN_STATES = 3_000_000  # the pattern database's abstract states at most (over_pattern: 0.2 s of CPU a million)
 
 
@@ -613,7 +616,7 @@ class Stochastic:
                 return f"a move into {m.target} does not count the visit"
         return None
 
-    def over_bound(self, structure: str) -> Callable[[State], float]:
+    def over_bound(self, structure: str, standing: bool = False) -> Callable[[State], float]:
         """A lower bound on the least expected `structure` until the mission is over (done or stuck), where
         damage can end it early: the larger of (1) and (2) below, from phi(s) = min(D(s), B(s)).
 
@@ -629,16 +632,27 @@ class Stochastic:
         its cap), which costs at least B(s): the least, over the places those agents can end in, of the visits
         still missing to fill the caps of every location their routes lead to (the union), each visit costing at
         least the cheapest move into its location, plus, for each location of the union with no route into the
-        union, the cheapest move out of it per missing visit less the agents that may end there (each other visit
-        is followed by a move out of the union: not a visit counted already). With `agents may stop`, B = 0.
+        union ("alone"), the cheapest move out of it per missing visit and per undamaged agent there now, less the
+        agents that may end there (each other visit, and each agent there now that does not end there, is followed
+        by a move out of it, into a location out of the union: not a visit counted already), plus, for each
+        location out of the union with no route into the union ("apart"), the cheapest move out of it per
+        undamaged agent there now less the agents that may end there (such an agent leaves, into a location out of
+        the union: a move not counted already, and from another place than those of the alone locations, so
+        counted once); and a placement where more agents end in a location than stand there now plus its visits
+        left (in the union, its missing visits exactly) is impossible, each arrival being a visit. Where the
+        agents stand only adds to a placement's cost, so the placements are weighed where they stand in the order
+        of their cost anywhere (the SHORTLIST cheapest first; the others only if none of those is below the next
+        one's cost anywhere). With `agents may stop`, B = 0. Where the agents stand is weighed only with
+        `standing` (the search's bound, `over_bounds`; the front's weighted sums take the bound without it, which
+        is cheaper per state: a state's bound is then shared by every state with the same visits).
         (1) The damage-free run of the policy is followed to its t-th move with probability at least
         (1 - d)^(damaging moves before t), and a move's reward is paid whatever its outcome: the expected cost is
         at least sum_t c_t (1 - d)^(damaging moves before t), least when the (at most K) damaging moves come first
         at the cheapest damaging move's cost (`ordered`). (2) A run on which m more agents are damaged costs at
         least phi_m (done, or the other undamaged agents stuck, m agents free to end damaged where a damaging move
-        leads; and at least m damaging moves), made non-increasing in m; the number of damage events is
-        stochastically at most binomial (K, d), so the expected cost is at least E[phi_min(N, agents)]
-        (`damaged`)."""
+        leads, where the agents stand not counted; and at least m damaging moves), made non-increasing in m; the
+        number of damage events is stochastically at most binomial (K, d), so the expected cost is at least
+        E[phi_min(N, agents)] (`damaged`)."""
         from itertools import combinations, combinations_with_replacement, product
 
         from amarlc.search.engine import forbidden_ends, heuristic_table
@@ -695,7 +709,11 @@ class Stochastic:
                 if cy is not None]
         uncapped = np.array([cy is None for cy in cap_of])
         placements: dict[tuple[int, ...], np.ndarray | None] = {}
-        leaving: dict[tuple[int, ...], tuple[np.ndarray, np.ndarray]] = {}
+        leaving: dict[tuple[int, ...], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        adjacency = np.zeros((L, L))  # adjacency[x, y]: some agent has a route from x to y
+        for x in range(L):
+            adjacency[x, list(out_of[x])] = 1.0
+        room_of = [(y, cy[0], cy[1]) for y, cy in enumerate(cap_of) if cy is not None]
 
         def union_matrix(placed: tuple[int, ...]) -> np.ndarray | None:
             """Per placement of the undamaged agents (groups `placed`) where none of them has a route to an
@@ -721,12 +739,18 @@ class Stochastic:
                         for g, x in combo:
                             rows[r, list(succ[g][x])] = 1.0
                             ends[r, x] += 1.0
-                    # a location of the union with no route into the union: every visit to it but the agents'
-                    # who end there is followed by a move out of the union
-                    alone = np.array([[rows[r, y] and not any(rows[r, z] for z in out_of[y]) for y in range(L)]
-                                      for r in range(len(combos))], dtype=float).reshape(len(combos), L)
-                    placements[placed] = rows
-                    leaving[placed] = (alone, ends)
+                    # a location with no route into the union: in the union ("alone"), every visit to it and every
+                    # agent there now, but the agents who end there, is followed by a move out of the union; out of
+                    # it ("apart"), every agent there now but those who end there makes such a move
+                    into = (rows @ adjacency.T) > 0
+                    alone = (rows > 0) & ~into
+                    apart = (rows == 0) & ~into
+                    if len(combos) >= COMPILED_PLACEMENTS:  # the compiled loops read bytes: a fifth of the time
+                        placements[placed] = rows.astype(np.uint8)
+                        leaving[placed] = (alone.astype(np.uint8), ends.astype(np.uint8), apart.astype(np.uint8))
+                    else:
+                        placements[placed] = rows
+                        leaving[placed] = (alone.astype(float), ends, apart.astype(float))
             return placements[placed]
 
         # D and B read only the visit counters (and B the undamaged agents' groups): memoised on them
@@ -734,26 +758,65 @@ class Stochastic:
         done_memo: dict[tuple, float] = {}
         block_memo: dict[tuple, float] = {}
 
-        def blocking(s: State, placed: tuple[int, ...], counts: tuple, spare: int = 0) -> float:
+        def blocking(s: State, placed: tuple[int, ...], counts: tuple, spare: int = 0,
+                     now: tuple[int, ...] = ()) -> float:
             if may_stop or not placed:
                 return 0.0
-            key = (placed, counts, spare)
+            key = (placed, counts, spare, now)
             if key not in block_memo:
-                block_memo[key] = _blocking(s, placed, spare)
+                block_memo[key] = _blocking(s, placed, counts, spare, now)
             return block_memo[key]
 
-        def _blocking(s: State, placed: tuple[int, ...], spare: int) -> float:
+        shortlists: dict[tuple, tuple[np.ndarray, float]] = {}
+        visits_left: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}  # per counts: w, missing, room
+
+        def _blocking(s: State, placed: tuple[int, ...], counts: tuple, spare: int, now: tuple[int, ...]) -> float:
             """B(s): the undamaged agents (their groups, `placed`) all blocked somewhere, `spare` other agents
-            free to end anywhere (damaged on the way)."""
-            w = np.zeros(L)
-            missing = np.zeros(L)
-            for y, var, high, a in ycap:
-                missing[y] = max(0, high - s[var])
-                w[y] = missing[y] * a
+            free to end anywhere (damaged on the way); `now`: how many undamaged agents stand in each location
+            (all of them, the spare ones too; empty: where they stand is not used)."""
+            left = visits_left.get(counts)
+            if left is None:
+                w = np.zeros(L)
+                missing = np.zeros(L)
+                room = np.full(L, math.inf)
+                for y, var, high, a in ycap:
+                    missing[y] = max(0, high - s[var])
+                    w[y] = missing[y] * a
+                for y, var, high in room_of:
+                    room[y] = max(0, high - s[var])
+                left = visits_left[counts] = (w, missing, room)
+            w, missing, room = left
             rows = union_matrix(placed)
             if rows is not None and len(rows):
-                alone, ends = leaving[placed]
-                return float((rows @ w + (alone * np.maximum(missing - ends - spare * harmed, 0.0)) @ beta).min())
+                alone, ends, apart = leaving[placed]
+                harm = spare * harmed  # where the spare agents may end, damaged
+                # per placement, what it costs wherever the agents stand (their moves into the union, and out of it
+                # after each visit to a place of it with no route into it)
+                key = (placed, counts, spare)
+                short = shortlists.get(key)
+                if short is None or not now or spare:
+                    anywhere = _loops(len(rows))[0](rows, ends, alone, w, missing, harm, beta)
+                    if not now or spare:  # (where they stand is weighed for the undamaged team alone)
+                        return float(anywhere.min())
+                    if len(anywhere) > SHORTLIST:  # the cheapest placements first: where the agents stand only adds
+                        idx = np.argpartition(anywhere, SHORTLIST)[:SHORTLIST + 1]
+                        idx = idx[np.argsort(anywhere[idx], kind="stable")]
+                        short = shortlists[key] = (idx[:SHORTLIST].astype(np.int32), float(anywhere[idx[SHORTLIST]]))
+                    else:
+                        short = shortlists[key] = (np.arange(len(anywhere), dtype=np.int32), math.inf)
+                here = np.array(now, dtype=float)
+                # each agent there now in a place of the union with no route into it, or out of the union in a place
+                # with no route into it, but those who end there, moves out of the union once more; the agents that
+                # end in a place and are not there now enter it, no more than its visits left (in the union, exactly
+                # its missing visits): amarlc.search.placements.standing
+                idx, cutoff = short
+                standing = _loops(len(rows))[1]
+                v = standing(rows, ends, alone, apart, idx, w, missing, room, beta, here)
+                # a placement off the shortlist costs at least the cutoff anywhere: the least is v if v is below it
+                if v <= cutoff:
+                    return v
+                return standing(rows, ends, alone, apart, np.arange(len(rows), dtype=np.int32), w, missing, room,
+                                beta, here)
             if rows is None:  # too many placements: the dearest single agent's least (a union costs at least that;
                 # a location of it with no route into it is left after each visit but by the agents that may end there)
                 others = len(placed) - 1
@@ -785,33 +848,44 @@ class Stochastic:
             for kind, y in cover:
                 cy = cap_of[y]
                 k += cy[1] - s[cy[0]] + (at.get(y, 0) if kind == "dep" else 0)
-            key = (tuple(placed), counts, fatal, k)
+            now = tuple(at.get(x, 0) for x in range(L)) if standing else ()
+            key = (tuple(placed), counts, fatal, k, now)
             v = bound_memo.get(key)
             if v is None:
-                v = bound_memo[key] = _bound(s, placed, counts, fatal, k)
+                v = bound_memo[key] = _bound(s, placed, counts, fatal, k, now)
             return v
 
         bound_memo: dict[tuple, float] = {}
 
-        def _bound(s: State, placed: list[int], counts: tuple, fatal: bool, k: int) -> float:
+        def _bound(s: State, placed: list[int], counts: tuple, fatal: bool, k: int, now: tuple[int, ...]) -> float:
             if fatal:
                 done = math.inf
             else:
                 done = done_memo.get(counts)
                 if done is None:
                     done = done_memo[counts] = self.table_value(table, s)
-            phi = min(done, blocking(s, tuple(placed), counts))
+            phi = min(done, blocking(s, tuple(placed), counts, 0, now))
             if phi == 0.0:
                 return 0.0
             # fewer[m]: a least cost of a run from s on which m more agents are damaged (at least m damaging moves;
-            # done, or the other undamaged agents stuck), made non-increasing in m
+            # done, or the other undamaged agents stuck, where the agents stand not counted: the same for every
+            # state with these visits), made non-increasing in m
+            key = (tuple(placed), counts, fatal)
+            others = damaged_ends.get(key)
+            if others is None:
+                others = []
+                for m in range(1, len(placed) + 1):
+                    rest = len(placed) - m
+                    stuck = 0.0 if rest == 0 else min(blocking(s, sub, counts, m)
+                                                      for sub in sorted(set(combinations(sorted(placed), rest))))
+                    others.append(max(m * cheapest, min(done, stuck)))
+                damaged_ends[key] = others
             fewer = [phi]
-            for m in range(1, len(placed) + 1):
-                rest = len(placed) - m
-                stuck = 0.0 if rest == 0 else min(blocking(s, sub, counts, m)
-                                                  for sub in sorted(set(combinations(sorted(placed), rest))))
-                fewer.append(min(fewer[-1], max(m * cheapest, min(done, stuck))))
+            for v in others:
+                fewer.append(min(fewer[-1], v))
             return max(ordered(phi, k), damaged(tuple(fewer), k))
+
+        damaged_ends: dict[tuple, list[float]] = {}
 
         damaged_memo: dict[tuple, float] = {}
 
@@ -858,9 +932,10 @@ class Stochastic:
     def over_bounds(self, structure: str) -> Callable[[State], float]:
         """The lower bound the search uses for the least expected `structure` until the mission is over: the
         larger of `over_bound` and the pattern database's (`over_pattern`, where it applies and is at least as
-        large at the initial state; elsewhere it guides the search less than it costs); both are admissible, so
-        their maximum is. Built when first asked for a state: asking which requirements the engine answers
-        (engine.unsupported) makes the objective without searching, and the pattern database takes about 0.5 s."""
+        large at the initial state; elsewhere it guides the search less than it costs, and over_bound weighs where
+        the agents stand, `standing`); both are admissible, so their maximum is. Built when first asked for a
+        state: asking which requirements the engine answers (engine.unsupported) makes the objective without
+        searching, and the pattern database takes about 0.5 s."""
         built: list[Callable[[State], float]] = []
 
         def make() -> Callable[[State], float]:
@@ -868,7 +943,9 @@ class Stochastic:
             second = self.over_pattern(structure)
             init = self.model.init
             if second is None or second(init) < first(init):
-                return first  # less sharp where the search starts (the patrol family): over_bound alone, as before
+                # less sharp where the search starts (the patrol family): over_bound alone, weighing where the
+                # agents stand (which the pattern database, where it is taken, keeps exactly: every agent's code)
+                return self.over_bound(structure, standing=True)
             return lambda s: max(first(s), second(s))
 
         def bound(s: State) -> float:
@@ -1089,6 +1166,29 @@ class Stochastic:
             cover.append(best)
             left -= best_hit
         return cover, d
+
+
+def _loops(placements: int):
+    """over_bound's loops over `placements` placements: (anywhere, standing) of amarlc.search.placements, compiled
+    from COMPILED_PLACEMENTS on, else the same in numpy."""
+    if placements >= COMPILED_PLACEMENTS:
+        from amarlc.search import placements as compiled
+
+        return compiled.anywhere, compiled.standing
+    return _anywhere, _standing
+
+
+def _anywhere(rows, ends, alone, w, missing, harm, beta) -> np.ndarray:
+    """amarlc.search.placements.anywhere in numpy."""
+    return rows @ w + (alone * np.maximum(missing - ends - harm, 0.0)) @ beta
+
+
+def _standing(rows, ends, alone, apart, idx, w, missing, room, beta, here) -> float:
+    """amarlc.search.placements.standing in numpy."""
+    rs, ends_r = rows[idx], ends[idx]
+    out = (alone[idx] * np.maximum(missing + here - ends_r, 0.0) + apart[idx] * np.maximum(here - ends_r, 0.0)) @ beta
+    fits = (ends_r - here <= np.where(rs > 0, missing, room)).all(axis=1)
+    return float(np.where(fits, rs @ w + out, math.inf).min()) if len(rs) else math.inf
 
 
 def _placed(s: State, slots: list[int], counted: bool, L: int) -> list[tuple[int, int]]:

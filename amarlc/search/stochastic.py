@@ -54,7 +54,7 @@ import time
 from dataclasses import dataclass, replace
 from typing import Callable
 
-from amarlc.diagnostics import InternalError, UnsupportedError
+from amarlc.diagnostics import InternalError
 from amarlc.search.explicit import Explicit, State
 
 INF = math.inf

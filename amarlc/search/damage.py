@@ -962,9 +962,10 @@ class Stochastic:
         differ in their routes or where they may end) or not even the agents' codes and R fit in `size` states.
 
         The abstract state keeps every agent's code exactly (its location, damaged or not), the visits of a few
-        locations P exactly (`_pattern`: the dearest to enter first, as many as fit), and of the others only
-        their total R. A move of an undamaged agent from x to y pays the real move's reward and reaches y
-        undamaged with probability 1 - d, damaged with d (the real outcomes), counting the visit in y's counter
+        locations P exactly (amarlc.search.penalised._pattern: the zone where no agent may end first, then the
+        dearest to enter, as many as fit), and of the others only their total R. A move of an undamaged agent from
+        x to y pays the real move's reward and reaches y undamaged with probability 1 - d, damaged with d (the real
+        outcomes), counting the visit in y's counter
         if y is in P, else in R; it is enabled if y is in P and below its cap, or y is not in P and R is below
         the other locations' caps summed. The controller may end the mission (at no cost) where it could be
         over: done possible (every location of P has the visits the done condition needs, R at least the
@@ -980,159 +981,10 @@ class Stochastic:
         (history-dependent) policy with the same distribution of costs until it ends; the abstract optimum is
         at most the real one from every state. Every abstract move counts one visit, so the abstract MDP is
         acyclic, layered by the visits counted (P's and R), and backward induction gives its exact optimum."""
-        p = self.problem
-        model = self.model
-        L = len(p.locations)
-        if "stop" in model.actions or self.finite_runs() is not None or "done" not in p.conditions:
-            return None
-        cost = np.array([float(p.quantity(m, structure)) for m in p.moves])
-        if any(c < 0 for c in cost):
-            return None
-        from amarlc.search.engine import forbidden_ends
-        from amarlc.search.problem import conjunctive_needs
+        from amarlc.search.penalised import penalised_pattern  # its general form; it imports this module
 
-        done_cond = p.conditions["done"]
-        needs = conjunctive_needs(done_cond)
-        forbidden = forbidden_ends(done_cond)
-        caps = p.mission.caps
-        index = {n: i for i, n in enumerate(model.names)}
-        targets = sorted({p.locations.index(m.target) for m in p.moves})
-        var = {}
-        for y in targets:
-            c = self.encoded.counters.get(p.locations[y])
-            if c is None or not c.capped or p.locations[y] not in caps:
-                return None
-            var[y] = index[c.variable]
-        if any(n > 0 and p.locations.index(loc) not in var for loc, n in needs.items() if loc in p.locations):
-            return None  # a visit needed where no move leads: the done condition is fixed (rare; not searched)
-        cap = {y: caps[p.locations[y]] for y in targets}
-        need = {y: min(needs.get(p.locations[y], 0), cap[y]) for y in targets}
-        # agents: per group, its agents in order (a group's agents must be interchangeable: the abstract state
-        # gives its codes to them sorted)
-        agent_at = {a: i for i, a in enumerate(p.agents)}
-        groups = self._agents
-        order: list[int] = []
-        for slots, counted, agents in groups:
-            idx = [agent_at[a] for a in agents]
-            kinds = {(frozenset((m.source, m.target, float(cost[k]), float(m.attributes.damage)) for k, m in
-                                enumerate(p.moves) if m.agent == i),
-                      frozenset(loc for loc, who in forbidden.items() if p.agents[i] in who)) for i in idx}
-            if len(kinds) > 1:
-                return None
-            order.extend(idx)
-        A = len(order)
-        if sorted(order) != list(range(len(p.agents))):
-            return None
-        C = 2 * L
-        pattern = self._pattern(cost, targets, cap, C ** A, size)
-        if pattern is None:
-            return None
-        rest = [y for y in targets if y not in pattern]
-        r_max = sum(cap[y] for y in rest)
-        radix = [cap[y] + 1 for y in pattern] + [r_max + 1]
-        strides = [math.prod(radix[:k]) for k in range(len(radix))]
-        NC = math.prod(radix)  # the visits' part of an abstract state: P's counts and R, mixed radix
-        NA = C ** A  # the agents' part: agent a's code times C^a
-        cid = np.arange(NC, dtype=np.int64)
-        counts = [(cid // strides[k]) % radix[k] for k in range(len(radix))]
-        R = counts[-1]
-        aid = np.arange(NA, dtype=np.int64)
-        codes = [(aid // C ** a) % C for a in range(A)]
-        pos = {y: k for k, y in enumerate(pattern)}
-        # over possible, as an (agents, visits) table: done possible, or stuck possible
-        done_visits = R >= sum(need[y] for y in rest)
-        for k, y in enumerate(pattern):
-            done_visits &= counts[k] >= need[y]
-        placed_ok = np.ones(NA, bool)
-        for a in range(A):
-            for loc, who in forbidden.items():
-                if p.agents[a] in who and loc in p.locations:
-                    x = p.locations.index(loc)
-                    placed_ok &= (codes[a] != x) & (codes[a] != x + L)
-        over = placed_ok[:, None] & done_visits[None, :]
-        moves = [(k, m.agent, p.locations.index(m.source), p.locations.index(m.target)) for k, m in
-                 enumerate(p.moves)]
-        # per move: the agents' rows where its agent stands undamaged at its source
-        rows_at = {(a, x): aid[codes[a] == x] for a in range(A) for x in range(L)}
-        stuck = np.ones((NA, NC), bool)
-        led = np.zeros((NA, len(rest)), bool)  # an undamaged agent has a route into that location (not in P)
-        for _, a, x, y in moves:
-            if y in pos:
-                stuck[rows_at[(a, x)]] &= (counts[pos[y]] >= cap[y])[None, :]
-            else:
-                led[rows_at[(a, x)], rest.index(y)] = True
-        filled = led.astype(np.int64) @ np.array([cap[y] for y in rest], np.int64)
-        over |= stuck & (R[None, :] >= filled[:, None])
-        del stuck, led
-        open_to = {y: (counts[pos[y]] < cap[y]) if y in pos else (R < r_max) for y in targets}
-        inc = {y: strides[pos[y]] if y in pos else strides[-1] for y in targets}
-        layer = sum(counts)
-        top = int(layer.max())
-        V = np.zeros((NA, NC))
-        for t in range(top - 1, -1, -1):
-            cols = cid[layer == t]
-            best = np.full((NA, len(cols)), math.inf)
-            for k, a, x, y in moves:
-                en = cols[open_to[y][cols]]
-                if not len(en):
-                    continue
-                rows = rows_at[(a, x)]
-                nxt = en + inc[y]
-                q = V[np.ix_(rows + (y - x) * C ** a, nxt)]
-                d = float(p.moves[k].attributes.damage)
-                if d > 0:
-                    q = (1.0 - d) * q + d * V[np.ix_(rows + (y + L - x) * C ** a, nxt)]
-                q += float(cost[k])
-                where = np.searchsorted(cols, en)
-                sub = best[np.ix_(rows, where)]
-                best[np.ix_(rows, where)] = np.minimum(sub, q)
-            V[:, cols] = np.where(over[:, cols], 0.0, best)
-        table = V.reshape(-1)
-        mult = [NC * C ** a for a in range(A)]
-        group_slots = [(slots, counted) for slots, counted, _ in groups]
-        pvars = [var[y] for y in pattern]
-        rvars = [var[y] for y in rest]
-        pcaps = [cap[y] for y in pattern]
-
-        def bound(s: State) -> float:
-            i = 0
-            for k, v in enumerate(pvars):
-                i += min(s[v], pcaps[k]) * strides[k]
-            i += min(sum(s[v] for v in rvars), r_max) * strides[-1]
-            a = 0
-            for slots, counted in group_slots:
-                if counted:
-                    found = sorted(c for c in range(min(C, len(slots))) for _ in range(s[slots[c]]))
-                else:
-                    found = sorted(s[j] for j in slots)
-                for c in found:
-                    i += c * mult[order[a]]  # the group's agents are interchangeable: its codes sorted
-                    a += 1
-            return float(table[i])
-
-        bound.pattern = tuple(p.locations[y] for y in pattern)  # the locations whose visits it keeps (the tests)
-        return bound
-
-    def _pattern(self, cost: np.ndarray, targets: list[int], cap: dict[int, int], agents_size: int,
-                 size: int) -> list[int] | None:
-        """The locations whose visits the pattern database keeps: the dearest to enter first (ties: the lowest
-        index), as many as fit in `size` abstract states with the agents' codes (`agents_size`); None if not
-        even the total of the visits fits."""
-        p = self.problem
-        entry = {y: min((float(cost[k]) for k, m in enumerate(p.moves) if p.locations.index(m.target) == y),
-                        default=0.0) for y in targets}
-        ranked = sorted(targets, key=lambda y: (-entry[y], y))
-        chosen: list[int] = []
-        for y in ranked:
-            rest = sum(cap[z] for z in targets if z not in chosen and z != y)
-            n = agents_size * (rest + 1) * math.prod(cap[z] + 1 for z in chosen + [y])
-            if n > size:
-                break
-            chosen.append(y)
-        if agents_size * (sum(cap[z] for z in targets if z not in chosen) + 1) * math.prod(
-                cap[z] + 1 for z in chosen) > size:
-            return None
-        return sorted(chosen)
+        tables = penalised_pattern(self, {structure: 1.0}, [0.0], size=size)
+        return None if tables is None else tables[0]
 
     def _damage_cover(self, cap_of: list) -> tuple[list[tuple[str, int]], float]:
         """Arrivals at and departures from capped locations that every damaging move is one of (chosen greedily,

@@ -93,7 +93,9 @@ def _in_interval(r, storm_value, context) -> None:
 
 def _storm_states(search, formula: str, st=None):
     """The Stochastic view of a search input (`st`, or made) and, for every state of the whole model Storm builds
-    for `formula`, (the state as the engine's tuple, Storm's value there)."""
+    for `formula`, (the state as the engine's tuple, Storm's value there). A variable Storm's valuation leaves out
+    (one constant over the model, such as the counts encoding's damaged agents in a place no damaging route leads
+    to) keeps its initial value."""
     from amarlc import storm
     from amarlc.search.damage import Stochastic
 
@@ -103,11 +105,12 @@ def _storm_states(search, formula: str, st=None):
     built = storm.build(program, [prop], full=True)
     values = storm.state_values(built, prop)
     m = built.model
+    init = dict(zip(st.model.names, st.model.init))
 
     def states():
         for s in range(m.nr_states):
             v = json.loads(str(m.state_valuations.to_json(s)))
-            yield tuple(int(v[n]) for n in st.model.names), values[s]
+            yield tuple(int(v.get(n, init[n])) for n in st.model.names), values[s]
     return st, states
 
 

@@ -9,7 +9,6 @@ still take; the test fails on it)."""
 
 from __future__ import annotations
 
-import json
 import math
 import random
 
@@ -17,6 +16,7 @@ import pytest
 
 from amarlc import pipeline
 from amarlc.options import CompileOptions
+from test_search_damage import _storm_states
 
 FORMULA = 'R{"battery"}min=? [F "end"]'
 
@@ -69,26 +69,9 @@ def _random(folder, seed: int):
 
 def _states(path, encoding: str = "compact"):
     """The Stochastic view of a mission and, for every state of the whole model Storm builds, (the state as the
-    engine's tuple, Storm's least expected battery until over there). A variable Storm's valuation leaves out (the
-    counts encoding's count of damaged agents in a place no damaging route leads to) keeps its initial value."""
-    from amarlc import storm
-    from amarlc.search.damage import Stochastic
-
+    engine's tuple, Storm's least expected battery until over there)."""
     prepared = pipeline.prepare(path, CompileOptions(engine="search", pictures=False, masks=False, encoding=encoding))
-    search = prepared.source.search_input()[0]
-    st = Stochastic(search.problem, search.problem.encoded)
-    program = storm.parse_prism(search.model_text)
-    prop = storm.parse_property(program, FORMULA)
-    built = storm.build(program, [prop], full=True)
-    values = storm.state_values(built, prop)
-    m = built.model
-    init = dict(zip(st.model.names, st.model.init))
-
-    def states():
-        for s in range(m.nr_states):
-            v = json.loads(str(m.state_valuations.to_json(s)))
-            yield tuple(int(v.get(n, init[n])) for n in st.model.names), values[s]
-    return st, states
+    return _storm_states(prepared.source.search_input()[0], FORMULA)
 
 
 def _admissible(bound, value, state, context) -> None:

@@ -962,16 +962,15 @@ class Stochastic:
         differ in their routes or where they may end) or not even the agents' codes and R fit in `size` states.
 
         The abstract state keeps every agent's code exactly (its location, damaged or not), the visits of a few
-        locations P exactly (amarlc.search.penalised._pattern: the zone where no agent may end first, then the
-        dearest to enter, as many as fit), and of the others only their total R. A move of an undamaged agent from
-        x to y pays the real move's reward and reaches y undamaged with probability 1 - d, damaged with d (the real
-        outcomes), counting the visit in y's counter
-        if y is in P, else in R; it is enabled if y is in P and below its cap, or y is not in P and R is below
-        the other locations' caps summed. The controller may end the mission (at no cost) where it could be
-        over: done possible (every location of P has the visits the done condition needs, R at least the
-        others' needs summed, no agent where the done condition lets it not be) or stuck possible (every
-        undamaged agent's routes into P lead to locations at their caps, and R is at least the caps summed of
-        the other locations its routes lead to).
+        locations P exactly (amarlc.search.penalised._pattern: the zone where no agent may end first, then the dearest
+        to enter, as many as fit), and of the others only their total R. A move of an undamaged agent from x to y pays
+        the real move's reward and reaches y undamaged with probability 1 - d, damaged with d (the real outcomes),
+        counting the visit in y's counter if y is in P, else in R; it is enabled if y is in P and below its cap, or y
+        is not in P and R is below the other locations' caps summed. The controller may end the mission (at no cost)
+        where it could be over: done possible (every location of P has the visits the done condition needs, R at least
+        the others' needs summed, no agent where the done condition lets it not be) or stuck possible (every undamaged
+        agent's routes into P lead to locations at their caps, and R is at least the caps summed of the other
+        locations its routes lead to).
 
         Why it is admissible: map a real state to its abstract one. Every real move enabled (amarlc's encoding
         enables a move exactly when its agent is there undamaged, the mission not finished and its target below

@@ -16,10 +16,8 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from amarlc.search.damage import Stochastic
+from amarlc.search.damage import PATTERN_STATES, Stochastic
 from amarlc.search.explicit import State
-
-PENALISED_STATES = 3_000_000  # the abstract states at most (as over_pattern's: 0.7 s a table on map A with damage)
 
 
 def penalised_pattern(st: Stochastic, weights: dict[str, float], penalties: Sequence[float], per_move: float = 0.0,
@@ -44,7 +42,7 @@ def penalised_pattern(st: Stochastic, weights: dict[str, float], penalties: Sequ
     run pays there (0 or l). So every real policy that ends the mission is simulated by an abstract policy that pays
     at most as much on every run, and the abstract optimum, exact by backward induction (every abstract move counts a
     visit: the MDP is acyclic), is at most the real one from every state."""
-    size = PENALISED_STATES if size is None else size
+    size = PATTERN_STATES if size is None else size
     p = st.problem
     model = st.model
     L = len(p.locations)

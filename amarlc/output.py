@@ -408,6 +408,19 @@ def write_atomic(path: Path, data: bytes | str) -> None:
     _fsync_folder(path.parent)
 
 
+def write_at(path: Path, offset: int, data: bytes) -> None:
+    """`data` into `path` from byte `offset` (the bytes before it kept), the file cut after it, flushed to disk: a
+    file extended in place (a run's checkpointed metrics), where write_atomic would rewrite it whole."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "r+b" if path.exists() else "wb") as f:
+        f.seek(offset)
+        f.write(data)
+        f.truncate()
+        f.flush()
+        os.fsync(f.fileno())
+
+
 def npz_bytes(arrays: dict, compress: bool = True, level: int | None = None) -> bytes:
     """An .npz with fixed timestamps, so the same arrays give the same bytes (stored uncompressed
     when `compress` is False: checkpoints are written often and read once); `level`: zlib's (1-9;

@@ -403,13 +403,18 @@ def test_checkpoints_do_not_grow_with_the_episodes(tmp_path):
         assert size == e * m.shape[1] * 8 and np.array_equal(rows, m[:e])
 
 
+def _uninterrupted(folder, episodes):
+    """A seed of MAP_B without masks trained in `folder` from start to end, checkpointed after every chunk."""
+    run.start(folder, run.set_up(MAP_B, None, "none"), "iql", TrainConfig(episodes=episodes, checkpoint_seconds=0),
+              [0], False)
+    run.train(folder, [0])
+    return folder
+
+
 def test_a_run_killed_while_adding_to_its_checkpoint_metrics_resumes_exactly(tmp_path):
     """Killed after the metrics' rows of a chunk were written and before the checkpoint counting them: the rows
     past the checkpoint's count are not the run's; resumed, every file is the uninterrupted run's."""
-    whole, cut = tmp_path / "whole", tmp_path / "cut"
-    run.start(whole, run.set_up(MAP_B, None, "none"), "iql", TrainConfig(episodes=150, checkpoint_seconds=0), [0],
-              False)
-    run.train(whole, [0])
+    whole, cut = _uninterrupted(tmp_path / "whole", 150), tmp_path / "cut"
     _stopped_after(cut, 150, 111, 37)
     _, metrics = run.checkpoint_paths(cut, 0)
     with open(metrics, "ab") as f:
@@ -420,10 +425,7 @@ def test_a_run_killed_while_adding_to_its_checkpoint_metrics_resumes_exactly(tmp
 
 def test_a_checkpoint_with_its_metrics_inside_still_resumes(tmp_path):
     """A checkpoint written before checkpoints/seed-K.metrics (the metrics so far inside it) resumes exactly."""
-    whole, cut = tmp_path / "whole", tmp_path / "cut"
-    run.start(whole, run.set_up(MAP_B, None, "none"), "iql", TrainConfig(episodes=150, checkpoint_seconds=0), [0],
-              False)
-    run.train(whole, [0])
+    whole, cut = _uninterrupted(tmp_path / "whole", 150), tmp_path / "cut"
     _stopped_after(cut, 150, 74, 37)
     ck, metrics = run.checkpoint_paths(cut, 0)
     cols = len(run.metric_columns(run.read_run(cut)[1]))

@@ -38,7 +38,7 @@ from amarlc.marl.interface import ALGORITHMS, NO_MASKS, quiet_watch
 from amarlc.marl.world import NoMasksError, World, WorldError, build_world
 from amarlc.masks import MaskTable
 from amarlc.output import (MARKER, check_destination, dumps, locked, marker_text, owned_by_marker, remove_temporaries,
-                           write_atomic, write_folder)
+                           write_at, write_atomic, write_folder)
 
 FORMAT = "amarlc-run/1"
 # every file amarlc writes into a run folder: what its marker lists
@@ -163,19 +163,6 @@ def write_checkpoint_metrics(path: Path, metrics: np.ndarray, start: int, stop: 
     moment leaves the rows the last checkpoint counts."""
     write_at(path, start * metrics.shape[1] * METRICS_DTYPE.itemsize,
              np.ascontiguousarray(metrics[start:stop], METRICS_DTYPE).tobytes())
-
-
-def write_at(path: Path, offset: int, data: bytes) -> None:
-    """`data` into `path` from byte `offset` (the bytes before it kept), the file cut after it, flushed to disk."""
-    import os
-
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "r+b" if path.exists() else "wb") as f:
-        f.seek(offset)
-        f.write(data)
-        f.truncate()
-        f.flush()
-        os.fsync(f.fileno())
 
 
 def read_checkpoint_metrics(path: Path, episodes: int, cols: int) -> np.ndarray:

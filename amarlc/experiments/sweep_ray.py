@@ -20,7 +20,7 @@ from pathlib import Path
 from amarlc.diagnostics import AmarlcError, UserError
 from amarlc.experiments import run
 from amarlc.experiments.sweep import OnDone, OnEpisode, Task
-from amarlc.output import write_atomic
+from amarlc.output import write_at, write_atomic
 
 INSTALL = "pip install 'amarlc[ray]' (here, and on every node of the cluster)"
 
@@ -64,7 +64,7 @@ def train_remote(run_json: bytes, world: bytes, checkpoint: bytes | None, seed: 
     """A Ray generator task: the worker's versions, then ("episode", e, checkpoint bytes or None, metrics or None)
     as the seed advances, then ("tables", bytes). `checkpoint_metrics`: the seed's `checkpoints/seed-K.metrics`
     beside `checkpoint`; a message's metrics (offset, bytes): what the checkpoint in it added to that file, from
-    byte `offset` (`run.write_at`)."""
+    byte `offset` (amarlc.output.write_at)."""
     import numpy as np
 
     yield ("versions", versions())
@@ -193,7 +193,7 @@ class Ray:
                     ck, ck_metrics = run.checkpoint_paths(t.folder, t.seed)
                     if message[0] == "episode":
                         if message[2] is not None:  # the metrics first, as run.train_seed writes them
-                            run.write_at(ck_metrics, *message[3])
+                            write_at(ck_metrics, *message[3])
                             write_atomic(ck, message[2])
                         on_episode(t, message[1])
                     elif message[0] == "tables":

@@ -1,0 +1,784 @@
+"""The loop's floor (issue 26): the fastest compiled loop for exactly the learning problem amarlc's loop solves.
+
+    python bench/runner_floor.py [--mission M ...] [--algo A ...] [--from 2000] [--to 50000] [--repeats 3]
+                                 [--plain-runs 2] [--check 3000] [--no-check]
+
+For every world (the search-rescue grid, map B) x algorithm (IQL, Team-Q, WoLF-PHC) x masks (strict, none) it
+prints, in one run, agent-steps per CPU second of
+
+- the floor: a numba loop written for this one problem with everything amarlc's loop does for generality
+  stripped (below), over the same episodes as the loop alone (`--from`..`--to`, after 0..`--from` untimed);
+- amarlc's loop alone (`bench/runner.py`'s `loop_rate`: `episodes.run_chunk`, tables as they grow);
+- the plain-Python IQL loop (`bench/runner.py`'s `plain_iql`, the issue's baseline),
+
+each the best of `--repeats` rounds taking turns (best: contention only adds time), the ratios floor / plain and
+loop / plain, and the machine's latency of one random read (a pointer chase over a random cycle of cache lines,
+`chase_ns`) over an array of the size of amarlc's tables (Q rows used, plus the state index) and of the floor's
+table (the floor's largest array: its dense Q, or for Team-Q its key -> row array). A row whose floor is under
+50x the plain loop cannot reach 50x on this machine with any layout of amarlc's loop.
+
+The floor is the same learning problem: the same world and moves (amarlc's own arrays, `episodes.loop_inputs`),
+rewards, schedule and hyperparameters, masks, episodes and number of agent-steps, and the same generator drawn in
+the same order (`amarlc.marl.mt`, reseeded every episode from (seed, episode): a run resumed draws what the
+uninterrupted run drew; the damage draw of every committed move is kept though neither world can damage a robot,
+so that the values stay amarlc's). `--check` runs both for one seed and compares every Q value (WoLF-PHC: also
+pi, the average policy and the visits) of every state amarlc met with the floor's, each episode's return and
+the total of agent-steps: they are equal, bit for bit. What is stripped:
+
+- no state index and no rows: a state's values are at its mixed-radix key in a dense table (`np.zeros`: pages
+  the system provides when first written), so a lookup is arithmetic and one read whose address is known as soon
+  as the actions are chosen (prefetched then). IQL and WoLF-PHC: amarlc's own key ((node P + progress) M +
+  mask state) n + agent. Team-Q: each agent's (node, whether it can act, mask state) numbered among those its
+  masks can reach (`team_codes`), the key progress x R_0 x R_1 (amarlc's key space is 0.14-2.1 G keys under
+  strict masks); Q by key where the dense table fits `--dense-mb` of address space, else an int32 key -> row
+  array and rows in the order met (two reads in series, as amarlc's);
+- no typed dict, no interpreter for the completion condition: the condition is compiled for the world
+  (`compile_condition`, Python source from the world's program), evaluated when the progress changes where it
+  reads only the progress, else every step;
+- no metrics but each episode's return: no bounds, totals, risk, costs, trace, alarms; no mask modes but the
+  world's (strict automata per agent, or none), no growth checks;
+- every move precomputed per agent, node, mask state and action (`move_tables`: the node it leads to, the
+  abstract move and location, the mask state after it, the flags there, the battery) and every allowed action
+  listed, so a step is a few loads from one line.
+
+Team-Q's floor is written for two agents (both worlds have two). Cold compile: the three kernels, a few seconds
+each (printed). Figures are per CPU second of this process (`time.process_time`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from numba import njit
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "bench"))
+
+from runner import WORLDS, compile_masks, load, loop_rate, loop_warm, plain_rate  # noqa: E402
+
+from amarlc.experiments import run  # noqa: E402
+from amarlc.ir.cond_program import (  # noqa: E402
+    AT_COUNT_AT,
+    AT_COUNT_DAMAGED,
+    AT_FALSE,
+    AT_FLAGS,
+    AT_TRUE,
+    AT_VISITED,
+    CMP_AT_LEAST,
+    CMP_AT_MOST,
+    OP_AND,
+    OP_ATOM,
+    OP_NOT,
+)
+from amarlc.marl import mt, wolf  # noqa: E402
+from amarlc.marl.config import TrainConfig  # noqa: E402
+from amarlc.marl.episodes import Tables, loop_inputs, metric_columns, run_chunk, width_of  # noqa: E402
+from amarlc.marl.interface import MASK_NONE, MASK_STRICT  # noqa: E402
+from amarlc.marl.loop import _fixed_tables, _static_condition  # noqa: E402
+from amarlc.marl.prefetch import prefetch  # noqa: E402
+
+ALGORITHMS = ("iql", "teamq", "wolf")
+# the move table's integer fields (`move_tables`)
+F_NODE, F_ROUTE, F_LOC, F_M0, F_M1, F_FLAGS = range(6)
+
+
+# --- the world compiled ------------------------------------------------------------------------------------------
+
+
+def compile_condition(ops: np.ndarray, atoms: np.ndarray):
+    """The completion condition as a compiled function of (visits, collected, node, damaged, node_loc): Python
+    source built from the world's postfix program (no interpreter), `and`/`or` short-circuiting."""
+    stack: list[str] = []
+    for op, arg in ops.tolist():
+        if op == OP_ATOM:
+            kind, a, b, cmp, n = atoms[arg].tolist()
+            if kind == AT_VISITED:
+                stack.append(f"(visits[{a}] >= {n})")
+            elif kind == AT_FLAGS:
+                stack.append(f"(popcount(collected & {a}) >= {n})")
+            elif kind in (AT_COUNT_AT, AT_COUNT_DAMAGED):
+                agents = [i for i in range(64) if (a >> i) & 1]
+                terms = [f"((({b} >> node_loc[{i}, node[{i}]]) & 1))" if kind == AT_COUNT_AT else f"damaged[{i}]"
+                         for i in agents] or ["0"]
+                rel = ">=" if cmp == CMP_AT_LEAST else "<=" if cmp == CMP_AT_MOST else "=="
+                stack.append(f"(({' + '.join(terms)}) {rel} {n})")
+            elif kind in (AT_TRUE, AT_FALSE):
+                stack.append("True" if kind == AT_TRUE else "False")
+            else:
+                raise ValueError(f"condition atom {kind} is not in the runner's worlds")
+        elif op == OP_NOT:
+            stack.append(f"(not {stack.pop()})")
+        else:
+            args = [stack.pop() for _ in range(arg)][::-1]
+            stack.append("(" + (" and " if op == OP_AND else " or ").join(args) + ")")
+    source = f"def cond(visits, collected, node, damaged, node_loc):\n    return {stack[0]}\n"
+    scope = {"popcount": _popcount}
+    exec(source, scope)  # noqa: S102 - source built above from integers only
+    return njit(inline="always")(scope["cond"]), source
+
+
+@njit(inline="always")
+def _popcount(x):
+    n = 0
+    while x:
+        x &= x - 1
+        n += 1
+    return n
+
+
+def move_tables(inputs):
+    """Per agent, node, mask state and allowed action: the move (F_* fields: the node it leads to, the abstract
+    move committed (0: none), the location it arrives at (-1: none), the mask state after it unharmed and damaged,
+    the flags at the node it leads to) and its battery and damage probability; and per agent, node and mask state
+    the allowed actions in increasing order. As amarlc's loop computes them (`loop._fixed_tables`, `_take_action`,
+    `_complete_move`), once, before the loop."""
+    w, mk = inputs.world, inputs.masks
+    mode = mk.mode
+    if mode not in (MASK_NONE, MASK_STRICT):
+        raise ValueError("the floor has strict masks or none")
+    n, N, K = w.succ.shape
+    if mode == MASK_STRICT and sorted(mk.comp_of.tolist()) != list(range(n)):
+        raise ValueError("the floor needs one mask automaton per agent")
+    veto = np.zeros(w.route_target.shape, np.int8)
+    fa, fg = _fixed_tables(w.succ, w.gate, mode, mk.allowed, mk.comp_of, mk.col_of, mk.budget, mk.live,
+                           w.route_source, w.route_target, w.must_move, w.need.shape[0], veto)
+    S = fa.shape[2]
+    mv = np.full((n, N, S, K, 6), -1, np.int64)
+    mvf = np.zeros((n, N, S, K, 2))
+    cnt = np.zeros((n, N, S), np.int64)
+    lst = np.zeros((n, N, S, K), np.int64)
+    for i in range(n):
+        c, col = int(mk.comp_of[i]), int(mk.col_of[i])
+        for u in range(N):
+            for m in range(S):
+                for k in range(K):
+                    if not fa[i, u, m, k]:
+                        continue
+                    lst[i, u, m, cnt[i, u, m]] = k
+                    cnt[i, u, m] += 1
+                    v = int(w.succ[i, u, k])
+                    j, g = int(w.commit[i, u, k]), 0
+                    if w.gate.shape[3] > 1 and w.gate[i, u, k, 1] >= 0:
+                        g = int(fg[i, u, m, k])
+                        j = int(w.gate[i, u, k, g])
+                    m0 = m1 = m
+                    if mode == MASK_STRICT and j > 0:
+                        s0, s1 = int(mk.nxt[c, m, col, j, 0]), int(mk.nxt[c, m, col, j, 1])
+                        m0 = s0 if s0 >= 0 else m
+                        m1 = s1 if s1 >= 0 else m
+                    a = int(w.arrive[i, u, k])
+                    mv[i, u, m, k] = (v + g, j, int(w.route_target[i, a]) if a > 0 else -1, m0, m1,
+                                      int(w.node_flags[i, v + g]))
+                    mvf[i, u, m, k, 0] = inputs.schedule.idle_battery if v == u and k == 0 else w.battery[i, u, k]
+                    mvf[i, u, m, k, 1] = w.route_damage[i, j] if j > 0 else 0.0
+    return mv, mvf, cnt, lst
+
+
+def initial_mask(inputs) -> np.ndarray:
+    mk = inputs.masks
+    if mk.mode == MASK_STRICT:
+        return np.array([mk.comp_initial[mk.comp_of[i]] for i in range(len(inputs.world.start))], np.int64)
+    return np.zeros(len(inputs.world.start), np.int64)
+
+
+def team_codes(inputs, mv, cnt, lst) -> tuple[np.ndarray, np.ndarray]:
+    """Team-Q: per agent, every (node digit, mask state) it can be in, numbered (-1: never): its digit is its node,
+    + N once it can no longer act (amarlc's), reached from its start through the moves its masks allow (and
+    the digit + N of every state reached: an agent can stop anywhere). Returns the codes (n, 2N, S) and R (n,)."""
+    n, N, S = cnt.shape
+    m0 = initial_mask(inputs)
+    codes = np.full((n, 2 * N, S), -1, np.int64)
+    R = np.zeros(n, np.int64)
+    for i in range(n):
+        seen = {(int(inputs.world.start[i]), int(m0[i]))}
+        todo = list(seen)
+        while todo:
+            u, m = todo.pop()
+            for x in range(cnt[i, u, m]):
+                k = lst[i, u, m, x]
+                for m2 in {int(mv[i, u, m, k, F_M0]), int(mv[i, u, m, k, F_M1])}:
+                    s = (int(mv[i, u, m, k, F_NODE]), m2)
+                    if s not in seen:
+                        seen.add(s)
+                        todo.append(s)
+        c = 0
+        for u, m in sorted(seen):
+            for digit in (u, u + N):
+                codes[i, digit, m] = c
+                c += 1
+        R[i] = c
+    return codes, R
+
+
+# --- the floor's loops --------------------------------------------------------------------------------------------
+
+
+@njit(inline="always")
+def _start(e, e0, seed, block, seeds, rng, e1):
+    slot = (e - e0) % mt.BLOCK
+    if slot == 0:
+        for x in range(mt.BLOCK):
+            seeds[x] = (seed * 1000003 + (e + x) * 7919 + 12345) % 4294967295
+        mt.seed_block(block, seeds, min(mt.BLOCK, e1 - e))
+    mt.start(rng, block, slot)
+
+
+@njit(cache=False)
+def floor_agents(is_wolf, cond, cond_static, mv, mvf, cnt, lst, start, minit, need, vstride, fstride, node_loc, P,
+                 M, Q, pi, avg, count, seen, steps_tab, seed, e0, e1, episodes, max_steps, alpha0, alpha_decay,
+                 alpha_min, gamma, eps_start, eps_end, eps_fraction, battery, weight, damage_penalty, flag_reward,
+                 complete_reward, returns, do_prefetch):
+    """IQL (`is_wolf` False) or WoLF-PHC over episodes e0..e1-1: Q (and pi, avg, count) at amarlc's key, dense.
+    Returns the agent-steps; `returns` receives each episode's return."""
+    n, L = start.shape[0], need.shape[0]
+    node, m, key, acts = np.zeros(n, np.int64), np.zeros(n, np.int64), np.zeros(n, np.int64), np.zeros(n, np.int64)
+    pu, pm = np.zeros(n, np.int64), np.zeros(n, np.int64)
+    active, acted, pending, damaged = np.zeros(n, np.bool_), np.zeros(n, np.bool_), np.zeros(n, np.int64), \
+        np.zeros(n, np.int64)
+    left, reward = np.zeros(n), np.zeros(n)
+    visits, last = np.zeros(L, np.int64), np.zeros(L, np.int64)
+    block, seeds, rng = np.zeros((mt.BLOCK, mt.N), np.uint32), np.zeros(mt.BLOCK, np.int64), \
+        np.zeros(mt.STATE, np.uint32)
+    total_steps = 0
+    for e in range(e0, e1):
+        _start(e, e0, seed, block, seeds, rng, e1)
+        frac = e / max(1.0, eps_fraction * episodes)
+        eps = eps_end + (eps_start - eps_end) * max(0.0, 1.0 - frac)
+        alpha = max(alpha_min, alpha0 * alpha_decay ** e)
+        for i in range(n):
+            node[i], m[i], active[i], left[i], pending[i], damaged[i] = start[i], minit[i], True, battery, 0, 0
+        for x in range(L):
+            visits[x], last[x] = 0, 0
+        collected, prog = 0, 0
+        for i in range(n):
+            key[i] = ((node[i] * P + prog) * M + m[i]) * n + i
+            if is_wolf and seen[key[i]] == 0:
+                c = cnt[i, node[i], m[i]]
+                for x in range(c):
+                    pi[key[i], lst[i, node[i], m[i], x]] = 1.0 / c
+                    avg[key[i], lst[i, node[i], m[i], x]] = 1.0 / c
+                seen[key[i]] = 1
+        cond_prog, value, total, t = -1, False, 0.0, 0
+        while t < max_steps:
+            for i in range(n):  # the choice
+                acted[i] = active[i]
+                reward[i] = 0.0
+                if not active[i]:
+                    acts[i] = 0
+                    continue
+                u, mm, r = node[i], m[i], key[i]
+                c = cnt[i, u, mm]
+                if mt.random(rng) < eps:
+                    a = lst[i, u, mm, int(mt.random(rng) * c)]
+                elif is_wolf:
+                    x0 = mt.random(rng)
+                    acc = 0.0
+                    a = lst[i, u, mm, c - 1]
+                    for x in range(c):
+                        k = lst[i, u, mm, x]
+                        acc += pi[r, k]
+                        if x0 < acc:
+                            a = k
+                            break
+                else:
+                    best, a, ties = -np.inf, 0, 0
+                    for x in range(c):
+                        k = lst[i, u, mm, x]
+                        v = Q[r, k]
+                        if v > best:
+                            best, a, ties = v, k, 1
+                        elif v == best:
+                            ties += 1
+                            if mt.random(rng) * ties < 1.0:
+                                a = k
+                acts[i] = a
+                if do_prefetch:  # the next state's key is arithmetic: its line is asked for now
+                    nk = ((mv[i, u, mm, a, F_NODE] * P + prog) * M + mv[i, u, mm, a, F_M0]) * n + i
+                    prefetch(Q, nk, 0)
+                    if is_wolf:
+                        prefetch(pi, nk, 0)
+            for i in range(n):  # the moves
+                if not acted[i]:
+                    continue
+                total_steps += 1
+                u, mm, k = node[i], m[i], acts[i]
+                pu[i], pm[i] = u, mm
+                used = mvf[i, u, mm, k, 0]
+                left[i] -= used
+                reward[i] -= weight * used
+                if mv[i, u, mm, k, F_ROUTE] > 0:
+                    o = 1 if mt.random(rng) < mvf[i, u, mm, k, 1] else 0
+                    pending[i] = o
+                    m[i] = mv[i, u, mm, k, F_M1] if o else mv[i, u, mm, k, F_M0]
+                node[i] = mv[i, u, mm, k, F_NODE]
+                loc = mv[i, u, mm, k, F_LOC]
+                if loc >= 0:
+                    before = visits[loc]
+                    visits[loc] += 1
+                    if need[loc] > 0 and before < need[loc]:
+                        reward[i] += (t + 1 - last[loc]) / (before + 1.0)
+                    last[loc] = t + 1
+                    if pending[i] == 1:
+                        damaged[i] = 1
+                        active[i] = False
+                        reward[i] -= damage_penalty
+                    pending[i] = 0
+                    if need[loc] > 0 and visits[loc] <= need[loc]:
+                        prog += vstride[loc]
+                fresh = mv[i, u, mm, k, F_FLAGS] & ~collected
+                if fresh:
+                    collected |= fresh
+                    reward[i] += flag_reward * _popcount(fresh)
+                    prog += fresh * fstride
+                if left[i] <= 1e-9 and used > 0:
+                    left[i] = 0.0
+                    active[i] = False
+            t += 1
+            if not cond_static or prog != cond_prog:
+                value = cond(visits, collected, node, damaged, node_loc)
+                cond_prog = prog
+            any_active = False
+            for i in range(n):
+                if value and acted[i]:
+                    reward[i] += complete_reward
+                any_active = any_active or active[i]
+                total += reward[i]
+            finished = value or not any_active
+            for i in range(n):  # the updates
+                if not acted[i]:
+                    continue
+                r, a = key[i], acts[i]
+                target = reward[i]
+                if not (finished or not active[i]):
+                    u, mm = node[i], m[i]
+                    nk = ((u * P + prog) * M + mm) * n + i
+                    c = cnt[i, u, mm]
+                    if is_wolf and seen[nk] == 0:
+                        for x in range(c):
+                            pi[nk, lst[i, u, mm, x]] = 1.0 / c
+                            avg[nk, lst[i, u, mm, x]] = 1.0 / c
+                        seen[nk] = 1
+                    best = -np.inf
+                    for x in range(c):
+                        v = Q[nk, lst[i, u, mm, x]]
+                        if v > best:
+                            best = v
+                    target += gamma * (best if best > -np.inf else 0.0)
+                    key[i] = nk
+                Q[r, a] += alpha * (target - Q[r, a])
+                if is_wolf:  # the policy step at r (`wolf.climb_at`), over the actions allowed there
+                    u, mm = pu[i], pm[i]
+                    count[r] += 1.0
+                    cr = count[r]
+                    c = cnt[i, u, mm]
+                    now, mean, g, best = 0.0, 0.0, -1, -np.inf
+                    for x in range(c):
+                        k = lst[i, u, mm, x]
+                        avg[r, k] += (pi[r, k] - avg[r, k]) / cr
+                        q = Q[r, k]
+                        now += pi[r, k] * q
+                        mean += avg[r, k] * q
+                        if q > best:
+                            best, g = q, k
+                    if c >= 2:
+                        step = steps_tab[0, c] if now > mean else steps_tab[1, c]
+                        moved = 0.0
+                        for x in range(c):
+                            k = lst[i, u, mm, x]
+                            if k != g:
+                                d = min(pi[r, k], step)
+                                pi[r, k] -= d
+                                moved += d
+                        pi[r, g] += moved
+            if finished:
+                break
+        returns[e - e0] = total
+    return total_steps
+
+
+@njit(cache=False)
+def floor_team(cond, cond_static, mv, mvf, cnt, lst, codes, R0, R1, start, minit, need, vstride, fstride, node_loc, N,
+               Q, rowof, used, seed, e0, e1, episodes, max_steps, alpha0, alpha_decay, alpha_min, gamma, eps_start,
+               eps_end, eps_fraction, battery, weight, damage_penalty, flag_reward, complete_reward, K, returns,
+               do_prefetch):
+    """Team-Q, two agents, over episodes e0..e1-1: the team's key progress x R_0 x R_1 (`team_codes`); Q by key
+    (`rowof` of length 1) or through rowof (key -> row, -1: none; `used[0]` rows used). Returns the agent-steps."""
+    n, L = 2, need.shape[0]
+    node, m, acts = np.zeros(n, np.int64), np.zeros(n, np.int64), np.zeros(n, np.int64)
+    active, acted, pending, damaged = np.zeros(n, np.bool_), np.zeros(n, np.bool_), np.zeros(n, np.int64), \
+        np.zeros(n, np.int64)
+    left, reward = np.zeros(n), np.zeros(n)
+    visits, last = np.zeros(L, np.int64), np.zeros(L, np.int64)
+    block, seeds, rng = np.zeros((mt.BLOCK, mt.N), np.uint32), np.zeros(mt.BLOCK, np.int64), \
+        np.zeros(mt.STATE, np.uint32)
+    direct = rowof.shape[0] == 1
+    total_steps = 0
+    for e in range(e0, e1):
+        _start(e, e0, seed, block, seeds, rng, e1)
+        frac = e / max(1.0, eps_fraction * episodes)
+        eps = eps_end + (eps_start - eps_end) * max(0.0, 1.0 - frac)
+        alpha = max(alpha_min, alpha0 * alpha_decay ** e)
+        for i in range(n):
+            node[i], m[i], active[i], left[i], pending[i], damaged[i] = start[i], minit[i], True, battery, 0, 0
+        for x in range(L):
+            visits[x], last[x] = 0, 0
+        collected, prog = 0, 0
+        key = (prog * R0 + codes[0, node[0], m[0]]) * R1 + codes[1, node[1], m[1]]
+        row = key
+        if not direct:
+            row = rowof[key]
+            if row < 0:
+                row = used[0]
+                rowof[key] = row
+                used[0] += 1
+        cond_prog, value, total, t = -1, False, 0.0, 0
+        while t < max_steps:
+            u0, mm0, u1, mm1, on0, on1 = node[0], m[0], node[1], m[1], active[0], active[1]
+            c0 = cnt[0, u0, mm0] if on0 else 1  # an agent that can no longer act only stays
+            c1 = cnt[1, u1, mm1] if on1 else 1
+            if mt.random(rng) < eps:  # `teamq.random_joint`: a draw per agent
+                x = int(mt.random(rng) * c0)
+                a0 = lst[0, u0, mm0, x] if on0 else 0
+                y = int(mt.random(rng) * c1)
+                a1 = lst[1, u1, mm1, y] if on1 else 0
+            else:  # `teamq.greedy_list`: the joint actions in increasing order, ties drawn
+                best, ja, ties = -np.inf, 0, 0
+                for y in range(c1):
+                    b = (lst[1, u1, mm1, y] if on1 else 0) * K
+                    for x in range(c0):
+                        j = (lst[0, u0, mm0, x] if on0 else 0) + b
+                        v = Q[row, j]
+                        if v > best:
+                            best, ja, ties = v, j, 1
+                        elif v == best:
+                            ties += 1
+                            if mt.random(rng) * ties < 1.0:
+                                ja = j
+                a0, a1 = ja % K, ja // K
+            acts[0], acts[1] = a0, a1
+            for i in range(n):
+                acted[i] = active[i]
+                reward[i] = 0.0
+                if not active[i]:
+                    acts[i] = 0
+            if do_prefetch:
+                d0 = mv[0, node[0], m[0], acts[0], F_NODE] if active[0] else node[0] + N
+                d1 = mv[1, node[1], m[1], acts[1], F_NODE] if active[1] else node[1] + N
+                m0 = mv[0, node[0], m[0], acts[0], F_M0] if active[0] else m[0]
+                m1 = mv[1, node[1], m[1], acts[1], F_M0] if active[1] else m[1]
+                nk = (prog * R0 + codes[0, d0, m0]) * R1 + codes[1, d1, m1]
+                nr = nk if direct else rowof[nk]
+                if nr >= 0:
+                    for col in range(0, Q.shape[1], 8):
+                        prefetch(Q, nr, col)
+                    prefetch(Q, nr, Q.shape[1] - 1)
+            for i in range(n):  # the moves
+                if not acted[i]:
+                    continue
+                total_steps += 1
+                u, mm, k = node[i], m[i], acts[i]
+                used_now = mvf[i, u, mm, k, 0]
+                left[i] -= used_now
+                reward[i] -= weight * used_now
+                if mv[i, u, mm, k, F_ROUTE] > 0:
+                    o = 1 if mt.random(rng) < mvf[i, u, mm, k, 1] else 0
+                    pending[i] = o
+                    m[i] = mv[i, u, mm, k, F_M1] if o else mv[i, u, mm, k, F_M0]
+                node[i] = mv[i, u, mm, k, F_NODE]
+                loc = mv[i, u, mm, k, F_LOC]
+                if loc >= 0:
+                    before = visits[loc]
+                    visits[loc] += 1
+                    if need[loc] > 0 and before < need[loc]:
+                        reward[i] += (t + 1 - last[loc]) / (before + 1.0)
+                    last[loc] = t + 1
+                    if pending[i] == 1:
+                        damaged[i] = 1
+                        active[i] = False
+                        reward[i] -= damage_penalty
+                    pending[i] = 0
+                    if need[loc] > 0 and visits[loc] <= need[loc]:
+                        prog += vstride[loc]
+                fresh = mv[i, u, mm, k, F_FLAGS] & ~collected
+                if fresh:
+                    collected |= fresh
+                    reward[i] += flag_reward * _popcount(fresh)
+                    prog += fresh * fstride
+                if left[i] <= 1e-9 and used_now > 0:
+                    left[i] = 0.0
+                    active[i] = False
+            t += 1
+            if not cond_static or prog != cond_prog:
+                value = cond(visits, collected, node, damaged, node_loc)
+                cond_prog = prog
+            any_active = False
+            for i in range(n):
+                if value and acted[i]:
+                    reward[i] += complete_reward
+                any_active = any_active or active[i]
+            r_team = 0.0  # `loop._sum`: the same sequential sum from zero
+            r_team += reward[0]
+            r_team += reward[1]
+            total += reward[0]
+            total += reward[1]
+            finished = value or not any_active
+            d0 = node[0] if active[0] else node[0] + N
+            d1 = node[1] if active[1] else node[1] + N
+            nk = (prog * R0 + codes[0, d0, m[0]]) * R1 + codes[1, d1, m[1]]
+            nr = nk
+            if not direct:
+                nr = rowof[nk]
+                if nr < 0 and not finished:
+                    nr = used[0]
+                    rowof[nk] = nr
+                    used[0] += 1
+            target = r_team
+            if not finished:
+                u0, mm0, u1, mm1, on0, on1 = node[0], m[0], node[1], m[1], active[0], active[1]
+                c0 = cnt[0, u0, mm0] if on0 else 1
+                c1 = cnt[1, u1, mm1] if on1 else 1
+                best = -np.inf
+                for y in range(c1):
+                    b = (lst[1, u1, mm1, y] if on1 else 0) * K
+                    for x in range(c0):
+                        v = Q[nr, (lst[0, u0, mm0, x] if on0 else 0) + b]
+                        if v > best:
+                            best = v
+                target += gamma * (best if best > -np.inf else 0.0)
+            ja = acts[0] + acts[1] * K
+            Q[row, ja] += alpha * (target - Q[row, ja])
+            row = nr
+            if finished:
+                break
+        returns[e - e0] = total
+    return total_steps
+
+
+# --- the machine's latency ---------------------------------------------------------------------------------------
+
+
+@njit(cache=False)
+def _chase(nxt, reads):
+    p = 0
+    for _ in range(reads):
+        p = nxt[p]
+    return p
+
+
+def chase_ns(nbytes: int, reads: int = 2_000_000, cap: int = 1 << 29) -> float:
+    """Nanoseconds (CPU) of one dependent random read over an array of `nbytes` (at most `cap`): one int64 per
+    64-byte line, the lines in one random cycle (Sattolo's shuffle), so every read misses where the array outgrows
+    a cache; allocated by numpy (its large arrays on transparent huge pages, as the tables are)."""
+    lines = max(2, min(nbytes, cap) // 64)
+    order = np.random.default_rng(0).permutation(lines)
+    cyc = np.empty(lines, np.int64)
+    cyc[order[:-1]] = order[1:]
+    cyc[order[-1]] = order[0]
+    nxt = np.zeros(lines * 8, np.int64)
+    nxt[::8] = cyc * 8
+    _chase(nxt, 1000)
+    t0 = time.process_time()
+    _chase(nxt, reads)
+    return (time.process_time() - t0) / reads * 1e9
+
+
+# --- running the floor ---------------------------------------------------------------------------------------------
+
+
+class Floor:
+    """The floor of one row: its tables and compiled world, built once (untimed), then `run(e0, e1)`."""
+
+    def __init__(self, w, algo: str, config: TrainConfig, seed: int = 0, dense_mb: int = 2500):
+        self.algo, self.seed = algo, seed
+        self.inputs = inputs = loop_inputs(w, algo, config)
+        wa, k, s = inputs.world, inputs.keys, inputs.schedule
+        self.mv, self.mvf, self.cnt, self.lst = move_tables(inputs)
+        self.minit = initial_mask(inputs)
+        self.cond, self.cond_source = compile_condition(wa.cond_ops, wa.atoms)
+        self.cond_static = bool(_static_condition(wa.atoms, wa.need))
+        n, K = wa.succ.shape[0], wa.succ.shape[2]
+        self.K = K
+        self.sched = (s.episodes, s.max_steps, s.alpha, s.alpha_decay, s.alpha_min, s.gamma, s.epsilon_start,
+                      s.epsilon_end, s.epsilon_fraction, s.battery, s.battery_weight, s.damage_penalty,
+                      s.flag_reward, s.complete_reward)
+        if algo == "teamq":
+            if n != 2:
+                raise ValueError("the Team-Q floor is written for two agents")
+            self.codes, R = team_codes(inputs, self.mv, self.cnt, self.lst)
+            self.R0, self.R1 = int(R[0]), int(R[1])
+            space = k.P * self.R0 * self.R1
+            W = K ** n
+            self.space = space
+            if space * W * 8 <= dense_mb << 20:
+                self.layout = "Q by key"
+                self.Q = np.zeros((space, W))
+                self.rowof = np.zeros(1, np.int32)
+                self.biggest = self.Q.nbytes
+            else:
+                self.layout = "key -> row, rows"
+                self.rowof = np.full(space, -1, np.int32)
+                self.Q = np.zeros((min(space, 1 << 24), W))
+                self.biggest = self.rowof.nbytes
+            self.used = np.zeros(1, np.int64)
+        else:
+            space = k.N * k.P * k.M * n
+            self.space = space
+            self.layout = "Q by key"
+            self.Q = np.zeros((space, K))
+            is_wolf = algo == "wolf"
+            self.pi = np.zeros((space, K) if is_wolf else (1, 1))
+            self.avg = np.zeros((space, K) if is_wolf else (1, 1))
+            self.count = np.zeros(space if is_wolf else 1)
+            self.seen = np.zeros(space if is_wolf else 1, np.int8)
+            self.steps_tab = wolf.step_table(s.delta_win, s.delta_lose, K)
+            self.biggest = self.Q.nbytes
+        self.prefetching = self.biggest >= 1 << 19
+
+    def run(self, e0: int, e1: int) -> tuple[int, np.ndarray]:
+        wa, k = self.inputs.world, self.inputs.keys
+        returns = np.zeros(e1 - e0)
+        (episodes, max_steps, alpha, alpha_decay, alpha_min, gamma, eps_start, eps_end, eps_fraction, battery,
+         weight, damage_penalty, flag_reward, complete_reward) = self.sched
+        if self.algo == "teamq":
+            steps = floor_team(self.cond, self.cond_static, self.mv, self.mvf, self.cnt, self.lst, self.codes,
+                               self.R0, self.R1, wa.start, self.minit, wa.need, k.vstride, k.fstride, wa.node_loc,
+                               k.N, self.Q, self.rowof, self.used, self.seed, e0, e1, episodes, max_steps, alpha,
+                               alpha_decay, alpha_min, gamma, eps_start, eps_end, eps_fraction, battery, weight,
+                               damage_penalty, flag_reward, complete_reward, self.K, returns, self.prefetching)
+        else:
+            steps = floor_agents(self.algo == "wolf", self.cond, self.cond_static, self.mv, self.mvf, self.cnt,
+                                 self.lst, wa.start, self.minit, wa.need, k.vstride, k.fstride, wa.node_loc, k.P, k.M,
+                                 self.Q, self.pi, self.avg, self.count, self.seen, self.steps_tab, self.seed, e0, e1,
+                                 episodes, max_steps, alpha, alpha_decay, alpha_min, gamma, eps_start, eps_end,
+                                 eps_fraction, battery, weight, damage_penalty, flag_reward, complete_reward, returns,
+                                 self.prefetching)
+        return int(steps), returns
+
+    def floor_key(self, amarlc_key: int) -> int:
+        """The floor's key of one of amarlc's state keys (the same for IQL and WoLF-PHC)."""
+        if self.algo != "teamq":
+            return amarlc_key
+        k = self.inputs.keys
+        x, parts = amarlc_key, []
+        for _ in range(2):
+            parts.append((x // k.M % (2 * k.N), x % k.M))
+            x //= 2 * k.N * k.M
+        (d1, m1), (d0, m0) = parts
+        c0, c1 = int(self.codes[0, d0, m0]), int(self.codes[1, d1, m1])
+        assert c0 >= 0 and c1 >= 0, "amarlc met a state the floor's codes say is unreachable"
+        return (x * self.R0 + c0) * self.R1 + c1
+
+    def values(self, key: int) -> np.ndarray:
+        r = key if self.algo != "teamq" or self.rowof.shape[0] == 1 else int(self.rowof[key])
+        return self.Q[r]
+
+
+def check(w, algo: str, episodes: int, seed: int = 0) -> str:
+    """Both loops for one seed of `episodes` episodes: every value of every state amarlc met equals the floor's,
+    as do the episodes' returns and the agent-steps (bit for bit)."""
+    config = TrainConfig(episodes=episodes)
+    f = Floor(w, algo, config, seed)
+    steps, returns = f.run(0, episodes)
+    t = Tables(algo, width_of(w, algo))
+    m = np.zeros((episodes, len(metric_columns(w))))
+    run_chunk(loop_inputs(w, algo, config), t, seed, 0, episodes, True, m)
+    a = t.arrays()
+    keys, rows = a["state_key"], a["row"]
+    fk = np.array([f.floor_key(int(x)) for x in keys], np.int64)
+    ok_q = all(np.array_equal(f.values(int(k_)).view(np.int64), a["Q"][r].view(np.int64)) for k_, r in zip(fk, rows))
+    ok_w = True
+    if algo == "wolf":
+        ok_w = (np.array_equal(f.pi[fk].view(np.int64), a["pi"][rows].view(np.int64))
+                and np.array_equal(f.avg[fk].view(np.int64), a["average_pi"][rows].view(np.int64))
+                and np.array_equal(f.count[fk], a["visits"][rows]))
+    ok_steps = steps == int(m[:, 0].sum())
+    ok_ret = np.array_equal(returns.view(np.int64), m[:, 9].view(np.int64))
+    extra = 0
+    if algo != "teamq":
+        touched = np.flatnonzero(np.any(f.Q != 0, axis=1))
+        extra = len(np.setdiff1d(touched, fk))  # values the floor has where amarlc has no state: must be none
+    verdict = "equal" if ok_q and ok_w and ok_steps and ok_ret and extra == 0 else "DIFFER"
+    return (f"{verdict} ({len(keys):,} states, {steps:,} agent-steps; Q {ok_q}, policies {ok_w}, steps {ok_steps}, "
+            f"returns {ok_ret}, values outside amarlc's states {extra})")
+
+
+def amarlc_bytes(w, algo: str, episodes: int) -> int:
+    """The bytes of amarlc's tables after `episodes` episodes (Q rows used, WoLF-PHC's policies, the index)."""
+    t = Tables(algo, width_of(w, algo))
+    run_chunk(loop_inputs(w, algo, TrainConfig(episodes=episodes)), t, 0, 0, episodes, True,
+              np.zeros((episodes, len(metric_columns(w)))))
+    u = int(t.used[0])
+    per_row = t.Q.shape[1] * 8 * (3 if algo == "wolf" else 1)
+    return u * per_row + t.index.nbytes, u
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--mission", action="append")
+    ap.add_argument("--algo", action="append", choices=ALGORITHMS)
+    ap.add_argument("--mode", action="append", choices=("strict", "none"))
+    ap.add_argument("--from", dest="first", type=int, default=2000)
+    ap.add_argument("--to", dest="last", type=int, default=50000)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--plain-runs", type=int, default=2)
+    ap.add_argument("--plain-episodes", type=int, default=300)
+    ap.add_argument("--check", type=int, default=3000, help="episodes of the one-seed check (0: none)")
+    ap.add_argument("--dense-mb", type=int, default=2500, help="Team-Q: Q by key when its table fits so many MB")
+    args = ap.parse_args()
+    import tempfile
+
+    missions = {Path(m).parent.name: m for m in args.mission} if args.mission else WORLDS
+    algos = args.algo or ALGORITHMS
+    modes = args.mode or ("strict", "none")
+    print(f"agent-steps per CPU second, marginal over episodes {args.first:,}-{args.last:,} (floor, amarlc's loop "
+          f"alone) and {args.plain_episodes} episodes (plain Python IQL); best of {args.repeats} rounds taking turns "
+          f"[least-most]. Start: load {load()}", flush=True)
+    c0 = time.process_time()
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="amarlc-floor-") as d:
+        tmp = Path(d)
+        for name, mission in missions.items():
+            masks = compile_masks(mission, tmp)
+            free = run.set_up(mission, None, "none").world
+            for mode in modes:
+                w = run.set_up(mission, masks if mode == "strict" else None, mode).world
+                for algo in algos:
+                    before = load()
+                    t0 = time.process_time()
+                    verdict = check(w, algo, args.check) if args.check else "not checked"
+                    compile_s = time.process_time() - t0
+                    loop_warm(w, algo)
+                    fl, lp, pl = [], [], []
+                    for _ in range(args.repeats):
+                        for _ in range(args.plain_runs):
+                            pl.append(plain_rate(free, args.plain_episodes))
+                        lp.append(loop_rate(w, algo, args.first, args.last))
+                        f = Floor(w, algo, TrainConfig(episodes=args.last), 0, args.dense_mb)
+                        f.run(0, args.first)
+                        t0 = time.process_time()
+                        steps, _ = f.run(args.first, args.last)
+                        fl.append(steps / (time.process_time() - t0))
+                    ab, used = amarlc_bytes(w, algo, args.last)
+                    lat_a, lat_f = chase_ns(ab), chase_ns(f.biggest)
+                    best_f, best_l, best_p = max(fl), max(lp), max(pl)
+                    row = (name, algo, mode, best_f, min(fl), best_l, min(lp), best_p, min(pl), f.layout, f.space,
+                           f.biggest, ab, used, lat_a, lat_f, verdict, before, load())
+                    rows.append(row)
+                    print(f"| {name} | {algo} | {mode} | {best_f / 1e6:.2f} M [{min(fl) / 1e6:.2f}-{max(fl) / 1e6:.2f}]"
+                          f" | {best_l / 1e6:.2f} M [{min(lp) / 1e6:.2f}-{max(lp) / 1e6:.2f}]"
+                          f" | {best_p / 1e3:.0f} k [{min(pl) / 1e3:.0f}-{max(pl) / 1e3:.0f}]"
+                          f" | {best_f / best_p:.1f}x | {best_l / best_p:.1f}x | {best_l / best_f:.2f}"
+                          f" | {1e9 / best_f:.0f} ns | {f.layout}: {f.space:,} keys, {f.biggest / 2**20:.1f} MB, "
+                          f"{lat_f:.1f} ns | {used:,} rows, {ab / 2**20:.1f} MB, {lat_a:.1f} ns"
+                          f" | {verdict} | {before} -> {load()} | check+compile {compile_s:.1f} s |", flush=True)
+    print(f"End: load {load()}; CPU seconds {time.process_time() - c0:.0f}")
+
+
+if __name__ == "__main__":
+    main()

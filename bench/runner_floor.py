@@ -48,8 +48,9 @@ each (printed). Figures are per CPU second of this process (`time.process_time`)
 from __future__ import annotations
 
 import argparse
-import os
+import inspect
 import sys
+import textwrap
 import time
 from pathlib import Path
 
@@ -63,6 +64,7 @@ sys.path.insert(0, str(ROOT / "bench"))
 from runner import WORLDS, compile_masks, load, loop_rate, loop_warm, plain_rate  # noqa: E402
 
 from amarlc.experiments import run  # noqa: E402
+from amarlc.jit import LoopCompiler  # noqa: E402
 from amarlc.ir.cond_program import (  # noqa: E402
     AT_COUNT_AT,
     AT_COUNT_DAMAGED,
@@ -220,6 +222,22 @@ def team_codes(inputs, mv, cnt, lst) -> tuple[np.ndarray, np.ndarray]:
 
 
 @njit(inline="always")
+def _lookup(rowof, used, key, create):
+    """A key's row: the key itself (`rowof` of length 1: values by key), else rowof[key], a new row when `create`
+    (-1: none; -2: no room left, the caller stops)."""
+    if rowof.shape[0] == 1:
+        return key
+    r = rowof[key]
+    if r < 0 and create:
+        if used[0] >= used[1]:
+            return -2
+        r = used[0]
+        rowof[key] = r
+        used[0] += 1
+    return r
+
+
+@njit(inline="always")
 def _start(e, e0, seed, block, seeds, rng, e1):
     slot = (e - e0) % mt.BLOCK
     if slot == 0:
@@ -229,13 +247,13 @@ def _start(e, e0, seed, block, seeds, rng, e1):
     mt.start(rng, block, slot)
 
 
-@njit(cache=False)
-def floor_agents(is_wolf, cond, cond_static, mv, mvf, cnt, lst, start, minit, need, vstride, fstride, node_loc, P,
-                 M, Q, pi, avg, count, seen, steps_tab, seed, e0, e1, episodes, max_steps, alpha0, alpha_decay,
+def floor_agents(is_wolf, cond_static, mv, mvf, cnt, lst, start, minit, need, vstride, fstride, node_loc, P,
+                 M, Q, pi, avg, count, seen, rowof, used, steps_tab, seed, e0, e1, episodes, max_steps, alpha0, alpha_decay,
                  alpha_min, gamma, eps_start, eps_end, eps_fraction, battery, weight, damage_penalty, flag_reward,
                  complete_reward, returns, do_prefetch):
-    """IQL (`is_wolf` False) or WoLF-PHC over episodes e0..e1-1: Q (and pi, avg, count) at amarlc's key, dense.
-    Returns the agent-steps; `returns` receives each episode's return."""
+    """IQL (`is_wolf` False) or WoLF-PHC over episodes e0..e1-1 (`kernel`: compiled with the world's `cond`): the
+    values at amarlc's key (`rowof` of length 1) or at its row in `rowof`. Returns the agent-steps (-1: the rows are
+    full); `returns` receives each episode's return."""
     n, L = start.shape[0], need.shape[0]
     node, m, key, acts = np.zeros(n, np.int64), np.zeros(n, np.int64), np.zeros(n, np.int64), np.zeros(n, np.int64)
     pu, pm = np.zeros(n, np.int64), np.zeros(n, np.int64)
@@ -257,13 +275,16 @@ def floor_agents(is_wolf, cond, cond_static, mv, mvf, cnt, lst, start, minit, ne
             visits[x], last[x] = 0, 0
         collected, prog = 0, 0
         for i in range(n):
-            key[i] = ((node[i] * P + prog) * M + m[i]) * n + i
-            if is_wolf and seen[key[i]] == 0:
+            r = _lookup(rowof, used, ((node[i] * P + prog) * M + m[i]) * n + i, True)
+            if r == -2:
+                return -1
+            key[i] = r
+            if is_wolf and seen[r] == 0:
                 c = cnt[i, node[i], m[i]]
                 for x in range(c):
-                    pi[key[i], lst[i, node[i], m[i], x]] = 1.0 / c
-                    avg[key[i], lst[i, node[i], m[i], x]] = 1.0 / c
-                seen[key[i]] = 1
+                    pi[r, lst[i, node[i], m[i], x]] = 1.0 / c
+                    avg[r, lst[i, node[i], m[i], x]] = 1.0 / c
+                seen[r] = 1
         cond_prog, value, total, t = -1, False, 0.0, 0
         while t < max_steps:
             for i in range(n):  # the choice
@@ -298,20 +319,22 @@ def floor_agents(is_wolf, cond, cond_static, mv, mvf, cnt, lst, start, minit, ne
                             if mt.random(rng) * ties < 1.0:
                                 a = k
                 acts[i] = a
-                if do_prefetch:  # the next state's key is arithmetic: its line is asked for now
-                    nk = ((mv[i, u, mm, a, F_NODE] * P + prog) * M + mv[i, u, mm, a, F_M0]) * n + i
-                    prefetch(Q, nk, 0)
-                    if is_wolf:
-                        prefetch(pi, nk, 0)
+                if do_prefetch:  # the next state's row (by key: arithmetic), its line asked for now
+                    nk = _lookup(rowof, used, ((mv[i, u, mm, a, F_NODE] * P + prog) * M + mv[i, u, mm, a, F_M0]) * n
+                                 + i, False)
+                    if nk >= 0:
+                        prefetch(Q, nk, 0)
+                        if is_wolf:
+                            prefetch(pi, nk, 0)
             for i in range(n):  # the moves
                 if not acted[i]:
                     continue
                 total_steps += 1
                 u, mm, k = node[i], m[i], acts[i]
                 pu[i], pm[i] = u, mm
-                used = mvf[i, u, mm, k, 0]
-                left[i] -= used
-                reward[i] -= weight * used
+                spent = mvf[i, u, mm, k, 0]
+                left[i] -= spent
+                reward[i] -= weight * spent
                 if mv[i, u, mm, k, F_ROUTE] > 0:
                     o = 1 if mt.random(rng) < mvf[i, u, mm, k, 1] else 0
                     pending[i] = o
@@ -336,7 +359,7 @@ def floor_agents(is_wolf, cond, cond_static, mv, mvf, cnt, lst, start, minit, ne
                     collected |= fresh
                     reward[i] += flag_reward * _popcount(fresh)
                     prog += fresh * fstride
-                if left[i] <= 1e-9 and used > 0:
+                if left[i] <= 1e-9 and spent > 0:
                     left[i] = 0.0
                     active[i] = False
             t += 1
@@ -357,7 +380,9 @@ def floor_agents(is_wolf, cond, cond_static, mv, mvf, cnt, lst, start, minit, ne
                 target = reward[i]
                 if not (finished or not active[i]):
                     u, mm = node[i], m[i]
-                    nk = ((u * P + prog) * M + mm) * n + i
+                    nk = _lookup(rowof, used, ((u * P + prog) * M + mm) * n + i, True)
+                    if nk == -2:
+                        return -1
                     c = cnt[i, u, mm]
                     if is_wolf and seen[nk] == 0:
                         for x in range(c):
@@ -402,8 +427,7 @@ def floor_agents(is_wolf, cond, cond_static, mv, mvf, cnt, lst, start, minit, ne
     return total_steps
 
 
-@njit(cache=False)
-def floor_team(cond, cond_static, mv, mvf, cnt, lst, codes, R0, R1, start, minit, need, vstride, fstride, node_loc, N,
+def floor_team(cond_static, mv, mvf, cnt, lst, codes, R0, R1, start, minit, need, vstride, fstride, node_loc, N,
                Q, rowof, used, seed, e0, e1, episodes, max_steps, alpha0, alpha_decay, alpha_min, gamma, eps_start,
                eps_end, eps_fraction, battery, weight, damage_penalty, flag_reward, complete_reward, K, returns,
                do_prefetch):
@@ -417,7 +441,6 @@ def floor_team(cond, cond_static, mv, mvf, cnt, lst, codes, R0, R1, start, minit
     visits, last = np.zeros(L, np.int64), np.zeros(L, np.int64)
     block, seeds, rng = np.zeros((mt.BLOCK, mt.N), np.uint32), np.zeros(mt.BLOCK, np.int64), \
         np.zeros(mt.STATE, np.uint32)
-    direct = rowof.shape[0] == 1
     total_steps = 0
     for e in range(e0, e1):
         _start(e, e0, seed, block, seeds, rng, e1)
@@ -430,13 +453,9 @@ def floor_team(cond, cond_static, mv, mvf, cnt, lst, codes, R0, R1, start, minit
             visits[x], last[x] = 0, 0
         collected, prog = 0, 0
         key = (prog * R0 + codes[0, node[0], m[0]]) * R1 + codes[1, node[1], m[1]]
-        row = key
-        if not direct:
-            row = rowof[key]
-            if row < 0:
-                row = used[0]
-                rowof[key] = row
-                used[0] += 1
+        row = _lookup(rowof, used, key, True)
+        if row == -2:
+            return -1
         cond_prog, value, total, t = -1, False, 0.0, 0
         while t < max_steps:
             u0, mm0, u1, mm1, on0, on1 = node[0], m[0], node[1], m[1], active[0], active[1]
@@ -473,7 +492,7 @@ def floor_team(cond, cond_static, mv, mvf, cnt, lst, codes, R0, R1, start, minit
                 m0 = mv[0, node[0], m[0], acts[0], F_M0] if active[0] else m[0]
                 m1 = mv[1, node[1], m[1], acts[1], F_M0] if active[1] else m[1]
                 nk = (prog * R0 + codes[0, d0, m0]) * R1 + codes[1, d1, m1]
-                nr = nk if direct else rowof[nk]
+                nr = _lookup(rowof, used, nk, False)
                 if nr >= 0:
                     for col in range(0, Q.shape[1], 8):
                         prefetch(Q, nr, col)
@@ -531,13 +550,9 @@ def floor_team(cond, cond_static, mv, mvf, cnt, lst, codes, R0, R1, start, minit
             d0 = node[0] if active[0] else node[0] + N
             d1 = node[1] if active[1] else node[1] + N
             nk = (prog * R0 + codes[0, d0, m[0]]) * R1 + codes[1, d1, m[1]]
-            nr = nk
-            if not direct:
-                nr = rowof[nk]
-                if nr < 0 and not finished:
-                    nr = used[0]
-                    rowof[nk] = nr
-                    used[0] += 1
+            nr = _lookup(rowof, used, nk, not finished)
+            if nr == -2:
+                return -1
             target = r_team
             if not finished:
                 u0, mm0, u1, mm1, on0, on1 = node[0], m[0], node[1], m[1], active[0], active[1]
@@ -558,6 +573,22 @@ def floor_team(cond, cond_static, mv, mvf, cnt, lst, codes, R0, R1, start, minit
                 break
         returns[e - e0] = total
     return total_steps
+
+
+def kernel(fn, cond, source: str):
+    """`fn` compiled with `cond` (a world's condition, `compile_condition`) as a global, so that numba inlines it
+    (passed as an argument it would be a call, counting a reference to each array it takes, every step); copy
+    propagation (`amarlc.jit.LoopCompiler`), as amarlc's loop: its inlined helpers count no references either."""
+    key = (fn.__name__, source)
+    if key not in _KERNELS:
+        ns = dict(globals())
+        ns["cond"] = cond
+        exec(compile(textwrap.dedent(inspect.getsource(fn)), f"<floor {fn.__name__}>", "exec"), ns)  # noqa: S102
+        _KERNELS[key] = njit(nogil=True, pipeline_class=LoopCompiler)(ns[fn.__name__])
+    return _KERNELS[key]
+
+
+_KERNELS: dict = {}
 
 
 # --- the machine's latency ---------------------------------------------------------------------------------------
@@ -594,7 +625,11 @@ def chase_ns(nbytes: int, reads: int = 2_000_000, cap: int = 1 << 29) -> float:
 class Floor:
     """The floor of one row: its tables and compiled world, built once (untimed), then `run(e0, e1)`."""
 
-    def __init__(self, w, algo: str, config: TrainConfig, seed: int = 0, dense_mb: int = 2500):
+    def __init__(self, w, algo: str, config: TrainConfig, seed: int = 0, layout: str = "key", dense_mb: int = 2500,
+                 rows: int = 1 << 22):
+        """`layout` "key": values at the key (a dense table over every key; refused beyond `dense_mb` MB of address
+        space); "row": an int32 key -> row array and `rows` rows at most, in the order met (amarlc's layout without
+        its hashing)."""
         self.algo, self.seed = algo, seed
         self.inputs = inputs = loop_inputs(w, algo, config)
         wa, k, s = inputs.world, inputs.keys, inputs.schedule
@@ -612,33 +647,26 @@ class Floor:
                 raise ValueError("the Team-Q floor is written for two agents")
             self.codes, R = team_codes(inputs, self.mv, self.cnt, self.lst)
             self.R0, self.R1 = int(R[0]), int(R[1])
-            space = k.P * self.R0 * self.R1
-            W = K ** n
-            self.space = space
-            if space * W * 8 <= dense_mb << 20:
-                self.layout = "Q by key"
-                self.Q = np.zeros((space, W))
-                self.rowof = np.zeros(1, np.int32)
-                self.biggest = self.Q.nbytes
-            else:
-                self.layout = "key -> row, rows"
-                self.rowof = np.full(space, -1, np.int32)
-                self.Q = np.zeros((min(space, 1 << 24), W))
-                self.biggest = self.rowof.nbytes
-            self.used = np.zeros(1, np.int64)
+            space, W = k.P * self.R0 * self.R1, K ** n
         else:
-            space = k.N * k.P * k.M * n
-            self.space = space
-            self.layout = "Q by key"
-            self.Q = np.zeros((space, K))
-            is_wolf = algo == "wolf"
-            self.pi = np.zeros((space, K) if is_wolf else (1, 1))
-            self.avg = np.zeros((space, K) if is_wolf else (1, 1))
-            self.count = np.zeros(space if is_wolf else 1)
-            self.seen = np.zeros(space if is_wolf else 1, np.int8)
-            self.steps_tab = wolf.step_table(s.delta_win, s.delta_lose, K)
-            self.biggest = self.Q.nbytes
-        self.prefetching = self.biggest >= 1 << 19
+            space, W = k.N * k.P * k.M * n, K
+        self.space, self.layout = space, layout
+        wolf_ = algo == "wolf"
+        if layout == "key":
+            if space * W * 8 * (3 if wolf_ else 1) > dense_mb << 20:
+                raise MemoryError(f"{space:,} keys x {W} values: over {dense_mb} MB")
+            self.rowof, nrows = np.zeros(1, np.int32), space
+        else:
+            self.rowof, nrows = np.full(space, -1, np.int32), min(space, rows)
+        self.used = np.array([0, nrows], np.int64)
+        self.Q = np.zeros((nrows, W))
+        self.pi = np.zeros((nrows, W) if wolf_ else (1, 1))
+        self.avg = np.zeros((nrows, W) if wolf_ else (1, 1))
+        self.count = np.zeros(nrows if wolf_ else 1)
+        self.seen = np.zeros(nrows if wolf_ else 1, np.int8)
+        self.steps_tab = wolf.step_table(s.delta_win, s.delta_lose, K)
+        self.biggest = self.Q.nbytes if layout == "key" else self.rowof.nbytes
+        self.prefetching = max(self.Q.nbytes if layout == "key" else 0, self.rowof.nbytes) >= 1 << 19
 
     def run(self, e0: int, e1: int) -> tuple[int, np.ndarray]:
         wa, k = self.inputs.world, self.inputs.keys
@@ -646,18 +674,21 @@ class Floor:
         (episodes, max_steps, alpha, alpha_decay, alpha_min, gamma, eps_start, eps_end, eps_fraction, battery,
          weight, damage_penalty, flag_reward, complete_reward) = self.sched
         if self.algo == "teamq":
-            steps = floor_team(self.cond, self.cond_static, self.mv, self.mvf, self.cnt, self.lst, self.codes,
+            steps = kernel(floor_team, self.cond, self.cond_source)(self.cond_static, self.mv, self.mvf, self.cnt, self.lst, self.codes,
                                self.R0, self.R1, wa.start, self.minit, wa.need, k.vstride, k.fstride, wa.node_loc,
                                k.N, self.Q, self.rowof, self.used, self.seed, e0, e1, episodes, max_steps, alpha,
                                alpha_decay, alpha_min, gamma, eps_start, eps_end, eps_fraction, battery, weight,
                                damage_penalty, flag_reward, complete_reward, self.K, returns, self.prefetching)
         else:
-            steps = floor_agents(self.algo == "wolf", self.cond, self.cond_static, self.mv, self.mvf, self.cnt,
+            steps = kernel(floor_agents, self.cond, self.cond_source)(self.algo == "wolf", self.cond_static, self.mv, self.mvf, self.cnt,
                                  self.lst, wa.start, self.minit, wa.need, k.vstride, k.fstride, wa.node_loc, k.P, k.M,
-                                 self.Q, self.pi, self.avg, self.count, self.seen, self.steps_tab, self.seed, e0, e1,
+                                 self.Q, self.pi, self.avg, self.count, self.seen, self.rowof, self.used,
+                                 self.steps_tab, self.seed, e0, e1,
                                  episodes, max_steps, alpha, alpha_decay, alpha_min, gamma, eps_start, eps_end,
                                  eps_fraction, battery, weight, damage_penalty, flag_reward, complete_reward, returns,
                                  self.prefetching)
+        if steps < 0:
+            raise MemoryError("the floor's rows are full: raise `rows`")
         return int(steps), returns
 
     def floor_key(self, amarlc_key: int) -> int:
@@ -674,38 +705,36 @@ class Floor:
         assert c0 >= 0 and c1 >= 0, "amarlc met a state the floor's codes say is unreachable"
         return (x * self.R0 + c0) * self.R1 + c1
 
-    def values(self, key: int) -> np.ndarray:
-        r = key if self.algo != "teamq" or self.rowof.shape[0] == 1 else int(self.rowof[key])
-        return self.Q[r]
+    def row(self, key: int) -> int:
+        return key if self.rowof.shape[0] == 1 else int(self.rowof[key])
 
 
-def check(w, algo: str, episodes: int, seed: int = 0) -> str:
+def check(w, algo: str, episodes: int, layout: str, seed: int = 0) -> str:
     """Both loops for one seed of `episodes` episodes: every value of every state amarlc met equals the floor's,
-    as do the episodes' returns and the agent-steps (bit for bit)."""
+    as do the episodes' returns and the agent-steps (bit for bit), and the floor has no values elsewhere."""
     config = TrainConfig(episodes=episodes)
-    f = Floor(w, algo, config, seed)
+    f = Floor(w, algo, config, seed, layout)
     steps, returns = f.run(0, episodes)
     t = Tables(algo, width_of(w, algo))
     m = np.zeros((episodes, len(metric_columns(w))))
     run_chunk(loop_inputs(w, algo, config), t, seed, 0, episodes, True, m)
     a = t.arrays()
-    keys, rows = a["state_key"], a["row"]
-    fk = np.array([f.floor_key(int(x)) for x in keys], np.int64)
-    ok_q = all(np.array_equal(f.values(int(k_)).view(np.int64), a["Q"][r].view(np.int64)) for k_, r in zip(fk, rows))
+    rows = a["row"]
+    fr = np.array([f.row(f.floor_key(int(x))) for x in a["state_key"]], np.int64)
+    bits = np.int64
+    ok_q = bool((fr >= 0).all()) and np.array_equal(f.Q[fr].view(bits), a["Q"][rows].view(bits))
     ok_w = True
     if algo == "wolf":
-        ok_w = (np.array_equal(f.pi[fk].view(np.int64), a["pi"][rows].view(np.int64))
-                and np.array_equal(f.avg[fk].view(np.int64), a["average_pi"][rows].view(np.int64))
-                and np.array_equal(f.count[fk], a["visits"][rows]))
+        ok_w = (np.array_equal(f.pi[fr].view(bits), a["pi"][rows].view(bits))
+                and np.array_equal(f.avg[fr].view(bits), a["average_pi"][rows].view(bits))
+                and np.array_equal(f.count[fr], a["visits"][rows]))
     ok_steps = steps == int(m[:, 0].sum())
-    ok_ret = np.array_equal(returns.view(np.int64), m[:, 9].view(np.int64))
-    extra = 0
-    if algo != "teamq":
-        touched = np.flatnonzero(np.any(f.Q != 0, axis=1))
-        extra = len(np.setdiff1d(touched, fk))  # values the floor has where amarlc has no state: must be none
-    verdict = "equal" if ok_q and ok_w and ok_steps and ok_ret and extra == 0 else "DIFFER"
-    return (f"{verdict} ({len(keys):,} states, {steps:,} agent-steps; Q {ok_q}, policies {ok_w}, steps {ok_steps}, "
-            f"returns {ok_ret}, values outside amarlc's states {extra})")
+    ok_ret = np.array_equal(returns.view(bits), m[:, 9].view(bits))
+    touched = np.flatnonzero(np.any(f.Q != 0, axis=1)) if f.Q.nbytes < 1 << 28 else np.zeros(0, np.int64)
+    extra = len(np.setdiff1d(touched, fr))  # values where amarlc has no state: none
+    ok = ok_q and ok_w and ok_steps and ok_ret and extra == 0
+    return f"{'equal' if ok else 'DIFFER'} ({len(rows):,} states, {steps:,} agent-steps" + \
+        ("" if ok else f"; Q {ok_q}, policies {ok_w}, steps {ok_steps}, returns {ok_ret}, values elsewhere {extra}") + ")"
 
 
 def amarlc_bytes(w, algo: str, episodes: int) -> int:
@@ -729,7 +758,7 @@ def main() -> None:
     ap.add_argument("--plain-runs", type=int, default=2)
     ap.add_argument("--plain-episodes", type=int, default=300)
     ap.add_argument("--check", type=int, default=3000, help="episodes of the one-seed check (0: none)")
-    ap.add_argument("--dense-mb", type=int, default=2500, help="Team-Q: Q by key when its table fits so many MB")
+    ap.add_argument("--dense-mb", type=int, default=2500, help="the layout by key only where its tables fit so many MB of address space")
     args = ap.parse_args()
     import tempfile
 
@@ -739,8 +768,11 @@ def main() -> None:
     print(f"agent-steps per CPU second, marginal over episodes {args.first:,}-{args.last:,} (floor, amarlc's loop "
           f"alone) and {args.plain_episodes} episodes (plain Python IQL); best of {args.repeats} rounds taking turns "
           f"[least-most]. Start: load {load()}", flush=True)
+    print("| world | algorithm | masks | floor | amarlc's loop alone | plain loop | floor / plain | loop / plain "
+          "| loop / floor | floor: per agent-step | loop: per agent-step | amarlc's tables (chase) | the floor's "
+          "layouts (chase) | check: amarlc's values = the floor's | load | check and compile |")
+    print("|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---|---|---|---|---:|")
     c0 = time.process_time()
-    rows = []
     with tempfile.TemporaryDirectory(prefix="amarlc-floor-") as d:
         tmp = Path(d)
         for name, mission in missions.items():
@@ -750,33 +782,49 @@ def main() -> None:
                 w = run.set_up(mission, masks if mode == "strict" else None, mode).world
                 for algo in algos:
                     before = load()
+                    layouts = []
+                    for layout in ("key", "row"):
+                        try:
+                            Floor(w, algo, TrainConfig(episodes=10), 0, layout, args.dense_mb)
+                            layouts.append(layout)
+                        except MemoryError:
+                            pass
                     t0 = time.process_time()
-                    verdict = check(w, algo, args.check) if args.check else "not checked"
+                    verdict = "; ".join(f"{lay}: {check(w, algo, args.check, lay)}" for lay in layouts) \
+                        if args.check else "not checked"
                     compile_s = time.process_time() - t0
                     loop_warm(w, algo)
-                    fl, lp, pl = [], [], []
+                    fl = {lay: [] for lay in layouts}
+                    lp, pl, sizes = [], [], {}
                     for _ in range(args.repeats):
                         for _ in range(args.plain_runs):
                             pl.append(plain_rate(free, args.plain_episodes))
                         lp.append(loop_rate(w, algo, args.first, args.last))
-                        f = Floor(w, algo, TrainConfig(episodes=args.last), 0, args.dense_mb)
-                        f.run(0, args.first)
-                        t0 = time.process_time()
-                        steps, _ = f.run(args.first, args.last)
-                        fl.append(steps / (time.process_time() - t0))
+                        for lay in layouts:
+                            f = Floor(w, algo, TrainConfig(episodes=args.last), 0, lay, args.dense_mb)
+                            f.run(0, args.first)
+                            t0 = time.process_time()
+                            steps, _ = f.run(args.first, args.last)
+                            fl[lay].append(steps / (time.process_time() - t0))
+                            sizes[lay] = (f.space, f.biggest, int(f.used[0]))
+                            del f
                     ab, used = amarlc_bytes(w, algo, args.last)
-                    lat_a, lat_f = chase_ns(ab), chase_ns(f.biggest)
-                    best_f, best_l, best_p = max(fl), max(lp), max(pl)
-                    row = (name, algo, mode, best_f, min(fl), best_l, min(lp), best_p, min(pl), f.layout, f.space,
-                           f.biggest, ab, used, lat_a, lat_f, verdict, before, load())
-                    rows.append(row)
-                    print(f"| {name} | {algo} | {mode} | {best_f / 1e6:.2f} M [{min(fl) / 1e6:.2f}-{max(fl) / 1e6:.2f}]"
-                          f" | {best_l / 1e6:.2f} M [{min(lp) / 1e6:.2f}-{max(lp) / 1e6:.2f}]"
-                          f" | {best_p / 1e3:.0f} k [{min(pl) / 1e3:.0f}-{max(pl) / 1e3:.0f}]"
-                          f" | {best_f / best_p:.1f}x | {best_l / best_p:.1f}x | {best_l / best_f:.2f}"
-                          f" | {1e9 / best_f:.0f} ns | {f.layout}: {f.space:,} keys, {f.biggest / 2**20:.1f} MB, "
-                          f"{lat_f:.1f} ns | {used:,} rows, {ab / 2**20:.1f} MB, {lat_a:.1f} ns"
-                          f" | {verdict} | {before} -> {load()} | check+compile {compile_s:.1f} s |", flush=True)
+                    lat_a = chase_ns(ab)
+                    lat = {lay: chase_ns(sizes[lay][1]) for lay in layouts}
+                    best_lay = max(layouts, key=lambda lay: max(fl[lay]))
+                    best_f, best_l, best_p = max(fl[best_lay]), max(lp), max(pl)
+
+                    def cell(xs, unit, suffix, digits):
+                        return f"{max(xs) / unit:.{digits}f} {suffix} [{min(xs) / unit:.{digits}f}-" \
+                               f"{max(xs) / unit:.{digits}f}]"
+
+                    floors = ", ".join(f"{lay}: {max(fl[lay]) / 1e6:.2f} M ({sizes[lay][0]:,} keys, "
+                                       f"{sizes[lay][1] / 2**20:.1f} MB, chase {lat[lay]:.1f} ns)" for lay in layouts)
+                    print(f"| {name} | {algo} | {mode} | {cell(fl[best_lay], 1e6, 'M', 2)} | {cell(lp, 1e6, 'M', 2)} "
+                          f"| {cell(pl, 1e3, 'k', 0)} | {best_f / best_p:.1f}x | {best_l / best_p:.1f}x "
+                          f"| {best_l / best_f:.2f} | {1e9 / best_f:.0f} ns | {1e9 / best_l:.0f} ns "
+                          f"| {used:,} rows, {ab / 2**20:.1f} MB, chase {lat_a:.1f} ns | {floors} | {verdict} "
+                          f"| {before} -> {load()} | {compile_s:.1f} s |", flush=True)
     print(f"End: load {load()}; CPU seconds {time.process_time() - c0:.0f}")
 
 

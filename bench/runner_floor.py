@@ -1,48 +1,54 @@
 """The loop's floor (issue 26): the fastest compiled loop for exactly the learning problem amarlc's loop solves.
 
-    python bench/runner_floor.py [--mission M ...] [--algo A ...] [--from 2000] [--to 50000] [--repeats 3]
-                                 [--plain-runs 2] [--check 3000] [--no-check]
+    python bench/runner_floor.py [--mission M ...] [--algo A ...] [--mode strict|none ...] [--from 2000]
+                                 [--to 50000] [--repeats 3] [--plain-runs 2] [--check 3000] [--dense-mb 2500]
+    python bench/runner_floor.py --latency
 
 For every world (the search-rescue grid, map B) x algorithm (IQL, Team-Q, WoLF-PHC) x masks (strict, none) it
 prints, in one run, agent-steps per CPU second of
 
 - the floor: a numba loop written for this one problem with everything amarlc's loop does for generality
-  stripped (below), over the same episodes as the loop alone (`--from`..`--to`, after 0..`--from` untimed);
+  stripped (below), over the same episodes as the loop alone (`--from`..`--to`, after 0..`--from` untimed), in
+  each of two table layouts (below); the faster is the row's floor;
 - amarlc's loop alone (`bench/runner.py`'s `loop_rate`: `episodes.run_chunk`, tables as they grow);
 - the plain-Python IQL loop (`bench/runner.py`'s `plain_iql`, the issue's baseline),
 
-each the best of `--repeats` rounds taking turns (best: contention only adds time), the ratios floor / plain and
-loop / plain, and the machine's latency of one random read (a pointer chase over a random cycle of cache lines,
-`chase_ns`) over an array of the size of amarlc's tables (Q rows used, plus the state index) and of the floor's
-table (the floor's largest array: its dense Q, or for Team-Q its key -> row array). A row whose floor is under
-50x the plain loop cannot reach 50x on this machine with any layout of amarlc's loop.
+each the best of `--repeats` rounds taking turns (best: contention only adds time), the ratios floor / plain,
+loop / plain and loop / floor, the time per agent-step, and the machine's latency of one dependent random read
+(`chase_ns`: a pointer chase over a random cycle of cache lines) over an array the size of amarlc's tables (Q rows
+used, WoLF-PHC's policies, the state index) and of each floor layout's largest array. `--latency` prints that
+latency for arrays of 16 KB to 512 MB instead. A row whose floor is under 50x the plain loop cannot reach 50x on
+this machine by any layout of amarlc's loop.
 
-The floor is the same learning problem: the same world and moves (amarlc's own arrays, `episodes.loop_inputs`),
-rewards, schedule and hyperparameters, masks, episodes and number of agent-steps, and the same generator drawn in
-the same order (`amarlc.marl.mt`, reseeded every episode from (seed, episode): a run resumed draws what the
-uninterrupted run drew; the damage draw of every committed move is kept though neither world can damage a robot,
-so that the values stay amarlc's). `--check` runs both for one seed and compares every Q value (WoLF-PHC: also
-pi, the average policy and the visits) of every state amarlc met with the floor's, each episode's return and
-the total of agent-steps: they are equal, bit for bit. What is stripped:
+The floor solves the same learning problem: the same world and moves (amarlc's own arrays,
+`episodes.loop_inputs`), rewards, schedule and hyperparameters, masks, episodes and number of agent-steps, and the
+same generator drawn in the same order (`amarlc.marl.mt`, reseeded every episode from (seed, episode), as a resumed
+run needs; the damage draw of every committed move is kept though neither world can damage a robot, so that the
+values stay amarlc's). Before the timed rounds, `check` runs both for one seed of `--check` episodes and compares,
+bit for bit, every Q value (WoLF-PHC: also pi, the average policy and the visits) of every state amarlc met with
+the floor's, each episode's return and the total of agent-steps, and finds no value the floor has elsewhere
+("equal" in the table). What is stripped:
 
-- no state index and no rows: a state's values are at its mixed-radix key in a dense table (`np.zeros`: pages
-  the system provides when first written), so a lookup is arithmetic and one read whose address is known as soon
-  as the actions are chosen (prefetched then). IQL and WoLF-PHC: amarlc's own key ((node P + progress) M +
-  mask state) n + agent. Team-Q: each agent's (node, whether it can act, mask state) numbered among those its
-  masks can reach (`team_codes`), the key progress x R_0 x R_1 (amarlc's key space is 0.14-2.1 G keys under
-  strict masks); Q by key where the dense table fits `--dense-mb` of address space, else an int32 key -> row
-  array and rows in the order met (two reads in series, as amarlc's);
-- no typed dict, no interpreter for the completion condition: the condition is compiled for the world
-  (`compile_condition`, Python source from the world's program), evaluated when the progress changes where it
-  reads only the progress, else every step;
-- no metrics but each episode's return: no bounds, totals, risk, costs, trace, alarms; no mask modes but the
-  world's (strict automata per agent, or none), no growth checks;
+- no hashing: a state's values are found from its mixed-radix key by arithmetic. IQL and WoLF-PHC use amarlc's own
+  key ((node P + progress) M + mask state) n + agent; Team-Q numbers each agent's (node, whether it can act, mask
+  state) among those its masks can reach (`team_codes`) and its key is progress x R_0 x R_1 (amarlc's key space is
+  0.14-2.1 G keys under strict masks, 3-33 M here). Layout "key": the values at the key in a dense table
+  (`np.zeros`: the system provides a page when it is first written; refused beyond `--dense-mb` MB of address
+  space); layout "row": an int32 key -> row array and the rows in the order met (amarlc's layout, its index
+  replaced by the array). Where the table is 512 KB or more, the next state's row is prefetched right after the
+  choice (by key its address is arithmetic: no read before it);
+- no typed dict, no interpreter for the completion condition: it is compiled for the world (`compile_condition`:
+  Python source from the world's program, a global of the kernel, so numba inlines it (`kernel`)), evaluated when
+  the progress changes where it reads nothing else, else every step;
+- no metrics but each episode's return: no bounds, totals, risk, costs, trace, alarms, reuse; no mask modes but
+  the world's (strict automata, one per agent, or none); no growth;
 - every move precomputed per agent, node, mask state and action (`move_tables`: the node it leads to, the
-  abstract move and location, the mask state after it, the flags there, the battery) and every allowed action
-  listed, so a step is a few loads from one line.
+  abstract move and the location it arrives at, the mask state after it, the flags there, the battery), packed in
+  one record, and every allowed action listed, so a step reads one record and loops over the allowed actions only.
 
-Team-Q's floor is written for two agents (both worlds have two). Cold compile: the three kernels, a few seconds
-each (printed). Figures are per CPU second of this process (`time.process_time`).
+Team-Q's floor is written for two agents (both worlds have two). The kernels are compiled once per world and
+algorithm (numba cannot cache them: the condition is generated), a few seconds each, inside the `check and
+compile` column. Rates are per CPU second of this process (`time.process_time`).
 """
 
 from __future__ import annotations
@@ -82,7 +88,7 @@ from amarlc.marl import mt, wolf  # noqa: E402
 from amarlc.marl.config import TrainConfig  # noqa: E402
 from amarlc.marl.episodes import Tables, loop_inputs, metric_columns, run_chunk, width_of  # noqa: E402
 from amarlc.marl.interface import MASK_NONE, MASK_STRICT  # noqa: E402
-from amarlc.marl.loop import _fixed_tables, _static_condition  # noqa: E402
+from amarlc.marl.loop import _fixed_tables, _static_condition, index_slot  # noqa: E402
 from amarlc.marl.prefetch import prefetch  # noqa: E402
 
 ALGORITHMS = ("iql", "teamq", "wolf")
@@ -223,7 +229,7 @@ def team_codes(inputs, mv, cnt, lst) -> tuple[np.ndarray, np.ndarray]:
 
 @njit(inline="always")
 def _lookup(rowof, used, key, create):
-    """A key's row: the key itself (`rowof` of length 1: values by key), else rowof[key], a new row when `create`
+    """A key's row: the key itself (`rowof` of length 1: values by key), else rowof[key]; a new row when `create`
     (-1: none; -2: no room left, the caller stops)."""
     if rowof.shape[0] == 1:
         return key
@@ -235,6 +241,22 @@ def _lookup(rowof, used, key, create):
         rowof[key] = r
         used[0] += 1
     return r
+
+
+@njit(inline="always")
+def _lookup_index(rowof, used, key, create):
+    """`_lookup` in a hash index (amarlc's, `loop.index_slot`; the kernels of layout "index" call it)."""
+    h = index_slot(rowof, key)
+    if rowof[h, 0] == key:
+        return rowof[h, 1]
+    if not create:
+        return -1
+    if used[0] >= used[1]:
+        return -2
+    rowof[h, 0] = key
+    rowof[h, 1] = used[0]
+    used[0] += 1
+    return rowof[h, 1]
 
 
 @njit(inline="always")
@@ -575,14 +597,16 @@ def floor_team(cond_static, mv, mvf, cnt, lst, codes, R0, R1, start, minit, need
     return total_steps
 
 
-def kernel(fn, cond, source: str):
+def kernel(fn, cond, source: str, hashed: bool = False):
     """`fn` compiled with `cond` (a world's condition, `compile_condition`) as a global, so that numba inlines it
     (passed as an argument it would be a call, counting a reference to each array it takes, every step); copy
     propagation (`amarlc.jit.LoopCompiler`), as amarlc's loop: its inlined helpers count no references either."""
-    key = (fn.__name__, source)
+    key = (fn.__name__, source, hashed)
     if key not in _KERNELS:
         ns = dict(globals())
         ns["cond"] = cond
+        if hashed:
+            ns["_lookup"] = _lookup_index
         exec(compile(textwrap.dedent(inspect.getsource(fn)), f"<floor {fn.__name__}>", "exec"), ns)  # noqa: S102
         _KERNELS[key] = njit(nogil=True, pipeline_class=LoopCompiler)(ns[fn.__name__])
     return _KERNELS[key]
@@ -600,6 +624,9 @@ def _chase(nxt, reads):
     for _ in range(reads):
         p = nxt[p]
     return p
+
+
+LATENCY_SIZES = tuple(1 << b for b in range(14, 30, 2))  # 16 KB .. 512 MB
 
 
 def chase_ns(nbytes: int, reads: int = 2_000_000, cap: int = 1 << 29) -> float:
@@ -626,10 +653,11 @@ class Floor:
     """The floor of one row: its tables and compiled world, built once (untimed), then `run(e0, e1)`."""
 
     def __init__(self, w, algo: str, config: TrainConfig, seed: int = 0, layout: str = "key", dense_mb: int = 2500,
-                 rows: int = 1 << 22):
+                 rows: int = 1 << 22, index_rows: int = 1 << 12):
         """`layout` "key": values at the key (a dense table over every key; refused beyond `dense_mb` MB of address
-        space); "row": an int32 key -> row array and `rows` rows at most, in the order met (amarlc's layout without
-        its hashing)."""
+        space); "row": an int32 key -> row array and `rows` rows at most, in the order met (amarlc's layout, its
+        hashing replaced by the array); "index": amarlc's layout (its hash index, `loop.index_slot`), sized for
+        `index_rows` rows (what amarlc's tables hold at the end of the run)."""
         self.algo, self.seed = algo, seed
         self.inputs = inputs = loop_inputs(w, algo, config)
         wa, k, s = inputs.world, inputs.keys, inputs.schedule
@@ -656,8 +684,11 @@ class Floor:
             if space * W * 8 * (3 if wolf_ else 1) > dense_mb << 20:
                 raise MemoryError(f"{space:,} keys x {W} values: over {dense_mb} MB")
             self.rowof, nrows = np.zeros(1, np.int32), space
-        else:
+        elif layout == "row":
             self.rowof, nrows = np.full(space, -1, np.int32), min(space, rows)
+        else:  # "index": amarlc's hashing, `index_rows` rows at most, the index at most a quarter full
+            nrows = min(space, index_rows)
+            self.rowof = np.full((1 << max(4, (4 * nrows - 1).bit_length()), 2), -1, np.int64)
         self.used = np.array([0, nrows], np.int64)
         self.Q = np.zeros((nrows, W))
         self.pi = np.zeros((nrows, W) if wolf_ else (1, 1))
@@ -665,8 +696,9 @@ class Floor:
         self.count = np.zeros(nrows if wolf_ else 1)
         self.seen = np.zeros(nrows if wolf_ else 1, np.int8)
         self.steps_tab = wolf.step_table(s.delta_win, s.delta_lose, K)
-        self.biggest = self.Q.nbytes if layout == "key" else self.rowof.nbytes
-        self.prefetching = max(self.Q.nbytes if layout == "key" else 0, self.rowof.nbytes) >= 1 << 19
+        self.biggest = self.Q.nbytes if layout == "key" else self.rowof.nbytes if layout == "row" else \
+            self.rowof.nbytes + int(self.used[1]) * W * 8 * (3 if wolf_ else 1)
+        self.prefetching = max(self.Q.nbytes if layout != "row" else 0, self.rowof.nbytes) >= 1 << 19
 
     def run(self, e0: int, e1: int) -> tuple[int, np.ndarray]:
         wa, k = self.inputs.world, self.inputs.keys
@@ -674,13 +706,13 @@ class Floor:
         (episodes, max_steps, alpha, alpha_decay, alpha_min, gamma, eps_start, eps_end, eps_fraction, battery,
          weight, damage_penalty, flag_reward, complete_reward) = self.sched
         if self.algo == "teamq":
-            steps = kernel(floor_team, self.cond, self.cond_source)(self.cond_static, self.mv, self.mvf, self.cnt, self.lst, self.codes,
+            steps = kernel(floor_team, self.cond, self.cond_source, self.layout == "index")(self.cond_static, self.mv, self.mvf, self.cnt, self.lst, self.codes,
                                self.R0, self.R1, wa.start, self.minit, wa.need, k.vstride, k.fstride, wa.node_loc,
                                k.N, self.Q, self.rowof, self.used, self.seed, e0, e1, episodes, max_steps, alpha,
                                alpha_decay, alpha_min, gamma, eps_start, eps_end, eps_fraction, battery, weight,
                                damage_penalty, flag_reward, complete_reward, self.K, returns, self.prefetching)
         else:
-            steps = kernel(floor_agents, self.cond, self.cond_source)(self.algo == "wolf", self.cond_static, self.mv, self.mvf, self.cnt,
+            steps = kernel(floor_agents, self.cond, self.cond_source, self.layout == "index")(self.algo == "wolf", self.cond_static, self.mv, self.mvf, self.cnt,
                                  self.lst, wa.start, self.minit, wa.need, k.vstride, k.fstride, wa.node_loc, k.P, k.M,
                                  self.Q, self.pi, self.avg, self.count, self.seen, self.rowof, self.used,
                                  self.steps_tab, self.seed, e0, e1,
@@ -706,6 +738,9 @@ class Floor:
         return (x * self.R0 + c0) * self.R1 + c1
 
     def row(self, key: int) -> int:
+        if self.rowof.ndim == 2:
+            h = int(index_slot(self.rowof, np.int64(key)))
+            return int(self.rowof[h, 1]) if self.rowof[h, 0] == key else -1
         return key if self.rowof.shape[0] == 1 else int(self.rowof[key])
 
 
@@ -713,11 +748,11 @@ def check(w, algo: str, episodes: int, layout: str, seed: int = 0) -> str:
     """Both loops for one seed of `episodes` episodes: every value of every state amarlc met equals the floor's,
     as do the episodes' returns and the agent-steps (bit for bit), and the floor has no values elsewhere."""
     config = TrainConfig(episodes=episodes)
-    f = Floor(w, algo, config, seed, layout)
-    steps, returns = f.run(0, episodes)
     t = Tables(algo, width_of(w, algo))
     m = np.zeros((episodes, len(metric_columns(w))))
     run_chunk(loop_inputs(w, algo, config), t, seed, 0, episodes, True, m)
+    f = Floor(w, algo, config, seed, layout, index_rows=int(t.used[0]))
+    steps, returns = f.run(0, episodes)
     a = t.arrays()
     rows = a["row"]
     fr = np.array([f.row(f.floor_key(int(x))) for x in a["state_key"]], np.int64)
@@ -759,8 +794,18 @@ def main() -> None:
     ap.add_argument("--plain-episodes", type=int, default=300)
     ap.add_argument("--check", type=int, default=3000, help="episodes of the one-seed check (0: none)")
     ap.add_argument("--dense-mb", type=int, default=2500, help="the layout by key only where its tables fit so many MB of address space")
+    ap.add_argument("--latency", action="store_true", help="only the pointer chase over arrays of 16 KB to 512 MB")
     args = ap.parse_args()
     import tempfile
+
+    if args.latency:
+        print(f"One dependent random read (`chase_ns`, the least of 3), by array size. Start: load {load()}")
+        print("| array | " + " | ".join(f"{x >> 10} KB" if x < 1 << 20 else f"{x >> 20} MB" for x in LATENCY_SIZES)
+              + " |")
+        print("|---|" + "---:|" * len(LATENCY_SIZES))
+        print("| ns | " + " | ".join(f"{min(chase_ns(x) for _ in range(3)):.1f}" for x in LATENCY_SIZES) + " |")
+        print(f"End: load {load()}")
+        return
 
     missions = {Path(m).parent.name: m for m in args.mission} if args.mission else WORLDS
     algos = args.algo or ALGORITHMS
@@ -782,8 +827,9 @@ def main() -> None:
                 w = run.set_up(mission, masks if mode == "strict" else None, mode).world
                 for algo in algos:
                     before = load()
+                    ab, used = amarlc_bytes(w, algo, args.last)
                     layouts = []
-                    for layout in ("key", "row"):
+                    for layout in ("key", "row", "index"):
                         try:
                             Floor(w, algo, TrainConfig(episodes=10), 0, layout, args.dense_mb)
                             layouts.append(layout)
@@ -801,14 +847,14 @@ def main() -> None:
                             pl.append(plain_rate(free, args.plain_episodes))
                         lp.append(loop_rate(w, algo, args.first, args.last))
                         for lay in layouts:
-                            f = Floor(w, algo, TrainConfig(episodes=args.last), 0, lay, args.dense_mb)
+                            f = Floor(w, algo, TrainConfig(episodes=args.last), 0, lay, args.dense_mb,
+                                      index_rows=used)
                             f.run(0, args.first)
                             t0 = time.process_time()
                             steps, _ = f.run(args.first, args.last)
                             fl[lay].append(steps / (time.process_time() - t0))
                             sizes[lay] = (f.space, f.biggest, int(f.used[0]))
                             del f
-                    ab, used = amarlc_bytes(w, algo, args.last)
                     lat_a = chase_ns(ab)
                     lat = {lay: chase_ns(sizes[lay][1]) for lay in layouts}
                     best_lay = max(layouts, key=lambda lay: max(fl[lay]))

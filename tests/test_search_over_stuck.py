@@ -78,10 +78,11 @@ def _admissible(bound, value, state, context) -> None:
     assert bound <= value + 1e-9 * max(1.0, abs(value)) or math.isinf(value), (state, bound, value, context)
 
 
-def test_the_bound_where_the_agents_stand_is_below_storms_value_on_small_patrols(tmp_path):
-    sharp = {}
-    for n, k, need, cap, damage in [(5, 2, 1, 2, "0.02"), (5, 3, 1, 2, "0.3"), (6, 2, 1, 2, "0.3"),
-                                    (5, 2, 2, 3, "0.02")]:
+def _patrols_against_storm(tmp_path, cases) -> tuple[dict, dict]:
+    """Per patrol (n, k, need, cap, damage): the bound below Storm's value in every state; (its sum over the states
+    against Storm's, and the same bound that ignores where the agents stand), and its ratio at the initial state."""
+    sharp, start = {}, {}
+    for n, k, need, cap, damage in cases:
         folder = tmp_path / f"{n}x{k}-{need}{cap}-{damage}"
         folder.mkdir()
         st, states = _states(_patrol(folder, n, k, need, cap, damage))
@@ -91,18 +92,84 @@ def test_the_bound_where_the_agents_stand_is_below_storms_value_on_small_patrols
         for state, value in states():
             b = bound(state)
             _admissible(b, value, state, folder.name)
-            assert b >= before(state) - 1e-9, (state, b, before(state), folder.name)
             if 0 < value < math.inf:
                 total[0] += b
                 total[1] += value
                 total[2] += 1
                 total[3] += before(state)
+            if state == st.model.init:
+                start[folder.name] = b / value
         assert total[2] > 100, (folder.name, total)
         sharp[folder.name] = (total[0] / total[1], total[3] / total[1])
+    return sharp, start
+
+
+def test_the_bound_where_the_agents_stand_is_below_storms_value_on_small_patrols(tmp_path):
+    sharp, start = _patrols_against_storm(tmp_path, [(5, 2, 1, 2, "0.02"), (5, 3, 1, 2, "0.3"), (6, 2, 1, 2, "0.3"),
+                                                     (5, 2, 2, 3, "0.02")])
     # where the agents stand counts: the same bound that ignores it gives 0.38, 0.26, 0.43, 0.47 of Storm's values
-    # summed over these patrols' states (mean 0.385); counting it 0.48, 0.38, 0.55, 0.55 (mean 0.49)
+    # summed over these patrols' states; with the flows (over_bound's _ending_flows) 0.91, 0.78, 0.75, 0.93 (mean
+    # 0.84; before them, where the agents stand weighed by placements: 0.48, 0.38, 0.55, 0.55, mean 0.49)
     mean = sum(new for new, _ in sharp.values()) / len(sharp)
-    assert mean >= 0.45 and mean >= sum(old for _, old in sharp.values()) / len(sharp) + 0.08, sharp
+    assert mean >= 0.8 and mean >= sum(old for _, old in sharp.values()) / len(sharp) + 0.3, sharp
+    # and where the search starts, with the patrol's small damage: within 4 % of Storm's optimum
+    assert all(start[name] >= 0.96 for name in start if name.endswith("0.02")), start
+
+
+@pytest.mark.slow
+def test_the_flow_bound_is_below_storms_value_on_patrols_of_three_and_four_robots(tmp_path):
+    """Rings of 6 with 4 robots (visits 1 to 2) and 3 robots (visits 2 to 3): 23,035 and 50,121 states."""
+    sharp, start = _patrols_against_storm(tmp_path, [(6, 4, 1, 2, "0.02"), (6, 3, 2, 3, "0.02")])
+    assert all(new >= 0.9 for new, _ in sharp.values()), sharp
+    assert all(ratio >= 0.96 for ratio in start.values()), start
+
+
+def test_the_flows_are_the_least_cost_flows_by_enumeration():
+    """amarlc.search.placements._ending_flow (successive shortest paths, compiled) against every integral flow of
+    small random networks: routes taken 0 to 3 times, entries between lo and room, each location left as often as
+    entered give or take the agents standing there and ending there (up to `spare` of them where harmed)."""
+    import itertools
+
+    import numpy as np
+
+    from amarlc.search import placements
+
+    rng = random.Random(3)
+    checked = feasible = 0
+    for _ in range(60):
+        L = rng.randint(2, 3)
+        arcs = sorted({(a, b) for a in range(L) for b in range(L) if a != b and rng.random() < 0.7})
+        if not arcs:
+            continue
+        cost = [rng.choice([1.0, 2.0, 3.0]) for _ in arcs]
+        room = [rng.randint(0, 3) for _ in range(L)]
+        lo = [rng.randint(0, r) if rng.random() < 0.6 else 0 for r in room]
+        here = [rng.randint(0, 2) for _ in range(L)]
+        ends = [rng.random() < 0.5 for _ in range(L)]
+        harmed = [rng.random() < 0.5 for _ in range(L)]
+        spare = rng.randint(0, 1)
+        best = math.inf
+        for mult in itertools.product(range(4), repeat=len(arcs)):
+            into = [sum(m for m, (_, b) in zip(mult, arcs) if b == y) for y in range(L)]
+            out = [sum(m for m, (a, _) in zip(mult, arcs) if a == y) for y in range(L)]
+            if any(not lo[y] <= into[y] <= room[y] for y in range(L)):
+                continue
+            left = [into[y] + here[y] - out[y] for y in range(L)]  # the agents that end at y
+            if any(v < 0 for v in left):
+                continue
+            # the agents ending where neither allowed end: at most `spare` in all, each where harmed
+            if any(v > 0 and not ends[y] and not (spare and harmed[y]) for y, v in enumerate(left)):
+                continue
+            if sum(v for y, v in enumerate(left) if not ends[y]) > spare:
+                continue
+            best = min(best, sum(m * c for m, c in zip(mult, cost)))
+        got = placements._ending_flow(L, np.array([a for a, _ in arcs]), np.array([b for _, b in arcs]),
+                                      np.array(cost), np.array(room), np.array(lo), np.array(ends), np.array(here),
+                                      np.array(harmed), spare)
+        checked += 1
+        feasible += best < math.inf
+        assert got == best, (arcs, cost, room, lo, here, ends, harmed, spare, got, best)
+    assert checked >= 50 and feasible >= 15, (checked, feasible)
 
 
 def test_the_bound_where_the_agents_stand_is_below_storms_value_on_random_teams(tmp_path):

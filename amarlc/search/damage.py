@@ -26,6 +26,8 @@ from amarlc.search.stochastic import Objective
 COMPILED_PLACEMENTS = 1_000  # over_bound's loops over this many placements or more run compiled (numba: its import
 # and cache cost a second and 100 MB, more than numpy's loops save on a small team)
 SHORTLIST = 48  # placements over_bound weighs first where the agents stand (the cheapest wherever they stand)
+SPARE_FLOWS = 2  # over_bound's flows with at most this many agents damaged (beyond: only their damaging moves; the
+# binomial weight of three damage events is a few thousandths on the patrols)
 PATTERN_STATES = 3_000_000  # the pattern database's abstract states at most (over_pattern: 0.2 s of CPU a million)
 
 
@@ -856,6 +858,8 @@ class Stochastic:
             return v
 
         bound_memo: dict[tuple, float] = {}
+        flows = self._ending_flows(structure, cap_of, alpha, beta, succ, forbidden, done_cond) \
+            if standing and not may_stop else None
 
         def _bound(s: State, placed: list[int], counts: tuple, fatal: bool, k: int, now: tuple[int, ...]) -> float:
             if fatal:
@@ -864,6 +868,8 @@ class Stochastic:
                 done = done_memo.get(counts)
                 if done is None:
                     done = done_memo[counts] = self.table_value(table, s)
+            if flows is not None and placed:
+                return _flow_bound(s, placed, counts, fatal, k, now, done)
             phi = min(done, blocking(s, tuple(placed), counts, 0, now))
             if phi == 0.0:
                 return 0.0
@@ -880,6 +886,24 @@ class Stochastic:
                                                       for sub in sorted(set(combinations(sorted(placed), rest))))
                     others.append(max(m * cheapest, min(done, stuck)))
                 damaged_ends[key] = others
+            return _combined(phi, others, k)
+
+        def _flow_bound(s: State, placed: list[int], counts: tuple, fatal: bool, k: int, now: tuple[int, ...],
+                        done: float) -> float:
+            """_bound with the flow bounds (`_ending_flows`) in place of B: phi from the damage-free flows (and the
+            done table), fewer[m] for m up to SPARE_FLOWS from the flows in which at most m agents end damaged
+            where a damaging move leads (and the done table, which counts visits only: a run with damage too),
+            beyond only the m damaging moves."""
+            got = flows(s, fatal, now)
+            phi = min(max(done, got[0, 0]), got[0, 1])
+            if phi == 0.0:
+                return 0.0
+            others = [max(m * cheapest, min(max(done, got[m, 0]), got[m, 1])) if m < len(got) else m * cheapest
+                      for m in range(1, len(placed) + 1)]
+            return _combined(phi, others, k)
+
+        def _combined(phi: float, others: list[float], k: int) -> float:
+            """The larger of (1) and (2) from phi and fewer[1:] = others (made non-increasing)."""
             fewer = [phi]
             for v in others:
                 fewer.append(min(fewer[-1], v))
@@ -928,6 +952,105 @@ class Stochastic:
             return v
 
         return bound
+
+    def _ending_flows(self, structure: str, cap_of: list, alpha: list[float], beta: np.ndarray,
+                      succ: list[list[set[int]]],
+                      forbidden: dict[str, set[str]], done_cond: Cond):
+        """over_bound's flow bounds on a damage-free run's cost until the mission is over, from where the undamaged
+        agents stand (amarlc.search.placements.ending_flows): a function (state, fatal, undamaged agents per
+        location) -> (done, stuck), or None where they do not apply (more than 60 locations, a move that costs less
+        than nothing).
+
+        Why they are lower bounds: a damage-free run is a sequence of moves, each along a route (of some agent),
+        each entering its target once (a visit, counted under its cap: amarlc's encoding enables a move only while
+        its target is below its cap); so the number of times the run takes each route is a flow: every location is
+        left as often as it is entered, give or take the undamaged agents that stand there now and those that end
+        there (damaged agents never move again), every location entered at most its visits left. If the run ends
+        done, each location is entered at least the visits the done condition still needs (conjunctive needs), and
+        no undamaged agent ends where the done condition lets no agent be (a damaged agent standing there: done is
+        impossible); if it ends stuck, each agent ends at some x whose every route (of its group) leads to a
+        location at its cap, so the union F over the places where agents end of the targets common to every
+        group's routes from them is entered up to its caps, and every agent ends where, for some group, every
+        route leads into F or to a place already at its cap. The run's cost is then at least the least-cost flow
+        of that problem (a network problem: integral, solved exactly), for done, and for stuck the least over the
+        unions F of places with as many end places as there are agents at most (more places make a larger
+        union). Visits an agent makes in any order are a flow: the order of a run is what the relaxation
+        forgets (it may also split into cycles no agent walks), so only cost is kept."""
+        from amarlc.search import placements as compiled
+        from amarlc.search.problem import conjunctive_needs
+
+        p = self.problem
+        L = len(p.locations)
+        if L > 60:
+            return None
+        pair: dict[tuple[int, int], float] = {}
+        for m in p.moves:
+            c = float(p.quantity(m, structure))
+            if c < 0:
+                return None
+            key = (p.locations.index(m.source), p.locations.index(m.target))
+            pair[key] = min(pair.get(key, math.inf), c)
+        arcs = sorted(pair)
+        rs = np.array([a for a, _ in arcs], dtype=np.int64)
+        rt = np.array([b for _, b in arcs], dtype=np.int64)
+        rcost = np.array([pair[a] for a in arcs], dtype=float)
+        alphas = np.array([a if a < math.inf else 0.0 for a in alpha])
+        betas = np.array(beta, dtype=float)
+        capped = [cy is not None for cy in cap_of]
+        outside = 1 << (L + 1)  # a target with no cap: never full
+        masks = np.zeros((len(succ), L), dtype=np.int64)
+        for g, rows in enumerate(succ):
+            for x in range(L):
+                for y in rows[x]:
+                    masks[g, x] |= (1 << y) if capped[y] else outside
+        # the union's part that every group's routes from x lead to (a place any agent ending at x needs full)
+        common = [0] * L
+        for x in range(L):
+            m = -1
+            for g in range(len(succ)):
+                m &= int(masks[g, x])
+            common[x] = m
+        candidates = [x for x in range(L) if not common[x] & outside and any(
+            not int(masks[g, x]) & outside for g in range(len(succ)))]
+        most = len(p.agents)
+        fewest: dict[int, int] = {}  # union -> the fewest end places that make it
+        frontier = {0}
+        for size in range(1, min(most, len(candidates)) + 1):
+            nxt = {u | common[x] for u in frontier for x in candidates} - set(fewest)
+            for v in nxt:
+                fewest[v] = size
+            frontier = nxt
+            if len(fewest) > 50_000:
+                return None
+        fewest[0] = 0  # every agent damaged (`spare`): nothing to fill
+        unions = np.array(sorted(fewest), dtype=np.int64)
+        union_size = np.array([fewest[u] for u in unions.tolist()], dtype=np.int64)
+        index = {n: i for i, n in enumerate(self.model.names)}
+        counters = self.encoded.counters
+        needs = conjunctive_needs(done_cond)
+        high = dict(zip(p.counters, p.counter_high))
+        need_of = []  # per location: (its counter variable, the visits done needs) or None
+        for loc in p.locations:
+            c = counters.get(loc)
+            n = min(needs.get(loc, 0), high.get(loc, 0))
+            need_of.append((index[c.variable], n) if c is not None and n > 0 else None)
+        done_ends = np.array([not set(p.agents) <= forbidden.get(loc, set()) for loc in p.locations])
+
+        harm = np.array([any(m.attributes.damage > 0 and m.target == loc for m in p.moves) for loc in p.locations])
+        done_harm = harm & done_ends
+
+        cap_var = np.array([-1 if cy is None else cy[0] for cy in cap_of], dtype=np.int64)
+        cap = np.array([0 if cy is None else cy[1] for cy in cap_of], dtype=np.int64)
+        need_var = np.array([-1 if ny is None else ny[0] for ny in need_of], dtype=np.int64)
+        need = np.array([0 if ny is None else ny[1] for ny in need_of], dtype=np.int64)
+
+        def flows(s: State, fatal: bool, now: tuple[int, ...]) -> np.ndarray:
+            """Rows m = 0..SPARE_FLOWS: (done, stuck) with at most m agents damaged on the way."""
+            return compiled.ending_bounds(L, rs, rt, rcost, np.array(s, dtype=np.int64), cap_var, cap, need_var,
+                                          need, alphas, betas, done_ends, not fatal, unions, union_size, masks,
+                                          np.array(now, dtype=np.int64), harm, done_harm, SPARE_FLOWS)
+
+        return flows
 
     def over_bounds(self, structure: str) -> Callable[[State], float]:
         """The lower bound the search uses for the least expected `structure` until the mission is over: the

@@ -69,3 +69,277 @@ def anywhere(rows: np.ndarray, ends: np.ndarray, alone: np.ndarray, w: np.ndarra
                         v += x * beta[y]
         out[r] = v
     return out
+
+
+BIG = 1 << 40  # an unbounded capacity (an uncapped location's room)
+
+
+@njit(cache=True)
+def _least_cost_flow(nodes: int, tail: np.ndarray, head: np.ndarray, cap: np.ndarray, cost: np.ndarray,
+                     source: int, sink: int, need: int) -> float:
+    """The least cost of `need` units from source to sink (math.inf if they do not fit): successive shortest paths
+    (Bellman-Ford with a queue on the residual network; the costs are non-negative, so no negative cycle ever
+    forms). The networks are tiny (two nodes a location), a few dozen augmentations."""
+    m = tail.shape[0]
+    to = np.empty(2 * m, np.int64)
+    rc = np.empty(2 * m, np.int64)
+    cs = np.empty(2 * m, np.float64)
+    nxt = np.empty(2 * m, np.int64)
+    first = np.full(nodes, -1, np.int64)
+    for i in range(m):
+        to[2 * i] = head[i]
+        rc[2 * i] = cap[i]
+        cs[2 * i] = cost[i]
+        nxt[2 * i] = first[tail[i]]
+        first[tail[i]] = 2 * i
+        to[2 * i + 1] = tail[i]
+        rc[2 * i + 1] = 0
+        cs[2 * i + 1] = -cost[i]
+        nxt[2 * i + 1] = first[head[i]]
+        first[head[i]] = 2 * i + 1
+    dist = np.empty(nodes)
+    prev = np.empty(nodes, np.int64)
+    inq = np.zeros(nodes, np.bool_)
+    queue = np.empty(nodes + 1, np.int64)
+    flow = 0
+    total = 0.0
+    while flow < need:
+        dist[:] = math.inf
+        prev[:] = -1
+        dist[source] = 0.0
+        qh = 0
+        qt = 0
+        queue[qt] = source
+        qt = (qt + 1) % (nodes + 1)
+        inq[source] = True
+        while qh != qt:
+            u = queue[qh]
+            qh = (qh + 1) % (nodes + 1)
+            inq[u] = False
+            a = first[u]
+            while a >= 0:
+                if rc[a] > 0:
+                    v = to[a]
+                    dv = dist[u] + cs[a]
+                    if dv < dist[v] - 1e-12:
+                        dist[v] = dv
+                        prev[v] = a
+                        if not inq[v]:
+                            inq[v] = True
+                            queue[qt] = v
+                            qt = (qt + 1) % (nodes + 1)
+                a = nxt[a]
+        if dist[sink] == math.inf:
+            return math.inf
+        f = need - flow
+        v = sink
+        while v != source:
+            a = prev[v]
+            if rc[a] < f:
+                f = rc[a]
+            v = to[a ^ 1]
+        v = sink
+        while v != source:
+            a = prev[v]
+            rc[a] -= f
+            rc[a ^ 1] += f
+            v = to[a ^ 1]
+        flow += f
+        total += f * dist[sink]
+    return total
+
+
+@njit(cache=True)
+def _ending_flow(L: int, rs: np.ndarray, rt: np.ndarray, rcost: np.ndarray, room: np.ndarray, lo: np.ndarray,
+                 ends: np.ndarray, here: np.ndarray, harmed: np.ndarray, spare: int) -> float:
+    """The least cost of moves (routes rs -> rt at rcost, each entering its target once) after which location y has
+    been entered between lo[y] and room[y] times, from the agents standing at `here` to ends in the locations where
+    ends[x]: a flow (each location left as often as entered, give or take the agents that start or end there).
+    Nodes: y entered (y) and y left (L + y), the agents' end (2L), source (2L + 1), sink (2L + 2); an entry bound
+    lo[y] becomes a demand lo[y] at y entered and a supply lo[y] at y left. With `spare`, at most that many agents
+    end instead where harmed[y] (damaged: through a node of their own, 2L + 3)."""
+    R = rs.shape[0]
+    m = R + 5 * L + 2
+    tail = np.empty(m, np.int64)
+    head = np.empty(m, np.int64)
+    cap = np.empty(m, np.int64)
+    cost = np.zeros(m)
+    k = 0
+    need = 0
+    agents = 0
+    for i in range(R):
+        tail[k] = L + rs[i]
+        head[k] = rt[i]
+        cap[k] = BIG
+        cost[k] = rcost[i]
+        k += 1
+    for y in range(L):
+        tail[k] = y
+        head[k] = L + y
+        cap[k] = room[y] - lo[y]
+        k += 1
+        if lo[y] > 0:
+            tail[k] = y
+            head[k] = 2 * L + 2
+            cap[k] = lo[y]
+            k += 1
+            need += lo[y]
+        if here[y] + lo[y] > 0:
+            tail[k] = 2 * L + 1
+            head[k] = L + y
+            cap[k] = here[y] + lo[y]
+            k += 1
+        agents += here[y]
+        if ends[y]:
+            tail[k] = L + y
+            head[k] = 2 * L
+            cap[k] = BIG
+            k += 1
+        if spare > 0 and harmed[y]:
+            tail[k] = L + y
+            head[k] = 2 * L + 3
+            cap[k] = BIG
+            k += 1
+    tail[k] = 2 * L
+    head[k] = 2 * L + 2
+    cap[k] = agents
+    k += 1
+    if spare > 0:
+        tail[k] = 2 * L + 3
+        head[k] = 2 * L
+        cap[k] = spare
+        k += 1
+    return _least_cost_flow(2 * L + 4, tail[:k], head[:k], cap[:k], cost[:k], 2 * L + 1, 2 * L + 2, need + agents)
+
+
+@njit(cache=True)
+def ending_flows(L: int, rs: np.ndarray, rt: np.ndarray, rcost: np.ndarray, room: np.ndarray, alpha: np.ndarray,
+                 beta: np.ndarray, done_lo: np.ndarray, done_ends: np.ndarray, done_possible: bool, unions: np.ndarray,
+                 union_size: np.ndarray, succ: np.ndarray, here: np.ndarray, harmed: np.ndarray, done_harmed: np.ndarray,
+                 spare: int) -> tuple[float, float]:
+    """(done, stuck): lower bounds on the least cost of the flows (`_ending_flow`) that end the mission done
+    (entries at least done_lo, the agents ending where done_ends) and stuck (for each candidate union F of the
+    places the agents may end next to, given as bit masks with the fewest end places that make it: every place of F,
+    and of those already at their caps, entered up to its cap; the agents ending where, for some group, every route
+    leads into F; the least over the unions). A union needing more end places than there are agents is skipped.
+    With `spare`, at most that many agents end instead where harmed (for done: where done_harmed, damaged), the union
+    made by the others. math.inf where none is possible.
+
+    Each candidate has a cheap bound first (every entry at least alpha of its place; in a place of F with no route
+    into F, each entry, and each agent there now, but the agents that may end there (all of them where every route
+    of some group leads into F, `spare` where harmed), followed by a move out of it, at least beta); the candidates are solved in the order of it, no further than the best flow found (the stuck
+    bound is then exact), and done only if its cheap bound is below the stuck one (else the cheap bound is
+    returned: min(done, stuck) is the same)."""
+    agents = 0
+    for y in range(L):
+        agents += here[y]
+    full = 0
+    for y in range(L):
+        if room[y] == 0:
+            full |= 1 << y
+    n = unions.shape[0]
+    G = succ.shape[0]
+    out_any = np.zeros(L, np.int64)
+    for y in range(L):
+        for g in range(G):
+            out_any[y] |= succ[g, y]
+    cheap = np.empty(n)
+    for i in range(n):
+        if union_size[i] > agents - spare:
+            cheap[i] = math.inf
+            continue
+        f = unions[i] | full
+        v = 0.0
+        for y in range(L):
+            if (f >> y) & 1:
+                v += room[y] * alpha[y]
+                if out_any[y] & f == 0:
+                    ends_here = 0
+                    for g in range(G):
+                        if succ[g, y] & ~f == 0:
+                            ends_here = agents
+                    if spare > 0 and harmed[y]:
+                        ends_here = min(agents, ends_here + spare)
+                    x = room[y] + here[y] - ends_here
+                    if x > 0:
+                        v += x * beta[y]
+        cheap[i] = v
+    order = np.argsort(cheap, kind="mergesort")
+    best = math.inf
+    lo = np.zeros(L, np.int64)
+    ends = np.zeros(L, np.bool_)
+    seen = np.empty(n, np.int64)
+    nseen = 0
+    for t in range(n):
+        i = order[t]
+        if cheap[i] >= best:
+            break
+        f = unions[i] | full
+        dup = False
+        for j in range(nseen):
+            if seen[j] == f:
+                dup = True
+                break
+        if dup:
+            continue
+        seen[nseen] = f
+        nseen += 1
+        anywhere = False
+        for x in range(L):
+            ok = False
+            for g in range(G):
+                if succ[g, x] & ~f == 0:
+                    ok = True
+            ends[x] = ok
+            anywhere = anywhere or ok
+            lo[x] = room[x] if (f >> x) & 1 else 0
+        if not anywhere and spare == 0:
+            continue
+        v = _ending_flow(L, rs, rt, rcost, room, lo, ends, here, harmed, spare)
+        if v < best:
+            best = v
+    done = math.inf
+    if done_possible:
+        done = 0.0
+        for y in range(L):
+            done += done_lo[y] * alpha[y]
+        if done < best:
+            done = _ending_flow(L, rs, rt, rcost, room, done_lo, done_ends, here, done_harmed, spare)
+    return done, best
+
+
+@njit(cache=True)
+def ending_bounds(L: int, rs: np.ndarray, rt: np.ndarray, rcost: np.ndarray, state: np.ndarray, cap_var: np.ndarray,
+                  cap: np.ndarray, need_var: np.ndarray, need: np.ndarray, alpha: np.ndarray, beta: np.ndarray,
+                  done_ends: np.ndarray, done_possible: bool, unions: np.ndarray, union_size: np.ndarray,
+                  succ: np.ndarray, here: np.ndarray, harmed: np.ndarray, done_harmed: np.ndarray,
+                  most_spare: int) -> np.ndarray:
+    """`ending_flows` for spare = 0, 1, ..., most_spare at once, from a state: row m is (done, stuck) with at most m
+    agents damaged. A location's room is its cap less the visits in state[cap_var] (BIG where cap_var < 0), its
+    entries needed for done need less state[need_var] (none where need_var < 0); a need beyond the room makes done
+    impossible."""
+    room = np.empty(L, np.int64)
+    lo = np.zeros(L, np.int64)
+    possible = done_possible
+    for y in range(L):
+        room[y] = BIG if cap_var[y] < 0 else max(0, cap[y] - state[cap_var[y]])
+        if need_var[y] >= 0:
+            v = need[y] - state[need_var[y]]
+            if v > 0:
+                if v > room[y]:
+                    possible = False
+                lo[y] = min(v, room[y])
+    agents = 0
+    for y in range(L):
+        agents += here[y]
+    out = np.empty((most_spare + 1, 2))
+    for m in range(most_spare + 1):
+        if m > agents:
+            out[m, 0] = out[m - 1, 0]
+            out[m, 1] = out[m - 1, 1]
+            continue
+        d, b = ending_flows(L, rs, rt, rcost, room, alpha, beta, lo, done_ends, possible, unions, union_size, succ,
+                            here, harmed, done_harmed, m)
+        out[m, 0] = d
+        out[m, 1] = b
+    return out

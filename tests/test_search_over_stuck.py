@@ -217,11 +217,10 @@ def test_the_compiled_placement_loops_are_numpys():
 
 @pytest.mark.slow
 def test_five_robots_least_battery_until_over_is_planned(tmp_path):
-    """bench/scale.py's stochastic patrol 8 x 5, "Minimise the expected battery until the mission is over": the
-    damage-free plans replanned after each damage (engine._seed) are tried for every team size, and with the bound
-    that weighs where the agents stand they finish: the policy is worth 40.88 (Storm's re-check of its chain agrees)
-    and the proven lower end is above 33. Before: no plans for more than 4 robots (engine.SEED_AGENTS), the search's
-    own policy 62.16, the interval [30.08, 62.16]."""
+    """bench/scale.py's stochastic patrol 8 x 5, "Minimise the expected battery until the mission is over": with the
+    flow bounds (over_bound's _ending_flows) the search proves its policy optimal, 38.7847 (Storm's re-check of its
+    chain agrees). Before them: the damage-free plans replanned after each damage (engine._seed) 40.88, the proven
+    lower end 33.52; before those, the search's own policy 62.16 in [30.08, 62.16]."""
     from test_search_damage import _scale
 
     from amarlc.search import engine
@@ -235,4 +234,29 @@ def test_five_robots_least_battery_until_over_is_planned(tmp_path):
     r2 = report.answers["R2"]
     chain = recheck_all(search.model_text, search.encoded.ir, report.runs, reqs)[r2.run]
     assert abs(chain.values["R2"] - r2.value) <= 1e-6 * r2.value, (chain.values["R2"], r2.value)
-    assert r2.lower <= r2.value <= 45.0 and r2.lower >= 33.0, (r2.lower, r2.value, r2.upper)
+    assert r2.lower <= r2.value <= 39.0 and r2.value - r2.lower <= 1e-4 * r2.value, (r2.lower, r2.value, r2.upper)
+
+
+@pytest.mark.slow
+def test_a_ring_of_six_with_four_robots_is_answered_exactly(tmp_path):
+    """A ring of 6 (bench/scale.py's patrol with visits 2 to 3), four robots: the least expected battery until the
+    mission is over by the stochastic engine, its interval closed, equal to Storm's optimum on the whole model
+    (175,117 states), 27.9568. Before the flow bounds: the same policy, the interval [24.68, 27.9568]."""
+    from test_search_damage import _scale
+
+    from amarlc import storm
+    from amarlc.search import engine
+
+    mission = _scale().damage_family(6, 4, tmp_path)
+    mission.write_text(mission.read_text().replace("at least 3 times", "at least 2 times")
+                       .replace("more than 4 times", "more than 3 times"))
+    prepared = pipeline.prepare(mission, CompileOptions(engine="search", pictures=False, masks=False))
+    search = prepared.source.search_input()[0]
+    reqs = [r for r in prepared.mission.requirements if r.id == "R2"]
+    r2 = engine.answer(search.problem, reqs, 10**8).answers["R2"]
+    program = storm.parse_prism(search.model_text)
+    prop = storm.parse_property(program, FORMULA)
+    built = storm.build(program, [prop], full=True)
+    optimum = storm.state_values(built, prop)[built.model.initial_states[0]]
+    assert abs(r2.value - optimum) <= 1e-6 * optimum, (r2.value, optimum)
+    assert r2.value - r2.lower <= 1e-5 * optimum, (r2.lower, r2.value)

@@ -28,6 +28,9 @@ COMPILED_PLACEMENTS = 1_000  # over_bound's loops over this many placements or m
 SHORTLIST = 48  # placements over_bound weighs first where the agents stand (the cheapest wherever they stand)
 SPARE_FLOWS = 2  # over_bound's flows with at most this many agents damaged (beyond: only their damaging moves; the
 # binomial weight of three damage events is a few thousandths on the patrols)
+FLOW_SIZE = 60  # over_bound's flows for teams of 2 or more agents with agents x locations at most this: one agent
+# closes the patrol without them (within 1,500 expansions, less than the compiled flows' import), and on the patrol
+# 12 x 6 (72) they cost 0.7 ms a state, the search's 20,000 expansions 280 s (12 x 5: 0.3 ms, 53 s)
 PATTERN_STATES = 3_000_000  # the pattern database's abstract states at most (over_pattern: 0.2 s of CPU a million)
 
 
@@ -646,7 +649,11 @@ class Stochastic:
         of their cost anywhere (the SHORTLIST cheapest first; the others only if none of those is below the next
         one's cost anywhere). With `agents may stop`, B = 0. Where the agents stand is weighed only with
         `standing` (the search's bound, `over_bounds`; the front's weighted sums take the bound without it, which
-        is cheaper per state: a state's bound is then shared by every state with the same visits).
+        is cheaper per state: a state's bound is then shared by every state with the same visits); with it, and
+        without `agents may stop`, D and B are the flow bounds of `_ending_flows` instead (D the larger of the
+        table and the flow), and phi_1, phi_2 of (2) too (with at most one, two agents ending damaged where a
+        damaging move leads; the done table where larger, which counts visits only and so holds with damage;
+        phi_m beyond SPARE_FLOWS only its m damaging moves).
         (1) The damage-free run of the policy is followed to its t-th move with probability at least
         (1 - d)^(damaging moves before t), and a move's reward is paid whatever its outcome: the expected cost is
         at least sum_t c_t (1 - d)^(damaging moves before t), least when the (at most K) damaging moves come first
@@ -859,7 +866,7 @@ class Stochastic:
 
         bound_memo: dict[tuple, float] = {}
         flows = self._ending_flows(structure, cap_of, alpha, beta, succ, forbidden, done_cond) \
-            if standing and not may_stop else None
+            if standing and not may_stop and 2 <= len(p.agents) and len(p.agents) * L <= FLOW_SIZE else None
 
         def _bound(s: State, placed: list[int], counts: tuple, fatal: bool, k: int, now: tuple[int, ...]) -> float:
             if fatal:

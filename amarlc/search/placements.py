@@ -1,7 +1,10 @@
 """over_bound's inner loop (amarlc.search.damage.Stochastic.over_bound), compiled with numba: the least cost, over
 a shortlist of placements where a team may end blocked, of filling the caps of the places their routes lead to
 given where the agents stand now. It runs once for every state the stochastic search meets (a hundred thousand
-on a patrol of six robots): in numpy, its twenty small array operations cost more than the rest of the bound."""
+on a patrol of six robots): in numpy, its twenty small array operations cost more than the rest of the bound.
+And the flow bounds that over_bound takes where it weighs where the agents stand (`ending_bounds`: least-cost
+flows, successive shortest paths on a network of two nodes a location; why they bound,
+amarlc.search.damage.Stochastic._ending_flows)."""
 
 from __future__ import annotations
 
@@ -216,7 +219,7 @@ def _ending_flow(L: int, rs: np.ndarray, rt: np.ndarray, rcost: np.ndarray, room
 def ending_flows(L: int, rs: np.ndarray, rt: np.ndarray, rcost: np.ndarray, room: np.ndarray, alpha: np.ndarray,
                  beta: np.ndarray, done_lo: np.ndarray, done_ends: np.ndarray, done_possible: bool, unions: np.ndarray,
                  union_size: np.ndarray, succ: np.ndarray, here: np.ndarray, harmed: np.ndarray, done_harmed: np.ndarray,
-                 spare: int) -> tuple[float, float]:
+                 spare: int, above: float) -> tuple[float, float]:
     """(done, stuck): lower bounds on the least cost of the flows (`_ending_flow`) that end the mission done
     (entries at least done_lo, the agents ending where done_ends) and stuck (for each candidate union F of the
     places the agents may end next to, given as bit masks with the fewest end places that make it: every place of F,
@@ -228,7 +231,7 @@ def ending_flows(L: int, rs: np.ndarray, rt: np.ndarray, rcost: np.ndarray, room
     Each candidate has a cheap bound first (every entry at least alpha of its place; in a place of F with no route
     into F, each entry, and each agent there now, but the agents that may end there (all of them where every route
     of some group leads into F, `spare` where harmed), followed by a move out of it, at least beta); the candidates are solved in the order of it, no further than the best flow found (the stuck
-    bound is then exact), and done only if its cheap bound is below the stuck one (else the cheap bound is
+    bound is then exact, or `above` where it is more: the caller takes the least of the two), and done only if its cheap bound is below the stuck one (else the cheap bound is
     returned: min(done, stuck) is the same)."""
     agents = 0
     for y in range(L):
@@ -265,7 +268,7 @@ def ending_flows(L: int, rs: np.ndarray, rt: np.ndarray, rcost: np.ndarray, room
                         v += x * beta[y]
         cheap[i] = v
     order = np.argsort(cheap, kind="mergesort")
-    best = math.inf
+    best = above
     lo = np.zeros(L, np.int64)
     ends = np.zeros(L, np.bool_)
     seen = np.empty(n, np.int64)
@@ -338,8 +341,10 @@ def ending_bounds(L: int, rs: np.ndarray, rt: np.ndarray, rcost: np.ndarray, sta
             out[m, 0] = out[m - 1, 0]
             out[m, 1] = out[m - 1, 1]
             continue
+        # with agents damaged, only below the bound with fewer: the caller's fewer[m] is made non-increasing
+        above = math.inf if m == 0 else min(out[m - 1, 0], out[m - 1, 1])
         d, b = ending_flows(L, rs, rt, rcost, room, alpha, beta, lo, done_ends, possible, unions, union_size, succ,
-                            here, harmed, done_harmed, m)
+                            here, harmed, done_harmed, m, above)
         out[m, 0] = d
         out[m, 1] = b
     return out

@@ -1,11 +1,13 @@
 """The stochastic engine's lower bound for costs until the mission is over counts where the agents stand
 (amarlc.search.damage.over_bound: an agent in a place with no route into the union of the places it may end
-blocked next to must still leave it; a placement whose agents cannot arrive within the visits left is none):
-on small patrols (a ring with a chord, a hot zone whose routes damage, two and three robots) and on random
-missions of up to four robots, in every state of the model Storm builds, the bound is at most Storm's least
-expected battery until the mission is over from that state; and on the patrols, summed over those states, it is
-sharper than the same bound that ignores where the agents stand (the bound as it was, which the front's weighted sums
-still take; the test fails on it)."""
+blocked next to must still leave it; a placement whose agents cannot arrive within the visits left is none; and,
+for teams, the least-cost flows of the damage-free runs that end done or stuck, `_ending_flows`): on small patrols
+(a ring with a chord, a hot zone whose routes damage, two to four robots) and on random missions of up to four
+robots, in every state of the model Storm builds, the bound is at most Storm's least expected battery until the
+mission is over from that state; on the patrols, summed over those states, it is sharper than the same bound that
+ignores where the agents stand (which the front's weighted sums still take), and within 4 % of Storm's optimum at
+the start (the tests fail on the bound before the flows). The compiled flows are checked against enumeration, and
+the search with them answers two patrols exactly."""
 
 from __future__ import annotations
 

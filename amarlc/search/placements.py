@@ -218,8 +218,8 @@ def _ending_flow(L: int, rs: np.ndarray, rt: np.ndarray, rcost: np.ndarray, room
 @njit(cache=True)
 def ending_flows(L: int, rs: np.ndarray, rt: np.ndarray, rcost: np.ndarray, room: np.ndarray, alpha: np.ndarray,
                  beta: np.ndarray, done_lo: np.ndarray, done_ends: np.ndarray, done_possible: bool, unions: np.ndarray,
-                 union_size: np.ndarray, succ: np.ndarray, here: np.ndarray, harmed: np.ndarray, done_harmed: np.ndarray,
-                 spare: int, above: float) -> tuple[float, float]:
+                 union_size: np.ndarray, succ: np.ndarray, here: np.ndarray, harmed: np.ndarray,
+                 done_harmed: np.ndarray, spare: int, above: float) -> tuple[float, float]:
     """(done, stuck): lower bounds on the least cost of the flows (`_ending_flow`) that end the mission done
     (entries at least done_lo, the agents ending where done_ends) and stuck (for each candidate union F of the
     places the agents may end next to, given as bit masks with the fewest end places that make it: every place of F,
@@ -230,9 +230,10 @@ def ending_flows(L: int, rs: np.ndarray, rt: np.ndarray, rcost: np.ndarray, room
 
     Each candidate has a cheap bound first (every entry at least alpha of its place; in a place of F with no route
     into F, each entry, and each agent there now, but the agents that may end there (all of them where every route
-    of some group leads into F, `spare` where harmed), followed by a move out of it, at least beta); the candidates are solved in the order of it, no further than the best flow found (the stuck
-    bound is then exact, or `above` where it is more: the caller takes the least of the two), and done only if its cheap bound is below the stuck one (else the cheap bound is
-    returned: min(done, stuck) is the same)."""
+    of some group leads into F, `spare` where harmed), followed by a move out of it, at least beta); the candidates
+    are solved in the order of it, no further than the best flow found (the stuck bound is then exact, or `above`
+    where it is more: the caller takes the least of the two), and done only if its cheap bound is below the stuck
+    one (else the cheap bound is returned: min(done, stuck) is the same)."""
     agents = 0
     for y in range(L):
         agents += here[y]

@@ -30,7 +30,7 @@ SPARE_FLOWS = 2  # over_bound's flows with at most this many agents damaged (bey
 # binomial weight of three damage events is a few thousandths on the patrols)
 FLOW_SIZE = 60  # over_bound's flows for teams of 2 or more agents with agents x locations at most this: one agent
 # closes the patrol without them (within 1,500 expansions, less than the compiled flows' import), and on the patrol
-# 12 x 6 (72) they cost 0.7 ms a state, the search's 20,000 expansions 280 s (12 x 5: 0.3 ms, 53 s)
+# 12 x 6 (72) they cost 0.7 ms a state, R2's 20,000 expansions 64 s at load 2.5 (12 x 5: 0.3 ms, 23-53 s a row)
 PATTERN_STATES = 3_000_000  # the pattern database's abstract states at most (over_pattern: 0.2 s of CPU a million)
 
 

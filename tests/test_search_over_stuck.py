@@ -1,11 +1,13 @@
 """The stochastic engine's lower bound for costs until the mission is over counts where the agents stand
 (amarlc.search.damage.over_bound: an agent in a place with no route into the union of the places it may end
-blocked next to must still leave it; a placement whose agents cannot arrive within the visits left is none):
-on small patrols (a ring with a chord, a hot zone whose routes damage, two and three robots) and on random
-missions of up to four robots, in every state of the model Storm builds, the bound is at most Storm's least
-expected battery until the mission is over from that state; and on the patrols, summed over those states, it is
-sharper than the same bound that ignores where the agents stand (the bound as it was, which the front's weighted sums
-still take; the test fails on it)."""
+blocked next to must still leave it; a placement whose agents cannot arrive within the visits left is none; and,
+for teams, the least-cost flows of the damage-free runs that end done or stuck, `_ending_flows`): on small patrols
+(a ring with a chord, a hot zone whose routes damage, two to four robots) and on random missions of up to four
+robots, in every state of the model Storm builds, the bound is at most Storm's least expected battery until the
+mission is over from that state; on the patrols, summed over those states, it is sharper than the same bound that
+ignores where the agents stand (which the front's weighted sums still take), and within 4 % of Storm's optimum at
+the start (the tests fail on the bound before the flows). The compiled flows are checked against enumeration, and
+the search with them answers two patrols exactly."""
 
 from __future__ import annotations
 
@@ -78,10 +80,11 @@ def _admissible(bound, value, state, context) -> None:
     assert bound <= value + 1e-9 * max(1.0, abs(value)) or math.isinf(value), (state, bound, value, context)
 
 
-def test_the_bound_where_the_agents_stand_is_below_storms_value_on_small_patrols(tmp_path):
-    sharp = {}
-    for n, k, need, cap, damage in [(5, 2, 1, 2, "0.02"), (5, 3, 1, 2, "0.3"), (6, 2, 1, 2, "0.3"),
-                                    (5, 2, 2, 3, "0.02")]:
+def _patrols_against_storm(tmp_path, cases) -> tuple[dict, dict]:
+    """Per patrol (n, k, need, cap, damage): the bound below Storm's value in every state; (its sum over the states
+    against Storm's, and the same bound that ignores where the agents stand), and its ratio at the initial state."""
+    sharp, start = {}, {}
+    for n, k, need, cap, damage in cases:
         folder = tmp_path / f"{n}x{k}-{need}{cap}-{damage}"
         folder.mkdir()
         st, states = _states(_patrol(folder, n, k, need, cap, damage))
@@ -91,18 +94,84 @@ def test_the_bound_where_the_agents_stand_is_below_storms_value_on_small_patrols
         for state, value in states():
             b = bound(state)
             _admissible(b, value, state, folder.name)
-            assert b >= before(state) - 1e-9, (state, b, before(state), folder.name)
             if 0 < value < math.inf:
                 total[0] += b
                 total[1] += value
                 total[2] += 1
                 total[3] += before(state)
+            if state == st.model.init:
+                start[folder.name] = b / value
         assert total[2] > 100, (folder.name, total)
         sharp[folder.name] = (total[0] / total[1], total[3] / total[1])
+    return sharp, start
+
+
+def test_the_bound_where_the_agents_stand_is_below_storms_value_on_small_patrols(tmp_path):
+    sharp, start = _patrols_against_storm(tmp_path, [(5, 2, 1, 2, "0.02"), (5, 3, 1, 2, "0.3"), (6, 2, 1, 2, "0.3"),
+                                                     (5, 2, 2, 3, "0.02")])
     # where the agents stand counts: the same bound that ignores it gives 0.38, 0.26, 0.43, 0.47 of Storm's values
-    # summed over these patrols' states (mean 0.385); counting it 0.48, 0.38, 0.55, 0.55 (mean 0.49)
+    # summed over these patrols' states; with the flows (over_bound's _ending_flows) 0.91, 0.78, 0.75, 0.93 (mean
+    # 0.84; before them, where the agents stand weighed by placements: 0.48, 0.38, 0.55, 0.55, mean 0.49)
     mean = sum(new for new, _ in sharp.values()) / len(sharp)
-    assert mean >= 0.45 and mean >= sum(old for _, old in sharp.values()) / len(sharp) + 0.08, sharp
+    assert mean >= 0.8 and mean >= sum(old for _, old in sharp.values()) / len(sharp) + 0.3, sharp
+    # and where the search starts, with the patrol's small damage: within 4 % of Storm's optimum
+    assert all(start[name] >= 0.96 for name in start if name.endswith("0.02")), start
+
+
+@pytest.mark.slow
+def test_the_flow_bound_is_below_storms_value_on_patrols_of_three_and_four_robots(tmp_path):
+    """Rings of 6 with 4 robots (visits 1 to 2) and 3 robots (visits 2 to 3): 23,035 and 50,121 states."""
+    sharp, start = _patrols_against_storm(tmp_path, [(6, 4, 1, 2, "0.02"), (6, 3, 2, 3, "0.02")])
+    assert all(new >= 0.9 for new, _ in sharp.values()), sharp
+    assert all(ratio >= 0.96 for ratio in start.values()), start
+
+
+def test_the_flows_are_the_least_cost_flows_by_enumeration():
+    """amarlc.search.placements._ending_flow (successive shortest paths, compiled) against every integral flow of
+    small random networks: routes taken 0 to 3 times, entries between lo and room, each location left as often as
+    entered give or take the agents standing there and ending there (up to `spare` of them where harmed)."""
+    import itertools
+
+    import numpy as np
+
+    from amarlc.search import placements
+
+    rng = random.Random(3)
+    checked = feasible = 0
+    for _ in range(60):
+        L = rng.randint(2, 3)
+        arcs = sorted({(a, b) for a in range(L) for b in range(L) if a != b and rng.random() < 0.7})
+        if not arcs:
+            continue
+        cost = [rng.choice([1.0, 2.0, 3.0]) for _ in arcs]
+        room = [rng.randint(0, 3) for _ in range(L)]
+        lo = [rng.randint(0, r) if rng.random() < 0.6 else 0 for r in room]
+        here = [rng.randint(0, 2) for _ in range(L)]
+        ends = [rng.random() < 0.5 for _ in range(L)]
+        harmed = [rng.random() < 0.5 for _ in range(L)]
+        spare = rng.randint(0, 1)
+        best = math.inf
+        for mult in itertools.product(range(4), repeat=len(arcs)):
+            into = [sum(m for m, (_, b) in zip(mult, arcs) if b == y) for y in range(L)]
+            out = [sum(m for m, (a, _) in zip(mult, arcs) if a == y) for y in range(L)]
+            if any(not lo[y] <= into[y] <= room[y] for y in range(L)):
+                continue
+            left = [into[y] + here[y] - out[y] for y in range(L)]  # the agents that end at y
+            if any(v < 0 for v in left):
+                continue
+            # the agents ending where neither allowed end: at most `spare` in all, each where harmed
+            if any(v > 0 and not ends[y] and not (spare and harmed[y]) for y, v in enumerate(left)):
+                continue
+            if sum(v for y, v in enumerate(left) if not ends[y]) > spare:
+                continue
+            best = min(best, sum(m * c for m, c in zip(mult, cost)))
+        got = placements._ending_flow(L, np.array([a for a, _ in arcs]), np.array([b for _, b in arcs]),
+                                      np.array(cost), np.array(room), np.array(lo), np.array(ends), np.array(here),
+                                      np.array(harmed), spare)
+        checked += 1
+        feasible += best < math.inf
+        assert got == best, (arcs, cost, room, lo, here, ends, harmed, spare, got, best)
+    assert checked >= 50 and feasible >= 15, (checked, feasible)
 
 
 def test_the_bound_where_the_agents_stand_is_below_storms_value_on_random_teams(tmp_path):
@@ -150,11 +219,10 @@ def test_the_compiled_placement_loops_are_numpys():
 
 @pytest.mark.slow
 def test_five_robots_least_battery_until_over_is_planned(tmp_path):
-    """bench/scale.py's stochastic patrol 8 x 5, "Minimise the expected battery until the mission is over": the
-    damage-free plans replanned after each damage (engine._seed) are tried for every team size, and with the bound
-    that weighs where the agents stand they finish: the policy is worth 40.88 (Storm's re-check of its chain agrees)
-    and the proven lower end is above 33. Before: no plans for more than 4 robots (engine.SEED_AGENTS), the search's
-    own policy 62.16, the interval [30.08, 62.16]."""
+    """bench/scale.py's stochastic patrol 8 x 5, "Minimise the expected battery until the mission is over": with the
+    flow bounds (over_bound's _ending_flows) the search proves its policy optimal, 38.7847 (Storm's re-check of its
+    chain agrees). Before them: the damage-free plans replanned after each damage (engine._seed) 40.88, the proven
+    lower end 33.52; before those, the search's own policy 62.16 in [30.08, 62.16]."""
     from test_search_damage import _scale
 
     from amarlc.search import engine
@@ -168,4 +236,29 @@ def test_five_robots_least_battery_until_over_is_planned(tmp_path):
     r2 = report.answers["R2"]
     chain = recheck_all(search.model_text, search.encoded.ir, report.runs, reqs)[r2.run]
     assert abs(chain.values["R2"] - r2.value) <= 1e-6 * r2.value, (chain.values["R2"], r2.value)
-    assert r2.lower <= r2.value <= 45.0 and r2.lower >= 33.0, (r2.lower, r2.value, r2.upper)
+    assert r2.lower <= r2.value <= 39.0 and r2.value - r2.lower <= 1e-4 * r2.value, (r2.lower, r2.value, r2.upper)
+
+
+@pytest.mark.slow
+def test_a_ring_of_six_with_four_robots_is_answered_exactly(tmp_path):
+    """A ring of 6 (bench/scale.py's patrol with visits 2 to 3), four robots: the least expected battery until the
+    mission is over by the stochastic engine, its interval closed, equal to Storm's optimum on the whole model
+    (175,117 states), 27.9568. Before the flow bounds: the same policy, the interval [24.68, 27.9568]."""
+    from test_search_damage import _scale
+
+    from amarlc import storm
+    from amarlc.search import engine
+
+    mission = _scale().damage_family(6, 4, tmp_path)
+    mission.write_text(mission.read_text().replace("at least 3 times", "at least 2 times")
+                       .replace("more than 4 times", "more than 3 times"))
+    prepared = pipeline.prepare(mission, CompileOptions(engine="search", pictures=False, masks=False))
+    search = prepared.source.search_input()[0]
+    reqs = [r for r in prepared.mission.requirements if r.id == "R2"]
+    r2 = engine.answer(search.problem, reqs, 10**8).answers["R2"]
+    program = storm.parse_prism(search.model_text)
+    prop = storm.parse_property(program, FORMULA)
+    built = storm.build(program, [prop], full=True)
+    optimum = storm.state_values(built, prop)[built.model.initial_states[0]]
+    assert abs(r2.value - optimum) <= 1e-6 * optimum, (r2.value, optimum)
+    assert r2.value - r2.lower <= 1e-5 * optimum, (r2.lower, r2.value)

@@ -153,12 +153,23 @@ class _Graph:
             self.choices[i] = []
             self._changed(i)
             return
-        self.choices[i] = cs = [(action, _reward(model, obj, action, s, outcomes) if obj.kind != "prob" else 0.0,
-                                 tuple((p, self.add(t)) for p, t in outcomes)) for action, outcomes in choices]
-        parents = self.parents
-        for _, _, outs in cs:
-            for _, j in outs:
+        # each choice's reward, then its outcomes' states (added in this order: the ids), and i as their parent
+        ids, add, parents = self.ids, self.add, self.parents
+        paid = obj.kind != "prob"
+        reward, structure = obj.reward, obj.structure
+        cs = []
+        for action, outcomes in choices:
+            r = (reward(action, s, outcomes) if reward is not None else model.reward(structure, action, s)) \
+                if paid else 0.0
+            outs = []
+            for p, t in outcomes:
+                j = ids.get(t)
+                if j is None:
+                    j = add(t)
+                outs.append((p, j))
                 parents[j].append(i)
+            cs.append((action, r, tuple(outs)))
+        self.choices[i] = cs
         self.dirty[i] = True
 
     def _changed(self, i: int) -> None:
@@ -284,9 +295,12 @@ def solve(model: Explicit, objective: Objective, budget: int, precision: float =
                 break
             g.expand(i)
         change = 0.0
+        dirty, backup = g.dirty, g.backup
         for i in order:
-            if g.dirty[i]:
-                change = max(change, g.backup(i))
+            if dirty[i]:
+                c = backup(i)
+                if c > change:
+                    change = c
         lo, hi = g.lo[root], g.hi[root]
         if _close(lo, hi, precision):
             converged = True
@@ -309,7 +323,12 @@ def solve(model: Explicit, objective: Objective, budget: int, precision: float =
             sweep = 0.0
             for _ in range(50):
                 dirty = g.dirty  # (a state none of whose successors changed would not change: `backup`)
-                sweep = max((g.backup(i) for i in reversed(range(len(g.keys))) if dirty[i]), default=0.0)
+                sweep = 0.0
+                for i in range(len(g.keys) - 1, -1, -1):
+                    if dirty[i]:
+                        c = backup(i)
+                        if c > sweep:
+                            sweep = c
                 if sweep <= precision * 1e-3:
                     break
             if _close(g.lo[root], g.hi[root], precision):
@@ -450,32 +469,39 @@ def _close(lo: float, hi: float, precision: float) -> bool:
 
 def _greedy_graph(g: _Graph, root: int) -> tuple[list[int], list[int]]:
     """The states the greedy choices reach from the root, in depth-first post-order, and those not yet expanded
-    among them (the fringe)."""
+    among them (the fringe). (A state expanded but never backed up is backed up when the walk first meets it.)"""
     order: list[int] = []
     tips: list[int] = []
+    choices, best = g.choices, g.best
+    none = ()
+    cs = choices[root]
+    if cs is None:
+        return order, [root]
+    b = best[root]
+    if b < 0 and cs:
+        g.backup(root)
+        b = best[root]
     seen = {root}
-    stack: list[tuple[int, int]] = [(root, 0)]
+    stack = [(root, iter(cs[b][2] if cs and b >= 0 else none))]
     while stack:
-        i, k = stack[-1]
-        cs = g.choices[i]
-        if cs is None:
-            tips.append(i)
+        i, it = stack[-1]
+        for _, j in it:
+            if j in seen:
+                continue
+            seen.add(j)
+            cs = choices[j]
+            if cs is None:
+                tips.append(j)
+                continue
+            b = best[j]
+            if b < 0 and cs:
+                g.backup(j)
+                b = best[j]
+            stack.append((j, iter(cs[b][2] if cs and b >= 0 else none)))
+            break
+        else:
             stack.pop()
-            continue
-        b = g.best[i]
-        if b < 0 and cs:
-            g.backup(i)
-            b = g.best[i]
-        outs = cs[b][2] if cs and b >= 0 else ()
-        if k < len(outs):
-            stack[-1] = (i, k + 1)
-            j = outs[k][1]
-            if j not in seen:
-                seen.add(j)
-                stack.append((j, 0))
-            continue
-        stack.pop()
-        order.append(i)
+            order.append(i)
     return order, tips
 
 
@@ -550,41 +576,52 @@ def _policy(g: _Graph, root: int) -> tuple[dict[State, int], float]:
     converged, it is optimal within the precision. Returned with its value on the explored graph."""
     prob = g.obj.kind == "prob"
     bound = g.lo if prob else g.hi
-    n = len(g.keys)
-    rank = [INF] * n  # steps to the target along kept choices (targets 0)
-    keeps: list[list[int]] = [[] for _ in range(n)]
-    fallback = [-1] * n
-    for i in range(n):
+    target = g.obj.target
+    # only the states the kept choices can lead to from the root matter (the policy takes a kept choice in each, and
+    # a state's fewest steps to a target along kept choices go through such states only): the same ranks and choices
+    # as over every explored state, taken in the same order (by index)
+    keeps: dict[int, list[int]] = {}
+    fallback: dict[int, int] = {}
+    targets: list[int] = []
+    todo = [root]
+    keeps[root] = []
+    while todo:
+        i = todo.pop()
         cs = g.choices[i]
         if cs is None:
             continue
         if not cs:
-            if g.obj.target(g.keys[i]):
-                rank[i] = 0
+            if target(g.keys[i]):
+                targets.append(i)
             continue
         qs = [g.q(i, c, bound) for c in cs]
         best = max(qs) if prob else min(qs)
         fallback[i] = qs.index(best)
         tol = 1e-9 * max(1.0, abs(best)) if not math.isinf(best) else 0.0
-        keeps[i] = [k for k, q in enumerate(qs) if q == best or abs(q - best) <= tol]
+        keeps[i] = kept = [k for k, q in enumerate(qs) if q == best or abs(q - best) <= tol]
+        for k in kept:
+            for _, j in cs[k][2]:
+                if j not in keeps:
+                    keeps[j] = []
+                    todo.append(j)
     # breadth first backwards from the targets along kept choices: rank = fewest steps to a target, and the kept
     # choice that leads there
-    choice = [-1] * n
-    back: list[list[tuple[int, int]]] = [[] for _ in range(n)]
-    for i in range(n):
+    choice: dict[int, int] = {}
+    back: dict[int, list[tuple[int, int]]] = {}
+    for i in sorted(keeps):
         for k in keeps[i]:
             for p, j in g.choices[i][k][2]:
                 if p > 0:
-                    back[j].append((i, k))
-    frontier = [i for i in range(n) if rank[i] == 0]
-    depth = 0
+                    back.setdefault(j, []).append((i, k))
+    ranked = set(targets)
+    frontier = sorted(targets)
     while frontier:
-        depth += 1
         nxt = []
         for j in frontier:
-            for i, k in back[j]:
-                if rank[i] == INF:
-                    rank[i], choice[i] = depth, k
+            for i, k in back.get(j, ()):
+                if i not in ranked:
+                    ranked.add(i)
+                    choice[i] = k
                     nxt.append(i)
         frontier = nxt
     policy: dict[State, int] = {}
@@ -597,7 +634,7 @@ def _policy(g: _Graph, root: int) -> tuple[dict[State, int], float]:
         cs = g.choices[i]
         if not cs:
             continue  # absorbing (the target, or over): `end`, which the policy module always allows
-        k = choice[i] if choice[i] >= 0 else max(fallback[i], 0)
+        k = choice[i] if i in choice else max(fallback.get(i, -1), 0)
         policy[g.keys[i]] = cs[k][0]
         for p, j in cs[k][2]:
             if j not in seen:
@@ -673,7 +710,12 @@ def lexicographic(model: Explicit, completes: Callable[[State], float], done: Ca
         if not choices or any(action == model.end_action for action, _ in choices):
             return choices
         u = completes(s)
-        qs = [sum(p * completes(t) for p, t in outcomes) for _, outcomes in choices]
+        qs = []
+        for _, outcomes in choices:
+            q = 0  # (as sum() adds: from the integer 0, outcome by outcome)
+            for p, t in outcomes:
+                q += p * completes(t)
+            qs.append(q)
         if max(qs) > u * (1 + LEX_TOLERANCE) + 1e-15:
             consistent[0] = False
         return [c for c, q in zip(choices, qs) if q >= u * (1 - LEX_TOLERANCE) - 1e-15]

@@ -486,6 +486,7 @@ class StochasticSearchScalarisation(DomainScalarisation):
         self.model = model
         # per state, bounds that do not depend on the weights, computed once for every weighted sum (`bound_of`)
         self.bounds: dict[tuple[str, str], Callable] = {}
+        self.labels: dict[str, Callable] = {}  # the labels the searches ask, remembered (`label`)
         self.found: list[dict] = []  # the policies of the weighted sums so far (tried again when one does not settle)
         stuck = model.labels.get("stuck")
         self.stuck = _remembered(stuck) if stuck is not None else None  # asked of every outcome of every choice
@@ -511,6 +512,13 @@ class StochasticSearchScalarisation(DomainScalarisation):
                 f = self.st.cost(name, Atom("done")).heuristic
             self.bounds[key] = _remembered(f)
         return self.bounds[key]
+
+    def label(self, name: str) -> Callable:
+        """A label of the model as a function of a state, each state's truth remembered across the weighted sums (the
+        search asks it of every state it meets: "end" computes whether the state is stuck)."""
+        if name not in self.labels:
+            self.labels[name] = _remembered(self.st.target(Atom(name)))
+        return self.labels[name]
 
     def penalised(self, weights: list[tuple[str, float]], penalties: list[float]) -> list[Callable] | None:
         """Per penalty l, the pattern database's lower bound of the least expected weighted cost until the mission
@@ -548,14 +556,15 @@ class StochasticSearchScalarisation(DomainScalarisation):
             else:
                 weights.append((o.name, k))
         stuck = self.stuck
-        paid = [(name, k) for name, k in weights if k]
+        paid = [(name, k, model.fixed.get(name, {})) for name, k in weights if k]
         moves = self.moves
         cost_of = model.reward
 
         def reward(action: int, s, outcomes) -> float:
             r = 0.0
-            for name, k in paid:
-                r += k * cost_of(name, action, s)
+            for name, k, fixed in paid:
+                c = fixed.get(action)  # (model.reward's own shortcut: an action whose rewards are unguarded)
+                r += k * (c if c is not None else cost_of(name, action, s))
             if fail:
                 q = 0.0
                 for p, t in outcomes:
@@ -573,7 +582,7 @@ class StochasticSearchScalarisation(DomainScalarisation):
         vector = np.array([fail] + [k for _, k in weights], dtype=float)  # the sum's coefficients, each >= 0
         heuristic = self._warm(vector, own, tables[0].moves + 1) if tables is not None else own
 
-        objective = stochastic.Objective("cost", self.st.target(Atom("end")), heuristic, "", reward)
+        objective = stochastic.Objective("cost", self.label("end"), heuristic, "", reward)
         solved = stochastic.solve(model, objective, FRONT_BUDGET, decided=lambda lo, hi: True)
         self.searched.append((solved.expanded, solved.converged))
         if solved.converged and solved.lows is not None:
@@ -623,7 +632,7 @@ class StochasticSearchScalarisation(DomainScalarisation):
                     best = (spread, float(a), float(b), known[n], known[m])
         if best is None:
             return own
-        _, a, b, (_, lows_u, own_u), (_, lows_v, own_v) = best
+        _, a, b, (_, lows_u, own_u), (fv, lows_v, own_v) = best
         extra = max(0.0, a + b - 1.0) * TIE * moves
 
         def combined(s) -> float:
@@ -634,7 +643,20 @@ class StochasticSearchScalarisation(DomainScalarisation):
         def bound(s) -> float:
             return max(own(s), combined(s))
 
-        return bound
+        if fv is not failing:
+            return bound
+
+        def bound_failing(s) -> float:
+            # v is failing alone (always the last known): its bound 1 - U(s) is at most 1 (U >= 0, and rounding is
+            # monotone), so where `own` is at least the combination with 1 in its place, it is the larger, and the
+            # completion's upper bound U (the dearest part of the bound to compute) is not needed
+            o = own(s)
+            lu = lows_u(s)
+            if o >= a * (own_u(s) if lu is None else lu) + b * 1.0 - extra:
+                return o
+            return max(o, combined(s))
+
+        return bound_failing
 
     def _values(self, policy: dict) -> tuple[dict[str, float], search.Run]:
         """The policy as a run, and its objectives' values: Storm's, on the chain it induces."""
@@ -687,8 +709,8 @@ class StochasticSearchScalarisation(DomainScalarisation):
             def heuristic(s) -> float:
                 return max(f(s) for f in parts)
 
-        done = self.st.target(Atom("done"))
-        second = stochastic.Objective("cost", self.st.target(Atom("end")), heuristic, "", reward)
+        done = self.label("done")
+        second = stochastic.Objective("cost", self.label("end"), heuristic, "", reward)
         found = stochastic.lexicographic(model, completes, done, second, LEX_BUDGET)
         if found is None:
             return None

@@ -165,26 +165,38 @@ def penalised_pattern(st: Stochastic, weights: dict[str, float], penalties: Sequ
         known[s] = i
         return i
 
+    # the agents' codes as A axes (agent a's is axis A - 1 - a): the rows where agent a stands at x are one slice
+    # there, so a move reads and writes views, and only the counts' columns are gathered
+    shape = (C,) * A
+
+    def at(a: int, x: int) -> tuple:
+        return tuple(x if axis == A - 1 - a else slice(None) for axis in range(A)) + (Ellipsis,)
+
+    plan = []  # per move: where its agent stands before, undamaged and damaged after; damage, cost, target
+    for (_, a, x, y), (_, _, _, d, c, _) in zip(moves, steps):
+        plan.append((at(a, x), at(a, y), at(a, y + L), d, c, y))
     out = []
     for lam in penalties:
         ending = np.where(complete, 0.0, np.where(stuck, float(lam), math.inf))
         V = np.zeros((NA, NC))
         V[:, layers[top]] = ending[:, layers[top]]
+        grid = V.reshape(shape + (NC,))
         for t in range(top - 1, -1, -1):
             cols = layers[t]
-            best = ending[:, cols].copy()
-            for rows, up, hurt, d, c, y in steps:
+            best = ending[:, cols].reshape(shape + (len(cols),))
+            for here, up, hurt, d, c, y in plan:
                 en = cols[open_to[y][cols]]
                 if not len(en):
                     continue
                 nxt = en + inc[y]
-                q = V[np.ix_(rows + up, nxt)]
+                q = grid[up].take(nxt, axis=-1)
                 if d > 0:
-                    q = (1.0 - d) * q + d * V[np.ix_(rows + hurt, nxt)]
+                    q = (1.0 - d) * q + d * grid[hurt].take(nxt, axis=-1)
                 q += c
                 where = np.searchsorted(cols, en)
-                best[np.ix_(rows, where)] = np.minimum(best[np.ix_(rows, where)], q)
-            V[:, cols] = best
+                view = best[here]
+                view[..., where] = np.minimum(view[..., where], q)
+            V[:, cols] = best.reshape(NA, len(cols))
         table = V.reshape(-1)
         bound = (lambda table: lambda s: float(table[index_of(s)]))(table)
         bound.moves = top  # the most moves a run makes from the initial state (each counts a visit)

@@ -13,7 +13,7 @@ import shutil
 import tempfile
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterable, Iterator, Mapping, Sequence
+from typing import BinaryIO, Callable, Iterable, Iterator, Mapping, Sequence
 
 from amarlc.diagnostics import AmarlcError, Diagnostic
 
@@ -389,16 +389,21 @@ def _swap(out: Path, files: Mapping[str, bytes | str], owned: Sequence[str]) -> 
         pass
 
 
-def write_atomic(path: Path, data: bytes | str) -> None:
+def write_atomic(path: Path, data: bytes | str | Callable[[BinaryIO], None]) -> None:
     """Write one file whole or not at all: a temporary beside `path` (`.NAME.xxxxxxxx`, which the next run of
-    a folder's owner removes), flushed to disk, renamed over `path`, the folder flushed."""
+    a folder's owner removes), flushed to disk, renamed over `path`, the folder flushed. `data`: the bytes (or a
+    text, as UTF-8), or a function that writes them into the open temporary (what `write_npz` passes: a large file
+    streamed to disk instead of built in memory first)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
     try:
         os.fchmod(fd, 0o666 & ~_umask())  # mkstemp's 0600 would hide run files from other users
         with os.fdopen(fd, "wb") as f:
-            f.write(data.encode("utf-8") if isinstance(data, str) else data)
+            if callable(data):
+                data(f)
+            else:
+                f.write(data.encode("utf-8") if isinstance(data, str) else data)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
@@ -426,17 +431,72 @@ def npz_bytes(arrays: dict, compress: bool = True, level: int | None = None) -> 
     when `compress` is False: checkpoints are written often and read once); `level`: zlib's (1-9;
     None, its default: 6)."""
     import io
+
+    buf = io.BytesIO()
+    _write_npz(buf, arrays, compress, level)
+    return buf.getvalue()
+
+
+def write_npz(path: Path, arrays: dict, compress: bool = True, level: int | None = None) -> None:
+    """`npz_bytes(arrays, compress, level)` written atomically (`write_atomic`), the same bytes, streamed into the
+    file: each array's bytes go from the array through the zip's checksum (and zlib) to the file once, where
+    building the npz in memory first copied every byte three more times (a run's large tables: issue 26)."""
+    write_atomic(path, lambda f: _write_npz(f, arrays, compress, level))
+
+
+def _write_npz(f: BinaryIO, arrays: dict, compress: bool, level: int | None) -> None:
     import zipfile
 
     import numpy as np
 
     method = zipfile.ZIP_DEFLATED if compress else zipfile.ZIP_STORED
-    buf = io.BytesIO()
-    with zipfile.ZipFile(buf, "w", compression=method) as zf:
+    with zipfile.ZipFile(f, "w", compression=method) as zf:
         for name in sorted(arrays):
+            a = np.asarray(arrays[name])
             info = zipfile.ZipInfo(name + ".npy", date_time=(1980, 1, 1, 0, 0, 0))
             info.compress_type = method
-            data = io.BytesIO()
-            np.lib.format.write_array(data, np.asarray(arrays[name]), allow_pickle=False)
-            zf.writestr(info, data.getvalue(), compresslevel=level if compress else None)
+            header = _npy_header(a)
+            if header is None:  # what np.save writes, built whole
+                zf.writestr(info, io_bytes(a), compresslevel=level if compress else None)
+                continue
+            if compress:  # what writestr's `compresslevel` sets (Python 3.13 also names it `compress_level`)
+                info._compresslevel = level
+            # the size known before the entry opens, as writestr knows it (it decides the zip64 fields alike): the
+            # same bytes as writestr's, the array's own memory written without a copy
+            info.file_size = len(header) + a.nbytes
+            with zf.open(info, "w") as dst:
+                dst.write(header)
+                if a.size:
+                    dst.write(a.reshape(-1).view(np.uint8).data)
+
+
+def _npy_header(a) -> bytes | None:
+    """The .npy header np.save writes before a C-ordered array's bytes (format 1.0), or None where np.save would
+    write otherwise (Fortran order, objects, a header needing format 2.0): those arrays take np.save's own path."""
+    import io
+
+    import numpy as np
+
+    fmt = np.lib.format
+    if a.dtype.hasobject or not type(a.dtype)._legacy or not a.flags.c_contiguous or a.dtype.itemsize == 0:
+        return None
+    d = fmt.header_data_from_array_1_0(a)
+    if d["fortran_order"]:
+        return None
+    buf = io.BytesIO()
+    try:
+        fmt.write_array_header_1_0(buf, d)
+    except ValueError:  # too long for format 1.0
+        return None
+    return buf.getvalue()
+
+
+def io_bytes(a) -> bytes:
+    """`a` as np.save writes it (an .npy file's bytes)."""
+    import io
+
+    import numpy as np
+
+    buf = io.BytesIO()
+    np.lib.format.write_array(buf, a, allow_pickle=False)
     return buf.getvalue()

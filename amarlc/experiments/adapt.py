@@ -44,7 +44,7 @@ from amarlc.experiments.belief import Fact, GraphBelief, GridBelief, GridTruth
 from amarlc.experiments.masks import compile_masks, mission_bounds
 from amarlc.experiments.report import curves_picture
 from amarlc.experiments.revisions import affected, moves_map, role_choices, veto_of
-from amarlc.experiments.run import RunError, Setup, finish, load_metrics, npz, read_run, using
+from amarlc.experiments.run import TABLES_LEVEL, RunError, Setup, finish, load_metrics, npz, read_run, using
 from amarlc.front.domain import Domain
 from amarlc.front.domain_text import domain_text
 from amarlc.front.mission import Mission
@@ -54,7 +54,7 @@ from amarlc.marl.interface import NO_MASKS, Watch
 from amarlc.marl.world import World, attach_masks, build_world
 from amarlc.masks import MaskTable
 from amarlc.masks.modes import MaskMode
-from amarlc.output import dumps, write_atomic
+from amarlc.output import dumps, write_atomic, write_npz
 
 FORMAT = "amarlc-adapt/1"
 Belief = GridBelief | GraphBelief
@@ -362,8 +362,9 @@ class SeedRun:
                     self.say(self.seed, e)
             if c.greedy_every:
                 greedy.append(self._greedy(tables, E))
-        write_atomic(self.folder / "tables" / f"seed-{self.seed}.npz",
-                     npz({**tables.arrays(), "metrics": metrics, "seed": np.array(self.seed)}))
+        # a seed's final tables as run.train_seed writes them (zlib's level 1: run.TABLES_LEVEL)
+        write_npz(self.folder / "tables" / f"seed-{self.seed}.npz",
+                  {**tables.arrays(), "metrics": metrics, "seed": np.array(self.seed)}, level=TABLES_LEVEL)
         write_atomic(self.here / "world.npz", npz({**self.world.arrays(), "veto": self._watch()[0].veto}))
         write_atomic(self.here / "greedy.json", dumps({"every": c.greedy_every, "episodes": c.greedy_episodes,
                                                        "checks": greedy}))

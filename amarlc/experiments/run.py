@@ -38,7 +38,7 @@ from amarlc.marl.interface import ALGORITHMS, NO_MASKS, quiet_watch
 from amarlc.marl.world import NoMasksError, World, WorldError, build_world
 from amarlc.masks import MaskTable
 from amarlc.output import (MARKER, check_destination, dumps, locked, marker_text, owned_by_marker, remove_temporaries,
-                           write_at, write_atomic, write_folder)
+                           write_at, write_atomic, write_folder, write_npz)
 
 FORMAT = "amarlc-run/1"
 # every file amarlc writes into a run folder: what its marker lists
@@ -263,11 +263,11 @@ def train_seed(folder: Path, seed: int, progress: Callable[[int, int], None] | N
             # the episodes so far
             write_checkpoint_metrics(ck_metrics, metrics, kept, e)
             kept = e
-            write_atomic(ck, npz({**tables.arrays(), "episode": np.array(e)}, False))
+            write_npz(ck, {**tables.arrays(), "episode": np.array(e)}, False)
             saved = time.monotonic()
         if progress:
             progress(seed, e)
-    write_atomic(final, npz({**tables.arrays(), "metrics": metrics, "seed": np.array(seed)}, level=TABLES_LEVEL))
+    write_npz(final, {**tables.arrays(), "metrics": metrics, "seed": np.array(seed)}, level=TABLES_LEVEL)
     ck.unlink(missing_ok=True)
     ck_metrics.unlink(missing_ok=True)
     return metrics

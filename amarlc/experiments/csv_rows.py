@@ -1,9 +1,12 @@
-"""metrics.csv's rows written by a compiled loop (`run.metrics_csv` hands it each column's distinct texts).
+"""metrics.csv's rows written by a compiled loop (`run.metrics_csv` hands it the seed's metrics and, for each column
+that is not whole numbers, its distinct texts).
 
 Why compiled: numpy's assembly (each column's texts as zero-padded byte rows, gathered side by side, the padding
-dropped) made and scanned a padded copy of every row; here each row's bytes are copied once, straight into the
+dropped) made and scanned a padded copy of every row; here each row's bytes are written once, straight into the
 output: 1.3-1.8x faster (0.095-0.165 -> 0.073-0.094 CPU seconds for 200,000 episodes of 12 columns; issue 26,
-docs/runner.md). Its own module so that importing `run` does not import numba (the loop imports it when a run
+docs/runner.md). A column of whole numbers (most: steps, battery, goals, flags) is printed digit by digit, as the
+episode's number is, where it had been sorted into distinct values and copied from their texts (0.07-0.11 -> 0.04
+CPU seconds). Its own module so that importing `run` does not import numba (the loop imports it when a run
 trains)."""
 
 from __future__ import annotations
@@ -21,35 +24,48 @@ def _digits(x):
     return d
 
 
+@njit(cache=True, inline="always")
+def _put_int(out, at, v):
+    """`str(v)` into out[at:], returning where it ends."""
+    if v < 0:
+        out[at] = 45  # "-"
+        at += 1
+        v = -v
+    d = _digits(v)
+    for x in range(d - 1, -1, -1):
+        out[at + x] = 48 + v % 10
+        v //= 10
+    return at + d
+
+
 @njit(cache=True)
-def csv_rows(seed_text, where, first, starts, lengths, text):
-    """A seed's rows: `seed_text` (its number and a comma), the episode's number and a comma, then column c's
-    text number where[c, r] (each text ends with its separator): entry first[c] + where[c, r] of `starts` and
-    `lengths`, its bytes in `text`. Returns the rows' bytes as one uint8 array."""
-    C, E = where.shape
+def csv_rows(seed_text, m, whole, where, first, starts, lengths, text, widest):
+    """A seed's rows: `seed_text` (its number and a comma), the episode's number and a comma, then each column c,
+    followed by a comma (the last by a newline): where whole[c] (its values are whole numbers under 2^53), its value
+    m[r, c] as `str(int(x))`; else its text number where[c, r], entry first[c] + where[c, r] of `starts` and
+    `lengths`, its bytes in `text` (each text ends with its separator). `widest`: the most bytes a row of the
+    columns takes (their separators too), so that the output is allocated before the rows are written, in one
+    pass. Returns the rows' bytes as one uint8 array."""
+    E, C = m.shape
     S = seed_text.shape[0]
-    total = 0
-    for r in range(E):
-        total += S + _digits(r) + 1
-        for c in range(C):
-            total += lengths[first[c] + where[c, r]]
-    out = np.empty(total, np.uint8)
+    out = np.empty(E * (S + _digits(E) + 1 + widest), np.uint8)
     at = 0
     for r in range(E):
         for x in range(S):
             out[at + x] = seed_text[x]
         at += S
-        d = _digits(r)
-        v = r
-        for x in range(d - 1, -1, -1):
-            out[at + x] = 48 + v % 10
-            v //= 10
-        out[at + d] = 44  # ","
-        at += d + 1
+        at = _put_int(out, at, r)
+        out[at] = 44  # ","
+        at += 1
         for c in range(C):
-            k = first[c] + where[c, r]
-            s, n = starts[k], lengths[k]
-            for x in range(n):
-                out[at + x] = text[s + x]
-            at += n
-    return out
+            if whole[c]:
+                at = _put_int(out, at, np.int64(m[r, c]))
+                out[at] = 10 if c == C - 1 else 44  # "\n" or ","
+                at += 1
+            else:
+                k = first[c] + where[c, r]
+                s, n = starts[k], lengths[k]
+                for x in range(n):
+                    out[at + x] = text[s + x]
+                at += n
+    return out[:at]

@@ -505,9 +505,9 @@ def _distinct_texts(values: np.ndarray) -> tuple[list[str], np.ndarray]:
 
 def metrics_csv(seeds: list[int], m: np.ndarray, cols: list[str]) -> bytes:
     """metrics.csv: a header, then a row per seed and episode (`seed, episode, *cols`, each value as `_fmt`
-    writes it). Not a Python call per value (which took about a third as long as the loop's episodes): each
-    column's distinct values are formatted once (`_distinct_texts`), and a compiled loop copies each row's texts
-    into the output (`csv_rows`)."""
+    writes it). Not a Python call per value (which took about a third as long as the loop's episodes): a compiled
+    loop writes the rows (`csv_rows`), printing the columns of whole numbers itself (`_whole`) and copying the
+    others' texts, each of their distinct values formatted once (`_distinct_texts`)."""
     from amarlc.experiments.csv_rows import csv_rows
 
     head = io.StringIO()
@@ -517,21 +517,40 @@ def metrics_csv(seeds: list[int], m: np.ndarray, cols: list[str]) -> bytes:
     if E == 0:
         return out[0]
     for si, s in enumerate(seeds):
-        columns = np.ascontiguousarray(m[si].T)  # a column's values side by side
-        where = np.empty((C, E), np.int64)
+        rows = np.ascontiguousarray(m[si])
+        whole = np.zeros(C, np.bool_)
+        where = np.zeros((C, 1), np.int64)
         texts: list[str] = []
-        first = np.empty(C, np.int64)
+        first = np.zeros(C, np.int64)
+        widest = 0  # the most bytes a row's columns take
         for c in range(C):
-            distinct, where[c] = _distinct_texts(columns[c])
+            values = np.ascontiguousarray(rows[:, c])
+            if _whole(values):
+                whole[c] = True
+                widest += max(len(str(int(values.min()))), len(str(int(values.max())))) + 1
+                continue
+            if where.shape[1] != E:
+                where = np.zeros((C, E), np.int64)
+            distinct, where[c] = _distinct_texts(values)
             first[c] = len(texts)
             sep = "\n" if c == C - 1 else ","
             texts.extend(t + sep for t in distinct)
+            widest += max(map(len, distinct)) + 1
         encoded = [t.encode() for t in texts]
         lengths = np.array([len(b) for b in encoded], np.int64)
         starts = np.concatenate([[0], np.cumsum(lengths)[:-1]]).astype(np.int64)
-        text = np.frombuffer(b"".join(encoded), np.uint8)
-        out.append(csv_rows(np.frombuffer(f"{s},".encode(), np.uint8), where, first, starts, lengths, text))
+        text = np.frombuffer(b"".join(encoded), np.uint8) if encoded else np.zeros(0, np.uint8)
+        out.append(csv_rows(np.frombuffer(f"{s},".encode(), np.uint8), rows, whole, where, first, starts, lengths,
+                            text, widest))
     return b"".join(out)  # the rows' arrays joined as they are (no copy of each to bytes first)
+
+
+def _whole(values: np.ndarray) -> bool:
+    """Whether every value is a whole number that `_fmt` writes as `str(int(x))` and int64 holds exactly (finite,
+    under 2^53 in size): such a column is printed by `csv_rows` itself."""
+    if not len(values) or not np.isfinite(values).all():
+        return False
+    return bool(np.abs(values).max() < 2.0 ** 53 and (values == np.floor(values)).all())
 
 
 # --- evaluation ----------------------------------------------------------------------------------

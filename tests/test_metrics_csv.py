@@ -83,3 +83,20 @@ def test_metrics_csv_rows_of_any_seed_and_width_are_the_plain_writers(seeds):
         m[:, :, -1] = 42.0 if columns == 3 else m[:, :, -1]
         cols = [f"c{k}" for k in range(columns)]
         assert run.metrics_csv(seeds, m, cols) == reference_csv(seeds, m, cols)
+
+
+def test_columns_of_whole_numbers_printed_by_the_compiled_loop_are_the_plain_writers():
+    """`csv_rows` prints a column of whole numbers itself (`run._whole`: finite, under 2^53 in size) and copies the
+    texts of the others: columns at and past the boundary (2^53 - 1 printed, 2^53 and up formatted), negative
+    numbers and -0.0, a whole column beside one with a fraction, a column that is whole but for one value, and every
+    column whole; each column's widest text sizes the output."""
+    big = 2.0 ** 53
+    m = np.array([[[big - 1, -(big - 1), big, -0.0, 0.5, 7.0, -3.0],
+                   [0.0, 123456789012.0, 1.0, -0.0, 2.0, 7.0, -10.0],
+                   [-1.0, 5.0, -big, 0.0, -4.0, 7.25, -200.0]]])
+    cols = [f"c{k}" for k in range(m.shape[2])]
+    assert [run._whole(m[0, :, c]) for c in range(m.shape[2])] == [True, True, False, True, False, False, True]
+    assert run.metrics_csv([5], m, cols) == reference_csv([5], m, cols)
+    whole = np.array([[[3.0, -12.0], [1e15, 0.0], [-99999.0, -0.0]]])
+    assert run.metrics_csv([0, 1], np.concatenate([whole, whole[:, ::-1]]), ["a", "b"]) == \
+        reference_csv([0, 1], np.concatenate([whole, whole[:, ::-1]]), ["a", "b"])

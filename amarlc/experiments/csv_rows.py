@@ -38,6 +38,66 @@ def _put_int(out, at, v):
     return at + d
 
 
+@njit(cache=True, inline="always")
+def _slot(keys, number, k, b):
+    """Where bits `k` are in the table of 2^b slots, or the empty slot where they go (linear probing from the high
+    bits of k times 0x9E3779B97F4A7C15)."""
+    mask = (1 << b) - 1
+    h = ((k * -7046029254386353131) >> (64 - b)) & mask
+    while number[h] >= 0 and keys[h] != k:
+        h = (h + 1) & mask
+    return h
+
+
+@njit(cache=True)
+def _number_rows(bits, keys, number, first, inverse, i, count, b):
+    """Rows i.. numbered by their bits in the table of 2^b slots, until it would be more than half full; returns the
+    first row not numbered (len(bits) when done) and how many distinct bits there are so far. (No array is
+    reassigned in its loop: numba would count references to it at every row.)"""
+    n = bits.shape[0]
+    while i < n:
+        k = bits[i]
+        h = _slot(keys, number, k, b)
+        if number[h] < 0:
+            if 2 * (count + 1) > keys.shape[0]:
+                return i, count
+            keys[h] = k
+            number[h] = count
+            first[count] = i
+            count += 1
+        inverse[i] = number[h]
+        i += 1
+    return i, count
+
+
+@njit(cache=True)
+def distinct_values(values):
+    """A column's distinct values (by their bits) in the order first met, as the index of the first row holding each,
+    and each row's number among them: one pass through an open-addressing table of the bits, doubled when half
+    full (where np.unique sorted the column: a fifth of metrics.csv's time on the grid, whose battery columns are
+    fractions). Values of other bits may share a text (0.0 and -0.0, NaNs): each is formatted, the same text
+    twice."""
+    n = values.shape[0]
+    bits = values.view(np.int64)
+    b = 8
+    keys = np.empty(1 << b, np.int64)
+    number = np.full(1 << b, -1, np.int64)
+    first = np.empty(n, np.int64)
+    inverse = np.empty(n, np.int64)
+    i, count = _number_rows(bits, keys, number, first, inverse, 0, 0, b)
+    while i < n:  # half full: twice the slots, every key put again
+        b += 1
+        wider_keys, wider = np.empty(1 << b, np.int64), np.full(1 << b, -1, np.int64)
+        for j in range(number.shape[0]):
+            if number[j] >= 0:
+                g = _slot(wider_keys, wider, keys[j], b)
+                wider_keys[g] = keys[j]
+                wider[g] = number[j]
+        keys, number = wider_keys, wider
+        i, count = _number_rows(bits, keys, number, first, inverse, i, count, b)
+    return first[:count], inverse
+
+
 @njit(cache=True)
 def csv_rows(seed_text, m, whole, where, first, starts, lengths, text, widest):
     """A seed's rows: `seed_text` (its number and a comma), the episode's number and a comma, then each column c,

@@ -493,14 +493,12 @@ def _fmt(x: float) -> str:
 
 def _distinct_texts(values: np.ndarray) -> tuple[list[str], np.ndarray]:
     """A column's distinct values as `_fmt` writes them, and each row's index among them (a learned policy
-    repeats its battery and reward: each distinct value is formatted once)."""
-    if len(values) and np.isfinite(values).all():
-        low, high = float(values.min()), float(values.max())
-        if high - low <= 4096 and (values == np.round(values)).all() and max(abs(low), abs(high)) < 2.0 ** 53:
-            base = int(low)  # whole numbers in a short range (most columns): each row's index without sorting
-            return [str(v) for v in range(base, int(high) + 1)], values.astype(np.int64) - base
-    distinct, where = np.unique(values, return_inverse=True)
-    return [_fmt(x) for x in distinct.tolist()], where.ravel()
+    repeats its battery and reward: each distinct value is formatted once), in the order first met
+    (`csv_rows.distinct_values`)."""
+    from amarlc.experiments.csv_rows import distinct_values
+
+    first, where = distinct_values(np.ascontiguousarray(values, np.float64))
+    return [_fmt(x) for x in values[first].tolist()], where
 
 
 def metrics_csv(seeds: list[int], m: np.ndarray, cols: list[str]) -> bytes:

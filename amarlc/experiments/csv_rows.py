@@ -4,10 +4,11 @@ that is not whole numbers, its distinct texts).
 Why compiled: numpy's assembly (each column's texts as zero-padded byte rows, gathered side by side, the padding
 dropped) made and scanned a padded copy of every row; here each row's bytes are written once, straight into the
 output: 1.3-1.8x faster (0.095-0.165 -> 0.073-0.094 CPU seconds for 200,000 episodes of 12 columns; issue 26,
-docs/runner.md). A column of whole numbers (most: steps, battery, goals, flags) is printed digit by digit, as the
-episode's number is, where it had been sorted into distinct values and copied from their texts (0.07-0.11 -> 0.04
-CPU seconds). Its own module so that importing `run` does not import numba (the loop imports it when a run
-trains)."""
+docs/runner.md). A column of whole numbers (most: steps, goals, the flags; map B's battery) is printed digit by
+digit, as the episode's number is, instead of copied from its distinct texts, and the other columns' distinct values
+are numbered by a table of their bits (`distinct_values`) instead of np.unique's sort: 0.055-0.087 -> 0.051-0.059
+CPU seconds for 200,000 episodes. Its own module so that importing `run` does not import numba (the loop imports it
+when a run trains)."""
 
 from __future__ import annotations
 

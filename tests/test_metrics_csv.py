@@ -100,3 +100,26 @@ def test_columns_of_whole_numbers_printed_by_the_compiled_loop_are_the_plain_wri
     whole = np.array([[[3.0, -12.0], [1e15, 0.0], [-99999.0, -0.0]]])
     assert run.metrics_csv([0, 1], np.concatenate([whole, whole[:, ::-1]]), ["a", "b"]) == \
         reference_csv([0, 1], np.concatenate([whole, whole[:, ::-1]]), ["a", "b"])
+
+
+@pytest.mark.parametrize("distinct", [1, 3, 127, 128, 129, 5000, 70_000])
+def test_distinct_values_numbers_each_rows_bits_by_their_first_row(distinct):
+    """`csv_rows.distinct_values` against a dict of the bits: the first row of each distinct value in the order met
+    and each row's number among them, across the table's doublings (it starts at 256 slots, half of them usable),
+    with 0.0 and -0.0 and NaNs of two payloads told apart by their bits."""
+    from amarlc.experiments.csv_rows import distinct_values
+
+    rng = np.random.default_rng(distinct)
+    pool = rng.normal(size=distinct) * 10.0 ** rng.integers(-5, 5, distinct)
+    pool[: min(4, distinct)] = [0.0, -0.0, np.nan, np.frombuffer(np.int64(0x7FF8000000000001).tobytes())[0]][
+        : min(4, distinct)]
+    values = pool[rng.integers(0, distinct, 3 * distinct + 50)]
+    first, where = distinct_values(values)
+    seen: dict[int, int] = {}
+    expected_first, expected_where = [], []
+    for i, b in enumerate(values.view(np.int64).tolist()):
+        if b not in seen:
+            seen[b] = len(seen)
+            expected_first.append(i)
+        expected_where.append(seen[b])
+    assert first.tolist() == expected_first and where.tolist() == expected_where

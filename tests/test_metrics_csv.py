@@ -83,3 +83,43 @@ def test_metrics_csv_rows_of_any_seed_and_width_are_the_plain_writers(seeds):
         m[:, :, -1] = 42.0 if columns == 3 else m[:, :, -1]
         cols = [f"c{k}" for k in range(columns)]
         assert run.metrics_csv(seeds, m, cols) == reference_csv(seeds, m, cols)
+
+
+def test_columns_of_whole_numbers_printed_by_the_compiled_loop_are_the_plain_writers():
+    """`csv_rows` prints a column of whole numbers itself (`run._whole`: finite, under 2^53 in size) and copies the
+    texts of the others: columns at and past the boundary (2^53 - 1 printed, 2^53 and up formatted), negative
+    numbers and -0.0, a whole column beside one with a fraction, a column that is whole but for one value, and every
+    column whole; each column's widest text sizes the output."""
+    big = 2.0 ** 53
+    m = np.array([[[big - 1, -(big - 1), big, -0.0, 0.5, 7.0, -3.0],
+                   [0.0, 123456789012.0, 1.0, -0.0, 2.0, 7.0, -10.0],
+                   [-1.0, 5.0, -big, 0.0, -4.0, 7.25, -200.0]]])
+    cols = [f"c{k}" for k in range(m.shape[2])]
+    assert [run._whole(m[0, :, c]) for c in range(m.shape[2])] == [True, True, False, True, False, False, True]
+    assert run.metrics_csv([5], m, cols) == reference_csv([5], m, cols)
+    whole = np.array([[[3.0, -12.0], [1e15, 0.0], [-99999.0, -0.0]]])
+    assert run.metrics_csv([0, 1], np.concatenate([whole, whole[:, ::-1]]), ["a", "b"]) == \
+        reference_csv([0, 1], np.concatenate([whole, whole[:, ::-1]]), ["a", "b"])
+
+
+@pytest.mark.parametrize("distinct", [1, 3, 127, 128, 129, 5000, 70_000])
+def test_distinct_values_numbers_each_rows_bits_by_their_first_row(distinct):
+    """`csv_rows.distinct_values` against a dict of the bits: the first row of each distinct value in the order met
+    and each row's number among them, across the table's doublings (it starts at 256 slots, half of them usable),
+    with 0.0 and -0.0 and NaNs of two payloads told apart by their bits."""
+    from amarlc.experiments.csv_rows import distinct_values
+
+    rng = np.random.default_rng(distinct)
+    pool = rng.normal(size=distinct) * 10.0 ** rng.integers(-5, 5, distinct)
+    pool[: min(4, distinct)] = [0.0, -0.0, np.nan, np.frombuffer(np.int64(0x7FF8000000000001).tobytes())[0]][
+        : min(4, distinct)]
+    values = pool[rng.integers(0, distinct, 3 * distinct + 50)]
+    first, where = distinct_values(values)
+    seen: dict[int, int] = {}
+    expected_first, expected_where = [], []
+    for i, b in enumerate(values.view(np.int64).tolist()):
+        if b not in seen:
+            seen[b] = len(seen)
+            expected_first.append(i)
+        expected_where.append(seen[b])
+    assert first.tolist() == expected_first and where.tolist() == expected_where

@@ -38,7 +38,7 @@ from amarlc.marl.interface import ALGORITHMS, NO_MASKS, quiet_watch
 from amarlc.marl.world import NoMasksError, World, WorldError, build_world
 from amarlc.masks import MaskTable
 from amarlc.output import (MARKER, check_destination, dumps, locked, marker_text, owned_by_marker, remove_temporaries,
-                           write_at, write_atomic, write_folder)
+                           write_at, write_atomic, write_folder, write_npz)
 
 FORMAT = "amarlc-run/1"
 # every file amarlc writes into a run folder: what its marker lists
@@ -263,11 +263,11 @@ def train_seed(folder: Path, seed: int, progress: Callable[[int, int], None] | N
             # the episodes so far
             write_checkpoint_metrics(ck_metrics, metrics, kept, e)
             kept = e
-            write_atomic(ck, npz({**tables.arrays(), "episode": np.array(e)}, False))
+            write_npz(ck, {**tables.arrays(), "episode": np.array(e)}, False)
             saved = time.monotonic()
         if progress:
             progress(seed, e)
-    write_atomic(final, npz({**tables.arrays(), "metrics": metrics, "seed": np.array(seed)}, level=TABLES_LEVEL))
+    write_npz(final, {**tables.arrays(), "metrics": metrics, "seed": np.array(seed)}, level=TABLES_LEVEL)
     ck.unlink(missing_ok=True)
     ck_metrics.unlink(missing_ok=True)
     return metrics
@@ -493,21 +493,19 @@ def _fmt(x: float) -> str:
 
 def _distinct_texts(values: np.ndarray) -> tuple[list[str], np.ndarray]:
     """A column's distinct values as `_fmt` writes them, and each row's index among them (a learned policy
-    repeats its battery and reward: each distinct value is formatted once)."""
-    if len(values) and np.isfinite(values).all():
-        low, high = float(values.min()), float(values.max())
-        if high - low <= 4096 and (values == np.round(values)).all() and max(abs(low), abs(high)) < 2.0 ** 53:
-            base = int(low)  # whole numbers in a short range (most columns): each row's index without sorting
-            return [str(v) for v in range(base, int(high) + 1)], values.astype(np.int64) - base
-    distinct, where = np.unique(values, return_inverse=True)
-    return [_fmt(x) for x in distinct.tolist()], where.ravel()
+    repeats its battery and reward: each distinct value is formatted once), in the order first met
+    (`csv_rows.distinct_values`)."""
+    from amarlc.experiments.csv_rows import distinct_values
+
+    first, where = distinct_values(np.ascontiguousarray(values, np.float64))
+    return [_fmt(x) for x in values[first].tolist()], where
 
 
 def metrics_csv(seeds: list[int], m: np.ndarray, cols: list[str]) -> bytes:
     """metrics.csv: a header, then a row per seed and episode (`seed, episode, *cols`, each value as `_fmt`
-    writes it). Not a Python call per value (which took about a third as long as the loop's episodes): each
-    column's distinct values are formatted once (`_distinct_texts`), and a compiled loop copies each row's texts
-    into the output (`csv_rows`)."""
+    writes it). Not a Python call per value (which took about a third as long as the loop's episodes): a compiled
+    loop writes the rows (`csv_rows`), printing the columns of whole numbers itself (`_whole`) and copying the
+    others' texts, each of their distinct values formatted once (`_distinct_texts`)."""
     from amarlc.experiments.csv_rows import csv_rows
 
     head = io.StringIO()
@@ -517,21 +515,40 @@ def metrics_csv(seeds: list[int], m: np.ndarray, cols: list[str]) -> bytes:
     if E == 0:
         return out[0]
     for si, s in enumerate(seeds):
-        columns = np.ascontiguousarray(m[si].T)  # a column's values side by side
-        where = np.empty((C, E), np.int64)
+        rows = np.ascontiguousarray(m[si])
+        whole = np.zeros(C, np.bool_)
+        where = np.zeros((C, 1), np.int64)
         texts: list[str] = []
-        first = np.empty(C, np.int64)
+        first = np.zeros(C, np.int64)
+        widest = 0  # the most bytes a row's columns take
         for c in range(C):
-            distinct, where[c] = _distinct_texts(columns[c])
+            values = np.ascontiguousarray(rows[:, c])
+            if _whole(values):
+                whole[c] = True
+                widest += max(len(str(int(values.min()))), len(str(int(values.max())))) + 1
+                continue
+            if where.shape[1] != E:
+                where = np.zeros((C, E), np.int64)
+            distinct, where[c] = _distinct_texts(values)
             first[c] = len(texts)
             sep = "\n" if c == C - 1 else ","
             texts.extend(t + sep for t in distinct)
+            widest += max(map(len, distinct)) + 1
         encoded = [t.encode() for t in texts]
         lengths = np.array([len(b) for b in encoded], np.int64)
         starts = np.concatenate([[0], np.cumsum(lengths)[:-1]]).astype(np.int64)
-        text = np.frombuffer(b"".join(encoded), np.uint8)
-        out.append(csv_rows(np.frombuffer(f"{s},".encode(), np.uint8), where, first, starts, lengths, text))
+        text = np.frombuffer(b"".join(encoded), np.uint8) if encoded else np.zeros(0, np.uint8)
+        out.append(csv_rows(np.frombuffer(f"{s},".encode(), np.uint8), rows, whole, where, first, starts, lengths,
+                            text, widest))
     return b"".join(out)  # the rows' arrays joined as they are (no copy of each to bytes first)
+
+
+def _whole(values: np.ndarray) -> bool:
+    """Whether every value is a whole number that `_fmt` writes as `str(int(x))` and int64 holds exactly (finite,
+    under 2^53 in size): such a column is printed by `csv_rows` itself."""
+    if not len(values) or not np.isfinite(values).all():
+        return False
+    return bool(np.abs(values).max() < 2.0 ** 53 and (values == np.floor(values)).all())
 
 
 # --- evaluation ----------------------------------------------------------------------------------

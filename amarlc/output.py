@@ -478,7 +478,9 @@ def _npy_header(a) -> bytes | None:
     import numpy as np
 
     fmt = np.lib.format
-    if a.dtype.hasobject or not type(a.dtype)._legacy or not a.flags.c_contiguous or a.dtype.itemsize == 0:
+    # `_legacy` (numpy's built-in dtypes) is private: where a numpy lacks it, every array takes np.save's path
+    if a.dtype.hasobject or not getattr(type(a.dtype), "_legacy", False) or not a.flags.c_contiguous \
+            or a.dtype.itemsize == 0:
         return None
     d = fmt.header_data_from_array_1_0(a)
     if d["fortran_order"]:

@@ -71,6 +71,7 @@ from runner import WORLDS, compile_masks, load, loop_rate, loop_warm, plain_rate
 
 from amarlc.experiments import run  # noqa: E402
 from amarlc.jit import LoopCompiler  # noqa: E402
+from amarlc.ir.cond_kernels import popcount  # noqa: E402
 from amarlc.ir.cond_program import (  # noqa: E402
     AT_COUNT_AT,
     AT_COUNT_DAMAGED,
@@ -126,18 +127,54 @@ def compile_condition(ops: np.ndarray, atoms: np.ndarray):
             args = [stack.pop() for _ in range(arg)][::-1]
             stack.append("(" + (" and " if op == OP_AND else " or ").join(args) + ")")
     source = f"def cond(visits, collected, node, damaged, node_loc):\n    return {stack[0]}\n"
-    scope = {"popcount": _popcount}
+    scope = {"popcount": popcount}
     exec(source, scope)  # noqa: S102 - source built above from integers only
     return njit(inline="always")(scope["cond"]), source
 
 
 @njit(inline="always")
-def _popcount(x):
-    n = 0
-    while x:
-        x &= x - 1
-        n += 1
-    return n
+def _moves(n, acted, acts, node, m, pu, pm, mv, mvf, rng, left, reward, weight, pending, visits, last, need, t,
+           damaged, active, damage_penalty, vstride, prog, fstride, collected, flag_reward, total_steps):
+    """Every acting agent's chosen move made, as amarlc's loop makes it (both floors share it): the battery spent,
+    the damage drawn on a route and felt on arrival, the visits' and the flags' rewards and progress; pu, pm receive
+    each agent's node and mask state before it. Returns the agent-steps, the progress and the flags."""
+    for i in range(n):
+        if not acted[i]:
+            continue
+        total_steps += 1
+        u, mm, k = node[i], m[i], acts[i]
+        pu[i], pm[i] = u, mm
+        spent = mvf[i, u, mm, k, 0]
+        left[i] -= spent
+        reward[i] -= weight * spent
+        if mv[i, u, mm, k, F_ROUTE] > 0:
+            o = 1 if mt.random(rng) < mvf[i, u, mm, k, 1] else 0
+            pending[i] = o
+            m[i] = mv[i, u, mm, k, F_M1] if o else mv[i, u, mm, k, F_M0]
+        node[i] = mv[i, u, mm, k, F_NODE]
+        loc = mv[i, u, mm, k, F_LOC]
+        if loc >= 0:
+            before = visits[loc]
+            visits[loc] += 1
+            if need[loc] > 0 and before < need[loc]:
+                reward[i] += (t + 1 - last[loc]) / (before + 1.0)
+            last[loc] = t + 1
+            if pending[i] == 1:
+                damaged[i] = 1
+                active[i] = False
+                reward[i] -= damage_penalty
+            pending[i] = 0
+            if need[loc] > 0 and visits[loc] <= need[loc]:
+                prog += vstride[loc]
+        fresh = mv[i, u, mm, k, F_FLAGS] & ~collected
+        if fresh:
+            collected |= fresh
+            reward[i] += flag_reward * popcount(fresh)
+            prog += fresh * fstride
+        if left[i] <= 1e-9 and spent > 0:
+            left[i] = 0.0
+            active[i] = False
+    return total_steps, prog, collected
 
 
 def move_tables(inputs):
@@ -348,42 +385,10 @@ def floor_agents(is_wolf, cond_static, mv, mvf, cnt, lst, start, minit, need, vs
                         prefetch(Q, nk, 0)
                         if is_wolf:
                             prefetch(pi, nk, 0)
-            for i in range(n):  # the moves
-                if not acted[i]:
-                    continue
-                total_steps += 1
-                u, mm, k = node[i], m[i], acts[i]
-                pu[i], pm[i] = u, mm
-                spent = mvf[i, u, mm, k, 0]
-                left[i] -= spent
-                reward[i] -= weight * spent
-                if mv[i, u, mm, k, F_ROUTE] > 0:
-                    o = 1 if mt.random(rng) < mvf[i, u, mm, k, 1] else 0
-                    pending[i] = o
-                    m[i] = mv[i, u, mm, k, F_M1] if o else mv[i, u, mm, k, F_M0]
-                node[i] = mv[i, u, mm, k, F_NODE]
-                loc = mv[i, u, mm, k, F_LOC]
-                if loc >= 0:
-                    before = visits[loc]
-                    visits[loc] += 1
-                    if need[loc] > 0 and before < need[loc]:
-                        reward[i] += (t + 1 - last[loc]) / (before + 1.0)
-                    last[loc] = t + 1
-                    if pending[i] == 1:
-                        damaged[i] = 1
-                        active[i] = False
-                        reward[i] -= damage_penalty
-                    pending[i] = 0
-                    if need[loc] > 0 and visits[loc] <= need[loc]:
-                        prog += vstride[loc]
-                fresh = mv[i, u, mm, k, F_FLAGS] & ~collected
-                if fresh:
-                    collected |= fresh
-                    reward[i] += flag_reward * _popcount(fresh)
-                    prog += fresh * fstride
-                if left[i] <= 1e-9 and spent > 0:
-                    left[i] = 0.0
-                    active[i] = False
+            total_steps, prog, collected = _moves(n, acted, acts, node, m, pu, pm, mv, mvf, rng, left, reward, weight,
+                                                    pending, visits, last, need, t, damaged, active,
+                                                    damage_penalty, vstride, prog, fstride, collected,
+                                                    flag_reward, total_steps)
             t += 1
             if not cond_static or prog != cond_prog:
                 value = cond(visits, collected, node, damaged, node_loc)
@@ -457,6 +462,7 @@ def floor_team(cond_static, mv, mvf, cnt, lst, codes, R0, R1, start, minit, need
     (`rowof` of length 1) or through rowof (key -> row, -1: none; `used[0]` rows used). Returns the agent-steps."""
     n, L = 2, need.shape[0]
     node, m, acts = np.zeros(n, np.int64), np.zeros(n, np.int64), np.zeros(n, np.int64)
+    pu, pm = np.zeros(n, np.int64), np.zeros(n, np.int64)  # `_moves`' record (read by the agents' floor only)
     active, acted, pending, damaged = np.zeros(n, np.bool_), np.zeros(n, np.bool_), np.zeros(n, np.int64), \
         np.zeros(n, np.int64)
     left, reward = np.zeros(n), np.zeros(n)
@@ -519,41 +525,10 @@ def floor_team(cond_static, mv, mvf, cnt, lst, codes, R0, R1, start, minit, need
                     for col in range(0, Q.shape[1], 8):
                         prefetch(Q, nr, col)
                     prefetch(Q, nr, Q.shape[1] - 1)
-            for i in range(n):  # the moves
-                if not acted[i]:
-                    continue
-                total_steps += 1
-                u, mm, k = node[i], m[i], acts[i]
-                used_now = mvf[i, u, mm, k, 0]
-                left[i] -= used_now
-                reward[i] -= weight * used_now
-                if mv[i, u, mm, k, F_ROUTE] > 0:
-                    o = 1 if mt.random(rng) < mvf[i, u, mm, k, 1] else 0
-                    pending[i] = o
-                    m[i] = mv[i, u, mm, k, F_M1] if o else mv[i, u, mm, k, F_M0]
-                node[i] = mv[i, u, mm, k, F_NODE]
-                loc = mv[i, u, mm, k, F_LOC]
-                if loc >= 0:
-                    before = visits[loc]
-                    visits[loc] += 1
-                    if need[loc] > 0 and before < need[loc]:
-                        reward[i] += (t + 1 - last[loc]) / (before + 1.0)
-                    last[loc] = t + 1
-                    if pending[i] == 1:
-                        damaged[i] = 1
-                        active[i] = False
-                        reward[i] -= damage_penalty
-                    pending[i] = 0
-                    if need[loc] > 0 and visits[loc] <= need[loc]:
-                        prog += vstride[loc]
-                fresh = mv[i, u, mm, k, F_FLAGS] & ~collected
-                if fresh:
-                    collected |= fresh
-                    reward[i] += flag_reward * _popcount(fresh)
-                    prog += fresh * fstride
-                if left[i] <= 1e-9 and used_now > 0:
-                    left[i] = 0.0
-                    active[i] = False
+            total_steps, prog, collected = _moves(n, acted, acts, node, m, pu, pm, mv, mvf, rng, left, reward, weight,
+                                                    pending, visits, last, need, t, damaged, active,
+                                                    damage_penalty, vstride, prog, fstride, collected,
+                                                    flag_reward, total_steps)
             t += 1
             if not cond_static or prog != cond_prog:
                 value = cond(visits, collected, node, damaged, node_loc)

@@ -78,37 +78,49 @@ BIG = 1 << 40  # an unbounded capacity (an uncapped location's room)
 
 
 @njit(cache=True)
-def _least_cost_flow(nodes: int, tail: np.ndarray, head: np.ndarray, cap: np.ndarray, cost: np.ndarray,
-                     source: int, sink: int, need: int) -> float:
-    """The least cost of `need` units from source to sink (math.inf if they do not fit): successive shortest paths
-    (Bellman-Ford with a queue on the residual network; the costs are non-negative, so no negative cycle ever
-    forms). The networks are tiny (two nodes a location), a few dozen augmentations."""
-    m = tail.shape[0]
-    to = np.empty(2 * m, np.int64)
-    rc = np.empty(2 * m, np.int64)
-    cs = np.empty(2 * m, np.float64)
-    nxt = np.empty(2 * m, np.int64)
-    first = np.full(nodes, -1, np.int64)
-    for i in range(m):
-        to[2 * i] = head[i]
-        rc[2 * i] = cap[i]
-        cs[2 * i] = cost[i]
-        nxt[2 * i] = first[tail[i]]
-        first[tail[i]] = 2 * i
-        to[2 * i + 1] = tail[i]
-        rc[2 * i + 1] = 0
-        cs[2 * i + 1] = -cost[i]
-        nxt[2 * i + 1] = first[head[i]]
-        first[head[i]] = 2 * i + 1
-    dist = np.empty(nodes)
-    prev = np.empty(nodes, np.int64)
-    inq = np.zeros(nodes, np.bool_)
-    queue = np.empty(nodes + 1, np.int64)
+def _workspace(L: int, R: int) -> tuple:
+    """The arrays of one flow (`_ending_flow`) on a network of L locations and R routes, allocated once a call of
+    `ending_bounds` and reused by every flow it solves: the residual network (arcs and their reverses, adjacency as
+    linked lists) and the shortest paths' labels and queue."""
+    m = 2 * (R + 5 * L + 2)
+    nodes = 2 * L + 4
+    return (np.empty(m, np.int64), np.empty(m, np.int64), np.empty(m, np.float64), np.empty(m, np.int64),
+            np.empty(nodes, np.int64), np.empty(nodes), np.empty(nodes, np.int64), np.zeros(nodes, np.bool_),
+            np.empty(nodes + 1, np.int64))
+
+
+@njit(cache=True)
+def _arc(work: tuple, k: int, tail: int, head: int, cap: int, cost: float) -> int:
+    """Adds the arc tail -> head (and its reverse, 2k + 1) to the residual network; the next arc's number."""
+    to, rc, cs, nxt, first = work[0], work[1], work[2], work[3], work[4]
+    to[2 * k] = head
+    rc[2 * k] = cap
+    cs[2 * k] = cost
+    nxt[2 * k] = first[tail]
+    first[tail] = 2 * k
+    to[2 * k + 1] = tail
+    rc[2 * k + 1] = 0
+    cs[2 * k + 1] = -cost
+    nxt[2 * k + 1] = first[head]
+    first[head] = 2 * k + 1
+    return k + 1
+
+
+@njit(cache=True)
+def _least_cost_flow(work: tuple, nodes: int, source: int, sink: int, need: int, cutoff: float) -> float:
+    """The least cost of `need` units from source to sink on the residual network in `work` (math.inf if they do
+    not fit): successive shortest paths (Bellman-Ford with a queue on the residual network; the costs are
+    non-negative, so no negative cycle ever forms). The networks are tiny (two nodes a location), a few dozen
+    augmentations. Stops early with math.inf once the cost is sure to reach `cutoff` (the caller keeps only a cost
+    below it): the successive shortest paths' costs never decrease, so every unit still to send costs at least
+    the shortest path found now, and the cost so far plus that many times it is a lower bound on the least cost."""
+    to, rc, cs, first = work[0], work[1], work[2], work[4]
+    nxt, dist, prev, inq, queue = work[3], work[5], work[6], work[7], work[8]
     flow = 0
     total = 0.0
     while flow < need:
-        dist[:] = math.inf
-        prev[:] = -1
+        dist[:nodes] = math.inf
+        prev[:nodes] = -1
         dist[source] = 0.0
         qh = 0
         qt = 0
@@ -134,6 +146,8 @@ def _least_cost_flow(nodes: int, tail: np.ndarray, head: np.ndarray, cap: np.nda
                 a = nxt[a]
         if dist[sink] == math.inf:
             return math.inf
+        if total + (need - flow) * dist[sink] >= cutoff:
+            return math.inf
         f = need - flow
         v = sink
         while v != source:
@@ -153,6 +167,36 @@ def _least_cost_flow(nodes: int, tail: np.ndarray, head: np.ndarray, cap: np.nda
 
 
 @njit(cache=True)
+def _flow_in(work: tuple, L: int, rs: np.ndarray, rt: np.ndarray, rcost: np.ndarray, room: np.ndarray,
+             lo: np.ndarray, ends: np.ndarray, here: np.ndarray, harmed: np.ndarray, spare: int,
+             cutoff: float) -> float:
+    """`_ending_flow` on the arrays of `work` (`_workspace`), math.inf where its cost reaches `cutoff`."""
+    first = work[4]
+    first[:2 * L + 4] = -1
+    k = 0
+    need = 0
+    agents = 0
+    for i in range(rs.shape[0]):
+        k = _arc(work, k, L + rs[i], rt[i], BIG, rcost[i])
+    for y in range(L):
+        k = _arc(work, k, y, L + y, room[y] - lo[y], 0.0)
+        if lo[y] > 0:
+            k = _arc(work, k, y, 2 * L + 2, lo[y], 0.0)
+            need += lo[y]
+        if here[y] + lo[y] > 0:
+            k = _arc(work, k, 2 * L + 1, L + y, here[y] + lo[y], 0.0)
+        agents += here[y]
+        if ends[y]:
+            k = _arc(work, k, L + y, 2 * L, BIG, 0.0)
+        if spare > 0 and harmed[y]:
+            k = _arc(work, k, L + y, 2 * L + 3, BIG, 0.0)
+    k = _arc(work, k, 2 * L, 2 * L + 2, agents, 0.0)
+    if spare > 0:
+        k = _arc(work, k, 2 * L + 3, 2 * L, spare, 0.0)
+    return _least_cost_flow(work, 2 * L + 4, 2 * L + 1, 2 * L + 2, need + agents, cutoff)
+
+
+@njit(cache=True)
 def _ending_flow(L: int, rs: np.ndarray, rt: np.ndarray, rcost: np.ndarray, room: np.ndarray, lo: np.ndarray,
                  ends: np.ndarray, here: np.ndarray, harmed: np.ndarray, spare: int) -> float:
     """The least cost of moves (routes rs -> rt at rcost, each entering its target once) after which location y has
@@ -161,65 +205,30 @@ def _ending_flow(L: int, rs: np.ndarray, rt: np.ndarray, rcost: np.ndarray, room
     Nodes: y entered (y) and y left (L + y), the agents' end (2L), source (2L + 1), sink (2L + 2); an entry bound
     lo[y] becomes a demand lo[y] at y entered and a supply lo[y] at y left. With `spare`, at most that many agents
     end instead where harmed[y] (damaged: through a node of their own, 2L + 3)."""
-    R = rs.shape[0]
-    m = R + 5 * L + 2
-    tail = np.empty(m, np.int64)
-    head = np.empty(m, np.int64)
-    cap = np.empty(m, np.int64)
-    cost = np.zeros(m)
-    k = 0
-    need = 0
-    agents = 0
-    for i in range(R):
-        tail[k] = L + rs[i]
-        head[k] = rt[i]
-        cap[k] = BIG
-        cost[k] = rcost[i]
-        k += 1
-    for y in range(L):
-        tail[k] = y
-        head[k] = L + y
-        cap[k] = room[y] - lo[y]
-        k += 1
-        if lo[y] > 0:
-            tail[k] = y
-            head[k] = 2 * L + 2
-            cap[k] = lo[y]
-            k += 1
-            need += lo[y]
-        if here[y] + lo[y] > 0:
-            tail[k] = 2 * L + 1
-            head[k] = L + y
-            cap[k] = here[y] + lo[y]
-            k += 1
-        agents += here[y]
-        if ends[y]:
-            tail[k] = L + y
-            head[k] = 2 * L
-            cap[k] = BIG
-            k += 1
-        if spare > 0 and harmed[y]:
-            tail[k] = L + y
-            head[k] = 2 * L + 3
-            cap[k] = BIG
-            k += 1
-    tail[k] = 2 * L
-    head[k] = 2 * L + 2
-    cap[k] = agents
-    k += 1
-    if spare > 0:
-        tail[k] = 2 * L + 3
-        head[k] = 2 * L
-        cap[k] = spare
-        k += 1
-    return _least_cost_flow(2 * L + 4, tail[:k], head[:k], cap[:k], cost[:k], 2 * L + 1, 2 * L + 2, need + agents)
+    return _flow_in(_workspace(L, rs.shape[0]), L, rs, rt, rcost, room, lo, ends, here, harmed, spare, math.inf)
+
+
+@njit(cache=True)
+def _cheapest(cheap: np.ndarray, best: float) -> int:
+    """The first union of the least cheap bound below `best` (-1 if none), taken out (its bound made math.inf):
+    taken one by one, the unions come in the order of a stable sort of their bounds, and each costs a pass over
+    them (the few solved before the bound reaches the best flow; a sort of all of them cost 29 us of 754)."""
+    i = -1
+    v = best
+    for j in range(cheap.shape[0]):
+        if cheap[j] < v:
+            v = cheap[j]
+            i = j
+    if i >= 0:
+        cheap[i] = math.inf
+    return i
 
 
 @njit(cache=True)
 def ending_flows(L: int, rs: np.ndarray, rt: np.ndarray, rcost: np.ndarray, room: np.ndarray, alpha: np.ndarray,
                  beta: np.ndarray, done_lo: np.ndarray, done_ends: np.ndarray, done_possible: bool, unions: np.ndarray,
                  union_size: np.ndarray, succ: np.ndarray, here: np.ndarray, harmed: np.ndarray,
-                 done_harmed: np.ndarray, spare: int, above: float) -> tuple[float, float]:
+                 done_harmed: np.ndarray, spare: int, above: float, work: tuple) -> tuple[float, float]:
     """(done, stuck): lower bounds on the least cost of the flows (`_ending_flow`) that end the mission done
     (entries at least done_lo, the agents ending where done_ends) and stuck (for each candidate union F of the
     places the agents may end next to, given as bit masks with the fewest end places that make it: every place of F,
@@ -233,7 +242,9 @@ def ending_flows(L: int, rs: np.ndarray, rt: np.ndarray, rcost: np.ndarray, room
     of some group leads into F, `spare` where harmed), followed by a move out of it, at least beta); the candidates
     are solved in the order of it, no further than the best flow found (the stuck bound is then exact, or `above`
     where it is more: the caller takes the least of the two), and done only if its cheap bound is below the stuck
-    one (else the cheap bound is returned: min(done, stuck) is the same)."""
+    one (else the cheap bound is returned: min(done, stuck) is the same). A stuck flow stops as soon as its cost is
+    sure to reach the best found (`_least_cost_flow`'s cutoff: it would not be taken); `work` holds the flows'
+    arrays (`_workspace`)."""
     agents = 0
     for y in range(L):
         agents += here[y]
@@ -268,15 +279,14 @@ def ending_flows(L: int, rs: np.ndarray, rt: np.ndarray, rcost: np.ndarray, room
                     if x > 0:
                         v += x * beta[y]
         cheap[i] = v
-    order = np.argsort(cheap, kind="mergesort")
     best = above
     lo = np.zeros(L, np.int64)
     ends = np.zeros(L, np.bool_)
     seen = np.empty(n, np.int64)
     nseen = 0
-    for t in range(n):
-        i = order[t]
-        if cheap[i] >= best:
+    while True:
+        i = _cheapest(cheap, best)
+        if i < 0:
             break
         f = unions[i] | full
         dup = False
@@ -299,7 +309,7 @@ def ending_flows(L: int, rs: np.ndarray, rt: np.ndarray, rcost: np.ndarray, room
             lo[x] = room[x] if (f >> x) & 1 else 0
         if not anywhere and spare == 0:
             continue
-        v = _ending_flow(L, rs, rt, rcost, room, lo, ends, here, harmed, spare)
+        v = _flow_in(work, L, rs, rt, rcost, room, lo, ends, here, harmed, spare, best)
         if v < best:
             best = v
     done = math.inf
@@ -308,7 +318,7 @@ def ending_flows(L: int, rs: np.ndarray, rt: np.ndarray, rcost: np.ndarray, room
         for y in range(L):
             done += done_lo[y] * alpha[y]
         if done < best:
-            done = _ending_flow(L, rs, rt, rcost, room, done_lo, done_ends, here, done_harmed, spare)
+            done = _flow_in(work, L, rs, rt, rcost, room, done_lo, done_ends, here, done_harmed, spare, math.inf)
     return done, best
 
 
@@ -337,6 +347,7 @@ def ending_bounds(L: int, rs: np.ndarray, rt: np.ndarray, rcost: np.ndarray, sta
     for y in range(L):
         agents += here[y]
     out = np.empty((most_spare + 1, 2))
+    work = _workspace(L, rs.shape[0])
     for m in range(most_spare + 1):
         if m > agents:
             out[m, 0] = out[m - 1, 0]
@@ -345,7 +356,7 @@ def ending_bounds(L: int, rs: np.ndarray, rt: np.ndarray, rcost: np.ndarray, sta
         # with agents damaged, only below the bound with fewer: the caller's fewer[m] is made non-increasing
         above = math.inf if m == 0 else min(out[m - 1, 0], out[m - 1, 1])
         d, b = ending_flows(L, rs, rt, rcost, room, alpha, beta, lo, done_ends, possible, unions, union_size, succ,
-                            here, harmed, done_harmed, m, above)
+                            here, harmed, done_harmed, m, above, work)
         out[m, 0] = d
         out[m, 1] = b
     return out

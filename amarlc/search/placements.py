@@ -112,8 +112,10 @@ def _least_cost_flow(work: tuple, nodes: int, source: int, sink: int, need: int,
     not fit): successive shortest paths (Bellman-Ford with a queue on the residual network; the costs are
     non-negative, so no negative cycle ever forms). The networks are tiny (two nodes a location), a few dozen
     augmentations. Stops early with math.inf once the cost is sure to reach `cutoff` (the caller keeps only a cost
-    below it): the successive shortest paths' costs never decrease, so every unit still to send costs at least
-    the shortest path found now, and the cost so far plus that many times it is a lower bound on the least cost."""
+    below it): where the sink's arcs can take `need` and no more (as `_flow_in`'s), each is filled in the end,
+    every unit still to send enters the sink by one not yet full (its flow never falls: a shortest path does not
+    pass through the sink), and the successive shortest paths' distances to every node never decrease, so the
+    cost so far plus each such arc's room times the shortest distance to its tail now is a lower bound."""
     to, rc, cs, first = work[0], work[1], work[2], work[4]
     nxt, dist, prev, inq, queue = work[3], work[5], work[6], work[7], work[8]
     flow = 0
@@ -123,13 +125,12 @@ def _least_cost_flow(work: tuple, nodes: int, source: int, sink: int, need: int,
         prev[:nodes] = -1
         dist[source] = 0.0
         qh = 0
-        qt = 0
-        queue[qt] = source
-        qt = (qt + 1) % (nodes + 1)
+        qt = 1
+        queue[0] = source
         inq[source] = True
         while qh != qt:
             u = queue[qh]
-            qh = (qh + 1) % (nodes + 1)
+            qh = 0 if qh == nodes else qh + 1  # a ring of nodes + 1 (no division: it cost more than the rest)
             inq[u] = False
             a = first[u]
             while a >= 0:
@@ -142,12 +143,21 @@ def _least_cost_flow(work: tuple, nodes: int, source: int, sink: int, need: int,
                         if not inq[v]:
                             inq[v] = True
                             queue[qt] = v
-                            qt = (qt + 1) % (nodes + 1)
+                            qt = 0 if qt == nodes else qt + 1
                 a = nxt[a]
         if dist[sink] == math.inf:
             return math.inf
-        if total + (need - flow) * dist[sink] >= cutoff:
-            return math.inf
+        if cutoff < math.inf:
+            # every unit left enters the sink by an arc not yet full (all of them are filled in the end: their
+            # capacities add up to `need`), along a path that costs at least the shortest to that arc's tail now
+            rest = total
+            a = first[sink]
+            while a >= 0:
+                if rc[a ^ 1] > 0:
+                    rest += rc[a ^ 1] * dist[to[a]]
+                a = nxt[a]
+            if rest >= cutoff:
+                return math.inf
         f = need - flow
         v = sink
         while v != source:
@@ -225,46 +235,28 @@ def _cheapest(cheap: np.ndarray, best: float) -> int:
 
 
 @njit(cache=True)
-def ending_flows(L: int, rs: np.ndarray, rt: np.ndarray, rcost: np.ndarray, room: np.ndarray, alpha: np.ndarray,
-                 beta: np.ndarray, done_lo: np.ndarray, done_ends: np.ndarray, done_possible: bool, unions: np.ndarray,
-                 union_size: np.ndarray, succ: np.ndarray, here: np.ndarray, harmed: np.ndarray,
-                 done_harmed: np.ndarray, spare: int, above: float, work: tuple) -> tuple[float, float]:
-    """(done, stuck): lower bounds on the least cost of the flows (`_ending_flow`) that end the mission done
-    (entries at least done_lo, the agents ending where done_ends) and stuck (for each candidate union F of the
-    places the agents may end next to, given as bit masks with the fewest end places that make it: every place of F,
-    and of those already at their caps, entered up to its cap; the agents ending where, for some group, every route
-    leads into F; the least over the unions). A union needing more end places than there are agents is skipped.
-    With `spare`, at most that many agents end instead where harmed (for done: where done_harmed, damaged), the union
-    made by the others. math.inf where none is possible.
-
-    Each candidate has a cheap bound first (every entry at least alpha of its place; in a place of F with no route
-    into F, each entry, and each agent there now, but the agents that may end there (all of them where every route
-    of some group leads into F, `spare` where harmed), followed by a move out of it, at least beta); the candidates
-    are solved in the order of it, no further than the best flow found (the stuck bound is then exact, or `above`
-    where it is more: the caller takes the least of the two), and done only if its cheap bound is below the stuck
-    one (else the cheap bound is returned: min(done, stuck) is the same). A stuck flow stops as soon as its cost is
-    sure to reach the best found (`_least_cost_flow`'s cutoff: it would not be taken); `work` holds the flows'
-    arrays (`_workspace`)."""
+def _cheap_bounds(L: int, room: np.ndarray, alpha: np.ndarray, beta: np.ndarray, unions: np.ndarray,
+                  union_size: np.ndarray, succ: np.ndarray, here: np.ndarray, harmed: np.ndarray, full: int,
+                  most_spare: int) -> np.ndarray:
+    """Row m, union i: `ending_flows`' cheap bound of union i with spare = m (math.inf where it needs more end
+    places than the agents less m), every row in one pass over the unions: the rows differ only in the harmed
+    places of F with no route into F where not every agent may end, whose terms row m > 0 takes back (exactly,
+    where the costs are integral; else within rounding, which moves only where the search for the best flow
+    stops, not the flow it finds)."""
     agents = 0
     for y in range(L):
         agents += here[y]
-    full = 0
-    for y in range(L):
-        if room[y] == 0:
-            full |= 1 << y
     n = unions.shape[0]
     G = succ.shape[0]
     out_any = np.zeros(L, np.int64)
     for y in range(L):
         for g in range(G):
             out_any[y] |= succ[g, y]
-    cheap = np.empty(n)
+    cheap = np.empty((most_spare + 1, n))
     for i in range(n):
-        if union_size[i] > agents - spare:
-            cheap[i] = math.inf
-            continue
         f = unions[i] | full
         v = 0.0
+        closed = 0  # the harmed places of F with no route into F where not every agent may end: spare ones may
         for y in range(L):
             if (f >> y) & 1:
                 v += room[y] * alpha[y]
@@ -273,12 +265,45 @@ def ending_flows(L: int, rs: np.ndarray, rt: np.ndarray, rcost: np.ndarray, room
                     for g in range(G):
                         if succ[g, y] & ~f == 0:
                             ends_here = agents
-                    if spare > 0 and harmed[y]:
-                        ends_here = min(agents, ends_here + spare)
+                    if harmed[y] and ends_here < agents:
+                        closed |= 1 << y
                     x = room[y] + here[y] - ends_here
                     if x > 0:
                         v += x * beta[y]
-        cheap[i] = v
+        cheap[0, i] = math.inf if union_size[i] > agents else v
+        for m in range(1, most_spare + 1):
+            w = v
+            for y in range(L):
+                if (closed >> y) & 1:
+                    x = room[y] + here[y]
+                    w -= max(0, x) * beta[y] - max(0, x - min(agents, m)) * beta[y]
+            cheap[m, i] = math.inf if union_size[i] > agents - m else w
+    return cheap
+
+
+@njit(cache=True)
+def ending_flows(L: int, rs: np.ndarray, rt: np.ndarray, rcost: np.ndarray, room: np.ndarray, alpha: np.ndarray,
+                 done_lo: np.ndarray, done_ends: np.ndarray, done_possible: bool, unions: np.ndarray, full: int,
+                 cheap: np.ndarray, succ: np.ndarray, here: np.ndarray, harmed: np.ndarray, done_harmed: np.ndarray,
+                 spare: int, above: float, work: tuple) -> tuple[float, float]:
+    """(done, stuck): lower bounds on the least cost of the flows (`_ending_flow`) that end the mission done
+    (entries at least done_lo, the agents ending where done_ends) and stuck (for each candidate union F of the
+    places the agents may end next to, given as bit masks with the fewest end places that make it, with `full`,
+    the places already at their caps: every place of F entered up to its cap; the agents ending where, for some
+    group, every route leads into F; the least over the unions). A union needing more end places than there are
+    agents is skipped. With `spare`, at most that many agents end instead where harmed (for done: where
+    done_harmed, damaged), the union made by the others. math.inf where none is possible.
+
+    Each candidate has a cheap bound first (`cheap`, from `_cheap_bounds`: every entry at least alpha of its place;
+    in a place of F with no route into F, each entry, and each agent there now, but the agents that may end there
+    (all of them where every route of some group leads into F, `spare` where harmed), followed by a move out of it,
+    at least beta); the candidates are solved in the order of it, no further than the best flow found (the stuck
+    bound is then exact, or `above` where it is more: the caller takes the least of the two), and done only if its
+    cheap bound is below the stuck one (else the cheap bound is returned: min(done, stuck) is the same). A stuck
+    flow stops as soon as its cost is sure to reach the best found (`_least_cost_flow`'s cutoff: it would not be
+    taken); `work` holds the flows' arrays (`_workspace`); `cheap` is used up (its entries made math.inf)."""
+    n = unions.shape[0]
+    G = succ.shape[0]
     best = above
     lo = np.zeros(L, np.int64)
     ends = np.zeros(L, np.bool_)
@@ -346,6 +371,11 @@ def ending_bounds(L: int, rs: np.ndarray, rt: np.ndarray, rcost: np.ndarray, sta
     agents = 0
     for y in range(L):
         agents += here[y]
+    full = 0
+    for y in range(L):
+        if room[y] == 0:
+            full |= 1 << y
+    cheap = _cheap_bounds(L, room, alpha, beta, unions, union_size, succ, here, harmed, full, most_spare)
     out = np.empty((most_spare + 1, 2))
     work = _workspace(L, rs.shape[0])
     for m in range(most_spare + 1):
@@ -355,7 +385,7 @@ def ending_bounds(L: int, rs: np.ndarray, rt: np.ndarray, rcost: np.ndarray, sta
             continue
         # with agents damaged, only below the bound with fewer: the caller's fewer[m] is made non-increasing
         above = math.inf if m == 0 else min(out[m - 1, 0], out[m - 1, 1])
-        d, b = ending_flows(L, rs, rt, rcost, room, alpha, beta, lo, done_ends, possible, unions, union_size, succ,
+        d, b = ending_flows(L, rs, rt, rcost, room, alpha, lo, done_ends, possible, unions, full, cheap[m], succ,
                             here, harmed, done_harmed, m, above, work)
         out[m, 0] = d
         out[m, 1] = b

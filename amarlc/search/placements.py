@@ -75,6 +75,17 @@ def anywhere(rows: np.ndarray, ends: np.ndarray, alone: np.ndarray, w: np.ndarra
 
 
 BIG = 1 << 40  # an unbounded capacity (an uncapped location's room)
+_DEBRUIJN = 0x03F79D71B4CB0A89  # a de Bruijn sequence: (a power of two times it) >> 58 differs for each power
+_DEBRUIJN_BIT = np.zeros(64, np.int64)
+for _b in range(63):
+    _DEBRUIJN_BIT[((((1 << _b) * _DEBRUIJN) & ((1 << 64) - 1)) >> 58) & 63] = _b
+
+
+@njit(cache=True)
+def _lowest(b: int) -> int:
+    """The index of b's lowest set bit (b > 0, below bit 63), without a loop over the bits: the product wraps
+    around 64 bits as unsigned arithmetic would (numba's int64 multiplication does not trap)."""
+    return _DEBRUIJN_BIT[(((b & -b) * _DEBRUIJN) >> 58) & 63]
 
 
 @njit(cache=True)
@@ -145,19 +156,17 @@ def _least_cost_flow(work: tuple, nodes: int, source: int, sink: int, need: int,
                             queue[qt] = v
                             qt = 0 if qt == nodes else qt + 1
                 a = nxt[a]
-        if dist[sink] == math.inf:
+        # every unit left enters the sink by an arc not yet full (all of them are filled in the end: their
+        # capacities add up to `need`), along a path that costs at least the shortest to that arc's tail now (and
+        # a tail out of reach now stays so: the flow does not fit)
+        rest = total
+        a = first[sink]
+        while a >= 0:
+            if rc[a ^ 1] > 0:
+                rest += rc[a ^ 1] * dist[to[a]]
+            a = nxt[a]
+        if rest >= cutoff or rest == math.inf:
             return math.inf
-        if cutoff < math.inf:
-            # every unit left enters the sink by an arc not yet full (all of them are filled in the end: their
-            # capacities add up to `need`), along a path that costs at least the shortest to that arc's tail now
-            rest = total
-            a = first[sink]
-            while a >= 0:
-                if rc[a ^ 1] > 0:
-                    rest += rc[a ^ 1] * dist[to[a]]
-                a = nxt[a]
-            if rest >= cutoff:
-                return math.inf
         f = need - flow
         v = sink
         while v != source:
@@ -253,30 +262,35 @@ def _cheap_bounds(L: int, room: np.ndarray, alpha: np.ndarray, beta: np.ndarray,
         for g in range(G):
             out_any[y] |= succ[g, y]
     cheap = np.empty((most_spare + 1, n))
+    low_bits = (1 << L) - 1
     for i in range(n):
         f = unions[i] | full
         v = 0.0
         closed = 0  # the harmed places of F with no route into F where not every agent may end: spare ones may
-        for y in range(L):
-            if (f >> y) & 1:
-                v += room[y] * alpha[y]
-                if out_any[y] & f == 0:
-                    ends_here = 0
-                    for g in range(G):
-                        if succ[g, y] & ~f == 0:
-                            ends_here = agents
-                    if harmed[y] and ends_here < agents:
-                        closed |= 1 << y
-                    x = room[y] + here[y] - ends_here
-                    if x > 0:
-                        v += x * beta[y]
+        b = f & low_bits
+        while b != 0:  # the places of F, lowest first
+            y = _lowest(b)
+            b &= b - 1
+            v += room[y] * alpha[y]
+            if out_any[y] & f == 0:
+                ends_here = 0
+                for g in range(G):
+                    if succ[g, y] & ~f == 0:
+                        ends_here = agents
+                if harmed[y] and ends_here < agents:
+                    closed |= 1 << y
+                x = room[y] + here[y] - ends_here
+                if x > 0:
+                    v += x * beta[y]
         cheap[0, i] = math.inf if union_size[i] > agents else v
         for m in range(1, most_spare + 1):
             w = v
-            for y in range(L):
-                if (closed >> y) & 1:
-                    x = room[y] + here[y]
-                    w -= max(0, x) * beta[y] - max(0, x - min(agents, m)) * beta[y]
+            c = closed
+            while c != 0:
+                y = _lowest(c)
+                c &= c - 1
+                x = room[y] + here[y]
+                w -= max(0, x) * beta[y] - max(0, x - min(agents, m)) * beta[y]
             cheap[m, i] = math.inf if union_size[i] > agents - m else w
     return cheap
 

@@ -91,30 +91,53 @@ def _lowest(b: int) -> int:
 @njit(cache=True)
 def _workspace(L: int, R: int) -> tuple:
     """The arrays of one flow (`_ending_flow`) on a network of L locations and R routes, allocated once a call of
-    `ending_bounds` and reused by every flow it solves: the residual network (arcs and their reverses, adjacency as
-    linked lists) and the shortest paths' labels and queue."""
-    m = 2 * (R + 5 * L + 2)
+    `ending_bounds` and reused by every flow it solves: the arcs as listed (tail, head, capacity, cost), the
+    residual network (every arc and its reverse, grouped by tail: a node's arcs are start[u] to start[u + 1], and
+    rev[e] is e's reverse), and the shortest paths' labels and queue."""
+    m = R + 5 * L + 2
     nodes = 2 * L + 4
-    return (np.empty(m, np.int64), np.empty(m, np.int64), np.empty(m, np.float64), np.empty(m, np.int64),
-            np.empty(nodes, np.int64), np.empty(nodes), np.empty(nodes, np.int64), np.zeros(nodes, np.bool_),
-            np.empty(nodes + 1, np.int64))
+    return (np.empty(m, np.int64), np.empty(m, np.int64), np.empty(m, np.int64), np.empty(m),
+            np.empty(2 * m, np.int64), np.empty(2 * m, np.int64), np.empty(2 * m), np.empty(2 * m, np.int64),
+            np.empty(nodes + 1, np.int64), np.empty(nodes + 1, np.int64),
+            np.empty(nodes), np.empty(nodes, np.int64), np.zeros(nodes, np.bool_), np.empty(nodes + 1, np.int64))
 
 
 @njit(cache=True)
 def _arc(work: tuple, k: int, tail: int, head: int, cap: int, cost: float) -> int:
-    """Adds the arc tail -> head (and its reverse, 2k + 1) to the residual network; the next arc's number."""
-    to, rc, cs, nxt, first = work[0], work[1], work[2], work[3], work[4]
-    to[2 * k] = head
-    rc[2 * k] = cap
-    cs[2 * k] = cost
-    nxt[2 * k] = first[tail]
-    first[tail] = 2 * k
-    to[2 * k + 1] = tail
-    rc[2 * k + 1] = 0
-    cs[2 * k + 1] = -cost
-    nxt[2 * k + 1] = first[head]
-    first[head] = 2 * k + 1
+    """Lists the arc tail -> head as arc k of the network; the next arc's number."""
+    work[0][k] = tail
+    work[1][k] = head
+    work[2][k] = cap
+    work[3][k] = cost
     return k + 1
+
+
+@njit(cache=True)
+def _residual(work: tuple, nodes: int, k: int) -> None:
+    """The residual network of the k arcs listed, grouped by tail (a counting sort: the shortest paths then read a
+    node's arcs in a row, not along a linked list)."""
+    tail, head, cap, cost = work[0], work[1], work[2], work[3]
+    to, rc, cs, rev, start, pos = work[4], work[5], work[6], work[7], work[8], work[9]
+    start[:nodes + 1] = 0
+    for i in range(k):
+        start[tail[i] + 1] += 1
+        start[head[i] + 1] += 1
+    for u in range(nodes):
+        start[u + 1] += start[u]
+    pos[:nodes] = start[:nodes]
+    for i in range(k):
+        e = pos[tail[i]]
+        pos[tail[i]] += 1
+        r = pos[head[i]]
+        pos[head[i]] += 1
+        to[e] = head[i]
+        rc[e] = cap[i]
+        cs[e] = cost[i]
+        rev[e] = r
+        to[r] = tail[i]
+        rc[r] = 0
+        cs[r] = -cost[i]
+        rev[r] = e
 
 
 @njit(cache=True)
@@ -127,13 +150,12 @@ def _least_cost_flow(work: tuple, nodes: int, source: int, sink: int, need: int,
     every unit still to send enters the sink by one not yet full (its flow never falls: a shortest path does not
     pass through the sink), and the successive shortest paths' distances to every node never decrease, so the
     cost so far plus each such arc's room times the shortest distance to its tail now is a lower bound."""
-    to, rc, cs, first = work[0], work[1], work[2], work[4]
-    nxt, dist, prev, inq, queue = work[3], work[5], work[6], work[7], work[8]
+    to, rc, cs, rev, start = work[4], work[5], work[6], work[7], work[8]
+    dist, prev, inq, queue = work[10], work[11], work[12], work[13]
     flow = 0
     total = 0.0
     while flow < need:
         dist[:nodes] = math.inf
-        prev[:nodes] = -1
         dist[source] = 0.0
         qh = 0
         qt = 1
@@ -143,11 +165,11 @@ def _least_cost_flow(work: tuple, nodes: int, source: int, sink: int, need: int,
             u = queue[qh]
             qh = 0 if qh == nodes else qh + 1  # a ring of nodes + 1 (no division: it cost more than the rest)
             inq[u] = False
-            a = first[u]
-            while a >= 0:
+            du = dist[u]
+            for a in range(start[u], start[u + 1]):
                 if rc[a] > 0:
                     v = to[a]
-                    dv = dist[u] + cs[a]
+                    dv = du + cs[a]
                     if dv < dist[v] - 1e-12:
                         dist[v] = dv
                         prev[v] = a
@@ -155,16 +177,13 @@ def _least_cost_flow(work: tuple, nodes: int, source: int, sink: int, need: int,
                             inq[v] = True
                             queue[qt] = v
                             qt = 0 if qt == nodes else qt + 1
-                a = nxt[a]
         # every unit left enters the sink by an arc not yet full (all of them are filled in the end: their
         # capacities add up to `need`), along a path that costs at least the shortest to that arc's tail now (and
         # a tail out of reach now stays so: the flow does not fit)
         rest = total
-        a = first[sink]
-        while a >= 0:
-            if rc[a ^ 1] > 0:
-                rest += rc[a ^ 1] * dist[to[a]]
-            a = nxt[a]
+        for a in range(start[sink], start[sink + 1]):
+            if rc[rev[a]] > 0:
+                rest += rc[rev[a]] * dist[to[a]]
         if rest >= cutoff or rest == math.inf:
             return math.inf
         f = need - flow
@@ -173,13 +192,13 @@ def _least_cost_flow(work: tuple, nodes: int, source: int, sink: int, need: int,
             a = prev[v]
             if rc[a] < f:
                 f = rc[a]
-            v = to[a ^ 1]
+            v = to[rev[a]]
         v = sink
         while v != source:
             a = prev[v]
             rc[a] -= f
-            rc[a ^ 1] += f
-            v = to[a ^ 1]
+            rc[rev[a]] += f
+            v = to[rev[a]]
         flow += f
         total += f * dist[sink]
     return total
@@ -190,8 +209,6 @@ def _flow_in(work: tuple, L: int, rs: np.ndarray, rt: np.ndarray, rcost: np.ndar
              lo: np.ndarray, ends: np.ndarray, here: np.ndarray, harmed: np.ndarray, spare: int,
              cutoff: float) -> float:
     """`_ending_flow` on the arrays of `work` (`_workspace`), math.inf where its cost reaches `cutoff`."""
-    first = work[4]
-    first[:2 * L + 4] = -1
     k = 0
     need = 0
     agents = 0
@@ -212,6 +229,7 @@ def _flow_in(work: tuple, L: int, rs: np.ndarray, rt: np.ndarray, rcost: np.ndar
     k = _arc(work, k, 2 * L, 2 * L + 2, agents, 0.0)
     if spare > 0:
         k = _arc(work, k, 2 * L + 3, 2 * L, spare, 0.0)
+    _residual(work, 2 * L + 4, k)
     return _least_cost_flow(work, 2 * L + 4, 2 * L + 1, 2 * L + 2, need + agents, cutoff)
 
 

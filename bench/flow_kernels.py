@@ -6,6 +6,7 @@ locations), each call's arguments recorded; then a sample of them timed again, C
     python bench/flow_kernels.py                          # 12 points x 6 robots, 3,000 calls
     python bench/flow_kernels.py --points 8 --robots 4 --sample 1000 --save /tmp/calls.pkl
     python bench/flow_kernels.py --load /tmp/calls.pkl    # time a saved sample only (no search)
+    python bench/flow_kernels.py --search-only            # R2's search alone, no call recorded (its CPU time)
 
 The sample is the same whatever the kernels' code as long as their values are (the search's path depends on
 nothing else), so runs of the code before (PYTHONPATH=<an old worktree>) and after time the same calls; --save
@@ -34,8 +35,9 @@ from amarlc.search.engine import requirement_formula  # noqa: E402
 from bench.scale import damage_family  # noqa: E402
 
 
-def record(points: int, robots: int, budget: int) -> tuple[list[tuple], float, str]:
-    """Every call's arguments of R2's search (flows for the whole team), the search's CPU seconds and outcome."""
+def record(points: int, robots: int, budget: int, keep: bool = True) -> tuple[list[tuple], float, str]:
+    """Every call's arguments of R2's search (flows for the whole team; none unless `keep`), the search's CPU
+    seconds and outcome."""
     calls: list[tuple] = []
     kernel = placements.ending_bounds
 
@@ -50,7 +52,7 @@ def record(points: int, robots: int, budget: int) -> tuple[list[tuple], float, s
     st = Stochastic(problem, problem.encoded)
     f = requirement_formula(next(r for r in prepared.mission.requirements if r.id == "R2"))
     flow_size, damage.FLOW_SIZE = damage.FLOW_SIZE, len(problem.agents) * len(problem.locations)
-    placements.ending_bounds = recording
+    placements.ending_bounds = recording if keep else kernel
     try:
         objective = st.cost(f.structure, f.target)
         start = time.process_time()
@@ -86,9 +88,15 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--save", type=Path, help="keep the sample and its answers here (a pickle)")
     ap.add_argument("--load", type=Path, help="time this saved sample instead of searching")
+    ap.add_argument("--search-only", action="store_true", help="time R2's search alone (no call recorded)")
     args = ap.parse_args()
     print(f"# bench/flow_kernels.py, load average {os.getloadavg()[0]:.1f}")
     expected = None
+    if args.search_only:
+        _, seconds, outcome = record(args.points, args.robots, args.budget, keep=False)
+        print(f"{args.points} x {args.robots}: R2 searched {outcome}, {seconds:.1f} s CPU")
+        print(f"# load average {os.getloadavg()[0]:.1f}")
+        return
     if args.load is not None:
         with args.load.open("rb") as fh:
             sample, expected = pickle.load(fh)

@@ -317,34 +317,49 @@ def _cheap_bounds(L: int, room: np.ndarray, alpha: np.ndarray, beta: np.ndarray,
 def ending_flows(L: int, rs: np.ndarray, rt: np.ndarray, rcost: np.ndarray, room: np.ndarray, alpha: np.ndarray,
                  done_lo: np.ndarray, done_ends: np.ndarray, done_possible: bool, unions: np.ndarray, full: int,
                  cheap: np.ndarray, succ: np.ndarray, here: np.ndarray, harmed: np.ndarray, done_harmed: np.ndarray,
-                 spare: int, above: float, work: tuple) -> tuple[float, float]:
-    """(done, stuck): lower bounds on the least cost of the flows (`_ending_flow`) that end the mission done
-    (entries at least done_lo, the agents ending where done_ends) and stuck (for each candidate union F of the
-    places the agents may end next to, given as bit masks with the fewest end places that make it, with `full`,
-    the places already at their caps: every place of F entered up to its cap; the agents ending where, for some
-    group, every route leads into F; the least over the unions). A union needing more end places than there are
-    agents is skipped. With `spare`, at most that many agents end instead where harmed (for done: where
-    done_harmed, damaged), the union made by the others. math.inf where none is possible.
+                 spare: int, above: float, work: tuple, first: int) -> tuple[float, float, int]:
+    """(done, stuck, the union of the least stuck flow): lower bounds on the least cost of the flows
+    (`_ending_flow`) that end the mission done (entries at least done_lo, the agents ending where done_ends) and
+    stuck (for each candidate union F of the places the agents may end next to, given as bit masks with the fewest
+    end places that make it, with `full`, the places already at their caps: every place of F entered up to its cap;
+    the agents ending where, for some group, every route leads into F; the least over the unions). A union needing
+    more end places than there are agents is skipped. With `spare`, at most that many agents end instead where
+    harmed (for done: where done_harmed, damaged), the union made by the others. math.inf where none is possible.
 
     Each candidate has a cheap bound first (`cheap`, from `_cheap_bounds`: every entry at least alpha of its place;
     in a place of F with no route into F, each entry, and each agent there now, but the agents that may end there
     (all of them where every route of some group leads into F, `spare` where harmed), followed by a move out of it,
     at least beta); the candidates are solved in the order of it, no further than the best flow found (the stuck
     bound is then exact, or `above` where it is more: the caller takes the least of the two), and done only if its
-    cheap bound is below the stuck one (else the cheap bound is returned: min(done, stuck) is the same). A stuck
-    flow stops as soon as its cost is sure to reach the best found (`_least_cost_flow`'s cutoff: it would not be
-    taken); `work` holds the flows' arrays (`_workspace`); `cheap` is used up (its entries made math.inf)."""
+    cheap bound is below the stuck one (else the cheap bound is returned: min(done, stuck) is the same).
+
+    None of what follows changes the bound, only how soon it is found: the least over the unions does not depend
+    on the order they are solved in, and a union is left out only where its flow could not be below the best.
+    Union `first` (the best of the row before, -1: none) is solved before the others, and a stuck flow stops as
+    soon as its cost is sure to reach the best found (`_least_cost_flow`'s cutoff). A union whose agents cannot all
+    end is not solved: each ends where it may (or, `spare` of them, where harmed), either there now or after an
+    entry, at most the place's room of them. `work` holds the flows' arrays (`_workspace`); `cheap` is used up
+    (its entries made math.inf)."""
     n = unions.shape[0]
     G = succ.shape[0]
+    agents = 0
+    for y in range(L):
+        agents += here[y]
     best = above
     lo = np.zeros(L, np.int64)
     ends = np.zeros(L, np.bool_)
     seen = np.empty(n, np.int64)
     nseen = 0
+    found = first
     while True:
-        i = _cheapest(cheap, best)
-        if i < 0:
-            break
+        if first >= 0 and cheap[first] < best:
+            i = first  # solved first: the best union of the row before (a low `best` early stops the others soon)
+            cheap[i] = math.inf
+        else:
+            i = _cheapest(cheap, best)
+            if i < 0:
+                break
+        first = -1
         f = unions[i] | full
         dup = False
         for j in range(nseen):
@@ -356,6 +371,8 @@ def ending_flows(L: int, rs: np.ndarray, rt: np.ndarray, rcost: np.ndarray, room
         seen[nseen] = f
         nseen += 1
         anywhere = False
+        arrive = 0  # the most agents that can end where they may: those there now and the entries left there
+        hurt = 0  # and where harmed
         for x in range(L):
             ok = False
             for g in range(G):
@@ -364,11 +381,16 @@ def ending_flows(L: int, rs: np.ndarray, rt: np.ndarray, rcost: np.ndarray, room
             ends[x] = ok
             anywhere = anywhere or ok
             lo[x] = room[x] if (f >> x) & 1 else 0
-        if not anywhere and spare == 0:
-            continue
+            if ok:
+                arrive += here[x] + room[x]
+            elif harmed[x]:
+                hurt += here[x] + room[x]
+        if not anywhere and spare == 0 or arrive + min(spare, hurt) < agents:
+            continue  # the flow does not fit: every agent ends somewhere
         v = _flow_in(work, L, rs, rt, rcost, room, lo, ends, here, harmed, spare, best)
         if v < best:
             best = v
+            found = i
     done = math.inf
     if done_possible:
         done = 0.0
@@ -376,7 +398,7 @@ def ending_flows(L: int, rs: np.ndarray, rt: np.ndarray, rcost: np.ndarray, room
             done += done_lo[y] * alpha[y]
         if done < best:
             done = _flow_in(work, L, rs, rt, rcost, room, done_lo, done_ends, here, done_harmed, spare, math.inf)
-    return done, best
+    return done, best, found
 
 
 @njit(cache=True)
@@ -410,6 +432,7 @@ def ending_bounds(L: int, rs: np.ndarray, rt: np.ndarray, rcost: np.ndarray, sta
     cheap = _cheap_bounds(L, room, alpha, beta, unions, union_size, succ, here, harmed, full, most_spare)
     out = np.empty((most_spare + 1, 2))
     work = _workspace(L, rs.shape[0])
+    first = -1  # the union of the least stuck flow in the row before
     for m in range(most_spare + 1):
         if m > agents:
             out[m, 0] = out[m - 1, 0]
@@ -417,8 +440,8 @@ def ending_bounds(L: int, rs: np.ndarray, rt: np.ndarray, rcost: np.ndarray, sta
             continue
         # with agents damaged, only below the bound with fewer: the caller's fewer[m] is made non-increasing
         above = math.inf if m == 0 else min(out[m - 1, 0], out[m - 1, 1])
-        d, b = ending_flows(L, rs, rt, rcost, room, alpha, lo, done_ends, possible, unions, full, cheap[m], succ,
-                            here, harmed, done_harmed, m, above, work)
+        d, b, first = ending_flows(L, rs, rt, rcost, room, alpha, lo, done_ends, possible, unions, full, cheap[m],
+                                   succ, here, harmed, done_harmed, m, above, work, first)
         out[m, 0] = d
         out[m, 1] = b
     return out

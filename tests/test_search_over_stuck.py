@@ -184,9 +184,11 @@ def test_the_bound_where_the_agents_stand_is_below_storms_value_on_random_teams(
         for encoding in ("compact", "thesis"):
             st, states = _states(path, encoding)
             bound = st.over_bound("battery", standing=True)
+            cheap, _ = st.over_bound_parts("battery", standing=True)  # the search's heuristic with lazy flows
             for state, value in states():
-                _admissible(bound(state), value, state, (seed, encoding, path.read_text(),
-                                                         (folder / "random.domain").read_text()))
+                context = (seed, encoding, path.read_text(), (folder / "random.domain").read_text())
+                _admissible(bound(state), value, state, context)
+                _admissible(cheap(state), value, state, context)
                 checked += 1
     assert checked > 1000 and teams >= 3, (checked, teams)
 

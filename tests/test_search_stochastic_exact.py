@@ -114,7 +114,7 @@ def _graphs(tmp_path, seeds):
         objective = st.cost("battery", Atom("end"))
         budget = random.Random(seed).choice([40, 200, 5_000])
         if seed == "map A":  # a front's weighted sum: the probability of failing and the battery (as front.py's)
-            model, stuck, over = st.model, st.model.labels["stuck"], st.over_bounds("battery")
+            model, stuck, over = st.model, st.model.labels["stuck"], st.over_bounds("battery")[0]
 
             def reward(action, s, outcomes):
                 return 0.03 * model.reward("battery", action, s) + 0.75 * sum(p for p, t in outcomes if stuck(t))

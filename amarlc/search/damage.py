@@ -28,6 +28,9 @@ COMPILED_PLACEMENTS = 1_000  # over_bound's loops over this many placements or m
 SHORTLIST = 48  # placements over_bound weighs first where the agents stand (the cheapest wherever they stand)
 SPARE_FLOWS = 2  # over_bound's flows with at most this many agents damaged (beyond: only their damaging moves; the
 # binomial weight of three damage events is a few thousandths on the patrols)
+LAZY_FLOWS = False  # over_bounds: the flows as the search's refine (lazily, for the states about to be expanded)
+# instead of its heuristic. Off: on the patrols it refines 75-86 % of the states the search adds and takes 3-7 times
+# the rounds of LAO*, so it costs more than it saves (12 x 5: 35-55 s of CPU against 26-31 s; docs/encoding.md)
 FLOW_SIZE = 60  # over_bound's flows for teams of 2 or more agents with agents x locations at most this: one agent
 # closes the patrol without them (within 1,500 expansions, less than the compiled flows' import), and on the patrol
 # 12 x 6 (72) they cost 0.7 ms a state, R2's 20,000 expansions 64 s at load 2.5 (12 x 5: 0.3 ms, 23-53 s a row)
@@ -432,7 +435,8 @@ class Stochastic:
         target = self.target(f)
         self._transition_rewards(structure)
         if isinstance(f, Atom) and f.label == "end" and structure != "goal":
-            return Objective("cost", target, self.over_bounds(structure), structure)
+            heuristic, refine = self.over_bounds(structure)
+            return Objective("cost", target, heuristic, structure, refine=refine)
         if not self._relaxed(f):
             return Objective("cost", target, lambda s: 0.0, structure)
         from amarlc.search.engine import heuristic_table
@@ -622,8 +626,24 @@ class Stochastic:
         return None
 
     def over_bound(self, structure: str, standing: bool = False) -> Callable[[State], float]:
-        """A lower bound on the least expected `structure` until the mission is over (done or stuck), where
-        damage can end it early: the larger of (1) and (2) below, from phi(s) = min(D(s), B(s)).
+        """A lower bound on the least expected `structure` until the mission is over: `over_bound_parts`'s sharper
+        bound where it has one (the flows), else its cheap one."""
+        cheap, sharp = self.over_bound_parts(structure, standing)
+        return sharp if sharp is not None else cheap
+
+    def _flows_apply(self) -> bool:
+        """Whether over_bound's flow bounds are built where it weighs where the agents stand: teams of 2 or more
+        agents without `agents may stop`, agents x locations at most FLOW_SIZE."""
+        agents = len(self.problem.agents)
+        return "stop" not in self.model.actions and 2 <= agents and agents * len(self.problem.locations) <= FLOW_SIZE
+
+    def over_bound_parts(self, structure: str, standing: bool = False) \
+            -> tuple[Callable[[State], float], Callable[[State], float] | None]:
+        """Lower bounds on the least expected `structure` until the mission is over (done or stuck), where
+        damage can end it early: (cheap, sharp), cheap the larger of (1) and (2) below, from phi(s) = min(D(s),
+        B(s)), and sharp (None where the flows do not apply, `_flows_apply`) the same with the flow bounds (below);
+        sharp costs 0.04-0.5 ms a state on the bench's patrols, and a search may take it lazily
+        (`stochastic.Objective.refine`: only for a state about to be expanded, the larger of both).
 
         Why it is admissible (for every policy that ends the mission with probability 1; any other is worth
         infinity to Storm; an optimal policy is deterministic): along any run from s, at most K(s) moves can damage
@@ -650,8 +670,8 @@ class Stochastic:
         one's cost anywhere). With `agents may stop`, B = 0. Where the agents stand is weighed only with
         `standing` (the search's bound, `over_bounds`; the front's weighted sums take the bound without it, which
         is cheaper per state: a state's bound is then shared by every state with the same visits); with it, and
-        without `agents may stop`, D and B are the flow bounds of `_ending_flows` instead (D the larger of the
-        table and the flow), and phi_1, phi_2 of (2) too (with at most one, two agents ending damaged where a
+        without `agents may stop`, sharp's D and B are the flow bounds of `_ending_flows` instead (D the larger of
+        the table and the flow), and phi_1, phi_2 of (2) too (with at most one, two agents ending damaged where a
         damaging move leads; the done table where larger, which counts visits only and so holds with damage;
         phi_m beyond SPARE_FLOWS only its m damaging moves).
         (1) The damage-free run of the policy is followed to its t-th move with probability at least
@@ -673,7 +693,7 @@ class Stochastic:
         done_cond = self.problem.conditions.get("done")
         zero: Callable[[State], float] = lambda s: 0.0  # noqa: E731
         if done_cond is None or any(c < 0 for c in cost):
-            return zero
+            return zero, None
         table = heuristic_table(p, cost, done_cond)
         forbidden = forbidden_ends(done_cond)
         index = {n: i for i, n in enumerate(model.names)}
@@ -709,7 +729,7 @@ class Stochastic:
                 for _, _, agents in groups]
         cover, d = self._damage_cover(cap_of)
         if cover and cover[0][0] == "never":
-            return zero
+            return zero, None
         survive = 1.0 - d
         # the least the structure charges for a damaging move (its reward is paid whatever the outcome)
         cheapest = min((cost[k] for k, m in enumerate(p.moves) if m.attributes.damage > 0), default=0.0)
@@ -835,7 +855,15 @@ class Stochastic:
                                 if not any(uncapped[y] for y in succ[g][x])), default=math.inf) for g in placed)
             return math.inf  # no placement where they are all blocked
 
-        def bound(s: State) -> float:
+        flows = self._ending_flows(structure, cap_of, alpha, beta, succ, forbidden, done_cond) \
+            if standing and self._flows_apply() else None
+        # with the flows, only they weigh where the agents stand: the cheap bound's placements where they stand
+        # cost more than the flows (8 x 3: 3.6 s of 8.6 against 1.9 s for the flows), and the flows are sharper
+        weighs = standing and flows is None
+
+        def state_key(s: State, weigh: bool) -> tuple:
+            """What the bound reads of s: (the undamaged agents' groups, the visit counts, whether a damaged agent
+            stands where done is impossible, K(s), with `weigh` the undamaged agents per location, else ())."""
             placed: list[int] = []
             at: dict[int, int] = {}
             fatal = False
@@ -857,33 +885,49 @@ class Stochastic:
             for kind, y in cover:
                 cy = cap_of[y]
                 k += cy[1] - s[cy[0]] + (at.get(y, 0) if kind == "dep" else 0)
-            now = tuple(at.get(x, 0) for x in range(L)) if standing else ()
-            key = (tuple(placed), counts, fatal, k, now)
+            now = tuple(at.get(x, 0) for x in range(L)) if weigh else ()
+            return tuple(placed), counts, fatal, k, now
+
+        def cheap_of(s: State, key: tuple) -> float:
             v = bound_memo.get(key)
             if v is None:
-                v = bound_memo[key] = _bound(s, placed, counts, fatal, k, now)
+                v = bound_memo[key] = _bound(s, *key)
+            return v
+
+        def bound(s: State) -> float:
+            return cheap_of(s, state_key(s, weighs))
+
+        def sharp(s: State) -> float:
+            """The flow bound (`_flow_bound`), where no undamaged agent is left the cheap one (0: nothing moves).
+            The search takes the larger of it and `bound` (`stochastic._Graph.sharpen`)."""
+            key = state_key(s, True)
+            v = sharp_memo.get(key)
+            if v is None:
+                v = sharp_memo[key] = _flow_bound(s, *key, done_of(s, key[1], key[2])) if key[0] else \
+                    cheap_of(s, key[:4] + ((),))
             return v
 
         bound_memo: dict[tuple, float] = {}
-        flows = self._ending_flows(structure, cap_of, alpha, beta, succ, forbidden, done_cond) \
-            if standing and not may_stop and 2 <= len(p.agents) and len(p.agents) * L <= FLOW_SIZE else None
+        sharp_memo: dict[tuple, float] = {}
 
-        def _bound(s: State, placed: list[int], counts: tuple, fatal: bool, k: int, now: tuple[int, ...]) -> float:
+        def done_of(s: State, counts: tuple, fatal: bool) -> float:
             if fatal:
-                done = math.inf
-            else:
-                done = done_memo.get(counts)
-                if done is None:
-                    done = done_memo[counts] = self.table_value(table, s)
-            if flows is not None and placed:
-                return _flow_bound(s, placed, counts, fatal, k, now, done)
-            phi = min(done, blocking(s, tuple(placed), counts, 0, now))
+                return math.inf
+            done = done_memo.get(counts)
+            if done is None:
+                done = done_memo[counts] = self.table_value(table, s)
+            return done
+
+        def _bound(s: State, placed: tuple[int, ...], counts: tuple, fatal: bool, k: int,
+                   now: tuple[int, ...]) -> float:
+            done = done_of(s, counts, fatal)
+            phi = min(done, blocking(s, placed, counts, 0, now))
             if phi == 0.0:
                 return 0.0
             # fewer[m]: a least cost of a run from s on which m more agents are damaged (at least m damaging moves;
             # done, or the other undamaged agents stuck, where the agents stand not counted: the same for every
             # state with these visits), made non-increasing in m
-            key = (tuple(placed), counts, fatal)
+            key = (placed, counts, fatal)
             others = damaged_ends.get(key)
             if others is None:
                 others = []
@@ -895,8 +939,8 @@ class Stochastic:
                 damaged_ends[key] = others
             return _combined(phi, others, k)
 
-        def _flow_bound(s: State, placed: list[int], counts: tuple, fatal: bool, k: int, now: tuple[int, ...],
-                        done: float) -> float:
+        def _flow_bound(s: State, placed: tuple[int, ...], counts: tuple, fatal: bool, k: int,
+                        now: tuple[int, ...], done: float) -> float:
             """_bound with the flow bounds (`_ending_flows`) in place of B: phi from the damage-free flows (and the
             done table), fewer[m] for m up to SPARE_FLOWS from the flows in which at most m agents end damaged
             where a damaging move leads (and the done table, which counts visits only: a run with damage too),
@@ -958,7 +1002,7 @@ class Stochastic:
                 ordered_memo[key] = v
             return v
 
-        return bound
+        return bound, (sharp if flows is not None else None)
 
     def _ending_flows(self, structure: str, cap_of: list, alpha: list[float], beta: np.ndarray,
                       succ: list[list[set[int]]],
@@ -1059,31 +1103,43 @@ class Stochastic:
 
         return flows
 
-    def over_bounds(self, structure: str) -> Callable[[State], float]:
-        """The lower bound the search uses for the least expected `structure` until the mission is over: the
-        larger of `over_bound` and the pattern database's (`over_pattern`, where it applies and is at least as
-        large at the initial state; elsewhere it guides the search less than it costs, and over_bound weighs where
-        the agents stand, `standing`); both are admissible, so their maximum is. Built when first asked for a
-        state: asking which requirements the engine answers (engine.unsupported) makes the objective without
-        searching, and the pattern database takes about 0.5 s."""
-        built: list[Callable[[State], float]] = []
+    def over_bounds(self, structure: str) -> tuple[Callable[[State], float], Callable[[State], float] | None]:
+        """The lower bounds the search uses for the least expected `structure` until the mission is over, as
+        `stochastic.Objective`'s (heuristic, refine): the larger of `over_bound` and the pattern database's
+        (`over_pattern`, where it applies and is at least as large at the initial state; elsewhere it guides the
+        search less than it costs, and over_bound weighs where the agents stand, `standing`); each is admissible,
+        so their maximum is. With LAZY_FLOWS, over_bound's flows (`over_bound_parts`) are the refine, its cheap
+        bound the heuristic; else (the default: lazily they cost more than they save) refine is None. Built when
+        first asked for a state: asking which requirements the engine answers (engine.unsupported) makes the
+        objective without searching, and the pattern database takes about 0.5 s."""
+        built: list[tuple[Callable[[State], float], Callable[[State], float] | None]] = []
 
-        def make() -> Callable[[State], float]:
+        def make() -> tuple[Callable[[State], float], Callable[[State], float] | None]:
             first = self.over_bound(structure)
             second = self.over_pattern(structure)
             init = self.model.init
             if second is None or second(init) < first(init):
                 # less sharp where the search starts (the patrol family): over_bound alone, weighing where the
                 # agents stand (which the pattern database, where it is taken, keeps exactly: every agent's code)
-                return self.over_bound(structure, standing=True)
-            return lambda s: max(first(s), second(s))
+                cheap, sharp = self.over_bound_parts(structure, standing=True)
+                if sharp is None or not LAZY_FLOWS:
+                    return (sharp or cheap), None
+                return cheap, sharp
+            return (lambda s: max(first(s), second(s))), None
 
         def bound(s: State) -> float:
             if not built:
                 built.append(make())
-            return built[0](s)
+            return built[0][0](s)
 
-        return bound
+        def refine(s: State) -> float:
+            if not built:
+                built.append(make())
+            sharp = built[0][1]
+            return sharp(s) if sharp is not None else -math.inf  # (-inf: never sharper)
+
+        lazy = LAZY_FLOWS and self._flows_apply()  # (the pattern database, where taken, has no refine: never sharper)
+        return bound, (refine if lazy else None)
 
     def over_pattern(self, structure: str, size: int = PATTERN_STATES) -> Callable[[State], float] | None:
         """A pattern-database lower bound on the least expected `structure` until the mission is over: the exact

@@ -800,7 +800,7 @@ def _witnessed(session: _Session, st, objective, decided):
     if best is None:
         return None
     value, policy = best
-    h = objective.heuristic(st.model.init)
+    h = objective.bound(st.model.init)
     lo, hi = (value, h) if prob else (h, value)
     if prob and objective.target(st.model.init):
         lo = hi = 1.0

@@ -78,6 +78,21 @@ class Objective:
     reward: Callable[[int, State, tuple], float] | None = None  # instead of `structure`: (action, state, outcomes)
     guide: Callable[[State], float] | None = None  # an estimate of the moves to the target: orders choices whose
     # bounds tie in the search's trials (`_trials`); not a bound, so it never changes a value
+    refine: Callable[[State], float] | None = None  # a sharper admissible bound of the same kind as `heuristic`,
+    # dearer: taken only for a state about to be expanded (`_Graph.sharpen`; lazy evaluation), never at its birth
+
+    def sharper(self, v: float, than: float) -> bool:
+        """Whether the bound v is sharper than `than`: above it for a cost's lower bound, below it for an upper
+        bound (a probability, a greatest reward)."""
+        return v > than if self.kind == "cost" else v < than
+
+    def bound(self, s: State) -> float:
+        """The sharpest admissible bound of s this objective has (the heuristic, or refine's where sharper)."""
+        h = self.heuristic(s)
+        if self.refine is None:
+            return h
+        v = self.refine(s)
+        return v if self.sharper(v, h) else h
 
 
 @dataclass(frozen=True)
@@ -117,7 +132,9 @@ class _Graph:
         self.best: list[int] = []  # index into choices of the greedy choice (-1: none)
         self.parents: list[list[int]] = []  # the expanded states with a choice that can lead to each state
         self.dirty: list[bool] = []  # a successor's bounds changed since the state's last backup (or never backed up)
+        self.refined: list[bool] = []  # the objective's `refine` taken (or not to be: a target, no refine)
         self.expanded = 0
+        self.sharpened = 0  # states whose bound `refine` made sharper (`sharpen`)
 
     def add(self, s: State) -> int:
         i = self.ids.get(s)
@@ -131,9 +148,11 @@ class _Graph:
         self.parents.append([])
         self.dirty.append(True)
         obj = self.obj
+        self.refined.append(obj.refine is None)
         if obj.target(s):
             lo = hi = 1.0 if obj.kind == "prob" else 0.0
             self.choices[i] = []  # absorbing: nothing to expand
+            self.refined[i] = True
         else:
             h = obj.heuristic(s)
             lo, hi = (0.0, h) if obj.kind != "cost" else (h, INF)
@@ -141,11 +160,37 @@ class _Graph:
         self.hi.append(hi)
         return i
 
+    def sharpen(self, i: int) -> bool:
+        """Before state i is expanded: the objective's `refine` (once per state), and whether it made i's bound
+        sharper (a cost's lower bound raised, an upper bound lowered), in which case i's parents are to be backed up
+        again and i is not expanded now (the backups decide whether it is still worth it). Sound whatever the order:
+        both bounds are admissible, so the sharper one is, and a backup of admissible bounds stays admissible."""
+        if self.refined[i]:
+            return False
+        self.refined[i] = True
+        obj = self.obj
+        v = obj.refine(self.keys[i])
+        bound = self.lo if obj.kind == "cost" else self.hi
+        if not obj.sharper(v, bound[i]):
+            return False
+        bound[i] = v
+        self.sharpened += 1
+        self._changed(i)
+        return True
+
+    def sharpen_all(self, outs) -> bool:
+        """`sharpen` at every outcome (p, j) of a choice: whether any bound became sharper."""
+        sharpened = False
+        for _, j in outs:
+            sharpened = self.sharpen(j) or sharpened
+        return sharpened
+
     def expand(self, i: int) -> None:
         s = self.keys[i]
         model, obj = self.model, self.obj
         choices = model.expand(s)
         self.expanded += 1
+        self.refined[i] = True  # its bounds are its backups' from now on
         if not choices or any(action == model.end_action for action, _ in choices):
             # over (a `stop` may still be enabled: it changes nothing a target reads) and not the target: the
             # target is never reached
@@ -293,7 +338,8 @@ def solve(model: Explicit, objective: Objective, budget: int, precision: float =
             if trials_at is not None and g.expanded >= trials_at:
                 handover = True
                 break
-            g.expand(i)
+            if not g.sharpen(i):
+                g.expand(i)
         change = 0.0
         dirty, backup = g.dirty, g.backup
         for i in order:
@@ -405,7 +451,7 @@ def _trials(g: _Graph, root: int, budget: int, precision: float, deadline: float
     while not _close(lo[root], hi[root], precision):
         if g.expanded >= budget or time.perf_counter() > deadline or idle > TRIALS_IDLE:
             return
-        expanded = g.expanded
+        expanded, sharpened = g.expanded, g.sharpened
         threshold = precision * 1e-3 * max(1.0, hi[root])
         path: list[int] = []
         before: list[tuple[float, float]] = []  # each state's bounds when the trial reached it
@@ -413,8 +459,8 @@ def _trials(g: _Graph, root: int, budget: int, precision: float, deadline: float
         i = root
         while len(path) < TRIAL_DEPTH:
             if g.choices[i] is None:
-                if g.expanded >= budget:
-                    break
+                if g.expanded >= budget or g.sharpen(i):
+                    break  # (its bound made sharper: the path is backed up, the next trial chooses again)
                 g.expand(i)
             cs = g.choices[i]
             if not cs:
@@ -449,9 +495,10 @@ def _trials(g: _Graph, root: int, budget: int, precision: float, deadline: float
         for i, b in zip(reversed(path), reversed(before)):
             g.backup(i)
             changed = changed or (lo[i], hi[i]) != b
-        if not changed and g.expanded == expanded:
+        progressed = g.expanded != expanded or g.sharpened != sharpened  # (each state is sharpened once at most)
+        if not changed and not progressed:
             return
-        idle = idle + 1 if g.expanded == expanded else 0
+        idle = 0 if progressed else idle + 1
 
 
 def close(lo: float, hi: float, precision: float = 1e-6) -> bool:
@@ -516,8 +563,10 @@ def completed(model: Explicit, objective: Objective, prefer: dict[State, int], l
 def _completed(g: _Graph, root: int, limit: int, prefer: dict[State, int] | None = None) -> dict[State, int] | None:
     """The greedy policy for the optimistic bound, made closed: from the root, each state takes its greedy choice,
     and a state it reaches that is not expanded yet is expanded (its choice then greedy for its successors'
-    heuristic bounds), until every state it reaches is absorbing; None past `limit` expansions. Its value is
-    evaluated exactly (`evaluate`): a policy of the model, so an upper bound of a least cost."""
+    heuristic bounds), until every state it reaches is absorbing; None past `limit` expansions. A greedy choice is
+    taken once the objective's `refine` is taken at its outcomes (`sharpen`; another choice where that made them
+    worse): greedy for the sharper bounds, as if they had been every state's. Its value is evaluated exactly
+    (`evaluate`): a policy of the model, so an upper bound of a least cost (whichever bounds chose it)."""
     policy: dict[State, int] = {}
     seen = {root}
     todo = [root]
@@ -533,9 +582,13 @@ def _completed(g: _Graph, root: int, limit: int, prefer: dict[State, int] | None
             continue
         if g.best[i] < 0:
             g.backup(i)
-        k = g.best[i]
+        k = None
         if prefer is not None and g.keys[i] in prefer:
-            k = next((n for n, c in enumerate(cs) if c[0] == prefer[g.keys[i]]), k)
+            k = next((n for n, c in enumerate(cs) if c[0] == prefer[g.keys[i]]), None)
+        if k is None:
+            while g.sharpen_all(cs[g.best[i]][2]):
+                g.backup(i)  # (each round sharpens a state for good: it ends)
+            k = g.best[i]
         _, _, outs = cs[k]
         policy[g.keys[i]] = cs[k][0]
         for _, j in outs:
@@ -777,15 +830,20 @@ def replanned(model: Explicit, objective: Objective, limit: int = PLAN_LIMIT,
 def _plan(model: Explicit, objective: Objective, s: State, limit: int, deadline: float = INF):
     """The cheapest run from s to the target where every move has its most likely outcome (A*, the objective's
     lower bound as its heuristic, weighted by PLAN_WEIGHT; ties to the deeper state): ([(state, action, outcomes)],
-    the states it expanded), None past `limit` expansions or the `deadline`, or when no such run reaches the target."""
+    the states it expanded), None past `limit` expansions or the `deadline`, or when no such run reaches the target.
+    With the objective's `refine`, lazily: a state popped is pushed again if refine's bound is larger (it is then
+    popped in the order of the larger bound, as if that had been its heuristic: the same plan but for ties)."""
     import heapq
 
     if limit <= 0:
         return None
-    h = objective.heuristic
+    h, refine = objective.heuristic, objective.refine
+    hs: dict[State, float] = {}  # each state's heuristic as pushed (refine's once taken)
+    refined: set[State] = set()
     best_g = {s: 0.0}
     parent: dict[State, tuple[State, int, tuple] | None] = {s: None}
-    heap = [(PLAN_WEIGHT * h(s), 0.0, 0, s)]
+    hs[s] = h(s)
+    heap = [(PLAN_WEIGHT * hs[s], 0.0, 0, s)]
     count = 1
     expanded = 0
     while heap:
@@ -800,6 +858,15 @@ def _plan(model: Explicit, objective: Objective, s: State, limit: int, deadline:
                 steps.append((v, action, outcomes))
                 u = v
             return steps[::-1], expanded
+        if refine is not None and u not in refined:
+            refined.add(u)
+            hv = refine(u)
+            if objective.sharper(hv, hs[u]):
+                hs[u] = hv
+                if not math.isinf(hv):
+                    heapq.heappush(heap, (g + PLAN_WEIGHT * hv, -g, count, u))
+                    count += 1
+                continue
         expanded += 1
         if expanded > limit or (expanded % 1000 == 0 and time.perf_counter() > deadline):
             return None
@@ -810,7 +877,9 @@ def _plan(model: Explicit, objective: Objective, s: State, limit: int, deadline:
             p, t = max(outcomes, key=lambda o: o[0])
             gt = g + _reward(model, objective, action, u, outcomes)
             if gt < best_g.get(t, INF):
-                hv = h(t)
+                hv = hs.get(t)
+                if hv is None:
+                    hv = hs[t] = h(t)
                 if math.isinf(hv):
                     continue
                 best_g[t] = gt

@@ -97,3 +97,18 @@ def test_a_refine_never_sharper_changes_nothing(tmp_path):
                 assert stochastic.replanned(st.model, same) == stochastic.replanned(st.model, objective)
                 assert stochastic.completed(st.model, same, {}, 3_000) == \
                     stochastic.completed(st.model, objective, {}, 3_000)
+
+
+def test_the_lazy_flows_wired_through_the_objective(tmp_path, monkeypatch):
+    """damage.LAZY_FLOWS on: the least battery until over takes over_bound's cheap bound as its heuristic and the flows
+    as its refine (over_bounds), and the search still proves Storm's optimum; off (the default), no refine."""
+    from amarlc.search import damage
+
+    st, optimum = _mission(tmp_path, PATROLS[0])
+    assert st.cost("battery", Atom("end")).refine is None
+    monkeypatch.setattr(damage, "LAZY_FLOWS", True)
+    objective = st.cost("battery", Atom("end"))
+    assert objective.refine is not None
+    solved = stochastic.solve(st.model, objective, 20_000)
+    assert solved.converged and _close(solved.lower, optimum) and _close(solved.value, optimum), (solved, optimum)
+    assert objective.bound(st.model.init) >= objective.heuristic(st.model.init)

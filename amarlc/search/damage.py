@@ -29,11 +29,12 @@ SHORTLIST = 48  # placements over_bound weighs first where the agents stand (the
 SPARE_FLOWS = 2  # over_bound's flows with at most this many agents damaged (beyond: only their damaging moves; the
 # binomial weight of three damage events is a few thousandths on the patrols)
 LAZY_FLOWS = False  # over_bounds: the flows as the search's refine (lazily, for the states about to be expanded)
-# instead of its heuristic. Off: on the patrols it refines 75-86 % of the states the search adds and takes 3-7 times
-# the rounds of LAO*, so it costs more than it saves (12 x 5: 35-55 s of CPU against 26-31 s; docs/encoding.md)
+# instead of its heuristic. Off: on the patrols most tips rise and leave the greedy graph (12 x 5: 75 % of the states
+# added are refined) and LAO* takes 3-7 times the rounds, so it costs more than it saves (12 x 5: 40.6 s of CPU
+# against 21.6 s; docs/encoding.md)
 FLOW_SIZE = 60  # over_bound's flows for teams of 2 or more agents with agents x locations at most this: one agent
 # closes the patrol without them (within 1,500 expansions, less than the compiled flows' import), and on the patrol
-# 12 x 6 (72) they cost 0.7 ms a state, R2's 20,000 expansions 64 s at load 2.5 (12 x 5: 0.3 ms, 23-53 s a row)
+# 12 x 6 (72) they cost 0.5 ms a state, R2 alone 76-78 s of CPU at load 1.7-3.9 (97 s lazily; without them 41 s)
 PATTERN_STATES = 3_000_000  # the pattern database's abstract states at most (over_pattern: 0.2 s of CPU a million)
 
 
@@ -1127,15 +1128,16 @@ class Stochastic:
                 return cheap, sharp
             return (lambda s: max(first(s), second(s))), None
 
-        def bound(s: State) -> float:
+        def parts() -> tuple[Callable[[State], float], Callable[[State], float] | None]:
             if not built:
                 built.append(make())
-            return built[0][0](s)
+            return built[0]
+
+        def bound(s: State) -> float:
+            return parts()[0](s)
 
         def refine(s: State) -> float:
-            if not built:
-                built.append(make())
-            sharp = built[0][1]
+            sharp = parts()[1]
             return sharp(s) if sharp is not None else -math.inf  # (-inf: never sharper)
 
         lazy = LAZY_FLOWS and self._flows_apply()  # (the pattern database, where taken, has no refine: never sharper)

@@ -38,6 +38,12 @@ to go, then the least visited places; a reward has none) and then by the lower b
 they stop. (Rmax on infiltration with damage: LAO* alone closed in 10,558 expansions and 14.5 s, the trials in
 15,517 and 3-5 s: LAO*'s time goes to the backups of its whole greedy graph after each round.)
 
+An objective may carry a sharper, dearer bound of the same kind (`Objective.refine`), taken lazily: a state gets the
+heuristic when it is added and the refine only when it is about to be expanded (`_Graph.sharpen`: where sharper, the
+state's bound is raised, or lowered, its parents are backed up again and it is not expanded in that round; the
+trials stop there, the closing helper takes a greedy choice once its outcomes are sharp, the plans' A* pushes the
+state again). Both bounds are admissible, so whichever a state holds is, and so is every backup of them.
+
 Bellman backups keep both bounds sound (the operator is monotone), so the optimum is in [lower, upper] of the
 initial state at every moment. The search stops when the interval is within `precision` (relative); out of
 its budget, it answers only if the interval decides the requirement's bound. The policy it returns is

@@ -28,13 +28,12 @@ COMPILED_PLACEMENTS = 1_000  # over_bound's loops over this many placements or m
 SHORTLIST = 48  # placements over_bound weighs first where the agents stand (the cheapest wherever they stand)
 SPARE_FLOWS = 2  # over_bound's flows with at most this many agents damaged (beyond: only their damaging moves; the
 # binomial weight of three damage events is a few thousandths on the patrols)
-LAZY_FLOWS = False  # over_bounds: the flows as the search's refine (lazily, for the states about to be expanded)
-# instead of its heuristic. Off: on the patrols most tips rise and leave the greedy graph (12 x 5: 75 % of the states
-# added are refined) and LAO* takes 3-7 times the rounds, so it costs more than it saves (12 x 5: 40.6 s of CPU
-# against 21.6 s; docs/encoding.md)
 FLOW_SIZE = 60  # over_bound's flows for teams of 2 or more agents with agents x locations at most this: one agent
 # closes the patrol without them (within 1,500 expansions, less than the compiled flows' import), and on the patrol
-# 12 x 6 (72) they cost 0.5 ms a state, R2 alone 76-78 s of CPU at load 1.7-3.9 (97 s lazily; without them 41 s)
+# 12 x 6 (72) they cost 0.5 ms a state, R2 alone 76-78 s of CPU at load 1.7-3.9 (without them 41 s). Beyond, up to
+# REFINE_SIZE, they are the search's `refine` instead: taken only for the greedy graph left when an open search
+# stops (stochastic._sharpened; 12 x 6: 1,680 states, 1.4 s, its lower end from 35.27 to 43.66)
+REFINE_SIZE = 200
 PATTERN_STATES = 3_000_000  # the pattern database's abstract states at most (over_pattern: 0.2 s of CPU a million)
 
 
@@ -627,24 +626,26 @@ class Stochastic:
         return None
 
     def over_bound(self, structure: str, standing: bool = False) -> Callable[[State], float]:
-        """A lower bound on the least expected `structure` until the mission is over: `over_bound_parts`'s sharper
-        bound where it has one (the flows), else its cheap one."""
-        cheap, sharp = self.over_bound_parts(structure, standing)
-        return sharp if sharp is not None else cheap
+        """A lower bound on the least expected `structure` until the mission is over: `over_bound_parts`'s bound
+        for every state (with the flows where agents x locations is at most FLOW_SIZE)."""
+        return self.over_bound_parts(structure, standing)[0]
 
-    def _flows_apply(self) -> bool:
+    def _flows_apply(self, size: int | None = None) -> bool:
         """Whether over_bound's flow bounds are built where it weighs where the agents stand: teams of 2 or more
-        agents without `agents may stop`, agents x locations at most FLOW_SIZE."""
+        agents without `agents may stop`, agents x locations at most `size` (FLOW_SIZE: for every state;
+        REFINE_SIZE: as the search's refine, `over_bounds`)."""
         agents = len(self.problem.agents)
-        return "stop" not in self.model.actions and 2 <= agents and agents * len(self.problem.locations) <= FLOW_SIZE
+        return "stop" not in self.model.actions and 2 <= agents and agents * len(self.problem.locations) <= \
+            (FLOW_SIZE if size is None else size)
 
     def over_bound_parts(self, structure: str, standing: bool = False) \
             -> tuple[Callable[[State], float], Callable[[State], float] | None]:
         """Lower bounds on the least expected `structure` until the mission is over (done or stuck), where
-        damage can end it early: (cheap, sharp), cheap the larger of (1) and (2) below, from phi(s) = min(D(s),
-        B(s)), and sharp (None where the flows do not apply, `_flows_apply`) the same with the flow bounds (below);
-        sharp costs 0.04-0.5 ms a state on the bench's patrols, and a search may take it lazily
-        (`stochastic.Objective.refine`: only for a state about to be expanded, the larger of both).
+        damage can end it early, as (bound, refine): the larger of (1) and (2) below, from phi(s) = min(D(s),
+        B(s)), and, with `standing`, the same with the flow bounds (below): the bound itself where agents x
+        locations is at most FLOW_SIZE, else (up to REFINE_SIZE) `refine`, taken by the search only for the states
+        of its greedy graph when it stops open (`stochastic.Objective.refine`), where it would cost more than it
+        guides for every state (0.04-0.5 ms a state on the bench's patrols); refine is None where neither.
 
         Why it is admissible (for every policy that ends the mission with probability 1; any other is worth
         infinity to Storm; an optimal policy is deterministic): along any run from s, at most K(s) moves can damage
@@ -857,10 +858,11 @@ class Stochastic:
             return math.inf  # no placement where they are all blocked
 
         flows = self._ending_flows(structure, cap_of, alpha, beta, succ, forbidden, done_cond) \
-            if standing and self._flows_apply() else None
-        # with the flows, only they weigh where the agents stand: the cheap bound's placements where they stand
-        # cost more than the flows (8 x 3: 3.6 s of 8.6 against 1.9 s for the flows), and the flows are sharper
-        weighs = standing and flows is None
+            if standing and self._flows_apply(max(FLOW_SIZE, REFINE_SIZE)) else None
+        eager = flows is not None and self._flows_apply()
+        # with the flows for every state, only they weigh where the agents stand: the cheap bound's placements where
+        # they stand cost more than the flows (8 x 3: 3.6 s of 8.6 against 1.9 s for the flows), and are less sharp
+        weighs = standing and not eager
 
         def state_key(s: State, weigh: bool) -> tuple:
             """What the bound reads of s: (the undamaged agents' groups, the visit counts, whether a damaged agent
@@ -899,8 +901,7 @@ class Stochastic:
             return cheap_of(s, state_key(s, weighs))
 
         def sharp(s: State) -> float:
-            """The flow bound (`_flow_bound`), where no undamaged agent is left the cheap one (0: nothing moves).
-            The search takes the larger of it and `bound` (`stochastic._Graph.sharpen`)."""
+            """The flow bound (`_flow_bound`), where no undamaged agent is left the cheap one (0: nothing moves)."""
             key = state_key(s, True)
             v = sharp_memo.get(key)
             if v is None:
@@ -1003,7 +1004,9 @@ class Stochastic:
                 ordered_memo[key] = v
             return v
 
-        return bound, (sharp if flows is not None else None)
+        if flows is None:
+            return bound, None
+        return (sharp, None) if eager else (bound, sharp)
 
     def _ending_flows(self, structure: str, cap_of: list, alpha: list[float], beta: np.ndarray,
                       succ: list[list[set[int]]],
@@ -1108,11 +1111,10 @@ class Stochastic:
         """The lower bounds the search uses for the least expected `structure` until the mission is over, as
         `stochastic.Objective`'s (heuristic, refine): the larger of `over_bound` and the pattern database's
         (`over_pattern`, where it applies and is at least as large at the initial state; elsewhere it guides the
-        search less than it costs, and over_bound weighs where the agents stand, `standing`); each is admissible,
-        so their maximum is. With LAZY_FLOWS, over_bound's flows (`over_bound_parts`) are the refine, its cheap
-        bound the heuristic; else (the default: lazily they cost more than they save) refine is None. Built when
-        first asked for a state: asking which requirements the engine answers (engine.unsupported) makes the
-        objective without searching, and the pattern database takes about 0.5 s."""
+        search less than it costs, and over_bound weighs where the agents stand, `standing`, with its flows as the
+        refine where they are not the bound itself: `over_bound_parts`); each is admissible, so their maximum is.
+        Built when first asked for a state: asking which requirements the engine answers (engine.unsupported) makes
+        the objective without searching, and the pattern database takes about 0.5 s."""
         built: list[tuple[Callable[[State], float], Callable[[State], float] | None]] = []
 
         def make() -> tuple[Callable[[State], float], Callable[[State], float] | None]:
@@ -1122,10 +1124,7 @@ class Stochastic:
             if second is None or second(init) < first(init):
                 # less sharp where the search starts (the patrol family): over_bound alone, weighing where the
                 # agents stand (which the pattern database, where it is taken, keeps exactly: every agent's code)
-                cheap, sharp = self.over_bound_parts(structure, standing=True)
-                if sharp is None or not LAZY_FLOWS:
-                    return (sharp or cheap), None
-                return cheap, sharp
+                return self.over_bound_parts(structure, standing=True)
             return (lambda s: max(first(s), second(s))), None
 
         def parts() -> tuple[Callable[[State], float], Callable[[State], float] | None]:
@@ -1138,10 +1137,10 @@ class Stochastic:
 
         def refine(s: State) -> float:
             sharp = parts()[1]
-            return sharp(s) if sharp is not None else -math.inf  # (-inf: never sharper)
+            return sharp(s) if sharp is not None else -math.inf  # (the pattern database taken: never sharper)
 
-        lazy = LAZY_FLOWS and self._flows_apply()  # (the pattern database, where taken, has no refine: never sharper)
-        return bound, (refine if lazy else None)
+        refines = self._flows_apply(REFINE_SIZE) and not self._flows_apply()
+        return bound, (refine if refines else None)
 
     def over_pattern(self, structure: str, size: int = PATTERN_STATES) -> Callable[[State], float] | None:
         """A pattern-database lower bound on the least expected `structure` until the mission is over: the exact

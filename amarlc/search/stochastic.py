@@ -38,11 +38,13 @@ to go, then the least visited places; a reward has none) and then by the lower b
 they stop. (Rmax on infiltration with damage: LAO* alone closed in 10,558 expansions and 14.5 s, the trials in
 15,517 and 3-5 s: LAO*'s time goes to the backups of its whole greedy graph after each round.)
 
-An objective may carry a sharper, dearer bound of the same kind (`Objective.refine`), taken lazily: a state gets the
-heuristic when it is added and the refine only when it is about to be expanded (`_Graph.sharpen`: where sharper, the
-state's bound is raised, or lowered, its parents are backed up again and it is not expanded in that round; the
-trials stop there, the closing helper takes a greedy choice once its outcomes are sharp, the plans' A* pushes the
-state again). Both bounds are admissible, so whichever a state holds is, and so is every backup of them.
+An objective may carry a sharper, dearer bound of the same kind (`Objective.refine`: over_bound's flows where
+they cost too much for every state). A search that stops open, out of its budget, takes it for the states of its
+greedy graph, backs them up and goes on with the new greedy graph until every state in it has it or REFINE_SECONDS
+pass (`_refined`): the lower end of a least cost rises without a single expansion (the patrol 12 x 6: from 35.27 to
+43.66 over 1,680 states in 1.4 s). Taken for every state the search adds instead (lazy evaluation, or the flows
+for every state), it costs more than it saves on the patrols: most tips rise and leave the greedy graph, and LAO*
+takes 3-7 times the rounds (12 x 5: 40.6 s of CPU against 21.6 s).
 
 Bellman backups keep both bounds sound (the operator is monotone), so the optimum is in [lower, upper] of the
 initial state at every moment. The search stops when the interval is within `precision` (relative); out of
@@ -85,7 +87,7 @@ class Objective:
     guide: Callable[[State], float] | None = None  # an estimate of the moves to the target: orders choices whose
     # bounds tie in the search's trials (`_trials`); not a bound, so it never changes a value
     refine: Callable[[State], float] | None = None  # a sharper admissible bound of the same kind as `heuristic`,
-    # dearer: taken only for a state about to be expanded (`_Graph.sharpen`; lazy evaluation), never at its birth
+    # dearer: taken only when the search stops open (`_refined`)
 
     def sharper(self, v: float, than: float) -> bool:
         """Whether the bound v is sharper than `than`: above it for a cost's lower bound, below it for an upper
@@ -138,9 +140,7 @@ class _Graph:
         self.best: list[int] = []  # index into choices of the greedy choice (-1: none)
         self.parents: list[list[int]] = []  # the expanded states with a choice that can lead to each state
         self.dirty: list[bool] = []  # a successor's bounds changed since the state's last backup (or never backed up)
-        self.refined: list[bool] = []  # the objective's `refine` taken (or not to be: a target, no refine)
         self.expanded = 0
-        self.sharpened = 0  # states whose bound `refine` made sharper (`sharpen`)
 
     def add(self, s: State) -> int:
         i = self.ids.get(s)
@@ -154,11 +154,9 @@ class _Graph:
         self.parents.append([])
         self.dirty.append(True)
         obj = self.obj
-        self.refined.append(obj.refine is None)
         if obj.target(s):
             lo = hi = 1.0 if obj.kind == "prob" else 0.0
             self.choices[i] = []  # absorbing: nothing to expand
-            self.refined[i] = True
         else:
             h = obj.heuristic(s)
             lo, hi = (0.0, h) if obj.kind != "cost" else (h, INF)
@@ -166,37 +164,11 @@ class _Graph:
         self.hi.append(hi)
         return i
 
-    def sharpen(self, i: int) -> bool:
-        """Before state i is expanded: the objective's `refine` (once per state), and whether it made i's bound
-        sharper (a cost's lower bound raised, an upper bound lowered), in which case i's parents are to be backed up
-        again and i is not expanded now (the backups decide whether it is still worth it). Sound whatever the order:
-        both bounds are admissible, so the sharper one is, and a backup of admissible bounds stays admissible."""
-        if self.refined[i]:
-            return False
-        self.refined[i] = True
-        obj = self.obj
-        v = obj.refine(self.keys[i])
-        bound = self.lo if obj.kind == "cost" else self.hi
-        if not obj.sharper(v, bound[i]):
-            return False
-        bound[i] = v
-        self.sharpened += 1
-        self._changed(i)
-        return True
-
-    def sharpen_all(self, outs) -> bool:
-        """`sharpen` at every outcome (p, j) of a choice: whether any bound became sharper."""
-        sharpened = False
-        for _, j in outs:
-            sharpened = self.sharpen(j) or sharpened
-        return sharpened
-
     def expand(self, i: int) -> None:
         s = self.keys[i]
         model, obj = self.model, self.obj
         choices = model.expand(s)
         self.expanded += 1
-        self.refined[i] = True  # its bounds are its backups' from now on
         if not choices or any(action == model.end_action for action, _ in choices):
             # over (a `stop` may still be enabled: it changes nothing a target reads) and not the target: the
             # target is never reached
@@ -344,8 +316,7 @@ def solve(model: Explicit, objective: Objective, budget: int, precision: float =
             if trials_at is not None and g.expanded >= trials_at:
                 handover = True
                 break
-            if not g.sharpen(i):
-                g.expand(i)
+            g.expand(i)
         change = 0.0
         dirty, backup = g.dirty, g.backup
         for i in order:
@@ -365,6 +336,12 @@ def solve(model: Explicit, objective: Objective, budget: int, precision: float =
                 break
             continue
         if out_of_budget:
+            if objective.refine is not None:
+                _refined(g, root, time.perf_counter() + REFINE_SECONDS)
+                lo, hi = g.lo[root], g.hi[root]
+                if _close(lo, hi, precision):
+                    converged = True
+                    break
             if decided is not None and decided(lo, hi):
                 break  # not the optimum, but an interval that decides the requirement
             raise Budget(f"the stochastic search expanded {g.expanded:,} states (its budget) without an answer "
@@ -408,6 +385,41 @@ def solve(model: Explicit, objective: Objective, budget: int, precision: float =
 
     return Solved(g.lo[root], g.hi[root], policy, value, g.expanded, time.perf_counter() - start, converged,
                   objective.kind, lower_of)
+
+
+REFINE_SECONDS = 10.0  # `_refined` at most (12 x 6: 1.4 s)
+
+
+def _refined(g: _Graph, root: int, deadline: float) -> None:
+    """The objective's `refine` for every state of the greedy graph (expanded or not, each once), where sharper its
+    bound, then the backups; again for the new greedy graph, until every state in it has been refined or the
+    deadline. Sound in any order: both bounds are admissible, so the sharper one is, and a backup of admissible
+    bounds is (`backup` keeps the sharper of a state's bound and its successors' Bellman value)."""
+    obj = g.obj
+    refine, sharper = obj.refine, obj.sharper
+    bound = g.lo if obj.kind == "cost" else g.hi
+    done: set[int] = set()
+    while time.perf_counter() < deadline:
+        order, tips = _greedy_graph(g, root)
+        sharpened = False
+        for i in tips + order:
+            if i in done:
+                continue
+            done.add(i)
+            if g.choices[i] == []:
+                continue  # absorbing, or over: its bounds are exact
+            v = refine(g.keys[i])
+            if sharper(v, bound[i]):
+                bound[i] = v
+                g._changed(i)
+                g.dirty[i] = True  # (an expanded state: backed up again, which keeps the sharper bound)
+                sharpened = True
+        if not sharpened:
+            return
+        dirty, backup = g.dirty, g.backup
+        for i in order:
+            if dirty[i]:
+                backup(i)
 
 
 LAO_FIRST = 1_000  # expansions of LAO* alone before the trials (`solve`)
@@ -457,7 +469,7 @@ def _trials(g: _Graph, root: int, budget: int, precision: float, deadline: float
     while not _close(lo[root], hi[root], precision):
         if g.expanded >= budget or time.perf_counter() > deadline or idle > TRIALS_IDLE:
             return
-        expanded, sharpened = g.expanded, g.sharpened
+        expanded = g.expanded
         threshold = precision * 1e-3 * max(1.0, hi[root])
         path: list[int] = []
         before: list[tuple[float, float]] = []  # each state's bounds when the trial reached it
@@ -465,8 +477,8 @@ def _trials(g: _Graph, root: int, budget: int, precision: float, deadline: float
         i = root
         while len(path) < TRIAL_DEPTH:
             if g.choices[i] is None:
-                if g.expanded >= budget or g.sharpen(i):
-                    break  # (its bound made sharper: the path is backed up, the next trial chooses again)
+                if g.expanded >= budget:
+                    break
                 g.expand(i)
             cs = g.choices[i]
             if not cs:
@@ -501,10 +513,9 @@ def _trials(g: _Graph, root: int, budget: int, precision: float, deadline: float
         for i, b in zip(reversed(path), reversed(before)):
             g.backup(i)
             changed = changed or (lo[i], hi[i]) != b
-        progressed = g.expanded != expanded or g.sharpened != sharpened  # (each state is sharpened once at most)
-        if not changed and not progressed:
+        if not changed and g.expanded == expanded:
             return
-        idle = 0 if progressed else idle + 1
+        idle = idle + 1 if g.expanded == expanded else 0
 
 
 def close(lo: float, hi: float, precision: float = 1e-6) -> bool:
@@ -569,10 +580,8 @@ def completed(model: Explicit, objective: Objective, prefer: dict[State, int], l
 def _completed(g: _Graph, root: int, limit: int, prefer: dict[State, int] | None = None) -> dict[State, int] | None:
     """The greedy policy for the optimistic bound, made closed: from the root, each state takes its greedy choice,
     and a state it reaches that is not expanded yet is expanded (its choice then greedy for its successors'
-    heuristic bounds), until every state it reaches is absorbing; None past `limit` expansions. A greedy choice is
-    taken once the objective's `refine` is taken at its outcomes (`sharpen`; another choice where that made them
-    worse): greedy for the sharper bounds, as if they had been every state's. Its value is evaluated exactly
-    (`evaluate`): a policy of the model, so an upper bound of a least cost (whichever bounds chose it)."""
+    heuristic bounds), until every state it reaches is absorbing; None past `limit` expansions. Its value is
+    evaluated exactly (`evaluate`): a policy of the model, so an upper bound of a least cost."""
     policy: dict[State, int] = {}
     seen = {root}
     todo = [root]
@@ -588,13 +597,9 @@ def _completed(g: _Graph, root: int, limit: int, prefer: dict[State, int] | None
             continue
         if g.best[i] < 0:
             g.backup(i)
-        k = None
+        k = g.best[i]
         if prefer is not None and g.keys[i] in prefer:
-            k = next((n for n, c in enumerate(cs) if c[0] == prefer[g.keys[i]]), None)
-        if k is None:
-            while g.sharpen_all(cs[g.best[i]][2]):
-                g.backup(i)  # (each round sharpens a state for good: it ends)
-            k = g.best[i]
+            k = next((n for n, c in enumerate(cs) if c[0] == prefer[g.keys[i]]), k)
         _, _, outs = cs[k]
         policy[g.keys[i]] = cs[k][0]
         for _, j in outs:
@@ -836,20 +841,15 @@ def replanned(model: Explicit, objective: Objective, limit: int = PLAN_LIMIT,
 def _plan(model: Explicit, objective: Objective, s: State, limit: int, deadline: float = INF):
     """The cheapest run from s to the target where every move has its most likely outcome (A*, the objective's
     lower bound as its heuristic, weighted by PLAN_WEIGHT; ties to the deeper state): ([(state, action, outcomes)],
-    the states it expanded), None past `limit` expansions or the `deadline`, or when no such run reaches the target.
-    With the objective's `refine`, lazily: a state popped is pushed again if refine's bound is larger (it is then
-    popped in the order of the larger bound, as if that had been its heuristic: the same plan but for ties)."""
+    the states it expanded), None past `limit` expansions or the `deadline`, or when no such run reaches the target."""
     import heapq
 
     if limit <= 0:
         return None
-    h, refine = objective.heuristic, objective.refine
-    hs: dict[State, float] = {}  # each state's heuristic as pushed (refine's once taken)
-    refined: set[State] = set()
+    h = objective.heuristic
     best_g = {s: 0.0}
     parent: dict[State, tuple[State, int, tuple] | None] = {s: None}
-    hs[s] = h(s)
-    heap = [(PLAN_WEIGHT * hs[s], 0.0, 0, s)]
+    heap = [(PLAN_WEIGHT * h(s), 0.0, 0, s)]
     count = 1
     expanded = 0
     while heap:
@@ -864,15 +864,6 @@ def _plan(model: Explicit, objective: Objective, s: State, limit: int, deadline:
                 steps.append((v, action, outcomes))
                 u = v
             return steps[::-1], expanded
-        if refine is not None and u not in refined:
-            refined.add(u)
-            hv = refine(u)
-            if objective.sharper(hv, hs[u]):
-                hs[u] = hv
-                if not math.isinf(hv):
-                    heapq.heappush(heap, (g + PLAN_WEIGHT * hv, -g, count, u))
-                    count += 1
-                continue
         expanded += 1
         if expanded > limit or (expanded % 1000 == 0 and time.perf_counter() > deadline):
             return None
@@ -883,9 +874,7 @@ def _plan(model: Explicit, objective: Objective, s: State, limit: int, deadline:
             p, t = max(outcomes, key=lambda o: o[0])
             gt = g + _reward(model, objective, action, u, outcomes)
             if gt < best_g.get(t, INF):
-                hv = hs.get(t)
-                if hv is None:
-                    hv = hs[t] = h(t)
+                hv = h(t)
                 if math.isinf(hv):
                     continue
                 best_g[t] = gt

@@ -38,6 +38,14 @@ to go, then the least visited places; a reward has none) and then by the lower b
 they stop. (Rmax on infiltration with damage: LAO* alone closed in 10,558 expansions and 14.5 s, the trials in
 15,517 and 3-5 s: LAO*'s time goes to the backups of its whole greedy graph after each round.)
 
+An objective may carry a sharper, dearer bound of the same kind (`Objective.refine`: over_bound's flows where
+they cost too much for every state). A search that stops open, out of its budget, takes it for the states of its
+greedy graph, backs them up and goes on with the new greedy graph until every state in it has it or REFINE_SECONDS
+pass (`_refined`): the lower end of a least cost rises without a single expansion (the patrol 12 x 6: from 35.27 to
+43.66 over 1,680 states in 1.4 s). Taken for every state the search adds instead (lazy evaluation, or the flows
+for every state), it costs more than it saves on the patrols: most tips rise and leave the greedy graph, and LAO*
+takes 3-7 times the rounds (12 x 5: 40.6 s of CPU against 21.6 s).
+
 Bellman backups keep both bounds sound (the operator is monotone), so the optimum is in [lower, upper] of the
 initial state at every moment. The search stops when the interval is within `precision` (relative); out of
 its budget, it answers only if the interval decides the requirement's bound. The policy it returns is
@@ -78,6 +86,21 @@ class Objective:
     reward: Callable[[int, State, tuple], float] | None = None  # instead of `structure`: (action, state, outcomes)
     guide: Callable[[State], float] | None = None  # an estimate of the moves to the target: orders choices whose
     # bounds tie in the search's trials (`_trials`); not a bound, so it never changes a value
+    refine: Callable[[State], float] | None = None  # a sharper admissible bound of the same kind as `heuristic`,
+    # dearer: taken only when the search stops open (`_refined`)
+
+    def sharper(self, v: float, than: float) -> bool:
+        """Whether the bound v is sharper than `than`: above it for a cost's lower bound, below it for an upper
+        bound (a probability, a greatest reward)."""
+        return v > than if self.kind == "cost" else v < than
+
+    def bound(self, s: State) -> float:
+        """The sharpest admissible bound of s this objective has (the heuristic, or refine's where sharper)."""
+        h = self.heuristic(s)
+        if self.refine is None:
+            return h
+        v = self.refine(s)
+        return v if self.sharper(v, h) else h
 
 
 @dataclass(frozen=True)
@@ -313,6 +336,12 @@ def solve(model: Explicit, objective: Objective, budget: int, precision: float =
                 break
             continue
         if out_of_budget:
+            if objective.refine is not None:
+                _refined(g, root, time.perf_counter() + REFINE_SECONDS)
+                lo, hi = g.lo[root], g.hi[root]
+                if _close(lo, hi, precision):
+                    converged = True
+                    break
             if decided is not None and decided(lo, hi):
                 break  # not the optimum, but an interval that decides the requirement
             raise Budget(f"the stochastic search expanded {g.expanded:,} states (its budget) without an answer "
@@ -356,6 +385,41 @@ def solve(model: Explicit, objective: Objective, budget: int, precision: float =
 
     return Solved(g.lo[root], g.hi[root], policy, value, g.expanded, time.perf_counter() - start, converged,
                   objective.kind, lower_of)
+
+
+REFINE_SECONDS = 10.0  # `_refined` at most (12 x 6: 1.4 s)
+
+
+def _refined(g: _Graph, root: int, deadline: float) -> None:
+    """The objective's `refine` for every state of the greedy graph (expanded or not, each once), where sharper its
+    bound, then the backups; again for the new greedy graph, until every state in it has been refined or the
+    deadline. Sound in any order: both bounds are admissible, so the sharper one is, and a backup of admissible
+    bounds is (`backup` keeps the sharper of a state's bound and its successors' Bellman value)."""
+    obj = g.obj
+    refine, sharper = obj.refine, obj.sharper
+    bound = g.lo if obj.kind == "cost" else g.hi
+    done: set[int] = set()
+    while time.perf_counter() < deadline:
+        order, tips = _greedy_graph(g, root)
+        sharpened = False
+        for i in tips + order:
+            if i in done:
+                continue
+            done.add(i)
+            if g.choices[i] == []:
+                continue  # absorbing, or over: its bounds are exact
+            v = refine(g.keys[i])
+            if sharper(v, bound[i]):
+                bound[i] = v
+                g._changed(i)
+                g.dirty[i] = True  # (an expanded state: backed up again, which keeps the sharper bound)
+                sharpened = True
+        if not sharpened:
+            return
+        dirty, backup = g.dirty, g.backup
+        for i in order:
+            if dirty[i]:
+                backup(i)
 
 
 LAO_FIRST = 1_000  # expansions of LAO* alone before the trials (`solve`)

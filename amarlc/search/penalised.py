@@ -15,6 +15,7 @@ import math
 from typing import Callable, Sequence
 
 import numpy as np
+from numba import njit
 
 from amarlc.search.damage import PATTERN_STATES, Stochastic
 from amarlc.search.explicit import State
@@ -165,44 +166,54 @@ def penalised_pattern(st: Stochastic, weights: dict[str, float], penalties: Sequ
         known[s] = i
         return i
 
-    # the agents' codes as A axes (agent a's is axis A - 1 - a): the rows where agent a stands at x are one slice
-    # there, so a move reads and writes views, and only the counts' columns are gathered
-    shape = (C,) * A
-
-    def at(a: int, x: int) -> tuple:
-        return tuple(x if axis == A - 1 - a else slice(None) for axis in range(A)) + (Ellipsis,)
-
-    plan = []  # per move: where its agent stands before, undamaged and damaged after; damage, cost, target
-    for (_, a, x, y), (_, _, _, d, c, _) in zip(moves, steps):
-        plan.append((at(a, x), at(a, y), at(a, y + L), d, c, y))
+    # per move: its agent's stride in a row id, where it stands, the shifts of its row undamaged and damaged after,
+    # damage, cost, and the column step of the visit it counts (rows: the agents' codes; columns: the counts)
+    targets_row = {y: n for n, y in enumerate(targets)}
+    open_rows = np.stack([open_to[y] for y in targets]).astype(np.bool_)
+    plan = np.array([(C ** a, x, (y - x) * C ** a, (y + L - x) * C ** a, inc[y], targets_row[y]) for _, a, x, y in
+                     moves], dtype=np.int64).reshape(len(moves), 6)
+    damage = np.array([d for _, _, _, d, _, _ in steps], dtype=float)
+    paid = np.array([c for _, _, _, _, c, _ in steps], dtype=float)
+    columns = np.concatenate(layers).astype(np.int64)
+    starts = np.cumsum([0] + [len(cols) for cols in layers]).astype(np.int64)
     out = []
     for lam in penalties:
-        ending = np.where(complete, 0.0, np.where(stuck, float(lam), math.inf))
-        V = np.zeros((NA, NC))
-        V[:, layers[top]] = ending[:, layers[top]]
-        grid = V.reshape(shape + (NC,))
-        for t in range(top - 1, -1, -1):
-            cols = layers[t]
-            best = ending[:, cols].reshape(shape + (len(cols),))
-            for here, up, hurt, d, c, y in plan:
-                en = cols[open_to[y][cols]]
-                if not len(en):
-                    continue
-                nxt = en + inc[y]
-                q = grid[up].take(nxt, axis=-1)
-                if d > 0:
-                    q = (1.0 - d) * q + d * grid[hurt].take(nxt, axis=-1)
-                q += c
-                where = np.searchsorted(cols, en)
-                view = best[here]
-                view[..., where] = np.minimum(view[..., where], q)
-            V[:, cols] = best.reshape(NA, len(cols))
+        V = np.where(complete, 0.0, np.where(stuck, float(lam), math.inf))
+        _induct(V, columns, starts, plan, damage, paid, open_rows, C)
         table = V.reshape(-1)
         bound = (lambda table: lambda s: float(table[index_of(s)]))(table)
         bound.moves = top  # the most moves a run makes from the initial state (each counts a visit)
         bound.pattern = tuple(p.locations[y] for y in pattern)
         out.append(bound)
     return out
+
+
+@njit(cache=True)
+def _induct(V: np.ndarray, columns: np.ndarray, starts: np.ndarray, plan: np.ndarray, damage: np.ndarray,
+            paid: np.ndarray, open_rows: np.ndarray, C: int) -> None:
+    """The backward induction of `penalised_pattern` in place: V holds the cost of ending in every abstract state
+    (row: the agents' codes, column: the counts); layer by layer from the last but one (`columns[starts[t]:
+    starts[t + 1]]`, the counts summing to t), each state takes the least of ending and of every move's expected
+    successor value plus its cost, the moves in order, with numpy's arithmetic ((1 - d) x undamaged + d x damaged,
+    then + cost; NaN kept as np.minimum keeps it): the same values as its array form, without an array per move."""
+    rows = V.shape[0]
+    for t in range(starts.shape[0] - 3, -1, -1):
+        for m in range(plan.shape[0]):
+            stride, x, up, hurt, step, target = plan[m]
+            d = damage[m]
+            c = paid[m]
+            for row in range(rows // C):  # the rows where the move's agent stands at x (its code's digit)
+                r = (row // stride) * stride * C + x * stride + row % stride
+                for k in range(starts[t], starts[t + 1]):
+                    n = columns[k]
+                    if not open_rows[target, n]:
+                        continue
+                    q = V[r + up, n + step]
+                    if d > 0:
+                        q = (1.0 - d) * q + d * V[r + hurt, n + step]
+                    q += c
+                    if q < V[r, n] or q != q:
+                        V[r, n] = q
 
 
 def _pattern(p, cost: np.ndarray, targets: list[int], cap: dict[int, int], agents_size: int, size: int,

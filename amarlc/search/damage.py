@@ -59,8 +59,23 @@ class Stochastic:
         index = {n: i for i, n in enumerate(self.model.names)}
         return [([index[v] for v in g.variables], g.counted, g.agents) for g in self.encoded.groups]
 
+    @cached_property
+    def _table_rows(self) -> dict[int, tuple[np.ndarray, list[list[float]]]]:
+        """Each table `table_value` has read, as lists, by its id (the table kept with them, so the id stays its)."""
+        return {}
+
     def table_value(self, table: np.ndarray, s: State) -> float:
-        return float(sum(table[c, min(s[i], high)] for c, (i, high) in enumerate(self._counters)))
+        """The relaxation's table summed over the counters at the state's counts (each clipped to the table's
+        highest), in the counters' order: on the table's rows as lists, numpy's scalar indexing being most of the
+        cost of a bound that asks it of every state met."""
+        known = self._table_rows.get(id(table))
+        if known is None or known[0] is not table:
+            known = self._table_rows[id(table)] = (table, table.tolist())
+        total = 0
+        for row, (i, high) in zip(known[1], self._counters):
+            v = s[i]
+            total += row[v if v < high else high]
+        return float(total)
 
     def condition(self, f: Formula) -> Cond:
         return self.problem.target_condition(f)

@@ -51,6 +51,7 @@ from __future__ import annotations
 
 import math
 import time
+import weakref
 from dataclasses import dataclass, replace
 from typing import Callable
 
@@ -320,8 +321,10 @@ def solve(model: Explicit, objective: Objective, budget: int, precision: float =
         if not tips and change <= precision * 1e-3:
             # the greedy graph is closed and its values settled: either exact, or an end component holds the
             # optimistic bound up; sweep the explored states once more before giving up on convergence
-            sweep = 0.0
-            for _ in range(50):
+            compiled = objective.kind == "cost" and len(g.keys) >= FLAT_SWEEP
+            if compiled:
+                _flat_sweep(g, 50, precision * 1e-3)  # the passes below, compiled
+            for _ in range(0 if compiled else 50):
                 dirty = g.dirty  # (a state none of whose successors changed would not change: `backup`)
                 sweep = 0.0
                 for i in range(len(g.keys) - 1, -1, -1):
@@ -356,6 +359,22 @@ def solve(model: Explicit, objective: Objective, budget: int, precision: float =
 
     return Solved(g.lo[root], g.hi[root], policy, value, g.expanded, time.perf_counter() - start, converged,
                   objective.kind, lower_of)
+
+
+FLAT_SWEEP = 5_000  # explored states from which a least cost's sweeps run compiled (amarlc.search.sweeps: numba's
+# import and cache cost more than a small graph's sweeps)
+_FLATS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # each graph's flat arrays, grown between sweeps
+
+
+def _flat_sweep(g: _Graph, passes: int, settled: float) -> None:
+    """`solve`'s sweeps of a least cost over every explored state, compiled (amarlc.search.sweeps.sweep): the same
+    backups in the same order, so the same bounds, greedy choices and flags."""
+    from amarlc.search.sweeps import Flat, sweep
+
+    flat = _FLATS.get(g)
+    if flat is None:
+        flat = _FLATS[g] = Flat()
+    sweep(flat, g.lo, g.hi, g.best, g.dirty, g.choices, passes, settled)
 
 
 LAO_FIRST = 1_000  # expansions of LAO* alone before the trials (`solve`)

@@ -280,32 +280,44 @@ class Stochastic:
             sources[b].add(a)
             targets[a].add(b)
         loc_of = {i: p.locations.index(loc) for (i, _), loc in zip(self._counters, p.counters)}
-        checks = [(i, n, loc_of[i], sorted(sources[loc_of[i]]), sorted(targets[loc_of[i]])) for i, n in wanted]
         groups = self._agents
         barred = [{p.locations.index(loc) for loc, who in forbidden.items() if set(agents) <= who}
                   for _, _, agents in groups]
         INF = 1 << 30
+        # per location its cap and counter variable (INF, None where it is not capped); per check: the visits it
+        # needs, its location, the sources and the targets of its routes, and the groups whose agents may end there
+        room_of = [(INF, None) if cy is None else (cy[1], cy[0]) for cy in cap_of]
+        checks = [(i, n, loc_of[i], sorted(sources[loc_of[i]]), sorted(targets[loc_of[i]]),
+                   [g for g in range(len(groups)) if loc_of[i] not in barred[g]]) for i, n in wanted]
 
         def fits(s: State) -> bool:
+            # (the same integers as sums over every location's room and agents: the same verdict, in loops)
             at = [0] * L
-            may_end = [0] * L
-            for g, (slots, counted, _) in enumerate(groups):
-                here = _placed(s, slots, counted, L)
+            undamaged = []  # per group
+            for slots, counted, _ in groups:
                 n = 0
-                for x, k in here:
+                for x, k in _placed(s, slots, counted, L):
                     at[x] += k
                     n += k
-                for y in range(L):
-                    if y not in barred[g]:
-                        may_end[y] += n
-            free = [INF if cy is None else cy[1] - s[cy[0]] for cy in cap_of]
-            for i, n, v, src, dst in checks:
+                undamaged.append(n)
+            free = None
+            for i, n, v, src, dst, ending in checks:
                 missing = n - s[i]
                 if missing <= 0:
                     continue
-                if missing > sum(free[u] + at[u] for u in src):
+                if free is None:
+                    free = [cap if var is None else cap - s[var] for cap, var in room_of]
+                arrivals = 0
+                for u in src:
+                    arrivals += free[u] + at[u]
+                if missing > arrivals:
                     return False
-                if missing + at[v] - may_end[v] > sum(free[w] for w in dst):
+                departures = 0
+                for w in dst:
+                    departures += free[w]
+                for g in ending:
+                    missing -= undamaged[g]
+                if missing + at[v] > departures:
                     return False
             return True
 

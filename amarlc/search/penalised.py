@@ -144,6 +144,7 @@ def penalised_pattern(st: Stochastic, weights: dict[str, float], penalties: Sequ
     rvars = [var[y] for y in rest]
     pcaps = [cap[y] for y in pattern]
 
+    kept = list(zip(pvars, pcaps, strides))  # per location kept: its variable, its cap, its stride
     known: dict[State, int] = {} if memo is None else memo.setdefault(tuple(pattern), {})
 
     def index_of(s: State) -> int:
@@ -151,15 +152,19 @@ def penalised_pattern(st: Stochastic, weights: dict[str, float], penalties: Sequ
         if i is not None:
             return i
         i = 0
-        for k, v in enumerate(pvars):
-            i += min(s[v], pcaps[k]) * strides[k]
-        i += min(sum(s[v] for v in rvars), r_max) * strides[-1]
+        for v, top_count, stride in kept:
+            x = s[v]
+            i += (x if x < top_count else top_count) * stride
+        r = 0
+        for v in rvars:
+            r += s[v]
+        i += (r if r < r_max else r_max) * strides[-1]
         a = 0
         for slots, counted in group_slots:
             if counted:
-                found = sorted(c for c in range(min(C, len(slots))) for _ in range(s[slots[c]]))
+                found = sorted([c for c in range(min(C, len(slots))) for _ in range(s[slots[c]])])
             else:
-                found = sorted(s[j] for j in slots)
+                found = sorted([s[j] for j in slots])
             for c in found:
                 i += c * mult[order[a]]  # the group's agents are interchangeable: its codes sorted
                 a += 1
@@ -169,17 +174,18 @@ def penalised_pattern(st: Stochastic, weights: dict[str, float], penalties: Sequ
     # per move: its agent's stride in a row id, where it stands, the shifts of its row undamaged and damaged after,
     # damage, cost, and the column step of the visit it counts (rows: the agents' codes; columns: the counts)
     targets_row = {y: n for n, y in enumerate(targets)}
-    open_rows = np.stack([open_to[y] for y in targets]).astype(np.bool_)
     plan = np.array([(C ** a, x, (y - x) * C ** a, (y + L - x) * C ** a, inc[y], targets_row[y]) for _, a, x, y in
                      moves], dtype=np.int64).reshape(len(moves), 6)
     damage = np.array([d for _, _, _, d, _, _ in steps], dtype=float)
     paid = np.array([c for _, _, _, _, c, _ in steps], dtype=float)
-    columns = np.concatenate(layers).astype(np.int64)
-    starts = np.cumsum([0] + [len(cols) for cols in layers]).astype(np.int64)
+    # per layer t and target y (row t x len(targets) + y): the layer's columns where y has a visit left, in order
+    opened = [cols[open_to[y][cols]] for cols in layers for y in targets]
+    columns = np.concatenate(opened).astype(np.int64)
+    starts = np.cumsum([0] + [len(cols) for cols in opened]).astype(np.int64)
     out = []
     for lam in penalties:
         V = np.where(complete, 0.0, np.where(stuck, float(lam), math.inf))
-        _induct(V, columns, starts, plan, damage, paid, open_rows, C)
+        _induct(V, columns, starts, len(targets), plan, damage, paid, C)
         table = V.reshape(-1)
         bound = (lambda table: lambda s: float(table[index_of(s)]))(table)
         bound.moves = top  # the most moves a run makes from the initial state (each counts a visit)
@@ -189,25 +195,25 @@ def penalised_pattern(st: Stochastic, weights: dict[str, float], penalties: Sequ
 
 
 @njit(cache=True)
-def _induct(V: np.ndarray, columns: np.ndarray, starts: np.ndarray, plan: np.ndarray, damage: np.ndarray,
-            paid: np.ndarray, open_rows: np.ndarray, C: int) -> None:
+def _induct(V: np.ndarray, columns: np.ndarray, starts: np.ndarray, targets: int, plan: np.ndarray,
+            damage: np.ndarray, paid: np.ndarray, C: int) -> None:
     """The backward induction of `penalised_pattern` in place: V holds the cost of ending in every abstract state
-    (row: the agents' codes, column: the counts); layer by layer from the last but one (`columns[starts[t]:
-    starts[t + 1]]`, the counts summing to t), each state takes the least of ending and of every move's expected
-    successor value plus its cost, the moves in order, with numpy's arithmetic ((1 - d) x undamaged + d x damaged,
-    then + cost; NaN kept as np.minimum keeps it): the same values as its array form, without an array per move."""
+    (row: the agents' codes, column: the counts); layer by layer from the last but one (the counts summing to t),
+    each state takes the least of ending and of every move's expected successor value plus its cost, the moves in
+    order, over the layer's columns where the move's target has a visit left (`columns[starts[t x targets + y]:
+    starts[t x targets + y + 1]]`), with numpy's arithmetic ((1 - d) x undamaged + d x damaged, then + cost; NaN
+    kept as np.minimum keeps it): the same values as its array form, without an array per move."""
     rows = V.shape[0]
-    for t in range(starts.shape[0] - 3, -1, -1):
+    for t in range((starts.shape[0] - 1) // targets - 2, -1, -1):
         for m in range(plan.shape[0]):
             stride, x, up, hurt, step, target = plan[m]
             d = damage[m]
             c = paid[m]
+            cell = t * targets + target
             for row in range(rows // C):  # the rows where the move's agent stands at x (its code's digit)
                 r = (row // stride) * stride * C + x * stride + row % stride
-                for k in range(starts[t], starts[t + 1]):
+                for k in range(starts[cell], starts[cell + 1]):
                     n = columns[k]
-                    if not open_rows[target, n]:
-                        continue
                     q = V[r + up, n + step]
                     if d > 0:
                         q = (1.0 - d) * q + d * V[r + hurt, n + step]

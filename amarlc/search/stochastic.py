@@ -321,7 +321,7 @@ def solve(model: Explicit, objective: Objective, budget: int, precision: float =
         if not tips and change <= precision * 1e-3:
             # the greedy graph is closed and its values settled: either exact, or an end component holds the
             # optimistic bound up; sweep the explored states once more before giving up on convergence
-            compiled = objective.kind == "cost" and len(g.keys) >= FLAT_SWEEP
+            compiled = objective.kind == "cost" and g.dirty.count(True) >= FLAT_SWEEP
             if compiled:
                 _flat_sweep(g, 50, precision * 1e-3)  # the passes below, compiled
             for _ in range(0 if compiled else 50):
@@ -361,8 +361,8 @@ def solve(model: Explicit, objective: Objective, budget: int, precision: float =
                   objective.kind, lower_of)
 
 
-FLAT_SWEEP = 5_000  # explored states from which a least cost's sweeps run compiled (amarlc.search.sweeps: numba's
-# import and cache cost more than a small graph's sweeps)
+FLAT_SWEEP = 1_000  # states to back up from which a least cost's sweep runs compiled (amarlc.search.sweeps: numba's
+# import, and the copies of the bounds, cost more than a few backups: map A's sweeps with fewer took 10-25 ms compiled)
 _FLATS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # each graph's flat arrays, grown between sweeps
 
 

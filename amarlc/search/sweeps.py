@@ -11,7 +11,9 @@ what the Python loop leaves (tests/test_search_sweeps.py compares them)."""
 
 from __future__ import annotations
 
+import itertools
 import math
+import operator
 
 import numpy as np
 from numba import njit
@@ -22,7 +24,7 @@ class Flat:
     or absorbing); choice c's reward paid[c] and outcomes start[c]:start[c + 1] (probability, successor)."""
 
     def __init__(self):
-        self.converted: list[bool] = []
+        self.converted = np.zeros(0, np.bool_)
         self.first = np.zeros(0, np.int64)
         self.last = np.zeros(0, np.int64)
         self.paid = np.zeros(0)
@@ -34,8 +36,9 @@ class Flat:
     def grow(self, choices: list) -> None:
         """Add the states expanded since the last call (a state's choices never change once it is expanded)."""
         n = len(choices)
-        converted = self.converted
-        converted.extend([False] * (n - len(converted)))
+        expanded = np.fromiter(map(operator.is_not, choices, itertools.repeat(None)), np.bool_, n)
+        converted = np.zeros(n, np.bool_)
+        converted[:len(self.converted)] = self.converted
         first = np.zeros(n, np.int64)
         first[:len(self.first)] = self.first
         last = np.zeros(n, np.int64)
@@ -47,11 +50,8 @@ class Flat:
         owner: list[int] = []
         c = len(self.paid)
         o = len(self.successor)
-        for i in range(n):
+        for i in np.flatnonzero(expanded & ~converted).tolist():
             cs = choices[i]
-            if cs is None or converted[i]:
-                continue
-            converted[i] = True
             first[i] = c
             for _, r, outs in cs:
                 paid.append(r)
@@ -63,6 +63,7 @@ class Flat:
                 ends.append(o)
             c += len(cs)
             last[i] = c
+        self.converted = expanded
         self.first, self.last = first, last
         self.paid = np.concatenate([self.paid, np.array(paid, dtype=float)])
         self.start = np.concatenate([self.start, np.array(ends, dtype=np.int64)])

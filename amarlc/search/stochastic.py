@@ -59,6 +59,7 @@ from __future__ import annotations
 
 import math
 import time
+import weakref
 from dataclasses import dataclass, replace
 from typing import Callable
 
@@ -349,8 +350,10 @@ def solve(model: Explicit, objective: Objective, budget: int, precision: float =
         if not tips and change <= precision * 1e-3:
             # the greedy graph is closed and its values settled: either exact, or an end component holds the
             # optimistic bound up; sweep the explored states once more before giving up on convergence
-            sweep = 0.0
-            for _ in range(50):
+            compiled = objective.kind == "cost" and g.dirty.count(True) >= FLAT_SWEEP
+            if compiled:
+                _flat_sweep(g, 50, precision * 1e-3)  # the passes below, compiled
+            for _ in range(0 if compiled else 50):
                 dirty = g.dirty  # (a state none of whose successors changed would not change: `backup`)
                 sweep = 0.0
                 for i in range(len(g.keys) - 1, -1, -1):
@@ -420,6 +423,22 @@ def _refined(g: _Graph, root: int, deadline: float) -> None:
         for i in order:
             if dirty[i]:
                 backup(i)
+
+
+FLAT_SWEEP = 1_000  # states to back up from which a least cost's sweep runs compiled (amarlc.search.sweeps: numba's
+# import, and the copies of the bounds, cost more than a few backups: map A's sweeps with fewer took 10-25 ms compiled)
+_FLATS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # each graph's flat arrays, grown between sweeps
+
+
+def _flat_sweep(g: _Graph, passes: int, settled: float) -> None:
+    """`solve`'s sweeps of a least cost over every explored state, compiled (amarlc.search.sweeps.sweep): the same
+    backups in the same order, so the same bounds, greedy choices and flags."""
+    from amarlc.search.sweeps import Flat, sweep
+
+    flat = _FLATS.get(g)
+    if flat is None:
+        flat = _FLATS[g] = Flat()
+    sweep(flat, g.lo, g.hi, g.best, g.dirty, g.choices, passes, settled)
 
 
 LAO_FIRST = 1_000  # expansions of LAO* alone before the trials (`solve`)

@@ -28,11 +28,12 @@ COMPILED_PLACEMENTS = 1_000  # over_bound's loops over this many placements or m
 SHORTLIST = 48  # placements over_bound weighs first where the agents stand (the cheapest wherever they stand)
 SPARE_FLOWS = 2  # over_bound's flows with at most this many agents damaged (beyond: only their damaging moves; the
 # binomial weight of three damage events is a few thousandths on the patrols)
-FLOW_SIZE = 60  # over_bound's flows for teams of 2 or more agents with agents x locations at most this: one agent
-# closes the patrol without them (within 1,500 expansions, less than the compiled flows' import), and on the patrol
-# 12 x 6 (72) they cost 0.5 ms a state, R2 alone 76-78 s of CPU at load 1.7-3.9 (without them 41 s). Beyond, up to
-# REFINE_SIZE, they are the search's `refine` instead: taken only for the greedy graph left when an open search
-# stops (stochastic._sharpened; 12 x 6: 1,680 states, 1.4 s, its lower end from 35.27 to 43.66)
+FLOW_SIZE = 96  # over_bound's flows for every state, for teams of 2 or more agents with agents x locations at most
+# this: one agent closes the patrol without them (within 1,500 expansions, less than the compiled flows' import); on
+# the patrol 12 x 6 (72) R2 alone takes 30.6 s of CPU with them, 42 s without, 12 x 8 (96) 37.5 s with them and more
+# than 200 s without (load 2-3). Beyond, up to REFINE_SIZE, they are the search's `refine` instead: taken only for the
+# greedy graph left when an open search stops (stochastic._refined; 12 x 6 without them: 1,680 states in 1.4 s, its
+# lower end from 35.27 to 43.66)
 REFINE_SIZE = 200
 PATTERN_STATES = 3_000_000  # the pattern database's abstract states at most (over_pattern: 0.2 s of CPU a million)
 

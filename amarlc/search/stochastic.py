@@ -38,13 +38,13 @@ to go, then the least visited places; a reward has none) and then by the lower b
 they stop. (Rmax on infiltration with damage: LAO* alone closed in 10,558 expansions and 14.5 s, the trials in
 15,517 and 3-5 s: LAO*'s time goes to the backups of its whole greedy graph after each round.)
 
-An objective may carry a sharper, dearer bound of the same kind (`Objective.refine`: over_bound's flows where
-they cost too much for every state). A search that stops open, out of its budget, takes it for the states of its
+An objective may carry a sharper, dearer bound of the same kind (`Objective.refine`: over_bound's flows on teams
+too large for them in every state). A search that stops open, out of its budget, takes it for the states of its
 greedy graph, backs them up and goes on with the new greedy graph until every state in it has it or REFINE_SECONDS
-pass (`_refined`): the lower end of a least cost rises without a single expansion (the patrol 12 x 6: from 35.27 to
-43.66 over 1,680 states in 1.4 s). Taken for every state the search adds instead (lazy evaluation, or the flows
-for every state), it costs more than it saves on the patrols: most tips rise and leave the greedy graph, and LAO*
-takes 3-7 times the rounds (12 x 5: 40.6 s of CPU against 21.6 s).
+pass (`_refined`): the lower end of a least cost rises without an expansion (the patrol 12 x 6 with the flows kept
+from its states: from 35.27 to 43.66 over 1,680 states in 1.4 s). Taken lazily instead, for each tip about to be
+expanded, it cost more than it saved on the patrols: most tips rise and leave the greedy graph, and LAO* took 3-7
+times the rounds (docs/encoding.md).
 
 Bellman backups keep both bounds sound (the operator is monotone), so the optimum is in [lower, upper] of the
 initial state at every moment. The search stops when the interval is within `precision` (relative); out of

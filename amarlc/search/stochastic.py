@@ -59,7 +59,6 @@ from __future__ import annotations
 
 import math
 import time
-import weakref
 from dataclasses import dataclass, replace
 from typing import Callable
 
@@ -142,6 +141,7 @@ class _Graph:
         self.parents: list[list[int]] = []  # the expanded states with a choice that can lead to each state
         self.dirty: list[bool] = []  # a successor's bounds changed since the state's last backup (or never backed up)
         self.expanded = 0
+        self.flat = None  # the expanded states as arrays, grown between compiled sweeps (`_flat_sweep`)
 
     def add(self, s: State) -> int:
         i = self.ids.get(s)
@@ -430,7 +430,6 @@ def _refined(g: _Graph, root: int, deadline: float) -> None:
 
 FLAT_SWEEP = 1_000  # states to back up from which a least cost's sweep runs compiled (amarlc.search.sweeps: numba's
 # import, and the copies of the bounds, cost more than a few backups: map A's sweeps with fewer took 10-25 ms compiled)
-_FLATS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # each graph's flat arrays, grown between sweeps
 
 
 def _flat_sweep(g: _Graph, passes: int, settled: float) -> None:
@@ -438,10 +437,9 @@ def _flat_sweep(g: _Graph, passes: int, settled: float) -> None:
     backups in the same order, so the same bounds, greedy choices and flags."""
     from amarlc.search.sweeps import Flat, sweep
 
-    flat = _FLATS.get(g)
-    if flat is None:
-        flat = _FLATS[g] = Flat()
-    sweep(flat, g.lo, g.hi, g.best, g.dirty, g.choices, passes, settled)
+    if g.flat is None:
+        g.flat = Flat()
+    sweep(g.flat, g.lo, g.hi, g.best, g.dirty, g.choices, passes, settled)
 
 
 LAO_FIRST = 1_000  # expansions of LAO* alone before the trials (`solve`)

@@ -82,6 +82,33 @@ def test_a_refine_never_sharper_changes_nothing(tmp_path):
                     (first.policy, first.expanded, first.lower, first.upper, first.value), case
 
 
+def test_the_refine_stops_at_its_count_and_repeats_itself(tmp_path, monkeypatch):
+    """REFINE_STATES caps the refines by count (not seconds): a cap of a few states takes at most that many, the
+    interval stays sound and between the unrefined and the fully refined ones, and two runs give the same."""
+    monkeypatch.setattr(damage, "FLOW_SIZE", 0)
+    st, optimum = _mission(tmp_path, PATROLS[3])
+    objective = st.cost("battery", Atom("end"))
+    calls = []
+
+    def counted(s):
+        calls.append(s)
+        return objective.refine(s)
+
+    full = stochastic.solve(st.model, objective, 40, decided=OPEN)
+    plain = stochastic.solve(st.model, replace(objective, refine=None), 40, decided=OPEN)
+    assert full.lower > plain.lower + 1e-9  # (else a cap would not show)
+    monkeypatch.setattr(stochastic, "REFINE_STATES", 3)
+    runs = []
+    for _ in range(2):
+        calls.clear()
+        capped = stochastic.solve(st.model, replace(objective, refine=counted), 40, decided=OPEN)
+        assert len(calls) <= 3, len(calls)
+        assert _sound(capped.lower, optimum, capped.upper), (capped, optimum)
+        assert plain.lower - 1e-12 <= capped.lower <= full.lower + 1e-12, (plain.lower, capped.lower, full.lower)
+        runs.append((capped.lower, capped.upper, capped.value, capped.policy, list(calls)))
+    assert runs[0] == runs[1]
+
+
 @pytest.mark.parametrize("flow_size, refines", [(damage.FLOW_SIZE, False), (0, True)])
 def test_the_refine_only_where_the_flows_are_not_the_bound(tmp_path, monkeypatch, flow_size, refines):
     monkeypatch.setattr(damage, "FLOW_SIZE", flow_size)

@@ -32,8 +32,8 @@ FLOW_SIZE = 96  # over_bound's flows for every state, for teams of 2 or more age
 # this: one agent closes the patrol without them (within 1,500 expansions, less than the compiled flows' import); on
 # the patrol 12 x 6 (72) R2 alone takes 30.6 s of CPU with them, 42 s without, 12 x 8 (96) 37.5 s with them and more
 # than 200 s without (load 2-3). Beyond, up to REFINE_SIZE, they are the search's `refine` instead: taken only for the
-# greedy graph left when an open search stops (stochastic._refined; 12 x 6 without them: 1,680 states in 1.4 s, its
-# lower end from 35.27 to 43.66)
+# greedy graph left when an open search stops (stochastic._refined, at most REFINE_STATES states; 12 x 6 without
+# them: 1,680 states in 1.4 s, its lower end from 35.27 to 43.66)
 REFINE_SIZE = 200
 PATTERN_STATES = 3_000_000  # the pattern database's abstract states at most (over_pattern: 0.2 s of CPU a million)
 

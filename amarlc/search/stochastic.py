@@ -40,11 +40,12 @@ they stop. (Rmax on infiltration with damage: LAO* alone closed in 10,558 expans
 
 An objective may carry a sharper, dearer bound of the same kind (`Objective.refine`: over_bound's flows on teams
 too large for them in every state). A search that stops open, out of its budget, takes it for the states of its
-greedy graph, backs them up and goes on with the new greedy graph until every state in it has it or REFINE_SECONDS
-pass (`_refined`): the lower end of a least cost rises without an expansion (the patrol 12 x 6 with the flows kept
-from its states: from 35.27 to 43.66 over 1,680 states in 1.4 s). Taken lazily instead, for each tip about to be
-expanded, it cost more than it saved on the patrols: most tips rise and leave the greedy graph, and LAO* took 3-7
-times the rounds (docs/encoding.md).
+greedy graph, backs them up and goes on with the new greedy graph until every state in it has it or REFINE_STATES
+have taken it (`_refined`: a count, not seconds, so that the answer does not depend on the machine's load). The
+lower end of a least cost rises without an expansion (the patrol 12 x 6 with the flows kept from its states: from
+35.27 to 43.66 over 1,680 states in 1.4 s). Taken lazily instead, for each tip about to be expanded, it cost more
+than it saved on the patrols: most tips rise and leave the greedy graph, and LAO* took 3-7 times the rounds
+(docs/encoding.md).
 
 Bellman backups keep both bounds sound (the operator is monotone), so the optimum is in [lower, upper] of the
 initial state at every moment. The search stops when the interval is within `precision` (relative); out of
@@ -338,7 +339,7 @@ def solve(model: Explicit, objective: Objective, budget: int, precision: float =
             continue
         if out_of_budget:
             if objective.refine is not None:
-                _refined(g, root, time.perf_counter() + REFINE_SECONDS)
+                _refined(g, root, REFINE_STATES)
                 lo, hi = g.lo[root], g.hi[root]
                 if _close(lo, hi, precision):
                     converged = True
@@ -390,27 +391,27 @@ def solve(model: Explicit, objective: Objective, budget: int, precision: float =
                   objective.kind, lower_of)
 
 
-REFINE_SECONDS = 10.0  # `_refined` at most (12 x 6: 1.4 s)
+REFINE_STATES = 10_000  # states `_refined` takes the refine of, at most (12 x 6 without the flows for every state:
+# 1,680 in 1.4 s; a flow bound costs 0.1-1 ms)
 
 
-def _refined(g: _Graph, root: int, deadline: float) -> None:
+def _refined(g: _Graph, root: int, limit: int) -> None:
     """The objective's `refine` for every state of the greedy graph (expanded or not, each once), where sharper its
-    bound, then the backups; again for the new greedy graph, until every state in it has been refined or the
-    deadline. Sound in any order: both bounds are admissible, so the sharper one is, and a backup of admissible
-    bounds is (`backup` keeps the sharper of a state's bound and its successors' Bellman value)."""
+    bound, then the backups; again for the new greedy graph, until every state in it has been refined or `limit`
+    states have been. Sound in any order: both bounds are admissible, so the sharper one is, and a backup of
+    admissible bounds is (`backup` keeps the sharper of a state's bound and its successors' Bellman value)."""
     obj = g.obj
     refine, sharper = obj.refine, obj.sharper
     bound = g.lo if obj.kind == "cost" else g.hi
     done: set[int] = set()
-    start = time.perf_counter()
-    refine(g.keys[root])  # (the first call builds what the refine needs: not counted in its seconds)
-    deadline += time.perf_counter() - start
-    while time.perf_counter() < deadline:
+    while len(done) < limit:
         order, tips = _greedy_graph(g, root)
         sharpened = False
         for i in tips + order:
             if i in done:
                 continue
+            if len(done) >= limit:
+                break
             done.add(i)
             if g.choices[i] == []:
                 continue  # absorbing, or over: its bounds are exact

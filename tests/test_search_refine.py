@@ -119,3 +119,33 @@ def test_the_refine_only_where_the_flows_are_not_the_bound(tmp_path, monkeypatch
     assert objective.bound(init) >= objective.heuristic(init)
     if refines:  # the flows are sharper than the cheap bound at the start (what the refine is for)
         assert objective.refine(init) > objective.heuristic(init)
+
+
+def test_an_open_search_goes_on_while_its_interval_closes(tmp_path):
+    """`solve`'s `extend`: past its budget, a search whose interval narrows fast enough goes on (a quarter of the
+    budget at a time), within budget + extend, and may close on Storm's optimum; the interval stays sound, and a
+    search that is not extended (its upper bound still infinite: nothing to extrapolate) ends as without it."""
+    extended = 0
+    for case in (PATROLS[3], (6, 3, 1, 2, "0.3")):  # they close at 1,242 and 942 expansions
+        st, optimum = _mission(tmp_path, case)
+        objective = replace(st.cost("battery", Atom("end")), refine=None)
+        for budget in (400, 800):
+            plain = stochastic.solve(st.model, objective, budget, decided=OPEN)
+            longer = stochastic.solve(st.model, objective, budget, decided=OPEN, extend=2 * budget)
+            assert _sound(longer.lower, optimum, longer.upper), (case, budget, longer, optimum)
+            if longer.converged:
+                assert longer.expanded <= 3 * budget, (case, budget, longer.expanded)
+                assert abs(longer.lower - optimum) <= 1e-6 * optimum, (case, longer.lower, optimum)
+                extended += not plain.converged
+            elif math.isinf(plain.upper):
+                assert (longer.lower, longer.upper, longer.expanded) == (plain.lower, plain.upper, plain.expanded)
+    assert extended >= 2, extended  # the extension closes intervals the budget alone leaves open
+
+
+def test_closing_reads_the_last_two_widths():
+    closing = stochastic._closing
+    assert not closing([(0, 1.0)], 10**6)  # one width: no rate
+    assert not closing([(0, math.inf), (100, 2.0)], 10**6)
+    assert not closing([(0, 1.0), (100, 1.0)], 10**6)  # not narrowing
+    assert closing([(0, 3.0), (100, 2.0)], 200)  # 1 per 100 expansions: 2 more closes in 200
+    assert not closing([(0, 3.0), (100, 2.0)], 199)

@@ -713,11 +713,13 @@ def _answer_stochastic(session: _Session, f: Formula, req: Requirement, dry: boo
         # a least cost asked for stops early (its bound until over is weak, the interval closes slowly); a probability
         # has the whole budget
         own = min(budget, stochastic.OPEN_BUDGET // (10 if witness else 1)) if open_query and not prob else budget
+        # ... and goes on, up to twice as far again, while its interval narrows fast enough to close there
+        extend = min(budget - own, 2 * own) if open_query and objective.kind == "cost" else 0
         if objective.kind == "rmax":  # answered only when it converges or decides (see below): `rmax_budget`
             own = min(budget, stochastic.rmax_budget(st.model, objective))
         try:
             solved = stochastic.solve(st.model, objective, own, decided=(lambda lo, hi: True) if open_query
-                                      and objective.kind != "rmax" else decided)
+                                      and objective.kind != "rmax" else decided, extend=extend)
         except stochastic.Budget as exc:
             raise UnsupportedError(str(exc)) from None
         session.explored += solved.expanded

@@ -293,12 +293,18 @@ class _Graph:
 
 
 def solve(model: Explicit, objective: Objective, budget: int, precision: float = 1e-6,
-          decided: Callable[[float, float], bool] | None = None, seconds: float = INF) -> Solved:
+          decided: Callable[[float, float], bool] | None = None, seconds: float = INF, extend: int = 0) -> Solved:
     """Improved LAO* from the initial state until the interval is within `precision` (relative); after `budget`
-    expansions (or `seconds`), the interval it has if `decided` says it decides what is asked, else Budget."""
+    expansions (or `seconds`), the interval it has if `decided` says it decides what is asked, else Budget. With
+    `extend`, up to that many more expansions, a quarter of `budget` at a time, while the interval's narrowing
+    over the last quarter says it closes within them (`_closing`): counted in expansions, so the answer does not
+    depend on the machine's load."""
     start = time.perf_counter()
     g = _Graph(model, objective)
     root = g.add(model.init)
+    step = max(1, budget // 4)
+    cap = budget + extend
+    widths: list[tuple[int, float]] = []  # (expansions, the root's interval's width) about every `step` expansions
     prob = objective.kind == "prob"
     converged = False
     settling = 0  # passes in a row that expanded nothing (values creeping in an end component)
@@ -330,6 +336,8 @@ def solve(model: Explicit, objective: Objective, budget: int, precision: float =
         if _close(lo, hi, precision):
             converged = True
             break
+        if extend and g.expanded >= len(widths) * step:
+            widths.append((g.expanded, hi - lo))
         if handover:
             trials_at = None
             _trials(g, root, budget, precision, start + seconds)
@@ -338,6 +346,9 @@ def solve(model: Explicit, objective: Objective, budget: int, precision: float =
                 break
             continue
         if out_of_budget:
+            if budget < cap and _closing(widths, cap - g.expanded):
+                budget = min(cap, g.expanded + step)
+                continue
             if objective.refine is not None:
                 _refined(g, root, REFINE_STATES)
                 lo, hi = g.lo[root], g.hi[root]
@@ -389,6 +400,18 @@ def solve(model: Explicit, objective: Objective, budget: int, precision: float =
 
     return Solved(g.lo[root], g.hi[root], policy, value, g.expanded, time.perf_counter() - start, converged,
                   objective.kind, lower_of)
+
+
+def _closing(widths: list[tuple[int, float]], left: int) -> bool:
+    """Whether the interval, narrowing as fast as over its last two widths, closes within `left` more expansions
+    (an open least cost's extension, `solve`: 8 x 6's patrol closes at 49,043 expansions, narrowing ever slower;
+    12 x 6's, whose upper bound is still infinite at 20,000, is not extended)."""
+    if len(widths) < 2:
+        return False
+    (e1, w1), (e2, w2) = widths[-2], widths[-1]
+    if not (math.isfinite(w1) and math.isfinite(w2)) or w2 >= w1 or e2 <= e1:
+        return False
+    return w2 / ((w1 - w2) / (e2 - e1)) <= left
 
 
 REFINE_STATES = 10_000  # states `_refined` takes the refine of, at most (12 x 6 without the flows for every state:

@@ -174,6 +174,12 @@ def scalarisation(checked: Checked, encoded: EncodedModel) -> DomainScalarisatio
         raise AmarlcError.of("a front over the probability of completing the mission (it can fail) needs Storm's "
                              "whole model, which the search engine answered without", "E0005",
                              hint="use --engine sparse, within --max-states and --memory")
+    if checked.search is not None and checked.search.problem.damage:
+        # the search engine's deterministic front is on the relaxation, which has no damage: its cheapest runs may
+        # take a damaging route whose damaged outcome never completes
+        raise AmarlcError.of("a front of a mission whose routes can damage an agent, and that can still be completed "
+                             "surely, needs Storm's whole model, which the search engine answered without", "E0005",
+                             hint="use --engine sparse, within --max-states and --memory")
     return SearchScalarisation(prepared.mission, checked.search)
 
 

@@ -42,6 +42,7 @@ from amarlc.ir.cond_program import (
     OP_NOT,
 )
 from amarlc.ir.formula import Atom, Formula, Globally, Prob, Reward, Until, neg
+from amarlc.ir.formula import Not as FNot
 from amarlc.search import space
 from amarlc.search.flow import least_flow, patrol_form
 from amarlc.search.formula import read_property
@@ -654,7 +655,7 @@ def _answer_stochastic(session: _Session, f: Formula, req: Requirement, dry: boo
         target_of = f.target
         what = f"{'least' if f.direction == 'min' else 'greatest'} expected {f.structure}"
     elif isinstance(f, Prob):
-        path = f.path
+        path = _never_as_globally(f.path)
         if isinstance(path, Until) and _is_true(path.left) and path.steps.trivial and f.direction == "max":
             objective = st.probability(path.right)
             target_of = path.right
@@ -751,8 +752,11 @@ def _answer_stochastic(session: _Session, f: Formula, req: Requirement, dry: boo
                                f"expected {f.structure} within {own:,} expansions")
     if not (stochastic.close(lower, upper) or (out_of_budget and (decided(lower, upper) or open_query))
             or solved.expanded == 0):
-        raise UnsupportedError(f"the stochastic search proved only [{lower:.6g}, {upper:.6g}], which decides "
-                               "nothing (an end component may hold the bound)")
+        proved = f"the stochastic search proved only [{lower:.6g}, {upper:.6g}]"
+        if decided(lower, upper):  # sound, but a small model's optimum is Storm's to give (the search stopped early)
+            raise UnsupportedError(f"{proved}: that decides the bound, but the search stopped within its budget "
+                                   "with the optimum open (an end component may hold it)")
+        raise UnsupportedError(f"{proved}, which decides nothing (an end component may hold the bound)")
     # proven infinite: every policy misses the target with positive probability (a least cost), or some policy does
     # (a greatest reward), which Storm reads as an infinite expected reward
     infinite = objective.kind in ("cost", "rmax") and math.isinf(lower)
@@ -857,6 +861,14 @@ def _interval(solved) -> tuple[float, float]:
     if _maximises(solved.kind):
         return min(solved.value, solved.upper), solved.upper
     return solved.lower, max(solved.lower, solved.value)
+
+
+def _never_as_globally(path: Formula) -> Formula:
+    """`!(true U X)` ("never X", as the requirements read it) as the same path `G !X`, so that its least
+    probability is searched as 1 - Pmax [F X]; any other path as it is."""
+    if isinstance(path, FNot) and isinstance(path.arg, Until) and _is_true(path.arg.left) and path.arg.steps.trivial:
+        return Globally(neg(path.arg.right))
+    return path
 
 
 def _is_true(f: Formula) -> bool:

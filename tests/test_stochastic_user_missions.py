@@ -372,3 +372,67 @@ def test_never_under_every_policy_is_storms_on_random_missions_with_damage(tmp_p
                     seed, encoding, rid, r.value, storm.value, domain)
                 searched += r.engine == "search"
     assert searched >= 6 * 2 * 2, searched
+
+
+def test_a_bound_is_said_with_every_digit_it_has(mission):
+    """`amarlc explain` and results.json say when a row holds: a bound of 0.9000001 read as "at least 0.9" (six
+    digits) contradicted the row's own verdict, 0.9 FAILS (Storm's value on "borderline")."""
+    from amarlc.report.terminal import verdict_rule
+
+    prepared = prepare(mission(*MISSIONS["borderline"]), _options("sparse"))
+    rules = {r.id: verdict_rule(r) for r in prepared.mission.requirements}
+    assert rules["R2"] == "holds when the value is at least 0.9000001" and rules["R1"].endswith("at least 0.9")
+    assert rules["R3"] == "holds when the value is greater than 0.9"
+
+
+PENTAGON = ("""domain "a pentagon with a hot chord"
+locations q0 q1 q2 q3 q4
+kind point: q0 q1 q2 q3 q4
+zone hot: q2
+cost battery
+agent type robot
+agent type heavy: battery * 2, damage * 2
+agent r0: robot at q0
+agent r1: robot at q0
+agent h0: heavy at q3
+agents must move
+route q0 <-> q1: battery 1
+route q1 <-> q2: battery 2, risk 0.1, damage 0.05
+route q2 <-> q3: battery 2, risk 0.1, damage 0.1
+route q3 <-> q4: battery 1
+route q4 <-> q0: battery 2
+route q0 <-> q2: battery 3, risk 0.2, damage 0.02
+""", """G1: Every point shall be visited at least 3 times.
+G2: No point shall be visited more than 4 times.
+G3: When the mission is complete, no agent shall be in a hot zone.
+R1: The mission shall be complete with probability at least 0.9.
+R2: What is the maximum probability that the mission is complete?
+R3: Minimise the expected battery until the mission is over.
+R4: The expected risk until the mission is over shall be at most 1.
+R5: What is the maximum expected number of steps until the mission is over?
+T1: Trade off the probability of completing against battery.
+S1: Select the policy with the least battery whose probability of completing is at least 0.9.
+""")
+
+
+@pytest.mark.slow
+def test_a_found_policys_value_is_not_called_the_best_beside_the_deployed_one(mission):
+    """Three robots on a pentagon (201,931 states): the search stops R3 (the least battery until over) after its
+    20,000 expansions with the interval [22.16, 24.74] around Storm's 24.2836 and its policy's 24.7447; Storm's
+    front (R5 needs the whole model) deploys P6 with 24.3588. The terminal and report.md compared P6's value with
+    "own best 24.7447", a value P6 beats; they now say it is the found policy's, with the interval."""
+    from amarlc.report.markdown import report_markdown
+    from amarlc.report.terminal import results_table
+
+    path = mission(*PENTAGON)
+    s = verify(prepare(path, CompileOptions(engine="search", storm_check=False, pictures=False)))
+    storm = {r.requirement.id: r for r in check_requirements(prepare(path, _options("sparse"))).results}
+    rows = {r.requirement.id: r for r in s.results}
+    r3 = rows["R3"]
+    assert r3.engine == "search" and r3.lower < float(storm["R3"].value) < r3.upper, (r3.lower, r3.upper)
+    judged = {j.requirement: j for j in s.front.judged}
+    assert judged["R3"].deployed < judged["R3"].own  # the deployed policy beats the row's found policy
+    text, md = " ".join(results_table(s).split()), report_markdown(s)
+    assert f"found {r3.value:.6g}, the optimum in [{r3.lower:.6g}, {r3.upper:.6g}]" in text
+    assert f"own best {r3.value:.6g}" not in text
+    assert "a found policy's, the optimum in [" in md and "the search left the optimum open" in md

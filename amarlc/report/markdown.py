@@ -5,11 +5,12 @@ from __future__ import annotations
 from typing import Mapping
 
 from amarlc.ir.english import plural
-from amarlc.report.terminal import format_value
+from amarlc.report.terminal import format_value, open_interval
 from amarlc.synthesis import Synthesised
 from amarlc.synthesis.front import NOT_ASKED, Front, objective_formula
 from amarlc.synthesis.model_front import ModelFront
 from amarlc.synthesis.policy import ReadablePolicy, describe
+from amarlc.verify import RequirementResult
 
 
 def _row(cells) -> str:
@@ -27,7 +28,8 @@ def report_markdown(synthesised: Synthesised) -> str:
     out += requirements_markdown(s)
     out += source.model_markdown(s.stats)
     for front in s.fronts:
-        out += selected_front_markdown(front, s.policies) if front.selection is not None else \
+        out += selected_front_markdown(front, s.policies, {r.requirement.id: r for r in s.results}) \
+            if front.selection is not None else \
             whole_front_markdown(front)
     return "\n".join(out) + "\n"
 
@@ -70,7 +72,8 @@ def requirements_markdown(s: Synthesised) -> list[str]:
     return out
 
 
-def selected_front_markdown(front: Front, policies: Mapping[str, ReadablePolicy]) -> list[str]:
+def selected_front_markdown(front: Front, policies: Mapping[str, ReadablePolicy],
+                            results: Mapping[str, RequirementResult] | None = None) -> list[str]:
     """The front a policy is selected from: its vertices with their evidence, the selection, what randomised
     policies could reach, and the selected policy."""
     out: list[str] = []
@@ -122,15 +125,22 @@ def selected_front_markdown(front: Front, policies: Mapping[str, ReadablePolicy]
         own = {j.requirement: j for j in front.judged}
         out.append(_row(["ID", "value", "verdict", "under its own best policy"]))
         out.append(_row(["---"] * 4))
+        results = results or {}
         for rid, (value, ok) in v.checks.items():
             j = own.get(rid)
+            interval = open_interval(results.get(rid))
             alone = "" if j is None else (f"{format_value(j.own)} (" + ("query" if j.own_satisfied is None else
-                                          "holds" if j.own_satisfied else "fails") + ")")
+                                          "holds" if j.own_satisfied else "fails")
+                                          + (f"; a found policy's{interval}" if interval else "") + ")")
             out.append(_row([rid, format_value(value), "query" if ok is None else ("holds" if ok else "FAILS"), alone]))
         if front.judged:
             out += ["", "Each requirement's own row above the front is its value under its own best policy (what "
                         "'there is a policy' asks); where that differs from the deployed policy's, the last column "
                         "gives it: " + ", ".join(j.requirement for j in front.judged) + "."]
+            found = [j.requirement for j in front.judged if open_interval(results.get(j.requirement))]
+            if found:
+                out[-1] += (f" For {', '.join(found)} the search left the optimum open: the value is the policy it "
+                            "found, with the interval it proved (the deployed policy may do better).")
         out += ["", "![Routes](routes.png)", ""]
     return out
 

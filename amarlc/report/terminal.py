@@ -15,6 +15,7 @@ if TYPE_CHECKING:  # the synthesis stage (numpy): `amarlc explain` prints withou
     from amarlc.synthesis.front import Front
     from amarlc.synthesis.model_front import ModelFront
     from amarlc.synthesis.policy import ReadablePolicy
+    from amarlc.verify import RequirementResult
 
 
 def format_value(value) -> str:
@@ -82,13 +83,14 @@ def results_table(synthesised: Synthesised) -> str:
         summary += f", {errors} could not be checked"
     lines.append(summary)
     for f in synthesised.fronts:
-        lines += ["", front_text(f, synthesised.policies)]
+        lines += ["", front_text(f, synthesised.policies, {r.requirement.id: r for r in synthesised.results})]
     return "\n".join(lines)
 
 
-def front_text(f: Front | ModelFront, policies: Mapping[str, ReadablePolicy]) -> str:
+def front_text(f: Front | ModelFront, policies: Mapping[str, ReadablePolicy],
+               results: Mapping[str, RequirementResult] | None = None) -> str:
     """A front as a table: the one a policy is selected from with that policy, or a trade-off reported whole."""
-    return front_table(f, policies) if f.selection is not None else model_front_table(f)
+    return front_table(f, policies, results) if f.selection is not None else model_front_table(f)
 
 
 def model_front_table(f: ModelFront) -> str:
@@ -121,7 +123,8 @@ def model_front_table(f: ModelFront) -> str:
     return "\n".join(lines)
 
 
-def front_table(f: Front, policies: Mapping[str, ReadablePolicy]) -> str:
+def front_table(f: Front, policies: Mapping[str, ReadablePolicy],
+                results: Mapping[str, RequirementResult] | None = None) -> str:
     """The Pareto front, the selected policy and its routes, or why nothing can be deployed."""
     from amarlc.synthesis.front import NOT_ASKED
 
@@ -149,7 +152,7 @@ def front_table(f: Front, policies: Mapping[str, ReadablePolicy]) -> str:
         if f.judged:
             text = (f"on the deployed policy {f.selected}, unlike under each requirement's own best policy: " +
                     ", ".join(f"{j.requirement} {format_value(j.deployed)} ({_verdict(j.deployed_satisfied)}; "
-                              f"own best {format_value(j.own)})" for j in f.judged))
+                              f"{own_value(j, results or {})})" for j in f.judged))
             lines += textwrap.wrap(text, 96, initial_indent="  ", subsequent_indent="    ")
     else:
         lines.append("DO NOT DEPLOY:")
@@ -160,6 +163,30 @@ def front_table(f: Front, policies: Mapping[str, ReadablePolicy]) -> str:
             f"Storm: {format_value(rnd.storm)}"
         lines.append(f"randomised policies could reach {rnd.objective.name} {format_value(rnd.hull)} ({storm})")
     return "\n".join(lines)
+
+
+def exact_value(value: float) -> str:
+    """As format_value, with every digit the number needs (a bound of 0.9000001 is no 0.9: a value of 0.9 fails it)."""
+    text = format_value(value)
+    return text if float(text) == value else f"{value:.15g}"
+
+
+def open_interval(r: RequirementResult | None) -> str:
+    """", the optimum in [lo, hi]" for a row whose value is a found policy's and not a proven optimum (the search
+    left the interval open), else "" (Storm's rows: their bounds are its precision's)."""
+    if r is None or r.engine != "search" or r.lower is None or r.upper is None or isinstance(r.value, bool):
+        return ""
+    lo, hi = float(r.lower), float(r.upper)
+    if lo == hi or abs(hi - lo) <= 1e-6 * max(1.0, abs(lo), abs(hi)):
+        return ""
+    return f", the optimum in [{format_value(lo)}, {format_value(hi)}]"
+
+
+def own_value(j, results: Mapping[str, RequirementResult]) -> str:
+    """A requirement's value under its own policy, beside the deployed policy's: where the search left the optimum
+    open that value is only the policy it found (the deployed one may do better), and says so."""
+    interval = open_interval(results.get(j.requirement))
+    return f"found {format_value(j.own)}{interval}" if interval else f"own best {format_value(j.own)}"
 
 
 def _verdict(ok: bool | None) -> str:
@@ -176,7 +203,7 @@ def verdict_rule(req: Requirement) -> str:
         if req.reading is not None and req.reading.probability == Probability.TRIGGER:
             return "holds when the value is 1"
         words = {">=": "at least", ">": "greater than", "<=": "at most", "<": "less than"}[req.bound.op]
-        return f"holds when the value is {words} {format_value(float(req.bound.value))}"
+        return f"holds when the value is {words} {exact_value(float(req.bound.value))}"
     if not req.checked:
         return "for the synthesis stage"
     return "a query: reported, not judged"

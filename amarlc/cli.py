@@ -334,7 +334,7 @@ def pareto_command(
             {"fronts": [f.document(full=True) for f in synthesised.fronts]}
         typer.echo(dumps(doc), nl=False)
     else:
-        typer.echo("\n\n".join(front_text(f, synthesised.policies) for f in synthesised.fronts))
+        typer.echo("\n\n".join(front_text(f, synthesised.policies, synthesised.results) for f in synthesised.fronts))
     raise typer.Exit(synthesised.exit_code)
 
 

@@ -1,5 +1,5 @@
 """A user's review of missions that can fail (issue 23), with Storm as the judge: small missions written by hand
-(one to three robots, `agents may stop` or not, damage on some routes, visit counts, "until the mission is
+(both encodings; one to three robots, `agents may stop` or not, damage on some routes, visit counts, "until the mission is
 complete" and "until it is over", probability bounds that hold, fail or sit on the optimum, "there is a policy",
 "under every policy ... never", trade-offs and selections naming the probability of completing), each checked by
 the search engine and by Storm's sparse engine on the whole model. Every verdict is Storm's; every value the search
@@ -228,15 +228,15 @@ def _close(a: float, b: float) -> bool:
     return abs(a - b) <= 1e-6 * max(1.0, abs(a), abs(b))
 
 
-def _options(engine: str) -> CompileOptions:
-    return CompileOptions(engine=engine, storm_check=False, pictures=False, masks=False)
+def _options(engine: str, encoding: str = "compact") -> CompileOptions:
+    return CompileOptions(engine=engine, storm_check=False, pictures=False, masks=False, encoding=encoding)
 
 
-def _compare(path) -> int:
+def _compare(path, encoding: str = "compact") -> int:
     """Every requirement of the mission by search and by Storm's whole model: the search's rows that answer (the
     others are Storm's) against Storm's; how many rows the search answered."""
-    by_search = check_requirements(prepare(path, _options("search")))
-    by_storm = {r.requirement.id: r for r in check_requirements(prepare(path, _options("sparse"))).results}
+    by_search = check_requirements(prepare(path, _options("search", encoding)))
+    by_storm = {r.requirement.id: r for r in check_requirements(prepare(path, _options("sparse", encoding))).results}
     searched = 0
     for r in by_search.results:
         storm = by_storm[r.requirement.id]
@@ -269,10 +269,11 @@ SEARCHED = {"borderline": 4, "bridge": 9, "cold": 8, "flags": 7, "ford": 8, "for
             "patrol": 9, "ring": 8, "short cut": 0}
 
 
+@pytest.mark.parametrize("encoding", ["compact", "thesis"])
 @pytest.mark.parametrize("name", sorted(MISSIONS))
-def test_a_users_mission_that_can_fail_is_answered_as_storm_answers_it(mission, name):
+def test_a_users_mission_that_can_fail_is_answered_as_storm_answers_it(mission, name, encoding):
     domain, body = MISSIONS[name]
-    searched = _compare(mission(domain, body))
+    searched = _compare(mission(domain, body), encoding)
     assert searched >= SEARCHED[name], (name, searched)
 
 
@@ -433,6 +434,20 @@ def test_a_found_policys_value_is_not_called_the_best_beside_the_deployed_one(mi
     judged = {j.requirement: j for j in s.front.judged}
     assert judged["R3"].deployed < judged["R3"].own  # the deployed policy beats the row's found policy
     text, md = " ".join(results_table(s).split()), report_markdown(s)
-    assert f"found {r3.value:.6g}, the optimum in [{r3.lower:.6g}, {r3.upper:.6g}]" in text
+    assert f"own {r3.value:.6g}, a found policy's, the optimum in [{r3.lower:.6g}, {r3.upper:.6g}]" in text
     assert f"own best {r3.value:.6g}" not in text
     assert "a found policy's, the optimum in [" in md and "the search left the optimum open" in md
+
+
+def test_a_requirement_for_every_policy_has_no_own_best_beside_the_deployed_one(mission):
+    """"ford": R3 (r0 never in the ford, under every policy) is 0 over every policy (Storm's Pmin: some policy
+    sends r0 there) and 1 on the deployed policy; the terminal and report.md called that 0 its "own best"."""
+    from amarlc.report.markdown import report_markdown
+    from amarlc.report.terminal import results_table
+
+    s = verify(prepare(mission(*MISSIONS["ford"]), CompileOptions(storm_check=False, pictures=False)))
+    judged = {j.requirement: j for j in s.front.judged}
+    assert judged["R3"].own == 0 and judged["R3"].deployed == 1, judged.get("R3")
+    text = " ".join(results_table(s).split())
+    assert "R3 1 (holds; own 0, over every policy)" in text and "own best 0)" not in text.split("R3 1", 1)[1][:30]
+    assert "| R3 | 1 | holds | 0 (fails; over every policy) |" in report_markdown(s)

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-from typing import Mapping
+from typing import Mapping, Sequence
 
 from amarlc.ir.english import plural
-from amarlc.report.terminal import format_value, open_interval
+from amarlc.report.terminal import format_value, open_interval, own_caveat
 from amarlc.synthesis import Synthesised
 from amarlc.synthesis.front import NOT_ASKED, Front, objective_formula
 from amarlc.synthesis.model_front import ModelFront
@@ -28,8 +28,7 @@ def report_markdown(synthesised: Synthesised) -> str:
     out += requirements_markdown(s)
     out += source.model_markdown(s.stats)
     for front in s.fronts:
-        out += selected_front_markdown(front, s.policies, {r.requirement.id: r for r in s.results}) \
-            if front.selection is not None else \
+        out += selected_front_markdown(front, s.policies, s.results) if front.selection is not None else \
             whole_front_markdown(front)
     return "\n".join(out) + "\n"
 
@@ -73,7 +72,7 @@ def requirements_markdown(s: Synthesised) -> list[str]:
 
 
 def selected_front_markdown(front: Front, policies: Mapping[str, ReadablePolicy],
-                            results: Mapping[str, RequirementResult] | None = None) -> list[str]:
+                            results: Sequence[RequirementResult] = ()) -> list[str]:
     """The front a policy is selected from: its vertices with their evidence, the selection, what randomised
     policies could reach, and the selected policy."""
     out: list[str] = []
@@ -125,19 +124,19 @@ def selected_front_markdown(front: Front, policies: Mapping[str, ReadablePolicy]
         own = {j.requirement: j for j in front.judged}
         out.append(_row(["ID", "value", "verdict", "under its own best policy"]))
         out.append(_row(["---"] * 4))
-        results = results or {}
+        by_id = {r.requirement.id: r for r in results}
         for rid, (value, ok) in v.checks.items():
             j = own.get(rid)
-            interval = open_interval(results.get(rid))
+            caveat = own_caveat(by_id.get(rid))
             alone = "" if j is None else (f"{format_value(j.own)} (" + ("query" if j.own_satisfied is None else
                                           "holds" if j.own_satisfied else "fails")
-                                          + (f"; a found policy's{interval}" if interval else "") + ")")
+                                          + (f"; {caveat}" if caveat else "") + ")")
             out.append(_row([rid, format_value(value), "query" if ok is None else ("holds" if ok else "FAILS"), alone]))
         if front.judged:
             out += ["", "Each requirement's own row above the front is its value under its own best policy (what "
                         "'there is a policy' asks); where that differs from the deployed policy's, the last column "
                         "gives it: " + ", ".join(j.requirement for j in front.judged) + "."]
-            found = [j.requirement for j in front.judged if open_interval(results.get(j.requirement))]
+            found = [j.requirement for j in front.judged if open_interval(by_id.get(j.requirement))]
             if found:
                 out[-1] += (f" For {', '.join(found)} the search left the optimum open: the value is the policy it "
                             "found, with the interval it proved (the deployed policy may do better).")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import textwrap
-from typing import TYPE_CHECKING, Mapping
+from typing import TYPE_CHECKING, Mapping, Sequence
 
 from amarlc.front.mission import Mission, Requirement
 from amarlc.front.requirements.base import Probability
@@ -83,12 +83,12 @@ def results_table(synthesised: Synthesised) -> str:
         summary += f", {errors} could not be checked"
     lines.append(summary)
     for f in synthesised.fronts:
-        lines += ["", front_text(f, synthesised.policies, {r.requirement.id: r for r in synthesised.results})]
+        lines += ["", front_text(f, synthesised.policies, synthesised.results)]
     return "\n".join(lines)
 
 
 def front_text(f: Front | ModelFront, policies: Mapping[str, ReadablePolicy],
-               results: Mapping[str, RequirementResult] | None = None) -> str:
+               results: Sequence[RequirementResult] = ()) -> str:
     """A front as a table: the one a policy is selected from with that policy, or a trade-off reported whole."""
     return front_table(f, policies, results) if f.selection is not None else model_front_table(f)
 
@@ -123,8 +123,7 @@ def model_front_table(f: ModelFront) -> str:
     return "\n".join(lines)
 
 
-def front_table(f: Front, policies: Mapping[str, ReadablePolicy],
-                results: Mapping[str, RequirementResult] | None = None) -> str:
+def front_table(f: Front, policies: Mapping[str, ReadablePolicy], results: Sequence[RequirementResult] = ()) -> str:
     """The Pareto front, the selected policy and its routes, or why nothing can be deployed."""
     from amarlc.synthesis.front import NOT_ASKED
 
@@ -150,9 +149,10 @@ def front_table(f: Front, policies: Mapping[str, ReadablePolicy],
 
         lines += ["  " + line for line in describe(policies[f.selected])]
         if f.judged:
+            by_id = {r.requirement.id: r for r in results}
             text = (f"on the deployed policy {f.selected}, unlike under each requirement's own best policy: " +
                     ", ".join(f"{j.requirement} {format_value(j.deployed)} ({_verdict(j.deployed_satisfied)}; "
-                              f"{own_value(j, results or {})})" for j in f.judged))
+                              f"{own_value(j, by_id)})" for j in f.judged))
             lines += textwrap.wrap(text, 96, initial_indent="  ", subsequent_indent="    ")
     else:
         lines.append("DO NOT DEPLOY:")
@@ -182,11 +182,22 @@ def open_interval(r: RequirementResult | None) -> str:
     return f", the optimum in [{format_value(lo)}, {format_value(hi)}]"
 
 
+def own_caveat(r: RequirementResult | None) -> str:
+    """What a requirement's own value is where it is not its best policy's: "a found policy's, the optimum in [lo,
+    hi]" where the search left the optimum open (the deployed policy may do better), "over every policy" (the worst
+    policy's value) for a requirement for every policy; else ""."""
+    interval = open_interval(r)
+    if interval:
+        return f"a found policy's{interval}"
+    if r is not None and r.requirement.reading is not None and r.requirement.reading.quantifier == "forall":
+        return "over every policy"
+    return ""
+
+
 def own_value(j, results: Mapping[str, RequirementResult]) -> str:
-    """A requirement's value under its own policy, beside the deployed policy's: where the search left the optimum
-    open that value is only the policy it found (the deployed one may do better), and says so."""
-    interval = open_interval(results.get(j.requirement))
-    return f"found {format_value(j.own)}{interval}" if interval else f"own best {format_value(j.own)}"
+    """A requirement's value under its own policy, beside the deployed policy's."""
+    caveat = own_caveat(results.get(j.requirement))
+    return f"own {format_value(j.own)}, {caveat}" if caveat else f"own best {format_value(j.own)}"
 
 
 def _verdict(ok: bool | None) -> str:

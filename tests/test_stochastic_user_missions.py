@@ -4,8 +4,7 @@ complete" and "until it is over", probability bounds that hold, fail or sit on t
 "under every policy ... never", trade-offs and selections naming the probability of completing), each checked by
 the search engine and by Storm's sparse engine on the whole model. Every verdict is Storm's; every value the search
 gives is the value of the policy Storm re-checks, Storm's optimum lies in the interval it proves, and where that
-interval is closed the value is Storm's. The strict xfails are discrepancies this review found and left to the
-modules that own them (see the reasons)."""
+interval is closed the value is Storm's."""
 
 from __future__ import annotations
 
@@ -13,6 +12,7 @@ import math
 
 import pytest
 
+from amarlc.diagnostics import AmarlcError
 from amarlc.pipeline import CompileOptions, prepare, verify
 from amarlc.verify import verify as check_requirements
 
@@ -329,15 +329,17 @@ R1: Minimise the expected battery until the mission is complete.
 """)
 
 
-@pytest.mark.xfail(strict=True, raises=Exception, reason=(
-    "issue 23 review: a mission with damage that can be completed surely (so its front is not stochastic) gets the "
-    "deterministic SearchScalarisation under --engine search (amarlc/synthesis/__init__.py `scalarisation`), which "
-    "ignores damage: its cheapest run takes the damaging short cut (battery 2) and reading its chain's damaged "
-    "branch, where the run allows no action, fails with KeyError '' in synthesis/policy.py `read_policy` (E0901, "
-    "exit 3, nothing written); Storm's front is one policy, the safe way, battery 6"))
-def test_a_front_with_damage_that_can_be_completed_surely_is_storms_under_search(mission):
+def test_a_front_with_damage_that_can_be_completed_surely_is_storms_or_refused(mission):
+    """A mission with damage that can be completed surely has a front over its costs until complete; the search
+    engine's deterministic front is on the damage-free relaxation (its cheapest run takes the damaging short cut,
+    battery 2, whose damaged outcome never completes), so under --engine search it is refused with E0005 (found by
+    this review: it crashed with KeyError ''), and Storm's front is the safe way, battery 6."""
     path = mission(*SHORT_CUT)
-    front = verify(prepare(path, CompileOptions(engine="search", storm_check=False, pictures=False))).front
+    with pytest.raises(AmarlcError) as refused:
+        verify(prepare(path, CompileOptions(engine="search", storm_check=False, pictures=False)))
+    (d,) = refused.value.diagnostics
+    assert d.code == "E0005" and "--engine sparse" in d.hint
+    front = verify(prepare(path, CompileOptions(engine="sparse", storm_check=False, pictures=False))).front
     assert [round(v.values["battery"], 6) for v in front.vertices] == [6.0]
 
 

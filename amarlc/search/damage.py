@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import cached_property
+from operator import itemgetter
 from typing import Callable
 
 import numpy as np
@@ -892,32 +893,51 @@ class Stochastic:
         # they stand cost more than the flows (8 x 3: 3.6 s of 8.6 against 1.9 s for the flows), and are less sharp
         weighs = standing and not eager
 
+        # what state_key reads, gathered once: per group, its location variables (counted: the agents per location
+        # below L; else one variable an agent) and where a damaged agent makes done impossible; K(s)'s terms
+        plan = []
+        for g, (slots, counted, _) in enumerate(groups):
+            if counted:
+                plan.append((g, True, slots[:L], [slots[c] for c in dead[g] if c < len(slots)]))
+            else:
+                plan.append((g, False, slots, dead[g]))
+        k_base = sum(cap_of[y][1] for _, y in cover)
+        k_vars = [cap_of[y][0] for _, y in cover]
+        k_deps = [y for kind, y in cover if kind == "dep"]
+        counts_of = _getter(count_vars)
+
         def state_key(s: State, weigh: bool) -> tuple:
             """What the bound reads of s: (the undamaged agents' groups, the visit counts, whether a damaged agent
             stands where done is impossible, K(s), with `weigh` the undamaged agents per location, else ())."""
             placed: list[int] = []
-            at: dict[int, int] = {}
+            at = [0] * L
             fatal = False
-            for g, (slots, counted, _) in enumerate(groups):
+            for g, counted, slots, deadly in plan:
                 if counted:
-                    for c in range(min(L, len(slots))):
-                        placed.extend([g] * s[slots[c]])
-                        at[c] = at.get(c, 0) + s[slots[c]]
-                    fatal = fatal or any(s[slots[c]] for c in dead[g] if c < len(slots))
+                    for c, i in enumerate(slots):
+                        n = s[i]
+                        if n:
+                            placed.extend([g] * n)
+                            at[c] += n
+                    if not fatal:
+                        for i in deadly:
+                            if s[i]:
+                                fatal = True
+                                break
                 else:
                     for i in slots:
-                        if s[i] < L:
+                        x = s[i]
+                        if x < L:
                             placed.append(g)
-                            at[s[i]] = at.get(s[i], 0) + 1
-                        elif s[i] in dead[g]:
+                            at[x] += 1
+                        elif x in deadly:
                             fatal = True
-            counts = tuple(s[i] for i in count_vars)
-            k = 0
-            for kind, y in cover:
-                cy = cap_of[y]
-                k += cy[1] - s[cy[0]] + (at.get(y, 0) if kind == "dep" else 0)
-            now = tuple(at.get(x, 0) for x in range(L)) if weigh else ()
-            return tuple(placed), counts, fatal, k, now
+            k = k_base
+            for i in k_vars:
+                k -= s[i]
+            for y in k_deps:
+                k += at[y]
+            return tuple(placed), counts_of(s), fatal, k, tuple(at) if weigh else ()
 
         def cheap_of(s: State, key: tuple) -> float:
             v = bound_memo.get(key)
@@ -976,10 +996,10 @@ class Stochastic:
             where a damaging move leads (and the done table, which counts visits only: a run with damage too),
             beyond only the m damaging moves."""
             got = flows(s, fatal, now)
-            phi = min(max(done, got[0, 0]), got[0, 1])
+            phi = min(max(done, got[0][0]), got[0][1])
             if phi == 0.0:
                 return 0.0
-            others = [max(m * cheapest, min(max(done, got[m, 0]), got[m, 1])) if m < len(got) else m * cheapest
+            others = [max(m * cheapest, min(max(done, got[m][0]), got[m][1])) if m < len(got) else m * cheapest
                       for m in range(1, len(placed) + 1)]
             return _combined(phi, others, k)
 
@@ -1127,11 +1147,12 @@ class Stochastic:
         need_var = np.array([-1 if ny is None else ny[0] for ny in need_of], dtype=np.int64)
         need = np.array([0 if ny is None else ny[1] for ny in need_of], dtype=np.int64)
 
-        def flows(s: State, fatal: bool, now: tuple[int, ...]) -> np.ndarray:
-            """Rows m = 0..SPARE_FLOWS: (done, stuck) with at most m agents damaged on the way."""
+        def flows(s: State, fatal: bool, now: tuple[int, ...]) -> list[list[float]]:
+            """Rows m = 0..SPARE_FLOWS: (done, stuck) with at most m agents damaged on the way (as lists: Python's
+            floats, which the bound's arithmetic takes faster than numpy's scalars, with the same values)."""
             return compiled.ending_bounds(L, rs, rt, rcost, np.array(s, dtype=np.int64), cap_var, cap, need_var,
                                           need, alphas, betas, done_ends, not fatal, unions, union_size, masks,
-                                          np.array(now, dtype=np.int64), harm, done_harm, SPARE_FLOWS)
+                                          np.array(now, dtype=np.int64), harm, done_harm, SPARE_FLOWS).tolist()
 
         return flows
 
@@ -1255,6 +1276,16 @@ def _standing(rows, ends, alone, apart, idx, w, missing, room, beta, here) -> fl
     out = (alone[idx] * np.maximum(missing + here - ends_r, 0.0) + apart[idx] * np.maximum(here - ends_r, 0.0)) @ beta
     fits = (ends_r - here <= np.where(rs > 0, missing, room)).all(axis=1)
     return float(np.where(fits, rs @ w + out, math.inf).min()) if len(rs) else math.inf
+
+
+def _getter(indices: list[int]) -> Callable[[State], tuple]:
+    """The values of s at `indices`, as a tuple (operator.itemgetter's, which returns a single value bare)."""
+    if len(indices) == 1:
+        i = indices[0]
+        return lambda s: (s[i],)
+    if not indices:
+        return lambda s: ()
+    return itemgetter(*indices)
 
 
 def _placed(s: State, slots: list[int], counted: bool, L: int) -> list[tuple[int, int]]:

@@ -121,6 +121,8 @@ class SearchReport:
     explored: int
     seconds: float
     policies: tuple[dict, ...] = ()  # the stochastic engine's policies (state -> action), for the synthesis stage
+    stochastic: object | None = field(default=None, compare=False, repr=False)  # the check's
+    # amarlc.search.damage.Stochastic (its compiled model, tables and memos), which the stochastic front reuses
 
 
 # --- costs and heuristics ------------------------------------------------------------------------
@@ -515,7 +517,7 @@ def answer(problem: Problem, requirements: list[Requirement], budget: int,
             continue
         answers[rid] = Answer(value, method, run, session.explored, time.perf_counter() - t, lower, upper)
     return SearchReport(answers, unanswered, tuple(session.runs), session.explored, time.perf_counter() - start,
-                        tuple(solved.policy for solved in session.solved.values()))
+                        tuple(solved.policy for solved in session.solved.values()), session.stochastic)
 
 
 def unsupported(problem: Problem, requirements: list[Requirement]) -> dict[str, str]:

@@ -481,7 +481,10 @@ class StochasticSearchScalarisation(DomainScalarisation):
             if o.name != COMPLETION and (o.direction != "min" or o.name == "goal"):
                 raise UnsupportedError(f"maximising {o.name} on a stochastic front by search")
         self.checked = [r for r in mission.requirements if r.checked]
-        self.st = Stochastic(self.problem, self.problem.encoded)
+        # the check's (its compiled model, heuristic tables and pattern databases are the front's too), else a new one
+        shared = session.report.stochastic
+        self.st = shared if isinstance(shared, Stochastic) and shared.problem is self.problem else \
+            Stochastic(self.problem, self.problem.encoded)
         model = self.st.model
         self.model = model
         # per state, bounds that do not depend on the weights, computed once for every weighted sum (`bound_of`)

@@ -187,7 +187,7 @@ def penalised_pattern(st: Stochastic, weights: dict[str, float], penalties: Sequ
         V = np.where(complete, 0.0, np.where(stuck, float(lam), math.inf))
         _induct(V, columns, starts, len(targets), plan, damage, paid, C)
         table = V.reshape(-1)
-        bound = (lambda table: lambda s: float(table[index_of(s)]))(table)
+        bound = (lambda item: lambda s: item(index_of(s)))(table.item)  # (a float, without numpy's scalar)
         bound.moves = top  # the most moves a run makes from the initial state (each counts a visit)
         bound.pattern = tuple(p.locations[y] for y in pattern)
         out.append(bound)

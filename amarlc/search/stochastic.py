@@ -243,15 +243,32 @@ class _Graph:
                 lo[i] = best_lo
             self.best[i] = arg
             return old - hi[i]
+        # (the sums of one and two outcomes unrolled, and the greedy test split into its cases: the same floating
+        # point operations in the same order, the same choice; a quarter less time than the plain loop)
         best_lo = best_hi = tie_hi = INF
-        arg = -1
-        for k, (_, r, outs) in enumerate(cs):
-            ql = qh = r
-            for p, j in outs:
-                ql += p * lo[j]
-                qh += p * hi[j]
-            if arg < 0 or ql < best_lo - 1e-12 or (ql <= best_lo + 1e-12 and qh < tie_hi):
-                best_lo, tie_hi, arg = min(ql, best_lo) if ql >= best_lo - 1e-12 else ql, qh, k
+        arg = k = -1
+        for _, r, outs in cs:
+            k += 1
+            n = len(outs)
+            if n == 1:
+                (p, j), = outs
+                ql = r + p * lo[j]
+                qh = r + p * hi[j]
+            elif n == 2:
+                (p, j), (p2, j2) = outs
+                ql = r + p * lo[j] + p2 * lo[j2]
+                qh = r + p * hi[j] + p2 * hi[j2]
+            else:
+                ql = qh = r
+                for p, j in outs:
+                    ql += p * lo[j]
+                    qh += p * hi[j]
+            if arg < 0 or ql < best_lo - 1e-12:
+                best_lo, tie_hi, arg = ql, qh, k
+            elif ql <= best_lo + 1e-12 and qh < tie_hi:
+                if not best_lo < ql:  # min(ql, best_lo)
+                    best_lo = ql
+                tie_hi, arg = qh, k
             if qh < best_hi:
                 best_hi = qh
         old = lo[i]
@@ -567,25 +584,26 @@ def _greedy_graph(g: _Graph, root: int) -> tuple[list[int], list[int]]:
         b = best[root]
     seen = {root}
     stack = [(root, iter(cs[b][2] if cs and b >= 0 else none))]
+    visit, tip, push, pop, done = seen.add, tips.append, stack.append, stack.pop, order.append  # (bound once)
     while stack:
         i, it = stack[-1]
         for _, j in it:
             if j in seen:
                 continue
-            seen.add(j)
+            visit(j)
             cs = choices[j]
             if cs is None:
-                tips.append(j)
+                tip(j)
                 continue
             b = best[j]
             if b < 0 and cs:
                 g.backup(j)
                 b = best[j]
-            stack.append((j, iter(cs[b][2] if cs and b >= 0 else none)))
+            push((j, iter(cs[b][2] if cs and b >= 0 else none)))
             break
         else:
-            stack.pop()
-            order.append(i)
+            pop()
+            done(i)
     return order, tips
 
 

@@ -525,18 +525,11 @@ class StochasticSearchScalarisation(DomainScalarisation):
 
     def penalised(self, weights: list[tuple[str, float]], penalties: list[float]) -> list[Callable] | None:
         """Per penalty l, the pattern database's lower bound of the least expected weighted cost until the mission
-        is over plus l if it ends stuck (amarlc.search.penalised.penalised_pattern), each state's value remembered;
-        None where the pattern database does not apply."""
-        tables = penalised_pattern(self.st, {name: k for name, k in weights if k > 0}, penalties, TIE,
-                                   memo=self.abstract)
-        if tables is None:
-            return None
-        out = []
-        for t in tables:
-            g = _remembered(t)
-            g.moves, g.pattern = t.moves, t.pattern
-            out.append(g)
-        return out
+        is over plus l if it ends stuck (amarlc.search.penalised.penalised_pattern); None where the pattern database
+        does not apply. Each state's abstract state is remembered across the sums (`abstract`), so a value is one
+        lookup in the table: cheaper than remembering it (a search asks it once per state it meets)."""
+        return penalised_pattern(self.st, {name: k for name, k in weights if k > 0}, penalties, TIE,
+                                 memo=self.abstract)
 
     def scales(self):
         out = []
@@ -559,15 +552,11 @@ class StochasticSearchScalarisation(DomainScalarisation):
             else:
                 weights.append((o.name, k))
         stuck = self.stuck
-        paid = [(name, k, model.fixed.get(name, {})) for name, k in weights if k]
+        paid = _weighted_reward(model, weights)
         moves = self.moves
-        cost_of = model.reward
 
         def reward(action: int, s, outcomes) -> float:
-            r = 0.0
-            for name, k, fixed in paid:
-                c = fixed.get(action)  # (model.reward's own shortcut: an action whose rewards are unguarded)
-                r += k * (c if c is not None else cost_of(name, action, s))
+            r = paid(action, s)
             if fail:
                 q = 0.0
                 for p, t in outcomes:
@@ -652,12 +641,14 @@ class StochasticSearchScalarisation(DomainScalarisation):
         def bound_failing(s) -> float:
             # v is failing alone (always the last known): its bound 1 - U(s) is at most 1 (U >= 0, and rounding is
             # monotone), so where `own` is at least the combination with 1 in its place, it is the larger, and the
-            # completion's upper bound U (the dearest part of the bound to compute) is not needed
+            # completion's upper bound U (the dearest part of the bound to compute) is not needed; else `combined`,
+            # with u's part computed once (lows_v is None everywhere: v's bound is own_v)
             o = own(s)
             lu = lows_u(s)
-            if o >= a * (own_u(s) if lu is None else lu) + b * 1.0 - extra:
+            xu = a * (own_u(s) if lu is None else lu)
+            if o >= xu + b * 1.0 - extra:
                 return o
-            return max(o, combined(s))
+            return max(o, xu + b * own_v(s) - extra)
 
         return bound_failing
 
@@ -692,9 +683,11 @@ class StochasticSearchScalarisation(DomainScalarisation):
         completes = self.bound_of(COMPLETION, "done")
         bounds = [(self.bound_of(name, "over"), self.bound_of(name, "done"), k) for name, k in weights]
 
+        paid = _weighted_reward(model, weights)
+        moves = self.moves
+
         def reward(action: int, s, outcomes) -> float:
-            return sum(k * model.reward(name, action, s) for name, k in weights) + (TIE if action in self.moves
-                                                                                    else 0.0)
+            return paid(action, s) + (TIE if action in moves else 0.0)
 
         def relaxed(s) -> float:
             u = completes(s)  # 0: the policy is stuck surely from here, and pays at least the least until over
@@ -710,7 +703,7 @@ class StochasticSearchScalarisation(DomainScalarisation):
             parts = [lexicographic_bound(t, k, completes, slack) for t, k in zip(tables, penalties)]
 
             def heuristic(s) -> float:
-                return max(f(s) for f in parts)
+                return max([f(s) for f in parts])
 
         done = self.label("done")
         second = stochastic.Objective("cost", self.label("end"), heuristic, "", reward)
@@ -760,6 +753,31 @@ class StochasticSearchScalarisation(DomainScalarisation):
 
     def chain(self, policy):
         return PolicyChain(*self._chain(policy).graph)
+
+
+def _weighted_reward(model, weights: list[tuple[str, float]]) -> Callable:
+    """(action, state) -> the sum of k x the action's `name` reward over `weights` (name, k; k = 0 left out), added
+    from 0 in their order; for an action whose rewards are all unguarded (`model.fixed`) that sum is made once, not
+    once per choice of every state a weighted search expands."""
+    items = [(name, k) for name, k in weights if k]
+    cost_of = model.reward
+    known: dict[int, float] = {}
+    for action in range(len(model.actions)):
+        if all(action in model.fixed.get(name, {}) for name, _ in items):
+            r = 0.0
+            for name, k in items:
+                r += k * model.fixed[name][action]
+            known[action] = r
+
+    def paid(action: int, s) -> float:
+        r = known.get(action)
+        if r is None:
+            r = 0.0
+            for name, k in items:
+                r += k * cost_of(name, action, s)
+        return r
+
+    return paid
 
 
 def _remembered(f: Callable) -> Callable:

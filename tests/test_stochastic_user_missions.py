@@ -419,14 +419,17 @@ S1: Select the policy with the least battery whose probability of completing is 
 
 
 @pytest.mark.slow
-def test_a_found_policys_value_is_not_called_the_best_beside_the_deployed_one(mission):
+def test_a_found_policys_value_is_not_called_the_best_beside_the_deployed_one(mission, monkeypatch):
     """Three robots on a pentagon (201,931 states): the search stops R3 (the least battery until over) after its
     20,000 expansions with the interval [22.16, 24.74] around Storm's 24.2836 and its policy's 24.7447; Storm's
     front (R5 needs the whole model) deploys P6 with 24.3588. The terminal and report.md compared P6's value with
-    "own best 24.7447", a value P6 beats; they now say it is the found policy's, with the interval."""
+    "own best 24.7447", a value P6 beats; they now say it is the found policy's, with the interval. (The search
+    extended past its budget closes R3 on Storm's 24.2836: the extension is turned off here, for an open one.)"""
     from amarlc.report.markdown import report_markdown
     from amarlc.report.terminal import results_table
+    from amarlc.search import stochastic
 
+    monkeypatch.setattr(stochastic, "_closing", lambda widths, left: False)
     path = mission(*PENTAGON)
     s = verify(prepare(path, CompileOptions(engine="search", storm_check=False, pictures=False)))
     storm = {r.requirement.id: r for r in check_requirements(prepare(path, _options("sparse"))).results}

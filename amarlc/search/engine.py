@@ -42,7 +42,7 @@ from amarlc.ir.cond_program import (
     OP_NOT,
 )
 from amarlc.ir.formula import Atom, Formula, Globally, Prob, Reward, Until, neg
-from amarlc.ir.formula import Not as FNot
+from amarlc.ir.formula import Not as FNot  # (amarlc.ir.cond's Not is the conditions')
 from amarlc.search import space
 from amarlc.search.flow import least_flow, patrol_form
 from amarlc.search.formula import read_property
